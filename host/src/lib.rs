@@ -11,6 +11,7 @@ pub mod inspect;
 pub mod kfgins_run;
 pub mod load;
 pub mod novatel_drive;
+pub mod replay;
 pub mod run;
 pub mod truth;
 pub mod tune;

@@ -14,7 +14,9 @@ use egi_tuner::sweep::{self, DriveInfo, SensitivitySpec, SweepReport, SweepSpec,
 use crate::cpu::CpuBackend;
 use crate::eval::{self, EvalReport};
 use crate::load::LoadedDrive;
+use crate::replay::{replay, Replay};
 use crate::run::{run_with_trajectory, PrepareError, PreparedDrive, RunOptions};
+use egi_tuner::output::Leaderboard;
 
 /// Which backend evaluates the candidates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -82,6 +84,44 @@ pub struct TuneOutcome {
     pub base_accuracy: Option<EvalReport>,
     pub true_delay_ms: Option<f64>,
     pub init_notes: Vec<String>,
+    /// The space that was searched (for mapping leaderboard rows back to parameters).
+    pub space: SearchSpace,
+    /// Every candidate, as written to `leaderboard.json`.
+    pub leaderboard: Leaderboard,
+    /// The first train drive as prepared for the candidates (for replays).
+    pub train0: PreparedDrive,
+}
+
+impl TuneOutcome {
+    /// The `k` best distinct candidates (leaderboard order, diverged ones and the base config
+    /// excluded), each with a label, as filter parameters.
+    pub fn top_k(&self, k: usize) -> Vec<(String, FilterParams)> {
+        let mut out: Vec<(String, FilterParams)> = Vec::new();
+        for e in &self.leaderboard.entries {
+            if out.len() >= k {
+                break;
+            }
+            if e.base || e.diverged || !e.score.is_some_and(f64::is_finite) || e.params.len() != self.space.len() {
+                continue;
+            }
+            let values: Vec<f64> = e.params.iter().map(|p| p.1).collect();
+            let p = self.space.apply(&self.base, &values);
+            if out.iter().any(|(_, q)| *q == p) {
+                continue;
+            }
+            out.push((format!("best #{} (candidate {}, score {:.4})", out.len() + 1, e.id, e.score.unwrap()), p));
+        }
+        out
+    }
+
+    /// Replay the `k` best candidates and the base config on the CPU reference over the first
+    /// train drive, a sample every `every_n` used IMU steps (best first, base last).
+    pub fn replay_best(&self, k: usize, every_n: usize) -> Vec<Replay> {
+        use rayon::prelude::*;
+        let mut jobs = self.top_k(k);
+        jobs.push(("base config".to_string(), self.base));
+        jobs.par_iter().map(|(label, p)| replay(&self.train0, p, label, every_n)).collect()
+    }
 }
 
 /// Everything candidates share: prepared drives (alignment done once, with the base config).
@@ -173,7 +213,7 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     let (mut backend, reason) = build_backend(cfg.backend, prepared.clone(), run.clone())?;
     let space = cfg.space.clone().unwrap_or_else(|| default_space(&base, &cfg.train));
     let strategy = StrategySpec::from_name(&cfg.strategy, cfg.candidates, space.dims()).map_err(TuneError::Config)?;
-    let mut spec = SweepSpec::new(space, base, strategy);
+    let mut spec = SweepSpec::new(space.clone(), base, strategy);
     spec.objective = cfg.objective.clone();
     spec.seed = cfg.seed;
     spec.batch_size = cfg.candidates.clamp(1, 4096);
@@ -212,7 +252,19 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
         let (_, n0) = run_with_trajectory(d0, &base, &RunOptions::default(), 20);
         (eval::evaluate(&nb, &d0.truth).ok(), eval::evaluate(&n0, &d0.truth).ok())
     };
+    let lb_path = cfg.out_dir.join("leaderboard.json");
+    let leaderboard: Leaderboard = std::fs::read_to_string(&lb_path)
+        .map_err(|e| TuneError::Config(format!("{}: {e}", lb_path.display())))
+        .and_then(|t| serde_json::from_str(&t).map_err(|e| TuneError::Config(format!("{}: {e}", lb_path.display()))))?;
+    let space = match cfg.resume {
+        // a resumed sweep searched the space recorded in its directory
+        true => sweep::read_sweep_spec(&cfg.out_dir).map(|s| s.space).unwrap_or(space),
+        false => space,
+    };
     Ok(TuneOutcome {
+        space,
+        leaderboard,
+        train0: prepared[0].clone(),
         backend: backend_name,
         backend_reason: reason,
         best,

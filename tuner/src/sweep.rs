@@ -315,6 +315,14 @@ pub fn run_sweep_checked(
 
 /// Continue a killed (or finished) sweep in `out_dir`: the spec comes from its state file,
 /// finished batches from its journal; only what is missing is evaluated.
+/// The spec a sweep directory was started with (from its state file).
+pub fn read_sweep_spec(out_dir: &Path) -> Result<SweepSpec, TunerError> {
+    let spath = out_dir.join(STATE_FILE);
+    let text = std::fs::read_to_string(&spath).map_err(|e| TunerError::io(&spath, e))?;
+    let state: StateFile = serde_json::from_str(&text).map_err(|e| TunerError::Journal { path: spath.clone(), line: e.line(), msg: e.to_string() })?;
+    Ok(state.spec)
+}
+
 pub fn resume_sweep(
     backend: &mut dyn Backend,
     reference: Option<&mut dyn Backend>,

@@ -53,6 +53,9 @@ pub struct SyncArgs {
     /// Print JSON instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Write a rerun recording of the correlation curve (Figure 4); open with `egi view`.
+    #[arg(long, value_name = "OUT.rrd")]
+    pub rerun: Option<PathBuf>,
 }
 
 fn read_imu_text(p: &PathBuf) -> Result<Vec<ImuSample>> {
@@ -103,6 +106,15 @@ pub fn sync(a: SyncArgs) -> Result<()> {
         print!("{}{note}", r.to_text());
         if let Some(p) = &a.csv {
             println!("correlation curve: {}", p.display());
+        }
+    }
+    if let Some(rrd) = &a.rerun {
+        let md = format!("# egi sync\n\nIMU delay {:.3} ± {:.3} ms (peak correlation {:.3})\n\n{note}", r.delay_ms, r.delay_std_ms, r.peak_corr);
+        let s = egi_viz::record::record_sync(rrd, &r, &md)?;
+        if a.json {
+            eprintln!("wrote rerun recording {}", s.path.display());
+        } else {
+            crate::commands::print_recording(&s);
         }
     }
     Ok(())

@@ -25,6 +25,10 @@ pub struct RunArgs {
     /// A tuned filter config (best.toml) whose parameters replace the YAML's noise block.
     #[arg(long, value_name = "BEST.toml")]
     pub config: Option<PathBuf>,
+    /// Write a rerun recording of the run (trajectory vs reference, errors with 3σ, NIS,
+    /// IMU errors); open it with `egi view OUT.rrd`.
+    #[arg(long, value_name = "OUT.rrd")]
+    pub rerun: Option<PathBuf>,
 }
 
 pub fn run(a: RunArgs) -> Result<()> {
@@ -36,8 +40,11 @@ pub fn run(a: RunArgs) -> Result<()> {
         let Some(drive) = &a.drive else {
             bail!("egi run needs a DRIVE or --kf-gins CONFIG.yaml (see `egi run --help`)");
         };
-        return run_drive(drive, a.truth.as_deref(), params, a.nav_out.as_deref());
+        return run_drive(drive, a.truth.as_deref(), params, a.nav_out.as_deref(), a.rerun.as_deref());
     };
+    if a.rerun.is_some() {
+        bail!("--rerun records DRIVE runs (`egi run CONFIG.yaml --rerun OUT.rrd` loads the YAML as a drive); --kf-gins only writes KF-GINS's files");
+    }
     let t = std::time::Instant::now();
     let s = kfgins_run::run_kf_gins(&yaml, params)?;
     println!(
@@ -60,7 +67,7 @@ pub fn run(a: RunArgs) -> Result<()> {
 }
 
 /// The streaming filter over a drive with a config; prints what `egi tune` scores.
-fn run_drive(path: &std::path::Path, truth: Option<&std::path::Path>, params: Option<egi_kernels::FilterParams>, nav_out: Option<&std::path::Path>) -> Result<()> {
+fn run_drive(path: &std::path::Path, truth: Option<&std::path::Path>, params: Option<egi_kernels::FilterParams>, nav_out: Option<&std::path::Path>, rerun: Option<&std::path::Path>) -> Result<()> {
     use egi_host::run::{run_with_trajectory, PreparedDrive, RunOptions};
     let ld = if path.as_os_str() == "default" { egi_host::load::default_drive(None)? } else { egi_host::load::load_drive(path, truth)? };
     for n in &ld.notes {
@@ -89,7 +96,26 @@ fn run_drive(path: &std::path::Path, truth: Option<&std::path::Path>, params: Op
         kfgins::write_nav(out, &navs)?;
         println!("wrote {}", out.display());
     }
+    if let Some(rrd) = rerun {
+        let every_n = replay_every_n(ld.drive.meta.imu_rate_hz);
+        let label = if params.is_some() { "tuned config" } else { "drive's base config" };
+        let r = egi_host::replay::replay(&prepared, &p, label, every_n);
+        let md = format!("# egi run\n\ndrive: {}\n\nconfig: {label}\n\n{} IMU steps, GNSS updates {}, diverged: {}\n", ld.name, m.steps, m.gnss.count, m.diverged.map_or("no".to_string(), |d| d.reason.name().to_string()));
+        let s = egi_viz::record::record_run(rrd, &ld.drive, &r, &md)?;
+        print_recording(&s);
+    }
     Ok(())
+}
+
+/// Replay decimation for recordings: about `egi_viz::REPLAY_RATE_HZ` samples per second.
+pub fn replay_every_n(imu_rate_hz: f64) -> usize {
+    let r = if imu_rate_hz.is_finite() && imu_rate_hz > 0.0 { imu_rate_hz } else { 200.0 };
+    ((r / egi_viz::REPLAY_RATE_HZ).round() as usize).max(1)
+}
+
+pub fn print_recording(s: &egi_viz::RecordingSummary) {
+    let rows: usize = s.entities.iter().map(|e| e.1).sum();
+    println!("wrote rerun recording {} ({} entities, {rows} rows); open it with `egi view {}`", s.path.display(), s.entities.len(), s.path.display());
 }
 
 #[derive(Args, Debug)]
@@ -309,6 +335,13 @@ pub struct TuneArgs {
     /// Replace an existing sweep in the output directory.
     #[arg(long)]
     pub force: bool,
+    /// Write a rerun recording: the best candidates' trajectories against the reference, the
+    /// best one's errors with 3σ bands, NIS, IMU errors, and the tuning landscape.
+    #[arg(long, value_name = "OUT.rrd")]
+    pub rerun: Option<PathBuf>,
+    /// How many of the best candidates the recording replays.
+    #[arg(long, default_value_t = 3)]
+    pub rerun_top_k: usize,
 }
 
 pub fn tune(a: TuneArgs) -> Result<()> {
@@ -358,6 +391,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
             bail!("{} already holds a sweep: continue it with --resume {}, or replace it with --force", out_dir.display(), out_dir.display());
         }
     }
+    let drive0 = a.rerun.as_ref().map(|_| (train[0].drive.clone(), train[0].name.clone()));
     let cfg = TuneConfig {
         train,
         validation,
@@ -389,7 +423,46 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         println!("\nAccuracy of the tuned config (CPU reference, first drive):\n{}", b.to_table());
         println!("Spec-sheet config for comparison: 2D RMSE {:.3} m, 3D RMSE {:.3} m, heading RMSE {:.4}°", s.position_2d_m.rmse, s.position_3d_m.rmse, s.heading_deg.rmse);
     }
+    if let (Some(rrd), Some((drive, name))) = (&a.rerun, &drive0) {
+        let replays = o.replay_best(a.rerun_top_k.max(1), replay_every_n(drive.meta.imu_rate_hz));
+        let mut md = format!("# egi tune\n\ndrive: {name}\n\nobjective: {objective_text}, backend: {}\n\n", o.backend);
+        if let Some(tau) = o.report.tau_ms {
+            md.push_str(&format!("recovered IMU delay τ = {tau:.2} ms{}\n\n", o.true_delay_ms.map_or(String::new(), |t| format!(" (true {t:.2} ms)"))));
+        }
+        md.push_str("| track | score |\n|---|---|\n");
+        for r in &replays {
+            md.push_str(&format!("| {} | 2D RMSE {:.3} m |\n", r.label, r.metrics.pos_2d_m.rmse()));
+        }
+        let s = egi_viz::record::record_tune(rrd, drive, &o, &replays, &md)?;
+        print_recording(&s);
+    }
     println!("outputs in {} ({:.1} s)", out_dir.display(), t.elapsed().as_secs_f64());
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+pub struct ViewArgs {
+    /// A recording written with --rerun.
+    pub rrd: PathBuf,
+    /// Decode the recording with rerun's reader and list its entities instead of opening it.
+    #[arg(long)]
+    pub list: bool,
+    /// Arguments passed on to the viewer (e.g. -- --headless --screenshot-to shot.png).
+    #[arg(last = true)]
+    pub viewer_args: Vec<String>,
+}
+
+pub fn view(a: ViewArgs) -> Result<()> {
+    if a.list {
+        let c = egi_viz::read::read_rrd(&a.rrd)?;
+        println!("{}: {} recording messages, {} blueprint messages", a.rrd.display(), c.recording_messages, c.blueprint_messages);
+        for (path, e) in &c.entities {
+            let inst: Vec<String> = e.instances.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            println!("{path:<45} rows {:>6} (static {:>3})  {}", e.rows, e.static_rows, inst.join(" "));
+        }
+        return Ok(());
+    }
+    egi_viz::view::open_viewer(&a.rrd, &a.viewer_args)?;
     Ok(())
 }
 

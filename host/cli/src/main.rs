@@ -43,6 +43,8 @@ enum Command {
     Accuracy(calib_commands::AccuracyArgs),
     /// Accelerometer (six-position) or gyro (rate table) bias and scale-factor calibration.
     Calibrate(calib_commands::CalibrateArgs),
+    /// Open a rerun recording (`--rerun OUT.rrd` of run, tune, sync) in the rerun viewer.
+    View(commands::ViewArgs),
 }
 
 fn main() {
@@ -80,6 +82,7 @@ fn main() {
         Command::Allan(a) => calib_commands::allan(a),
         Command::Accuracy(a) => calib_commands::accuracy(a),
         Command::Calibrate(a) => calib_commands::calibrate(a),
+        Command::View(a) => commands::view(a),
     };
     if let Err(e) = r {
         eprintln!("error: {e:#}");

@@ -1,0 +1,184 @@
+//! Replays for looking at: one instance re-run on the CPU reference with everything a viewer
+//! draws — the navigation state, the filter's own standard deviations, the estimated IMU errors,
+//! the errors against truth, and every update's NIS — decimated to a stated rate.
+//!
+//! This module knows nothing of rerun; `egi-viz` turns a [`Replay`] into a recording.
+
+use egi_kernels::earth::ned_offset_m;
+use egi_kernels::rot::wrap_pi;
+use egi_kernels::state::{ATT, POS, VEL};
+use egi_kernels::{FilterParams, NavState};
+
+use crate::run::{run_instance, PreparedDrive, RunOptions};
+use crate::truth::TruthCursor;
+use egi_kernels::metrics::CandidateMetrics;
+
+/// The update types whose NIS is recorded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum UpdateKind {
+    Gnss,
+    Zupt,
+    Nhc,
+    Zihr,
+}
+
+impl UpdateKind {
+    pub const ALL: [UpdateKind; 4] = [UpdateKind::Gnss, UpdateKind::Zupt, UpdateKind::Nhc, UpdateKind::Zihr];
+    pub fn name(self) -> &'static str {
+        match self {
+            UpdateKind::Gnss => "gnss",
+            UpdateKind::Zupt => "zupt",
+            UpdateKind::Nhc => "nhc",
+            UpdateKind::Zihr => "zihr",
+        }
+    }
+    /// Measurement dimension (the NIS's degrees of freedom).
+    pub fn dim(self) -> u32 {
+        match self {
+            UpdateKind::Gnss | UpdateKind::Zupt => 3,
+            UpdateKind::Nhc => 2,
+            UpdateKind::Zihr => 1,
+        }
+    }
+}
+
+/// One NIS value of one accepted update.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NisEvent {
+    pub t_s: f64,
+    pub kind: UpdateKind,
+    pub nis: f64,
+}
+
+/// Estimation errors (estimate − truth).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NavErrors {
+    pub pos_ned_m: [f64; 3],
+    pub vel_ned_m_s: [f64; 3],
+    /// Roll, pitch, yaw errors, rad (wrapped).
+    pub rpy_rad: [f64; 3],
+}
+
+/// One decimated sample of a replay.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReplaySample {
+    pub nav: NavState,
+    /// The filter's 1σ of the position error, north/east/down, m.
+    pub pos_std_ned_m: [f64; 3],
+    pub vel_std_ned_m_s: [f64; 3],
+    /// 1σ of roll, pitch, yaw, rad: φ's north/east covariance rotated into the heading
+    /// frame for roll/pitch, φ_D for yaw (first order, exact for a level vehicle).
+    pub rpy_std_rad: [f64; 3],
+    pub gyro_bias_rad_s: [f64; 3],
+    pub accel_bias_m_s2: [f64; 3],
+    pub gyro_scale: [f64; 3],
+    pub accel_scale: [f64; 3],
+    /// Errors against the drive's truth at this time, when it has truth there.
+    pub errors: Option<NavErrors>,
+}
+
+/// A replayed instance.
+#[derive(Clone, Debug)]
+pub struct Replay {
+    pub label: String,
+    pub params: FilterParams,
+    pub metrics: CandidateMetrics,
+    pub samples: Vec<ReplaySample>,
+    pub nis: Vec<NisEvent>,
+    /// Samples are kept every `every_n` used IMU steps.
+    pub every_n: usize,
+}
+
+/// Re-run `params` over `drive` on the CPU reference, keeping a sample every `every_n` used
+/// IMU steps and every update's NIS (updates are ≤ a few per second, so they are all kept).
+pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n: usize) -> Replay {
+    let every_n = every_n.max(1);
+    let mut samples = Vec::with_capacity(drive.steps() / every_n + 1);
+    let mut nis = Vec::new();
+    let mut truth = TruthCursor::new(&drive.truth, 1.0);
+    let mut k = 0usize;
+    let mut last = [(0u64, 0.0f64); 4];
+    let metrics = run_instance(drive, params, &RunOptions::default(), &mut |f| {
+        let t_s = f.time_s();
+        let st = &f.stats;
+        for (i, (kind, s)) in [(UpdateKind::Gnss, &st.gnss), (UpdateKind::Zupt, &st.zupt), (UpdateKind::Nhc, &st.nhc), (UpdateKind::Zihr, &st.zihr)]
+            .into_iter()
+            .enumerate()
+        {
+            if s.count > last[i].0 {
+                // one accepted update per type and step at most; several are averaged
+                let n = (s.count - last[i].0) as f64;
+                nis.push(NisEvent { t_s, kind, nis: (s.nis_sum - last[i].1) / n });
+                last[i] = (s.count, s.nis_sum);
+            }
+        }
+        k += 1;
+        if k % every_n != 0 {
+            return;
+        }
+        let nav = f.nav_state();
+        let p = f.covariance();
+        let sd = |i: usize| p[(i, i)].max(0.0).sqrt();
+        let (s, c) = nav.rpy_rad[2].sin_cos();
+        let (pnn, pee, pne) = (p[(ATT, ATT)], p[(ATT + 1, ATT + 1)], p[(ATT, ATT + 1)]);
+        let roll_var = c * c * pnn + s * s * pee + 2.0 * c * s * pne;
+        let pitch_var = s * s * pnn + c * c * pee - 2.0 * c * s * pne;
+        let e = f.imu_errors();
+        let errors = truth.at(t_s).map(|tr| {
+            let d = ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, nav.lat_rad, nav.lon_rad, nav.h_m);
+            NavErrors {
+                pos_ned_m: [d.x, d.y, d.z],
+                vel_ned_m_s: std::array::from_fn(|i| nav.vel_ned_m_s[i] - tr.vel_ned_m_s[i]),
+                rpy_rad: std::array::from_fn(|i| wrap_pi(nav.rpy_rad[i] - tr.rpy_rad[i])),
+            }
+        });
+        samples.push(ReplaySample {
+            nav,
+            pos_std_ned_m: [sd(POS), sd(POS + 1), sd(POS + 2)],
+            vel_std_ned_m_s: [sd(VEL), sd(VEL + 1), sd(VEL + 2)],
+            rpy_std_rad: [roll_var.max(0.0).sqrt(), pitch_var.max(0.0).sqrt(), sd(ATT + 2)],
+            gyro_bias_rad_s: e.gyro_bias_rad_s.into(),
+            accel_bias_m_s2: e.accel_bias_m_s2.into(),
+            gyro_scale: e.gyro_scale.into(),
+            accel_scale: e.accel_scale.into(),
+            errors,
+        });
+    });
+    Replay { label: label.to_string(), params: *params, metrics, samples, nis, every_n }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::load::default_drive;
+
+    #[test]
+    fn replay_records_samples_nis_and_errors_within_their_sigma() {
+        let d = default_drive(None).unwrap();
+        let p = PreparedDrive::new(&d.drive, &d.base, &d.init).unwrap();
+        let r = replay(&p, &d.base, "base", 20);
+        assert!(r.metrics.diverged.is_none());
+        let n_expected = p.steps() / 20;
+        assert!(r.samples.len() + 2 >= n_expected && r.samples.len() <= n_expected + 1, "{} samples for {} steps", r.samples.len(), p.steps());
+        let gnss = r.nis.iter().filter(|e| e.kind == UpdateKind::Gnss).count() as u64;
+        assert_eq!(gnss, r.metrics.gnss.count, "one NIS event per accepted GNSS update");
+        let mean: f64 = r.nis.iter().filter(|e| e.kind == UpdateKind::Gnss).map(|e| e.nis).sum::<f64>() / gnss as f64;
+        assert!((mean - r.metrics.gnss.mean_nis()).abs() < 1e-9 * mean.abs().max(1.0), "{mean} vs {}", r.metrics.gnss.mean_nis());
+        // the horizontal errors sit inside 4σ most of the time (not all of it: in the urban
+        // block the multipath exceeds the receiver's σ and the spec-sheet config is
+        // over-confident there; a σ in the wrong unit, e.g. a variance, would put almost
+        // nothing inside)
+        let with = r.samples.iter().filter(|s| s.errors.is_some()).count();
+        assert!(with > r.samples.len() * 9 / 10);
+        let inside = r
+            .samples
+            .iter()
+            .filter_map(|s| s.errors.map(|e| (e, s)))
+            .filter(|(e, s)| e.pos_ned_m[0].abs() <= 4.0 * s.pos_std_ned_m[0] && e.pos_ned_m[1].abs() <= 4.0 * s.pos_std_ned_m[1])
+            .count();
+        assert!(inside as f64 > 0.7 * with as f64, "{inside} of {with} inside 4σ");
+        let yaw_inside = r.samples.iter().filter_map(|s| s.errors.map(|e| e.rpy_rad[2].abs() <= 4.0 * s.rpy_std_rad[2])).filter(|b| *b).count();
+        assert!(yaw_inside as f64 > 0.7 * with as f64, "heading: {yaw_inside} of {with} inside 4σ");
+        assert!(r.samples.iter().all(|s| s.rpy_std_rad.iter().all(|v| v.is_finite() && *v > 0.0)));
+    }
+}

@@ -1,0 +1,49 @@
+//! One function per command: what `egi run`, `egi tune` and `egi sync` put in their recording.
+
+use std::path::Path;
+
+use egi_datasets::Drive;
+use egi_host::calib::sync::SyncResult;
+use egi_host::replay::Replay;
+use egi_host::tune::TuneOutcome;
+
+use crate::view::Layout;
+use crate::{RecordingSummary, RrdWriter, VizError};
+
+/// `egi tune --rerun`: the drive, the replayed best candidates (rank 1 with errors, NIS and
+/// IMU errors; the others as tracks), the base config's track last, and the landscape.
+pub fn record_tune(path: &Path, drive: &Drive, outcome: &TuneOutcome, replays: &[Replay], summary_md: &str) -> Result<RecordingSummary, VizError> {
+    let parameters: Vec<String> = outcome
+        .space
+        .params()
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.is_free())
+        .map(|(j, p)| outcome.leaderboard.parameters.get(j).cloned().unwrap_or_else(|| p.id.name().to_string()))
+        .collect();
+    let mut w = RrdWriter::create(path, Layout::Tune { parameters })?;
+    w.log_drive(drive)?;
+    for (i, r) in replays.iter().enumerate() {
+        w.log_replay(i + 1, r)?;
+    }
+    w.log_landscape(&outcome.leaderboard, &outcome.space, outcome.report.tau_ms, outcome.true_delay_ms)?;
+    w.log_summary(summary_md)?;
+    w.finish()
+}
+
+/// `egi run --rerun`: the drive and the one run.
+pub fn record_run(path: &Path, drive: &Drive, replay: &Replay, summary_md: &str) -> Result<RecordingSummary, VizError> {
+    let mut w = RrdWriter::create(path, Layout::Run)?;
+    w.log_drive(drive)?;
+    w.log_replay(1, replay)?;
+    w.log_summary(summary_md)?;
+    w.finish()
+}
+
+/// `egi sync --rerun`: the correlation curve and its peak.
+pub fn record_sync(path: &Path, sync: &SyncResult, summary_md: &str) -> Result<RecordingSummary, VizError> {
+    let mut w = RrdWriter::create(path, Layout::Sync)?;
+    w.log_sync(sync)?;
+    w.log_summary(summary_md)?;
+    w.finish()
+}
