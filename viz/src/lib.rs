@@ -64,6 +64,15 @@ fn candidate_color(rank: usize) -> Color {
     Color::from_rgb(r, g, b)
 }
 
+/// Per-axis colours (north/x red, east/y green, down/z blue): the line and its pale σ band.
+fn axis_colors(k: usize) -> (Color, Color) {
+    match k {
+        0 => (Color::from_rgb(240, 90, 60), Color::from_rgb(150, 95, 85)),
+        1 => (Color::from_rgb(80, 210, 110), Color::from_rgb(90, 140, 100)),
+        _ => (Color::from_rgb(80, 150, 250), Color::from_rgb(90, 115, 160)),
+    }
+}
+
 /// Indices that keep at most `max` of `n` items, evenly spread, first and last included.
 pub fn stride_indices(n: usize, max: usize) -> Vec<usize> {
     if n <= max {
@@ -300,14 +309,14 @@ impl RrdWriter {
                     let s3: Vec<f64> = with.iter().map(|&i| 3.0 * pick(&r.samples[i]).1[k] * scale).collect();
                     let neg: Vec<f64> = s3.iter().map(|v| -v).collect();
                     let base = error_series(q, axes[k], "error");
-                    self.style_line(&base, &format!("{} error ({unit})", axes[k]), candidate_color(1), 1.5)?;
+                    let (strong, pale) = axis_colors(k);
+                    self.style_line(&base, &format!("{} error ({unit})", axes[k]), strong, 1.5)?;
                     self.series(&base, &te, &e)?;
-                    let grey = Color::from_rgb(150, 150, 150);
                     let p = error_series(q, axes[k], "plus_3sigma");
-                    self.style_line(&p, "+3σ", grey, 1.0)?;
+                    self.style_line(&p, &format!("{} +3σ", axes[k]), pale, 1.0)?;
                     self.series(&p, &te, &s3)?;
                     let m = error_series(q, axes[k], "minus_3sigma");
-                    self.style_line(&m, "−3σ", grey, 1.0)?;
+                    self.style_line(&m, &format!("{} −3σ", axes[k]), pale, 1.0)?;
                     self.series(&m, &te, &neg)?;
                 }
             }
@@ -341,7 +350,7 @@ impl RrdWriter {
             for k in 0..3 {
                 let v: Vec<f64> = r.samples.iter().map(|s| pick(s)[k] * scale).collect();
                 let ent = imu_series(g, BODY_AXES[k], "estimate");
-                self.style_line(&ent, &format!("{g} {} ({unit})", BODY_AXES[k]), candidate_color(1), 1.5)?;
+                self.style_line(&ent, &format!("{g} {} ({unit})", BODY_AXES[k]), axis_colors(k).0, 1.5)?;
                 self.series(&ent, &t, &v)?;
             }
         }
