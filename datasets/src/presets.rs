@@ -359,7 +359,7 @@ pub struct GnssEnvModel {
 }
 
 /// Names of the GNSS environments.
-pub const GNSS_ENVS: [&str; 3] = ["open-sky", "urban", "tunnel"];
+pub const GNSS_ENVS: [&str; 4] = ["open-sky", "open-sky-noisy", "urban", "tunnel"];
 
 /// NovAtel OEM7720 models per environment. "tunnel" has no fixes at all (and no PPS).
 pub fn gnss_env_model(env: &str) -> Option<GnssEnvModel> {
@@ -375,6 +375,28 @@ pub fn gnss_env_model(env: &str) -> Option<GnssEnvModel> {
             reported_std_v_m: [0.020, 0.20, 2.5],
             reported_std_spread: 0.15,
             white_scale: 1.0,
+            multipath_std_h_m: [0.0, 0.0, 0.0],
+            multipath_std_v_m: [0.0, 0.0, 0.0],
+            multipath_tau_s: 30.0,
+            p_wrong_fix: 0.0,
+            wrong_fix_std_m: 0.0,
+            wrong_fix_mean_duration_s: 1.0,
+            p_outlier: 0.0,
+            outlier_std_m: 0.0,
+            p_missing: 0.0,
+        },
+        // Open sky with a receiver whose reported σ is too optimistic: RTK fixed, white errors
+        // 3× the reported σ, no multipath (the "GNSS noise above the reported σ" that a tuned
+        // GNSS scale can absorb, unlike multipath).
+        "open-sky-noisy" => GnssEnvModel {
+            p_fixed_to_float: 0.0,
+            p_float_to_fixed: 0.2,
+            p_float_to_single: 0.0,
+            p_single_to_float: 0.5,
+            reported_std_h_m: [0.010, 0.10, 1.2],
+            reported_std_v_m: [0.020, 0.20, 2.5],
+            reported_std_spread: 0.15,
+            white_scale: 3.0,
             multipath_std_h_m: [0.0, 0.0, 0.0],
             multipath_std_v_m: [0.0, 0.0, 0.0],
             multipath_tau_s: 30.0,

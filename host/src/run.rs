@@ -130,7 +130,7 @@ fn in_motion_init(drive: &Drive, base: &FilterParams, min_speed: f64) -> Result<
 /// Options of a run that are not filter parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunOptions {
-    /// Compare with truth every n-th IMU step (200 = 1 Hz at 200 Hz).
+    /// Compare with truth every n-th used IMU step (20 = 10 Hz at 200 Hz).
     pub eval_every_n: usize,
     pub outage: Option<OutagePlan>,
     /// Flag an instance as diverged when its 3D position error exceeds this (m).
@@ -141,7 +141,11 @@ pub struct RunOptions {
 
 impl Default for RunOptions {
     fn default() -> Self {
-        RunOptions { eval_every_n: 200, outage: None, error_bound_m: 1000.0, max_steps: None }
+        // 10 Hz at 200 Hz: errors sampled across the whole GNSS cycle. Sampling at 1 Hz in step
+        // with the GNSS epochs scores only the instants right after (or before) each update,
+        // which a tuner can game with the R scale and τ (seen on kf-gins-track-hard: −19 %
+        // at 1 Hz, 0 % at 10 Hz).
+        RunOptions { eval_every_n: 20, outage: None, error_bound_m: 1000.0, max_steps: None }
     }
 }
 
