@@ -31,6 +31,10 @@ impl WgslField for f64 {
     const SCALAR: &'static str = "f64";
     const COUNT: usize = 1;
 }
+impl WgslField for f32 {
+    const SCALAR: &'static str = "f32";
+    const COUNT: usize = 1;
+}
 impl WgslField for u32 {
     const SCALAR: &'static str = "u32";
     const COUNT: usize = 1;
@@ -408,6 +412,523 @@ impl ToGpu for FilterParams {
     }
 }
 
+// ------------------------------------------------------------------------------------------
+// The f32 variant (adapters without SHADER_F64). Whole values that need more than 24 bits
+// are double-floats ("df64": an unevaluated sum hi + lo of two f32, |lo| ≤ ½ ulp(hi), about
+// 48 significant bits): times (relative to the drive's epoch `t0`), geodetic positions,
+// velocity, the attitude quaternion, the IMU increments, the static detector's window sums
+// and the metric accumulators. The covariance and everything derived from it (gains,
+// innovations, NIS) are plain f32, with the bias and scale-factor error states scaled by
+// the power-of-two constants of [`f32_scale`].
+
+/// A df64 pair (hi, lo) with hi = round-to-f32(x) and lo = round-to-f32(x − hi).
+pub fn split_df(x: f64) -> [f32; 2] {
+    let hi = x as f32;
+    let lo = if hi.is_finite() { (x - hi as f64) as f32 } else { 0.0 };
+    [hi, lo]
+}
+
+/// The f64 value of a df64 pair.
+pub fn join_df(v: [f32; 2]) -> f64 {
+    v[0] as f64 + v[1] as f64
+}
+
+fn split3(v: [f64; 3]) -> ([f32; 3], [f32; 3]) {
+    let s = v.map(split_df);
+    (s.map(|x| x[0]), s.map(|x| x[1]))
+}
+
+fn f32s<const N: usize>(v: [f64; N]) -> [f32; N] {
+    v.map(|x| x as f32)
+}
+
+/// Scaling of the error states in the f32 covariance: state i is stored as δx_i / s_i. Powers
+/// of two, so scaling itself is exact; it moves the bias and scale-factor variances (1e-14
+/// rad²/s², 1e-8) up to O(1e-2 … 1e4), away from the bottom of f32's range where products
+/// like P_bg·Φ² (1e-19) and Q terms (1e-20) would lose precision to denormals or flush.
+pub mod f32_scale {
+    /// Gyro bias unit: 2⁻²⁰ rad/s ≈ 9.5e-7 rad/s ≈ 0.197 °/h.
+    pub const BG: f64 = 1.0 / 1048576.0;
+    /// Accelerometer bias unit: 2⁻¹⁰ m/s² ≈ 1e-3 m/s² ≈ 100 µg.
+    pub const BA: f64 = 1.0 / 1024.0;
+    /// Gyro scale-factor unit: 2⁻²⁰ ≈ 0.95 ppm.
+    pub const SG: f64 = 1.0 / 1048576.0;
+    /// Accelerometer scale-factor unit: 2⁻²⁰ ≈ 0.95 ppm.
+    pub const SA: f64 = 1.0 / 1048576.0;
+    /// Scale of state `i` (position m, velocity m/s, attitude rad: 1).
+    pub const fn of_state(i: usize) -> f64 {
+        use crate::state as s;
+        if i >= s::SA && i < s::SA + 3 {
+            SA
+        } else if i >= s::SG && i < s::SG + 3 {
+            SG
+        } else if i >= s::BA && i < s::BA + 3 {
+            BA
+        } else if i >= s::BG && i < s::BG + 3 {
+            BG
+        } else {
+            1.0
+        }
+    }
+}
+
+/// Packed upper triangle of the scaled f32 covariance (same order as [`PackedCov`]).
+pub type PackedCovF32 = [[f32; 21]; 11];
+
+/// The f32 covariance of an f64 one: P_ij / (s_i s_j), rounded.
+pub fn cov_to_f32(p: &PackedCov) -> PackedCovF32 {
+    let mut out = [[0.0f32; 21]; 11];
+    for i in 0..N_STATES {
+        for j in i..N_STATES {
+            let k = packed_index(i, j);
+            out[k / 21][k % 21] = (p[k / 21][k % 21] / (f32_scale::of_state(i) * f32_scale::of_state(j))) as f32;
+        }
+    }
+    out
+}
+
+/// The f64 (unscaled) covariance of an f32 one.
+pub fn cov_from_f32(p: &PackedCovF32) -> PackedCov {
+    let mut out = [[0.0f64; 21]; 11];
+    for i in 0..N_STATES {
+        for j in i..N_STATES {
+            let k = packed_index(i, j);
+            out[k / 21][k % 21] = p[k / 21][k % 21] as f64 * f32_scale::of_state(i) * f32_scale::of_state(j);
+        }
+    }
+    out
+}
+
+/// Times below this (relative to t0) are "never" (the CPU's −∞; f64's −1e300 sentinel).
+pub const F32_NEVER_S: f64 = -1.0e30;
+
+fn rel_time(t: f64, t0: f64) -> [f32; 2] {
+    if t <= -1.0e299 {
+        split_df(F32_NEVER_S)
+    } else {
+        split_df(t - t0)
+    }
+}
+
+fn abs_time(t: [f32; 2], t0: f64) -> f64 {
+    let r = join_df(t);
+    if r <= F32_NEVER_S * 0.5 {
+        -1e300
+    } else {
+        r + t0
+    }
+}
+
+gpu_struct! {
+    /// `GpuImu` for the f32 kernel, 56 bytes: time and increments as df64.
+    pub struct GpuImuF32 {
+        /// Stamped end time − t0, s (df64).
+        pub t_s: [f32; 2],
+        pub dtheta_rad_hi: [f32; 3],
+        pub dtheta_rad_lo: [f32; 3],
+        pub dvel_m_s_hi: [f32; 3],
+        pub dvel_m_s_lo: [f32; 3],
+    }
+}
+
+gpu_struct! {
+    /// `GpuGnss` for the f32 kernel, 56 bytes.
+    pub struct GpuGnssF32 {
+        pub t_s: [f32; 2],
+        pub lat_rad: [f32; 2],
+        pub lon_rad: [f32; 2],
+        pub h_m: [f32; 2],
+        pub std_ned_m: [f32; 3],
+        pub speed_m_s: f32,
+        pub solution: u32,
+        pub flags: u32,
+    }
+}
+
+gpu_struct! {
+    /// `GpuTruth` for the f32 kernel, 68 bytes.
+    pub struct GpuTruthF32 {
+        pub t_s: [f32; 2],
+        pub lat_rad: [f32; 2],
+        pub lon_rad: [f32; 2],
+        pub h_m: [f32; 2],
+        pub vel_ned_m_s: [f32; 3],
+        pub rpy_rad_hi: [f32; 3],
+        pub rpy_rad_lo: [f32; 3],
+    }
+}
+
+gpu_struct! {
+    /// `GpuNav` for the f32 kernel, 124 bytes: position, velocity and attitude as df64; the
+    /// mechanization's memory (only used for second-order terms) in f32.
+    pub struct GpuNavF32 {
+        pub lat_rad: [f32; 2],
+        pub lon_rad: [f32; 2],
+        pub h_m: [f32; 2],
+        pub vel_ned_m_s_hi: [f32; 3],
+        pub vel_ned_m_s_lo: [f32; 3],
+        /// ned_from_body (w, x, y, z), hi and lo parts.
+        pub q_ned_from_body_hi: [f32; 4],
+        pub q_ned_from_body_lo: [f32; 4],
+        pub prev_dtheta_rad: [f32; 3],
+        pub prev_dvel_m_s: [f32; 3],
+        pub prev_dt_s: f32,
+        pub has_prev: f32,
+        pub prev_dvel_ned_m_s: [f32; 3],
+    }
+}
+
+gpu_struct! {
+    /// `GpuParams` for the f32 kernel, 232 bytes. The bias and scale-factor σ are in the
+    /// units of [`f32_scale`]; the intervals that are compared with time differences, and τ,
+    /// are df64.
+    pub struct GpuParamsF32 {
+        pub arw_rad_sqrt_s: [f32; 3],
+        pub vrw_m_s_sqrt_s: [f32; 3],
+        /// σ / f32_scale::BG.
+        pub gyro_bias_std_scaled: [f32; 3],
+        /// σ / f32_scale::BA.
+        pub accel_bias_std_scaled: [f32; 3],
+        /// σ / f32_scale::SG.
+        pub gyro_scale_std_scaled: [f32; 3],
+        /// σ / f32_scale::SA.
+        pub accel_scale_std_scaled: [f32; 3],
+        pub corr_time_s: [f32; 4],
+        pub gnss_std_scale: [f32; 4],
+        pub gnss_std_floor_m: f32,
+        pub gnss_gate_chi2: f32,
+        pub nhc_std_m_s: f32,
+        pub nhc_interval_s: [f32; 2],
+        pub nhc_min_speed_m_s: f32,
+        pub zupt_std_m_s: f32,
+        pub zihr_std_rad: f32,
+        pub static_update_interval_s: [f32; 2],
+        pub static_window_s: [f32; 2],
+        /// 0.9 × static_window_s, rounded in f64 as the CPU filter does.
+        pub static_window_min_s: [f32; 2],
+        pub static_accel_std_max_m_s2: f32,
+        pub static_gyro_mean_max_rad_s: f32,
+        pub static_gnss_speed_max_m_s: f32,
+        pub lever_arm_body_m: [f32; 3],
+        pub vehicle_from_body: [f32; 9],
+        pub imu_time_offset_s: [f32; 2],
+        pub flags: u32,
+    }
+}
+
+gpu_struct! {
+    /// `GpuFilterState` for the f32 kernel, 616 bytes. Times relative to t0 and sums as df64;
+    /// `stats` and `errs` hold df64 pairs in the order of `GpuFilterState`'s arrays.
+    pub struct GpuFilterStateF32 {
+        pub imu_err: [f32; 12],
+        pub t_s: [f32; 2],
+        pub prev_t_end_s: [f32; 2],
+        pub has_prev_t_end: f32,
+        pub is_static: f32,
+        pub static_since_s: [f32; 2],
+        pub last_static_update_s: [f32; 2],
+        pub zihr_heading_rad: f32,
+        pub last_nhc_s: [f32; 2],
+        pub win_sum_dt: [f32; 2],
+        pub win_sum_f: [f32; 2],
+        pub win_sum_f2: [f32; 2],
+        pub win_sum_w: [f32; 2],
+        pub prev_ant_valid: f32,
+        pub prev_ant_t_s: [f32; 2],
+        pub prev_ant_lat_rad: [f32; 2],
+        pub prev_ant_lon_rad: [f32; 2],
+        pub prev_ant_h_m: [f32; 2],
+        pub div_t_s: [f32; 2],
+        pub mean_dt_s: f32,
+        pub stats: [f32; 32],
+        pub errs: [f32; 64],
+        pub gnss_next: u32,
+        pub pend_lo: u32,
+        pub last_fix: u32,
+        pub win_head: u32,
+        pub win_len: u32,
+        pub rejected_run: u32,
+        pub step: u32,
+        pub used: u32,
+        pub outage_target: u32,
+        pub truth_i: u32,
+        pub done: u32,
+        pub div_reason: u32,
+        pub div_step: u32,
+    }
+}
+
+gpu_struct! {
+    /// `GpuFilterDispatch` for the f32 kernel (uniform), 48 bytes.
+    pub struct GpuFilterDispatchF32 {
+        pub error_bound_m: f32,
+        pub truth_max_gap_s: f32,
+        pub first_sample: u32,
+        pub n_samples: u32,
+        pub first_instance: u32,
+        pub n_instances: u32,
+        pub n_gnss: u32,
+        pub n_truth: u32,
+        pub win_cap: u32,
+        pub eval_every_n: u32,
+        pub _pad0: u32,
+        pub _pad1: u32,
+    }
+}
+
+/// Conversion of an f64 GPU mirror to its f32-kernel mirror — the one place where each is
+/// done. `t0` is the drive's epoch (times become t − t0).
+pub trait ToF32 {
+    type F32: Pod;
+    fn to_f32(&self, t0: f64) -> Self::F32;
+}
+
+impl ToF32 for GpuImu {
+    type F32 = GpuImuF32;
+    fn to_f32(&self, t0: f64) -> GpuImuF32 {
+        let (th, tl) = split3(self.dtheta_rad);
+        let (vh, vl) = split3(self.dvel_m_s);
+        GpuImuF32 { t_s: rel_time(self.t_s, t0), dtheta_rad_hi: th, dtheta_rad_lo: tl, dvel_m_s_hi: vh, dvel_m_s_lo: vl }
+    }
+}
+
+impl ToF32 for GpuGnss {
+    type F32 = GpuGnssF32;
+    fn to_f32(&self, t0: f64) -> GpuGnssF32 {
+        GpuGnssF32 {
+            t_s: rel_time(self.t_s, t0),
+            lat_rad: split_df(self.lat_rad),
+            lon_rad: split_df(self.lon_rad),
+            h_m: split_df(self.h_m),
+            std_ned_m: f32s(self.std_ned_m),
+            speed_m_s: self.speed_m_s as f32,
+            solution: self.solution,
+            flags: self.flags,
+        }
+    }
+}
+
+impl ToF32 for GpuTruth {
+    type F32 = GpuTruthF32;
+    fn to_f32(&self, t0: f64) -> GpuTruthF32 {
+        let (rh, rl) = split3(self.rpy_rad);
+        GpuTruthF32 {
+            t_s: rel_time(self.t_s, t0),
+            lat_rad: split_df(self.lat_rad),
+            lon_rad: split_df(self.lon_rad),
+            h_m: split_df(self.h_m),
+            vel_ned_m_s: f32s(self.vel_ned_m_s),
+            rpy_rad_hi: rh,
+            rpy_rad_lo: rl,
+        }
+    }
+}
+
+impl ToF32 for GpuNav {
+    type F32 = GpuNavF32;
+    fn to_f32(&self, _t0: f64) -> GpuNavF32 {
+        let (vh, vl) = split3(self.vel_ned_m_s);
+        let q = self.q_ned_from_body.map(split_df);
+        GpuNavF32 {
+            lat_rad: split_df(self.lat_rad),
+            lon_rad: split_df(self.lon_rad),
+            h_m: split_df(self.h_m),
+            vel_ned_m_s_hi: vh,
+            vel_ned_m_s_lo: vl,
+            q_ned_from_body_hi: q.map(|x| x[0]),
+            q_ned_from_body_lo: q.map(|x| x[1]),
+            prev_dtheta_rad: f32s(self.prev_dtheta_rad),
+            prev_dvel_m_s: f32s(self.prev_dvel_m_s),
+            prev_dt_s: self.prev_dt_s as f32,
+            has_prev: self.has_prev as f32,
+            prev_dvel_ned_m_s: f32s(self.prev_dvel_ned_m_s),
+        }
+    }
+}
+
+impl GpuNavF32 {
+    /// Back to the f64 mirror (for metrics and read-back).
+    pub fn to_f64(&self) -> GpuNav {
+        let j3 = |h: [f32; 3], l: [f32; 3]| [0, 1, 2].map(|i| h[i] as f64 + l[i] as f64);
+        let q = [0, 1, 2, 3].map(|i| self.q_ned_from_body_hi[i] as f64 + self.q_ned_from_body_lo[i] as f64);
+        GpuNav {
+            lat_rad: join_df(self.lat_rad),
+            lon_rad: join_df(self.lon_rad),
+            h_m: join_df(self.h_m),
+            vel_ned_m_s: j3(self.vel_ned_m_s_hi, self.vel_ned_m_s_lo),
+            q_ned_from_body: q,
+            prev_dtheta_rad: self.prev_dtheta_rad.map(|x| x as f64),
+            prev_dvel_m_s: self.prev_dvel_m_s.map(|x| x as f64),
+            prev_dt_s: self.prev_dt_s as f64,
+            has_prev: self.has_prev as f64,
+            prev_dvel_ned_m_s: self.prev_dvel_ned_m_s.map(|x| x as f64),
+        }
+    }
+}
+
+impl ToF32 for GpuParams {
+    type F32 = GpuParamsF32;
+    fn to_f32(&self, _t0: f64) -> GpuParamsF32 {
+        let sc = |v: [f64; 3], s: f64| v.map(|x| (x / s) as f32);
+        GpuParamsF32 {
+            arw_rad_sqrt_s: f32s(self.arw_rad_sqrt_s),
+            vrw_m_s_sqrt_s: f32s(self.vrw_m_s_sqrt_s),
+            gyro_bias_std_scaled: sc(self.gyro_bias_std_rad_s, f32_scale::BG),
+            accel_bias_std_scaled: sc(self.accel_bias_std_m_s2, f32_scale::BA),
+            gyro_scale_std_scaled: sc(self.gyro_scale_std, f32_scale::SG),
+            accel_scale_std_scaled: sc(self.accel_scale_std, f32_scale::SA),
+            corr_time_s: f32s(self.corr_time_s),
+            gnss_std_scale: f32s(self.gnss_std_scale),
+            gnss_std_floor_m: self.gnss_std_floor_m as f32,
+            gnss_gate_chi2: self.gnss_gate_chi2 as f32,
+            nhc_std_m_s: self.nhc_std_m_s as f32,
+            nhc_interval_s: split_df(self.nhc_interval_s),
+            nhc_min_speed_m_s: self.nhc_min_speed_m_s as f32,
+            zupt_std_m_s: self.zupt_std_m_s as f32,
+            zihr_std_rad: self.zihr_std_rad as f32,
+            static_update_interval_s: split_df(self.static_update_interval_s),
+            static_window_s: split_df(self.static_window_s),
+            static_window_min_s: split_df(0.9 * self.static_window_s),
+            static_accel_std_max_m_s2: self.static_accel_std_max_m_s2 as f32,
+            static_gyro_mean_max_rad_s: self.static_gyro_mean_max_rad_s as f32,
+            static_gnss_speed_max_m_s: self.static_gnss_speed_max_m_s as f32,
+            lever_arm_body_m: f32s(self.lever_arm_body_m),
+            vehicle_from_body: f32s(self.vehicle_from_body),
+            imu_time_offset_s: split_df(self.imu_time_offset_s),
+            flags: self.flags,
+        }
+    }
+}
+
+impl ToF32 for GpuFilterState {
+    type F32 = GpuFilterStateF32;
+    fn to_f32(&self, t0: f64) -> GpuFilterStateF32 {
+        let mut stats = [0.0f32; 32];
+        for (k, v) in self.stats.iter().enumerate() {
+            let d = split_df(*v);
+            stats[2 * k] = d[0];
+            stats[2 * k + 1] = d[1];
+        }
+        let mut errs = [0.0f32; 64];
+        for (k, v) in self.errs.iter().enumerate() {
+            let d = split_df(*v);
+            errs[2 * k] = d[0];
+            errs[2 * k + 1] = d[1];
+        }
+        let t = |x: f64| rel_time(x, t0);
+        GpuFilterStateF32 {
+            imu_err: self.imu_err.map(|x| x as f32),
+            t_s: t(self.t_s),
+            prev_t_end_s: t(self.prev_t_end_s),
+            has_prev_t_end: self.has_prev_t_end as f32,
+            is_static: self.is_static as f32,
+            static_since_s: t(self.static_since_s),
+            last_static_update_s: t(self.last_static_update_s),
+            zihr_heading_rad: self.zihr_heading_rad as f32,
+            last_nhc_s: t(self.last_nhc_s),
+            win_sum_dt: split_df(self.win_sum_dt),
+            win_sum_f: split_df(self.win_sum_f),
+            win_sum_f2: split_df(self.win_sum_f2),
+            win_sum_w: split_df(self.win_sum_w),
+            prev_ant_valid: self.prev_ant_valid as f32,
+            prev_ant_t_s: t(self.prev_ant_t_s),
+            prev_ant_lat_rad: split_df(self.prev_ant_lat_rad),
+            prev_ant_lon_rad: split_df(self.prev_ant_lon_rad),
+            prev_ant_h_m: split_df(self.prev_ant_h_m),
+            div_t_s: t(self.div_t_s),
+            mean_dt_s: self.mean_dt_s as f32,
+            stats,
+            errs,
+            gnss_next: self.gnss_next,
+            pend_lo: self.pend_lo,
+            last_fix: self.last_fix,
+            win_head: self.win_head,
+            win_len: self.win_len,
+            rejected_run: self.rejected_run,
+            step: self.step,
+            used: self.used,
+            outage_target: self.outage_target,
+            truth_i: self.truth_i,
+            done: self.done,
+            div_reason: self.div_reason,
+            div_step: self.div_step,
+        }
+    }
+}
+
+impl GpuFilterStateF32 {
+    /// Back to the f64 mirror (absolute times).
+    pub fn to_f64(&self, t0: f64) -> GpuFilterState {
+        let mut stats = [0.0f64; 16];
+        for (k, v) in stats.iter_mut().enumerate() {
+            *v = join_df([self.stats[2 * k], self.stats[2 * k + 1]]);
+        }
+        let mut errs = [0.0f64; 32];
+        for (k, v) in errs.iter_mut().enumerate() {
+            *v = join_df([self.errs[2 * k], self.errs[2 * k + 1]]);
+        }
+        let t = |x: [f32; 2]| abs_time(x, t0);
+        GpuFilterState {
+            imu_err: self.imu_err.map(|x| x as f64),
+            t_s: t(self.t_s),
+            prev_t_end_s: t(self.prev_t_end_s),
+            has_prev_t_end: self.has_prev_t_end as f64,
+            is_static: self.is_static as f64,
+            static_since_s: t(self.static_since_s),
+            last_static_update_s: t(self.last_static_update_s),
+            zihr_heading_rad: self.zihr_heading_rad as f64,
+            last_nhc_s: t(self.last_nhc_s),
+            win_sum_dt: join_df(self.win_sum_dt),
+            win_sum_f: join_df(self.win_sum_f),
+            win_sum_f2: join_df(self.win_sum_f2),
+            win_sum_w: join_df(self.win_sum_w),
+            prev_ant_valid: self.prev_ant_valid as f64,
+            prev_ant_t_s: t(self.prev_ant_t_s),
+            prev_ant_lat_rad: join_df(self.prev_ant_lat_rad),
+            prev_ant_lon_rad: join_df(self.prev_ant_lon_rad),
+            prev_ant_h_m: join_df(self.prev_ant_h_m),
+            div_t_s: t(self.div_t_s),
+            mean_dt_s: self.mean_dt_s as f64,
+            stats,
+            errs,
+            gnss_next: self.gnss_next,
+            pend_lo: self.pend_lo,
+            last_fix: self.last_fix,
+            win_head: self.win_head,
+            win_len: self.win_len,
+            rejected_run: self.rejected_run,
+            step: self.step,
+            used: self.used,
+            outage_target: self.outage_target,
+            truth_i: self.truth_i,
+            done: self.done,
+            div_reason: self.div_reason,
+            div_step: self.div_step,
+            _pad0: 0,
+        }
+    }
+}
+
+impl ToF32 for GpuFilterDispatch {
+    type F32 = GpuFilterDispatchF32;
+    fn to_f32(&self, _t0: f64) -> GpuFilterDispatchF32 {
+        GpuFilterDispatchF32 {
+            error_bound_m: self.error_bound_m.min(f32::MAX as f64) as f32,
+            truth_max_gap_s: self.truth_max_gap_s as f32,
+            first_sample: self.first_sample,
+            n_samples: self.n_samples,
+            first_instance: self.first_instance,
+            n_instances: self.n_instances,
+            n_gnss: self.n_gnss,
+            n_truth: self.n_truth,
+            win_cap: self.win_cap,
+            eval_every_n: self.eval_every_n,
+            _pad0: 0,
+            _pad1: 0,
+        }
+    }
+}
+
 /// WGSL sources and the generated prelude.
 pub mod shader {
     use super::*;
@@ -435,6 +956,13 @@ pub mod shader {
     /// (from `earth.rs`) and the math library's coefficients, as WGSL `const`s.
     pub fn prelude() -> String {
         let mut s = String::from("// generated by egi_kernels::gpu_layout::shader::prelude()\n");
+        s.push_str(&int_consts());
+        f64_consts(s)
+    }
+
+    /// The integer constants shared by both precisions: state layout, flags, codes.
+    fn int_consts() -> String {
+        let mut s = String::new();
         let mut u = |name: &str, v: usize| s.push_str(&format!("const {name}: u32 = {v}u;\n"));
         u("N_STATES", N_STATES);
         u("N_COV_UNIQUE", N_COV_UNIQUE);
@@ -466,6 +994,10 @@ pub mod shader {
         u("DIV_GATE_STORM", D::GateStorm as usize);
         u("DIV_ERROR_BOUND", D::ErrorBound as usize);
         u("GATE_STORM_LEN", crate::filter::GATE_STORM_LEN as usize);
+        s
+    }
+
+    fn f64_consts(mut s: String) -> String {
         let mut d = |name: &str, v: f64| s.push_str(&format!("const {name}: f64 = {};\n", f64_lit(v)));
         use std::f64::consts::*;
         d("MATH_PI", PI);
@@ -512,6 +1044,114 @@ pub mod shader {
         s
     }
 
+    /// An f32 literal that round-trips (Rust's shortest representation plus `f`).
+    pub fn f32_lit(x: f32) -> String {
+        assert!(x.is_finite(), "WGSL has no literal for {x}");
+        let s = format!("{x:?}");
+        let s = if s.contains('.') || s.contains('e') { s } else { format!("{s}.0") };
+        format!("{s}f")
+    }
+
+    /// The prelude of the f32 kernels: the same integer constants, f32 math constants (π/2
+    /// split in three parts of 16 significant bits for the range reduction), WGS-84 as f32
+    /// and as df64 pairs, and the error-state scales of `f32_scale`.
+    pub fn prelude_f32() -> String {
+        let mut s = String::from("// generated by egi_kernels::gpu_layout::shader::prelude_f32()\n");
+        s.push_str(&int_consts());
+        let mut d = |name: &str, v: f64| s.push_str(&format!("const {name}: f32 = {};\n", f32_lit(v as f32)));
+        use std::f64::consts::*;
+        d("MATHF_PI", PI);
+        d("MATHF_TWO_PI", 2.0 * PI);
+        d("MATHF_PI_2", FRAC_PI_2);
+        d("MATHF_PI_4", FRAC_PI_4);
+        d("MATHF_TWO_OVER_PI", FRAC_2_PI);
+        d("MATHF_TAN_PI_8", SQRT_2 - 1.0);
+        d("MATHF_SQRT_2", SQRT_2);
+        let (a, b, c) = pio2_f32_split();
+        d("MATHF_PIO2_1", a as f64);
+        d("MATHF_PIO2_2", b as f64);
+        d("MATHF_PIO2_3", c as f64);
+        let mut fact = 1.0f64;
+        for n in 1..=12u32 {
+            fact *= n as f64;
+            if n >= 3 {
+                d(&format!("MATHF_INV_FACT_{n}"), 1.0 / fact);
+            }
+        }
+        for n in (3..=15u32).step_by(2) {
+            d(&format!("MATHF_INV_ODD_{n}"), 1.0 / n as f64);
+        }
+        for k in [8, 16, 32, 64] {
+            d(&format!("MATHF_TWO_P{k}"), 2f64.powi(k));
+            d(&format!("MATHF_TWO_M{k}"), 2f64.powi(-k));
+        }
+        for k in [7, 15, 31, 63] {
+            d(&format!("MATHF_TWO_M{k}"), 2f64.powi(-k));
+        }
+        // ln 2 = HI + LO with HI of 16 significant bits (e·HI exact for |e| < 2⁸)
+        let ln2_hi = f32::from_bits((LN_2 as f32).to_bits() & !0xff);
+        d("MATHF_LN2_HI", ln2_hi as f64);
+        d("MATHF_LN2_LO", LN_2 - ln2_hi as f64);
+        d("MATHF_LN_2PI", (2.0 * PI).ln());
+        d("EARTH_A_M", crate::earth::WGS84_A_M);
+        d("EARTH_E2", crate::earth::WGS84_E2);
+        d("EARTH_WIE_RAD_S", crate::earth::WGS84_WIE_RAD_S);
+        d("F32_SCALE_BG", f32_scale::BG);
+        d("F32_SCALE_BA", f32_scale::BA);
+        d("F32_SCALE_SG", f32_scale::SG);
+        d("F32_SCALE_SA", f32_scale::SA);
+        s
+    }
+
+    /// π/2 = a + b + c (to f64 precision) with a and b of 16 significant bits.
+    pub fn pio2_f32_split() -> (f32, f32, f32) {
+        use std::f64::consts::FRAC_PI_2;
+        let a = f32::from_bits((FRAC_PI_2 as f32).to_bits() & !0xff);
+        let r = FRAC_PI_2 - a as f64;
+        let b = f32::from_bits((r as f32).to_bits() & !0xff);
+        let c = ((r - b as f64) + 6.123_233_995_736_766e-17) as f32;
+        (a, b, c)
+    }
+
+    pub const DF64_WGSL: &str = include_str!("wgsl/df64.wgsl");
+    pub const MATH_F32_WGSL: &str = include_str!("wgsl/math_f32.wgsl");
+    pub const EARTH_F32_WGSL: &str = include_str!("wgsl/earth_f32.wgsl");
+    pub const ROT_F32_WGSL: &str = include_str!("wgsl/rot_f32.wgsl");
+    pub const MECH_F32_WGSL: &str = include_str!("wgsl/mech_f32.wgsl");
+    pub const FILTER_F32_WGSL: &str = include_str!("wgsl/filter_f32.wgsl");
+    /// Test entry points of df64.wgsl and math_f32.wgsl.
+    pub const MATH_F32_TEST_WGSL: &str = include_str!("wgsl/math_f32_test.wgsl");
+
+    /// The WGSL declarations of the f32 mirror structs.
+    pub fn struct_decls_f32() -> String {
+        [
+            GpuImuF32::wgsl_struct(),
+            GpuGnssF32::wgsl_struct(),
+            GpuTruthF32::wgsl_struct(),
+            GpuNavF32::wgsl_struct(),
+            GpuParamsF32::wgsl_struct(),
+            GpuFilterStateF32::wgsl_struct(),
+            GpuFilterDispatchF32::wgsl_struct(),
+        ]
+        .join("\n")
+    }
+
+    /// Prelude, structs and the f32 library (df64, math, earth, rotations, mechanization):
+    /// no f64 anywhere, so it runs without SHADER_F64.
+    pub fn library_f32() -> String {
+        [prelude_f32(), struct_decls_f32(), DF64_WGSL.into(), MATH_F32_WGSL.into(), EARTH_F32_WGSL.into(), ROT_F32_WGSL.into(), MECH_F32_WGSL.into()].join("\n")
+    }
+
+    /// Full source of the f32 filter module.
+    pub fn filter_module_f32() -> String {
+        [library_f32(), FILTER_F32_WGSL.into()].join("\n")
+    }
+
+    /// Full source of the df64/f32 math test module.
+    pub fn math_f32_test_module() -> String {
+        [library_f32(), MATH_F32_TEST_WGSL.into()].join("\n")
+    }
+
     /// The WGSL declarations of every mirror struct.
     pub fn struct_decls() -> String {
         [
@@ -550,6 +1190,7 @@ pub mod shader {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use bytemuck::Zeroable;
 
     /// WGSL layout of a struct whose members are f64/u32 scalars or arrays of them: each
     /// member at the next multiple of its alignment (8 for f64, 4 for u32), size rounded up
@@ -561,8 +1202,10 @@ mod tests {
         for (_, _, ty) in fields {
             let (align, size) = if ty == "f64" {
                 (8, 8)
-            } else if ty == "u32" {
+            } else if ty == "u32" || ty == "f32" {
                 (4, 4)
+            } else if let Some(rest) = ty.strip_prefix("array<f32, ") {
+                (4, 4 * rest.trim_end_matches('>').parse::<usize>().unwrap())
             } else if let Some(rest) = ty.strip_prefix("array<f64, ") {
                 (8, 8 * rest.trim_end_matches('>').parse::<usize>().unwrap())
             } else if let Some(rest) = ty.strip_prefix("array<u32, ") {
@@ -576,6 +1219,60 @@ mod tests {
             max_align = max_align.max(align);
         }
         (offs, off.div_ceil(max_align) * max_align)
+    }
+
+    fn check_f32<T>(fields: Vec<(&'static str, usize, String)>, expected_size: usize) {
+        let (offs, size) = wgsl_layout(&fields);
+        for ((name, rust_off, ty), wgsl_off) in fields.iter().zip(&offs) {
+            assert_eq!(*rust_off, *wgsl_off, "{}::{name} ({ty}): Rust offset {rust_off}, WGSL offset {wgsl_off}", std::any::type_name::<T>());
+        }
+        assert_eq!(size, std::mem::size_of::<T>(), "{}: WGSL size {size}", std::any::type_name::<T>());
+        assert_eq!(std::mem::size_of::<T>(), expected_size, "{}", std::any::type_name::<T>());
+        assert!(fields.iter().all(|(_, _, t)| !t.contains("f64")), "{}: f64 in an f32 mirror", std::any::type_name::<T>());
+    }
+
+    #[test]
+    fn f32_mirror_sizes_and_offsets_match_wgsl_rules() {
+        check_f32::<GpuImuF32>(GpuImuF32::fields(), 56);
+        check_f32::<GpuGnssF32>(GpuGnssF32::fields(), 56);
+        check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 68);
+        check_f32::<GpuNavF32>(GpuNavF32::fields(), 124);
+        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 232);
+        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 616);
+        check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 48);
+        assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 220);
+        assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 228);
+        assert_eq!(std::mem::offset_of!(GpuGnssF32, solution), 48);
+        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 564);
+        assert_eq!(std::mem::size_of::<PackedCovF32>(), 4 * N_COV_UNIQUE);
+        // uniform blocks: size a multiple of 16
+        assert_eq!(std::mem::size_of::<GpuFilterDispatchF32>() % 16, 0);
+    }
+
+    #[test]
+    fn df64_split_is_exact_and_conversions_round_trip() {
+        for x in [0.0, 1.0, std::f64::consts::PI, 0.712_345_678_901_234_5, -1234.567_890_123_456, 1e-10 + 3e-19, 600.005] {
+            let d = split_df(x);
+            assert_eq!(d[0], x as f32);
+            assert!((join_df(d) - x).abs() <= x.abs() * 2f64.powi(-47), "{x}: {d:?}");
+        }
+        let mut st = GpuFilterState::zeroed();
+        st.t_s = 1000.125;
+        st.last_nhc_s = -1e300;
+        st.errs[5] = 123.456_789_012_345;
+        let t0 = 990.0;
+        let back = st.to_f32(t0).to_f64(t0);
+        assert_eq!(back.t_s, 1000.125);
+        assert_eq!(back.last_nhc_s, -1e300);
+        assert!((back.errs[5] - st.errs[5]).abs() < 1e-10);
+        let mut p = PackedCov::default();
+        for (k, v) in p.iter_mut().flatten().enumerate() {
+            *v = (k as f64 + 1.0) * 1e-12;
+        }
+        let q = cov_from_f32(&cov_to_f32(&p));
+        for (a, b) in p.iter().flatten().zip(q.iter().flatten()) {
+            assert!((a - b).abs() <= a.abs() * 1e-7, "{a} vs {b}");
+        }
     }
 
     fn check<T>(fields: Vec<(&'static str, usize, String)>, expected_size: usize) {
@@ -667,5 +1364,39 @@ mod tests {
         assert_eq!(g.lever_arm_body_m, [0.1, -0.2, 0.3]);
         assert_eq!(g.corr_time_s, p.imu_noise.corr_time_s);
         assert_eq!(g.vehicle_from_body, [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+    }
+}
+
+#[cfg(test)]
+mod wgsl_validation {
+    use super::shader;
+
+    fn validate(src: &str, caps: naga::valid::Capabilities) -> Result<(), String> {
+        let module = naga::front::wgsl::parse_str(src).map_err(|e| e.emit_to_string(src))?;
+        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), caps)
+            .validate(&module)
+            .map_err(|e| e.emit_to_string(src))?;
+        Ok(())
+    }
+
+    #[test]
+    fn f32_modules_validate_without_f64() {
+        // no FLOAT64 capability: the f32 variant must run on adapters without SHADER_F64
+        let caps = naga::valid::Capabilities::empty();
+        for (name, src) in [("filter_f32", shader::filter_module_f32()), ("math_f32_test", shader::math_f32_test_module())] {
+            if let Err(e) = validate(&src, caps) {
+                panic!("{name}: {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn f64_modules_validate_with_f64() {
+        let caps = naga::valid::Capabilities::FLOAT64;
+        for (name, src) in [("filter", shader::filter_module()), ("math_test", shader::math_test_module()), ("mech", shader::mech_module())] {
+            if let Err(e) = validate(&src, caps) {
+                panic!("{name}: {e}");
+            }
+        }
     }
 }

@@ -1,0 +1,102 @@
+// Rotation helpers for the f32 kernels (mirror of rot.wgsl). Quaternions vec4(w, x, y, z).
+
+fn skew_f(a: vec3<f32>) -> mat3x3<f32> {
+    return mat3x3<f32>(
+        vec3<f32>(0.0f, a.z, -a.y),
+        vec3<f32>(-a.z, 0.0f, a.x),
+        vec3<f32>(a.y, -a.x, 0.0f),
+    );
+}
+
+fn cross3_f(a: vec3<f32>, b: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+}
+
+fn quat_mul_f(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
+    return vec4<f32>(
+        a.x * b.x - a.y * b.y - a.z * b.z - a.w * b.w,
+        a.x * b.y + a.y * b.x + a.z * b.w - a.w * b.z,
+        a.x * b.z - a.y * b.w + a.z * b.x + a.w * b.y,
+        a.x * b.w + a.y * b.z - a.z * b.y + a.w * b.x,
+    );
+}
+
+fn dcm_from_quat_f(q: vec4<f32>) -> mat3x3<f32> {
+    let w = q.x;
+    let x = q.y;
+    let y = q.z;
+    let z = q.w;
+    let xx = x * x;
+    let yy = y * y;
+    let zz = z * z;
+    let xy = x * y;
+    let xz = x * z;
+    let yz = y * z;
+    let wx = w * x;
+    let wy = w * y;
+    let wz = w * z;
+    return mat3x3<f32>(
+        vec3<f32>(1.0f - 2.0f * (yy + zz), 2.0f * (xy + wz), 2.0f * (xz - wy)),
+        vec3<f32>(2.0f * (xy - wz), 1.0f - 2.0f * (xx + zz), 2.0f * (yz + wx)),
+        vec3<f32>(2.0f * (xz + wy), 2.0f * (yz - wx), 1.0f - 2.0f * (xx + yy)),
+    );
+}
+
+fn euler_from_dcm_f(c: mat3x3<f32>) -> vec3<f32> {
+    let c20 = c[0][2];
+    let c21 = c[1][2];
+    let c22 = c[2][2];
+    let pitch = atan2_f(-c20, sqrt(c21 * c21 + c22 * c22));
+    let roll = atan2_f(c21, c22);
+    let yaw = atan2_f(c[0][1], c[0][0]);
+    return vec3<f32>(roll, pitch, yaw);
+}
+
+// q ⊗ (0, v) in df64 (q, v df64): the part of a rotation update that must keep the small
+// angle increments (1e-10 rad and below) that an f32 quaternion (ulp 6e-8) would drop.
+fn quat_mul_vec_df(q: Df4, v: Df3) -> Df4 {
+    let w = vec2<f32>(q.hi.x, q.lo.x);
+    let qv = Df3(q.hi.yzw, q.lo.yzw);
+    let s = df_sub(vec2<f32>(0.0f), df3_dot(qv, v));
+    let r = df3_add(df3_scale(v, w), df3_cross(qv, v));
+    return Df4(vec4<f32>(s.x, r.hi), vec4<f32>(s.y, r.lo));
+}
+
+// (1 + δc, v) ⊗ q with small δc and v (|v| ≲ 1e-3): q + f32 product of the small parts.
+fn quat_small_left_df(dc: f32, v: vec3<f32>, q: Df4) -> Df4 {
+    let d = quat_mul_f(vec4<f32>(dc, v), q.hi);
+    return df4_add_f(q, d);
+}
+
+// Normalise a df64 quaternion: q·(1 − ε/2 + 3ε²/8), ε = |q|² − 1 (tiny after each step).
+fn quat_normalize_df(q: Df4) -> Df4 {
+    let qq = df4_mul(q, q);
+    let n2 = df_add(df_add(vec2<f32>(qq.hi.x, qq.lo.x), vec2<f32>(qq.hi.y, qq.lo.y)), df_add(vec2<f32>(qq.hi.z, qq.lo.z), vec2<f32>(qq.hi.w, qq.lo.w)));
+    let eps = df_f(df_add_f(n2, -1.0f));
+    if (abs(eps) > 1e-3f) {
+        // far from unit (not reached by the filter): plain f32 normalisation
+        let h = q.hi / sqrt(eps + 1.0f);
+        return Df4(h, vec4<f32>(0.0f));
+    }
+    let k = -0.5f * eps + 0.375f * eps * eps;
+    return df4_add_f(q, q.hi * k);
+}
+
+// Quaternion of a small rotation vector as (δc, s·v) with c = 1 + δc: series of cos(a/2) − 1
+// and sin(a/2)/a for a² < 0.01 (|a| < 0.1 rad, 20 rad/s at 200 Hz), else f32 sin/cos.
+struct SmallQuat {
+    dc: f32,
+    // sin(a/2)/a − ½
+    ds: f32,
+}
+
+fn small_quat_f(a2: f32) -> SmallQuat {
+    if (a2 < 0.01f) {
+        let dc = a2 * (-0.125f + a2 * (1.0f / 384.0f - a2 * (1.0f / 46080.0f - a2 / 10321920.0f)));
+        let ds = a2 * (-1.0f / 48.0f + a2 * (1.0f / 3840.0f - a2 * (1.0f / 645120.0f)));
+        return SmallQuat(dc, ds);
+    }
+    let a = sqrt(a2);
+    let sc = sincos_f(0.5f * a);
+    return SmallQuat(sc.y - 1.0f, sc.x / a - 0.5f);
+}
