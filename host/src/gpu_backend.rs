@@ -5,7 +5,7 @@ use egi_kernels::metrics::CandidateMetrics;
 use egi_kernels::FilterParams;
 use egi_tuner::backend::{Backend, BackendError, EvalOptions};
 
-use crate::gpu::{AdapterKind, AdapterPreference, GpuBatch, GpuContext, GpuError};
+use crate::gpu::{AdapterKind, AdapterPreference, GpuBatch, GpuContext, GpuError, Precision, PrecisionPreference};
 use crate::run::{PreparedDrive, RunOptions};
 
 pub struct GpuBackend {
@@ -16,8 +16,13 @@ pub struct GpuBackend {
 }
 
 impl GpuBackend {
+    /// On the adapter of `pref`, with the precision of `EGI_GPU_PRECISION` (default auto).
     pub fn new(pref: AdapterPreference, drives: Vec<PreparedDrive>, run: RunOptions) -> Result<Self, GpuError> {
-        let ctx = GpuContext::new(pref)?;
+        Self::with_precision(pref, PrecisionPreference::from_env(), drives, run)
+    }
+
+    pub fn with_precision(pref: AdapterPreference, prec: PrecisionPreference, drives: Vec<PreparedDrive>, run: RunOptions) -> Result<Self, GpuError> {
+        let ctx = GpuContext::with_precision(pref, prec)?;
         let software = ctx.kind == AdapterKind::Software;
         let reason = ctx.reason.clone();
         let mut batch = GpuBatch::new(ctx)?;
@@ -31,6 +36,9 @@ impl GpuBackend {
     }
     pub fn is_software(&self) -> bool {
         self.software
+    }
+    pub fn precision(&self) -> Precision {
+        self.batch.precision
     }
 }
 

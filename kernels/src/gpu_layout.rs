@@ -671,7 +671,8 @@ gpu_struct! {
         pub n_truth: u32,
         pub win_cap: u32,
         pub eval_every_n: u32,
-        pub _pad0: u32,
+        /// 1.0: the df64 library's `df_one`, a value the shader compiler cannot fold.
+        pub opaque_one: f32,
         pub _pad1: u32,
     }
 }
@@ -923,7 +924,7 @@ impl ToF32 for GpuFilterDispatch {
             n_truth: self.n_truth,
             win_cap: self.win_cap,
             eval_every_n: self.eval_every_n,
-            _pad0: 0,
+            opaque_one: 1.0,
             _pad1: 0,
         }
     }
@@ -1140,6 +1141,13 @@ pub mod shader {
     /// no f64 anywhere, so it runs without SHADER_F64.
     pub fn library_f32() -> String {
         [prelude_f32(), struct_decls_f32(), DF64_WGSL.into(), MATH_F32_WGSL.into(), EARTH_F32_WGSL.into(), ROT_F32_WGSL.into(), MECH_F32_WGSL.into()].join("\n")
+    }
+
+    pub const MECH_KERNEL_F32_WGSL: &str = include_str!("wgsl/mech_kernel_f32.wgsl");
+
+    /// Full source of the f32 mechanization-only module.
+    pub fn mech_module_f32() -> String {
+        [library_f32(), MECH_KERNEL_F32_WGSL.into()].join("\n")
     }
 
     /// Full source of the f32 filter module.
@@ -1383,7 +1391,7 @@ mod wgsl_validation {
     fn f32_modules_validate_without_f64() {
         // no FLOAT64 capability: the f32 variant must run on adapters without SHADER_F64
         let caps = naga::valid::Capabilities::empty();
-        for (name, src) in [("filter_f32", shader::filter_module_f32()), ("math_f32_test", shader::math_f32_test_module())] {
+        for (name, src) in [("filter_f32", shader::filter_module_f32()), ("math_f32_test", shader::math_f32_test_module()), ("mech_f32", shader::mech_module_f32())] {
             if let Err(e) = validate(&src, caps) {
                 panic!("{name}: {e}");
             }

@@ -1,5 +1,9 @@
 //! `GpuBatch`: N parameter sets evaluated on one drive at once, one filter instance per GPU
-//! invocation (`filter.wgsl`), mirroring `crate::run::run_instance` step for step.
+//! invocation (`filter.wgsl` in f64, or `filter_f32.wgsl` in f32/df64, as the context's
+//! precision says), mirroring `crate::run::run_instance` step for step.
+//!
+//! Both precisions share everything on the host: the f64 mirrors are built as before and, for
+//! F32, converted by their one `ToF32` conversion each on upload (and back on read-back).
 //!
 //! * The pipeline is compiled once; drives are uploaded once (`add_drive`) and shared by all
 //!   instances; per-instance buffers are reused across batches while they are large enough.
@@ -9,17 +13,18 @@
 
 use bytemuck::Zeroable;
 use egi_kernels::gpu_layout::{
-    gnss_flags, packed_index, GpuFilterDispatch, GpuFilterState, GpuGnss, GpuImu, GpuNav, GpuParams, GpuTruth, PackedCov, ToGpu,
-    NONE_U32,
+    cov_from_f32, cov_to_f32, gnss_flags, packed_index, GpuFilterDispatch, GpuFilterState, GpuFilterStateF32, GpuGnss,
+    GpuImu, GpuImuF32, GpuNav, GpuNavF32, GpuParams, GpuTruth, GpuTruthF32, PackedCov, PackedCovF32, ToF32, ToGpu, NONE_U32,
 };
 use egi_kernels::mech::NavNominal;
 use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason, ErrorSums, InnovationStats};
 use egi_kernels::state::*;
 use egi_kernels::FilterParams;
 use egi_tuner::backend::OutagePlan;
+use bytemuck::Pod;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use super::{AdapterKind, GpuContext, GpuError};
+use super::{AdapterKind, GpuContext, GpuError, Precision};
 use crate::run::{PreparedDrive, RunOptions};
 
 /// Dispatch sizing.
@@ -59,6 +64,55 @@ struct DriveBuffers {
     gnss_first: u32,
     /// Static-detector window capacity for this drive (entries).
     min_dt_s: f64,
+    /// Epoch of the f32 kernel's relative times (the first IMU stamp).
+    t0: f64,
+}
+
+/// The bytes of `items` for the kernel of `prec` (F32: each converted by its `ToF32`).
+fn bytes_for<T: Pod + ToF32>(items: &[T], prec: Precision, t0: f64) -> Vec<u8> {
+    match prec {
+        Precision::F64 => bytemuck::cast_slice(items).to_vec(),
+        Precision::F32 => {
+            let v: Vec<T::F32> = items.iter().map(|x| x.to_f32(t0)).collect();
+            bytemuck::cast_slice(&v).to_vec()
+        }
+    }
+}
+
+/// Per-instance and per-record sizes of the kernel of `prec`, bytes.
+struct Sizes {
+    params: usize,
+    nav: usize,
+    cov: usize,
+    state: usize,
+    /// one static-detector window entry
+    win_entry: usize,
+    imu: usize,
+    truth: usize,
+}
+
+fn sizes(prec: Precision) -> Sizes {
+    use std::mem::size_of;
+    match prec {
+        Precision::F64 => Sizes {
+            params: size_of::<GpuParams>(),
+            nav: size_of::<GpuNav>(),
+            cov: size_of::<PackedCov>(),
+            state: size_of::<GpuFilterState>(),
+            win_entry: 3 * 8,
+            imu: size_of::<GpuImu>(),
+            truth: size_of::<GpuTruth>(),
+        },
+        Precision::F32 => Sizes {
+            params: size_of::<egi_kernels::gpu_layout::GpuParamsF32>(),
+            nav: size_of::<GpuNavF32>(),
+            cov: size_of::<PackedCovF32>(),
+            state: size_of::<GpuFilterStateF32>(),
+            win_entry: 4 * 4,
+            imu: size_of::<GpuImuF32>(),
+            truth: size_of::<GpuTruthF32>(),
+        },
+    }
 }
 
 struct InstanceBuffers {
@@ -75,6 +129,8 @@ struct InstanceBuffers {
 pub struct GpuBatch {
     pub ctx: GpuContext,
     pub plan: DispatchPlan,
+    /// Precision of the kernel (the context's).
+    pub precision: Precision,
     pipeline: wgpu::ComputePipeline,
     layout: wgpu::BindGroupLayout,
     uniforms: Vec<wgpu::Buffer>,
@@ -200,20 +256,28 @@ impl GpuBatch {
     /// lavapipe; Mesa caches it).
     pub fn new(ctx: GpuContext) -> Result<Self, GpuError> {
         let plan = DispatchPlan::for_adapter(ctx.kind);
-        let src = egi_kernels::gpu_layout::shader::filter_module()
+        let precision = ctx.precision;
+        let module = match precision {
+            Precision::F64 => egi_kernels::gpu_layout::shader::filter_module(),
+            Precision::F32 => egi_kernels::gpu_layout::shader::filter_module_f32(),
+        };
+        let src = module
             .replace("@compute @workgroup_size(64)\nfn filter_run", &format!("@compute @workgroup_size({})\nfn filter_run", plan.workgroup_size));
-        let mut p = ctx.compute_pipelines("filter", &src, &["filter_run"])?;
+        let label = match precision {
+            Precision::F64 => "filter",
+            Precision::F32 => "filter_f32",
+        };
+        let mut p = ctx.compute_pipelines(label, &src, &["filter_run"])?;
         let pipeline = p.remove(0);
         let layout = pipeline.get_bind_group_layout(0);
-        let uniforms = (0..plan.dispatches_per_submit)
-            .map(|_| ctx.uniform("filter_dispatch", bytemuck::bytes_of(&GpuFilterDispatch::zeroed())))
-            .collect();
-        Ok(GpuBatch { ctx, plan, pipeline, layout, uniforms, drives: vec![], inst: None, batches_run: 0 })
+        let zero = bytes_for(&[GpuFilterDispatch::zeroed()], precision, 0.0);
+        let uniforms = (0..plan.dispatches_per_submit).map(|_| ctx.uniform("filter_dispatch", &zero)).collect();
+        Ok(GpuBatch { ctx, plan, precision, pipeline, layout, uniforms, drives: vec![], inst: None, batches_run: 0 })
     }
 
-    /// Adapter, device type and why it was chosen.
+    /// Precision, adapter, device type and why they were chosen.
     pub fn describe(&self) -> String {
-        format!("gpu f64 on {} ({:?}, {:?}; {})", self.ctx.info.name, self.ctx.info.device_type, self.ctx.kind, self.ctx.reason)
+        format!("gpu {} on {} ({:?}, {:?}; {})", self.precision.name(), self.ctx.info.name, self.ctx.info.device_type, self.ctx.kind, self.ctx.reason)
     }
 
     /// Upload a drive once; returns its index.
@@ -225,7 +289,8 @@ impl GpuBatch {
         let imu: Vec<GpuImu> = drive.imu.iter().map(|s| s.to_gpu()).collect();
         let truth: Vec<GpuTruth> = drive.truth.iter().map(|s| s.to_gpu()).collect();
         let max = self.ctx.limits.max_storage_buffer_binding_size as usize;
-        for (what, bytes) in [("IMU", imu.len() * 64), ("truth", truth.len() * 80)] {
+        let sz = sizes(self.precision);
+        for (what, bytes) in [("IMU", imu.len() * sz.imu), ("truth", truth.len() * sz.truth)] {
             if bytes > max {
                 return Err(GpuError::Input { batch: label, message: format!("{what} data ({bytes} bytes) exceeds the adapter's storage binding limit ({max} bytes)") });
             }
@@ -238,13 +303,16 @@ impl GpuBatch {
                 min_dt = d;
             }
         }
+        let t0 = drive.imu.first().map(|s| s.t_s).unwrap_or(0.0);
+        let p = self.precision;
         let b = DriveBuffers {
-            imu: self.ctx.storage_init("imu", bytemuck::cast_slice(&imu), false),
-            truth: self.ctx.storage_init("truth", bytemuck::cast_slice(&truth), false),
-            gnss: self.ctx.storage_init("gnss", bytemuck::cast_slice(&gnss), false),
+            imu: self.ctx.storage_init("imu", &bytes_for(&imu, p, t0), false),
+            truth: self.ctx.storage_init("truth", &bytes_for(&truth, p, t0), false),
+            gnss: self.ctx.storage_init("gnss", &bytes_for(&gnss, p, t0), false),
             gnss_plan: None,
             gnss_first,
             min_dt_s: min_dt,
+            t0,
             drive,
         };
         self.drives.push(b);
@@ -267,14 +335,15 @@ impl GpuBatch {
         }
         let cap = n.max(1);
         let c = &self.ctx;
+        let sz = sizes(self.precision);
         self.inst = Some(InstanceBuffers {
             capacity: cap,
             win_cap,
-            params: c.storage_empty("params", (cap * std::mem::size_of::<GpuParams>()) as u64),
-            nav: c.storage_empty("nav", (cap * std::mem::size_of::<GpuNav>()) as u64),
-            cov: c.storage_empty("cov", (cap * std::mem::size_of::<PackedCov>()) as u64),
-            state: c.storage_empty("state", (cap * std::mem::size_of::<GpuFilterState>()) as u64),
-            win: c.storage_empty("win", (cap * win_cap as usize * 3 * 8) as u64),
+            params: c.storage_empty("params", (cap * sz.params) as u64),
+            nav: c.storage_empty("nav", (cap * sz.nav) as u64),
+            cov: c.storage_empty("cov", (cap * sz.cov) as u64),
+            state: c.storage_empty("state", (cap * sz.state) as u64),
+            win: c.storage_empty("win", (cap * win_cap as usize * sz.win_entry) as u64),
         });
     }
 
@@ -291,7 +360,7 @@ impl GpuBatch {
         // GNSS flags depend on the outage plan: re-upload when it changes
         if d.gnss_plan != run.outage {
             let (g, first) = gnss_table(&d.drive, run.outage.as_ref());
-            d.gnss = self.ctx.storage_init("gnss", bytemuck::cast_slice(&g), false);
+            d.gnss = self.ctx.storage_init("gnss", &bytes_for(&g, self.precision, d.t0), false);
             d.gnss_first = first;
             d.gnss_plan = run.outage;
         }
@@ -323,10 +392,17 @@ impl GpuBatch {
         let d = &self.drives[drive];
         let ib = self.inst.as_ref().expect("instance buffers");
         let q = &self.ctx.queue;
-        q.write_buffer(&ib.params, 0, bytemuck::cast_slice(&params));
-        q.write_buffer(&ib.nav, 0, bytemuck::cast_slice(&navs));
-        q.write_buffer(&ib.cov, 0, bytemuck::cast_slice(&covs));
-        q.write_buffer(&ib.state, 0, bytemuck::cast_slice(&states));
+        let (prec, t0) = (self.precision, d.t0);
+        q.write_buffer(&ib.params, 0, &bytes_for(&params, prec, t0));
+        q.write_buffer(&ib.nav, 0, &bytes_for(&navs, prec, t0));
+        match prec {
+            Precision::F64 => q.write_buffer(&ib.cov, 0, bytemuck::cast_slice(&covs)),
+            Precision::F32 => {
+                let c: Vec<PackedCovF32> = covs.iter().map(cov_to_f32).collect();
+                q.write_buffer(&ib.cov, 0, bytemuck::cast_slice(&c));
+            }
+        }
+        q.write_buffer(&ib.state, 0, &bytes_for(&states, prec, t0));
 
         // chunking
         let samples_per = self.plan.max_samples_per_dispatch.max(1);
@@ -383,7 +459,7 @@ impl GpuBatch {
         let per_submit = self.plan.dispatches_per_submit.clamp(1, self.uniforms.len());
         for (g, group) in jobs.chunks(per_submit).enumerate() {
             for (k, job) in group.iter().enumerate() {
-                q.write_buffer(&self.uniforms[k], 0, bytemuck::bytes_of(job));
+                q.write_buffer(&self.uniforms[k], 0, &bytes_for(std::slice::from_ref(job), prec, t0));
             }
             let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("filter") });
             for (k, job) in group.iter().enumerate() {
@@ -398,14 +474,26 @@ impl GpuBatch {
                 self.ctx.wait(&batch)?;
             }
         }
-        let states: Vec<GpuFilterState> = self.ctx.read_pod(&batch, &ib.state, n)?;
-        let navs: Vec<GpuNav> = self.ctx.read_pod(&batch, &ib.nav, n)?;
+        let (states, navs): (Vec<GpuFilterState>, Vec<GpuNav>) = match prec {
+            Precision::F64 => (self.ctx.read_pod(&batch, &ib.state, n)?, self.ctx.read_pod(&batch, &ib.nav, n)?),
+            Precision::F32 => {
+                let s: Vec<GpuFilterStateF32> = self.ctx.read_pod(&batch, &ib.state, n)?;
+                let v: Vec<GpuNavF32> = self.ctx.read_pod(&batch, &ib.nav, n)?;
+                (s.iter().map(|x| x.to_f64(t0)).collect(), v.iter().map(|x| x.to_f64()).collect())
+            }
+        };
         Ok(navs.iter().zip(&states).map(|(a, b)| metrics_of(a, b)).collect())
     }
 
-    /// The packed covariance of every instance of the last batch (for tests).
+    /// The packed (unscaled, f64) covariance of every instance of the last batch (for tests).
     pub fn read_covariances(&self, n: usize) -> Result<Vec<PackedCov>, GpuError> {
         let ib = self.inst.as_ref().ok_or_else(|| GpuError::Input { batch: "covariance read".into(), message: "no batch has run".into() })?;
-        self.ctx.read_pod("covariance read", &ib.cov, n)
+        match self.precision {
+            Precision::F64 => self.ctx.read_pod("covariance read", &ib.cov, n),
+            Precision::F32 => {
+                let c: Vec<PackedCovF32> = self.ctx.read_pod("covariance read", &ib.cov, n)?;
+                Ok(c.iter().map(cov_from_f32).collect())
+            }
+        }
     }
 }

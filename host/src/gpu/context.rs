@@ -1,5 +1,6 @@
-//! wgpu context: adapter choice (hardware GPU vs lavapipe), device with SHADER_F64, error
-//! capture, and small helpers for buffers and read-back.
+//! wgpu context: adapter choice (hardware GPU vs lavapipe), precision choice (f64 kernels
+//! where the adapter has SHADER_F64, else the f32/df64 kernels), device, error capture, and
+//! small helpers for buffers and read-back.
 
 use std::sync::{Arc, Mutex};
 
@@ -39,7 +40,49 @@ pub enum AdapterKind {
 /// Numeric precision of the kernels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Precision {
+    /// `filter.wgsl`: f64 throughout; needs SHADER_F64.
     F64,
+    /// `filter_f32.wgsl`: f32 covariance with scaled error states, df64 whole values; runs
+    /// on any adapter.
+    F32,
+}
+
+impl Precision {
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F64 => "f64",
+            Precision::F32 => "f32",
+        }
+    }
+}
+
+/// Which precision to ask for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PrecisionPreference {
+    /// F64 when the chosen adapter offers SHADER_F64, else F32.
+    Auto,
+    F64,
+    F32,
+}
+
+impl PrecisionPreference {
+    /// From `EGI_GPU_PRECISION` = auto | f64 | f32 (default auto).
+    pub fn from_env() -> Self {
+        match std::env::var("EGI_GPU_PRECISION").as_deref() {
+            Ok("f64") => Self::F64,
+            Ok("f32") => Self::F32,
+            _ => Self::Auto,
+        }
+    }
+}
+
+impl From<Precision> for PrecisionPreference {
+    fn from(p: Precision) -> Self {
+        match p {
+            Precision::F64 => Self::F64,
+            Precision::F32 => Self::F32,
+        }
+    }
 }
 
 /// An open device with the facts the runners need.
@@ -48,10 +91,13 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub kind: AdapterKind,
-    /// Why this adapter was chosen (for logs and `--backend auto`).
+    /// Why this adapter and precision were chosen (for logs and `--backend auto`).
     pub reason: String,
     pub limits: wgpu::Limits,
+    /// Whether the adapter offers SHADER_F64 (requested from the device only for F64).
     pub has_f64: bool,
+    /// The precision of the kernels run on this context.
+    pub precision: Precision,
     lost: Arc<Mutex<Option<String>>>,
     uncaptured: Arc<Mutex<Vec<String>>>,
 }
@@ -71,10 +117,17 @@ fn rank(t: wgpu::DeviceType) -> u32 {
 }
 
 impl GpuContext {
-    /// Open a Vulkan adapter with SHADER_F64 according to `pref`. Only the Vulkan backend is
-    /// asked for, so that a missing Vulkan driver fails loudly instead of falling back to a
-    /// GL adapter without f64.
+    /// Open a Vulkan adapter according to `pref`, with the precision of `EGI_GPU_PRECISION`
+    /// (default auto: f64 where the adapter offers SHADER_F64).
     pub fn new(pref: AdapterPreference) -> Result<Self, GpuError> {
+        Self::with_precision(pref, PrecisionPreference::from_env())
+    }
+
+    /// Open a Vulkan adapter according to `pref` and `prec`. Only the Vulkan backend is asked
+    /// for, so that a missing Vulkan driver fails loudly instead of falling back to a GL
+    /// adapter. F64 needs SHADER_F64 (only then is the feature requested); F32 takes any
+    /// adapter; Auto takes the best adapter and F64 if it has SHADER_F64, else F32.
+    pub fn with_precision(pref: AdapterPreference, prec: PrecisionPreference) -> Result<Self, GpuError> {
         // (Mesa warns, harmlessly, when XDG_RUNTIME_DIR is unset; .ci/run sets it. It is not
         // set here: changing the environment while other threads may read it is unsound.)
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
@@ -90,7 +143,7 @@ impl GpuContext {
             .collect();
         let mut candidates: Vec<&wgpu::Adapter> = adapters
             .iter()
-            .filter(|a| a.features().contains(wgpu::Features::SHADER_F64))
+            .filter(|a| prec != PrecisionPreference::F64 || a.features().contains(wgpu::Features::SHADER_F64))
             .filter(|a| {
                 let t = a.get_info().device_type;
                 match pref {
@@ -103,23 +156,41 @@ impl GpuContext {
         candidates.sort_by_key(|a| rank(a.get_info().device_type));
         let Some(adapter) = candidates.first() else {
             return Err(GpuError::NoAdapter {
-                wanted: format!("{pref:?} Vulkan adapter with SHADER_F64"),
+                wanted: match prec {
+                    PrecisionPreference::F64 => format!("{pref:?} Vulkan adapter with SHADER_F64"),
+                    _ => format!("{pref:?} Vulkan adapter"),
+                },
                 seen: if seen.is_empty() { "none".into() } else { seen.join("; ") },
             });
         };
         let info = adapter.get_info();
         let kind = if is_hardware(info.device_type) { AdapterKind::Hardware } else { AdapterKind::Software };
-        let reason = match (pref, kind) {
+        let has_f64 = adapter.features().contains(wgpu::Features::SHADER_F64);
+        let precision = match prec {
+            PrecisionPreference::F64 => Precision::F64,
+            PrecisionPreference::F32 => Precision::F32,
+            PrecisionPreference::Auto if has_f64 => Precision::F64,
+            PrecisionPreference::Auto => Precision::F32,
+        };
+        let adapter_why = match (pref, kind) {
             (AdapterPreference::Auto, AdapterKind::Hardware) => format!("auto: hardware GPU {} ({:?}) found", info.name, info.device_type),
             (AdapterPreference::Auto, AdapterKind::Software) => {
-                format!("auto: no hardware Vulkan GPU with f64 (seen: {}), using software adapter {}", seen.join("; "), info.name)
+                format!("auto: no hardware Vulkan GPU (seen: {}), using software adapter {}", seen.join("; "), info.name)
             }
             (p, _) => format!("{p:?} requested: {} ({:?})", info.name, info.device_type),
         };
+        let precision_why = match (prec, precision) {
+            (PrecisionPreference::Auto, Precision::F64) => "precision f64 (auto: the adapter offers SHADER_F64)",
+            (PrecisionPreference::Auto, Precision::F32) => "precision f32 (auto: the adapter lacks SHADER_F64; df64 whole values, scaled f32 covariance)",
+            (_, Precision::F64) => "precision f64 (requested)",
+            (_, Precision::F32) => "precision f32 (requested; df64 whole values, scaled f32 covariance)",
+        };
+        let reason = format!("{adapter_why}; {precision_why}");
         let limits = adapter.limits();
+        let required_features = if precision == Precision::F64 { wgpu::Features::SHADER_F64 } else { wgpu::Features::empty() };
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("egi-gpu"),
-            required_features: wgpu::Features::SHADER_F64,
+            required_features,
             required_limits: limits.clone(),
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -141,7 +212,7 @@ impl GpuContext {
             }
         }));
         tracing::info!(adapter = %info.name, ?kind, %reason, "GPU context");
-        Ok(GpuContext { device, queue, info, kind, reason, limits, has_f64: true, lost, uncaptured })
+        Ok(GpuContext { device, queue, info, kind, reason, limits, has_f64, precision, lost, uncaptured })
     }
 
     /// The device-lost reason, if the device was lost.

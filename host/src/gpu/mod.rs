@@ -18,7 +18,7 @@ pub mod synthetic;
 mod tests;
 
 pub use batch::{DispatchPlan, GpuBatch};
-pub use context::{AdapterKind, AdapterPreference, GpuContext, Precision};
+pub use context::{AdapterKind, AdapterPreference, GpuContext, Precision, PrecisionPreference};
 
 /// Errors of the GPU runners. Every error of a running batch names the batch.
 #[derive(Debug, thiserror::Error)]

@@ -24,6 +24,14 @@ macro_rules! gpu_tests {
                 }
             )*
         }
+        mod lavapipe_f32 {
+            $(
+                #[test]
+                fn $name() {
+                    $body(super::AdapterPreference::Software, super::Precision::F32);
+                }
+            )*
+        }
         mod hardware_f64 {
             $(
                 #[test]
@@ -33,13 +41,33 @@ macro_rules! gpu_tests {
                 }
             )*
         }
+        mod hardware_f32 {
+            $(
+                #[test]
+                #[ignore = "needs a hardware GPU; run with --ignored there"]
+                fn $name() {
+                    $body(super::AdapterPreference::Hardware, super::Precision::F32);
+                }
+            )*
+        }
     };
 }
 
-pub(crate) fn open(pref: AdapterPreference) -> GpuContext {
-    match GpuContext::new(pref) {
-        Ok(c) => c,
+pub(crate) fn open(pref: AdapterPreference, prec: Precision) -> GpuContext {
+    match GpuContext::with_precision(pref, prec.into()) {
+        Ok(c) => {
+            assert_eq!(c.precision, prec, "{}", c.reason);
+            c
+        }
         Err(e) => panic!("GPU test needs an adapter and none was found: {e}"),
+    }
+}
+
+/// The agreement budgets of each precision (issue 6): final position GPU vs CPU, m.
+pub(crate) fn pos_budget_m(prec: Precision) -> f64 {
+    match prec {
+        Precision::F64 => 1e-3,
+        Precision::F32 => 1e-2,
     }
 }
 
@@ -63,8 +91,11 @@ impl Rng {
 }
 
 #[allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
-fn math_library_matches_libm(pref: AdapterPreference, _prec: Precision) {
-    let ctx = open(pref);
+fn math_library_matches_libm(pref: AdapterPreference, prec: Precision) {
+    if prec == Precision::F32 {
+        return f32_math_library_and_df64_primitives_match_f64(pref);
+    }
+    let ctx = open(pref, prec);
     let mut rng = Rng::new(7);
     let mut xy = vec![];
     for _ in 0..4000 {
@@ -153,8 +184,8 @@ fn nav_of(g: &GpuNav) -> NavNominal {
     }
 }
 
-fn mechanization_matches_mechanizer_step(pref: AdapterPreference, _prec: Precision) {
-    let ctx = open(pref);
+fn mechanization_matches_mechanizer_step(pref: AdapterPreference, prec: Precision) {
+    let ctx = open(pref, prec);
     let mech = super::mech::GpuMechanizer::new(&ctx).unwrap();
     let n_inst = 24;
     let n_samples = 6000; // 30 s at 200 Hz
@@ -192,13 +223,176 @@ fn mechanization_matches_mechanizer_step(pref: AdapterPreference, _prec: Precisi
         let d = egi_kernels::earth::ned_offset_m(nav.lat_rad, nav.lon_rad, nav.h_m, g.lat_rad, g.lon_rad, g.h_m).norm();
         let att_deg = nav.ned_from_body.angle_to(&g.ned_from_body).to_degrees();
         let dv = (nav.vel_ned_m_s - g.vel_ned_m_s).norm();
-        assert!(d <= 1e-3, "instance {k}: GPU and CPU positions differ by {d:e} m (CPU {nav:?}, GPU {g:?})");
-        assert!(att_deg <= 1e-6, "instance {k}: attitude differs by {att_deg:e} deg (CPU {:?}, GPU {:?})", nav.ned_from_body, g.ned_from_body);
-        assert!(dv <= 1e-6, "instance {k}: velocity differs by {dv:e} m/s");
+        // f64: to rounding; f32/df64: the issue's 1 cm position budget, and 1 mm/s, 1e-5°
+        let (tol_pos, tol_att, tol_vel) = match prec {
+            Precision::F64 => (1e-3, 1e-6, 1e-6),
+            Precision::F32 => (1e-2, 1e-5, 1e-3),
+        };
+        assert!(d <= tol_pos, "instance {k}: GPU and CPU positions differ by {d:e} m (CPU {nav:?}, GPU {g:?})");
+        assert!(att_deg <= tol_att, "instance {k}: attitude differs by {att_deg:e} deg (CPU {:?}, GPU {:?})", nav.ned_from_body, g.ned_from_body);
+        assert!(dv <= tol_vel, "instance {k}: velocity differs by {dv:e} m/s (CPU {:?}, GPU {:?})", nav.vel_ned_m_s, g.vel_ned_m_s);
         worst_pos = worst_pos.max(d);
         worst_att = worst_att.max(att_deg);
     }
-    eprintln!("mechanization, {n_inst} instances × {n_samples} steps: worst position {worst_pos:.3e} m, attitude {worst_att:.3e} deg");
+    eprintln!("mechanization ({prec:?}), {n_inst} instances × {n_samples} steps: worst position {worst_pos:.3e} m, attitude {worst_att:.3e} deg");
+}
+
+/// Rotation angle between two unit quaternions, accurate for tiny angles (2·atan2(|v|, |w|)
+/// of a⁻¹b, not 2·acos(w), whose f64 resolution is 1.5e-8 rad).
+fn small_angle_rad(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
+    let r = a.inverse() * b;
+    let q = r.quaternion();
+    2.0 * q.imag().norm().atan2(q.w.abs())
+}
+
+/// The gyro bias of issue 6: 0.005 °/h is 1.2e-10 rad per 200 Hz increment. A 10-minute
+/// constant-rate drive (0.2 rad/s yaw rate, so each increment is 1e-3 rad and its f32 ulp
+/// 1.2e-10 rad: an f32 increment or quaternion would lose the bias) is mechanized with and
+/// without the bias on every axis; the attitude drift the bias causes on the GPU must equal
+/// the CPU f64 reference's within 1 %, and the biased GPU attitude must lie within 1 % of that
+/// drift from the CPU's.
+fn gyro_bias_drift_matches_cpu(pref: AdapterPreference, prec: Precision) {
+    let ctx = open(pref, prec);
+    let mech = super::mech::GpuMechanizer::new(&ctx).unwrap();
+    let dt = 0.005;
+    let n_samples = 120_001; // 600 s
+    let bias_rad_s = 0.005f64.to_radians() / 3600.0;
+    let rate = [1.3e-5, -2.1e-5, 0.2]; // rad/s, body axes
+    let drive = |b: f64| -> Vec<GpuImu> {
+        (0..n_samples)
+            .map(|i| GpuImu {
+                t_s: 5000.0 + i as f64 * dt,
+                dtheta_rad: [(rate[0] + b) * dt, (rate[1] - b) * dt, (rate[2] + b) * dt],
+                dvel_m_s: [0.0, 0.0, -9.806 * dt],
+                _pad0: 0.0,
+            })
+            .collect()
+    };
+    let start = NavNominal {
+        lat_rad: 0.7,
+        lon_rad: 2.0,
+        h_m: 50.0,
+        vel_ned_m_s: Vector3::zeros(),
+        ned_from_body: egi_kernels::rot::quat_from_euler(&[0.01, -0.02, 1.0]),
+    };
+    let navs = vec![start.to_gpu(); 2];
+    let cpu_run = |imu: &[GpuImu]| -> NavNominal {
+        let mut nav = start;
+        let mut m = Mechanizer::new();
+        for i in 1..imu.len() {
+            let inc = Increment { dtheta_rad: Vector3::from(imu[i].dtheta_rad), dvel_m_s: Vector3::from(imu[i].dvel_m_s), dt_s: imu[i].t_s - imu[i - 1].t_s };
+            m.step(&mut nav, &inc);
+        }
+        nav
+    };
+    let (plain, biased) = (drive(0.0), drive(bias_rad_s));
+    let g0 = nav_of(&mech.run(&ctx, &navs, &plain, 400).unwrap()[0]);
+    let g1 = nav_of(&mech.run(&ctx, &navs, &biased, 400).unwrap()[0]);
+    let (c0, c1) = (cpu_run(&plain), cpu_run(&biased));
+    let drift_cpu = small_angle_rad(&c0.ned_from_body, &c1.ned_from_body);
+    let drift_gpu = small_angle_rad(&g0.ned_from_body, &g1.ned_from_body);
+    let off = small_angle_rad(&c1.ned_from_body, &g1.ned_from_body);
+    let expected = bias_rad_s * 3f64.sqrt() * (n_samples - 1) as f64 * dt;
+    eprintln!(
+        "gyro bias 0.005 °/h ({prec:?}): drift over 600 s CPU {drift_cpu:.6e} rad, GPU {drift_gpu:.6e} rad (|b|·t = {expected:.3e}); \
+         relative difference {:.2e}; biased attitude GPU vs CPU {off:.3e} rad",
+        (drift_gpu - drift_cpu).abs() / drift_cpu
+    );
+    assert!(drift_cpu > 0.5 * expected, "the CPU reference must show the drift: {drift_cpu:e} vs {expected:e}");
+    assert!((drift_gpu - drift_cpu).abs() <= 0.01 * drift_cpu, "bias drift GPU {drift_gpu:e} rad vs CPU {drift_cpu:e} rad");
+    assert!(off <= 0.01 * drift_cpu, "biased attitude: GPU and CPU differ by {off:e} rad (drift {drift_cpu:e} rad)");
+}
+
+/// The f32 instance of `math_library_matches_libm`: the df64 error-free transforms and
+/// arithmetic (two_sum and two_prod must be exact on this adapter: no reassociation, a true
+/// fma), and the f32 math library, against Rust f64.
+#[allow(clippy::needless_range_loop)]
+fn f32_math_library_and_df64_primitives_match_f64(pref: AdapterPreference) {
+    let ctx = open(pref, Precision::F32);
+    let mut rng = Rng::new(71);
+    let sp = egi_kernels::gpu_layout::split_df;
+    let mut xs: Vec<(f64, f64)> = vec![];
+    for _ in 0..3000 {
+        xs.push((rng.uniform(-7.0, 7.0), rng.uniform(-3.0, 3.0)));
+    }
+    for _ in 0..1000 {
+        xs.push((rng.uniform(-1.6, 1.6), rng.uniform(-1.1, 1.1)));
+        xs.push((rng.uniform(-1e-3, 1e-3) + 1.0, rng.uniform(-1e-6, 1e-6)));
+        xs.push((10f64.powf(rng.uniform(-6.0, 4.0)), -10f64.powf(rng.uniform(-6.0, 4.0))));
+        // cancellation: b ≈ −a
+        let a = rng.uniform(-100.0, 100.0);
+        xs.push((a, -a * (1.0 + rng.uniform(-1e-9, 1e-9))));
+    }
+    let ab: Vec<[f32; 4]> = xs.iter().map(|&(a, b)| { let (x, y) = (sp(a), sp(b)); [x[0], x[1], y[0], y[1]] }).collect();
+    let gpu = super::math::eval_math_f32(&ctx, &ab).unwrap();
+    let jd = |h: f32, l: f32| h as f64 + l as f64;
+    let mut worst = [(0.0f64, 0usize); 12];
+    if std::env::var_os("EGI_DEBUG_DF64").is_some() {
+        for k in 0..3 {
+            eprintln!("in {:?}\nout {:?}", ab[k], gpu[k]);
+        }
+    }
+    for (k, (v, g)) in ab.iter().zip(&gpu).enumerate() {
+        let a = jd(v[0], v[1]);
+        let b = jd(v[2], v[3]);
+        let (ah, bh) = (v[0] as f64, v[2] as f64);
+        // error-free transforms: exact
+        assert_eq!(jd(g[0], g[1]), ah + bh, "two_sum({ah:e}, {bh:e}) = {} + {} at input {k}", g[0], g[1]);
+        assert_eq!(jd(g[2], g[3]), ah * bh, "two_prod({ah:e}, {bh:e}) = {} + {} at input {k}", g[2], g[3]);
+        // df64 arithmetic: relative error (vs the f64 result of the df64 inputs) in units of 2⁻⁴⁸
+        let rel = |got: f64, want: f64, scale: f64| (got - want).abs() / scale.max(1e-300);
+        let errs = [
+            rel(jd(g[4], g[5]), a + b, a.abs().max(b.abs())),
+            rel(jd(g[6], g[7]), a * b, (a * b).abs()),
+            rel(jd(g[8], g[9]), a / b, (a / b).abs()),
+            rel(jd(g[10], g[11]), a.abs().sqrt(), a.abs().sqrt()),
+        ];
+        let (x, y) = (v[0], v[2]);
+        let (xf, yf) = (x as f64, y as f64);
+        let cpu = [xf.sin(), xf.cos(), xf.tan(), xf.atan(), yf.atan2(xf), yf.clamp(-1.0, 1.0).asin()];
+        for f in 0..4 {
+            if !(errs[f] <= worst[f].0) {
+                worst[f] = (if errs[f].is_nan() { f64::INFINITY } else { errs[f] }, k);
+            }
+        }
+        // f32 functions: absolute error for sin/cos/atan/atan2/asin (rad or unit), relative
+        // for tan and ln
+        let mut fe = vec![];
+        for (f, c) in cpu.iter().enumerate() {
+            let gv = g[12 + f] as f64;
+            let e = if f == 2 { (gv - c).abs() / c.abs().max(1e-30) } else { (gv - c).abs() };
+            fe.push(e);
+        }
+        if x != 0.0 {
+            let c = xf.abs().ln();
+            fe.push((g[18] as f64 - c).abs() / c.abs().max(1.0));
+        } else {
+            fe.push(0.0);
+        }
+        // wrapping is exact only to the ulp of the argument (and of 2π in f32)
+        fe.push((g[19] as f64 - egi_kernels::rot::wrap_pi(xf)).abs() / xf.abs().max(1.0));
+        for (i, e) in fe.iter().enumerate() {
+            // sin/cos/tan/wrap_pi are specified for |x| < 400 only (range reduction)
+            if xf.abs() > 50.0 && (i <= 2 || i == 7) {
+                continue;
+            }
+            if !(*e <= worst[4 + i].0) {
+                worst[4 + i] = (if e.is_nan() { f64::INFINITY } else { *e }, k);
+            }
+        }
+    }
+    let names = ["df_add", "df_mul", "df_div", "df_sqrt", "sin_f", "cos_f", "tan_f", "atan_f", "atan2_f", "asin_f", "ln_f", "wrap_pi_f"];
+    // df64: ≤ 2⁻⁴⁶ relative (a few units of its 2⁻⁴⁸ precision); f32 functions: ≤ 2 ulp of 1
+    // (2.4e-7) absolute, tan and ln ≤ 4 ulp relative, wrap_pi ≤ 2 ulp of max(|x|, 1)
+    let tol = [1.5e-14, 1.5e-14, 1.5e-14, 1.5e-14, 2.4e-7, 2.4e-7, 4.8e-7, 2.4e-7, 4.8e-7, 4.8e-7, 4.8e-7, 2.4e-7];
+    for f in 0..12 {
+        let (e, k) = worst[f];
+        eprintln!("{:<9} worst error {:.2e} at input {k} {:?}", names[f], e, xs[k]);
+    }
+    for f in 0..12 {
+        let (e, k) = worst[f];
+        assert!(e <= tol[f], "{}: error {e:.3e} > {:.1e} at input {k} {:?}: GPU {:?}", names[f], tol[f], xs[k], gpu[k]);
+    }
 }
 
 /// Candidate `k` of a random sweep around the KF-GINS demo values: every noise σ and
@@ -283,7 +477,7 @@ pub(crate) fn cpu_reference(drive: &PreparedDrive, params: &[FilterParams], run:
 /// (18,000 steps each) with an artificial outage; the full-size check (256 × 10 min) is
 /// `gpu_filter_agreement_full_256x10min`, ignored by default.
 fn filter_agrees_with_cpu(pref: AdapterPreference, prec: Precision) {
-    agreement(pref, prec, 24, 90.0, 1e-3);
+    agreement(pref, prec, 24, 90.0, pos_budget_m(prec));
 }
 
 /// The same with recorded-data defects: stamp jitter of ±0.3 ms, a duplicated sample and a
@@ -307,7 +501,7 @@ fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Prec
         f.lon_rad = lo;
         f.h_m = h;
     }
-    let cpu = agreement_on(pref, prec, drive, 12, 1e-3);
+    let cpu = agreement_on(pref, prec, drive, 12, pos_budget_m(prec));
     assert!(cpu.iter().map(|m| m.gnss.rejected).sum::<u64>() > 0, "the outliers must trip the gate of some instance");
 }
 
@@ -316,9 +510,9 @@ pub(crate) fn agreement(pref: AdapterPreference, prec: Precision, n: usize, dura
     agreement_on(pref, prec, drive, n, pos_tol_m);
 }
 
-pub(crate) fn agreement_on(pref: AdapterPreference, _prec: Precision, drive: PreparedDrive, n: usize, pos_tol_m: f64) -> Vec<CandidateMetrics> {
+pub(crate) fn agreement_on(pref: AdapterPreference, prec: Precision, drive: PreparedDrive, n: usize, pos_tol_m: f64) -> Vec<CandidateMetrics> {
     let duration_s = drive.imu.last().map(|s| s.t_s).unwrap_or(0.0) - drive.t_first_s;
-    let mut batch = GpuBatch::new(open(pref)).unwrap();
+    let mut batch = GpuBatch::new(open(pref, prec)).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let mut rng = Rng::new(99);
     let params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
@@ -344,9 +538,9 @@ pub(crate) fn agreement_on(pref: AdapterPreference, _prec: Precision, drive: Pre
 
 /// A diverged instance never affects the others: instance 3 gets a NaN noise parameter; all
 /// other instances must be bit-identical to a batch without it.
-fn diverged_instance_is_isolated(pref: AdapterPreference, _prec: Precision) {
+fn diverged_instance_is_isolated(pref: AdapterPreference, prec: Precision) {
     let drive = crate::gpu::synthetic::synthetic_drive(30.0, 8);
-    let mut batch = GpuBatch::new(open(pref)).unwrap();
+    let mut batch = GpuBatch::new(open(pref, prec)).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let mut rng = Rng::new(5);
     let clean: Vec<FilterParams> = (0..12).map(|_| random_params(&mut rng)).collect();
@@ -370,9 +564,9 @@ fn diverged_instance_is_isolated(pref: AdapterPreference, _prec: Precision) {
 }
 
 /// Device loss is an error that names the batch, not a panic or silent garbage.
-fn device_loss_is_an_error_naming_the_batch(pref: AdapterPreference, _prec: Precision) {
+fn device_loss_is_an_error_naming_the_batch(pref: AdapterPreference, prec: Precision) {
     let drive = crate::gpu::synthetic::synthetic_drive(2.0, 1);
-    let mut batch = GpuBatch::new(open(pref)).unwrap();
+    let mut batch = GpuBatch::new(open(pref, prec)).unwrap();
     let id = batch.add_drive(drive).unwrap();
     let ok = batch.evaluate(id, &[FilterParams::default()], &RunOptions::default());
     assert!(ok.is_ok(), "{ok:?}");
@@ -388,7 +582,7 @@ fn device_loss_is_an_error_naming_the_batch(pref: AdapterPreference, _prec: Prec
 
 /// The default simulated drive of the CLI (IMU1000 on the OEM7720 track: alignment at the
 /// start, recorded-style stamp jitter), 16 variants of its base config × 2 minutes.
-fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, _prec: Precision) {
+fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Precision) {
     let ld = crate::load::default_drive(None).unwrap();
     let drive = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).unwrap();
     let mut params = vec![ld.base; 16];
@@ -404,16 +598,16 @@ fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, _prec: P
         p.updates.gnss_std_scale = [rng.uniform(0.5, 3.0); 4];
     }
     let run = RunOptions { max_steps: Some(24_000), ..RunOptions::default() };
-    let mut batch = GpuBatch::new(open(pref)).unwrap();
+    let mut batch = GpuBatch::new(open(pref, prec)).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let gpu = batch.evaluate(id, &params, &run).unwrap();
     let cpu = cpu_reference(&drive, &params, &run);
     let mut worst = 0.0f64;
     for k in 0..params.len() {
-        worst = worst.max(assert_metrics_agree(k, &gpu[k], &cpu[k], 1e-3));
+        worst = worst.max(assert_metrics_agree(k, &gpu[k], &cpu[k], pos_budget_m(prec)));
     }
     assert!(cpu.iter().all(|m| m.gnss.count > 0 && m.pos_2d_m.count > 0));
-    eprintln!("default drive, 16 × 24 000 steps: worst final-position difference {worst:.3e} m");
+    eprintln!("default drive ({prec:?}), 16 × 24 000 steps: worst final-position difference {worst:.3e} m");
 }
 
 /// State carried across dispatches and instance chunks is exact: splitting the instances
@@ -421,9 +615,9 @@ fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, _prec: P
 /// dispatches agree to rounding (on lavapipe 2 of 150 instances differ in the last bit of a
 /// velocity error sum: the JIT compiles the first iteration of a dispatch's sample loop
 /// differently, e.g. with other FMA contractions; the same plan is always bit-identical).
-fn dispatch_chunking_does_not_change_results(pref: AdapterPreference, _prec: Precision) {
+fn dispatch_chunking_does_not_change_results(pref: AdapterPreference, prec: Precision) {
     let drive = crate::gpu::synthetic::synthetic_drive(20.0, 2);
-    let mut batch = GpuBatch::new(open(pref)).unwrap();
+    let mut batch = GpuBatch::new(open(pref, prec)).unwrap();
     let id = batch.add_drive(drive).unwrap();
     let mut rng = Rng::new(23);
     let params: Vec<FilterParams> = (0..150).map(|_| random_params(&mut rng)).collect();
@@ -439,7 +633,9 @@ fn dispatch_chunking_does_not_change_results(pref: AdapterPreference, _prec: Pre
     for k in 0..params.len() {
         assert_eq!(a[k], again[k], "instance {k}: the same batch twice differs");
         assert_eq!(a[k], b[k], "instance {k}: results depend on the instance chunking");
-        assert_metrics_agree(k, &c[k], &a[k], 1e-9);
+        // f64: rounding; f32: 1 % of its 1 cm budget
+        let tol = if prec == Precision::F64 { 1e-9 } else { 1e-4 };
+        assert_metrics_agree(k, &c[k], &a[k], tol);
     }
 }
 
@@ -452,6 +648,7 @@ gpu_tests! {
     gpu_diverged_instance_is_isolated => super::diverged_instance_is_isolated,
     gpu_math_library_matches_libm => super::math_library_matches_libm,
     gpu_mechanization_matches_mechanizer_step => super::mechanization_matches_mechanizer_step,
+    gpu_gyro_bias_drift_matches_cpu => super::gyro_bias_drift_matches_cpu,
 }
 
 /// Issue 6's full agreement check: 256 random parameter sets on a 10-minute drive. About
@@ -460,5 +657,12 @@ gpu_tests! {
 #[test]
 #[ignore = "256 × 10 min: run with --ignored on a hardware GPU (EGI_GPU_ADAPTER=hardware)"]
 fn gpu_filter_agreement_full_256x10min() {
-    agreement(AdapterPreference::from_env(), Precision::F64, 256, 600.0, 1e-3);
+    agreement(AdapterPreference::from_env(), Precision::F64, 256, 600.0, pos_budget_m(Precision::F64));
+}
+
+/// The same for the f32 variant (budget 1 cm).
+#[test]
+#[ignore = "256 × 10 min: run with --ignored (EGI_GPU_ADAPTER=hardware on a GPU machine)"]
+fn gpu_filter_agreement_full_256x10min_f32() {
+    agreement(AdapterPreference::from_env(), Precision::F32, 256, 600.0, pos_budget_m(Precision::F32));
 }

@@ -1,9 +1,40 @@
 // Double-float ("df64") arithmetic on f32: a value is the unevaluated sum hi + lo of two f32
 // with |lo| ≤ ½ ulp(hi) (about 48 significant bits). Scalars are vec2<f32>(hi, lo); vectors
 // are Df3 / Df4 (hi and lo vectors). Built on the error-free transforms two_sum (Knuth, no
-// branch) and two_prod (fma). They rely on IEEE f32 addition without reassociation; the
-// test `df64_primitives_match_f64` checks them on the adapter against Rust f64.
-// No loops (lavapipe's loop cap), no f64.
+// branch) and two_prod (fma).
+//
+// SPIR-V arithmetic without the NoContraction decoration (which WGSL cannot express) is
+// "inexact" to Mesa, and lavapipe compiles it with reassociation allowed: measured there,
+// Knuth's two_sum came out with error term 0 and fma(a, b, −a·b) with 0 too (ffma is lowered
+// to a multiply and an add). So:
+//  * every intermediate of an error-free transform passes through `opq`, an identity the
+//    compiler cannot see through (an xor of the bits with `df_zero_bits`, a 0 loaded at run
+//    time), so it cannot be cancelled or reordered across;
+//  * two_prod is Dekker's (Veltkamp split, no fma), exact under any fma lowering.
+// Each entry point calls `df_init(one)` with a 1.0 read from a buffer the host fills. The
+// test `math_library_matches_libm` (f32 instance) checks two_sum and two_prod bit for bit
+// against Rust on the adapter. No loops (lavapipe's loop cap), no f64.
+
+// 1.0 and 0 at run time, unknown to the compiler
+var<private> df_one: f32;
+var<private> df_zero_bits: u32;
+
+fn df_init(one: f32) {
+    df_one = one;
+    df_zero_bits = bitcast<u32>(one) ^ 0x3f800000u;
+}
+
+fn opq(x: f32) -> f32 {
+    return bitcast<f32>(bitcast<u32>(x) ^ df_zero_bits);
+}
+
+fn opq3(x: vec3<f32>) -> vec3<f32> {
+    return bitcast<vec3<f32>>(bitcast<vec3<u32>>(x) ^ vec3<u32>(df_zero_bits));
+}
+
+fn opq4(x: vec4<f32>) -> vec4<f32> {
+    return bitcast<vec4<f32>>(bitcast<vec4<u32>>(x) ^ vec4<u32>(df_zero_bits));
+}
 
 struct Df3 {
     hi: vec3<f32>,
@@ -17,22 +48,33 @@ struct Df4 {
 
 // s + e = a + b exactly
 fn two_sum(a: f32, b: f32) -> vec2<f32> {
-    let s = a + b;
-    let bb = s - a;
-    let e = (a - (s - bb)) + (b - bb);
-    return vec2<f32>(s, e);
+    let s = opq(a + b);
+    let bb = opq(s - a);
+    return vec2<f32>(s, opq(a - opq(s - bb)) + opq(b - bb));
 }
 
 // s + e = a + b exactly, for |a| ≥ |b|
 fn quick_two_sum(a: f32, b: f32) -> vec2<f32> {
-    let s = a + b;
-    return vec2<f32>(s, b - (s - a));
+    let s = opq(a + b);
+    return vec2<f32>(s, b - opq(s - a));
 }
 
-// p + e = a·b exactly
+// Veltkamp split: a = hi + lo, 12 significant bits each
+fn df_split(a: f32) -> vec2<f32> {
+    let c = opq(4097.0f * a);
+    let hi = opq(c - opq(c - a));
+    return vec2<f32>(hi, a - hi);
+}
+
+// p + e = a·b exactly (Dekker)
 fn two_prod(a: f32, b: f32) -> vec2<f32> {
-    let p = a * b;
-    return vec2<f32>(p, fma(a, b, -p));
+    let p = opq(a * b);
+    let x = df_split(a);
+    let y = df_split(b);
+    let e1 = opq(x.x * y.x - p);
+    let e2 = opq(e1 + x.x * y.y);
+    let e3 = opq(e2 + x.y * y.x);
+    return vec2<f32>(p, e3 + x.y * y.y);
 }
 
 fn df(x: f32) -> vec2<f32> {
@@ -119,14 +161,28 @@ fn df3_f(a: Df3) -> vec3<f32> {
 }
 
 fn two_sum3(a: vec3<f32>, b: vec3<f32>) -> Df3 {
-    let s = a + b;
-    let bb = s - a;
-    return Df3(s, (a - (s - bb)) + (b - bb));
+    let s = opq3(a + b);
+    let bb = opq3(s - a);
+    return Df3(s, opq3(a - opq3(s - bb)) + opq3(b - bb));
 }
 
 fn quick_two_sum3(a: vec3<f32>, b: vec3<f32>) -> Df3 {
-    let s = a + b;
-    return Df3(s, b - (s - a));
+    let s = opq3(a + b);
+    return Df3(s, b - opq3(s - a));
+}
+
+fn two_prod3(a: vec3<f32>, b: vec3<f32>) -> Df3 {
+    let p = opq3(a * b);
+    let ca = opq3(4097.0f * a);
+    let ah = opq3(ca - opq3(ca - a));
+    let al = a - ah;
+    let cb = opq3(4097.0f * b);
+    let bh = opq3(cb - opq3(cb - b));
+    let bl = b - bh;
+    let e1 = opq3(ah * bh - p);
+    let e2 = opq3(e1 + ah * bl);
+    let e3 = opq3(e2 + al * bh);
+    return Df3(p, e3 + al * bl);
 }
 
 fn df3_add(a: Df3, b: Df3) -> Df3 {
@@ -151,25 +207,22 @@ fn df3_add_f(a: Df3, b: vec3<f32>) -> Df3 {
 
 // componentwise product
 fn df3_mul(a: Df3, b: Df3) -> Df3 {
-    let p = a.hi * b.hi;
-    let e = fma(a.hi, b.hi, -p);
-    return quick_two_sum3(p, e + (a.hi * b.lo + a.lo * b.hi));
+    let p = two_prod3(a.hi, b.hi);
+    return quick_two_sum3(p.hi, p.lo + (a.hi * b.lo + a.lo * b.hi));
 }
 
 // times a df64 scalar
 fn df3_scale(a: Df3, k: vec2<f32>) -> Df3 {
     let kh = vec3<f32>(k.x);
-    let p = a.hi * kh;
-    let e = fma(a.hi, kh, -p);
-    return quick_two_sum3(p, e + (a.hi * k.y + a.lo * kh));
+    let p = two_prod3(a.hi, kh);
+    return quick_two_sum3(p.hi, p.lo + (a.hi * k.y + a.lo * kh));
 }
 
 // times an f32 scalar
 fn df3_scale_f(a: Df3, k: f32) -> Df3 {
     let kh = vec3<f32>(k);
-    let p = a.hi * kh;
-    let e = fma(a.hi, kh, -p);
-    return quick_two_sum3(p, e + a.lo * kh);
+    let p = two_prod3(a.hi, kh);
+    return quick_two_sum3(p.hi, p.lo + a.lo * kh);
 }
 
 fn df3_x(a: Df3) -> vec2<f32> {
@@ -201,14 +254,28 @@ fn df3_cross(a: Df3, b: Df3) -> Df3 {
 }
 
 fn two_sum4(a: vec4<f32>, b: vec4<f32>) -> Df4 {
-    let s = a + b;
-    let bb = s - a;
-    return Df4(s, (a - (s - bb)) + (b - bb));
+    let s = opq4(a + b);
+    let bb = opq4(s - a);
+    return Df4(s, opq4(a - opq4(s - bb)) + opq4(b - bb));
 }
 
 fn quick_two_sum4(a: vec4<f32>, b: vec4<f32>) -> Df4 {
-    let s = a + b;
-    return Df4(s, b - (s - a));
+    let s = opq4(a + b);
+    return Df4(s, b - opq4(s - a));
+}
+
+fn two_prod4(a: vec4<f32>, b: vec4<f32>) -> Df4 {
+    let p = opq4(a * b);
+    let ca = opq4(4097.0f * a);
+    let ah = opq4(ca - opq4(ca - a));
+    let al = a - ah;
+    let cb = opq4(4097.0f * b);
+    let bh = opq4(cb - opq4(cb - b));
+    let bl = b - bh;
+    let e1 = opq4(ah * bh - p);
+    let e2 = opq4(e1 + ah * bl);
+    let e3 = opq4(e2 + al * bh);
+    return Df4(p, e3 + al * bl);
 }
 
 fn df4_add(a: Df4, b: Df4) -> Df4 {
@@ -224,9 +291,8 @@ fn df4_add_f(a: Df4, b: vec4<f32>) -> Df4 {
 }
 
 fn df4_mul(a: Df4, b: Df4) -> Df4 {
-    let p = a.hi * b.hi;
-    let e = fma(a.hi, b.hi, -p);
-    return quick_two_sum4(p, e + (a.hi * b.lo + a.lo * b.hi));
+    let p = two_prod4(a.hi, b.hi);
+    return quick_two_sum4(p.hi, p.lo + (a.hi * b.lo + a.lo * b.hi));
 }
 
 fn df4_f(a: Df4) -> vec4<f32> {

@@ -1039,6 +1039,7 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (gid.x >= fd.n_instances) {
         return;
     }
+    df_init(fd.opaque_one);
     inst = fd.first_instance + gid.x;
     st = f_state[inst];
     if (st.done != 0u) {

@@ -32,7 +32,8 @@ fn cos_kernel_f(r: f32) -> f32 {
 // n·MATHF_PIO2_1 is exact for |n| < 2⁸ (|x| < 400 rad).
 fn sincos_f(x: f32) -> vec2<f32> {
     let n = floor(x * MATHF_TWO_OVER_PI + 0.5f);
-    let r = ((x - n * MATHF_PIO2_1) - n * MATHF_PIO2_2) - n * MATHF_PIO2_3;
+    // (opq: the compiler may reassociate, which would undo the Cody-Waite order)
+    let r = opq(opq(x - n * MATHF_PIO2_1) - n * MATHF_PIO2_2) - n * MATHF_PIO2_3;
     let s = sin_kernel_f(r);
     let c = cos_kernel_f(r);
     let q = n - 4.0f * floor(n * 0.25f);

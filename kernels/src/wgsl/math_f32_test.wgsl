@@ -1,7 +1,7 @@
 // Test entry point of df64.wgsl and math_f32.wgsl. Input i: a = (a_hi, a_lo), b = (b_hi,
 // b_lo) (df64 pairs). Output i (20 f32): two_sum(a_hi, b_hi), two_prod(a_hi, b_hi),
 // a + b, a·b, a / b, √|a| (df64 pairs), then sin, cos, tan, atan of a_hi, atan2(b_hi, a_hi),
-// asin(clamp(b_hi, −1, 1)), ln|a_hi|, wrap_pi(a_hi) in f32.
+// asin(clamp(b_hi, −1, 1)), ln|a_hi|, wrap_pi(a_hi) in f32. The last input row holds df_one.
 
 @group(0) @binding(0) var<storage, read> t_in: array<f32>;
 @group(0) @binding(1) var<storage, read_write> t_out: array<f32>;
@@ -9,7 +9,9 @@
 @compute @workgroup_size(64)
 fn math_f32_eval(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= arrayLength(&t_in) / 4u) {
+    let n = arrayLength(&t_in) / 4u - 1u;
+    df_init(t_in[4u * n]);
+    if (i >= n) {
         return;
     }
     let a = vec2<f32>(t_in[4u * i], t_in[4u * i + 1u]);

@@ -6,7 +6,8 @@ struct MechDispatch {
     first_sample: u32,
     n_samples: u32,
     n_instances: u32,
-    _pad0: u32,
+    // (bits of 1.0f for the f32 kernel's df_one)
+    one_bits: u32,
 }
 
 @group(0) @binding(0) var<uniform> mech_dispatch: MechDispatch;
