@@ -1097,6 +1097,10 @@ pub mod shader {
         d("EARTH_A_M", crate::earth::WGS84_A_M);
         d("EARTH_E2", crate::earth::WGS84_E2);
         d("EARTH_WIE_RAD_S", crate::earth::WGS84_WIE_RAD_S);
+        // normal gravity at the equator as a df64 pair: f32 alone would be 1e-6 m/s² off
+        let g0 = split_df(9.7803267715);
+        d("EARTH_G0_HI", g0[0] as f64);
+        d("EARTH_G0_LO", g0[1] as f64);
         d("F32_SCALE_BG", f32_scale::BG);
         d("F32_SCALE_BA", f32_scale::BA);
         d("F32_SCALE_SG", f32_scale::SG);

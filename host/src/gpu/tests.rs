@@ -452,6 +452,18 @@ pub(crate) fn assert_metrics_agree(k: usize, g: &CandidateMetrics, c: &Candidate
         ("heading_rad", &g.heading_rad, &c.heading_rad),
         ("outage_drift_2d_m", &g.outage_drift_2d_m, &c.outage_drift_2d_m),
     ];
+    if std::env::var_os("EGI_GPU_TEST_DUMP").is_some() {
+        let r = |a: f64, b: f64| (a - b).abs() / a.abs().max(b.abs()).max(1e-300);
+        let mut line = format!("inst {k}: dpos {d:.2e}");
+        for (name, a, b) in &es {
+            line += &format!(" {name} n{}/{} ss {:.1e} mx {:.1e} s {:.1e};", a.count, b.count, r(a.sum_sq, b.sum_sq), r(a.max_abs, b.max_abs), r(a.sum, b.sum));
+        }
+        for (name, a, b) in [("gnss", &g.gnss, &c.gnss), ("zupt", &g.zupt, &c.zupt), ("nhc", &g.nhc, &c.nhc), ("zihr", &g.zihr, &c.zihr)] {
+            line += &format!(" {name} {}/{} rej {}/{} nis {:.1e} nll {:.1e};", a.count, b.count, a.rejected, b.rejected, r(a.nis_sum, b.nis_sum), r(a.nll_sum, b.nll_sum));
+        }
+        eprintln!("{line}");
+        return d;
+    }
     for (name, a, b) in es {
         assert_eq!(a.count, b.count, "instance {k}: {name}.count GPU {} CPU {}", a.count, b.count);
         // 1 % relative; the absolute floors are far below the quantities' meaningful resolution
@@ -519,6 +531,12 @@ pub(crate) fn agreement_on(pref: AdapterPreference, prec: Precision, drive: Prep
     let run = RunOptions { outage: Some(egi_tuner::backend::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }), ..RunOptions::default() };
     let gpu = batch.evaluate(id, &params, &run).unwrap();
     let cpu = cpu_reference(&drive, &params, &run);
+    if std::env::var_os("EGI_GPU_TEST_DUMP").is_some() {
+        for (k, p) in params.iter().enumerate() {
+            let u = &p.updates;
+            eprintln!("params {k}: zupt {} {:.4} zihr {} {:.2e} nhc {} {:.3} gate {:.1} gnss_scale {:.2} corr {:?} bg {:.2e} arw {:.2e}", u.zupt_enabled, u.zupt_std_m_s, u.zihr_enabled, u.zihr_std_rad, u.nhc_enabled, u.nhc_std_m_s, u.gnss_gate_chi2, u.gnss_std_scale[0], p.imu_noise.corr_time_s, p.imu_noise.gyro_bias_std_rad_s[0], p.imu_noise.arw_rad_sqrt_s[0]);
+        }
+    }
     assert_eq!(gpu.len(), n);
     let mut worst = 0.0f64;
     for k in 0..n {
@@ -665,4 +683,38 @@ fn gpu_filter_agreement_full_256x10min() {
 #[ignore = "256 × 10 min: run with --ignored (EGI_GPU_ADAPTER=hardware on a GPU machine)"]
 fn gpu_filter_agreement_full_256x10min_f32() {
     agreement(AdapterPreference::from_env(), Precision::F32, 256, 600.0, pos_budget_m(Precision::F32));
+}
+
+/// Diagnostic (not a check): f32-vs-CPU differences for variants of one parameter set.
+#[test]
+#[ignore = "diagnostic"]
+fn f32_probe() {
+    let mut drive = crate::gpu::synthetic::synthetic_drive(90.0, 5);
+    if let Some(shift) = std::env::var("EGI_PROBE_SHIFT").ok().and_then(|v| v.parse::<f64>().ok()) {
+        for s in drive.imu.iter_mut() { s.t_s += shift; }
+        for s in drive.gnss.iter_mut() { s.t_s += shift; }
+        for s in drive.truth.iter_mut() { s.t_s += shift; }
+        drive.t_first_s += shift;
+        drive.init.nav.t_s += shift;
+    }
+    let mut rng = Rng::new(99);
+    let all: Vec<FilterParams> = (0..24).map(|_| random_params(&mut rng)).collect();
+    let base = all[2];
+    let mut vars = vec![];
+    let mut v = base; vars.push(("as is", v));
+    v = base; v.updates.zupt_std_m_s *= 10.0; vars.push(("zupt x10", v));
+    v = base; v.updates.zupt_enabled = false; vars.push(("no zupt", v));
+    v = base; v.updates.zihr_enabled = false; vars.push(("no zihr", v));
+    v = base; v.updates.zupt_enabled = false; v.updates.zihr_enabled = false; vars.push(("no zupt/zihr", v));
+    let params: Vec<FilterParams> = vars.iter().map(|x| x.1).collect();
+    let run = RunOptions { outage: Some(egi_tuner::backend::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }), ..RunOptions::default() };
+    let mut batch = GpuBatch::new(open(AdapterPreference::Software, Precision::F32)).unwrap();
+    let id = batch.add_drive(drive.clone()).unwrap();
+    let gpu = batch.evaluate(id, &params, &run).unwrap();
+    let cpu = cpu_reference(&drive, &params, &run);
+    for (k, (name, _)) in vars.iter().enumerate() {
+        let (g, c) = (&gpu[k], &cpu[k]);
+        let r = |a: f64, b: f64| (a - b).abs() / a.abs().max(b.abs()).max(1e-300);
+        eprintln!("{name:>14}: pos2d rms CPU {:.4e} GPU {:.4e} rel {:.1e}; zupt nis {:.1e}; gnss nis {:.1e}", (c.pos_2d_m.sum_sq / c.pos_2d_m.count as f64).sqrt(), (g.pos_2d_m.sum_sq / g.pos_2d_m.count as f64).sqrt(), r(g.pos_2d_m.sum_sq, c.pos_2d_m.sum_sq), r(g.zupt.nis_sum, c.zupt.nis_sum), r(g.gnss.nis_sum, c.gnss.nis_sum));
+    }
 }

@@ -18,6 +18,16 @@ fn normal_gravity_sc_f(s: f32, h_m: f32) -> f32 {
     return g0 - (3.087691089e-6f - 4.397731e-9f * s2) * h_m + 0.721e-12f * h_m * h_m;
 }
 
+// Normal gravity as df64: G0 (a df64 constant) plus the latitude/height terms (≤ 0.05 m/s²,
+// f32 to ~5e-9 m/s²). The velocity update integrates g·dt 200 times a second; an f32 g (ulp
+// 1e-6 m/s²) would bias it by ~1e-6 m/s², about 1 % of the velocity drift a ZUPT measures.
+fn normal_gravity_df(s: f32, h_m: f32) -> vec2<f32> {
+    let s2 = s * s;
+    let g0 = vec2<f32>(EARTH_G0_HI, EARTH_G0_LO);
+    let d = g0.x * (0.0052790414f * s2 + 0.0000232718f * s2 * s2) - (3.087691089e-6f - 4.397731e-9f * s2) * h_m + 0.721e-12f * h_m * h_m;
+    return df_add_f(g0, d);
+}
+
 fn earth_rate_sc_f(sc: vec2<f32>) -> vec3<f32> {
     return vec3<f32>(EARTH_WIE_RAD_S * sc.y, 0.0f, -EARTH_WIE_RAD_S * sc.x);
 }

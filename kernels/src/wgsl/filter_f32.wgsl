@@ -104,7 +104,7 @@ struct GBlocks {
     pp: mat3x3<f32>,
     pbg: mat3x3<f32>,
     psg: mat3x3<f32>,
-    // 1 − dt/T per Gauss-Markov group (Φ's diagonal there)
+    // −dt/T per Gauss-Markov group (Φ's diagonal there is 1 − dt/T)
     gm: vec4<f32>,
     dt: f32,
 }
@@ -171,7 +171,9 @@ fn system_blocks(f_b: vec3<f32>, w_b: vec3<f32>, dt: f32) -> GBlocks {
     g.psg = (c * diag3(w_b)) * (dt * F32_SCALE_SG);
     let ct = vec4<f32>(prm.corr_time_s[0], prm.corr_time_s[1], prm.corr_time_s[2], prm.corr_time_s[3]);
     // Φ diagonal of the Gauss-Markov states: 1 + (−1/T)·dt, as ekf::propagate_covariance
-    g.gm = vec4<f32>(1.0f) + (-1.0f / ct) * dt;
+    // f32: only the small part δ = −dt/T is stored (Φ = 1 + δ is applied as P + δP): 1 − 1.4e-6
+    // rounded to f32 would be off by up to 9 % in δ, i.e. in the correlation time
+    g.gm = (-1.0f / ct) * dt;
     g.dt = dt;
     return g;
 }
@@ -230,10 +232,10 @@ fn propagate_cov(g: GBlocks, q: HalfQ) {
         scratch[7u * B_POS + j] = a_r + g.rr * a_r + a_v * g.dt;
         scratch[7u * B_VEL + j] = a_v + g.vr * a_r + g.vv * a_v + g.vp * a_p + g.vba * a_ba + g.vsa * a_sa;
         scratch[7u * B_ATT + j] = a_p + g.pr * a_r + g.pv * a_v + g.pp * a_p + g.pbg * a_bg + g.psg * a_sg;
-        scratch[7u * B_BG + j] = a_bg * g.gm.x;
-        scratch[7u * B_BA + j] = a_ba * g.gm.y;
-        scratch[7u * B_SG + j] = a_sg * g.gm.z;
-        scratch[7u * B_SA + j] = a_sa * g.gm.w;
+        scratch[7u * B_BG + j] = a_bg + a_bg * g.gm.x;
+        scratch[7u * B_BA + j] = a_ba + a_ba * g.gm.y;
+        scratch[7u * B_SG + j] = a_sg + a_sg * g.gm.z;
+        scratch[7u * B_SA + j] = a_sa + a_sa * g.gm.w;
     }
     // cov = scratch·Φᵀ, one block row I at a time: (M Φᵀ)[I][J] = M[I][J] + Σ_K M[I][K] G[J][K]ᵀ
     let t_rr = transpose(g.rr);
@@ -258,10 +260,10 @@ fn propagate_cov(g: GBlocks, q: HalfQ) {
         cov[7u * i + B_POS] = m_r + m_r * t_rr + m_v * g.dt;
         cov[7u * i + B_VEL] = m_v + m_r * t_vr + m_v * t_vv + m_p * t_vp + m_ba * t_vba + m_sa * t_vsa;
         cov[7u * i + B_ATT] = m_p + m_r * t_pr + m_v * t_pv + m_p * t_pp + m_bg * t_pbg + m_sg * t_psg;
-        cov[7u * i + B_BG] = m_bg * g.gm.x;
-        cov[7u * i + B_BA] = m_ba * g.gm.y;
-        cov[7u * i + B_SG] = m_sg * g.gm.z;
-        cov[7u * i + B_SA] = m_sa * g.gm.w;
+        cov[7u * i + B_BG] = m_bg + m_bg * g.gm.x;
+        cov[7u * i + B_BA] = m_ba + m_ba * g.gm.y;
+        cov[7u * i + B_SG] = m_sg + m_sg * g.gm.z;
+        cov[7u * i + B_SA] = m_sa + m_sa * g.gm.w;
     }
     symmetrize_cov();
     add_half_q(q);
@@ -638,7 +640,7 @@ fn propagate(raw_dth: Df3, raw_dv: Df3, dt_df: vec2<f32>) {
     let dv = df3_add_f(xa, -df3_f(xa) * (sa / (one + sa)));
     var n = nav;
     var m = mem;
-    mech_step_f(&n, &m, dth, dv, dt);
+    mech_step_f(&n, &m, dth, dv, dt_df);
     nav = n;
     mem = m;
     st.t_s = a2(df_add(d2(st.t_s), dt_df));

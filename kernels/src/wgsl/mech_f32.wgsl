@@ -23,7 +23,8 @@ struct MechMemF {
     prev_dvel_ned_m_s: vec3<f32>,
 }
 
-fn mech_step_f(nav: ptr<function, NavF>, mem: ptr<function, MechMemF>, dth: Df3, dv: Df3, dt: f32) {
+fn mech_step_f(nav: ptr<function, NavF>, mem: ptr<function, MechMemF>, dth: Df3, dv: Df3, dt_df: vec2<f32>) {
+    let dt = df_f(dt_df);
     if (!(dt > 0.0f)) {
         return;
     }
@@ -53,12 +54,13 @@ fn mech_step_f(nav: ptr<function, NavF>, mem: ptr<function, MechMemF>, dth: Df3,
     let corr = 0.5f * cross3_f(th, vv) + cross3_f(th, cross3_f(th, vv)) / 6.0f
         + (cross3_f(p_dth, vv) + cross3_f(p_dv, th)) / 12.0f;
     let dv_b = df3_add_f(dv, corr);
-    let c0 = dcm_from_quat_f(df4_f((*nav).q));
-    let dv_n_body = c0 * dv_b.hi + c0 * dv_b.lo;
-    let dv_f = dv_n_body - 0.5f * cross3_f(zeta, dv_n_body);
-    let g = normal_gravity_sc_f(sc_e.x, h_ext);
-    let dv_g = (vec3<f32>(0.0f, 0.0f, g) - cross3_f(2.0f * w_ie + w_en, v_ext)) * dt;
-    let v1 = df3_add_f(df3_add_f((*nav).vel, dv_f), dv_g);
+    // C·dv_b and g·dt in df64 (the static ZUPT innovations are velocity drifts of ~1e-4 m/s
+    // per second: an f32 DCM or g would change them by ~1 %); the rest are small f32 terms
+    let dv_n_body = quat_rotate_df((*nav).q, dv_b);
+    let dv_f = df3_add_f(dv_n_body, -0.5f * cross3_f(zeta, df3_f(dv_n_body)));
+    let g_dt = df_mul(normal_gravity_df(sc_e.x, h_ext), dt_df);
+    let dv_cor = -cross3_f(2.0f * w_ie + w_en, v_ext) * dt;
+    let v1 = df3_add_f(df3_add(df3_add((*nav).vel, dv_f), Df3(vec3<f32>(0.0f, 0.0f, g_dt.x), vec3<f32>(0.0f, 0.0f, g_dt.y))), dv_cor);
     let dvel = df3_f(df3_sub(v1, (*nav).vel));
     (*mem).prev_dvel_ned_m_s = dvel;
 

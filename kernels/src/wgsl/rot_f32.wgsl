@@ -62,6 +62,15 @@ fn quat_mul_vec_df(q: Df4, v: Df3) -> Df4 {
     return Df4(vec4<f32>(s.x, r.hi), vec4<f32>(s.y, r.lo));
 }
 
+// q ⊗ (0, v) ⊗ q* in df64 for a unit q: v + 2 q_v × (q_v × v + w v).
+fn quat_rotate_df(q: Df4, v: Df3) -> Df3 {
+    let w = vec2<f32>(q.hi.x, q.lo.x);
+    let qv = Df3(q.hi.yzw, q.lo.yzw);
+    let t = df3_add(df3_cross(qv, v), df3_scale(v, w));
+    let u = df3_cross(qv, t);
+    return df3_add(v, Df3(2.0f * u.hi, 2.0f * u.lo));
+}
+
 // (1 + δc, v) ⊗ q with small δc and v (|v| ≲ 1e-3): q + f32 product of the small parts.
 fn quat_small_left_df(dc: f32, v: vec3<f32>, q: Df4) -> Df4 {
     let d = quat_mul_f(vec4<f32>(dc, v), q.hi);
