@@ -499,31 +499,54 @@ pub fn cov_from_f32(p: &PackedCovF32) -> PackedCov {
     out
 }
 
-/// Times below this (relative to t0) are "never" (the CPU's −∞; f64's −1e300 sentinel).
+/// Coarse part of a "never" time (the CPU's −∞; f64's −1e300 sentinel).
 pub const F32_NEVER_S: f64 = -1.0e30;
 
-fn rel_time(t: f64, t0: f64) -> [f32; 2] {
+/// Times of the f32 kernel are exact copies of the f64 stamps: t = c + f with c a multiple of
+/// the drive's time unit u (a power of two chosen so that |c|/u < 2²³: c is exact in f32) and
+/// f ∈ [0, u) a df64 pair (f has ≤ 30 significant bits on the f64 grid of t, so it is exact).
+/// With that, time differences, the static detector's window sums and the comparisons of
+/// times with intervals are exact as in the CPU filter, whose f64 times sit on a grid; a plain
+/// df64 time (48 bits) would be off by about one f64 ulp and flip the CPU's exact ties
+/// (a 200 Hz grid stamp against a 1 s window or a 20 Hz NHC interval).
+pub fn time_unit_for(max_abs_t_s: f64) -> f64 {
+    let m = max_abs_t_s.abs().max(1.0);
+    let k = (m.log2().ceil() as i32 - 23).max(-8);
+    2f64.powi(k)
+}
+
+/// (c, f_hi, f_lo) of `t` for time unit `unit`.
+pub fn split_time(t: f64, unit: f64) -> [f32; 3] {
     if t <= -1.0e299 {
-        split_df(F32_NEVER_S)
+        return [F32_NEVER_S as f32, 0.0, 0.0];
+    }
+    let c = (t / unit).floor() * unit;
+    let f = split_df(t - c);
+    [c as f32, f[0], f[1]]
+}
+
+/// The f64 time of (c, f_hi, f_lo).
+pub fn join_time(t: [f32; 3]) -> f64 {
+    if t[0] as f64 <= F32_NEVER_S * 0.5 {
+        -1e300
     } else {
-        split_df(t - t0)
+        t[0] as f64 + (t[1] as f64 + t[2] as f64)
     }
 }
 
-fn abs_time(t: [f32; 2], t0: f64) -> f64 {
-    let r = join_df(t);
-    if r <= F32_NEVER_S * 0.5 {
-        -1e300
-    } else {
-        r + t0
-    }
+/// The f64 grid (ulp) of a time `t`: the CPU rounds t − τ to it.
+pub fn time_grid(t: f64) -> f32 {
+    let e = ((t.abs().max(1e-300)).to_bits() >> 52) as i32 - 1023;
+    2f64.powi(e - 52).max(f32::MIN_POSITIVE as f64) as f32
 }
 
 gpu_struct! {
     /// `GpuImu` for the f32 kernel, 56 bytes: time and increments as df64.
     pub struct GpuImuF32 {
-        /// Stamped end time − t0, s (df64).
-        pub t_s: [f32; 2],
+        /// Stamped end time, s (`split_time`).
+        pub t_s: [f32; 3],
+        /// f64 grid of the stamp (`time_grid`), s.
+        pub t_grid_s: f32,
         pub dtheta_rad_hi: [f32; 3],
         pub dtheta_rad_lo: [f32; 3],
         pub dvel_m_s_hi: [f32; 3],
@@ -534,7 +557,7 @@ gpu_struct! {
 gpu_struct! {
     /// `GpuGnss` for the f32 kernel, 56 bytes.
     pub struct GpuGnssF32 {
-        pub t_s: [f32; 2],
+        pub t_s: [f32; 3],
         pub lat_rad: [f32; 2],
         pub lon_rad: [f32; 2],
         pub h_m: [f32; 2],
@@ -546,15 +569,16 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuTruth` for the f32 kernel, 68 bytes.
+    /// `GpuTruth` for the f32 kernel, 96 bytes.
     pub struct GpuTruthF32 {
-        pub t_s: [f32; 2],
+        pub t_s: [f32; 3],
         pub lat_rad: [f32; 2],
         pub lon_rad: [f32; 2],
         pub h_m: [f32; 2],
         pub vel_ned_m_s: [f32; 3],
-        pub rpy_rad_hi: [f32; 3],
-        pub rpy_rad_lo: [f32; 3],
+        /// Roll, pitch, yaw as df64 directions: (cos hi, cos lo, sin hi, sin lo) each (the
+        /// attitude errors are angles between directions, exact in df64).
+        pub att_cos_sin: [f32; 12],
     }
 }
 
@@ -611,7 +635,8 @@ gpu_struct! {
         pub static_gnss_speed_max_m_s: f32,
         pub lever_arm_body_m: [f32; 3],
         pub vehicle_from_body: [f32; 9],
-        pub imu_time_offset_s: [f32; 2],
+        /// τ (`split_time`).
+        pub imu_time_offset_s: [f32; 3],
         pub flags: u32,
     }
 }
@@ -621,24 +646,27 @@ gpu_struct! {
     /// `stats` and `errs` hold df64 pairs in the order of `GpuFilterState`'s arrays.
     pub struct GpuFilterStateF32 {
         pub imu_err: [f32; 12],
-        pub t_s: [f32; 2],
-        pub prev_t_end_s: [f32; 2],
+        pub t_s: [f32; 3],
+        pub prev_t_end_s: [f32; 3],
         pub has_prev_t_end: f32,
         pub is_static: f32,
-        pub static_since_s: [f32; 2],
-        pub last_static_update_s: [f32; 2],
-        pub zihr_heading_rad: f32,
-        pub last_nhc_s: [f32; 2],
+        pub static_since_s: [f32; 3],
+        pub last_static_update_s: [f32; 3],
+        /// ZIHR reference heading as a df64 direction (cos ψ hi, lo, sin ψ hi, lo): the
+        /// innovation is the angle between it and the current heading direction, exact where
+        /// a difference of two f32 headings would be off by 2e-7 rad.
+        pub zihr_heading: [f32; 4],
+        pub last_nhc_s: [f32; 3],
         pub win_sum_dt: [f32; 2],
         pub win_sum_f: [f32; 2],
         pub win_sum_f2: [f32; 2],
         pub win_sum_w: [f32; 2],
         pub prev_ant_valid: f32,
-        pub prev_ant_t_s: [f32; 2],
+        pub prev_ant_t_s: [f32; 3],
         pub prev_ant_lat_rad: [f32; 2],
         pub prev_ant_lon_rad: [f32; 2],
         pub prev_ant_h_m: [f32; 2],
-        pub div_t_s: [f32; 2],
+        pub div_t_s: [f32; 3],
         pub mean_dt_s: f32,
         pub stats: [f32; 32],
         pub errs: [f32; 64],
@@ -673,12 +701,13 @@ gpu_struct! {
         pub eval_every_n: u32,
         /// 1.0: the df64 library's `df_one`, a value the shader compiler cannot fold.
         pub opaque_one: f32,
-        pub _pad1: u32,
+        /// The drive's time unit (`time_unit_for`), s.
+        pub time_unit_s: f32,
     }
 }
 
 /// Conversion of an f64 GPU mirror to its f32-kernel mirror — the one place where each is
-/// done. `t0` is the drive's epoch (times become t − t0).
+/// done. `t0` is the drive's time unit (`time_unit_for`; times become `split_time(t, t0)`).
 pub trait ToF32 {
     type F32: Pod;
     fn to_f32(&self, t0: f64) -> Self::F32;
@@ -689,7 +718,7 @@ impl ToF32 for GpuImu {
     fn to_f32(&self, t0: f64) -> GpuImuF32 {
         let (th, tl) = split3(self.dtheta_rad);
         let (vh, vl) = split3(self.dvel_m_s);
-        GpuImuF32 { t_s: rel_time(self.t_s, t0), dtheta_rad_hi: th, dtheta_rad_lo: tl, dvel_m_s_hi: vh, dvel_m_s_lo: vl }
+        GpuImuF32 { t_s: split_time(self.t_s, t0), t_grid_s: time_grid(self.t_s), dtheta_rad_hi: th, dtheta_rad_lo: tl, dvel_m_s_hi: vh, dvel_m_s_lo: vl }
     }
 }
 
@@ -697,7 +726,7 @@ impl ToF32 for GpuGnss {
     type F32 = GpuGnssF32;
     fn to_f32(&self, t0: f64) -> GpuGnssF32 {
         GpuGnssF32 {
-            t_s: rel_time(self.t_s, t0),
+            t_s: split_time(self.t_s, t0),
             lat_rad: split_df(self.lat_rad),
             lon_rad: split_df(self.lon_rad),
             h_m: split_df(self.h_m),
@@ -712,15 +741,18 @@ impl ToF32 for GpuGnss {
 impl ToF32 for GpuTruth {
     type F32 = GpuTruthF32;
     fn to_f32(&self, t0: f64) -> GpuTruthF32 {
-        let (rh, rl) = split3(self.rpy_rad);
+        let mut cs = [0.0f32; 12];
+        for k in 0..3 {
+            let (c, s) = (split_df(self.rpy_rad[k].cos()), split_df(self.rpy_rad[k].sin()));
+            cs[4 * k..4 * k + 4].copy_from_slice(&[c[0], c[1], s[0], s[1]]);
+        }
         GpuTruthF32 {
-            t_s: rel_time(self.t_s, t0),
+            t_s: split_time(self.t_s, t0),
             lat_rad: split_df(self.lat_rad),
             lon_rad: split_df(self.lon_rad),
             h_m: split_df(self.h_m),
             vel_ned_m_s: f32s(self.vel_ned_m_s),
-            rpy_rad_hi: rh,
-            rpy_rad_lo: rl,
+            att_cos_sin: cs,
         }
     }
 }
@@ -769,7 +801,7 @@ impl GpuNavF32 {
 
 impl ToF32 for GpuParams {
     type F32 = GpuParamsF32;
-    fn to_f32(&self, _t0: f64) -> GpuParamsF32 {
+    fn to_f32(&self, t0: f64) -> GpuParamsF32 {
         let sc = |v: [f64; 3], s: f64| v.map(|x| (x / s) as f32);
         GpuParamsF32 {
             arw_rad_sqrt_s: f32s(self.arw_rad_sqrt_s),
@@ -795,7 +827,7 @@ impl ToF32 for GpuParams {
             static_gnss_speed_max_m_s: self.static_gnss_speed_max_m_s as f32,
             lever_arm_body_m: f32s(self.lever_arm_body_m),
             vehicle_from_body: f32s(self.vehicle_from_body),
-            imu_time_offset_s: split_df(self.imu_time_offset_s),
+            imu_time_offset_s: split_time(self.imu_time_offset_s, t0),
             flags: self.flags,
         }
     }
@@ -816,7 +848,7 @@ impl ToF32 for GpuFilterState {
             errs[2 * k] = d[0];
             errs[2 * k + 1] = d[1];
         }
-        let t = |x: f64| rel_time(x, t0);
+        let t = |x: f64| split_time(x, t0);
         GpuFilterStateF32 {
             imu_err: self.imu_err.map(|x| x as f32),
             t_s: t(self.t_s),
@@ -825,7 +857,10 @@ impl ToF32 for GpuFilterState {
             is_static: self.is_static as f32,
             static_since_s: t(self.static_since_s),
             last_static_update_s: t(self.last_static_update_s),
-            zihr_heading_rad: self.zihr_heading_rad as f32,
+            zihr_heading: {
+                let (c, s) = (split_df(self.zihr_heading_rad.cos()), split_df(self.zihr_heading_rad.sin()));
+                [c[0], c[1], s[0], s[1]]
+            },
             last_nhc_s: t(self.last_nhc_s),
             win_sum_dt: split_df(self.win_sum_dt),
             win_sum_f: split_df(self.win_sum_f),
@@ -859,7 +894,7 @@ impl ToF32 for GpuFilterState {
 
 impl GpuFilterStateF32 {
     /// Back to the f64 mirror (absolute times).
-    pub fn to_f64(&self, t0: f64) -> GpuFilterState {
+    pub fn to_f64(&self) -> GpuFilterState {
         let mut stats = [0.0f64; 16];
         for (k, v) in stats.iter_mut().enumerate() {
             *v = join_df([self.stats[2 * k], self.stats[2 * k + 1]]);
@@ -868,7 +903,7 @@ impl GpuFilterStateF32 {
         for (k, v) in errs.iter_mut().enumerate() {
             *v = join_df([self.errs[2 * k], self.errs[2 * k + 1]]);
         }
-        let t = |x: [f32; 2]| abs_time(x, t0);
+        let t = |x: [f32; 3]| join_time(x);
         GpuFilterState {
             imu_err: self.imu_err.map(|x| x as f64),
             t_s: t(self.t_s),
@@ -877,7 +912,7 @@ impl GpuFilterStateF32 {
             is_static: self.is_static as f64,
             static_since_s: t(self.static_since_s),
             last_static_update_s: t(self.last_static_update_s),
-            zihr_heading_rad: self.zihr_heading_rad as f64,
+            zihr_heading_rad: join_df([self.zihr_heading[2], self.zihr_heading[3]]).atan2(join_df([self.zihr_heading[0], self.zihr_heading[1]])),
             last_nhc_s: t(self.last_nhc_s),
             win_sum_dt: join_df(self.win_sum_dt),
             win_sum_f: join_df(self.win_sum_f),
@@ -912,7 +947,7 @@ impl GpuFilterStateF32 {
 
 impl ToF32 for GpuFilterDispatch {
     type F32 = GpuFilterDispatchF32;
-    fn to_f32(&self, _t0: f64) -> GpuFilterDispatchF32 {
+    fn to_f32(&self, t0: f64) -> GpuFilterDispatchF32 {
         GpuFilterDispatchF32 {
             error_bound_m: self.error_bound_m.min(f32::MAX as f64) as f32,
             truth_max_gap_s: self.truth_max_gap_s as f32,
@@ -925,7 +960,7 @@ impl ToF32 for GpuFilterDispatch {
             win_cap: self.win_cap,
             eval_every_n: self.eval_every_n,
             opaque_one: 1.0,
-            _pad1: 0,
+            time_unit_s: t0 as f32,
         }
     }
 }
@@ -1245,17 +1280,17 @@ mod tests {
 
     #[test]
     fn f32_mirror_sizes_and_offsets_match_wgsl_rules() {
-        check_f32::<GpuImuF32>(GpuImuF32::fields(), 56);
-        check_f32::<GpuGnssF32>(GpuGnssF32::fields(), 56);
-        check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 68);
+        check_f32::<GpuImuF32>(GpuImuF32::fields(), 64);
+        check_f32::<GpuGnssF32>(GpuGnssF32::fields(), 60);
+        check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 96);
         check_f32::<GpuNavF32>(GpuNavF32::fields(), 124);
-        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 232);
-        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 616);
+        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 236);
+        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 656);
         check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 48);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 220);
-        assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 228);
-        assert_eq!(std::mem::offset_of!(GpuGnssF32, solution), 48);
-        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 564);
+        assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 232);
+        assert_eq!(std::mem::offset_of!(GpuGnssF32, solution), 52);
+        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 604);
         assert_eq!(std::mem::size_of::<PackedCovF32>(), 4 * N_COV_UNIQUE);
         // uniform blocks: size a multiple of 16
         assert_eq!(std::mem::size_of::<GpuFilterDispatchF32>() % 16, 0);
@@ -1272,8 +1307,13 @@ mod tests {
         st.t_s = 1000.125;
         st.last_nhc_s = -1e300;
         st.errs[5] = 123.456_789_012_345;
-        let t0 = 990.0;
-        let back = st.to_f32(t0).to_f64(t0);
+        let unit = time_unit_for(2000.0);
+        let back = st.to_f32(unit).to_f64();
+        // times are exact: every f64 stamp of a drive round-trips bit for bit
+        for t in [1000.005, 1001.0 + 1e-13, 3.5e5 + 0.123_456_789_012, 1999.999_999_999_9] {
+            let u = time_unit_for(t * 1.5);
+            assert_eq!(join_time(split_time(t, u)).to_bits(), t.to_bits(), "{t}");
+        }
         assert_eq!(back.t_s, 1000.125);
         assert_eq!(back.last_nhc_s, -1e300);
         assert!((back.errs[5] - st.errs[5]).abs() < 1e-10);

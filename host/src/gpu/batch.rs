@@ -64,16 +64,16 @@ struct DriveBuffers {
     gnss_first: u32,
     /// Static-detector window capacity for this drive (entries).
     min_dt_s: f64,
-    /// Epoch of the f32 kernel's relative times (the first IMU stamp).
-    t0: f64,
+    /// Time unit of the f32 kernel's exact times (`gpu_layout::time_unit_for`), s.
+    time_unit_s: f64,
 }
 
 /// The bytes of `items` for the kernel of `prec` (F32: each converted by its `ToF32`).
-fn bytes_for<T: Pod + ToF32>(items: &[T], prec: Precision, t0: f64) -> Vec<u8> {
+fn bytes_for<T: Pod + ToF32>(items: &[T], prec: Precision, time_unit_s: f64) -> Vec<u8> {
     match prec {
         Precision::F64 => bytemuck::cast_slice(items).to_vec(),
         Precision::F32 => {
-            let v: Vec<T::F32> = items.iter().map(|x| x.to_f32(t0)).collect();
+            let v: Vec<T::F32> = items.iter().map(|x| x.to_f32(time_unit_s)).collect();
             bytemuck::cast_slice(&v).to_vec()
         }
     }
@@ -303,7 +303,8 @@ impl GpuBatch {
                 min_dt = d;
             }
         }
-        let t0 = drive.imu.first().map(|s| s.t_s).unwrap_or(0.0);
+        let max_t = drive.imu.iter().map(|s| s.t_s.abs()).chain(drive.gnss.iter().map(|f| f.t_s.abs())).chain(drive.truth.iter().map(|s| s.t_s.abs())).fold(0.0f64, f64::max);
+        let t0 = egi_kernels::gpu_layout::time_unit_for(max_t + 1.0);
         let p = self.precision;
         let b = DriveBuffers {
             imu: self.ctx.storage_init("imu", &bytes_for(&imu, p, t0), false),
@@ -312,7 +313,7 @@ impl GpuBatch {
             gnss_plan: None,
             gnss_first,
             min_dt_s: min_dt,
-            t0,
+            time_unit_s: t0,
             drive,
         };
         self.drives.push(b);
@@ -360,7 +361,7 @@ impl GpuBatch {
         // GNSS flags depend on the outage plan: re-upload when it changes
         if d.gnss_plan != run.outage {
             let (g, first) = gnss_table(&d.drive, run.outage.as_ref());
-            d.gnss = self.ctx.storage_init("gnss", &bytes_for(&g, self.precision, d.t0), false);
+            d.gnss = self.ctx.storage_init("gnss", &bytes_for(&g, self.precision, d.time_unit_s), false);
             d.gnss_first = first;
             d.gnss_plan = run.outage;
         }
@@ -392,7 +393,7 @@ impl GpuBatch {
         let d = &self.drives[drive];
         let ib = self.inst.as_ref().expect("instance buffers");
         let q = &self.ctx.queue;
-        let (prec, t0) = (self.precision, d.t0);
+        let (prec, t0) = (self.precision, d.time_unit_s);
         q.write_buffer(&ib.params, 0, &bytes_for(&params, prec, t0));
         q.write_buffer(&ib.nav, 0, &bytes_for(&navs, prec, t0));
         match prec {
@@ -479,7 +480,7 @@ impl GpuBatch {
             Precision::F32 => {
                 let s: Vec<GpuFilterStateF32> = self.ctx.read_pod(&batch, &ib.state, n)?;
                 let v: Vec<GpuNavF32> = self.ctx.read_pod(&batch, &ib.nav, n)?;
-                (s.iter().map(|x| x.to_f64(t0)).collect(), v.iter().map(|x| x.to_f64()).collect())
+                (s.iter().map(|x| x.to_f64()).collect(), v.iter().map(|x| x.to_f64()).collect())
             }
         };
         Ok(navs.iter().zip(&states).map(|(a, b)| metrics_of(a, b)).collect())

@@ -327,11 +327,6 @@ fn f32_math_library_and_df64_primitives_match_f64(pref: AdapterPreference) {
     let gpu = super::math::eval_math_f32(&ctx, &ab).unwrap();
     let jd = |h: f32, l: f32| h as f64 + l as f64;
     let mut worst = [(0.0f64, 0usize); 12];
-    if std::env::var_os("EGI_DEBUG_DF64").is_some() {
-        for k in 0..3 {
-            eprintln!("in {:?}\nout {:?}", ab[k], gpu[k]);
-        }
-    }
     for (k, (v, g)) in ab.iter().zip(&gpu).enumerate() {
         let a = jd(v[0], v[1]);
         let b = jd(v[2], v[3]);
@@ -435,7 +430,19 @@ fn rel_ok(a: f64, b: f64, rel: f64, abs: f64) -> bool {
 }
 
 /// Compare GPU and CPU metrics of one instance; panics naming the instance and both values.
-pub(crate) fn assert_metrics_agree(k: usize, g: &CandidateMetrics, c: &CandidateMetrics, pos_tol_m: f64) -> f64 {
+/// Per-sample absolute floors of the 1 % metric comparison, (rad, m or m/s): far below the
+/// quantities' meaningful resolution, and above each precision's rounding (a signed error sum
+/// can be near zero, where 1 % of it is below any arithmetic's resolution). f64: 1e-9 rad,
+/// 1e-5 m. f32: 1e-6 rad (0.2″), 1e-4 m (1 % of its 1 cm position budget).
+pub(crate) fn metric_floors(prec: Precision) -> (f64, f64) {
+    match prec {
+        Precision::F64 => (1e-9, 1e-5),
+        Precision::F32 => (1e-6, 1e-4),
+    }
+}
+
+pub(crate) fn assert_metrics_agree(k: usize, g: &CandidateMetrics, c: &CandidateMetrics, pos_tol_m: f64, prec: Precision) -> f64 {
+    let (floor_rad, floor_m) = metric_floors(prec);
     let gn = g.final_nav.expect("GPU final nav");
     let cn = c.final_nav.expect("CPU final nav");
     let d = egi_kernels::earth::ned_offset_m(cn.lat_rad, cn.lon_rad, cn.h_m, gn.lat_rad, gn.lon_rad, gn.h_m).norm();
@@ -452,6 +459,7 @@ pub(crate) fn assert_metrics_agree(k: usize, g: &CandidateMetrics, c: &Candidate
         ("heading_rad", &g.heading_rad, &c.heading_rad),
         ("outage_drift_2d_m", &g.outage_drift_2d_m, &c.outage_drift_2d_m),
     ];
+    // EGI_GPU_TEST_DUMP=1: one line of relative differences per instance (diagnostics)
     if std::env::var_os("EGI_GPU_TEST_DUMP").is_some() {
         let r = |a: f64, b: f64| (a - b).abs() / a.abs().max(b.abs()).max(1e-300);
         let mut line = format!("inst {k}: dpos {d:.2e}");
@@ -462,12 +470,11 @@ pub(crate) fn assert_metrics_agree(k: usize, g: &CandidateMetrics, c: &Candidate
             line += &format!(" {name} {}/{} rej {}/{} nis {:.1e} nll {:.1e};", a.count, b.count, a.rejected, b.rejected, r(a.nis_sum, b.nis_sum), r(a.nll_sum, b.nll_sum));
         }
         eprintln!("{line}");
-        return d;
     }
     for (name, a, b) in es {
         assert_eq!(a.count, b.count, "instance {k}: {name}.count GPU {} CPU {}", a.count, b.count);
         // 1 % relative; the absolute floors are far below the quantities' meaningful resolution
-        let floor = if name.ends_with("rad") { 1e-9 } else { 1e-5 };
+        let floor = if name.ends_with("rad") { floor_rad } else { floor_m };
         assert!(rel_ok(a.sum_sq, b.sum_sq, 0.01, floor * floor * a.count as f64), "instance {k}: {name}.sum_sq GPU {:e} CPU {:e}", a.sum_sq, b.sum_sq);
         assert!(rel_ok(a.max_abs, b.max_abs, 0.01, floor), "instance {k}: {name}.max_abs GPU {:e} CPU {:e}", a.max_abs, b.max_abs);
         assert!(rel_ok(a.sum, b.sum, 0.01, floor * a.count as f64), "instance {k}: {name}.sum GPU {:e} CPU {:e}", a.sum, b.sum);
@@ -478,6 +485,40 @@ pub(crate) fn assert_metrics_agree(k: usize, g: &CandidateMetrics, c: &Candidate
         assert!(rel_ok(a.nll_sum, b.nll_sum, 0.01, 1e-6 * (a.count as f64)), "instance {k}: {name}.nll_sum GPU {:e} CPU {:e}", a.nll_sum, b.nll_sum);
     }
     d
+}
+
+/// The largest relative GPU-vs-CPU difference over every metric of one instance (error sums,
+/// squares and maxima, NIS and NLL sums), skipping values below the comparison's floors.
+pub(crate) fn max_metric_rel_diff(g: &CandidateMetrics, c: &CandidateMetrics, prec: Precision) -> f64 {
+    let (fr, fm) = metric_floors(prec);
+    let mut worst = 0.0f64;
+    let mut upd = |a: f64, b: f64, floor: f64| {
+        let m = a.abs().max(b.abs());
+        if m > floor {
+            worst = worst.max((a - b).abs() / m);
+        }
+    };
+    for (name, a, b) in [
+        ("pos_2d_m", &g.pos_2d_m, &c.pos_2d_m),
+        ("pos_3d_m", &g.pos_3d_m, &c.pos_3d_m),
+        ("vel_2d_m_s", &g.vel_2d_m_s, &c.vel_2d_m_s),
+        ("vel_3d_m_s", &g.vel_3d_m_s, &c.vel_3d_m_s),
+        ("roll_rad", &g.roll_rad, &c.roll_rad),
+        ("pitch_rad", &g.pitch_rad, &c.pitch_rad),
+        ("heading_rad", &g.heading_rad, &c.heading_rad),
+        ("outage_drift_2d_m", &g.outage_drift_2d_m, &c.outage_drift_2d_m),
+    ] {
+        let f = if name.ends_with("rad") { fr } else { fm };
+        let n = a.count as f64;
+        upd(a.sum_sq, b.sum_sq, f * f * n);
+        upd(a.sum, b.sum, f * n);
+        upd(a.max_abs, b.max_abs, f);
+    }
+    for (a, b) in [(&g.gnss, &c.gnss), (&g.zupt, &c.zupt), (&g.nhc, &c.nhc), (&g.zihr, &c.zihr)] {
+        upd(a.nis_sum, b.nis_sum, 1e-9);
+        upd(a.nll_sum, b.nll_sum, 1e-6 * a.count as f64);
+    }
+    worst
 }
 
 pub(crate) fn cpu_reference(drive: &PreparedDrive, params: &[FilterParams], run: &RunOptions) -> Vec<CandidateMetrics> {
@@ -539,8 +580,10 @@ pub(crate) fn agreement_on(pref: AdapterPreference, prec: Precision, drive: Prep
     }
     assert_eq!(gpu.len(), n);
     let mut worst = 0.0f64;
+    let mut worst_rel = 0.0f64;
     for k in 0..n {
-        worst = worst.max(assert_metrics_agree(k, &gpu[k], &cpu[k], pos_tol_m));
+        worst = worst.max(assert_metrics_agree(k, &gpu[k], &cpu[k], pos_tol_m, prec));
+        worst_rel = worst_rel.max(max_metric_rel_diff(&gpu[k], &cpu[k], prec));
     }
     let zupts: u64 = cpu.iter().map(|m| m.zupt.count).sum();
     let nhcs: u64 = cpu.iter().map(|m| m.nhc.count).sum();
@@ -548,7 +591,7 @@ pub(crate) fn agreement_on(pref: AdapterPreference, prec: Precision, drive: Prep
     let rejected: u64 = cpu.iter().map(|m| m.gnss.rejected).sum();
     assert!(zupts > 0 && nhcs > 0 && gnss > 0, "the test drive must exercise ZUPT ({zupts}), NHC ({nhcs}) and GNSS ({gnss})");
     eprintln!(
-        "agreement {n} instances × {duration_s:.0} s on {}: worst final-position difference {worst:.3e} m (updates: {gnss} GNSS, {rejected} gated out, {zupts} ZUPT, {nhcs} NHC)",
+        "agreement {n} instances × {duration_s:.0} s on {}: worst final-position difference {worst:.3e} m, worst metric relative difference {worst_rel:.2e} (updates: {gnss} GNSS, {rejected} gated out, {zupts} ZUPT, {nhcs} NHC)",
         batch.describe()
     );
     cpu
@@ -621,11 +664,13 @@ fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Pr
     let gpu = batch.evaluate(id, &params, &run).unwrap();
     let cpu = cpu_reference(&drive, &params, &run);
     let mut worst = 0.0f64;
+    let mut worst_rel = 0.0f64;
     for k in 0..params.len() {
-        worst = worst.max(assert_metrics_agree(k, &gpu[k], &cpu[k], pos_budget_m(prec)));
+        worst = worst.max(assert_metrics_agree(k, &gpu[k], &cpu[k], pos_budget_m(prec), prec));
+        worst_rel = worst_rel.max(max_metric_rel_diff(&gpu[k], &cpu[k], prec));
     }
     assert!(cpu.iter().all(|m| m.gnss.count > 0 && m.pos_2d_m.count > 0));
-    eprintln!("default drive ({prec:?}), 16 × 24 000 steps: worst final-position difference {worst:.3e} m");
+    eprintln!("default drive ({prec:?}), 16 × 24 000 steps: worst final-position difference {worst:.3e} m, worst metric relative difference {worst_rel:.2e}");
 }
 
 /// State carried across dispatches and instance chunks is exact: splitting the instances
@@ -653,7 +698,7 @@ fn dispatch_chunking_does_not_change_results(pref: AdapterPreference, prec: Prec
         assert_eq!(a[k], b[k], "instance {k}: results depend on the instance chunking");
         // f64: rounding; f32: 1 % of its 1 cm budget
         let tol = if prec == Precision::F64 { 1e-9 } else { 1e-4 };
-        assert_metrics_agree(k, &c[k], &a[k], tol);
+        assert_metrics_agree(k, &c[k], &a[k], tol, prec);
     }
 }
 
@@ -685,36 +730,3 @@ fn gpu_filter_agreement_full_256x10min_f32() {
     agreement(AdapterPreference::from_env(), Precision::F32, 256, 600.0, pos_budget_m(Precision::F32));
 }
 
-/// Diagnostic (not a check): f32-vs-CPU differences for variants of one parameter set.
-#[test]
-#[ignore = "diagnostic"]
-fn f32_probe() {
-    let mut drive = crate::gpu::synthetic::synthetic_drive(90.0, 5);
-    if let Some(shift) = std::env::var("EGI_PROBE_SHIFT").ok().and_then(|v| v.parse::<f64>().ok()) {
-        for s in drive.imu.iter_mut() { s.t_s += shift; }
-        for s in drive.gnss.iter_mut() { s.t_s += shift; }
-        for s in drive.truth.iter_mut() { s.t_s += shift; }
-        drive.t_first_s += shift;
-        drive.init.nav.t_s += shift;
-    }
-    let mut rng = Rng::new(99);
-    let all: Vec<FilterParams> = (0..24).map(|_| random_params(&mut rng)).collect();
-    let base = all[2];
-    let mut vars = vec![];
-    let mut v = base; vars.push(("as is", v));
-    v = base; v.updates.zupt_std_m_s *= 10.0; vars.push(("zupt x10", v));
-    v = base; v.updates.zupt_enabled = false; vars.push(("no zupt", v));
-    v = base; v.updates.zihr_enabled = false; vars.push(("no zihr", v));
-    v = base; v.updates.zupt_enabled = false; v.updates.zihr_enabled = false; vars.push(("no zupt/zihr", v));
-    let params: Vec<FilterParams> = vars.iter().map(|x| x.1).collect();
-    let run = RunOptions { outage: Some(egi_tuner::backend::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }), ..RunOptions::default() };
-    let mut batch = GpuBatch::new(open(AdapterPreference::Software, Precision::F32)).unwrap();
-    let id = batch.add_drive(drive.clone()).unwrap();
-    let gpu = batch.evaluate(id, &params, &run).unwrap();
-    let cpu = cpu_reference(&drive, &params, &run);
-    for (k, (name, _)) in vars.iter().enumerate() {
-        let (g, c) = (&gpu[k], &cpu[k]);
-        let r = |a: f64, b: f64| (a - b).abs() / a.abs().max(b.abs()).max(1e-300);
-        eprintln!("{name:>14}: pos2d rms CPU {:.4e} GPU {:.4e} rel {:.1e}; zupt nis {:.1e}; gnss nis {:.1e}", (c.pos_2d_m.sum_sq / c.pos_2d_m.count as f64).sqrt(), (g.pos_2d_m.sum_sq / g.pos_2d_m.count as f64).sqrt(), r(g.pos_2d_m.sum_sq, c.pos_2d_m.sum_sq), r(g.zupt.nis_sum, c.zupt.nis_sum), r(g.gnss.nis_sum, c.gnss.nis_sum));
-    }
-}

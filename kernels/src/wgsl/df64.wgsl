@@ -298,3 +298,51 @@ fn df4_mul(a: Df4, b: Df4) -> Df4 {
 fn df4_f(a: Df4) -> vec4<f32> {
     return a.hi + a.lo;
 }
+
+// ---- exact times (gpu_layout::split_time): t = c + f with c a multiple of the drive's time
+// unit u (exact in f32) and f ∈ [0, u) a df64 that holds the f64 stamp's low bits exactly.
+struct Time {
+    c: f32,
+    f: vec2<f32>,
+}
+
+fn time_of(a: array<f32, 3>) -> Time {
+    return Time(a[0], vec2<f32>(a[1], a[2]));
+}
+
+fn time_arr(t: Time) -> array<f32, 3> {
+    return array<f32, 3>(t.c, t.f.x, t.f.y);
+}
+
+// a − b in seconds as df64 (exact for the differences the filter forms: steps, windows,
+// intervals)
+fn time_diff(a: Time, b: Time) -> vec2<f32> {
+    return df_add_f(df_sub(a.f, b.f), a.c - b.c);
+}
+
+fn time_lt(a: Time, b: Time) -> bool {
+    return a.c < b.c || (a.c == b.c && df_lt(a.f, b.f));
+}
+
+fn time_le(a: Time, b: Time) -> bool {
+    return a.c < b.c || (a.c == b.c && df_le(a.f, b.f));
+}
+
+// The CPU's t − τ: the exact difference rounded to the nearest point of the f64 grid g of t
+// (`gpu_layout::time_grid`, a power of two), renormalised to f ∈ [0, u).
+fn time_sub_round(t: Time, tau: Time, g: f32, u: f32) -> Time {
+    var c = t.c - tau.c;
+    let q = df_mul_f(df_sub(t.f, tau.f), 1.0f / g);
+    let h = round(q.x);
+    let r = round(df_f(df_add_f(vec2<f32>(q.x - h, 0.0f), q.y)));
+    var f = df_mul_f(two_sum(h, r), g);
+    if (f.x < 0.0f) {
+        f = df_add_f(f, u);
+        c = c - u;
+    }
+    if (!df_lt(f, vec2<f32>(u, 0.0f))) {
+        f = df_add_f(f, -u);
+        c = c + u;
+    }
+    return Time(c, f);
+}

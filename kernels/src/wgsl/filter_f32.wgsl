@@ -584,7 +584,10 @@ fn build_meas(kind: u32, fi: u32, since_s: f32) -> Meas {
         // row 0 = (0, −sin φ / cos θ · Δt, −cos φ / cos θ · Δt), times the BG scale
         let k = since_s * F32_SCALE_BG;
         ms.h0 = m3(0.0f, -sr.x / cp * k, -sr.y / cp * k, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f);
-        ms.z = vec3<f32>(wrap_pi_f(rpy.z - st.zihr_heading_rad), 0.0f, 0.0f);
+        // wrap(ψ − ψ_ref) from the df64 heading directions
+        let hr = st.zihr_heading;
+        let h_ref = HeadingDf(vec2<f32>(hr[0], hr[1]), vec2<f32>(hr[2], hr[3]));
+        ms.z = vec3<f32>(heading_diff_df(h_ref, heading_df(nav.q)), 0.0f, 0.0f);
         let s = prm.zihr_std_rad;
         ms.r = vec3<f32>(s * s, 0.0f, 0.0f);
     }
@@ -621,6 +624,11 @@ fn lever_ned() -> vec3<f32> {
     return nav_dcm() * v3a(prm.lever_arm_body_m);
 }
 
+fn set_zihr_ref() {
+    let h = heading_df(nav.q);
+    st.zihr_heading = array<f32, 4>(h.c.x, h.c.y, h.s.x, h.s.y);
+}
+
 fn yaw_of_nav() -> vec3<f32> {
     return euler_from_dcm_f(nav_dcm());
 }
@@ -643,7 +651,7 @@ fn propagate(raw_dth: Df3, raw_dv: Df3, dt_df: vec2<f32>) {
     mech_step_f(&n, &m, dth, dv, dt_df);
     nav = n;
     mem = m;
-    st.t_s = a2(df_add(d2(st.t_s), dt_df));
+    // (the filter time is set by push_imu: to the GNSS epoch after a split, else to t_end)
     let g = system_blocks(df3_f(dv) / dt, df3_f(dth) / dt, dt);
     let q = half_q_dt(dt);
     propagate_cov(g, q);
@@ -729,24 +737,24 @@ fn push_imu(si: u32) -> bool {
         return false;
     }
     let s = f_imu[si];
-    let t_end = df_sub(d2(s.t_s), d2(prm.imu_time_offset_s));
+    let t_end = time_sub_round(time_of(s.t_s), time_of(prm.imu_time_offset_s), s.t_grid_s, fd.time_unit_s);
     if (st.has_prev_t_end < 0.5f) {
-        st.prev_t_end_s = a2(t_end);
+        st.prev_t_end_s = time_arr(t_end);
         st.has_prev_t_end = 1.0f;
         return false;
     }
-    let t_begin = d2(st.prev_t_end_s);
-    if (!df_gt(t_end, t_begin)) {
+    let t_begin = time_of(st.prev_t_end_s);
+    if (!time_lt(t_begin, t_end)) {
         // duplicate or backward stamp: skipped
         return false;
     }
-    st.prev_t_end_s = a2(t_end);
-    if (df_le(t_end, d2(st.t_s))) {
+    st.prev_t_end_s = time_arr(t_end);
+    if (time_le(t_end, time_of(st.t_s))) {
         return false;
     }
-    let dt_full = df_sub(t_end, t_begin);
-    if (df_gt(t_begin, d2(st.t_s))) {
-        st.t_s = a2(t_begin);
+    let dt_full = time_diff(t_end, t_begin);
+    if (time_lt(time_of(st.t_s), t_begin)) {
+        st.t_s = time_arr(t_begin);
     }
     let f_dth = Df3(v3a(s.dtheta_rad_hi), v3a(s.dtheta_rad_lo));
     let f_dv = Df3(v3a(s.dvel_m_s_hi), v3a(s.dvel_m_s_lo));
@@ -755,7 +763,7 @@ fn push_imu(si: u32) -> bool {
     var r_dth = f_dth;
     var r_dv = f_dv;
     var r_dt = dt_full;
-    let rem = df_sub(t_end, d2(st.t_s));
+    let rem = time_diff(t_end, time_of(st.t_s));
     if (df_lt(rem, dt_full)) {
         let fr0 = df_div(rem, dt_full);
         r_dth = df3_scale(f_dth, fr0);
@@ -776,6 +784,7 @@ fn push_imu(si: u32) -> bool {
         var kind = UPD_NONE;
         var fi = 0u;
         var finish_step = false;
+        var split_t = st.t_s;
         if (stage == 0u) {
             var found = false;
             while (st.pend_lo < st.gnss_next) {
@@ -784,7 +793,7 @@ fn push_imu(si: u32) -> bool {
                     st.pend_lo = st.pend_lo + 1u; // withheld: never queued
                     continue;
                 }
-                if (df_le(d2(cand.t_s), t_end)) {
+                if (time_le(time_of(cand.t_s), t_end)) {
                     found = true;
                     fi = st.pend_lo;
                     st.pend_lo = st.pend_lo + 1u;
@@ -793,8 +802,9 @@ fn push_imu(si: u32) -> bool {
             }
             if (found) {
                 kind = UPD_GNSS;
-                let part_dt = df_sub(d2(f_gnss[fi].t_s), d2(st.t_s));
+                let part_dt = time_diff(time_of(f_gnss[fi].t_s), time_of(st.t_s));
                 if (part_dt.x > 0.0f && r_dt.x > 0.0f) {
+                    split_t = f_gnss[fi].t_s;
                     let a = df_div(part_dt, r_dt);
                     prop = true;
                     p_dth = df3_scale(r_dth, a);
@@ -825,9 +835,13 @@ fn push_imu(si: u32) -> bool {
         }
         if (prop) {
             propagate(p_dth, p_dv, p_dt);
+            if (!finish_step) {
+                // the CPU's t + (part/r)·r: the GNSS epoch (to its rounding)
+                st.t_s = split_t;
+            }
         }
         if (finish_step) {
-            st.t_s = a2(t_end);
+            st.t_s = time_arr(t_end);
             st.step = st.step + 1u;
             // Filter::motion_constraints: decide the updates of this step
             let dtf = df_f(dt_full);
@@ -845,9 +859,9 @@ fn push_imu(si: u32) -> bool {
                     st.is_static = 1.0f;
                     st.static_since_s = st.t_s;
                     st.last_static_update_s = st.t_s;
-                    st.zihr_heading_rad = yaw_of_nav().z;
+                    set_zihr_ref();
                 }
-                let since_df = df_sub(d2(st.t_s), d2(st.last_static_update_s));
+                let since_df = time_diff(time_of(st.t_s), time_of(st.last_static_update_s));
                 since = df_f(since_df);
                 if (df_ge(since_df, d2(prm.static_update_interval_s))) {
                     do_zupt = (prm.flags & PF_ZUPT) != 0u;
@@ -857,7 +871,7 @@ fn push_imu(si: u32) -> bool {
             } else {
                 st.is_static = 0.0f;
                 let v_n = nav_vel();
-                if ((prm.flags & PF_NHC) != 0u && df_ge(df_sub(d2(st.t_s), d2(st.last_nhc_s)), d2(prm.nhc_interval_s))
+                if ((prm.flags & PF_NHC) != 0u && df_ge(time_diff(time_of(st.t_s), time_of(st.last_nhc_s)), d2(prm.nhc_interval_s))
                     && sqrt(dot(v_n, v_n)) > prm.nhc_min_speed_m_s) {
                     do_nhc = true;
                     st.last_nhc_s = st.t_s;
@@ -867,7 +881,7 @@ fn push_imu(si: u32) -> bool {
         if (kind != UPD_NONE) {
             run_update(kind, fi, since);
             if (kind == UPD_ZIHR) {
-                st.zihr_heading_rad = yaw_of_nav().z;
+                set_zihr_ref();
             }
         }
     }
@@ -893,12 +907,12 @@ fn add_err(k: u32, e: f32) {
 }
 
 // TruthCursor::at + the error sums of run_instance; returns false if the error bound is hit.
-fn eval_truth(t: vec2<f32>) -> bool {
+fn eval_truth(t: Time) -> bool {
     let n = fd.n_truth;
-    if (n == 0u || df_lt(t, d2(f_truth[0].t_s)) || df_gt(t, d2(f_truth[n - 1u].t_s))) {
+    if (n == 0u || time_lt(t, time_of(f_truth[0].t_s)) || time_lt(time_of(f_truth[n - 1u].t_s), t)) {
         return true;
     }
-    while (st.truth_i + 1u < n && df_lt(d2(f_truth[st.truth_i + 1u].t_s), t)) {
+    while (st.truth_i + 1u < n && time_lt(time_of(f_truth[st.truth_i + 1u].t_s), t)) {
         st.truth_i = st.truth_i + 1u;
     }
     let a = f_truth[st.truth_i];
@@ -906,56 +920,66 @@ fn eval_truth(t: vec2<f32>) -> bool {
     if (st.truth_i + 1u < n) {
         b = f_truth[st.truth_i + 1u];
     }
-    let span = df_sub(d2(b.t_s), d2(a.t_s));
+    let span = time_diff(time_of(b.t_s), time_of(a.t_s));
     if (df_f(span) > fd.truth_max_gap_s) {
         return true;
     }
     var w = 0.0f;
     if (span.x > 0.0f) {
-        w = clamp(df_f(df_div(df_sub(t, d2(a.t_s)), span)), 0.0f, 1.0f);
+        w = clamp(df_f(df_div(time_diff(t, time_of(a.t_s)), span)), 0.0f, 1.0f);
     }
     let lat = df_add(d2(a.lat_rad), df_mul_f(df_sub(d2(b.lat_rad), d2(a.lat_rad)), w));
     let lon = df_add(d2(a.lon_rad), df_mul_f(df_sub(d2(b.lon_rad), d2(a.lon_rad)), w));
     let h = df_add(d2(a.h_m), df_mul_f(df_sub(d2(b.h_m), d2(a.h_m)), w));
     let va = v3a(a.vel_ned_m_s);
     let vt = va + w * (v3a(b.vel_ned_m_s) - va);
-    let ra = Df3(v3a(a.rpy_rad_hi), v3a(a.rpy_rad_lo));
-    let rb = Df3(v3a(b.rpy_rad_hi), v3a(b.rpy_rad_lo));
-    let drb = df3_f(df3_sub(rb, ra));
-    let rt = df3_add_f(ra, w * vec3<f32>(wrap_pi_f(drb.x), wrap_pi_f(drb.y), wrap_pi_f(drb.z)));
+    // attitude errors wrap(est − (ra + w·wrap(rb − ra))) as angles between df64 directions
+    let est = att_dirs_df(nav.q);
+    var e_att = vec3<f32>(0.0f);
+    for (var k = 0u; k < 3u; k = k + 1u) {
+        let da = HeadingDf(vec2<f32>(a.att_cos_sin[4u * k], a.att_cos_sin[4u * k + 1u]), vec2<f32>(a.att_cos_sin[4u * k + 2u], a.att_cos_sin[4u * k + 3u]));
+        let db = HeadingDf(vec2<f32>(b.att_cos_sin[4u * k], b.att_cos_sin[4u * k + 1u]), vec2<f32>(b.att_cos_sin[4u * k + 2u], b.att_cos_sin[4u * k + 3u]));
+        let dt_ = dir_turn_df(da, w * heading_diff_df(da, db));
+        var de = est.yaw;
+        if (k == 0u) {
+            de = est.roll;
+        } else if (k == 1u) {
+            de = est.pitch;
+        }
+        e_att[k] = heading_diff_df(dt_, de);
+    }
     let d = ned_offset_df(lat, lon, h, nav.lat, nav.lon, nav.h);
     let dv = df3_f(df3_add_f(nav.vel, -vt));
-    let rpy = yaw_of_nav();
-    let e_att = df3_f(df3_add_f(df3_neg(rt), rpy));
     let d3 = sqrt(dot(d, d));
     add_err(0u, sqrt(d.x * d.x + d.y * d.y));
     add_err(1u, d3);
     add_err(2u, sqrt(dv.x * dv.x + dv.y * dv.y));
     add_err(3u, sqrt(dot(dv, dv)));
-    add_err(4u, wrap_pi_f(e_att.x));
-    add_err(5u, wrap_pi_f(e_att.y));
-    add_err(6u, wrap_pi_f(e_att.z));
+    add_err(4u, e_att.x);
+    add_err(5u, e_att.y);
+    add_err(6u, e_att.z);
     if (!(d3 <= fd.error_bound_m) && !diverged()) {
         st.div_reason = DIV_ERROR_BOUND;
         st.div_step = st.step;
-        st.div_t_s = a2(t);
+        st.div_t_s = time_arr(t);
         return false;
     }
     return true;
 }
 
 // artificial-outage drift at the last withheld fix of a window (run_instance)
-fn outage_check(t: vec2<f32>) {
+fn outage_check(t: Time) {
     if (st.outage_target == NONE_U32) {
         return;
     }
     let tgt = f_gnss[st.outage_target];
     let ant = geodetic_plus_ned_df(nav.lat, nav.lon, nav.h, lever_ned());
-    if (df_ge(t, d2(tgt.t_s))) {
+    let tt = time_of(tgt.t_s);
+    if (time_le(tt, t)) {
         var p = ant;
-        let pt = d2(st.prev_ant_t_s);
-        if (st.prev_ant_valid > 0.5f && df_gt(t, pt)) {
-            let w = clamp(df_f(df_div(df_sub(d2(tgt.t_s), pt), df_sub(t, pt))), 0.0f, 1.0f);
+        let pt = time_of(st.prev_ant_t_s);
+        if (st.prev_ant_valid > 0.5f && time_lt(pt, t)) {
+            let w = clamp(df_f(df_div(time_diff(tt, pt), time_diff(t, pt))), 0.0f, 1.0f);
             let la = d2(st.prev_ant_lat_rad);
             let lo = d2(st.prev_ant_lon_rad);
             let ha = d2(st.prev_ant_h_m);
@@ -970,7 +994,7 @@ fn outage_check(t: vec2<f32>) {
         st.outage_target = NONE_U32;
     }
     st.prev_ant_valid = 1.0f;
-    st.prev_ant_t_s = a2(t);
+    st.prev_ant_t_s = time_arr(t);
     st.prev_ant_lat_rad = a2(ant.lat);
     st.prev_ant_lon_rad = a2(ant.lon);
     st.prev_ant_h_m = a2(ant.h);
@@ -1052,8 +1076,8 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
     load_cov();
     for (var s = 0u; s < fd.n_samples; s = s + 1u) {
         let si = fd.first_sample + s;
-        let t_end = df_sub(d2(f_imu[si].t_s), d2(prm.imu_time_offset_s));
-        while (st.gnss_next < fd.n_gnss && df_le(d2(f_gnss[st.gnss_next].t_s), t_end)) {
+        let t_end = time_sub_round(time_of(f_imu[si].t_s), time_of(prm.imu_time_offset_s), f_imu[si].t_grid_s, fd.time_unit_s);
+        while (st.gnss_next < fd.n_gnss && time_le(time_of(f_gnss[st.gnss_next].t_s), t_end)) {
             let fi = st.gnss_next;
             st.gnss_next = fi + 1u;
             let fl = f_gnss[fi].flags;
@@ -1073,7 +1097,7 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
             continue;
         }
         st.used = st.used + 1u;
-        let t = d2(st.t_s);
+        let t = time_of(st.t_s);
         outage_check(t);
         if (fd.eval_every_n > 0u && st.used % fd.eval_every_n == 0u) {
             if (!eval_truth(t)) {

@@ -44,7 +44,7 @@ fn mech_run(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         let cur = mech_imu[i];
         let prev = mech_imu[i - 1u];
-        let dt = df_sub(vec2<f32>(cur.t_s[0], cur.t_s[1]), vec2<f32>(prev.t_s[0], prev.t_s[1]));
+        let dt = time_diff(time_of(cur.t_s), time_of(prev.t_s));
         let dth = Df3(m_v3(cur.dtheta_rad_hi), m_v3(cur.dtheta_rad_lo));
         let dv = Df3(m_v3(cur.dvel_m_s_hi), m_v3(cur.dvel_m_s_lo));
         mech_step_f(&nav, &mem, dth, dv, dt);

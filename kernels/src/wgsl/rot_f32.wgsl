@@ -71,6 +71,58 @@ fn quat_rotate_df(q: Df4, v: Df3) -> Df3 {
     return df3_add(v, Df3(2.0f * u.hi, 2.0f * u.lo));
 }
 
+// The horizontal heading direction of a df64 quaternion: (C00, C10) = (1 − 2(y² + z²),
+// 2(xy + wz)) ∝ (cos ψ, sin ψ), in df64.
+struct HeadingDf {
+    c: vec2<f32>,
+    s: vec2<f32>,
+}
+
+fn heading_df(q: Df4) -> HeadingDf {
+    let w = vec2<f32>(q.hi.x, q.lo.x);
+    let x = vec2<f32>(q.hi.y, q.lo.y);
+    let y = vec2<f32>(q.hi.z, q.lo.z);
+    let z = vec2<f32>(q.hi.w, q.lo.w);
+    let c = df_add_f(df_mul_f(df_add(df_mul(y, y), df_mul(z, z)), -2.0f), 1.0f);
+    let s = df_mul_f(df_add(df_mul(x, y), df_mul(w, z)), 2.0f);
+    return HeadingDf(c, s);
+}
+
+// wrap(ψ_b − ψ_a) = atan2(a × b, a · b), the products in df64
+fn heading_diff_df(a: HeadingDf, b: HeadingDf) -> f32 {
+    let cr = df_sub(df_mul(a.c, b.s), df_mul(a.s, b.c));
+    let dt = df_add(df_mul(a.c, b.c), df_mul(a.s, b.s));
+    return atan2_f(df_f(cr), df_f(dt));
+}
+
+// a direction turned by a small f32 angle d (|d| ≲ 0.1): cos d − 1 = −2 sin²(d/2)
+fn dir_turn_df(a: HeadingDf, d: f32) -> HeadingDf {
+    let sd = sin_f(d);
+    let h = sin_f(0.5f * d);
+    let cm1 = -2.0f * h * h;
+    return HeadingDf(df_add_f(a.c, a.c.x * cm1 - a.s.x * sd), df_add_f(a.s, a.s.x * cm1 + a.c.x * sd));
+}
+
+// roll, pitch and yaw directions of a df64 quaternion: (C22, C21), (√(C21² + C22²), −C20),
+// (C00, C10), as rot::euler_from_dcm's atan2 arguments
+struct AttDirs {
+    roll: HeadingDf,
+    pitch: HeadingDf,
+    yaw: HeadingDf,
+}
+
+fn att_dirs_df(q: Df4) -> AttDirs {
+    let w = vec2<f32>(q.hi.x, q.lo.x);
+    let x = vec2<f32>(q.hi.y, q.lo.y);
+    let y = vec2<f32>(q.hi.z, q.lo.z);
+    let z = vec2<f32>(q.hi.w, q.lo.w);
+    let c20 = df_mul_f(df_sub(df_mul(x, z), df_mul(w, y)), 2.0f);
+    let c21 = df_mul_f(df_add(df_mul(y, z), df_mul(w, x)), 2.0f);
+    let c22 = df_add_f(df_mul_f(df_add(df_mul(x, x), df_mul(y, y)), -2.0f), 1.0f);
+    let horiz = df_sqrt(df_add(df_mul(c21, c21), df_mul(c22, c22)));
+    return AttDirs(HeadingDf(c22, c21), HeadingDf(horiz, -c20), heading_df(q));
+}
+
 // (1 + δc, v) ⊗ q with small δc and v (|v| ≲ 1e-3): q + f32 product of the small parts.
 fn quat_small_left_df(dc: f32, v: vec3<f32>, q: Df4) -> Df4 {
     let d = quat_mul_f(vec4<f32>(dc, v), q.hi);
