@@ -2,13 +2,14 @@
 //! synthetic drive, for several batch sizes N.
 //!
 //! `cargo run --release -p egi-host --example bench_gpu -- [seconds of drive] [N ...]`
-//! (defaults: 20 s, N ∈ {1, 64, 1024, 4096}). `EGI_GPU_ADAPTER=software|hardware|auto`.
+//! (defaults: 20 s, N ∈ {1, 64, 1024, 4096}). `EGI_GPU_ADAPTER=software|hardware|auto`;
+//! `EGI_GPU_PRECISION=f64|f32` for one precision (default: both, in the same run).
 //! One filter-step = one IMU increment of one instance with its share of updates.
 
 use std::time::Instant;
 
 use egi_host::gpu::synthetic::synthetic_drive;
-use egi_host::gpu::{AdapterPreference, GpuBatch, GpuContext};
+use egi_host::gpu::{AdapterPreference, GpuBatch, GpuContext, Precision, PrecisionPreference};
 use egi_host::run::{run_instance, RunOptions};
 use egi_kernels::FilterParams;
 use rayon::prelude::*;
@@ -24,48 +25,90 @@ fn main() {
     let drive = synthetic_drive(secs, 1);
     let steps = drive.steps() as f64;
     let run = RunOptions::default();
-    let ctx = match GpuContext::new(AdapterPreference::from_env()) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("no GPU adapter: {e}");
-            std::process::exit(1);
-        }
+    let pref = AdapterPreference::from_env();
+    // EGI_GPU_PRECISION=f64|f32 measures one precision; auto (default) both, f64 where offered
+    let precisions = match PrecisionPreference::from_env() {
+        PrecisionPreference::F64 => vec![Precision::F64],
+        PrecisionPreference::F32 => vec![Precision::F32],
+        PrecisionPreference::Auto => vec![Precision::F64, Precision::F32],
     };
-    let t = Instant::now();
-    let mut batch = GpuBatch::new(ctx).expect("pipeline");
-    if let Some(v) = std::env::var("EGI_GPU_INSTANCE_STEPS").ok().and_then(|v| v.parse().ok()) {
-        batch.plan.max_instance_steps_per_dispatch = v;
-    }
-    if let Some(v) = std::env::var("EGI_GPU_SAMPLES_PER_DISPATCH").ok().and_then(|v| v.parse().ok()) {
-        batch.plan.max_samples_per_dispatch = v;
-    }
-    println!("dispatch plan: {:?}", batch.plan);
-    println!("{}", batch.describe());
-    println!("pipeline build (JIT): {:.1} s", t.elapsed().as_secs_f64());
-    let id = batch.add_drive(drive.clone()).expect("upload");
-    // warm-up
-    let _ = batch.evaluate(id, &[FilterParams::default()], &RunOptions { max_steps: Some(10), ..run.clone() });
-    println!("drive: {secs} s at 200 Hz ({steps} steps per instance)");
-    println!("{:>6} | {:>14} | {:>14}", "N", "GPU steps/s", "CPU steps/s");
-    for &n in &ns {
+    let params_for = |n: usize| -> Vec<FilterParams> {
         let mut params = vec![FilterParams::default(); n];
         for (k, p) in params.iter_mut().enumerate() {
             p.imu_time_offset_s = (k % 41) as f64 * 1e-4 - 2e-3;
             p.updates.nhc_enabled = k % 2 == 0;
             p.updates.zupt_enabled = true;
         }
+        params
+    };
+    println!("drive: {secs} s at 200 Hz ({steps} steps per instance)");
+    // rows[precision][n] = (steps/s, worst final-position difference vs CPU)
+    let mut rows: Vec<(Precision, Vec<(f64, f64)>)> = vec![];
+    let mut cpu_rates = vec![0.0; ns.len()];
+    let mut cpu_done = false;
+    for &prec in &precisions {
+        let ctx = match GpuContext::with_precision(pref, prec.into()) {
+            Ok(c) => c,
+            Err(e) => {
+                println!("{prec:?}: no adapter ({e})");
+                continue;
+            }
+        };
         let t = Instant::now();
-        let g = batch.evaluate(id, &params, &run).expect("GPU batch");
-        let gs = steps * n as f64 / t.elapsed().as_secs_f64();
-        // the CPU backend on at most 256 instances (its rate does not depend on N beyond that)
-        let nc = n.min(256);
-        let t = Instant::now();
-        let c: Vec<_> = params[..nc].par_iter().map(|p| run_instance(&drive, p, &run, &mut |_| {})).collect();
-        let cs = steps * nc as f64 / t.elapsed().as_secs_f64();
-        let worst = g.iter().zip(&c).map(|(a, b)| {
-            let (x, y) = (a.final_nav.unwrap(), b.final_nav.unwrap());
-            egi_kernels::earth::ned_offset_m(y.lat_rad, y.lon_rad, y.h_m, x.lat_rad, x.lon_rad, x.h_m).norm()
-        }).fold(0.0f64, f64::max);
-        println!("{n:>6} | {gs:>14.0} | {cs:>14.0}   (GPU−CPU final position ≤ {worst:.1e} m)");
+        let mut batch = GpuBatch::new(ctx).expect("pipeline");
+        if let Some(v) = std::env::var("EGI_GPU_INSTANCE_STEPS").ok().and_then(|v| v.parse().ok()) {
+            batch.plan.max_instance_steps_per_dispatch = v;
+        }
+        if let Some(v) = std::env::var("EGI_GPU_SAMPLES_PER_DISPATCH").ok().and_then(|v| v.parse().ok()) {
+            batch.plan.max_samples_per_dispatch = v;
+        }
+        println!("{}", batch.describe());
+        println!("  dispatch plan: {:?}; pipeline build (JIT or cache): {:.1} s", batch.plan, t.elapsed().as_secs_f64());
+        let id = batch.add_drive(drive.clone()).expect("upload");
+        let _ = batch.evaluate(id, &[FilterParams::default()], &RunOptions { max_steps: Some(10), ..run.clone() });
+        let mut r = vec![];
+        for (j, &n) in ns.iter().enumerate() {
+            let params = params_for(n);
+            let t = Instant::now();
+            let g = batch.evaluate(id, &params, &run).expect("GPU batch");
+            let gs = steps * n as f64 / t.elapsed().as_secs_f64();
+            // the CPU reference on at most 256 instances (its rate does not depend on N beyond that)
+            let nc = n.min(256);
+            let t = Instant::now();
+            let c: Vec<_> = params[..nc].par_iter().map(|p| run_instance(&drive, p, &run, &mut |_| {})).collect();
+            if !cpu_done {
+                cpu_rates[j] = steps * nc as f64 / t.elapsed().as_secs_f64();
+            }
+            let worst = g
+                .iter()
+                .zip(&c)
+                .map(|(a, b)| {
+                    let (x, y) = (a.final_nav.unwrap(), b.final_nav.unwrap());
+                    egi_kernels::earth::ned_offset_m(y.lat_rad, y.lon_rad, y.h_m, x.lat_rad, x.lon_rad, x.h_m).norm()
+                })
+                .fold(0.0f64, f64::max);
+            println!("  N = {n:>6}: {gs:>10.0} filter-steps/s (GPU−CPU final position ≤ {worst:.1e} m)");
+            r.push((gs, worst));
+        }
+        cpu_done = true;
+        rows.push((prec, r));
+    }
+    print!("{:>6} |", "N");
+    for (p, _) in &rows {
+        print!(" {:>14} |", format!("GPU {} steps/s", p.name()));
+    }
+    if rows.len() == 2 {
+        print!(" {:>8} |", "f32/f64");
+    }
+    println!(" {:>14}", "CPU steps/s");
+    for (j, &n) in ns.iter().enumerate() {
+        print!("{n:>6} |");
+        for (_, r) in &rows {
+            print!(" {:>14.0} |", r[j].0);
+        }
+        if rows.len() == 2 {
+            print!(" {:>8.2} |", rows[1].1[j].0 / rows[0].1[j].0);
+        }
+        println!(" {:>14.0}", cpu_rates[j]);
     }
 }

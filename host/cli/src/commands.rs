@@ -459,23 +459,36 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         }
     }
     if !a.cpu_only {
+        use egi_host::gpu::Precision;
         for pref in [egi_host::gpu::AdapterPreference::Hardware, egi_host::gpu::AdapterPreference::Software] {
-            let run = RunOptions { max_steps: Some(a.gpu_steps), ..RunOptions::default() };
-            match egi_host::gpu_backend::GpuBackend::new(pref, vec![drive.clone()], run) {
-                Ok(mut b) => {
-                    for &n in &a.n {
-                        match bench::measure(&mut b, &ld.base, n, a.gpu_steps) {
-                            Ok(r) => {
-                                print(&r);
-                                if r.instances == 4096 {
-                                    sweeps.push((r.backend.clone(), 4096.0 * TRACK_STEPS / r.filter_steps_per_s));
+            // both precisions on every adapter (f64 only where it offers SHADER_F64)
+            let mut rates: Vec<(Precision, Vec<(usize, f64)>)> = vec![];
+            for prec in [Precision::F64, Precision::F32] {
+                let run = RunOptions { max_steps: Some(a.gpu_steps), ..RunOptions::default() };
+                match egi_host::gpu_backend::GpuBackend::with_precision(pref, prec.into(), vec![drive.clone()], run) {
+                    Ok(mut b) => {
+                        let mut r = vec![];
+                        for &n in &a.n {
+                            match bench::measure(&mut b, &ld.base, n, a.gpu_steps) {
+                                Ok(row) => {
+                                    print(&row);
+                                    r.push((n, row.filter_steps_per_s));
+                                    if row.instances == 4096 {
+                                        sweeps.push((row.backend.clone(), 4096.0 * TRACK_STEPS / row.filter_steps_per_s));
+                                    }
                                 }
+                                Err(e) => println!("{pref:?} {prec:?}: N = {n}: {e}"),
                             }
-                            Err(e) => println!("{pref:?}: N = {n}: {e}"),
                         }
+                        rates.push((prec, r));
                     }
+                    Err(e) => println!("{pref:?} adapter, {prec:?}: not available ({e})"),
                 }
-                Err(e) => println!("{pref:?} adapter: not available ({e})"),
+            }
+            if let [(Precision::F64, f64r), (Precision::F32, f32r)] = &rates[..] {
+                for ((n, a64), (_, a32)) in f64r.iter().zip(f32r) {
+                    println!("{pref:?} adapter, N = {n}: f32/f64 throughput ratio {:.2}", a32 / a64);
+                }
             }
         }
     }

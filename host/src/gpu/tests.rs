@@ -441,6 +441,33 @@ pub(crate) fn metric_floors(prec: Precision) -> (f64, f64) {
     }
 }
 
+/// EGI_GPU_TEST_DUMP=1: one line of relative GPU-vs-CPU differences per instance, printed for
+/// every instance before any assertion (diagnostics).
+pub(crate) fn dump_metrics(k: usize, g: &CandidateMetrics, c: &CandidateMetrics) {
+    let gn = g.final_nav.expect("GPU final nav");
+    let cn = c.final_nav.expect("CPU final nav");
+    let d = egi_kernels::earth::ned_offset_m(cn.lat_rad, cn.lon_rad, cn.h_m, gn.lat_rad, gn.lon_rad, gn.h_m).norm();
+    let es = [
+        ("pos_2d_m", &g.pos_2d_m, &c.pos_2d_m),
+        ("pos_3d_m", &g.pos_3d_m, &c.pos_3d_m),
+        ("vel_2d_m_s", &g.vel_2d_m_s, &c.vel_2d_m_s),
+        ("vel_3d_m_s", &g.vel_3d_m_s, &c.vel_3d_m_s),
+        ("roll_rad", &g.roll_rad, &c.roll_rad),
+        ("pitch_rad", &g.pitch_rad, &c.pitch_rad),
+        ("heading_rad", &g.heading_rad, &c.heading_rad),
+        ("outage_drift_2d_m", &g.outage_drift_2d_m, &c.outage_drift_2d_m),
+    ];
+    let r = |a: f64, b: f64| (a - b).abs() / a.abs().max(b.abs()).max(1e-300);
+    let mut line = format!("inst {k}: dpos {d:.2e}");
+    for (name, a, b) in &es {
+        line += &format!(" {name} n{}/{} ss {:.1e} mx {:.1e} s {:.1e};", a.count, b.count, r(a.sum_sq, b.sum_sq), r(a.max_abs, b.max_abs), r(a.sum, b.sum));
+    }
+    for (name, a, b) in [("gnss", &g.gnss, &c.gnss), ("zupt", &g.zupt, &c.zupt), ("nhc", &g.nhc, &c.nhc), ("zihr", &g.zihr, &c.zihr)] {
+        line += &format!(" {name} {}/{} rej {}/{} nis {:.1e} nll {:.1e};", a.count, b.count, a.rejected, b.rejected, r(a.nis_sum, b.nis_sum), r(a.nll_sum, b.nll_sum));
+    }
+    eprintln!("{line}");
+}
+
 pub(crate) fn assert_metrics_agree(k: usize, g: &CandidateMetrics, c: &CandidateMetrics, pos_tol_m: f64, prec: Precision) -> f64 {
     let (floor_rad, floor_m) = metric_floors(prec);
     let gn = g.final_nav.expect("GPU final nav");
@@ -459,18 +486,6 @@ pub(crate) fn assert_metrics_agree(k: usize, g: &CandidateMetrics, c: &Candidate
         ("heading_rad", &g.heading_rad, &c.heading_rad),
         ("outage_drift_2d_m", &g.outage_drift_2d_m, &c.outage_drift_2d_m),
     ];
-    // EGI_GPU_TEST_DUMP=1: one line of relative differences per instance (diagnostics)
-    if std::env::var_os("EGI_GPU_TEST_DUMP").is_some() {
-        let r = |a: f64, b: f64| (a - b).abs() / a.abs().max(b.abs()).max(1e-300);
-        let mut line = format!("inst {k}: dpos {d:.2e}");
-        for (name, a, b) in &es {
-            line += &format!(" {name} n{}/{} ss {:.1e} mx {:.1e} s {:.1e};", a.count, b.count, r(a.sum_sq, b.sum_sq), r(a.max_abs, b.max_abs), r(a.sum, b.sum));
-        }
-        for (name, a, b) in [("gnss", &g.gnss, &c.gnss), ("zupt", &g.zupt, &c.zupt), ("nhc", &g.nhc, &c.nhc), ("zihr", &g.zihr, &c.zihr)] {
-            line += &format!(" {name} {}/{} rej {}/{} nis {:.1e} nll {:.1e};", a.count, b.count, a.rejected, b.rejected, r(a.nis_sum, b.nis_sum), r(a.nll_sum, b.nll_sum));
-        }
-        eprintln!("{line}");
-    }
     for (name, a, b) in es {
         assert_eq!(a.count, b.count, "instance {k}: {name}.count GPU {} CPU {}", a.count, b.count);
         // 1 % relative; the absolute floors are far below the quantities' meaningful resolution
@@ -579,6 +594,11 @@ pub(crate) fn agreement_on(pref: AdapterPreference, prec: Precision, drive: Prep
         }
     }
     assert_eq!(gpu.len(), n);
+    if std::env::var_os("EGI_GPU_TEST_DUMP").is_some() {
+        for k in 0..n {
+            dump_metrics(k, &gpu[k], &cpu[k]);
+        }
+    }
     let mut worst = 0.0f64;
     let mut worst_rel = 0.0f64;
     for k in 0..n {
@@ -723,7 +743,9 @@ fn gpu_filter_agreement_full_256x10min() {
     agreement(AdapterPreference::from_env(), Precision::F64, 256, 600.0, pos_budget_m(Precision::F64));
 }
 
-/// The same for the f32 variant (budget 1 cm).
+/// The same for the f32 variant (budget 1 cm). Not met yet (330 s on lavapipe, December 2026):
+/// 13 of 256 final positions differ by more than 1 cm (max 0.27 m, at the end of an outage)
+/// and ZIHR NIS sums by up to 1.1 %; `docs/gpu.md` has the numbers.
 #[test]
 #[ignore = "256 × 10 min: run with --ignored (EGI_GPU_ADAPTER=hardware on a GPU machine)"]
 fn gpu_filter_agreement_full_256x10min_f32() {

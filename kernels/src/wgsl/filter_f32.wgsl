@@ -637,7 +637,9 @@ fn yaw_of_nav() -> vec3<f32> {
 // Filter::propagate: correct, mechanize, propagate P, check.
 // The increments are df64: (raw − b·dt)/(1 + s) = x − x·s/(1 + s) with x = raw − b·dt, the
 // small terms b·dt and x·s/(1 + s) in f32.
-fn propagate(raw_dth: Df3, raw_dv: Df3, dt_df: vec2<f32>) {
+// `t_after` is the filter time at the end of the piece (the CPU's t + dt: the GNSS epoch after
+// a split, else t_end), set before the checks so that a divergence carries it, as on the CPU.
+fn propagate(raw_dth: Df3, raw_dv: Df3, dt_df: vec2<f32>, t_after: array<f32, 3>) {
     let dt = df_f(dt_df);
     let one = vec3<f32>(1.0f);
     let xg = df3_add_f(raw_dth, -ierr(0u) * dt);
@@ -651,7 +653,7 @@ fn propagate(raw_dth: Df3, raw_dv: Df3, dt_df: vec2<f32>) {
     mech_step_f(&n, &m, dth, dv, dt_df);
     nav = n;
     mem = m;
-    // (the filter time is set by push_imu: to the GNSS epoch after a split, else to t_end)
+    st.t_s = t_after;
     let g = system_blocks(df3_f(dv) / dt, df3_f(dth) / dt, dt);
     let q = half_q_dt(dt);
     propagate_cov(g, q);
@@ -784,7 +786,7 @@ fn push_imu(si: u32) -> bool {
         var kind = UPD_NONE;
         var fi = 0u;
         var finish_step = false;
-        var split_t = st.t_s;
+        var split_t = time_arr(t_end);
         if (stage == 0u) {
             var found = false;
             while (st.pend_lo < st.gnss_next) {
@@ -834,11 +836,8 @@ fn push_imu(si: u32) -> bool {
             }
         }
         if (prop) {
-            propagate(p_dth, p_dv, p_dt);
-            if (!finish_step) {
-                // the CPU's t + (part/r)·r: the GNSS epoch (to its rounding)
-                st.t_s = split_t;
-            }
+            // the CPU's t + (part/r)·r is the GNSS epoch (to its rounding)
+            propagate(p_dth, p_dv, p_dt, split_t);
         }
         if (finish_step) {
             st.t_s = time_arr(t_end);
