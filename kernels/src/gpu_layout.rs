@@ -415,7 +415,7 @@ impl ToGpu for FilterParams {
 // ------------------------------------------------------------------------------------------
 // The f32 variant (adapters without SHADER_F64). Whole values that need more than 24 bits
 // are double-floats ("df64": an unevaluated sum hi + lo of two f32, |lo| ≤ ½ ulp(hi), about
-// 48 significant bits): times (relative to the drive's epoch `t0`), geodetic positions,
+// 48 significant bits): geodetic positions,
 // velocity, the attitude quaternion, the IMU increments, the static detector's window sums
 // and the metric accumulators. The covariance and everything derived from it (gains,
 // innovations, NIS) are plain f32, with the bias and scale-factor error states scaled by
@@ -541,7 +541,7 @@ pub fn time_grid(t: f64) -> f32 {
 }
 
 gpu_struct! {
-    /// `GpuImu` for the f32 kernel, 56 bytes: time and increments as df64.
+    /// `GpuImu` for the f32 kernel, 64 bytes: the exact stamp, increments as df64.
     pub struct GpuImuF32 {
         /// Stamped end time, s (`split_time`).
         pub t_s: [f32; 3],
@@ -555,7 +555,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuGnss` for the f32 kernel, 56 bytes.
+    /// `GpuGnss` for the f32 kernel, 60 bytes.
     pub struct GpuGnssF32 {
         pub t_s: [f32; 3],
         pub lat_rad: [f32; 2],
@@ -603,7 +603,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuParams` for the f32 kernel, 232 bytes. The bias and scale-factor σ are in the
+    /// `GpuParams` for the f32 kernel, 236 bytes. The bias and scale-factor σ are in the
     /// units of [`f32_scale`]; the intervals that are compared with time differences, and τ,
     /// are df64.
     pub struct GpuParamsF32 {
@@ -642,7 +642,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuFilterState` for the f32 kernel, 616 bytes. Times relative to t0 and sums as df64;
+    /// `GpuFilterState` for the f32 kernel, 656 bytes. Times exact (`split_time`), sums df64;
     /// `stats` and `errs` hold df64 pairs in the order of `GpuFilterState`'s arrays.
     pub struct GpuFilterStateF32 {
         pub imu_err: [f32; 12],

@@ -752,3 +752,22 @@ fn gpu_filter_agreement_full_256x10min_f32() {
     agreement(AdapterPreference::from_env(), Precision::F32, 256, 600.0, pos_budget_m(Precision::F32));
 }
 
+
+/// Precision selection on lavapipe (which offers SHADER_F64): auto takes f64 and says why; a
+/// forced f32 context does not request SHADER_F64 from the device and says so.
+#[test]
+fn gpu_precision_choice_on_lavapipe() {
+    use super::PrecisionPreference;
+    let auto = GpuContext::with_precision(AdapterPreference::Software, PrecisionPreference::Auto).unwrap_or_else(|e| panic!("GPU test needs lavapipe: {e}"));
+    assert!(auto.has_f64, "lavapipe offers SHADER_F64");
+    assert_eq!(auto.precision, Precision::F64);
+    assert!(auto.reason.contains("precision f64 (auto: the adapter offers SHADER_F64)"), "{}", auto.reason);
+    assert!(auto.device.features().contains(wgpu::Features::SHADER_F64));
+    let f32c = GpuContext::with_precision(AdapterPreference::Software, PrecisionPreference::F32).unwrap();
+    assert_eq!(f32c.precision, Precision::F32);
+    assert!(!f32c.device.features().contains(wgpu::Features::SHADER_F64), "F32 must not request SHADER_F64");
+    assert!(f32c.reason.contains("precision f32 (requested"), "{}", f32c.reason);
+    // and the f32 batch describes itself as such
+    let b = GpuBatch::new(f32c).unwrap();
+    assert!(b.describe().starts_with("gpu f32 on "), "{}", b.describe());
+}

@@ -1,9 +1,12 @@
 // The f32 variant of filter.wgsl (for adapters without SHADER_F64): the same algorithm,
 // statement for statement, with
-//  * whole values in df64 (vec2<f32> hi + lo, Df3, Df4 of df64.wgsl): times (relative to the
-//    drive's epoch t0), geodetic positions, velocity, the attitude quaternion (mech_f32.wgsl),
+//  * times exact on the f64 grid (Time of df64.wgsl: t − τ rounded as the CPU rounds it);
+//  * whole values in df64 (vec2<f32> hi + lo, Df3, Df4 of df64.wgsl): geodetic positions,
+//    velocity, the attitude quaternion (mech_f32.wgsl),
 //    IMU increments and their bias/scale corrections, the static detector's window sums, the
 //    interval comparisons, the metric and innovation accumulators;
+//  * the ZIHR innovation and the attitude errors against truth as angles between df64
+//    direction vectors (rot_f32.wgsl), not differences of f32 angles;
 //  * the covariance, gains and innovations in f32, with the bias and scale-factor error states
 //    in the units of gpu_layout::f32_scale (F32_SCALE_*: δx_stored = δx / s), so Φ's blocks
 //    that couple them to velocity/attitude are multiplied by s, the ZIHR row by s_bg, the
