@@ -1298,7 +1298,7 @@ mod tests {
 
     #[test]
     fn df64_split_is_exact_and_conversions_round_trip() {
-        for x in [0.0, 1.0, std::f64::consts::PI, 0.712_345_678_901_234_5, -1234.567_890_123_456, 1e-10 + 3e-19, 600.005] {
+        for x in [0.0, 1.0, std::f64::consts::PI, 0.712_345_678_901_234_5, -1_234.567_890_123_456, 1e-10 + 3e-19, 600.005] {
             let d = split_df(x);
             assert_eq!(d[0], x as f32);
             assert!((join_df(d) - x).abs() <= x.abs() * 2f64.powi(-47), "{x}: {d:?}");
@@ -1310,7 +1310,7 @@ mod tests {
         let unit = time_unit_for(2000.0);
         let back = st.to_f32(unit).to_f64();
         // times are exact: every f64 stamp of a drive round-trips bit for bit
-        for t in [1000.005, 1001.0 + 1e-13, 3.5e5 + 0.123_456_789_012, 1999.999_999_999_9] {
+        for t in [1000.005, 1001.0 + 1e-13, 3.5e5 + 0.123_456_789_012, 1_999.999_999_999_9] {
             let u = time_unit_for(t * 1.5);
             assert_eq!(join_time(split_time(t, u)).to_bits(), t.to_bits(), "{t}");
         }

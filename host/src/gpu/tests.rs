@@ -306,7 +306,7 @@ fn gyro_bias_drift_matches_cpu(pref: AdapterPreference, prec: Precision) {
 /// The f32 instance of `math_library_matches_libm`: the df64 error-free transforms and
 /// arithmetic (two_sum and two_prod must be exact on this adapter: no reassociation, a true
 /// fma), and the f32 math library, against Rust f64.
-#[allow(clippy::needless_range_loop)]
+#[allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 fn f32_math_library_and_df64_primitives_match_f64(pref: AdapterPreference) {
     let ctx = open(pref, Precision::F32);
     let mut rng = Rng::new(71);
