@@ -252,6 +252,14 @@ impl RrdWriter {
             self.note(WORLD_OUTAGES, n);
             self.rec.log_static(MAP_OUTAGES, &rerun::GeoLineStrings::from_lat_lon(geo).with_colors([magenta]).with_radii([rerun::Radius::new_ui_points(5.0)])).map_err(self.err())?;
             self.note(MAP_OUTAGES, n);
+            // the intervals on the timeline: a 0/1 step per outage
+            let (mut t, mut v) = (Vec::new(), Vec::new());
+            for [a, b] in outages {
+                t.extend([a - 1e-3, *a, *b, b + 1e-3]);
+                v.extend([0.0, 1.0, 1.0, 0.0]);
+            }
+            self.style_line(GNSS_OUTAGE_FLAG, "GNSS outage (1 = no fixes)", magenta, 2.0)?;
+            self.series(GNSS_OUTAGE_FLAG, &t, &v)?;
         }
         // true IMU errors (simulated drives): total bias at the start and at the end, scale at the start
         if let Some(sim) = drive.meta.sim.as_deref() {

@@ -17,6 +17,8 @@ pub const TOP_REFERENCE: &str = "top/reference";
 pub const WORLD_OUTAGES: &str = "world/gnss_outages";
 pub const MAP_REFERENCE: &str = "map/reference";
 pub const MAP_OUTAGES: &str = "map/gnss_outages";
+/// 1 during a GNSS outage, 0 outside, on the GPS timeline.
+pub const GNSS_OUTAGE_FLAG: &str = "gnss_outage";
 pub const SUMMARY: &str = "summary";
 pub const TUNING_SCORE: &str = "tuning/score";
 pub const TUNING_TAU: &str = "tuning/tau_ms";

@@ -39,6 +39,7 @@ pub fn blueprint(layout: Layout) -> Blueprint {
         series("velocity error (m/s) ±3σ", "errors/velocity"),
         series("attitude error (deg) ±3σ", "errors/attitude"),
         series("NIS with 95 % χ² bounds", "nis"),
+        series("GNSS outages", GNSS_OUTAGE_FLAG),
         series("IMU errors (estimate vs true)", "imu"),
         Spatial3DView::new("trajectories, local ENU 3D (m)").with_origin(WORLD).into(),
         MapView::new("map (needs tile access)").with_origin("map").into(),

@@ -132,6 +132,9 @@ fn run_recording_marks_gnss_outages_and_thins_long_series() {
     let c = read_rrd(&rrd).unwrap();
     assert_eq!(c.instances(WORLD_OUTAGES, "LineStrips3D:strips"), d.meta.gnss_outages_s.len());
     assert_eq!(c.instances(MAP_OUTAGES, "GeoLineStrings:line_strings"), d.meta.gnss_outages_s.len());
+    let st = c.entities.get(GNSS_OUTAGE_FLAG).expect("outage flag series");
+    assert_eq!(st.rows - st.static_rows, 4 * d.meta.gnss_outages_s.len());
+    assert_eq!(st.timelines, vec![TIMELINE_GPS.to_string()]);
     let e = error_series("position", "north", "error");
     assert_eq!(c.rows(&e) - 1, MAX_SERIES_POINTS, "thinned to the cap");
     assert!(c.rows(&imu_series("gyro_bias", "z", "estimate")) - 1 == MAX_SERIES_POINTS);
