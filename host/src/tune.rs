@@ -71,7 +71,13 @@ pub struct TuneConfig {
     /// τ refinement steps (ms).
     pub tau_steps_ms: Vec<f64>,
     pub resume: bool,
+    /// Artificial outages for the `outage` objective (None = [`DEFAULT_OUTAGE_PLAN`]).
+    pub outage: Option<egi_tuner::backend::OutagePlan>,
 }
+
+/// The `outage` objective's windows when none are given: 10 s without GNSS every 60 s, from
+/// 90 s after the first IMU sample (past a static alignment of up to a minute).
+pub const DEFAULT_OUTAGE_PLAN: egi_tuner::backend::OutagePlan = egi_tuner::backend::OutagePlan { period_s: 60.0, length_s: 10.0, start_after_s: 90.0 };
 
 /// What `egi tune` prints.
 pub struct TuneOutcome {
@@ -215,6 +221,9 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     let strategy = StrategySpec::from_name(&cfg.strategy, cfg.candidates, space.dims()).map_err(TuneError::Config)?;
     let mut spec = SweepSpec::new(space.clone(), base, strategy);
     spec.objective = cfg.objective.clone();
+    if cfg.objective.needs_outage() {
+        spec.eval.outage = Some(cfg.outage.unwrap_or(DEFAULT_OUTAGE_PLAN));
+    }
     spec.seed = cfg.seed;
     spec.batch_size = cfg.candidates.clamp(1, 4096);
     spec.train_drives = (0..cfg.train.len()).collect();

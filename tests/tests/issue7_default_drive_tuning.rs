@@ -24,6 +24,7 @@ fn default_drive_sweep_recovers_the_delay_and_reproduces_its_score() {
         progress: false,
         tau_steps_ms: vec![5.0, 1.0, 0.2, 0.05],
         resume: false,
+        outage: None,
     };
     let o = tune(cfg).unwrap();
     let tau = o.report.tau_ms.expect("τ was searched");
@@ -54,5 +55,39 @@ fn default_drive_sweep_recovers_the_delay_and_reproduces_its_score() {
     for f in ["leaderboard.csv", "leaderboard.json", "best.toml", "sensitivity.csv"] {
         assert!(dir.join(f).exists(), "{f} missing");
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn outage_objective_runs_with_the_default_plan_and_scores_drift() {
+    // regression: `egi tune --objective outage` failed ("needs eval.outage") because nothing
+    // set an outage plan
+    let dir = egi_tests::scratch_dir("issue7-outage");
+    let cfg = TuneConfig {
+        train: vec![load::default_drive(None).unwrap()],
+        validation: vec![],
+        space: None,
+        strategy: "sobol".into(),
+        candidates: 4,
+        objective: "outage".parse().unwrap(),
+        backend: BackendChoice::Cpu,
+        seed: 1,
+        out_dir: dir.clone(),
+        progress: false,
+        tau_steps_ms: vec![5.0],
+        resume: false,
+        outage: None,
+    };
+    let o = tune(cfg).unwrap();
+    let plan = egi_host::tune::DEFAULT_OUTAGE_PLAN;
+    // every finished candidate scored a drift, from (drive length − start) / period windows
+    let finished: Vec<_> = o.leaderboard.entries.iter().filter(|e| e.score.is_some()).collect();
+    assert!(finished.len() >= 4);
+    assert!(finished.iter().all(|e| e.score.unwrap() > 0.0 && e.score.unwrap() < 5.0), "{:?}", finished.iter().map(|e| e.score).collect::<Vec<_>>());
+    let pd = PreparedDrive::new(&load::default_drive(None).unwrap().drive, &o.base, &load::default_drive(None).unwrap().init).unwrap();
+    let m = run_instance(&pd, &o.best, &RunOptions { outage: Some(plan), ..RunOptions::default() }, &mut |_| {});
+    let windows = ((pd.imu.last().unwrap().t_s - pd.t_first_s - plan.start_after_s) / plan.period_s) as u64;
+    assert!(m.outage_drift_2d_m.count + 1 >= windows && m.outage_drift_2d_m.count <= windows + 1, "{} windows scored, {windows} expected", m.outage_drift_2d_m.count);
+    assert!((m.outage_drift_2d_m.rmse() - o.report.best.score).abs() <= 1e-12 * o.report.best.score, "re-run {} vs sweep {}", m.outage_drift_2d_m.rmse(), o.report.best.score);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -35,6 +35,7 @@ fn tune_recording_holds_tracks_errors_nis_imu_errors_and_the_landscape() {
         progress: false,
         tau_steps_ms: vec![5.0],
         resume: false,
+        outage: None,
     };
     let o = tune(cfg).unwrap();
     let replays = o.replay_best(3, 20);

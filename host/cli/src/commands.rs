@@ -339,6 +339,12 @@ pub struct TuneArgs {
     /// best one's errors with 3σ bands, NIS, IMU errors, and the tuning landscape.
     #[arg(long, value_name = "OUT.rrd")]
     pub rerun: Option<PathBuf>,
+    /// `outage` objective: GNSS withheld for LENGTH s every PERIOD s (default 10 s every 60 s,
+    /// from 90 s on); the score is the INS-only drift at each window's end.
+    #[arg(long, value_name = "PERIOD")]
+    pub outage_period_s: Option<f64>,
+    #[arg(long, value_name = "LENGTH")]
+    pub outage_length_s: Option<f64>,
     /// How many of the best candidates the recording replays.
     #[arg(long, default_value_t = 3)]
     pub rerun_top_k: usize,
@@ -405,6 +411,14 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         progress: true,
         tau_steps_ms: vec![5.0, 1.0, 0.2, 0.05],
         resume,
+        outage: match (a.outage_period_s, a.outage_length_s) {
+            (None, None) => None,
+            (p, l) => Some(egi_tuner::backend::OutagePlan {
+                period_s: p.unwrap_or(tune::DEFAULT_OUTAGE_PLAN.period_s),
+                length_s: l.unwrap_or(tune::DEFAULT_OUTAGE_PLAN.length_s),
+                start_after_s: tune::DEFAULT_OUTAGE_PLAN.start_after_s,
+            }),
+        },
     };
     let t = std::time::Instant::now();
     let o = tune::tune(cfg)?;
