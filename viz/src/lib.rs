@@ -156,6 +156,9 @@ impl RrdWriter {
 
     /// A track in ENU (3D and top-down) and on the map, thinned to [`MAX_TRACK_VERTICES`].
     fn track(&mut self, world: &str, map: &str, label: &str, navs: &[(f64, f64, f64)], color: Color, radius_ui: f32, draw_order: f32) -> Result<(), VizError> {
+        // a diverged replay ends in non-finite states: draw what is finite
+        let finite: Vec<(f64, f64, f64)> = navs.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite()).collect();
+        let navs = &finite[..];
         let keep = stride_indices(navs.len(), MAX_TRACK_VERTICES);
         if keep.is_empty() {
             return Ok(());
