@@ -169,6 +169,7 @@ impl RrdWriter {
             .log_static(world, &rerun::LineStrips3D::new([enu]).with_colors([color]).with_radii([rerun::Radius::new_ui_points(radius_ui)]).with_labels([label]).with_show_labels(false))
             .map_err(self.err())?;
         self.note(world, 1);
+        // the top view mirrors the world tree: world/X → top/X (paths.rs)
         let top_path = format!("{TOP}{}", world.strip_prefix(WORLD).unwrap_or(world));
         self.rec
             .log_static(
@@ -213,7 +214,7 @@ impl RrdWriter {
                 .log_static(we.as_str(), &rerun::Points3D::new(enu).with_colors([solution_color(s)]).with_radii([rerun::Radius::new_ui_points(2.5)]))
                 .map_err(self.err())?;
             self.note(&we, keep.len());
-            let te = format!("{TOP}/gnss/{name}");
+            let te = top_gnss(name);
             self.rec
                 .log_static(te.as_str(), &rerun::Points2D::new(top).with_colors([solution_color(s)]).with_radii([rerun::Radius::new_ui_points(2.0)]).with_draw_order(10.0))
                 .map_err(self.err())?;
@@ -247,7 +248,7 @@ impl RrdWriter {
             let n = strips.len();
             let top: Vec<Vec<[f32; 2]>> = strips.iter().map(|st| st.iter().map(|p| [p[0], -p[1]]).collect()).collect();
             self.rec
-                .log_static(format!("{TOP}/gnss_outages"), &rerun::LineStrips2D::new(top).with_colors([magenta]).with_radii([rerun::Radius::new_ui_points(5.0)]).with_labels(labels.clone()).with_draw_order(15.0))
+                .log_static(TOP_OUTAGES, &rerun::LineStrips2D::new(top).with_colors([magenta]).with_radii([rerun::Radius::new_ui_points(5.0)]).with_labels(labels.clone()).with_draw_order(15.0))
                 .map_err(self.err())?;
             self.rec
                 .log_static(WORLD_OUTAGES, &rerun::LineStrips3D::new(strips).with_colors([magenta]).with_radii([rerun::Radius::new_ui_points(4.0)]).with_labels(labels))

@@ -14,6 +14,7 @@ pub const WORLD_REFERENCE: &str = "world/reference";
 /// reads north-up), m.
 pub const TOP: &str = "top";
 pub const TOP_REFERENCE: &str = "top/reference";
+pub const TOP_OUTAGES: &str = "top/gnss_outages";
 pub const WORLD_OUTAGES: &str = "world/gnss_outages";
 pub const MAP_REFERENCE: &str = "map/reference";
 pub const MAP_OUTAGES: &str = "map/gnss_outages";
@@ -38,6 +39,9 @@ pub fn map_candidate(rank: usize) -> String {
 /// GNSS fixes of one solution type (`rtk_fixed`, `rtk_float`, `dgnss`, `single`).
 pub fn world_gnss(solution: &str) -> String {
     format!("world/gnss/{solution}")
+}
+pub fn top_gnss(solution: &str) -> String {
+    format!("top/gnss/{solution}")
 }
 pub fn map_gnss(solution: &str) -> String {
     format!("map/gnss/{solution}")

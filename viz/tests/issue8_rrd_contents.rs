@@ -60,7 +60,7 @@ fn tune_recording_holds_tracks_errors_nis_imu_errors_and_the_landscape() {
         let n = drive.gnss.iter().filter(|f| f.solution.index() == i).count();
         assert_eq!(c.instances(&world_gnss(name), "Points3D:positions"), n, "{name}");
         assert_eq!(c.instances(&map_gnss(name), "GeoPoints:positions"), n, "{name}");
-        assert_eq!(c.instances(&format!("{TOP}/gnss/{name}"), "Points2D:positions"), n, "{name}");
+        assert_eq!(c.instances(&top_gnss(name), "Points2D:positions"), n, "{name}");
         total += n;
     }
     assert_eq!(total, drive.gnss.len());
