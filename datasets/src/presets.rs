@@ -74,6 +74,17 @@ pub struct ImuPreset {
 }
 
 impl ImuPreset {
+    /// The same IMU with its white noise densities and bias Gauss-Markov σ multiplied by `k`
+    /// (gyro and accelerometer alike); scale factors, turn-on biases and quantisation unchanged.
+    pub fn with_noise_scale(mut self, k: f64) -> ImuPreset {
+        for t in [&mut self.gyro, &mut self.accel] {
+            t.white_density *= k;
+            t.bias_gm_std *= k;
+        }
+        self.source = format!("{} with white noise and bias Gauss-Markov sigma times {k}", self.source);
+        self
+    }
+
     /// The noise model the filter should use for this IMU (the "oracle").
     /// Bias and scale σ = √(σ_gm² + σ_turn-on²) (the filter models both as one Gauss-Markov
     /// state), correlation times those of the Gauss-Markov parts.
@@ -269,14 +280,9 @@ pub fn imu_preset(name: &str) -> Option<ImuPreset> {
         // The KF-GINS demo IMU with four times its stated noise and bias instability: a drive
         // whose true errors are unlike the demo YAML's, for tuning experiments (issue 7).
         "leador-a15-x4" => {
-            let mut p = imu_preset("leador-a15")?;
+            let mut p = imu_preset("leador-a15")?.with_noise_scale(4.0);
             p.name = name.into();
             p.description = "Leador-A15 with 4x the KF-GINS demo noise and bias (tuning experiments)".into();
-            for t in [&mut p.gyro, &mut p.accel] {
-                t.white_density *= 4.0;
-                t.bias_gm_std *= 4.0;
-            }
-            p.source = "leador-a15 with white noise and bias Gauss-Markov sigma times 4".into();
             p
         }
         // Analog Devices ADIS16465-1 data sheet (typical): gyro in-run bias stability 2 °/h,

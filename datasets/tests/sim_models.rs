@@ -206,3 +206,51 @@ fn bad_scenarios_give_clear_errors() {
     let e = Scenario::parse("name = 3", "y.toml").unwrap_err();
     assert!(e.to_string().starts_with("y.toml"), "{e}");
 }
+
+#[test]
+fn scenario_noise_overrides_scale_the_imu_model_and_the_gnss_errors() {
+    // `imu_noise_scale` and `gnss_white_scale` (the kf-gins-track-hard scenario uses both)
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/open-sky.toml")).unwrap();
+    let dir = std::env::temp_dir().join(format!("egi-sim-overrides-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let with = text.replacen("imu_delay_ms = 7.3", "imu_delay_ms = 7.3\nimu_noise_scale = 3.0\ngnss_white_scale = 2.0", 1);
+    assert_ne!(with, text, "open-sky.toml changed: the override lines were not inserted");
+    let file = dir.join("open-sky-x.toml");
+    std::fs::write(&file, with).unwrap();
+    let run = |scenario: &str| {
+        let mut spec = SimSpec::preset(scenario);
+        spec.duration_override_s = Some(900.0);
+        spec.reference_imu = Some(String::new());
+        simulate_full(&spec).unwrap()
+    };
+    let (plain, scaled) = (run("open-sky"), run(file.to_str().unwrap()));
+    let ratio = |o: &egi_datasets::sim::SimOutput| {
+        let (mut se, mut ss) = (0.0, 0.0);
+        for (f, e) in o.drive.gnss.iter().zip(&o.gnss_errors_ned_m) {
+            se += e[0] * e[0] + e[1] * e[1];
+            ss += f.std_ned_m[0].powi(2) + f.std_ned_m[1].powi(2);
+        }
+        (se / ss).sqrt()
+    };
+    let (r_plain, r_scaled) = (ratio(&plain), ratio(&scaled));
+    eprintln!("GNSS RMS error / RMS σ: open-sky {r_plain:.3}, with gnss_white_scale = 2: {r_scaled:.3}");
+    assert!((r_scaled / r_plain - 2.0).abs() < 0.2, "{r_scaled} vs 2 × {r_plain}");
+    let (a, b) = (plain.drive.meta.true_imu_noise.unwrap(), scaled.drive.meta.true_imu_noise.unwrap());
+    for i in 0..3 {
+        assert!((b.arw_rad_sqrt_s[i] / a.arw_rad_sqrt_s[i] - 3.0).abs() < 1e-12);
+        assert!((b.vrw_m_s_sqrt_s[i] / a.vrw_m_s_sqrt_s[i] - 3.0).abs() < 1e-12);
+        // the oracle's bias σ combines Gauss-Markov (scaled) and turn-on (not scaled) parts
+        assert!(b.gyro_bias_std_rad_s[i] > 1.5 * a.gyro_bias_std_rad_s[i]);
+        assert_eq!(b.gyro_scale_std[i], a.gyro_scale_std[i]);
+    }
+    // and the IMU really is noisier: the increments differ from the same seed's
+    let differ = plain.drive.imu.iter().zip(&scaled.drive.imu).filter(|(x, y)| x.dtheta_rad != y.dtheta_rad).count();
+    assert!(differ > plain.drive.imu.len() / 2, "{differ}");
+    let bad = text.replacen("imu_delay_ms = 7.3", "imu_delay_ms = 7.3\ngnss_white_scale = -1.0", 1);
+    std::fs::write(&file, bad).unwrap();
+    let mut spec = SimSpec::preset(file.to_str().unwrap());
+    spec.duration_override_s = Some(300.0);
+    let e = simulate(&spec).unwrap_err();
+    assert!(e.to_string().contains("gnss_white_scale"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

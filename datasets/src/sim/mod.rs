@@ -134,6 +134,13 @@ pub struct Scenario {
     pub imu_rate_hz: f64,
     #[serde(default)]
     pub imu_delay_ms: f64,
+    /// Multiplies the IMU preset's white noise densities and bias Gauss-Markov σ (absent: 1).
+    #[serde(default)]
+    pub imu_noise_scale: Option<f64>,
+    /// Replaces every GNSS environment's white-error scale (error = scale × reported σ; absent:
+    /// the environment's own, 1 for open sky).
+    #[serde(default)]
+    pub gnss_white_scale: Option<f64>,
     /// Reference IMU preset ("" or absent: none) and its rate.
     #[serde(default)]
     pub reference_imu: Option<String>,
@@ -327,6 +334,12 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
     let seed = spec.seed.unwrap_or(sc.seed);
     let imu_name = spec.imu_preset.clone().unwrap_or_else(|| sc.imu.clone());
     let mut imu = presets::imu_preset(&imu_name).ok_or_else(|| SimError::UnknownImu(imu_name.clone()))?;
+    if let Some(k) = sc.imu_noise_scale {
+        if !(k.is_finite() && k > 0.0 && k <= 1000.0) {
+            return Err(SimError::Spec(format!("imu_noise_scale {k} out of range (0, 1000]")));
+        }
+        imu = imu.with_noise_scale(k);
+    }
     imu.rate_hz = spec.imu_rate_hz.unwrap_or(sc.imu_rate_hz);
     if !(imu.rate_hz > 0.0 && imu.rate_hz <= 10_000.0) {
         return Err(SimError::Spec(format!("IMU rate {} Hz out of range", imu.rate_hz)));
@@ -407,10 +420,20 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
         .iter()
         .map(|e| {
             presets::gnss_env_model(&e.env)
-                .map(|m| (e.env.clone(), m))
+                .map(|mut m| {
+                    if let Some(k) = sc.gnss_white_scale {
+                        m.white_scale = k;
+                    }
+                    (e.env.clone(), m)
+                })
                 .ok_or_else(|| SimError::Spec(format!("unknown GNSS environment {:?}", e.env)))
         })
         .collect::<Result<_, _>>()?;
+    if let Some(k) = sc.gnss_white_scale {
+        if !(k.is_finite() && k >= 0.0 && k <= 1000.0) {
+            return Err(SimError::Spec(format!("gnss_white_scale {k} out of range [0, 1000]")));
+        }
+    }
     let fixes = gnss::simulate_gnss(&traj, &envs, &models, &sc.lever_arm_body_m, &mut stream(seed, 4));
     let mut counts = [0usize; 4];
     let (mut se, mut ss) = (0.0, 0.0);
