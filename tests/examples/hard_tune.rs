@@ -1,5 +1,6 @@
 //! Experiment (issue 7): tune from the KF-GINS demo YAML on a drive unlike it, validate on
 //! another seed, and compare with the oracle (the simulator's true noise, GNSS scale and delay).
+//! (objective: `HARD_OBJECTIVE`, default rmse2d)
 //! `cargo run --release -p egi-tests --example hard_tune -- SCENARIO OUT_DIR [CANDIDATES] [--no-tune]`
 use egi_host::export::write_kf_gins_triplet;
 use egi_host::load;
@@ -51,7 +52,7 @@ fn main() {
         space: None,
         strategy: "sobol".into(),
         candidates,
-        objective: "rmse2d".parse().unwrap(),
+        objective: std::env::var("HARD_OBJECTIVE").unwrap_or_else(|_| "rmse2d".into()).parse().unwrap(),
         backend: BackendChoice::Cpu,
         seed: 1,
         out_dir: out.join("tune"),
