@@ -91,3 +91,45 @@ fn outage_objective_runs_with_the_default_plan_and_scores_drift() {
     assert!((m.outage_drift_2d_m.rmse() - o.report.best.score).abs() <= 1e-12 * o.report.best.score, "re-run {} vs sweep {}", m.outage_drift_2d_m.rmse(), o.report.best.score);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn no_truth_nll_with_allan_noise_recovers_the_delay_within_1_ms() {
+    // The paper's workflow without truth: the IMU noise from an Allan analysis of a separate
+    // static recording (1 h, the same IMU model), then only the GNSS σ scale and τ searched by
+    // the GNSS innovation NLL. (A joint NLL search over the noise as well trades τ against the
+    // noise in the urban multipath and does not find it: BENCHMARKS.md.)
+    use egi_datasets::sim::{simulate, SimSpec};
+    use egi_host::calib::allan::{analyse, AllanOptions};
+    let mut spec = SimSpec::preset("static");
+    spec.duration_override_s = Some(3600.0);
+    let rep = analyse(&simulate(&spec).unwrap().imu, &AllanOptions::default()).unwrap();
+    let mut ld = load::default_drive(None).unwrap();
+    ld.base.imu_noise = rep.to_config(&ld.base).to_params().unwrap().imu_noise;
+    let space_file = concat!(env!("CARGO_MANIFEST_DIR"), "/../tuner/spaces/gnss-scale-and-delay.toml");
+    let space = egi_tuner::SearchSpace::from_path(std::path::Path::new(space_file)).unwrap();
+    assert_eq!(space.dims(), 2);
+    let dir = egi_tests::scratch_dir("issue7-allan-nll");
+    let cfg = TuneConfig {
+        train: vec![ld],
+        validation: vec![],
+        space: Some(space),
+        strategy: "sobol".into(),
+        candidates: 16,
+        objective: "nll".parse().unwrap(),
+        backend: BackendChoice::Cpu,
+        seed: 1,
+        out_dir: dir.clone(),
+        progress: false,
+        tau_steps_ms: vec![5.0, 1.0, 0.2],
+        resume: false,
+        outage: None,
+    };
+    let o = tune(cfg).unwrap();
+    let tau = o.report.tau_ms.expect("τ was searched");
+    let true_ms = o.true_delay_ms.unwrap();
+    eprintln!("no-truth τ {tau:.3} ms (true {true_ms:.3} ms), GNSS scale {:?}", o.best.updates.gnss_std_scale);
+    assert!((tau - true_ms).abs() <= 1.0, "recovered τ {tau:.3} ms vs true {true_ms:.3} ms");
+    // the urban multipath is well above the reported σ: the NLL must have raised the scale
+    assert!(o.best.updates.gnss_std_scale[0] > 1.5, "{:?}", o.best.updates.gnss_std_scale);
+    let _ = std::fs::remove_dir_all(&dir);
+}

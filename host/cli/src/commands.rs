@@ -348,6 +348,11 @@ pub struct TuneArgs {
     /// How many of the best candidates the recording replays.
     #[arg(long, default_value_t = 3)]
     pub rerun_top_k: usize,
+    /// Take the base's IMU noise (ARW, VRW, bias σ and correlation times, scale-factor σ) from
+    /// this filter config, e.g. the one `egi allan --out` writes from a static recording; the
+    /// rest of each drive's base (updates, lever arm, initial state) stays.
+    #[arg(long, value_name = "CONFIG.toml")]
+    pub imu_noise_from: Option<PathBuf>,
 }
 
 pub fn tune(a: TuneArgs) -> Result<()> {
@@ -380,6 +385,13 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     for d in train.iter().chain(validation.iter()) {
         for n in &d.notes {
             eprintln!("{}: {n}", d.name);
+        }
+    }
+    if let Some(f) = &a.imu_noise_from {
+        let p = egi_tuner::FilterConfigFile::from_path(f).with_context(|| format!("reading {}", f.display()))?.to_params()?;
+        eprintln!("IMU noise of the base taken from {}", f.display());
+        for d in train.iter_mut().chain(validation.iter_mut()) {
+            d.base.imu_noise = p.imu_noise;
         }
     }
     let space = match &a.space {
