@@ -151,7 +151,19 @@ impl Default for RunOptions {
 
 /// Run one instance over the prepared drive. `sink` sees the filter after every used IMU step.
 pub fn run_instance(drive: &PreparedDrive, params: &FilterParams, opts: &RunOptions, sink: &mut dyn FnMut(&Filter)) -> CandidateMetrics {
+    run_instance_hooked(drive, params, opts, None, sink)
+}
+
+/// [`run_instance`] with a diagnostic covariance hook ([`Filter::cov_hook`]; tests only).
+pub(crate) fn run_instance_hooked(
+    drive: &PreparedDrive,
+    params: &FilterParams,
+    opts: &RunOptions,
+    cov_hook: Option<fn(&mut egi_kernels::ekf::Cov, egi_kernels::filter::CovPoint)>,
+    sink: &mut dyn FnMut(&Filter),
+) -> CandidateMetrics {
     let mut f = Filter::new(*params, &drive.init);
+    f.cov_hook = cov_hook;
     let tau = params.imu_time_offset_s;
     let mut m = CandidateMetrics::default();
     let mut truth = TruthCursor::new(&drive.truth, 1.0);

@@ -123,6 +123,20 @@ pub struct Filter {
     pub stats: FilterStats,
     step: u64,
     diverged: Option<Divergence>,
+    /// Diagnostics only (None in every production path): called with the covariance after
+    /// each propagation (`CovPoint::Propagated`) and each successful update
+    /// (`CovPoint::Updated`), e.g. to round it to f32 or perturb it and measure the filter's
+    /// sensitivity (host test `cpu_covariance_sensitivity_256x10min`).
+    #[doc(hidden)]
+    pub cov_hook: Option<fn(&mut Cov, CovPoint)>,
+}
+
+/// Where [`Filter::cov_hook`] is called.
+#[doc(hidden)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CovPoint {
+    Propagated,
+    Updated,
 }
 
 fn vec3(a: [f64; 3]) -> Vector3<f64> {
@@ -178,6 +192,7 @@ impl Filter {
             stats: FilterStats::default(),
             step: 0,
             diverged: None,
+            cov_hook: None,
         }
     }
 
@@ -310,6 +325,9 @@ impl Filter {
         ekf::system_matrix(&self.nav, &f_b, &w_b, &self.params.imu_noise, &mut self.f_sparse);
         let q = ekf::process_noise(&self.nav, &self.params.imu_noise);
         ekf::propagate_covariance(&mut self.p, &self.f_sparse, &q, dt);
+        if let Some(h) = self.cov_hook {
+            h(&mut self.p, CovPoint::Propagated);
+        }
         for i in 0..N_STATES {
             let d = self.p[(i, i)];
             if !d.is_finite() {
@@ -354,6 +372,9 @@ impl Filter {
         let mut dx = StateVec::zeros();
         match ekf::joseph_update(&mut self.p, &mut dx, h, z, r, gate, inflate) {
             Ok(o) => {
+                if let Some(hk) = self.cov_hook {
+                    hk(&mut self.p, CovPoint::Updated);
+                }
                 if o.accepted {
                     self.feedback(&dx);
                 }

@@ -472,16 +472,22 @@ pub mod f32_scale {
     }
 }
 
-/// Packed upper triangle of the scaled f32 covariance (same order as [`PackedCov`]).
-pub type PackedCovF32 = [[f32; 21]; 11];
+/// The scaled f32 covariance as a compensated pair: the packed upper triangle (same order as
+/// [`PackedCov`]) of the hi parts (rows 0..11), then that of the lo parts (rows 11..22);
+/// P_ij / (s_i s_j) = hi + lo with |lo| ≤ ½ ulp(hi) (`filter_f32.wgsl` adds every change of P
+/// to the pair by two_sum).
+pub type PackedCovF32 = [[f32; 21]; 22];
 
-/// The f32 covariance of an f64 one: P_ij / (s_i s_j), rounded.
+/// The f32 covariance of an f64 one: P_ij / (s_i s_j) split into hi + lo.
 pub fn cov_to_f32(p: &PackedCov) -> PackedCovF32 {
-    let mut out = [[0.0f32; 21]; 11];
+    let mut out = [[0.0f32; 21]; 22];
     for i in 0..N_STATES {
         for j in i..N_STATES {
             let k = packed_index(i, j);
-            out[k / 21][k % 21] = (p[k / 21][k % 21] / (f32_scale::of_state(i) * f32_scale::of_state(j))) as f32;
+            let v = p[k / 21][k % 21] / (f32_scale::of_state(i) * f32_scale::of_state(j));
+            let hi = v as f32;
+            out[k / 21][k % 21] = hi;
+            out[11 + k / 21][k % 21] = (v - hi as f64) as f32;
         }
     }
     out
@@ -493,7 +499,7 @@ pub fn cov_from_f32(p: &PackedCovF32) -> PackedCov {
     for i in 0..N_STATES {
         for j in i..N_STATES {
             let k = packed_index(i, j);
-            out[k / 21][k % 21] = p[k / 21][k % 21] as f64 * f32_scale::of_state(i) * f32_scale::of_state(j);
+            out[k / 21][k % 21] = (p[k / 21][k % 21] as f64 + p[11 + k / 21][k % 21] as f64) * f32_scale::of_state(i) * f32_scale::of_state(j);
         }
     }
     out
@@ -1291,7 +1297,7 @@ mod tests {
         assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 232);
         assert_eq!(std::mem::offset_of!(GpuGnssF32, solution), 52);
         assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 604);
-        assert_eq!(std::mem::size_of::<PackedCovF32>(), 4 * N_COV_UNIQUE);
+        assert_eq!(std::mem::size_of::<PackedCovF32>(), 2 * 4 * N_COV_UNIQUE);
         // uniform blocks: size a multiple of 16
         assert_eq!(std::mem::size_of::<GpuFilterDispatchF32>() % 16, 0);
     }
@@ -1323,7 +1329,8 @@ mod tests {
         }
         let q = cov_from_f32(&cov_to_f32(&p));
         for (a, b) in p.iter().flatten().zip(q.iter().flatten()) {
-            assert!((a - b).abs() <= a.abs() * 1e-7, "{a} vs {b}");
+            // the hi + lo pair keeps ~48 bits
+            assert!((a - b).abs() <= a.abs() * 2f64.powi(-46), "{a} vs {b}");
         }
     }
 

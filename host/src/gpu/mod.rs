@@ -15,6 +15,8 @@ pub mod mech;
 pub mod synthetic;
 
 #[cfg(test)]
+mod precision_diag;
+#[cfg(test)]
 mod tests;
 
 pub use batch::{DispatchPlan, GpuBatch};

@@ -29,7 +29,11 @@
 const NO_BLOCK: u32 = 99u;
 
 // ---- per-invocation working copies
+// P = cov + cov_lo (compensated: every change of P is computed in f32 and added to the
+// (hi, lo) pair by two_sum, so the small per-step increments are not rounded into P's
+// ulp; see propagate_cov)
 var<private> cov: array<mat3x3<f32>, 49>;
+var<private> cov_lo: array<mat3x3<f32>, 49>;
 var<private> scratch: array<mat3x3<f32>, 49>;
 var<private> nav: NavF;
 var<private> mem: MechMemF;
@@ -211,19 +215,49 @@ fn half_q_dt(dt: f32) -> HalfQ {
     return q;
 }
 
+// block k of P += d, compensated: (hi, lo) ← two_sum(hi, d + lo), so hi + lo = P + d up to the
+// rounding of d + lo (≤ ½ ulp(d) + ulp(lo)); |lo| ≤ ½ ulp(hi) stays normalised.
+fn cov_acc(k: u32, d: mat3x3<f32>) {
+    let h = cov[k];
+    let l = cov_lo[k];
+    let c0 = two_sum3(h[0], d[0] + l[0]);
+    let c1 = two_sum3(h[1], d[1] + l[1]);
+    let c2 = two_sum3(h[2], d[2] + l[2]);
+    cov[k] = mat3x3<f32>(c0.hi, c1.hi, c2.hi);
+    cov_lo[k] = mat3x3<f32>(c0.lo, c1.lo, c2.lo);
+}
+
 fn add_half_q(q: HalfQ) {
-    cov[8u * B_VEL] = cov[8u * B_VEL] + q.vel;
-    cov[8u * B_ATT] = cov[8u * B_ATT] + q.att;
-    cov[8u * B_BG] = cov[8u * B_BG] + diag3(q.bg);
-    cov[8u * B_BA] = cov[8u * B_BA] + diag3(q.ba);
-    cov[8u * B_SG] = cov[8u * B_SG] + diag3(q.sg);
-    cov[8u * B_SA] = cov[8u * B_SA] + diag3(q.sa);
+    cov_acc(8u * B_VEL, q.vel);
+    cov_acc(8u * B_ATT, q.att);
+    cov_acc(8u * B_BG, diag3(q.bg));
+    cov_acc(8u * B_BA, diag3(q.ba));
+    cov_acc(8u * B_SG, diag3(q.sg));
+    cov_acc(8u * B_SA, diag3(q.sa));
+}
+
+// P += ½(Δ + Δᵀ) with Δ in scratch[0..49), compensated; the lower blocks are the mirrors of
+// the upper ones (hi and lo), so P stays exactly symmetric.
+fn cov_add_sym_scratch() {
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        cov_acc(8u * i, 0.5f * (scratch[8u * i] + transpose(scratch[8u * i])));
+        for (var j = i + 1u; j < 7u; j = j + 1u) {
+            cov_acc(7u * i + j, 0.5f * (scratch[7u * i + j] + transpose(scratch[7u * j + i])));
+            cov[7u * j + i] = transpose(cov[7u * i + j]);
+            cov_lo[7u * j + i] = transpose(cov_lo[7u * i + j]);
+        }
+    }
 }
 
 // P ← Φ (P + ½dtQ) Φᵀ + ½dtQ, symmetrised (ekf::propagate_covariance).
+// f32: with Φ = I + G, only the change Δ = Φ A Φᵀ − A = D + (A + D) Gᵀ, D = G A, is computed
+// (in f32, from A's hi part: its relative error ~1e-7 is of Δ, ~1e-5 of P per step), and added
+// to P's (hi, lo) pair. Plain f32 (P ← Φ A Φᵀ rounded each step) rounds an increment of
+// 1e-5…1e-7 of P to P's ulp (6e-8 of P) every 5 ms: the bias, scale and attitude variances
+// then follow their Q / Gauss-Markov balance with percent-level, systematic errors.
 fn propagate_cov(g: GBlocks, q: HalfQ) {
     add_half_q(q);
-    // scratch = Φ·A, one block column J at a time
+    // scratch = D = G·A, one block column J at a time
     for (var j = 0u; j < 7u; j = j + 1u) {
         let a_r = cov[7u * B_POS + j];
         let a_v = cov[7u * B_VEL + j];
@@ -232,15 +266,16 @@ fn propagate_cov(g: GBlocks, q: HalfQ) {
         let a_ba = cov[7u * B_BA + j];
         let a_sg = cov[7u * B_SG + j];
         let a_sa = cov[7u * B_SA + j];
-        scratch[7u * B_POS + j] = a_r + g.rr * a_r + a_v * g.dt;
-        scratch[7u * B_VEL + j] = a_v + g.vr * a_r + g.vv * a_v + g.vp * a_p + g.vba * a_ba + g.vsa * a_sa;
-        scratch[7u * B_ATT + j] = a_p + g.pr * a_r + g.pv * a_v + g.pp * a_p + g.pbg * a_bg + g.psg * a_sg;
-        scratch[7u * B_BG + j] = a_bg + a_bg * g.gm.x;
-        scratch[7u * B_BA + j] = a_ba + a_ba * g.gm.y;
-        scratch[7u * B_SG + j] = a_sg + a_sg * g.gm.z;
-        scratch[7u * B_SA + j] = a_sa + a_sa * g.gm.w;
+        scratch[7u * B_POS + j] = g.rr * a_r + a_v * g.dt;
+        scratch[7u * B_VEL + j] = g.vr * a_r + g.vv * a_v + g.vp * a_p + g.vba * a_ba + g.vsa * a_sa;
+        scratch[7u * B_ATT + j] = g.pr * a_r + g.pv * a_v + g.pp * a_p + g.pbg * a_bg + g.psg * a_sg;
+        scratch[7u * B_BG + j] = a_bg * g.gm.x;
+        scratch[7u * B_BA + j] = a_ba * g.gm.y;
+        scratch[7u * B_SG + j] = a_sg * g.gm.z;
+        scratch[7u * B_SA + j] = a_sa * g.gm.w;
     }
-    // cov = scratch·Φᵀ, one block row I at a time: (M Φᵀ)[I][J] = M[I][J] + Σ_K M[I][K] G[J][K]ᵀ
+    // scratch = Δ = D + M Gᵀ with M = Φ A = A + D, one block row I at a time:
+    // (M Φᵀ − A)[I][J] = D[I][J] + Σ_K M[I][K] G[J][K]ᵀ
     let t_rr = transpose(g.rr);
     let t_vr = transpose(g.vr);
     let t_vv = transpose(g.vv);
@@ -253,35 +288,31 @@ fn propagate_cov(g: GBlocks, q: HalfQ) {
     let t_pbg = transpose(g.pbg);
     let t_psg = transpose(g.psg);
     for (var i = 0u; i < 7u; i = i + 1u) {
-        let m_r = scratch[7u * i + B_POS];
-        let m_v = scratch[7u * i + B_VEL];
-        let m_p = scratch[7u * i + B_ATT];
-        let m_bg = scratch[7u * i + B_BG];
-        let m_ba = scratch[7u * i + B_BA];
-        let m_sg = scratch[7u * i + B_SG];
-        let m_sa = scratch[7u * i + B_SA];
-        cov[7u * i + B_POS] = m_r + m_r * t_rr + m_v * g.dt;
-        cov[7u * i + B_VEL] = m_v + m_r * t_vr + m_v * t_vv + m_p * t_vp + m_ba * t_vba + m_sa * t_vsa;
-        cov[7u * i + B_ATT] = m_p + m_r * t_pr + m_v * t_pv + m_p * t_pp + m_bg * t_pbg + m_sg * t_psg;
-        cov[7u * i + B_BG] = m_bg + m_bg * g.gm.x;
-        cov[7u * i + B_BA] = m_ba + m_ba * g.gm.y;
-        cov[7u * i + B_SG] = m_sg + m_sg * g.gm.z;
-        cov[7u * i + B_SA] = m_sa + m_sa * g.gm.w;
+        let d_r = scratch[7u * i + B_POS];
+        let d_v = scratch[7u * i + B_VEL];
+        let d_p = scratch[7u * i + B_ATT];
+        let d_bg = scratch[7u * i + B_BG];
+        let d_ba = scratch[7u * i + B_BA];
+        let d_sg = scratch[7u * i + B_SG];
+        let d_sa = scratch[7u * i + B_SA];
+        let m_r = cov[7u * i + B_POS] + d_r;
+        let m_v = cov[7u * i + B_VEL] + d_v;
+        let m_p = cov[7u * i + B_ATT] + d_p;
+        let m_bg = cov[7u * i + B_BG] + d_bg;
+        let m_ba = cov[7u * i + B_BA] + d_ba;
+        let m_sg = cov[7u * i + B_SG] + d_sg;
+        let m_sa = cov[7u * i + B_SA] + d_sa;
+        scratch[7u * i + B_POS] = d_r + m_r * t_rr + m_v * g.dt;
+        scratch[7u * i + B_VEL] = d_v + m_r * t_vr + m_v * t_vv + m_p * t_vp + m_ba * t_vba + m_sa * t_vsa;
+        scratch[7u * i + B_ATT] = d_p + m_r * t_pr + m_v * t_pv + m_p * t_pp + m_bg * t_pbg + m_sg * t_psg;
+        scratch[7u * i + B_BG] = d_bg + m_bg * g.gm.x;
+        scratch[7u * i + B_BA] = d_ba + m_ba * g.gm.y;
+        scratch[7u * i + B_SG] = d_sg + m_sg * g.gm.z;
+        scratch[7u * i + B_SA] = d_sa + m_sa * g.gm.w;
     }
-    symmetrize_cov();
+    // P ← A + ½(Δ + Δᵀ) (the symmetrisation), then + ½dtQ
+    cov_add_sym_scratch();
     add_half_q(q);
-}
-
-// cov ← ½(cov + covᵀ)
-fn symmetrize_cov() {
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        cov[8u * i] = 0.5f * (cov[8u * i] + transpose(cov[8u * i]));
-        for (var j = i + 1u; j < 7u; j = j + 1u) {
-            let s = 0.5f * (cov[7u * i + j] + transpose(cov[7u * j + i]));
-            cov[7u * i + j] = s;
-            cov[7u * j + i] = transpose(s);
-        }
-    }
 }
 
 // 0 if every variance is finite and ≥ 0, else the divergence reason (first offending state).
@@ -449,20 +480,27 @@ fn joseph(ms: Meas, gate_chi2: f32, inflate: bool) -> Outcome {
         }
         scratch[14u + i] = w;
     }
-    // P' = A − W Kᵀ + K R Kᵀ, block by block (the upper blocks into scratch[21 + …] would need
-    // 28 slots: do it in place row by row, A[I][J] needs only cov[I][J] and U[J])
+    // P' = A − W Kᵀ + K R Kᵀ with A = P − K Uᵀ: f32 computes only the change
+    // Δ = K R Kᵀ − K Uᵀ − W Kᵀ (from U, K, W; no P needed) and adds it to P's (hi, lo) pair,
+    // upper blocks (the diagonal ones symmetrised), mirrored into the lower ones
     let rm = diag3(r * used);
     for (var i = 0u; i < 7u; i = i + 1u) {
         let k_i = scratch[7u + i];
         let w_i = scratch[14u + i];
         let kr = k_i * rm;
-        for (var j = 0u; j < 7u; j = j + 1u) {
+        for (var j = i; j < 7u; j = j + 1u) {
             let t_kj = transpose(scratch[7u + j]);
-            let a_ij = cov[7u * i + j] - k_i * transpose(scratch[j]);
-            cov[7u * i + j] = a_ij - w_i * t_kj + kr * t_kj;
+            var d_ij = kr * t_kj - k_i * transpose(scratch[j]) - w_i * t_kj;
+            if (j == i) {
+                d_ij = 0.5f * (d_ij + transpose(d_ij));
+            }
+            cov_acc(7u * i + j, d_ij);
+            if (j != i) {
+                cov[7u * j + i] = transpose(cov[7u * i + j]);
+                cov_lo[7u * j + i] = transpose(cov_lo[7u * i + j]);
+            }
         }
     }
-    symmetrize_cov();
     let bad = check_variances();
     if (bad != 0u) {
         o.ok = false;
@@ -1003,25 +1041,30 @@ fn outage_check(t: Time) {
 }
 
 // ---------------------------------------------------------------- load / store
+// f_cov per instance: the packed hi parts, then the packed lo parts (PackedCovF32)
 fn load_cov() {
-    let base = inst * N_COV_UNIQUE;
+    let base = inst * 2u * N_COV_UNIQUE;
     var k = 0u;
     for (var i = 0u; i < N_STATES; i = i + 1u) {
         for (var j = i; j < N_STATES; j = j + 1u) {
             let v = f_cov[base + k];
+            let l = f_cov[base + N_COV_UNIQUE + k];
             k = k + 1u;
             cov[7u * (i / 3u) + j / 3u][j % 3u][i % 3u] = v;
             cov[7u * (j / 3u) + i / 3u][i % 3u][j % 3u] = v;
+            cov_lo[7u * (i / 3u) + j / 3u][j % 3u][i % 3u] = l;
+            cov_lo[7u * (j / 3u) + i / 3u][i % 3u][j % 3u] = l;
         }
     }
 }
 
 fn store_cov() {
-    let base = inst * N_COV_UNIQUE;
+    let base = inst * 2u * N_COV_UNIQUE;
     var k = 0u;
     for (var i = 0u; i < N_STATES; i = i + 1u) {
         for (var j = i; j < N_STATES; j = j + 1u) {
             f_cov[base + k] = cov[7u * (i / 3u) + j / 3u][j % 3u][i % 3u];
+            f_cov[base + N_COV_UNIQUE + k] = cov_lo[7u * (i / 3u) + j / 3u][j % 3u][i % 3u];
             k = k + 1u;
         }
     }
