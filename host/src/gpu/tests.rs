@@ -743,9 +743,10 @@ fn gpu_filter_agreement_full_256x10min() {
     agreement(AdapterPreference::from_env(), Precision::F64, 256, 600.0, pos_budget_m(Precision::F64));
 }
 
-/// The same for the f32 variant (budget 1 cm). Not met yet (330 s on lavapipe, December 2026):
-/// 13 of 256 final positions differ by more than 1 cm (max 0.27 m, at the end of an outage)
-/// and ZIHR NIS sums by up to 1.1 %; `docs/gpu.md` has the numbers.
+/// The same for the f32 variant (budget 1 cm). Met with the compensated (hi + lo) f32
+/// covariance (December 2026, lavapipe: final positions ≤ 3.7e-4 m, metrics ≤ 1.9e-3); the
+/// plain f32 covariance missed it (13 of 256 final positions > 1 cm, max 0.27 m, ZIHR NIS sums
+/// 1.1 % apart); `docs/gpu.md` has the numbers.
 #[test]
 #[ignore = "256 × 10 min: run with --ignored (EGI_GPU_ADAPTER=hardware on a GPU machine)"]
 fn gpu_filter_agreement_full_256x10min_f32() {
