@@ -7,7 +7,10 @@
 //    interval comparisons, the metric and innovation accumulators;
 //  * the ZIHR innovation and the attitude errors against truth as angles between df64
 //    direction vectors (rot_f32.wgsl), not differences of f32 angles;
-//  * the covariance, gains and innovations in f32, with the bias and scale-factor error states
+//  * the covariance as a compensated f32 pair (cov + cov_lo): propagation and the Joseph
+//    update compute only P's change, in f32, and add it by two_sum (cov_acc), so the small
+//    per-step changes are not rounded into P's ulp (docs/gpu.md, "Compensated covariance");
+//  * the gains, innovations and P's changes in f32, with the bias and scale-factor error states
 //    in the units of gpu_layout::f32_scale (F32_SCALE_*: δx_stored = δx / s), so Φ's blocks
 //    that couple them to velocity/attitude are multiplied by s, the ZIHR row by s_bg, the
 //    feedback by s, and Q / P₀ are scaled on the host.
