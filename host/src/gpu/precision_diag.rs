@@ -143,7 +143,7 @@ fn check(k: usize, a: &CandidateMetrics, b: &CandidateMetrics) -> (f64, Option<S
 }
 
 #[test]
-#[ignore = "diagnostics: 8 CPU runs of 256 × 10 min (minutes in release)"]
+#[ignore = "diagnostics: 11 CPU runs of 256 × 10 min (3-10 min each in release on 2 cores)"]
 fn cpu_covariance_sensitivity_256x10min() {
     let drive = crate::gpu::synthetic::synthetic_drive(600.0, 5);
     let mut rng = Rng::new(99);
@@ -212,6 +212,12 @@ fn cpu_covariance_sensitivity_256x10min() {
             eprintln!("    {k}: {m}");
         }
         report.push((name, over.len(), fails.len()));
+        if mode == MODE_PERTURB_ONCE || mode == MODE_ROUND_INCREMENT {
+            // what the compensated f32 covariance relies on: the reference is not chaotic at
+            // this size (a one-time 1e-7 change of P stays far inside the budget), and f32
+            // errors in P's changes alone (P itself kept exact) meet the f32 budget
+            assert!(fails.is_empty(), "{name}: {} instances outside the f32 budget: {:?}", fails.len(), &fails[..fails.len().min(5)]);
+        }
         if mode == MODE_ROUND && keep == all_blocks {
             // the control must reproduce the baseline bit for bit
             assert!(fails.is_empty() && sorted[255] == 0.0, "identity hook changed results");
