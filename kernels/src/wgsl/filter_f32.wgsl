@@ -256,7 +256,7 @@ fn cov_add_sym_scratch() {
 // f32: with Φ = I + G, only the change Δ = Φ A Φᵀ − A = D + (A + D) Gᵀ, D = G A, is computed
 // (in f32, from A's hi part: its relative error ~1e-7 is of Δ, ~1e-5 of P per step), and added
 // to P's (hi, lo) pair. Plain f32 (P ← Φ A Φᵀ rounded each step) rounds an increment of
-// 1e-5…1e-7 of P to P's ulp (6e-8 of P) every 5 ms: the bias, scale and attitude variances
+// 1e-5…1e-7 of P to P's f32 grid (error ≤ ½ ulp = 3-6e-8 of P) every 5 ms: the bias, scale and attitude variances
 // then follow their Q / Gauss-Markov balance with percent-level, systematic errors.
 fn propagate_cov(g: GBlocks, q: HalfQ) {
     add_half_q(q);
