@@ -3,13 +3,15 @@
 //!
 //! `cargo run --release -p egi-host --example bench_gpu -- [seconds of drive] [N ...]`
 //! (defaults: 20 s, N ∈ {1, 64, 1024, 4096}). `EGI_GPU_ADAPTER=software|hardware|auto`;
-//! `EGI_GPU_PRECISION=f64|f32` for one precision (default: both, in the same run).
+//! `EGI_GPU_PRECISION=f64|f32` for one precision (default: both, in the same run);
+//! `EGI_GPU_LAYOUT=invocation|workgroup` for one f64 layout (default: both, in the same run;
+//! the workgroup-per-instance layout exists for f64 only).
 //! One filter-step = one IMU increment of one instance with its share of updates.
 
 use std::time::Instant;
 
 use egi_host::gpu::synthetic::synthetic_drive;
-use egi_host::gpu::{AdapterPreference, GpuBatch, GpuContext, Precision, PrecisionPreference};
+use egi_host::gpu::{AdapterPreference, GpuBatch, GpuContext, Layout, LayoutPreference, Precision, PrecisionPreference};
 use egi_host::run::{run_instance, RunOptions};
 use egi_kernels::FilterParams;
 use rayon::prelude::*;
@@ -32,6 +34,17 @@ fn main() {
         PrecisionPreference::F32 => vec![Precision::F32],
         PrecisionPreference::Auto => vec![Precision::F64, Precision::F32],
     };
+    // (precision, layout) variants: f64 in both layouts unless EGI_GPU_LAYOUT names one
+    let layouts = match LayoutPreference::from_env() {
+        LayoutPreference::Invocation => vec![Layout::InvocationPerInstance],
+        LayoutPreference::Workgroup => vec![Layout::WorkgroupPerInstance],
+        LayoutPreference::Auto => vec![Layout::InvocationPerInstance, Layout::WorkgroupPerInstance],
+    };
+    let variants: Vec<(Precision, Layout)> = precisions
+        .iter()
+        .flat_map(|&p| layouts.iter().map(move |&l| (p, l)))
+        .filter(|&(p, l)| p == Precision::F64 || l == Layout::InvocationPerInstance)
+        .collect();
     let params_for = |n: usize| -> Vec<FilterParams> {
         let mut params = vec![FilterParams::default(); n];
         for (k, p) in params.iter_mut().enumerate() {
@@ -42,11 +55,11 @@ fn main() {
         params
     };
     println!("drive: {secs} s at 200 Hz ({steps} steps per instance)");
-    // rows[precision][n] = (steps/s, worst final-position difference vs CPU)
-    let mut rows: Vec<(Precision, Vec<(f64, f64)>)> = vec![];
+    // rows[variant][n] = (steps/s, worst final-position difference vs CPU)
+    let mut rows: Vec<((Precision, Layout), Vec<(f64, f64)>)> = vec![];
     let mut cpu_rates = vec![0.0; ns.len()];
     let mut cpu_done = false;
-    for &prec in &precisions {
+    for &(prec, layout) in &variants {
         let ctx = match GpuContext::with_precision(pref, prec.into()) {
             Ok(c) => c,
             Err(e) => {
@@ -55,7 +68,7 @@ fn main() {
             }
         };
         let t = Instant::now();
-        let mut batch = GpuBatch::new(ctx).expect("pipeline");
+        let mut batch = GpuBatch::with_layout(ctx, layout.into()).expect("pipeline");
         if let Some(v) = std::env::var("EGI_GPU_INSTANCE_STEPS").ok().and_then(|v| v.parse().ok()) {
             batch.plan.max_instance_steps_per_dispatch = v;
         }
@@ -91,23 +104,27 @@ fn main() {
             r.push((gs, worst));
         }
         cpu_done = true;
-        rows.push((prec, r));
+        rows.push(((prec, layout), r));
     }
     print!("{:>6} |", "N");
-    for (p, _) in &rows {
-        print!(" {:>14} |", format!("GPU {} steps/s", p.name()));
+    let short = |l: Layout| if l == Layout::InvocationPerInstance { "inv" } else { "wg" };
+    for ((p, l), _) in &rows {
+        print!(" {:>16} |", format!("{} {} steps/s", p.name(), short(*l)));
     }
-    if rows.len() == 2 {
-        print!(" {:>8} |", "f32/f64");
+    // ratios against the first row (f64 invocation-per-instance when measured)
+    let first = rows.first().map(|(v, _)| *v);
+    for ((p, l), _) in rows.iter().skip(1) {
+        let (p0, l0) = first.expect("a first row");
+        print!(" {:>12} |", format!("{} {}/{} {}", p.name(), short(*l), p0.name(), short(l0)));
     }
     println!(" {:>14}", "CPU steps/s");
     for (j, &n) in ns.iter().enumerate() {
         print!("{n:>6} |");
         for (_, r) in &rows {
-            print!(" {:>14.0} |", r[j].0);
+            print!(" {:>16.0} |", r[j].0);
         }
-        if rows.len() == 2 {
-            print!(" {:>8.2} |", rows[1].1[j].0 / rows[0].1[j].0);
+        for (_, r) in rows.iter().skip(1) {
+            print!(" {:>12.2} |", r[j].0 / rows[0].1[j].0);
         }
         println!(" {:>14.0}", cpu_rates[j]);
     }

@@ -5,7 +5,7 @@ use egi_kernels::metrics::CandidateMetrics;
 use egi_kernels::FilterParams;
 use egi_tuner::backend::{Backend, BackendError, EvalOptions};
 
-use crate::gpu::{AdapterKind, AdapterPreference, GpuBatch, GpuContext, GpuError, Precision, PrecisionPreference};
+use crate::gpu::{AdapterKind, AdapterPreference, GpuBatch, GpuContext, GpuError, Layout, LayoutPreference, Precision, PrecisionPreference};
 use crate::run::{PreparedDrive, RunOptions};
 
 pub struct GpuBackend {
@@ -21,11 +21,16 @@ impl GpuBackend {
         Self::with_precision(pref, PrecisionPreference::from_env(), drives, run)
     }
 
+    /// With the layout of `EGI_GPU_LAYOUT` (default auto).
     pub fn with_precision(pref: AdapterPreference, prec: PrecisionPreference, drives: Vec<PreparedDrive>, run: RunOptions) -> Result<Self, GpuError> {
+        Self::with_layout(pref, prec, LayoutPreference::from_env(), drives, run)
+    }
+
+    pub fn with_layout(pref: AdapterPreference, prec: PrecisionPreference, layout: LayoutPreference, drives: Vec<PreparedDrive>, run: RunOptions) -> Result<Self, GpuError> {
         let ctx = GpuContext::with_precision(pref, prec)?;
         let software = ctx.kind == AdapterKind::Software;
         let reason = ctx.reason.clone();
-        let mut batch = GpuBatch::new(ctx)?;
+        let mut batch = GpuBatch::with_layout(ctx, layout)?;
         for d in drives {
             batch.add_drive(d)?;
         }
@@ -39,6 +44,9 @@ impl GpuBackend {
     }
     pub fn precision(&self) -> Precision {
         self.batch.precision
+    }
+    pub fn layout(&self) -> Layout {
+        self.batch.layout
     }
 }
 

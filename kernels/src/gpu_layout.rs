@@ -979,6 +979,9 @@ pub mod shader {
     pub const MECH_KERNEL_WGSL: &str = include_str!("wgsl/mech_kernel.wgsl");
     /// The whole filter: covariance, updates, the streaming step and the batch loop.
     pub const FILTER_WGSL: &str = include_str!("wgsl/filter.wgsl");
+    /// The same filter with one workgroup per instance (P in workgroup memory, the covariance
+    /// work split over the group's threads); same bindings and buffers as `FILTER_WGSL`.
+    pub const FILTER_WG_WGSL: &str = include_str!("wgsl/filter_wg.wgsl");
 
     /// An f64 literal that round-trips (Rust's shortest representation plus `lf`).
     pub fn f64_lit(x: f64) -> String {
@@ -1228,6 +1231,11 @@ pub mod shader {
         [library(), FILTER_WGSL.into()].join("\n")
     }
 
+    /// Full source of the workgroup-per-instance filter module.
+    pub fn filter_module_wg() -> String {
+        [library(), FILTER_WG_WGSL.into()].join("\n")
+    }
+
     /// Full source of the mechanization-only module.
     pub fn mech_module() -> String {
         [library(), MECH_KERNEL_WGSL.into()].join("\n")
@@ -1445,10 +1453,63 @@ mod wgsl_validation {
     #[test]
     fn f64_modules_validate_with_f64() {
         let caps = naga::valid::Capabilities::FLOAT64;
-        for (name, src) in [("filter", shader::filter_module()), ("math_test", shader::math_test_module()), ("mech", shader::mech_module())] {
+        for (name, src) in [("filter", shader::filter_module()), ("filter_wg", shader::filter_module_wg()), ("math_test", shader::math_test_module()), ("mech", shader::mech_module())] {
             if let Err(e) = validate(&src, caps) {
                 panic!("{name}: {e}");
             }
         }
+    }
+
+    /// Top-level `fn`/`struct`/`const` items of a WGSL file by name (an item runs from its
+    /// first line to the next line that is exactly `}`, or to the end of its line for `const`).
+    fn wgsl_items(src: &str) -> std::collections::BTreeMap<String, String> {
+        let mut out = std::collections::BTreeMap::new();
+        let lines: Vec<&str> = src.lines().collect();
+        let mut k = 0;
+        while k < lines.len() {
+            let l = lines[k];
+            let kw = ["fn ", "struct ", "const "].into_iter().find(|p| l.starts_with(p));
+            if let Some(kw) = kw {
+                let name: String = l[kw.len()..].chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+                let mut e = k;
+                if kw != "const " {
+                    while e < lines.len() && lines[e] != "}" {
+                        e += 1;
+                    }
+                }
+                out.insert(format!("{kw}{name}"), lines[k..=e.min(lines.len() - 1)].join("\n"));
+                k = e + 1;
+            } else {
+                k += 1;
+            }
+        }
+        out
+    }
+
+    /// The workgroup-per-instance kernel is filter.wgsl with only the covariance phases, the
+    /// decisions that select them and the entry point rewritten: every other item is a
+    /// verbatim copy, so a change to the scalar filter code cannot reach only one layout.
+    #[test]
+    fn wg_kernel_shares_the_scalar_code() {
+        let a = wgsl_items(shader::FILTER_WGSL);
+        let b = wgsl_items(shader::FILTER_WG_WGSL);
+        // rewritten for the layout (each must still exist in both)
+        let layout = ["fn propagate_cov", "fn symmetrize_cov", "fn add_half_q", "fn joseph", "fn propagate", "fn push_imu", "fn load_cov", "fn store_cov", "fn filter_run"];
+        assert!(a.len() >= 45, "parsed only {} items of filter.wgsl", a.len());
+        let mut same = 0;
+        for (name, text) in &a {
+            if layout.contains(&name.as_str()) {
+                if !name.ends_with("symmetrize_cov") && !name.ends_with("add_half_q") {
+                    assert!(b.contains_key(name), "filter_wg.wgsl lacks {name}");
+                }
+                continue;
+            }
+            match b.get(name) {
+                Some(t) => assert_eq!(t, text, "{name} differs between filter.wgsl and filter_wg.wgsl"),
+                None => panic!("filter_wg.wgsl lacks {name}"),
+            }
+            same += 1;
+        }
+        assert!(same >= 35, "only {same} shared items");
     }
 }

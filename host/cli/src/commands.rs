@@ -546,13 +546,14 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         }
     }
     if !a.cpu_only {
-        use egi_host::gpu::Precision;
+        use egi_host::gpu::{Layout, Precision};
         for pref in [egi_host::gpu::AdapterPreference::Hardware, egi_host::gpu::AdapterPreference::Software] {
-            // both precisions on every adapter (f64 only where it offers SHADER_F64)
-            let mut rates: Vec<(Precision, Vec<(usize, f64)>)> = vec![];
-            for prec in [Precision::F64, Precision::F32] {
+            // both precisions on every adapter (f64 only where it offers SHADER_F64), f64 in
+            // both layouts (the workgroup-per-instance one exists for f64 only)
+            let mut rates: Vec<((Precision, Layout), Vec<(usize, f64)>)> = vec![];
+            for (prec, layout) in [(Precision::F64, Layout::InvocationPerInstance), (Precision::F64, Layout::WorkgroupPerInstance), (Precision::F32, Layout::InvocationPerInstance)] {
                 let run = RunOptions { max_steps: Some(a.gpu_steps), ..RunOptions::default() };
-                match egi_host::gpu_backend::GpuBackend::with_precision(pref, prec.into(), vec![drive.clone()], run) {
+                match egi_host::gpu_backend::GpuBackend::with_layout(pref, prec.into(), layout.into(), vec![drive.clone()], run) {
                     Ok(mut b) => {
                         let mut r = vec![];
                         for &n in &a.n {
@@ -564,17 +565,21 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                                         sweeps.push((row.backend.clone(), 4096.0 * TRACK_STEPS / row.filter_steps_per_s));
                                     }
                                 }
-                                Err(e) => println!("{pref:?} {prec:?}: N = {n}: {e}"),
+                                Err(e) => println!("{pref:?} {prec:?} {}: N = {n}: {e}", layout.name()),
                             }
                         }
-                        rates.push((prec, r));
+                        rates.push(((prec, layout), r));
                     }
-                    Err(e) => println!("{pref:?} adapter, {prec:?}: not available ({e})"),
+                    Err(e) => println!("{pref:?} adapter, {prec:?} {}: not available ({e})", layout.name()),
                 }
             }
-            if let [(Precision::F64, f64r), (Precision::F32, f32r)] = &rates[..] {
-                for ((n, a64), (_, a32)) in f64r.iter().zip(f32r) {
-                    println!("{pref:?} adapter, N = {n}: f32/f64 throughput ratio {:.2}", a32 / a64);
+            let find = |v: (Precision, Layout)| rates.iter().find(|(k, _)| *k == v).map(|(_, r)| r);
+            let inv64 = find((Precision::F64, Layout::InvocationPerInstance));
+            for (v, what) in [((Precision::F64, Layout::WorkgroupPerInstance), "f64 workgroup/invocation layout"), ((Precision::F32, Layout::InvocationPerInstance), "f32/f64")] {
+                if let (Some(base), Some(other)) = (inv64, find(v)) {
+                    for ((n, b), (_, o)) in base.iter().zip(other) {
+                        println!("{pref:?} adapter, N = {n}: {what} throughput ratio {:.2}", o / b);
+                    }
                 }
             }
         }

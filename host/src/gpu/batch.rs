@@ -1,6 +1,8 @@
-//! `GpuBatch`: N parameter sets evaluated on one drive at once, one filter instance per GPU
-//! invocation (`filter.wgsl` in f64, or `filter_f32.wgsl` in f32/df64, as the context's
-//! precision says), mirroring `crate::run::run_instance` step for step.
+//! `GpuBatch`: N parameter sets evaluated on one drive at once, mirroring
+//! `crate::run::run_instance` step for step, in one of two layouts (`Layout`): one filter
+//! instance per GPU invocation (`filter.wgsl` in f64, or `filter_f32.wgsl` in f32/df64, as the
+//! context's precision says), or one workgroup per instance with the covariance in workgroup
+//! memory and its work split over the group's threads (`filter_wg.wgsl`, f64 only).
 //!
 //! Both precisions share everything on the host: the f64 mirrors are built as before and, for
 //! F32, converted by their one `ToF32` conversion each on upload (and back on read-back).
@@ -37,8 +39,12 @@ pub struct DispatchPlan {
     pub max_instance_steps_per_dispatch: u64,
     /// Dispatches recorded per submission (at most the value given to `GpuBatch::new`).
     pub dispatches_per_submit: usize,
-    /// Invocations (instances) per workgroup; fixed at `GpuBatch::new`.
+    /// Invocations (instances) per workgroup of the invocation-per-instance layout; fixed at
+    /// `GpuBatch::new`.
     pub workgroup_size: u32,
+    /// Threads per instance (= per workgroup) of the workgroup-per-instance layout (≥ 28, one
+    /// per block pair of the upper block triangle of P); fixed at `GpuBatch::new`.
+    pub threads_per_instance: u32,
 }
 
 impl DispatchPlan {
@@ -47,12 +53,75 @@ impl DispatchPlan {
             // lavapipe: ~10-20 k filter-steps/s on 2 cores
             AdapterKind::Software => {
                 let wg = std::env::var("EGI_GPU_WORKGROUP").ok().and_then(|v| v.parse().ok()).unwrap_or(64);
-                DispatchPlan { max_samples_per_dispatch: 64, max_instance_steps_per_dispatch: 8_192, dispatches_per_submit: 8, workgroup_size: wg }
+                let tpi = std::env::var("EGI_GPU_WG_THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(32);
+                DispatchPlan { max_samples_per_dispatch: 64, max_instance_steps_per_dispatch: 8_192, dispatches_per_submit: 8, workgroup_size: wg, threads_per_instance: tpi }
             }
-            AdapterKind::Hardware => DispatchPlan { max_samples_per_dispatch: 64, max_instance_steps_per_dispatch: 1 << 22, dispatches_per_submit: 16, workgroup_size: 64 },
+            AdapterKind::Hardware => DispatchPlan { max_samples_per_dispatch: 64, max_instance_steps_per_dispatch: 1 << 22, dispatches_per_submit: 16, workgroup_size: 64, threads_per_instance: 32 },
         }
     }
 }
+
+/// How filter instances map onto the GPU.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Layout {
+    /// One invocation per instance, P in private memory (`filter.wgsl`, `filter_f32.wgsl`).
+    InvocationPerInstance,
+    /// One workgroup per instance, P and scratch in workgroup memory, the covariance work
+    /// split over the group's threads (`filter_wg.wgsl`; f64 only).
+    WorkgroupPerInstance,
+}
+
+impl Layout {
+    pub fn name(self) -> &'static str {
+        match self {
+            Layout::InvocationPerInstance => "invocation-per-instance",
+            Layout::WorkgroupPerInstance => "workgroup-per-instance",
+        }
+    }
+}
+
+/// Which layout to use: `EGI_GPU_LAYOUT=invocation|workgroup|auto` (default auto).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum LayoutPreference {
+    /// The faster layout for the adapter and precision (`Layout::auto_for`).
+    #[default]
+    Auto,
+    Invocation,
+    Workgroup,
+}
+
+impl LayoutPreference {
+    pub fn from_env() -> Self {
+        match std::env::var("EGI_GPU_LAYOUT").as_deref() {
+            Ok("invocation") => Self::Invocation,
+            Ok("workgroup") => Self::Workgroup,
+            _ => Self::Auto,
+        }
+    }
+}
+
+impl From<Layout> for LayoutPreference {
+    fn from(l: Layout) -> Self {
+        match l {
+            Layout::InvocationPerInstance => Self::Invocation,
+            Layout::WorkgroupPerInstance => Self::Workgroup,
+        }
+    }
+}
+
+impl Layout {
+    /// The layout `auto` picks, and why (see docs/gpu.md, "Layouts", for the measurements).
+    pub fn auto_for(kind: AdapterKind, precision: Precision) -> (Layout, &'static str) {
+        match (precision, kind) {
+            (Precision::F32, _) => (Layout::InvocationPerInstance, "the workgroup layout exists for f64 only"),
+            (Precision::F64, AdapterKind::Software) => (Layout::InvocationPerInstance, AUTO_SOFTWARE_REASON),
+            (Precision::F64, AdapterKind::Hardware) => (Layout::WorkgroupPerInstance, AUTO_HARDWARE_REASON),
+        }
+    }
+}
+
+const AUTO_SOFTWARE_REASON: &str = "AUTO_SOFTWARE_TBD";
+const AUTO_HARDWARE_REASON: &str = "AUTO_HARDWARE_TBD";
 
 struct DriveBuffers {
     drive: PreparedDrive,
@@ -131,8 +200,11 @@ pub struct GpuBatch {
     pub plan: DispatchPlan,
     /// Precision of the kernel (the context's).
     pub precision: Precision,
+    /// Layout of the kernel, and why it was chosen.
+    pub layout: Layout,
+    layout_reason: String,
     pipeline: wgpu::ComputePipeline,
-    layout: wgpu::BindGroupLayout,
+    bind_layout: wgpu::BindGroupLayout,
     uniforms: Vec<wgpu::Buffer>,
     drives: Vec<DriveBuffers>,
     inst: Option<InstanceBuffers>,
@@ -252,32 +324,76 @@ fn metrics_of(nav: &GpuNav, st: &GpuFilterState) -> CandidateMetrics {
 }
 
 impl GpuBatch {
-    /// Compile the filter pipeline on `ctx` (the first f64 JIT can take tens of seconds on
-    /// lavapipe; Mesa caches it).
+    /// Compile the filter pipeline on `ctx` in the layout of `EGI_GPU_LAYOUT` (default auto;
+    /// the first f64 JIT can take tens of seconds on lavapipe; Mesa caches it).
     pub fn new(ctx: GpuContext) -> Result<Self, GpuError> {
+        Self::with_layout(ctx, LayoutPreference::from_env())
+    }
+
+    /// Compile the filter pipeline on `ctx` in the layout `pref` asks for. The workgroup layout
+    /// exists for f64 only: asking for it on an f32 context is an error (auto never does).
+    pub fn with_layout(ctx: GpuContext, pref: LayoutPreference) -> Result<Self, GpuError> {
         let plan = DispatchPlan::for_adapter(ctx.kind);
+        Self::with_layout_and_plan(ctx, pref, plan)
+    }
+
+    /// The same with an explicit dispatch plan (its workgroup size / threads per instance are
+    /// compiled into the pipeline).
+    pub fn with_layout_and_plan(ctx: GpuContext, pref: LayoutPreference, plan: DispatchPlan) -> Result<Self, GpuError> {
         let precision = ctx.precision;
-        let module = match precision {
-            Precision::F64 => egi_kernels::gpu_layout::shader::filter_module(),
-            Precision::F32 => egi_kernels::gpu_layout::shader::filter_module_f32(),
+        let (layout, layout_reason) = match pref {
+            LayoutPreference::Auto => {
+                let (l, why) = Layout::auto_for(ctx.kind, precision);
+                (l, format!("auto: {why}"))
+            }
+            LayoutPreference::Invocation => (Layout::InvocationPerInstance, "asked for".to_string()),
+            LayoutPreference::Workgroup => (Layout::WorkgroupPerInstance, "asked for".to_string()),
         };
-        let src = module
-            .replace("@compute @workgroup_size(64)\nfn filter_run", &format!("@compute @workgroup_size({})\nfn filter_run", plan.workgroup_size));
-        let label = match precision {
-            Precision::F64 => "filter",
-            Precision::F32 => "filter_f32",
+        let src = match (layout, precision) {
+            (Layout::InvocationPerInstance, Precision::F64) => egi_kernels::gpu_layout::shader::filter_module(),
+            (Layout::InvocationPerInstance, Precision::F32) => egi_kernels::gpu_layout::shader::filter_module_f32(),
+            (Layout::WorkgroupPerInstance, Precision::F64) => egi_kernels::gpu_layout::shader::filter_module_wg(),
+            (Layout::WorkgroupPerInstance, Precision::F32) => {
+                return Err(GpuError::Input { batch: "pipeline".into(), message: "the workgroup-per-instance layout exists for f64 only (filter_wg.wgsl); use the invocation layout for f32".into() })
+            }
+        };
+        let src = match layout {
+            Layout::InvocationPerInstance => src
+                .replace("@compute @workgroup_size(64)\nfn filter_run", &format!("@compute @workgroup_size({})\nfn filter_run", plan.workgroup_size)),
+            Layout::WorkgroupPerInstance => {
+                let t = plan.threads_per_instance;
+                let max = ctx.limits.max_compute_invocations_per_workgroup.min(ctx.limits.max_compute_workgroup_size_x);
+                if t < 28 || t > max {
+                    return Err(GpuError::Input { batch: "pipeline".into(), message: format!("{t} threads per instance: the workgroup layout needs 28 to {max}") });
+                }
+                src.replace("@compute @workgroup_size(32)\nfn filter_run", &format!("@compute @workgroup_size({t})\nfn filter_run"))
+            }
+        };
+        let label = match (layout, precision) {
+            (Layout::InvocationPerInstance, Precision::F64) => "filter",
+            (Layout::InvocationPerInstance, Precision::F32) => "filter_f32",
+            (Layout::WorkgroupPerInstance, _) => "filter_wg",
         };
         let mut p = ctx.compute_pipelines(label, &src, &["filter_run"])?;
         let pipeline = p.remove(0);
-        let layout = pipeline.get_bind_group_layout(0);
+        let bind_layout = pipeline.get_bind_group_layout(0);
         let zero = bytes_for(&[GpuFilterDispatch::zeroed()], precision, 0.0);
         let uniforms = (0..plan.dispatches_per_submit).map(|_| ctx.uniform("filter_dispatch", &zero)).collect();
-        Ok(GpuBatch { ctx, plan, precision, pipeline, layout, uniforms, drives: vec![], inst: None, batches_run: 0 })
+        Ok(GpuBatch { ctx, plan, precision, layout, layout_reason, pipeline, bind_layout, uniforms, drives: vec![], inst: None, batches_run: 0 })
     }
 
-    /// Precision, adapter, device type and why they were chosen.
+    /// Precision, layout, adapter, device type and why they were chosen.
     pub fn describe(&self) -> String {
-        format!("gpu {} on {} ({:?}, {:?}; {})", self.precision.name(), self.ctx.info.name, self.ctx.info.device_type, self.ctx.kind, self.ctx.reason)
+        format!(
+            "gpu {} on {} ({:?}, {:?}; {}; layout {} ({}))",
+            self.precision.name(),
+            self.ctx.info.name,
+            self.ctx.info.device_type,
+            self.ctx.kind,
+            self.ctx.reason,
+            self.layout.name(),
+            self.layout_reason
+        )
     }
 
     /// Upload a drive once; returns its index.
@@ -407,14 +523,20 @@ impl GpuBatch {
 
         // chunking
         let samples_per = self.plan.max_samples_per_dispatch.max(1);
-        let inst_per = ((self.plan.max_instance_steps_per_dispatch / samples_per as u64).max(self.plan.workgroup_size as u64) as usize).min(n);
+        let inst_per = match self.layout {
+            Layout::InvocationPerInstance => (self.plan.max_instance_steps_per_dispatch / samples_per as u64).max(self.plan.workgroup_size as u64) as usize,
+            // one workgroup each: also within the dispatch's workgroup-count limit
+            Layout::WorkgroupPerInstance => ((self.plan.max_instance_steps_per_dispatch / samples_per as u64).max(1) as usize)
+                .min(self.ctx.limits.max_compute_workgroups_per_dimension as usize),
+        }
+        .min(n);
         let bind_groups: Vec<wgpu::BindGroup> = self
             .uniforms
             .iter()
             .map(|u| {
                 self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                     label: Some("filter"),
-                    layout: &self.layout,
+                    layout: &self.bind_layout,
                     entries: &[
                         wgpu::BindGroupEntry { binding: 0, resource: u.as_entire_binding() },
                         wgpu::BindGroupEntry { binding: 1, resource: ib.params.as_entire_binding() },
@@ -467,7 +589,11 @@ impl GpuBatch {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("filter"), timestamp_writes: None });
                 pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, &bind_groups[k], &[]);
-                pass.dispatch_workgroups(job.n_instances.div_ceil(self.plan.workgroup_size), 1, 1);
+                let groups = match self.layout {
+                    Layout::InvocationPerInstance => job.n_instances.div_ceil(self.plan.workgroup_size),
+                    Layout::WorkgroupPerInstance => job.n_instances,
+                };
+                pass.dispatch_workgroups(groups, 1, 1);
             }
             q.submit([enc.finish()]);
             // keep the queue short and notice device loss early

@@ -17,7 +17,7 @@ pub mod synthetic;
 #[cfg(test)]
 mod tests;
 
-pub use batch::{DispatchPlan, GpuBatch};
+pub use batch::{DispatchPlan, GpuBatch, Layout, LayoutPreference};
 pub use context::{AdapterKind, AdapterPreference, GpuContext, Precision, PrecisionPreference};
 
 /// Errors of the GPU runners. Every error of a running batch names the batch.

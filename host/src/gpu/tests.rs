@@ -10,17 +10,18 @@ use nalgebra::{UnitQuaternion, Vector3};
 use egi_kernels::metrics::CandidateMetrics;
 use egi_kernels::FilterParams;
 
-use super::{AdapterPreference, GpuBatch, GpuContext, Precision};
+use super::{AdapterPreference, GpuBatch, GpuContext, Layout, LayoutPreference, Precision};
 use crate::run::{PreparedDrive, RunOptions};
 
-/// Instantiate `body(pref, precision)` for every backend/precision.
+/// Instantiate `body(pref, precision, layout)` for every backend/precision, in the
+/// invocation-per-instance layout (`filter.wgsl`, `filter_f32.wgsl`).
 macro_rules! gpu_tests {
     ($($name:ident => $body:path),* $(,)?) => {
         mod lavapipe_f64 {
             $(
                 #[test]
                 fn $name() {
-                    $body(super::AdapterPreference::Software, super::Precision::F64);
+                    $body(super::AdapterPreference::Software, super::Precision::F64, super::LayoutPreference::Invocation);
                 }
             )*
         }
@@ -28,7 +29,7 @@ macro_rules! gpu_tests {
             $(
                 #[test]
                 fn $name() {
-                    $body(super::AdapterPreference::Software, super::Precision::F32);
+                    $body(super::AdapterPreference::Software, super::Precision::F32, super::LayoutPreference::Invocation);
                 }
             )*
         }
@@ -37,7 +38,7 @@ macro_rules! gpu_tests {
                 #[test]
                 #[ignore = "needs a hardware GPU with SHADER_F64; run with --ignored there"]
                 fn $name() {
-                    $body(super::AdapterPreference::Hardware, super::Precision::F64);
+                    $body(super::AdapterPreference::Hardware, super::Precision::F64, super::LayoutPreference::Invocation);
                 }
             )*
         }
@@ -46,7 +47,30 @@ macro_rules! gpu_tests {
                 #[test]
                 #[ignore = "needs a hardware GPU; run with --ignored there"]
                 fn $name() {
-                    $body(super::AdapterPreference::Hardware, super::Precision::F32);
+                    $body(super::AdapterPreference::Hardware, super::Precision::F32, super::LayoutPreference::Invocation);
+                }
+            )*
+        }
+    };
+}
+
+/// The same for the workgroup-per-instance layout (`filter_wg.wgsl`, f64 only).
+macro_rules! gpu_tests_wg {
+    ($($name:ident => $body:path),* $(,)?) => {
+        mod lavapipe_f64_wg {
+            $(
+                #[test]
+                fn $name() {
+                    $body(super::AdapterPreference::Software, super::Precision::F64, super::LayoutPreference::Workgroup);
+                }
+            )*
+        }
+        mod hardware_f64_wg {
+            $(
+                #[test]
+                #[ignore = "needs a hardware GPU with SHADER_F64; run with --ignored there"]
+                fn $name() {
+                    $body(super::AdapterPreference::Hardware, super::Precision::F64, super::LayoutPreference::Workgroup);
                 }
             )*
         }
@@ -91,7 +115,7 @@ impl Rng {
 }
 
 #[allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
-fn math_library_matches_libm(pref: AdapterPreference, prec: Precision) {
+fn math_library_matches_libm(pref: AdapterPreference, prec: Precision, _layout: LayoutPreference) {
     if prec == Precision::F32 {
         return f32_math_library_and_df64_primitives_match_f64(pref);
     }
@@ -184,7 +208,7 @@ fn nav_of(g: &GpuNav) -> NavNominal {
     }
 }
 
-fn mechanization_matches_mechanizer_step(pref: AdapterPreference, prec: Precision) {
+fn mechanization_matches_mechanizer_step(pref: AdapterPreference, prec: Precision, _layout: LayoutPreference) {
     let ctx = open(pref, prec);
     let mech = super::mech::GpuMechanizer::new(&ctx).unwrap();
     let n_inst = 24;
@@ -251,7 +275,7 @@ fn small_angle_rad(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
 /// without the bias on every axis; the attitude drift the bias causes on the GPU must equal
 /// the CPU f64 reference's within 1 %, and the biased GPU attitude must lie within 1 % of that
 /// drift from the CPU's.
-fn gyro_bias_drift_matches_cpu(pref: AdapterPreference, prec: Precision) {
+fn gyro_bias_drift_matches_cpu(pref: AdapterPreference, prec: Precision, _layout: LayoutPreference) {
     let ctx = open(pref, prec);
     let mech = super::mech::GpuMechanizer::new(&ctx).unwrap();
     let dt = 0.005;
@@ -544,13 +568,13 @@ pub(crate) fn cpu_reference(drive: &PreparedDrive, params: &[FilterParams], run:
 /// Agreement (issue 6), CI size on lavapipe: 24 random parameter sets × 90 s of 200 Hz data
 /// (18,000 steps each) with an artificial outage; the full-size check (256 × 10 min) is
 /// `gpu_filter_agreement_full_256x10min`, ignored by default.
-fn filter_agrees_with_cpu(pref: AdapterPreference, prec: Precision) {
-    agreement(pref, prec, 24, 90.0, pos_budget_m(prec));
+fn filter_agrees_with_cpu(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
+    agreement(pref, prec, layout, 24, 90.0, pos_budget_m(prec));
 }
 
 /// The same with recorded-data defects: stamp jitter of ±0.3 ms, a duplicated sample and a
 /// backward stamp (skipped by the filter), so GNSS epochs split increments at every τ.
-fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Precision) {
+fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     let mut drive = crate::gpu::synthetic::synthetic_drive(60.0, 6);
     let mut rng = Rng::new(3);
     for s in drive.imu.iter_mut().skip(1) {
@@ -569,18 +593,18 @@ fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Prec
         f.lon_rad = lo;
         f.h_m = h;
     }
-    let cpu = agreement_on(pref, prec, drive, 12, pos_budget_m(prec));
+    let cpu = agreement_on(pref, prec, layout, drive, 12, pos_budget_m(prec));
     assert!(cpu.iter().map(|m| m.gnss.rejected).sum::<u64>() > 0, "the outliers must trip the gate of some instance");
 }
 
-pub(crate) fn agreement(pref: AdapterPreference, prec: Precision, n: usize, duration_s: f64, pos_tol_m: f64) {
+pub(crate) fn agreement(pref: AdapterPreference, prec: Precision, layout: LayoutPreference, n: usize, duration_s: f64, pos_tol_m: f64) {
     let drive = crate::gpu::synthetic::synthetic_drive(duration_s, 5);
-    agreement_on(pref, prec, drive, n, pos_tol_m);
+    agreement_on(pref, prec, layout, drive, n, pos_tol_m);
 }
 
-pub(crate) fn agreement_on(pref: AdapterPreference, prec: Precision, drive: PreparedDrive, n: usize, pos_tol_m: f64) -> Vec<CandidateMetrics> {
+pub(crate) fn agreement_on(pref: AdapterPreference, prec: Precision, layout: LayoutPreference, drive: PreparedDrive, n: usize, pos_tol_m: f64) -> Vec<CandidateMetrics> {
     let duration_s = drive.imu.last().map(|s| s.t_s).unwrap_or(0.0) - drive.t_first_s;
-    let mut batch = GpuBatch::new(open(pref, prec)).unwrap();
+    let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let mut rng = Rng::new(99);
     let params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
@@ -619,9 +643,9 @@ pub(crate) fn agreement_on(pref: AdapterPreference, prec: Precision, drive: Prep
 
 /// A diverged instance never affects the others: instance 3 gets a NaN noise parameter; all
 /// other instances must be bit-identical to a batch without it.
-fn diverged_instance_is_isolated(pref: AdapterPreference, prec: Precision) {
+fn diverged_instance_is_isolated(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     let drive = crate::gpu::synthetic::synthetic_drive(30.0, 8);
-    let mut batch = GpuBatch::new(open(pref, prec)).unwrap();
+    let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let mut rng = Rng::new(5);
     let clean: Vec<FilterParams> = (0..12).map(|_| random_params(&mut rng)).collect();
@@ -645,9 +669,9 @@ fn diverged_instance_is_isolated(pref: AdapterPreference, prec: Precision) {
 }
 
 /// Device loss is an error that names the batch, not a panic or silent garbage.
-fn device_loss_is_an_error_naming_the_batch(pref: AdapterPreference, prec: Precision) {
+fn device_loss_is_an_error_naming_the_batch(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     let drive = crate::gpu::synthetic::synthetic_drive(2.0, 1);
-    let mut batch = GpuBatch::new(open(pref, prec)).unwrap();
+    let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
     let id = batch.add_drive(drive).unwrap();
     let ok = batch.evaluate(id, &[FilterParams::default()], &RunOptions::default());
     assert!(ok.is_ok(), "{ok:?}");
@@ -663,7 +687,7 @@ fn device_loss_is_an_error_naming_the_batch(pref: AdapterPreference, prec: Preci
 
 /// The default simulated drive of the CLI (IMU1000 on the OEM7720 track: alignment at the
 /// start, recorded-style stamp jitter), 16 variants of its base config × 2 minutes.
-fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Precision) {
+fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     let ld = crate::load::default_drive(None).unwrap();
     let drive = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).unwrap();
     let mut params = vec![ld.base; 16];
@@ -679,7 +703,7 @@ fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Pr
         p.updates.gnss_std_scale = [rng.uniform(0.5, 3.0); 4];
     }
     let run = RunOptions { max_steps: Some(24_000), ..RunOptions::default() };
-    let mut batch = GpuBatch::new(open(pref, prec)).unwrap();
+    let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let gpu = batch.evaluate(id, &params, &run).unwrap();
     let cpu = cpu_reference(&drive, &params, &run);
@@ -690,7 +714,7 @@ fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Pr
         worst_rel = worst_rel.max(max_metric_rel_diff(&gpu[k], &cpu[k], prec));
     }
     assert!(cpu.iter().all(|m| m.gnss.count > 0 && m.pos_2d_m.count > 0));
-    eprintln!("default drive ({prec:?}), 16 × 24 000 steps: worst final-position difference {worst:.3e} m, worst metric relative difference {worst_rel:.2e}");
+    eprintln!("default drive ({prec:?}, {}), 16 × 24 000 steps: worst final-position difference {worst:.3e} m, worst metric relative difference {worst_rel:.2e}", batch.layout.name());
 }
 
 /// State carried across dispatches and instance chunks is exact: splitting the instances
@@ -698,9 +722,9 @@ fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Pr
 /// dispatches agree to rounding (on lavapipe 2 of 150 instances differ in the last bit of a
 /// velocity error sum: the JIT compiles the first iteration of a dispatch's sample loop
 /// differently, e.g. with other FMA contractions; the same plan is always bit-identical).
-fn dispatch_chunking_does_not_change_results(pref: AdapterPreference, prec: Precision) {
+fn dispatch_chunking_does_not_change_results(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     let drive = crate::gpu::synthetic::synthetic_drive(20.0, 2);
-    let mut batch = GpuBatch::new(open(pref, prec)).unwrap();
+    let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
     let id = batch.add_drive(drive).unwrap();
     let mut rng = Rng::new(23);
     let params: Vec<FilterParams> = (0..150).map(|_| random_params(&mut rng)).collect();
@@ -734,13 +758,79 @@ gpu_tests! {
     gpu_gyro_bias_drift_matches_cpu => super::gyro_bias_drift_matches_cpu,
 }
 
+// The workgroup-per-instance layout on the agreement tests (GPU vs CPU within the budgets),
+// divergence isolation, device loss and a direct comparison with the invocation layout.
+gpu_tests_wg! {
+    gpu_filter_agrees_with_cpu_on_the_default_drive => super::filter_agrees_with_cpu_on_the_default_drive,
+    gpu_filter_agrees_with_cpu => super::filter_agrees_with_cpu,
+    gpu_filter_agrees_with_cpu_on_jittered_stamps => super::filter_agrees_with_cpu_on_jittered_stamps,
+    gpu_diverged_instance_is_isolated => super::diverged_instance_is_isolated,
+    gpu_device_loss_is_an_error_naming_the_batch => super::device_loss_is_an_error_naming_the_batch,
+    gpu_layouts_agree_with_each_other => super::layouts_agree_with_each_other,
+}
+
+/// The two f64 layouts on the same 40 instances × 20 s, the workgroup one in 16-instance
+/// dispatch chunks: identical counts and divergence, final positions ≤ 1e-9 m, metrics to
+/// rounding; and the workgroup layout with the same plan twice is bit-identical.
+fn layouts_agree_with_each_other(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
+    assert_eq!(layout, LayoutPreference::Workgroup);
+    let drive = crate::gpu::synthetic::synthetic_drive(20.0, 4);
+    let mut rng = Rng::new(41);
+    let params: Vec<FilterParams> = (0..40).map(|_| random_params(&mut rng)).collect();
+    let run = RunOptions { outage: Some(egi_tuner::backend::OutagePlan { period_s: 12.0, length_s: 4.0, start_after_s: 6.0 }), ..RunOptions::default() };
+    let mut inv = GpuBatch::with_layout(open(pref, prec), LayoutPreference::Invocation).unwrap();
+    assert_eq!(inv.layout, Layout::InvocationPerInstance);
+    let id = inv.add_drive(drive.clone()).unwrap();
+    let a = inv.evaluate(id, &params, &run).unwrap();
+    let mut wg = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
+    assert_eq!(wg.layout, Layout::WorkgroupPerInstance);
+    wg.plan.max_instance_steps_per_dispatch = 16 * 64;
+    wg.plan.dispatches_per_submit = 3;
+    let id = wg.add_drive(drive).unwrap();
+    let b = wg.evaluate(id, &params, &run).unwrap();
+    let again = wg.evaluate(id, &params, &run).unwrap();
+    let mut identical = 0;
+    let mut worst = 0.0f64;
+    for k in 0..params.len() {
+        assert_eq!(b[k], again[k], "instance {k}: the same workgroup batch twice differs");
+        worst = worst.max(assert_metrics_agree(k, &b[k], &a[k], 1e-9, prec));
+        identical += usize::from(a[k] == b[k]);
+    }
+    assert!(a.iter().map(|m| m.gnss.count + m.zupt.count + m.nhc.count).sum::<u64>() > 0);
+    eprintln!("layouts: {identical} of {} instances bit-identical between the invocation and workgroup layouts, worst final-position difference {worst:.3e} m", params.len());
+}
+
+/// Layout choice: auto picks the measured faster layout per adapter and says why; the
+/// workgroup layout is f64 only and a bad thread count is an error, not a panic.
+#[test]
+fn gpu_layout_choice() {
+    use super::{AdapterKind, PrecisionPreference};
+    assert_eq!(Layout::auto_for(AdapterKind::Software, Precision::F32).0, Layout::InvocationPerInstance);
+    assert_eq!(Layout::auto_for(AdapterKind::Hardware, Precision::F32).0, Layout::InvocationPerInstance);
+    let f32c = GpuContext::with_precision(AdapterPreference::Software, PrecisionPreference::F32).unwrap_or_else(|e| panic!("GPU test needs lavapipe: {e}"));
+    match GpuBatch::with_layout(f32c, LayoutPreference::Workgroup) {
+        Ok(_) => panic!("the workgroup layout has no f32 kernel"),
+        Err(e) => assert!(e.to_string().contains("f64 only"), "{e}"),
+    }
+    let ctx = open(AdapterPreference::Software, Precision::F64);
+    let mut plan = super::DispatchPlan::for_adapter(ctx.kind);
+    plan.threads_per_instance = 16;
+    match GpuBatch::with_layout_and_plan(ctx, LayoutPreference::Workgroup, plan) {
+        Ok(_) => panic!("16 threads cannot cover the 28 block pairs"),
+        Err(e) => assert!(e.to_string().contains("needs 28"), "{e}"),
+    }
+    let auto = GpuBatch::with_layout(open(AdapterPreference::Software, Precision::F64), LayoutPreference::Auto).unwrap();
+    assert_eq!(auto.layout, Layout::auto_for(AdapterKind::Software, Precision::F64).0);
+    assert!(auto.describe().contains(&format!("layout {} (auto: ", auto.layout.name())), "{}", auto.describe());
+}
+
 /// Issue 6's full agreement check: 256 random parameter sets on a 10-minute drive. About
 /// 30 M filter-steps: hours on lavapipe, so ignored by default (run it on a GPU machine:
 /// `cargo test --release -p egi-host gpu_filter_agreement_full -- --ignored`).
 #[test]
 #[ignore = "256 × 10 min: run with --ignored on a hardware GPU (EGI_GPU_ADAPTER=hardware)"]
 fn gpu_filter_agreement_full_256x10min() {
-    agreement(AdapterPreference::from_env(), Precision::F64, 256, 600.0, pos_budget_m(Precision::F64));
+    agreement(AdapterPreference::from_env(), Precision::F64, LayoutPreference::from_env(), 256, 600.0, pos_budget_m(Precision::F64));
 }
 
 /// The same for the f32 variant (budget 1 cm). Not met yet (330 s on lavapipe, December 2026):
@@ -749,7 +839,7 @@ fn gpu_filter_agreement_full_256x10min() {
 #[test]
 #[ignore = "256 × 10 min: run with --ignored (EGI_GPU_ADAPTER=hardware on a GPU machine)"]
 fn gpu_filter_agreement_full_256x10min_f32() {
-    agreement(AdapterPreference::from_env(), Precision::F32, 256, 600.0, pos_budget_m(Precision::F32));
+    agreement(AdapterPreference::from_env(), Precision::F32, LayoutPreference::Invocation, 256, 600.0, pos_budget_m(Precision::F32));
 }
 
 
