@@ -120,8 +120,17 @@ impl Layout {
     }
 }
 
-const AUTO_SOFTWARE_REASON: &str = "AUTO_SOFTWARE_TBD";
-const AUTO_HARDWARE_REASON: &str = "AUTO_HARDWARE_TBD";
+/// Measured (BENCHMARKS.md, one run of `bench_gpu` on the 2-core box): the invocation layout
+/// ran 17-21× faster at N ≥ 64 on lavapipe, where a workgroup is run by one CPU thread over
+/// 8-lane SIMD, so 32 threads that all redo the scalar work cost 4 SIMD passes per instance
+/// instead of 1/8 of one, and splitting the covariance over them buys no parallelism.
+const AUTO_SOFTWARE_REASON: &str = "the invocation layout measured 17-21x faster on lavapipe at N >= 64";
+/// Not measured (no GPU machine was available): on a GPU the 32 threads of the group are one
+/// SIMT warp, so the redundant scalar work costs no more than one thread's, the covariance
+/// work is spread over 28 lanes, and P lives in on-chip workgroup memory (9.4 KB per
+/// instance) instead of 7 KiB of private memory per invocation that spills to local memory;
+/// N = 4096 instances fill an H100 as 4096 warps instead of 128.
+const AUTO_HARDWARE_REASON: &str = "hardware GPU: P in workgroup memory and 32 lanes per instance (not measured: no GPU was available)";
 
 struct DriveBuffers {
     drive: PreparedDrive,

@@ -569,7 +569,7 @@ pub(crate) fn cpu_reference(drive: &PreparedDrive, params: &[FilterParams], run:
 /// (18,000 steps each) with an artificial outage; the full-size check (256 × 10 min) is
 /// `gpu_filter_agreement_full_256x10min`, ignored by default.
 fn filter_agrees_with_cpu(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
-    agreement(pref, prec, layout, 24, 90.0, pos_budget_m(prec));
+    agreement(pref, prec, layout, wg_size(layout, 24, 8), 90.0, pos_budget_m(prec));
 }
 
 /// The same with recorded-data defects: stamp jitter of ±0.3 ms, a duplicated sample and a
@@ -595,6 +595,17 @@ fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Prec
     }
     let cpu = agreement_on(pref, prec, layout, drive, 12, pos_budget_m(prec));
     assert!(cpu.iter().map(|m| m.gnss.rejected).sum::<u64>() > 0, "the outliers must trip the gate of some instance");
+}
+
+/// Test sizes: the workgroup layout runs ~15× slower than the invocation one on lavapipe
+/// (one instance per workgroup of 32 threads that all redo the scalar work, on 8-lane SIMD),
+/// so its CI tests use fewer instances (the same drives, updates and budgets).
+fn wg_size(layout: LayoutPreference, invocation: usize, workgroup: usize) -> usize {
+    if layout == LayoutPreference::Workgroup {
+        workgroup
+    } else {
+        invocation
+    }
 }
 
 pub(crate) fn agreement(pref: AdapterPreference, prec: Precision, layout: LayoutPreference, n: usize, duration_s: f64, pos_tol_m: f64) {
@@ -686,11 +697,11 @@ fn device_loss_is_an_error_naming_the_batch(pref: AdapterPreference, prec: Preci
 }
 
 /// The default simulated drive of the CLI (IMU1000 on the OEM7720 track: alignment at the
-/// start, recorded-style stamp jitter), 16 variants of its base config × 2 minutes.
+/// start, recorded-style stamp jitter), 16 variants of its base config (6 in the workgroup layout) × 2 minutes.
 fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     let ld = crate::load::default_drive(None).unwrap();
     let drive = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).unwrap();
-    let mut params = vec![ld.base; 16];
+    let mut params = vec![ld.base; wg_size(layout, 16, 6)];
     let mut rng = Rng::new(17);
     for (k, p) in params.iter_mut().enumerate() {
         p.imu_time_offset_s = rng.uniform(-0.01, 0.01);
@@ -714,7 +725,7 @@ fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Pr
         worst_rel = worst_rel.max(max_metric_rel_diff(&gpu[k], &cpu[k], prec));
     }
     assert!(cpu.iter().all(|m| m.gnss.count > 0 && m.pos_2d_m.count > 0));
-    eprintln!("default drive ({prec:?}, {}), 16 × 24 000 steps: worst final-position difference {worst:.3e} m, worst metric relative difference {worst_rel:.2e}", batch.layout.name());
+    eprintln!("default drive ({prec:?}, {}), {} × 24 000 steps: worst final-position difference {worst:.3e} m, worst metric relative difference {worst_rel:.2e}", batch.layout.name(), params.len());
 }
 
 /// State carried across dispatches and instance chunks is exact: splitting the instances
@@ -769,14 +780,14 @@ gpu_tests_wg! {
     gpu_layouts_agree_with_each_other => super::layouts_agree_with_each_other,
 }
 
-/// The two f64 layouts on the same 40 instances × 20 s, the workgroup one in 16-instance
+/// The two f64 layouts on the same 16 instances × 20 s, the workgroup one in 4-instance
 /// dispatch chunks: identical counts and divergence, final positions ≤ 1e-9 m, metrics to
 /// rounding; and the workgroup layout with the same plan twice is bit-identical.
 fn layouts_agree_with_each_other(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     assert_eq!(layout, LayoutPreference::Workgroup);
     let drive = crate::gpu::synthetic::synthetic_drive(20.0, 4);
     let mut rng = Rng::new(41);
-    let params: Vec<FilterParams> = (0..40).map(|_| random_params(&mut rng)).collect();
+    let params: Vec<FilterParams> = (0..16).map(|_| random_params(&mut rng)).collect();
     let run = RunOptions { outage: Some(egi_tuner::backend::OutagePlan { period_s: 12.0, length_s: 4.0, start_after_s: 6.0 }), ..RunOptions::default() };
     let mut inv = GpuBatch::with_layout(open(pref, prec), LayoutPreference::Invocation).unwrap();
     assert_eq!(inv.layout, Layout::InvocationPerInstance);
@@ -784,7 +795,7 @@ fn layouts_agree_with_each_other(pref: AdapterPreference, prec: Precision, layou
     let a = inv.evaluate(id, &params, &run).unwrap();
     let mut wg = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
     assert_eq!(wg.layout, Layout::WorkgroupPerInstance);
-    wg.plan.max_instance_steps_per_dispatch = 16 * 64;
+    wg.plan.max_instance_steps_per_dispatch = 4 * 64;
     wg.plan.dispatches_per_submit = 3;
     let id = wg.add_drive(drive).unwrap();
     let b = wg.evaluate(id, &params, &run).unwrap();
