@@ -527,6 +527,10 @@ pub struct BenchArgs {
     /// Skip the wgpu backends.
     #[arg(long)]
     pub cpu_only: bool,
+    /// Largest N measured for the workgroup-per-instance layout on the software adapter
+    /// (lavapipe runs it ~20× slower than the invocation layout).
+    #[arg(long, default_value_t = 1024)]
+    pub software_wg_max_n: usize,
 }
 
 pub fn bench(a: BenchArgs) -> Result<()> {
@@ -557,6 +561,11 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                     Ok(mut b) => {
                         let mut r = vec![];
                         for &n in &a.n {
+                            // ~20× slower on lavapipe (BENCHMARKS.md): large N would take most of an hour
+                            if b.is_software() && layout == Layout::WorkgroupPerInstance && n > a.software_wg_max_n {
+                                println!("{pref:?} {prec:?} {}: N = {n}: skipped on the software adapter (above --software-wg-max-n {})", layout.name(), a.software_wg_max_n);
+                                continue;
+                            }
                             match bench::measure(&mut b, &ld.base, n, a.gpu_steps) {
                                 Ok(row) => {
                                     print(&row);
@@ -577,8 +586,10 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             let inv64 = find((Precision::F64, Layout::InvocationPerInstance));
             for (v, what) in [((Precision::F64, Layout::WorkgroupPerInstance), "f64 workgroup/invocation layout"), ((Precision::F32, Layout::InvocationPerInstance), "f32/f64")] {
                 if let (Some(base), Some(other)) = (inv64, find(v)) {
-                    for ((n, b), (_, o)) in base.iter().zip(other) {
-                        println!("{pref:?} adapter, N = {n}: {what} throughput ratio {:.2}", o / b);
+                    for (n, b) in base {
+                        if let Some((_, o)) = other.iter().find(|(m, _)| m == n) {
+                            println!("{pref:?} adapter, N = {n}: {what} throughput ratio {:.2}", o / b);
+                        }
                     }
                 }
             }
