@@ -43,7 +43,8 @@ pub struct DispatchPlan {
     /// `GpuBatch::new`.
     pub workgroup_size: u32,
     /// Threads per instance (= per workgroup) of the workgroup-per-instance layout (≥ 28, one
-    /// per block pair of the upper block triangle of P); fixed at `GpuBatch::new`.
+    /// per block pair of the upper block triangle of P; default 28, measured ~10 % faster than
+    /// 32 on lavapipe, one warp either way on a GPU); fixed at `GpuBatch::new`.
     pub threads_per_instance: u32,
 }
 
@@ -53,10 +54,10 @@ impl DispatchPlan {
             // lavapipe: ~10-20 k filter-steps/s on 2 cores
             AdapterKind::Software => {
                 let wg = std::env::var("EGI_GPU_WORKGROUP").ok().and_then(|v| v.parse().ok()).unwrap_or(64);
-                let tpi = std::env::var("EGI_GPU_WG_THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(32);
+                let tpi = std::env::var("EGI_GPU_WG_THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(28);
                 DispatchPlan { max_samples_per_dispatch: 64, max_instance_steps_per_dispatch: 8_192, dispatches_per_submit: 8, workgroup_size: wg, threads_per_instance: tpi }
             }
-            AdapterKind::Hardware => DispatchPlan { max_samples_per_dispatch: 64, max_instance_steps_per_dispatch: 1 << 22, dispatches_per_submit: 16, workgroup_size: 64, threads_per_instance: 32 },
+            AdapterKind::Hardware => DispatchPlan { max_samples_per_dispatch: 64, max_instance_steps_per_dispatch: 1 << 22, dispatches_per_submit: 16, workgroup_size: 64, threads_per_instance: 28 },
         }
     }
 }
@@ -122,15 +123,15 @@ impl Layout {
 
 /// Measured (BENCHMARKS.md, one run of `bench_gpu` on the 2-core box): the invocation layout
 /// ran 17-21× faster at N ≥ 64 on lavapipe, where a workgroup is run by one CPU thread over
-/// 8-lane SIMD, so 32 threads that all redo the scalar work cost 4 SIMD passes per instance
+/// 8-lane SIMD, so 28-32 threads that all redo the scalar work cost 4 SIMD passes per instance
 /// instead of 1/8 of one, and splitting the covariance over them buys no parallelism.
 const AUTO_SOFTWARE_REASON: &str = "the invocation layout measured 17-21x faster on lavapipe at N >= 64";
-/// Not measured (no GPU machine was available): on a GPU the 32 threads of the group are one
+/// Not measured (no GPU machine was available): on a GPU the 28 threads of the group are one
 /// SIMT warp, so the redundant scalar work costs no more than one thread's, the covariance
 /// work is spread over 28 lanes, and P lives in on-chip workgroup memory (9.4 KB per
 /// instance) instead of 7 KiB of private memory per invocation that spills to local memory;
 /// N = 4096 instances fill an H100 as 4096 warps instead of 128.
-const AUTO_HARDWARE_REASON: &str = "hardware GPU: P in workgroup memory and 32 lanes per instance (not measured: no GPU was available)";
+const AUTO_HARDWARE_REASON: &str = "hardware GPU: P in workgroup memory and one warp (28 lanes) per instance (not measured: no GPU was available)";
 
 struct DriveBuffers {
     drive: PreparedDrive,
@@ -375,7 +376,7 @@ impl GpuBatch {
                 if t < 28 || t > max {
                     return Err(GpuError::Input { batch: "pipeline".into(), message: format!("{t} threads per instance: the workgroup layout needs 28 to {max}") });
                 }
-                src.replace("@compute @workgroup_size(32)\nfn filter_run", &format!("@compute @workgroup_size({t})\nfn filter_run"))
+                src.replace("@compute @workgroup_size(28)\nfn filter_run", &format!("@compute @workgroup_size({t})\nfn filter_run"))
             }
         };
         let label = match (layout, precision) {

@@ -598,7 +598,7 @@ fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Prec
 }
 
 /// Test sizes: the workgroup layout runs ~15× slower than the invocation one on lavapipe
-/// (one instance per workgroup of 32 threads that all redo the scalar work, on 8-lane SIMD),
+/// (one instance per workgroup of 28 threads that all redo the scalar work, on 8-lane SIMD),
 /// so its CI tests use fewer instances (the same drives, updates and budgets).
 fn wg_size(layout: LayoutPreference, invocation: usize, workgroup: usize) -> usize {
     if layout == LayoutPreference::Workgroup {

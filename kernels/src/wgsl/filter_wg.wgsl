@@ -19,7 +19,7 @@
 // * Every function outside "layout-specific" below is a verbatim copy of filter.wgsl's (the
 //   kernels test `wg_kernel_shares_the_scalar_code` checks that, function by function).
 // Needs math.wgsl, earth.wgsl, rot.wgsl, mech.wgsl and the generated prelude/structs; the
-// host replaces the workgroup size (default 32, at least 28).
+// host replaces the workgroup size (default 28, one thread per block pair; at least 28).
 
 @group(0) @binding(0) var<uniform> fd: GpuFilterDispatch;
 @group(0) @binding(1) var<storage, read> f_params: array<GpuParams>;
@@ -1044,7 +1044,7 @@ fn store_nav_state() {
 
 // ---------------------------------------------------------------- the batch loop
 // One workgroup per instance (workgroup_id.x = instance − fd.first_instance).
-@compute @workgroup_size(32)
+@compute @workgroup_size(28)
 fn filter_run(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     // both exits are taken by the whole group (the same values for every thread)
     if (wid.x >= fd.n_instances) {
