@@ -340,6 +340,11 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
         }
         imu = imu.with_noise_scale(k);
     }
+    if let Some(k) = sc.gnss_white_scale {
+        if !(k.is_finite() && k >= 0.0 && k <= 1000.0) {
+            return Err(SimError::Spec(format!("gnss_white_scale {k} out of range [0, 1000]")));
+        }
+    }
     imu.rate_hz = spec.imu_rate_hz.unwrap_or(sc.imu_rate_hz);
     if !(imu.rate_hz > 0.0 && imu.rate_hz <= 10_000.0) {
         return Err(SimError::Spec(format!("IMU rate {} Hz out of range", imu.rate_hz)));
@@ -429,11 +434,6 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
                 .ok_or_else(|| SimError::Spec(format!("unknown GNSS environment {:?}", e.env)))
         })
         .collect::<Result<_, _>>()?;
-    if let Some(k) = sc.gnss_white_scale {
-        if !(k.is_finite() && k >= 0.0 && k <= 1000.0) {
-            return Err(SimError::Spec(format!("gnss_white_scale {k} out of range [0, 1000]")));
-        }
-    }
     let fixes = gnss::simulate_gnss(&traj, &envs, &models, &sc.lever_arm_body_m, &mut stream(seed, 4));
     let mut counts = [0usize; 4];
     let (mut se, mut ss) = (0.0, 0.0);
