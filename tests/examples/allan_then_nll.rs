@@ -5,7 +5,7 @@
 use egi_datasets::sim::{simulate, SimSpec};
 use egi_host::calib::allan::{analyse, AllanOptions};
 use egi_host::load;
-use egi_host::tune::{tune, BackendChoice, TuneConfig};
+use egi_host::tune::tune;
 use egi_tuner::space::{ParamId, ParamSpec, Scale, SearchSpace};
 
 fn main() {
@@ -28,21 +28,8 @@ fn main() {
     ])
     .unwrap();
     let dir = std::env::temp_dir().join(format!("egi-allan-nll-{}", std::process::id()));
-    let cfg = TuneConfig {
-        train: vec![ld],
-        validation: vec![],
-        space: Some(space),
-        strategy: "sobol".into(),
-        candidates: 16,
-        objective: objective.parse().unwrap(),
-        backend: BackendChoice::Cpu,
-        seed,
-        out_dir: dir.clone(),
-        progress: false,
-        tau_steps_ms: vec![5.0, 1.0, 0.2, 0.05],
-        resume: false,
-        outage: None,
-    };
+    let mut cfg = egi_tests::cpu_sobol_sweep(ld, &objective, 16, seed, dir.clone());
+    cfg.space = Some(space);
     let o = tune(cfg).unwrap();
     println!("{}", o.report.summary());
     println!("true delay {:?} ms", o.true_delay_ms);

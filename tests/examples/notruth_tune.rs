@@ -3,7 +3,7 @@
 //! `cargo run --release -p egi-tests --example notruth_tune -- OBJECTIVE [CANDIDATES] [SEED]`
 use egi_host::load;
 use egi_host::run::{run_instance, PreparedDrive, RunOptions};
-use egi_host::tune::{tune, BackendChoice, TuneConfig};
+use egi_host::tune::tune;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -11,21 +11,7 @@ fn main() {
     let candidates: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(16);
     let seed: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(3);
     let dir = std::env::temp_dir().join(format!("egi-notruth-{}", std::process::id()));
-    let cfg = TuneConfig {
-        train: vec![load::default_drive(None).unwrap()],
-        validation: vec![],
-        space: None,
-        strategy: "sobol".into(),
-        candidates,
-        objective: objective.parse().unwrap(),
-        backend: BackendChoice::Cpu,
-        seed,
-        out_dir: dir.clone(),
-        progress: false,
-        tau_steps_ms: vec![5.0, 1.0, 0.2, 0.05],
-        resume: false,
-        outage: None,
-    };
+    let cfg = egi_tests::cpu_sobol_sweep(load::default_drive(None).unwrap(), &objective, candidates, seed, dir.clone());
     let o = tune(cfg).unwrap();
     println!("{}", o.report.summary());
     for (n, v) in &o.report.best.values {

@@ -10,3 +10,29 @@ pub fn scratch_dir(name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).expect("create scratch dir");
     d
 }
+
+/// The sweep the issue-7 experiments run: Sobol on the CPU backend, τ refined 5 → 0.05 ms, no
+/// validation drive, no progress bar (each example sets what it varies afterwards).
+pub fn cpu_sobol_sweep(
+    train: egi_host::load::LoadedDrive,
+    objective: &str,
+    candidates: usize,
+    seed: u64,
+    out_dir: PathBuf,
+) -> egi_host::tune::TuneConfig {
+    egi_host::tune::TuneConfig {
+        train: vec![train],
+        validation: vec![],
+        space: None,
+        strategy: "sobol".into(),
+        candidates,
+        objective: objective.parse().expect("objective"),
+        backend: egi_host::tune::BackendChoice::Cpu,
+        seed,
+        out_dir,
+        progress: false,
+        tau_steps_ms: vec![5.0, 1.0, 0.2, 0.05],
+        resume: false,
+        outage: None,
+    }
+}
