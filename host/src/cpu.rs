@@ -40,3 +40,16 @@ impl Backend for CpuBackend {
         Ok(self.evaluate_on(drive, candidates, opts))
     }
 }
+
+impl crate::replay::ReplayBackend for CpuBackend {
+    fn replays(&mut self, drive: usize, jobs: &[(String, FilterParams)], every_n: usize) -> Result<Vec<crate::replay::Replay>, BackendError> {
+        let d = self.drives.get(drive).ok_or(BackendError::NoSuchDrive { drive, count: self.drives.len() })?;
+        Ok(jobs.par_iter().map(|(label, p)| crate::replay::replay(d, p, label, every_n)).collect())
+    }
+    fn replay_source(&self) -> String {
+        "CPU reference (re-run per candidate)".into()
+    }
+    fn as_backend(&mut self) -> &mut dyn Backend {
+        self
+    }
+}

@@ -64,3 +64,32 @@ impl Backend for GpuBackend {
         self.batch.evaluate(drive, candidates, &run).map_err(|e| BackendError::Device(e.to_string()))
     }
 }
+
+impl crate::replay::ReplayBackend for GpuBackend {
+    /// The trajectories come from the kernel itself, recorded in one batch with the
+    /// candidates (as many per batch as one storage binding holds).
+    fn replays(&mut self, drive: usize, jobs: &[(String, FilterParams)], every_n: usize) -> Result<Vec<crate::replay::Replay>, BackendError> {
+        let run = RunOptions { outage: None, ..self.run.clone() };
+        let per = self.batch.max_recorded_instances(drive, &run, every_n);
+        if per == 0 && !jobs.is_empty() {
+            return Err(BackendError::Device(format!("one trajectory at every {every_n} steps exceeds the adapter's storage binding limit")));
+        }
+        let mut out = Vec::with_capacity(jobs.len());
+        for chunk in jobs.chunks(per.max(1)) {
+            let params: Vec<FilterParams> = chunk.iter().map(|(_, p)| *p).collect();
+            let req = crate::gpu::TrajRequest { instances: (0..params.len()).collect(), every_n };
+            let (metrics, trajs) = self.batch.evaluate_recording(drive, &params, &run, &req).map_err(|e| BackendError::Device(e.to_string()))?;
+            let d = self.batch.drive(drive).ok_or(BackendError::NoSuchDrive { drive, count: self.batch.drive_count() })?;
+            for (((label, p), m), pts) in chunk.iter().zip(metrics).zip(trajs) {
+                out.push(crate::replay::replay_from_gpu_points(d, p, label, m, &pts, every_n));
+            }
+        }
+        Ok(out)
+    }
+    fn replay_source(&self) -> String {
+        format!("trajectories recorded by the kernel ({})", self.batch.describe())
+    }
+    fn as_backend(&mut self) -> &mut dyn Backend {
+        self
+    }
+}

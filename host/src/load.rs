@@ -70,15 +70,24 @@ pub fn spec_sheet_params(preset: &str, lever_arm_body_m: [f64; 3]) -> FilterPara
 /// The built-in default drive: a simulated IMU1000/OEM7720 drive with an IMU delay the user
 /// does not know (7.3 ms). The base configuration is the IMU1000 data sheet (Table 2).
 pub fn default_drive(seed: Option<u64>) -> Result<LoadedDrive, LoadError> {
-    let mut spec = SimSpec::preset("default");
+    let mut ld = scenario_drive("default", seed)?;
+    ld.name = "default (simulated IMU1000/OEM7720)".into();
+    Ok(ld)
+}
+
+/// A built-in simulator scenario (`egi_datasets::sim::SCENARIOS`, e.g. `kf-gins-track`) as a
+/// drive, configured from the data sheet of its IMU (as a simulated `.mcap` is).
+pub fn scenario_drive(scenario: &str, seed: Option<u64>) -> Result<LoadedDrive, LoadError> {
+    let mut spec = SimSpec::preset(scenario);
     spec.seed = seed;
     let drive = simulate(&spec)?;
     let lever = drive.meta.lever_arm_body_m.unwrap_or([0.0; 3]);
+    let preset = drive.meta.imu_preset.clone().unwrap_or_else(|| "imu1000-spec".into());
     Ok(LoadedDrive {
-        name: "default (simulated IMU1000/OEM7720)".into(),
+        name: format!("{scenario} (simulated)"),
         file: None,
         sha256: None,
-        base: spec_sheet_params("imu1000-spec", lever),
+        base: spec_sheet_params(&spec_sheet_name(&preset), lever),
         init: InitSpec::Auto(FineAlignConfig::default()),
         notes: vec![],
         drive,

@@ -5,11 +5,15 @@
 //! This module knows nothing of rerun; `egi-viz` turns a [`Replay`] into a recording.
 
 use egi_kernels::earth::ned_offset_m;
+use egi_kernels::gpu_layout::GpuTrajPoint;
+use egi_kernels::mech::NavNominal;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use egi_kernels::rot::wrap_pi;
 use egi_kernels::state::{ATT, POS, VEL};
 use egi_kernels::{FilterParams, NavState};
 
 use crate::run::{run_instance, PreparedDrive, RunOptions};
+use egi_tuner::backend::{Backend, BackendError};
 use crate::truth::TruthCursor;
 use egi_kernels::metrics::CandidateMetrics;
 
@@ -89,6 +93,18 @@ pub struct Replay {
     pub every_n: usize,
 }
 
+/// A backend that also replays candidates for looking at (the top-k replay of `egi tune
+/// --rerun`): the CPU backend re-runs them with [`replay`]; the wgpu backends record their
+/// trajectories in the kernel ([`replay_from_gpu_points`]).
+pub trait ReplayBackend: Backend {
+    /// Replay each `(label, params)` on drive `drive`, a sample every `every_n` used IMU steps.
+    fn replays(&mut self, drive: usize, jobs: &[(String, FilterParams)], every_n: usize) -> Result<Vec<Replay>, BackendError>;
+    /// Where the replays come from (for the output).
+    fn replay_source(&self) -> String;
+    /// This backend as the tuner sees it.
+    fn as_backend(&mut self) -> &mut dyn Backend;
+}
+
 /// Re-run `params` over `drive` on the CPU reference, keeping a sample every `every_n` used
 /// IMU steps and every update's NIS (updates are ≤ a few per second, so they are all kept).
 pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n: usize) -> Replay {
@@ -119,19 +135,9 @@ pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n
         let nav = f.nav_state();
         let p = f.covariance();
         let sd = |i: usize| p[(i, i)].max(0.0).sqrt();
-        let (s, c) = nav.rpy_rad[2].sin_cos();
-        let (pnn, pee, pne) = (p[(ATT, ATT)], p[(ATT + 1, ATT + 1)], p[(ATT, ATT + 1)]);
-        let roll_var = c * c * pnn + s * s * pee + 2.0 * c * s * pne;
-        let pitch_var = s * s * pnn + c * c * pee - 2.0 * c * s * pne;
+        let (roll_var, pitch_var) = roll_pitch_var(nav.rpy_rad[2], p[(ATT, ATT)], p[(ATT + 1, ATT + 1)], p[(ATT, ATT + 1)]);
         let e = f.imu_errors();
-        let errors = truth.at(t_s).map(|tr| {
-            let d = ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, nav.lat_rad, nav.lon_rad, nav.h_m);
-            NavErrors {
-                pos_ned_m: [d.x, d.y, d.z],
-                vel_ned_m_s: std::array::from_fn(|i| nav.vel_ned_m_s[i] - tr.vel_ned_m_s[i]),
-                rpy_rad: std::array::from_fn(|i| wrap_pi(nav.rpy_rad[i] - tr.rpy_rad[i])),
-            }
-        });
+        let errors = truth.at(t_s).map(|tr| errors_against(&nav, &tr));
         samples.push(ReplaySample {
             nav,
             pos_std_ned_m: [sd(POS), sd(POS + 1), sd(POS + 2)],
@@ -145,6 +151,66 @@ pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n
         });
     });
     Replay { label: label.to_string(), params: *params, metrics, samples, nis, every_n }
+}
+
+/// The replay of `params` from the trajectory points the GPU kernel recorded for it
+/// (`GpuBatch::evaluate_recording`, a point every `every_n` used IMU steps, the same steps
+/// [`replay`] samples). Errors against truth are computed here, as [`replay`] does. NIS
+/// events: the kernel records each update type's running (count, Σ NIS) at every point, so
+/// an event is the mean NIS of the accepted updates between two points, stamped at the later
+/// point (exact when at most one update of a type falls between two points, as GNSS at 1 Hz
+/// does for every_n ≤ the IMU rate).
+pub fn replay_from_gpu_points(drive: &PreparedDrive, params: &FilterParams, label: &str, metrics: CandidateMetrics, points: &[GpuTrajPoint], every_n: usize) -> Replay {
+    let mut truth = TruthCursor::new(&drive.truth, 1.0);
+    let mut nis = Vec::new();
+    let mut last = [(0.0f64, 0.0f64); 4];
+    let mut samples = Vec::with_capacity(points.len());
+    for p in points {
+        for (u, kind) in UpdateKind::ALL.into_iter().enumerate() {
+            let (count, sum) = (p.stats[2 * u], p.stats[2 * u + 1]);
+            if count > last[u].0 {
+                nis.push(NisEvent { t_s: p.t_s, kind, nis: (sum - last[u].1) / (count - last[u].0) });
+                last[u] = (count, sum);
+            }
+        }
+        let q = UnitQuaternion::new_unchecked(Quaternion::new(p.q_ned_from_body[0], p.q_ned_from_body[1], p.q_ned_from_body[2], p.q_ned_from_body[3]));
+        let nom = NavNominal { lat_rad: p.lat_rad, lon_rad: p.lon_rad, h_m: p.h_m, vel_ned_m_s: Vector3::from(p.vel_ned_m_s), ned_from_body: q };
+        let nav = nom.to_nav_state(p.t_s);
+        let c = &p.cov_nav;
+        let sd = |v: f64| v.max(0.0).sqrt();
+        let e = &p.imu_err;
+        samples.push(ReplaySample {
+            nav,
+            pos_std_ned_m: [sd(c[0]), sd(c[1]), sd(c[2])],
+            vel_std_ned_m_s: [sd(c[3]), sd(c[4]), sd(c[5])],
+            rpy_std_rad: {
+                let (rv, pv) = roll_pitch_var(nav.rpy_rad[2], c[6], c[7], c[9]);
+                [sd(rv), sd(pv), sd(c[8])]
+            },
+            gyro_bias_rad_s: [e[0], e[1], e[2]],
+            accel_bias_m_s2: [e[3], e[4], e[5]],
+            gyro_scale: [e[6], e[7], e[8]],
+            accel_scale: [e[9], e[10], e[11]],
+            errors: truth.at(p.t_s).map(|tr| errors_against(&nav, &tr)),
+        });
+    }
+    Replay { label: label.to_string(), params: *params, metrics, samples, nis, every_n: every_n.max(1) }
+}
+
+/// Roll and pitch variances from φ's north/east covariance rotated into the heading frame
+/// (first order, exact for a level vehicle).
+fn roll_pitch_var(yaw_rad: f64, pnn: f64, pee: f64, pne: f64) -> (f64, f64) {
+    let (s, c) = yaw_rad.sin_cos();
+    (c * c * pnn + s * s * pee + 2.0 * c * s * pne, s * s * pnn + c * c * pee - 2.0 * c * s * pne)
+}
+
+fn errors_against(nav: &NavState, tr: &NavState) -> NavErrors {
+    let d = ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, nav.lat_rad, nav.lon_rad, nav.h_m);
+    NavErrors {
+        pos_ned_m: [d.x, d.y, d.z],
+        vel_ned_m_s: std::array::from_fn(|i| nav.vel_ned_m_s[i] - tr.vel_ned_m_s[i]),
+        rpy_rad: std::array::from_fn(|i| wrap_pi(nav.rpy_rad[i] - tr.rpy_rad[i])),
+    }
 }
 
 #[cfg(test)]

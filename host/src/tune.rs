@@ -5,7 +5,6 @@
 use std::path::PathBuf;
 
 use egi_kernels::FilterParams;
-use egi_tuner::backend::Backend;
 use egi_tuner::objective::Objective;
 use egi_tuner::space::SearchSpace;
 use egi_tuner::strategy::StrategySpec;
@@ -14,7 +13,7 @@ use egi_tuner::sweep::{self, DriveInfo, SensitivitySpec, SweepReport, SweepSpec,
 use crate::cpu::CpuBackend;
 use crate::eval::{self, EvalReport};
 use crate::load::LoadedDrive;
-use crate::replay::{replay, Replay};
+use crate::replay::{replay, Replay, ReplayBackend};
 use crate::run::{run_with_trajectory, PrepareError, PreparedDrive, RunOptions};
 use egi_tuner::output::Leaderboard;
 
@@ -96,6 +95,8 @@ pub struct TuneOutcome {
     pub leaderboard: Leaderboard,
     /// The first train drive as prepared for the candidates (for replays).
     pub train0: PreparedDrive,
+    /// The backend that ran the sweep, kept for the top-k replay (drive 0 = `train0`).
+    pub replayer: Box<dyn ReplayBackend>,
 }
 
 impl TuneOutcome {
@@ -120,13 +121,23 @@ impl TuneOutcome {
         out
     }
 
-    /// Replay the `k` best candidates and the base config on the CPU reference over the first
-    /// train drive, a sample every `every_n` used IMU steps (best first, base last).
-    pub fn replay_best(&self, k: usize, every_n: usize) -> Vec<Replay> {
+    /// Replay the `k` best candidates and the base config over the first train drive, a
+    /// sample every `every_n` used IMU steps (best first, base last), on the backend that ran
+    /// the sweep: the CPU reference re-runs them, a wgpu backend records their trajectories
+    /// in the kernel. Returns the replays and where they came from; should the GPU fail
+    /// (device loss), the CPU reference replays them and the source says so.
+    pub fn replay_best(&mut self, k: usize, every_n: usize) -> (Vec<Replay>, String) {
         use rayon::prelude::*;
         let mut jobs = self.top_k(k);
         jobs.push(("base config".to_string(), self.base));
-        jobs.par_iter().map(|(label, p)| replay(&self.train0, p, label, every_n)).collect()
+        match self.replayer.replays(0, &jobs, every_n) {
+            Ok(r) => (r, self.replayer.replay_source()),
+            Err(e) => {
+                tracing::warn!("replays on {} failed ({e}); replaying on the CPU reference", self.backend);
+                let r = jobs.par_iter().map(|(label, p)| replay(&self.train0, p, label, every_n)).collect();
+                (r, format!("CPU reference ({} failed: {e})", self.backend))
+            }
+        }
     }
 }
 
@@ -139,21 +150,21 @@ fn prepare(drives: &[LoadedDrive]) -> Result<Vec<PreparedDrive>, TuneError> {
 }
 
 /// A boxed backend with the reason it was chosen.
-pub fn build_backend(choice: BackendChoice, drives: Vec<PreparedDrive>, run: RunOptions) -> Result<(Box<dyn Backend>, String), TuneError> {
-    let cpu = |why: String| -> (Box<dyn Backend>, String) { (Box::new(CpuBackend::new(drives.clone(), run.clone())), why) };
+pub fn build_backend(choice: BackendChoice, drives: Vec<PreparedDrive>, run: RunOptions) -> Result<(Box<dyn ReplayBackend>, String), TuneError> {
+    let cpu = |why: String| -> (Box<dyn ReplayBackend>, String) { (Box::new(CpuBackend::new(drives.clone(), run.clone())), why) };
     let gpu = |pref| crate::gpu_backend::GpuBackend::new(pref, drives.clone(), run.clone());
     match choice {
         BackendChoice::Cpu => Ok(cpu("--backend cpu".into())),
         BackendChoice::Gpu => gpu(crate::gpu::AdapterPreference::Hardware)
             .map(|b| {
                 let why = b.reason();
-                (Box::new(b) as Box<dyn Backend>, why)
+                (Box::new(b) as Box<dyn ReplayBackend>, why)
             })
             .map_err(|e| TuneError::Backend(e.to_string())),
         BackendChoice::Software => gpu(crate::gpu::AdapterPreference::Software)
             .map(|b| {
                 let why = b.reason();
-                (Box::new(b) as Box<dyn Backend>, why)
+                (Box::new(b) as Box<dyn ReplayBackend>, why)
             })
             .map_err(|e| TuneError::Backend(e.to_string())),
         BackendChoice::Auto => match gpu(crate::gpu::AdapterPreference::Hardware) {
@@ -239,17 +250,17 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     let backend_name = backend.describe();
     let report = if cfg.resume {
         if backend_name.starts_with("cpu") {
-            sweep::resume_sweep(backend.as_mut(), None, &cfg.out_dir)?
+            sweep::resume_sweep(backend.as_backend(), None, &cfg.out_dir)?
         } else {
             let mut cpu = CpuBackend::new(prepared.clone(), run.clone());
-            sweep::resume_sweep(backend.as_mut(), Some(&mut cpu), &cfg.out_dir)?
+            sweep::resume_sweep(backend.as_backend(), Some(&mut cpu), &cfg.out_dir)?
         }
     } else if backend_name.starts_with("cpu") {
-        sweep::run_sweep(backend.as_mut(), &spec, &cfg.out_dir)?
+        sweep::run_sweep(backend.as_backend(), &spec, &cfg.out_dir)?
     } else {
         // a batch backend: the top candidates are re-run on the CPU reference
         let mut cpu = CpuBackend::new(prepared.clone(), run.clone());
-        sweep::run_sweep_checked(backend.as_mut(), Some(&mut cpu), &spec, &cfg.out_dir)?
+        sweep::run_sweep_checked(backend.as_backend(), Some(&mut cpu), &spec, &cfg.out_dir)?
     };
     let best = report.best.params;
     // accuracy tables on the first train drive, on the CPU reference
@@ -274,6 +285,7 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
         space,
         leaderboard,
         train0: prepared[0].clone(),
+        replayer: backend,
         backend: backend_name,
         backend_reason: reason,
         best,

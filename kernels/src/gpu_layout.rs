@@ -263,7 +263,8 @@ gpu_struct! {
         /// `DivergenceReason` code, 0 = none.
         pub div_reason: u32,
         pub div_step: u32,
-        pub _pad0: u32,
+        /// Slot of this instance's trajectory in the trajectory buffer, `NONE_U32` = none.
+        pub traj_slot: u32,
     }
 }
 
@@ -284,11 +285,38 @@ gpu_struct! {
         pub win_cap: u32,
         /// Compare with truth every n-th used step (0 = never).
         pub eval_every_n: u32,
+        /// Record a trajectory point every n-th used step of the instances that have a
+        /// `traj_slot` (0 = never).
+        pub traj_every_n: u32,
+        /// Trajectory points per slot.
+        pub traj_cap: u32,
         // scalars, not an array: uniform arrays need a 16-byte stride
-        pub _pad0: u32,
-        pub _pad1: u32,
         pub _pad2: u32,
         pub _pad3: u32,
+    }
+}
+
+gpu_struct! {
+    /// One recorded trajectory point of an instance that asked for its trajectory (the top-k
+    /// replay), written by the kernel after the step's updates and truth check, at the same
+    /// steps where the CPU replay (`host::replay`) samples: every `traj_every_n`-th used IMU
+    /// step. 336 bytes.
+    pub struct GpuTrajPoint {
+        pub t_s: f64,
+        pub lat_rad: f64,
+        pub lon_rad: f64,
+        pub h_m: f64,
+        pub vel_ned_m_s: [f64; 3],
+        /// ned_from_body (w, x, y, z).
+        pub q_ned_from_body: [f64; 4],
+        /// Estimated IMU errors, as `GpuFilterState::imu_err`.
+        pub imu_err: [f64; 12],
+        /// Variances of δr N/E/D (m²), δv N/E/D (m²/s²), φ N/E/D (rad²), then cov(φ_N, φ_E).
+        pub cov_nav: [f64; 10],
+        /// (accepted count, Σ NIS) of GNSS, ZUPT, NHC, ZIHR so far (`STATS_ORDER`).
+        pub stats: [f64; 8],
+        /// 1 where the kernel wrote the point (the host clears the buffer to 0 first).
+        pub valid: f64,
     }
 }
 
@@ -689,11 +717,12 @@ gpu_struct! {
         pub done: u32,
         pub div_reason: u32,
         pub div_step: u32,
+        pub traj_slot: u32,
     }
 }
 
 gpu_struct! {
-    /// `GpuFilterDispatch` for the f32 kernel (uniform), 48 bytes.
+    /// `GpuFilterDispatch` for the f32 kernel (uniform), 64 bytes.
     pub struct GpuFilterDispatchF32 {
         pub error_bound_m: f32,
         pub truth_max_gap_s: f32,
@@ -709,6 +738,52 @@ gpu_struct! {
         pub opaque_one: f32,
         /// The drive's time unit (`time_unit_for`), s.
         pub time_unit_s: f32,
+        pub traj_every_n: u32,
+        pub traj_cap: u32,
+        pub _pad0: u32,
+        pub _pad1: u32,
+    }
+}
+
+gpu_struct! {
+    /// `GpuTrajPoint` of the f32 kernel, 288 bytes: time exact (`split_time`), position,
+    /// velocity and attitude df64, the covariance entries as the kernel's compensated pair.
+    pub struct GpuTrajPointF32 {
+        pub t_s: [f32; 3],
+        pub lat_rad: [f32; 2],
+        pub lon_rad: [f32; 2],
+        pub h_m: [f32; 2],
+        pub vel_ned_m_s_hi: [f32; 3],
+        pub vel_ned_m_s_lo: [f32; 3],
+        pub q_ned_from_body_hi: [f32; 4],
+        pub q_ned_from_body_lo: [f32; 4],
+        pub imu_err: [f32; 12],
+        pub cov_nav_hi: [f32; 10],
+        pub cov_nav_lo: [f32; 10],
+        /// df64 pairs in the order of `GpuTrajPoint::stats`.
+        pub stats: [f32; 16],
+        pub valid: f32,
+    }
+}
+
+impl GpuTrajPointF32 {
+    /// Back to the f64 mirror (the one conversion; position, velocity, attitude and times
+    /// as the f32 kernel's nav state converts, `GpuNavF32::to_f64`).
+    pub fn to_f64(&self) -> GpuTrajPoint {
+        let j3 = |h: [f32; 3], l: [f32; 3]| [0, 1, 2].map(|i| h[i] as f64 + l[i] as f64);
+        GpuTrajPoint {
+            t_s: join_time(self.t_s),
+            lat_rad: join_df(self.lat_rad),
+            lon_rad: join_df(self.lon_rad),
+            h_m: join_df(self.h_m),
+            vel_ned_m_s: j3(self.vel_ned_m_s_hi, self.vel_ned_m_s_lo),
+            q_ned_from_body: [0, 1, 2, 3].map(|i| self.q_ned_from_body_hi[i] as f64 + self.q_ned_from_body_lo[i] as f64),
+            imu_err: self.imu_err.map(|x| x as f64),
+            // position, velocity and attitude states are unscaled in the f32 kernel
+            cov_nav: std::array::from_fn(|i| self.cov_nav_hi[i] as f64 + self.cov_nav_lo[i] as f64),
+            stats: std::array::from_fn(|k| join_df([self.stats[2 * k], self.stats[2 * k + 1]])),
+            valid: self.valid as f64,
+        }
     }
 }
 
@@ -894,6 +969,7 @@ impl ToF32 for GpuFilterState {
             done: self.done,
             div_reason: self.div_reason,
             div_step: self.div_step,
+            traj_slot: self.traj_slot,
         }
     }
 }
@@ -946,7 +1022,7 @@ impl GpuFilterStateF32 {
             done: self.done,
             div_reason: self.div_reason,
             div_step: self.div_step,
-            _pad0: 0,
+            traj_slot: self.traj_slot,
         }
     }
 }
@@ -967,6 +1043,10 @@ impl ToF32 for GpuFilterDispatch {
             eval_every_n: self.eval_every_n,
             opaque_one: 1.0,
             time_unit_s: t0 as f32,
+            traj_every_n: self.traj_every_n,
+            traj_cap: self.traj_cap,
+            _pad0: 0,
+            _pad1: 0,
         }
     }
 }
@@ -1181,6 +1261,7 @@ pub mod shader {
             GpuParamsF32::wgsl_struct(),
             GpuFilterStateF32::wgsl_struct(),
             GpuFilterDispatchF32::wgsl_struct(),
+            GpuTrajPointF32::wgsl_struct(),
         ]
         .join("\n")
     }
@@ -1218,6 +1299,7 @@ pub mod shader {
             GpuParams::wgsl_struct(),
             GpuFilterState::wgsl_struct(),
             GpuFilterDispatch::wgsl_struct(),
+            GpuTrajPoint::wgsl_struct(),
         ]
         .join("\n")
     }
@@ -1299,8 +1381,9 @@ mod tests {
         check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 96);
         check_f32::<GpuNavF32>(GpuNavF32::fields(), 124);
         check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 236);
-        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 656);
-        check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 48);
+        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 660);
+        check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 64);
+        check_f32::<GpuTrajPointF32>(GpuTrajPointF32::fields(), 288);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 220);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 232);
         assert_eq!(std::mem::offset_of!(GpuGnssF32, solution), 52);
@@ -1358,6 +1441,7 @@ mod tests {
         check::<GpuGnss>(GpuGnss::fields(), 72);
         check::<GpuFilterState>(GpuFilterState::fields(), 688);
         check::<GpuFilterDispatch>(GpuFilterDispatch::fields(), 64);
+        check::<GpuTrajPoint>(GpuTrajPoint::fields(), 336);
         check::<GpuTruth>(GpuTruth::fields(), 80);
         check::<GpuNav>(GpuNav::fields(), 168);
         check::<GpuParams>(GpuParams::fields(), 416);

@@ -1,7 +1,8 @@
 //! Issue 6/7: the WGSL batch on lavapipe (`--backend software`) serves the tuner through the
 //! same `Backend` trait as the CPU, and the sweep's re-check of the top candidates on the CPU
-//! reference agrees with it (a disagreement beyond 1 % would fail the sweep). In CI a missing
-//! Vulkan adapter is a failure here, not a skip.
+//! reference agrees with it (a disagreement beyond 1 % would fail the sweep); the top-k replay
+//! (`egi tune --rerun`) then comes from trajectories the kernel recorded, and matches the CPU
+//! reference's replay. In CI a missing Vulkan adapter is a failure here, not a skip.
 
 use egi_datasets::sim::{simulate, SimSpec};
 use egi_host::load::{spec_sheet_params, LoadedDrive};
@@ -40,7 +41,7 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
         resume: false,
         outage: None,
     };
-    let o = tune(cfg).expect("sweep on lavapipe with the CPU re-check");
+    let mut o = tune(cfg).expect("sweep on lavapipe with the CPU re-check");
     assert!(o.backend.starts_with("software"), "backend {}", o.backend);
     let recheck = std::fs::read_to_string(dir.join("recheck.csv")).expect("recheck.csv");
     let rows: Vec<&str> = recheck.lines().filter(|l| !l.starts_with('#') && !l.starts_with("id,")).collect();
@@ -49,5 +50,20 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
         assert!(r.trim_end().ends_with("true"), "re-check outside the budget: {r}");
     }
     assert!(o.report.best.score.is_finite() && o.report.best.score <= o.report.base_score);
+
+    // the replays of the two best and the base config, from the kernel's trajectories
+    let (replays, source) = o.replay_best(2, 20);
+    assert!(source.starts_with("trajectories recorded by the kernel"), "{source}");
+    assert_eq!(replays.len(), 3);
+    assert_eq!(replays[0].params, o.best);
+    for r in &replays {
+        let cpu = egi_host::replay::replay(&o.train0, &r.params, "cpu", 20);
+        assert_eq!(r.samples.len(), cpu.samples.len(), "{}", r.label);
+        assert!(r.samples.len() > 1000, "{}: {} samples", r.label, r.samples.len());
+        let (g, c) = (r.samples.last().unwrap(), cpu.samples.last().unwrap());
+        let d = egi_kernels::earth::ned_offset_m(c.nav.lat_rad, c.nav.lon_rad, c.nav.h_m, g.nav.lat_rad, g.nav.lon_rad, g.nav.h_m).norm();
+        assert!(d < 1e-3, "{}: last replay sample {d:e} m from the CPU replay's", r.label);
+        assert_eq!(r.metrics.gnss.count, cpu.metrics.gnss.count, "{}", r.label);
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -433,7 +433,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         },
     };
     let t = std::time::Instant::now();
-    let o = tune::tune(cfg)?;
+    let mut o = tune::tune(cfg)?;
     println!("backend: {} — {}", o.backend, o.backend_reason);
     println!("objective: {objective_text}");
     for n in &o.init_notes {
@@ -450,7 +450,8 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         println!("Spec-sheet config for comparison: 2D RMSE {:.3} m, 3D RMSE {:.3} m, heading RMSE {:.4}°", s.position_2d_m.rmse, s.position_3d_m.rmse, s.heading_deg.rmse);
     }
     if let (Some(rrd), Some((drive, name))) = (&a.rerun, &drive0) {
-        let replays = o.replay_best(a.rerun_top_k.max(1), replay_every_n(drive.meta.imu_rate_hz));
+        let (replays, source) = o.replay_best(a.rerun_top_k.max(1), replay_every_n(drive.meta.imu_rate_hz));
+        println!("replays of the {} best and the base config: {source}", replays.len().saturating_sub(1));
         let mut md = format!("# egi tune\n\ndrive: {name}\n\nobjective: {objective_text}, backend: {}\n\n", o.backend);
         if let Some(tau) = o.report.tau_ms {
             md.push_str(&format!("recovered IMU delay τ = {tau:.2} ms{}\n\n", o.true_delay_ms.map_or(String::new(), |t| format!(" (true {t:.2} ms)"))));

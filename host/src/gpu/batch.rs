@@ -16,7 +16,8 @@
 use bytemuck::Zeroable;
 use egi_kernels::gpu_layout::{
     cov_from_f32, cov_to_f32, gnss_flags, packed_index, GpuFilterDispatch, GpuFilterState, GpuFilterStateF32, GpuGnss,
-    GpuImu, GpuImuF32, GpuNav, GpuNavF32, GpuParams, GpuTruth, GpuTruthF32, PackedCov, PackedCovF32, ToF32, ToGpu, NONE_U32,
+    GpuImu, GpuImuF32, GpuNav, GpuNavF32, GpuParams, GpuTrajPoint, GpuTrajPointF32, GpuTruth, GpuTruthF32, PackedCov, PackedCovF32, ToF32, ToGpu,
+    NONE_U32,
 };
 use egi_kernels::mech::NavNominal;
 use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason, ErrorSums, InnovationStats};
@@ -168,6 +169,7 @@ struct Sizes {
     win_entry: usize,
     imu: usize,
     truth: usize,
+    traj_point: usize,
 }
 
 fn sizes(prec: Precision) -> Sizes {
@@ -181,6 +183,7 @@ fn sizes(prec: Precision) -> Sizes {
             win_entry: 3 * 8,
             imu: size_of::<GpuImu>(),
             truth: size_of::<GpuTruth>(),
+            traj_point: size_of::<GpuTrajPoint>(),
         },
         Precision::F32 => Sizes {
             params: size_of::<egi_kernels::gpu_layout::GpuParamsF32>(),
@@ -190,6 +193,7 @@ fn sizes(prec: Precision) -> Sizes {
             win_entry: 4 * 4,
             imu: size_of::<GpuImuF32>(),
             truth: size_of::<GpuTruthF32>(),
+            traj_point: size_of::<GpuTrajPointF32>(),
         },
     }
 }
@@ -202,6 +206,9 @@ struct InstanceBuffers {
     cov: wgpu::Buffer,
     state: wgpu::Buffer,
     win: wgpu::Buffer,
+    /// Trajectory points of the instances that asked (a minimal buffer when none did).
+    traj: wgpu::Buffer,
+    traj_bytes: u64,
 }
 
 /// The GPU batch runner.
@@ -219,6 +226,15 @@ pub struct GpuBatch {
     drives: Vec<DriveBuffers>,
     inst: Option<InstanceBuffers>,
     batches_run: u64,
+}
+
+/// Which instances of a batch record their trajectory, and how often.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TrajRequest {
+    /// Candidate indices (each at most once).
+    pub instances: Vec<usize>,
+    /// A point every `every_n`-th used IMU step (as `replay::replay`).
+    pub every_n: usize,
 }
 
 /// Host-side GNSS table: flags and the speed `Filter::push_gnss` would compute, for the push
@@ -454,9 +470,14 @@ impl GpuBatch {
         self.drives.len()
     }
 
-    fn ensure_instances(&mut self, n: usize, win_cap: u32) {
-        if let Some(b) = &self.inst {
+    fn ensure_instances(&mut self, n: usize, win_cap: u32, traj_bytes: u64) {
+        let traj_bytes = traj_bytes.max(512); // ≥ one point of either precision
+        if let Some(b) = &mut self.inst {
             if b.capacity >= n && b.win_cap == win_cap {
+                if b.traj_bytes < traj_bytes {
+                    b.traj = self.ctx.storage_empty("traj", traj_bytes);
+                    b.traj_bytes = traj_bytes;
+                }
                 return;
             }
         }
@@ -471,18 +492,63 @@ impl GpuBatch {
             cov: c.storage_empty("cov", (cap * sz.cov) as u64),
             state: c.storage_empty("state", (cap * sz.state) as u64),
             win: c.storage_empty("win", (cap * win_cap as usize * sz.win_entry) as u64),
+            traj: c.storage_empty("traj", traj_bytes),
+            traj_bytes,
         });
     }
 
     /// Evaluate `candidates` on drive `drive` with the run options of the CPU backend.
     pub fn evaluate(&mut self, drive: usize, candidates: &[FilterParams], run: &RunOptions) -> Result<Vec<CandidateMetrics>, GpuError> {
+        self.evaluate_recording(drive, candidates, run, &TrajRequest::default()).map(|(m, _)| m)
+    }
+
+    /// Trajectory points one instance records on drive `drive` at `every_n` (the slot size).
+    pub fn traj_capacity(&self, drive: usize, run: &RunOptions, every_n: usize) -> Option<usize> {
+        let d = self.drives.get(drive)?;
+        let start = d.drive.start_index;
+        let end = match run.max_steps {
+            Some(m) => (start + m + 1).min(d.drive.imu.len()),
+            None => d.drive.imu.len(),
+        };
+        Some(end.saturating_sub(start) / every_n.max(1) + 1)
+    }
+
+    /// How many instances' trajectories at `every_n` fit in one storage binding of this
+    /// adapter (0: not even one; use a larger `every_n`).
+    pub fn max_recorded_instances(&self, drive: usize, run: &RunOptions, every_n: usize) -> usize {
+        let Some(cap) = self.traj_capacity(drive, run, every_n) else { return 0 };
+        let per = (cap * sizes(self.precision).traj_point) as u64;
+        let max = (self.ctx.limits.max_storage_buffer_binding_size as u64).min(self.ctx.limits.max_buffer_size);
+        (max / per.max(1)) as usize
+    }
+
+    /// [`Self::evaluate`], and the trajectories of the instances `traj` names, computed by
+    /// the kernel in the same pass (in the order of `traj.instances`; each ends where its
+    /// instance stopped). The other instances' results are bit-identical to a batch that
+    /// records nothing (test).
+    pub fn evaluate_recording(
+        &mut self,
+        drive: usize,
+        candidates: &[FilterParams],
+        run: &RunOptions,
+        traj: &TrajRequest,
+    ) -> Result<(Vec<CandidateMetrics>, Vec<Vec<GpuTrajPoint>>), GpuError> {
         self.batches_run += 1;
         let batch = format!("#{} ({} candidates on drive {drive})", self.batches_run, candidates.len());
         let Some(d) = self.drives.get_mut(drive) else {
             return Err(GpuError::Input { batch, message: format!("no drive {drive} ({} uploaded)", self.drives.len()) });
         };
         if candidates.is_empty() {
-            return Ok(vec![]);
+            return Ok((vec![], vec![]));
+        }
+        let every_n = traj.every_n.max(1);
+        let mut slot_of = vec![NONE_U32; candidates.len()];
+        for (slot, &k) in traj.instances.iter().enumerate() {
+            match slot_of.get_mut(k) {
+                Some(s) if *s == NONE_U32 => *s = slot as u32,
+                Some(_) => return Err(GpuError::Input { batch, message: format!("trajectory of candidate {k} asked for twice") }),
+                None => return Err(GpuError::Input { batch, message: format!("trajectory of candidate {k}: only {} candidates", candidates.len()) }),
+            }
         }
         // GNSS flags depend on the outage plan: re-upload when it changes
         if d.gnss_plan != run.outage {
@@ -502,8 +568,9 @@ impl GpuBatch {
         let mut covs = Vec::with_capacity(n);
         let mut states = Vec::with_capacity(n);
         let params: Vec<GpuParams> = candidates.iter().map(|p| p.to_gpu()).collect();
-        for p in candidates {
-            let (a, b, c) = initial_instance(&d.drive, p, d.gnss_first);
+        for (p, slot) in candidates.iter().zip(&slot_of) {
+            let (a, b, mut c) = initial_instance(&d.drive, p, d.gnss_first);
+            c.traj_slot = *slot;
             navs.push(a);
             covs.push(b);
             states.push(c);
@@ -515,7 +582,17 @@ impl GpuBatch {
         } as u32;
         let n_gnss = d.drive.gnss.len() as u32;
         let n_truth = d.drive.truth.len() as u32;
-        self.ensure_instances(n, win_cap);
+        let n_rec = traj.instances.len();
+        let traj_cap = if n_rec == 0 { 0 } else { (end.saturating_sub(start) as usize) / every_n + 1 };
+        let traj_bytes = (n_rec * traj_cap * sizes(self.precision).traj_point) as u64;
+        let max_binding = (self.ctx.limits.max_storage_buffer_binding_size as u64).min(self.ctx.limits.max_buffer_size);
+        if traj_bytes > max_binding || traj_cap > u32::MAX as usize / n_rec.max(1) {
+            return Err(GpuError::Input {
+                batch,
+                message: format!("{n_rec} trajectories of {traj_cap} points ({traj_bytes} bytes) exceed the adapter's storage binding limit ({max_binding} bytes): record fewer instances per batch or a point every more steps"),
+            });
+        }
+        self.ensure_instances(n, win_cap, traj_bytes);
         let d = &self.drives[drive];
         let ib = self.inst.as_ref().expect("instance buffers");
         let q = &self.ctx.queue;
@@ -530,6 +607,11 @@ impl GpuBatch {
             }
         }
         q.write_buffer(&ib.state, 0, &bytes_for(&states, prec, t0));
+        if n_rec > 0 {
+            let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("traj clear") });
+            enc.clear_buffer(&ib.traj, 0, Some(traj_bytes));
+            q.submit([enc.finish()]);
+        }
 
         // chunking
         let samples_per = self.plan.max_samples_per_dispatch.max(1);
@@ -557,6 +639,7 @@ impl GpuBatch {
                         wgpu::BindGroupEntry { binding: 6, resource: ib.cov.as_entire_binding() },
                         wgpu::BindGroupEntry { binding: 7, resource: ib.state.as_entire_binding() },
                         wgpu::BindGroupEntry { binding: 8, resource: ib.win.as_entire_binding() },
+                        wgpu::BindGroupEntry { binding: 9, resource: ib.traj.as_entire_binding() },
                     ],
                 })
             })
@@ -579,8 +662,8 @@ impl GpuBatch {
                     n_truth,
                     win_cap,
                     eval_every_n: run.eval_every_n as u32,
-                    _pad0: 0,
-                    _pad1: 0,
+                    traj_every_n: if n_rec == 0 { 0 } else { every_n as u32 },
+                    traj_cap: traj_cap as u32,
                     _pad2: 0,
                     _pad3: 0,
                 });
@@ -619,7 +702,24 @@ impl GpuBatch {
                 (s.iter().map(|x| x.to_f64()).collect(), v.iter().map(|x| x.to_f64()).collect())
             }
         };
-        Ok(navs.iter().zip(&states).map(|(a, b)| metrics_of(a, b)).collect())
+        let mut trajectories = Vec::with_capacity(n_rec);
+        if n_rec > 0 {
+            let all: Vec<GpuTrajPoint> = match prec {
+                Precision::F64 => self.ctx.read_pod(&batch, &ib.traj, n_rec * traj_cap)?,
+                Precision::F32 => {
+                    let v: Vec<GpuTrajPointF32> = self.ctx.read_pod(&batch, &ib.traj, n_rec * traj_cap)?;
+                    v.iter().map(|p| p.to_f64()).collect()
+                }
+            };
+            for slot in 0..n_rec {
+                // the kernel writes points 0, 1, … in order and marks each; the buffer was
+                // cleared, so the first unmarked one is where the instance stopped
+                let pts = &all[slot * traj_cap..(slot + 1) * traj_cap];
+                let written = pts.iter().position(|p| p.valid != 1.0).unwrap_or(traj_cap);
+                trajectories.push(pts[..written].to_vec());
+            }
+        }
+        Ok((navs.iter().zip(&states).map(|(a, b)| metrics_of(a, b)).collect(), trajectories))
     }
 
     /// The packed (unscaled, f64) covariance of every instance of the last batch (for tests).

@@ -19,7 +19,7 @@ mod precision_diag;
 #[cfg(test)]
 mod tests;
 
-pub use batch::{DispatchPlan, GpuBatch, Layout, LayoutPreference};
+pub use batch::{DispatchPlan, GpuBatch, Layout, LayoutPreference, TrajRequest};
 pub use context::{AdapterKind, AdapterPreference, GpuContext, Precision, PrecisionPreference};
 
 /// Errors of the GPU runners. Every error of a running batch names the batch.

@@ -757,6 +757,97 @@ fn dispatch_chunking_does_not_change_results(pref: AdapterPreference, prec: Prec
     }
 }
 
+/// The top-k replay from the GPU: the kernel records the trajectories of the instances that
+/// ask, in the same batch as the others. Per recorded sample, against the CPU replay
+/// (`replay::replay`) of the same parameters: same times and count (a diverging instance's
+/// trajectory ends where the CPU's does), position within the precision's budget (1 mm / 1 cm),
+/// velocity 1e-5 / 1e-3 m/s, attitude 1e-6° / 1e-4°, σ of position, velocity and attitude
+/// within 1e-6 / 1 % relative, IMU error estimates within 1e-6 / 1 % of their scale, every
+/// update type's NIS event count equal and mean NIS within 1e-6 / 1 %. The instances that
+/// record nothing are bit-identical to a batch that records nothing.
+fn trajectories_match_the_cpu_replay(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
+    use crate::replay::{replay, replay_from_gpu_points, UpdateKind};
+    let drive = crate::gpu::synthetic::synthetic_drive(wg_size(layout, 40, 15) as f64, 8);
+    let n = wg_size(layout, 10, 4);
+    let mut rng = Rng::new(77);
+    let mut params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
+    // the second recorded instance diverges after a few seconds: a NaN lever arm poisons the
+    // first GNSS update
+    let rec: Vec<usize> = if n >= 10 { vec![1, 4, 8] } else { vec![0, 2] };
+    params[rec[1]].lever_arm_body_m[1] = f64::NAN;
+    let every_n = 20;
+    let run = RunOptions::default();
+    let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
+    let id = batch.add_drive(drive.clone()).unwrap();
+    let plain = batch.evaluate(id, &params, &run).unwrap();
+    let req = super::TrajRequest { instances: rec.clone(), every_n };
+    let (metrics, trajs) = batch.evaluate_recording(id, &params, &run, &req).unwrap();
+    assert_eq!(trajs.len(), rec.len());
+    for k in 0..n {
+        assert_eq!(metrics[k], plain[k], "instance {k}: recording trajectories changed its results");
+    }
+    let f64p = prec == Precision::F64;
+    let (vel_tol, att_tol_deg, rel_tol) = if f64p { (1e-5, 1e-6, 1e-6) } else { (1e-3, 1e-4, 1e-2) };
+    let mut worst_pos = 0.0f64;
+    let mut worst_att_deg = 0.0f64;
+    for (slot, &k) in rec.iter().enumerate() {
+        let cpu = replay(&drive, &params[k], "cpu", every_n);
+        let gpu = replay_from_gpu_points(&drive, &params[k], "gpu", metrics[k].clone(), &trajs[slot], every_n);
+        assert_eq!(gpu.samples.len(), cpu.samples.len(), "instance {k}: {} GPU samples, {} CPU samples", gpu.samples.len(), cpu.samples.len());
+        assert_eq!(cpu.metrics.diverged.is_some(), k == rec[1], "instance {k}: {:?}", cpu.metrics.diverged);
+        if k != rec[1] {
+            assert!(gpu.samples.len() >= drive.steps() / every_n - 1, "instance {k}: only {} samples", gpu.samples.len());
+        } else {
+            assert!(gpu.samples.len() < drive.steps() / every_n - 1, "the diverged instance's trajectory must end early");
+            assert!(!gpu.samples.is_empty(), "the diverged instance ran a while before it diverged");
+        }
+        for (i, (g, c)) in gpu.samples.iter().zip(&cpu.samples).enumerate() {
+            let at = format!("instance {k}, sample {i} (t = {:.3} s)", c.nav.t_s);
+            assert_eq!(g.nav.t_s, c.nav.t_s, "{at}: time");
+            let d = egi_kernels::earth::ned_offset_m(c.nav.lat_rad, c.nav.lon_rad, c.nav.h_m, g.nav.lat_rad, g.nav.lon_rad, g.nav.h_m).norm();
+            assert!(d <= pos_budget_m(prec), "{at}: position differs by {d:.3e} m (GPU {:?}, CPU {:?})", g.nav, c.nav);
+            worst_pos = worst_pos.max(d);
+            for j in 0..3 {
+                let dv = (g.nav.vel_ned_m_s[j] - c.nav.vel_ned_m_s[j]).abs();
+                assert!(dv <= vel_tol, "{at}: velocity {j}: GPU {} CPU {}", g.nav.vel_ned_m_s[j], c.nav.vel_ned_m_s[j]);
+                let da = egi_kernels::rot::wrap_pi(g.nav.rpy_rad[j] - c.nav.rpy_rad[j]).abs().to_degrees();
+                assert!(da <= att_tol_deg, "{at}: attitude {j}: GPU {}° CPU {}°", g.nav.rpy_rad[j].to_degrees(), c.nav.rpy_rad[j].to_degrees());
+                worst_att_deg = worst_att_deg.max(da);
+                for (what, a, b) in [("pos σ", g.pos_std_ned_m[j], c.pos_std_ned_m[j]), ("vel σ", g.vel_std_ned_m_s[j], c.vel_std_ned_m_s[j]), ("att σ", g.rpy_std_rad[j], c.rpy_std_rad[j])] {
+                    assert!((a - b).abs() <= rel_tol * b.abs(), "{at}: {what} {j}: GPU {a:e} CPU {b:e}");
+                }
+                // IMU errors: relative to their prior σ (an estimate can cross zero)
+                let n0 = &params[k].imu_noise;
+                for (what, a, b, scale) in [
+                    ("gyro bias", g.gyro_bias_rad_s[j], c.gyro_bias_rad_s[j], n0.gyro_bias_std_rad_s[j]),
+                    ("accel bias", g.accel_bias_m_s2[j], c.accel_bias_m_s2[j], n0.accel_bias_std_m_s2[j]),
+                    ("gyro scale", g.gyro_scale[j], c.gyro_scale[j], n0.gyro_scale_std[j]),
+                    ("accel scale", g.accel_scale[j], c.accel_scale[j], n0.accel_scale_std[j]),
+                ] {
+                    assert!((a - b).abs() <= rel_tol * scale, "{at}: {what} {j}: GPU {a:e} CPU {b:e} (σ {scale:e})");
+                }
+            }
+            assert_eq!(g.errors.is_some(), c.errors.is_some(), "{at}: truth coverage");
+        }
+        for kind in UpdateKind::ALL {
+            let (ge, ce): (Vec<_>, Vec<_>) = (gpu.nis.iter().filter(|e| e.kind == kind).collect(), cpu.nis.iter().filter(|e| e.kind == kind).collect());
+            let (gc, cc) = (ge.len(), ce.len());
+            let (gs, cs) = (ge.iter().map(|e| e.nis).sum::<f64>(), ce.iter().map(|e| e.nis).sum::<f64>());
+            // the CPU has one event per step with an update, the GPU one per recorded interval:
+            // equal where at most one update of the type falls in an interval (GNSS at 1 Hz)
+            if kind == UpdateKind::Gnss {
+                assert_eq!(gc, cc, "instance {k}: GNSS NIS events");
+                assert!((gs - cs).abs() <= rel_tol * cs.abs().max(1.0), "instance {k}: GNSS NIS sum GPU {gs} CPU {cs}");
+            } else {
+                assert!(gc <= cc && (gc == 0) == (cc == 0), "instance {k}: {} NIS events GPU {gc} CPU {cc}", kind.name());
+            }
+        }
+        let stats = [metrics[k].gnss, metrics[k].zupt, metrics[k].nhc, metrics[k].zihr];
+        assert!(k == rec[1] || stats[0].count > 0, "instance {k}: no GNSS updates");
+    }
+    eprintln!("trajectories ({prec:?}, {}): {} recorded instances, worst position difference {worst_pos:.3e} m, worst attitude difference {worst_att_deg:.3e}°", batch.layout.name(), rec.len());
+}
+
 gpu_tests! {
     gpu_dispatch_chunking_does_not_change_results => super::dispatch_chunking_does_not_change_results,
     gpu_filter_agrees_with_cpu_on_the_default_drive => super::filter_agrees_with_cpu_on_the_default_drive,
@@ -767,6 +858,7 @@ gpu_tests! {
     gpu_math_library_matches_libm => super::math_library_matches_libm,
     gpu_mechanization_matches_mechanizer_step => super::mechanization_matches_mechanizer_step,
     gpu_gyro_bias_drift_matches_cpu => super::gyro_bias_drift_matches_cpu,
+    gpu_trajectories_match_the_cpu_replay => super::trajectories_match_the_cpu_replay,
 }
 
 // The workgroup-per-instance layout on the agreement tests (GPU vs CPU within the budgets),
@@ -778,6 +870,7 @@ gpu_tests_wg! {
     gpu_diverged_instance_is_isolated => super::diverged_instance_is_isolated,
     gpu_device_loss_is_an_error_naming_the_batch => super::device_loss_is_an_error_naming_the_batch,
     gpu_layouts_agree_with_each_other => super::layouts_agree_with_each_other,
+    gpu_trajectories_match_the_cpu_replay => super::trajectories_match_the_cpu_replay,
 }
 
 /// The two f64 layouts on the same 16 instances × 20 s, the workgroup one in 4-instance

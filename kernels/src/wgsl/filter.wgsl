@@ -20,6 +20,7 @@
 @group(0) @binding(6) var<storage, read_write> f_cov: array<f64>;
 @group(0) @binding(7) var<storage, read_write> f_state: array<GpuFilterState>;
 @group(0) @binding(8) var<storage, read_write> f_win: array<f64>;
+@group(0) @binding(9) var<storage, read_write> f_traj: array<GpuTrajPoint>;
 
 // DIV_* (DivergenceReason codes), GATE_STORM_LEN, PF_* (GpuParams flags), GNSS_* (GpuGnss
 // flags) and NONE_U32 come from the generated prelude.
@@ -943,6 +944,41 @@ fn store_nav_state() {
     f_nav[inst] = g;
 }
 
+// ---------------------------------------------------------------- trajectories
+// Point k of an instance with a trajectory slot: after its (k+1)·traj_every_n-th used step,
+// where the CPU replay samples (host/src/replay.rs).
+fn record_traj() {
+    if (st.traj_slot == NONE_U32 || fd.traj_every_n == 0u || st.used % fd.traj_every_n != 0u) {
+        return;
+    }
+    let k = st.used / fd.traj_every_n - 1u;
+    if (k >= fd.traj_cap) {
+        return;
+    }
+    var p: GpuTrajPoint;
+    p.t_s = st.t_s;
+    p.lat_rad = nav.lat_rad;
+    p.lon_rad = nav.lon_rad;
+    p.h_m = nav.h_m;
+    p.vel_ned_m_s = array<f64, 3>(nav.vel_ned_m_s.x, nav.vel_ned_m_s.y, nav.vel_ned_m_s.z);
+    p.q_ned_from_body = array<f64, 4>(nav.q_ned_from_body.x, nav.q_ned_from_body.y, nav.q_ned_from_body.z, nav.q_ned_from_body.w);
+    p.imu_err = st.imu_err;
+    var nav_blocks = array<u32, 3>(B_POS, B_VEL, B_ATT);
+    for (var b = 0u; b < 3u; b = b + 1u) {
+        let d = cov[8u * nav_blocks[b]];
+        p.cov_nav[3u * b] = d[0][0];
+        p.cov_nav[3u * b + 1u] = d[1][1];
+        p.cov_nav[3u * b + 2u] = d[2][2];
+    }
+    p.cov_nav[9] = cov[8u * B_ATT][1][0];
+    for (var u = 0u; u < 4u; u = u + 1u) {
+        p.stats[2u * u] = st.stats[4u * u];
+        p.stats[2u * u + 1u] = st.stats[4u * u + 1u];
+    }
+    p.valid = 1.0lf;
+    f_traj[st.traj_slot * fd.traj_cap + k] = p;
+}
+
 // ---------------------------------------------------------------- the batch loop
 @compute @workgroup_size(64)
 fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -988,6 +1024,7 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
                 break;
             }
         }
+        record_traj();
     }
     f_state[inst] = st;
     store_nav_state();

@@ -26,6 +26,7 @@
 @group(0) @binding(6) var<storage, read_write> f_cov: array<f32>;
 @group(0) @binding(7) var<storage, read_write> f_state: array<GpuFilterStateF32>;
 @group(0) @binding(8) var<storage, read_write> f_win: array<f32>;
+@group(0) @binding(9) var<storage, read_write> f_traj: array<GpuTrajPointF32>;
 
 // DIV_* (DivergenceReason codes), GATE_STORM_LEN, PF_* (GpuParams flags), GNSS_* (GpuGnss
 // flags) and NONE_U32 come from the generated prelude.
@@ -1107,6 +1108,49 @@ fn store_nav_state() {
     f_nav[inst] = g;
 }
 
+// ---------------------------------------------------------------- trajectories
+// As filter.wgsl's record_traj: point k after the (k+1)·traj_every_n-th used step.
+fn record_traj() {
+    if (st.traj_slot == NONE_U32 || fd.traj_every_n == 0u || st.used % fd.traj_every_n != 0u) {
+        return;
+    }
+    let k = st.used / fd.traj_every_n - 1u;
+    if (k >= fd.traj_cap) {
+        return;
+    }
+    var p: GpuTrajPointF32;
+    p.t_s = st.t_s;
+    p.lat_rad = a2(nav.lat);
+    p.lon_rad = a2(nav.lon);
+    p.h_m = a2(nav.h);
+    p.vel_ned_m_s_hi = a3(nav.vel.hi);
+    p.vel_ned_m_s_lo = a3(nav.vel.lo);
+    p.q_ned_from_body_hi = a4(nav.q.hi);
+    p.q_ned_from_body_lo = a4(nav.q.lo);
+    p.imu_err = st.imu_err;
+    var nav_blocks = array<u32, 3>(B_POS, B_VEL, B_ATT);
+    for (var b = 0u; b < 3u; b = b + 1u) {
+        let d = cov[8u * nav_blocks[b]];
+        let l = cov_lo[8u * nav_blocks[b]];
+        p.cov_nav_hi[3u * b] = d[0][0];
+        p.cov_nav_hi[3u * b + 1u] = d[1][1];
+        p.cov_nav_hi[3u * b + 2u] = d[2][2];
+        p.cov_nav_lo[3u * b] = l[0][0];
+        p.cov_nav_lo[3u * b + 1u] = l[1][1];
+        p.cov_nav_lo[3u * b + 2u] = l[2][2];
+    }
+    p.cov_nav_hi[9] = cov[8u * B_ATT][1][0];
+    p.cov_nav_lo[9] = cov_lo[8u * B_ATT][1][0];
+    for (var u = 0u; u < 4u; u = u + 1u) {
+        p.stats[4u * u] = st.stats[8u * u];
+        p.stats[4u * u + 1u] = st.stats[8u * u + 1u];
+        p.stats[4u * u + 2u] = st.stats[8u * u + 2u];
+        p.stats[4u * u + 3u] = st.stats[8u * u + 3u];
+    }
+    p.valid = 1.0;
+    f_traj[st.traj_slot * fd.traj_cap + k] = p;
+}
+
 // ---------------------------------------------------------------- the batch loop
 @compute @workgroup_size(64)
 fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -1153,6 +1197,7 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
                 break;
             }
         }
+        record_traj();
     }
     f_state[inst] = st;
     store_nav_state();
