@@ -103,6 +103,19 @@ fn main() {
             println!("  N = {n:>6}: {gs:>10.0} filter-steps/s (GPU−CPU final position ≤ {worst:.1e} m)");
             r.push((gs, worst));
         }
+        // the top-k replay's cost: the same batch with 8 instances recording a 10 Hz trajectory
+        if let Some(&n) = ns.iter().find(|&&n| n >= 64) {
+            let params = params_for(n);
+            let req = egi_host::gpu::TrajRequest { instances: (0..8).collect(), every_n: 20 };
+            let t = Instant::now();
+            let _ = batch.evaluate(id, &params, &run).expect("GPU batch");
+            let plain = t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let (_, trajs) = batch.evaluate_recording(id, &params, &run, &req).expect("GPU batch with trajectories");
+            let rec = t.elapsed().as_secs_f64();
+            let points: usize = trajs.iter().map(Vec::len).sum();
+            println!("  N = {n:>6} with 8 trajectories at 10 Hz ({points} points): {:.0} filter-steps/s, {:.2}× the time without", steps * n as f64 / rec, rec / plain);
+        }
         cpu_done = true;
         rows.push(((prec, layout), r));
     }

@@ -780,6 +780,12 @@ fn trajectories_match_the_cpu_replay(pref: AdapterPreference, prec: Precision, l
     let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let plain = batch.evaluate(id, &params, &run).unwrap();
+    for (bad, why) in [(vec![rec[0], rec[0]], "asked for twice"), (vec![n], "only")] {
+        match batch.evaluate_recording(id, &params, &run, &super::TrajRequest { instances: bad, every_n }) {
+            Ok(_) => panic!("a bad trajectory request ran"),
+            Err(e) => assert!(e.to_string().contains(why), "{e}"),
+        }
+    }
     let req = super::TrajRequest { instances: rec.clone(), every_n };
     let (metrics, trajs) = batch.evaluate_recording(id, &params, &run, &req).unwrap();
     assert_eq!(trajs.len(), rec.len());
