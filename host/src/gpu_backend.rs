@@ -69,7 +69,8 @@ impl crate::replay::ReplayBackend for GpuBackend {
     /// The trajectories come from the kernel itself, recorded in one batch with the
     /// candidates (as many per batch as one storage binding holds).
     fn replays(&mut self, drive: usize, jobs: &[(String, FilterParams)], every_n: usize) -> Result<Vec<crate::replay::Replay>, BackendError> {
-        let run = RunOptions { outage: None, ..self.run.clone() };
+        // the run options of `replay::replay` (the CPU backend's replays), whatever the sweep's
+        let run = RunOptions::default();
         let per = self.batch.max_recorded_instances(drive, &run, every_n);
         if per == 0 && !jobs.is_empty() {
             return Err(BackendError::Device(format!("one trajectory at every {every_n} steps exceeds the adapter's storage binding limit")));
