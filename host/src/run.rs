@@ -196,6 +196,9 @@ pub(crate) fn run_instance_hooked(
             }
             f.push_gnss(&fix);
         }
+        // GNSS fixes applied (accepted or gated out) so far: the step that applies one is a
+        // GNSS epoch for `CandidateMetrics::at_gnss`
+        let gnss_seen = f.stats.gnss.count + f.stats.gnss.rejected;
         if f.push_imu(s) != egi_kernels::filter::ImuStatus::Used {
             if f.diverged().is_some() {
                 break;
@@ -223,17 +226,25 @@ pub(crate) fn run_instance_hooked(
         }
         if opts.eval_every_n > 0 && used % opts.eval_every_n == 0 {
             if let Some(tr) = truth.at(t) {
-                let n = f.nav_state();
-                let d = ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, n.lat_rad, n.lon_rad, n.h_m);
-                let dv = Vector3::from(n.vel_ned_m_s) - Vector3::from(tr.vel_ned_m_s);
-                m.pos_2d_m.add(d.x.hypot(d.y));
-                m.pos_3d_m.add(d.norm());
-                m.vel_2d_m_s.add(dv.x.hypot(dv.y));
-                m.vel_3d_m_s.add(dv.norm());
-                m.roll_rad.add(wrap_pi(n.rpy_rad[0] - tr.rpy_rad[0]));
-                m.pitch_rad.add(wrap_pi(n.rpy_rad[1] - tr.rpy_rad[1]));
-                m.heading_rad.add(wrap_pi(n.rpy_rad[2] - tr.rpy_rad[2]));
-                if !(d.norm() <= opts.error_bound_m) && f.diverged().is_none() {
+                let e = truth_errors(&f.nav_state(), &tr);
+                m.pos_2d_m.add(e[0]);
+                m.pos_3d_m.add(e[1]);
+                m.vel_2d_m_s.add(e[2]);
+                m.vel_3d_m_s.add(e[3]);
+                m.roll_rad.add(e[4]);
+                m.pitch_rad.add(e[5]);
+                m.heading_rad.add(e[6]);
+                if !(e[1] <= opts.error_bound_m) && f.diverged().is_none() {
+                    m.diverged = Some(Divergence { step: f.steps(), t_s: t, reason: DivergenceReason::ErrorBound });
+                    break;
+                }
+            }
+        }
+        if f.stats.gnss.count + f.stats.gnss.rejected != gnss_seen {
+            if let Some(tr) = truth.at(t) {
+                let e = truth_errors(&f.nav_state(), &tr);
+                m.at_gnss.add(e);
+                if !(e[1] <= opts.error_bound_m) && f.diverged().is_none() {
                     m.diverged = Some(Divergence { step: f.steps(), t_s: t, reason: DivergenceReason::ErrorBound });
                     break;
                 }
@@ -253,6 +264,22 @@ pub(crate) fn run_instance_hooked(
     m
 }
 
+/// Errors of `n` against truth `tr`, in `TruthErrors::add`'s order: horizontal and 3D position
+/// (m), horizontal and 3D velocity (m/s), roll, pitch, heading (rad, wrapped).
+fn truth_errors(n: &NavState, tr: &NavState) -> [f64; 7] {
+    let d = ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, n.lat_rad, n.lon_rad, n.h_m);
+    let dv = Vector3::from(n.vel_ned_m_s) - Vector3::from(tr.vel_ned_m_s);
+    [
+        d.x.hypot(d.y),
+        d.norm(),
+        dv.x.hypot(dv.y),
+        dv.norm(),
+        wrap_pi(n.rpy_rad[0] - tr.rpy_rad[0]),
+        wrap_pi(n.rpy_rad[1] - tr.rpy_rad[1]),
+        wrap_pi(n.rpy_rad[2] - tr.rpy_rad[2]),
+    ]
+}
+
 /// Run one instance and keep its trajectory: the navigation state after every `every_n`-th
 /// used IMU step (1 = every step).
 pub fn run_with_trajectory(drive: &PreparedDrive, params: &FilterParams, opts: &RunOptions, every_n: usize) -> (CandidateMetrics, Vec<NavState>) {
@@ -266,4 +293,32 @@ pub fn run_with_trajectory(drive: &PreparedDrive, params: &FilterParams, opts: &
         }
     });
     (m, navs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The GNSS-epoch error sums take one sample per IMU step that applied a fix (accepted or
+    /// gated out), independent of the decimation schedule, and the same errors as the
+    /// decimation's when both sample a step.
+    #[test]
+    fn errors_at_gnss_epochs_are_sampled_once_per_applied_fix() {
+        let d = crate::load::default_drive(None).unwrap();
+        let p = PreparedDrive::new(&d.drive, &d.base, &d.init).unwrap();
+        let opts = RunOptions { max_steps: Some(40_000), ..RunOptions::default() };
+        let m = run_instance(&p, &d.base, &opts, &mut |_| {});
+        let applied = m.gnss.count + m.gnss.rejected;
+        assert!(applied > 150, "{applied} fixes applied in 200 s");
+        assert_eq!(m.at_gnss.pos_2d_m.count, applied);
+        assert_eq!(m.at_gnss.heading_rad.count, applied);
+        assert!(m.at_gnss.pos_2d_m.rmse() > 0.0 && m.at_gnss.pos_2d_m.rmse() < 1.0, "{:?}", m.at_gnss.pos_2d_m);
+        // no decimation: the decimation's sums are empty, the epochs' unchanged
+        let m0 = run_instance(&p, &d.base, &RunOptions { eval_every_n: 0, ..opts.clone() }, &mut |_| {});
+        assert_eq!(m0.pos_2d_m.count, 0);
+        assert_eq!(m0.at_gnss, m.at_gnss);
+        // sampling every step: the epochs are a subset of those samples
+        let m1 = run_instance(&p, &d.base, &RunOptions { eval_every_n: 1, ..opts }, &mut |_| {});
+        assert!(m1.pos_2d_m.max_abs >= m.at_gnss.pos_2d_m.max_abs && m1.pos_2d_m.count > m.at_gnss.pos_2d_m.count);
+    }
 }

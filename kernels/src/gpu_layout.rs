@@ -207,8 +207,28 @@ pub const NONE_U32: u32 = u32::MAX;
 /// Order of the innovation statistics in `GpuFilterState::stats` (4 values each: count,
 /// Σ NIS, Σ NLL, rejected).
 pub const STATS_ORDER: [&str; 4] = ["gnss", "zupt", "nhc", "zihr"];
-/// Order of the error sums in `GpuFilterState::errs` (4 values each: count, Σe, Σe², max|e|).
-pub const ERRS_ORDER: [&str; 8] = ["pos_2d_m", "pos_3d_m", "vel_2d_m_s", "vel_3d_m_s", "roll_rad", "pitch_rad", "heading_rad", "outage_drift_2d_m"];
+/// Order of the error sums in `GpuFilterState::errs` (4 values each: count, Σe, Σe², max|e|):
+/// the seven truth errors at the IMU decimation, the outage drift, then the seven truth errors
+/// at the GNSS epochs (`CandidateMetrics::at_gnss`), from index `ERRS_AT_GNSS` on.
+pub const ERRS_ORDER: [&str; 15] = [
+    "pos_2d_m",
+    "pos_3d_m",
+    "vel_2d_m_s",
+    "vel_3d_m_s",
+    "roll_rad",
+    "pitch_rad",
+    "heading_rad",
+    "outage_drift_2d_m",
+    "at_gnss.pos_2d_m",
+    "at_gnss.pos_3d_m",
+    "at_gnss.vel_2d_m_s",
+    "at_gnss.vel_3d_m_s",
+    "at_gnss.roll_rad",
+    "at_gnss.pitch_rad",
+    "at_gnss.heading_rad",
+];
+/// First index of the GNSS-epoch truth errors in `ERRS_ORDER`.
+pub const ERRS_AT_GNSS: usize = 8;
 
 gpu_struct! {
     /// Per-instance filter state besides the navigation state (`GpuNav`), the covariance
@@ -243,7 +263,7 @@ gpu_struct! {
         /// Innovation statistics, `STATS_ORDER` × (count, Σ NIS, Σ NLL, rejected).
         pub stats: [f64; 16],
         /// Error sums, `ERRS_ORDER` × (count, Σe, Σe², max|e|).
-        pub errs: [f64; 32],
+        pub errs: [[f64; 4]; 15],
         /// Next GNSS fix to push.
         pub gnss_next: u32,
         /// First pending (pushed, not yet applied) fix.
@@ -676,7 +696,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuFilterState` for the f32 kernel, 656 bytes. Times exact (`split_time`), sums df64;
+    /// `GpuFilterState` for the f32 kernel, 884 bytes. Times exact (`split_time`), sums df64;
     /// `stats` and `errs` hold df64 pairs in the order of `GpuFilterState`'s arrays.
     pub struct GpuFilterStateF32 {
         pub imu_err: [f32; 12],
@@ -703,7 +723,7 @@ gpu_struct! {
         pub div_t_s: [f32; 3],
         pub mean_dt_s: f32,
         pub stats: [f32; 32],
-        pub errs: [f32; 64],
+        pub errs: [[f32; 8]; 15],
         pub gnss_next: u32,
         pub pend_lo: u32,
         pub last_fix: u32,
@@ -923,11 +943,11 @@ impl ToF32 for GpuFilterState {
             stats[2 * k] = d[0];
             stats[2 * k + 1] = d[1];
         }
-        let mut errs = [0.0f32; 64];
-        for (k, v) in self.errs.iter().enumerate() {
+        let mut errs = [[0.0f32; 8]; 15];
+        for (k, v) in self.errs.as_flattened().iter().enumerate() {
             let d = split_df(*v);
-            errs[2 * k] = d[0];
-            errs[2 * k + 1] = d[1];
+            errs[k / 4][2 * (k % 4)] = d[0];
+            errs[k / 4][2 * (k % 4) + 1] = d[1];
         }
         let t = |x: f64| split_time(x, t0);
         GpuFilterStateF32 {
@@ -981,9 +1001,10 @@ impl GpuFilterStateF32 {
         for (k, v) in stats.iter_mut().enumerate() {
             *v = join_df([self.stats[2 * k], self.stats[2 * k + 1]]);
         }
-        let mut errs = [0.0f64; 32];
-        for (k, v) in errs.iter_mut().enumerate() {
-            *v = join_df([self.errs[2 * k], self.errs[2 * k + 1]]);
+        let mut errs = [[0.0f64; 4]; 15];
+        let pairs = self.errs.as_flattened();
+        for (k, v) in errs.as_flattened_mut().iter_mut().enumerate() {
+            *v = join_df([pairs[2 * k], pairs[2 * k + 1]]);
         }
         let t = |x: [f32; 3]| join_time(x);
         GpuFilterState {
@@ -1091,6 +1112,7 @@ pub mod shader {
         let mut u = |name: &str, v: usize| s.push_str(&format!("const {name}: u32 = {v}u;\n"));
         u("N_STATES", N_STATES);
         u("N_COV_UNIQUE", N_COV_UNIQUE);
+        u("ERRS_AT_GNSS", ERRS_AT_GNSS);
         u("POS", POS);
         u("VEL", VEL);
         u("ATT", ATT);
@@ -1381,13 +1403,13 @@ mod tests {
         check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 96);
         check_f32::<GpuNavF32>(GpuNavF32::fields(), 124);
         check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 236);
-        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 660);
+        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 884);
         check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 64);
         check_f32::<GpuTrajPointF32>(GpuTrajPointF32::fields(), 288);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 220);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 232);
         assert_eq!(std::mem::offset_of!(GpuGnssF32, solution), 52);
-        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 604);
+        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 828);
         assert_eq!(std::mem::size_of::<PackedCovF32>(), 2 * 4 * N_COV_UNIQUE);
         // uniform blocks: size a multiple of 16
         assert_eq!(std::mem::size_of::<GpuFilterDispatchF32>() % 16, 0);
@@ -1403,7 +1425,8 @@ mod tests {
         let mut st = GpuFilterState::zeroed();
         st.t_s = 1000.125;
         st.last_nhc_s = -1e300;
-        st.errs[5] = 123.456_789_012_345;
+        st.errs[1][1] = 123.456_789_012_345;
+        st.errs[14][2] = 9.876_543_210_987e-3;
         let unit = time_unit_for(2000.0);
         let back = st.to_f32(unit).to_f64();
         // times are exact: every f64 stamp of a drive round-trips bit for bit
@@ -1413,7 +1436,8 @@ mod tests {
         }
         assert_eq!(back.t_s, 1000.125);
         assert_eq!(back.last_nhc_s, -1e300);
-        assert!((back.errs[5] - st.errs[5]).abs() < 1e-10);
+        assert!((back.errs[1][1] - st.errs[1][1]).abs() < 1e-10);
+        assert!((back.errs[14][2] - st.errs[14][2]).abs() < 1e-15);
         let mut p = PackedCov::default();
         for (k, v) in p.iter_mut().flatten().enumerate() {
             *v = (k as f64 + 1.0) * 1e-12;
@@ -1439,7 +1463,7 @@ mod tests {
     fn mirror_sizes_and_offsets_match_wgsl_rules() {
         check::<GpuImu>(GpuImu::fields(), 64);
         check::<GpuGnss>(GpuGnss::fields(), 72);
-        check::<GpuFilterState>(GpuFilterState::fields(), 688);
+        check::<GpuFilterState>(GpuFilterState::fields(), 912);
         check::<GpuFilterDispatch>(GpuFilterDispatch::fields(), 64);
         check::<GpuTrajPoint>(GpuTrajPoint::fields(), 336);
         check::<GpuTruth>(GpuTruth::fields(), 80);
@@ -1448,7 +1472,7 @@ mod tests {
         assert_eq!(std::mem::offset_of!(GpuParams, imu_time_offset_s), 400);
         assert_eq!(std::mem::offset_of!(GpuParams, flags), 408);
         assert_eq!(std::mem::offset_of!(GpuGnss, solution), 64);
-        assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 632);
+        assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 856);
     }
 
     #[test]

@@ -93,6 +93,39 @@ impl ErrorSums {
     }
 }
 
+/// Error sums of the navigation state against truth at one sampling schedule.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TruthErrors {
+    pub pos_2d_m: ErrorSums,
+    pub pos_3d_m: ErrorSums,
+    pub vel_2d_m_s: ErrorSums,
+    pub vel_3d_m_s: ErrorSums,
+    pub roll_rad: ErrorSums,
+    pub pitch_rad: ErrorSums,
+    pub heading_rad: ErrorSums,
+}
+
+impl TruthErrors {
+    /// Add one sample: horizontal and 3D position error norms (m), velocity error norms
+    /// (m/s), roll/pitch/heading errors (rad, wrapped).
+    pub fn add(&mut self, e: [f64; 7]) {
+        for (s, v) in [
+            &mut self.pos_2d_m,
+            &mut self.pos_3d_m,
+            &mut self.vel_2d_m_s,
+            &mut self.vel_3d_m_s,
+            &mut self.roll_rad,
+            &mut self.pitch_rad,
+            &mut self.heading_rad,
+        ]
+        .into_iter()
+        .zip(e)
+        {
+            s.add(v);
+        }
+    }
+}
+
 /// Everything one candidate run produces. Scores are computed from it by the tuner.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct CandidateMetrics {
@@ -114,6 +147,11 @@ pub struct CandidateMetrics {
     /// Artificial-outage drift: horizontal error (m) at the end of each withheld window, vs the
     /// withheld GNSS fix.
     pub outage_drift_2d_m: ErrorSums,
+    /// The same errors against truth as the fields above, sampled at the GNSS epochs instead of
+    /// the IMU decimation: at the end of every IMU step that applied a GNSS fix (accepted or
+    /// gated out), i.e. within one increment after the update.
+    #[serde(default)]
+    pub at_gnss: TruthErrors,
     pub steps: u64,
     pub diverged: Option<Divergence>,
     /// Final navigation state (for CPU/GPU agreement checks).

@@ -20,7 +20,7 @@ use egi_kernels::gpu_layout::{
     NONE_U32,
 };
 use egi_kernels::mech::NavNominal;
-use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason, ErrorSums, InnovationStats};
+use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason, ErrorSums, InnovationStats, TruthErrors};
 use egi_kernels::state::*;
 use egi_kernels::FilterParams;
 use egi_tuner::backend::OutagePlan;
@@ -330,15 +330,25 @@ fn metrics_of(nav: &GpuNav, st: &GpuFilterState) -> CandidateMetrics {
     let q = UnitQuaternion::new_unchecked(Quaternion::new(nav.q_ned_from_body[0], nav.q_ned_from_body[1], nav.q_ned_from_body[2], nav.q_ned_from_body[3]));
     let nom = NavNominal { lat_rad: nav.lat_rad, lon_rad: nav.lon_rad, h_m: nav.h_m, vel_ned_m_s: Vector3::from(nav.vel_ned_m_s), ned_from_body: q };
     let diverged = DivergenceReason::from_code(st.div_reason).map(|reason| Divergence { step: st.div_step as u64, t_s: st.div_t_s, reason });
+    let g = egi_kernels::gpu_layout::ERRS_AT_GNSS;
     CandidateMetrics {
-        pos_2d_m: sums(&st.errs[0..4]),
-        pos_3d_m: sums(&st.errs[4..8]),
-        vel_2d_m_s: sums(&st.errs[8..12]),
-        vel_3d_m_s: sums(&st.errs[12..16]),
-        roll_rad: sums(&st.errs[16..20]),
-        pitch_rad: sums(&st.errs[20..24]),
-        heading_rad: sums(&st.errs[24..28]),
-        outage_drift_2d_m: sums(&st.errs[28..32]),
+        pos_2d_m: sums(&st.errs[0]),
+        pos_3d_m: sums(&st.errs[1]),
+        vel_2d_m_s: sums(&st.errs[2]),
+        vel_3d_m_s: sums(&st.errs[3]),
+        roll_rad: sums(&st.errs[4]),
+        pitch_rad: sums(&st.errs[5]),
+        heading_rad: sums(&st.errs[6]),
+        outage_drift_2d_m: sums(&st.errs[7]),
+        at_gnss: TruthErrors {
+            pos_2d_m: sums(&st.errs[g]),
+            pos_3d_m: sums(&st.errs[g + 1]),
+            vel_2d_m_s: sums(&st.errs[g + 2]),
+            vel_3d_m_s: sums(&st.errs[g + 3]),
+            roll_rad: sums(&st.errs[g + 4]),
+            pitch_rad: sums(&st.errs[g + 5]),
+            heading_rad: sums(&st.errs[g + 6]),
+        },
         gnss: istats(&st.stats[0..4], 3),
         zupt: istats(&st.stats[4..8], 3),
         nhc: istats(&st.stats[8..12], 2),

@@ -467,11 +467,10 @@ pub(crate) fn metric_floors(prec: Precision) -> (f64, f64) {
 
 /// EGI_GPU_TEST_DUMP=1: one line of relative GPU-vs-CPU differences per instance, printed for
 /// every instance before any assertion (diagnostics).
-pub(crate) fn dump_metrics(k: usize, g: &CandidateMetrics, c: &CandidateMetrics) {
-    let gn = g.final_nav.expect("GPU final nav");
-    let cn = c.final_nav.expect("CPU final nav");
-    let d = egi_kernels::earth::ned_offset_m(cn.lat_rad, cn.lon_rad, cn.h_m, gn.lat_rad, gn.lon_rad, gn.h_m).norm();
-    let es = [
+/// Every error-sum metric of a GPU and a CPU result, named (the decimation's, the outage
+/// drift, the GNSS epochs').
+pub(crate) fn error_sum_pairs<'a>(g: &'a CandidateMetrics, c: &'a CandidateMetrics) -> [(&'static str, &'a egi_kernels::metrics::ErrorSums, &'a egi_kernels::metrics::ErrorSums); 15] {
+    [
         ("pos_2d_m", &g.pos_2d_m, &c.pos_2d_m),
         ("pos_3d_m", &g.pos_3d_m, &c.pos_3d_m),
         ("vel_2d_m_s", &g.vel_2d_m_s, &c.vel_2d_m_s),
@@ -480,7 +479,21 @@ pub(crate) fn dump_metrics(k: usize, g: &CandidateMetrics, c: &CandidateMetrics)
         ("pitch_rad", &g.pitch_rad, &c.pitch_rad),
         ("heading_rad", &g.heading_rad, &c.heading_rad),
         ("outage_drift_2d_m", &g.outage_drift_2d_m, &c.outage_drift_2d_m),
-    ];
+        ("at_gnss.pos_2d_m", &g.at_gnss.pos_2d_m, &c.at_gnss.pos_2d_m),
+        ("at_gnss.pos_3d_m", &g.at_gnss.pos_3d_m, &c.at_gnss.pos_3d_m),
+        ("at_gnss.vel_2d_m_s", &g.at_gnss.vel_2d_m_s, &c.at_gnss.vel_2d_m_s),
+        ("at_gnss.vel_3d_m_s", &g.at_gnss.vel_3d_m_s, &c.at_gnss.vel_3d_m_s),
+        ("at_gnss.roll_rad", &g.at_gnss.roll_rad, &c.at_gnss.roll_rad),
+        ("at_gnss.pitch_rad", &g.at_gnss.pitch_rad, &c.at_gnss.pitch_rad),
+        ("at_gnss.heading_rad", &g.at_gnss.heading_rad, &c.at_gnss.heading_rad),
+    ]
+}
+
+pub(crate) fn dump_metrics(k: usize, g: &CandidateMetrics, c: &CandidateMetrics) {
+    let gn = g.final_nav.expect("GPU final nav");
+    let cn = c.final_nav.expect("CPU final nav");
+    let d = egi_kernels::earth::ned_offset_m(cn.lat_rad, cn.lon_rad, cn.h_m, gn.lat_rad, gn.lon_rad, gn.h_m).norm();
+    let es = error_sum_pairs(g, c);
     let r = |a: f64, b: f64| (a - b).abs() / a.abs().max(b.abs()).max(1e-300);
     let mut line = format!("inst {k}: dpos {d:.2e}");
     for (name, a, b) in &es {
@@ -500,17 +513,7 @@ pub(crate) fn assert_metrics_agree(k: usize, g: &CandidateMetrics, c: &Candidate
     assert!(d <= pos_tol_m, "instance {k}: final positions differ by {d:e} m\n GPU {gn:?}\n CPU {cn:?}");
     assert_eq!(g.steps, c.steps, "instance {k}: steps GPU {} CPU {}", g.steps, c.steps);
     assert_eq!(g.diverged.map(|x| x.reason), c.diverged.map(|x| x.reason), "instance {k}: divergence GPU {:?} CPU {:?}", g.diverged, c.diverged);
-    let es = [
-        ("pos_2d_m", &g.pos_2d_m, &c.pos_2d_m),
-        ("pos_3d_m", &g.pos_3d_m, &c.pos_3d_m),
-        ("vel_2d_m_s", &g.vel_2d_m_s, &c.vel_2d_m_s),
-        ("vel_3d_m_s", &g.vel_3d_m_s, &c.vel_3d_m_s),
-        ("roll_rad", &g.roll_rad, &c.roll_rad),
-        ("pitch_rad", &g.pitch_rad, &c.pitch_rad),
-        ("heading_rad", &g.heading_rad, &c.heading_rad),
-        ("outage_drift_2d_m", &g.outage_drift_2d_m, &c.outage_drift_2d_m),
-    ];
-    for (name, a, b) in es {
+    for (name, a, b) in error_sum_pairs(g, c) {
         assert_eq!(a.count, b.count, "instance {k}: {name}.count GPU {} CPU {}", a.count, b.count);
         // 1 % relative; the absolute floors are far below the quantities' meaningful resolution
         let floor = if name.ends_with("rad") { floor_rad } else { floor_m };
@@ -537,16 +540,7 @@ pub(crate) fn max_metric_rel_diff(g: &CandidateMetrics, c: &CandidateMetrics, pr
             worst = worst.max((a - b).abs() / m);
         }
     };
-    for (name, a, b) in [
-        ("pos_2d_m", &g.pos_2d_m, &c.pos_2d_m),
-        ("pos_3d_m", &g.pos_3d_m, &c.pos_3d_m),
-        ("vel_2d_m_s", &g.vel_2d_m_s, &c.vel_2d_m_s),
-        ("vel_3d_m_s", &g.vel_3d_m_s, &c.vel_3d_m_s),
-        ("roll_rad", &g.roll_rad, &c.roll_rad),
-        ("pitch_rad", &g.pitch_rad, &c.pitch_rad),
-        ("heading_rad", &g.heading_rad, &c.heading_rad),
-        ("outage_drift_2d_m", &g.outage_drift_2d_m, &c.outage_drift_2d_m),
-    ] {
+    for (name, a, b) in error_sum_pairs(g, c) {
         let f = if name.ends_with("rad") { fr } else { fm };
         let n = a.count as f64;
         upd(a.sum_sq, b.sum_sq, f * f * n);

@@ -813,8 +813,9 @@ fn add_err(k: u32, e: f64) {
     }
 }
 
-// TruthCursor::at + the error sums of run_instance; returns false if the error bound is hit.
-fn eval_truth(t: f64) -> bool {
+// TruthCursor::at + the error sums of run_instance into ERRS_ORDER slots base..base+6 (0: the
+// IMU decimation, ERRS_AT_GNSS: the GNSS epochs); returns false if the error bound is hit.
+fn eval_truth(t: f64, base: u32) -> bool {
     let n = fd.n_truth;
     if (n == 0u || t < f_truth[0].t_s || t > f_truth[n - 1u].t_s) {
         return true;
@@ -851,13 +852,13 @@ fn eval_truth(t: f64) -> bool {
     let dv = nav.vel_ned_m_s - vt;
     let rpy = yaw_of_nav();
     let d3 = sqrt(dot(d, d));
-    add_err(0u, sqrt(d.x * d.x + d.y * d.y));
-    add_err(1u, d3);
-    add_err(2u, sqrt(dv.x * dv.x + dv.y * dv.y));
-    add_err(3u, sqrt(dot(dv, dv)));
-    add_err(4u, wrap_pi_d(rpy.x - rt.x));
-    add_err(5u, wrap_pi_d(rpy.y - rt.y));
-    add_err(6u, wrap_pi_d(rpy.z - rt.z));
+    add_err(base + 0u, sqrt(d.x * d.x + d.y * d.y));
+    add_err(base + 1u, d3);
+    add_err(base + 2u, sqrt(dv.x * dv.x + dv.y * dv.y));
+    add_err(base + 3u, sqrt(dot(dv, dv)));
+    add_err(base + 4u, wrap_pi_d(rpy.x - rt.x));
+    add_err(base + 5u, wrap_pi_d(rpy.y - rt.y));
+    add_err(base + 6u, wrap_pi_d(rpy.z - rt.z));
     if (!(d3 <= fd.error_bound_m) && !diverged()) {
         st.div_reason = DIV_ERROR_BOUND;
         st.div_step = st.step;
@@ -1008,6 +1009,9 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
             push_gnss(fi);
         }
+        // GNSS fixes applied (accepted or gated out) so far: the step that applies one is
+        // a GNSS epoch for the error sums
+        let gnss_seen = st.stats[0] + st.stats[3];
         if (!push_imu(si)) {
             if (diverged()) {
                 st.done = 1u;
@@ -1019,7 +1023,13 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
         let t = st.t_s;
         outage_check(t);
         if (fd.eval_every_n > 0u && st.used % fd.eval_every_n == 0u) {
-            if (!eval_truth(t)) {
+            if (!eval_truth(t, 0u)) {
+                st.done = 1u;
+                break;
+            }
+        }
+        if (st.stats[0] + st.stats[3] != gnss_seen) {
+            if (!eval_truth(t, ERRS_AT_GNSS)) {
                 st.done = 1u;
                 break;
             }

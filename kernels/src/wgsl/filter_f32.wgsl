@@ -950,8 +950,9 @@ fn add_err(k: u32, e: f32) {
     }
 }
 
-// TruthCursor::at + the error sums of run_instance; returns false if the error bound is hit.
-fn eval_truth(t: Time) -> bool {
+// TruthCursor::at + the error sums of run_instance into ERRS_ORDER slots base..base+6 (0: the
+// IMU decimation, ERRS_AT_GNSS: the GNSS epochs); returns false if the error bound is hit.
+fn eval_truth(t: Time, base: u32) -> bool {
     let n = fd.n_truth;
     if (n == 0u || time_lt(t, time_of(f_truth[0].t_s)) || time_lt(time_of(f_truth[n - 1u].t_s), t)) {
         return true;
@@ -995,13 +996,13 @@ fn eval_truth(t: Time) -> bool {
     let d = ned_offset_df(lat, lon, h, nav.lat, nav.lon, nav.h);
     let dv = df3_f(df3_add_f(nav.vel, -vt));
     let d3 = sqrt(dot(d, d));
-    add_err(0u, sqrt(d.x * d.x + d.y * d.y));
-    add_err(1u, d3);
-    add_err(2u, sqrt(dv.x * dv.x + dv.y * dv.y));
-    add_err(3u, sqrt(dot(dv, dv)));
-    add_err(4u, e_att.x);
-    add_err(5u, e_att.y);
-    add_err(6u, e_att.z);
+    add_err(base + 0u, sqrt(d.x * d.x + d.y * d.y));
+    add_err(base + 1u, d3);
+    add_err(base + 2u, sqrt(dv.x * dv.x + dv.y * dv.y));
+    add_err(base + 3u, sqrt(dot(dv, dv)));
+    add_err(base + 4u, e_att.x);
+    add_err(base + 5u, e_att.y);
+    add_err(base + 6u, e_att.z);
     if (!(d3 <= fd.error_bound_m) && !diverged()) {
         st.div_reason = DIV_ERROR_BOUND;
         st.div_step = st.step;
@@ -1181,6 +1182,9 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
             push_gnss(fi);
         }
+        // GNSS fixes applied (accepted or gated out) so far, as the hi parts of the df64
+        // counts (integers, exact): the step that applies one is a GNSS epoch
+        let gnss_seen = vec2<f32>(st.stats[0], st.stats[6]);
         if (!push_imu(si)) {
             if (diverged()) {
                 st.done = 1u;
@@ -1192,7 +1196,13 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
         let t = time_of(st.t_s);
         outage_check(t);
         if (fd.eval_every_n > 0u && st.used % fd.eval_every_n == 0u) {
-            if (!eval_truth(t)) {
+            if (!eval_truth(t, 0u)) {
+                st.done = 1u;
+                break;
+            }
+        }
+        if (st.stats[0] != gnss_seen.x || st.stats[6] != gnss_seen.y) {
+            if (!eval_truth(t, ERRS_AT_GNSS)) {
                 st.done = 1u;
                 break;
             }
