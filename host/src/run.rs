@@ -224,27 +224,27 @@ pub(crate) fn run_instance_hooked(
             }
             prev_ant = Some((t, ant));
         }
-        if opts.eval_every_n > 0 && used % opts.eval_every_n == 0 {
+        // the errors against truth, once, when the decimation or a GNSS epoch samples this step
+        // (each schedule adds its sums and checks the bound in this order, as the kernels do)
+        let decimated = opts.eval_every_n > 0 && used % opts.eval_every_n == 0;
+        let epoch = f.stats.gnss.count + f.stats.gnss.rejected != gnss_seen;
+        if decimated || epoch {
             if let Some(tr) = truth.at(t) {
                 let e = truth_errors(&f.nav_state(), &tr);
-                m.pos_2d_m.add(e[0]);
-                m.pos_3d_m.add(e[1]);
-                m.vel_2d_m_s.add(e[2]);
-                m.vel_3d_m_s.add(e[3]);
-                m.roll_rad.add(e[4]);
-                m.pitch_rad.add(e[5]);
-                m.heading_rad.add(e[6]);
-                if !(e[1] <= opts.error_bound_m) && f.diverged().is_none() {
-                    m.diverged = Some(Divergence { step: f.steps(), t_s: t, reason: DivergenceReason::ErrorBound });
-                    break;
+                let bound_hit = !(e[1] <= opts.error_bound_m) && f.diverged().is_none();
+                if decimated {
+                    m.pos_2d_m.add(e[0]);
+                    m.pos_3d_m.add(e[1]);
+                    m.vel_2d_m_s.add(e[2]);
+                    m.vel_3d_m_s.add(e[3]);
+                    m.roll_rad.add(e[4]);
+                    m.pitch_rad.add(e[5]);
+                    m.heading_rad.add(e[6]);
                 }
-            }
-        }
-        if f.stats.gnss.count + f.stats.gnss.rejected != gnss_seen {
-            if let Some(tr) = truth.at(t) {
-                let e = truth_errors(&f.nav_state(), &tr);
-                m.at_gnss.add(e);
-                if !(e[1] <= opts.error_bound_m) && f.diverged().is_none() {
+                if epoch && !(decimated && bound_hit) {
+                    m.at_gnss.add(e);
+                }
+                if bound_hit {
                     m.diverged = Some(Divergence { step: f.steps(), t_s: t, reason: DivergenceReason::ErrorBound });
                     break;
                 }
