@@ -28,11 +28,8 @@ fn stats(t: Times) -> String {
     d.sort();
     let mut c = t.cpu_s;
     c.sort_by(f64::total_cmp);
-    let cpu = if c.iter().all(|x| x.is_nan()) {
-        String::from("cpu n/a")
-    } else {
-        format!("cpu best {:7.1} ms", c[0] * 1e3)
-    };
+    let cpu =
+        if c.iter().all(|x| x.is_nan()) { String::from("cpu n/a") } else { format!("cpu best {:7.1} ms", c[0] * 1e3) };
     format!(
         "wall best {:7.1} ms, median {:7.1} ms; {cpu}",
         d[0].as_secs_f64() * 1e3,
@@ -100,12 +97,7 @@ fn parse_only(bytes: &[u8]) -> (usize, f64) {
 
 fn bench_file(label: &str, path: &Path, samples: &[ImuSample]) {
     let bytes = std::fs::read(path).expect("read");
-    println!(
-        "\n[{label}] {} : {} lines, {:.1} MB",
-        path.display(),
-        samples.len(),
-        bytes.len() as f64 / 1e6
-    );
+    println!("\n[{label}] {} : {} lines, {:.1} MB", path.display(), samples.len(), bytes.len() as f64 / 1e6);
     let (d, (n, _)) = time(RUNS, || parse_only(&bytes));
     println!("  std str::parse::<f64> only, 1 thread ({n} fields, file in memory): {}", stats(d));
     let (d, r) = time(RUNS, || read_imu(path, ReadMode::Strict).expect("read_imu"));

@@ -97,7 +97,15 @@ uint16 SERVICE_GALILEO=8\n\
 uint16 service\n";
 
 /// A NavSatFix message (viewer copy: degrees, ENU covariance), CDR little-endian.
-fn enc_navsatfix(t_s: f64, frame: &str, lat_rad: f64, lon_rad: f64, h_m: f64, std_ned_m: [f64; 3], status: i8) -> Vec<u8> {
+fn enc_navsatfix(
+    t_s: f64,
+    frame: &str,
+    lat_rad: f64,
+    lon_rad: f64,
+    h_m: f64,
+    std_ned_m: [f64; 3],
+    status: i8,
+) -> Vec<u8> {
     let mut b = Vec::with_capacity(160);
     b.extend_from_slice(&CDR_LE);
     let align = |b: &mut Vec<u8>, n: usize| {
@@ -296,7 +304,12 @@ pub fn write_drive_mcap(drive: &Drive, path: impl AsRef<Path>) -> Result<(), Mca
                 (c_ref.expect("reference channel"), enc_imu(s, s.t_s))
             }
         };
-        let h = mcap::records::MessageHeader { channel_id: ch, sequence: i as u32, log_time: log_time_ns(t), publish_time: log_time_ns(t) };
+        let h = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: i as u32,
+            log_time: log_time_ns(t),
+            publish_time: log_time_ns(t),
+        };
         w.write_to_known_channel(&h, &data).map_err(werr)?;
     }
     w.finish().map_err(werr)?;
@@ -425,7 +438,11 @@ pub fn read_drive_mcap_bytes(b: &[u8], file: &str) -> Result<Drive, McapDriveErr
 fn read_impl(b: &[u8], file: &str, lenient: bool) -> Result<(Drive, McapReadReport), McapDriveError> {
     let magic = mcap::MAGIC;
     if b.len() < magic.len() || &b[..magic.len()] != magic {
-        return Err(McapDriveError::Corrupt { file: file.into(), offset: 0, msg: "not an MCAP file (bad magic)".into() });
+        return Err(McapDriveError::Corrupt {
+            file: file.into(),
+            offset: 0,
+            msg: "not an MCAP file (bad magic)".into(),
+        });
     }
     let mut pr = Problems { file, lenient, report: McapReadReport::default() };
     let mut acc = Accum::default();
@@ -540,7 +557,9 @@ fn walk(
                 footer_end = Some(next);
                 break;
             }
-            mcap::records::Record::Unknown { opcode, .. } => pr.at(pos, format!("unknown record opcode {opcode:#04x}"))?,
+            mcap::records::Record::Unknown { opcode, .. } => {
+                pr.at(pos, format!("unknown record opcode {opcode:#04x}"))?
+            }
             r => {
                 count_message(&r, &mut messages, &mut per_channel);
                 if let Err(m) = visit(r) {
@@ -616,7 +635,11 @@ fn on_record(r: mcap::records::Record<'_>, acc: &mut Accum) -> Result<(), String
                     return Err(corrupt(format!("channel {topic}: schema {schema:?}, expected {name}")));
                 }
                 if data.len() != n || data[..4] != CDR_LE {
-                    return Err(corrupt(format!("{topic} message {}: {} bytes / bad CDR header, expected {n}", header.sequence, data.len())));
+                    return Err(corrupt(format!(
+                        "{topic} message {}: {} bytes / bad CDR header, expected {n}",
+                        header.sequence,
+                        data.len()
+                    )));
                 }
                 Ok(())
             };
@@ -635,11 +658,19 @@ fn on_record(r: mcap::records::Record<'_>, acc: &mut Accum) -> Result<(), String
                     want(GNSS_LEN, SCHEMA_GNSS)?;
                     let v: [f64; 7] = f64s(&data, 4);
                     let code = data[4 + 56];
-                    let solution = SolutionType::from_index(code as usize)
-                        .ok_or_else(|| corrupt(format!("/gnss message {}: solution type {code} unknown", header.sequence)))?;
+                    let solution = SolutionType::from_index(code as usize).ok_or_else(|| {
+                        corrupt(format!("/gnss message {}: solution type {code} unknown", header.sequence))
+                    })?;
                     acc.gnss.push((
                         header.sequence,
-                        GnssFix { t_s: v[0], lat_rad: v[1], lon_rad: v[2], h_m: v[3], std_ned_m: [v[4], v[5], v[6]], solution },
+                        GnssFix {
+                            t_s: v[0],
+                            lat_rad: v[1],
+                            lon_rad: v[2],
+                            h_m: v[3],
+                            std_ned_m: [v[4], v[5], v[6]],
+                            solution,
+                        },
                     ));
                 }
                 TOPIC_TRUTH => {
@@ -647,7 +678,14 @@ fn on_record(r: mcap::records::Record<'_>, acc: &mut Accum) -> Result<(), String
                     let v: [f64; 10] = f64s(&data, 4);
                     acc.truth.push((
                         header.sequence,
-                        NavState { t_s: v[0], lat_rad: v[1], lon_rad: v[2], h_m: v[3], vel_ned_m_s: [v[4], v[5], v[6]], rpy_rad: [v[7], v[8], v[9]] },
+                        NavState {
+                            t_s: v[0],
+                            lat_rad: v[1],
+                            lon_rad: v[2],
+                            h_m: v[3],
+                            vel_ned_m_s: [v[4], v[5], v[6]],
+                            rpy_rad: [v[7], v[8], v[9]],
+                        },
                     ));
                 }
                 _ => {} // other channels (viewer copies) are not part of the drive
@@ -669,7 +707,10 @@ fn in_sequence<T>(mut v: Vec<(u32, T)>, topic: &str, pr: &mut Problems) -> Resul
     let expected = v.last().map(|x| x.0 as u64 + 1).unwrap_or(0);
     if expected != v.len() as u64 {
         pr.report.messages_missing += expected - v.len() as u64;
-        pr.assembling(format!("{topic}: {} of {expected} messages missing (sequence gaps)", expected - v.len() as u64))?;
+        pr.assembling(format!(
+            "{topic}: {} of {expected} messages missing (sequence gaps)",
+            expected - v.len() as u64
+        ))?;
     }
     Ok(v.into_iter().map(|x| x.1).collect())
 }
@@ -682,8 +723,9 @@ fn assemble(acc: Accum, pr: &mut Problems) -> Result<Drive, McapDriveError> {
         Some(f) if f == FORMAT => {}
         other => return Err(invalid(format!("metadata format {other:?}, expected {FORMAT:?}"))),
     }
-    let meta: DriveMeta = serde_json::from_str(md.get("meta_json").ok_or_else(|| invalid("metadata lacks meta_json".into()))?)
-        .map_err(|e| invalid(format!("metadata meta_json: {e}")))?;
+    let meta: DriveMeta =
+        serde_json::from_str(md.get("meta_json").ok_or_else(|| invalid("metadata lacks meta_json".into()))?)
+            .map_err(|e| invalid(format!("metadata meta_json: {e}")))?;
     let true_present = match md.get("imu_true_t_present").map(|s| s.as_str()) {
         Some("true") => true,
         Some("false") => false,
@@ -704,7 +746,11 @@ fn assemble(acc: Accum, pr: &mut Problems) -> Result<Drive, McapDriveError> {
         Some(p) => {
             let rate: f64 = serde_json::from_str(md.get("reference_imu_rate_hz").map(|s| s.as_str()).unwrap_or(""))
                 .map_err(|e| invalid(format!("metadata reference_imu_rate_hz: {e}")))?;
-            Some(ReferenceImu { preset: p.clone(), rate_hz: rate, samples: in_sequence(acc.reference, TOPIC_REFERENCE_IMU, pr)? })
+            Some(ReferenceImu {
+                preset: p.clone(),
+                rate_hz: rate,
+                samples: in_sequence(acc.reference, TOPIC_REFERENCE_IMU, pr)?,
+            })
         }
         None => {
             if !acc.reference.is_empty() {
@@ -739,7 +785,9 @@ fn ros_header(d: &[u8]) -> Result<(f64, usize), String> {
 }
 
 fn f64_at(p: &[u8], o: usize) -> Result<f64, String> {
-    p.get(o..o + 8).map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes"))).ok_or_else(|| "message too short".into())
+    p.get(o..o + 8)
+        .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")))
+        .ok_or_else(|| "message too short".into())
 }
 
 /// (t, ω FLU rad/s, f FLU m/s²) of a `sensor_msgs/msg/Imu`.
@@ -749,7 +797,11 @@ fn decode_ros_imu(d: &[u8]) -> Result<(f64, [f64; 3], [f64; 3]), String> {
     let o = o.div_ceil(8) * 8; // quaternion (4 f64) + covariance (9) come first
     let w = o + 13 * 8;
     let a = w + 12 * 8;
-    Ok((t, [f64_at(p, w)?, f64_at(p, w + 8)?, f64_at(p, w + 16)?], [f64_at(p, a)?, f64_at(p, a + 8)?, f64_at(p, a + 16)?]))
+    Ok((
+        t,
+        [f64_at(p, w)?, f64_at(p, w + 8)?, f64_at(p, w + 16)?],
+        [f64_at(p, a)?, f64_at(p, a + 8)?, f64_at(p, a + 16)?],
+    ))
 }
 
 /// (t, lat deg, lon deg, h, ENU covariance diagonal, covariance type, status) of a NavSatFix.
@@ -785,7 +837,11 @@ pub fn read_ros2_mcap(path: impl AsRef<Path>) -> Result<(Drive, McapReadReport),
 pub fn read_ros2_mcap_bytes(b: &[u8], file: &str) -> Result<(Drive, McapReadReport), McapDriveError> {
     let magic = mcap::MAGIC;
     if b.len() < magic.len() || &b[..magic.len()] != magic {
-        return Err(McapDriveError::Corrupt { file: file.into(), offset: 0, msg: "not an MCAP file (bad magic)".into() });
+        return Err(McapDriveError::Corrupt {
+            file: file.into(),
+            offset: 0,
+            msg: "not an MCAP file (bad magic)".into(),
+        });
     }
     let mut pr = Problems { file, lenient: false, report: McapReadReport::default() };
     let mut schemas: HashMap<u16, String> = HashMap::new();
@@ -804,7 +860,9 @@ pub fn read_ros2_mcap_bytes(b: &[u8], file: &str) -> Result<(Drive, McapReadRepo
             }
             Record::Message { header, data } => {
                 n_msgs += 1;
-                let (_, schema, enc) = channels.get(&header.channel_id).ok_or_else(|| format!("message on unknown channel {}", header.channel_id))?;
+                let (_, schema, enc) = channels
+                    .get(&header.channel_id)
+                    .ok_or_else(|| format!("message on unknown channel {}", header.channel_id))?;
                 if enc == "cdr" && (schema == SCHEMA_ROS_IMU || schema == SCHEMA_NAVSATFIX) {
                     msgs.entry(header.channel_id).or_default().push(data.into_owned());
                 }
@@ -820,7 +878,9 @@ pub fn read_ros2_mcap_bytes(b: &[u8], file: &str) -> Result<(Drive, McapReadRepo
             .iter()
             .filter(|(_, c)| c.1 == schema)
             // a topic named like a reference/truth copy only when there is nothing else
-            .max_by_key(|(id, c)| (!c.0.contains("truth"), msgs.get(id).map(|v| v.len()).unwrap_or(0), std::cmp::Reverse(**id)))
+            .max_by_key(|(id, c)| {
+                (!c.0.contains("truth"), msgs.get(id).map(|v| v.len()).unwrap_or(0), std::cmp::Reverse(**id))
+            })
             .map(|(id, c)| (*id, c.0.clone()))
     };
     let mut meta = DriveMeta { scenario: file.to_string(), ..DriveMeta::default() };
@@ -902,7 +962,14 @@ pub fn read_ros2_mcap_bytes(b: &[u8], file: &str) -> Result<(Drive, McapReadRepo
                 1 => SolutionType::Dgnss,
                 _ => SolutionType::Single,
             };
-            gnss.push(GnssFix { t_s: t, lat_rad: lat.to_radians(), lon_rad: lon.to_radians(), h_m: h, std_ned_m, solution });
+            gnss.push(GnssFix {
+                t_s: t,
+                lat_rad: lat.to_radians(),
+                lon_rad: lon.to_radians(),
+                h_m: h,
+                std_ned_m,
+                solution,
+            });
         }
         gnss.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
         meta.notes.push(format!("GNSS from {topic}"));

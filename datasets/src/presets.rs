@@ -125,14 +125,19 @@ impl ImuPreset {
             description: format!("{} without errors", self.description),
             rate_hz: self.rate_hz,
             gyro: z,
-            accel: TriadModel { bias_gm_tau_s: self.accel.bias_gm_tau_s, scale_gm_tau_s: self.accel.scale_gm_tau_s, ..z },
+            accel: TriadModel {
+                bias_gm_tau_s: self.accel.bias_gm_tau_s,
+                scale_gm_tau_s: self.accel.scale_gm_tau_s,
+                ..z
+            },
             source: self.source.clone(),
         }
     }
 }
 
 /// Names of the IMU presets.
-pub const IMU_PRESETS: [&str; 7] = ["imu1000-spec", "imu1000-allan", "imar-rqh", "leador-a15", "leador-a15-x4", "adis16465", "perfect"];
+pub const IMU_PRESETS: [&str; 7] =
+    ["imu1000-spec", "imu1000-allan", "imar-rqh", "leador-a15", "leador-a15-x4", "adis16465", "perfect"];
 
 fn deg_h(x: f64) -> f64 {
     x * DEG / HOUR_S
@@ -487,7 +492,14 @@ impl TimingModel {
     }
     /// Perfect stamping (true times).
     pub fn ideal() -> Self {
-        TimingModel { imu_delay_s: 0.0, jitter_std_s: 0.0, rtc_drift_ppm: 0.0, p_drop: 0.0, p_duplicate: 0.0, imu_clock_ppm: 0.0 }
+        TimingModel {
+            imu_delay_s: 0.0,
+            jitter_std_s: 0.0,
+            rtc_drift_ppm: 0.0,
+            p_drop: 0.0,
+            p_duplicate: 0.0,
+            imu_clock_ppm: 0.0,
+        }
     }
 }
 
@@ -500,8 +512,8 @@ mod tests {
         for name in IMU_PRESETS {
             let p = imu_preset(name).unwrap_or_else(|| panic!("preset {name}"));
             let n = p.oracle_noise();
-            let all: Vec<f64> = [n.arw_rad_sqrt_s, n.vrw_m_s_sqrt_s, n.gyro_bias_std_rad_s, n.accel_bias_std_m_s2]
-                .concat();
+            let all: Vec<f64> =
+                [n.arw_rad_sqrt_s, n.vrw_m_s_sqrt_s, n.gyro_bias_std_rad_s, n.accel_bias_std_m_s2].concat();
             assert!(all.iter().all(|x| x.is_finite() && *x >= 0.0), "{name}: {n:?}");
             assert!(n.corr_time_s.iter().all(|t| *t > 0.0), "{name}");
         }

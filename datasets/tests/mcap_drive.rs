@@ -2,7 +2,9 @@
 
 use std::path::PathBuf;
 
-use egi_datasets::mcap_drive::{read_drive_mcap, read_drive_mcap_bytes, read_drive_mcap_bytes_lenient, write_drive_mcap, McapDriveError};
+use egi_datasets::mcap_drive::{
+    read_drive_mcap, read_drive_mcap_bytes, read_drive_mcap_bytes_lenient, write_drive_mcap, McapDriveError,
+};
 use egi_datasets::sim::{simulate, SimSpec};
 use egi_datasets::Drive;
 use proptest::prelude::*;
@@ -32,7 +34,13 @@ fn simulated_drive_round_trips_exactly() {
     let p = tmp("roundtrip.mcap");
     write_drive_mcap(&d, &p).unwrap();
     let size = std::fs::metadata(&p).unwrap().len();
-    eprintln!("90 s drive: {} IMU, {} reference, {} truth, {} fixes -> {size} bytes", d.imu.len(), d.reference_imu.as_ref().unwrap().samples.len(), d.truth.len(), d.gnss.len());
+    eprintln!(
+        "90 s drive: {} IMU, {} reference, {} truth, {} fixes -> {size} bytes",
+        d.imu.len(),
+        d.reference_imu.as_ref().unwrap().samples.len(),
+        d.truth.len(),
+        d.gnss.len()
+    );
     let back = read_drive_mcap(&p).unwrap();
     assert!(back == d, "round trip differs");
     // bit-exact, including the metadata's floats
@@ -135,7 +143,8 @@ fn lenient_read_keeps_good_records_and_counts_the_skipped() {
     let (b, _) = bytes_of(&d, "lenient.mcap");
     let same_as_original = |k: &Drive| {
         // every kept IMU sample is the original one with the same true time
-        let orig: std::collections::HashMap<u64, _> = d.imu.iter().zip(d.imu_true_t_s.as_ref().unwrap()).map(|(s, t)| (t.to_bits(), *s)).collect();
+        let orig: std::collections::HashMap<u64, _> =
+            d.imu.iter().zip(d.imu_true_t_s.as_ref().unwrap()).map(|(s, t)| (t.to_bits(), *s)).collect();
         k.imu.iter().zip(k.imu_true_t_s.as_ref().unwrap()).all(|(s, t)| orig.get(&t.to_bits()) == Some(s))
     };
     // a flipped byte in the middle of the second chunk: that chunk lost, the rest kept
@@ -156,10 +165,21 @@ fn lenient_read_keeps_good_records_and_counts_the_skipped() {
     c[chunks[1].0 + 9 + chunks[1].1 / 2] ^= 0x10;
     assert!(read_drive_mcap_bytes(&c, "l.mcap").is_err());
     let (k, rep) = read_drive_mcap_bytes_lenient(&c, "l.mcap").unwrap();
-    eprintln!("flip: kept {} of {} IMU, report {:?}", k.imu.len(), d.imu.len(), rep.problems.iter().map(|p| (p.offset, p.msg.clone())).collect::<Vec<_>>());
+    eprintln!(
+        "flip: kept {} of {} IMU, report {:?}",
+        k.imu.len(),
+        d.imu.len(),
+        rep.problems.iter().map(|p| (p.offset, p.msg.clone())).collect::<Vec<_>>()
+    );
     assert_eq!(rep.chunks_skipped, 1);
-    assert!(rep.problems[0].offset == Some(chunks[1].0 as u64) && rep.problems[0].msg.contains("chunk"), "{:?}", rep.problems);
-    let lost = (d.imu.len() - k.imu.len()) + (d.truth.len() - k.truth.len()) + (d.gnss.len() - k.gnss.len())
+    assert!(
+        rep.problems[0].offset == Some(chunks[1].0 as u64) && rep.problems[0].msg.contains("chunk"),
+        "{:?}",
+        rep.problems
+    );
+    let lost = (d.imu.len() - k.imu.len())
+        + (d.truth.len() - k.truth.len())
+        + (d.gnss.len() - k.gnss.len())
         + (d.reference_imu.as_ref().unwrap().samples.len() - k.reference_imu.as_ref().unwrap().samples.len());
     assert!(lost > 0 && rep.messages_missing as usize >= lost / 2, "lost {lost}, report {}", rep.messages_missing);
     assert!(same_as_original(&k));
@@ -274,7 +294,12 @@ fn ros2_imu_and_navsatfix_recordings_read_as_drives() {
             f64s(&mut b, &[0.0; 9]);
             f64s(&mut b, &r(s.dvel_m_s));
             f64s(&mut b, &[0.0; 9]);
-            let h = mcap::records::MessageHeader { channel_id: c_imu, sequence: k as u32, log_time: (t * 1e9) as u64, publish_time: (t * 1e9) as u64 };
+            let h = mcap::records::MessageHeader {
+                channel_id: c_imu,
+                sequence: k as u32,
+                log_time: (t * 1e9) as u64,
+                publish_time: (t * 1e9) as u64,
+            };
             w.write_to_known_channel(&h, &b).unwrap();
         }
         for (k, g) in d.gnss.iter().enumerate() {
@@ -287,13 +312,24 @@ fn ros2_imu_and_navsatfix_recordings_read_as_drives() {
             let [n, e, dd] = g.std_ned_m;
             f64s(&mut b, &[e * e, 0.0, 0.0, 0.0, n * n, 0.0, 0.0, 0.0, dd * dd]);
             b.push(2);
-            let h = mcap::records::MessageHeader { channel_id: c_fix, sequence: k as u32, log_time: (g.t_s * 1e9) as u64, publish_time: (g.t_s * 1e9) as u64 };
+            let h = mcap::records::MessageHeader {
+                channel_id: c_fix,
+                sequence: k as u32,
+                log_time: (g.t_s * 1e9) as u64,
+                publish_time: (g.t_s * 1e9) as u64,
+            };
             w.write_to_known_channel(&h, &b).unwrap();
         }
         w.finish().unwrap();
     }
     let (r, rep) = read_ros2_mcap(&p).unwrap();
-    eprintln!("ros2: {} IMU, {} fixes, rate {:.1} Hz, report {:?}", r.imu.len(), r.gnss.len(), r.meta.imu_rate_hz, rep.problems);
+    eprintln!(
+        "ros2: {} IMU, {} fixes, rate {:.1} Hz, report {:?}",
+        r.imu.len(),
+        r.gnss.len(),
+        r.meta.imu_rate_hz,
+        rep.problems
+    );
     // the first sample has no interval; the others come back as the original increments
     assert_eq!(r.imu.len(), d.imu.len() - 1);
     assert!((r.meta.imu_rate_hz - 200.0).abs() < 1e-3);

@@ -16,7 +16,11 @@ fn forward_errors(d: &Drive) -> (f64, f64, f64, f64, f64) {
     let mut prev_t = d.truth[0].t_s;
     let (mut end_p, mut end_a) = (0.0, 0.0);
     for (k, s) in d.imu.iter().enumerate() {
-        let inc = Increment { dtheta_rad: Vector3::from(s.dtheta_rad), dvel_m_s: Vector3::from(s.dvel_m_s), dt_s: s.t_s - prev_t };
+        let inc = Increment {
+            dtheta_rad: Vector3::from(s.dtheta_rad),
+            dvel_m_s: Vector3::from(s.dvel_m_s),
+            dt_s: s.t_s - prev_t,
+        };
         prev_t = s.t_s;
         m.step(&mut nav, &inc);
         let tr = &d.truth[k + 1];

@@ -2,7 +2,9 @@
 //! reported σ per environment, reproducibility, timing chain.
 
 use egi_datasets::presets::imu_preset;
-use egi_datasets::sim::allan::{bias_instability, fit_white_gauss_markov, log_spaced_clusters, overlapping_adev, white_density};
+use egi_datasets::sim::allan::{
+    bias_instability, fit_white_gauss_markov, log_spaced_clusters, overlapping_adev, white_density,
+};
 use egi_datasets::sim::{simulate, simulate_full, SimSpec};
 use egi_datasets::Drive;
 
@@ -39,7 +41,9 @@ fn static_hour_shows_arw_vrw_and_accel_bias_instability() {
                 let ug = egi_datasets::presets::MICRO_G;
                 eprintln!(
                     "axis {i} accel: B fitted {:.3} µg (τc {:.0} s); curve maximum read-off {:.3} µg at τ = {tau:.0} s",
-                    fit.bias_instability / ug, fit.gm_corr_time_s, b_max / ug
+                    fit.bias_instability / ug,
+                    fit.gm_corr_time_s,
+                    b_max / ug
                 );
                 b_acc.push(fit.bias_instability);
             }
@@ -47,7 +51,10 @@ fn static_hour_shows_arw_vrw_and_accel_bias_instability() {
     }
     let b_mean = b_acc.iter().sum::<f64>() / 3.0;
     let b_want = 1.211 * egi_datasets::presets::MICRO_G;
-    eprintln!("accel bias instability, 3-axis mean: {:.3} µg (preset 1.211 µg)", b_mean / egi_datasets::presets::MICRO_G);
+    eprintln!(
+        "accel bias instability, 3-axis mean: {:.3} µg (preset 1.211 µg)",
+        b_mean / egi_datasets::presets::MICRO_G
+    );
     assert!((b_mean / b_want - 1.0).abs() < 0.15, "{b_mean} vs {b_want}");
 }
 
@@ -69,7 +76,9 @@ fn day_long_static_shows_gyro_bias_instability() {
         let dh = |x: f64| x.to_degrees() * 3600.0;
         eprintln!(
             "axis {i} gyro: B fitted {:.5} deg/h (τc {:.0} s); curve maximum read-off {:.5} deg/h at τ = {tau:.0} s",
-            dh(fit.bias_instability), fit.gm_corr_time_s, dh(b_max)
+            dh(fit.bias_instability),
+            fit.gm_corr_time_s,
+            dh(b_max)
         );
         bs.push(fit.bias_instability);
     }
@@ -121,7 +130,10 @@ fn urban_switches_between_fixed_and_float_and_tunnel_loses_gnss_and_pps() {
     spec.reference_imu = Some(String::new());
     let d = simulate(&spec).unwrap();
     let info = d.meta.sim.as_ref().unwrap();
-    eprintln!("urban 20 min: solution counts {:?}, wrong fixes {}, outliers {}", info.gnss_solution_counts, info.gnss_wrong_fixes, info.gnss_outliers);
+    eprintln!(
+        "urban 20 min: solution counts {:?}, wrong fixes {}, outliers {}",
+        info.gnss_solution_counts, info.gnss_wrong_fixes, info.gnss_outliers
+    );
     assert!(info.gnss_solution_counts[0] > 100 && info.gnss_solution_counts[1] > 20, "{:?}", info.gnss_solution_counts);
     let switches = d.gnss.windows(2).filter(|w| w[0].solution != w[1].solution).count();
     assert!(switches > 10, "{switches}");
@@ -181,7 +193,9 @@ fn same_seed_is_bit_identical_and_another_seed_differs() {
     let a = simulate(&spec).unwrap();
     let b = simulate(&spec).unwrap();
     assert!(a == b, "same seed gave different drives");
-    let bits = |d: &Drive| d.imu.iter().flat_map(|s| s.dtheta_rad.iter().chain(&s.dvel_m_s).map(|x| x.to_bits())).collect::<Vec<_>>();
+    let bits = |d: &Drive| {
+        d.imu.iter().flat_map(|s| s.dtheta_rad.iter().chain(&s.dvel_m_s).map(|x| x.to_bits())).collect::<Vec<_>>()
+    };
     assert_eq!(bits(&a), bits(&b));
     spec.seed = Some(12345);
     let c = simulate(&spec).unwrap();
@@ -213,7 +227,8 @@ fn scenario_noise_overrides_scale_the_imu_model_and_the_gnss_errors() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/open-sky.toml")).unwrap();
     let dir = std::env::temp_dir().join(format!("egi-sim-overrides-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let with = text.replacen("imu_delay_ms = 7.3", "imu_delay_ms = 7.3\nimu_noise_scale = 3.0\ngnss_white_scale = 2.0", 1);
+    let with =
+        text.replacen("imu_delay_ms = 7.3", "imu_delay_ms = 7.3\nimu_noise_scale = 3.0\ngnss_white_scale = 2.0", 1);
     assert_ne!(with, text, "open-sky.toml changed: the override lines were not inserted");
     let file = dir.join("open-sky-x.toml");
     std::fs::write(&file, with).unwrap();

@@ -54,7 +54,8 @@ fn angular_rate_and_specific_force_are_continuous() {
     let tr = &tf.trajectory;
     let mut worst = (0.0f64, 0.0f64);
     // across every stop edge and blend edge, and every knot of the whole drive
-    let mut ts: Vec<f64> = tr.stops.iter().flat_map(|s| [s.t_start_s + s.blend_in_s, s.t_end_s - s.blend_out_s, s.t_end_s]).collect();
+    let mut ts: Vec<f64> =
+        tr.stops.iter().flat_map(|s| [s.t_start_s + s.blend_in_s, s.t_end_s - s.blend_out_s, s.t_end_s]).collect();
     ts.extend((1..3400).map(|k| tr.t_start_s + k as f64));
     let mut at = 0.0;
     for t in ts.into_iter().filter(|&t| t > tr.t_start_s && t < tr.t_end_s) {

@@ -11,7 +11,9 @@
 use std::time::Instant;
 
 use egi_host::gpu::synthetic::synthetic_drive;
-use egi_host::gpu::{AdapterPreference, GpuBatch, GpuContext, Layout, LayoutPreference, Precision, PrecisionPreference};
+use egi_host::gpu::{
+    AdapterPreference, GpuBatch, GpuContext, Layout, LayoutPreference, Precision, PrecisionPreference,
+};
 use egi_host::run::{run_instance, RunOptions};
 use egi_kernels::FilterParams;
 use rayon::prelude::*;
@@ -23,7 +25,11 @@ fn main() {
     }
     let args: Vec<String> = std::env::args().skip(1).collect();
     let secs: f64 = args.first().and_then(|a| a.parse().ok()).unwrap_or(20.0);
-    let ns: Vec<usize> = if args.len() > 1 { args[1..].iter().filter_map(|a| a.parse().ok()).collect() } else { vec![1, 64, 1024, 4096] };
+    let ns: Vec<usize> = if args.len() > 1 {
+        args[1..].iter().filter_map(|a| a.parse().ok()).collect()
+    } else {
+        vec![1, 64, 1024, 4096]
+    };
     let drive = synthetic_drive(secs, 1);
     let steps = drive.steps() as f64;
     let run = RunOptions::default();
@@ -76,7 +82,11 @@ fn main() {
             batch.plan.max_samples_per_dispatch = v;
         }
         println!("{}", batch.describe());
-        println!("  dispatch plan: {:?}; pipeline build (JIT or cache): {:.1} s", batch.plan, t.elapsed().as_secs_f64());
+        println!(
+            "  dispatch plan: {:?}; pipeline build (JIT or cache): {:.1} s",
+            batch.plan,
+            t.elapsed().as_secs_f64()
+        );
         let id = batch.add_drive(drive.clone()).expect("upload");
         let _ = batch.evaluate(id, &[FilterParams::default()], &RunOptions { max_steps: Some(10), ..run.clone() });
         let mut r = vec![];

@@ -35,13 +35,24 @@ pub fn candidates(base: &FilterParams, n: usize) -> Vec<FilterParams> {
 }
 
 /// Time `backend` on `n` instances of `steps` IMU steps each.
-pub fn measure(backend: &mut dyn Backend, base: &FilterParams, n: usize, steps: usize) -> Result<BenchRow, egi_tuner::BackendError> {
+pub fn measure(
+    backend: &mut dyn Backend,
+    base: &FilterParams,
+    n: usize,
+    steps: usize,
+) -> Result<BenchRow, egi_tuner::BackendError> {
     let c = candidates(base, n);
     let t = Instant::now();
     let m = backend.evaluate(0, &c, &EvalOptions::default())?;
     let s = t.elapsed().as_secs_f64();
     let total: u64 = m.iter().map(|x| x.steps).sum();
-    Ok(BenchRow { backend: backend.describe(), instances: n, steps_per_instance: steps, seconds: s, filter_steps_per_s: total as f64 / s })
+    Ok(BenchRow {
+        backend: backend.describe(),
+        instances: n,
+        steps_per_instance: steps,
+        seconds: s,
+        filter_steps_per_s: total as f64 / s,
+    })
 }
 
 /// CPU rows for each N (steps per instance capped so each row takes about a second).

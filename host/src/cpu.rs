@@ -33,7 +33,12 @@ impl Backend for CpuBackend {
     fn drive_count(&self) -> usize {
         self.drives.len()
     }
-    fn evaluate(&mut self, drive: usize, candidates: &[FilterParams], opts: &EvalOptions) -> Result<Vec<CandidateMetrics>, BackendError> {
+    fn evaluate(
+        &mut self,
+        drive: usize,
+        candidates: &[FilterParams],
+        opts: &EvalOptions,
+    ) -> Result<Vec<CandidateMetrics>, BackendError> {
         if drive >= self.drives.len() {
             return Err(BackendError::NoSuchDrive { drive, count: self.drives.len() });
         }
@@ -42,7 +47,12 @@ impl Backend for CpuBackend {
 }
 
 impl crate::replay::ReplayBackend for CpuBackend {
-    fn replays(&mut self, drive: usize, jobs: &[(String, FilterParams)], every_n: usize) -> Result<Vec<crate::replay::Replay>, BackendError> {
+    fn replays(
+        &mut self,
+        drive: usize,
+        jobs: &[(String, FilterParams)],
+        every_n: usize,
+    ) -> Result<Vec<crate::replay::Replay>, BackendError> {
         let d = self.drives.get(drive).ok_or(BackendError::NoSuchDrive { drive, count: self.drives.len() })?;
         Ok(jobs.par_iter().map(|(label, p)| crate::replay::replay(d, p, label, every_n)).collect())
     }

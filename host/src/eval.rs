@@ -62,7 +62,8 @@ pub enum EvalError {
 /// Compare `result` with `truth` (truth interpolated to the result's epochs).
 pub fn evaluate(result: &[NavState], truth: &[NavState]) -> Result<EvalReport, EvalError> {
     let mut cur = TruthCursor::new(truth, 1.5);
-    let (mut p2, mut p3, mut v2, mut v3, mut r, mut p, mut hd) = (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+    let (mut p2, mut p3, mut v2, mut v3, mut r, mut p, mut hd) =
+        (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut outside = 0;
     for s in result {
         let Some(t) = cur.at(s.t_s) else {
@@ -80,7 +81,9 @@ pub fn evaluate(result: &[NavState], truth: &[NavState]) -> Result<EvalReport, E
         hd.push(wrap_pi(s.rpy_rad[2] - t.rpy_rad[2]).to_degrees());
     }
     if p2.is_empty() {
-        let span = |v: &[NavState]| v.first().map(|a| format!("{:.3}..{:.3} s", a.t_s, v[v.len() - 1].t_s)).unwrap_or("empty".into());
+        let span = |v: &[NavState]| {
+            v.first().map(|a| format!("{:.3}..{:.3} s", a.t_s, v[v.len() - 1].t_s)).unwrap_or("empty".into())
+        };
         return Err(EvalError::NoOverlap { result_span: span(result), truth_span: span(truth) });
     }
     Ok(EvalReport {
@@ -115,10 +118,24 @@ impl EvalReport {
             row(&mut s, "95%", a, b, |x| x.p95);
         }
         s.push_str(&format!("Attitude (degree)\n{:<12}{:>10}{:>10}{:>10}\n", "Error", "Roll", "Pitch", "Heading"));
-        for (name, f) in [("Mean", (|x: &Stats| x.mean) as fn(&Stats) -> f64), ("Max", |x| x.max), ("Std", |x| x.std), ("RMSE", |x| x.rmse), ("95%", |x| x.p95)] {
-            s.push_str(&format!("{name:<12}{:>10.4}{:>10.4}{:>10.4}\n", f(&self.roll_deg), f(&self.pitch_deg), f(&self.heading_deg)));
+        for (name, f) in [
+            ("Mean", (|x: &Stats| x.mean) as fn(&Stats) -> f64),
+            ("Max", |x| x.max),
+            ("Std", |x| x.std),
+            ("RMSE", |x| x.rmse),
+            ("95%", |x| x.p95),
+        ] {
+            s.push_str(&format!(
+                "{name:<12}{:>10.4}{:>10.4}{:>10.4}\n",
+                f(&self.roll_deg),
+                f(&self.pitch_deg),
+                f(&self.heading_deg)
+            ));
         }
-        s.push_str(&format!("({} epochs compared, {} outside the reference)\n", self.epochs, self.epochs_outside_truth));
+        s.push_str(&format!(
+            "({} epochs compared, {} outside the reference)\n",
+            self.epochs, self.epochs_outside_truth
+        ));
         s
     }
 }
@@ -136,7 +153,14 @@ mod tests {
     }
     #[test]
     fn heading_error_is_wrapped() {
-        let a = NavState { t_s: 0.0, lat_rad: 0.5, lon_rad: 1.0, h_m: 0.0, vel_ned_m_s: [0.0; 3], rpy_rad: [0.0, 0.0, 3.1] };
+        let a = NavState {
+            t_s: 0.0,
+            lat_rad: 0.5,
+            lon_rad: 1.0,
+            h_m: 0.0,
+            vel_ned_m_s: [0.0; 3],
+            rpy_rad: [0.0, 0.0, 3.1],
+        };
         let mut b = a;
         b.rpy_rad[2] = -3.1;
         let mut b2 = b;

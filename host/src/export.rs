@@ -32,11 +32,21 @@ pub struct TripletPaths {
 /// `start_offset_s` after the first truth epoch, from the truth state there (with KF-GINS's
 /// demo initial σ), with `noise` (the simulator's oracle noise when known) and the drive's
 /// lever arm. Its paths are absolute, so it runs from any working directory.
-pub fn write_kf_gins_triplet(drive: &Drive, dir: &Path, noise: &ImuNoise, start_offset_s: f64) -> Result<TripletPaths, ExportError> {
+pub fn write_kf_gins_triplet(
+    drive: &Drive,
+    dir: &Path,
+    noise: &ImuNoise,
+    start_offset_s: f64,
+) -> Result<TripletPaths, ExportError> {
     let io = |e| ExportError::Io { path: dir.to_path_buf(), source: e };
     std::fs::create_dir_all(dir).map_err(io)?;
     let abs = dir.canonicalize().map_err(io)?;
-    let p = TripletPaths { imu: abs.join("imu.txt"), gnss: abs.join("gnss.txt"), truth: abs.join("truth.nav"), yaml: abs.join("kf-gins.yaml") };
+    let p = TripletPaths {
+        imu: abs.join("imu.txt"),
+        gnss: abs.join("gnss.txt"),
+        truth: abs.join("truth.nav"),
+        yaml: abs.join("kf-gins.yaml"),
+    };
     kfgins::write_imu(&p.imu, &drive.imu)?;
     kfgins::write_gnss(&p.gnss, &drive.gnss)?;
     kfgins::write_nav(&p.truth, &drive.truth)?;
@@ -77,12 +87,17 @@ pub struct KfGinsExport {
 /// offset, NHC, ZUPT, ZIHR, per-solution-type GNSS scales, the gate) is written as comments;
 /// with `shifted_imu`, a copy of the base's IMU file with every time shifted by −τ is written
 /// and the YAML points at it.
-pub fn export_to_kf_gins(params: &egi_kernels::FilterParams, base_yaml: &Path, out_yaml: &Path, shifted_imu: Option<&Path>) -> Result<KfGinsExport, ExportError> {
+pub fn export_to_kf_gins(
+    params: &egi_kernels::FilterParams,
+    base_yaml: &Path,
+    out_yaml: &Path,
+    shifted_imu: Option<&Path>,
+) -> Result<KfGinsExport, ExportError> {
     let mut cfg = KfGinsConfig::from_path(base_yaml)?;
     let n = &params.imu_noise;
     let m = |a: [f64; 3], k: f64| a.map(|x| x / k);
-    use egi_kernels::params::{HOUR_S, MGAL, PPM};
     use egi_kernels::params::DEG;
+    use egi_kernels::params::{HOUR_S, MGAL, PPM};
     cfg.imunoise.arw = m(n.arw_rad_sqrt_s, DEG / 60.0);
     cfg.imunoise.vrw = m(n.vrw_m_s_sqrt_s, 1.0 / 60.0);
     cfg.imunoise.gbstd = m(n.gyro_bias_std_rad_s, DEG / HOUR_S);
@@ -95,7 +110,10 @@ pub fn export_to_kf_gins(params: &egi_kernels::FilterParams, base_yaml: &Path, o
     let tau_ms = params.imu_time_offset_s * 1e3;
     let mut lost = Vec::new();
     if n.corr_time_s.iter().any(|t| *t != n.corr_time_s[0]) {
-        lost.push(format!("correlation times differ per group ({:?} h); KF-GINS has one: the gyro-bias one is used", n.corr_time_s.map(|t| t / HOUR_S)));
+        lost.push(format!(
+            "correlation times differ per group ({:?} h); KF-GINS has one: the gyro-bias one is used",
+            n.corr_time_s.map(|t| t / HOUR_S)
+        ));
     }
     if tau_ms != 0.0 {
         lost.push(match shifted_imu {

@@ -5,7 +5,10 @@ use egi_kernels::metrics::CandidateMetrics;
 use egi_kernels::FilterParams;
 use egi_tuner::backend::{Backend, BackendError, EvalOptions};
 
-use crate::gpu::{AdapterKind, AdapterPreference, GpuBatch, GpuContext, GpuError, Layout, LayoutPreference, Precision, PrecisionPreference};
+use crate::gpu::{
+    AdapterKind, AdapterPreference, GpuBatch, GpuContext, GpuError, Layout, LayoutPreference, Precision,
+    PrecisionPreference,
+};
 use crate::run::{PreparedDrive, RunOptions};
 
 pub struct GpuBackend {
@@ -22,11 +25,22 @@ impl GpuBackend {
     }
 
     /// With the layout of `EGI_GPU_LAYOUT` (default auto).
-    pub fn with_precision(pref: AdapterPreference, prec: PrecisionPreference, drives: Vec<PreparedDrive>, run: RunOptions) -> Result<Self, GpuError> {
+    pub fn with_precision(
+        pref: AdapterPreference,
+        prec: PrecisionPreference,
+        drives: Vec<PreparedDrive>,
+        run: RunOptions,
+    ) -> Result<Self, GpuError> {
         Self::with_layout(pref, prec, LayoutPreference::from_env(), drives, run)
     }
 
-    pub fn with_layout(pref: AdapterPreference, prec: PrecisionPreference, layout: LayoutPreference, drives: Vec<PreparedDrive>, run: RunOptions) -> Result<Self, GpuError> {
+    pub fn with_layout(
+        pref: AdapterPreference,
+        prec: PrecisionPreference,
+        layout: LayoutPreference,
+        drives: Vec<PreparedDrive>,
+        run: RunOptions,
+    ) -> Result<Self, GpuError> {
         let ctx = GpuContext::with_precision(pref, prec)?;
         let software = ctx.kind == AdapterKind::Software;
         let reason = ctx.reason.clone();
@@ -58,7 +72,12 @@ impl Backend for GpuBackend {
     fn drive_count(&self) -> usize {
         self.batch.drive_count()
     }
-    fn evaluate(&mut self, drive: usize, candidates: &[FilterParams], opts: &EvalOptions) -> Result<Vec<CandidateMetrics>, BackendError> {
+    fn evaluate(
+        &mut self,
+        drive: usize,
+        candidates: &[FilterParams],
+        opts: &EvalOptions,
+    ) -> Result<Vec<CandidateMetrics>, BackendError> {
         let mut run = self.run.clone();
         run.outage = opts.outage;
         self.batch.evaluate(drive, candidates, &run).map_err(|e| BackendError::Device(e.to_string()))
@@ -68,19 +87,30 @@ impl Backend for GpuBackend {
 impl crate::replay::ReplayBackend for GpuBackend {
     /// The trajectories come from the kernel itself, recorded in one batch with the
     /// candidates (as many per batch as one storage binding holds).
-    fn replays(&mut self, drive: usize, jobs: &[(String, FilterParams)], every_n: usize) -> Result<Vec<crate::replay::Replay>, BackendError> {
+    fn replays(
+        &mut self,
+        drive: usize,
+        jobs: &[(String, FilterParams)],
+        every_n: usize,
+    ) -> Result<Vec<crate::replay::Replay>, BackendError> {
         // the run options of `replay::replay` (the CPU backend's replays), whatever the sweep's
         let run = RunOptions::default();
         let per = self.batch.max_recorded_instances(drive, &run, every_n);
         if per == 0 && !jobs.is_empty() {
-            return Err(BackendError::Device(format!("one trajectory at every {every_n} steps exceeds the adapter's storage binding limit")));
+            return Err(BackendError::Device(format!(
+                "one trajectory at every {every_n} steps exceeds the adapter's storage binding limit"
+            )));
         }
         let mut out = Vec::with_capacity(jobs.len());
         for chunk in jobs.chunks(per.max(1)) {
             let params: Vec<FilterParams> = chunk.iter().map(|(_, p)| *p).collect();
             let req = crate::gpu::TrajRequest { instances: (0..params.len()).collect(), every_n };
-            let (metrics, trajs) = self.batch.evaluate_recording(drive, &params, &run, &req).map_err(|e| BackendError::Device(e.to_string()))?;
-            let d = self.batch.drive(drive).ok_or(BackendError::NoSuchDrive { drive, count: self.batch.drive_count() })?;
+            let (metrics, trajs) = self
+                .batch
+                .evaluate_recording(drive, &params, &run, &req)
+                .map_err(|e| BackendError::Device(e.to_string()))?;
+            let d =
+                self.batch.drive(drive).ok_or(BackendError::NoSuchDrive { drive, count: self.batch.drive_count() })?;
             for (((label, p), m), pts) in chunk.iter().zip(metrics).zip(trajs) {
                 out.push(crate::replay::replay_from_gpu_points(d, p, label, m, &pts, every_n));
             }

@@ -57,7 +57,16 @@ pub fn summarize(d: &Drive) -> DriveSummary {
     let mut start: Option<f64> = None;
     for w in d.gnss.windows(2) {
         let dt = w[1].t_s - w[0].t_s;
-        let v = egi_kernels::earth::ned_offset_m(w[0].lat_rad, w[0].lon_rad, w[0].h_m, w[1].lat_rad, w[1].lon_rad, w[1].h_m).norm() / dt.max(1e-9);
+        let v = egi_kernels::earth::ned_offset_m(
+            w[0].lat_rad,
+            w[0].lon_rad,
+            w[0].h_m,
+            w[1].lat_rad,
+            w[1].lon_rad,
+            w[1].h_m,
+        )
+        .norm()
+            / dt.max(1e-9);
         let still = dt <= 1.5 && v < 0.1;
         match (still, start) {
             (true, None) => start = Some(w[0].t_s),
@@ -102,8 +111,22 @@ impl DriveSummary {
     pub fn to_text(&self) -> String {
         let mut s = String::new();
         let t = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or("-".into());
-        s.push_str(&format!("IMU: {} samples, {} .. {} s, {:.2} Hz, {} gaps (largest {:.3} s), {} duplicate stamps\n", self.imu_samples, t(self.imu_first_s), t(self.imu_last_s), self.imu_rate_hz, self.imu_gaps, self.imu_largest_gap_s, self.imu_duplicate_stamps));
-        s.push_str(&format!("GNSS: {} fixes, {:.2} Hz; solution types: {}\n", self.gnss_fixes, self.gnss_rate_hz, self.solution_types.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")));
+        s.push_str(&format!(
+            "IMU: {} samples, {} .. {} s, {:.2} Hz, {} gaps (largest {:.3} s), {} duplicate stamps\n",
+            self.imu_samples,
+            t(self.imu_first_s),
+            t(self.imu_last_s),
+            self.imu_rate_hz,
+            self.imu_gaps,
+            self.imu_largest_gap_s,
+            self.imu_duplicate_stamps
+        ));
+        s.push_str(&format!(
+            "GNSS: {} fixes, {:.2} Hz; solution types: {}\n",
+            self.gnss_fixes,
+            self.gnss_rate_hz,
+            self.solution_types.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+        ));
         s.push_str(&format!("GNSS outages (> 1.5 s): {}\n", self.gnss_outages.len()));
         for g in self.gnss_outages.iter().take(20) {
             s.push_str(&format!("  {:.1} .. {:.1} s ({:.1} s)\n", g.start_s, g.end_s, g.end_s - g.start_s));
@@ -112,7 +135,10 @@ impl DriveSummary {
         for g in self.static_periods.iter().take(30) {
             s.push_str(&format!("  {:.1} .. {:.1} s ({:.1} s)\n", g.start_s, g.end_s, g.end_s - g.start_s));
         }
-        s.push_str(&format!("truth: {} epochs; reference IMU: {} samples\n", self.truth_epochs, self.reference_imu_samples));
+        s.push_str(&format!(
+            "truth: {} epochs; reference IMU: {} samples\n",
+            self.truth_epochs, self.reference_imu_samples
+        ));
         if let Some(d) = self.true_imu_delay_ms {
             s.push_str(&format!("true IMU delay (simulated): {d:.3} ms\n"));
         }

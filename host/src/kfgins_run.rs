@@ -68,7 +68,10 @@ pub fn load(config_path: &Path) -> Result<(KfGinsConfig, Drive, FilterParams), K
 }
 
 /// Run the KF-GINS drop-in. `params` overrides the YAML's noise when given (e.g. a tuned config).
-pub fn run_kf_gins(config_path: &Path, params_override: Option<FilterParams>) -> Result<KfGinsRunSummary, KfGinsRunError> {
+pub fn run_kf_gins(
+    config_path: &Path,
+    params_override: Option<FilterParams>,
+) -> Result<KfGinsRunSummary, KfGinsRunError> {
     let (cfg, drive, yaml_params) = load(config_path)?;
     let params = params_override.unwrap_or(yaml_params);
     let prepared = PreparedDrive::new(&drive, &params, &InitSpec::Explicit(cfg.initial_state()))

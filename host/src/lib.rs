@@ -3,9 +3,11 @@
 //! calls. The tuner sees only its `Backend` trait.
 
 pub mod bench;
+pub mod calib;
 pub mod cpu;
 pub mod eval;
 pub mod export;
+pub mod gpu;
 pub mod gpu_backend;
 pub mod inspect;
 pub mod kfgins_run;
@@ -15,5 +17,3 @@ pub mod replay;
 pub mod run;
 pub mod truth;
 pub mod tune;
-pub mod gpu;
-pub mod calib;

@@ -56,7 +56,8 @@ fn sha256_file(path: &Path) -> Result<String, LoadError> {
 /// GNSS σ as reported, ZUPT/ZIHR when static and NHC when moving (the paper's design), the
 /// antenna lever arm as measured, no time offset.
 pub fn spec_sheet_params(preset: &str, lever_arm_body_m: [f64; 3]) -> FilterParams {
-    let noise = presets::imu_preset(preset).map(|p| p.oracle_noise()).unwrap_or_else(egi_kernels::ImuNoise::kf_gins_demo);
+    let noise =
+        presets::imu_preset(preset).map(|p| p.oracle_noise()).unwrap_or_else(egi_kernels::ImuNoise::kf_gins_demo);
     let mut p = FilterParams { imu_noise: noise, lever_arm_body_m, ..FilterParams::default() };
     p.updates.zupt_enabled = true;
     p.updates.zihr_enabled = true;
@@ -108,17 +109,41 @@ pub fn load_drive(path: &Path, truth: Option<&Path>) -> Result<LoadedDrive, Load
             if presets::imu_preset(&preset).is_none() {
                 base.imu_noise = egi_kernels::ImuNoise::kf_gins_demo();
             }
-            LoadedDrive { name: path.display().to_string(), file: Some(path.into()), sha256: None, drive, base, init: InitSpec::Auto(FineAlignConfig::default()), notes: vec![] }
+            LoadedDrive {
+                name: path.display().to_string(),
+                file: Some(path.into()),
+                sha256: None,
+                drive,
+                base,
+                init: InitSpec::Auto(FineAlignConfig::default()),
+                notes: vec![],
+            }
         }
         "yaml" | "yml" => {
             let (cfg, drive, base) = crate::kfgins_run::load(path)?;
-            LoadedDrive { name: path.display().to_string(), file: Some(path.into()), sha256: None, drive, base, init: InitSpec::Explicit(cfg.initial_state()), notes: vec![] }
+            LoadedDrive {
+                name: path.display().to_string(),
+                file: Some(path.into()),
+                sha256: None,
+                drive,
+                base,
+                init: InitSpec::Explicit(cfg.initial_state()),
+                notes: vec![],
+            }
         }
         _ => {
             let log = egi_novatel::read_file(path)?;
             let drive = crate::novatel_drive::drive_from_novatel(&log, path, &mut notes)?;
             let base = FilterParams::default();
-            LoadedDrive { name: path.display().to_string(), file: Some(path.into()), sha256: None, drive, base, init: InitSpec::Auto(FineAlignConfig::default()), notes: vec![] }
+            LoadedDrive {
+                name: path.display().to_string(),
+                file: Some(path.into()),
+                sha256: None,
+                drive,
+                base,
+                init: InitSpec::Auto(FineAlignConfig::default()),
+                notes: vec![],
+            }
         }
     };
     if let Some(t) = truth {

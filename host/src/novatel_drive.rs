@@ -22,7 +22,8 @@ pub fn drive_from_novatel(log: &NovatelLog, path: &Path, notes: &mut Vec<String>
     note_skips("GNSS", &gnss, notes);
     let truth = log.nav_states(NavSource::Auto);
     note_skips("reference trajectory", &truth, notes);
-    let has_raw = ["RAWIMU", "RAWIMUS", "RAWIMUX", "RAWIMUSX"].iter().any(|n| log.counts.get(*n).copied().unwrap_or(0) > 0);
+    let has_raw =
+        ["RAWIMU", "RAWIMUS", "RAWIMUX", "RAWIMUSX"].iter().any(|n| log.counts.get(*n).copied().unwrap_or(0) > 0);
     let imu = if has_raw {
         let c = log.raw_imu(&RawImuConfig::default())?;
         note_skips("IMU (RAWIMU)", &c, notes);
@@ -55,7 +56,10 @@ pub fn drive_from_novatel(log: &NovatelLog, path: &Path, notes: &mut Vec<String>
         }
     };
     if imu.is_empty() && gnss.items.is_empty() {
-        return Err(LoadError::Unusable { path: path.into(), msg: "the log holds neither IMU nor GNSS position messages".into() });
+        return Err(LoadError::Unusable {
+            path: path.into(),
+            msg: "the log holds neither IMU nor GNSS position messages".into(),
+        });
     }
     let rate = if imu.len() > 1 { (imu.len() - 1) as f64 / (imu[imu.len() - 1].t_s - imu[0].t_s) } else { 0.0 };
     Ok(Drive {
@@ -64,6 +68,11 @@ pub fn drive_from_novatel(log: &NovatelLog, path: &Path, notes: &mut Vec<String>
         gnss: gnss.items,
         truth: truth.items,
         reference_imu: None,
-        meta: DriveMeta { scenario: path.display().to_string(), imu_rate_hz: rate, notes: vec![format!("converted from NovAtel log {}", path.display())], ..DriveMeta::default() },
+        meta: DriveMeta {
+            scenario: path.display().to_string(),
+            imu_rate_hz: rate,
+            notes: vec![format!("converted from NovAtel log {}", path.display())],
+            ..DriveMeta::default()
+        },
     })
 }

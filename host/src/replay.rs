@@ -7,15 +7,15 @@
 use egi_kernels::earth::ned_offset_m;
 use egi_kernels::gpu_layout::GpuTrajPoint;
 use egi_kernels::mech::NavNominal;
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use egi_kernels::rot::wrap_pi;
 use egi_kernels::state::{ATT, POS, VEL};
 use egi_kernels::{FilterParams, NavState};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use crate::run::{run_instance, PreparedDrive, RunOptions};
-use egi_tuner::backend::{Backend, BackendError};
 use crate::truth::TruthCursor;
 use egi_kernels::metrics::CandidateMetrics;
+use egi_tuner::backend::{Backend, BackendError};
 
 /// The update types whose NIS is recorded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -98,7 +98,12 @@ pub struct Replay {
 /// trajectories in the kernel ([`replay_from_gpu_points`]).
 pub trait ReplayBackend: Backend {
     /// Replay each `(label, params)` on drive `drive`, a sample every `every_n` used IMU steps.
-    fn replays(&mut self, drive: usize, jobs: &[(String, FilterParams)], every_n: usize) -> Result<Vec<Replay>, BackendError>;
+    fn replays(
+        &mut self,
+        drive: usize,
+        jobs: &[(String, FilterParams)],
+        every_n: usize,
+    ) -> Result<Vec<Replay>, BackendError>;
     /// Where the replays come from (for the output).
     fn replay_source(&self) -> String;
     /// This backend as the tuner sees it.
@@ -117,9 +122,14 @@ pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n
     let metrics = run_instance(drive, params, &RunOptions::default(), &mut |f| {
         let t_s = f.time_s();
         let st = &f.stats;
-        for (i, (kind, s)) in [(UpdateKind::Gnss, &st.gnss), (UpdateKind::Zupt, &st.zupt), (UpdateKind::Nhc, &st.nhc), (UpdateKind::Zihr, &st.zihr)]
-            .into_iter()
-            .enumerate()
+        for (i, (kind, s)) in [
+            (UpdateKind::Gnss, &st.gnss),
+            (UpdateKind::Zupt, &st.zupt),
+            (UpdateKind::Nhc, &st.nhc),
+            (UpdateKind::Zihr, &st.zihr),
+        ]
+        .into_iter()
+        .enumerate()
         {
             if s.count > last[i].0 {
                 // one accepted update per type and step at most; several are averaged
@@ -135,7 +145,8 @@ pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n
         let nav = f.nav_state();
         let p = f.covariance();
         let sd = |i: usize| p[(i, i)].max(0.0).sqrt();
-        let (roll_var, pitch_var) = roll_pitch_var(nav.rpy_rad[2], p[(ATT, ATT)], p[(ATT + 1, ATT + 1)], p[(ATT, ATT + 1)]);
+        let (roll_var, pitch_var) =
+            roll_pitch_var(nav.rpy_rad[2], p[(ATT, ATT)], p[(ATT + 1, ATT + 1)], p[(ATT, ATT + 1)]);
         let e = f.imu_errors();
         let errors = truth.at(t_s).map(|tr| errors_against(&nav, &tr));
         samples.push(ReplaySample {
@@ -160,7 +171,14 @@ pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n
 /// an event is the mean NIS of the accepted updates between two points, stamped at the later
 /// point (exact when at most one update of a type falls between two points, as GNSS at 1 Hz
 /// does for every_n ≤ the IMU rate).
-pub fn replay_from_gpu_points(drive: &PreparedDrive, params: &FilterParams, label: &str, metrics: CandidateMetrics, points: &[GpuTrajPoint], every_n: usize) -> Replay {
+pub fn replay_from_gpu_points(
+    drive: &PreparedDrive,
+    params: &FilterParams,
+    label: &str,
+    metrics: CandidateMetrics,
+    points: &[GpuTrajPoint],
+    every_n: usize,
+) -> Replay {
     let mut truth = TruthCursor::new(&drive.truth, 1.0);
     let mut nis = Vec::new();
     let mut last = [(0.0f64, 0.0f64); 4];
@@ -173,8 +191,19 @@ pub fn replay_from_gpu_points(drive: &PreparedDrive, params: &FilterParams, labe
                 last[u] = (count, sum);
             }
         }
-        let q = UnitQuaternion::new_unchecked(Quaternion::new(p.q_ned_from_body[0], p.q_ned_from_body[1], p.q_ned_from_body[2], p.q_ned_from_body[3]));
-        let nom = NavNominal { lat_rad: p.lat_rad, lon_rad: p.lon_rad, h_m: p.h_m, vel_ned_m_s: Vector3::from(p.vel_ned_m_s), ned_from_body: q };
+        let q = UnitQuaternion::new_unchecked(Quaternion::new(
+            p.q_ned_from_body[0],
+            p.q_ned_from_body[1],
+            p.q_ned_from_body[2],
+            p.q_ned_from_body[3],
+        ));
+        let nom = NavNominal {
+            lat_rad: p.lat_rad,
+            lon_rad: p.lon_rad,
+            h_m: p.h_m,
+            vel_ned_m_s: Vector3::from(p.vel_ned_m_s),
+            ned_from_body: q,
+        };
         let nav = nom.to_nav_state(p.t_s);
         let c = &p.cov_nav;
         let sd = |v: f64| v.max(0.0).sqrt();
@@ -225,11 +254,20 @@ mod tests {
         let r = replay(&p, &d.base, "base", 20);
         assert!(r.metrics.diverged.is_none());
         let n_expected = p.steps() / 20;
-        assert!(r.samples.len() + 2 >= n_expected && r.samples.len() <= n_expected + 1, "{} samples for {} steps", r.samples.len(), p.steps());
+        assert!(
+            r.samples.len() + 2 >= n_expected && r.samples.len() <= n_expected + 1,
+            "{} samples for {} steps",
+            r.samples.len(),
+            p.steps()
+        );
         let gnss = r.nis.iter().filter(|e| e.kind == UpdateKind::Gnss).count() as u64;
         assert_eq!(gnss, r.metrics.gnss.count, "one NIS event per accepted GNSS update");
         let mean: f64 = r.nis.iter().filter(|e| e.kind == UpdateKind::Gnss).map(|e| e.nis).sum::<f64>() / gnss as f64;
-        assert!((mean - r.metrics.gnss.mean_nis()).abs() < 1e-9 * mean.abs().max(1.0), "{mean} vs {}", r.metrics.gnss.mean_nis());
+        assert!(
+            (mean - r.metrics.gnss.mean_nis()).abs() < 1e-9 * mean.abs().max(1.0),
+            "{mean} vs {}",
+            r.metrics.gnss.mean_nis()
+        );
         // the horizontal errors sit inside 4σ most of the time (not all of it: in the urban
         // block the multipath exceeds the receiver's σ and the spec-sheet config is
         // over-confident there; a σ in the wrong unit, e.g. a variance, would put almost
@@ -240,10 +278,17 @@ mod tests {
             .samples
             .iter()
             .filter_map(|s| s.errors.map(|e| (e, s)))
-            .filter(|(e, s)| e.pos_ned_m[0].abs() <= 4.0 * s.pos_std_ned_m[0] && e.pos_ned_m[1].abs() <= 4.0 * s.pos_std_ned_m[1])
+            .filter(|(e, s)| {
+                e.pos_ned_m[0].abs() <= 4.0 * s.pos_std_ned_m[0] && e.pos_ned_m[1].abs() <= 4.0 * s.pos_std_ned_m[1]
+            })
             .count();
         assert!(inside as f64 > 0.7 * with as f64, "{inside} of {with} inside 4σ");
-        let yaw_inside = r.samples.iter().filter_map(|s| s.errors.map(|e| e.rpy_rad[2].abs() <= 4.0 * s.rpy_std_rad[2])).filter(|b| *b).count();
+        let yaw_inside = r
+            .samples
+            .iter()
+            .filter_map(|s| s.errors.map(|e| e.rpy_rad[2].abs() <= 4.0 * s.rpy_std_rad[2]))
+            .filter(|b| *b)
+            .count();
         assert!(yaw_inside as f64 > 0.7 * with as f64, "heading: {yaw_inside} of {with} inside 4σ");
         assert!(r.samples.iter().all(|s| s.rpy_std_rad.iter().all(|v| v.is_finite() && *v > 0.0)));
     }

@@ -97,7 +97,11 @@ impl PreparedDrive {
     }
 }
 
-fn static_init(drive: &Drive, base: &FilterParams, cfg: &FineAlignConfig) -> Result<(InitialState, usize, String), PrepareError> {
+fn static_init(
+    drive: &Drive,
+    base: &FilterParams,
+    cfg: &FineAlignConfig,
+) -> Result<(InitialState, usize, String), PrepareError> {
     let fix = drive.gnss.first().ok_or(PrepareError::NoGnss)?;
     let r = align::static_alignment(&drive.imu, fix.lat_rad, fix.lon_rad, fix.h_m, base, cfg)?;
     let mut init = r.initial;
@@ -120,10 +124,18 @@ fn static_init(drive: &Drive, base: &FilterParams, cfg: &FineAlignConfig) -> Res
     Ok((init, r.next_sample.saturating_sub(1), note))
 }
 
-fn in_motion_init(drive: &Drive, base: &FilterParams, min_speed: f64) -> Result<(InitialState, usize, String), PrepareError> {
+fn in_motion_init(
+    drive: &Drive,
+    base: &FilterParams,
+    min_speed: f64,
+) -> Result<(InitialState, usize, String), PrepareError> {
     let init = align::in_motion_alignment(&drive.gnss, &base.lever_arm_body_m, min_speed)?;
     let i = drive.imu.partition_point(|x| x.t_s <= init.nav.t_s).saturating_sub(1);
-    let note = format!("in-motion alignment from GNSS course at {:.1} s, heading {:.2}°", init.nav.t_s, init.nav.rpy_rad[2].to_degrees());
+    let note = format!(
+        "in-motion alignment from GNSS course at {:.1} s, heading {:.2}°",
+        init.nav.t_s,
+        init.nav.rpy_rad[2].to_degrees()
+    );
     Ok((init, i, note))
 }
 
@@ -150,7 +162,12 @@ impl Default for RunOptions {
 }
 
 /// Run one instance over the prepared drive. `sink` sees the filter after every used IMU step.
-pub fn run_instance(drive: &PreparedDrive, params: &FilterParams, opts: &RunOptions, sink: &mut dyn FnMut(&Filter)) -> CandidateMetrics {
+pub fn run_instance(
+    drive: &PreparedDrive,
+    params: &FilterParams,
+    opts: &RunOptions,
+    sink: &mut dyn FnMut(&Filter),
+) -> CandidateMetrics {
     run_instance_hooked(drive, params, opts, None, sink)
 }
 
@@ -187,7 +204,8 @@ pub(crate) fn run_instance_hooked(
             g += 1;
             if let Some(plan) = &opts.outage {
                 if let Some(k) = plan.window_index(fix.t_s - drive.t_first_s) {
-                    let next_same = drive.gnss.get(g).is_some_and(|n| plan.window_index(n.t_s - drive.t_first_s) == Some(k));
+                    let next_same =
+                        drive.gnss.get(g).is_some_and(|n| plan.window_index(n.t_s - drive.t_first_s) == Some(k));
                     if !next_same {
                         outage_target = Some(fix);
                     }
@@ -282,7 +300,12 @@ fn truth_errors(n: &NavState, tr: &NavState) -> [f64; 7] {
 
 /// Run one instance and keep its trajectory: the navigation state after every `every_n`-th
 /// used IMU step (1 = every step).
-pub fn run_with_trajectory(drive: &PreparedDrive, params: &FilterParams, opts: &RunOptions, every_n: usize) -> (CandidateMetrics, Vec<NavState>) {
+pub fn run_with_trajectory(
+    drive: &PreparedDrive,
+    params: &FilterParams,
+    opts: &RunOptions,
+    every_n: usize,
+) -> (CandidateMetrics, Vec<NavState>) {
     let every_n = every_n.max(1);
     let mut navs = Vec::with_capacity(drive.steps() / every_n + 1);
     let mut k = 0usize;

@@ -76,7 +76,8 @@ pub struct TuneConfig {
 
 /// The `outage` objective's windows when none are given: 10 s without GNSS every 60 s, from
 /// 90 s after the first IMU sample (past a static alignment of up to a minute).
-pub const DEFAULT_OUTAGE_PLAN: egi_tuner::backend::OutagePlan = egi_tuner::backend::OutagePlan { period_s: 60.0, length_s: 10.0, start_after_s: 90.0 };
+pub const DEFAULT_OUTAGE_PLAN: egi_tuner::backend::OutagePlan =
+    egi_tuner::backend::OutagePlan { period_s: 60.0, length_s: 10.0, start_after_s: 90.0 };
 
 /// What `egi tune` prints.
 pub struct TuneOutcome {
@@ -145,13 +146,22 @@ impl TuneOutcome {
 fn prepare(drives: &[LoadedDrive]) -> Result<Vec<PreparedDrive>, TuneError> {
     drives
         .iter()
-        .map(|d| PreparedDrive::new(&d.drive, &d.base, &d.init).map_err(|source| TuneError::Prepare { name: d.name.clone(), source }))
+        .map(|d| {
+            PreparedDrive::new(&d.drive, &d.base, &d.init)
+                .map_err(|source| TuneError::Prepare { name: d.name.clone(), source })
+        })
         .collect()
 }
 
 /// A boxed backend with the reason it was chosen.
-pub fn build_backend(choice: BackendChoice, drives: Vec<PreparedDrive>, run: RunOptions) -> Result<(Box<dyn ReplayBackend>, String), TuneError> {
-    let cpu = |why: String| -> (Box<dyn ReplayBackend>, String) { (Box::new(CpuBackend::new(drives.clone(), run.clone())), why) };
+pub fn build_backend(
+    choice: BackendChoice,
+    drives: Vec<PreparedDrive>,
+    run: RunOptions,
+) -> Result<(Box<dyn ReplayBackend>, String), TuneError> {
+    let cpu = |why: String| -> (Box<dyn ReplayBackend>, String) {
+        (Box::new(CpuBackend::new(drives.clone(), run.clone())), why)
+    };
     let gpu = |pref| crate::gpu_backend::GpuBackend::new(pref, drives.clone(), run.clone());
     match choice {
         BackendChoice::Cpu => Ok(cpu("--backend cpu".into())),
@@ -241,7 +251,11 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     spec.validation_drives = (cfg.train.len()..all.len()).collect();
     spec.drives = all
         .iter()
-        .map(|d| DriveInfo { name: d.name.clone(), file: d.file.as_ref().map(|p| p.display().to_string()), sha256: d.sha256.clone() })
+        .map(|d| DriveInfo {
+            name: d.name.clone(),
+            file: d.file.as_ref().map(|p| p.display().to_string()),
+            sha256: d.sha256.clone(),
+        })
         .collect();
     spec.tau_refine = Some(TauRefine { steps_ms: cfg.tau_steps_ms.clone(), ..TauRefine::default() });
     spec.sensitivity = Some(SensitivitySpec { max_rounds: 1, ..SensitivitySpec::default() });

@@ -39,7 +39,12 @@ pub fn mean_rates(samples: &[ImuSample]) -> (Vector3<f64>, Vector3<f64>, f64) {
 
 /// Coarse alignment, eq. 2-4: C_b^n = [fⁿ; ωⁿ; vⁿ]⁻¹ · [f^b; ω^b; v^b] (rows), with
 /// fⁿ = (0, 0, −γ), ωⁿ = ω_ieⁿ, v = f × ω; re-orthonormalised. Returns roll, pitch, yaw (rad).
-pub fn coarse_align_eq2_4(static_samples: &[ImuSample], lat_rad: f64, h_m: f64, min_duration_s: f64) -> Result<[f64; 3], AlignError> {
+pub fn coarse_align_eq2_4(
+    static_samples: &[ImuSample],
+    lat_rad: f64,
+    h_m: f64,
+    min_duration_s: f64,
+) -> Result<[f64; 3], AlignError> {
     let (f_b, w_b, t) = mean_rates(static_samples);
     if t < min_duration_s {
         return Err(AlignError::TooShort { need_s: min_duration_s, got_s: t });
@@ -199,7 +204,14 @@ pub fn static_alignment(
         gyro_scale_std: Some([std[15], std[16], std[17]]),
         accel_scale_std: Some([std[18], std[19], std[20]]),
     };
-    Ok(AlignmentResult { initial, coarse_rpy_rad: coarse, end_t_s: nav.t_s, settled, heading_history_rad: history, next_sample: i })
+    Ok(AlignmentResult {
+        initial,
+        coarse_rpy_rad: coarse,
+        end_t_s: nav.t_s,
+        settled,
+        heading_history_rad: history,
+        next_sample: i,
+    })
 }
 
 /// True when the specific-force norm inside the window varies more than `std_max` (m/s²).
@@ -225,7 +237,11 @@ fn window_moving(samples: &[ImuSample], std_max: f64) -> bool {
 /// above `min_speed_m_s` gives velocity, heading = course over ground, pitch from the climb,
 /// roll = 0. The state is at the second fix's time, at that fix's antenna position corrected
 /// by the lever arm.
-pub fn in_motion_alignment(gnss: &[GnssFix], lever_arm_body_m: &[f64; 3], min_speed_m_s: f64) -> Result<InitialState, AlignError> {
+pub fn in_motion_alignment(
+    gnss: &[GnssFix],
+    lever_arm_body_m: &[f64; 3],
+    min_speed_m_s: f64,
+) -> Result<InitialState, AlignError> {
     for w in gnss.windows(2) {
         let dt = w[1].t_s - w[0].t_s;
         if !(dt > 0.0 && dt <= 1.5) {

@@ -44,11 +44,7 @@ pub fn earth_rate_ned_rad_s(lat_rad: f64) -> Vector3<f64> {
 #[inline]
 pub fn transport_rate_ned_rad_s(lat_rad: f64, h_m: f64, vel_ned_m_s: &Vector3<f64>) -> Vector3<f64> {
     let (rm, rn) = radii_m(lat_rad);
-    Vector3::new(
-        vel_ned_m_s.y / (rn + h_m),
-        -vel_ned_m_s.x / (rm + h_m),
-        -vel_ned_m_s.y * lat_rad.tan() / (rn + h_m),
-    )
+    Vector3::new(vel_ned_m_s.y / (rn + h_m), -vel_ned_m_s.x / (rm + h_m), -vel_ned_m_s.y * lat_rad.tan() / (rn + h_m))
 }
 
 /// Geodetic → ECEF, m.
@@ -56,11 +52,7 @@ pub fn ecef_from_geodetic(lat_rad: f64, lon_rad: f64, h_m: f64) -> Vector3<f64> 
     let (_, rn) = radii_m(lat_rad);
     let (sl, cl) = lat_rad.sin_cos();
     let (so, co) = lon_rad.sin_cos();
-    Vector3::new(
-        (rn + h_m) * cl * co,
-        (rn + h_m) * cl * so,
-        (rn * (1.0 - WGS84_E2) + h_m) * sl,
-    )
+    Vector3::new((rn + h_m) * cl * co, (rn + h_m) * cl * so, (rn * (1.0 - WGS84_E2) + h_m) * sl)
 }
 
 /// ECEF → geodetic (iterative, converges to < 1e-12 rad in a few steps).
@@ -82,9 +74,15 @@ pub fn ned_from_ecef(lat_rad: f64, lon_rad: f64) -> nalgebra::Matrix3<f64> {
     let (sl, cl) = lat_rad.sin_cos();
     let (so, co) = lon_rad.sin_cos();
     nalgebra::Matrix3::new(
-        -sl * co, -sl * so, cl, //
-        -so, co, 0.0, //
-        -cl * co, -cl * so, -sl,
+        -sl * co,
+        -sl * so,
+        cl, //
+        -so,
+        co,
+        0.0, //
+        -cl * co,
+        -cl * so,
+        -sl,
     )
 }
 

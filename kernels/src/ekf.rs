@@ -92,9 +92,15 @@ pub fn system_matrix(
 
     // δr
     let f_rr = Matrix3::new(
-        -vd / rmh, 0.0, vn / rmh, //
-        ve * tl / rnh, -(vd + vn * tl) / rnh, ve / rnh, //
-        0.0, 0.0, 0.0,
+        -vd / rmh,
+        0.0,
+        vn / rmh, //
+        ve * tl / rnh,
+        -(vd + vn * tl) / rnh,
+        ve / rnh, //
+        0.0,
+        0.0,
+        0.0,
     );
     f.push3(POS, POS, &f_rr);
     f.push3(POS, VEL, &Matrix3::identity());
@@ -150,7 +156,9 @@ pub fn system_matrix(
     f.push3(ATT, SG, &(c * Matrix3::from_diagonal(gyro_in_body_rad_s)));
 
     // Gauss-Markov
-    for (blk, tau) in [(BG, noise.corr_time_s[0]), (BA, noise.corr_time_s[1]), (SG, noise.corr_time_s[2]), (SA, noise.corr_time_s[3])] {
+    for (blk, tau) in
+        [(BG, noise.corr_time_s[0]), (BA, noise.corr_time_s[1]), (SG, noise.corr_time_s[2]), (SA, noise.corr_time_s[3])]
+    {
         for i in 0..3 {
             f.push(blk + i, blk + i, -1.0 / tau);
         }
@@ -194,7 +202,11 @@ pub fn process_noise(nav: &NavNominal, noise: &ImuNoise) -> ProcessNoise {
             imu_diag[3 * g + i] = 2.0 * std[i] * std[i] / tau;
         }
     }
-    ProcessNoise { vel: c * sq(noise.vrw_m_s_sqrt_s) * c.transpose(), att: c * sq(noise.arw_rad_sqrt_s) * c.transpose(), imu_diag }
+    ProcessNoise {
+        vel: c * sq(noise.vrw_m_s_sqrt_s) * c.transpose(),
+        att: c * sq(noise.arw_rad_sqrt_s) * c.transpose(),
+        imu_diag,
+    }
 }
 
 /// Add `k`·Q to a row-major covariance.

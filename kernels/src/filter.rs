@@ -473,7 +473,8 @@ impl Filter {
 
     /// ECERU now (fine alignment) with the mean bias-corrected gyro output of a static window.
     pub fn update_eceru(&mut self, mean_gyro_in_body_rad_s: &Vector3<f64>, std_rad_s: f64) {
-        let w = (mean_gyro_in_body_rad_s - self.imu.gyro_bias_rad_s).component_div(&(Vector3::repeat(1.0) + self.imu.gyro_scale));
+        let w = (mean_gyro_in_body_rad_s - self.imu.gyro_bias_rad_s)
+            .component_div(&(Vector3::repeat(1.0) + self.imu.gyro_scale));
         let (h, z, r) = updates::eceru_eq7_8(&self.nav, &w, std_rad_s);
         if let Some(o) = self.apply(&h, &z, &r, 0.0, false) {
             record(&mut self.stats.eceru, &o, 1);

@@ -547,7 +547,9 @@ pub fn cov_from_f32(p: &PackedCovF32) -> PackedCov {
     for i in 0..N_STATES {
         for j in i..N_STATES {
             let k = packed_index(i, j);
-            out[k / 21][k % 21] = (p[k / 21][k % 21] as f64 + p[11 + k / 21][k % 21] as f64) * f32_scale::of_state(i) * f32_scale::of_state(j);
+            out[k / 21][k % 21] = (p[k / 21][k % 21] as f64 + p[11 + k / 21][k % 21] as f64)
+                * f32_scale::of_state(i)
+                * f32_scale::of_state(j);
         }
     }
     out
@@ -797,7 +799,8 @@ impl GpuTrajPointF32 {
             lon_rad: join_df(self.lon_rad),
             h_m: join_df(self.h_m),
             vel_ned_m_s: j3(self.vel_ned_m_s_hi, self.vel_ned_m_s_lo),
-            q_ned_from_body: [0, 1, 2, 3].map(|i| self.q_ned_from_body_hi[i] as f64 + self.q_ned_from_body_lo[i] as f64),
+            q_ned_from_body: [0, 1, 2, 3]
+                .map(|i| self.q_ned_from_body_hi[i] as f64 + self.q_ned_from_body_lo[i] as f64),
             imu_err: self.imu_err.map(|x| x as f64),
             // position, velocity and attitude states are unscaled in the f32 kernel
             cov_nav: std::array::from_fn(|i| self.cov_nav_hi[i] as f64 + self.cov_nav_lo[i] as f64),
@@ -819,7 +822,14 @@ impl ToF32 for GpuImu {
     fn to_f32(&self, t0: f64) -> GpuImuF32 {
         let (th, tl) = split3(self.dtheta_rad);
         let (vh, vl) = split3(self.dvel_m_s);
-        GpuImuF32 { t_s: split_time(self.t_s, t0), t_grid_s: time_grid(self.t_s), dtheta_rad_hi: th, dtheta_rad_lo: tl, dvel_m_s_hi: vh, dvel_m_s_lo: vl }
+        GpuImuF32 {
+            t_s: split_time(self.t_s, t0),
+            t_grid_s: time_grid(self.t_s),
+            dtheta_rad_hi: th,
+            dtheta_rad_lo: tl,
+            dvel_m_s_hi: vh,
+            dvel_m_s_lo: vl,
+        }
     }
 }
 
@@ -1015,7 +1025,8 @@ impl GpuFilterStateF32 {
             is_static: self.is_static as f64,
             static_since_s: t(self.static_since_s),
             last_static_update_s: t(self.last_static_update_s),
-            zihr_heading_rad: join_df([self.zihr_heading[2], self.zihr_heading[3]]).atan2(join_df([self.zihr_heading[0], self.zihr_heading[1]])),
+            zihr_heading_rad: join_df([self.zihr_heading[2], self.zihr_heading[3]])
+                .atan2(join_df([self.zihr_heading[0], self.zihr_heading[1]])),
             last_nhc_s: t(self.last_nhc_s),
             win_sum_dt: join_df(self.win_sum_dt),
             win_sum_f: join_df(self.win_sum_f),
@@ -1291,7 +1302,16 @@ pub mod shader {
     /// Prelude, structs and the f32 library (df64, math, earth, rotations, mechanization):
     /// no f64 anywhere, so it runs without SHADER_F64.
     pub fn library_f32() -> String {
-        [prelude_f32(), struct_decls_f32(), DF64_WGSL.into(), MATH_F32_WGSL.into(), EARTH_F32_WGSL.into(), ROT_F32_WGSL.into(), MECH_F32_WGSL.into()].join("\n")
+        [
+            prelude_f32(),
+            struct_decls_f32(),
+            DF64_WGSL.into(),
+            MATH_F32_WGSL.into(),
+            EARTH_F32_WGSL.into(),
+            ROT_F32_WGSL.into(),
+            MECH_F32_WGSL.into(),
+        ]
+        .join("\n")
     }
 
     pub const MECH_KERNEL_F32_WGSL: &str = include_str!("wgsl/mech_kernel_f32.wgsl");
@@ -1389,11 +1409,20 @@ mod tests {
     fn check_f32<T>(fields: Vec<(&'static str, usize, String)>, expected_size: usize) {
         let (offs, size) = wgsl_layout(&fields);
         for ((name, rust_off, ty), wgsl_off) in fields.iter().zip(&offs) {
-            assert_eq!(*rust_off, *wgsl_off, "{}::{name} ({ty}): Rust offset {rust_off}, WGSL offset {wgsl_off}", std::any::type_name::<T>());
+            assert_eq!(
+                *rust_off,
+                *wgsl_off,
+                "{}::{name} ({ty}): Rust offset {rust_off}, WGSL offset {wgsl_off}",
+                std::any::type_name::<T>()
+            );
         }
         assert_eq!(size, std::mem::size_of::<T>(), "{}: WGSL size {size}", std::any::type_name::<T>());
         assert_eq!(std::mem::size_of::<T>(), expected_size, "{}", std::any::type_name::<T>());
-        assert!(fields.iter().all(|(_, _, t)| !t.contains("f64")), "{}: f64 in an f32 mirror", std::any::type_name::<T>());
+        assert!(
+            fields.iter().all(|(_, _, t)| !t.contains("f64")),
+            "{}: f64 in an f32 mirror",
+            std::any::type_name::<T>()
+        );
     }
 
     #[test]
@@ -1417,7 +1446,9 @@ mod tests {
 
     #[test]
     fn df64_split_is_exact_and_conversions_round_trip() {
-        for x in [0.0, 1.0, std::f64::consts::PI, 0.712_345_678_901_234_5, -1_234.567_890_123_456, 1e-10 + 3e-19, 600.005] {
+        for x in
+            [0.0, 1.0, std::f64::consts::PI, 0.712_345_678_901_234_5, -1_234.567_890_123_456, 1e-10 + 3e-19, 600.005]
+        {
             let d = split_df(x);
             assert_eq!(d[0], x as f32);
             assert!((join_df(d) - x).abs() <= x.abs() * 2f64.powi(-47), "{x}: {d:?}");
@@ -1452,7 +1483,12 @@ mod tests {
     fn check<T>(fields: Vec<(&'static str, usize, String)>, expected_size: usize) {
         let (offs, size) = wgsl_layout(&fields);
         for ((name, rust_off, ty), wgsl_off) in fields.iter().zip(&offs) {
-            assert_eq!(*rust_off, *wgsl_off, "{}::{name} ({ty}): Rust offset {rust_off}, WGSL offset {wgsl_off}", std::any::type_name::<T>());
+            assert_eq!(
+                *rust_off,
+                *wgsl_off,
+                "{}::{name} ({ty}): Rust offset {rust_off}, WGSL offset {wgsl_off}",
+                std::any::type_name::<T>()
+            );
         }
         assert_eq!(size, std::mem::size_of::<T>(), "{}: WGSL size {size}", std::any::type_name::<T>());
         assert_eq!(std::mem::size_of::<T>(), expected_size, "{}", std::any::type_name::<T>());
@@ -1497,10 +1533,23 @@ mod tests {
     fn prelude_carries_the_rust_state_layout() {
         let p = shader::prelude();
         let get = |name: &str| -> usize {
-            let line = p.lines().find(|l| l.starts_with(&format!("const {name}: u32 = "))).unwrap_or_else(|| panic!("{name} missing"));
+            let line = p
+                .lines()
+                .find(|l| l.starts_with(&format!("const {name}: u32 = ")))
+                .unwrap_or_else(|| panic!("{name} missing"));
             line.rsplit(' ').next().unwrap().trim_end_matches("u;").parse().unwrap()
         };
-        for (name, v) in [("N_STATES", N_STATES), ("POS", POS), ("VEL", VEL), ("ATT", ATT), ("BG", BG), ("BA", BA), ("SG", SG), ("SA", SA), ("N_COV_UNIQUE", N_COV_UNIQUE)] {
+        for (name, v) in [
+            ("N_STATES", N_STATES),
+            ("POS", POS),
+            ("VEL", VEL),
+            ("ATT", ATT),
+            ("BG", BG),
+            ("BA", BA),
+            ("SG", SG),
+            ("SA", SA),
+            ("N_COV_UNIQUE", N_COV_UNIQUE),
+        ] {
             assert_eq!(get(name), v, "{name}");
         }
     }
@@ -1558,7 +1607,11 @@ mod wgsl_validation {
     fn f32_modules_validate_without_f64() {
         // no FLOAT64 capability: the f32 variant must run on adapters without SHADER_F64
         let caps = naga::valid::Capabilities::empty();
-        for (name, src) in [("filter_f32", shader::filter_module_f32()), ("math_f32_test", shader::math_f32_test_module()), ("mech_f32", shader::mech_module_f32())] {
+        for (name, src) in [
+            ("filter_f32", shader::filter_module_f32()),
+            ("math_f32_test", shader::math_f32_test_module()),
+            ("mech_f32", shader::mech_module_f32()),
+        ] {
             if let Err(e) = validate(&src, caps) {
                 panic!("{name}: {e}");
             }
@@ -1568,7 +1621,12 @@ mod wgsl_validation {
     #[test]
     fn f64_modules_validate_with_f64() {
         let caps = naga::valid::Capabilities::FLOAT64;
-        for (name, src) in [("filter", shader::filter_module()), ("filter_wg", shader::filter_module_wg()), ("math_test", shader::math_test_module()), ("mech", shader::mech_module())] {
+        for (name, src) in [
+            ("filter", shader::filter_module()),
+            ("filter_wg", shader::filter_module_wg()),
+            ("math_test", shader::math_test_module()),
+            ("mech", shader::mech_module()),
+        ] {
             if let Err(e) = validate(&src, caps) {
                 panic!("{name}: {e}");
             }
@@ -1609,7 +1667,17 @@ mod wgsl_validation {
         let a = wgsl_items(shader::FILTER_WGSL);
         let b = wgsl_items(shader::FILTER_WG_WGSL);
         // rewritten for the layout (each must still exist in both)
-        let layout = ["fn propagate_cov", "fn symmetrize_cov", "fn add_half_q", "fn joseph", "fn propagate", "fn push_imu", "fn load_cov", "fn store_cov", "fn filter_run"];
+        let layout = [
+            "fn propagate_cov",
+            "fn symmetrize_cov",
+            "fn add_half_q",
+            "fn joseph",
+            "fn propagate",
+            "fn push_imu",
+            "fn load_cov",
+            "fn store_cov",
+            "fn filter_run",
+        ];
         assert!(a.len() >= 45, "parsed only {} items of filter.wgsl", a.len());
         let mut same = 0;
         for (name, text) in &a {

@@ -5,13 +5,13 @@
 
 pub mod align;
 pub mod earth;
+pub mod ekf;
 pub mod filter;
 pub mod gpu_layout;
-pub mod ekf;
 pub mod mech;
 pub mod metrics;
-pub mod rot;
 pub mod params;
+pub mod rot;
 pub mod state;
 pub mod types;
 pub mod updates;

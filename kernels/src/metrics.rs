@@ -62,7 +62,11 @@ pub struct InnovationStats {
 
 impl InnovationStats {
     pub fn mean_nis(&self) -> f64 {
-        if self.count == 0 { f64::NAN } else { self.nis_sum / self.count as f64 }
+        if self.count == 0 {
+            f64::NAN
+        } else {
+            self.nis_sum / self.count as f64
+        }
     }
 }
 
@@ -86,10 +90,18 @@ impl ErrorSums {
         }
     }
     pub fn rmse(&self) -> f64 {
-        if self.count == 0 { f64::NAN } else { (self.sum_sq / self.count as f64).sqrt() }
+        if self.count == 0 {
+            f64::NAN
+        } else {
+            (self.sum_sq / self.count as f64).sqrt()
+        }
     }
     pub fn mean(&self) -> f64 {
-        if self.count == 0 { f64::NAN } else { self.sum / self.count as f64 }
+        if self.count == 0 {
+            f64::NAN
+        } else {
+            self.sum / self.count as f64
+        }
     }
 }
 

@@ -182,7 +182,12 @@ pub struct InitialState {
 impl InitialState {
     /// A state with the given σ, zero initial IMU errors, and IMU-error σ taken from the noise
     /// model (as KF-GINS does when `initbgstd` etc. are absent).
-    pub fn new(nav: crate::types::NavState, pos_std_ned_m: [f64; 3], vel_std_ned_m_s: [f64; 3], att_std_rad: [f64; 3]) -> Self {
+    pub fn new(
+        nav: crate::types::NavState,
+        pos_std_ned_m: [f64; 3],
+        vel_std_ned_m_s: [f64; 3],
+        att_std_rad: [f64; 3],
+    ) -> Self {
         InitialState {
             nav,
             pos_std_ned_m,

@@ -17,9 +17,15 @@ pub fn dcm_from_euler(rpy: &[f64; 3]) -> Matrix3<f64> {
     let (sp, cp) = rpy[1].sin_cos();
     let (sy, cy) = rpy[2].sin_cos();
     Matrix3::new(
-        cp * cy, -cr * sy + sr * sp * cy, sr * sy + cr * sp * cy, //
-        cp * sy, cr * cy + sr * sp * sy, -sr * cy + cr * sp * sy, //
-        -sp, sr * cp, cr * cp,
+        cp * cy,
+        -cr * sy + sr * sp * cy,
+        sr * sy + cr * sp * cy, //
+        cp * sy,
+        cr * cy + sr * sp * sy,
+        -sr * cy + cr * sp * sy, //
+        -sp,
+        sr * cp,
+        cr * cp,
     )
 }
 

@@ -27,9 +27,27 @@ pub const N_COV_UNIQUE: usize = N_STATES * (N_STATES + 1) / 2;
 
 /// Human-readable name of each error state, for reports and error messages.
 pub const STATE_NAMES: [&str; N_STATES] = [
-    "dr_n_m", "dr_e_m", "dr_d_m", "dv_n_m_s", "dv_e_m_s", "dv_d_m_s", "phi_n_rad", "phi_e_rad",
-    "phi_d_rad", "bg_x_rad_s", "bg_y_rad_s", "bg_z_rad_s", "ba_x_m_s2", "ba_y_m_s2", "ba_z_m_s2",
-    "sg_x", "sg_y", "sg_z", "sa_x", "sa_y", "sa_z",
+    "dr_n_m",
+    "dr_e_m",
+    "dr_d_m",
+    "dv_n_m_s",
+    "dv_e_m_s",
+    "dv_d_m_s",
+    "phi_n_rad",
+    "phi_e_rad",
+    "phi_d_rad",
+    "bg_x_rad_s",
+    "bg_y_rad_s",
+    "bg_z_rad_s",
+    "ba_x_m_s2",
+    "ba_y_m_s2",
+    "ba_z_m_s2",
+    "sg_x",
+    "sg_y",
+    "sg_z",
+    "sa_x",
+    "sa_y",
+    "sa_z",
 ];
 
 #[cfg(test)]

@@ -46,7 +46,11 @@ pub fn zupt_eq5_6(nav: &NavNominal, std_m_s: f64) -> (H3, SVector<f64, 3>, SVect
 
 /// NHC, paper eq. 12: the lateral and vertical velocity in the vehicle frame are zero.
 /// v^v = C_vb · body_from_ned · vⁿ; H_v = C_vb Cᵀ, H_φ = −C_vb Cᵀ (vⁿ×) (rows y, z).
-pub fn nhc_eq12(nav: &NavNominal, vehicle_from_body: &Matrix3<f64>, std_m_s: f64) -> (H2, SVector<f64, 2>, SVector<f64, 2>) {
+pub fn nhc_eq12(
+    nav: &NavNominal,
+    vehicle_from_body: &Matrix3<f64>,
+    std_m_s: f64,
+) -> (H2, SVector<f64, 2>, SVector<f64, 2>) {
     let c = *nav.ned_from_body.to_rotation_matrix().matrix();
     let vehicle_from_ned = vehicle_from_body * c.transpose();
     let v_v = vehicle_from_ned * nav.vel_ned_m_s;
@@ -64,7 +68,12 @@ pub fn nhc_eq12(nav: &NavNominal, vehicle_from_body: &Matrix3<f64>, std_m_s: f64
 /// ZIHR, paper eq. 13-14: z = ψ̂ − ψ_stored, the INS heading change over Δt while static;
 /// H maps the residual gyro bias onto it: ψ̇ = (sin φ·ω_y + cos φ·ω_z)/cos θ, so with
 /// δb = b̂ − b the change is −(sin φ δb_y + cos φ δb_z)/cos θ · Δt.
-pub fn zihr_eq13_14(nav: &NavNominal, stored_heading_rad: f64, dt_s: f64, std_rad: f64) -> (H1, SVector<f64, 1>, SVector<f64, 1>) {
+pub fn zihr_eq13_14(
+    nav: &NavNominal,
+    stored_heading_rad: f64,
+    dt_s: f64,
+    std_rad: f64,
+) -> (H1, SVector<f64, 1>, SVector<f64, 1>) {
     let rpy = euler_from_quat(&nav.ned_from_body);
     let (sr, cr) = rpy[0].sin_cos();
     let cp = rpy[1].cos();
@@ -77,7 +86,11 @@ pub fn zihr_eq13_14(nav: &NavNominal, stored_heading_rad: f64, dt_s: f64, std_ra
 /// ECERU, paper eq. 7-8: at rest the east component of the sensed earth rate is zero.
 /// z = (ned_from_body · ω̂_ib^b)_E (rad/s, the mean over the static window);
 /// H = [0₆, ω_D, 0, −ω_N, −C(E,:), 0₉] for δx = x̂ − x.
-pub fn eceru_eq7_8(nav: &NavNominal, mean_gyro_in_body_rad_s: &Vector3<f64>, std_rad_s: f64) -> (H1, SVector<f64, 1>, SVector<f64, 1>) {
+pub fn eceru_eq7_8(
+    nav: &NavNominal,
+    mean_gyro_in_body_rad_s: &Vector3<f64>,
+    std_rad_s: f64,
+) -> (H1, SVector<f64, 1>, SVector<f64, 1>) {
     let c = *nav.ned_from_body.to_rotation_matrix().matrix();
     let w_n = c * mean_gyro_in_body_rad_s;
     let w_ie = earth::earth_rate_ned_rad_s(nav.lat_rad);

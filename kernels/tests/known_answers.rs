@@ -28,7 +28,13 @@ fn one_metre_north_error_oscillates_with_the_schuler_period() {
     let rpy = [0.0, 0.0, 0.3];
     let dt = 0.05;
     let inc = static_increment(lat, h, &rpy, dt, Vector3::zeros());
-    let truth = NavNominal { lat_rad: lat, lon_rad: lon, h_m: h, vel_ned_m_s: Vector3::zeros(), ned_from_body: quat_from_euler(&rpy) };
+    let truth = NavNominal {
+        lat_rad: lat,
+        lon_rad: lon,
+        h_m: h,
+        vel_ned_m_s: Vector3::zeros(),
+        ned_from_body: quat_from_euler(&rpy),
+    };
     // A 1 m north error of a system that navigates consistently in its own (displaced) frame:
     // ψ = φ − δθ = 0, so φ = δθ = (0, −δr_N/(R_M + h), 0). The computed gravity then points
     // off the true vertical by δθ, which drives the Schuler loop.
@@ -60,7 +66,10 @@ fn one_metre_north_error_oscillates_with_the_schuler_period() {
     let (rm, rn) = earth::radii_m(lat);
     let theory_min = 2.0 * std::f64::consts::PI * ((rm * rn).sqrt() / earth::normal_gravity_m_s2(lat, h)).sqrt() / 60.0;
     assert!((period_min - 84.4).abs() < 0.01 * 84.4, "Schuler period {period_min:.2} min (theory {theory_min:.2})");
-    assert!((period_min - theory_min).abs() < 0.005 * theory_min, "Schuler period {period_min:.3} min vs theory {theory_min:.3}");
+    assert!(
+        (period_min - theory_min).abs() < 0.005 * theory_min,
+        "Schuler period {period_min:.3} min vs theory {theory_min:.3}"
+    );
 }
 
 fn static_samples(lat: f64, h: f64, rpy: &[f64; 3], seconds: f64, gyro_bias_rad_s: Vector3<f64>) -> Vec<ImuSample> {
@@ -87,10 +96,16 @@ fn coarse_alignment_heading_error_matches_east_gyro_bias_theory() {
     let (lat, h) = (30.44_f64.to_radians(), 20.0);
     let rpy = [0.0, 0.0, 0.0];
     let eps_e = (0.01_f64).to_radians() / 3600.0; // 0.01 °/h
-    let got = coarse_align_eq2_4(&static_samples(lat, h, &rpy, 30.0, Vector3::new(0.0, eps_e, 0.0)), lat, h, 10.0).unwrap();
+    let got =
+        coarse_align_eq2_4(&static_samples(lat, h, &rpy, 30.0, Vector3::new(0.0, eps_e, 0.0)), lat, h, 10.0).unwrap();
     let theory = -eps_e / (earth::WGS84_WIE_RAD_S * lat.cos());
     let err = wrap_pi(got[2] - rpy[2]);
-    assert!((err - theory).abs() < 0.02 * theory.abs(), "heading error {:.5}° vs theory ε_E/(ω_ie cos φ) = {:.5}°", err.to_degrees(), theory.to_degrees());
+    assert!(
+        (err - theory).abs() < 0.02 * theory.abs(),
+        "heading error {:.5}° vs theory ε_E/(ω_ie cos φ) = {:.5}°",
+        err.to_degrees(),
+        theory.to_degrees()
+    );
 }
 
 #[test]

@@ -88,13 +88,23 @@ fn transition_matrix_matches_numerical_linearisation_of_the_mechanization() {
             assert!(
                 err <= tol,
                 "state {} ({}) → error {} ({}): numerical {:e}, Φ·δx {:e}",
-                j, STATE_NAMES[j], i, STATE_NAMES[i], numerical[i], predicted[i]
+                j,
+                STATE_NAMES[j],
+                i,
+                STATE_NAMES[i],
+                numerical[i],
+                predicted[i]
             );
         }
     }
 }
 
-fn numerical_jacobian<const M: usize>(nav: &NavNominal, h_of: impl Fn(&NavNominal, &X) -> [f64; M], eps: f64, cols: &[usize]) -> Vec<[f64; M]> {
+fn numerical_jacobian<const M: usize>(
+    nav: &NavNominal,
+    h_of: impl Fn(&NavNominal, &X) -> [f64; M],
+    eps: f64,
+    cols: &[usize],
+) -> Vec<[f64; M]> {
     cols.iter()
         .map(|&j| {
             let mut dp = X::zeros();
@@ -113,7 +123,11 @@ fn assert_h_matches<const M: usize>(name: &str, h: &SMatrix<f64, M, N_STATES>, n
         for i in 0..M {
             let (a, b) = (h[(i, j)], num[c][i]);
             // 1e-4: the small-offset geodetic conversions differ from the linear model at that level
-            assert!((a - b).abs() <= 1e-4 * a.abs().max(b.abs()).max(1e-3), "{name}: H[{i}][{}] = {a:e}, numerical {b:e}", STATE_NAMES[j]);
+            assert!(
+                (a - b).abs() <= 1e-4 * a.abs().max(b.abs()).max(1e-3),
+                "{name}: H[{i}][{}] = {a:e}, numerical {b:e}",
+                STATE_NAMES[j]
+            );
         }
     }
 }
@@ -126,10 +140,15 @@ fn cupt_h_matches_numerical_jacobian() {
     let (h, z0, _) = updates::cupt_eq9_11(&nav, &lever, ant_lat, ant_lon, ant_h, &Vector3::repeat(0.01));
     assert!(z0.norm() < 1e-9, "z at the truth is {z0}");
     let cols: Vec<usize> = (0..N_STATES).collect();
-    let num = numerical_jacobian::<3>(&nav, |n, _| {
-        let (_, z, _) = updates::cupt_eq9_11(n, &lever, ant_lat, ant_lon, ant_h, &Vector3::repeat(0.01));
-        [z.x, z.y, z.z]
-    }, 1e-4, &cols);
+    let num = numerical_jacobian::<3>(
+        &nav,
+        |n, _| {
+            let (_, z, _) = updates::cupt_eq9_11(n, &lever, ant_lat, ant_lon, ant_h, &Vector3::repeat(0.01));
+            [z.x, z.y, z.z]
+        },
+        1e-4,
+        &cols,
+    );
     assert_h_matches("CUPT", &h, &num, &cols);
 }
 
@@ -138,11 +157,27 @@ fn zupt_and_nhc_h_match_numerical_jacobians() {
     let nav = moving_nominal();
     let cols: Vec<usize> = (0..N_STATES).collect();
     let (h, _, _) = updates::zupt_eq5_6(&nav, 0.01);
-    let num = numerical_jacobian::<3>(&nav, |n, _| { let (_, z, _) = updates::zupt_eq5_6(n, 0.01); [z.x, z.y, z.z] }, 1e-5, &cols);
+    let num = numerical_jacobian::<3>(
+        &nav,
+        |n, _| {
+            let (_, z, _) = updates::zupt_eq5_6(n, 0.01);
+            [z.x, z.y, z.z]
+        },
+        1e-5,
+        &cols,
+    );
     assert_h_matches("ZUPT", &h, &num, &cols);
     let c_vb = egi_kernels::rot::dcm_from_euler(&[0.0, 0.01, -0.02]).transpose();
     let (h, _, _) = updates::nhc_eq12(&nav, &c_vb, 0.1);
-    let num = numerical_jacobian::<2>(&nav, |n, _| { let (_, z, _) = updates::nhc_eq12(n, &c_vb, 0.1); [z.x, z.y] }, 1e-6, &cols);
+    let num = numerical_jacobian::<2>(
+        &nav,
+        |n, _| {
+            let (_, z, _) = updates::nhc_eq12(n, &c_vb, 0.1);
+            [z.x, z.y]
+        },
+        1e-6,
+        &cols,
+    );
     assert_h_matches("NHC", &h, &num, &cols);
 }
 
@@ -151,7 +186,11 @@ fn static_increment(lat: f64, h: f64, rpy: &[f64; 3], dt: f64) -> Increment {
     let c: Matrix3<f64> = egi_kernels::rot::dcm_from_euler(rpy);
     let ct = c.transpose();
     let g = earth::normal_gravity_m_s2(lat, h);
-    Increment { dtheta_rad: ct * earth::earth_rate_ned_rad_s(lat) * dt, dvel_m_s: ct * Vector3::new(0.0, 0.0, -g) * dt, dt_s: dt }
+    Increment {
+        dtheta_rad: ct * earth::earth_rate_ned_rad_s(lat) * dt,
+        dvel_m_s: ct * Vector3::new(0.0, 0.0, -g) * dt,
+        dt_s: dt,
+    }
 }
 
 #[test]
@@ -178,7 +217,13 @@ fn zihr_h_matches_the_heading_change_caused_by_a_gyro_bias_error() {
         let num = dpsi / eps;
         // tolerance relative to the row's size (|H| ≈ Δt): the x-axis coupling is second order
         let row = (h[(0, BG + 1)].powi(2) + h[(0, BG + 2)].powi(2)).sqrt();
-        assert!((h[(0, j)] - num).abs() < 1e-3 * row, "ZIHR H[{}] = {:e}, numerical {:e}", STATE_NAMES[j], h[(0, j)], num);
+        assert!(
+            (h[(0, j)] - num).abs() < 1e-3 * row,
+            "ZIHR H[{}] = {:e}, numerical {:e}",
+            STATE_NAMES[j],
+            h[(0, j)],
+            num
+        );
     }
 }
 
@@ -192,16 +237,25 @@ fn eceru_h_matches_numerical_jacobian() {
     let (h, z0, _) = updates::eceru_eq7_8(&nav, &w_b, 1e-7);
     assert!(z0[0].abs() < 1e-18);
     let cols: Vec<usize> = (0..N_STATES).collect();
-    let num = numerical_jacobian::<1>(&nav, |n, dx| {
-        let w_hat = w_b - Vector3::new(dx[BG], dx[BG + 1], dx[BG + 2]);
-        let (_, z, _) = updates::eceru_eq7_8(n, &w_hat, 1e-7);
-        [z[0]]
-    }, 1e-6, &cols);
+    let num = numerical_jacobian::<1>(
+        &nav,
+        |n, dx| {
+            let w_hat = w_b - Vector3::new(dx[BG], dx[BG + 1], dx[BG + 2]);
+            let (_, z, _) = updates::eceru_eq7_8(n, &w_hat, 1e-7);
+            [z[0]]
+        },
+        1e-6,
+        &cols,
+    );
     // ECERU's H neglects the position dependence of ω_ie (second order at rest)
     let cols_checked: Vec<usize> = (ATT..N_STATES).collect();
     let num_checked: Vec<[f64; 1]> = num[ATT..].to_vec();
     for (c, &j) in cols_checked.iter().enumerate() {
         let (a, b) = (h[(0, j)], num_checked[c][0]);
-        assert!((a - b).abs() <= 1e-6 * a.abs().max(b.abs()) + 1e-12, "ECERU H[{}] = {a:e}, numerical {b:e}", STATE_NAMES[j]);
+        assert!(
+            (a - b).abs() <= 1e-6 * a.abs().max(b.abs()) + 1e-12,
+            "ECERU H[{}] = {a:e}, numerical {b:e}",
+            STATE_NAMES[j]
+        );
     }
 }

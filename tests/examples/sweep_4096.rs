@@ -19,6 +19,12 @@ fn main() {
     let t = std::time::Instant::now();
     let o = tune(cfg).unwrap();
     println!("{}", o.report.summary());
-    println!("wall {:.1} s for {} distinct candidates ({} evaluated): {:.2} candidate-drives/s of backend time", t.elapsed().as_secs_f64(), o.report.candidates, o.report.evaluated_now, o.report.candidates_per_s);
+    println!(
+        "wall {:.1} s for {} distinct candidates ({} evaluated): {:.2} candidate-drives/s of backend time",
+        t.elapsed().as_secs_f64(),
+        o.report.candidates,
+        o.report.evaluated_now,
+        o.report.candidates_per_s
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

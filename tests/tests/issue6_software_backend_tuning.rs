@@ -61,7 +61,15 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
         assert_eq!(r.samples.len(), cpu.samples.len(), "{}", r.label);
         assert!(r.samples.len() > 1000, "{}: {} samples", r.label, r.samples.len());
         let (g, c) = (r.samples.last().unwrap(), cpu.samples.last().unwrap());
-        let d = egi_kernels::earth::ned_offset_m(c.nav.lat_rad, c.nav.lon_rad, c.nav.h_m, g.nav.lat_rad, g.nav.lon_rad, g.nav.h_m).norm();
+        let d = egi_kernels::earth::ned_offset_m(
+            c.nav.lat_rad,
+            c.nav.lon_rad,
+            c.nav.h_m,
+            g.nav.lat_rad,
+            g.nav.lon_rad,
+            g.nav.h_m,
+        )
+        .norm();
         assert!(d < 1e-3, "{}: last replay sample {d:e} m from the CPU replay's", r.label);
         assert_eq!(r.metrics.gnss.count, cpu.metrics.gnss.count, "{}", r.label);
     }

@@ -30,7 +30,12 @@ fn default_drive_sweep_recovers_the_delay_and_reproduces_its_score() {
     let tau = o.report.tau_ms.expect("τ was searched");
     let true_ms = o.true_delay_ms.unwrap();
     assert!((tau - true_ms).abs() <= 0.5, "recovered τ {tau:.3} ms vs true {true_ms:.3} ms");
-    assert!(o.report.best.score < o.report.base_score, "tuned {} not better than spec sheet {}", o.report.best.score, o.report.base_score);
+    assert!(
+        o.report.best.score < o.report.base_score,
+        "tuned {} not better than spec sheet {}",
+        o.report.best.score,
+        o.report.base_score
+    );
 
     // best.toml → FilterParams → the streaming filter reproduces the score
     let best = FilterConfigFile::from_path(&dir.join("best.toml")).unwrap().to_params().unwrap();
@@ -39,13 +44,18 @@ fn default_drive_sweep_recovers_the_delay_and_reproduces_its_score() {
     let pd = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).unwrap();
     let m = run_instance(&pd, &best, &RunOptions::default(), &mut |_| {});
     let score = objective.terms.iter().map(|(t, w)| w * t.value(&m)).sum::<f64>();
-    assert!((score - o.report.best.score).abs() <= 1e-12 * score.abs(), "re-run score {score} vs tuned {}", o.report.best.score);
+    assert!(
+        (score - o.report.best.score).abs() <= 1e-12 * score.abs(),
+        "re-run score {score} vs tuned {}",
+        o.report.best.score
+    );
     // the tuned 2D RMSE against the oracle (the simulator's true noise and delay on the
     // spec-sheet updates) and against the spec-sheet config itself
     let mut oracle = ld.base;
     oracle.imu_noise = ld.drive.meta.true_imu_noise.unwrap();
     oracle.imu_time_offset_s = ld.drive.meta.true_imu_delay_s.unwrap();
-    let rmse = |p: &egi_kernels::FilterParams| run_instance(&pd, p, &RunOptions::default(), &mut |_| {}).pos_2d_m.rmse();
+    let rmse =
+        |p: &egi_kernels::FilterParams| run_instance(&pd, p, &RunOptions::default(), &mut |_| {}).pos_2d_m.rmse();
     let (tuned, oracle_rmse, spec_rmse) = (m.pos_2d_m.rmse(), rmse(&oracle), rmse(&ld.base));
     eprintln!("2D RMSE: tuned {tuned:.4} m, oracle {oracle_rmse:.4} m, spec sheet {spec_rmse:.4} m");
     assert!(tuned <= 1.05 * oracle_rmse, "tuned {tuned} vs oracle {oracle_rmse}");
@@ -83,12 +93,30 @@ fn outage_objective_runs_with_the_default_plan_and_scores_drift() {
     // every finished candidate scored a drift, from (drive length − start) / period windows
     let finished: Vec<_> = o.leaderboard.entries.iter().filter(|e| e.score.is_some()).collect();
     assert!(finished.len() >= 4);
-    assert!(finished.iter().all(|e| e.score.unwrap() > 0.0 && e.score.unwrap() < 5.0), "{:?}", finished.iter().map(|e| e.score).collect::<Vec<_>>());
-    let pd = PreparedDrive::new(&load::default_drive(None).unwrap().drive, &o.base, &load::default_drive(None).unwrap().init).unwrap();
+    assert!(
+        finished.iter().all(|e| e.score.unwrap() > 0.0 && e.score.unwrap() < 5.0),
+        "{:?}",
+        finished.iter().map(|e| e.score).collect::<Vec<_>>()
+    );
+    let pd = PreparedDrive::new(
+        &load::default_drive(None).unwrap().drive,
+        &o.base,
+        &load::default_drive(None).unwrap().init,
+    )
+    .unwrap();
     let m = run_instance(&pd, &o.best, &RunOptions { outage: Some(plan), ..RunOptions::default() }, &mut |_| {});
     let windows = ((pd.imu.last().unwrap().t_s - pd.t_first_s - plan.start_after_s) / plan.period_s) as u64;
-    assert!(m.outage_drift_2d_m.count + 1 >= windows && m.outage_drift_2d_m.count <= windows + 1, "{} windows scored, {windows} expected", m.outage_drift_2d_m.count);
-    assert!((m.outage_drift_2d_m.rmse() - o.report.best.score).abs() <= 1e-12 * o.report.best.score, "re-run {} vs sweep {}", m.outage_drift_2d_m.rmse(), o.report.best.score);
+    assert!(
+        m.outage_drift_2d_m.count + 1 >= windows && m.outage_drift_2d_m.count <= windows + 1,
+        "{} windows scored, {windows} expected",
+        m.outage_drift_2d_m.count
+    );
+    assert!(
+        (m.outage_drift_2d_m.rmse() - o.report.best.score).abs() <= 1e-12 * o.report.best.score,
+        "re-run {} vs sweep {}",
+        m.outage_drift_2d_m.rmse(),
+        o.report.best.score
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

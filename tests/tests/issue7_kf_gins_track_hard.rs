@@ -29,7 +29,8 @@ fn tuning_from_the_kf_gins_yaml_beats_it_by_20_percent_on_a_validation_seed() {
     // the oracle: the simulator's true IMU noise, GNSS σ scale and delay on the YAML's updates
     let val = &drives[1];
     let pd = PreparedDrive::new(&val.drive, &val.base, &val.init).unwrap();
-    let rmse = |p: &egi_kernels::FilterParams| run_instance(&pd, p, &RunOptions::default(), &mut |_| {}).pos_2d_m.rmse();
+    let rmse =
+        |p: &egi_kernels::FilterParams| run_instance(&pd, p, &RunOptions::default(), &mut |_| {}).pos_2d_m.rmse();
     let mut oracle = val.base;
     oracle.imu_noise = truths[1].true_imu_noise.unwrap();
     oracle.imu_time_offset_s = truths[1].true_imu_delay_s.unwrap();
@@ -55,9 +56,21 @@ fn tuning_from_the_kf_gins_yaml_beats_it_by_20_percent_on_a_validation_seed() {
     };
     let o = tune(cfg).unwrap();
     let (base_val, best_val) = (o.report.base_validation_score.unwrap(), o.report.best.validation_score.unwrap());
-    eprintln!("train {:.4} -> {:.4} m; validation {base_val:.4} -> {best_val:.4} m", o.report.base_score, o.report.best.score);
-    assert!((base_val - yaml_val).abs() <= 1e-12 * yaml_val, "the sweep's base is not the YAML: {base_val} vs {yaml_val}");
-    assert!(best_val <= 0.8 * base_val, "tuned {best_val} m vs YAML {base_val} m on the validation seed: less than 20 % better");
-    assert!(best_val >= 0.95 * oracle_val, "tuned {best_val} m beats the oracle {oracle_val} m by more than 5 %: suspicious");
+    eprintln!(
+        "train {:.4} -> {:.4} m; validation {base_val:.4} -> {best_val:.4} m",
+        o.report.base_score, o.report.best.score
+    );
+    assert!(
+        (base_val - yaml_val).abs() <= 1e-12 * yaml_val,
+        "the sweep's base is not the YAML: {base_val} vs {yaml_val}"
+    );
+    assert!(
+        best_val <= 0.8 * base_val,
+        "tuned {best_val} m vs YAML {base_val} m on the validation seed: less than 20 % better"
+    );
+    assert!(
+        best_val >= 0.95 * oracle_val,
+        "tuned {best_val} m beats the oracle {oracle_val} m by more than 5 %: suspicious"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -61,10 +61,7 @@ impl OutagePlan {
     /// Checks that the plan describes real windows; the message names the bad field.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.period_s.is_finite() && self.period_s > 0.0) {
-            return Err(format!(
-                "outage.period_s must be > 0, got {}",
-                self.period_s
-            ));
+            return Err(format!("outage.period_s must be > 0, got {}", self.period_s));
         }
         if !(self.length_s.is_finite() && self.length_s > 0.0 && self.length_s < self.period_s) {
             return Err(format!(
@@ -73,10 +70,7 @@ impl OutagePlan {
             ));
         }
         if !(self.start_after_s.is_finite() && self.start_after_s >= 0.0) {
-            return Err(format!(
-                "outage.start_after_s must be ≥ 0, got {}",
-                self.start_after_s
-            ));
+            return Err(format!("outage.start_after_s must be ≥ 0, got {}", self.start_after_s));
         }
         Ok(())
     }
@@ -106,11 +100,7 @@ mod tests {
 
     #[test]
     fn outage_windows() {
-        let o = OutagePlan {
-            period_s: 60.0,
-            length_s: 10.0,
-            start_after_s: 100.0,
-        };
+        let o = OutagePlan { period_s: 60.0, length_s: 10.0, start_after_s: 100.0 };
         assert_eq!(o.window_index(99.9), None);
         assert_eq!(o.window_index(100.0), Some(0));
         assert_eq!(o.window_index(109.99), Some(0));
@@ -118,10 +108,7 @@ mod tests {
         assert_eq!(o.window_index(165.0), Some(1));
         assert_eq!(o.window_index(f64::NAN), None);
         assert!(o.validate().is_ok());
-        let bad = OutagePlan {
-            length_s: 60.0,
-            ..o
-        };
+        let bad = OutagePlan { length_s: 60.0, ..o };
         assert!(bad.validate().unwrap_err().contains("length_s"));
     }
 }

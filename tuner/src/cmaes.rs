@@ -53,13 +53,9 @@ impl CmaEs {
     pub fn new(mean0: &[f64], sigma0: f64, lambda: Option<usize>, seed: u64) -> Self {
         let n = mean0.len();
         let nf = n as f64;
-        let lambda = lambda
-            .unwrap_or(4 + (3.0 * nf.ln()).floor() as usize)
-            .max(2);
+        let lambda = lambda.unwrap_or(4 + (3.0 * nf.ln()).floor() as usize).max(2);
         let mu = lambda / 2;
-        let raw: Vec<f64> = (1..=mu)
-            .map(|i| ((lambda as f64 + 1.0) / 2.0).ln() - (i as f64).ln())
-            .collect();
+        let raw: Vec<f64> = (1..=mu).map(|i| ((lambda as f64 + 1.0) / 2.0).ln() - (i as f64).ln()).collect();
         let sum: f64 = raw.iter().sum();
         let weights: Vec<f64> = raw.iter().map(|w| w / sum).collect();
         let mu_eff = 1.0 / weights.iter().map(|w| w * w).sum::<f64>();
@@ -67,8 +63,7 @@ impl CmaEs {
         let d_sigma = 1.0 + 2.0 * (((mu_eff - 1.0) / (nf + 1.0)).sqrt() - 1.0).max(0.0) + c_sigma;
         let c_c = (4.0 + mu_eff / nf) / (nf + 4.0 + 2.0 * mu_eff / nf);
         let c_1 = 2.0 / ((nf + 1.3).powi(2) + mu_eff);
-        let c_mu =
-            (1.0 - c_1).min(2.0 * (mu_eff - 2.0 + 1.0 / mu_eff) / ((nf + 2.0).powi(2) + mu_eff));
+        let c_mu = (1.0 - c_1).min(2.0 * (mu_eff - 2.0 + 1.0 / mu_eff) / ((nf + 2.0).powi(2) + mu_eff));
         let chi_n = nf.sqrt() * (1.0 - 1.0 / (4.0 * nf) + 1.0 / (21.0 * nf * nf));
         CmaEs {
             n,
@@ -116,8 +111,7 @@ impl CmaEs {
             .map(|_| {
                 let mut x = DVector::zeros(self.n);
                 for attempt in 0..=MAX_RESAMPLE {
-                    let z =
-                        DVector::from_fn(self.n, |_, _| self.rng.sample::<f64, _>(StandardNormal));
+                    let z = DVector::from_fn(self.n, |_, _| self.rng.sample::<f64, _>(StandardNormal));
                     x = &self.mean + self.sigma * (&bd * z);
                     if x.iter().all(|v| (0.0..=1.0).contains(v)) || attempt == MAX_RESAMPLE {
                         break;
@@ -134,10 +128,8 @@ impl CmaEs {
         order.sort_by(|&a, &b| scores[a].total_cmp(&scores[b]).then(a.cmp(&b)));
         let mu = self.mu.min(points.len());
         let old_mean = self.mean.clone();
-        let ys: Vec<DVector<f64>> = order[..mu]
-            .iter()
-            .map(|&i| (DVector::from_column_slice(&points[i]) - &old_mean) / self.sigma)
-            .collect();
+        let ys: Vec<DVector<f64>> =
+            order[..mu].iter().map(|&i| (DVector::from_column_slice(&points[i]) - &old_mean) / self.sigma).collect();
         let wsum: f64 = self.weights[..mu].iter().sum();
         let mut y_w = DVector::zeros(self.n);
         for (y, w) in ys.iter().zip(&self.weights) {
@@ -149,17 +141,15 @@ impl CmaEs {
         let d_inv = self.d.map(|v| 1.0 / v);
         let c_inv_sqrt = &self.b * DMatrix::from_diagonal(&d_inv) * self.b.transpose();
         let cs = self.c_sigma;
-        self.p_sigma = (1.0 - cs) * &self.p_sigma
-            + (cs * (2.0 - cs) * self.mu_eff).sqrt() * (c_inv_sqrt * &y_w);
+        self.p_sigma = (1.0 - cs) * &self.p_sigma + (cs * (2.0 - cs) * self.mu_eff).sqrt() * (c_inv_sqrt * &y_w);
         let g = (self.generation + 1) as f64;
         let ps_norm = self.p_sigma.norm();
-        let h_sigma = if ps_norm / (1.0 - (1.0 - cs).powf(2.0 * g)).sqrt()
-            < (1.4 + 2.0 / (self.n as f64 + 1.0)) * self.chi_n
-        {
-            1.0
-        } else {
-            0.0
-        };
+        let h_sigma =
+            if ps_norm / (1.0 - (1.0 - cs).powf(2.0 * g)).sqrt() < (1.4 + 2.0 / (self.n as f64 + 1.0)) * self.chi_n {
+                1.0
+            } else {
+                0.0
+            };
         let cc = self.c_c;
         self.p_c = (1.0 - cc) * &self.p_c + h_sigma * (cc * (2.0 - cc) * self.mu_eff).sqrt() * &y_w;
         let delta_h = (1.0 - h_sigma) * cc * (2.0 - cc);
@@ -200,11 +190,7 @@ mod tests {
     use super::*;
 
     fn ellipsoid(x: &[f64], c: &[f64]) -> f64 {
-        x.iter()
-            .zip(c)
-            .enumerate()
-            .map(|(i, (v, c))| 10f64.powi(i as i32) * (v - c).powi(2))
-            .sum()
+        x.iter().zip(c).enumerate().map(|(i, (v, c))| 10f64.powi(i as i32) * (v - c).powi(2)).sum()
     }
 
     #[test]
@@ -244,16 +230,9 @@ mod tests {
         for _ in 0..200 {
             let pop = es.ask();
             assert!(pop.iter().flatten().all(|v| (0.0..=1.0).contains(v)));
-            let f: Vec<f64> = pop
-                .iter()
-                .map(|x| (x[0] - 1.2).powi(2) + (x[1] - 0.4).powi(2))
-                .collect();
+            let f: Vec<f64> = pop.iter().map(|x| (x[0] - 1.2).powi(2) + (x[1] - 0.4).powi(2)).collect();
             es.tell(&pop, &f);
         }
-        assert!(
-            es.mean()[0] > 0.99 && (es.mean()[1] - 0.4).abs() < 1e-3,
-            "{:?}",
-            es.mean()
-        );
+        assert!(es.mean()[0] > 0.99 && (es.mean()[1] - 0.4).abs() < 1e-3, "{:?}", es.mean());
     }
 }

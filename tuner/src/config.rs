@@ -281,18 +281,11 @@ impl FilterConfigFile {
 
     /// Checks every value; the error names `origin` and the field (`imu_noise.arw_deg_sqrt_h`).
     pub fn validate(&self, origin: &str) -> Result<(), TunerError> {
-        let err = |field: &str, msg: String| TunerError::Field {
-            origin: origin.into(),
-            field: field.into(),
-            msg,
-        };
+        let err = |field: &str, msg: String| TunerError::Field { origin: origin.into(), field: field.into(), msg };
         if self.schema_version != SCHEMA_VERSION {
             return Err(err(
                 "schema_version",
-                format!(
-                    "this software reads schema {SCHEMA_VERSION}, the file has {}",
-                    self.schema_version
-                ),
+                format!("this software reads schema {SCHEMA_VERSION}, the file has {}", self.schema_version),
             ));
         }
         let finite = |field: &str, v: f64| {
@@ -339,19 +332,10 @@ impl FilterConfigFile {
         pos("imu_noise.gyro_bias_corr_time_h", n.gyro_bias_corr_time_h)?;
         pos("imu_noise.accel_bias_corr_time_h", n.accel_bias_corr_time_h)?;
         pos("imu_noise.gyro_scale_corr_time_h", n.gyro_scale_corr_time_h)?;
-        pos(
-            "imu_noise.accel_scale_corr_time_h",
-            n.accel_scale_corr_time_h,
-        )?;
+        pos("imu_noise.accel_scale_corr_time_h", n.accel_scale_corr_time_h)?;
         let u = &self.updates;
-        pos(
-            "updates.gnss_std_scale_rtk_fixed",
-            u.gnss_std_scale_rtk_fixed,
-        )?;
-        pos(
-            "updates.gnss_std_scale_rtk_float",
-            u.gnss_std_scale_rtk_float,
-        )?;
+        pos("updates.gnss_std_scale_rtk_fixed", u.gnss_std_scale_rtk_fixed)?;
+        pos("updates.gnss_std_scale_rtk_float", u.gnss_std_scale_rtk_float)?;
         pos("updates.gnss_std_scale_dgnss", u.gnss_std_scale_dgnss)?;
         pos("updates.gnss_std_scale_single", u.gnss_std_scale_single)?;
         nonneg("updates.gnss_std_floor_m", u.gnss_std_floor_m)?;
@@ -361,10 +345,7 @@ impl FilterConfigFile {
         nonneg("updates.nhc_min_speed_m_s", u.nhc_min_speed_m_s)?;
         pos("updates.zupt_std_m_s", u.zupt_std_m_s)?;
         pos("updates.zihr_std_deg", u.zihr_std_deg)?;
-        pos(
-            "updates.static_update_interval_s",
-            u.static_update_interval_s,
-        )?;
+        pos("updates.static_update_interval_s", u.static_update_interval_s)?;
         let s = &self.static_detect;
         pos("static_detect.window_s", s.window_s)?;
         nonneg("static_detect.accel_std_max_m_s2", s.accel_std_max_m_s2)?;

@@ -18,39 +18,18 @@ pub struct RecheckMismatch {
 pub enum TunerError {
     /// A TOML file (search space or filter config) that does not parse or holds a bad value.
     #[error("{file}:{line}:{column}: {msg}")]
-    File {
-        file: String,
-        line: usize,
-        column: usize,
-        msg: String,
-    },
+    File { file: String, line: usize, column: usize, msg: String },
     /// A bad value that has no position (built in code rather than read from a file).
     #[error("{origin}: `{field}`: {msg}")]
-    Field {
-        origin: String,
-        field: String,
-        msg: String,
-    },
+    Field { origin: String, field: String, msg: String },
     #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("invalid sweep spec: {0}")]
     Spec(String),
     #[error("backend `{backend}` failed on drive {drive} (journal batch {batch}): {source}")]
-    Backend {
-        backend: String,
-        drive: usize,
-        batch: u64,
-        source: BackendError,
-    },
+    Backend { backend: String, drive: usize, batch: u64, source: BackendError },
     #[error("{path}:{line}: {msg}")]
-    Journal {
-        path: PathBuf,
-        line: usize,
-        msg: String,
-    },
+    Journal { path: PathBuf, line: usize, msg: String },
     #[error("objective `{objective}`: {msg}")]
     Objective { objective: String, msg: String },
     #[error(
@@ -59,24 +38,14 @@ pub enum TunerError {
         .mismatches[0].id, .mismatches[0].batch_score, .mismatches[0].reference_score,
         .mismatches[0].rel_diff * 100.0
     )]
-    RecheckMismatch {
-        budget_rel: f64,
-        mismatches: Vec<RecheckMismatch>,
-    },
+    RecheckMismatch { budget_rel: f64, mismatches: Vec<RecheckMismatch> },
     #[error("{path}: cannot encode {what}: {msg}")]
-    Encode {
-        path: PathBuf,
-        what: String,
-        msg: String,
-    },
+    Encode { path: PathBuf, what: String, msg: String },
 }
 
 impl TunerError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        TunerError::Io {
-            path: path.into(),
-            source,
-        }
+        TunerError::Io { path: path.into(), source }
     }
 }
 
@@ -92,10 +61,5 @@ pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
 /// Convert a toml deserialisation error into a `TunerError::File` with its position.
 pub(crate) fn toml_error(file: &str, text: &str, e: &toml::de::Error) -> TunerError {
     let (line, column) = e.span().map_or((0, 0), |s| line_col(text, s.start));
-    TunerError::File {
-        file: file.to_string(),
-        line,
-        column,
-        msg: e.message().trim().to_string(),
-    }
+    TunerError::File { file: file.to_string(), line, column, msg: e.message().trim().to_string() }
 }

@@ -59,6 +59,6 @@ pub use output::{Leaderboard, LeaderboardEntry, Phase};
 pub use space::{ParamId, ParamSpec, Range, Scale, SearchSpace};
 pub use strategy::StrategySpec;
 pub use sweep::{
-    resume_sweep, run_sweep, run_sweep_checked, DriveInfo, RecheckSpec, SensitivitySpec,
-    SweepReport, SweepSpec, TauRefine,
+    resume_sweep, run_sweep, run_sweep_checked, DriveInfo, RecheckSpec, SensitivitySpec, SweepReport, SweepSpec,
+    TauRefine,
 };

@@ -33,16 +33,8 @@ pub enum Term {
 }
 
 impl Term {
-    pub const ALL: [Term; 8] = [
-        Term::Rmse2d,
-        Term::Rmse3d,
-        Term::Velocity,
-        Term::Heading,
-        Term::Nll,
-        Term::Nis,
-        Term::Outage,
-        Term::Nhc,
-    ];
+    pub const ALL: [Term; 8] =
+        [Term::Rmse2d, Term::Rmse3d, Term::Velocity, Term::Heading, Term::Nll, Term::Nis, Term::Outage, Term::Nhc];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -68,10 +60,7 @@ impl Term {
     }
 
     pub fn needs_truth(self) -> bool {
-        matches!(
-            self,
-            Term::Rmse2d | Term::Rmse3d | Term::Velocity | Term::Heading
-        )
+        matches!(self, Term::Rmse2d | Term::Rmse3d | Term::Velocity | Term::Heading)
     }
 
     /// The term's value; NaN when the metrics hold nothing to compute it from.
@@ -133,14 +122,10 @@ impl Term {
 impl FromStr for Term {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        Term::ALL
-            .iter()
-            .copied()
-            .find(|t| t.name() == s.trim())
-            .ok_or_else(|| {
-                let names: Vec<&str> = Term::ALL.iter().map(|t| t.name()).collect();
-                format!("unknown objective `{s}` (known: {})", names.join(", "))
-            })
+        Term::ALL.iter().copied().find(|t| t.name() == s.trim()).ok_or_else(|| {
+            let names: Vec<&str> = Term::ALL.iter().map(|t| t.name()).collect();
+            format!("unknown objective `{s}` (known: {})", names.join(", "))
+        })
     }
 }
 
@@ -206,9 +191,7 @@ impl MetricSummary {
 
 impl Objective {
     pub fn single(t: Term) -> Self {
-        Objective {
-            terms: vec![(t, 1.0)],
-        }
+        Objective { terms: vec![(t, 1.0)] }
     }
 
     pub fn needs_truth(&self) -> bool {
@@ -236,12 +219,7 @@ impl Objective {
         if let Some(d) = &m.diverged {
             return DriveScore {
                 score: None,
-                reason: Some(format!(
-                    "{} at t = {:.3} s (step {})",
-                    d.reason.name(),
-                    d.t_s,
-                    d.step
-                )),
+                reason: Some(format!("{} at t = {:.3} s (step {})", d.reason.name(), d.t_s, d.step)),
                 diverged: true,
                 summary,
             };
@@ -266,23 +244,14 @@ impl Objective {
             if !v.is_finite() {
                 return DriveScore {
                     score: None,
-                    reason: Some(format!(
-                        "objective `{}` undefined: {}",
-                        t.name(),
-                        t.missing()
-                    )),
+                    reason: Some(format!("objective `{}` undefined: {}", t.name(), t.missing())),
                     diverged: false,
                     summary,
                 };
             }
             s += w * v;
         }
-        DriveScore {
-            score: Some(s),
-            reason: None,
-            diverged: false,
-            summary,
-        }
+        DriveScore { score: Some(s), reason: None, diverged: false, summary }
     }
 
     /// Combine per-drive scores: the mean over drives; +∞ with the first reason when any
@@ -312,11 +281,7 @@ impl fmt::Display for Objective {
                 return f.write_str(t.name());
             }
         }
-        let parts: Vec<String> = self
-            .terms
-            .iter()
-            .map(|(t, w)| format!("{}={}", t.name(), w))
-            .collect();
+        let parts: Vec<String> = self.terms.iter().map(|(t, w)| format!("{}={}", t.name(), w)).collect();
         f.write_str(&parts.join(","))
     }
 }
@@ -333,14 +298,11 @@ impl FromStr for Objective {
         }
         let mut terms = Vec::new();
         for part in body.split(',') {
-            let (name, w) = part
-                .split_once('=')
-                .ok_or_else(|| format!("objective term `{part}`: expected `name=weight`"))?;
+            let (name, w) =
+                part.split_once('=').ok_or_else(|| format!("objective term `{part}`: expected `name=weight`"))?;
             let t: Term = name.parse()?;
-            let w: f64 = w
-                .trim()
-                .parse()
-                .map_err(|_| format!("objective term `{part}`: weight `{w}` is not a number"))?;
+            let w: f64 =
+                w.trim().parse().map_err(|_| format!("objective term `{part}`: weight `{w}` is not a number"))?;
             if terms.iter().any(|(u, _)| *u == t) {
                 return Err(format!("objective term `{}` listed twice", t.name()));
             }
@@ -382,14 +344,8 @@ mod tests {
         assert_eq!(o.to_string(), "rmse2d=2,nis=1");
         let s = o.score_drive(&m);
         assert!((s.score.unwrap() - (2.0 * rms + 0.5)).abs() < 1e-12);
-        assert_eq!(
-            "heading".parse::<Objective>().unwrap(),
-            Objective::single(Term::Heading)
-        );
-        assert!("rmse4d"
-            .parse::<Objective>()
-            .unwrap_err()
-            .contains("rmse4d"));
+        assert_eq!("heading".parse::<Objective>().unwrap(), Objective::single(Term::Heading));
+        assert!("rmse4d".parse::<Objective>().unwrap_err().contains("rmse4d"));
         assert!("rmse2d=-1".parse::<Objective>().is_err());
         assert!("rmse2d=1,rmse2d=2".parse::<Objective>().is_err());
     }
@@ -398,17 +354,10 @@ mod tests {
     fn diverged_undefined_and_broken_are_told_apart() {
         let o = Objective::default();
         let mut m = metrics();
-        m.diverged = Some(Divergence {
-            step: 7,
-            t_s: 1.5,
-            reason: DivergenceReason::NegativeVariance,
-        });
+        m.diverged = Some(Divergence { step: 7, t_s: 1.5, reason: DivergenceReason::NegativeVariance });
         let s = o.score_drive(&m);
         assert!(s.diverged && s.score.is_none());
-        assert!(s
-            .reason
-            .unwrap()
-            .contains("negative variance at t = 1.500 s"));
+        assert!(s.reason.unwrap().contains("negative variance at t = 1.500 s"));
 
         let s = o.score_drive(&CandidateMetrics::default());
         assert!(!s.diverged && s.reason.unwrap().contains("no truth"));

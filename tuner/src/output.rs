@@ -40,16 +40,9 @@ impl Phase {
         }
     }
     pub fn from_name(s: &str) -> Option<Self> {
-        [
-            Phase::Base,
-            Phase::Search,
-            Phase::Tau,
-            Phase::Sensitivity,
-            Phase::Validation,
-            Phase::Recheck,
-        ]
-        .into_iter()
-        .find(|p| p.name() == s)
+        [Phase::Base, Phase::Search, Phase::Tau, Phase::Sensitivity, Phase::Validation, Phase::Recheck]
+            .into_iter()
+            .find(|p| p.name() == s)
     }
 }
 
@@ -156,11 +149,7 @@ impl Leaderboard {
     /// Read a `leaderboard.csv` back (per-drive details are not in the CSV).
     pub fn read_csv(path: &Path) -> Result<Vec<LeaderboardEntry>, TunerError> {
         let text = std::fs::read_to_string(path).map_err(|e| TunerError::io(path, e))?;
-        let bad = |line: usize, msg: String| TunerError::Journal {
-            path: path.into(),
-            line,
-            msg,
-        };
+        let bad = |line: usize, msg: String| TunerError::Journal { path: path.into(), line, msg };
         let mut lines = text.lines().enumerate();
         let (_, header) = lines.next().ok_or_else(|| bad(1, "empty file".into()))?;
         let cols = split_csv(header);
@@ -177,18 +166,10 @@ impl Leaderboard {
                 return Err(bad(ln, format!("expected {n} fields, found {}", f.len())));
             }
             let num = |j: usize| -> Result<f64, TunerError> {
-                f[j].parse::<f64>().map_err(|_| {
-                    bad(
-                        ln,
-                        format!("column `{}`: `{}` is not a number", cols[j], f[j]),
-                    )
-                })
+                f[j].parse::<f64>().map_err(|_| bad(ln, format!("column `{}`: `{}` is not a number", cols[j], f[j])))
             };
-            let id = f[0]
-                .parse()
-                .map_err(|_| bad(ln, format!("bad id `{}`", f[0])))?;
-            let phase =
-                Phase::from_name(&f[1]).ok_or_else(|| bad(ln, format!("bad phase `{}`", f[1])))?;
+            let id = f[0].parse().map_err(|_| bad(ln, format!("bad id `{}`", f[0])))?;
+            let phase = Phase::from_name(&f[1]).ok_or_else(|| bad(ln, format!("bad phase `{}`", f[1])))?;
             let mut params = Vec::new();
             for (k, name) in names.iter().enumerate() {
                 params.push((name.clone(), num(2 + k)?));
@@ -203,11 +184,7 @@ impl Leaderboard {
                 score: score.is_finite().then_some(score),
                 diverged,
                 reason: (!f[n - 2].is_empty()).then(|| f[n - 2].clone()),
-                validation_score: if f[n - 1].is_empty() {
-                    None
-                } else {
-                    Some(num(n - 1)?)
-                },
+                validation_score: if f[n - 1].is_empty() { None } else { Some(num(n - 1)?) },
                 per_drive: Vec::new(),
             });
         }
@@ -279,9 +256,7 @@ pub struct RecheckRow {
 }
 
 pub fn write_recheck(dir: &Path, budget_rel: f64, rows: &[RecheckRow]) -> Result<(), TunerError> {
-    let mut s = format!(
-        "# budget_rel = {budget_rel}\nid,batch_score,reference_score,rel_diff,within_budget\n"
-    );
+    let mut s = format!("# budget_rel = {budget_rel}\nid,batch_score,reference_score,rel_diff,within_budget\n");
     for r in rows {
         let _ = writeln!(
             s,

@@ -142,10 +142,7 @@ impl ParamId {
             | ParamId::GnssStdScaleRtkFloat
             | ParamId::GnssStdScaleDgnss
             | ParamId::GnssStdScaleSingle => Domain::Positive,
-            ParamId::ImuTimeOffsetMs
-            | ParamId::LeverArmXM
-            | ParamId::LeverArmYM
-            | ParamId::LeverArmZM => Domain::Any,
+            ParamId::ImuTimeOffsetMs | ParamId::LeverArmXM | ParamId::LeverArmYM | ParamId::LeverArmZM => Domain::Any,
             _ => Domain::NonNegative,
         }
     }
@@ -194,9 +191,7 @@ impl ParamId {
             ParamId::AccelBiasCorrTimeH => n.corr_time_s[1],
             ParamId::GyroScaleStdPpm => n.gyro_scale_std[0],
             ParamId::AccelScaleStdPpm => n.accel_scale_std[0],
-            ParamId::GnssStdScale | ParamId::GnssStdScaleRtkFixed => {
-                u.gnss_std_scale[SolutionType::RtkFixed.index()]
-            }
+            ParamId::GnssStdScale | ParamId::GnssStdScaleRtkFixed => u.gnss_std_scale[SolutionType::RtkFixed.index()],
             ParamId::GnssStdScaleRtkFloat => u.gnss_std_scale[SolutionType::RtkFloat.index()],
             ParamId::GnssStdScaleDgnss => u.gnss_std_scale[SolutionType::Dgnss.index()],
             ParamId::GnssStdScaleSingle => u.gnss_std_scale[SolutionType::Single.index()],
@@ -295,18 +290,10 @@ pub struct ParamSpec {
 
 impl ParamSpec {
     pub fn free(id: ParamId, min: f64, max: f64, scale: Scale) -> Self {
-        ParamSpec {
-            id,
-            range: Range::Free { min, max, scale },
-            levels: None,
-        }
+        ParamSpec { id, range: Range::Free { min, max, scale }, levels: None }
     }
     pub fn fixed(id: ParamId, value: f64) -> Self {
-        ParamSpec {
-            id,
-            range: Range::Fixed { value },
-            levels: None,
-        }
+        ParamSpec { id, range: Range::Fixed { value }, levels: None }
     }
     pub fn is_free(&self) -> bool {
         matches!(self.range, Range::Free { .. })
@@ -352,9 +339,7 @@ impl ParamSpec {
                 self.id.check_value(min).map_err(|e| format!("min: {e}"))?;
                 self.id.check_value(max).map_err(|e| format!("max: {e}"))?;
                 if min >= max {
-                    return Err(format!(
-                        "min ({min}) must be < max ({max}); use `value = x` to fix it"
-                    ));
+                    return Err(format!("min ({min}) must be < max ({max}); use `value = x` to fix it"));
                 }
                 if scale == Scale::Log && min <= 0.0 {
                     return Err(format!("a log scale needs min > 0, got {min}"));
@@ -421,12 +406,7 @@ impl SearchSpace {
             toml::from_str(text).map_err(|e| toml_error(origin, text, &e))?;
         let at = |span: std::ops::Range<usize>, msg: String| {
             let (line, column) = line_col(text, span.start);
-            TunerError::File {
-                file: origin.to_string(),
-                line,
-                column,
-                msg,
-            }
+            TunerError::File { file: origin.to_string(), line, column, msg }
         };
         let mut params = Vec::new();
         let mut seen: BTreeMap<ParamId, ()> = BTreeMap::new();
@@ -441,44 +421,20 @@ impl SearchSpace {
             let range = match (r.value, r.min, r.max) {
                 (Some(value), None, None) => {
                     if r.scale.is_some() || r.levels.is_some() {
-                        return Err(at(
-                            span,
-                            format!("`{name}`: a fixed `value` takes no `scale` or `levels`"),
-                        ));
+                        return Err(at(span, format!("`{name}`: a fixed `value` takes no `scale` or `levels`")));
                     }
                     Range::Fixed { value }
                 }
-                (None, Some(min), Some(max)) => Range::Free {
-                    min,
-                    max,
-                    scale: r.scale.unwrap_or_default(),
-                },
+                (None, Some(min), Some(max)) => Range::Free { min, max, scale: r.scale.unwrap_or_default() },
                 (Some(_), _, _) => {
-                    return Err(at(
-                        span,
-                        format!("`{name}`: give either `value` or `min` and `max`, not both"),
-                    ))
+                    return Err(at(span, format!("`{name}`: give either `value` or `min` and `max`, not both")))
                 }
-                (None, None, None) => {
-                    return Err(at(
-                        span,
-                        format!("`{name}`: needs `min` and `max`, or `value`"),
-                    ))
-                }
-                (None, None, Some(_)) => {
-                    return Err(at(span, format!("`{name}`: `min` is missing")))
-                }
-                (None, Some(_), None) => {
-                    return Err(at(span, format!("`{name}`: `max` is missing")))
-                }
+                (None, None, None) => return Err(at(span, format!("`{name}`: needs `min` and `max`, or `value`"))),
+                (None, None, Some(_)) => return Err(at(span, format!("`{name}`: `min` is missing"))),
+                (None, Some(_), None) => return Err(at(span, format!("`{name}`: `max` is missing"))),
             };
-            let spec = ParamSpec {
-                id,
-                range,
-                levels: r.levels,
-            };
-            spec.validate()
-                .map_err(|m| at(span, format!("`{name}`: {m}")))?;
+            let spec = ParamSpec { id, range, levels: r.levels };
+            spec.validate().map_err(|m| at(span, format!("`{name}`: {m}")))?;
             params.push(spec);
         }
         if params.is_empty() {
@@ -500,11 +456,7 @@ impl SearchSpace {
             match p.range {
                 Range::Fixed { value } => s.push_str(&format!("value = {}\n", fmt_toml_f64(value))),
                 Range::Free { min, max, scale } => {
-                    s.push_str(&format!(
-                        "min = {}\nmax = {}\n",
-                        fmt_toml_f64(min),
-                        fmt_toml_f64(max)
-                    ));
+                    s.push_str(&format!("min = {}\nmax = {}\n", fmt_toml_f64(min), fmt_toml_f64(max)));
                     let name = if scale == Scale::Log { "log" } else { "linear" };
                     s.push_str(&format!("scale = \"{name}\"\n"));
                 }
@@ -523,11 +475,7 @@ impl SearchSpace {
     pub fn default_for(base: &FilterParams) -> Self {
         let decade = |id: ParamId, fallback: f64| {
             let v = id.get(base);
-            let v = if v.is_finite() && v > 0.0 {
-                v
-            } else {
-                fallback
-            };
+            let v = if v.is_finite() && v > 0.0 { v } else { fallback };
             ParamSpec::free(id, v / 10.0, v * 10.0, Scale::Log)
         };
         let g = ParamId::GnssStdScale.get(base);
@@ -554,9 +502,7 @@ impl SearchSpace {
     }
     /// Indices (into `params()`) of the free parameters: the dimensions of the cube.
     pub fn free_indices(&self) -> Vec<usize> {
-        (0..self.params.len())
-            .filter(|&i| self.params[i].is_free())
-            .collect()
+        (0..self.params.len()).filter(|&i| self.params[i].is_free()).collect()
     }
     pub fn dims(&self) -> usize {
         self.params.iter().filter(|p| p.is_free()).count()
@@ -602,11 +548,7 @@ impl SearchSpace {
 
     /// `base` with every parameter of the space set to `values` (user units, one per param).
     pub fn apply(&self, base: &FilterParams, values: &[f64]) -> FilterParams {
-        assert_eq!(
-            values.len(),
-            self.params.len(),
-            "one value per parameter of the space"
-        );
+        assert_eq!(values.len(), self.params.len(), "one value per parameter of the space");
         let mut p = *base;
         for (spec, &v) in self.params.iter().zip(values) {
             spec.id.set(&mut p, v);
@@ -636,24 +578,14 @@ impl SearchSpace {
                 _ => false,
             };
             if off && p.is_free() {
-                w.push(format!(
-                    "`{}` is searched but its update is disabled in the base config",
-                    p.id
-                ));
+                w.push(format!("`{}` is searched but its update is disabled in the base config", p.id));
             }
             if !p.id.is_uniform(base) {
-                w.push(format!(
-                    "`{}`: the base's axes / solution types differ; the sweep sets them all equal",
-                    p.id
-                ));
+                w.push(format!("`{}`: the base's axes / solution types differ; the sweep sets them all equal", p.id));
             }
             if let Some(u) = p.encode(p.id.get(base)) {
                 if !(0.0..=1.0).contains(&u) {
-                    w.push(format!(
-                        "`{}`: the base value {} lies outside the searched range",
-                        p.id,
-                        p.id.get(base)
-                    ));
+                    w.push(format!("`{}`: the base value {} lies outside the searched range", p.id, p.id.get(base)));
                 }
             }
         }
@@ -662,11 +594,7 @@ impl SearchSpace {
 }
 
 fn field_err(id: ParamId, msg: &str) -> TunerError {
-    TunerError::Field {
-        origin: "search space".into(),
-        field: id.name().into(),
-        msg: msg.into(),
-    }
+    TunerError::Field { origin: "search space".into(), field: id.name().into(), msg: msg.into() }
 }
 
 /// A float as TOML text that parses back to the same bits.

@@ -24,11 +24,7 @@ pub enum StrategySpec {
     Lhs { candidates: usize },
     /// CMA-ES: ⌈candidates / population⌉ generations (fewer when it converges), starting
     /// from the base config's point (clamped into the box), step `sigma0` (normalised).
-    Cmaes {
-        candidates: usize,
-        population: Option<usize>,
-        sigma0: f64,
-    },
+    Cmaes { candidates: usize, population: Option<usize>, sigma0: f64 },
 }
 
 /// Largest Sobol sample count `sobol_burley` supports.
@@ -43,25 +39,15 @@ impl StrategySpec {
         match name {
             "grid" => {
                 let mut l = 2usize;
-                while dims > 0
-                    && (l + 1)
-                        .checked_pow(dims as u32)
-                        .is_some_and(|n| n <= candidates)
-                {
+                while dims > 0 && (l + 1).checked_pow(dims as u32).is_some_and(|n| n <= candidates) {
                     l += 1;
                 }
                 Ok(StrategySpec::Grid { levels: l })
             }
             "sobol" => Ok(StrategySpec::Sobol { candidates }),
             "lhs" => Ok(StrategySpec::Lhs { candidates }),
-            "cmaes" | "cma-es" => Ok(StrategySpec::Cmaes {
-                candidates,
-                population: None,
-                sigma0: 0.3,
-            }),
-            _ => Err(format!(
-                "unknown strategy `{name}` (known: grid, sobol, lhs, cmaes)"
-            )),
+            "cmaes" | "cma-es" => Ok(StrategySpec::Cmaes { candidates, population: None, sigma0: 0.3 }),
+            _ => Err(format!("unknown strategy `{name}` (known: grid, sobol, lhs, cmaes)")),
         }
     }
 
@@ -85,27 +71,18 @@ impl StrategySpec {
                 if levels == 0 {
                     return Err("grid levels must be ≥ 1".into());
                 }
-                let n = grid_levels(space, levels)
-                    .iter()
-                    .try_fold(1usize, |a, &l| a.checked_mul(l));
+                let n = grid_levels(space, levels).iter().try_fold(1usize, |a, &l| a.checked_mul(l));
                 match n {
                     Some(n) if n <= GRID_MAX => Ok(()),
-                    _ => Err(format!(
-                        "the grid has more than {GRID_MAX} points; lower the levels"
-                    )),
+                    _ => Err(format!("the grid has more than {GRID_MAX} points; lower the levels")),
                 }
             }
             StrategySpec::Sobol { candidates } => {
                 if candidates == 0 || candidates > SOBOL_MAX {
-                    return Err(format!(
-                        "sobol candidates must be in 1..={SOBOL_MAX}, got {candidates}"
-                    ));
+                    return Err(format!("sobol candidates must be in 1..={SOBOL_MAX}, got {candidates}"));
                 }
                 if d > sobol_burley::NUM_DIMENSIONS as usize {
-                    return Err(format!(
-                        "sobol supports at most {} dimensions",
-                        sobol_burley::NUM_DIMENSIONS
-                    ));
+                    return Err(format!("sobol supports at most {} dimensions", sobol_burley::NUM_DIMENSIONS));
                 }
                 Ok(())
             }
@@ -115,11 +92,7 @@ impl StrategySpec {
                 }
                 Ok(())
             }
-            StrategySpec::Cmaes {
-                candidates,
-                population,
-                sigma0,
-            } => {
+            StrategySpec::Cmaes { candidates, population, sigma0 } => {
                 if candidates == 0 {
                     return Err("cmaes candidates must be ≥ 1".into());
                 }
@@ -136,12 +109,7 @@ impl StrategySpec {
 }
 
 fn grid_levels(space: &SearchSpace, default: usize) -> Vec<usize> {
-    space
-        .params()
-        .iter()
-        .filter(|p| p.is_free())
-        .map(|p| p.levels.unwrap_or(default))
-        .collect()
+    space.params().iter().filter(|p| p.is_free()).map(|p| p.levels.unwrap_or(default)).collect()
 }
 
 /// A strategy in ask/tell form.
@@ -159,33 +127,14 @@ pub trait Strategy {
 
 /// Build the strategy of `spec` for `space`. `start` is the normalised base point (CMA-ES
 /// starts there).
-pub fn build(
-    spec: &StrategySpec,
-    space: &SearchSpace,
-    start: &[f64],
-    seed: u64,
-) -> Box<dyn Strategy> {
+pub fn build(spec: &StrategySpec, space: &SearchSpace, start: &[f64], seed: u64) -> Box<dyn Strategy> {
     match *spec {
         StrategySpec::Grid { levels } => Box::new(Grid::new(grid_levels(space, levels))),
-        StrategySpec::Sobol { candidates } => Box::new(Sobol {
-            dims: space.dims(),
-            n: candidates,
-            next: 0,
-            seed,
-        }),
+        StrategySpec::Sobol { candidates } => Box::new(Sobol { dims: space.dims(), n: candidates, next: 0, seed }),
         StrategySpec::Lhs { candidates } => Box::new(Lhs::new(space.dims(), candidates, seed)),
-        StrategySpec::Cmaes {
-            candidates,
-            population,
-            sigma0,
-        } => {
+        StrategySpec::Cmaes { candidates, population, sigma0 } => {
             let es = CmaEs::new(start, sigma0, population, seed);
-            Box::new(Cmaes {
-                es,
-                budget: candidates,
-                used: 0,
-                done: false,
-            })
+            Box::new(Cmaes { es, budget: candidates, used: 0, done: false })
         }
     }
 }
@@ -199,11 +148,7 @@ pub struct Grid {
 impl Grid {
     pub fn new(levels: Vec<usize>) -> Self {
         let total = levels.iter().product();
-        Grid {
-            levels,
-            total,
-            next: 0,
-        }
+        Grid { levels, total, next: 0 }
     }
     fn point(&self, mut k: usize) -> Vec<f64> {
         // Last dimension fastest.
@@ -211,11 +156,7 @@ impl Grid {
         for (i, &l) in self.levels.iter().enumerate().rev() {
             let j = k % l;
             k /= l;
-            p[i] = if l == 1 {
-                0.5
-            } else {
-                j as f64 / (l - 1) as f64
-            };
+            p[i] = if l == 1 { 0.5 } else { j as f64 / (l - 1) as f64 };
         }
         p
     }
@@ -255,11 +196,7 @@ impl Strategy for Sobol {
         let end = (self.next + max.max(1)).min(self.n);
         let seed = (self.seed ^ (self.seed >> 32)) as u32;
         let pts = (self.next..end)
-            .map(|i| {
-                (0..self.dims)
-                    .map(|d| sobol_burley::sample(i as u32, d as u32, seed) as f64)
-                    .collect()
-            })
+            .map(|i| (0..self.dims).map(|d| sobol_burley::sample(i as u32, d as u32, seed) as f64).collect())
             .collect();
         self.next = end;
         Some(pts)
@@ -375,10 +312,7 @@ mod tests {
         let mut l = Lhs::new(3, n, 5);
         let pts = l.ask(1000).unwrap();
         for d in 0..3 {
-            let mut s: Vec<usize> = pts
-                .iter()
-                .map(|p| (p[d] * n as f64).floor() as usize)
-                .collect();
+            let mut s: Vec<usize> = pts.iter().map(|p| (p[d] * n as f64).floor() as usize).collect();
             s.sort();
             assert_eq!(s, (0..n).collect::<Vec<_>>());
         }
@@ -386,18 +320,8 @@ mod tests {
 
     #[test]
     fn sobol_is_seeded_and_fills_the_cube() {
-        let mut a = Sobol {
-            dims: 2,
-            n: 256,
-            next: 0,
-            seed: 1,
-        };
-        let mut b = Sobol {
-            dims: 2,
-            n: 256,
-            next: 0,
-            seed: 2,
-        };
+        let mut a = Sobol { dims: 2, n: 256, next: 0, seed: 1 };
+        let mut b = Sobol { dims: 2, n: 256, next: 0, seed: 2 };
         let pa = a.ask(256).unwrap();
         assert_ne!(pa, b.ask(256).unwrap());
         // Every cell of a 16×16 grid holds exactly one point (a (0,m,2)-net property).

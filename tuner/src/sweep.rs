@@ -30,8 +30,7 @@ use crate::config::{DriveProvenance, FilterConfigFile, Provenance};
 use crate::error::{RecheckMismatch, TunerError};
 use crate::objective::{DriveScore, Objective};
 use crate::output::{
-    write_recheck, write_sensitivity, Leaderboard, LeaderboardEntry, Phase, RecheckRow,
-    SensitivityRow,
+    write_recheck, write_sensitivity, Leaderboard, LeaderboardEntry, Phase, RecheckRow, SensitivityRow,
 };
 use crate::space::{ParamId, Range, SearchSpace};
 use crate::strategy::{self, StrategySpec};
@@ -62,10 +61,7 @@ pub struct TauRefine {
 
 impl Default for TauRefine {
     fn default() -> Self {
-        TauRefine {
-            steps_ms: vec![5.0, 1.0, 0.2, 0.05],
-            half_width: 4,
-        }
+        TauRefine { steps_ms: vec![5.0, 1.0, 0.2, 0.05], half_width: 4 }
     }
 }
 
@@ -88,11 +84,7 @@ fn default_rounds() -> usize {
 
 impl Default for SensitivitySpec {
     fn default() -> Self {
-        SensitivitySpec {
-            step: 0.05,
-            steps: 2,
-            max_rounds: default_rounds(),
-        }
+        SensitivitySpec { step: 0.05, steps: 2, max_rounds: default_rounds() }
     }
 }
 
@@ -106,10 +98,7 @@ pub struct RecheckSpec {
 
 impl Default for RecheckSpec {
     fn default() -> Self {
-        RecheckSpec {
-            top_k: 5,
-            budget_rel: 0.01,
-        }
+        RecheckSpec { top_k: 5, budget_rel: 0.01 }
     }
 }
 
@@ -166,27 +155,18 @@ impl SweepSpec {
     /// Checks the spec against a backend holding `drive_count` drives.
     pub fn validate(&self, drive_count: usize) -> Result<(), TunerError> {
         let e = |m: String| TunerError::Spec(m);
-        self.strategy
-            .validate(&self.space)
-            .map_err(|m| e(format!("strategy: {m}")))?;
-        self.objective
-            .validate()
-            .map_err(|m| e(format!("objective: {m}")))?;
+        self.strategy.validate(&self.space).map_err(|m| e(format!("strategy: {m}")))?;
+        self.objective.validate().map_err(|m| e(format!("objective: {m}")))?;
         if self.batch_size == 0 {
             return Err(e("batch_size must be ≥ 1".into()));
         }
         if self.train_drives.is_empty() {
             return Err(e("train_drives is empty".into()));
         }
-        for (what, list) in [
-            ("train_drives", &self.train_drives),
-            ("validation_drives", &self.validation_drives),
-        ] {
+        for (what, list) in [("train_drives", &self.train_drives), ("validation_drives", &self.validation_drives)] {
             for &d in list.iter() {
                 if d >= drive_count {
-                    return Err(e(format!(
-                        "{what}: drive {d} out of range (the backend holds {drive_count})"
-                    )));
+                    return Err(e(format!("{what}: drive {d} out of range (the backend holds {drive_count})")));
                 }
             }
             let mut s = list.clone();
@@ -196,41 +176,26 @@ impl SweepSpec {
                 return Err(e(format!("{what} lists a drive twice")));
             }
         }
-        if let Some(d) = self
-            .validation_drives
-            .iter()
-            .find(|d| self.train_drives.contains(d))
-        {
-            return Err(e(format!(
-                "drive {d} is both a train and a validation drive"
-            )));
+        if let Some(d) = self.validation_drives.iter().find(|d| self.train_drives.contains(d)) {
+            return Err(e(format!("drive {d} is both a train and a validation drive")));
         }
         if !self.drives.is_empty() && self.drives.len() != drive_count {
-            return Err(e(format!(
-                "drives lists {} drives, the backend holds {drive_count}",
-                self.drives.len()
-            )));
+            return Err(e(format!("drives lists {} drives, the backend holds {drive_count}", self.drives.len())));
         }
         if let Some(o) = &self.eval.outage {
             o.validate().map_err(|m| e(format!("eval.{m}")))?;
         }
         if self.objective.needs_outage() && self.eval.outage.is_none() {
-            return Err(e(
-                "objective `outage` needs eval.outage (an outage plan)".into()
-            ));
+            return Err(e("objective `outage` needs eval.outage (an outage plan)".into()));
         }
         if let Some(t) = &self.tau_refine {
             if t.half_width == 0 || t.steps_ms.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-                return Err(e(
-                    "tau_refine: steps_ms must be > 0 and half_width ≥ 1".into()
-                ));
+                return Err(e("tau_refine: steps_ms must be > 0 and half_width ≥ 1".into()));
             }
         }
         if let Some(s) = &self.sensitivity {
             if !(s.step > 0.0 && s.step <= 0.5) || s.steps == 0 || s.max_rounds == 0 {
-                return Err(e(
-                    "sensitivity: step must be in (0, 0.5], steps and max_rounds ≥ 1".into(),
-                ));
+                return Err(e("sensitivity: step must be in (0, 0.5], steps and max_rounds ≥ 1".into()));
             }
         }
         if !(self.recheck.budget_rel.is_finite() && self.recheck.budget_rel >= 0.0) {
@@ -281,11 +246,7 @@ pub struct SweepReport {
 }
 
 /// Run a sweep into `out_dir` (created if needed; must not hold a sweep already).
-pub fn run_sweep(
-    backend: &mut dyn Backend,
-    spec: &SweepSpec,
-    out_dir: &Path,
-) -> Result<SweepReport, TunerError> {
+pub fn run_sweep(backend: &mut dyn Backend, spec: &SweepSpec, out_dir: &Path) -> Result<SweepReport, TunerError> {
     run_sweep_checked(backend, None, spec, out_dir)
 }
 
@@ -319,7 +280,11 @@ pub fn run_sweep_checked(
 pub fn read_sweep_spec(out_dir: &Path) -> Result<SweepSpec, TunerError> {
     let spath = out_dir.join(STATE_FILE);
     let text = std::fs::read_to_string(&spath).map_err(|e| TunerError::io(&spath, e))?;
-    let state: StateFile = serde_json::from_str(&text).map_err(|e| TunerError::Journal { path: spath.clone(), line: e.line(), msg: e.to_string() })?;
+    let state: StateFile = serde_json::from_str(&text).map_err(|e| TunerError::Journal {
+        path: spath.clone(),
+        line: e.line(),
+        msg: e.to_string(),
+    })?;
     Ok(state.spec)
 }
 
@@ -339,10 +304,7 @@ pub fn resume_sweep(
         return Err(TunerError::Journal {
             path: spath,
             line: 1,
-            msg: format!(
-                "state version {} (this software writes {STATE_VERSION})",
-                state.version
-            ),
+            msg: format!("state version {} (this software writes {STATE_VERSION})", state.version),
         });
     }
     let spec = state.spec;
@@ -351,11 +313,7 @@ pub fn resume_sweep(
         check_reference(&spec, &**r)?;
     }
     let replay = read_journal(&out_dir.join(JOURNAL_FILE))?;
-    tracing::info!(
-        "resuming {}: {} finished batches in the journal",
-        out_dir.display(),
-        replay.len()
-    );
+    tracing::info!("resuming {}: {} finished batches in the journal", out_dir.display(), replay.len());
     let mut engine = Engine::open(backend, reference, spec, out_dir, replay)?;
     engine.run()
 }
@@ -421,29 +379,17 @@ fn read_journal(path: &Path) -> Result<VecDeque<(usize, BatchRecord)>, TunerErro
                 good_len = offset;
             }
             Ok(_) | Err(_) if i + 1 == lines.len() && !complete => {
-                tracing::warn!(
-                    "{}: dropping a batch cut short at line {}",
-                    path.display(),
-                    i + 1
-                );
+                tracing::warn!("{}: dropping a batch cut short at line {}", path.display(), i + 1);
             }
             Ok(_) => unreachable!(),
             Err(e) => {
-                return Err(TunerError::Journal {
-                    path: path.into(),
-                    line: i + 1,
-                    msg: e.to_string(),
-                });
+                return Err(TunerError::Journal { path: path.into(), line: i + 1, msg: e.to_string() });
             }
         }
     }
     if good_len < text.len() {
-        let f = OpenOptions::new()
-            .write(true)
-            .open(path)
-            .map_err(|e| TunerError::io(path, e))?;
-        f.set_len(good_len as u64)
-            .map_err(|e| TunerError::io(path, e))?;
+        let f = OpenOptions::new().write(true).open(path).map_err(|e| TunerError::io(path, e))?;
+        f.set_len(good_len as u64).map_err(|e| TunerError::io(path, e))?;
     }
     Ok(out)
 }
@@ -493,11 +439,8 @@ impl<'a, 'b> Engine<'a, 'b> {
         replay: VecDeque<(usize, BatchRecord)>,
     ) -> Result<Self, TunerError> {
         let jpath = dir.join(JOURNAL_FILE);
-        let journal = OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&jpath)
-            .map_err(|e| TunerError::io(&jpath, e))?;
+        let journal =
+            OpenOptions::new().create(true).append(true).open(&jpath).map_err(|e| TunerError::io(&jpath, e))?;
         let pb = if spec.progress && std::io::stderr().is_terminal() {
             let pb = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
             if let Ok(style) = ProgressStyle::with_template(
@@ -571,11 +514,7 @@ impl<'a, 'b> Engine<'a, 'b> {
     fn new_candidate(&mut self, values: Vec<f64>) -> JournalCandidate {
         let id = self.next_id;
         self.next_id += 1;
-        JournalCandidate {
-            id,
-            base: false,
-            values,
-        }
+        JournalCandidate { id, base: false, values }
     }
 
     /// Evaluate candidates on `drives` (chunked into backend batches, each one journalled).
@@ -629,12 +568,7 @@ impl<'a, 'b> Engine<'a, 'b> {
                 rec.results
             };
             self.next_batch += 1;
-            if !reference
-                && matches!(
-                    phase,
-                    Phase::Base | Phase::Search | Phase::Tau | Phase::Sensitivity
-                )
-            {
+            if !reference && matches!(phase, Phase::Base | Phase::Search | Phase::Tau | Phase::Sensitivity) {
                 for (c, r) in chunk.iter().zip(&results) {
                     let (score, reason) = Objective::combine(r, drives);
                     let diverged = r.iter().any(|d| d.diverged);
@@ -680,20 +614,11 @@ impl<'a, 'b> Engine<'a, 'b> {
             } else {
                 &mut *self.primary
             };
-            let wrap = |source: BackendError, name: String| TunerError::Backend {
-                backend: name,
-                drive: d,
-                batch,
-                source,
-            };
-            let metrics = be
-                .evaluate(d, &params, &self.spec.eval)
-                .map_err(|e| wrap(e, be.describe()))?;
+            let wrap =
+                |source: BackendError, name: String| TunerError::Backend { backend: name, drive: d, batch, source };
+            let metrics = be.evaluate(d, &params, &self.spec.eval).map_err(|e| wrap(e, be.describe()))?;
             if metrics.len() != params.len() {
-                let e = BackendError::CountMismatch {
-                    expected: params.len(),
-                    got: metrics.len(),
-                };
+                let e = BackendError::CountMismatch { expected: params.len(), got: metrics.len() };
                 return Err(wrap(e, be.describe()));
             }
             for (o, m) in out.iter_mut().zip(&metrics) {
@@ -714,13 +639,9 @@ impl<'a, 'b> Engine<'a, 'b> {
             msg: e.to_string(),
         })?;
         line.push('\n');
-        self.journal
-            .write_all(line.as_bytes())
-            .map_err(|e| TunerError::io(&path, e))?;
+        self.journal.write_all(line.as_bytes()).map_err(|e| TunerError::io(&path, e))?;
         self.journal.flush().map_err(|e| TunerError::io(&path, e))?;
-        self.journal
-            .sync_data()
-            .map_err(|e| TunerError::io(&path, e))
+        self.journal.sync_data().map_err(|e| TunerError::io(&path, e))
     }
 
     /// Lowest finite score among rows of the given phases (ties: lowest id).
@@ -732,16 +653,8 @@ impl<'a, 'b> Engine<'a, 'b> {
     }
 
     fn check_objective_defined(&self) -> Result<(), TunerError> {
-        if self
-            .rows
-            .values()
-            .all(|r| !r.score.is_finite() && !r.diverged)
-        {
-            let reason = self
-                .rows
-                .values()
-                .find_map(|r| r.reason.clone())
-                .unwrap_or_default();
+        if self.rows.values().all(|r| !r.score.is_finite() && !r.diverged) {
+            let reason = self.rows.values().find_map(|r| r.reason.clone()).unwrap_or_default();
             return Err(TunerError::Objective {
                 objective: self.spec.objective.to_string(),
                 msg: format!(
@@ -761,22 +674,12 @@ impl<'a, 'b> Engine<'a, 'b> {
         let spec = self.spec.clone();
         let space = &spec.space;
         let train = spec.train_drives.clone();
-        let tau_levels = spec
-            .tau_refine
-            .as_ref()
-            .map_or(0, |t| t.steps_ms.len() * 2 * t.half_width);
-        let sens = spec
-            .sensitivity
-            .as_ref()
-            .map_or(0, |s| space.dims() * 2 * s.steps);
+        let tau_levels = spec.tau_refine.as_ref().map_or(0, |t| t.steps_ms.len() * 2 * t.half_width);
+        let sens = spec.sensitivity.as_ref().map_or(0, |s| space.dims() * 2 * s.steps);
 
         // 1. The base config.
         let base_vals = space.read(&spec.base);
-        let base_c = JournalCandidate {
-            id: self.next_id,
-            base: true,
-            values: base_vals.clone(),
-        };
+        let base_c = JournalCandidate { id: self.next_id, base: true, values: base_vals.clone() };
         self.next_id += 1;
         self.evaluate(Phase::Base, false, &train, std::slice::from_ref(&base_c))?;
         let base_id = base_c.id;
@@ -784,20 +687,12 @@ impl<'a, 'b> Engine<'a, 'b> {
         // 2. The strategy.
         let start: Vec<f64> = space.encode(&base_vals);
         let mut strat = strategy::build(&spec.strategy, space, &start, spec.seed);
-        self.pb.set_length(
-            (1 + strat.total_hint() + tau_levels + sens + 2 + spec.recheck.top_k) as u64,
-        );
+        self.pb.set_length((1 + strat.total_hint() + tau_levels + sens + 2 + spec.recheck.top_k) as u64);
         let mut first = true;
         while let Some(points) = strat.ask(spec.batch_size) {
-            let cands: Vec<JournalCandidate> = points
-                .iter()
-                .map(|u| self.new_candidate(space.decode(u)))
-                .collect();
+            let cands: Vec<JournalCandidate> = points.iter().map(|u| self.new_candidate(space.decode(u))).collect();
             let results = self.evaluate(Phase::Search, false, &train, &cands)?;
-            let scores: Vec<f64> = results
-                .iter()
-                .map(|r| Objective::combine(r, &train).0)
-                .collect();
+            let scores: Vec<f64> = results.iter().map(|r| Objective::combine(r, &train).0).collect();
             strat.tell(&points, &scores);
             self.strategy_state = strat.snapshot();
             if first {
@@ -807,21 +702,14 @@ impl<'a, 'b> Engine<'a, 'b> {
         }
 
         // 3. τ refinement, coarse to fine, around the best so far.
-        let tau_idx = space
-            .index_of(ParamId::ImuTimeOffsetMs)
-            .filter(|&i| space.params()[i].is_free());
+        let tau_idx = space.index_of(ParamId::ImuTimeOffsetMs).filter(|&i| space.params()[i].is_free());
         if let (Some(tr), Some(ti)) = (&spec.tau_refine, tau_idx) {
-            let Range::Free { min, max, .. } = space.params()[ti].range else {
-                unreachable!()
-            };
+            let Range::Free { min, max, .. } = space.params()[ti].range else { unreachable!() };
             let mut last_level: Vec<(f64, f64)> = Vec::new();
             let mut last_center: Option<Row> = None;
             let mut last_step = 0.0;
             for &step in &tr.steps_ms {
-                let Some(center) = self
-                    .best_of(&[Phase::Base, Phase::Search, Phase::Tau])
-                    .cloned()
-                else {
+                let Some(center) = self.best_of(&[Phase::Base, Phase::Search, Phase::Tau]).cloned() else {
                     break;
                 };
                 let c_tau = center.values[ti];
@@ -843,31 +731,18 @@ impl<'a, 'b> Engine<'a, 'b> {
                     .collect();
                 let res = self.evaluate(Phase::Tau, false, &train, &cands)?;
                 last_level = std::iter::once((c_tau, center.score))
-                    .chain(
-                        taus.iter()
-                            .zip(&res)
-                            .map(|(&t, r)| (t, Objective::combine(r, &train).0)),
-                    )
+                    .chain(taus.iter().zip(&res).map(|(&t, r)| (t, Objective::combine(r, &train).0)))
                     .collect();
                 last_center = Some(center);
                 last_step = step;
             }
             // Sub-step: the vertex of the parabola through the finest level's best and its
             // two neighbours (one more candidate, when the curvature is positive).
-            if let (Some(center), Some(&(tb, fb))) = (
-                last_center,
-                last_level
-                    .iter()
-                    .filter(|p| p.1.is_finite())
-                    .min_by(|a, b| a.1.total_cmp(&b.1)),
-            ) {
+            if let (Some(center), Some(&(tb, fb))) =
+                (last_center, last_level.iter().filter(|p| p.1.is_finite()).min_by(|a, b| a.1.total_cmp(&b.1)))
+            {
                 let s = last_step;
-                let near = |t: f64| {
-                    last_level
-                        .iter()
-                        .find(|p| (p.0 - t).abs() < s * 1e-6)
-                        .map(|p| p.1)
-                };
+                let near = |t: f64| last_level.iter().find(|p| (p.0 - t).abs() < s * 1e-6).map(|p| p.1);
                 if let (Some(fm), Some(fp)) = (near(tb - s), near(tb + s)) {
                     let curv = fm - 2.0 * fb + fp;
                     if fm.is_finite() && fp.is_finite() && curv > 0.0 {
@@ -912,26 +787,16 @@ impl<'a, 'b> Engine<'a, 'b> {
 
         let Some(best) = self.best_of(SELECTABLE).cloned() else {
             self.write_leaderboard(None)?;
-            let reason = self
-                .rows
-                .values()
-                .find_map(|r| r.reason.clone())
-                .unwrap_or_default();
+            let reason = self.rows.values().find_map(|r| r.reason.clone()).unwrap_or_default();
             return Err(TunerError::Objective {
                 objective: spec.objective.to_string(),
-                msg: format!(
-                    "no candidate has a finite score (e.g. {reason}); see leaderboard.csv"
-                ),
+                msg: format!("no candidate has a finite score (e.g. {reason}); see leaderboard.csv"),
             });
         };
 
         // 5. Validation of the best and the base.
         if !spec.validation_drives.is_empty() {
-            let mut cands = vec![JournalCandidate {
-                id: best.id,
-                base: best.base,
-                values: best.values.clone(),
-            }];
+            let mut cands = vec![JournalCandidate { id: best.id, base: best.base, values: best.values.clone() }];
             if best.id != base_id {
                 cands.push(base_c.clone());
             }
@@ -948,22 +813,12 @@ impl<'a, 'b> Engine<'a, 'b> {
         let mut recheck = Vec::new();
         let mut mismatches = Vec::new();
         if self.reference.is_some() && spec.recheck.top_k > 0 {
-            let mut ranked: Vec<&Row> =
-                self.rows.values().filter(|r| r.score.is_finite()).collect();
+            let mut ranked: Vec<&Row> = self.rows.values().filter(|r| r.score.is_finite()).collect();
             ranked.sort_by(|a, b| a.score.total_cmp(&b.score).then(a.id.cmp(&b.id)));
             let top: Vec<(JournalCandidate, f64)> = ranked
                 .iter()
                 .take(spec.recheck.top_k)
-                .map(|r| {
-                    (
-                        JournalCandidate {
-                            id: r.id,
-                            base: r.base,
-                            values: r.values.clone(),
-                        },
-                        r.score,
-                    )
-                })
+                .map(|r| (JournalCandidate { id: r.id, base: r.base, values: r.values.clone() }, r.score))
                 .collect();
             let cands: Vec<JournalCandidate> = top.iter().map(|t| t.0.clone()).collect();
             let res = self.evaluate(Phase::Recheck, true, &train, &cands)?;
@@ -992,10 +847,8 @@ impl<'a, 'b> Engine<'a, 'b> {
 
         // 7. Results.
         if !self.replay.is_empty() {
-            let w = format!(
-                "{} journal batches were not used (the journal is longer than the sweep)",
-                self.replay.len()
-            );
+            let w =
+                format!("{} journal batches were not used (the journal is longer than the sweep)", self.replay.len());
             tracing::warn!("{w}");
             self.warnings.push(w);
         }
@@ -1003,20 +856,9 @@ impl<'a, 'b> Engine<'a, 'b> {
         self.write_leaderboard(Some(best.id))?;
         let base_row = self.rows.get(&base_id).cloned();
         let base_score = base_row.as_ref().map_or(f64::INFINITY, |r| r.score);
-        let base_validation_score = base_row
-            .as_ref()
-            .and_then(|r| r.validation.as_ref())
-            .map(|v| v.0);
-        let best_validation = self
-            .rows
-            .get(&best.id)
-            .and_then(|r| r.validation.as_ref())
-            .map(|v| v.0);
-        let best_params = if best.base {
-            spec.base
-        } else {
-            space.apply(&spec.base, &best.values)
-        };
+        let base_validation_score = base_row.as_ref().and_then(|r| r.validation.as_ref()).map(|v| v.0);
+        let best_validation = self.rows.get(&best.id).and_then(|r| r.validation.as_ref()).map(|v| v.0);
+        let best_params = if best.base { spec.base } else { space.apply(&spec.base, &best.values) };
         let candidates = self.rows.len() as u64;
         if mismatches.is_empty() {
             let prov = Provenance {
@@ -1037,37 +879,23 @@ impl<'a, 'b> Engine<'a, 'b> {
                 reference_backend: self.reference_name.clone(),
                 drives: self.drive_provenance(),
             };
-            FilterConfigFile::from_params(&best_params, Some(prov))
-                .write(&self.dir.join("best.toml"))?;
+            FilterConfigFile::from_params(&best_params, Some(prov)).write(&self.dir.join("best.toml"))?;
         }
         self.write_state(true)?;
         if !mismatches.is_empty() {
-            return Err(TunerError::RecheckMismatch {
-                budget_rel: spec.recheck.budget_rel,
-                mismatches,
-            });
+            return Err(TunerError::RecheckMismatch { budget_rel: spec.recheck.budget_rel, mismatches });
         }
         let evals = self.evaluated_now as f64 * train.len() as f64;
         Ok(SweepReport {
             best: BestCandidate {
                 id: best.id,
                 phase: best.phase,
-                values: space
-                    .names()
-                    .iter()
-                    .map(|n| n.to_string())
-                    .zip(best.values.iter().copied())
-                    .collect(),
+                values: space.names().iter().map(|n| n.to_string()).zip(best.values.iter().copied()).collect(),
                 params: best_params,
                 score: best.score,
                 validation_score: best_validation,
             },
-            base_values: space
-                .names()
-                .iter()
-                .map(|n| n.to_string())
-                .zip(base_vals.iter().copied())
-                .collect(),
+            base_values: space.names().iter().map(|n| n.to_string()).zip(base_vals.iter().copied()).collect(),
             base_score,
             base_validation_score,
             tau_ms: tau_idx.map(|i| best.values[i]),
@@ -1081,22 +909,14 @@ impl<'a, 'b> Engine<'a, 'b> {
             recheck,
             sensitivity,
             elapsed_s: self.started.elapsed().as_secs_f64(),
-            candidates_per_s: if self.backend_s > 0.0 {
-                evals / self.backend_s
-            } else {
-                0.0
-            },
+            candidates_per_s: if self.backend_s > 0.0 { evals / self.backend_s } else { 0.0 },
             warnings: self.warnings.clone(),
             out_dir: self.dir.clone(),
         })
     }
 
     /// One round of sensitivity probes around `best`; returns the table rows.
-    fn sensitivity_round(
-        &mut self,
-        ss: &SensitivitySpec,
-        best: &Row,
-    ) -> Result<Vec<SensitivityRow>, TunerError> {
+    fn sensitivity_round(&mut self, ss: &SensitivitySpec, best: &Row) -> Result<Vec<SensitivityRow>, TunerError> {
         let space = self.spec.space.clone();
         let train = self.spec.train_drives.clone();
         let u0 = space.encode(&best.values);
@@ -1148,36 +968,21 @@ impl<'a, 'b> Engine<'a, 'b> {
             rows.append(&mut side);
         }
         let order = |r: &SensitivityRow| space.names().iter().position(|n| *n == r.parameter);
-        rows.sort_by(|a, b| {
-            order(a)
-                .cmp(&order(b))
-                .then(a.offset_norm.total_cmp(&b.offset_norm))
-        });
+        rows.sort_by(|a, b| order(a).cmp(&order(b)).then(a.offset_norm.total_cmp(&b.offset_norm)));
         Ok(rows)
     }
 
     fn drive_provenance(&self) -> Vec<DriveProvenance> {
         let mut out = Vec::new();
-        for (role, list) in [
-            ("train", &self.spec.train_drives),
-            ("validation", &self.spec.validation_drives),
-        ] {
+        for (role, list) in [("train", &self.spec.train_drives), ("validation", &self.spec.validation_drives)] {
             for &d in list.iter() {
                 let info = self
                     .spec
                     .drives
                     .get(d)
                     .cloned()
-                    .unwrap_or_else(|| DriveInfo {
-                        name: format!("drive {d}"),
-                        ..Default::default()
-                    });
-                out.push(DriveProvenance {
-                    role: role.into(),
-                    name: info.name,
-                    file: info.file,
-                    sha256: info.sha256,
-                });
+                    .unwrap_or_else(|| DriveInfo { name: format!("drive {d}"), ..Default::default() });
+                out.push(DriveProvenance { role: role.into(), name: info.name, file: info.file, sha256: info.sha256 });
             }
         }
         out
@@ -1192,11 +997,7 @@ impl<'a, 'b> Engine<'a, 'b> {
                 id: r.id,
                 phase: r.phase,
                 base: r.base,
-                params: names
-                    .iter()
-                    .map(|n| n.to_string())
-                    .zip(r.values.iter().copied())
-                    .collect(),
+                params: names.iter().map(|n| n.to_string()).zip(r.values.iter().copied()).collect(),
                 score: r.score.is_finite().then_some(r.score),
                 diverged: r.diverged,
                 reason: r.reason.clone(),
@@ -1204,11 +1005,7 @@ impl<'a, 'b> Engine<'a, 'b> {
                 per_drive: r.per_drive.clone(),
             })
             .collect();
-        entries.sort_by(|a, b| {
-            a.score_or_inf()
-                .total_cmp(&b.score_or_inf())
-                .then(a.id.cmp(&b.id))
-        });
+        entries.sort_by(|a, b| a.score_or_inf().total_cmp(&b.score_or_inf()).then(a.id.cmp(&b.id)));
         Leaderboard {
             objective: self.spec.objective.to_string(),
             strategy: self.spec.strategy.name().into(),
@@ -1274,11 +1071,7 @@ impl SweepReport {
             gain(self.best.score, self.base_score)
         );
         if let (Some(v), Some(b)) = (self.best.validation_score, self.base_validation_score) {
-            let _ = writeln!(
-                s,
-                "score (validation): best {v:.6}, base {b:.6}{}",
-                gain(v, b)
-            );
+            let _ = writeln!(s, "score (validation): best {v:.6}, base {b:.6}{}", gain(v, b));
         } else if let Some(v) = self.best.validation_score {
             let _ = writeln!(s, "score (validation): best {v:.6}");
         }

@@ -59,16 +59,7 @@ mod tests {
 
     #[test]
     fn user_values_round_trip_exactly() {
-        let ks = [
-            DEG / 60.0,
-            1.0 / 60.0,
-            DEG / 3600.0,
-            1e-5,
-            1e-6,
-            3600.0,
-            1e-3,
-            DEG,
-        ];
+        let ks = [DEG / 60.0, 1.0 / 60.0, DEG / 3600.0, 1e-5, 1e-6, 3600.0, 1e-3, DEG];
         let mut x = 0.000123_f64;
         let mut worst = 0u32;
         for _ in 0..2000 {
@@ -77,8 +68,7 @@ mod tests {
                 let si = to_si(x, k);
                 let back = from_si(si, k);
                 assert_eq!(to_si(back, k), si, "x = {x}, k = {k}");
-                worst =
-                    worst.max((back.to_bits() as i64 - x.to_bits() as i64).unsigned_abs() as u32);
+                worst = worst.max((back.to_bits() as i64 - x.to_bits() as i64).unsigned_abs() as u32);
             }
         }
         assert!(worst <= 8, "user values drift by {worst} ulps");

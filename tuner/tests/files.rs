@@ -25,19 +25,9 @@ value = -0.8
 #[test]
 fn a_space_file_parses_in_canonical_order_with_units() {
     let s = SearchSpace::from_toml_str(SPACE).unwrap();
-    assert_eq!(
-        s.names(),
-        vec!["arw_deg_sqrt_h", "imu_time_offset_ms", "lever_arm_z_m"]
-    );
+    assert_eq!(s.names(), vec!["arw_deg_sqrt_h", "imu_time_offset_ms", "lever_arm_z_m"]);
     assert_eq!(s.dims(), 2);
-    assert_eq!(
-        s.params()[0].range,
-        Range::Free {
-            min: 0.01,
-            max: 1.0,
-            scale: Scale::Log
-        }
-    );
+    assert_eq!(s.params()[0].range, Range::Free { min: 0.01, max: 1.0, scale: Scale::Log });
     assert_eq!(s.params()[1].levels, Some(41));
     // Log scale: the middle of the cube is the geometric mean.
     let v = s.decode(&[0.5, 0.5]);
@@ -59,9 +49,7 @@ fn apply_and_read_are_inverse_for_every_parameter() {
         .map(|&id| egi_tuner::ParamSpec::free(id, 0.5, 3.0, Scale::Log))
         .collect();
     let s = SearchSpace::new(specs).unwrap();
-    let u: Vec<f64> = (0..s.dims())
-        .map(|i| (i as f64 * 0.37 + 0.05) % 1.0)
-        .collect();
+    let u: Vec<f64> = (0..s.dims()).map(|i| (i as f64 * 0.37 + 0.05) % 1.0).collect();
     let vals = s.decode(&u);
     let p = s.apply(&FilterParams::default(), &vals);
     assert_eq!(s.read(&p), vals);
@@ -75,9 +63,7 @@ fn apply_and_read_are_inverse_for_every_parameter() {
 
 fn file_err(text: &str) -> (usize, String) {
     match SearchSpace::from_toml_str_named(text, "space.toml") {
-        Err(TunerError::File {
-            file, line, msg, ..
-        }) => {
+        Err(TunerError::File { file, line, msg, .. }) => {
             assert_eq!(file, "space.toml");
             (line, msg)
         }
@@ -87,39 +73,26 @@ fn file_err(text: &str) -> (usize, String) {
 
 #[test]
 fn bad_space_files_name_the_parameter_and_the_line() {
-    let (line, msg) =
-        file_err("[arw_deg_sqrt_h]\nmin = 0.1\nmax = 1\n\n[arw_dg_sqrt_h]\nmin = 1\nmax = 2\n");
+    let (line, msg) = file_err("[arw_deg_sqrt_h]\nmin = 0.1\nmax = 1\n\n[arw_dg_sqrt_h]\nmin = 1\nmax = 2\n");
     assert_eq!(line, 5);
-    assert!(
-        msg.contains("arw_dg_sqrt_h") && msg.contains("unknown parameter"),
-        "{msg}"
-    );
+    assert!(msg.contains("arw_dg_sqrt_h") && msg.contains("unknown parameter"), "{msg}");
 
     let (line, msg) = file_err("[vrw_m_s_sqrt_h]\nmin = 0.5\nmax = 0.1\n");
     assert!((1..=3).contains(&line), "line {line}");
-    assert!(
-        msg.contains("vrw_m_s_sqrt_h") && msg.contains("must be < max"),
-        "{msg}"
-    );
+    assert!(msg.contains("vrw_m_s_sqrt_h") && msg.contains("must be < max"), "{msg}");
 
     let (line, msg) = file_err("[gnss_std_scale]\nmin = 0.5\nmxa = 2\n");
     assert_eq!(line, 3);
     assert!(msg.contains("mxa"), "{msg}");
 
     let (_, msg) = file_err("[gyro_bias_std_deg_h]\nmin = 0\nmax = 2\nscale = \"log\"\n");
-    assert!(
-        msg.contains("gyro_bias_std_deg_h") && msg.contains("log"),
-        "{msg}"
-    );
+    assert!(msg.contains("gyro_bias_std_deg_h") && msg.contains("log"), "{msg}");
 
     let (_, msg) = file_err("[zupt_std_m_s]\nmin = -1\nmax = 2\n");
     assert!(msg.contains("zupt_std_m_s") && msg.contains("≥ 0"), "{msg}");
 
     let (_, msg) = file_err("[nhc_std_m_s]\nvalue = 0.1\nmin = 0.0\n");
-    assert!(
-        msg.contains("nhc_std_m_s") && msg.contains("not both"),
-        "{msg}"
-    );
+    assert!(msg.contains("nhc_std_m_s") && msg.contains("not both"), "{msg}");
 
     let (line, msg) = file_err("[imu_time_offset_ms]\nmin = -20\nmax = 20\nscale = \"cubic\"\n");
     assert_eq!(line, 4);
@@ -135,13 +108,8 @@ fn bad_space_files_name_the_parameter_and_the_line() {
     let p = dir.path().join("space.toml");
     std::fs::write(&p, "[lever_arm_x_m]\nmin = 1\n").unwrap();
     let e = SearchSpace::from_path(&p).unwrap_err().to_string();
-    assert!(
-        e.contains("space.toml:1") && e.contains("`max` is missing"),
-        "{e}"
-    );
-    let e = SearchSpace::from_path(&dir.path().join("missing.toml"))
-        .unwrap_err()
-        .to_string();
+    assert!(e.contains("space.toml:1") && e.contains("`max` is missing"), "{e}");
+    let e = SearchSpace::from_path(&dir.path().join("missing.toml")).unwrap_err().to_string();
     assert!(e.contains("missing.toml"), "{e}");
 }
 
@@ -162,11 +130,7 @@ fn the_default_space_brackets_the_base_and_searches_tau_over_20_ms() {
     );
     assert_eq!(
         s.get(ParamId::ImuTimeOffsetMs).unwrap().range,
-        Range::Free {
-            min: -20.0,
-            max: 20.0,
-            scale: Scale::Linear
-        }
+        Range::Free { min: -20.0, max: 20.0, scale: Scale::Linear }
     );
     let u = s.encode(&s.read(&base));
     assert!(u.iter().all(|u| *u > 0.05 && *u < 0.95), "{u:?}");
@@ -174,23 +138,14 @@ fn the_default_space_brackets_the_base_and_searches_tau_over_20_ms() {
     // A base with different noise moves the ranges with it.
     let mut other = base;
     other.imu_noise.arw_rad_sqrt_s = [0.3 * DEG / 60.0; 3];
-    let Range::Free { min, max, .. } = SearchSpace::default_for(&other).params()[0].range else {
-        panic!()
-    };
+    let Range::Free { min, max, .. } = SearchSpace::default_for(&other).params()[0].range else { panic!() };
     assert!((min - 0.03).abs() < 1e-12 && (max - 3.0).abs() < 1e-12);
 }
 
 fn tuned_params() -> FilterParams {
     let mut p = FilterParams::default();
-    p.imu_noise = ImuNoise::from_kf_gins_units(
-        [0.1, 0.12, 0.3],
-        [0.3; 3],
-        [5.0; 3],
-        [100.0; 3],
-        [1000.0; 3],
-        [1200.0; 3],
-        1.0,
-    );
+    p.imu_noise =
+        ImuNoise::from_kf_gins_units([0.1, 0.12, 0.3], [0.3; 3], [5.0; 3], [100.0; 3], [1000.0; 3], [1200.0; 3], 1.0);
     p.updates.gnss_std_scale = [1.3, 2.1, 3.0, 4.7];
     p.updates.nhc_enabled = true;
     p.updates.zihr_std_rad = 0.05 * DEG;
@@ -217,61 +172,31 @@ fn config_file_round_trips_filter_params_exactly() {
     let mut p = tuned_params();
     p.imu_noise.arw_rad_sqrt_s = [1.234567e-5, 3.3e-6, 7.77e-7];
     p.imu_noise.gyro_bias_std_rad_s = [2.2e-7; 3];
-    let back = FilterConfigFile::from_toml_str(
-        &FilterConfigFile::from_params(&p, None)
-            .to_toml_string()
-            .unwrap(),
-    )
-    .unwrap()
-    .to_params()
-    .unwrap();
-    for (a, b) in back
-        .imu_noise
-        .arw_rad_sqrt_s
-        .iter()
-        .zip(p.imu_noise.arw_rad_sqrt_s)
-    {
+    let back = FilterConfigFile::from_toml_str(&FilterConfigFile::from_params(&p, None).to_toml_string().unwrap())
+        .unwrap()
+        .to_params()
+        .unwrap();
+    for (a, b) in back.imu_noise.arw_rad_sqrt_s.iter().zip(p.imu_noise.arw_rad_sqrt_s) {
         assert!(((a - b) / b).abs() < 1e-15);
     }
 }
 
 #[test]
 fn config_file_errors_name_the_field() {
-    let good = FilterConfigFile::from_params(&tuned_params(), None)
-        .to_toml_string()
-        .unwrap();
+    let good = FilterConfigFile::from_params(&tuned_params(), None).to_toml_string().unwrap();
     // A scalar means the same on every axis.
-    let scalar = good.replace(
-        &good
-            .lines()
-            .find(|l| l.starts_with("vrw_m_s_sqrt_h"))
-            .unwrap()
-            .to_string(),
-        "vrw_m_s_sqrt_h = 0.5",
-    );
-    let p = FilterConfigFile::from_toml_str(&scalar)
-        .unwrap()
-        .to_params()
-        .unwrap();
+    let scalar = good
+        .replace(&good.lines().find(|l| l.starts_with("vrw_m_s_sqrt_h")).unwrap().to_string(), "vrw_m_s_sqrt_h = 0.5");
+    let p = FilterConfigFile::from_toml_str(&scalar).unwrap().to_params().unwrap();
     assert_eq!(p.imu_noise.vrw_m_s_sqrt_s, [0.5 / 60.0; 3]);
 
-    let missing: String = good
-        .lines()
-        .filter(|l| !l.starts_with("zupt_std_m_s"))
-        .map(|l| format!("{l}\n"))
-        .collect();
-    let e = FilterConfigFile::from_toml_str_named(&missing, "best.toml")
-        .unwrap_err()
-        .to_string();
+    let missing: String = good.lines().filter(|l| !l.starts_with("zupt_std_m_s")).map(|l| format!("{l}\n")).collect();
+    let e = FilterConfigFile::from_toml_str_named(&missing, "best.toml").unwrap_err().to_string();
     assert!(e.contains("best.toml") && e.contains("zupt_std_m_s"), "{e}");
 
     let unknown = good.replace("[updates]\n", "[updates]\nnhc_sd_m_s = 1.0\n");
     let e = FilterConfigFile::from_toml_str_named(&unknown, "best.toml").unwrap_err();
-    let line = unknown
-        .lines()
-        .position(|l| l.starts_with("nhc_sd_m_s"))
-        .unwrap()
-        + 1;
+    let line = unknown.lines().position(|l| l.starts_with("nhc_sd_m_s")).unwrap() + 1;
     match e {
         TunerError::File { line: l, msg, .. } => {
             assert_eq!(l, line);
@@ -281,35 +206,18 @@ fn config_file_errors_name_the_field() {
     }
 
     let negative = good.replace(
-        &good
-            .lines()
-            .find(|l| l.starts_with("gyro_bias_std_deg_h"))
-            .unwrap()
-            .to_string(),
+        &good.lines().find(|l| l.starts_with("gyro_bias_std_deg_h")).unwrap().to_string(),
         "gyro_bias_std_deg_h = [1.0, -2.0, 1.0]",
     );
-    let e = FilterConfigFile::from_toml_str_named(&negative, "best.toml")
-        .unwrap_err()
-        .to_string();
-    assert!(
-        e.contains("best.toml") && e.contains("imu_noise.gyro_bias_std_deg_h") && e.contains("-2"),
-        "{e}"
-    );
+    let e = FilterConfigFile::from_toml_str_named(&negative, "best.toml").unwrap_err().to_string();
+    assert!(e.contains("best.toml") && e.contains("imu_noise.gyro_bias_std_deg_h") && e.contains("-2"), "{e}");
 
     let version = good.replace("schema_version = 1", "schema_version = 2");
-    let e = FilterConfigFile::from_toml_str(&version)
-        .unwrap_err()
-        .to_string();
+    let e = FilterConfigFile::from_toml_str(&version).unwrap_err().to_string();
     assert!(e.contains("schema_version"), "{e}");
 
     let typo = good.replace("nhc_enabled = true", "nhc_enabled = 1");
-    let e = FilterConfigFile::from_toml_str_named(&typo, "best.toml")
-        .unwrap_err()
-        .to_string();
-    let line = typo
-        .lines()
-        .position(|l| l.starts_with("nhc_enabled"))
-        .unwrap()
-        + 1;
+    let e = FilterConfigFile::from_toml_str_named(&typo, "best.toml").unwrap_err().to_string();
+    let line = typo.lines().position(|l| l.starts_with("nhc_enabled")).unwrap() + 1;
     assert!(e.contains(&format!("best.toml:{line}")), "{e}");
 }

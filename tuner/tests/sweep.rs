@@ -5,8 +5,8 @@ use std::path::Path;
 use common::{Bowl, TauBowl};
 use egi_kernels::FilterParams;
 use egi_tuner::{
-    resume_sweep, run_sweep, run_sweep_checked, FilterConfigFile, Leaderboard, Objective, ParamId,
-    ParamSpec, Phase, Scale, SearchSpace, StrategySpec, SweepSpec, TauRefine, Term, TunerError,
+    resume_sweep, run_sweep, run_sweep_checked, FilterConfigFile, Leaderboard, Objective, ParamId, ParamSpec, Phase,
+    Scale, SearchSpace, StrategySpec, SweepSpec, TauRefine, Term, TunerError,
 };
 
 fn space3() -> SearchSpace {
@@ -28,11 +28,7 @@ fn spec(space: SearchSpace, strategy: StrategySpec) -> SweepSpec {
 }
 
 fn dist(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).powi(2))
-        .sum::<f64>()
-        .sqrt()
+    a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
 }
 
 fn best_u(space: &SearchSpace, rep: &egi_tuner::SweepReport) -> Vec<f64> {
@@ -50,10 +46,7 @@ fn grid_finds_the_bowl_minimum_within_half_a_step() {
     let rep = run_sweep(&mut be, &sp, dir.path()).unwrap();
     let u = best_u(&sp.space, &rep);
     for (u, c) in u.iter().zip(&center) {
-        assert!(
-            (u - c).abs() <= 0.05 + 1e-9,
-            "best {u:?} vs centre {center:?}"
-        );
+        assert!((u - c).abs() <= 0.05 + 1e-9, "best {u:?} vs centre {center:?}");
     }
     // 11³ grid points + the base, every one in the leaderboard.
     assert_eq!(rep.candidates as usize, 11 * 11 * 11 + 1);
@@ -89,14 +82,7 @@ fn cmaes_converges_on_an_anisotropic_bowl() {
     let center = vec![0.21, 0.83, 0.64];
     let mut be = Bowl::new(space3(), center.clone());
     be.weights = vec![1.0, 30.0, 300.0];
-    let mut sp = spec(
-        space3(),
-        StrategySpec::Cmaes {
-            candidates: 1500,
-            population: Some(12),
-            sigma0: 0.3,
-        },
-    );
+    let mut sp = spec(space3(), StrategySpec::Cmaes { candidates: 1500, population: Some(12), sigma0: 0.3 });
     sp.sensitivity = None;
     let rep = run_sweep(&mut be, &sp, dir.path()).unwrap();
     let u = best_u(&sp.space, &rep);
@@ -116,16 +102,9 @@ fn tau_space() -> SearchSpace {
 
 #[test]
 fn tau_refinement_recovers_7_3_ms_within_0_05_ms() {
-    for strategy in [
-        StrategySpec::Sobol { candidates: 64 },
-        StrategySpec::Grid { levels: 5 },
-    ] {
+    for strategy in [StrategySpec::Sobol { candidates: 64 }, StrategySpec::Grid { levels: 5 }] {
         let dir = tempfile::tempdir().unwrap();
-        let mut be = TauBowl {
-            space: tau_space(),
-            tau_ms: 7.3,
-            others_center: vec![0.4],
-        };
+        let mut be = TauBowl { space: tau_space(), tau_ms: 7.3, others_center: vec![0.4] };
         let mut sp = spec(tau_space(), strategy.clone());
         sp.tau_refine = Some(TauRefine::default());
         let rep = run_sweep(&mut be, &sp, dir.path()).unwrap();
@@ -153,11 +132,8 @@ type Row = (u64, Phase, Vec<(String, f64)>, Option<f64>, Option<f64>);
 
 fn rows(dir: &Path) -> Vec<Row> {
     let lb = Leaderboard::read_json(&dir.join("leaderboard.json")).unwrap();
-    let mut r: Vec<_> = lb
-        .entries
-        .into_iter()
-        .map(|e| (e.id, e.phase, e.params, e.score, e.validation_score))
-        .collect();
+    let mut r: Vec<_> =
+        lb.entries.into_iter().map(|e| (e.id, e.phase, e.params, e.score, e.validation_score)).collect();
     r.sort_by_key(|x| x.0);
     r
 }
@@ -165,11 +141,7 @@ fn rows(dir: &Path) -> Vec<Row> {
 #[test]
 fn a_sweep_killed_at_batch_k_resumes_to_the_uninterrupted_result() {
     for strategy in [
-        StrategySpec::Cmaes {
-            candidates: 200,
-            population: Some(10),
-            sigma0: 0.3,
-        },
+        StrategySpec::Cmaes { candidates: 200, population: Some(10), sigma0: 0.3 },
         StrategySpec::Sobol { candidates: 200 },
     ] {
         let center = vec![0.3, 0.6, 0.45];
@@ -196,42 +168,24 @@ fn a_sweep_killed_at_batch_k_resumes_to_the_uninterrupted_result() {
             // A kill in the middle of writing a batch leaves half a line: it must be dropped.
             {
                 use std::io::Write;
-                let mut f = std::fs::OpenOptions::new()
-                    .append(true)
-                    .open(part.path().join("journal.jsonl"))
-                    .unwrap();
+                let mut f = std::fs::OpenOptions::new().append(true).open(part.path().join("journal.jsonl")).unwrap();
                 f.write_all(b"{\"batch\": 99, \"phase\": \"sea").unwrap();
             }
             // Starting afresh in the same directory is refused.
             let mut fresh = Bowl::new(space3(), center.clone());
             fresh.drives = 2;
-            assert!(matches!(
-                run_sweep(&mut fresh, &sp, part.path()),
-                Err(TunerError::Spec(_))
-            ));
+            assert!(matches!(run_sweep(&mut fresh, &sp, part.path()), Err(TunerError::Spec(_))));
             let rep = resume_sweep(&mut fresh, None, part.path()).unwrap();
-            assert_eq!(
-                rows(part.path()),
-                rows(full.path()),
-                "{strategy:?}, kill at {fail_at}"
-            );
+            assert_eq!(rows(part.path()), rows(full.path()), "{strategy:?}, kill at {fail_at}");
             assert_eq!(rep.best.id, rep_full.best.id);
             assert_eq!(rep.best.params, rep_full.best.params);
             assert_eq!(rep.best.validation_score, rep_full.best.validation_score);
             let best_a = std::fs::read_to_string(part.path().join("best.toml")).unwrap();
             let best_b = std::fs::read_to_string(full.path().join("best.toml")).unwrap();
-            let strip = |t: &str| {
-                t.lines()
-                    .filter(|l| !l.starts_with("created_unix_s"))
-                    .collect::<Vec<_>>()
-                    .join("\n")
-            };
+            let strip = |t: &str| t.lines().filter(|l| !l.starts_with("created_unix_s")).collect::<Vec<_>>().join("\n");
             assert_eq!(strip(&best_a), strip(&best_b));
             // Nothing finished was redone: the resumed run evaluated only what was missing.
-            assert_eq!(
-                rep.replayed as usize + rep.evaluated_now as usize,
-                rep_full.evaluated_now as usize
-            );
+            assert_eq!(rep.replayed as usize + rep.evaluated_now as usize, rep_full.evaluated_now as usize);
             assert_eq!(rep.replayed > 0, fail_at > 0);
             assert_eq!(fresh.evaluated + done_before, be.evaluated);
             if fail_at != 6 {
@@ -259,23 +213,13 @@ fn diverged_candidates_score_infinity_with_the_reason() {
     assert!(div.len() > 10);
     for e in &div {
         assert_eq!(e.score, None);
-        assert!(
-            e.reason.as_deref().unwrap().contains("non-finite"),
-            "{:?}",
-            e.reason
-        );
+        assert!(e.reason.as_deref().unwrap().contains("non-finite"), "{:?}", e.reason);
     }
-    assert!(lb
-        .entries
-        .iter()
-        .filter(|e| !e.diverged)
-        .all(|e| e.score.is_some()));
+    assert!(lb.entries.iter().filter(|e| !e.diverged).all(|e| e.score.is_some()));
     // Diverged rows sort last; the CSV says "inf" and "true" for them.
     assert!(lb.entries.last().unwrap().diverged);
     let csv = std::fs::read_to_string(dir.path().join("leaderboard.csv")).unwrap();
-    assert!(csv
-        .lines()
-        .any(|l| l.contains(",inf,true,drive 0: non-finite")));
+    assert!(csv.lines().any(|l| l.contains(",inf,true,drive 0: non-finite")));
     assert!(rep.best.score.is_finite());
 }
 
@@ -304,11 +248,7 @@ fn the_outage_objective_needs_an_outage_plan() {
     sp.objective = "outage".parse().unwrap();
     let err = run_sweep(&mut be, &sp, dir.path()).unwrap_err();
     assert!(err.to_string().contains("outage"), "{err}");
-    sp.eval.outage = Some(egi_tuner::OutagePlan {
-        period_s: 60.0,
-        length_s: 90.0,
-        start_after_s: 0.0,
-    });
+    sp.eval.outage = Some(egi_tuner::OutagePlan { period_s: 60.0, length_s: 90.0, start_after_s: 0.0 });
     let err = run_sweep(&mut be, &sp, dir.path()).unwrap_err();
     assert!(err.to_string().contains("length_s"), "{err}");
 }
@@ -324,10 +264,7 @@ fn the_recheck_passes_on_an_agreeing_reference_and_fails_beyond_the_budget() {
     reference.gain = 1.005; // 0.5 %: inside the 1 % budget
     let rep = run_sweep_checked(&mut be, Some(&mut reference), &sp, dir.path()).unwrap();
     assert_eq!(rep.recheck.len(), 4);
-    assert!(rep
-        .recheck
-        .iter()
-        .all(|r| r.within_budget && (r.rel_diff - 0.005 / 1.005).abs() < 1e-9));
+    assert!(rep.recheck.iter().all(|r| r.within_budget && (r.rel_diff - 0.005 / 1.005).abs() < 1e-9));
     assert_eq!(reference.evaluated, 4);
     assert!(dir.path().join("recheck.csv").exists());
 
@@ -337,10 +274,7 @@ fn the_recheck_passes_on_an_agreeing_reference_and_fails_beyond_the_budget() {
     reference.gain = 1.03;
     let err = run_sweep_checked(&mut be, Some(&mut reference), &sp, dir.path()).unwrap_err();
     match &err {
-        TunerError::RecheckMismatch {
-            mismatches,
-            budget_rel,
-        } => {
+        TunerError::RecheckMismatch { mismatches, budget_rel } => {
             assert_eq!(*budget_rel, 0.01);
             assert_eq!(mismatches.len(), 4);
         }
@@ -371,10 +305,7 @@ fn validation_scores_the_best_and_the_base_on_held_out_drives() {
     assert!(base_v > rep.best.validation_score.unwrap());
     // A drive in both lists is refused.
     sp.validation_drives = vec![2];
-    assert!(matches!(
-        run_sweep(&mut be, &sp, tempfile::tempdir().unwrap().path()),
-        Err(TunerError::Spec(_))
-    ));
+    assert!(matches!(run_sweep(&mut be, &sp, tempfile::tempdir().unwrap().path()), Err(TunerError::Spec(_))));
 }
 
 #[test]
@@ -386,11 +317,7 @@ fn sensitivity_shows_pinned_and_free_parameters() {
     let sp = spec(space3(), StrategySpec::Grid { levels: 5 });
     let rep = run_sweep(&mut be, &sp, dir.path()).unwrap();
     let by = |name: &str| -> Vec<f64> {
-        rep.sensitivity
-            .iter()
-            .filter(|r| r.parameter == name && r.offset_norm != 0.0)
-            .map(|r| r.delta_score)
-            .collect()
+        rep.sensitivity.iter().filter(|r| r.parameter == name && r.offset_norm != 0.0).map(|r| r.delta_score).collect()
     };
     let arw = by("arw_deg_sqrt_h");
     let gnss = by("gnss_std_scale");
@@ -421,10 +348,7 @@ fn leaderboard_and_best_toml_round_trip() {
     assert_eq!(csv.len(), json.entries.len());
     assert_eq!(csv.len() as u64, rep.candidates);
     for (c, j) in csv.iter().zip(&json.entries) {
-        assert_eq!(
-            (c.id, c.phase, &c.params, c.score, c.diverged),
-            (j.id, j.phase, &j.params, j.score, j.diverged)
-        );
+        assert_eq!((c.id, c.phase, &c.params, c.score, c.diverged), (j.id, j.phase, &j.params, j.score, j.diverged));
     }
     let header = std::fs::read_to_string(dir.path().join("leaderboard.csv")).unwrap();
     assert!(header.starts_with(
@@ -444,17 +368,11 @@ fn leaderboard_and_best_toml_round_trip() {
     assert_eq!(prov.strategy, "sobol");
     assert_eq!(prov.candidate_id, rep.best.id);
     assert!(prov.software.starts_with("egi-tuner "));
-    assert_eq!(
-        prov.drives[0].sha256.as_deref(),
-        Some("ab12".repeat(16).as_str())
-    );
+    assert_eq!(prov.drives[0].sha256.as_deref(), Some("ab12".repeat(16).as_str()));
     assert_eq!(prov.drives[0].role, "train");
     assert!(prov.base_score.unwrap() > prov.score);
     let text = rep.summary();
-    assert!(
-        text.contains("bowl (synthetic") && text.contains("lever_arm_x_m"),
-        "{text}"
-    );
+    assert!(text.contains("bowl (synthetic") && text.contains("lever_arm_x_m"), "{text}");
     assert_eq!(rep.base_values.len(), rep.best.values.len());
 }
 
@@ -468,27 +386,21 @@ fn resume_refuses_a_journal_from_another_spec() {
     assert!(run_sweep(&mut failing, &sp, dir.path()).is_err());
     // Someone edits the seed in the state file: the journal no longer matches the sweep.
     let state = dir.path().join("sweep_state.json");
-    let mut v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&state).unwrap()).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&state).unwrap()).unwrap();
     v["spec"]["seed"] = serde_json::json!(2);
     std::fs::write(&state, serde_json::to_string(&v).unwrap()).unwrap();
     let mut be = Bowl::new(space3(), vec![0.5; 3]);
     let err = resume_sweep(&mut be, None, dir.path()).unwrap_err();
     match err {
         TunerError::Journal { line, msg, .. } => {
-            assert_eq!(
-                line, 2,
-                "the base batch still matches; the first search batch does not"
-            );
+            assert_eq!(line, 2, "the base batch still matches; the first search batch does not");
             assert!(msg.contains("does not match"), "{msg}");
         }
         e => panic!("{e}"),
     }
     // No state file: the error names it.
     let empty = tempfile::tempdir().unwrap();
-    let e = resume_sweep(&mut be, None, empty.path())
-        .unwrap_err()
-        .to_string();
+    let e = resume_sweep(&mut be, None, empty.path()).unwrap_err().to_string();
     assert!(e.contains("sweep_state.json"), "{e}");
 }
 
@@ -502,10 +414,7 @@ fn a_reference_that_fails_during_the_recheck_is_resumed_without_rerunning_the_sw
     let mut reference = Bowl::new(space3(), center.clone());
     reference.fail_at = Some(0);
     let err = run_sweep_checked(&mut be, Some(&mut reference), &sp, dir.path()).unwrap_err();
-    assert!(
-        err.to_string().contains("bowl (synthetic, gain 1)"),
-        "{err}"
-    );
+    assert!(err.to_string().contains("bowl (synthetic, gain 1)"), "{err}");
     assert!(!dir.path().join("best.toml").exists());
     let mut be2 = Bowl::new(space3(), center.clone());
     let mut reference2 = Bowl::new(space3(), center.clone());

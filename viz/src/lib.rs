@@ -59,7 +59,8 @@ pub fn solution_color(s: SolutionType) -> Color {
 
 /// Track colours: the reference white, best #1 orange, the others blues.
 fn candidate_color(rank: usize) -> Color {
-    const C: [(u8, u8, u8); 6] = [(255, 120, 0), (70, 150, 255), (120, 190, 255), (90, 110, 220), (160, 130, 255), (100, 220, 230)];
+    const C: [(u8, u8, u8); 6] =
+        [(255, 120, 0), (70, 150, 255), (120, 190, 255), (90, 110, 220), (160, 130, 255), (100, 220, 230)];
     let (r, g, b) = C[(rank.max(1) - 1) % C.len()];
     Color::from_rgb(r, g, b)
 }
@@ -113,7 +114,12 @@ impl RrdWriter {
         let rec = rerun::RecordingStreamBuilder::new("egi-workbench").save(path).map_err(rerr(path))?;
         view::blueprint(blueprint).send(&rec, rerun::blueprint::BlueprintActivation::default()).map_err(rerr(path))?;
         rec.log_static(WORLD, &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(rerr(path))?;
-        let mut w = RrdWriter { rec, path: path.to_path_buf(), origin: None, summary: RecordingSummary { path: path.to_path_buf(), entities: vec![] } };
+        let mut w = RrdWriter {
+            rec,
+            path: path.to_path_buf(),
+            origin: None,
+            summary: RecordingSummary { path: path.to_path_buf(), entities: vec![] },
+        };
         w.note(WORLD, 1);
         Ok(w)
     }
@@ -135,29 +141,49 @@ impl RrdWriter {
 
     /// A time series: `values[i]` at GPS time `t_s[i]`, thinned to [`MAX_SERIES_POINTS`].
     fn series(&mut self, entity: &str, t_s: &[f64], values: &[f64]) -> Result<(), VizError> {
-        let keep: Vec<usize> = stride_indices(t_s.len(), MAX_SERIES_POINTS).into_iter().filter(|&i| values[i].is_finite()).collect();
+        let keep: Vec<usize> =
+            stride_indices(t_s.len(), MAX_SERIES_POINTS).into_iter().filter(|&i| values[i].is_finite()).collect();
         if keep.is_empty() {
             return Ok(());
         }
         let times = TimeColumn::new_duration_secs(TIMELINE_GPS, keep.iter().map(|&i| t_s[i]));
-        let cols = rerun::Scalars::new(keep.iter().map(|&i| values[i])).columns_of_unit_batches().map_err(|e| VizError::Rerun { path: self.path.clone(), message: e.to_string() })?;
+        let cols = rerun::Scalars::new(keep.iter().map(|&i| values[i]))
+            .columns_of_unit_batches()
+            .map_err(|e| VizError::Rerun { path: self.path.clone(), message: e.to_string() })?;
         self.rec.send_columns(entity, [times], cols).map_err(self.err())?;
         self.note(entity, keep.len());
         Ok(())
     }
 
     fn style_line(&mut self, entity: &str, name: &str, color: Color, width: f32) -> Result<(), VizError> {
-        self.rec.log_static(entity, &rerun::SeriesLines::new().with_names([name]).with_colors([color]).with_widths([width])).map_err(self.err())
+        self.rec
+            .log_static(entity, &rerun::SeriesLines::new().with_names([name]).with_colors([color]).with_widths([width]))
+            .map_err(self.err())
     }
 
     fn style_points(&mut self, entity: &str, name: &str, color: Color, size: f32) -> Result<(), VizError> {
-        self.rec.log_static(entity, &rerun::SeriesPoints::new().with_names([name]).with_colors([color]).with_marker_sizes([size])).map_err(self.err())
+        self.rec
+            .log_static(
+                entity,
+                &rerun::SeriesPoints::new().with_names([name]).with_colors([color]).with_marker_sizes([size]),
+            )
+            .map_err(self.err())
     }
 
     /// A track in ENU (3D and top-down) and on the map, thinned to [`MAX_TRACK_VERTICES`].
-    fn track(&mut self, world: &str, map: &str, label: &str, navs: &[(f64, f64, f64)], color: Color, radius_ui: f32, draw_order: f32) -> Result<(), VizError> {
+    fn track(
+        &mut self,
+        world: &str,
+        map: &str,
+        label: &str,
+        navs: &[(f64, f64, f64)],
+        color: Color,
+        radius_ui: f32,
+        draw_order: f32,
+    ) -> Result<(), VizError> {
         // a diverged replay ends in non-finite states: draw what is finite
-        let finite: Vec<(f64, f64, f64)> = navs.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite()).collect();
+        let finite: Vec<(f64, f64, f64)> =
+            navs.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite()).collect();
         let navs = &finite[..];
         let keep = stride_indices(navs.len(), MAX_TRACK_VERTICES);
         if keep.is_empty() {
@@ -166,7 +192,14 @@ impl RrdWriter {
         let enu: Vec<[f32; 3]> = keep.iter().map(|&i| self.enu(navs[i].0, navs[i].1, navs[i].2)).collect();
         let top: Vec<[f32; 2]> = enu.iter().map(|p| [p[0], -p[1]]).collect();
         self.rec
-            .log_static(world, &rerun::LineStrips3D::new([enu]).with_colors([color]).with_radii([rerun::Radius::new_ui_points(radius_ui)]).with_labels([label]).with_show_labels(false))
+            .log_static(
+                world,
+                &rerun::LineStrips3D::new([enu])
+                    .with_colors([color])
+                    .with_radii([rerun::Radius::new_ui_points(radius_ui)])
+                    .with_labels([label])
+                    .with_show_labels(false),
+            )
             .map_err(self.err())?;
         self.note(world, 1);
         // the top view mirrors the world tree: world/X → top/X (paths.rs)
@@ -174,13 +207,23 @@ impl RrdWriter {
         self.rec
             .log_static(
                 top_path.as_str(),
-                &rerun::LineStrips2D::new([top]).with_colors([color]).with_radii([rerun::Radius::new_ui_points(radius_ui)]).with_labels([label]).with_show_labels(false).with_draw_order(draw_order),
+                &rerun::LineStrips2D::new([top])
+                    .with_colors([color])
+                    .with_radii([rerun::Radius::new_ui_points(radius_ui)])
+                    .with_labels([label])
+                    .with_show_labels(false)
+                    .with_draw_order(draw_order),
             )
             .map_err(self.err())?;
         self.note(&top_path, 1);
         let ll = rerun::components::GeoLineString::from_iter(keep.iter().map(|&i| (navs[i].0 / DEG, navs[i].1 / DEG)));
         self.rec
-            .log_static(map, &rerun::GeoLineStrings::from_lat_lon([ll]).with_colors([color]).with_radii([rerun::Radius::new_ui_points(radius_ui)]))
+            .log_static(
+                map,
+                &rerun::GeoLineStrings::from_lat_lon([ll])
+                    .with_colors([color])
+                    .with_radii([rerun::Radius::new_ui_points(radius_ui)]),
+            )
             .map_err(self.err())?;
         self.note(map, 1);
         Ok(())
@@ -207,24 +250,38 @@ impl RrdWriter {
             }
             let keep = stride_indices(fixes.len(), MAX_SERIES_POINTS);
             let name = SOLUTION_NAMES[s.index()];
-            let enu: Vec<[f32; 3]> = keep.iter().map(|&i| self.enu(fixes[i].lat_rad, fixes[i].lon_rad, fixes[i].h_m)).collect();
+            let enu: Vec<[f32; 3]> =
+                keep.iter().map(|&i| self.enu(fixes[i].lat_rad, fixes[i].lon_rad, fixes[i].h_m)).collect();
             let (we, me) = (world_gnss(name), map_gnss(name));
             let top: Vec<[f32; 2]> = enu.iter().map(|p| [p[0], -p[1]]).collect();
             self.rec
-                .log_static(we.as_str(), &rerun::Points3D::new(enu).with_colors([solution_color(s)]).with_radii([rerun::Radius::new_ui_points(2.5)]))
+                .log_static(
+                    we.as_str(),
+                    &rerun::Points3D::new(enu)
+                        .with_colors([solution_color(s)])
+                        .with_radii([rerun::Radius::new_ui_points(2.5)]),
+                )
                 .map_err(self.err())?;
             self.note(&we, keep.len());
             let te = top_gnss(name);
             self.rec
-                .log_static(te.as_str(), &rerun::Points2D::new(top).with_colors([solution_color(s)]).with_radii([rerun::Radius::new_ui_points(2.0)]).with_draw_order(10.0))
+                .log_static(
+                    te.as_str(),
+                    &rerun::Points2D::new(top)
+                        .with_colors([solution_color(s)])
+                        .with_radii([rerun::Radius::new_ui_points(2.0)])
+                        .with_draw_order(10.0),
+                )
                 .map_err(self.err())?;
             self.note(&te, keep.len());
             self.rec
                 .log_static(
                     me.as_str(),
-                    &rerun::GeoPoints::from_lat_lon(keep.iter().map(|&i| (fixes[i].lat_rad / DEG, fixes[i].lon_rad / DEG)))
-                        .with_colors([solution_color(s)])
-                        .with_radii([rerun::Radius::new_ui_points(3.0)]),
+                    &rerun::GeoPoints::from_lat_lon(
+                        keep.iter().map(|&i| (fixes[i].lat_rad / DEG, fixes[i].lon_rad / DEG)),
+                    )
+                    .with_colors([solution_color(s)])
+                    .with_radii([rerun::Radius::new_ui_points(3.0)]),
                 )
                 .map_err(self.err())?;
             self.note(&me, keep.len());
@@ -240,21 +297,45 @@ impl RrdWriter {
                 if keep.len() < 2 {
                     continue;
                 }
-                strips.push(keep.iter().map(|&i| self.enu(seg[i].lat_rad, seg[i].lon_rad, seg[i].h_m)).collect::<Vec<_>>());
-                geo.push(rerun::components::GeoLineString::from_iter(keep.iter().map(|&i| (seg[i].lat_rad / DEG, seg[i].lon_rad / DEG))));
+                strips.push(
+                    keep.iter().map(|&i| self.enu(seg[i].lat_rad, seg[i].lon_rad, seg[i].h_m)).collect::<Vec<_>>(),
+                );
+                geo.push(rerun::components::GeoLineString::from_iter(
+                    keep.iter().map(|&i| (seg[i].lat_rad / DEG, seg[i].lon_rad / DEG)),
+                ));
             }
             let magenta = Color::from_rgb(230, 40, 220);
             let labels: Vec<String> = outages.iter().map(|[a, b]| format!("GNSS outage {:.0} s", b - a)).collect();
             let n = strips.len();
             let top: Vec<Vec<[f32; 2]>> = strips.iter().map(|st| st.iter().map(|p| [p[0], -p[1]]).collect()).collect();
             self.rec
-                .log_static(TOP_OUTAGES, &rerun::LineStrips2D::new(top).with_colors([magenta]).with_radii([rerun::Radius::new_ui_points(5.0)]).with_labels(labels.clone()).with_draw_order(15.0))
+                .log_static(
+                    TOP_OUTAGES,
+                    &rerun::LineStrips2D::new(top)
+                        .with_colors([magenta])
+                        .with_radii([rerun::Radius::new_ui_points(5.0)])
+                        .with_labels(labels.clone())
+                        .with_draw_order(15.0),
+                )
                 .map_err(self.err())?;
             self.rec
-                .log_static(WORLD_OUTAGES, &rerun::LineStrips3D::new(strips).with_colors([magenta]).with_radii([rerun::Radius::new_ui_points(4.0)]).with_labels(labels))
+                .log_static(
+                    WORLD_OUTAGES,
+                    &rerun::LineStrips3D::new(strips)
+                        .with_colors([magenta])
+                        .with_radii([rerun::Radius::new_ui_points(4.0)])
+                        .with_labels(labels),
+                )
                 .map_err(self.err())?;
             self.note(WORLD_OUTAGES, n);
-            self.rec.log_static(MAP_OUTAGES, &rerun::GeoLineStrings::from_lat_lon(geo).with_colors([magenta]).with_radii([rerun::Radius::new_ui_points(5.0)])).map_err(self.err())?;
+            self.rec
+                .log_static(
+                    MAP_OUTAGES,
+                    &rerun::GeoLineStrings::from_lat_lon(geo)
+                        .with_colors([magenta])
+                        .with_radii([rerun::Radius::new_ui_points(5.0)]),
+                )
+                .map_err(self.err())?;
             self.note(MAP_OUTAGES, n);
             // the intervals on the timeline: a 0/1 step per outage
             let (mut t, mut v) = (Vec::new(), Vec::new());
@@ -301,7 +382,15 @@ impl RrdWriter {
     pub fn log_replay(&mut self, rank: usize, r: &Replay) -> Result<(), VizError> {
         let pts: Vec<_> = r.samples.iter().map(|s| (s.nav.lat_rad, s.nav.lon_rad, s.nav.h_m)).collect();
         // best #1 drawn on top, thicker
-        self.track(&world_candidate(rank), &map_candidate(rank), &r.label, &pts, candidate_color(rank), if rank == 1 { 2.0 } else { 1.2 }, 40.0 - rank as f32)?;
+        self.track(
+            &world_candidate(rank),
+            &map_candidate(rank),
+            &r.label,
+            &pts,
+            candidate_color(rank),
+            if rank == 1 { 2.0 } else { 1.2 },
+            40.0 - rank as f32,
+        )?;
         if rank != 1 {
             return Ok(());
         }
@@ -375,8 +464,15 @@ impl RrdWriter {
     /// parameters are log-spaced), labelled with the bounds' values; y is the score from the
     /// best (bottom) to the 90th percentile (top; worse scores are clipped at the top edge).
     /// Each point's label (on hover) holds its value and score; the best candidate is white.
-    pub fn log_landscape(&mut self, lb: &Leaderboard, space: &SearchSpace, tau_ms: Option<f64>, true_tau_ms: Option<f64>) -> Result<(), VizError> {
-        let finished: Vec<_> = lb.entries.iter().filter(|e| e.score.is_some_and(f64::is_finite) && !e.diverged).collect();
+    pub fn log_landscape(
+        &mut self,
+        lb: &Leaderboard,
+        space: &SearchSpace,
+        tau_ms: Option<f64>,
+        true_tau_ms: Option<f64>,
+    ) -> Result<(), VizError> {
+        let finished: Vec<_> =
+            lb.entries.iter().filter(|e| e.score.is_some_and(f64::is_finite) && !e.diverged).collect();
         if finished.is_empty() {
             return Ok(());
         }
@@ -400,14 +496,29 @@ impl RrdWriter {
                 // rerun's 2D y axis points down: the best score at the bottom
                 pts.push([(LANDSCAPE_WIDTH * u) as f32, (1.0 - norm) as f32]);
                 let best = Some(e.id) == lb.best_id;
-                colors.push(if best { Color::from_rgb(255, 255, 255) } else { Color::from_rgb((255.0 * (1.0 - norm)) as u8, (120.0 * (1.0 - norm) + 100.0 * norm) as u8, (255.0 * norm) as u8) });
+                colors.push(if best {
+                    Color::from_rgb(255, 255, 255)
+                } else {
+                    Color::from_rgb(
+                        (255.0 * (1.0 - norm)) as u8,
+                        (120.0 * (1.0 - norm) + 100.0 * norm) as u8,
+                        (255.0 * norm) as u8,
+                    )
+                });
                 radii.push(rerun::Radius::new_ui_points(if best { 5.0 } else { 2.5 }));
                 labels.push(format!("{name} = {v:.6}, score {sc:.6} (candidate {})", e.id));
             }
             let ent = landscape(&name);
             let n = pts.len();
             self.rec
-                .log_static(ent.as_str(), &rerun::Points2D::new(pts).with_colors(colors).with_radii(radii).with_labels(labels).with_show_labels(false))
+                .log_static(
+                    ent.as_str(),
+                    &rerun::Points2D::new(pts)
+                        .with_colors(colors)
+                        .with_radii(radii)
+                        .with_labels(labels)
+                        .with_show_labels(false),
+                )
                 .map_err(self.err())?;
             self.note(&ent, n);
             // the axes: bounds under the baseline, the score range on the left
@@ -418,7 +529,12 @@ impl RrdWriter {
                     &rerun::Points2D::new([[0.0f32, 1.1], [LANDSCAPE_WIDTH as f32, 1.1], [-0.12, 1.0], [-0.12, 0.0]])
                         .with_colors([grey])
                         .with_radii([rerun::Radius::new_ui_points(1.0)])
-                        .with_labels([format!("{min:.3}"), format!("{max:.3}"), format!("{smin:.4}"), format!("{s90:.4}")]),
+                        .with_labels([
+                            format!("{min:.3}"),
+                            format!("{max:.3}"),
+                            format!("{smin:.4}"),
+                            format!("{s90:.4}"),
+                        ]),
                 )
                 .map_err(self.err())?;
         }
@@ -426,12 +542,16 @@ impl RrdWriter {
         by_id.sort_by_key(|x| x.0);
         let ids = TimeColumn::new_sequence(TIMELINE_CANDIDATE, by_id.iter().map(|x| x.0 as i64));
         self.style_points(TUNING_SCORE, &format!("score ({})", lb.objective), candidate_color(2), 2.0)?;
-        let cols = rerun::Scalars::new(by_id.iter().map(|x| x.1)).columns_of_unit_batches().map_err(|e| VizError::Rerun { path: self.path.clone(), message: e.to_string() })?;
+        let cols = rerun::Scalars::new(by_id.iter().map(|x| x.1))
+            .columns_of_unit_batches()
+            .map_err(|e| VizError::Rerun { path: self.path.clone(), message: e.to_string() })?;
         self.rec.send_columns(TUNING_SCORE, [ids], cols).map_err(self.err())?;
         self.note(TUNING_SCORE, by_id.len());
         if let Some(tau) = tau_ms {
             let text = match true_tau_ms {
-                Some(t) => format!("recovered IMU time offset τ = {tau:.3} ms (true {t:.3} ms, error {:+.3} ms)", tau - t),
+                Some(t) => {
+                    format!("recovered IMU time offset τ = {tau:.3} ms (true {t:.3} ms, error {:+.3} ms)", tau - t)
+                }
                 None => format!("recovered IMU time offset τ = {tau:.3} ms"),
             };
             self.rec.log_static(TUNING_TAU, &rerun::TextDocument::new(text)).map_err(self.err())?;
@@ -442,10 +562,21 @@ impl RrdWriter {
 
     /// The time-sync correlation curve (Figure 4 of the paper) and its peak.
     pub fn log_sync(&mut self, r: &SyncResult) -> Result<(), VizError> {
-        let pts: Vec<[f32; 2]> = r.lags_ms.iter().zip(&r.corr).filter(|(l, c)| l.is_finite() && c.is_finite()).map(|(l, c)| [*l as f32, *c as f32]).collect();
+        let pts: Vec<[f32; 2]> = r
+            .lags_ms
+            .iter()
+            .zip(&r.corr)
+            .filter(|(l, c)| l.is_finite() && c.is_finite())
+            .map(|(l, c)| [*l as f32, *c as f32])
+            .collect();
         let n = pts.len();
         self.rec
-            .log_static(SYNC_CORRELATION, &rerun::LineStrips2D::new([pts]).with_colors([candidate_color(2)]).with_labels(["normalised cross-correlation vs lag (ms)"]))
+            .log_static(
+                SYNC_CORRELATION,
+                &rerun::LineStrips2D::new([pts])
+                    .with_colors([candidate_color(2)])
+                    .with_labels(["normalised cross-correlation vs lag (ms)"]),
+            )
             .map_err(self.err())?;
         self.note(SYNC_CORRELATION, n);
         self.rec

@@ -12,7 +12,13 @@ use crate::{RecordingSummary, RrdWriter, VizError};
 
 /// `egi tune --rerun`: the drive, the replayed best candidates (rank 1 with errors, NIS and
 /// IMU errors; the others as tracks), the base config's track last, and the landscape.
-pub fn record_tune(path: &Path, drive: &Drive, outcome: &TuneOutcome, replays: &[Replay], summary_md: &str) -> Result<RecordingSummary, VizError> {
+pub fn record_tune(
+    path: &Path,
+    drive: &Drive,
+    outcome: &TuneOutcome,
+    replays: &[Replay],
+    summary_md: &str,
+) -> Result<RecordingSummary, VizError> {
     let parameters: Vec<String> = outcome
         .space
         .params()

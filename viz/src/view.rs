@@ -4,7 +4,10 @@ use std::path::Path;
 use std::process::Command;
 
 use rerun::blueprint::components::PanelState;
-use rerun::blueprint::{Blueprint, BlueprintPanel, ContainerLike, Grid, Horizontal, MapView, SelectionPanel, Spatial2DView, Spatial3DView, Tabs, TextDocumentView, TimePanel, TimeSeriesView, Vertical};
+use rerun::blueprint::{
+    Blueprint, BlueprintPanel, ContainerLike, Grid, Horizontal, MapView, SelectionPanel, Spatial2DView, Spatial3DView,
+    Tabs, TextDocumentView, TimePanel, TimeSeriesView, Vertical,
+};
 
 use crate::paths::*;
 use crate::VizError;
@@ -45,7 +48,10 @@ pub fn blueprint(layout: Layout) -> Blueprint {
         MapView::new("map (needs tile access)").with_origin("map").into(),
     ];
     if let Layout::Tune { parameters } = &layout {
-        let views: Vec<ContainerLike> = parameters.iter().map(|p| Spatial2DView::new(format!("score vs {p}")).with_origin(landscape(p)).into()).collect();
+        let views: Vec<ContainerLike> = parameters
+            .iter()
+            .map(|p| Spatial2DView::new(format!("score vs {p}")).with_origin(landscape(p)).into())
+            .collect();
         tabs.insert(0, Grid::new(views).with_name("tuning landscape").into());
         tabs.push(series("score per candidate", TUNING_SCORE));
     }
@@ -75,7 +81,11 @@ pub fn open_viewer(rrd: &Path, extra_args: &[String]) -> Result<(), VizError> {
         return Err(VizError::Viewer(format!("{}: no such recording", rrd.display())));
     }
     let viewer = find_viewer().ok_or_else(|| VizError::Viewer(VIEWER_HINT.to_string()))?;
-    let status = Command::new(&viewer).arg(rrd).args(extra_args).status().map_err(|e| VizError::Viewer(format!("starting {}: {e}", viewer.display())))?;
+    let status = Command::new(&viewer)
+        .arg(rrd)
+        .args(extra_args)
+        .status()
+        .map_err(|e| VizError::Viewer(format!("starting {}: {e}", viewer.display())))?;
     if !status.success() {
         return Err(VizError::Viewer(format!("{} exited with {status}", viewer.display())));
     }

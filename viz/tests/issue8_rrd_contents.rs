@@ -48,13 +48,22 @@ fn tune_recording_holds_tracks_errors_nis_imu_errors_and_the_landscape() {
     assert!(c.blueprint_messages > 0, "the layout is stored in the file");
 
     // tracks: the reference and every replay, in ENU and on the map, one static row each
-    for e in [WORLD_REFERENCE.to_string(), TOP_REFERENCE.to_string(), MAP_REFERENCE.to_string()].into_iter().chain((1..=4).flat_map(|k| [world_candidate(k), top_candidate(k), map_candidate(k)])) {
+    for e in [WORLD_REFERENCE.to_string(), TOP_REFERENCE.to_string(), MAP_REFERENCE.to_string()]
+        .into_iter()
+        .chain((1..=4).flat_map(|k| [world_candidate(k), top_candidate(k), map_candidate(k)]))
+    {
         assert_eq!(c.rows(&e), 1, "{e}: {:?}", c.entities.get(&e));
     }
     assert_eq!(c.instances(&world_candidate(1), "LineStrips3D:strips"), 1);
     // a track's vertices: the replay's samples (thinned to the cap)
-    assert_eq!(c.vertices(&world_candidate(1), "LineStrips3D:strips"), replays[0].samples.len().min(egi_viz::MAX_TRACK_VERTICES));
-    assert_eq!(c.vertices(&map_candidate(2), "GeoLineStrings:line_strings"), replays[1].samples.len().min(egi_viz::MAX_TRACK_VERTICES));
+    assert_eq!(
+        c.vertices(&world_candidate(1), "LineStrips3D:strips"),
+        replays[0].samples.len().min(egi_viz::MAX_TRACK_VERTICES)
+    );
+    assert_eq!(
+        c.vertices(&map_candidate(2), "GeoLineStrings:line_strings"),
+        replays[1].samples.len().min(egi_viz::MAX_TRACK_VERTICES)
+    );
     // GNSS fixes coloured by solution type: every fix, each under its type
     let mut total = 0;
     for (i, name) in SOLUTION_NAMES.iter().enumerate() {
@@ -100,7 +109,14 @@ fn tune_recording_holds_tracks_errors_nis_imu_errors_and_the_landscape() {
     // the landscape: one 2D point per finished candidate, for each free parameter
     let finished = o.leaderboard.entries.iter().filter(|e| e.score.is_some_and(f64::is_finite) && !e.diverged).count();
     assert!(finished >= 8);
-    let free: Vec<_> = o.space.params().iter().enumerate().filter(|(_, p)| p.is_free()).map(|(j, _)| o.leaderboard.parameters[j].clone()).collect();
+    let free: Vec<_> = o
+        .space
+        .params()
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.is_free())
+        .map(|(j, _)| o.leaderboard.parameters[j].clone())
+        .collect();
     assert!(free.len() >= 4);
     for p in &free {
         assert_eq!(c.instances(&landscape(p), "Points2D:positions"), finished, "{p}");

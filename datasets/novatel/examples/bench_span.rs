@@ -18,7 +18,10 @@ fn data_dir() -> PathBuf {
 }
 
 fn frames(log: &NovatelLog, bytes: &[u8], name: &str) -> Vec<Vec<u8>> {
-    log.by_name(name).filter(|m| m.encoding == Encoding::Binary).map(|m| bytes[m.offset..m.offset + m.len].to_vec()).collect()
+    log.by_name(name)
+        .filter(|m| m.encoding == Encoding::Binary)
+        .map(|m| bytes[m.offset..m.offset + m.len].to_vec())
+        .collect()
 }
 
 fn restamp(f: &mut [u8], t_ms: u64, body_time: bool) {

@@ -151,11 +151,22 @@ impl ImuScale {
     /// [`ImuScale`] (e.g. for the IMU1000, from its interface control document).
     pub fn for_type(t: ImuType) -> Option<ImuScale> {
         use ImuType as T;
-        let honeywell = ImuScale { gyro_rad_per_lsb: 2f64.powi(-33), accel_m_s_per_lsb: 2f64.powi(-27) * FT_M, rate_hz: 100.0 };
+        let honeywell =
+            ImuScale { gyro_rad_per_lsb: 2f64.powi(-33), accel_m_s_per_lsb: 2f64.powi(-27) * FT_M, rate_hz: 100.0 };
         Some(match t {
-            T::HG1700_AG11 | T::HG1700_AG17 | T::HG1700_AG58 | T::HG1700_AG62 | T::HG1900_CA29 | T::HG1900_CA50
-            | T::HG1930_AA99 | T::HG1930_CA50 | T::HG4930_AN01 | T::HG4930_AN04 => honeywell,
-            T::LN200 => ImuScale { gyro_rad_per_lsb: 2f64.powi(-19), accel_m_s_per_lsb: 2f64.powi(-14), rate_hz: 200.0 },
+            T::HG1700_AG11
+            | T::HG1700_AG17
+            | T::HG1700_AG58
+            | T::HG1700_AG62
+            | T::HG1900_CA29
+            | T::HG1900_CA50
+            | T::HG1930_AA99
+            | T::HG1930_CA50
+            | T::HG4930_AN01
+            | T::HG4930_AN04 => honeywell,
+            T::LN200 => {
+                ImuScale { gyro_rad_per_lsb: 2f64.powi(-19), accel_m_s_per_lsb: 2f64.powi(-14), rate_hz: 200.0 }
+            }
             T::IMAR_FSAS => ImuScale {
                 gyro_rad_per_lsb: 0.1 * 2f64.powi(-8) * DEG / 3600.0,
                 accel_m_s_per_lsb: 0.05 * 2f64.powi(-15),
@@ -203,7 +214,9 @@ impl Default for RawImuConfig {
 
 fn ins_usable(s: InsStatus) -> Result<(), String> {
     match s {
-        InsStatus::INS_SOLUTION_GOOD | InsStatus::INS_ALIGNMENT_COMPLETE | InsStatus::INS_HIGH_VARIANCE
+        InsStatus::INS_SOLUTION_GOOD
+        | InsStatus::INS_ALIGNMENT_COMPLETE
+        | InsStatus::INS_HIGH_VARIANCE
         | InsStatus::INS_SOLUTION_FREE => Ok(()),
         s => Err(format!("INS status {s}")),
     }
@@ -372,7 +385,11 @@ impl NovatelLog {
     /// rate and needs no rate. The IMU rate is `imu_rate_hz`, else that of the log's INSCONFIG
     /// IMU type; without either, an error (a 50 Hz CORRIMUDATA from a 100 Hz IMU would
     /// otherwise come out at half its true size: the ProPak6 test log shows exactly that).
-    pub fn corrected_imu(&self, source: CorrImuSource, imu_rate_hz: Option<f64>) -> Result<Converted<ImuSample>, NovatelError> {
+    pub fn corrected_imu(
+        &self,
+        source: CorrImuSource,
+        imu_rate_hz: Option<f64>,
+    ) -> Result<Converted<ImuSample>, NovatelError> {
         let cd = self.count("CORRIMUDATA") + self.count("CORRIMUDATAS");
         let ir = self.count("IMURATECORRIMUS");
         let cs = self.count("CORRIMUS");
@@ -400,7 +417,8 @@ impl NovatelLog {
             Body::CorrImuData(c) => Some(gps_seconds(c.week, c.seconds_of_week)),
             _ => m.gps_time().map(|t| t.seconds()),
         };
-        let mut dts: Vec<f64> = picked.windows(2).filter_map(|w| Some(time(w[1])? - time(w[0])?)).filter(|d| *d > 0.0).collect();
+        let mut dts: Vec<f64> =
+            picked.windows(2).filter_map(|w| Some(time(w[1])? - time(w[0])?)).filter(|d| *d > 0.0).collect();
         dts.sort_by(f64::total_cmp);
         let dt_log = dts.get(dts.len() / 2).copied();
         let rate = match (source, imu_rate_hz) {
@@ -469,7 +487,8 @@ pub fn restore_gravity_and_earth_rate(s: &ImuSample, nav: &NavState, dt_s: f64) 
     let ned_from_body: Matrix3<f64> = egi_kernels::rot::dcm_from_euler(&nav.rpy_rad);
     let body_from_ned = ned_from_body.transpose();
     let w = body_from_ned * egi_kernels::earth::earth_rate_ned_rad_s(nav.lat_rad) * dt_s;
-    let g = body_from_ned * Vector3::new(0.0, 0.0, egi_kernels::earth::normal_gravity_m_s2(nav.lat_rad, nav.h_m)) * dt_s;
+    let g =
+        body_from_ned * Vector3::new(0.0, 0.0, egi_kernels::earth::normal_gravity_m_s2(nav.lat_rad, nav.h_m)) * dt_s;
     ImuSample {
         t_s: s.t_s,
         dtheta_rad: [s.dtheta_rad[0] + w.x, s.dtheta_rad[1] + w.y, s.dtheta_rad[2] + w.z],

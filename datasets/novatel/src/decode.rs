@@ -278,7 +278,9 @@ impl<'a> Decoder<'a> {
         if computed != stored {
             return Attempt::Bad(
                 SkipKind::CrcFailure,
-                format!("{name} ({enc_name}, {total} bytes): CRC mismatch (stored {stored:08x}, computed {computed:08x})"),
+                format!(
+                    "{name} ({enc_name}, {total} bytes): CRC mismatch (stored {stored:08x}, computed {computed:08x})"
+                ),
             );
         }
         let header = if long {
@@ -329,27 +331,42 @@ impl<'a> Decoder<'a> {
         let mut j = i + 1;
         // A sync needs a message name right after it.
         if j >= n || !b[j].is_ascii_uppercase() {
-            return if j >= n { Attempt::Bad(SkipKind::Truncated, "ASCII sync at the end of the data".into()) } else { Attempt::NoSync };
+            return if j >= n {
+                Attempt::Bad(SkipKind::Truncated, "ASCII sync at the end of the data".into())
+            } else {
+                Attempt::NoSync
+            };
         }
         while j < limit && b[j] != b'*' && is_printable(b[j]) {
             j += 1;
         }
         let enc_name = if short { "short ASCII" } else { "ASCII" };
         if j >= n {
-            return Attempt::Bad(SkipKind::Truncated, format!("{enc_name} message without `*`CRC before the end of the data (truncated)"));
+            return Attempt::Bad(
+                SkipKind::Truncated,
+                format!("{enc_name} message without `*`CRC before the end of the data (truncated)"),
+            );
         }
         if b[j] != b'*' {
-            return Attempt::Bad(SkipKind::Malformed, format!("{enc_name} message ended (byte {:#04x} at {}) before `*`CRC", b[j], j));
+            return Attempt::Bad(
+                SkipKind::Malformed,
+                format!("{enc_name} message ended (byte {:#04x} at {}) before `*`CRC", b[j], j),
+            );
         }
         let star = j;
         if star + 9 > n {
-            return Attempt::Bad(SkipKind::Truncated, format!("{enc_name} CRC cut off by the end of the data (truncated)"));
+            return Attempt::Bad(
+                SkipKind::Truncated,
+                format!("{enc_name} CRC cut off by the end of the data (truncated)"),
+            );
         }
         let mut stored = 0u32;
         for &c in &b[star + 1..star + 9] {
             match hex_digit(c) {
                 Some(d) => stored = (stored << 4) | d,
-                None => return Attempt::Bad(SkipKind::Malformed, format!("{enc_name} CRC after `*` is not 8 hex digits")),
+                None => {
+                    return Attempt::Bad(SkipKind::Malformed, format!("{enc_name} CRC after `*` is not 8 hex digits"))
+                }
             }
         }
         let text = &b[i + 1..star];
@@ -371,7 +388,10 @@ impl<'a> Decoder<'a> {
             len += 1;
         }
         let Some(semi) = text.iter().position(|&c| c == b';') else {
-            return Attempt::Bad(SkipKind::Malformed, format!("{raw_name} ({enc_name}): no `;` between header and fields"));
+            return Attempt::Bad(
+                SkipKind::Malformed,
+                format!("{raw_name} ({enc_name}): no `;` between header and fields"),
+            );
         };
         let hdr_text = &text_str[..semi];
         match parse_ascii_header(hdr_text, short) {
@@ -397,7 +417,11 @@ impl<'a> Decoder<'a> {
         }
         let name_len = j - (i + 1);
         if j >= n {
-            return if name_len > 0 { Attempt::Bad(SkipKind::Truncated, "NMEA sentence cut off by the end of the data".into()) } else { Attempt::NoSync };
+            return if name_len > 0 {
+                Attempt::Bad(SkipKind::Truncated, "NMEA sentence cut off by the end of the data".into())
+            } else {
+                Attempt::NoSync
+            };
         }
         if !(2..=10).contains(&name_len) || (b[j] != b',' && b[j] != b'*') {
             return Attempt::NoSync;
@@ -618,7 +642,14 @@ impl<'a> Decoder<'a> {
                 self.log.counts.insert(name_str.to_string(), 1);
             }
         }
-        self.log.messages.push(Message { offset: i, len: f.len, encoding: f.encoding, name: f.name, header: f.header, body });
+        self.log.messages.push(Message {
+            offset: i,
+            len: f.len,
+            encoding: f.encoding,
+            name: f.name,
+            header: f.header,
+            body,
+        });
     }
 
     fn finish(mut self) -> NovatelLog {

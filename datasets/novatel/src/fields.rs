@@ -68,7 +68,11 @@ impl<'a> BinSrc<'a> {
             return Err(FieldError {
                 field,
                 at: self.pos,
-                what: format!("body ends after {} bytes, field needs {} more", self.b.len(), self.pos + N - self.b.len()),
+                what: format!(
+                    "body ends after {} bytes, field needs {} more",
+                    self.b.len(),
+                    self.pos + N - self.b.len()
+                ),
             });
         }
         let mut out = [0u8; N];
@@ -158,8 +162,8 @@ impl<'a> AsciiSrc<'a> {
         }
         let tok = &self.s[start..i];
         self.pos = i + 1; // past the comma (or past the end: the next read fails)
-        let tok = std::str::from_utf8(tok)
-            .map_err(|_| FieldError { field, at: start, what: "not ASCII text".into() })?;
+        let tok =
+            std::str::from_utf8(tok).map_err(|_| FieldError { field, at: start, what: "not ASCII text".into() })?;
         Ok((tok, start))
     }
 

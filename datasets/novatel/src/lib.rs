@@ -38,7 +38,8 @@ pub mod fields;
 pub mod messages;
 
 pub use convert::{
-    frd_from_rfu, restore_gravity_and_earth_rate, Converted, CorrImuSource, GnssSource, ImuScale, NavSource, RawImuConfig, SkippedRecord,
+    frd_from_rfu, restore_gravity_and_earth_rate, Converted, CorrImuSource, GnssSource, ImuScale, NavSource,
+    RawImuConfig, SkippedRecord,
 };
 pub use enums::{
     AlignmentMode, ClockStatus, Datum, ImuType, InsStatus, PositionType, SolutionStatus, TimeStatus, UtcStatus,

@@ -53,10 +53,19 @@ fn flipped_byte_loses_only_its_own_message() {
     let log = decode_bytes(&bytes);
     assert_eq!(log.crc_failures, 3);
     assert_eq!(log.messages.len() + log.duplicates, full.messages.len() + full.duplicates - 3);
-    let expected: Vec<usize> = offsets(&full).into_iter().filter(|o| ![frames[1].0, frames[100].0, frames[400].0].contains(o)).collect();
+    let expected: Vec<usize> =
+        offsets(&full).into_iter().filter(|o| ![frames[1].0, frames[100].0, frames[400].0].contains(o)).collect();
     assert_eq!(offsets(&log), expected, "every other message kept, at its offset");
-    let bad: Vec<(usize, SkipKind)> = log.skipped.iter().filter(|s| s.kind != SkipKind::NonMessage).map(|s| (s.offset, s.kind)).collect();
-    assert_eq!(bad, vec![(frames[1].0, SkipKind::CrcFailure), (frames[100].0, SkipKind::CrcFailure), (frames[400].0, SkipKind::CrcFailure)]);
+    let bad: Vec<(usize, SkipKind)> =
+        log.skipped.iter().filter(|s| s.kind != SkipKind::NonMessage).map(|s| (s.offset, s.kind)).collect();
+    assert_eq!(
+        bad,
+        vec![
+            (frames[1].0, SkipKind::CrcFailure),
+            (frames[100].0, SkipKind::CrcFailure),
+            (frames[400].0, SkipKind::CrcFailure)
+        ]
+    );
     for k in [1usize, 100, 400] {
         let s = log.skipped.iter().find(|s| s.offset == frames[k].0).unwrap();
         assert_eq!(s.len, frames[k].1, "rejected run ends where the next message starts: {}", s.reason);
@@ -96,8 +105,8 @@ fn garbage_between_messages_is_counted_and_nothing_is_lost() {
     let full = decode_bytes(&bytes);
     let frames = reference_frames(&reference(LOGS[0]));
     let at = frames[5].0; // between two binary messages
-    // Garbage that contains sync-like fragments: a lone AA 44 12 with a wild length, a '#'
-    // without '*', a '$' without a name, a stray '['.
+                          // Garbage that contains sync-like fragments: a lone AA 44 12 with a wild length, a '#'
+                          // without '*', a '$' without a name, a stray '['.
     let garbage: Vec<u8> = [
         &[0x01u8, 0x02, 0xAA, 0x44, 0x12, 0x1C, 0x2A, 0x00, 0x00, 0x00, 0xFF, 0xFF][..],
         b"#BESTPOSA,COM1 broken",
@@ -179,7 +188,8 @@ fn gps_week_rollover_inside_a_log_gives_continuous_time() {
     // Re-stamp INSPVAS frames of ins2.gps (short binary: week at 6, ms at 8; body week at 0,
     // seconds at 4) across the end of week 2100.
     let bytes = read_log(LOGS[2]);
-    let frames: Vec<(usize, usize, String)> = reference_frames(&reference(LOGS[2])).into_iter().filter(|f| f.2 == "INSPVAS").collect();
+    let frames: Vec<(usize, usize, String)> =
+        reference_frames(&reference(LOGS[2])).into_iter().filter(|f| f.2 == "INSPVAS").collect();
     let mut stream = Vec::new();
     let start_ms: u64 = 604_800_000 - 300; // 0.3 s before the rollover, 10 Hz
     for (k, (off, len, _)) in frames.iter().take(6).enumerate() {

@@ -43,7 +43,19 @@ fn mutation() -> impl Strategy<Value = Mutation> {
     prop_oneof![
         (any::<usize>(), 1u8..=255).prop_map(|(at, mask)| Mutation::Flip { at, mask }),
         // Bias inserted bytes towards sync characters, the interesting ones.
-        (any::<usize>(), prop_oneof![any::<u8>(), Just(0xAAu8), Just(0x44), Just(0x12), Just(b'#'), Just(b'*'), Just(b'$'), Just(b'\n')])
+        (
+            any::<usize>(),
+            prop_oneof![
+                any::<u8>(),
+                Just(0xAAu8),
+                Just(0x44),
+                Just(0x12),
+                Just(b'#'),
+                Just(b'*'),
+                Just(b'$'),
+                Just(b'\n')
+            ]
+        )
             .prop_map(|(at, byte)| Mutation::Insert { at, byte }),
         any::<usize>().prop_map(|at| Mutation::Delete { at }),
     ]

@@ -122,7 +122,8 @@ fn check_log(name: &str) {
 
     // Each of the reference's unknown-byte runs and responses is one non-message item here,
     // at the same offset with the same length.
-    for r in refs.iter().filter(|r| r["name"] == "UNKNOWN_BYTES" || r["name"].as_str().unwrap().starts_with("RESPONSE")) {
+    for r in refs.iter().filter(|r| r["name"] == "UNKNOWN_BYTES" || r["name"].as_str().unwrap().starts_with("RESPONSE"))
+    {
         let (off, len) = (r["offset"].as_u64().unwrap() as usize, r["length"].as_u64().unwrap() as usize);
         assert!(
             log.skipped.iter().any(|s| s.kind == SkipKind::NonMessage && s.offset == off && s.len == len),
@@ -147,7 +148,8 @@ fn check_log(name: &str) {
 
     // Every framed item, field by field.
     let by_offset: HashMap<usize, &Message> = log.messages.iter().map(|m| (m.offset, m)).collect();
-    let dup_offsets: Vec<usize> = log.skipped.iter().filter(|s| s.kind == SkipKind::Duplicate).map(|s| s.offset).collect();
+    let dup_offsets: Vec<usize> =
+        log.skipped.iter().filter(|s| s.kind == SkipKind::Duplicate).map(|s| s.offset).collect();
     let mut fields_checked = 0usize;
     for r in &refs {
         let n = r["name"].as_str().unwrap();
@@ -180,7 +182,10 @@ fn check_log(name: &str) {
             errors.push(format!("{name}: {n} at {off}: encoding {} != {}", m.encoding.name(), r["format"]));
         }
         if m.header.week as u64 != r["week"].as_u64().unwrap() || m.header.ms as f64 != r["ms"].as_f64().unwrap() {
-            errors.push(format!("{name}: {n} at {off}: time {} {} != {} {}", m.header.week, m.header.ms, r["week"], r["ms"]));
+            errors.push(format!(
+                "{name}: {n} at {off}: time {} {} != {} {}",
+                m.header.week, m.header.ms, r["week"], r["ms"]
+            ));
         }
         let body = serde_json::to_value(&m.body).unwrap();
         if matches!(m.body, Body::NotDecoded) {

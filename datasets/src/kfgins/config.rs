@@ -101,10 +101,29 @@ pub struct KfGinsPaths {
 }
 
 const TOP_FIELDS: [&str; 23] = [
-    "imupath", "gnsspath", "outputpath", "imudatalen", "imudatarate", "starttime", "endtime",
-    "initpos", "initvel", "initatt", "initgyrbias", "initaccbias", "initgyrscale", "initaccscale",
-    "initposstd", "initvelstd", "initattstd", "initbgstd", "initbastd", "initsgstd", "initsastd",
-    "imunoise", "antlever",
+    "imupath",
+    "gnsspath",
+    "outputpath",
+    "imudatalen",
+    "imudatarate",
+    "starttime",
+    "endtime",
+    "initpos",
+    "initvel",
+    "initatt",
+    "initgyrbias",
+    "initaccbias",
+    "initgyrscale",
+    "initaccscale",
+    "initposstd",
+    "initvelstd",
+    "initattstd",
+    "initbgstd",
+    "initbastd",
+    "initsgstd",
+    "initsastd",
+    "imunoise",
+    "antlever",
 ];
 const NOISE_FIELDS: [&str; 7] = ["arw", "vrw", "gbstd", "abstd", "gsstd", "asstd", "corrtime"];
 
@@ -236,9 +255,7 @@ impl KfGinsConfig {
             field: field.to_string(),
             message: message.to_string(),
         };
-        for (field, v) in
-            [("imupath", &self.imupath), ("gnsspath", &self.gnsspath), ("outputpath", &self.outputpath)]
-        {
+        for (field, v) in [("imupath", &self.imupath), ("gnsspath", &self.gnsspath), ("outputpath", &self.outputpath)] {
             if v.trim().is_empty() {
                 return Err(bad(field, "is empty"));
             }
@@ -246,7 +263,10 @@ impl KfGinsConfig {
         if self.endtime >= 0.0 && self.endtime <= self.starttime {
             return Err(bad(
                 "endtime",
-                &format!("{} s is not after starttime {} s (use -1 for the end of the IMU file)", self.endtime, self.starttime),
+                &format!(
+                    "{} s is not after starttime {} s (use -1 for the end of the IMU file)",
+                    self.endtime, self.starttime
+                ),
             ));
         }
         Ok(())

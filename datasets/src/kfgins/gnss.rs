@@ -67,10 +67,7 @@ impl TextFormat for GnssFormat {
 }
 
 /// Read a 7- or 13-column KF-GINS GNSS file, with the velocity columns when present.
-pub fn read_gnss_posvel(
-    path: impl AsRef<Path>,
-    mode: ReadMode,
-) -> Result<ReadReport<GnssPosVel>, KfGinsError> {
+pub fn read_gnss_posvel(path: impl AsRef<Path>, mode: ReadMode) -> Result<ReadReport<GnssPosVel>, KfGinsError> {
     read_text(path.as_ref(), &GnssFormat, mode)
 }
 

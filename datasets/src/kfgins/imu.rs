@@ -56,7 +56,8 @@ pub fn read_imu_columns(
 /// reading the file back gives the same samples bit for bit. Time order is not checked (a
 /// simulator may write duplicated stamps on purpose); non-finite values are refused.
 pub fn write_imu(path: impl AsRef<Path>, samples: &[ImuSample]) -> Result<(), KfGinsError> {
-    const NAMES: [&str; 7] = ["t_s", "dtheta_x_rad", "dtheta_y_rad", "dtheta_z_rad", "dvel_x_m_s", "dvel_y_m_s", "dvel_z_m_s"];
+    const NAMES: [&str; 7] =
+        ["t_s", "dtheta_x_rad", "dtheta_y_rad", "dtheta_z_rad", "dvel_x_m_s", "dvel_y_m_s", "dvel_z_m_s"];
     write_records(path.as_ref(), samples.len(), |buf, ryu_buf, i| {
         let s = &samples[i];
         let v = [s.t_s, s.dtheta_rad[0], s.dtheta_rad[1], s.dtheta_rad[2], s.dvel_m_s[0], s.dvel_m_s[1], s.dvel_m_s[2]];

@@ -31,15 +31,14 @@ mod tests;
 
 pub use config::{KfGinsConfig, KfGinsImuNoise, KfGinsPaths};
 pub use drive_io::{
-    write_drive, KfGinsDriveFiles, KfGinsInputs, DRIVE_GNSS_FILE, DRIVE_IMU_FILE, DRIVE_TRUTH_FILE,
-    DRIVE_YAML_FILE,
+    write_drive, KfGinsDriveFiles, KfGinsInputs, DRIVE_GNSS_FILE, DRIVE_IMU_FILE, DRIVE_TRUTH_FILE, DRIVE_YAML_FILE,
 };
 pub use error::{KfGinsError, LineError};
 pub use gnss::{read_gnss, read_gnss_posvel, write_gnss, GnssPosVel};
 pub use imu::{read_imu, read_imu_columns, write_imu};
 pub use nav::{read_nav, write_nav};
 pub use output::{
-    ImuErrWriter, KfGinsOutputs, NavResultWriter, StdWriter, DECIMALS, IMU_ERR_FILE, LATLON_DECIMALS,
-    NAV_RESULT_FILE, STD_FILE,
+    ImuErrWriter, KfGinsOutputs, NavResultWriter, StdWriter, DECIMALS, IMU_ERR_FILE, LATLON_DECIMALS, NAV_RESULT_FILE,
+    STD_FILE,
 };
 pub use text::{ReadMode, ReadReport, SkippedLine};

@@ -146,9 +146,10 @@ impl LineFile {
         } else {
             // The thread stopped: it hit a write error. Collect it.
             self.tx = None;
-            Err(self.join().err().unwrap_or_else(|| {
-                KfGinsError::io(&self.path, std::io::Error::other("writer thread stopped"))
-            }))
+            Err(self
+                .join()
+                .err()
+                .unwrap_or_else(|| KfGinsError::io(&self.path, std::io::Error::other("writer thread stopped"))))
         }
     }
 

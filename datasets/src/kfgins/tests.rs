@@ -102,10 +102,8 @@ fn imu_write_read_is_bit_exact() {
 #[test]
 fn imu_reads_8_columns_using_the_first_7() {
     let dir = TempDir::new("imu8");
-    let p = dir.file(
-        "imu8.txt",
-        "# header comment\n\n100.0 1e-5 2e-5 3e-5 0.1 0.2 -9.8 12345\r\n100.005 1 2 3 4 5 6 7\r\n",
-    );
+    let p = dir
+        .file("imu8.txt", "# header comment\n\n100.0 1e-5 2e-5 3e-5 0.1 0.2 -9.8 12345\r\n100.005 1 2 3 4 5 6 7\r\n");
     let r = read_imu(&p, ReadMode::Strict).unwrap();
     assert_eq!(r.columns, Some(8));
     assert_eq!(r.records.len(), 2);
@@ -130,9 +128,11 @@ fn imu_bad_lines_strict_and_lenient() {
     let good = |t: f64| format!("{t} 0.001 0.002 0.003 0.01 0.02 -0.05\n");
     type Check = fn(&LineError) -> bool;
     let cases: Vec<(&str, String, Check)> = vec![
-        ("malformed", "10.01 0.001 0.0x2 0.003 0.01 0.02 -0.05\n".into(), |e| {
-            matches!(e, LineError::BadNumber { column: 3, text } if text == "0.0x2")
-        }),
+        (
+            "malformed",
+            "10.01 0.001 0.0x2 0.003 0.01 0.02 -0.05\n".into(),
+            |e| matches!(e, LineError::BadNumber { column: 3, text } if text == "0.0x2"),
+        ),
         ("columns", "10.01 0.001 0.002 0.003 0.01 0.02\n".into(), |e| {
             matches!(e, LineError::ColumnCount { found: 6, .. })
         }),
@@ -143,9 +143,11 @@ fn imu_bad_lines_strict_and_lenient() {
             matches!(e, LineError::NonFinite { column: 6, .. })
         }),
         ("duplicate", good(10.0), |e| matches!(e, LineError::DuplicateTime { other_line: 3, .. })),
-        ("backwards", good(9.5), |e| {
-            matches!(e, LineError::NonMonotonicTime { previous_line: 3, previous_t_s, .. } if *previous_t_s == 10.0)
-        }),
+        (
+            "backwards",
+            good(9.5),
+            |e| matches!(e, LineError::NonMonotonicTime { previous_line: 3, previous_t_s, .. } if *previous_t_s == 10.0),
+        ),
         ("non-ascii", "10.01 0.001 0.002 \u{fffd}\u{e9} 0.01 0.02 -0.05\n".into(), |e| {
             matches!(e, LineError::BadNumber { column: 4, .. })
         }),
@@ -183,7 +185,9 @@ fn lenient_time_order_drops_as_few_records_as_possible() {
     // Strict: the first line whose stamp is not after its predecessor's.
     let (_, l, reason) = line_error(read_imu(&p, ReadMode::Strict).unwrap_err());
     assert_eq!(l, 5);
-    assert!(matches!(reason, LineError::NonMonotonicTime { previous_line: 4, previous_t_s, .. } if previous_t_s == 999.0));
+    assert!(
+        matches!(reason, LineError::NonMonotonicTime { previous_line: 4, previous_t_s, .. } if previous_t_s == 999.0)
+    );
     let r = read_imu(&p, ReadMode::Lenient).unwrap();
     let kept: Vec<f64> = r.records.iter().map(|s| s.t_s).collect();
     assert_eq!(kept.len(), 8, "{kept:?}");
@@ -393,10 +397,13 @@ fn nav_round_trip() {
     let once = read_nav(&p, ReadMode::Strict).unwrap().records;
     assert_eq!(once.len(), states.len());
     for (a, b) in states.iter().zip(&once) {
-        for (x, y) in [a.lat_rad, a.lon_rad, a.rpy_rad[0], a.rpy_rad[1], a.rpy_rad[2]]
-            .iter()
-            .zip([b.lat_rad, b.lon_rad, b.rpy_rad[0], b.rpy_rad[1], b.rpy_rad[2]])
-        {
+        for (x, y) in [a.lat_rad, a.lon_rad, a.rpy_rad[0], a.rpy_rad[1], a.rpy_rad[2]].iter().zip([
+            b.lat_rad,
+            b.lon_rad,
+            b.rpy_rad[0],
+            b.rpy_rad[1],
+            b.rpy_rad[2],
+        ]) {
             assert!((x - y).abs() <= f64::EPSILON * x.abs(), "{x} vs {y}");
         }
         assert_eq!((a.t_s, a.h_m, a.vel_ned_m_s), (b.t_s, b.h_m, b.vel_ned_m_s));
@@ -455,7 +462,13 @@ fn output_files_are_in_kf_gins_units() {
     out.nav.write_state(&state).unwrap();
     out.nav.write_epoch(456300.010, [0.1, 0.2, 3.0], [0.0; 3], [0.0, 0.0, -0.5]).unwrap();
     out.imu_err
-        .write_epoch(456300.005, [1.0 * DEG / HOUR_S, -2.0 * DEG / HOUR_S, 0.027 * DEG / HOUR_S], [15.0 * MGAL, 0.0, -250.0 * MGAL], [300.0 * PPM; 3], [-1000.0 * PPM, 0.0, 1.0 * PPM])
+        .write_epoch(
+            456300.005,
+            [1.0 * DEG / HOUR_S, -2.0 * DEG / HOUR_S, 0.027 * DEG / HOUR_S],
+            [15.0 * MGAL, 0.0, -250.0 * MGAL],
+            [300.0 * PPM; 3],
+            [-1000.0 * PPM, 0.0, 1.0 * PPM],
+        )
         .unwrap();
     let mut std21 = [0.0; 21];
     for (i, v) in std21.iter_mut().enumerate() {
@@ -545,7 +558,11 @@ fn output_writers_handle_extreme_values() {
             "inf".to_string()
         } else {
             let s = format!("{v:.9}");
-            if s.starts_with('-') && s[1..].bytes().all(|b| b == b'0' || b == b'.') { s[1..].to_string() } else { s }
+            if s.starts_with('-') && s[1..].bytes().all(|b| b == b'0' || b == b'.') {
+                s[1..].to_string()
+            } else {
+                s
+            }
         };
         assert_eq!(cols[1], expected);
     }
@@ -632,13 +649,15 @@ fn yaml_errors_name_field_file_and_line() {
     check(demo_text().replace("  vrw: [0.03, 0.03, 0.03]", "  vrw: 0.03"), "vrw");
     check(demo_text().replace("imudatalen: 7", "imudatalen: seven"), "imudatalen");
     // Bad values.
-    let err = KfGinsConfig::from_yaml_str(&demo_text().replace("initposstd: [ 0.005,", "initposstd: [ -0.005,"), file).unwrap_err();
+    let err = KfGinsConfig::from_yaml_str(&demo_text().replace("initposstd: [ 0.005,", "initposstd: [ -0.005,"), file)
+        .unwrap_err();
     assert!(matches!(err, KfGinsError::ConfigValue { ref field, .. } if field == "initposstd"), "{err}");
     let err = KfGinsConfig::from_yaml_str(&demo_text().replace("  corrtime: 4.0", "  corrtime: 0"), file).unwrap_err();
     assert!(matches!(err, KfGinsError::ConfigValue { ref field, .. } if field == "imunoise.corrtime"), "{err}");
     let err = KfGinsConfig::from_yaml_str(&demo_text().replace("imudatalen: 7", "imudatalen: 5"), file).unwrap_err();
     assert!(err.to_string().contains("imudatalen"), "{err}");
-    let err = KfGinsConfig::from_yaml_str(&demo_text().replace("initatt: [ 0.85421502", "initatt: [ .nan"), file).unwrap_err();
+    let err = KfGinsConfig::from_yaml_str(&demo_text().replace("initatt: [ 0.85421502", "initatt: [ .nan"), file)
+        .unwrap_err();
     assert!(matches!(err, KfGinsError::ConfigValue { ref field, .. } if field == "initatt"), "{err}");
     let c = KfGinsConfig::from_yaml_str(&demo_text().replace("endtime: -1", "endtime: 456300"), file).unwrap();
     assert!(c.validate_for_run(file).unwrap_err().to_string().contains("endtime"));
@@ -696,7 +715,12 @@ fn config_writer_round_trips() {
     let rel = |a: f64, b: f64| (a - b).abs() <= 4.0 * f64::EPSILON * b.abs();
     let init2 = back.initial_state();
     assert!(rel(init2.nav.lat_rad, init.nav.lat_rad));
-    assert!(init2.gyro_bias_std_rad_s.unwrap().iter().zip(&init.gyro_bias_std_rad_s.unwrap()).all(|(a, b)| rel(*a, *b)));
+    assert!(init2
+        .gyro_bias_std_rad_s
+        .unwrap()
+        .iter()
+        .zip(&init.gyro_bias_std_rad_s.unwrap())
+        .all(|(a, b)| rel(*a, *b)));
     assert!(init2.accel_bias_m_s2.iter().zip(&init.accel_bias_m_s2).all(|(a, b)| rel(*a, *b)));
     let n2 = back.imu_noise();
     assert!(n2.arw_rad_sqrt_s.iter().zip(&noise.arw_rad_sqrt_s).all(|(a, b)| rel(*a, *b)));
@@ -787,9 +811,24 @@ fn corrupted_files_never_panic_and_every_line_is_accounted_for() {
         std::fs::write(&p, &bytes).unwrap();
         let lines = bytes.split(|&b| b == b'\n').count() - usize::from(bytes.last() == Some(&b'\n'));
         for (name, lenient, strict) in [
-            ("imu", read_imu(&p, ReadMode::Lenient).map(|r| (r.records.len(), r.skipped.clone(), r.lines, r.comment_or_blank_lines)), read_imu(&p, ReadMode::Strict).map(|r| r.records.len())),
-            ("gnss", read_gnss(&p, ReadMode::Lenient).map(|r| (r.records.len(), r.skipped.clone(), r.lines, r.comment_or_blank_lines)), read_gnss(&p, ReadMode::Strict).map(|r| r.records.len())),
-            ("nav", read_nav(&p, ReadMode::Lenient).map(|r| (r.records.len(), r.skipped.clone(), r.lines, r.comment_or_blank_lines)), read_nav(&p, ReadMode::Strict).map(|r| r.records.len())),
+            (
+                "imu",
+                read_imu(&p, ReadMode::Lenient)
+                    .map(|r| (r.records.len(), r.skipped.clone(), r.lines, r.comment_or_blank_lines)),
+                read_imu(&p, ReadMode::Strict).map(|r| r.records.len()),
+            ),
+            (
+                "gnss",
+                read_gnss(&p, ReadMode::Lenient)
+                    .map(|r| (r.records.len(), r.skipped.clone(), r.lines, r.comment_or_blank_lines)),
+                read_gnss(&p, ReadMode::Strict).map(|r| r.records.len()),
+            ),
+            (
+                "nav",
+                read_nav(&p, ReadMode::Lenient)
+                    .map(|r| (r.records.len(), r.skipped.clone(), r.lines, r.comment_or_blank_lines)),
+                read_nav(&p, ReadMode::Strict).map(|r| r.records.len()),
+            ),
         ] {
             let (n_rec, skipped, n_lines, n_comments) = lenient.unwrap();
             assert_eq!(n_lines, lines, "round {round} {name}");

@@ -46,10 +46,7 @@ pub struct ReadReport<T> {
 impl<T> ReadReport<T> {
     /// One line per skipped line, `path:line: reason`, for printing.
     pub fn skipped_messages(&self) -> Vec<String> {
-        self.skipped
-            .iter()
-            .map(|s| format!("{}:{}: {}", self.path.display(), s.line, s.reason))
-            .collect()
+        self.skipped.iter().map(|s| format!("{}:{}: {}", self.path.display(), s.line, s.reason)).collect()
     }
 }
 
@@ -285,10 +282,8 @@ pub(crate) fn parse_text<F: TextFormat>(
     };
 
     let bounds = chunk_bounds(data);
-    let chunks: Vec<Chunk<F::Record>> = bounds
-        .par_windows(2)
-        .map(|w| parse_chunk(fmt, &data[w[0]..w[1]], columns, &allowed_text, strict))
-        .collect();
+    let chunks: Vec<Chunk<F::Record>> =
+        bounds.par_windows(2).map(|w| parse_chunk(fmt, &data[w[0]..w[1]], columns, &allowed_text, strict)).collect();
 
     // Sequential merge: global line numbers.
     let total_records: usize = chunks.iter().map(|c| c.records.len()).sum();
@@ -351,7 +346,9 @@ pub(crate) fn parse_text<F: TextFormat>(
                 (None, Some(p), _) if t < times[p] => {
                     LineError::NonMonotonicTime { t_s: t, previous_t_s: times[p], previous_line: record_lines[p] }
                 }
-                (None, _, Some(n)) => LineError::TimeOutOfOrder { t_s: t, next_t_s: times[n], next_line: record_lines[n] },
+                (None, _, Some(n)) => {
+                    LineError::TimeOutOfOrder { t_s: t, next_t_s: times[n], next_line: record_lines[n] }
+                }
                 // Unreachable for a maximal increasing subsequence; report it as going backwards.
                 (None, p, None) => LineError::NonMonotonicTime {
                     t_s: t,
@@ -368,14 +365,7 @@ pub(crate) fn parse_text<F: TextFormat>(
         });
         skipped.sort_by_key(|s| s.line);
     }
-    Ok(ReadReport {
-        path: path.to_path_buf(),
-        records,
-        skipped,
-        columns,
-        lines,
-        comment_or_blank_lines: comments,
-    })
+    Ok(ReadReport { path: path.to_path_buf(), records, skipped, columns, lines, comment_or_blank_lines: comments })
 }
 
 /// Mask of a longest strictly increasing subsequence of `t` (patience sorting, O(n log n)).

@@ -62,7 +62,8 @@ pub fn overlapping_adev(inc: &[f64], tau0_s: f64, ms: &[usize]) -> Vec<AllanPoin
 /// White-noise density (ARW in rad/√s, VRW in m/s/√s) from the −½ slope: mean of σ(τ)·√τ over
 /// the points with τ in [tau_lo, tau_hi].
 pub fn white_density(curve: &[AllanPoint], tau_lo_s: f64, tau_hi_s: f64) -> Option<f64> {
-    let v: Vec<f64> = curve.iter().filter(|p| p.tau_s >= tau_lo_s && p.tau_s <= tau_hi_s).map(|p| p.adev * p.tau_s.sqrt()).collect();
+    let v: Vec<f64> =
+        curve.iter().filter(|p| p.tau_s >= tau_lo_s && p.tau_s <= tau_hi_s).map(|p| p.adev * p.tau_s.sqrt()).collect();
     if v.is_empty() {
         None
     } else {
@@ -173,7 +174,8 @@ mod tests {
     fn white_noise_has_slope_minus_half_with_the_right_density() {
         let mut rng = rand_chacha::ChaCha20Rng::seed_from_u64(1);
         let (dt, n_density) = (0.01f64, 2.0e-3);
-        let inc: Vec<f64> = (0..400_000).map(|_| n_density * dt.sqrt() * rng.sample::<f64, _>(StandardNormal)).collect();
+        let inc: Vec<f64> =
+            (0..400_000).map(|_| n_density * dt.sqrt() * rng.sample::<f64, _>(StandardNormal)).collect();
         let c = overlapping_adev(&inc, dt, &log_spaced_clusters(inc.len(), 5));
         let n = white_density(&c, 0.05, 5.0).unwrap();
         assert!((n / n_density - 1.0).abs() < 0.03, "{n}");
@@ -209,6 +211,9 @@ mod tests {
                 best = (v, x);
             }
         }
-        assert!((best.0 - GM_ALLAN_PEAK_FACTOR).abs() < 2e-4 && (best.1 - GM_ALLAN_PEAK_TAU_FACTOR).abs() < 0.01, "{best:?}");
+        assert!(
+            (best.0 - GM_ALLAN_PEAK_FACTOR).abs() < 2e-4 && (best.1 - GM_ALLAN_PEAK_TAU_FACTOR).abs() < 0.01,
+            "{best:?}"
+        );
     }
 }

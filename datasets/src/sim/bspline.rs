@@ -99,7 +99,7 @@ impl UniformSpline {
         let n_int = (((t1_s - t0_s) / knot_step_s).ceil() as usize).max(1);
         let n = n_int + DEGREE;
         const BW: usize = DEGREE; // half bandwidth
-        // lower band storage: a[r*(BW+1) + (r − c)] = A[r][c], c ≤ r
+                                  // lower band storage: a[r*(BW+1) + (r − c)] = A[r][c], c ≤ r
         let mut a = vec![0.0; n * (BW + 1)];
         let mut rhs = vec![0.0; n];
         let mut s = UniformSpline { t0_s, knot_step_s, coef: vec![0.0; n] };

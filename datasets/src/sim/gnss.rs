@@ -85,7 +85,8 @@ pub fn simulate_gnss(
         let phi_s = (-1.0f64 / 30.0).exp();
         spread = phi_s * spread + (1.0 - phi_s * phi_s).sqrt() * n01(rng);
         let r = (m.reported_std_spread * spread).exp();
-        let std_ned = [m.reported_std_h_m[state] * r, 0.9 * m.reported_std_h_m[state] * r, m.reported_std_v_m[state] * r];
+        let std_ned =
+            [m.reported_std_h_m[state] * r, 0.9 * m.reported_std_h_m[state] * r, m.reported_std_v_m[state] * r];
         // wrong fixes (fixed state only) and outliers
         if state != 0 {
             wrong = None;

@@ -83,7 +83,10 @@ impl Triad {
                 self.scale_gm[i] = phi * self.scale_gm[i] + q * n01(rng);
             }
         }
-        let mut out = inc + Matrix3::from_diagonal(&(self.scale_on + self.scale_gm)) * inc + self.mis * inc + (self.turn_on + self.bias_gm) * dt;
+        let mut out = inc
+            + Matrix3::from_diagonal(&(self.scale_on + self.scale_gm)) * inc
+            + self.mis * inc
+            + (self.turn_on + self.bias_gm) * dt;
         if m.white_density > 0.0 {
             let s = m.white_density * dt.sqrt();
             for i in 0..3 {
@@ -101,10 +104,17 @@ impl Triad {
 }
 
 /// Corrupt exact increments (true times `true_t_s[k]` for sample k, `t0_s` before the first).
-pub fn corrupt(preset: &ImuPreset, exact: &[ImuSample], t0_s: f64, rng: &mut ChaCha20Rng) -> (Vec<ImuSample>, ImuErrorsDrawn) {
+pub fn corrupt(
+    preset: &ImuPreset,
+    exact: &[ImuSample],
+    t0_s: f64,
+    rng: &mut ChaCha20Rng,
+) -> (Vec<ImuSample>, ImuErrorsDrawn) {
     let mut g = Triad::draw(&preset.gyro, rng);
     let mut a = Triad::draw(&preset.accel, rng);
-    let m3 = |m: &Matrix3<f64>| [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]];
+    let m3 = |m: &Matrix3<f64>| {
+        [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]]
+    };
     let mut drawn = ImuErrorsDrawn {
         gyro_turn_on_bias_rad_s: g.turn_on.into(),
         accel_turn_on_bias_m_s2: a.turn_on.into(),

@@ -53,7 +53,8 @@ pub enum SimError {
 }
 
 /// Built-in scenarios (files in `datasets/scenarios/`).
-pub const SCENARIOS: [&str; 7] = ["default", "open-sky", "urban", "tunnel", "kf-gins-track", "kf-gins-track-hard", "static"];
+pub const SCENARIOS: [&str; 7] =
+    ["default", "open-sky", "urban", "tunnel", "kf-gins-track", "kf-gins-track-hard", "static"];
 
 fn builtin_scenario_text(name: &str) -> Option<&'static str> {
     Some(match name {
@@ -283,7 +284,8 @@ pub fn build_trajectory(sc: &Scenario, spec: &SimSpec) -> Result<(Trajectory, Ve
             let t0 = fixes.first().map(|f| f.t_s).unwrap_or(0.0);
             fixes.retain(|f| f.t_s <= t0 + d);
         }
-        let opts = path::FitOptions { knot_step_s: tr.knot_step_s, pos_lambda: tr.pos_lambda, angle_lambda: 1.0, ..fit };
+        let opts =
+            path::FitOptions { knot_step_s: tr.knot_step_s, pos_lambda: tr.pos_lambda, angle_lambda: 1.0, ..fit };
         let tf = path::trajectory_from_track(&fixes, &opts)?;
         let t = &tf.trajectory;
         let envs = vec![EnvInterval { start_s: t.t_start_s, end_s: t.t_end_s + 1.0, env: sc.gnss_env.clone() }];
@@ -395,12 +397,8 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
         .map(|e| [e.start_s, e.end_s.min(traj.t_end_s)])
         .collect();
     let stamps = timing::stamp(&t_true[1..], &pps_lost, &timing, &mut stream(seed, 2));
-    let imu_samples: Vec<ImuSample> = stamps
-        .index
-        .iter()
-        .zip(&stamps.stamp_s)
-        .map(|(&k, &st)| ImuSample { t_s: st, ..imu_meas[k] })
-        .collect();
+    let imu_samples: Vec<ImuSample> =
+        stamps.index.iter().zip(&stamps.stamp_s).map(|(&k, &st)| ImuSample { t_s: st, ..imu_meas[k] }).collect();
     let imu_true_t: Vec<f64> = stamps.index.iter().map(|&k| t_true[k + 1]).collect();
 
     // reference IMU: own rate, correct stamps
@@ -478,13 +476,7 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
         true_vehicle_from_body_rpy_rad: Some(mount_rpy_rad),
         sim: Some(Box::new(info)),
     };
-    let drive = Drive {
-        imu: imu_samples,
-        imu_true_t_s: Some(imu_true_t),
-        gnss,
-        truth: exact.truth,
-        reference_imu,
-        meta,
-    };
+    let drive =
+        Drive { imu: imu_samples, imu_true_t_s: Some(imu_true_t), gnss, truth: exact.truth, reference_imu, meta };
     Ok(SimOutput { drive, trajectory: traj, gnss_errors_ned_m: fixes.iter().map(|f| f.error_ned_m).collect() })
 }

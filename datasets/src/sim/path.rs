@@ -36,13 +36,31 @@ fn default_decel() -> f64 {
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum Segment {
     /// Stand still (speed must be 0).
-    Static { duration_s: f64, #[serde(default)] env: Option<String> },
+    Static {
+        duration_s: f64,
+        #[serde(default)]
+        env: Option<String>,
+    },
     /// Change speed with a smooth (raised-cosine) acceleration profile of peak `accel_m_s2`.
-    Accelerate { to_speed_m_s: f64, accel_m_s2: f64, #[serde(default)] env: Option<String> },
+    Accelerate {
+        to_speed_m_s: f64,
+        accel_m_s2: f64,
+        #[serde(default)]
+        env: Option<String>,
+    },
     /// Keep speed and heading for a distance.
-    Cruise { distance_m: f64, #[serde(default)] env: Option<String> },
+    Cruise {
+        distance_m: f64,
+        #[serde(default)]
+        env: Option<String>,
+    },
     /// Turn by an angle (positive = right, clockwise seen from above) at a peak yaw rate.
-    Turn { angle_deg: f64, rate_deg_s: f64, #[serde(default)] env: Option<String> },
+    Turn {
+        angle_deg: f64,
+        rate_deg_s: f64,
+        #[serde(default)]
+        env: Option<String>,
+    },
     /// Decelerate to standstill (peak `decel_m_s2`), then stand for `hold_s`.
     Stop {
         #[serde(default = "default_decel")]
@@ -53,7 +71,12 @@ pub enum Segment {
         env: Option<String>,
     },
     /// Change height by `height_m` over a path length of `distance_m` at the current speed.
-    Climb { height_m: f64, distance_m: f64, #[serde(default)] env: Option<String> },
+    Climb {
+        height_m: f64,
+        distance_m: f64,
+        #[serde(default)]
+        env: Option<String>,
+    },
 }
 
 impl Segment {
@@ -252,7 +275,13 @@ pub fn script_samples(start: &StartPose, segments: &[Segment], initial_env: &str
                 let a = pos(*decel_m_s2, "decel_m_s2")?;
                 if speed > 0.0 {
                     let z = Trapezoid::with_area(-speed, a, 2.0);
-                    pieces.push(Piece { t0: t, dur: z.duration(), speed0: speed, yaw0: yaw, kind: PieceKind::Speed(z) });
+                    pieces.push(Piece {
+                        t0: t,
+                        dur: z.duration(),
+                        speed0: speed,
+                        yaw0: yaw,
+                        kind: PieceKind::Speed(z),
+                    });
                     t += z.duration();
                     speed = 0.0;
                 }
@@ -359,7 +388,16 @@ pub struct FitOptions {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn fit_or_err(what: &str, t0: f64, t1: f64, h: f64, t: &[f64], y: &[f64], w: &[f64], lambda: f64) -> Result<UniformSpline, SimError> {
+fn fit_or_err(
+    what: &str,
+    t0: f64,
+    t1: f64,
+    h: f64,
+    t: &[f64],
+    y: &[f64],
+    w: &[f64],
+    lambda: f64,
+) -> Result<UniformSpline, SimError> {
     UniformSpline::fit(t0, t1, h, t, y, w, lambda)
         .ok_or_else(|| SimError::Fit(format!("the {what} spline fit is singular (no data?)")))
 }
@@ -470,7 +508,11 @@ pub fn trajectory_from_track(fixes: &[GnssFix], opts: &FitOptions) -> Result<Tra
     }
     for (k, w) in fixes.windows(2).enumerate() {
         if !(w[1].t_s > w[0].t_s) {
-            return Err(SimError::Fit(format!("track fix {} at t = {} s is not after the previous one", k + 1, w[1].t_s)));
+            return Err(SimError::Fit(format!(
+                "track fix {} at t = {} s is not after the previous one",
+                k + 1,
+                w[1].t_s
+            )));
         }
     }
     let f0 = &fixes[0];

@@ -33,7 +33,12 @@ pub struct Stamps {
 
 /// Stamp samples at true times `t_true` (the first element is the start, not a sample).
 pub fn stamp(t_true: &[f64], pps_lost: &[[f64; 2]], m: &TimingModel, rng: &mut ChaCha20Rng) -> Stamps {
-    let mut s = Stamps { index: Vec::with_capacity(t_true.len()), stamp_s: Vec::with_capacity(t_true.len()), dropped: 0, duplicated: 0 };
+    let mut s = Stamps {
+        index: Vec::with_capacity(t_true.len()),
+        stamp_s: Vec::with_capacity(t_true.len()),
+        dropped: 0,
+        duplicated: 0,
+    };
     for (k, &t) in t_true.iter().enumerate() {
         let jitter = if m.jitter_std_s > 0.0 { m.jitter_std_s * rng.sample::<f64, _>(StandardNormal) } else { 0.0 };
         let st = t + rtc_error_s(t, pps_lost, m.rtc_drift_ppm) + m.imu_delay_s + jitter;

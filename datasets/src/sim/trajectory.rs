@@ -242,7 +242,8 @@ impl Trajectory {
                 yaw = Jet::constant(s.yaw_rad);
                 pitch = Jet::constant(s.pitch_rad);
             }
-            let blend = |x: Jet, target: f64| if b == Jet::constant(1.0) { x } else { x + b * (Jet::constant(target) - x) };
+            let blend =
+                |x: Jet, target: f64| if b == Jet::constant(1.0) { x } else { x + b * (Jet::constant(target) - x) };
             n = blend(n, s.ned_m[0]);
             e = blend(e, s.ned_m[1]);
             d = blend(d, s.ned_m[2]);

@@ -70,17 +70,25 @@ pub fn sync(a: SyncArgs) -> Result<()> {
         "both" => sync::Signals::Both,
         s => bail!("--signals `{s}`: one of auto, gyro, accel, both"),
     };
-    let opts = sync::SyncOptions { max_lag_ms: a.max_lag_ms, grid_hz: a.grid_hz, signals, highpass_s: a.highpass_s, ..Default::default() };
+    let opts = sync::SyncOptions {
+        max_lag_ms: a.max_lag_ms,
+        grid_hz: a.grid_hz,
+        signals,
+        highpass_s: a.highpass_s,
+        ..Default::default()
+    };
     let mut note = String::new();
     let r = match (&a.reference, &a.imu, &a.drive) {
         (Some(_), Some(_), Some(_)) => bail!("give either a DRIVE or --reference/--imu, not both"),
         (Some(rp), Some(ip), None) => {
             let (rf, im) = (read_imu_text(rp)?, read_imu_text(ip)?);
-            sync::estimate_delay(&rf, &im, &opts).with_context(|| format!("cross-correlating {} against {}", ip.display(), rp.display()))?
+            sync::estimate_delay(&rf, &im, &opts)
+                .with_context(|| format!("cross-correlating {} against {}", ip.display(), rp.display()))?
         }
         (_, _, Some(p)) => {
             let ld = load::load_drive(p, None)?;
-            sync::estimate_delay_drive(&ld.drive, &opts).with_context(|| format!("time-sync check of {}", p.display()))?
+            sync::estimate_delay_drive(&ld.drive, &opts)
+                .with_context(|| format!("time-sync check of {}", p.display()))?
         }
         _ => {
             let mut spec = SimSpec::preset(&a.scenario);
@@ -109,7 +117,10 @@ pub fn sync(a: SyncArgs) -> Result<()> {
         }
     }
     if let Some(rrd) = &a.rerun {
-        let md = format!("# egi sync\n\nIMU delay {:.3} ± {:.3} ms (peak correlation {:.3})\n\n{note}", r.delay_ms, r.delay_std_ms, r.peak_corr);
+        let md = format!(
+            "# egi sync\n\nIMU delay {:.3} ± {:.3} ms (peak correlation {:.3})\n\n{note}",
+            r.delay_ms, r.delay_std_ms, r.peak_corr
+        );
         let s = egi_viz::record::record_sync(rrd, &r, &md)?;
         if a.json {
             eprintln!("wrote rerun recording {}", s.path.display());
@@ -254,7 +265,8 @@ pub struct AccuracyArgs {
 }
 
 pub fn accuracy(a: AccuracyArgs) -> Result<()> {
-    let (nav, truth, mut outages): (Vec<NavState>, Vec<NavState>, Vec<[f64; 2]>) = match (&a.nav, &a.truth, &a.scenario) {
+    let (nav, truth, mut outages): (Vec<NavState>, Vec<NavState>, Vec<[f64; 2]>) = match (&a.nav, &a.truth, &a.scenario)
+    {
         (Some(n), Some(t), _) => (
             kfgins::read_nav(n, ReadMode::Strict).with_context(|| format!("reading {}", n.display()))?.records,
             kfgins::read_nav(t, ReadMode::Strict).with_context(|| format!("reading {}", t.display()))?.records,
@@ -264,7 +276,9 @@ pub fn accuracy(a: AccuracyArgs) -> Result<()> {
             let d = simulate(&SimSpec::preset(sc))?;
             let mut base = load::spec_sheet_params("imu1000-spec", d.meta.lever_arm_body_m.unwrap_or([0.0; 3]));
             if let Some(c) = &a.config {
-                let p = egi_tuner::config::FilterConfigFile::from_path(c).with_context(|| format!("reading {}", c.display()))?.to_params()?;
+                let p = egi_tuner::config::FilterConfigFile::from_path(c)
+                    .with_context(|| format!("reading {}", c.display()))?
+                    .to_params()?;
                 if a.noise_only {
                     base.imu_noise = p.imu_noise;
                 } else {
@@ -276,7 +290,8 @@ pub fn accuracy(a: AccuracyArgs) -> Result<()> {
                 println!("IMU time offset from the eq. 1 check: {:.3} ± {:.3} ms", s.delay_ms, s.delay_std_ms);
                 base.imu_time_offset_s = s.delay_ms * 1e-3;
             }
-            let prep = egi_host::run::PreparedDrive::new(&d, &base, &egi_host::run::InitSpec::Auto(Default::default()))?;
+            let prep =
+                egi_host::run::PreparedDrive::new(&d, &base, &egi_host::run::InitSpec::Auto(Default::default()))?;
             let mut navs = Vec::new();
             let mut k = 0usize;
             let m = egi_host::run::run_instance(&prep, &base, &egi_host::run::RunOptions::default(), &mut |f| {
@@ -302,15 +317,21 @@ pub fn accuracy(a: AccuracyArgs) -> Result<()> {
     let rep = egi_host::eval::evaluate(&nav, &truth)?;
     let cls = accuracy::classify(&rep);
     let b_g = a.gyro_bias_deg_h.to_radians() / 3600.0;
-    let checks = outages.iter().map(|iv| accuracy::outage_check(&nav, &truth, *iv, b_g)).collect::<Result<Vec<_>, _>>()?;
+    let checks =
+        outages.iter().map(|iv| accuracy::outage_check(&nav, &truth, *iv, b_g)).collect::<Result<Vec<_>, _>>()?;
     if let Some(dir) = &a.report {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let title = a.scenario.as_deref().map(|s| format!("egi accuracy: simulated `{s}`")).unwrap_or_else(|| "egi accuracy".into());
+        let title = a
+            .scenario
+            .as_deref()
+            .map(|s| format!("egi accuracy: simulated `{s}`"))
+            .unwrap_or_else(|| "egi accuracy".into());
         let (md, plots) = accuracy::markdown_report(&title, &rep, &cls, &checks, &accuracy::error_series(&nav, &truth));
         for (name, svg) in plots {
             std::fs::write(dir.join(&name), svg).with_context(|| format!("writing {}", dir.join(&name).display()))?;
         }
-        std::fs::write(dir.join("report.md"), md).with_context(|| format!("writing {}", dir.join("report.md").display()))?;
+        std::fs::write(dir.join("report.md"), md)
+            .with_context(|| format!("writing {}", dir.join("report.md").display()))?;
         eprintln!("report: {}", dir.join("report.md").display());
     }
     if a.json {
@@ -388,13 +409,16 @@ pub fn calibrate(a: CalibrateArgs) -> Result<()> {
             let mut logs = Vec::new();
             let mut truth = None;
             if let Some(name) = &c.simulate {
-                let p = egi_datasets::presets::imu_preset(name).with_context(|| format!("unknown IMU preset `{name}`"))?;
+                let p =
+                    egi_datasets::presets::imu_preset(name).with_context(|| format!("unknown IMU preset `{name}`"))?;
                 let mut imu = sensor::SyntheticImu::new(p, c.seed);
                 logs = imu.six_position_logs(g, c.lat_deg.to_radians(), 120.0);
                 truth = Some(imu.truth().clone());
             }
             for p in &c.positions {
-                let Some((pos, file)) = p.split_once('=') else { bail!("--pos `{p}`: write POSITION=FILE, e.g. +x=xup.txt") };
+                let Some((pos, file)) = p.split_once('=') else {
+                    bail!("--pos `{p}`: write POSITION=FILE, e.g. +x=xup.txt")
+                };
                 logs.push((sensor::Position::parse(pos)?, read_imu_text(&PathBuf::from(file))?));
             }
             let refs: Vec<(sensor::Position, &[ImuSample])> = logs.iter().map(|(p, s)| (*p, s.as_slice())).collect();
@@ -403,11 +427,18 @@ pub fn calibrate(a: CalibrateArgs) -> Result<()> {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
                 let ug = egi_datasets::presets::MICRO_G;
-                println!("Six-position accelerometer calibration (g = {g:.5} m/s²)\n{:<6}{:>14}{:>14}", "axis", "bias (µg)", "scale (ppm)");
+                println!(
+                    "Six-position accelerometer calibration (g = {g:.5} m/s²)\n{:<6}{:>14}{:>14}",
+                    "axis", "bias (µg)", "scale (ppm)"
+                );
                 for i in 0..3 {
                     print!("{:<6}{:>14.2}{:>14.2}", ["x", "y", "z"][i], r.bias_m_s2[i] / ug, r.scale[i] * 1e6);
                     if let Some(t) = &truth {
-                        print!("   (synthetic truth: turn-on bias {:.2} µg, scale {:.2} ppm)", t.accel_bias_m_s2[i] / ug, t.accel_scale[i] * 1e6);
+                        print!(
+                            "   (synthetic truth: turn-on bias {:.2} µg, scale {:.2} ppm)",
+                            t.accel_bias_m_s2[i] / ug,
+                            t.accel_scale[i] * 1e6
+                        );
                     }
                     println!();
                 }
@@ -418,18 +449,23 @@ pub fn calibrate(a: CalibrateArgs) -> Result<()> {
             let mut logs = Vec::new();
             let mut truth = None;
             if let Some(name) = &c.simulate {
-                let p = egi_datasets::presets::imu_preset(name).with_context(|| format!("unknown IMU preset `{name}`"))?;
+                let p =
+                    egi_datasets::presets::imu_preset(name).with_context(|| format!("unknown IMU preset `{name}`"))?;
                 let mut imu = sensor::SyntheticImu::new(p, c.seed);
                 let rates: Vec<f64> = [-200.0f64, -50.0, 50.0, 200.0].iter().map(|r| r.to_radians()).collect();
                 let lat = c.lat_deg.to_radians();
-                for (ax, r, _, s) in imu.rate_table_logs(&rates, egi_kernels::earth::normal_gravity_m_s2(lat, 0.0), lat, 60.0) {
+                for (ax, r, _, s) in
+                    imu.rate_table_logs(&rates, egi_kernels::earth::normal_gravity_m_s2(lat, 0.0), lat, 60.0)
+                {
                     logs.push((ax, r, s));
                 }
                 truth = Some(imu.truth().clone());
             }
             for r in &c.runs {
                 let parsed = r.split_once('=').and_then(|(ar, f)| ar.split_once(':').map(|(ax, rate)| (ax, rate, f)));
-                let Some((ax, rate, file)) = parsed else { bail!("--run `{r}`: write AXIS:RATE_DEG_S=FILE, e.g. z:100=run.txt") };
+                let Some((ax, rate, file)) = parsed else {
+                    bail!("--run `{r}`: write AXIS:RATE_DEG_S=FILE, e.g. z:100=run.txt")
+                };
                 let axis = match ax {
                     "x" => 0,
                     "y" => 1,
@@ -439,17 +475,34 @@ pub fn calibrate(a: CalibrateArgs) -> Result<()> {
                 let rate: f64 = rate.parse().with_context(|| format!("--run `{r}`: rate `{rate}` is not a number"))?;
                 logs.push((axis, rate.to_radians(), read_imu_text(&PathBuf::from(file))?));
             }
-            let runs: Vec<sensor::RateRun> = logs.iter().map(|(ax, w, s)| sensor::RateRun { axis: *ax, rate_rad_s: *w, earth_rate_rad_s: earth, samples: s }).collect();
+            let runs: Vec<sensor::RateRun> = logs
+                .iter()
+                .map(|(ax, w, s)| sensor::RateRun { axis: *ax, rate_rad_s: *w, earth_rate_rad_s: earth, samples: s })
+                .collect();
             let r = sensor::rate_table(&runs)?;
             if c.json {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
-                println!("Rate-table gyro calibration\n{:<6}{:>14}{:>14}{:>16}{:>6}", "axis", "bias (°/h)", "scale (ppm)", "residual (°/h)", "runs");
+                println!(
+                    "Rate-table gyro calibration\n{:<6}{:>14}{:>14}{:>16}{:>6}",
+                    "axis", "bias (°/h)", "scale (ppm)", "residual (°/h)", "runs"
+                );
                 for i in 0..3 {
                     let dh = |x: f64| x.to_degrees() * 3600.0;
-                    print!("{:<6}{:>14.4}{:>14.2}{:>16.4}{:>6}", ["x", "y", "z"][i], dh(r.bias_rad_s[i]), r.scale[i] * 1e6, dh(r.residual_rms_rad_s[i]), r.runs[i]);
+                    print!(
+                        "{:<6}{:>14.4}{:>14.2}{:>16.4}{:>6}",
+                        ["x", "y", "z"][i],
+                        dh(r.bias_rad_s[i]),
+                        r.scale[i] * 1e6,
+                        dh(r.residual_rms_rad_s[i]),
+                        r.runs[i]
+                    );
                     if let Some(t) = &truth {
-                        print!("   (synthetic truth: turn-on bias {:.4} °/h, scale {:.2} ppm)", dh(t.gyro_bias_rad_s[i]), t.gyro_scale[i] * 1e6);
+                        print!(
+                            "   (synthetic truth: turn-on bias {:.4} °/h, scale {:.2} ppm)",
+                            dh(t.gyro_bias_rad_s[i]),
+                            t.gyro_scale[i] * 1e6
+                        );
                     }
                     println!();
                 }

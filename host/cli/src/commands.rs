@@ -33,7 +33,11 @@ pub struct RunArgs {
 
 pub fn run(a: RunArgs) -> Result<()> {
     let params = match &a.config {
-        Some(p) => Some(egi_tuner::config::FilterConfigFile::from_path(p).with_context(|| format!("reading {}", p.display()))?.to_params()?),
+        Some(p) => Some(
+            egi_tuner::config::FilterConfigFile::from_path(p)
+                .with_context(|| format!("reading {}", p.display()))?
+                .to_params()?,
+        ),
         None => None,
     };
     let Some(yaml) = a.kf_gins else {
@@ -67,9 +71,19 @@ pub fn run(a: RunArgs) -> Result<()> {
 }
 
 /// The streaming filter over a drive with a config; prints what `egi tune` scores.
-fn run_drive(path: &std::path::Path, truth: Option<&std::path::Path>, params: Option<egi_kernels::FilterParams>, nav_out: Option<&std::path::Path>, rerun: Option<&std::path::Path>) -> Result<()> {
+fn run_drive(
+    path: &std::path::Path,
+    truth: Option<&std::path::Path>,
+    params: Option<egi_kernels::FilterParams>,
+    nav_out: Option<&std::path::Path>,
+    rerun: Option<&std::path::Path>,
+) -> Result<()> {
     use egi_host::run::{run_with_trajectory, PreparedDrive, RunOptions};
-    let ld = if path.as_os_str() == "default" { egi_host::load::default_drive(None)? } else { egi_host::load::load_drive(path, truth)? };
+    let ld = if path.as_os_str() == "default" {
+        egi_host::load::default_drive(None)?
+    } else {
+        egi_host::load::load_drive(path, truth)?
+    };
     for n in &ld.notes {
         eprintln!("note: {n}");
     }
@@ -78,7 +92,16 @@ fn run_drive(path: &std::path::Path, truth: Option<&std::path::Path>, params: Op
     println!("initialisation: {}", prepared.init_note);
     let t = std::time::Instant::now();
     let (m, navs) = run_with_trajectory(&prepared, &p, &RunOptions::default(), 1);
-    println!("{} IMU steps in {:.2} s; GNSS updates {} (rejected {}), ZUPT {}, NHC {}, ZIHR {}", m.steps, t.elapsed().as_secs_f64(), m.gnss.count, m.gnss.rejected, m.zupt.count, m.nhc.count, m.zihr.count);
+    println!(
+        "{} IMU steps in {:.2} s; GNSS updates {} (rejected {}), ZUPT {}, NHC {}, ZIHR {}",
+        m.steps,
+        t.elapsed().as_secs_f64(),
+        m.gnss.count,
+        m.gnss.rejected,
+        m.zupt.count,
+        m.nhc.count,
+        m.zihr.count
+    );
     if let Some(d) = m.diverged {
         println!("diverged: {} at step {} (t = {:.3} s)", d.reason.name(), d.step, d.t_s);
     }
@@ -100,7 +123,13 @@ fn run_drive(path: &std::path::Path, truth: Option<&std::path::Path>, params: Op
         let every_n = replay_every_n(ld.drive.meta.imu_rate_hz);
         let label = if params.is_some() { "tuned config" } else { "drive's base config" };
         let r = egi_host::replay::replay(&prepared, &p, label, every_n);
-        let md = format!("# egi run\n\ndrive: {}\n\nconfig: {label}\n\n{} IMU steps, GNSS updates {}, diverged: {}\n", ld.name, m.steps, m.gnss.count, m.diverged.map_or("no".to_string(), |d| d.reason.name().to_string()));
+        let md = format!(
+            "# egi run\n\ndrive: {}\n\nconfig: {label}\n\n{} IMU steps, GNSS updates {}, diverged: {}\n",
+            ld.name,
+            m.steps,
+            m.gnss.count,
+            m.diverged.map_or("no".to_string(), |d| d.reason.name().to_string())
+        );
         let s = egi_viz::record::record_run(rrd, &ld.drive, &r, &md)?;
         print_recording(&s);
     }
@@ -115,7 +144,12 @@ pub fn replay_every_n(imu_rate_hz: f64) -> usize {
 
 pub fn print_recording(s: &egi_viz::RecordingSummary) {
     let rows: usize = s.entities.iter().map(|e| e.1).sum();
-    println!("wrote rerun recording {} ({} entities, {rows} rows); open it with `egi view {}`", s.path.display(), s.entities.len(), s.path.display());
+    println!(
+        "wrote rerun recording {} ({} entities, {rows} rows); open it with `egi view {}`",
+        s.path.display(),
+        s.entities.len(),
+        s.path.display()
+    );
 }
 
 #[derive(Args, Debug)]
@@ -137,7 +171,8 @@ pub struct EvalArgs {
 pub fn eval(a: EvalArgs) -> Result<()> {
     let nav = kfgins::read_nav(&a.nav, ReadMode::Strict)?.records;
     let truth = kfgins::read_nav(&a.truth, ReadMode::Strict)?.records;
-    let r = eval::evaluate(&nav, &truth).with_context(|| format!("comparing {} with {}", a.nav.display(), a.truth.display()))?;
+    let r = eval::evaluate(&nav, &truth)
+        .with_context(|| format!("comparing {} with {}", a.nav.display(), a.truth.display()))?;
     let class = egi_host::calib::accuracy::classify(&r);
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
@@ -207,7 +242,8 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         t.elapsed().as_secs_f64()
     );
     if let Some(out) = &a.out {
-        egi_datasets::mcap_drive::write_drive_mcap(&drive, out).with_context(|| format!("writing {}", out.display()))?;
+        egi_datasets::mcap_drive::write_drive_mcap(&drive, out)
+            .with_context(|| format!("writing {}", out.display()))?;
         println!("wrote {}", out.display());
     }
     if let Some(dir) = &a.kf_gins_out {
@@ -259,7 +295,10 @@ pub fn inspect(a: InspectArgs) -> Result<()> {
         for (k, v) in &log.counts {
             println!("{k:<20} {v:>8}");
         }
-        println!("rejected bytes {}, CRC failures {}, truncated {}, duplicates {}, non-message bytes {}", log.rejected_bytes, log.crc_failures, log.truncated, log.duplicates, log.non_message_bytes);
+        println!(
+            "rejected bytes {}, CRC failures {}, truncated {}, duplicates {}, non-message bytes {}",
+            log.rejected_bytes, log.crc_failures, log.truncated, log.duplicates, log.non_message_bytes
+        );
         if let (Some(a), Some(b)) = (log.first_gps_time, log.last_gps_time) {
             println!("GPS time {:.3} .. {:.3} s", a.seconds(), b.seconds());
         }
@@ -291,8 +330,15 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
     for n in &ld.notes {
         eprintln!("note: {n}");
     }
-    egi_datasets::mcap_drive::write_drive_mcap(&ld.drive, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
-    println!("wrote {} ({} IMU samples, {} GNSS fixes, {} truth epochs)", a.out.display(), ld.drive.imu.len(), ld.drive.gnss.len(), ld.drive.truth.len());
+    egi_datasets::mcap_drive::write_drive_mcap(&ld.drive, &a.out)
+        .with_context(|| format!("writing {}", a.out.display()))?;
+    println!(
+        "wrote {} ({} IMU samples, {} GNSS fixes, {} truth epochs)",
+        a.out.display(),
+        ld.drive.imu.len(),
+        ld.drive.gnss.len(),
+        ld.drive.truth.len()
+    );
     Ok(())
 }
 
@@ -362,7 +408,13 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     // On the built-in drive the 2D RMSE is dominated by urban multipath that no setting can
     // remove, and it hardly moves with the IMU delay; heading is where a delay shows (ω·τ in
     // every turn), so the main job weighs it in: 1 cm of RMSE ~ 0.001° of heading RMSE.
-    let objective_text = a.objective.clone().unwrap_or_else(|| if a.drives.is_empty() { "rmse2d=1,heading=10".into() } else { "rmse2d".into() });
+    let objective_text = a.objective.clone().unwrap_or_else(|| {
+        if a.drives.is_empty() {
+            "rmse2d=1,heading=10".into()
+        } else {
+            "rmse2d".into()
+        }
+    });
     let objective: egi_tuner::Objective = objective_text.parse().map_err(|e| anyhow::anyhow!("--objective: {e}"))?;
     let mut train = Vec::new();
     if a.drives.is_empty() {
@@ -388,7 +440,9 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         }
     }
     if let Some(f) = &a.imu_noise_from {
-        let p = egi_tuner::FilterConfigFile::from_path(f).with_context(|| format!("reading {}", f.display()))?.to_params()?;
+        let p = egi_tuner::FilterConfigFile::from_path(f)
+            .with_context(|| format!("reading {}", f.display()))?
+            .to_params()?;
         eprintln!("IMU noise of the base taken from {}", f.display());
         for d in train.iter_mut().chain(validation.iter_mut()) {
             d.base.imu_noise = p.imu_noise;
@@ -406,7 +460,11 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         if a.force {
             std::fs::remove_dir_all(&out_dir).with_context(|| format!("removing {}", out_dir.display()))?;
         } else {
-            bail!("{} already holds a sweep: continue it with --resume {}, or replace it with --force", out_dir.display(), out_dir.display());
+            bail!(
+                "{} already holds a sweep: continue it with --resume {}, or replace it with --force",
+                out_dir.display(),
+                out_dir.display()
+            );
         }
     }
     let drive0 = a.rerun.as_ref().map(|_| (train[0].drive.clone(), train[0].name.clone()));
@@ -441,20 +499,28 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     }
     println!("{}", o.report.summary());
     match (o.report.tau_ms, o.true_delay_ms) {
-        (Some(tau), Some(truth)) => println!("recovered IMU delay τ = {tau:.2} ms (true delay {truth:.2} ms, error {:+.2} ms)", tau - truth),
+        (Some(tau), Some(truth)) => {
+            println!("recovered IMU delay τ = {tau:.2} ms (true delay {truth:.2} ms, error {:+.2} ms)", tau - truth)
+        }
         (Some(tau), None) => println!("recovered IMU delay τ = {tau:.2} ms"),
         _ => {}
     }
     if let (Some(b), Some(s)) = (&o.best_accuracy, &o.base_accuracy) {
         println!("\nAccuracy of the tuned config (CPU reference, first drive):\n{}", b.to_table());
-        println!("Spec-sheet config for comparison: 2D RMSE {:.3} m, 3D RMSE {:.3} m, heading RMSE {:.4}°", s.position_2d_m.rmse, s.position_3d_m.rmse, s.heading_deg.rmse);
+        println!(
+            "Spec-sheet config for comparison: 2D RMSE {:.3} m, 3D RMSE {:.3} m, heading RMSE {:.4}°",
+            s.position_2d_m.rmse, s.position_3d_m.rmse, s.heading_deg.rmse
+        );
     }
     if let (Some(rrd), Some((drive, name))) = (&a.rerun, &drive0) {
         let (replays, source) = o.replay_best(a.rerun_top_k.max(1), replay_every_n(drive.meta.imu_rate_hz));
         println!("replays of the {} best and the base config: {source}", replays.len().saturating_sub(1));
         let mut md = format!("# egi tune\n\ndrive: {name}\n\nobjective: {objective_text}, backend: {}\n\n", o.backend);
         if let Some(tau) = o.report.tau_ms {
-            md.push_str(&format!("recovered IMU delay τ = {tau:.2} ms{}\n\n", o.true_delay_ms.map_or(String::new(), |t| format!(" (true {t:.2} ms)"))));
+            md.push_str(&format!(
+                "recovered IMU delay τ = {tau:.2} ms{}\n\n",
+                o.true_delay_ms.map_or(String::new(), |t| format!(" (true {t:.2} ms)"))
+            ));
         }
         md.push_str("| track | score |\n|---|---|\n");
         for r in &replays {
@@ -482,7 +548,12 @@ pub struct ViewArgs {
 pub fn view(a: ViewArgs) -> Result<()> {
     if a.list {
         let c = egi_viz::read::read_rrd(&a.rrd)?;
-        println!("{}: {} recording messages, {} blueprint messages", a.rrd.display(), c.recording_messages, c.blueprint_messages);
+        println!(
+            "{}: {} recording messages, {} blueprint messages",
+            a.rrd.display(),
+            c.recording_messages,
+            c.blueprint_messages
+        );
         for (path, e) in &c.entities {
             let inst: Vec<String> = e.instances.iter().map(|(k, v)| format!("{k}={v}")).collect();
             println!("{path:<45} rows {:>6} (static {:>3})  {}", e.rows, e.static_rows, inst.join(" "));
@@ -547,12 +618,20 @@ pub struct BenchArgs {
 }
 
 pub fn bench(a: BenchArgs) -> Result<()> {
-    use egi_host::{bench, load, run::{PreparedDrive, RunOptions}};
+    use egi_host::{
+        bench, load,
+        run::{PreparedDrive, RunOptions},
+    };
     let ld = load::default_drive(None)?;
     let drive = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
     println!("drive: {} ({} IMU steps after alignment)", ld.name, drive.steps());
     println!("{:<70} {:>9} {:>8} {:>10} {:>16}", "backend", "instances", "steps", "seconds", "filter-steps/s");
-    let print = |r: &bench::BenchRow| println!("{:<70} {:>9} {:>8} {:>10.3} {:>16.0}", r.backend, r.instances, r.steps_per_instance, r.seconds, r.filter_steps_per_s);
+    let print = |r: &bench::BenchRow| {
+        println!(
+            "{:<70} {:>9} {:>8} {:>10.3} {:>16.0}",
+            r.backend, r.instances, r.steps_per_instance, r.seconds, r.filter_steps_per_s
+        )
+    };
     // the yardstick: a 4096-candidate sweep over the 57-minute kf-gins-track drive
     const TRACK_STEPS: f64 = 682_200.0;
     let mut sweeps = Vec::new();
@@ -568,9 +647,19 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             // both precisions on every adapter (f64 only where it offers SHADER_F64), f64 in
             // both layouts (the workgroup-per-instance one exists for f64 only)
             let mut rates: Vec<((Precision, Layout), Vec<(usize, f64)>)> = vec![];
-            for (prec, layout) in [(Precision::F64, Layout::InvocationPerInstance), (Precision::F64, Layout::WorkgroupPerInstance), (Precision::F32, Layout::InvocationPerInstance)] {
+            for (prec, layout) in [
+                (Precision::F64, Layout::InvocationPerInstance),
+                (Precision::F64, Layout::WorkgroupPerInstance),
+                (Precision::F32, Layout::InvocationPerInstance),
+            ] {
                 let run = RunOptions { max_steps: Some(a.gpu_steps), ..RunOptions::default() };
-                match egi_host::gpu_backend::GpuBackend::with_layout(pref, prec.into(), layout.into(), vec![drive.clone()], run) {
+                match egi_host::gpu_backend::GpuBackend::with_layout(
+                    pref,
+                    prec.into(),
+                    layout.into(),
+                    vec![drive.clone()],
+                    run,
+                ) {
                     Ok(mut b) => {
                         let mut r = vec![];
                         for &n in &a.n {
@@ -584,7 +673,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                                     print(&row);
                                     r.push((n, row.filter_steps_per_s));
                                     if row.instances == 4096 {
-                                        sweeps.push((row.backend.clone(), 4096.0 * TRACK_STEPS / row.filter_steps_per_s));
+                                        sweeps
+                                            .push((row.backend.clone(), 4096.0 * TRACK_STEPS / row.filter_steps_per_s));
                                     }
                                 }
                                 Err(e) => println!("{pref:?} {prec:?} {}: N = {n}: {e}", layout.name()),
@@ -597,7 +687,10 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             }
             let find = |v: (Precision, Layout)| rates.iter().find(|(k, _)| *k == v).map(|(_, r)| r);
             let inv64 = find((Precision::F64, Layout::InvocationPerInstance));
-            for (v, what) in [((Precision::F64, Layout::WorkgroupPerInstance), "f64 workgroup/invocation layout"), ((Precision::F32, Layout::InvocationPerInstance), "f32/f64")] {
+            for (v, what) in [
+                ((Precision::F64, Layout::WorkgroupPerInstance), "f64 workgroup/invocation layout"),
+                ((Precision::F32, Layout::InvocationPerInstance), "f32/f64"),
+            ] {
                 if let (Some(base), Some(other)) = (inv64, find(v)) {
                     for (n, b) in base {
                         if let Some((_, o)) = other.iter().find(|(m, _)| m == n) {

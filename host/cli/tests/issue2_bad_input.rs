@@ -14,7 +14,8 @@ fn scratch(name: &str) -> PathBuf {
 /// A small valid KF-GINS setup: 3 s of static IMU at 200 Hz and 3 GNSS fixes.
 fn write_setup(dir: &Path, imu_lines: &[String]) -> PathBuf {
     std::fs::write(dir.join("imu.txt"), imu_lines.join("\n") + "\n").unwrap();
-    let gnss: String = (0..3).map(|k| format!("{}.0 30.4447873701 114.4718632047 20.899 0.01 0.01 0.02\n", 456300 + k)).collect();
+    let gnss: String =
+        (0..3).map(|k| format!("{}.0 30.4447873701 114.4718632047 20.899 0.01 0.01 0.02\n", 456300 + k)).collect();
     std::fs::write(dir.join("gnss.txt"), gnss).unwrap();
     let yaml = format!(
         "imupath: \"{0}/imu.txt\"\ngnsspath: \"{0}/gnss.txt\"\noutputpath: \"{0}/out\"\nimudatalen: 7\nimudatarate: 200\nstarttime: 456300\nendtime: -1\n\

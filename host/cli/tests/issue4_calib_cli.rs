@@ -36,7 +36,16 @@ fn sync_on_text_files_and_bad_input() {
     let shifted: Vec<_> = r.samples.iter().map(|s| egi_kernels::ImuSample { t_s: s.t_s + 1000.0, ..*s }).collect();
     write_imu(&late, &shifted).unwrap();
     let csv = dir.join("fig4.csv");
-    let (rc, out, err) = egi(&["sync", "--reference", rf.to_str().unwrap(), "--imu", imu.to_str().unwrap(), "--json", "--csv", csv.to_str().unwrap()]);
+    let (rc, out, err) = egi(&[
+        "sync",
+        "--reference",
+        rf.to_str().unwrap(),
+        "--imu",
+        imu.to_str().unwrap(),
+        "--json",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
     assert_eq!(rc, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     let delay = v["delay_ms"].as_f64().unwrap();

@@ -32,14 +32,24 @@ fn sync_and_run_recordings_list_and_view_errors() {
     assert!(out.contains("wrote rerun recording"), "{out}");
     let (code, out, err) = egi_env(&["view", "--list", rrd.to_str().unwrap()], &[]);
     assert_eq!(code, 0, "{err}");
-    assert!(out.contains("sync/correlation") && out.contains("sync/peak") && out.contains("blueprint messages"), "{out}");
+    assert!(
+        out.contains("sync/correlation") && out.contains("sync/peak") && out.contains("blueprint messages"),
+        "{out}"
+    );
 
     // a run recording of the default drive
     let run_rrd = dir.join("run.rrd");
     let (code, out, err) = egi_env(&["run", "default", "--rerun", run_rrd.to_str().unwrap()], &[]);
     assert_eq!(code, 0, "{out}{err}");
     let (_, list, _) = egi_env(&["view", "--list", run_rrd.to_str().unwrap()], &[]);
-    for e in ["world/reference", "top/candidates/best_1", "map/gnss/rtk_fixed", "errors/position/north/plus_3sigma", "nis/gnss/nis", "imu/gyro_bias/x/true"] {
+    for e in [
+        "world/reference",
+        "top/candidates/best_1",
+        "map/gnss/rtk_fixed",
+        "errors/position/north/plus_3sigma",
+        "nis/gnss/nis",
+        "imu/gyro_bias/x/true",
+    ] {
         assert!(list.contains(e), "{e} missing from\n{list}");
     }
     assert!(!list.contains("tuning/"), "a run has no landscape");

@@ -75,7 +75,10 @@ pub fn classify(r: &EvalReport) -> ClassReport {
 
 impl ClassReport {
     pub fn to_table(&self, r: &EvalReport) -> String {
-        let mut s = format!("Accuracy class (paper Figure 1)\n{:<8}{:>10}  {:<26}{:>10}  {:<26}\n", "by", "2D (m)", "2D class", "3D (m)", "3D class");
+        let mut s = format!(
+            "Accuracy class (paper Figure 1)\n{:<8}{:>10}  {:<26}{:>10}  {:<26}\n",
+            "by", "2D (m)", "2D class", "3D (m)", "3D class"
+        );
         for (name, a, b, ca, cb) in [
             ("RMS", r.position_2d_m.rmse, r.position_3d_m.rmse, self.horizontal.rms, self.three_d.rms),
             ("95%", r.position_2d_m.p95, r.position_3d_m.p95, self.horizontal.p95, self.three_d.p95),
@@ -134,7 +137,12 @@ pub struct OutageCheck {
 }
 
 /// Compare `result` with `truth` inside `[start_s, end_s]`.
-pub fn outage_check(result: &[NavState], truth: &[NavState], interval_s: [f64; 2], b_g_rad_s: f64) -> Result<OutageCheck, OutageError> {
+pub fn outage_check(
+    result: &[NavState],
+    truth: &[NavState],
+    interval_s: [f64; 2],
+    b_g_rad_s: f64,
+) -> Result<OutageCheck, OutageError> {
     let [start_s, end_s] = interval_s;
     if !(start_s.is_finite() && end_s.is_finite() && end_s > start_s) {
         return Err(OutageError::BadInterval { start_s, end_s });
@@ -230,15 +238,31 @@ pub fn error_series(result: &[NavState], truth: &[NavState]) -> Vec<[f64; 3]> {
 
 /// A Markdown report: Tables 4-6, the accuracy class, each outage against eq. 15, and the
 /// SVG plots it links to (returned as (file name, SVG text) for the caller to write beside it).
-pub fn markdown_report(title: &str, eval: &EvalReport, class: &ClassReport, outages: &[OutageCheck], errors: &[[f64; 3]]) -> (String, Vec<(String, String)>) {
-    let mut md = format!("# {title}\n\n## Accuracy (paper Tables 4-5, with the 95th percentile)\n\n```\n{}```\n\n", eval.to_table());
+pub fn markdown_report(
+    title: &str,
+    eval: &EvalReport,
+    class: &ClassReport,
+    outages: &[OutageCheck],
+    errors: &[[f64; 3]],
+) -> (String, Vec<(String, String)>) {
+    let mut md = format!(
+        "# {title}\n\n## Accuracy (paper Tables 4-5, with the 95th percentile)\n\n```\n{}```\n\n",
+        eval.to_table()
+    );
     md.push_str(&format!("## Accuracy class (paper Figure 1)\n\n```\n{}```\n\n", class.to_table(eval)));
     let mut plots = Vec::new();
     if let Some(first) = errors.first() {
         let t0 = first[0];
         let h: Vec<(f64, f64)> = errors.iter().map(|e| (e[0] - t0, e[1])).collect();
         let d3: Vec<(f64, f64)> = errors.iter().map(|e| (e[0] - t0, e[2])).collect();
-        let svg = super::svg_plot("position error", &[("horizontal", h), ("3D", d3)], false, false, &format!("t − {t0:.1} s"), "error (m)");
+        let svg = super::svg_plot(
+            "position error",
+            &[("horizontal", h), ("3D", d3)],
+            false,
+            false,
+            &format!("t − {t0:.1} s"),
+            "error (m)",
+        );
         plots.push(("error-vs-time.svg".to_string(), svg));
         md.push_str("![position error versus time](error-vs-time.svg)\n\n");
     }
@@ -250,7 +274,17 @@ pub fn markdown_report(title: &str, eval: &EvalReport, class: &ClassReport, outa
             ("eq. 15", o.series.iter().map(|x| (x[0], x[3])).collect()),
         ];
         let name = format!("outage-{}.svg", k + 1);
-        plots.push((name.clone(), super::svg_plot(&format!("outage {}: error vs eq. 15", k + 1), &series, false, false, "time in outage (s)", "error (m)")));
+        plots.push((
+            name.clone(),
+            super::svg_plot(
+                &format!("outage {}: error vs eq. 15", k + 1),
+                &series,
+                false,
+                false,
+                "time in outage (s)",
+                "error (m)",
+            ),
+        ));
         md.push_str(&format!("![outage {} against eq. 15]({name})\n\n", k + 1));
     }
     (md, plots)
@@ -329,11 +363,21 @@ mod tests {
         assert!((iv[1] - iv[0] - 215.0).abs() < 5.0, "outage {iv:?}");
         assert!(o.distance_m > 4000.0 && o.distance_m < 6000.0, "{}", o.distance_m);
         assert!(o.max_horizontal_m > 0.0 && o.max_3d_m >= o.max_horizontal_m);
-        assert!(o.within_bound, "max horizontal {:.3} m, 3D {:.3} m, bound {:.3} m", o.max_horizontal_m, o.max_3d_m, o.bound_m);
-        let (md, plots) = markdown_report("tunnel", &rep, &cls, std::slice::from_ref(&o), &error_series(&navs, &drive.truth));
+        assert!(
+            o.within_bound,
+            "max horizontal {:.3} m, 3D {:.3} m, bound {:.3} m",
+            o.max_horizontal_m, o.max_3d_m, o.bound_m
+        );
+        let (md, plots) =
+            markdown_report("tunnel", &rep, &cls, std::slice::from_ref(&o), &error_series(&navs, &drive.truth));
         assert!(md.contains("Accuracy class") && md.contains("outage-1.svg") && plots.len() == 2);
         // the data-sheet configuration (accelerometer bias σ 1000 µg with τ 100 s) drifts far
         // beyond it: the check discriminates
-        assert!(!so.within_bound && so.max_horizontal_m > 3.0 * o.max_horizontal_m, "{} vs {}", so.max_horizontal_m, o.max_horizontal_m);
+        assert!(
+            !so.within_bound && so.max_horizontal_m > 3.0 * o.max_horizontal_m,
+            "{} vs {}",
+            so.max_horizontal_m,
+            o.max_horizontal_m
+        );
     }
 }

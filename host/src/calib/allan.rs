@@ -14,7 +14,9 @@
 //! - rate random walk K: where the end of the curve rises with slope ≥ +0.35, K = σ(τ)·√(3/τ).
 
 use egi_datasets::presets::{FLICKER_FLOOR_FACTOR, MICRO_G};
-use egi_datasets::sim::allan::{bias_instability, fit_white_gauss_markov, log_spaced_clusters, overlapping_adev, white_density, AllanPoint};
+use egi_datasets::sim::allan::{
+    bias_instability, fit_white_gauss_markov, log_spaced_clusters, overlapping_adev, white_density, AllanPoint,
+};
 use egi_kernels::params::HOUR_S;
 use egi_kernels::{FilterParams, ImuSample};
 use egi_tuner::config::FilterConfigFile;
@@ -109,12 +111,14 @@ pub fn analyse(samples: &[ImuSample], opts: &AllanOptions) -> Result<AllanReport
         let std = (v.iter().map(|r| (r[ax] - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
         // a moving IMU: rate std of 0.5 °/s or accel std of 0.5 m/s² is not sensor noise of
         // any IMU this tool is for
-        let (lim, unit, k) = if ax < 3 { (0.5f64.to_radians(), "°/s", 1f64.to_degrees()) } else { (0.5, "m/s²", 1.0) };
+        let (lim, unit, k) =
+            if ax < 3 { (0.5f64.to_radians(), "°/s", 1f64.to_degrees()) } else { (0.5, "m/s²", 1.0) };
         if std > lim {
             return Err(AllanError::NotStatic { axis: AXIS_NAMES[ax].into(), std: std * k, unit });
         }
         let c = overlapping_adev(&inc, tau0, &ms);
-        let white = white_density(&c, 0.1f64.max(2.0 * tau0), 2.0).ok_or_else(|| AllanError::NoWhiteRange { axis: AXIS_NAMES[ax].into() })?;
+        let white = white_density(&c, 0.1f64.max(2.0 * tau0), 2.0)
+            .ok_or_else(|| AllanError::NoWhiteRange { axis: AXIS_NAMES[ax].into() })?;
         let fit = fit_white_gauss_markov(&c, 0.1f64.max(2.0 * tau0), 0);
         let readoff = bias_instability(&c, white, t.len() * 3 / 4);
         // decisions only on points with at least 8 independent clusters (N/m ≥ 8)
@@ -129,7 +133,13 @@ pub fn analyse(samples: &[ImuSample], opts: &AllanOptions) -> Result<AllanReport
         let excess = reliable.iter().map(|p| p.adev * p.adev * p.tau_s / (white * white)).fold(0.0, f64::max);
         let (b, gm_std, gm_t) = match fit {
             Some(f) => {
-                tracing::debug!("{}: fit N {:.4e} σgm {:.4e} T {:.1} s, max variance / white line {excess:.2}", AXIS_NAMES[ax], f.white, f.gm_std, f.gm_corr_time_s);
+                tracing::debug!(
+                    "{}: fit N {:.4e} σgm {:.4e} T {:.1} s, max variance / white line {excess:.2}",
+                    AXIS_NAMES[ax],
+                    f.white,
+                    f.gm_std,
+                    f.gm_corr_time_s
+                );
                 (f.bias_instability, f.gm_std, f.gm_corr_time_s)
             }
             None => (f64::NAN, f64::NAN, f64::NAN),
@@ -215,7 +225,13 @@ impl AllanReport {
                 format!("<{:.4}", x.bias_instability_upper / k)
             }
         };
-        let tri_bi = |t: TriadSummary, k: f64| if t.resolved { format!("{:.5}", t.bias_instability / k) } else { format!("<{:.4}", t.bias_instability_upper / k) };
+        let tri_bi = |t: TriadSummary, k: f64| {
+            if t.resolved {
+                format!("{:.5}", t.bias_instability / k)
+            } else {
+                format!("<{:.4}", t.bias_instability_upper / k)
+            }
+        };
         let g = self.gyro();
         let a = self.accel();
         s.push_str("Gyroscope\n");
@@ -254,7 +270,11 @@ impl AllanReport {
         ));
         for x in &self.axes {
             if let Some(k) = x.rate_random_walk {
-                let (kk, unit) = if x.axis.starts_with("gyro") { (DEG_H / 60.0, "deg/h/√h") } else { (MICRO_G / 60.0, "µg/√h") };
+                let (kk, unit) = if x.axis.starts_with("gyro") {
+                    (DEG_H / 60.0, "deg/h/√h")
+                } else {
+                    (MICRO_G / 60.0, "µg/√h")
+                };
                 s.push_str(&format!("  {} rate random walk: {:.5} {unit}\n", x.axis, k / kk));
             }
         }
@@ -267,8 +287,18 @@ impl AllanReport {
     /// Log-log Allan deviation plots as SVG: gyros (°/h) and accelerometers (µg), one each.
     pub fn to_svg(&self) -> (String, String) {
         let mk = |first: usize, k: f64, unit: &str| {
-            let series: Vec<(&str, Vec<(f64, f64)>)> = self.axes[first..first + 3].iter().map(|a| (a.axis.as_str(), a.curve.iter().map(|p| (p.0, p.1 / k)).collect())).collect();
-            super::svg_plot(&format!("Allan deviation, {:.0} s static log", self.duration_s), &series, true, true, "τ (s)", &format!("σ(τ) ({unit})"))
+            let series: Vec<(&str, Vec<(f64, f64)>)> = self.axes[first..first + 3]
+                .iter()
+                .map(|a| (a.axis.as_str(), a.curve.iter().map(|p| (p.0, p.1 / k)).collect()))
+                .collect();
+            super::svg_plot(
+                &format!("Allan deviation, {:.0} s static log", self.duration_s),
+                &series,
+                true,
+                true,
+                "τ (s)",
+                &format!("σ(τ) ({unit})"),
+            )
         };
         (mk(0, DEG_H, "deg/h"), mk(3, MICRO_G, "µg"))
     }
@@ -347,13 +377,26 @@ mod tests {
         let r = analyse(&imu, &AllanOptions::default()).unwrap();
         eprintln!("{}", r.to_table());
         for x in &r.axes {
-            eprintln!("{}: σgm {:.4e} T {:.1} s B {:.4e} resolved {}", x.axis, x.gm_std, x.gm_corr_time_s, x.bias_instability, x.resolved);
+            eprintln!(
+                "{}: σgm {:.4e} T {:.1} s B {:.4e} resolved {}",
+                x.axis, x.gm_std, x.gm_corr_time_s, x.bias_instability, x.resolved
+            );
         }
         let p = imu_preset("imu1000-allan").unwrap();
         let (g, a) = (r.gyro(), r.accel());
         let rel = |x: f64, want: f64| (x / want - 1.0).abs();
-        assert!(rel(g.white, p.gyro.white_density) < 0.10, "ARW {} vs {}", g.white / ARW_K, p.gyro.white_density / ARW_K);
-        assert!(rel(a.white, p.accel.white_density) < 0.10, "VRW {} vs {}", a.white / VRW_K, p.accel.white_density / VRW_K);
+        assert!(
+            rel(g.white, p.gyro.white_density) < 0.10,
+            "ARW {} vs {}",
+            g.white / ARW_K,
+            p.gyro.white_density / ARW_K
+        );
+        assert!(
+            rel(a.white, p.accel.white_density) < 0.10,
+            "VRW {} vs {}",
+            a.white / VRW_K,
+            p.accel.white_density / VRW_K
+        );
         for x in &r.axes {
             let want = if x.axis.starts_with("gyro") { p.gyro.white_density } else { p.accel.white_density };
             assert!(rel(x.white, want) < 0.10, "{}: {} vs {want}", x.axis, x.white);
@@ -383,7 +426,11 @@ mod tests {
         eprintln!("{}", r.to_table());
         let g = r.gyro();
         assert!(g.resolved);
-        assert!((g.bias_instability / (0.0015 * DEG_H) - 1.0).abs() < 0.10, "gyro B {} deg/h", g.bias_instability / DEG_H);
+        assert!(
+            (g.bias_instability / (0.0015 * DEG_H) - 1.0).abs() < 0.10,
+            "gyro B {} deg/h",
+            g.bias_instability / DEG_H
+        );
     }
 
     #[test]

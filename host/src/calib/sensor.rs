@@ -24,7 +24,9 @@ pub enum CalibrationError {
     MissingPosition { axis: char, missing: &'static str },
     #[error("{what}: the IMU is not static (specific-force std {std_m_s2:.4} m/s²)")]
     NotStatic { what: String, std_m_s2: f64 },
-    #[error("{what}: the axis pointed {dir} reads {read_m_s2:.4} m/s², not near ±g ({g_m_s2:.4}); wrong orientation label?")]
+    #[error(
+        "{what}: the axis pointed {dir} reads {read_m_s2:.4} m/s², not near ±g ({g_m_s2:.4}); wrong orientation label?"
+    )]
     WrongOrientation { what: String, dir: &'static str, read_m_s2: f64, g_m_s2: f64 },
     #[error("axis {axis}: rate-table runs at {n} distinct rates; need at least two")]
     TooFewRates { axis: char, n: usize },
@@ -70,7 +72,11 @@ impl Position {
         let up = match sign {
             "+" => true,
             "-" => false,
-            _ => return Err(CalibrationError::Bad(format!("position `{s}`: write +x, -x, +y, -y, +z or -z (axis up or down)"))),
+            _ => {
+                return Err(CalibrationError::Bad(format!(
+                    "position `{s}`: write +x, -x, +y, -y, +z or -z (axis up or down)"
+                )))
+            }
         };
         let axis = match ax {
             "x" | "X" => 0,
@@ -113,7 +119,12 @@ pub fn six_position(logs: &[(Position, &[ImuSample])], g_m_s2: f64) -> Result<Ac
         let f = m[3 + p.axis];
         let want = if p.up { g_m_s2 } else { -g_m_s2 };
         if (f - want).abs() > 0.1 * g_m_s2 {
-            return Err(CalibrationError::WrongOrientation { what, dir: if p.up { "up" } else { "down" }, read_m_s2: f, g_m_s2 });
+            return Err(CalibrationError::WrongOrientation {
+                what,
+                dir: if p.up { "up" } else { "down" },
+                read_m_s2: f,
+                g_m_s2,
+            });
         }
         let k = if p.up { 0 } else { 1 };
         reads[p.axis][k] = Some(f);
@@ -161,7 +172,11 @@ pub fn rate_table(runs: &[RateRun<'_>]) -> Result<GyroCalibration, CalibrationEr
         }
         let (m, _, n) = mean_rates(r.samples);
         if n < 100 {
-            return Err(CalibrationError::TooFewSamples { what: format!("run at {:.3} °/s", r.rate_rad_s.to_degrees()), n, need: 100 });
+            return Err(CalibrationError::TooFewSamples {
+                what: format!("run at {:.3} °/s", r.rate_rad_s.to_degrees()),
+                n,
+                need: 100,
+            });
         }
         pts[r.axis].push((r.rate_rad_s + r.earth_rate_rad_s, m[r.axis]));
     }
@@ -188,7 +203,6 @@ pub fn rate_table(runs: &[RateRun<'_>]) -> Result<GyroCalibration, CalibrationEr
     }
     Ok(out)
 }
-
 
 /// A small deterministic normal generator (xorshift64* + Box-Muller) for synthetic logs.
 struct Normal(u64);
@@ -268,10 +282,12 @@ impl SyntheticImu {
                 let white = m.white_density * dt.sqrt() * self.rng.sample();
                 if i < 3 {
                     let t = &self.truth;
-                    s.dtheta_rad[i] = ((1.0 + t.gyro_scale[i]) * w_rad_s[i] + t.gyro_bias_rad_s[i] + self.gm[i]) * dt + white;
+                    s.dtheta_rad[i] =
+                        ((1.0 + t.gyro_scale[i]) * w_rad_s[i] + t.gyro_bias_rad_s[i] + self.gm[i]) * dt + white;
                 } else {
                     let (t, j) = (&self.truth, i - 3);
-                    s.dvel_m_s[j] = ((1.0 + t.accel_scale[j]) * f_m_s2[j] + t.accel_bias_m_s2[j] + self.gm[i]) * dt + white;
+                    s.dvel_m_s[j] =
+                        ((1.0 + t.accel_scale[j]) * f_m_s2[j] + t.accel_bias_m_s2[j] + self.gm[i]) * dt + white;
                 }
             }
             out.push(s);
@@ -299,7 +315,13 @@ impl SyntheticImu {
 
     /// Rate-table runs: for each axis (vertical, pointing up) and each rate, `secs` of data.
     /// Returns (axis, table rate rad/s, Earth-rate component rad/s, log).
-    pub fn rate_table_logs(&mut self, rates_rad_s: &[f64], g_m_s2: f64, lat_rad: f64, secs: f64) -> Vec<(usize, f64, f64, Vec<ImuSample>)> {
+    pub fn rate_table_logs(
+        &mut self,
+        rates_rad_s: &[f64],
+        g_m_s2: f64,
+        lat_rad: f64,
+        secs: f64,
+    ) -> Vec<(usize, f64, f64, Vec<ImuSample>)> {
         let wv = egi_kernels::earth::WGS84_WIE_RAD_S * lat_rad.sin();
         let mut out = Vec::new();
         let mut t0 = 0.0;
@@ -321,9 +343,17 @@ mod tests {
     use super::*;
     use egi_datasets::presets::{imu_preset, MICRO_G};
 
-
     #[allow(clippy::too_many_arguments)]
-    fn synth(truth_gyro: [f64; 3], truth_acc: [f64; 3], bg: [f64; 3], sg: [f64; 3], ba: [f64; 3], sa: [f64; 3], secs: f64, seed: u64) -> Vec<ImuSample> {
+    fn synth(
+        truth_gyro: [f64; 3],
+        truth_acc: [f64; 3],
+        bg: [f64; 3],
+        sg: [f64; 3],
+        ba: [f64; 3],
+        sa: [f64; 3],
+        secs: f64,
+        seed: u64,
+    ) -> Vec<ImuSample> {
         let p = imu_preset("imu1000-allan").unwrap();
         let dt = 1.0 / p.rate_hz;
         let mut rng = Normal::new(seed);
@@ -334,8 +364,10 @@ mod tests {
                 for i in 0..3 {
                     let wg = rng.sample();
                     let wa = rng.sample();
-                    s.dtheta_rad[i] = ((1.0 + sg[i]) * truth_gyro[i] + bg[i]) * dt + p.gyro.white_density * dt.sqrt() * wg;
-                    s.dvel_m_s[i] = ((1.0 + sa[i]) * truth_acc[i] + ba[i]) * dt + p.accel.white_density * dt.sqrt() * wa;
+                    s.dtheta_rad[i] =
+                        ((1.0 + sg[i]) * truth_gyro[i] + bg[i]) * dt + p.gyro.white_density * dt.sqrt() * wg;
+                    s.dvel_m_s[i] =
+                        ((1.0 + sa[i]) * truth_acc[i] + ba[i]) * dt + p.accel.white_density * dt.sqrt() * wa;
                 }
                 s
             })
@@ -352,7 +384,10 @@ mod tests {
             for up in [true, false] {
                 let mut f = [0.0; 3];
                 f[ax] = if up { g } else { -g };
-                logs.push((Position { axis: ax, up }, synth([0.0; 3], f, [0.0; 3], [0.0; 3], ba, sa, 60.0, (ax * 2 + up as usize) as u64)));
+                logs.push((
+                    Position { axis: ax, up },
+                    synth([0.0; 3], f, [0.0; 3], [0.0; 3], ba, sa, 60.0, (ax * 2 + up as usize) as u64),
+                ));
             }
         }
         let refs: Vec<(Position, &[ImuSample])> = logs.iter().map(|(p, s)| (*p, s.as_slice())).collect();
@@ -386,18 +421,41 @@ mod tests {
         let a = six_position(&refs, g).unwrap();
         let rates: Vec<f64> = [-200.0f64, -50.0, 50.0, 200.0].iter().map(|r| r.to_radians()).collect();
         let runs_data = imu.rate_table_logs(&rates, g, lat, 60.0);
-        let runs: Vec<RateRun> = runs_data.iter().map(|(ax, r, e, s)| RateRun { axis: *ax, rate_rad_s: *r, earth_rate_rad_s: *e, samples: s }).collect();
+        let runs: Vec<RateRun> = runs_data
+            .iter()
+            .map(|(ax, r, e, s)| RateRun { axis: *ax, rate_rad_s: *r, earth_rate_rad_s: *e, samples: s })
+            .collect();
         let gc = rate_table(&runs).unwrap();
         let t = imu.truth().clone();
         let pa = imu_preset("adis16465").unwrap();
         for i in 0..3 {
             // the in-run (Gauss-Markov) bias is not a constant: allow a few of its σ
             let tol_a = 4.0 * pa.accel.bias_gm_std + 1e-5;
-            assert!((a.bias_m_s2[i] - t.accel_bias_m_s2[i]).abs() < tol_a, "accel bias {i}: {} vs {}", a.bias_m_s2[i], t.accel_bias_m_s2[i]);
-            assert!((a.scale[i] - t.accel_scale[i]).abs() < 1e-4, "accel scale {i}: {} vs {}", a.scale[i], t.accel_scale[i]);
+            assert!(
+                (a.bias_m_s2[i] - t.accel_bias_m_s2[i]).abs() < tol_a,
+                "accel bias {i}: {} vs {}",
+                a.bias_m_s2[i],
+                t.accel_bias_m_s2[i]
+            );
+            assert!(
+                (a.scale[i] - t.accel_scale[i]).abs() < 1e-4,
+                "accel scale {i}: {} vs {}",
+                a.scale[i],
+                t.accel_scale[i]
+            );
             let tol_g = 4.0 * pa.gyro.bias_gm_std + 1e-6;
-            assert!((gc.bias_rad_s[i] - t.gyro_bias_rad_s[i]).abs() < tol_g, "gyro bias {i}: {} vs {}", gc.bias_rad_s[i], t.gyro_bias_rad_s[i]);
-            assert!((gc.scale[i] - t.gyro_scale[i]).abs() < 2e-5, "gyro scale {i}: {} vs {}", gc.scale[i], t.gyro_scale[i]);
+            assert!(
+                (gc.bias_rad_s[i] - t.gyro_bias_rad_s[i]).abs() < tol_g,
+                "gyro bias {i}: {} vs {}",
+                gc.bias_rad_s[i],
+                t.gyro_bias_rad_s[i]
+            );
+            assert!(
+                (gc.scale[i] - t.gyro_scale[i]).abs() < 2e-5,
+                "gyro scale {i}: {} vs {}",
+                gc.scale[i],
+                t.gyro_scale[i]
+            );
         }
     }
 
@@ -412,10 +470,17 @@ mod tests {
             for (k, r) in rates_deg.iter().enumerate() {
                 let mut w = [0.0; 3];
                 w[ax] = r.to_radians() + earth;
-                logs.push((ax, r.to_radians(), synth(w, [0.0, 0.0, -9.79], bg, sg, [0.0; 3], [0.0; 3], 30.0, 100 + (ax * 4 + k) as u64)));
+                logs.push((
+                    ax,
+                    r.to_radians(),
+                    synth(w, [0.0, 0.0, -9.79], bg, sg, [0.0; 3], [0.0; 3], 30.0, 100 + (ax * 4 + k) as u64),
+                ));
             }
         }
-        let runs: Vec<RateRun> = logs.iter().map(|(ax, r, s)| RateRun { axis: *ax, rate_rad_s: *r, earth_rate_rad_s: earth, samples: s }).collect();
+        let runs: Vec<RateRun> = logs
+            .iter()
+            .map(|(ax, r, s)| RateRun { axis: *ax, rate_rad_s: *r, earth_rate_rad_s: earth, samples: s })
+            .collect();
         let c = rate_table(&runs).unwrap();
         for i in 0..3 {
             assert!((c.bias_rad_s[i] - bg[i]).abs() < 5e-8, "bias {i}: {} vs {}", c.bias_rad_s[i], bg[i]);

@@ -225,7 +225,11 @@ pub fn estimate_delay(reference: &[ImuSample], imu: &[ImuSample], opts: &SyncOpt
     let (g0, g1) = (a + lag_s, b - lag_s);
     let overlap = g1 - g0;
     if overlap < opts.min_overlap_s {
-        return Err(SyncError::ShortOverlap { overlap_s: overlap.max(0.0), need_s: opts.min_overlap_s, max_lag_ms: opts.max_lag_ms });
+        return Err(SyncError::ShortOverlap {
+            overlap_s: overlap.max(0.0),
+            need_s: opts.min_overlap_s,
+            max_lag_ms: opts.max_lag_ms,
+        });
     }
     let n = (overlap / h).floor() as usize + 1;
     let grid_r: Vec<f64> = (0..n).map(|i| g0 + i as f64 * h).collect();
@@ -350,7 +354,8 @@ pub fn estimate_delay(reference: &[ImuSample], imu: &[ImuSample], opts: &SyncOpt
     let delay_ms = ua.iter().map(|a| a.delay_ms / (a.delay_std_ms * a.delay_std_ms)).sum::<f64>() / wsum;
     let formal = (1.0 / wsum).sqrt();
     let delay_std_ms = if ua.len() >= 2 {
-        let chi2 = ua.iter().map(|a| ((a.delay_ms - delay_ms) / a.delay_std_ms).powi(2)).sum::<f64>() / (ua.len() - 1) as f64;
+        let chi2 =
+            ua.iter().map(|a| ((a.delay_ms - delay_ms) / a.delay_std_ms).powi(2)).sum::<f64>() / (ua.len() - 1) as f64;
         formal * chi2.sqrt().max(1.0)
     } else {
         formal
@@ -400,13 +405,21 @@ impl SyncResult {
 
     /// The correlation-versus-lag plot (Figure 4) as SVG: the combined curve and the used axes.
     pub fn to_svg(&self) -> String {
-        let mut series: Vec<(&str, Vec<(f64, f64)>)> = vec![("combined", self.lags_ms.iter().copied().zip(self.corr.iter().copied()).collect())];
+        let mut series: Vec<(&str, Vec<(f64, f64)>)> =
+            vec![("combined", self.lags_ms.iter().copied().zip(self.corr.iter().copied()).collect())];
         for (k, a) in AXIS_NAMES.iter().enumerate() {
             if self.axes.iter().any(|x| x.axis == *a && x.used) {
                 series.push((a, self.lags_ms.iter().copied().zip(self.axis_corr[k].iter().copied()).collect()));
             }
         }
-        super::svg_plot(&format!("eq. 1 cross-correlation: delay {:+.3} ± {:.3} ms", self.delay_ms, self.delay_std_ms), &series, false, false, "lag (ms)", "normalised cross-correlation")
+        super::svg_plot(
+            &format!("eq. 1 cross-correlation: delay {:+.3} ± {:.3} ms", self.delay_ms, self.delay_std_ms),
+            &series,
+            false,
+            false,
+            "lag (ms)",
+            "normalised cross-correlation",
+        )
     }
 
     /// A human-readable summary.
@@ -424,7 +437,10 @@ impl SyncResult {
             self.reference_rate_hz,
             self.grid_hz
         ));
-        s.push_str(&format!("{:<9}{:>14}{:>10}{:>12}{:>10}  used\n", "axis", "signal std", "peak ρ", "delay ms", "σ ms"));
+        s.push_str(&format!(
+            "{:<9}{:>14}{:>10}{:>12}{:>10}  used\n",
+            "axis", "signal std", "peak ρ", "delay ms", "σ ms"
+        ));
         for a in &self.axes {
             let (unit, k) = if a.axis.starts_with("gyro") { ("°/s", 1f64.to_degrees()) } else { ("m/s²", 1.0) };
             s.push_str(&format!(
@@ -480,13 +496,17 @@ mod tests {
             // the uncertainty is not absurdly optimistic: the error is within 5σ + 0.02 ms
             assert!((r.delay_ms - delay_ms).abs() < 5.0 * r.delay_std_ms + 0.02, "{} ± {}", r.delay_ms, r.delay_std_ms);
             // the accelerometers alone also read it
-            let a = estimate_delay_drive(&d, &SyncOptions { signals: Signals::Accel, ..SyncOptions::default() }).unwrap();
+            let a =
+                estimate_delay_drive(&d, &SyncOptions { signals: Signals::Accel, ..SyncOptions::default() }).unwrap();
             assert!((a.delay_ms - delay_ms).abs() < 0.2, "accel only: {} ms", a.delay_ms);
             // the curve is the paper's Figure 4: maximum near the delay, lower at the window edges
             let edge = r.corr[0].max(r.corr[r.corr.len() - 1]);
             assert!(r.peak_corr > edge);
             let svg = r.to_svg();
-            assert!(svg.starts_with("<svg") && svg.matches("<polyline").count() == 1 + r.axes.iter().filter(|a| a.used).count());
+            assert!(
+                svg.starts_with("<svg")
+                    && svg.matches("<polyline").count() == 1 + r.axes.iter().filter(|a| a.used).count()
+            );
             assert_eq!(r.to_csv().lines().count(), r.lags_ms.len() + 1);
         }
     }

@@ -13,18 +13,18 @@
 //!   65,535 loop iterations per invocation and runs for about a second or less.
 //! * A diverged instance stops on its own (its `done` flag); the others never read its data.
 
+use bytemuck::Pod;
 use bytemuck::Zeroable;
 use egi_kernels::gpu_layout::{
     cov_from_f32, cov_to_f32, gnss_flags, packed_index, GpuFilterDispatch, GpuFilterState, GpuFilterStateF32, GpuGnss,
-    GpuImu, GpuImuF32, GpuNav, GpuNavF32, GpuParams, GpuTrajPoint, GpuTrajPointF32, GpuTruth, GpuTruthF32, PackedCov, PackedCovF32, ToF32, ToGpu,
-    NONE_U32,
+    GpuImu, GpuImuF32, GpuNav, GpuNavF32, GpuParams, GpuTrajPoint, GpuTrajPointF32, GpuTruth, GpuTruthF32, PackedCov,
+    PackedCovF32, ToF32, ToGpu, NONE_U32,
 };
 use egi_kernels::mech::NavNominal;
 use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason, ErrorSums, InnovationStats, TruthErrors};
 use egi_kernels::state::*;
 use egi_kernels::FilterParams;
 use egi_tuner::backend::OutagePlan;
-use bytemuck::Pod;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::{AdapterKind, GpuContext, GpuError, Precision};
@@ -56,9 +56,21 @@ impl DispatchPlan {
             AdapterKind::Software => {
                 let wg = std::env::var("EGI_GPU_WORKGROUP").ok().and_then(|v| v.parse().ok()).unwrap_or(64);
                 let tpi = std::env::var("EGI_GPU_WG_THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(28);
-                DispatchPlan { max_samples_per_dispatch: 64, max_instance_steps_per_dispatch: 8_192, dispatches_per_submit: 8, workgroup_size: wg, threads_per_instance: tpi }
+                DispatchPlan {
+                    max_samples_per_dispatch: 64,
+                    max_instance_steps_per_dispatch: 8_192,
+                    dispatches_per_submit: 8,
+                    workgroup_size: wg,
+                    threads_per_instance: tpi,
+                }
             }
-            AdapterKind::Hardware => DispatchPlan { max_samples_per_dispatch: 64, max_instance_steps_per_dispatch: 1 << 22, dispatches_per_submit: 16, workgroup_size: 64, threads_per_instance: 28 },
+            AdapterKind::Hardware => DispatchPlan {
+                max_samples_per_dispatch: 64,
+                max_instance_steps_per_dispatch: 1 << 22,
+                dispatches_per_submit: 16,
+                workgroup_size: 64,
+                threads_per_instance: 28,
+            },
         }
     }
 }
@@ -132,7 +144,8 @@ const AUTO_SOFTWARE_REASON: &str = "the invocation layout measured 17-21x faster
 /// work is spread over 28 lanes, and P lives in on-chip workgroup memory (9.4 KB per
 /// instance) instead of 7 KiB of private memory per invocation that spills to local memory;
 /// N = 4096 instances fill an H100 as 4096 warps instead of 128.
-const AUTO_HARDWARE_REASON: &str = "hardware GPU: P in workgroup memory and one warp (28 lanes) per instance (not measured: no GPU was available)";
+const AUTO_HARDWARE_REASON: &str =
+    "hardware GPU: P in workgroup memory and one warp (28 lanes) per instance (not measured: no GPU was available)";
 
 struct DriveBuffers {
     drive: PreparedDrive,
@@ -262,7 +275,14 @@ fn gnss_table(d: &PreparedDrive, plan: Option<&OutagePlan>) -> (Vec<GpuGnss>, u3
                 let prev = &d.gnss[l];
                 let dt = fix.t_s - prev.t_s;
                 if dt > 0.0 && dt < 1.5 {
-                    let dd = egi_kernels::earth::ned_offset_m(prev.lat_rad, prev.lon_rad, prev.h_m, fix.lat_rad, fix.lon_rad, fix.h_m);
+                    let dd = egi_kernels::earth::ned_offset_m(
+                        prev.lat_rad,
+                        prev.lon_rad,
+                        prev.h_m,
+                        fix.lat_rad,
+                        fix.lon_rad,
+                        fix.h_m,
+                    );
                     dd.norm() / dt
                 } else {
                     -1.0
@@ -327,9 +347,24 @@ fn istats(s: &[f64], dim: u32) -> InnovationStats {
 
 /// CandidateMetrics of one instance from its final GPU state (run_instance's epilogue).
 fn metrics_of(nav: &GpuNav, st: &GpuFilterState) -> CandidateMetrics {
-    let q = UnitQuaternion::new_unchecked(Quaternion::new(nav.q_ned_from_body[0], nav.q_ned_from_body[1], nav.q_ned_from_body[2], nav.q_ned_from_body[3]));
-    let nom = NavNominal { lat_rad: nav.lat_rad, lon_rad: nav.lon_rad, h_m: nav.h_m, vel_ned_m_s: Vector3::from(nav.vel_ned_m_s), ned_from_body: q };
-    let diverged = DivergenceReason::from_code(st.div_reason).map(|reason| Divergence { step: st.div_step as u64, t_s: st.div_t_s, reason });
+    let q = UnitQuaternion::new_unchecked(Quaternion::new(
+        nav.q_ned_from_body[0],
+        nav.q_ned_from_body[1],
+        nav.q_ned_from_body[2],
+        nav.q_ned_from_body[3],
+    ));
+    let nom = NavNominal {
+        lat_rad: nav.lat_rad,
+        lon_rad: nav.lon_rad,
+        h_m: nav.h_m,
+        vel_ned_m_s: Vector3::from(nav.vel_ned_m_s),
+        ned_from_body: q,
+    };
+    let diverged = DivergenceReason::from_code(st.div_reason).map(|reason| Divergence {
+        step: st.div_step as u64,
+        t_s: st.div_t_s,
+        reason,
+    });
     let g = egi_kernels::gpu_layout::ERRS_AT_GNSS;
     CandidateMetrics {
         pos_2d_m: sums(&st.errs[0]),
@@ -394,15 +429,23 @@ impl GpuBatch {
             }
         };
         let src = match layout {
-            Layout::InvocationPerInstance => src
-                .replace("@compute @workgroup_size(64)\nfn filter_run", &format!("@compute @workgroup_size({})\nfn filter_run", plan.workgroup_size)),
+            Layout::InvocationPerInstance => src.replace(
+                "@compute @workgroup_size(64)\nfn filter_run",
+                &format!("@compute @workgroup_size({})\nfn filter_run", plan.workgroup_size),
+            ),
             Layout::WorkgroupPerInstance => {
                 let t = plan.threads_per_instance;
                 let max = ctx.limits.max_compute_invocations_per_workgroup.min(ctx.limits.max_compute_workgroup_size_x);
                 if t < 28 || t > max {
-                    return Err(GpuError::Input { batch: "pipeline".into(), message: format!("{t} threads per instance: the workgroup layout needs 28 to {max}") });
+                    return Err(GpuError::Input {
+                        batch: "pipeline".into(),
+                        message: format!("{t} threads per instance: the workgroup layout needs 28 to {max}"),
+                    });
                 }
-                src.replace("@compute @workgroup_size(28)\nfn filter_run", &format!("@compute @workgroup_size({t})\nfn filter_run"))
+                src.replace(
+                    "@compute @workgroup_size(28)\nfn filter_run",
+                    &format!("@compute @workgroup_size({t})\nfn filter_run"),
+                )
             }
         };
         let label = match (layout, precision) {
@@ -415,7 +458,19 @@ impl GpuBatch {
         let bind_layout = pipeline.get_bind_group_layout(0);
         let zero = bytes_for(&[GpuFilterDispatch::zeroed()], precision, 0.0);
         let uniforms = (0..plan.dispatches_per_submit).map(|_| ctx.uniform("filter_dispatch", &zero)).collect();
-        Ok(GpuBatch { ctx, plan, precision, layout, layout_reason, pipeline, bind_layout, uniforms, drives: vec![], inst: None, batches_run: 0 })
+        Ok(GpuBatch {
+            ctx,
+            plan,
+            precision,
+            layout,
+            layout_reason,
+            pipeline,
+            bind_layout,
+            uniforms,
+            drives: vec![],
+            inst: None,
+            batches_run: 0,
+        })
     }
 
     /// Precision, layout, adapter, device type and why they were chosen.
@@ -444,7 +499,12 @@ impl GpuBatch {
         let sz = sizes(self.precision);
         for (what, bytes) in [("IMU", imu.len() * sz.imu), ("truth", truth.len() * sz.truth)] {
             if bytes > max {
-                return Err(GpuError::Input { batch: label, message: format!("{what} data ({bytes} bytes) exceeds the adapter's storage binding limit ({max} bytes)") });
+                return Err(GpuError::Input {
+                    batch: label,
+                    message: format!(
+                        "{what} data ({bytes} bytes) exceeds the adapter's storage binding limit ({max} bytes)"
+                    ),
+                });
             }
         }
         let (gnss, gnss_first) = gnss_table(&drive, None);
@@ -455,7 +515,13 @@ impl GpuBatch {
                 min_dt = d;
             }
         }
-        let max_t = drive.imu.iter().map(|s| s.t_s.abs()).chain(drive.gnss.iter().map(|f| f.t_s.abs())).chain(drive.truth.iter().map(|s| s.t_s.abs())).fold(0.0f64, f64::max);
+        let max_t = drive
+            .imu
+            .iter()
+            .map(|s| s.t_s.abs())
+            .chain(drive.gnss.iter().map(|f| f.t_s.abs()))
+            .chain(drive.truth.iter().map(|s| s.t_s.abs()))
+            .fold(0.0f64, f64::max);
         let t0 = egi_kernels::gpu_layout::time_unit_for(max_t + 1.0);
         let p = self.precision;
         let b = DriveBuffers {
@@ -508,7 +574,12 @@ impl GpuBatch {
     }
 
     /// Evaluate `candidates` on drive `drive` with the run options of the CPU backend.
-    pub fn evaluate(&mut self, drive: usize, candidates: &[FilterParams], run: &RunOptions) -> Result<Vec<CandidateMetrics>, GpuError> {
+    pub fn evaluate(
+        &mut self,
+        drive: usize,
+        candidates: &[FilterParams],
+        run: &RunOptions,
+    ) -> Result<Vec<CandidateMetrics>, GpuError> {
         self.evaluate_recording(drive, candidates, run, &TrajRequest::default()).map(|(m, _)| m)
     }
 
@@ -546,7 +617,10 @@ impl GpuBatch {
         self.batches_run += 1;
         let batch = format!("#{} ({} candidates on drive {drive})", self.batches_run, candidates.len());
         let Some(d) = self.drives.get_mut(drive) else {
-            return Err(GpuError::Input { batch, message: format!("no drive {drive} ({} uploaded)", self.drives.len()) });
+            return Err(GpuError::Input {
+                batch,
+                message: format!("no drive {drive} ({} uploaded)", self.drives.len()),
+            });
         };
         if candidates.is_empty() {
             return Ok((vec![], vec![]));
@@ -556,8 +630,18 @@ impl GpuBatch {
         for (slot, &k) in traj.instances.iter().enumerate() {
             match slot_of.get_mut(k) {
                 Some(s) if *s == NONE_U32 => *s = slot as u32,
-                Some(_) => return Err(GpuError::Input { batch, message: format!("trajectory of candidate {k} asked for twice") }),
-                None => return Err(GpuError::Input { batch, message: format!("trajectory of candidate {k}: only {} candidates", candidates.len()) }),
+                Some(_) => {
+                    return Err(GpuError::Input {
+                        batch,
+                        message: format!("trajectory of candidate {k} asked for twice"),
+                    })
+                }
+                None => {
+                    return Err(GpuError::Input {
+                        batch,
+                        message: format!("trajectory of candidate {k}: only {} candidates", candidates.len()),
+                    })
+                }
             }
         }
         // GNSS flags depend on the outage plan: re-upload when it changes
@@ -618,7 +702,8 @@ impl GpuBatch {
         }
         q.write_buffer(&ib.state, 0, &bytes_for(&states, prec, t0));
         if n_rec > 0 {
-            let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("traj clear") });
+            let mut enc =
+                self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("traj clear") });
             enc.clear_buffer(&ib.traj, 0, Some(traj_bytes));
             q.submit([enc.finish()]);
         }
@@ -626,9 +711,11 @@ impl GpuBatch {
         // chunking
         let samples_per = self.plan.max_samples_per_dispatch.max(1);
         let inst_per = match self.layout {
-            Layout::InvocationPerInstance => (self.plan.max_instance_steps_per_dispatch / samples_per as u64).max(self.plan.workgroup_size as u64) as usize,
+            Layout::InvocationPerInstance => (self.plan.max_instance_steps_per_dispatch / samples_per as u64)
+                .max(self.plan.workgroup_size as u64) as usize,
             // one workgroup each: also within the dispatch's workgroup-count limit
-            Layout::WorkgroupPerInstance => ((self.plan.max_instance_steps_per_dispatch / samples_per as u64).max(1) as usize)
+            Layout::WorkgroupPerInstance => ((self.plan.max_instance_steps_per_dispatch / samples_per as u64).max(1)
+                as usize)
                 .min(self.ctx.limits.max_compute_workgroups_per_dimension as usize),
         }
         .min(n);
@@ -687,9 +774,11 @@ impl GpuBatch {
             for (k, job) in group.iter().enumerate() {
                 q.write_buffer(&self.uniforms[k], 0, &bytes_for(std::slice::from_ref(job), prec, t0));
             }
-            let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("filter") });
+            let mut enc =
+                self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("filter") });
             for (k, job) in group.iter().enumerate() {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("filter"), timestamp_writes: None });
+                let mut pass = enc
+                    .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("filter"), timestamp_writes: None });
                 pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, &bind_groups[k], &[]);
                 let groups = match self.layout {
@@ -734,7 +823,10 @@ impl GpuBatch {
 
     /// The packed (unscaled, f64) covariance of every instance of the last batch (for tests).
     pub fn read_covariances(&self, n: usize) -> Result<Vec<PackedCov>, GpuError> {
-        let ib = self.inst.as_ref().ok_or_else(|| GpuError::Input { batch: "covariance read".into(), message: "no batch has run".into() })?;
+        let ib = self
+            .inst
+            .as_ref()
+            .ok_or_else(|| GpuError::Input { batch: "covariance read".into(), message: "no batch has run".into() })?;
         match self.precision {
             Precision::F64 => self.ctx.read_pod("covariance read", &ib.cov, n),
             Precision::F32 => {

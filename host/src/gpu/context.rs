@@ -173,21 +173,30 @@ impl GpuContext {
             PrecisionPreference::Auto => Precision::F32,
         };
         let adapter_why = match (pref, kind) {
-            (AdapterPreference::Auto, AdapterKind::Hardware) => format!("auto: hardware GPU {} ({:?}) found", info.name, info.device_type),
+            (AdapterPreference::Auto, AdapterKind::Hardware) => {
+                format!("auto: hardware GPU {} ({:?}) found", info.name, info.device_type)
+            }
             (AdapterPreference::Auto, AdapterKind::Software) => {
-                format!("auto: no hardware Vulkan GPU (seen: {}), using software adapter {}", seen.join("; "), info.name)
+                format!(
+                    "auto: no hardware Vulkan GPU (seen: {}), using software adapter {}",
+                    seen.join("; "),
+                    info.name
+                )
             }
             (p, _) => format!("{p:?} requested: {} ({:?})", info.name, info.device_type),
         };
         let precision_why = match (prec, precision) {
             (PrecisionPreference::Auto, Precision::F64) => "precision f64 (auto: the adapter offers SHADER_F64)",
-            (PrecisionPreference::Auto, Precision::F32) => "precision f32 (auto: the adapter lacks SHADER_F64; df64 whole values, scaled f32 covariance)",
+            (PrecisionPreference::Auto, Precision::F32) => {
+                "precision f32 (auto: the adapter lacks SHADER_F64; df64 whole values, scaled f32 covariance)"
+            }
             (_, Precision::F64) => "precision f64 (requested)",
             (_, Precision::F32) => "precision f32 (requested; df64 whole values, scaled f32 covariance)",
         };
         let reason = format!("{adapter_why}; {precision_why}");
         let limits = adapter.limits();
-        let required_features = if precision == Precision::F64 { wgpu::Features::SHADER_F64 } else { wgpu::Features::empty() };
+        let required_features =
+            if precision == Precision::F64 { wgpu::Features::SHADER_F64 } else { wgpu::Features::empty() };
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("egi-gpu"),
             required_features,
@@ -237,7 +246,12 @@ impl GpuContext {
 
     /// Compile a WGSL module and a compute pipeline per entry point (layout from the shader),
     /// with validation errors reported instead of panicking.
-    pub fn compute_pipelines(&self, label: &str, source: &str, entries: &[&str]) -> Result<Vec<wgpu::ComputePipeline>, GpuError> {
+    pub fn compute_pipelines(
+        &self,
+        label: &str,
+        source: &str,
+        entries: &[&str],
+    ) -> Result<Vec<wgpu::ComputePipeline>, GpuError> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(label),
@@ -299,9 +313,10 @@ impl GpuContext {
 
     /// Wait for the queue, failing with an error naming `batch` on device loss.
     pub fn wait(&self, batch: &str) -> Result<(), GpuError> {
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| GpuError::DeviceLost { batch: batch.into(), reason: self.lost_reason().unwrap_or_else(|| e.to_string()) })?;
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| GpuError::DeviceLost {
+            batch: batch.into(),
+            reason: self.lost_reason().unwrap_or_else(|| e.to_string()),
+        })?;
         self.check(batch)
     }
 

@@ -4,7 +4,8 @@ use super::{GpuContext, GpuError};
 use egi_kernels::gpu_layout::shader;
 
 /// Names of the 8 outputs per input pair (x, y), in order.
-pub const MATH_OUTPUTS: [&str; 8] = ["sin x", "cos x", "tan x", "atan x", "atan2(y, x)", "asin(clamp(y))", "ln |x|", "wrap_pi x"];
+pub const MATH_OUTPUTS: [&str; 8] =
+    ["sin x", "cos x", "tan x", "atan x", "atan2(y, x)", "asin(clamp(y))", "ln |x|", "wrap_pi x"];
 
 /// Evaluate the 8 functions of `MATH_OUTPUTS` on each (x, y) on the GPU.
 pub fn eval_math(ctx: &GpuContext, xy: &[(f64, f64)]) -> Result<Vec<[f64; 8]>, GpuError> {
@@ -35,8 +36,26 @@ pub fn eval_math(ctx: &GpuContext, xy: &[(f64, f64)]) -> Result<Vec<[f64; 8]>, G
 
 /// Names of the 20 outputs of the f32 test kernel per input (a, b) (df64 pairs).
 pub const MATH_F32_OUTPUTS: [&str; 20] = [
-    "two_sum.hi", "two_sum.lo", "two_prod.hi", "two_prod.lo", "df_add.hi", "df_add.lo", "df_mul.hi", "df_mul.lo", "df_div.hi", "df_div.lo",
-    "df_sqrt.hi", "df_sqrt.lo", "sin_f", "cos_f", "tan_f", "atan_f", "atan2_f", "asin_f", "ln_f", "wrap_pi_f",
+    "two_sum.hi",
+    "two_sum.lo",
+    "two_prod.hi",
+    "two_prod.lo",
+    "df_add.hi",
+    "df_add.lo",
+    "df_mul.hi",
+    "df_mul.lo",
+    "df_div.hi",
+    "df_div.lo",
+    "df_sqrt.hi",
+    "df_sqrt.lo",
+    "sin_f",
+    "cos_f",
+    "tan_f",
+    "atan_f",
+    "atan2_f",
+    "asin_f",
+    "ln_f",
+    "wrap_pi_f",
 ];
 
 /// Evaluate `math_f32_test.wgsl` (df64 primitives and the f32 math library) on inputs

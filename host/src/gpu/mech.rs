@@ -33,7 +33,13 @@ impl GpuMechanizer {
 
     /// Integrate samples 1..imu.len() (dt from consecutive stamps) for every instance,
     /// `steps_per_dispatch` samples per dispatch. Returns the final states.
-    pub fn run(&self, ctx: &GpuContext, navs: &[GpuNav], imu: &[GpuImu], steps_per_dispatch: u32) -> Result<Vec<GpuNav>, GpuError> {
+    pub fn run(
+        &self,
+        ctx: &GpuContext,
+        navs: &[GpuNav],
+        imu: &[GpuImu],
+        steps_per_dispatch: u32,
+    ) -> Result<Vec<GpuNav>, GpuError> {
         let batch = format!("mech ({} instances × {} samples)", navs.len(), imu.len());
         let t0 = egi_kernels::gpu_layout::time_unit_for(imu.iter().map(|s| s.t_s.abs()).fold(0.0, f64::max) + 1.0);
         let (nav_bytes, imu_bytes): (Vec<u8>, Vec<u8>) = match ctx.precision {

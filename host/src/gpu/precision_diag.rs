@@ -104,7 +104,9 @@ fn hook(p: &mut Cov, at: CovPoint) {
                     for i in 0..N_STATES {
                         for j in i..N_STATES {
                             let d = p[(i, j)] - last[(i, j)];
-                            let u = (mix(d.to_bits() ^ salt ^ ((i * 32 + j) as u64)) >> 11) as f64 / (1u64 << 52) as f64 - 1.0;
+                            let u = (mix(d.to_bits() ^ salt ^ ((i * 32 + j) as u64)) >> 11) as f64
+                                / (1u64 << 52) as f64
+                                - 1.0;
                             let w = last[(i, j)] + (d * (1.0 + eps * u)) as f32 as f64;
                             p[(i, j)] = w;
                             p[(j, i)] = w;
@@ -137,7 +139,8 @@ fn check(k: usize, a: &CandidateMetrics, b: &CandidateMetrics) -> (f64, Option<S
     let gn = a.final_nav.expect("final nav");
     let cn = b.final_nav.expect("final nav");
     let d = egi_kernels::earth::ned_offset_m(cn.lat_rad, cn.lon_rad, cn.h_m, gn.lat_rad, gn.lon_rad, gn.h_m).norm();
-    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| assert_metrics_agree(k, a, b, 1e-2, Precision::F32)));
+    let r =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| assert_metrics_agree(k, a, b, 1e-2, Precision::F32)));
     let msg = r.err().map(|e| e.downcast_ref::<String>().cloned().unwrap_or_else(|| "?".into()));
     (d, msg.map(|m| m.lines().next().unwrap_or("").to_string()))
 }
@@ -148,7 +151,10 @@ fn cpu_covariance_sensitivity_256x10min() {
     let drive = crate::gpu::synthetic::synthetic_drive(600.0, 5);
     let mut rng = Rng::new(99);
     let params: Vec<FilterParams> = (0..256).map(|_| random_params(&mut rng)).collect();
-    let run = RunOptions { outage: Some(egi_tuner::backend::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }), ..RunOptions::default() };
+    let run = RunOptions {
+        outage: Some(egi_tuner::backend::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
+        ..RunOptions::default()
+    };
     let t0 = std::time::Instant::now();
     let base = run_all(&drive, &params, &run, false);
     eprintln!("baseline CPU 256 × 600 s: {:.1} s", t0.elapsed().as_secs_f64());
@@ -216,7 +222,12 @@ fn cpu_covariance_sensitivity_256x10min() {
             // what the compensated f32 covariance relies on: the reference is not chaotic at
             // this size (a one-time 1e-7 change of P stays far inside the budget), and f32
             // errors in P's changes alone (P itself kept exact) meet the f32 budget
-            assert!(fails.is_empty(), "{name}: {} instances outside the f32 budget: {:?}", fails.len(), &fails[..fails.len().min(5)]);
+            assert!(
+                fails.is_empty(),
+                "{name}: {} instances outside the f32 budget: {:?}",
+                fails.len(),
+                &fails[..fails.len().min(5)]
+            );
         }
         if mode == MODE_ROUND && keep == all_blocks {
             // the control must reproduce the baseline bit for bit

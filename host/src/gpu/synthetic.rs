@@ -49,7 +49,11 @@ fn manoeuvre(t: f64, speed: f64) -> (f64, f64) {
     } else {
         0.0
     };
-    let w = if speed > 2.0 && (20.0..100.0).contains(&tc) { 0.08 * (2.0 * std::f64::consts::PI * (tc - 20.0) / 40.0).sin() } else { 0.0 };
+    let w = if speed > 2.0 && (20.0..100.0).contains(&tc) {
+        0.08 * (2.0 * std::f64::consts::PI * (tc - 20.0) / 40.0).sin()
+    } else {
+        0.0
+    };
     (a, w)
 }
 
@@ -104,10 +108,25 @@ pub fn synthetic_drive(duration_s: f64, seed: u64) -> PreparedDrive {
             let (la, lo, h) = earth::geodetic_plus_ned(nav.lat_rad, nav.lon_rad, nav.h_m, &l_n);
             let e = noise(&mut rng, 0.02);
             let (la, lo, h) = earth::geodetic_plus_ned(la, lo, h, &e);
-            gnss.push(GnssFix { t_s: t, lat_rad: la, lon_rad: lo, h_m: h, std_ned_m: [0.02, 0.02, 0.04], solution: SolutionType::RtkFixed });
+            gnss.push(GnssFix {
+                t_s: t,
+                lat_rad: la,
+                lon_rad: lo,
+                h_m: h,
+                std_ned_m: [0.02, 0.02, 0.04],
+                solution: SolutionType::RtkFixed,
+            });
         }
     }
     let init_nav: NavState = truth[0];
     let init = InitialState::new(init_nav, [0.05, 0.05, 0.1], [0.05, 0.05, 0.05], [0.05 * DEG, 0.05 * DEG, 0.2 * DEG]);
-    PreparedDrive { imu, gnss, truth, init, start_index: 0, t_first_s: t0, init_note: "synthetic drive, true initial state".into() }
+    PreparedDrive {
+        imu,
+        gnss,
+        truth,
+        init,
+        start_index: 0,
+        t_first_s: t0,
+        init_note: "synthetic drive, true initial state".into(),
+    }
 }

@@ -131,7 +131,15 @@ fn math_library_matches_libm(pref: AdapterPreference, prec: Precision, _layout: 
         xy.push((rng.uniform(-1e-3, 1e-3), rng.uniform(-1e-6, 1e-6)));
         xy.push((10f64.powf(rng.uniform(-12.0, 4.0)), -10f64.powf(rng.uniform(-12.0, 4.0))));
     }
-    xy.extend([(0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, -1.0), (1e-300, 1.0), (1e300, -2.0), (std::f64::consts::FRAC_PI_4, 1.0)]);
+    xy.extend([
+        (0.0, 0.0),
+        (1.0, 0.0),
+        (-1.0, 0.0),
+        (0.0, -1.0),
+        (1e-300, 1.0),
+        (1e300, -2.0),
+        (std::f64::consts::FRAC_PI_4, 1.0),
+    ]);
     let gpu = super::math::eval_math(&ctx, &xy).unwrap();
     let mut worst = [(0.0f64, 0usize); 8];
     for (k, (&(x, y), g)) in xy.iter().zip(&gpu).enumerate() {
@@ -174,7 +182,13 @@ fn math_library_matches_libm(pref: AdapterPreference, prec: Precision, _layout: 
     for f in 0..8 {
         let (e, k) = worst[f];
         let (x, y) = xy[k];
-        assert!(e <= tol[f], "{}: error {e:.3e} > {:.1e} at input {k} (x = {x:e}, y = {y:e}): GPU {:e}, CPU reference differs", super::math::MATH_OUTPUTS[f], tol[f], gpu[k][f]);
+        assert!(
+            e <= tol[f],
+            "{}: error {e:.3e} > {:.1e} at input {k} (x = {x:e}, y = {y:e}): GPU {:e}, CPU reference differs",
+            super::math::MATH_OUTPUTS[f],
+            tol[f],
+            gpu[k][f]
+        );
     }
 }
 
@@ -198,7 +212,12 @@ pub(crate) fn wobbly_increments(n: usize, dt: f64, seed: u64) -> Vec<GpuImu> {
 }
 
 fn nav_of(g: &GpuNav) -> NavNominal {
-    let q = nalgebra::Quaternion::new(g.q_ned_from_body[0], g.q_ned_from_body[1], g.q_ned_from_body[2], g.q_ned_from_body[3]);
+    let q = nalgebra::Quaternion::new(
+        g.q_ned_from_body[0],
+        g.q_ned_from_body[1],
+        g.q_ned_from_body[2],
+        g.q_ned_from_body[3],
+    );
     NavNominal {
         lat_rad: g.lat_rad,
         lon_rad: g.lon_rad,
@@ -253,8 +272,18 @@ fn mechanization_matches_mechanizer_step(pref: AdapterPreference, prec: Precisio
             Precision::F32 => (1e-2, 1e-5, 1e-3),
         };
         assert!(d <= tol_pos, "instance {k}: GPU and CPU positions differ by {d:e} m (CPU {nav:?}, GPU {g:?})");
-        assert!(att_deg <= tol_att, "instance {k}: attitude differs by {att_deg:e} deg (CPU {:?}, GPU {:?})", nav.ned_from_body, g.ned_from_body);
-        assert!(dv <= tol_vel, "instance {k}: velocity differs by {dv:e} m/s (CPU {:?}, GPU {:?})", nav.vel_ned_m_s, g.vel_ned_m_s);
+        assert!(
+            att_deg <= tol_att,
+            "instance {k}: attitude differs by {att_deg:e} deg (CPU {:?}, GPU {:?})",
+            nav.ned_from_body,
+            g.ned_from_body
+        );
+        assert!(
+            dv <= tol_vel,
+            "instance {k}: velocity differs by {dv:e} m/s (CPU {:?}, GPU {:?})",
+            nav.vel_ned_m_s,
+            g.vel_ned_m_s
+        );
         worst_pos = worst_pos.max(d);
         worst_att = worst_att.max(att_deg);
     }
@@ -304,7 +333,11 @@ fn gyro_bias_drift_matches_cpu(pref: AdapterPreference, prec: Precision, _layout
         let mut nav = start;
         let mut m = Mechanizer::new();
         for i in 1..imu.len() {
-            let inc = Increment { dtheta_rad: Vector3::from(imu[i].dtheta_rad), dvel_m_s: Vector3::from(imu[i].dvel_m_s), dt_s: imu[i].t_s - imu[i - 1].t_s };
+            let inc = Increment {
+                dtheta_rad: Vector3::from(imu[i].dtheta_rad),
+                dvel_m_s: Vector3::from(imu[i].dvel_m_s),
+                dt_s: imu[i].t_s - imu[i - 1].t_s,
+            };
             m.step(&mut nav, &inc);
         }
         nav
@@ -323,7 +356,10 @@ fn gyro_bias_drift_matches_cpu(pref: AdapterPreference, prec: Precision, _layout
         (drift_gpu - drift_cpu).abs() / drift_cpu
     );
     assert!(drift_cpu > 0.5 * expected, "the CPU reference must show the drift: {drift_cpu:e} vs {expected:e}");
-    assert!((drift_gpu - drift_cpu).abs() <= 0.01 * drift_cpu, "bias drift GPU {drift_gpu:e} rad vs CPU {drift_cpu:e} rad");
+    assert!(
+        (drift_gpu - drift_cpu).abs() <= 0.01 * drift_cpu,
+        "bias drift GPU {drift_gpu:e} rad vs CPU {drift_cpu:e} rad"
+    );
     assert!(off <= 0.01 * drift_cpu, "biased attitude: GPU and CPU differ by {off:e} rad (drift {drift_cpu:e} rad)");
 }
 
@@ -347,7 +383,13 @@ fn f32_math_library_and_df64_primitives_match_f64(pref: AdapterPreference) {
         let a = rng.uniform(-100.0, 100.0);
         xs.push((a, -a * (1.0 + rng.uniform(-1e-9, 1e-9))));
     }
-    let ab: Vec<[f32; 4]> = xs.iter().map(|&(a, b)| { let (x, y) = (sp(a), sp(b)); [x[0], x[1], y[0], y[1]] }).collect();
+    let ab: Vec<[f32; 4]> = xs
+        .iter()
+        .map(|&(a, b)| {
+            let (x, y) = (sp(a), sp(b));
+            [x[0], x[1], y[0], y[1]]
+        })
+        .collect();
     let gpu = super::math::eval_math_f32(&ctx, &ab).unwrap();
     let jd = |h: f32, l: f32| h as f64 + l as f64;
     let mut worst = [(0.0f64, 0usize); 12];
@@ -400,7 +442,20 @@ fn f32_math_library_and_df64_primitives_match_f64(pref: AdapterPreference) {
             }
         }
     }
-    let names = ["df_add", "df_mul", "df_div", "df_sqrt", "sin_f", "cos_f", "tan_f", "atan_f", "atan2_f", "asin_f", "ln_f", "wrap_pi_f"];
+    let names = [
+        "df_add",
+        "df_mul",
+        "df_div",
+        "df_sqrt",
+        "sin_f",
+        "cos_f",
+        "tan_f",
+        "atan_f",
+        "atan2_f",
+        "asin_f",
+        "ln_f",
+        "wrap_pi_f",
+    ];
     // df64: ≤ 2⁻⁴⁶ relative (a few units of its 2⁻⁴⁸ precision); f32 functions: ≤ 2 ulp of 1
     // (2.4e-7) absolute, tan and ln ≤ 4 ulp relative, wrap_pi ≤ 2 ulp of max(|x|, 1)
     let tol = [1.5e-14, 1.5e-14, 1.5e-14, 1.5e-14, 2.4e-7, 2.4e-7, 4.8e-7, 2.4e-7, 4.8e-7, 4.8e-7, 4.8e-7, 2.4e-7];
@@ -444,7 +499,8 @@ pub(crate) fn random_params(rng: &mut Rng) -> FilterParams {
         u.gnss_gate_chi2 = sc(rng, 8.0, 30.0);
         u.gnss_gate_inflate = rng.uniform(0.0, 1.0) < 0.5;
     }
-    p.lever_arm_body_m = [0.5 + rng.uniform(-0.02, 0.02), -0.3 + rng.uniform(-0.02, 0.02), -1.2 + rng.uniform(-0.02, 0.02)];
+    p.lever_arm_body_m =
+        [0.5 + rng.uniform(-0.02, 0.02), -0.3 + rng.uniform(-0.02, 0.02), -1.2 + rng.uniform(-0.02, 0.02)];
     p.imu_time_offset_s = rng.uniform(-0.02, 0.02);
     p
 }
@@ -469,7 +525,10 @@ pub(crate) fn metric_floors(prec: Precision) -> (f64, f64) {
 /// every instance before any assertion (diagnostics).
 /// Every error-sum metric of a GPU and a CPU result, named (the decimation's, the outage
 /// drift, the GNSS epochs').
-pub(crate) fn error_sum_pairs<'a>(g: &'a CandidateMetrics, c: &'a CandidateMetrics) -> [(&'static str, &'a egi_kernels::metrics::ErrorSums, &'a egi_kernels::metrics::ErrorSums); 15] {
+pub(crate) fn error_sum_pairs<'a>(
+    g: &'a CandidateMetrics,
+    c: &'a CandidateMetrics,
+) -> [(&'static str, &'a egi_kernels::metrics::ErrorSums, &'a egi_kernels::metrics::ErrorSums); 15] {
     [
         ("pos_2d_m", &g.pos_2d_m, &c.pos_2d_m),
         ("pos_3d_m", &g.pos_3d_m, &c.pos_3d_m),
@@ -497,34 +556,96 @@ pub(crate) fn dump_metrics(k: usize, g: &CandidateMetrics, c: &CandidateMetrics)
     let r = |a: f64, b: f64| (a - b).abs() / a.abs().max(b.abs()).max(1e-300);
     let mut line = format!("inst {k}: dpos {d:.2e}");
     for (name, a, b) in &es {
-        line += &format!(" {name} n{}/{} ss {:.1e} mx {:.1e} s {:.1e};", a.count, b.count, r(a.sum_sq, b.sum_sq), r(a.max_abs, b.max_abs), r(a.sum, b.sum));
+        line += &format!(
+            " {name} n{}/{} ss {:.1e} mx {:.1e} s {:.1e};",
+            a.count,
+            b.count,
+            r(a.sum_sq, b.sum_sq),
+            r(a.max_abs, b.max_abs),
+            r(a.sum, b.sum)
+        );
     }
-    for (name, a, b) in [("gnss", &g.gnss, &c.gnss), ("zupt", &g.zupt, &c.zupt), ("nhc", &g.nhc, &c.nhc), ("zihr", &g.zihr, &c.zihr)] {
-        line += &format!(" {name} {}/{} rej {}/{} nis {:.1e} nll {:.1e};", a.count, b.count, a.rejected, b.rejected, r(a.nis_sum, b.nis_sum), r(a.nll_sum, b.nll_sum));
+    for (name, a, b) in
+        [("gnss", &g.gnss, &c.gnss), ("zupt", &g.zupt, &c.zupt), ("nhc", &g.nhc, &c.nhc), ("zihr", &g.zihr, &c.zihr)]
+    {
+        line += &format!(
+            " {name} {}/{} rej {}/{} nis {:.1e} nll {:.1e};",
+            a.count,
+            b.count,
+            a.rejected,
+            b.rejected,
+            r(a.nis_sum, b.nis_sum),
+            r(a.nll_sum, b.nll_sum)
+        );
     }
     eprintln!("{line}");
 }
 
-pub(crate) fn assert_metrics_agree(k: usize, g: &CandidateMetrics, c: &CandidateMetrics, pos_tol_m: f64, prec: Precision) -> f64 {
+pub(crate) fn assert_metrics_agree(
+    k: usize,
+    g: &CandidateMetrics,
+    c: &CandidateMetrics,
+    pos_tol_m: f64,
+    prec: Precision,
+) -> f64 {
     let (floor_rad, floor_m) = metric_floors(prec);
     let gn = g.final_nav.expect("GPU final nav");
     let cn = c.final_nav.expect("CPU final nav");
     let d = egi_kernels::earth::ned_offset_m(cn.lat_rad, cn.lon_rad, cn.h_m, gn.lat_rad, gn.lon_rad, gn.h_m).norm();
     assert!(d <= pos_tol_m, "instance {k}: final positions differ by {d:e} m\n GPU {gn:?}\n CPU {cn:?}");
     assert_eq!(g.steps, c.steps, "instance {k}: steps GPU {} CPU {}", g.steps, c.steps);
-    assert_eq!(g.diverged.map(|x| x.reason), c.diverged.map(|x| x.reason), "instance {k}: divergence GPU {:?} CPU {:?}", g.diverged, c.diverged);
+    assert_eq!(
+        g.diverged.map(|x| x.reason),
+        c.diverged.map(|x| x.reason),
+        "instance {k}: divergence GPU {:?} CPU {:?}",
+        g.diverged,
+        c.diverged
+    );
     for (name, a, b) in error_sum_pairs(g, c) {
         assert_eq!(a.count, b.count, "instance {k}: {name}.count GPU {} CPU {}", a.count, b.count);
         // 1 % relative; the absolute floors are far below the quantities' meaningful resolution
         let floor = if name.ends_with("rad") { floor_rad } else { floor_m };
-        assert!(rel_ok(a.sum_sq, b.sum_sq, 0.01, floor * floor * a.count as f64), "instance {k}: {name}.sum_sq GPU {:e} CPU {:e}", a.sum_sq, b.sum_sq);
-        assert!(rel_ok(a.max_abs, b.max_abs, 0.01, floor), "instance {k}: {name}.max_abs GPU {:e} CPU {:e}", a.max_abs, b.max_abs);
-        assert!(rel_ok(a.sum, b.sum, 0.01, floor * a.count as f64), "instance {k}: {name}.sum GPU {:e} CPU {:e}", a.sum, b.sum);
+        assert!(
+            rel_ok(a.sum_sq, b.sum_sq, 0.01, floor * floor * a.count as f64),
+            "instance {k}: {name}.sum_sq GPU {:e} CPU {:e}",
+            a.sum_sq,
+            b.sum_sq
+        );
+        assert!(
+            rel_ok(a.max_abs, b.max_abs, 0.01, floor),
+            "instance {k}: {name}.max_abs GPU {:e} CPU {:e}",
+            a.max_abs,
+            b.max_abs
+        );
+        assert!(
+            rel_ok(a.sum, b.sum, 0.01, floor * a.count as f64),
+            "instance {k}: {name}.sum GPU {:e} CPU {:e}",
+            a.sum,
+            b.sum
+        );
     }
-    for (name, a, b) in [("gnss", &g.gnss, &c.gnss), ("zupt", &g.zupt, &c.zupt), ("nhc", &g.nhc, &c.nhc), ("zihr", &g.zihr, &c.zihr)] {
-        assert_eq!((a.count, a.rejected, a.dim), (b.count, b.rejected, b.dim), "instance {k}: {name} (count, rejected, dim) GPU {:?} CPU {:?}", (a.count, a.rejected, a.dim), (b.count, b.rejected, b.dim));
-        assert!(rel_ok(a.nis_sum, b.nis_sum, 0.01, 1e-9), "instance {k}: {name}.nis_sum GPU {:e} CPU {:e}", a.nis_sum, b.nis_sum);
-        assert!(rel_ok(a.nll_sum, b.nll_sum, 0.01, 1e-6 * (a.count as f64)), "instance {k}: {name}.nll_sum GPU {:e} CPU {:e}", a.nll_sum, b.nll_sum);
+    for (name, a, b) in
+        [("gnss", &g.gnss, &c.gnss), ("zupt", &g.zupt, &c.zupt), ("nhc", &g.nhc, &c.nhc), ("zihr", &g.zihr, &c.zihr)]
+    {
+        assert_eq!(
+            (a.count, a.rejected, a.dim),
+            (b.count, b.rejected, b.dim),
+            "instance {k}: {name} (count, rejected, dim) GPU {:?} CPU {:?}",
+            (a.count, a.rejected, a.dim),
+            (b.count, b.rejected, b.dim)
+        );
+        assert!(
+            rel_ok(a.nis_sum, b.nis_sum, 0.01, 1e-9),
+            "instance {k}: {name}.nis_sum GPU {:e} CPU {:e}",
+            a.nis_sum,
+            b.nis_sum
+        );
+        assert!(
+            rel_ok(a.nll_sum, b.nll_sum, 0.01, 1e-6 * (a.count as f64)),
+            "instance {k}: {name}.nll_sum GPU {:e} CPU {:e}",
+            a.nll_sum,
+            b.nll_sum
+        );
     }
     d
 }
@@ -582,7 +703,12 @@ fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Prec
     // GNSS outliers (3 m, 6 m, 9 m north) for the χ² gate and R inflation
     for (j, k) in [25usize, 33, 41].into_iter().enumerate() {
         let f = &mut drive.gnss[k];
-        let (la, lo, h) = egi_kernels::earth::geodetic_plus_ned(f.lat_rad, f.lon_rad, f.h_m, &nalgebra::Vector3::new(3.0 * (j + 1) as f64, 0.0, 0.0));
+        let (la, lo, h) = egi_kernels::earth::geodetic_plus_ned(
+            f.lat_rad,
+            f.lon_rad,
+            f.h_m,
+            &nalgebra::Vector3::new(3.0 * (j + 1) as f64, 0.0, 0.0),
+        );
         f.lat_rad = la;
         f.lon_rad = lo;
         f.h_m = h;
@@ -602,18 +728,35 @@ fn wg_size(layout: LayoutPreference, invocation: usize, workgroup: usize) -> usi
     }
 }
 
-pub(crate) fn agreement(pref: AdapterPreference, prec: Precision, layout: LayoutPreference, n: usize, duration_s: f64, pos_tol_m: f64) {
+pub(crate) fn agreement(
+    pref: AdapterPreference,
+    prec: Precision,
+    layout: LayoutPreference,
+    n: usize,
+    duration_s: f64,
+    pos_tol_m: f64,
+) {
     let drive = crate::gpu::synthetic::synthetic_drive(duration_s, 5);
     agreement_on(pref, prec, layout, drive, n, pos_tol_m);
 }
 
-pub(crate) fn agreement_on(pref: AdapterPreference, prec: Precision, layout: LayoutPreference, drive: PreparedDrive, n: usize, pos_tol_m: f64) -> Vec<CandidateMetrics> {
+pub(crate) fn agreement_on(
+    pref: AdapterPreference,
+    prec: Precision,
+    layout: LayoutPreference,
+    drive: PreparedDrive,
+    n: usize,
+    pos_tol_m: f64,
+) -> Vec<CandidateMetrics> {
     let duration_s = drive.imu.last().map(|s| s.t_s).unwrap_or(0.0) - drive.t_first_s;
     let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let mut rng = Rng::new(99);
     let params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
-    let run = RunOptions { outage: Some(egi_tuner::backend::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }), ..RunOptions::default() };
+    let run = RunOptions {
+        outage: Some(egi_tuner::backend::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
+        ..RunOptions::default()
+    };
     let gpu = batch.evaluate(id, &params, &run).unwrap();
     let cpu = cpu_reference(&drive, &params, &run);
     if std::env::var_os("EGI_GPU_TEST_DUMP").is_some() {
@@ -638,7 +781,10 @@ pub(crate) fn agreement_on(pref: AdapterPreference, prec: Precision, layout: Lay
     let nhcs: u64 = cpu.iter().map(|m| m.nhc.count).sum();
     let gnss: u64 = cpu.iter().map(|m| m.gnss.count).sum();
     let rejected: u64 = cpu.iter().map(|m| m.gnss.rejected).sum();
-    assert!(zupts > 0 && nhcs > 0 && gnss > 0, "the test drive must exercise ZUPT ({zupts}), NHC ({nhcs}) and GNSS ({gnss})");
+    assert!(
+        zupts > 0 && nhcs > 0 && gnss > 0,
+        "the test drive must exercise ZUPT ({zupts}), NHC ({nhcs}) and GNSS ({gnss})"
+    );
     eprintln!(
         "agreement {n} instances × {duration_s:.0} s on {}: worst final-position difference {worst:.3e} m, worst metric relative difference {worst_rel:.2e} (updates: {gnss} GNSS, {rejected} gated out, {zupts} ZUPT, {nhcs} NHC)",
         batch.describe()
@@ -665,10 +811,21 @@ fn diverged_instance_is_isolated(pref: AdapterPreference, prec: Precision, layou
         assert!(b[k].steps < a[k].steps, "instance {k} should have stopped early");
     }
     let cpu = cpu_reference(&drive, &bad, &run);
-    assert_eq!(b[3].diverged.map(|d| d.reason), cpu[3].diverged.map(|d| d.reason), "GPU {:?} CPU {:?}", b[3].diverged, cpu[3].diverged);
+    assert_eq!(
+        b[3].diverged.map(|d| d.reason),
+        cpu[3].diverged.map(|d| d.reason),
+        "GPU {:?} CPU {:?}",
+        b[3].diverged,
+        cpu[3].diverged
+    );
     for k in (0..12).filter(|k| *k != 3 && *k != 7) {
         let (x, y) = (a[k].final_nav.unwrap(), b[k].final_nav.unwrap());
-        assert!(x.lat_rad.to_bits() == y.lat_rad.to_bits() && x.lon_rad.to_bits() == y.lon_rad.to_bits() && x.h_m.to_bits() == y.h_m.to_bits(), "instance {k} changed: {x:?} vs {y:?}");
+        assert!(
+            x.lat_rad.to_bits() == y.lat_rad.to_bits()
+                && x.lon_rad.to_bits() == y.lon_rad.to_bits()
+                && x.h_m.to_bits() == y.h_m.to_bits(),
+            "instance {k} changed: {x:?} vs {y:?}"
+        );
         assert_eq!(a[k], b[k], "instance {k}: metrics changed by a diverged neighbour");
     }
 }
@@ -793,27 +950,57 @@ fn trajectories_match_the_cpu_replay(pref: AdapterPreference, prec: Precision, l
     for (slot, &k) in rec.iter().enumerate() {
         let cpu = replay(&drive, &params[k], "cpu", every_n);
         let gpu = replay_from_gpu_points(&drive, &params[k], "gpu", metrics[k].clone(), &trajs[slot], every_n);
-        assert_eq!(gpu.samples.len(), cpu.samples.len(), "instance {k}: {} GPU samples, {} CPU samples", gpu.samples.len(), cpu.samples.len());
+        assert_eq!(
+            gpu.samples.len(),
+            cpu.samples.len(),
+            "instance {k}: {} GPU samples, {} CPU samples",
+            gpu.samples.len(),
+            cpu.samples.len()
+        );
         assert_eq!(cpu.metrics.diverged.is_some(), k == rec[1], "instance {k}: {:?}", cpu.metrics.diverged);
         if k != rec[1] {
-            assert!(gpu.samples.len() >= drive.steps() / every_n - 1, "instance {k}: only {} samples", gpu.samples.len());
+            assert!(
+                gpu.samples.len() >= drive.steps() / every_n - 1,
+                "instance {k}: only {} samples",
+                gpu.samples.len()
+            );
         } else {
-            assert!(gpu.samples.len() < drive.steps() / every_n - 1, "the diverged instance's trajectory must end early");
+            assert!(
+                gpu.samples.len() < drive.steps() / every_n - 1,
+                "the diverged instance's trajectory must end early"
+            );
             assert!(!gpu.samples.is_empty(), "the diverged instance ran a while before it diverged");
         }
         for (i, (g, c)) in gpu.samples.iter().zip(&cpu.samples).enumerate() {
             let at = format!("instance {k}, sample {i} (t = {:.3} s)", c.nav.t_s);
             assert_eq!(g.nav.t_s, c.nav.t_s, "{at}: time");
-            let d = egi_kernels::earth::ned_offset_m(c.nav.lat_rad, c.nav.lon_rad, c.nav.h_m, g.nav.lat_rad, g.nav.lon_rad, g.nav.h_m).norm();
+            let d = egi_kernels::earth::ned_offset_m(
+                c.nav.lat_rad,
+                c.nav.lon_rad,
+                c.nav.h_m,
+                g.nav.lat_rad,
+                g.nav.lon_rad,
+                g.nav.h_m,
+            )
+            .norm();
             assert!(d <= pos_budget_m(prec), "{at}: position differs by {d:.3e} m (GPU {:?}, CPU {:?})", g.nav, c.nav);
             worst_pos = worst_pos.max(d);
             for j in 0..3 {
                 let dv = (g.nav.vel_ned_m_s[j] - c.nav.vel_ned_m_s[j]).abs();
                 assert!(dv <= vel_tol, "{at}: velocity {j}: GPU {} CPU {}", g.nav.vel_ned_m_s[j], c.nav.vel_ned_m_s[j]);
                 let da = egi_kernels::rot::wrap_pi(g.nav.rpy_rad[j] - c.nav.rpy_rad[j]).abs().to_degrees();
-                assert!(da <= att_tol_deg, "{at}: attitude {j}: GPU {}° CPU {}°", g.nav.rpy_rad[j].to_degrees(), c.nav.rpy_rad[j].to_degrees());
+                assert!(
+                    da <= att_tol_deg,
+                    "{at}: attitude {j}: GPU {}° CPU {}°",
+                    g.nav.rpy_rad[j].to_degrees(),
+                    c.nav.rpy_rad[j].to_degrees()
+                );
                 worst_att_deg = worst_att_deg.max(da);
-                for (what, a, b) in [("pos σ", g.pos_std_ned_m[j], c.pos_std_ned_m[j]), ("vel σ", g.vel_std_ned_m_s[j], c.vel_std_ned_m_s[j]), ("att σ", g.rpy_std_rad[j], c.rpy_std_rad[j])] {
+                for (what, a, b) in [
+                    ("pos σ", g.pos_std_ned_m[j], c.pos_std_ned_m[j]),
+                    ("vel σ", g.vel_std_ned_m_s[j], c.vel_std_ned_m_s[j]),
+                    ("att σ", g.rpy_std_rad[j], c.rpy_std_rad[j]),
+                ] {
                     assert!((a - b).abs() <= rel_tol * b.abs(), "{at}: {what} {j}: GPU {a:e} CPU {b:e}");
                 }
                 // IMU errors: relative to their prior σ (an estimate can cross zero)
@@ -830,7 +1017,10 @@ fn trajectories_match_the_cpu_replay(pref: AdapterPreference, prec: Precision, l
             assert_eq!(g.errors.is_some(), c.errors.is_some(), "{at}: truth coverage");
         }
         for kind in UpdateKind::ALL {
-            let (ge, ce): (Vec<_>, Vec<_>) = (gpu.nis.iter().filter(|e| e.kind == kind).collect(), cpu.nis.iter().filter(|e| e.kind == kind).collect());
+            let (ge, ce): (Vec<_>, Vec<_>) = (
+                gpu.nis.iter().filter(|e| e.kind == kind).collect(),
+                cpu.nis.iter().filter(|e| e.kind == kind).collect(),
+            );
             let (gc, cc) = (ge.len(), ce.len());
             let (gs, cs) = (ge.iter().map(|e| e.nis).sum::<f64>(), ce.iter().map(|e| e.nis).sum::<f64>());
             // the CPU has one event per step with an update, the GPU one per recorded interval:
@@ -839,7 +1029,11 @@ fn trajectories_match_the_cpu_replay(pref: AdapterPreference, prec: Precision, l
                 assert_eq!(gc, cc, "instance {k}: GNSS NIS events");
                 assert!((gs - cs).abs() <= rel_tol * cs.abs().max(1.0), "instance {k}: GNSS NIS sum GPU {gs} CPU {cs}");
             } else {
-                assert!(gc <= cc && (gc == 0) == (cc == 0), "instance {k}: {} NIS events GPU {gc} CPU {cc}", kind.name());
+                assert!(
+                    gc <= cc && (gc == 0) == (cc == 0),
+                    "instance {k}: {} NIS events GPU {gc} CPU {cc}",
+                    kind.name()
+                );
             }
         }
         let stats = [metrics[k].gnss, metrics[k].zupt, metrics[k].nhc, metrics[k].zihr];
@@ -881,7 +1075,10 @@ fn layouts_agree_with_each_other(pref: AdapterPreference, prec: Precision, layou
     let drive = crate::gpu::synthetic::synthetic_drive(20.0, 4);
     let mut rng = Rng::new(41);
     let params: Vec<FilterParams> = (0..16).map(|_| random_params(&mut rng)).collect();
-    let run = RunOptions { outage: Some(egi_tuner::backend::OutagePlan { period_s: 12.0, length_s: 4.0, start_after_s: 6.0 }), ..RunOptions::default() };
+    let run = RunOptions {
+        outage: Some(egi_tuner::backend::OutagePlan { period_s: 12.0, length_s: 4.0, start_after_s: 6.0 }),
+        ..RunOptions::default()
+    };
     let mut inv = GpuBatch::with_layout(open(pref, prec), LayoutPreference::Invocation).unwrap();
     assert_eq!(inv.layout, Layout::InvocationPerInstance);
     let id = inv.add_drive(drive.clone()).unwrap();
@@ -911,7 +1108,8 @@ fn gpu_layout_choice() {
     use super::{AdapterKind, PrecisionPreference};
     assert_eq!(Layout::auto_for(AdapterKind::Software, Precision::F32).0, Layout::InvocationPerInstance);
     assert_eq!(Layout::auto_for(AdapterKind::Hardware, Precision::F32).0, Layout::InvocationPerInstance);
-    let f32c = GpuContext::with_precision(AdapterPreference::Software, PrecisionPreference::F32).unwrap_or_else(|e| panic!("GPU test needs lavapipe: {e}"));
+    let f32c = GpuContext::with_precision(AdapterPreference::Software, PrecisionPreference::F32)
+        .unwrap_or_else(|e| panic!("GPU test needs lavapipe: {e}"));
     match GpuBatch::with_layout(f32c, LayoutPreference::Workgroup) {
         Ok(_) => panic!("the workgroup layout has no f32 kernel"),
         Err(e) => assert!(e.to_string().contains("f64 only"), "{e}"),
@@ -923,7 +1121,8 @@ fn gpu_layout_choice() {
         Ok(_) => panic!("16 threads cannot cover the 28 block pairs"),
         Err(e) => assert!(e.to_string().contains("needs 28"), "{e}"),
     }
-    let auto = GpuBatch::with_layout(open(AdapterPreference::Software, Precision::F64), LayoutPreference::Auto).unwrap();
+    let auto =
+        GpuBatch::with_layout(open(AdapterPreference::Software, Precision::F64), LayoutPreference::Auto).unwrap();
     assert_eq!(auto.layout, Layout::auto_for(AdapterKind::Software, Precision::F64).0);
     assert!(auto.describe().contains(&format!("layout {} (auto: ", auto.layout.name())), "{}", auto.describe());
 }
@@ -934,7 +1133,14 @@ fn gpu_layout_choice() {
 #[test]
 #[ignore = "256 × 10 min: run with --ignored on a hardware GPU (EGI_GPU_ADAPTER=hardware)"]
 fn gpu_filter_agreement_full_256x10min() {
-    agreement(AdapterPreference::from_env(), Precision::F64, LayoutPreference::from_env(), 256, 600.0, pos_budget_m(Precision::F64));
+    agreement(
+        AdapterPreference::from_env(),
+        Precision::F64,
+        LayoutPreference::from_env(),
+        256,
+        600.0,
+        pos_budget_m(Precision::F64),
+    );
 }
 
 /// The same for the f32 variant (budget 1 cm). Met with the compensated (hi + lo) f32
@@ -944,16 +1150,23 @@ fn gpu_filter_agreement_full_256x10min() {
 #[test]
 #[ignore = "256 × 10 min: run with --ignored (EGI_GPU_ADAPTER=hardware on a GPU machine)"]
 fn gpu_filter_agreement_full_256x10min_f32() {
-    agreement(AdapterPreference::from_env(), Precision::F32, LayoutPreference::Invocation, 256, 600.0, pos_budget_m(Precision::F32));
+    agreement(
+        AdapterPreference::from_env(),
+        Precision::F32,
+        LayoutPreference::Invocation,
+        256,
+        600.0,
+        pos_budget_m(Precision::F32),
+    );
 }
-
 
 /// Precision selection on lavapipe (which offers SHADER_F64): auto takes f64 and says why; a
 /// forced f32 context does not request SHADER_F64 from the device and says so.
 #[test]
 fn gpu_precision_choice_on_lavapipe() {
     use super::PrecisionPreference;
-    let auto = GpuContext::with_precision(AdapterPreference::Software, PrecisionPreference::Auto).unwrap_or_else(|e| panic!("GPU test needs lavapipe: {e}"));
+    let auto = GpuContext::with_precision(AdapterPreference::Software, PrecisionPreference::Auto)
+        .unwrap_or_else(|e| panic!("GPU test needs lavapipe: {e}"));
     assert!(auto.has_f64, "lavapipe offers SHADER_F64");
     assert_eq!(auto.precision, Precision::F64);
     assert!(auto.reason.contains("precision f64 (auto: the adapter offers SHADER_F64)"), "{}", auto.reason);

@@ -97,15 +97,10 @@ impl Backend for Bowl {
         let call = self.calls;
         self.calls += 1;
         if self.fail_at == Some(call) {
-            return Err(BackendError::Device(format!(
-                "synthetic failure at call {call}"
-            )));
+            return Err(BackendError::Device(format!("synthetic failure at call {call}")));
         }
         if drive >= self.drives {
-            return Err(BackendError::NoSuchDrive {
-                drive,
-                count: self.drives,
-            });
+            return Err(BackendError::NoSuchDrive { drive, count: self.drives });
         }
         self.evaluated += candidates.len();
         Ok(candidates
@@ -114,11 +109,7 @@ impl Backend for Bowl {
                 let u = self.space.encode(&self.space.read(p));
                 if self.diverge_above.is_some_and(|t| u[0] > t) {
                     let mut m = CandidateMetrics::default();
-                    m.diverged = Some(Divergence {
-                        step: 42,
-                        t_s: 0.21,
-                        reason: DivergenceReason::NonFinite,
-                    });
+                    m.diverged = Some(Divergence { step: 42, t_s: 0.21, reason: DivergenceReason::NonFinite });
                     return m;
                 }
                 metrics_with_score(self.score(p, drive), self.no_truth)

@@ -50,7 +50,13 @@ pub fn reference(name: &str) -> Vec<serde_json::Value> {
 pub fn reference_frames(refs: &[serde_json::Value]) -> Vec<(usize, usize, String)> {
     refs.iter()
         .filter(|r| r["name"] != "UNKNOWN_BYTES" && !r["name"].as_str().unwrap_or("").starts_with("RESPONSE"))
-        .map(|r| (r["offset"].as_u64().unwrap() as usize, r["length"].as_u64().unwrap() as usize, r["name"].as_str().unwrap().to_string()))
+        .map(|r| {
+            (
+                r["offset"].as_u64().unwrap() as usize,
+                r["length"].as_u64().unwrap() as usize,
+                r["name"].as_str().unwrap().to_string(),
+            )
+        })
         .collect()
 }
 
