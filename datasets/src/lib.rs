@@ -6,6 +6,7 @@ pub mod drive;
 pub mod kfgins;
 pub mod mcap_drive;
 pub mod presets;
+pub mod recorded;
 pub mod sim;
 
 pub use drive::{Drive, DriveMeta, ReferenceImu};
