@@ -425,14 +425,12 @@ impl GpuBatch {
             (Layout::InvocationPerInstance, Precision::F32) => egi_kernels::gpu_layout::shader::filter_module_f32(),
             (Layout::WorkgroupPerInstance, Precision::F64) => egi_kernels::gpu_layout::shader::filter_module_wg(),
             (Layout::WorkgroupPerInstance, Precision::F32) => {
-                return Err(GpuError::Input { batch: "pipeline".into(), message: "the workgroup-per-instance layout exists for f64 only (filter_wg.wgsl); use the invocation layout for f32".into() })
+                return Err(GpuError::Input { batch: "pipeline".into(), message: "the workgroup-per-instance layout exists for f64 only (filter.wgsl with WG); use the invocation layout for f32".into() })
             }
         };
-        let src = match layout {
-            Layout::InvocationPerInstance => src.replace(
-                "@compute @workgroup_size(64)\nfn filter_run",
-                &format!("@compute @workgroup_size({})\nfn filter_run", plan.workgroup_size),
-            ),
+        // the workgroup size is the kernels' pipeline-overridable constant WG_SIZE
+        let wg_size = match layout {
+            Layout::InvocationPerInstance => plan.workgroup_size,
             Layout::WorkgroupPerInstance => {
                 let t = plan.threads_per_instance;
                 let max = ctx.limits.max_compute_invocations_per_workgroup.min(ctx.limits.max_compute_workgroup_size_x);
@@ -442,10 +440,7 @@ impl GpuBatch {
                         message: format!("{t} threads per instance: the workgroup layout needs 28 to {max}"),
                     });
                 }
-                src.replace(
-                    "@compute @workgroup_size(28)\nfn filter_run",
-                    &format!("@compute @workgroup_size({t})\nfn filter_run"),
-                )
+                t
             }
         };
         let label = match (layout, precision) {
@@ -453,7 +448,8 @@ impl GpuBatch {
             (Layout::InvocationPerInstance, Precision::F32) => "filter_f32",
             (Layout::WorkgroupPerInstance, _) => "filter_wg",
         };
-        let mut p = ctx.compute_pipelines(label, &src, &["filter_run"])?;
+        let constants = [(egi_kernels::gpu_layout::shader::WG_SIZE_OVERRIDE, wg_size as f64)];
+        let mut p = ctx.compute_pipelines_with(label, &src, &["filter_run"], &constants)?;
         let pipeline = p.remove(0);
         let bind_layout = pipeline.get_bind_group_layout(0);
         let zero = bytes_for(&[GpuFilterDispatch::zeroed()], precision, 0.0);

@@ -252,6 +252,19 @@ impl GpuContext {
         source: &str,
         entries: &[&str],
     ) -> Result<Vec<wgpu::ComputePipeline>, GpuError> {
+        self.compute_pipelines_with(label, source, entries, &[])
+    }
+
+    /// The same with values for the module's pipeline-overridable constants (`override NAME`),
+    /// e.g. the filter kernels' workgroup size `WG_SIZE` (naga substitutes them before the
+    /// backend compiles the module).
+    pub fn compute_pipelines_with(
+        &self,
+        label: &str,
+        source: &str,
+        entries: &[&str],
+        constants: &[(&str, f64)],
+    ) -> Result<Vec<wgpu::ComputePipeline>, GpuError> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(label),
@@ -265,7 +278,7 @@ impl GpuContext {
                     layout: None,
                     module: &module,
                     entry_point: Some(e),
-                    compilation_options: Default::default(),
+                    compilation_options: wgpu::PipelineCompilationOptions { constants, ..Default::default() },
                     cache: None,
                 })
             })

@@ -1,15 +1,64 @@
-// The whole 21-state filter for one instance per invocation: mirror of kernels/src/ekf.rs
-// (system matrix, trapezoidal covariance propagation, Joseph update), updates.rs (CUPT, ZUPT,
-// NHC, ZIHR), filter.rs (push_imu / push_gnss, GNSS epochs splitting an increment, static
-// detection, motion constraints, feedback, divergence) and host/src/run.rs (the batch loop:
-// GNSS push order, artificial outages, metrics against truth).
+// The whole 21-state filter, one source for the three kernels (composed by
+// gpu_layout::shader::filter_module*, preprocessor of gpu_layout::compose): mirror of
+// kernels/src/ekf.rs (system matrix, trapezoidal covariance propagation, Joseph update),
+// updates.rs (CUPT, ZUPT, NHC, ZIHR), filter.rs (push_imu / push_gnss, GNSS epochs splitting an
+// increment, static detection, motion constraints, feedback, divergence) and host/src/run.rs
+// (the batch loop: GNSS push order, artificial outages, metrics against truth).
 //
-// Covariance: in private memory as 7×7 blocks of mat3x3<f64> (block (I, J) holds rows 3I..3I+2,
-// columns 3J..3J+2; WGSL matrices are column-major, so P[3I+r][3J+c] = cov[7I+J][c][r]).
-// Φ = I + F·dt is applied block-sparsely (F has 15 non-zero 3×3 blocks plus the Gauss-Markov
-// diagonal), so one propagation is a few dozen 3×3 products and ~20 loop iterations; the
-// storage copy is the packed upper triangle (231 values).
-// Needs math.wgsl, earth.wgsl, rot.wgsl, mech.wgsl and the generated prelude/structs.
+// Kernels (flags):
+//  * (none): f64, one invocation per instance; covariance in private memory (filter_cov.wgsl);
+//  * WG: f64, one workgroup per instance; P in workgroup memory, the covariance work split over
+//    the group's threads (filter_cov_wg.wgsl, which explains the thread roles); the scalar work
+//    runs redundantly in every thread, and the decisions that select barrier-containing code
+//    are thread 0's (uniform_u32), so every barrier is in uniform control flow by construction;
+//  * F32: the f32 variant for adapters without SHADER_F64 (filter_f32.wgsl: df64 whole values
+//    and exact times; filter_cov.wgsl under F32: the compensated covariance).
+// filter_f64.wgsl holds the f64 parts of both f64 kernels whose arithmetic differs from f32's.
+// The code below is written once for all three: `real` is f64 or f32 and `lf` literals become
+// f32 ones under F32 (`#real`); the f64 names of the library functions and GPU structs are
+// mapped onto the f32 library's under F32 (the #define table below); NAV_DCM / NAV_VEL are the
+// f32 views of the df64 attitude and velocity there. What genuinely differs is in `#ifdef`s.
+//
+// Covariance: 7×7 blocks of mat3x3<real> (block (I, J) holds rows 3I..3I+2, columns 3J..3J+2;
+// WGSL matrices are column-major, so P[3I+r][3J+c] = cov[7I+J][c][r]). Φ = I + F·dt is applied
+// block-sparsely (F has 15 non-zero 3×3 blocks plus the Gauss-Markov diagonal), so one
+// propagation is a few dozen 3×3 products and ~20 loop iterations; the storage copy is the
+// packed upper triangle (231 values; f32: hi parts then lo parts).
+// Needs the library of its precision (math, earth, rot, mech; f32: df64 too) and the generated
+// prelude/structs. The host sets the workgroup size through the override WG_SIZE.
+
+#ifdef F32
+#real f32
+#define GpuFilterDispatch GpuFilterDispatchF32
+#define GpuParams GpuParamsF32
+#define GpuImu GpuImuF32
+#define GpuGnss GpuGnssF32
+#define GpuTruth GpuTruthF32
+#define GpuNav GpuNavF32
+#define GpuFilterState GpuFilterStateF32
+#define GpuTrajPoint GpuTrajPointF32
+#define NavNominal NavF
+#define MechMemory MechMemF
+#define is_finite_d is_finite_f
+#define sincos_d sincos_f
+#define cos_d cos_f
+#define ln_d ln_f
+#define skew_d skew_f
+#define radii_sc radii_sc_f
+#define normal_gravity_sc normal_gravity_sc_f
+#define earth_rate_sc earth_rate_sc_f
+#define transport_rate_sc transport_rate_sc_f
+#define euler_from_dcm euler_from_dcm_f
+#define MATH_LN_2PI MATHF_LN_2PI
+#define NAV_DCM nav_dcm()
+#define NAV_VEL nav_vel()
+#define WIN_STRIDE 4u
+#else
+#real f64
+#define NAV_DCM dcm_from_quat(nav.q_ned_from_body)
+#define NAV_VEL nav.vel_ned_m_s
+#define WIN_STRIDE 3u
+#endif
 
 @group(0) @binding(0) var<uniform> fd: GpuFilterDispatch;
 @group(0) @binding(1) var<storage, read> f_params: array<GpuParams>;
@@ -17,45 +66,66 @@
 @group(0) @binding(3) var<storage, read> f_gnss: array<GpuGnss>;
 @group(0) @binding(4) var<storage, read> f_truth: array<GpuTruth>;
 @group(0) @binding(5) var<storage, read_write> f_nav: array<GpuNav>;
-@group(0) @binding(6) var<storage, read_write> f_cov: array<f64>;
+@group(0) @binding(6) var<storage, read_write> f_cov: array<real>;
 @group(0) @binding(7) var<storage, read_write> f_state: array<GpuFilterState>;
-@group(0) @binding(8) var<storage, read_write> f_win: array<f64>;
+@group(0) @binding(8) var<storage, read_write> f_win: array<real>;
 @group(0) @binding(9) var<storage, read_write> f_traj: array<GpuTrajPoint>;
 
 // DIV_* (DivergenceReason codes), GATE_STORM_LEN, PF_* (GpuParams flags), GNSS_* (GpuGnss
 // flags) and NONE_U32 come from the generated prelude.
 const NO_BLOCK: u32 = 99u;
 
+#ifdef WG
+// ---- per-workgroup (per-instance) covariance and scratch
+var<workgroup> cov: array<mat3x3<f64>, 49>;
+var<workgroup> scratch: array<mat3x3<f64>, 49>;
+var<workgroup> wg_word: u32;
+// ---- per-invocation copies of the scalar state (identical in every thread of a group)
+#else
 // ---- per-invocation working copies
-var<private> cov: array<mat3x3<f64>, 49>;
-var<private> scratch: array<mat3x3<f64>, 49>;
+var<private> cov: array<mat3x3<real>, 49>;
+#ifdef F32
+// P = cov + cov_lo (compensated: every change of P is computed in f32 and added to the
+// (hi, lo) pair by two_sum, so the small per-step increments are not rounded into P's
+// ulp; see filter_cov.wgsl)
+var<private> cov_lo: array<mat3x3<f32>, 49>;
+#endif
+var<private> scratch: array<mat3x3<real>, 49>;
+#endif
 var<private> nav: NavNominal;
 var<private> mem: MechMemory;
 var<private> st: GpuFilterState;
 var<private> prm: GpuParams;
 var<private> inst: u32;
+#ifdef WG
+// this thread's index in the group and its block pair (pi = 7: no pair)
+var<private> lid: u32;
+var<private> pi: u32;
+var<private> pj: u32;
+#endif
 
-fn v3a(a: array<f64, 3>) -> vec3<f64> {
-    return vec3<f64>(a[0], a[1], a[2]);
+#ifdef F32
+#import filter_f32
+#else
+#import filter_f64
+#endif
+
+fn v3a(a: array<real, 3>) -> vec3<real> {
+    return vec3<real>(a[0], a[1], a[2]);
 }
 
-fn ierr(k: u32) -> vec3<f64> {
-    return vec3<f64>(st.imu_err[3u * k], st.imu_err[3u * k + 1u], st.imu_err[3u * k + 2u]);
+fn ierr(k: u32) -> vec3<real> {
+    return vec3<real>(st.imu_err[3u * k], st.imu_err[3u * k + 1u], st.imu_err[3u * k + 2u]);
 }
 
-fn set_ierr(k: u32, v: vec3<f64>) {
+fn set_ierr(k: u32, v: vec3<real>) {
     st.imu_err[3u * k] = v.x;
     st.imu_err[3u * k + 1u] = v.y;
     st.imu_err[3u * k + 2u] = v.z;
 }
 
-fn diag3(d: vec3<f64>) -> mat3x3<f64> {
-    return mat3x3<f64>(vec3<f64>(d.x, 0.0lf, 0.0lf), vec3<f64>(0.0lf, d.y, 0.0lf), vec3<f64>(0.0lf, 0.0lf, d.z));
-}
-
-fn is_finite_d(x: f64) -> bool {
-    // NaN fails both comparisons; ±inf fails the bound
-    return abs(x) <= 1.0e308lf;
+fn diag3(d: vec3<real>) -> mat3x3<real> {
+    return mat3x3<real>(vec3<real>(d.x, 0.0lf, 0.0lf), vec3<real>(0.0lf, d.y, 0.0lf), vec3<real>(0.0lf, 0.0lf, d.z));
 }
 
 fn flag(reason: u32) {
@@ -72,47 +142,61 @@ fn diverged() -> bool {
 
 // ---------------------------------------------------------------- covariance propagation
 // G = F·dt by blocks (ekf::system_matrix), for the current nav and corrected f^b, ω^b.
+// (f32: the bias / scale-factor states are scaled by F32_SCALE_*, so the blocks that couple
+// them to velocity and attitude carry the scale, and gm holds only δ = −dt/T of Φ = 1 + δ.)
 struct GBlocks {
-    rr: mat3x3<f64>,
-    vr: mat3x3<f64>,
-    vv: mat3x3<f64>,
-    vp: mat3x3<f64>,
-    vba: mat3x3<f64>,
-    vsa: mat3x3<f64>,
-    pr: mat3x3<f64>,
-    pv: mat3x3<f64>,
-    pp: mat3x3<f64>,
-    pbg: mat3x3<f64>,
-    psg: mat3x3<f64>,
-    // 1 − dt/T per Gauss-Markov group (Φ's diagonal there)
-    gm: vec4<f64>,
-    dt: f64,
+    rr: mat3x3<real>,
+    vr: mat3x3<real>,
+    vv: mat3x3<real>,
+    vp: mat3x3<real>,
+    vba: mat3x3<real>,
+    vsa: mat3x3<real>,
+    pr: mat3x3<real>,
+    pv: mat3x3<real>,
+    pp: mat3x3<real>,
+    pbg: mat3x3<real>,
+    psg: mat3x3<real>,
+    // 1 − dt/T per Gauss-Markov group (Φ's diagonal there; f32: −dt/T)
+    gm: vec4<real>,
+    dt: real,
 }
 
 // m from row-major entries
-fn m3(a: f64, b: f64, c: f64, d: f64, e: f64, f: f64, g: f64, h: f64, i: f64) -> mat3x3<f64> {
-    return mat3x3<f64>(vec3<f64>(a, d, g), vec3<f64>(b, e, h), vec3<f64>(c, f, i));
+fn m3(a: real, b: real, c: real, d: real, e: real, f: real, g: real, h: real, i: real) -> mat3x3<real> {
+    return mat3x3<real>(vec3<real>(a, d, g), vec3<real>(b, e, h), vec3<real>(c, f, i));
 }
 
-fn system_blocks(f_b: vec3<f64>, w_b: vec3<f64>, dt: f64) -> GBlocks {
+fn system_blocks(f_b: vec3<real>, w_b: vec3<real>, dt: real) -> GBlocks {
     var g: GBlocks;
+#ifdef F32
+    let lat = nav.lat.x;
+    let h = df_f(nav.h);
+#else
     let lat = nav.lat_rad;
     let h = nav.h_m;
+#endif
     let sc = sincos_d(lat);
     let r = radii_sc(sc.x);
     let rm = r.x;
     let rn = r.y;
     let rmh = rm + h;
     let rnh = rn + h;
+#ifdef F32
+    let v_n = nav_vel();
+    let vn = v_n.x;
+    let ve = v_n.y;
+    let vd = v_n.z;
+#else
     let vn = nav.vel_ned_m_s.x;
     let ve = nav.vel_ned_m_s.y;
     let vd = nav.vel_ned_m_s.z;
+#endif
     let sl = sc.x;
     let cl = sc.y;
     let tl = sl / cl;
     let wie = EARTH_WIE_RAD_S;
     let grav = normal_gravity_sc(sl, h);
-    let c = dcm_from_quat(nav.q_ned_from_body);
+    let c = NAV_DCM;
 
     g.rr = m3(-vd / rmh, 0.0lf, vn / rmh,
               ve * tl / rnh, -(vd + vn * tl) / rnh, ve / rnh,
@@ -137,45 +221,71 @@ fn system_blocks(f_b: vec3<f64>, w_b: vec3<f64>, dt: f64) -> GBlocks {
               0.0lf) * dt;
     let f_n = c * f_b;
     g.vp = skew_d(f_n) * dt;
+#ifdef F32
+    g.vba = c * (-dt * F32_SCALE_BA);
+    g.vsa = (c * diag3(f_b)) * (-dt * F32_SCALE_SA);
+#else
     g.vba = c * (-dt);
     g.vsa = (c * diag3(f_b)) * (-dt);
+#endif
     g.pr = m3(-wie * sl / rmh, 0.0lf, ve / (rnh * rnh),
               0.0lf, 0.0lf, -vn / (rmh * rmh),
               -wie * cl / rmh - ve / (rmh * rnh * cl * cl), 0.0lf, -ve * tl / (rnh * rnh)) * dt;
     g.pv = m3(0.0lf, 1.0lf / rnh, 0.0lf, -1.0lf / rmh, 0.0lf, 0.0lf, 0.0lf, -tl / rnh, 0.0lf) * dt;
+#ifdef F32
+    let w_in = earth_rate_sc(sc) + transport_rate_sc(r, tl, h, v_n);
+    g.pp = skew_d(w_in) * (-dt);
+    g.pbg = c * (dt * F32_SCALE_BG);
+    g.psg = (c * diag3(w_b)) * (dt * F32_SCALE_SG);
+#else
     let w_in = earth_rate_sc(sc) + transport_rate_sc(r, tl, h, nav.vel_ned_m_s);
     g.pp = skew_d(w_in) * (-dt);
     g.pbg = c * dt;
     g.psg = (c * diag3(w_b)) * dt;
-    let ct = vec4<f64>(prm.corr_time_s[0], prm.corr_time_s[1], prm.corr_time_s[2], prm.corr_time_s[3]);
+#endif
+    let ct = vec4<real>(prm.corr_time_s[0], prm.corr_time_s[1], prm.corr_time_s[2], prm.corr_time_s[3]);
     // Φ diagonal of the Gauss-Markov states: 1 + (−1/T)·dt, as ekf::propagate_covariance
+#ifdef F32
+    // f32: only the small part δ = −dt/T is stored (Φ = 1 + δ is applied as P + δP): 1 − 1.4e-6
+    // rounded to f32 would be off by up to 9 % in δ, i.e. in the correlation time
+    g.gm = (-1.0f / ct) * dt;
+#else
     g.gm = vec4<f64>(1.0lf) + (-1.0lf / ct) * dt;
+#endif
     g.dt = dt;
     return g;
 }
 
 // ½·dt·Q blocks (ekf::process_noise): VEL and ATT full blocks, the rest diagonal.
 struct HalfQ {
-    vel: mat3x3<f64>,
-    att: mat3x3<f64>,
-    bg: vec3<f64>,
-    ba: vec3<f64>,
-    sg: vec3<f64>,
-    sa: vec3<f64>,
+    vel: mat3x3<real>,
+    att: mat3x3<real>,
+    bg: vec3<real>,
+    ba: vec3<real>,
+    sg: vec3<real>,
+    sa: vec3<real>,
 }
 
-fn half_q_dt(dt: f64) -> HalfQ {
+fn half_q_dt(dt: real) -> HalfQ {
     var q: HalfQ;
-    let c = dcm_from_quat(nav.q_ned_from_body);
+    let c = NAV_DCM;
     let vrw = v3a(prm.vrw_m_s_sqrt_s);
     let arw = v3a(prm.arw_rad_sqrt_s);
     let k = 0.5lf * dt;
     q.vel = (c * diag3(vrw * vrw) * transpose(c)) * k;
     q.att = (c * diag3(arw * arw) * transpose(c)) * k;
+#ifdef F32
+    // σ in the scaled units (host-side conversion)
+    let s_bg = v3a(prm.gyro_bias_std_scaled);
+    let s_ba = v3a(prm.accel_bias_std_scaled);
+    let s_sg = v3a(prm.gyro_scale_std_scaled);
+    let s_sa = v3a(prm.accel_scale_std_scaled);
+#else
     let s_bg = v3a(prm.gyro_bias_std_rad_s);
     let s_ba = v3a(prm.accel_bias_std_m_s2);
     let s_sg = v3a(prm.gyro_scale_std);
     let s_sa = v3a(prm.accel_scale_std);
+#endif
     q.bg = (2.0lf * s_bg * s_bg / prm.corr_time_s[0]) * k;
     q.ba = (2.0lf * s_ba * s_ba / prm.corr_time_s[1]) * k;
     q.sg = (2.0lf * s_sg * s_sg / prm.corr_time_s[2]) * k;
@@ -183,80 +293,16 @@ fn half_q_dt(dt: f64) -> HalfQ {
     return q;
 }
 
-fn add_half_q(q: HalfQ) {
-    cov[8u * B_VEL] = cov[8u * B_VEL] + q.vel;
-    cov[8u * B_ATT] = cov[8u * B_ATT] + q.att;
-    cov[8u * B_BG] = cov[8u * B_BG] + diag3(q.bg);
-    cov[8u * B_BA] = cov[8u * B_BA] + diag3(q.ba);
-    cov[8u * B_SG] = cov[8u * B_SG] + diag3(q.sg);
-    cov[8u * B_SA] = cov[8u * B_SA] + diag3(q.sa);
-}
-
-// P ← Φ (P + ½dtQ) Φᵀ + ½dtQ, symmetrised (ekf::propagate_covariance).
-fn propagate_cov(g: GBlocks, q: HalfQ) {
-    add_half_q(q);
-    // scratch = Φ·A, one block column J at a time
-    for (var j = 0u; j < 7u; j = j + 1u) {
-        let a_r = cov[7u * B_POS + j];
-        let a_v = cov[7u * B_VEL + j];
-        let a_p = cov[7u * B_ATT + j];
-        let a_bg = cov[7u * B_BG + j];
-        let a_ba = cov[7u * B_BA + j];
-        let a_sg = cov[7u * B_SG + j];
-        let a_sa = cov[7u * B_SA + j];
-        scratch[7u * B_POS + j] = a_r + g.rr * a_r + a_v * g.dt;
-        scratch[7u * B_VEL + j] = a_v + g.vr * a_r + g.vv * a_v + g.vp * a_p + g.vba * a_ba + g.vsa * a_sa;
-        scratch[7u * B_ATT + j] = a_p + g.pr * a_r + g.pv * a_v + g.pp * a_p + g.pbg * a_bg + g.psg * a_sg;
-        scratch[7u * B_BG + j] = a_bg * g.gm.x;
-        scratch[7u * B_BA + j] = a_ba * g.gm.y;
-        scratch[7u * B_SG + j] = a_sg * g.gm.z;
-        scratch[7u * B_SA + j] = a_sa * g.gm.w;
-    }
-    // cov = scratch·Φᵀ, one block row I at a time: (M Φᵀ)[I][J] = M[I][J] + Σ_K M[I][K] G[J][K]ᵀ
-    let t_rr = transpose(g.rr);
-    let t_vr = transpose(g.vr);
-    let t_vv = transpose(g.vv);
-    let t_vp = transpose(g.vp);
-    let t_vba = transpose(g.vba);
-    let t_vsa = transpose(g.vsa);
-    let t_pr = transpose(g.pr);
-    let t_pv = transpose(g.pv);
-    let t_pp = transpose(g.pp);
-    let t_pbg = transpose(g.pbg);
-    let t_psg = transpose(g.psg);
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        let m_r = scratch[7u * i + B_POS];
-        let m_v = scratch[7u * i + B_VEL];
-        let m_p = scratch[7u * i + B_ATT];
-        let m_bg = scratch[7u * i + B_BG];
-        let m_ba = scratch[7u * i + B_BA];
-        let m_sg = scratch[7u * i + B_SG];
-        let m_sa = scratch[7u * i + B_SA];
-        cov[7u * i + B_POS] = m_r + m_r * t_rr + m_v * g.dt;
-        cov[7u * i + B_VEL] = m_v + m_r * t_vr + m_v * t_vv + m_p * t_vp + m_ba * t_vba + m_sa * t_vsa;
-        cov[7u * i + B_ATT] = m_p + m_r * t_pr + m_v * t_pv + m_p * t_pp + m_bg * t_pbg + m_sg * t_psg;
-        cov[7u * i + B_BG] = m_bg * g.gm.x;
-        cov[7u * i + B_BA] = m_ba * g.gm.y;
-        cov[7u * i + B_SG] = m_sg * g.gm.z;
-        cov[7u * i + B_SA] = m_sa * g.gm.w;
-    }
-    symmetrize_cov();
-    add_half_q(q);
-}
-
-// cov ← ½(cov + covᵀ)
-fn symmetrize_cov() {
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        cov[8u * i] = 0.5lf * (cov[8u * i] + transpose(cov[8u * i]));
-        for (var j = i + 1u; j < 7u; j = j + 1u) {
-            let s = 0.5lf * (cov[7u * i + j] + transpose(cov[7u * j + i]));
-            cov[7u * i + j] = s;
-            cov[7u * j + i] = transpose(s);
-        }
-    }
-}
+// The covariance of the kernel's layout and precision: propagate_cov (P ← Φ(P + ½dtQ)Φᵀ +
+// ½dtQ, symmetrised), load_cov / store_cov, and what they need.
+#ifdef WG
+#import filter_cov_wg
+#else
+#import filter_cov
+#endif
 
 // 0 if every variance is finite and ≥ 0, else the divergence reason (first offending state).
+// (WG: reads only; every thread gets the same answer, callers take thread 0's with uniform_u32.)
 fn check_variances() -> u32 {
     for (var b = 0u; b < 7u; b = b + 1u) {
         let m = cov[8u * b];
@@ -279,27 +325,27 @@ fn check_variances() -> u32 {
 struct Meas {
     m: u32,
     b0: u32,
-    h0: mat3x3<f64>,
+    h0: mat3x3<real>,
     b1: u32,
-    h1: mat3x3<f64>,
-    z: vec3<f64>,
-    r: vec3<f64>,
+    h1: mat3x3<real>,
+    z: vec3<real>,
+    r: vec3<real>,
 }
 
 struct Outcome {
     ok: bool,
     accepted: bool,
-    nis: f64,
-    nll: f64,
+    nis: real,
+    nll: real,
 }
 
 struct Chol {
     ok: bool,
-    l: mat3x3<f64>,
+    l: mat3x3<real>,
 }
 
 // Lower Cholesky factor of a symmetric 3×3 matrix (fails unless positive definite).
-fn chol3(s: mat3x3<f64>) -> Chol {
+fn chol3(s: mat3x3<real>) -> Chol {
     var c: Chol;
     c.ok = false;
     let d0 = s[0][0];
@@ -326,7 +372,7 @@ fn chol3(s: mat3x3<f64>) -> Chol {
 }
 
 // Inverse of a lower-triangular 3×3 matrix.
-fn inv_lower3(l: mat3x3<f64>) -> mat3x3<f64> {
+fn inv_lower3(l: mat3x3<real>) -> mat3x3<real> {
     let a = l[0][0];
     let b = l[0][1];
     let c = l[1][1];
@@ -342,38 +388,86 @@ fn inv_lower3(l: mat3x3<f64>) -> mat3x3<f64> {
     return m3(ia, 0.0lf, 0.0lf, x10, ic, 0.0lf, x20, x21, i_f);
 }
 
-fn blk(i: u32, j: u32) -> mat3x3<f64> {
+fn blk(i: u32, j: u32) -> mat3x3<real> {
     if (j == NO_BLOCK) {
-        return mat3x3<f64>();
+        return mat3x3<real>();
     }
     return cov[7u * i + j];
 }
 
 // Joseph-form update (ekf::joseph_update) with dx = 0 before it; feeds dx back when accepted.
-fn joseph(ms: Meas, gate_chi2: f64, inflate: bool) -> Outcome {
+// WG: called in uniform control flow by every thread; the scalar part (S, its Cholesky factor,
+// NIS, the gate and inflation) runs in every thread on the same workgroup data, and thread 0's
+// verdict is the group's; the block-row work is one row per thread (t < 7), P' by block pairs.
+fn joseph(ms: Meas, gate_chi2: real, inflate: bool) -> Outcome {
     var o: Outcome;
     o.ok = false;
     o.accepted = false;
     // padding: unused rows get R = 1 and zero H, ν = 0 (no effect on NIS, det, K)
     var r = ms.r;
-    var used = vec3<f64>(1.0lf, 1.0lf, 1.0lf);
+    var used = vec3<real>(1.0lf, 1.0lf, 1.0lf);
     if (ms.m < 3u) { r.z = 1.0lf; used.z = 0.0lf; }
     if (ms.m < 2u) { r.y = 1.0lf; used.y = 0.0lf; }
     let nu = ms.z * used;
     let t_h0 = transpose(ms.h0);
     let t_h1 = transpose(ms.h1);
     // U = P Hᵀ by block rows (scratch[i], 3 × m)
+#ifdef WG
+    workgroupBarrier(); // earlier readers of scratch are done
+    if (lid < 7u) {
+        scratch[lid] = blk(lid, ms.b0) * t_h0 + blk(lid, ms.b1) * t_h1;
+    }
+    workgroupBarrier();
+#else
     for (var i = 0u; i < 7u; i = i + 1u) {
         scratch[i] = blk(i, ms.b0) * t_h0 + blk(i, ms.b1) * t_h1;
     }
+#endif
     var u0 = scratch[ms.b0];
-    var u1 = mat3x3<f64>();
+    var u1 = mat3x3<real>();
     if (ms.b1 != NO_BLOCK) {
         u1 = scratch[ms.b1];
     }
     let hph = ms.h0 * u0 + ms.h1 * u1;
     var s = hph + diag3(r);
     var ch = chol3(s);
+#ifdef WG
+    var verdict = JOSEPH_FAIL;
+    var linv = mat3x3<f64>();
+    if (ch.ok) {
+        linv = inv_lower3(ch.l);
+        let y = linv * nu;
+        o.nis = dot(y, y);
+        let ln_det = 2.0lf * (ln_d(ch.l[0][0]) + ln_d(ch.l[1][1]) + ln_d(ch.l[2][2]));
+        o.nll = 0.5lf * (ln_det + f64(ms.m) * MATH_LN_2PI + o.nis);
+        verdict = JOSEPH_ACCEPT;
+        if (gate_chi2 > 0.0lf && o.nis > gate_chi2) {
+            if (!inflate) {
+                verdict = JOSEPH_REJECT;
+            } else {
+                let k = o.nis / gate_chi2;
+                r = ms.r * k;
+                if (ms.m < 3u) { r.z = 1.0lf; }
+                if (ms.m < 2u) { r.y = 1.0lf; }
+                s = hph + diag3(r);
+                ch = chol3(s);
+                if (!ch.ok) {
+                    verdict = JOSEPH_FAIL;
+                } else {
+                    linv = inv_lower3(ch.l);
+                }
+            }
+        }
+    }
+    verdict = uniform_u32(verdict);
+    if (verdict == JOSEPH_FAIL) {
+        return o;
+    }
+    o.ok = true;
+    if (verdict == JOSEPH_REJECT) {
+        return o;
+    }
+#else
     if (!ch.ok) {
         return o;
     }
@@ -381,7 +475,7 @@ fn joseph(ms: Meas, gate_chi2: f64, inflate: bool) -> Outcome {
     let y = linv * nu;
     o.nis = dot(y, y);
     let ln_det = 2.0lf * (ln_d(ch.l[0][0]) + ln_d(ch.l[1][1]) + ln_d(ch.l[2][2]));
-    o.nll = 0.5lf * (ln_det + f64(ms.m) * MATH_LN_2PI + o.nis);
+    o.nll = 0.5lf * (ln_det + real(ms.m) * MATH_LN_2PI + o.nis);
     o.ok = true;
     if (gate_chi2 > 0.0lf && o.nis > gate_chi2) {
         if (!inflate) {
@@ -399,18 +493,43 @@ fn joseph(ms: Meas, gate_chi2: f64, inflate: bool) -> Outcome {
         }
         linv = inv_lower3(ch.l);
     }
+#endif
     o.accepted = true;
     let s_inv = transpose(linv) * linv;
     // K = U S⁻¹ (block rows, into scratch[7 + i]); dx = K ν
-    var dx: array<vec3<f64>, 7>;
+    var dx: array<vec3<real>, 7>;
+#ifdef WG
+    // (dx in every thread, for the feedback)
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        dx[i] = (scratch[i] * s_inv) * nu;
+    }
+    if (lid < 7u) {
+        scratch[7u + lid] = scratch[lid] * s_inv;
+    }
+    workgroupBarrier();
+#else
     for (var i = 0u; i < 7u; i = i + 1u) {
         let k_i = scratch[i] * s_inv;
         scratch[7u + i] = k_i;
         dx[i] = k_i * nu;
     }
+#endif
     // W = A Hᵀ with A = (I − KH)P = P − K Uᵀ, by block rows (scratch[14 + i])
     let t_u0 = transpose(u0);
     let t_u1 = transpose(u1);
+#ifdef WG
+    if (lid < 7u) {
+        let k_i = scratch[7u + lid];
+        let a0 = blk(lid, ms.b0) - k_i * t_u0;
+        var w = a0 * t_h0;
+        if (ms.b1 != NO_BLOCK) {
+            let a1 = blk(lid, ms.b1) - k_i * t_u1;
+            w = w + a1 * t_h1;
+        }
+        scratch[14u + lid] = w;
+    }
+    workgroupBarrier();
+#else
     for (var i = 0u; i < 7u; i = i + 1u) {
         let k_i = scratch[7u + i];
         let a0 = blk(i, ms.b0) - k_i * t_u0;
@@ -421,9 +540,50 @@ fn joseph(ms: Meas, gate_chi2: f64, inflate: bool) -> Outcome {
         }
         scratch[14u + i] = w;
     }
-    // P' = A − W Kᵀ + K R Kᵀ, block by block (the upper blocks into scratch[21 + …] would need
-    // 28 slots: do it in place row by row, A[I][J] needs only cov[I][J] and U[J])
+#endif
+    // P' = A − W Kᵀ + K R Kᵀ, symmetrised
     let rm = diag3(r * used);
+#ifdef WG
+    // by block pairs: the pair's thread computes both halves (each block only needs its own
+    // cov block and U, K, W, so it is in place without races)
+    if (pi < 7u) {
+        let p_ij = joseph_block(pi, pj, rm);
+        if (pi == pj) {
+            cov[8u * pi] = 0.5lf * (p_ij + transpose(p_ij));
+        } else {
+            let p_ji = joseph_block(pj, pi, rm);
+            let sym = 0.5lf * (p_ij + transpose(p_ji));
+            cov[7u * pi + pj] = sym;
+            cov[7u * pj + pi] = transpose(sym);
+        }
+    }
+    workgroupBarrier();
+    let bad = uniform_u32(check_variances());
+#else
+#ifdef F32
+    // with A = P − K Uᵀ: f32 computes only the change Δ = K R Kᵀ − K Uᵀ − W Kᵀ (from U, K, W;
+    // no P needed) and adds it to P's (hi, lo) pair, upper blocks (the diagonal ones
+    // symmetrised), mirrored into the lower ones
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        let k_i = scratch[7u + i];
+        let w_i = scratch[14u + i];
+        let kr = k_i * rm;
+        for (var j = i; j < 7u; j = j + 1u) {
+            let t_kj = transpose(scratch[7u + j]);
+            var d_ij = kr * t_kj - k_i * transpose(scratch[j]) - w_i * t_kj;
+            if (j == i) {
+                d_ij = 0.5f * (d_ij + transpose(d_ij));
+            }
+            cov_acc(7u * i + j, d_ij);
+            if (j != i) {
+                cov[7u * j + i] = transpose(cov[7u * i + j]);
+                cov_lo[7u * j + i] = transpose(cov_lo[7u * i + j]);
+            }
+        }
+    }
+#else
+    // block by block (the upper blocks into scratch[21 + …] would need 28 slots: do it in
+    // place row by row, A[I][J] needs only cov[I][J] and U[J]), then symmetrised
     for (var i = 0u; i < 7u; i = i + 1u) {
         let k_i = scratch[7u + i];
         let w_i = scratch[14u + i];
@@ -435,7 +595,9 @@ fn joseph(ms: Meas, gate_chi2: f64, inflate: bool) -> Outcome {
         }
     }
     symmetrize_cov();
+#endif
     let bad = check_variances();
+#endif
     if (bad != 0u) {
         o.ok = false;
         flag(bad);
@@ -445,23 +607,9 @@ fn joseph(ms: Meas, gate_chi2: f64, inflate: bool) -> Outcome {
     return o;
 }
 
-// filter::Filter::feedback
-fn feedback(dx: array<vec3<f64>, 7>) {
-    let p = geodetic_plus_ned(nav.lat_rad, nav.lon_rad, nav.h_m, -dx[B_POS]);
-    nav.lat_rad = p.x;
-    nav.lon_rad = p.y;
-    nav.h_m = p.z;
-    nav.vel_ned_m_s = nav.vel_ned_m_s - dx[B_VEL];
-    nav.q_ned_from_body = quat_mul(quat_from_rotvec(dx[B_ATT]), nav.q_ned_from_body);
-    set_ierr(0u, ierr(0u) - dx[B_BG]);
-    set_ierr(1u, ierr(1u) - dx[B_BA]);
-    set_ierr(2u, ierr(2u) - dx[B_SG]);
-    set_ierr(3u, ierr(3u) - dx[B_SA]);
-}
-
 // Filter::apply + record: run the update, flag on failure, accumulate the statistics
 // (stats slot k: count, Σ NIS, Σ NLL, rejected).
-fn apply_and_record(ms: Meas, gate_chi2: f64, inflate: bool, k: u32) -> Outcome {
+fn apply_and_record(ms: Meas, gate_chi2: real, inflate: bool, k: u32) -> Outcome {
     let o = joseph(ms, gate_chi2, inflate);
     if (!o.ok) {
         // a failed Cholesky is reported as non-finite (as the CPU does); a failed variance
@@ -470,11 +618,19 @@ fn apply_and_record(ms: Meas, gate_chi2: f64, inflate: bool, k: u32) -> Outcome 
         return o;
     }
     if (o.accepted) {
+#ifdef F32
+        acc_stat(4u * k, 1.0f);
+        acc_stat(4u * k + 1u, o.nis);
+        acc_stat(4u * k + 2u, o.nll);
+    } else {
+        acc_stat(4u * k + 3u, 1.0f);
+#else
         st.stats[4u * k] = st.stats[4u * k] + 1.0lf;
         st.stats[4u * k + 1u] = st.stats[4u * k + 1u] + o.nis;
         st.stats[4u * k + 2u] = st.stats[4u * k + 2u] + o.nll;
     } else {
         st.stats[4u * k + 3u] = st.stats[4u * k + 3u] + 1.0lf;
+#endif
     }
     return o;
 }
@@ -485,26 +641,32 @@ const UPD_NHC: u32 = 2u;
 const UPD_ZIHR: u32 = 3u;
 const UPD_NONE: u32 = 99u;
 
-fn identity3() -> mat3x3<f64> {
-    return mat3x3<f64>(vec3<f64>(1.0lf, 0.0lf, 0.0lf), vec3<f64>(0.0lf, 1.0lf, 0.0lf), vec3<f64>(0.0lf, 0.0lf, 1.0lf));
+fn identity3() -> mat3x3<real> {
+    return mat3x3<real>(vec3<real>(1.0lf, 0.0lf, 0.0lf), vec3<real>(0.0lf, 1.0lf, 0.0lf), vec3<real>(0.0lf, 0.0lf, 1.0lf));
 }
 
 // The measurement of update `kind` (its `stats` slot is `kind`) at the current state.
 // CUPT, paper eq. 9-11 (updates::cupt_eq9_11 with Filter::gnss_update's σ): fix `fi`.
 // ZUPT, eq. 5-6; NHC, eq. 12; ZIHR, eq. 13-14 over `since_s`.
-fn build_meas(kind: u32, fi: u32, since_s: f64) -> Meas {
+fn build_meas(kind: u32, fi: u32, since_s: real) -> Meas {
     var ms: Meas;
     ms.b1 = NO_BLOCK;
-    let c = dcm_from_quat(nav.q_ned_from_body);
+    let c = NAV_DCM;
     if (kind == UPD_GNSS) {
         let fix = f_gnss[fi];
         let scale = prm.gnss_std_scale[fix.solution];
         let fl = prm.gnss_std_floor_m;
-        let sd = vec3<f64>(max(fix.std_ned_m[0], fl), max(fix.std_ned_m[1], fl), max(fix.std_ned_m[2], fl)) * scale;
+        let sd = vec3<real>(max(fix.std_ned_m[0], fl), max(fix.std_ned_m[1], fl), max(fix.std_ned_m[2], fl)) * scale;
         let l_n = c * v3a(prm.lever_arm_body_m);
+#ifdef F32
+        let ant = geodetic_plus_ned_df(nav.lat, nav.lon, nav.h, l_n);
+        ms.m = 3u;
+        ms.z = ned_offset_df(d2(fix.lat_rad), d2(fix.lon_rad), d2(fix.h_m), ant.lat, ant.lon, ant.h);
+#else
         let ant = geodetic_plus_ned(nav.lat_rad, nav.lon_rad, nav.h_m, l_n);
         ms.m = 3u;
         ms.z = ned_offset_m(fix.lat_rad, fix.lon_rad, fix.h_m, ant.x, ant.y, ant.z);
+#endif
         ms.b0 = B_POS;
         ms.h0 = identity3();
         ms.b1 = B_ATT;
@@ -514,14 +676,14 @@ fn build_meas(kind: u32, fi: u32, since_s: f64) -> Meas {
         ms.m = 3u;
         ms.b0 = B_VEL;
         ms.h0 = identity3();
-        ms.z = nav.vel_ned_m_s;
+        ms.z = NAV_VEL;
         let s = prm.zupt_std_m_s;
-        ms.r = vec3<f64>(s * s);
+        ms.r = vec3<real>(s * s);
     } else if (kind == UPD_NHC) {
         let p = prm.vehicle_from_body;
         let vfb = m3(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]);
         let vfn = vfb * transpose(c);
-        let v = nav.vel_ned_m_s;
+        let v = NAV_VEL;
         let v_v = vfn * v;
         let h_phi = vfn * skew_d(-v);
         ms.m = 2u;
@@ -530,9 +692,9 @@ fn build_meas(kind: u32, fi: u32, since_s: f64) -> Meas {
         ms.h0 = m3(vfn[0][1], vfn[1][1], vfn[2][1], vfn[0][2], vfn[1][2], vfn[2][2], 0.0lf, 0.0lf, 0.0lf);
         ms.b1 = B_ATT;
         ms.h1 = m3(h_phi[0][1], h_phi[1][1], h_phi[2][1], h_phi[0][2], h_phi[1][2], h_phi[2][2], 0.0lf, 0.0lf, 0.0lf);
-        ms.z = vec3<f64>(v_v.y, v_v.z, 0.0lf);
+        ms.z = vec3<real>(v_v.y, v_v.z, 0.0lf);
         let s = prm.nhc_std_m_s;
-        ms.r = vec3<f64>(s * s, s * s, 0.0lf);
+        ms.r = vec3<real>(s * s, s * s, 0.0lf);
     } else {
         let rpy = euler_from_dcm(c);
         let sr = sincos_d(rpy.x);
@@ -540,17 +702,27 @@ fn build_meas(kind: u32, fi: u32, since_s: f64) -> Meas {
         ms.m = 1u;
         ms.b0 = B_BG;
         // row 0 = (0, −sin φ / cos θ · Δt, −cos φ / cos θ · Δt)
+#ifdef F32
+        // times the BG scale
+        let k = since_s * F32_SCALE_BG;
+        ms.h0 = m3(0.0f, -sr.x / cp * k, -sr.y / cp * k, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f);
+        // wrap(ψ − ψ_ref) from the df64 heading directions
+        let hr = st.zihr_heading;
+        let h_ref = HeadingDf(vec2<f32>(hr[0], hr[1]), vec2<f32>(hr[2], hr[3]));
+        ms.z = vec3<f32>(heading_diff_df(h_ref, heading_df(nav.q)), 0.0f, 0.0f);
+#else
         ms.h0 = m3(0.0lf, -sr.x / cp * since_s, -sr.y / cp * since_s, 0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf);
         ms.z = vec3<f64>(wrap_pi_d(rpy.z - st.zihr_heading_rad), 0.0lf, 0.0lf);
+#endif
         let s = prm.zihr_std_rad;
-        ms.r = vec3<f64>(s * s, 0.0lf, 0.0lf);
+        ms.r = vec3<real>(s * s, 0.0lf, 0.0lf);
     }
     return ms;
 }
 
 // One update of any kind (the single call site of the Joseph update, so that it is inlined
 // once), with Filter::gnss_update's gate-storm bookkeeping for GNSS.
-fn run_update(kind: u32, fi: u32, since_s: f64) {
+fn run_update(kind: u32, fi: u32, since_s: real) {
     if (kind == UPD_GNSS && diverged()) {
         return;
     }
@@ -574,40 +746,15 @@ fn run_update(kind: u32, fi: u32, since_s: f64) {
     }
 }
 
-fn lever_ned() -> vec3<f64> {
-    return dcm_from_quat(nav.q_ned_from_body) * v3a(prm.lever_arm_body_m);
+fn lever_ned() -> vec3<real> {
+    return NAV_DCM * v3a(prm.lever_arm_body_m);
 }
 
-fn yaw_of_nav() -> vec3<f64> {
-    return euler_from_dcm(dcm_from_quat(nav.q_ned_from_body));
+fn yaw_of_nav() -> vec3<real> {
+    return euler_from_dcm(NAV_DCM);
 }
 
 // ---------------------------------------------------------------- streaming step
-// Filter::propagate: correct, mechanize, propagate P, check.
-fn propagate(raw_dth: vec3<f64>, raw_dv: vec3<f64>, dt: f64) {
-    let one = vec3<f64>(1.0lf);
-    let dth = (raw_dth - ierr(0u) * dt) / (one + ierr(2u));
-    let dv = (raw_dv - ierr(1u) * dt) / (one + ierr(3u));
-    var n = nav;
-    var m = mem;
-    mech_step(&n, &m, dth, dv, dt);
-    nav = n;
-    mem = m;
-    st.t_s = st.t_s + dt;
-    let g = system_blocks(dv / dt, dth / dt, dt);
-    let q = half_q_dt(dt);
-    propagate_cov(g, q);
-    let bad = check_variances();
-    if (bad != 0u) {
-        flag(bad);
-        return;
-    }
-    let vn = sqrt(dot(nav.vel_ned_m_s, nav.vel_ned_m_s));
-    if (!(is_finite_d(nav.lat_rad) && is_finite_d(nav.h_m) && is_finite_d(vn))) {
-        flag(DIV_NON_FINITE);
-    }
-}
-
 // Filter::push_gnss (the queue is the index range [pend_lo, gnss_next) minus withheld
 // fixes). A late fix (at or before the filter time; run_instance never produces one) is
 // applied by the next push_imu before it propagates anything, i.e. at the same filter time
@@ -625,50 +772,54 @@ fn gnss_speed_ok() -> bool {
 }
 
 fn win_at(k: u32) -> u32 {
-    return (inst * fd.win_cap + (k % fd.win_cap)) * 3u;
-}
-
-// StaticDetector::push + is_static
-fn detector_push(dt: f64, f: f64, w: f64) -> bool {
-    let slot = win_at(st.win_head + st.win_len);
-    f_win[slot] = dt;
-    f_win[slot + 1u] = f;
-    f_win[slot + 2u] = w;
-    st.win_len = st.win_len + 1u;
-    st.win_sum_dt = st.win_sum_dt + dt;
-    st.win_sum_f = st.win_sum_f + f;
-    st.win_sum_f2 = st.win_sum_f2 + f * f;
-    st.win_sum_w = st.win_sum_w + w;
-    let window_s = prm.static_window_s;
-    while (st.win_sum_dt > window_s && st.win_len > 1u) {
-        let o = win_at(st.win_head);
-        let d = f_win[o];
-        let a = f_win[o + 1u];
-        let b = f_win[o + 2u];
-        st.win_head = (st.win_head + 1u) % fd.win_cap;
-        st.win_len = st.win_len - 1u;
-        st.win_sum_dt = st.win_sum_dt - d;
-        st.win_sum_f = st.win_sum_f - a;
-        st.win_sum_f2 = st.win_sum_f2 - a * a;
-        st.win_sum_w = st.win_sum_w - b;
-    }
-    let n = f64(st.win_len);
-    if (n < 2.0lf || st.win_sum_dt < 0.9lf * window_s) {
-        return false;
-    }
-    let mean_f = st.win_sum_f / n;
-    let var_f = max(st.win_sum_f2 / n - mean_f * mean_f, 0.0lf);
-    return sqrt(var_f) < prm.static_accel_std_max_m_s2 && st.win_sum_w / n < prm.static_gyro_mean_max_rad_s;
+    return (inst * fd.win_cap + (k % fd.win_cap)) * WIN_STRIDE;
 }
 
 // Filter::push_imu with Filter::motion_constraints, as a loop of actions (optionally
 // propagate a piece of the increment, then optionally one update) so that the propagation
 // and the update each have a single call site. Returns true when the sample was used.
+// (F32: times, the increment and its pieces are df64; a GNSS epoch splits the increment into
+// p = r·(part/r_dt) and r − p, so the pieces add up to the increment.)
 fn push_imu(si: u32) -> bool {
     if (diverged()) {
         return false;
     }
     let s = f_imu[si];
+#ifdef F32
+    let t_end = time_sub_round(time_of(s.t_s), time_of(prm.imu_time_offset_s), s.t_grid_s, fd.time_unit_s);
+    if (st.has_prev_t_end < 0.5f) {
+        st.prev_t_end_s = time_arr(t_end);
+        st.has_prev_t_end = 1.0f;
+        return false;
+    }
+    let t_begin = time_of(st.prev_t_end_s);
+    if (!time_lt(t_begin, t_end)) {
+        // duplicate or backward stamp: skipped
+        return false;
+    }
+    st.prev_t_end_s = time_arr(t_end);
+    if (time_le(t_end, time_of(st.t_s))) {
+        return false;
+    }
+    let dt_full = time_diff(t_end, t_begin);
+    if (time_lt(time_of(st.t_s), t_begin)) {
+        st.t_s = time_arr(t_begin);
+    }
+    let f_dth = Df3(v3a(s.dtheta_rad_hi), v3a(s.dtheta_rad_lo));
+    let f_dv = Df3(v3a(s.dvel_m_s_hi), v3a(s.dvel_m_s_lo));
+    // remaining = full.scaled((t_end − t)/dt_full): the full increment unless the filter time
+    // lies inside it
+    var r_dth = f_dth;
+    var r_dv = f_dv;
+    var r_dt = dt_full;
+    let rem = time_diff(t_end, time_of(st.t_s));
+    if (df_lt(rem, dt_full)) {
+        let fr0 = df_div(rem, dt_full);
+        r_dth = df3_scale(f_dth, fr0);
+        r_dv = df3_scale(f_dv, fr0);
+        r_dt = rem;
+    }
+#else
     let t_end = s.t_s - prm.imu_time_offset_s;
     if (st.has_prev_t_end < 0.5lf) {
         st.prev_t_end_s = t_end;
@@ -695,6 +846,7 @@ fn push_imu(si: u32) -> bool {
     var r_dth = f_dth * fr0;
     var r_dv = f_dv * fr0;
     var r_dt = dt_full * fr0;
+#endif
     // stage 0: pending fixes up to t_end; 1: the rest of the increment; 2: motion constraints
     var stage = 0u;
     var do_zupt = false;
@@ -709,6 +861,12 @@ fn push_imu(si: u32) -> bool {
         var kind = UPD_NONE;
         var fi = 0u;
         var finish_step = false;
+#ifdef F32
+        var split_t = time_arr(t_end);
+#endif
+#ifdef WG
+        var stop = false;
+#endif
         if (stage == 0u) {
             var found = false;
             while (st.pend_lo < st.gnss_next) {
@@ -717,7 +875,11 @@ fn push_imu(si: u32) -> bool {
                     st.pend_lo = st.pend_lo + 1u; // withheld: never queued
                     continue;
                 }
+#ifdef F32
+                if (time_le(time_of(cand.t_s), t_end)) {
+#else
                 if (cand.t_s <= t_end) {
+#endif
                     found = true;
                     fi = st.pend_lo;
                     st.pend_lo = st.pend_lo + 1u;
@@ -726,6 +888,22 @@ fn push_imu(si: u32) -> bool {
             }
             if (found) {
                 kind = UPD_GNSS;
+#ifdef F32
+                let part_dt = time_diff(time_of(f_gnss[fi].t_s), time_of(st.t_s));
+                if (part_dt.x > 0.0f && r_dt.x > 0.0f) {
+                    split_t = f_gnss[fi].t_s;
+                    let a = df_div(part_dt, r_dt);
+                    prop = true;
+                    p_dth = df3_scale(r_dth, a);
+                    p_dv = df3_scale(r_dv, a);
+                    p_dt = part_dt;
+                    r_dth = df3_sub(r_dth, p_dth);
+                    r_dv = df3_sub(r_dv, p_dv);
+                    r_dt = df_sub(r_dt, part_dt);
+                }
+            } else {
+                prop = r_dt.x > 1e-12f;
+#else
                 let part_dt = f_gnss[fi].t_s - st.t_s;
                 if (part_dt > 0.0lf && r_dt > 0.0lf) {
                     let a = part_dt / r_dt;
@@ -740,6 +918,7 @@ fn push_imu(si: u32) -> bool {
                 }
             } else {
                 prop = r_dt > 1e-12lf;
+#endif
                 finish_step = true;
                 stage = 2u;
             }
@@ -754,16 +933,50 @@ fn push_imu(si: u32) -> bool {
                 kind = UPD_NHC;
                 do_nhc = false;
             } else {
+#ifdef WG
+                stop = true;
+#else
                 break;
+#endif
             }
         }
+#ifdef WG
+        // thread 0's decision for the group (every thread computed the same one)
+        let dec = uniform_u32(kind * 4u + select(0u, 2u, prop) + select(0u, 1u, stop));
+        kind = dec / 4u;
+        prop = (dec & 2u) != 0u;
+        if ((dec & 1u) != 0u) {
+            break;
+        }
+#endif
         if (prop) {
+#ifdef F32
+            // the CPU's t + (part/r)·r is the GNSS epoch (to its rounding)
+            propagate(p_dth, p_dv, p_dt, split_t);
+#else
             propagate(p_dth, p_dv, p_dt);
+#endif
         }
         if (finish_step) {
+#ifdef F32
+            st.t_s = time_arr(t_end);
+#else
             st.t_s = t_end;
+#endif
             st.step = st.step + 1u;
             // Filter::motion_constraints: decide the updates of this step
+#ifdef F32
+            let dtf = df_f(dt_full);
+            if (st.mean_dt_s > 0.0f) {
+                st.mean_dt_s = st.mean_dt_s + 0.01f * (dtf - st.mean_dt_s);
+            } else {
+                st.mean_dt_s = dtf;
+            }
+            let nominal = st.mean_dt_s;
+            let th = df3_f(f_dth);
+            let dvv = df3_f(f_dv);
+            let det = detector_push(dt_full, sqrt(dot(dvv, dvv)) / nominal, sqrt(dot(th, th)) / nominal);
+#else
             // rates over the nominal interval (running mean), immune to stamp jitter
             if (st.mean_dt_s > 0.0lf) {
                 st.mean_dt_s = st.mean_dt_s + 0.01lf * (dt_full - st.mean_dt_s);
@@ -772,23 +985,40 @@ fn push_imu(si: u32) -> bool {
             }
             let nominal = st.mean_dt_s;
             let det = detector_push(dt_full, sqrt(dot(f_dv, f_dv)) / nominal, sqrt(dot(f_dth, f_dth)) / nominal);
+#endif
             if (gnss_speed_ok() && det) {
                 if (st.is_static < 0.5lf) {
                     st.is_static = 1.0lf;
                     st.static_since_s = st.t_s;
                     st.last_static_update_s = st.t_s;
+#ifdef F32
+                    set_zihr_ref();
+#else
                     st.zihr_heading_rad = yaw_of_nav().z;
+#endif
                 }
+#ifdef F32
+                let since_df = time_diff(time_of(st.t_s), time_of(st.last_static_update_s));
+                since = df_f(since_df);
+                if (df_ge(since_df, d2(prm.static_update_interval_s))) {
+#else
                 since = st.t_s - st.last_static_update_s;
                 if (since >= prm.static_update_interval_s) {
+#endif
                     do_zupt = (prm.flags & PF_ZUPT) != 0u;
                     do_zihr = (prm.flags & PF_ZIHR) != 0u;
                     st.last_static_update_s = st.t_s;
                 }
             } else {
                 st.is_static = 0.0lf;
+#ifdef F32
+                let v_n = nav_vel();
+                if ((prm.flags & PF_NHC) != 0u && df_ge(time_diff(time_of(st.t_s), time_of(st.last_nhc_s)), d2(prm.nhc_interval_s))
+                    && sqrt(dot(v_n, v_n)) > prm.nhc_min_speed_m_s) {
+#else
                 if ((prm.flags & PF_NHC) != 0u && st.t_s - st.last_nhc_s >= prm.nhc_interval_s
                     && sqrt(dot(nav.vel_ned_m_s, nav.vel_ned_m_s)) > prm.nhc_min_speed_m_s) {
+#endif
                     do_nhc = true;
                     st.last_nhc_s = st.t_s;
                 }
@@ -797,195 +1027,57 @@ fn push_imu(si: u32) -> bool {
         if (kind != UPD_NONE) {
             run_update(kind, fi, since);
             if (kind == UPD_ZIHR) {
+#ifdef F32
+                set_zihr_ref();
+#else
                 st.zihr_heading_rad = yaw_of_nav().z;
+#endif
             }
         }
     }
     return !diverged();
 }
 
-fn add_err(k: u32, e: f64) {
-    st.errs[4u * k] = st.errs[4u * k] + 1.0lf;
-    st.errs[4u * k + 1u] = st.errs[4u * k + 1u] + e;
-    st.errs[4u * k + 2u] = st.errs[4u * k + 2u] + e * e;
-    if (abs(e) > st.errs[4u * k + 3u]) {
-        st.errs[4u * k + 3u] = abs(e);
-    }
-}
-
-// TruthCursor::at + the error sums of run_instance into ERRS_ORDER slots base..base+6 (0: the
-// IMU decimation, ERRS_AT_GNSS: the GNSS epochs); returns false if the error bound is hit.
-fn eval_truth(t: f64, base: u32) -> bool {
-    let n = fd.n_truth;
-    if (n == 0u || t < f_truth[0].t_s || t > f_truth[n - 1u].t_s) {
-        return true;
-    }
-    while (st.truth_i + 1u < n && f_truth[st.truth_i + 1u].t_s < t) {
-        st.truth_i = st.truth_i + 1u;
-    }
-    let a = f_truth[st.truth_i];
-    var b = a;
-    if (st.truth_i + 1u < n) {
-        b = f_truth[st.truth_i + 1u];
-    }
-    if (b.t_s - a.t_s > fd.truth_max_gap_s) {
-        return true;
-    }
-    let span = b.t_s - a.t_s;
-    var w = 0.0lf;
-    if (span > 0.0lf) {
-        w = clamp((t - a.t_s) / span, 0.0lf, 1.0lf);
-    }
-    let lat = a.lat_rad + w * (b.lat_rad - a.lat_rad);
-    let lon = a.lon_rad + w * (b.lon_rad - a.lon_rad);
-    let h = a.h_m + w * (b.h_m - a.h_m);
-    let va = v3a(a.vel_ned_m_s);
-    let vt = va + w * (v3a(b.vel_ned_m_s) - va);
-    let ra = v3a(a.rpy_rad);
-    let rb = v3a(b.rpy_rad);
-    let rt = vec3<f64>(
-        wrap_pi_d(ra.x + w * wrap_pi_d(rb.x - ra.x)),
-        wrap_pi_d(ra.y + w * wrap_pi_d(rb.y - ra.y)),
-        wrap_pi_d(ra.z + w * wrap_pi_d(rb.z - ra.z)),
-    );
-    let d = ned_offset_m(lat, lon, h, nav.lat_rad, nav.lon_rad, nav.h_m);
-    let dv = nav.vel_ned_m_s - vt;
-    let rpy = yaw_of_nav();
-    let d3 = sqrt(dot(d, d));
-    add_err(base + 0u, sqrt(d.x * d.x + d.y * d.y));
-    add_err(base + 1u, d3);
-    add_err(base + 2u, sqrt(dv.x * dv.x + dv.y * dv.y));
-    add_err(base + 3u, sqrt(dot(dv, dv)));
-    add_err(base + 4u, wrap_pi_d(rpy.x - rt.x));
-    add_err(base + 5u, wrap_pi_d(rpy.y - rt.y));
-    add_err(base + 6u, wrap_pi_d(rpy.z - rt.z));
-    if (!(d3 <= fd.error_bound_m) && !diverged()) {
-        st.div_reason = DIV_ERROR_BOUND;
-        st.div_step = st.step;
-        st.div_t_s = t;
-        return false;
-    }
-    return true;
-}
-
-// artificial-outage drift at the last withheld fix of a window (run_instance)
-fn outage_check(t: f64) {
-    if (st.outage_target == NONE_U32) {
-        return;
-    }
-    let tgt = f_gnss[st.outage_target];
-    let ant = geodetic_plus_ned(nav.lat_rad, nav.lon_rad, nav.h_m, lever_ned());
-    if (t >= tgt.t_s) {
-        var p = ant;
-        if (st.prev_ant_valid > 0.5lf && t > st.prev_ant_t_s) {
-            let w = clamp((tgt.t_s - st.prev_ant_t_s) / (t - st.prev_ant_t_s), 0.0lf, 1.0lf);
-            p = vec3<f64>(
-                st.prev_ant_lat_rad + w * (ant.x - st.prev_ant_lat_rad),
-                st.prev_ant_lon_rad + w * (ant.y - st.prev_ant_lon_rad),
-                st.prev_ant_h_m + w * (ant.z - st.prev_ant_h_m),
-            );
-        }
-        let d = ned_offset_m(tgt.lat_rad, tgt.lon_rad, tgt.h_m, p.x, p.y, p.z);
-        add_err(7u, sqrt(d.x * d.x + d.y * d.y));
-        st.outage_target = NONE_U32;
-    }
-    st.prev_ant_valid = 1.0lf;
-    st.prev_ant_t_s = t;
-    st.prev_ant_lat_rad = ant.x;
-    st.prev_ant_lon_rad = ant.y;
-    st.prev_ant_h_m = ant.z;
-}
-
-// ---------------------------------------------------------------- load / store
-fn load_cov() {
-    let base = inst * N_COV_UNIQUE;
-    var k = 0u;
-    for (var i = 0u; i < N_STATES; i = i + 1u) {
-        for (var j = i; j < N_STATES; j = j + 1u) {
-            let v = f_cov[base + k];
-            k = k + 1u;
-            cov[7u * (i / 3u) + j / 3u][j % 3u][i % 3u] = v;
-            cov[7u * (j / 3u) + i / 3u][i % 3u][j % 3u] = v;
-        }
-    }
-}
-
-fn store_cov() {
-    let base = inst * N_COV_UNIQUE;
-    var k = 0u;
-    for (var i = 0u; i < N_STATES; i = i + 1u) {
-        for (var j = i; j < N_STATES; j = j + 1u) {
-            f_cov[base + k] = cov[7u * (i / 3u) + j / 3u][j % 3u][i % 3u];
-            k = k + 1u;
-        }
-    }
-}
-
-fn load_nav_state(g: GpuNav) {
-    nav = NavNominal(
-        g.lat_rad, g.lon_rad, g.h_m,
-        v3a(g.vel_ned_m_s),
-        vec4<f64>(g.q_ned_from_body[0], g.q_ned_from_body[1], g.q_ned_from_body[2], g.q_ned_from_body[3]),
-    );
-    mem = MechMemory(v3a(g.prev_dtheta_rad), v3a(g.prev_dvel_m_s), g.prev_dt_s, g.has_prev, v3a(g.prev_dvel_ned_m_s));
-}
-
-fn store_nav_state() {
-    var g: GpuNav;
-    g.lat_rad = nav.lat_rad;
-    g.lon_rad = nav.lon_rad;
-    g.h_m = nav.h_m;
-    g.vel_ned_m_s = array<f64, 3>(nav.vel_ned_m_s.x, nav.vel_ned_m_s.y, nav.vel_ned_m_s.z);
-    g.q_ned_from_body = array<f64, 4>(nav.q_ned_from_body.x, nav.q_ned_from_body.y, nav.q_ned_from_body.z, nav.q_ned_from_body.w);
-    g.prev_dtheta_rad = array<f64, 3>(mem.prev_dtheta_rad.x, mem.prev_dtheta_rad.y, mem.prev_dtheta_rad.z);
-    g.prev_dvel_m_s = array<f64, 3>(mem.prev_dvel_m_s.x, mem.prev_dvel_m_s.y, mem.prev_dvel_m_s.z);
-    g.prev_dt_s = mem.prev_dt_s;
-    g.has_prev = mem.has_prev;
-    g.prev_dvel_ned_m_s = array<f64, 3>(mem.prev_dvel_ned_m_s.x, mem.prev_dvel_ned_m_s.y, mem.prev_dvel_ned_m_s.z);
-    f_nav[inst] = g;
-}
-
-// ---------------------------------------------------------------- trajectories
-// Point k of an instance with a trajectory slot: after its (k+1)·traj_every_n-th used step,
-// where the CPU replay samples (host/src/replay.rs).
-fn record_traj() {
-    if (st.traj_slot == NONE_U32 || fd.traj_every_n == 0u || st.used % fd.traj_every_n != 0u) {
-        return;
-    }
-    let k = st.used / fd.traj_every_n - 1u;
-    if (k >= fd.traj_cap) {
-        return;
-    }
-    var p: GpuTrajPoint;
-    p.t_s = st.t_s;
-    p.lat_rad = nav.lat_rad;
-    p.lon_rad = nav.lon_rad;
-    p.h_m = nav.h_m;
-    p.vel_ned_m_s = array<f64, 3>(nav.vel_ned_m_s.x, nav.vel_ned_m_s.y, nav.vel_ned_m_s.z);
-    p.q_ned_from_body = array<f64, 4>(nav.q_ned_from_body.x, nav.q_ned_from_body.y, nav.q_ned_from_body.z, nav.q_ned_from_body.w);
-    p.imu_err = st.imu_err;
-    var nav_blocks = array<u32, 3>(B_POS, B_VEL, B_ATT);
-    for (var b = 0u; b < 3u; b = b + 1u) {
-        let d = cov[8u * nav_blocks[b]];
-        p.cov_nav[3u * b] = d[0][0];
-        p.cov_nav[3u * b + 1u] = d[1][1];
-        p.cov_nav[3u * b + 2u] = d[2][2];
-    }
-    p.cov_nav[9] = cov[8u * B_ATT][1][0];
-    for (var u = 0u; u < 4u; u = u + 1u) {
-        p.stats[2u * u] = st.stats[4u * u];
-        p.stats[2u * u + 1u] = st.stats[4u * u + 1u];
-    }
-    p.valid = 1.0lf;
-    f_traj[st.traj_slot * fd.traj_cap + k] = p;
-}
-
 // ---------------------------------------------------------------- the batch loop
-@compute @workgroup_size(64)
+#ifdef WG
+override WG_SIZE: u32 = 28u;
+
+// One workgroup per instance (workgroup_id.x = instance − fd.first_instance); WG_SIZE ≥ 28.
+@compute @workgroup_size(WG_SIZE)
+fn filter_run(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) li: u32) {
+    // both exits are taken by the whole group (the same values for every thread)
+    if (wid.x >= fd.n_instances) {
+        return;
+    }
+    lid = li;
+    inst = fd.first_instance + wid.x;
+    st = f_state[inst];
+    if (st.done != 0u) {
+        return;
+    }
+    // block pair of this thread: the lid-th (I, J), I ≤ J, row by row; pi = 7 for lid ≥ 28
+    var k = lid;
+    var i = 0u;
+    while (i < 7u && k >= 7u - i) {
+        k = k - (7u - i);
+        i = i + 1u;
+    }
+    pi = i;
+    pj = i + k;
+    prm = f_params[inst];
+    load_nav_state(f_nav[inst]);
+    load_cov(); // its barrier also orders every thread's reads above before thread 0's stores below
+#else
+override WG_SIZE: u32 = 64u;
+
+@compute @workgroup_size(WG_SIZE)
 fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (gid.x >= fd.n_instances) {
         return;
     }
+#ifdef F32
+    df_init(fd.opaque_one);
+#endif
     inst = fd.first_instance + gid.x;
     st = f_state[inst];
     if (st.done != 0u) {
@@ -994,10 +1086,16 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
     prm = f_params[inst];
     load_nav_state(f_nav[inst]);
     load_cov();
+#endif
     for (var s = 0u; s < fd.n_samples; s = s + 1u) {
         let si = fd.first_sample + s;
+#ifdef F32
+        let t_end = time_sub_round(time_of(f_imu[si].t_s), time_of(prm.imu_time_offset_s), f_imu[si].t_grid_s, fd.time_unit_s);
+        while (st.gnss_next < fd.n_gnss && time_le(time_of(f_gnss[st.gnss_next].t_s), t_end)) {
+#else
         let t_end = f_imu[si].t_s - prm.imu_time_offset_s;
         while (st.gnss_next < fd.n_gnss && f_gnss[st.gnss_next].t_s <= t_end) {
+#endif
             let fi = st.gnss_next;
             st.gnss_next = fi + 1u;
             let fl = f_gnss[fi].flags;
@@ -1009,9 +1107,55 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
             push_gnss(fi);
         }
-        // GNSS fixes applied (accepted or gated out) so far: the step that applies one is
-        // a GNSS epoch for the error sums
+#ifdef WG
+        var stop = false;
+        var used_step = false;
+#endif
+        // GNSS fixes applied (accepted or gated out) so far: the step that applies one is a
+        // GNSS epoch for the error sums (F32: the hi parts of the df64 counts, integers, exact)
+#ifdef F32
+        let gnss_seen = vec2<f32>(st.stats[0], st.stats[6]);
+#else
         let gnss_seen = st.stats[0] + st.stats[3];
+#endif
+#ifdef WG
+        if (!push_imu(si)) {
+            if (diverged()) {
+                st.done = 1u;
+                stop = true;
+            }
+        } else {
+            used_step = true;
+            st.used = st.used + 1u;
+            let t = st.t_s;
+            outage_check(t);
+            if (fd.eval_every_n > 0u && st.used % fd.eval_every_n == 0u) {
+                if (!eval_truth(t, 0u)) {
+                    st.done = 1u;
+                    stop = true;
+                }
+            }
+            if (!stop && st.stats[0] + st.stats[3] != gnss_seen) {
+                if (!eval_truth(t, ERRS_AT_GNSS)) {
+                    st.done = 1u;
+                    stop = true;
+                }
+            }
+        }
+        // (its workgroupUniformLoad is a barrier: every thread's covariance writes of this
+        // step are visible to thread 0's record_traj below)
+        if (uniform_u32(select(0u, 1u, stop)) != 0u) {
+            break;
+        }
+        if (used_step && lid == 0u) {
+            record_traj();
+        }
+    }
+    if (lid == 0u) {
+        f_state[inst] = st;
+        store_nav_state();
+    }
+#else
         if (!push_imu(si)) {
             if (diverged()) {
                 st.done = 1u;
@@ -1020,7 +1164,11 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
             continue;
         }
         st.used = st.used + 1u;
+#ifdef F32
+        let t = time_of(st.t_s);
+#else
         let t = st.t_s;
+#endif
         outage_check(t);
         if (fd.eval_every_n > 0u && st.used % fd.eval_every_n == 0u) {
             if (!eval_truth(t, 0u)) {
@@ -1028,7 +1176,11 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
                 break;
             }
         }
+#ifdef F32
+        if (st.stats[0] != gnss_seen.x || st.stats[6] != gnss_seen.y) {
+#else
         if (st.stats[0] + st.stats[3] != gnss_seen) {
+#endif
             if (!eval_truth(t, ERRS_AT_GNSS)) {
                 st.done = 1u;
                 break;
@@ -1038,5 +1190,6 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     f_state[inst] = st;
     store_nav_state();
+#endif
     store_cov();
 }
