@@ -7,6 +7,7 @@ pub mod kfgins;
 pub mod mcap_drive;
 pub mod presets;
 pub mod recorded;
+pub mod ros_bag;
 pub mod sim;
 
 pub use drive::{Drive, DriveMeta, ReferenceImu};

@@ -769,72 +769,42 @@ fn assemble(acc: Accum, pr: &mut Problems) -> Result<Drive, McapDriveError> {
 
 pub const SCHEMA_ROS_IMU: &str = "sensor_msgs/msg/Imu";
 
-/// Stamp (s) and the offset after the `std_msgs/Header` of a little-endian CDR message.
-fn ros_header(d: &[u8]) -> Result<(f64, usize), String> {
+/// The `std_msgs/Header` of a little-endian CDR message (after the 4-byte encapsulation
+/// header): int32 sec, uint32 nanosec, string frame_id (uint32 length counting the NUL, bytes,
+/// NUL), and the field reader positioned after it (alignment relative to the first byte after
+/// the encapsulation header).
+fn ros_header(d: &[u8]) -> Result<(crate::ros_bag::RosHeader, crate::ros_bag::FieldReader<'_>), String> {
     if d.len() < 16 || d[..4] != CDR_LE {
-        return Err("not little-endian CDR (encapsulation header)".into());
+        return Err(match d.get(..2) {
+            Some([0x00, 0x00]) => "big-endian CDR not supported".into(),
+            _ => "not little-endian CDR (encapsulation header)".into(),
+        });
     }
-    let p = &d[4..];
-    let sec = i32::from_le_bytes(p[0..4].try_into().expect("4 bytes"));
-    let nsec = u32::from_le_bytes(p[4..8].try_into().expect("4 bytes"));
-    let slen = u32::from_le_bytes(p[8..12].try_into().expect("4 bytes")) as usize;
-    if slen > p.len() - 12 {
-        return Err(format!("frame_id of {slen} bytes exceeds the message"));
-    }
-    Ok((sec as f64 + nsec as f64 * 1e-9, 12 + slen))
+    let mut r = crate::ros_bag::FieldReader::new(&d[4..], true);
+    let sec = r.u32("header.stamp.sec")? as i32;
+    let nsec = r.u32("header.stamp.nanosec")?;
+    let slen = r.u32("header.frame_id length")? as usize;
+    let s = r.bytes(slen, "frame_id").map_err(|_| format!("frame_id of {slen} bytes exceeds the message"))?;
+    let frame = s.strip_suffix(&[0]).unwrap_or(s);
+    Ok((crate::ros_bag::RosHeader::new(sec as i64, nsec, frame), r))
 }
 
-fn f64_at(p: &[u8], o: usize) -> Result<f64, String> {
-    p.get(o..o + 8)
-        .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")))
-        .ok_or_else(|| "message too short".into())
+/// A CDR `sensor_msgs/msg/Imu`, every field (the message's frame: ROS's forward-left-up).
+pub(crate) fn decode_ros_imu(d: &[u8]) -> Result<crate::ros_bag::RosImuMsg, String> {
+    let (h, mut r) = ros_header(d)?;
+    crate::ros_bag::imu_body(h, &mut r)
 }
 
-/// (t, ω FLU rad/s, f FLU m/s²) of a `sensor_msgs/msg/Imu`.
-fn decode_ros_imu(d: &[u8]) -> Result<(f64, [f64; 3], [f64; 3]), String> {
-    let (t, o) = ros_header(d)?;
-    let p = &d[4..];
-    let o = o.div_ceil(8) * 8; // quaternion (4 f64) + covariance (9) come first
-    let w = o + 13 * 8;
-    let a = w + 12 * 8;
-    Ok((
-        t,
-        [f64_at(p, w)?, f64_at(p, w + 8)?, f64_at(p, w + 16)?],
-        [f64_at(p, a)?, f64_at(p, a + 8)?, f64_at(p, a + 16)?],
-    ))
+/// A CDR `sensor_msgs/msg/NavSatFix`, every field (degrees, ENU covariance).
+pub(crate) fn decode_ros_navsatfix(d: &[u8]) -> Result<crate::ros_bag::RosFixMsg, String> {
+    let (h, mut r) = ros_header(d)?;
+    crate::ros_bag::fix_body(h, &mut r)
 }
 
-/// (t, lat deg, lon deg, h, ENU covariance diagonal, covariance type, status) of a NavSatFix.
-#[allow(clippy::type_complexity)]
-fn decode_ros_navsatfix(d: &[u8]) -> Result<(f64, f64, f64, f64, [f64; 3], u8, i8), String> {
-    let (t, o) = ros_header(d)?;
-    let p = &d[4..];
-    let status = *p.get(o).ok_or("message too short")? as i8;
-    let o = (o + 1).div_ceil(2) * 2 + 2; // uint16 service
-    let o = o.div_ceil(8) * 8;
-    let cov = [f64_at(p, o + 24)?, f64_at(p, o + 24 + 32)?, f64_at(p, o + 24 + 64)?];
-    let ctype = *p.get(o + 24 + 72).ok_or("message too short")?;
-    Ok((t, f64_at(p, o)?, f64_at(p, o + 8)?, f64_at(p, o + 16)?, cov, ctype, status))
-}
-
-/// Read a ROS 2 recording (MCAP with `sensor_msgs/msg/Imu` and `sensor_msgs/msg/NavSatFix` in
-/// CDR) as a drive (topics with "truth" in their name only when there is no other): the Imu
-/// topic with the most messages, rates turned into increments over
-/// the preceding interval (Δθ = ω·Δt: exact only for constant rates), axes from ROS's
-/// forward-left-up to forward-right-down; the NavSatFix topic with the most messages, σ from
-/// the covariance diagonal (ENU → NED), status 2 (GBAS) → RTK fixed if σ_h < 5 cm else float,
-/// 1 → DGNSS, 0 → single, −1 (no fix) skipped. Time stamps are the header stamps as they are
-/// (ROS time is usually UNIX time, not GPS time). Damage to the file is an error with its byte
-/// offset; what the conversion skipped is in the report.
-pub fn read_ros2_mcap(path: impl AsRef<Path>) -> Result<(Drive, McapReadReport), McapDriveError> {
-    let path = path.as_ref();
-    let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| McapDriveError::Io { file: file.clone(), source: e })?;
-    read_ros2_mcap_bytes(&bytes, &file)
-}
-
-/// `read_ros2_mcap` from bytes; `file` names the source.
-pub fn read_ros2_mcap_bytes(b: &[u8], file: &str) -> Result<(Drive, McapReadReport), McapDriveError> {
+/// Walk a ROS 2 MCAP file (strictly: any damage is an error with its byte offset) and keep its
+/// channels and the bytes of the messages whose schema is an Imu or NavSatFix (ROS 1 or 2 name).
+fn read_ros2_mcap_collect(b: &[u8], file: &str) -> Result<crate::ros_bag::RawBag, McapDriveError> {
+    use crate::ros_bag::{is_wanted_type, Loc, RawBag, RawConn, RawMsg};
     let magic = mcap::MAGIC;
     if b.len() < magic.len() || &b[..magic.len()] != magic {
         return Err(McapDriveError::Corrupt {
@@ -845,8 +815,9 @@ pub fn read_ros2_mcap_bytes(b: &[u8], file: &str) -> Result<(Drive, McapReadRepo
     }
     let mut pr = Problems { file, lenient: false, report: McapReadReport::default() };
     let mut schemas: HashMap<u16, String> = HashMap::new();
-    let mut channels: HashMap<u16, (String, String, String)> = HashMap::new();
-    let mut msgs: HashMap<u16, Vec<Vec<u8>>> = HashMap::new();
+    let mut conns: Vec<RawConn> = Vec::new();
+    let mut by_id: HashMap<u16, usize> = HashMap::new();
+    let mut msgs: Vec<RawMsg> = Vec::new();
     let mut n_msgs = 0u64;
     walk(b, &mut pr, &mut |r| {
         use mcap::records::Record;
@@ -856,43 +827,118 @@ pub fn read_ros2_mcap_bytes(b: &[u8], file: &str) -> Result<(Drive, McapReadRepo
             }
             Record::Channel(c) => {
                 let schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                channels.insert(c.id, (c.topic.clone(), schema, c.message_encoding.clone()));
+                let conn = RawConn {
+                    id: c.id as u32,
+                    topic: c.topic.clone(),
+                    raw_type: schema,
+                    encoding: c.message_encoding.clone(),
+                    count: 0,
+                    unusable: None,
+                };
+                match by_id.get(&c.id) {
+                    // the summary section repeats the channels
+                    Some(&i) => conns[i] = RawConn { count: conns[i].count, ..conn },
+                    None => {
+                        by_id.insert(c.id, conns.len());
+                        conns.push(conn);
+                    }
+                }
             }
             Record::Message { header, data } => {
                 n_msgs += 1;
-                let (_, schema, enc) = channels
+                let i = *by_id
                     .get(&header.channel_id)
                     .ok_or_else(|| format!("message on unknown channel {}", header.channel_id))?;
-                if enc == "cdr" && (schema == SCHEMA_ROS_IMU || schema == SCHEMA_NAVSATFIX) {
-                    msgs.entry(header.channel_id).or_default().push(data.into_owned());
+                conns[i].count += 1;
+                if is_wanted_type(&conns[i].raw_type) {
+                    let loc = Loc::Mcap { sequence: header.sequence, log_time_ns: header.log_time };
+                    msgs.push(RawMsg { conn: header.channel_id as u32, loc, data: data.into_owned() });
                 }
             }
             _ => {}
         }
         Ok(())
     })?;
-    pr.report.messages_read = n_msgs;
-    let note = |pr: &mut Problems, msg: String| pr.report.problems.push(ReadProblem { offset: None, msg });
+    Ok(RawBag { file: file.into(), format: "mcap", conns, msgs, messages_read: n_msgs, problems: Vec::new() })
+}
+
+/// Read the raw `sensor_msgs/Imu` and `sensor_msgs/NavSatFix` messages of a ROS 2 bag in MCAP
+/// storage (CDR; ROS 1 serialised channels of an MCAP file too), as `ros_bag::read_ros1_bag`
+/// does for ROS 1 bags.
+pub fn read_ros2_mcap_raw(
+    path: &Path,
+    topics: &crate::ros_bag::RosTopics,
+) -> Result<crate::ros_bag::RosBagData, crate::ros_bag::RosBagError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| crate::ros_bag::RosBagError::Io { file: file.clone(), source: e })?;
+    read_ros2_mcap_raw_bytes(&bytes, &file, topics)
+}
+
+/// `read_ros2_mcap_raw` from bytes; `file` names the source.
+pub fn read_ros2_mcap_raw_bytes(
+    b: &[u8],
+    file: &str,
+    topics: &crate::ros_bag::RosTopics,
+) -> Result<crate::ros_bag::RosBagData, crate::ros_bag::RosBagError> {
+    let raw = read_ros2_mcap_collect(b, file)?;
+    crate::ros_bag::finish(raw, topics)
+}
+
+/// Read a ROS 2 recording (MCAP with `sensor_msgs/msg/Imu` and `sensor_msgs/msg/NavSatFix` in
+/// CDR) as a drive (topics with "truth" in their name only when there is no other): the Imu
+/// topic with the most messages, rates turned into increments over
+/// the preceding interval (Δθ = ω·Δt: exact only for constant rates), axes from ROS's
+/// forward-left-up to forward-right-down; the NavSatFix topic with the most messages, σ from
+/// the covariance diagonal (ENU → NED), status 2 (GBAS) → RTK fixed if σ_h < 5 cm else float,
+/// 1 → DGNSS, 0 → single, −1 (no fix) skipped. Time stamps are the header stamps as they are
+/// (ROS time is usually UNIX time, not GPS time). Damage to the file is an error with its byte
+/// offset; what the conversion skipped is in the report. Built on the raw reader's walk and
+/// decoders (`read_ros2_mcap_raw`), with this conversion's own topic choice and skip rules.
+pub fn read_ros2_mcap(path: impl AsRef<Path>) -> Result<(Drive, McapReadReport), McapDriveError> {
+    let path = path.as_ref();
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| McapDriveError::Io { file: file.clone(), source: e })?;
+    read_ros2_mcap_bytes(&bytes, &file)
+}
+
+/// `read_ros2_mcap` from bytes; `file` names the source.
+pub fn read_ros2_mcap_bytes(b: &[u8], file: &str) -> Result<(Drive, McapReadReport), McapDriveError> {
+    use crate::ros_bag::{decode_topic, DecodedMsg};
+    let raw = read_ros2_mcap_collect(b, file)?;
+    let mut report = McapReadReport { messages_read: raw.messages_read, ..McapReadReport::default() };
+    let note = |report: &mut McapReadReport, msg: String| report.problems.push(ReadProblem { offset: None, msg });
+    // CDR channels of the exact ROS 2 schema name, as this conversion always read them
+    let cdr_count = |id: u32, schema: &str| {
+        let is = |c: &&crate::ros_bag::RawConn| c.id == id && c.encoding == "cdr" && c.raw_type == schema;
+        if raw.conns.iter().any(|c| is(&c)) {
+            raw.msgs.iter().filter(|m| m.conn == id).count()
+        } else {
+            0
+        }
+    };
     let busiest = |schema: &str| {
-        channels
+        raw.conns
             .iter()
-            .filter(|(_, c)| c.1 == schema)
+            .filter(|c| c.raw_type == schema)
             // a topic named like a reference/truth copy only when there is nothing else
-            .max_by_key(|(id, c)| {
-                (!c.0.contains("truth"), msgs.get(id).map(|v| v.len()).unwrap_or(0), std::cmp::Reverse(**id))
-            })
-            .map(|(id, c)| (*id, c.0.clone()))
+            .max_by_key(|c| (!c.topic.contains("truth"), cdr_count(c.id, schema), std::cmp::Reverse(c.id)))
+            .map(|c| (c.id, c.topic.clone(), c.encoding == "cdr"))
     };
     let mut meta = DriveMeta { scenario: file.to_string(), ..DriveMeta::default() };
     // IMU
     let mut imu = Vec::new();
-    if let Some((id, topic)) = busiest(SCHEMA_ROS_IMU) {
+    if let Some((id, topic, cdr)) = busiest(SCHEMA_ROS_IMU) {
         let mut rates = Vec::new();
-        for (k, d) in msgs.get(&id).map(|v| v.as_slice()).unwrap_or(&[]).iter().enumerate() {
-            match decode_ros_imu(d) {
-                Ok(x) if x.0.is_finite() && x.1.iter().chain(&x.2).all(|v| v.is_finite()) => rates.push(x),
-                Ok(_) => note(&mut pr, format!("{topic} message {k}: non-finite values, skipped")),
-                Err(m) => note(&mut pr, format!("{topic} message {k}: {m}, skipped")),
+        let ids: Vec<u32> = if cdr { vec![id] } else { Vec::new() };
+        for (k, _, r) in decode_topic(&raw, &ids) {
+            match r {
+                Ok(DecodedMsg::Imu(m))
+                    if m.t_s.is_finite() && m.gyro_rad_s.iter().chain(&m.accel_m_s2).all(|v| v.is_finite()) =>
+                {
+                    rates.push((m.t_s, m.gyro_rad_s, m.accel_m_s2))
+                }
+                Ok(_) => note(&mut report, format!("{topic} message {k}: non-finite values, skipped")),
+                Err(m) => note(&mut report, format!("{topic} message {k}: {m}, skipped")),
             }
         }
         rates.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -922,51 +968,54 @@ pub fn read_ros2_mcap_bytes(b: &[u8], file: &str) -> Result<(Drive, McapReadRepo
         }
         meta.notes.push(format!("IMU from {topic} ({} messages; first sample has no interval)", rates.len()));
         if dups > 0 {
-            note(&mut pr, format!("{topic}: {dups} samples with a repeated or earlier stamp skipped"));
+            note(&mut report, format!("{topic}: {dups} samples with a repeated or earlier stamp skipped"));
         }
         if gaps > 0 {
-            note(&mut pr, format!("{topic}: {gaps} samples after gaps of more than 10 periods skipped"));
+            note(&mut report, format!("{topic}: {gaps} samples after gaps of more than 10 periods skipped"));
         }
     } else {
-        note(&mut pr, "no sensor_msgs/msg/Imu channel".into());
+        note(&mut report, "no sensor_msgs/msg/Imu channel".into());
     }
     // GNSS
     let mut gnss = Vec::new();
-    if let Some((id, topic)) = busiest(SCHEMA_NAVSATFIX) {
+    if let Some((id, topic, cdr)) = busiest(SCHEMA_NAVSATFIX) {
         let (mut no_fix, mut no_cov) = (0usize, 0usize);
-        for (k, d) in msgs.get(&id).map(|v| v.as_slice()).unwrap_or(&[]).iter().enumerate() {
-            let (t, lat, lon, h, cov, ctype, status) = match decode_ros_navsatfix(d) {
-                Ok(x) => x,
+        let ids: Vec<u32> = if cdr { vec![id] } else { Vec::new() };
+        for (k, _, r) in decode_topic(&raw, &ids) {
+            let f = match r {
+                Ok(DecodedMsg::Fix(f)) => f,
+                Ok(DecodedMsg::Imu(_)) => continue, // not reached: the channel's schema is NavSatFix
                 Err(m) => {
-                    note(&mut pr, format!("{topic} message {k}: {m}, skipped"));
+                    note(&mut report, format!("{topic} message {k}: {m}, skipped"));
                     continue;
                 }
             };
-            if status < 0 {
+            if f.status < 0 {
                 no_fix += 1;
                 continue;
             }
-            if ![t, lat, lon, h].iter().all(|v| v.is_finite()) {
-                note(&mut pr, format!("{topic} message {k}: non-finite values, skipped"));
+            if ![f.t_s, f.lat_deg, f.lon_deg, f.alt_m].iter().all(|v| v.is_finite()) {
+                note(&mut report, format!("{topic} message {k}: non-finite values, skipped"));
                 continue;
             }
-            let std_ned_m = if ctype == 0 || cov.iter().any(|c| !(c.is_finite() && *c > 0.0)) {
+            let cov = [f.cov_enu[0], f.cov_enu[4], f.cov_enu[8]];
+            let std_ned_m = if f.cov_type == 0 || cov.iter().any(|c| !(c.is_finite() && *c > 0.0)) {
                 no_cov += 1;
                 [f64::NAN; 3]
             } else {
                 [cov[1].sqrt(), cov[0].sqrt(), cov[2].sqrt()]
             };
-            let solution = match status {
+            let solution = match f.status {
                 2 if std_ned_m[0].hypot(std_ned_m[1]) < 0.05 => SolutionType::RtkFixed,
                 2 => SolutionType::RtkFloat,
                 1 => SolutionType::Dgnss,
                 _ => SolutionType::Single,
             };
             gnss.push(GnssFix {
-                t_s: t,
-                lat_rad: lat.to_radians(),
-                lon_rad: lon.to_radians(),
-                h_m: h,
+                t_s: f.t_s,
+                lat_rad: f.lat_deg.to_radians(),
+                lon_rad: f.lon_deg.to_radians(),
+                h_m: f.alt_m,
                 std_ned_m,
                 solution,
             });
@@ -974,13 +1023,13 @@ pub fn read_ros2_mcap_bytes(b: &[u8], file: &str) -> Result<(Drive, McapReadRepo
         gnss.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
         meta.notes.push(format!("GNSS from {topic}"));
         if no_fix > 0 {
-            note(&mut pr, format!("{topic}: {no_fix} messages without a fix skipped"));
+            note(&mut report, format!("{topic}: {no_fix} messages without a fix skipped"));
         }
         if no_cov > 0 {
-            note(&mut pr, format!("{topic}: {no_cov} fixes without a covariance (σ = NaN)"));
+            note(&mut report, format!("{topic}: {no_cov} fixes without a covariance (σ = NaN)"));
         }
     } else {
-        note(&mut pr, "no sensor_msgs/msg/NavSatFix channel".into());
+        note(&mut report, "no sensor_msgs/msg/NavSatFix channel".into());
     }
-    Ok((Drive { imu, imu_true_t_s: None, gnss, truth: Vec::new(), reference_imu: None, meta }, pr.report))
+    Ok((Drive { imu, imu_true_t_s: None, gnss, truth: Vec::new(), reference_imu: None, meta }, report))
 }
