@@ -28,6 +28,27 @@ pub const CHUNK_BYTES: u64 = 256 * 1024;
 pub const FORMAT: &str = "egi-drive/1";
 pub const METADATA_NAME: &str = "egi_drive";
 
+/// True when the MCAP file holds an `egi_drive` metadata record (one of our drives); false for
+/// other MCAP files (a ROS 2 bag, say). A damaged file is an error with its byte offset.
+pub fn has_egi_metadata(path: impl AsRef<Path>) -> Result<bool, McapDriveError> {
+    let path = path.as_ref();
+    let file = path.display().to_string();
+    let b = std::fs::read(path).map_err(|e| McapDriveError::Io { file: file.clone(), source: e })?;
+    let magic = mcap::MAGIC;
+    if b.len() < magic.len() || &b[..magic.len()] != magic {
+        return Err(McapDriveError::Corrupt { file, offset: 0, msg: "not an MCAP file (bad magic)".into() });
+    }
+    let mut pr = Problems { file: &file, lenient: true, report: McapReadReport::default() };
+    let mut found = false;
+    walk(&b, &mut pr, &mut |r| {
+        if let mcap::records::Record::Metadata(m) = r {
+            found |= m.name == METADATA_NAME;
+        }
+        Ok(())
+    })?;
+    Ok(found)
+}
+
 pub const TOPIC_IMU: &str = "/imu";
 pub const TOPIC_REFERENCE_IMU: &str = "/reference_imu";
 pub const TOPIC_GNSS: &str = "/gnss";

@@ -12,6 +12,7 @@ pub mod gpu_backend;
 pub mod inspect;
 pub mod kfgins_run;
 pub mod load;
+pub mod manifest;
 pub mod novatel_drive;
 pub mod replay;
 pub mod run;

@@ -31,6 +31,17 @@ pub enum LoadError {
     Novatel(#[from] egi_novatel::NovatelError),
     #[error("{}: {msg}", .path.display())]
     Unusable { path: PathBuf, msg: String },
+    #[error(transparent)]
+    Manifest(#[from] crate::manifest::ManifestError),
+}
+
+/// What a user may say about a drive file besides its path.
+#[derive(Clone, Debug, Default)]
+pub struct LoadOptions<'a> {
+    /// Truth (a KF-GINS `.nav`) replacing the drive's own.
+    pub truth: Option<&'a Path>,
+    /// The IMU rate of a NovAtel log whose IMU messages do not state it (CORRIMUDATA).
+    pub imu_rate_hz: Option<f64>,
 }
 
 /// A drive with what the tools need besides its data.
@@ -95,12 +106,37 @@ pub fn scenario_drive(scenario: &str, seed: Option<u64>) -> Result<LoadedDrive, 
     })
 }
 
-/// Load a drive file by its kind: `.mcap` (our drives), `.yaml`/`.yml` (KF-GINS config; truth
-/// from `truth` when given), anything else is tried as a NovAtel log.
+/// Load a drive file by its kind: `.toml` (a drive manifest), `.mcap` (our drives, else a ROS 2
+/// bag), `.bag` (a ROS 1 bag), `.yaml`/`.yml` (KF-GINS config; truth from `truth` when given),
+/// anything else is tried as a NovAtel log.
 pub fn load_drive(path: &Path, truth: Option<&Path>) -> Result<LoadedDrive, LoadError> {
+    load_drive_with(path, &LoadOptions { truth, ..LoadOptions::default() })
+}
+
+/// A bag read with the manifest defaults (busiest Imu and NavSatFix topics, REP-103 axes).
+fn bag_drive(path: &Path, format: &str) -> Result<LoadedDrive, LoadError> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let text =
+        format!("[imu]\npath = {name:?}\nformat = \"{format}\"\n[gnss]\npath = {name:?}\nformat = \"{format}\"\n");
+    let m = crate::manifest::parse_manifest_str(&text, path)?;
+    let mut ld = crate::manifest::compose(&m, path)?;
+    ld.notes.insert(
+        0,
+        format!("{format} read with the defaults (no manifest): IMU axes as REP-103 forward-left-up, no lever arm, consumer-MEMS noise; write a drive manifest to set them"),
+    );
+    ld.name = path.display().to_string();
+    Ok(ld)
+}
+
+/// `load_drive` with the options a user may give.
+pub fn load_drive_with(path: &Path, opts: &LoadOptions) -> Result<LoadedDrive, LoadError> {
+    let truth = opts.truth;
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let mut notes = Vec::new();
     let mut ld = match ext.as_str() {
+        "toml" => crate::manifest::load_manifest(path)?,
+        "bag" => bag_drive(path, "ros1-bag")?,
+        "mcap" if !egi_datasets::mcap_drive::has_egi_metadata(path)? => bag_drive(path, "ros2-bag")?,
         "mcap" => {
             let drive = egi_datasets::mcap_drive::read_drive_mcap(path)?;
             let lever = drive.meta.lever_arm_body_m.unwrap_or([0.0; 3]);
@@ -133,7 +169,7 @@ pub fn load_drive(path: &Path, truth: Option<&Path>) -> Result<LoadedDrive, Load
         }
         _ => {
             let log = egi_novatel::read_file(path)?;
-            let drive = crate::novatel_drive::drive_from_novatel(&log, path, &mut notes)?;
+            let drive = crate::novatel_drive::drive_from_novatel(&log, path, opts.imu_rate_hz, &mut notes)?;
             let base = FilterParams::default();
             LoadedDrive {
                 name: path.display().to_string(),
@@ -163,4 +199,23 @@ fn spec_sheet_name(preset: &str) -> String {
         "imu1000-allan" => "imu1000-spec".into(),
         p => p.into(),
     }
+}
+
+/// Which updates a configuration runs, in words (for the output of run and tune).
+pub fn updates_on(p: &FilterParams) -> String {
+    let u = &p.updates;
+    let mut on = vec!["GNSS position".to_string()];
+    if u.zupt_enabled {
+        on.push(format!("ZUPT (σ {} m/s)", u.zupt_std_m_s));
+    }
+    if u.zihr_enabled {
+        on.push(format!("ZIHR (σ {:.4}°)", u.zihr_std_rad.to_degrees()));
+    }
+    if u.nhc_enabled {
+        on.push(format!("NHC (σ {} m/s above {} m/s)", u.nhc_std_m_s, u.nhc_min_speed_m_s));
+    }
+    if u.gnss_gate_chi2 > 0.0 {
+        on.push(format!("GNSS χ² gate {}", u.gnss_gate_chi2));
+    }
+    on.join(", ")
 }

@@ -17,7 +17,15 @@ fn note_skips<T>(what: &str, c: &egi_novatel::convert::Converted<T>, notes: &mut
     }
 }
 
-pub fn drive_from_novatel(log: &NovatelLog, path: &Path, notes: &mut Vec<String>) -> Result<Drive, LoadError> {
+/// `imu_rate_hz`: the rate of the IMU behind corrected-IMU logs (CORRIMUDATA carries
+/// increments over the log period, not the IMU's), from `--imu-rate-hz` or a manifest's
+/// `imu.rate_hz`; without it the log's INSCONFIG IMU type decides, else there is no IMU.
+pub fn drive_from_novatel(
+    log: &NovatelLog,
+    path: &Path,
+    imu_rate_hz: Option<f64>,
+    notes: &mut Vec<String>,
+) -> Result<Drive, LoadError> {
     let gnss = log.gnss_fixes(GnssSource::Auto);
     note_skips("GNSS", &gnss, notes);
     let truth = log.nav_states(NavSource::Auto);
@@ -29,7 +37,7 @@ pub fn drive_from_novatel(log: &NovatelLog, path: &Path, notes: &mut Vec<String>
         note_skips("IMU (RAWIMU)", &c, notes);
         c.items
     } else {
-        match log.corrected_imu(CorrImuSource::Auto, None) {
+        match log.corrected_imu(CorrImuSource::Auto, imu_rate_hz) {
             Ok(c) => {
                 note_skips("IMU (corrected)", &c, notes);
                 // NovAtel removed gravity and earth rate: put them back along the reference
@@ -50,7 +58,9 @@ pub fn drive_from_novatel(log: &NovatelLog, path: &Path, notes: &mut Vec<String>
                 out
             }
             Err(e) => {
-                notes.push(format!("no IMU: {e}"));
+                notes.push(format!(
+                    "no IMU: {e} (give the IMU rate: --imu-rate-hz, or imu.rate_hz in a drive manifest)"
+                ));
                 Vec::new()
             }
         }

@@ -25,7 +25,16 @@ pub enum InitSpec {
     InMotion { min_speed_m_s: f64 },
     /// Static alignment if the drive starts static, else in-motion.
     Auto(FineAlignConfig),
+    /// Chosen from the IMU and the drive, for recordings whose attitude nobody gives: static
+    /// gyrocompassing (coarse + fine) when the IMU's gyro bias σ resolves earth rate (heading σ
+    /// below `GYROCOMPASS_MAX_HEADING_STD_RAD`) and the drive starts static; otherwise roll and
+    /// pitch by levelling the static start and heading from the GNSS course once the vehicle
+    /// moves straight (`align::level_then_course_alignment`). The note says which and why.
+    Choose { fine: FineAlignConfig, course: align::CourseAlignConfig, allow_gyrocompass: bool },
 }
+
+/// `InitSpec::Choose` gyrocompasses only when the gyro bias alone leaves a heading σ below this.
+pub const GYROCOMPASS_MAX_HEADING_STD_RAD: f64 = 1.0 * egi_kernels::params::DEG;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PrepareError {
@@ -84,6 +93,9 @@ impl PreparedDrive {
                 Err(PrepareError::Align(_)) => in_motion_init(drive, base, 5.0)?,
                 Err(e) => return Err(e),
             },
+            InitSpec::Choose { fine, course, allow_gyrocompass } => {
+                choose_init(drive, base, fine, course, *allow_gyrocompass)?
+            }
         };
         Ok(PreparedDrive {
             imu: drive.imu.clone(),
@@ -122,6 +134,59 @@ fn static_init(
         init.nav.rpy_rad[2].to_degrees()
     );
     Ok((init, r.next_sample.saturating_sub(1), note))
+}
+
+fn choose_init(
+    drive: &Drive,
+    base: &FilterParams,
+    fine: &FineAlignConfig,
+    course: &align::CourseAlignConfig,
+    allow_gyrocompass: bool,
+) -> Result<(InitialState, usize, String), PrepareError> {
+    let fix = drive.gnss.first().ok_or(PrepareError::NoGnss)?;
+    let heading_std = if allow_gyrocompass {
+        align::gyrocompass_heading_std_rad(base, fix.lat_rad)
+    } else {
+        std::f64::consts::FRAC_PI_2
+    };
+    let why = if !allow_gyrocompass {
+        "alignment.method = gnss-course".to_string()
+    } else {
+        format!(
+            "gyro bias σ {:.3} °/h against earth rate {:.2} °/h here: gyrocompass heading σ {:.2}°",
+            base.imu_noise.gyro_bias_std_rad_s.iter().fold(0.0f64, |a, b| a.max(b.abs())) / egi_kernels::params::DEG
+                * 3600.0,
+            egi_kernels::earth::WGS84_WIE_RAD_S * fix.lat_rad.cos().abs() / egi_kernels::params::DEG * 3600.0,
+            heading_std.to_degrees()
+        )
+    };
+    if heading_std < GYROCOMPASS_MAX_HEADING_STD_RAD {
+        match static_init(drive, base, fine) {
+            Ok((init, i, note)) => return Ok((init, i, format!("{note} [chosen: {why}]"))),
+            Err(PrepareError::Align(e)) => {
+                tracing::info!("no static start for gyrocompassing ({e}); aligning on the GNSS course")
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    let r = align::level_then_course_alignment(&drive.imu, &drive.gnss, base, course)?;
+    let level = match r.level_rpy_rad {
+        Some([roll, pitch]) => format!(
+            "roll {:.2}°, pitch {:.2}° levelled over the first {:.1} s (static), carried by the gyros",
+            roll.to_degrees(),
+            pitch.to_degrees(),
+            r.levelled_s
+        ),
+        None => "no static start: roll 0, pitch from the climb".to_string(),
+    };
+    let note = format!(
+        "level + GNSS-course alignment at {:.1} s: {level}; heading {:.2}° from the course above {:.1} m/s [chosen: {why}{}]",
+        r.initial.nav.t_s,
+        r.initial.nav.rpy_rad[2].to_degrees(),
+        course.min_speed_m_s,
+        if heading_std < GYROCOMPASS_MAX_HEADING_STD_RAD { "; the drive does not start static" } else { "; too coarse to gyrocompass" }
+    );
+    Ok((r.initial, r.next_sample, note))
 }
 
 fn in_motion_init(

@@ -223,6 +223,42 @@ pub fn default_space(base: &FilterParams, train: &[LoadedDrive]) -> SearchSpace 
     SearchSpace::new(params).unwrap_or(space)
 }
 
+/// The IMU-delay range of a recorded drive's default space: loggers with their own clock lag
+/// by tens to hundreds of ms, so the range is centred on the GNSS-referenced estimate
+/// (`calib::gnss_sync`) with ± max(50 ms, 4σ); ±250 ms around 0 when there is no estimate.
+/// Returns the range and what was done, for the output.
+pub fn recorded_tau_range_ms(d: &LoadedDrive) -> ([f64; 2], String) {
+    use crate::calib::gnss_sync::{estimate_delay_gnss, GnssSyncOptions};
+    let opts = GnssSyncOptions { lever_arm_body_m: d.base.lever_arm_body_m, ..GnssSyncOptions::default() };
+    match estimate_delay_gnss(&d.drive.imu, &d.drive.gnss, &opts) {
+        Ok(r) => {
+            // the course-rate estimate carries the vehicle's own dynamics (sideslip, a walker
+            // turning the body before the path): the range spans it and 0, with a margin
+            let half = (4.0 * r.delay_std_ms).max(100.0);
+            let (lo, hi) = ((r.delay_ms.min(0.0) - half).max(-1000.0), (r.delay_ms.max(0.0) + half).min(1000.0));
+            (
+                [lo, hi],
+                format!(
+                    "τ searched over {lo:.0} .. {hi:.0} ms: from 0 to the GNSS course-rate estimate {:.1} ± {:.1} ms of {}, with a margin",
+                    r.delay_ms,
+                    r.delay_std_ms,
+                    d.name
+                ),
+            )
+        }
+        Err(e) => (
+            [-250.0, 250.0],
+            format!("τ searched over −250 .. 250 ms (a logger clock; no GNSS course-rate estimate on {}: {e})", d.name),
+        ),
+    }
+}
+
+/// True for drives composed from recordings whose clock nobody disciplined (manifests, bags):
+/// their alignment is chosen (`InitSpec::Choose`), and their delay may be large.
+pub fn is_recorded(d: &LoadedDrive) -> bool {
+    matches!(d.init, crate::run::InitSpec::Choose { .. })
+}
+
 /// Run the sweep.
 pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     let mut all = cfg.train.iter().collect::<Vec<_>>();
@@ -238,7 +274,29 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     let base = cfg.train[0].base;
     let run = RunOptions::default();
     let (mut backend, reason) = build_backend(cfg.backend, prepared.clone(), run.clone())?;
-    let space = cfg.space.clone().unwrap_or_else(|| default_space(&base, &cfg.train));
+    let mut space_notes = Vec::new();
+    let space = match &cfg.space {
+        Some(s) => s.clone(),
+        None => {
+            let mut space = default_space(&base, &cfg.train);
+            if is_recorded(&cfg.train[0]) {
+                let ([lo, hi], note) = recorded_tau_range_ms(&cfg.train[0]);
+                space_notes.push(note);
+                let params: Vec<egi_tuner::ParamSpec> = space
+                    .params()
+                    .iter()
+                    .map(|p| match p.id {
+                        egi_tuner::ParamId::ImuTimeOffsetMs => {
+                            egi_tuner::ParamSpec::free(p.id, lo, hi, egi_tuner::Scale::Linear)
+                        }
+                        _ => p.clone(),
+                    })
+                    .collect();
+                space = SearchSpace::new(params).map_err(|e| TuneError::Config(e.to_string()))?;
+            }
+            space
+        }
+    };
     let strategy = StrategySpec::from_name(&cfg.strategy, cfg.candidates, space.dims()).map_err(TuneError::Config)?;
     let mut spec = SweepSpec::new(space.clone(), base, strategy);
     spec.objective = cfg.objective.clone();
@@ -307,7 +365,7 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
         best_accuracy,
         base_accuracy,
         true_delay_ms: cfg.train[0].drive.meta.true_imu_delay_s.map(|s| s * 1e3),
-        init_notes: prepared.iter().map(|p| p.init_note.clone()).collect(),
+        init_notes: prepared.iter().map(|p| p.init_note.clone()).chain(space_notes).collect(),
         report,
     })
 }

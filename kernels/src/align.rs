@@ -264,3 +264,162 @@ pub fn in_motion_alignment(
     }
     Err(AlignError::NoMotion { min_speed_m_s })
 }
+
+/// How well a static gyrocompass (eq. 2-4 and the fine alignment) can find heading with this
+/// IMU: the heading σ that the gyro bias σ alone leaves, atan(σ_bg / (Ω_ie·cos φ)), rad. A
+/// navigation-grade IMU resolves earth rate (0.005 °/h against 11.5 °/h at 40°: σψ ≈ 0.03°);
+/// a consumer MEMS IMU does not (10 °/h: σψ ≈ 40°, i.e. no heading at all).
+pub fn gyrocompass_heading_std_rad(params: &FilterParams, lat_rad: f64) -> f64 {
+    let bg = params.imu_noise.gyro_bias_std_rad_s.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let horizontal_earth_rate = earth::WGS84_WIE_RAD_S * lat_rad.cos().abs();
+    if horizontal_earth_rate <= 0.0 {
+        return std::f64::consts::FRAC_PI_2;
+    }
+    (bg / horizontal_earth_rate).atan()
+}
+
+/// Options of `level_then_course_alignment`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CourseAlignConfig {
+    /// Horizontal GNSS speed above which the course is taken as heading, m/s.
+    pub min_speed_m_s: f64,
+    /// "Straight": the course of three consecutive fix pairs within this, rad.
+    pub max_course_change_rad: f64,
+    /// Static seconds at the start used for levelling (and the gyro bias).
+    pub level_s: f64,
+    /// Heading σ of the initial state, rad.
+    pub heading_std_rad: f64,
+}
+
+impl Default for CourseAlignConfig {
+    fn default() -> Self {
+        CourseAlignConfig {
+            min_speed_m_s: 1.0,
+            max_course_change_rad: 5.0 * DEG,
+            level_s: 5.0,
+            heading_std_rad: 3.0 * DEG,
+        }
+    }
+}
+
+/// What `level_then_course_alignment` did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CourseAlignment {
+    pub initial: InitialState,
+    /// Index of the first IMU sample to push after the initial state.
+    pub next_sample: usize,
+    /// Seconds of static data levelled at the start (0 when the drive starts moving).
+    pub levelled_s: f64,
+    /// Roll, pitch from levelling at the start (rad), when it was static.
+    pub level_rpy_rad: Option<[f64; 2]>,
+}
+
+/// Alignment for IMUs that cannot gyrocompass: roll and pitch by levelling the static start
+/// (mean specific force; the mean angular rate there is taken as the gyro bias), the attitude
+/// carried by the gyros (bias removed) until the vehicle first moves straight above
+/// `min_speed_m_s` (three consecutive GNSS fix pairs whose courses agree within
+/// `max_course_change_rad`), where heading = the GNSS course (body x-axis along the velocity:
+/// a land vehicle, or the body frame the manifest's `body_from_imu` defines). Position and
+/// velocity from the fixes at that epoch (lever arm removed with the new attitude). Without a
+/// static start, roll = 0 and pitch from the climb (as `in_motion_alignment`).
+pub fn level_then_course_alignment(
+    imu: &[ImuSample],
+    gnss: &[GnssFix],
+    params: &FilterParams,
+    cfg: &CourseAlignConfig,
+) -> Result<CourseAlignment, AlignError> {
+    let first = imu.first().ok_or(AlignError::TooShort { need_s: cfg.level_s, got_s: 0.0 })?;
+    // 1. the static start: as long as windows of `static_detect.window_s` stay static
+    let g = gnss.first().map(|f| earth::normal_gravity_m_s2(f.lat_rad, f.h_m)).unwrap_or(9.80665);
+    let sd = &params.static_detect;
+    let win = sd.window_s.max(0.1);
+    let mut end = 0usize;
+    let mut start = 0usize;
+    while start < imu.len() {
+        let stop = start + imu[start..].iter().take_while(|s| s.t_s - imu[start].t_s <= win).count();
+        if stop >= imu.len() || stop - start < 3 {
+            break;
+        }
+        let w = &imu[start..stop];
+        let (f_b, w_b, _) = mean_rates(w);
+        if (f_b.norm() - g).abs() > 0.1 * g.min(10.0)
+            || w_b.norm() > sd.gyro_mean_max_rad_s.max(2.0 * DEG)
+            || window_moving(w, sd.accel_std_max_m_s2.max(0.2))
+        {
+            break;
+        }
+        end = stop;
+        start = stop - 1;
+    }
+    let levelled_s = if end > 0 { imu[end - 1].t_s - first.t_s } else { 0.0 };
+    let (level, gyro_bias) = if levelled_s >= cfg.level_s.min(1.0) {
+        let (f_b, w_b, _) = mean_rates(&imu[..end]);
+        let roll = (-f_b.y).atan2(-f_b.z);
+        let pitch = f_b.x.atan2(f_b.y.hypot(f_b.z));
+        (Some([roll, pitch]), w_b)
+    } else {
+        (None, Vector3::zeros())
+    };
+    // 2. the first straight motion in the GNSS
+    let course = |a: &GnssFix, b: &GnssFix| {
+        let d = earth::ned_offset_exact_m(a.lat_rad, a.lon_rad, a.h_m, b.lat_rad, b.lon_rad, b.h_m);
+        let dt = b.t_s - a.t_s;
+        (d / dt, dt)
+    };
+    let t_moving_from = imu[end.saturating_sub(1)].t_s;
+    let mut found = None;
+    for k in 0..gnss.len().saturating_sub(3) {
+        if gnss[k + 1].t_s < t_moving_from || gnss[k + 1].t_s <= first.t_s {
+            continue;
+        }
+        let segs: Vec<(Vector3<f64>, f64)> = (k..k + 3).map(|i| course(&gnss[i], &gnss[i + 1])).collect();
+        if segs.iter().any(|(v, dt)| !(*dt > 0.0 && *dt <= 1.5) || v.x.hypot(v.y) < cfg.min_speed_m_s) {
+            continue;
+        }
+        let c: Vec<f64> = segs.iter().map(|(v, _)| v.y.atan2(v.x)).collect();
+        if wrap_pi(c[1] - c[0]).abs() > cfg.max_course_change_rad
+            || wrap_pi(c[2] - c[1]).abs() > cfg.max_course_change_rad
+        {
+            continue;
+        }
+        found = Some(k + 2);
+        break;
+    }
+    let Some(j) = found else { return Err(AlignError::NoMotion { min_speed_m_s: cfg.min_speed_m_s }) };
+    let fix = gnss[j];
+    // velocity at fix j: central difference of the two segments around it
+    let (v_a, dt_a) = course(&gnss[j - 1], &gnss[j]);
+    let (v_b, dt_b) = course(&gnss[j], &gnss[j + 1]);
+    let v = (v_a * dt_b + v_b * dt_a) / (dt_a + dt_b);
+    let heading = v.y.atan2(v.x);
+    // 3. roll and pitch carried from the levelled start by the gyros (bias removed)
+    let next = imu.partition_point(|s| s.t_s <= fix.t_s);
+    let (roll, pitch) = match level {
+        Some([r, p]) => {
+            let mut q = crate::rot::quat_from_euler(&[r, p, 0.0]);
+            for w in imu[end.saturating_sub(1)..next].windows(2) {
+                let dt = w[1].t_s - w[0].t_s;
+                if dt > 0.0 {
+                    q *= crate::rot::quat_from_rotvec(&(Vector3::from(w[1].dtheta_rad) - gyro_bias * dt));
+                }
+            }
+            let e = euler_from_quat(&q);
+            (e[0], e[1])
+        }
+        None => (0.0, (-v.z).atan2(v.x.hypot(v.y))),
+    };
+    let rpy = [roll, pitch, heading];
+    let c = crate::rot::dcm_from_euler(&rpy);
+    let l_n = c * Vector3::from(params.lever_arm_body_m);
+    let (lat, lon, h) = earth::geodetic_plus_ned(fix.lat_rad, fix.lon_rad, fix.h_m, &(-l_n));
+    let nav = NavState { t_s: fix.t_s, lat_rad: lat, lon_rad: lon, h_m: h, vel_ned_m_s: v.into(), rpy_rad: rpy };
+    let s = fix.std_ned_m.map(|x| if x.is_finite() && x > 0.0 { x } else { 5.0 });
+    let dt = 0.5 * (dt_a + dt_b);
+    let vel_std = [0.05 + 2.0 * s[0] / dt, 0.05 + 2.0 * s[1] / dt, 0.05 + 2.0 * s[2] / dt];
+    let level_std = if level.is_some() { 1.0 * DEG } else { 3.0 * DEG };
+    let mut initial = InitialState::new(nav, s, vel_std, [level_std, level_std, cfg.heading_std_rad]);
+    if level.is_some() {
+        initial.gyro_bias_rad_s = gyro_bias.into();
+    }
+    Ok(CourseAlignment { initial, next_sample: next.saturating_sub(1), levelled_s, level_rpy_rad: level })
+}

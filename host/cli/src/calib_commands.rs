@@ -13,14 +13,20 @@ use egi_kernels::{ImuSample, NavState};
 
 #[derive(Args, Debug)]
 pub struct SyncArgs {
-    /// A drive (MCAP) carrying a reference IMU. Default: simulate the default drive.
+    /// A drive: an MCAP drive carrying a reference IMU, or any drive (manifest, bag, …) with
+    /// `--reference gnss`. Default: simulate the default drive.
     pub drive: Option<PathBuf>,
-    /// Reference IMU, KF-GINS IMU text (7 columns: t, Δθ xyz rad, Δv xyz m/s); needs --imu.
-    #[arg(long, requires = "imu")]
+    /// `gnss`: the drive's own GNSS is the reference (gyro yaw rate against the GNSS course
+    /// rate; no reference IMU needed). Else a reference IMU, KF-GINS IMU text (7 columns: t,
+    /// Δθ xyz rad, Δv xyz m/s); needs --imu.
+    #[arg(long)]
     pub reference: Option<PathBuf>,
     /// IMU under test, KF-GINS IMU text; needs --reference.
-    #[arg(long, requires = "reference")]
+    #[arg(long)]
     pub imu: Option<PathBuf>,
+    /// With --reference gnss: fix pairs slower than this give no course, m/s.
+    #[arg(long, default_value_t = 1.0)]
+    pub min_speed_m_s: f64,
     /// When simulating: the true IMU delay, ms (default: the scenario's, 7.3 ms).
     #[arg(long)]
     pub sim_delay_ms: Option<f64>,
@@ -32,9 +38,9 @@ pub struct SyncArgs {
     pub duration_s: Option<f64>,
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Search window ±ms.
-    #[arg(long, default_value_t = 50.0)]
-    pub max_lag_ms: f64,
+    /// Search window ±ms (default 50; 500 with --reference gnss, for loggers with their own clock).
+    #[arg(long)]
+    pub max_lag_ms: Option<f64>,
     /// Common grid rate, Hz.
     #[arg(long, default_value_t = 1000.0)]
     pub grid_hz: f64,
@@ -63,6 +69,12 @@ fn read_imu_text(p: &PathBuf) -> Result<Vec<ImuSample>> {
 }
 
 pub fn sync(a: SyncArgs) -> Result<()> {
+    if a.reference.as_deref().is_some_and(|r| r.as_os_str() == "gnss") {
+        return sync_gnss(&a);
+    }
+    if a.reference.is_some() != a.imu.is_some() {
+        bail!("--reference FILE and --imu FILE go together (or --reference gnss with a DRIVE)");
+    }
     let signals = match a.signals.as_str() {
         "auto" => sync::Signals::Auto,
         "gyro" => sync::Signals::Gyro,
@@ -71,7 +83,7 @@ pub fn sync(a: SyncArgs) -> Result<()> {
         s => bail!("--signals `{s}`: one of auto, gyro, accel, both"),
     };
     let opts = sync::SyncOptions {
-        max_lag_ms: a.max_lag_ms,
+        max_lag_ms: a.max_lag_ms.unwrap_or(50.0),
         grid_hz: a.grid_hz,
         signals,
         highpass_s: a.highpass_s,
@@ -126,6 +138,36 @@ pub fn sync(a: SyncArgs) -> Result<()> {
             eprintln!("wrote rerun recording {}", s.path.display());
         } else {
             crate::commands::print_recording(&s);
+        }
+    }
+    Ok(())
+}
+
+/// `egi sync DRIVE --reference gnss`: the IMU delay against the drive's GNSS course rate.
+fn sync_gnss(a: &SyncArgs) -> Result<()> {
+    use egi_host::calib::gnss_sync;
+    let Some(p) = &a.drive else { bail!("--reference gnss needs a DRIVE (a manifest, bag, MCAP drive, …)") };
+    let ld = load::load_drive(p, None).with_context(|| format!("loading {}", p.display()))?;
+    for n in &ld.notes {
+        eprintln!("note: {n}");
+    }
+    let opts = gnss_sync::GnssSyncOptions {
+        max_lag_ms: a.max_lag_ms.unwrap_or(500.0),
+        min_speed_m_s: a.min_speed_m_s,
+        lever_arm_body_m: ld.base.lever_arm_body_m,
+        ..Default::default()
+    };
+    let r = gnss_sync::estimate_delay_gnss(&ld.drive.imu, &ld.drive.gnss, &opts)
+        .with_context(|| format!("GNSS-referenced time-sync check of {}", p.display()))?;
+    if let Some(c) = &a.csv {
+        std::fs::write(c, r.to_csv()).with_context(|| format!("writing {}", c.display()))?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{}", r.to_text());
+        if let Some(t) = ld.drive.meta.true_imu_delay_s {
+            println!("(simulated drive; true delay {:.3} ms)", t * 1e3);
         }
     }
     Ok(())

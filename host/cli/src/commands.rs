@@ -10,9 +10,12 @@ use egi_host::{eval, export, kfgins_run};
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
-    /// A drive (MCAP, KF-GINS YAML or NovAtel log) to run the streaming filter over; `default`
-    /// = the built-in simulated drive.
+    /// A drive to run the streaming filter over: a drive manifest (.toml), MCAP drive, ROS bag
+    /// (.bag, ROS 2 .mcap), KF-GINS YAML or NovAtel log; `default` = the built-in simulated drive.
     pub drive: Option<PathBuf>,
+    /// The IMU rate of a NovAtel log whose IMU messages do not state it (CORRIMUDATA), Hz.
+    #[arg(long, value_name = "HZ")]
+    pub imu_rate_hz: Option<f64>,
     /// A KF-GINS YAML: read its files and write KF-GINS's three output files into `outputpath`.
     #[arg(long, value_name = "CONFIG.yaml")]
     pub kf_gins: Option<PathBuf>,
@@ -44,7 +47,8 @@ pub fn run(a: RunArgs) -> Result<()> {
         let Some(drive) = &a.drive else {
             bail!("egi run needs a DRIVE or --kf-gins CONFIG.yaml (see `egi run --help`)");
         };
-        return run_drive(drive, a.truth.as_deref(), params, a.nav_out.as_deref(), a.rerun.as_deref());
+        let opts = egi_host::load::LoadOptions { truth: a.truth.as_deref(), imu_rate_hz: a.imu_rate_hz };
+        return run_drive(drive, &opts, params, a.nav_out.as_deref(), a.rerun.as_deref());
     };
     if a.rerun.is_some() {
         bail!("--rerun records DRIVE runs (`egi run CONFIG.yaml --rerun OUT.rrd` loads the YAML as a drive); --kf-gins only writes KF-GINS's files");
@@ -73,7 +77,7 @@ pub fn run(a: RunArgs) -> Result<()> {
 /// The streaming filter over a drive with a config; prints what `egi tune` scores.
 fn run_drive(
     path: &std::path::Path,
-    truth: Option<&std::path::Path>,
+    opts: &egi_host::load::LoadOptions,
     params: Option<egi_kernels::FilterParams>,
     nav_out: Option<&std::path::Path>,
     rerun: Option<&std::path::Path>,
@@ -82,12 +86,13 @@ fn run_drive(
     let ld = if path.as_os_str() == "default" {
         egi_host::load::default_drive(None)?
     } else {
-        egi_host::load::load_drive(path, truth)?
+        egi_host::load::load_drive_with(path, opts).with_context(|| format!("loading {}", path.display()))?
     };
     for n in &ld.notes {
         eprintln!("note: {n}");
     }
     let p = params.unwrap_or(ld.base);
+    println!("updates on: {}", egi_host::load::updates_on(&p));
     let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
     println!("initialisation: {}", prepared.init_note);
     let t = std::time::Instant::now();
@@ -260,9 +265,13 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
 
 #[derive(Args, Debug)]
 pub struct InspectArgs {
+    /// A drive manifest (.toml), NovAtel log, MCAP drive, ROS bag or KF-GINS YAML.
     pub file: PathBuf,
     #[arg(long)]
     pub json: bool,
+    /// The IMU rate of a NovAtel log whose IMU messages do not state it (CORRIMUDATA), Hz.
+    #[arg(long, value_name = "HZ")]
+    pub imu_rate_hz: Option<f64>,
 }
 
 pub fn inspect(a: InspectArgs) -> Result<()> {
@@ -270,13 +279,26 @@ pub fn inspect(a: InspectArgs) -> Result<()> {
     let ext = a.file.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let (format, novatel) = match ext.as_str() {
         "mcap" => ("mcap", None),
+        "bag" => ("ros1-bag", None),
+        "toml" => ("drive manifest", None),
         "yaml" | "yml" => ("kf-gins", None),
         _ => ("novatel", Some(egi_novatel::read_file(&a.file)?)),
     };
     let mut notes = Vec::new();
     let drive = match &novatel {
-        Some(log) => egi_host::novatel_drive::drive_from_novatel(log, &a.file, &mut notes).ok(),
-        None => Some(load::load_drive(&a.file, None).with_context(|| format!("reading {}", a.file.display()))?.drive),
+        Some(log) => match egi_host::novatel_drive::drive_from_novatel(log, &a.file, a.imu_rate_hz, &mut notes) {
+            Ok(d) => Some(d),
+            Err(e) => {
+                notes.push(format!("not a drive: {e}"));
+                None
+            }
+        },
+        None => {
+            let opts = load::LoadOptions { imu_rate_hz: a.imu_rate_hz, ..Default::default() };
+            let ld = load::load_drive_with(&a.file, &opts).with_context(|| format!("reading {}", a.file.display()))?;
+            notes.extend(ld.notes);
+            Some(ld.drive)
+        }
     };
     let summary = drive.as_ref().map(inspect::summarize);
     if a.json {
@@ -303,7 +325,7 @@ pub fn inspect(a: InspectArgs) -> Result<()> {
             println!("GPS time {:.3} .. {:.3} s", a.seconds(), b.seconds());
         }
         for s in log.skipped.iter().take(10) {
-            println!("skipped: {s:?}");
+            println!("skipped: bytes {}..{} ({} bytes): {}", s.offset, s.offset + s.len, s.len, s.reason);
         }
         if log.skipped.len() > 10 {
             println!("… and {} more skipped items", log.skipped.len() - 10);
@@ -320,13 +342,18 @@ pub fn inspect(a: InspectArgs) -> Result<()> {
 
 #[derive(Args, Debug)]
 pub struct ConvertArgs {
+    /// A drive manifest (.toml), NovAtel log, ROS bag or KF-GINS YAML.
     pub log: PathBuf,
     #[arg(long)]
     pub out: PathBuf,
+    /// The IMU rate of a NovAtel log whose IMU messages do not state it (CORRIMUDATA), Hz.
+    #[arg(long, value_name = "HZ")]
+    pub imu_rate_hz: Option<f64>,
 }
 
 pub fn convert(a: ConvertArgs) -> Result<()> {
-    let ld = egi_host::load::load_drive(&a.log, None).with_context(|| format!("reading {}", a.log.display()))?;
+    let opts = egi_host::load::LoadOptions { imu_rate_hz: a.imu_rate_hz, ..Default::default() };
+    let ld = egi_host::load::load_drive_with(&a.log, &opts).with_context(|| format!("reading {}", a.log.display()))?;
     for n in &ld.notes {
         eprintln!("note: {n}");
     }
@@ -344,8 +371,16 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
 
 #[derive(Args, Debug)]
 pub struct TuneArgs {
-    /// Drives to tune on: MCAP drives or KF-GINS YAMLs (none = the built-in default drive).
+    /// Drives to tune on: drive manifests (.toml), MCAP drives, ROS bags, KF-GINS YAMLs or
+    /// NovAtel logs (none = the built-in default drive).
     pub drives: Vec<PathBuf>,
+    /// A filter config (best.toml) as the base of the search for every drive (its updates,
+    /// noise, lever arm and τ replace the drive's own base), e.g. to switch on NHC, ZUPT, ZIHR.
+    #[arg(long, value_name = "BEST.toml")]
+    pub base: Option<PathBuf>,
+    /// The IMU rate of a NovAtel log whose IMU messages do not state it (CORRIMUDATA), Hz.
+    #[arg(long, value_name = "HZ")]
+    pub imu_rate_hz: Option<f64>,
     /// Truth for the (first) drive: a KF-GINS .nav file (else the drive's truth channel).
     #[arg(long)]
     pub truth: Option<PathBuf>,
@@ -423,7 +458,8 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     } else {
         for (i, d) in a.drives.iter().enumerate() {
             let truth = if i == 0 { a.truth.as_deref() } else { None };
-            train.push(load::load_drive(d, truth).with_context(|| format!("loading {}", d.display()))?);
+            let opts = load::LoadOptions { truth, imu_rate_hz: a.imu_rate_hz };
+            train.push(load::load_drive_with(d, &opts).with_context(|| format!("loading {}", d.display()))?);
         }
     }
     let mut validation = Vec::new();
@@ -432,7 +468,18 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     }
     for (i, d) in a.validate.iter().enumerate() {
         let truth = a.validate_truth.get(i).map(|p| p.as_path());
-        validation.push(load::load_drive(d, truth).with_context(|| format!("loading {}", d.display()))?);
+        let opts = load::LoadOptions { truth, imu_rate_hz: a.imu_rate_hz };
+        validation.push(load::load_drive_with(d, &opts).with_context(|| format!("loading {}", d.display()))?);
+    }
+    if let Some(f) = &a.base {
+        let p = egi_tuner::FilterConfigFile::from_path(f)
+            .with_context(|| format!("reading {}", f.display()))?
+            .to_params()
+            .with_context(|| format!("reading {}", f.display()))?;
+        eprintln!("base config of every drive: {}", f.display());
+        for d in train.iter_mut().chain(validation.iter_mut()) {
+            d.base = p;
+        }
     }
     for d in train.iter().chain(validation.iter()) {
         for n in &d.notes {
@@ -490,6 +537,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
             }),
         },
     };
+    println!("updates on in the base: {}", load::updates_on(&cfg.train[0].base));
     let t = std::time::Instant::now();
     let mut o = tune::tune(cfg)?;
     println!("backend: {} — {}", o.backend, o.backend_reason);

@@ -10,6 +10,7 @@
 
 pub mod accuracy;
 pub mod allan;
+pub mod gnss_sync;
 pub mod sensor;
 pub mod sync;
 

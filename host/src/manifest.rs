@@ -1,0 +1,1088 @@
+//! Drive manifests: a TOML file that composes one drive from separate recordings (an IMU log,
+//! a GNSS solution, an optional reference), with the facts no file states (units, mounting,
+//! clock, lever arm, noise). Paths are relative to the manifest. The keys are documented in
+//! `docs/drive-format.md` ("Drive manifest"); every error names the manifest key that fixes it.
+//!
+//! Composition, in this order: read the IMU rows in the sensor's own frame and time base; map
+//! its time to GPS time (RTKLIB time tags for a logger clock, the leap-second table for UNIX
+//! time); subtract `imu.time_offset_ms`; rotate into the body frame (`body_from_imu`); turn
+//! rates into increments over each interval (trapezoid of the two rates) or take the
+//! increments as they are; read the GNSS fixes and map their time the same way; check that
+//! the two overlap; then the base filter parameters (noise preset or keys, updates, lever arm)
+//! and the alignment (`InitSpec::Choose`).
+
+use std::path::{Path, PathBuf};
+
+use egi_datasets::recorded::{self, csv_imu, gpstime, nmea, rtklib_pos, rtklib_tag};
+use egi_datasets::{Drive, DriveMeta};
+use egi_kernels::align::{CourseAlignConfig, FineAlignConfig};
+use egi_kernels::params::DEG;
+use egi_kernels::{FilterParams, GnssFix, ImuSample, NavState, SolutionType};
+use nalgebra::{Matrix3, Vector3};
+use serde::Deserialize;
+
+use crate::load::{LoadError, LoadedDrive};
+use crate::run::InitSpec;
+
+/// Standard gravity for `accel_unit = "g"` (CGPM), m/s².
+pub const STANDARD_GRAVITY_M_S2: f64 = 9.80665;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ManifestError {
+    #[error("{}: {msg} (manifest key `{key}`)", .manifest.display())]
+    Key { manifest: PathBuf, key: String, msg: String },
+    #[error("{}: {msg}", .manifest.display())]
+    Toml { manifest: PathBuf, msg: String },
+    #[error("{}: {source}", .manifest.display())]
+    Io { manifest: PathBuf, source: std::io::Error },
+    #[error("{0}")]
+    Recorded(#[from] recorded::RecordedError),
+    #[error("{0}")]
+    Ros(#[from] egi_datasets::ros_bag::RosBagError),
+    #[error(transparent)]
+    KfGins(#[from] egi_datasets::kfgins::KfGinsError),
+    #[error(transparent)]
+    Novatel(#[from] egi_novatel::NovatelError),
+}
+
+/// A number as people write it in TOML: `100` or `100.0`.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(untagged)]
+enum Number {
+    Int(i64),
+    Float(f64),
+}
+
+impl Number {
+    fn get(self) -> f64 {
+        match self {
+            Number::Int(i) => i as f64,
+            Number::Float(f) => f,
+        }
+    }
+}
+
+fn de_f64<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Number::deserialize(d).map(Number::get)
+}
+
+fn de_opt_f64<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    Option::<Number>::deserialize(d).map(|o| o.map(Number::get))
+}
+
+fn de_opt_vec3<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 3]>, D::Error> {
+    Option::<[Number; 3]>::deserialize(d).map(|o| o.map(|v| v.map(Number::get)))
+}
+
+fn de_opt_mat3<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[[f64; 3]; 3]>, D::Error> {
+    Option::<[[Number; 3]; 3]>::deserialize(d).map(|o| o.map(|m| m.map(|r| r.map(Number::get))))
+}
+
+/// The manifest as written (see the module docs).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// A name for tables and recordings (default: the manifest's file name).
+    #[serde(default)]
+    pub name: Option<String>,
+    pub imu: ImuSection,
+    pub gnss: GnssSection,
+    #[serde(default)]
+    pub reference: Option<ReferenceSection>,
+    /// `preset = "adis16465"`, or every key of best.toml's `[imu_noise]`.
+    #[serde(default)]
+    pub imu_noise: Option<toml::Table>,
+    /// Any keys of best.toml's `[updates]`; the rest keep the default (the paper's design).
+    #[serde(default)]
+    pub updates: Option<UpdatesOverride>,
+    #[serde(default)]
+    pub alignment: Option<AlignmentSection>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImuSection {
+    pub path: PathBuf,
+    /// csv | kf-gins | novatel | ros1-bag | ros2-bag
+    pub format: String,
+    #[serde(default)]
+    pub columns: Option<Vec<String>>,
+    #[serde(default)]
+    pub accel_unit: Option<String>,
+    #[serde(default)]
+    pub gyro_unit: Option<String>,
+    /// gps-sow | gps-week-sow | unix-s | clock-s | clock-ms
+    #[serde(default)]
+    pub time: Option<String>,
+    #[serde(default)]
+    pub time_tags: Option<PathBuf>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub rate_hz: Option<f64>,
+    /// Rows: v_body = M · v_imu.
+    #[serde(default, deserialize_with = "de_opt_mat3")]
+    pub body_from_imu: Option<[[f64; 3]; 3]>,
+    /// The same as roll, pitch, yaw (deg) of `body_from_imu = dcm_from_euler(rpy)` (Groves'
+    /// convention, as ned_from_body). Give one of the two.
+    #[serde(default, deserialize_with = "de_opt_vec3")]
+    pub body_from_imu_rpy_deg: Option<[f64; 3]>,
+    #[serde(default, deserialize_with = "de_f64")]
+    pub time_offset_ms: f64,
+    #[serde(default)]
+    pub topic: Option<String>,
+    /// A sensor preset for the noise when `[imu_noise]` is absent.
+    #[serde(default)]
+    pub preset: Option<String>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GnssSection {
+    pub path: PathBuf,
+    /// rtklib-pos | novatel | nmea | kf-gins | ros1-bag | ros2-bag
+    pub format: String,
+    #[serde(default, deserialize_with = "de_opt_vec3")]
+    pub lever_arm_body_m: Option<[f64; 3]>,
+    #[serde(default)]
+    pub topic: Option<String>,
+    /// NMEA without RMC/ZDA: the UTC date of the first sentence, "YYYY-MM-DD".
+    #[serde(default)]
+    pub date: Option<String>,
+    /// NMEA without GST: σ = HDOP × this, m.
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub uere_m: Option<f64>,
+    /// GNSS solution types to leave out (e.g. ["single"]).
+    #[serde(default)]
+    pub exclude: Vec<String>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceSection {
+    pub path: PathBuf,
+    /// kf-gins-nav | novatel | rtklib-pos
+    pub format: String,
+}
+
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UpdatesOverride {
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_std_scale_rtk_fixed: Option<f64>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_std_scale_rtk_float: Option<f64>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_std_scale_dgnss: Option<f64>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_std_scale_single: Option<f64>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_std_floor_m: Option<f64>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_gate_chi2: Option<f64>,
+    pub gnss_gate_inflate: Option<bool>,
+    pub nhc_enabled: Option<bool>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub nhc_std_m_s: Option<f64>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub nhc_rate_hz: Option<f64>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub nhc_min_speed_m_s: Option<f64>,
+    pub zupt_enabled: Option<bool>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub zupt_std_m_s: Option<f64>,
+    pub zihr_enabled: Option<bool>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub zihr_std_deg: Option<f64>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub static_update_interval_s: Option<f64>,
+}
+
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlignmentSection {
+    /// auto (default) | static | gnss-course
+    #[serde(default)]
+    pub method: Option<String>,
+    /// Speed above which the GNSS course gives heading, m/s (default 1).
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub min_speed_m_s: Option<f64>,
+}
+
+impl UpdatesOverride {
+    /// Apply onto `p`.
+    pub fn apply(&self, p: &mut FilterParams) {
+        let u = &mut p.updates;
+        let set = |dst: &mut f64, v: Option<f64>| {
+            if let Some(v) = v {
+                *dst = v
+            }
+        };
+        set(&mut u.gnss_std_scale[SolutionType::RtkFixed.index()], self.gnss_std_scale_rtk_fixed);
+        set(&mut u.gnss_std_scale[SolutionType::RtkFloat.index()], self.gnss_std_scale_rtk_float);
+        set(&mut u.gnss_std_scale[SolutionType::Dgnss.index()], self.gnss_std_scale_dgnss);
+        set(&mut u.gnss_std_scale[SolutionType::Single.index()], self.gnss_std_scale_single);
+        set(&mut u.gnss_std_floor_m, self.gnss_std_floor_m);
+        set(&mut u.gnss_gate_chi2, self.gnss_gate_chi2);
+        set(&mut u.nhc_std_m_s, self.nhc_std_m_s);
+        set(&mut u.nhc_rate_hz, self.nhc_rate_hz);
+        set(&mut u.nhc_min_speed_m_s, self.nhc_min_speed_m_s);
+        set(&mut u.zupt_std_m_s, self.zupt_std_m_s);
+        set(&mut u.zihr_std_rad, self.zihr_std_deg.map(|d| d * DEG));
+        set(&mut u.static_update_interval_s, self.static_update_interval_s);
+        if let Some(b) = self.gnss_gate_inflate {
+            u.gnss_gate_inflate = b;
+        }
+        if let Some(b) = self.nhc_enabled {
+            u.nhc_enabled = b;
+        }
+        if let Some(b) = self.zupt_enabled {
+            u.zupt_enabled = b;
+        }
+        if let Some(b) = self.zihr_enabled {
+            u.zihr_enabled = b;
+        }
+    }
+}
+
+/// The IMU formats a manifest names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ImuFormat {
+    Csv,
+    KfGins,
+    Novatel,
+    Ros1Bag,
+    Ros2Bag,
+}
+
+/// The GNSS formats a manifest names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GnssFormat {
+    RtklibPos,
+    Novatel,
+    Nmea,
+    KfGins,
+    Ros1Bag,
+    Ros2Bag,
+}
+
+impl ImuFormat {
+    pub const NAMES: &'static str = "csv, kf-gins, novatel, ros1-bag, ros2-bag";
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "csv" => Self::Csv,
+            "kf-gins" => Self::KfGins,
+            "novatel" => Self::Novatel,
+            "ros1-bag" => Self::Ros1Bag,
+            "ros2-bag" => Self::Ros2Bag,
+            _ => return None,
+        })
+    }
+}
+
+impl GnssFormat {
+    pub const NAMES: &'static str = "rtklib-pos, novatel, nmea, kf-gins, ros1-bag, ros2-bag";
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "rtklib-pos" => Self::RtklibPos,
+            "novatel" => Self::Novatel,
+            "nmea" => Self::Nmea,
+            "kf-gins" => Self::KfGins,
+            "ros1-bag" => Self::Ros1Bag,
+            "ros2-bag" => Self::Ros2Bag,
+            _ => return None,
+        })
+    }
+}
+
+/// Times of one source: absolute GPS seconds (since 1980-01-06) or seconds of an unknown GPS
+/// week (KF-GINS files, `gps-sow` columns).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum TimeKind {
+    GpsAbsolute,
+    SecondsOfWeek,
+}
+
+/// A manifest being composed: the file for errors and the folder for paths.
+struct Ctx<'a> {
+    manifest: &'a Path,
+    dir: PathBuf,
+    notes: Vec<String>,
+}
+
+impl Ctx<'_> {
+    fn key(&self, key: &str, msg: impl Into<String>) -> ManifestError {
+        ManifestError::Key { manifest: self.manifest.to_path_buf(), key: key.into(), msg: msg.into() }
+    }
+    fn path(&self, p: &Path) -> PathBuf {
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.dir.join(p)
+        }
+    }
+    fn existing(&self, key: &str, p: &Path) -> Result<PathBuf, ManifestError> {
+        let full = self.path(p);
+        if !full.is_file() {
+            return Err(self.key(key, format!("{} does not exist or is not a file", full.display())));
+        }
+        Ok(full)
+    }
+}
+
+/// Parse a manifest file (syntax and unknown keys only).
+pub fn parse_manifest(path: &Path) -> Result<Manifest, ManifestError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ManifestError::Io { manifest: path.into(), source })?;
+    parse_manifest_str(&text, path)
+}
+
+/// Parse manifest text; `path` names it in errors.
+pub fn parse_manifest_str(text: &str, path: &Path) -> Result<Manifest, ManifestError> {
+    toml::from_str(text).map_err(|e| ManifestError::Toml { manifest: path.into(), msg: toml_message(&e, text) })
+}
+
+fn toml_message(e: &toml::de::Error, text: &str) -> String {
+    match e.span() {
+        Some(s) => {
+            let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
+            format!("line {line}: {}", e.message())
+        }
+        None => e.message().to_string(),
+    }
+}
+
+/// True when `path` looks like a drive manifest (a `.toml` whose text has an `[imu]` table).
+pub fn is_manifest(path: &Path) -> bool {
+    path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("toml"))
+}
+
+/// Read a manifest and everything it names into a drive.
+pub fn load_manifest(path: &Path) -> Result<LoadedDrive, LoadError> {
+    let m = parse_manifest(path)?;
+    compose(&m, path).map_err(LoadError::from)
+}
+
+/// `body_from_imu` from either key (identity when neither; a bag's default is REP-103's
+/// forward-left-up to forward-right-down).
+fn body_from_imu(ctx: &Ctx, imu: &ImuSection, default: Matrix3<f64>) -> Result<Matrix3<f64>, ManifestError> {
+    let m = match (imu.body_from_imu, imu.body_from_imu_rpy_deg) {
+        (Some(_), Some(_)) => {
+            return Err(ctx.key("imu.body_from_imu_rpy_deg", "give body_from_imu or body_from_imu_rpy_deg, not both"))
+        }
+        (Some(rows), None) => Matrix3::from_row_slice(&rows.concat()),
+        (None, Some(rpy)) => egi_kernels::rot::dcm_from_euler(&rpy.map(|d| d * DEG)),
+        (None, None) => default,
+    };
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(ctx.key("imu.body_from_imu", "not finite"));
+    }
+    let orth = (m * m.transpose() - Matrix3::identity()).abs().max();
+    if orth > 1e-3 {
+        return Err(ctx.key(
+            "imu.body_from_imu",
+            format!("not a rotation: M·Mᵀ differs from I by {orth:.3} (rows must be orthonormal unit vectors)"),
+        ));
+    }
+    if m.determinant() < 0.0 {
+        return Err(ctx.key(
+            "imu.body_from_imu",
+            "a reflection (determinant −1), not a rotation: flip the sign of one row (body = forward-right-down)",
+        ));
+    }
+    Ok(m)
+}
+
+/// One IMU reading in the sensor frame: rate or increment over the interval ending at `t`.
+#[derive(Clone, Copy, Debug)]
+struct SensorRow {
+    t: f64,
+    gyro: [f64; 3],
+    accel: [f64; 3],
+}
+
+/// Rows (time-mapped, sorted, strictly increasing) into body-frame increments.
+///
+/// Increments (`increments`: the rows hold Δθ, Δv over the interval ending at each stamp) are
+/// kept as they are. Rates are integrated onto a uniform grid of `grid_dt_s` (default the
+/// median stamp interval): the rate is taken as linear between samples, and each grid
+/// increment is the exact integral of that over its interval. Loggers stamp rates at uneven
+/// times (the rtklibexplorer CSV's intervals run 4-8 ms): an increment over each uneven
+/// interval would carry the jitter into every rate the filter derives from it (its static
+/// detector divides by the nominal interval), while the grid keeps the signal and loses the
+/// jitter. An interval longer than 10 median intervals is a gap: no grid increment spans it
+/// (the grid restarts after it), and the gaps are counted in the notes.
+fn increments_from_rows(
+    rows: &[SensorRow],
+    increments: bool,
+    grid_dt_s: Option<f64>,
+    m: &Matrix3<f64>,
+    notes: &mut Vec<String>,
+    what: &str,
+) -> (Vec<ImuSample>, f64) {
+    let mut dts: Vec<f64> = rows.windows(2).map(|w| w[1].t - w[0].t).collect();
+    dts.sort_by(|a, b| a.total_cmp(b));
+    let median = dts.get(dts.len() / 2).copied().unwrap_or(0.0);
+    let rot = |v: [f64; 3]| -> [f64; 3] { (m * Vector3::from(v)).into() };
+    let is_gap = |dt: f64| median > 0.0 && dt > 10.0 * median;
+    let mut out = Vec::with_capacity(rows.len());
+    let mut gaps: Vec<(f64, f64)> = Vec::new();
+    if increments {
+        for w in rows.windows(2) {
+            let dt = w[1].t - w[0].t;
+            if is_gap(dt) {
+                gaps.push((w[0].t, dt));
+                continue;
+            }
+            out.push(ImuSample { t_s: w[1].t, dtheta_rad: rot(w[1].gyro), dvel_m_s: rot(w[1].accel) });
+        }
+    } else if median > 0.0 {
+        let h = grid_dt_s.unwrap_or(median);
+        // running integral at each row (trapezoid = exact for linear rates)
+        let n = rows.len();
+        let mut c = vec![[0.0f64; 6]; n];
+        for i in 1..n {
+            let dt = rows[i].t - rows[i - 1].t;
+            for k in 0..6 {
+                let (a, b) = if k < 3 {
+                    (rows[i - 1].gyro[k], rows[i].gyro[k])
+                } else {
+                    (rows[i - 1].accel[k - 3], rows[i].accel[k - 3])
+                };
+                c[i][k] = c[i - 1][k] + if is_gap(dt) { 0.0 } else { 0.5 * (a + b) * dt };
+            }
+        }
+        // the integral at time t inside segment i (rows i, i+1)
+        let at = |i: usize, t: f64| -> [f64; 6] {
+            let (r0, r1) = (&rows[i], &rows[(i + 1).min(n - 1)]);
+            let dt = r1.t - r0.t;
+            let x = t - r0.t;
+            std::array::from_fn(|k| {
+                let (a, b) = if k < 3 { (r0.gyro[k], r1.gyro[k]) } else { (r0.accel[k - 3], r1.accel[k - 3]) };
+                let slope = if dt > 0.0 { (b - a) / dt } else { 0.0 };
+                c[i][k] + a * x + 0.5 * slope * x * x
+            })
+        };
+        let mut seg = 0usize; // rows[seg].t <= t < rows[seg+1].t
+        let mut t_prev = rows[0].t;
+        let mut c_prev = [0.0; 6];
+        let mut k = 1u64;
+        let t_start = rows[0].t;
+        let mut grid0 = t_start;
+        loop {
+            let t = grid0 + k as f64 * h;
+            if t > rows[n - 1].t {
+                break;
+            }
+            // advance the segment, watching for a gap between t_prev and t
+            let mut crossed_gap = None;
+            while seg + 1 < n && rows[seg + 1].t < t {
+                if is_gap(rows[seg + 1].t - rows[seg].t) {
+                    crossed_gap = Some(seg);
+                }
+                seg += 1;
+            }
+            if seg + 1 < n && is_gap(rows[seg + 1].t - rows[seg].t) {
+                crossed_gap = Some(seg);
+            }
+            if let Some(g) = crossed_gap {
+                // restart the grid at the first row after the gap
+                gaps.push((rows[g].t, rows[g + 1].t - rows[g].t));
+                seg = g + 1;
+                grid0 = rows[seg].t;
+                t_prev = grid0;
+                c_prev = c[seg];
+                k = 1;
+                continue;
+            }
+            let ci = at(seg, t);
+            let d: [f64; 6] = std::array::from_fn(|j| ci[j] - c_prev[j]);
+            out.push(ImuSample { t_s: t, dtheta_rad: rot([d[0], d[1], d[2]]), dvel_m_s: rot([d[3], d[4], d[5]]) });
+            t_prev = t;
+            c_prev = ci;
+            k += 1;
+        }
+        let _ = t_prev;
+        let jitter = dts.first().zip(dts.last()).map(|(a, b)| (b - a) * 1e3).unwrap_or(0.0);
+        notes.push(format!(
+            "{what}: {} rate samples integrated onto a uniform {:.3} ms grid ({} increments; stamp intervals spread over {jitter:.1} ms)",
+            rows.len(),
+            h * 1e3,
+            out.len()
+        ));
+    }
+    if !gaps.is_empty() {
+        let (t, dt) = gaps[0];
+        notes.push(format!(
+            "{what}: {} gaps longer than 10 sample intervals ({:.1} ms median): no increment spans them (first at t = {t:.3} s, {dt:.3} s long)",
+            gaps.len(),
+            median * 1e3
+        ));
+    }
+    let rate = match (increments, grid_dt_s) {
+        (false, Some(h)) => 1.0 / h,
+        _ if median > 0.0 => 1.0 / median,
+        _ => 0.0,
+    };
+    (out, rate)
+}
+
+/// Compose the drive a manifest describes.
+pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestError> {
+    let dir = manifest.parent().map(|p| p.to_path_buf()).unwrap_or_default();
+    let mut ctx = Ctx { manifest, dir, notes: Vec::new() };
+    let imu_format = ImuFormat::parse(&m.imu.format)
+        .ok_or_else(|| ctx.key("imu.format", format!("{:?}: expected one of {}", m.imu.format, ImuFormat::NAMES)))?;
+    let gnss_format = GnssFormat::parse(&m.gnss.format)
+        .ok_or_else(|| ctx.key("gnss.format", format!("{:?}: expected one of {}", m.gnss.format, GnssFormat::NAMES)))?;
+    if !m.imu.time_offset_ms.is_finite() || m.imu.time_offset_ms.abs() > 10_000.0 {
+        return Err(
+            ctx.key("imu.time_offset_ms", format!("{} ms: expected a finite delay within ±10 s", m.imu.time_offset_ms))
+        );
+    }
+    if let Some(r) = m.imu.rate_hz {
+        if !(r.is_finite() && r > 0.0 && r <= 10_000.0) {
+            return Err(ctx.key("imu.rate_hz", format!("{r}: expected a rate in Hz, 0 < rate ≤ 10000")));
+        }
+    }
+    let csv_only = [("imu.columns", m.imu.columns.is_some()), ("imu.time", m.imu.time.is_some())];
+    if imu_format != ImuFormat::Csv {
+        for (k, set) in csv_only {
+            if set {
+                return Err(ctx.key(k, format!("only for format = \"csv\" (this IMU is {})", m.imu.format)));
+            }
+        }
+    }
+    // ---- IMU
+    let (imu, imu_kind, imu_rate) = read_imu(&mut ctx, m, imu_format)?;
+    // ---- GNSS
+    let (mut gnss, gnss_kind) = read_gnss(&mut ctx, m, gnss_format)?;
+    if !m.gnss.exclude.is_empty() {
+        let mut excluded = Vec::new();
+        for name in &m.gnss.exclude {
+            let t = SolutionType::ALL.iter().find(|t| t.name() == name).ok_or_else(|| {
+                ctx.key("gnss.exclude", format!("{name:?}: expected rtk-fixed, rtk-float, dgnss or single"))
+            })?;
+            excluded.push(*t);
+        }
+        let before = gnss.len();
+        gnss.retain(|f| !excluded.contains(&f.solution));
+        ctx.notes.push(format!(
+            "GNSS: {} fixes of type {:?} left out (gnss.exclude)",
+            before - gnss.len(),
+            m.gnss.exclude
+        ));
+    }
+    // ---- reference
+    let (mut truth, truth_kind) = match &m.reference {
+        Some(r) => read_reference(&mut ctx, r)?,
+        None => (Vec::new(), TimeKind::GpsAbsolute),
+    };
+    // ---- one time base
+    let mut imu = imu;
+    let kinds = [imu_kind, gnss_kind, if truth.is_empty() { imu_kind } else { truth_kind }];
+    if kinds.contains(&TimeKind::SecondsOfWeek) && kinds.contains(&TimeKind::GpsAbsolute) {
+        // seconds of week on one side: bring the absolute ones into their week
+        for s in imu.iter_mut().filter(|_| imu_kind == TimeKind::GpsAbsolute) {
+            s.t_s = gpstime::week_sow_from_gps(s.t_s).1;
+        }
+        for f in gnss.iter_mut().filter(|_| gnss_kind == TimeKind::GpsAbsolute) {
+            f.t_s = gpstime::week_sow_from_gps(f.t_s).1;
+        }
+        for n in truth.iter_mut().filter(|_| truth_kind == TimeKind::GpsAbsolute) {
+            n.t_s = gpstime::week_sow_from_gps(n.t_s).1;
+        }
+        ctx.notes
+            .push("times: one source gives GPS seconds of week only; the others were taken into their week".into());
+    }
+    if imu.len() < 2 {
+        return Err(ctx.key("imu.path", format!("{} IMU samples after reading: nothing to run", imu.len())));
+    }
+    if gnss.is_empty() {
+        return Err(ctx.key("gnss.path", "no usable GNSS fix after reading (see the notes above for what was skipped)"));
+    }
+    let (i0, i1) = (imu[0].t_s, imu[imu.len() - 1].t_s);
+    let (g0, g1) = (gnss[0].t_s, gnss[gnss.len() - 1].t_s);
+    let overlap = i1.min(g1) - i0.max(g0);
+    if overlap <= 0.0 {
+        return Err(ctx.key(
+            "imu.time",
+            format!(
+                "the IMU ({i0:.3} .. {i1:.3} s) and the GNSS ({g0:.3} .. {g1:.3} s) do not overlap in GPS time: check imu.time, imu.time_tags and imu.time_offset_ms"
+            ),
+        ));
+    }
+    if overlap < 0.5 * (g1 - g0).min(i1 - i0) {
+        ctx.notes.push(format!(
+            "times: the IMU ({i0:.1} .. {i1:.1} s) and the GNSS ({g0:.1} .. {g1:.1} s) overlap for {overlap:.1} s only"
+        ));
+    }
+    // ---- base parameters
+    let mut base = crate::load::spec_sheet_params("adis16465", m.gnss.lever_arm_body_m.unwrap_or([0.0; 3]));
+    if m.gnss.lever_arm_body_m.is_none() {
+        ctx.notes.push("gnss.lever_arm_body_m not given: lever arm 0".into());
+    }
+    base.imu_noise = imu_noise(&mut ctx, m)?;
+    if let Some(u) = &m.updates {
+        u.apply(&mut base);
+    }
+    let init = match &m.alignment {
+        None => InitSpec::Choose {
+            fine: FineAlignConfig::default(),
+            course: CourseAlignConfig::default(),
+            allow_gyrocompass: true,
+        },
+        Some(a) => {
+            let mut course = CourseAlignConfig::default();
+            if let Some(v) = a.min_speed_m_s {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(ctx.key("alignment.min_speed_m_s", format!("{v}: expected a positive speed")));
+                }
+                course.min_speed_m_s = v;
+            }
+            match a.method.as_deref().unwrap_or("auto") {
+                "auto" => InitSpec::Choose { fine: FineAlignConfig::default(), course, allow_gyrocompass: true },
+                "static" => InitSpec::StaticAlignment(FineAlignConfig::default()),
+                "gnss-course" => {
+                    InitSpec::Choose { fine: FineAlignConfig::default(), course, allow_gyrocompass: false }
+                }
+                other => {
+                    return Err(ctx.key("alignment.method", format!("{other:?}: expected auto, static or gnss-course")))
+                }
+            }
+        }
+    };
+    let name = m.name.clone().unwrap_or_else(|| manifest.display().to_string());
+    let drive = Drive {
+        imu,
+        imu_true_t_s: None,
+        gnss,
+        truth,
+        reference_imu: None,
+        meta: DriveMeta {
+            scenario: name.clone(),
+            imu_rate_hz: imu_rate,
+            lever_arm_body_m: m.gnss.lever_arm_body_m,
+            notes: vec![format!("composed by the manifest {}", manifest.display())],
+            ..DriveMeta::default()
+        },
+    };
+    Ok(LoadedDrive { name, file: Some(manifest.to_path_buf()), sha256: None, drive, base, init, notes: ctx.notes })
+}
+
+fn imu_noise(ctx: &mut Ctx, m: &Manifest) -> Result<egi_kernels::ImuNoise, ManifestError> {
+    let from_preset = |ctx: &Ctx, key: &str, name: &str| {
+        egi_datasets::presets::imu_preset(name).map(|p| p.oracle_noise()).ok_or_else(|| {
+            ctx.key(key, format!("unknown preset {name:?}: expected imu1000-spec, imar-rqh, leador-a15, adis16465"))
+        })
+    };
+    match &m.imu_noise {
+        Some(t) if t.contains_key("preset") => {
+            if t.len() > 1 {
+                return Err(ctx.key("imu_noise.preset", "give preset or the noise keys, not both"));
+            }
+            let name = t["preset"].as_str().ok_or_else(|| ctx.key("imu_noise.preset", "expected a string"))?;
+            ctx.notes.push(format!("IMU noise: preset {name}"));
+            from_preset(ctx, "imu_noise.preset", name)
+        }
+        Some(t) => {
+            let f: egi_tuner::config::ImuNoiseFile = t.clone().try_into().map_err(|e: toml::de::Error| {
+                ctx.key("imu_noise", format!("{} (the keys of best.toml's [imu_noise])", e.message()))
+            })?;
+            let mut cfg = egi_tuner::FilterConfigFile::from_params(&FilterParams::default(), None);
+            cfg.imu_noise = f;
+            let p = cfg.to_params().map_err(|e| ctx.key("imu_noise", e.to_string()))?;
+            Ok(p.imu_noise)
+        }
+        None => {
+            let name = m.imu.preset.as_deref().unwrap_or("adis16465");
+            if m.imu.preset.is_none() {
+                ctx.notes.push(
+                    "IMU noise: neither [imu_noise] nor imu.preset given; the consumer-MEMS preset adis16465 is the base (the tuner searches around it)"
+                        .into(),
+                );
+            }
+            from_preset(ctx, "imu.preset", name)
+        }
+    }
+}
+
+fn report_notes(ctx: &mut Ctx, what: &str, r: &recorded::ReadReport) {
+    for s in r.summary() {
+        ctx.notes.push(format!("{what}: {s}"));
+    }
+}
+
+fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSample>, TimeKind, f64), ManifestError> {
+    let path = ctx.existing("imu.path", &m.imu.path)?;
+    let offset_s = m.imu.time_offset_ms * 1e-3;
+    let shift = |v: &mut Vec<ImuSample>| {
+        if offset_s != 0.0 {
+            for s in v.iter_mut() {
+                s.t_s -= offset_s;
+            }
+        }
+    };
+    match format {
+        ImuFormat::Csv => {
+            let columns = m.imu.columns.clone().ok_or_else(|| {
+                ctx.key(
+                    "imu.columns",
+                    "a CSV needs its columns, e.g. [\"ax\", \"ay\", \"az\", \"gx\", \"gy\", \"gz\", \"t\"]",
+                )
+            })?;
+            let accel_unit = csv_imu::AccelUnit::parse(m.imu.accel_unit.as_deref().ok_or_else(|| {
+                ctx.key("imu.accel_unit", "a CSV needs its accelerometer unit: g, m/s^2 or m/s (increment)")
+            })?)
+            .map_err(|e| ctx.key("imu.accel_unit", e))?;
+            let gyro_unit = csv_imu::GyroUnit::parse(m.imu.gyro_unit.as_deref().ok_or_else(|| {
+                ctx.key("imu.gyro_unit", "a CSV needs its gyro unit: deg/s, rad/s, deg or rad (increment)")
+            })?)
+            .map_err(|e| ctx.key("imu.gyro_unit", e))?;
+            let time_word = m.imu.time.as_deref().ok_or_else(|| {
+                ctx.key("imu.time", "a CSV needs its time base: gps-sow, gps-week-sow, unix-s, clock-s or clock-ms")
+            })?;
+            let time = csv_imu::TimeColumns::parse(time_word).map_err(|e| ctx.key("imu.time", e))?;
+            let is_clock = matches!(time, csv_imu::TimeColumns::ClockS | csv_imu::TimeColumns::ClockMs);
+            if is_clock && m.imu.time_tags.is_none() {
+                return Err(ctx.key(
+                    "imu.time_tags",
+                    format!("time = {time_word:?} is the logger's own clock: give the RTKLIB time-tag file that maps it to GPS time"),
+                ));
+            }
+            if !is_clock && m.imu.time_tags.is_some() {
+                return Err(
+                    ctx.key("imu.time_tags", format!("time tags map a logger clock, but imu.time = {time_word:?}"))
+                );
+            }
+            let spec = csv_imu::CsvImuSpec { columns, accel_unit, gyro_unit, time };
+            let (csv, report) = csv_imu::read_csv_imu(&path, &spec)?;
+            report_notes(ctx, "IMU", &report);
+            let rows: Vec<csv_imu::ImuRow> = csv.rows;
+            if rows.len() < 2 {
+                return Err(ctx.key("imu.path", format!("{}: {} usable rows", path.display(), rows.len())));
+            }
+            let (t_first, t_last) = (rows[0].t, rows[rows.len() - 1].t);
+            let (map, kind): (Box<dyn Fn(f64) -> f64>, TimeKind) = match time {
+                csv_imu::TimeColumns::ClockS | csv_imu::TimeColumns::ClockMs => {
+                    let tag_path =
+                        ctx.existing("imu.time_tags", m.imu.time_tags.as_deref().unwrap_or(Path::new("")))?;
+                    let (tag, tag_report) = rtklib_tag::read_time_tag(&tag_path)?;
+                    report_notes(ctx, "IMU time tags", &tag_report);
+                    let span_clock = t_last - t_first;
+                    let span_tag = tag.end_gps_s() - tag.start_gps_s;
+                    ctx.notes.push(format!(
+                        "IMU time: logger clock mapped linearly onto the time tags of {} (GPS {:.3} .. {:.3}; clock span {:.3} s, tag span {:.3} s: rate ratio {:.6})",
+                        tag_path.display(),
+                        tag.start_gps_s,
+                        tag.end_gps_s(),
+                        span_clock,
+                        span_tag,
+                        if span_clock > 0.0 { span_tag / span_clock } else { f64::NAN }
+                    ));
+                    if span_clock > 0.0 && ((span_tag / span_clock) - 1.0).abs() > 0.01 {
+                        return Err(ctx.key(
+                            "imu.time",
+                            format!(
+                                "the CSV's clock spans {span_clock:.3} s but the time tags {span_tag:.3} s: wrong clock unit (clock-s vs clock-ms) or the wrong tag file"
+                            ),
+                        ));
+                    }
+                    (Box::new(tag.map_linear(t_first, t_last)), TimeKind::GpsAbsolute)
+                }
+                csv_imu::TimeColumns::UnixS => (Box::new(gpstime::gps_from_unix_s), TimeKind::GpsAbsolute),
+                csv_imu::TimeColumns::GpsWeekSow => (Box::new(|t| t), TimeKind::GpsAbsolute),
+                csv_imu::TimeColumns::GpsSow => (Box::new(|t| t), TimeKind::SecondsOfWeek),
+            };
+            let sensor: Vec<SensorRow> =
+                rows.iter().map(|r| SensorRow { t: map(r.t) - offset_s, gyro: r.gyro, accel: r.accel }).collect();
+            let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
+            let grid = m.imu.rate_hz.map(|r| 1.0 / r);
+            let (imu, rate) = increments_from_rows(&sensor, csv.increments, grid, &mtx, &mut ctx.notes, "IMU");
+            Ok((imu, kind, rate))
+        }
+        ImuFormat::KfGins => {
+            let r = egi_datasets::kfgins::read_imu(&path, egi_datasets::kfgins::ReadMode::Lenient)?;
+            if !r.skipped.is_empty() {
+                ctx.notes.push(format!(
+                    "IMU: {} lines of {} skipped (first: line {})",
+                    r.skipped.len(),
+                    path.display(),
+                    r.skipped[0].line
+                ));
+            }
+            let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
+            let mut imu: Vec<ImuSample> = r
+                .records
+                .iter()
+                .map(|s| ImuSample {
+                    t_s: s.t_s,
+                    dtheta_rad: (mtx * Vector3::from(s.dtheta_rad)).into(),
+                    dvel_m_s: (mtx * Vector3::from(s.dvel_m_s)).into(),
+                })
+                .collect();
+            shift(&mut imu);
+            let rate = m.imu.rate_hz.unwrap_or_else(|| median_rate(&imu));
+            Ok((imu, TimeKind::SecondsOfWeek, rate))
+        }
+        ImuFormat::Novatel => {
+            let log = egi_novatel::read_file(&path)?;
+            let mut notes = Vec::new();
+            let d =
+                crate::novatel_drive::drive_from_novatel(&log, &path, m.imu.rate_hz, &mut notes).map_err(
+                    |e| match e {
+                        LoadError::Unusable { msg, .. } => ctx.key("imu.rate_hz", msg),
+                        other => ctx.key("imu.path", other.to_string()),
+                    },
+                )?;
+            ctx.notes.extend(notes.into_iter().map(|n| format!("IMU: {n}")));
+            if d.imu.is_empty() {
+                return Err(ctx.key(
+                    "imu.rate_hz",
+                    format!("{}: no IMU samples (a CORRIMUDATA log needs imu.rate_hz)", path.display()),
+                ));
+            }
+            let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
+            let mut imu: Vec<ImuSample> = d
+                .imu
+                .iter()
+                .map(|s| ImuSample {
+                    t_s: s.t_s,
+                    dtheta_rad: (mtx * Vector3::from(s.dtheta_rad)).into(),
+                    dvel_m_s: (mtx * Vector3::from(s.dvel_m_s)).into(),
+                })
+                .collect();
+            shift(&mut imu);
+            Ok((imu, TimeKind::GpsAbsolute, d.meta.imu_rate_hz))
+        }
+        ImuFormat::Ros1Bag | ImuFormat::Ros2Bag => {
+            let bag = read_bag(ctx, &path, m, format == ImuFormat::Ros1Bag, "imu")?;
+            let rows: Vec<SensorRow> = bag
+                .imu
+                .iter()
+                .map(|r| SensorRow {
+                    t: gpstime::gps_from_unix_s(r.t_s) - offset_s,
+                    gyro: r.gyro_rad_s,
+                    accel: r.accel_m_s2,
+                })
+                .collect();
+            ctx.notes.push(format!(
+                "IMU: {} messages of {} (ROS time taken as UNIX time, to GPS through the leap-second table)",
+                rows.len(),
+                bag.imu_topic.as_deref().unwrap_or("?")
+            ));
+            // REP-103: the message frame is forward-left-up
+            let flu_to_frd = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+            let mtx = body_from_imu(ctx, &m.imu, flu_to_frd)?;
+            let grid = m.imu.rate_hz.map(|r| 1.0 / r);
+            let (imu, rate) = increments_from_rows(&rows, false, grid, &mtx, &mut ctx.notes, "IMU");
+            Ok((imu, TimeKind::GpsAbsolute, rate))
+        }
+    }
+}
+
+fn median_rate(imu: &[ImuSample]) -> f64 {
+    let mut d: Vec<f64> = imu.windows(2).map(|w| w[1].t_s - w[0].t_s).filter(|d| *d > 0.0).collect();
+    d.sort_by(|a, b| a.total_cmp(b));
+    d.get(d.len() / 2).map(|m| 1.0 / m).unwrap_or(0.0)
+}
+
+fn read_bag(
+    ctx: &mut Ctx,
+    path: &Path,
+    m: &Manifest,
+    ros1: bool,
+    section: &str,
+) -> Result<egi_datasets::ros_bag::RosBagData, ManifestError> {
+    use egi_datasets::ros_bag;
+    let topics = ros_bag::RosTopics { imu: m.imu.topic.clone(), gnss: m.gnss.topic.clone() };
+    let bag = if ros1 { ros_bag::read_ros1_bag(path, &topics)? } else { ros_bag::read_ros2_mcap_raw(path, &topics)? };
+    for (offset, msg) in bag.report.problems.iter().take(20) {
+        ctx.notes.push(match offset {
+            Some(o) => format!("{section}: {} byte {o}: {msg}", path.display()),
+            None => format!("{section}: {}: {msg}", path.display()),
+        });
+    }
+    if bag.report.problems.len() > 20 {
+        ctx.notes.push(format!("{section}: … and {} more problems", bag.report.problems.len() - 20));
+    }
+    Ok(bag)
+}
+
+fn read_gnss(ctx: &mut Ctx, m: &Manifest, format: GnssFormat) -> Result<(Vec<GnssFix>, TimeKind), ManifestError> {
+    let path = ctx.existing("gnss.path", &m.gnss.path)?;
+    let only_nmea = [("gnss.date", m.gnss.date.is_some()), ("gnss.uere_m", m.gnss.uere_m.is_some())];
+    if format != GnssFormat::Nmea {
+        for (k, set) in only_nmea {
+            if set {
+                return Err(ctx.key(k, format!("only for format = \"nmea\" (this GNSS is {})", m.gnss.format)));
+            }
+        }
+    }
+    match format {
+        GnssFormat::RtklibPos => {
+            let (pos, report) = rtklib_pos::read_rtklib_pos(&path)?;
+            report_notes(ctx, "GNSS", &report);
+            let recs = pos.records;
+            let mut out = Vec::with_capacity(recs.len());
+            let mut unknown_q = 0usize;
+            for r in &recs {
+                match rtklib_pos::solution_type(r.q) {
+                    Some(solution) => out.push(GnssFix {
+                        t_s: r.t_gps_s,
+                        lat_rad: r.lat_rad,
+                        lon_rad: r.lon_rad,
+                        h_m: r.h_m,
+                        std_ned_m: r.std_ned_m,
+                        solution,
+                    }),
+                    None => unknown_q += 1,
+                }
+            }
+            if unknown_q > 0 {
+                ctx.notes
+                    .push(format!("GNSS: {unknown_q} epochs with a quality flag that is not a position fix skipped"));
+            }
+            Ok((out, TimeKind::GpsAbsolute))
+        }
+        GnssFormat::Nmea => {
+            let date = match &m.gnss.date {
+                Some(d) => {
+                    Some(parse_date(d).ok_or_else(|| ctx.key("gnss.date", format!("{d:?}: expected YYYY-MM-DD")))?)
+                }
+                None => None,
+            };
+            let uere = m.gnss.uere_m.unwrap_or(nmea::DEFAULT_UERE_M);
+            if !(uere.is_finite() && uere > 0.0) {
+                return Err(ctx.key("gnss.uere_m", format!("{uere}: expected a positive σ in m")));
+            }
+            let (nm, report) = nmea::read_nmea(&path, &nmea::NmeaOptions { date, uere_m: uere })?;
+            let fixes = nm.fixes;
+            report_notes(ctx, "GNSS", &report);
+            let hdop = fixes.iter().filter(|f| f.sigma_source == nmea::SigmaSource::Hdop).count();
+            if hdop > 0 {
+                ctx.notes.push(format!("GNSS: {hdop} fixes without GST: σ = HDOP × {uere} m (gnss.uere_m)"));
+            }
+            Ok((
+                fixes
+                    .iter()
+                    .map(|f| GnssFix {
+                        t_s: f.t_gps_s,
+                        lat_rad: f.lat_rad,
+                        lon_rad: f.lon_rad,
+                        h_m: f.h_m,
+                        std_ned_m: f.std_ned_m,
+                        solution: f.solution,
+                    })
+                    .collect(),
+                TimeKind::GpsAbsolute,
+            ))
+        }
+        GnssFormat::KfGins => {
+            let r = egi_datasets::kfgins::read_gnss(&path, egi_datasets::kfgins::ReadMode::Lenient)?;
+            if !r.skipped.is_empty() {
+                ctx.notes.push(format!(
+                    "GNSS: {} lines of {} skipped (first: line {})",
+                    r.skipped.len(),
+                    path.display(),
+                    r.skipped[0].line
+                ));
+            }
+            Ok((r.records, TimeKind::SecondsOfWeek))
+        }
+        GnssFormat::Novatel => {
+            let log = egi_novatel::read_file(&path)?;
+            let c = log.gnss_fixes(egi_novatel::convert::GnssSource::Auto);
+            for (reason, n) in c.skip_counts() {
+                ctx.notes.push(format!("GNSS: skipped {n} position messages: {reason}"));
+            }
+            if c.items.is_empty() {
+                let why: Vec<String> = c.skip_counts().into_iter().map(|(r, n)| format!("{n} × {r}")).collect();
+                return Err(ctx.key(
+                    "gnss.path",
+                    format!(
+                        "{}: no GNSS position fix (BESTGNSSPOS preferred, else BESTPOS){}",
+                        path.display(),
+                        if why.is_empty() { String::new() } else { format!(": {}", why.join("; ")) }
+                    ),
+                ));
+            }
+            Ok((c.items, TimeKind::GpsAbsolute))
+        }
+        GnssFormat::Ros1Bag | GnssFormat::Ros2Bag => {
+            let bag = read_bag(ctx, &path, m, format == GnssFormat::Ros1Bag, "gnss")?;
+            let (mut no_fix, mut no_cov) = (0usize, 0usize);
+            let mut out = Vec::new();
+            for f in &bag.fixes {
+                if f.status < 0 {
+                    no_fix += 1;
+                    continue;
+                }
+                let cov = [f.cov_enu[0], f.cov_enu[4], f.cov_enu[8]];
+                let std_ned_m = if f.cov_type == 0 || cov.iter().any(|c| !(c.is_finite() && *c > 0.0)) {
+                    no_cov += 1;
+                    [5.0, 5.0, 10.0]
+                } else {
+                    [cov[1].sqrt(), cov[0].sqrt(), cov[2].sqrt()]
+                };
+                let solution = match f.status {
+                    2 if std_ned_m[0].hypot(std_ned_m[1]) < 0.05 => SolutionType::RtkFixed,
+                    2 => SolutionType::RtkFloat,
+                    1 => SolutionType::Dgnss,
+                    _ => SolutionType::Single,
+                };
+                out.push(GnssFix {
+                    t_s: gpstime::gps_from_unix_s(f.t_s),
+                    lat_rad: f.lat_deg * DEG,
+                    lon_rad: f.lon_deg * DEG,
+                    h_m: f.alt_m,
+                    std_ned_m,
+                    solution,
+                });
+            }
+            ctx.notes.push(format!(
+                "GNSS: {} NavSatFix messages of {} (status 2 → RTK fixed below 5 cm σ else float, 1 → DGNSS, 0 → single; altitude taken as ellipsoidal)",
+                out.len(),
+                bag.fix_topic.as_deref().unwrap_or("?")
+            ));
+            if no_fix > 0 {
+                ctx.notes.push(format!("GNSS: {no_fix} messages with status −1 (no fix) skipped"));
+            }
+            if no_cov > 0 {
+                ctx.notes.push(format!("GNSS: {no_cov} fixes without a covariance: σ = 5 m horizontal, 10 m vertical"));
+            }
+            Ok((out, TimeKind::GpsAbsolute))
+        }
+    }
+}
+
+fn read_reference(ctx: &mut Ctx, r: &ReferenceSection) -> Result<(Vec<NavState>, TimeKind), ManifestError> {
+    let path = ctx.existing("reference.path", &r.path)?;
+    match r.format.as_str() {
+        "kf-gins-nav" => {
+            let rr = egi_datasets::kfgins::read_nav(&path, egi_datasets::kfgins::ReadMode::Strict)?;
+            Ok((rr.records, TimeKind::SecondsOfWeek))
+        }
+        "novatel" => {
+            let log = egi_novatel::read_file(&path)?;
+            let c = log.nav_states(egi_novatel::convert::NavSource::Auto);
+            for (reason, n) in c.skip_counts() {
+                ctx.notes.push(format!("reference: skipped {n} INS messages: {reason}"));
+            }
+            if c.items.is_empty() {
+                return Err(ctx.key("reference.path", format!("{}: no INSPVA/INSPVAS/INSPVAX solution", path.display())));
+            }
+            Ok((c.items, TimeKind::GpsAbsolute))
+        }
+        "rtklib-pos" => Err(ctx.key(
+            "reference.format",
+            "an RTKLIB solution has no attitude: give it as the GNSS (the outage objective scores against withheld fixes), or a kf-gins-nav / novatel reference",
+        )),
+        other => Err(ctx.key("reference.format", format!("{other:?}: expected kf-gins-nav or novatel"))),
+    }
+}
+
+fn parse_date(s: &str) -> Option<(i32, u32, u32)> {
+    let mut it = s.split('-');
+    let y = it.next()?.parse().ok()?;
+    let m = it.next()?.parse().ok()?;
+    let d = it.next()?.parse().ok()?;
+    (it.next().is_none() && (1..=12).contains(&m) && (1..=31).contains(&d)).then_some((y, m, d))
+}
