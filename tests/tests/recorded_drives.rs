@@ -1,0 +1,202 @@
+//! Real recordings described by drive manifests (docs/manifests/*.toml, ../shared/datasets/
+//! real-drives/): they load, run and align as a user would see them, the ROS 1 bag and its
+//! ROS 2 copy are the same drive, and bad manifests are errors that name the key to fix.
+
+use std::path::{Path, PathBuf};
+
+use egi_host::load::{load_drive, LoadedDrive};
+use egi_host::run::{run_instance, PreparedDrive, RunOptions};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("repo root").to_path_buf()
+}
+
+fn shared(rel: &str) -> PathBuf {
+    let p = repo().parent().expect("above the repo").join("shared/datasets/real-drives").join(rel);
+    assert!(p.exists(), "{} is missing: the real recordings are part of the test data", p.display());
+    p
+}
+
+fn manifest(name: &str) -> LoadedDrive {
+    let p = repo().join("docs/manifests").join(name);
+    load_drive(&p, None).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn error_of(text: &str) -> String {
+    let dir = egi_tests::scratch_dir(&format!(
+        "manifest-{:x}",
+        text.len() * 31 + text.bytes().map(|b| b as usize).sum::<usize>()
+    ));
+    let p = dir.join("drive.toml");
+    std::fs::write(&p, text).unwrap();
+    match load_drive(&p, None) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => format!("{e}"),
+    }
+}
+
+fn walk_manifest_text() -> String {
+    let d = shared("rtklibexplorer-walk");
+    format!(
+        "[imu]\npath = {:?}\nformat = \"csv\"\ncolumns = [\"ax\", \"ay\", \"az\", \"gx\", \"gy\", \"gz\", \"t\"]\naccel_unit = \"g\"\ngyro_unit = \"deg/s\"\ntime = \"clock-ms\"\ntime_tags = {:?}\nbody_from_imu = [[0, -1, 0], [-1, 0, 0], [0, 0, -1]]\n[gnss]\npath = {:?}\nformat = \"rtklib-pos\"\n",
+        d.join("imu_1730.csv").display().to_string(),
+        d.join("imu_1730.csv.tag").display().to_string(),
+        d.join("gnss_1730_sf.pos").display().to_string()
+    )
+}
+
+#[test]
+fn ros1_bag_and_its_ros2_copy_are_the_same_drive_and_run_alike() {
+    let a = manifest("husky-ros1.toml");
+    let b = manifest("husky-ros2.toml");
+    assert!(a.drive.imu.len() > 11_000, "{} IMU samples", a.drive.imu.len());
+    assert_eq!(a.drive.gnss.len(), 989);
+    assert_eq!(a.drive.imu, b.drive.imu, "IMU samples differ");
+    assert_eq!(a.drive.gnss, b.drive.gnss, "GNSS fixes differ");
+    let pa = PreparedDrive::new(&a.drive, &a.base, &a.init).expect("prepare ROS 1");
+    let pb = PreparedDrive::new(&b.drive, &b.base, &b.init).expect("prepare ROS 2");
+    let ma = run_instance(&pa, &a.base, &RunOptions::default(), &mut |_| {});
+    let mb = run_instance(&pb, &b.base, &RunOptions::default(), &mut |_| {});
+    assert!(ma.diverged.is_none(), "{:?}", ma.diverged);
+    assert!(ma.gnss.count > 500, "{} GNSS updates", ma.gnss.count);
+    assert_eq!(ma, mb, "the same drive ran differently");
+}
+
+#[test]
+fn walk_csv_with_time_tags_reads_reports_cut_lines_and_lands_in_gps_time() {
+    let ld = manifest("rtklibexplorer-walk.toml");
+    let notes = ld.notes.join("\n");
+    assert!(notes.contains("cut line"), "the cut first/last lines are not reported:\n{notes}");
+    assert!(notes.contains("first 1,"), "the first line's number is not said:\n{notes}");
+    // 2025-08-28 17:30:40.961 GPST (the tag file's start) in GPS seconds
+    let start = 1_440_437_440.961;
+    let t0 = ld.drive.imu[0].t_s;
+    assert!((t0 - start).abs() < 0.05, "first IMU sample at {t0}, the tags start at {start}");
+    assert_eq!(ld.drive.gnss.len(), 536);
+    let fixed = ld.drive.gnss.iter().filter(|f| f.solution == egi_kernels::SolutionType::RtkFixed).count();
+    assert_eq!(fixed, 349);
+    // uniform grid: every increment spans the same interval
+    let dts: Vec<f64> = ld.drive.imu.windows(2).map(|w| w[1].t_s - w[0].t_s).collect();
+    let (lo, hi) = dts.iter().fold((f64::MAX, f64::MIN), |a, d| (a.0.min(*d), a.1.max(*d)));
+    assert!(hi - lo < 1e-6, "grid intervals {lo}..{hi}");
+    // mounting: standing still, the body-frame specific force points up (−z, FRD)
+    let f: Vec<f64> = (0..3).map(|i| ld.drive.imu[..300].iter().map(|s| s.dvel_m_s[i]).sum::<f64>()).collect();
+    let span = ld.drive.imu[299].t_s - ld.drive.imu[0].t_s;
+    assert!(f[2] / span < -9.5 && f[0].abs() / span < 0.5 && f[1].abs() / span < 0.5, "{f:?} over {span} s");
+}
+
+#[test]
+fn walk_runs_aligned_on_the_gnss_course_because_its_gyro_cannot_gyrocompass() {
+    let ld = manifest("rtklibexplorer-walk.toml");
+    let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
+    assert!(p.init_note.contains("GNSS-course"), "{}", p.init_note);
+    assert!(p.init_note.contains("levelled"), "the static start was not levelled: {}", p.init_note);
+    let m = run_instance(&p, &ld.base, &RunOptions::default(), &mut |_| {});
+    assert!(m.diverged.is_none(), "{:?}", m.diverged);
+    assert!(m.gnss.count > 400, "{} GNSS updates", m.gnss.count);
+    assert!(m.zupt.count > 0, "no ZUPT in the standing periods");
+    // innovations consistent with the receiver's σ to within an order of magnitude
+    let nis = egi_tuner::Term::Nis.value(&m);
+    assert!(nis.is_finite() && nis < 20.0, "mean GNSS NIS {nis}");
+}
+
+#[test]
+fn a_navigation_grade_imu_still_gyrocompasses_under_the_chosen_alignment() {
+    let mut ld = egi_host::load::scenario_drive("static", Some(2)).expect("simulate");
+    ld.drive.gnss.truncate(ld.drive.gnss.len().min(120));
+    let init = egi_host::run::InitSpec::Choose {
+        fine: egi_kernels::align::FineAlignConfig::default(),
+        course: egi_kernels::align::CourseAlignConfig::default(),
+        allow_gyrocompass: true,
+    };
+    let p = PreparedDrive::new(&ld.drive, &ld.base, &init).expect("prepare");
+    assert!(p.init_note.starts_with("static alignment"), "{}", p.init_note);
+}
+
+#[test]
+fn a_manifest_error_names_the_key_that_fixes_it() {
+    let good = walk_manifest_text();
+    // sanity: the good one loads
+    let dir = egi_tests::scratch_dir("manifest-good");
+    std::fs::write(dir.join("d.toml"), &good).unwrap();
+    load_drive(&dir.join("d.toml"), None).expect("the reference manifest loads");
+
+    let cases: Vec<(String, &str)> = vec![
+        (good.replace("columns = [\"ax\", \"ay\", \"az\", \"gx\", \"gy\", \"gz\", \"t\"]\n", ""), "imu.columns"),
+        (good.replace("time_tags =", "# time_tags ="), "imu.time_tags"),
+        (good.replace("format = \"csv\"", "format = \"xls\""), "imu.format"),
+        (good.replace("accel_unit = \"g\"", "accel_unit = \"furlong\""), "imu.accel_unit"),
+        (good.replace("[0, 0, -1]]", "[0, 0, 1]]"), "imu.body_from_imu"),
+        (
+            good.replace("[0, 0, -1]]", "[0, 0, -1]]\nbody_from_imu_rpy_deg = [180, 0, -90]"),
+            "imu.body_from_imu_rpy_deg",
+        ),
+        (good.replace("[0, 0, -1]]", "[0, 0, -2]]"), "imu.body_from_imu"),
+        (good.replace("time = \"clock-ms\"", "time = \"clock-s\""), "imu.time"),
+        (good.replace("imu_1730.csv\"", "no-such-file.csv\""), "imu.path"),
+        (format!("{good}\n[alignment]\nmethod = \"telepathy\"\n"), "alignment.method"),
+        (format!("{good}\n[imu_noise]\npreset = \"unobtainium\"\n"), "imu_noise.preset"),
+        (format!("{good}\n[imu_noise]\npreset = \"adis16465\"\narw_deg_sqrt_h = 0.1\n"), "imu_noise.preset"),
+        (good.replace("format = \"rtklib-pos\"", "format = \"rtklib-pos\"\ndate = \"2025-08-28\""), "gnss.date"),
+    ];
+    for (text, key) in cases {
+        let e = error_of(&text);
+        assert!(e.contains(&format!("`{key}`")), "expected the key `{key}` in: {e}");
+        assert!(e.contains("drive.toml"), "the manifest is not named: {e}");
+    }
+    // a misspelt key: the TOML error names the line and the key
+    let e = error_of(&good.replace("accel_unit", "acel_unit"));
+    assert!(e.contains("acel_unit") && e.contains("line"), "{e}");
+    // GPS seconds of week on a logger clock: no overlap with the GNSS, said with both spans
+    let e =
+        error_of(&good.replace("time = \"clock-ms\"", "time = \"gps-sow\"").replace("time_tags =", "# time_tags ="));
+    assert!(e.contains("do not overlap"), "{e}");
+}
+
+#[test]
+fn truncated_and_mutated_recordings_are_reported_or_refused_never_a_panic() {
+    let d = shared("rtklibexplorer-walk");
+    let csv = std::fs::read(d.join("imu_1730.csv")).unwrap();
+    let pos = std::fs::read(d.join("gnss_1730_sf.pos")).unwrap();
+    let dir = egi_tests::scratch_dir("manifest-truncated");
+    std::fs::copy(d.join("imu_1730.csv.tag"), dir.join("imu.csv.tag")).unwrap();
+    let text = walk_manifest_text()
+        .replace(&d.join("imu_1730.csv.tag").display().to_string(), "imu.csv.tag")
+        .replace(&d.join("imu_1730.csv").display().to_string(), "imu.csv")
+        .replace(&d.join("gnss_1730_sf.pos").display().to_string(), "gnss.pos");
+    std::fs::write(dir.join("d.toml"), &text).unwrap();
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut next = |n: usize| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state % n as u64) as usize
+    };
+    for case in 0..24 {
+        let mut c = csv.clone();
+        let mut p = pos.clone();
+        match case % 3 {
+            0 => c.truncate(next(c.len())),
+            1 => p.truncate(next(p.len())),
+            _ => {
+                for _ in 0..20 {
+                    let i = next(c.len());
+                    c[i] = next(256) as u8;
+                }
+            }
+        }
+        std::fs::write(dir.join("imu.csv"), &c).unwrap();
+        std::fs::write(dir.join("gnss.pos"), &p).unwrap();
+        match load_drive(&dir.join("d.toml"), None) {
+            Ok(ld) => {
+                if case % 3 == 0 && c.len() < csv.len() {
+                    assert!(ld.drive.imu.len() < 22_374, "a truncated CSV gave as many samples");
+                }
+            }
+            Err(e) => {
+                let s = e.to_string();
+                assert!(s.contains("d.toml") || s.contains("imu.csv") || s.contains("gnss.pos"), "unnamed error: {s}");
+            }
+        }
+    }
+}
