@@ -360,37 +360,48 @@ pub fn level_then_course_alignment(
     } else {
         (None, Vector3::zeros())
     };
-    // 2. the first straight motion in the GNSS
-    let course = |a: &GnssFix, b: &GnssFix| {
-        let d = earth::ned_offset_exact_m(a.lat_rad, a.lon_rad, a.h_m, b.lat_rad, b.lon_rad, b.h_m);
-        let dt = b.t_s - a.t_s;
-        (d / dt, dt)
+    // 2. the first straight motion in the GNSS: chords from a fix to the first fix at least
+    // 1 s later whose displacement reaches 5 horizontal σ (the course of adjacent fixes of a
+    // slow vehicle is mostly receiver noise); three consecutive chords above the speed whose
+    // courses agree
+    let chord = |k: usize| -> Option<(usize, Vector3<f64>, f64)> {
+        let a = &gnss[k];
+        let sigma = a.std_ned_m[0].hypot(a.std_ned_m[1]);
+        let sigma = if sigma.is_finite() { sigma } else { 1.0 };
+        for (j, b) in gnss.iter().enumerate().skip(k + 1) {
+            let dt = b.t_s - a.t_s;
+            if dt > 5.0 || b.t_s - gnss[j - 1].t_s > 1.5 {
+                return None;
+            }
+            if dt < 1.0 {
+                continue;
+            }
+            let d = earth::ned_offset_exact_m(a.lat_rad, a.lon_rad, a.h_m, b.lat_rad, b.lon_rad, b.h_m);
+            if d.x.hypot(d.y) >= 5.0 * sigma {
+                return (d.x.hypot(d.y) / dt >= cfg.min_speed_m_s).then_some((j, d, dt));
+            }
+        }
+        None
     };
     let t_moving_from = imu[end.saturating_sub(1)].t_s;
     let mut found = None;
-    for k in 0..gnss.len().saturating_sub(3) {
-        if gnss[k + 1].t_s < t_moving_from || gnss[k + 1].t_s <= first.t_s {
+    for k in 0..gnss.len() {
+        if gnss[k].t_s < t_moving_from.max(first.t_s) {
             continue;
         }
-        let segs: Vec<(Vector3<f64>, f64)> = (k..k + 3).map(|i| course(&gnss[i], &gnss[i + 1])).collect();
-        if segs.iter().any(|(v, dt)| !(*dt > 0.0 && *dt <= 1.5) || v.x.hypot(v.y) < cfg.min_speed_m_s) {
+        let Some(c0) = chord(k) else { continue };
+        let (Some(c1), Some(c2)) = (chord(k + 1), chord(k + 2)) else { continue };
+        let course = |c: &(usize, Vector3<f64>, f64)| c.1.y.atan2(c.1.x);
+        let (a0, a1, a2) = (course(&c0), course(&c1), course(&c2));
+        if wrap_pi(a1 - a0).abs() > cfg.max_course_change_rad || wrap_pi(a2 - a1).abs() > cfg.max_course_change_rad {
             continue;
         }
-        let c: Vec<f64> = segs.iter().map(|(v, _)| v.y.atan2(v.x)).collect();
-        if wrap_pi(c[1] - c[0]).abs() > cfg.max_course_change_rad
-            || wrap_pi(c[2] - c[1]).abs() > cfg.max_course_change_rad
-        {
-            continue;
-        }
-        found = Some(k + 2);
+        found = Some(c2);
         break;
     }
-    let Some(j) = found else { return Err(AlignError::NoMotion { min_speed_m_s: cfg.min_speed_m_s }) };
+    let Some((j, d, dt_chord)) = found else { return Err(AlignError::NoMotion { min_speed_m_s: cfg.min_speed_m_s }) };
     let fix = gnss[j];
-    // velocity at fix j: central difference of the two segments around it
-    let (v_a, dt_a) = course(&gnss[j - 1], &gnss[j]);
-    let (v_b, dt_b) = course(&gnss[j], &gnss[j + 1]);
-    let v = (v_a * dt_b + v_b * dt_a) / (dt_a + dt_b);
+    let v = d / dt_chord;
     let heading = v.y.atan2(v.x);
     // 3. roll and pitch carried from the levelled start by the gyros (bias removed)
     let next = imu.partition_point(|s| s.t_s <= fix.t_s);
@@ -414,8 +425,8 @@ pub fn level_then_course_alignment(
     let (lat, lon, h) = earth::geodetic_plus_ned(fix.lat_rad, fix.lon_rad, fix.h_m, &(-l_n));
     let nav = NavState { t_s: fix.t_s, lat_rad: lat, lon_rad: lon, h_m: h, vel_ned_m_s: v.into(), rpy_rad: rpy };
     let s = fix.std_ned_m.map(|x| if x.is_finite() && x > 0.0 { x } else { 5.0 });
-    let dt = 0.5 * (dt_a + dt_b);
-    let vel_std = [0.05 + 2.0 * s[0] / dt, 0.05 + 2.0 * s[1] / dt, 0.05 + 2.0 * s[2] / dt];
+    // the chord's mean velocity stands for the velocity at its end (the motion is straight)
+    let vel_std = [0.05 + 2.0 * s[0] / dt_chord, 0.05 + 2.0 * s[1] / dt_chord, 0.05 + 2.0 * s[2] / dt_chord];
     let level_std = if level.is_some() { 1.0 * DEG } else { 3.0 * DEG };
     let mut initial = InitialState::new(nav, s, vel_std, [level_std, level_std, cfg.heading_std_rad]);
     if level.is_some() {

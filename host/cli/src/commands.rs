@@ -16,6 +16,15 @@ pub struct RunArgs {
     /// The IMU rate of a NovAtel log whose IMU messages do not state it (CORRIMUDATA), Hz.
     #[arg(long, value_name = "HZ")]
     pub imu_rate_hz: Option<f64>,
+    /// Score the config on artificial GNSS outages: LENGTH s withheld every PERIOD s (from
+    /// --outage-start-s on; default 90 s); prints the RMS of the drift at each outage's end and
+    /// the per-outage maxima.
+    #[arg(long, value_name = "PERIOD")]
+    pub outage_period_s: Option<f64>,
+    #[arg(long, value_name = "LENGTH")]
+    pub outage_length_s: Option<f64>,
+    #[arg(long, value_name = "START")]
+    pub outage_start_s: Option<f64>,
     /// A KF-GINS YAML: read its files and write KF-GINS's three output files into `outputpath`.
     #[arg(long, value_name = "CONFIG.yaml")]
     pub kf_gins: Option<PathBuf>,
@@ -48,7 +57,23 @@ pub fn run(a: RunArgs) -> Result<()> {
             bail!("egi run needs a DRIVE or --kf-gins CONFIG.yaml (see `egi run --help`)");
         };
         let opts = egi_host::load::LoadOptions { truth: a.truth.as_deref(), imu_rate_hz: a.imu_rate_hz };
-        return run_drive(drive, &opts, params, a.nav_out.as_deref(), a.rerun.as_deref());
+        let outage = match (a.outage_period_s, a.outage_length_s, a.outage_start_s) {
+            (None, None, None) => None,
+            (p, l, s) => {
+                let d = egi_host::tune::DEFAULT_OUTAGE_PLAN;
+                let plan = egi_tuner::backend::OutagePlan {
+                    period_s: p.unwrap_or(d.period_s),
+                    length_s: l.unwrap_or(d.length_s),
+                    start_after_s: s.unwrap_or(d.start_after_s),
+                };
+                if !(plan.length_s > 0.0 && plan.period_s > plan.length_s && plan.start_after_s >= 0.0) {
+                    bail!("--outage-*: need 0 < LENGTH < PERIOD and START ≥ 0 (got {plan:?})");
+                }
+                Some(plan)
+            }
+        };
+        let run = egi_host::run::RunOptions { outage, ..egi_host::run::RunOptions::default() };
+        return run_drive(drive, &opts, params, &run, a.nav_out.as_deref(), a.rerun.as_deref());
     };
     if a.rerun.is_some() {
         bail!("--rerun records DRIVE runs (`egi run CONFIG.yaml --rerun OUT.rrd` loads the YAML as a drive); --kf-gins only writes KF-GINS's files");
@@ -79,10 +104,11 @@ fn run_drive(
     path: &std::path::Path,
     opts: &egi_host::load::LoadOptions,
     params: Option<egi_kernels::FilterParams>,
+    run_opts: &egi_host::run::RunOptions,
     nav_out: Option<&std::path::Path>,
     rerun: Option<&std::path::Path>,
 ) -> Result<()> {
-    use egi_host::run::{run_with_trajectory, PreparedDrive, RunOptions};
+    use egi_host::run::{run_with_trajectory, PreparedDrive};
     let ld = if path.as_os_str() == "default" {
         egi_host::load::default_drive(None)?
     } else {
@@ -96,7 +122,7 @@ fn run_drive(
     let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
     println!("initialisation: {}", prepared.init_note);
     let t = std::time::Instant::now();
-    let (m, navs) = run_with_trajectory(&prepared, &p, &RunOptions::default(), 1);
+    let (m, navs) = run_with_trajectory(&prepared, &p, run_opts, 1);
     println!(
         "{} IMU steps in {:.2} s; GNSS updates {} (rejected {}), ZUPT {}, NHC {}, ZIHR {}",
         m.steps,
@@ -109,6 +135,9 @@ fn run_drive(
     );
     if let Some(d) = m.diverged {
         println!("diverged: {} at step {} (t = {:.3} s)", d.reason.name(), d.step, d.t_s);
+    }
+    if let Some(plan) = &run_opts.outage {
+        print!("{}", egi_host::outage::outage_report(&prepared, &p, plan).to_text());
     }
     for term in egi_tuner::Term::ALL {
         let v = term.value(&m);
@@ -395,7 +424,7 @@ pub struct TuneArgs {
     pub space: Option<PathBuf>,
     /// grid | sobol | lhs | cmaes
     #[arg(long, default_value = "sobol")]
-    pub strategy: String,
+    pub strategy: egi_tuner::StrategyKind,
     #[arg(long, default_value_t = 128)]
     pub candidates: usize,
     /// rmse2d | rmse3d | velocity | heading | nll | nis | nhc | outage, or weights like
@@ -405,6 +434,8 @@ pub struct TuneArgs {
     /// auto | gpu | software | cpu
     #[arg(long, default_value = "auto")]
     pub backend: String,
+    #[command(flatten)]
+    pub gpu: crate::gpu_args::GpuArgs,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Output directory (leaderboard.csv/json, best.toml, sensitivity.csv).
@@ -523,10 +554,11 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         candidates: a.candidates,
         objective,
         backend,
+        gpu: a.gpu.options()?,
         seed: a.seed,
         out_dir: out_dir.clone(),
         progress: true,
-        tau_steps_ms: vec![5.0, 1.0, 0.2, 0.05],
+        tau_steps_ms: egi_tuner::TauRefine::default().steps_ms,
         resume,
         outage: match (a.outage_period_s, a.outage_length_s) {
             (None, None) => None,
@@ -540,7 +572,8 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     println!("updates on in the base: {}", load::updates_on(&cfg.train[0].base));
     let t = std::time::Instant::now();
     let mut o = tune::tune(cfg)?;
-    println!("backend: {} — {}", o.backend, o.backend_reason);
+    // the summary below names the backend; this line says why it was chosen
+    println!("backend choice: {}", o.backend_reason);
     println!("objective: {objective_text}");
     for n in &o.init_notes {
         println!("initialisation: {n}");
@@ -627,6 +660,11 @@ pub struct ExportArgs {
     /// Also write a copy of the IMU file shifted by −τ, and point the YAML at it.
     #[arg(long, value_name = "IMU.txt")]
     pub shifted_imu: Option<PathBuf>,
+    /// Also write a copy of the GNSS file with its σ floored and multiplied by the tuned
+    /// per-solution-type scale (every fix of a KF-GINS file is RTK-fixed to our reader), and
+    /// point the YAML at it.
+    #[arg(long, value_name = "GNSS.txt")]
+    pub scaled_gnss: Option<PathBuf>,
 }
 
 pub fn export(a: ExportArgs) -> Result<()> {
@@ -634,10 +672,14 @@ pub fn export(a: ExportArgs) -> Result<()> {
         bail!("--to {}: only kf-gins is supported", a.to);
     }
     let params = egi_tuner::FilterConfigFile::from_path(&a.config)?.to_params()?;
-    let r = export::export_to_kf_gins(&params, &a.base, &a.out, a.shifted_imu.as_deref())?;
-    println!("wrote {}", r.yaml.display());
+    let r = export::export_to_kf_gins(&params, &a.base, &a.out, a.shifted_imu.as_deref(), a.scaled_gnss.as_deref())?;
+    println!("wrote {} (paths absolute)", r.yaml.display());
     if let Some(p) = &r.shifted_imu {
         println!("wrote {} (IMU times shifted by −τ)", p.display());
+    }
+    if let Some(g) = &r.scaled_gnss {
+        let scales: Vec<String> = g.scales.iter().map(|(t, s, n)| format!("{t:?} × {s}, {n} fixes")).collect();
+        println!("wrote {} (GNSS σ floored at {} m, then scaled: {})", g.path.display(), g.floor_m, scales.join("; "));
     }
     for l in &r.not_expressible {
         println!("as a comment (KF-GINS cannot express it): {l}");
@@ -663,6 +705,8 @@ pub struct BenchArgs {
     /// (lavapipe runs it ~20× slower than the invocation layout).
     #[arg(long, default_value_t = 1024)]
     pub software_wg_max_n: usize,
+    #[command(flatten)]
+    pub gpu: crate::gpu_args::GpuArgs,
 }
 
 pub fn bench(a: BenchArgs) -> Result<()> {
@@ -670,54 +714,80 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         bench, load,
         run::{PreparedDrive, RunOptions},
     };
+    let gpu = a.gpu.options()?;
     let ld = load::default_drive(None)?;
     let drive = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
     println!("drive: {} ({} IMU steps after alignment)", ld.name, drive.steps());
-    println!("{:<70} {:>9} {:>8} {:>10} {:>16}", "backend", "instances", "steps", "seconds", "filter-steps/s");
+    // short names in the table; each backend is described once, on the line above its rows
+    let header =
+        || println!("{:<28} {:>9} {:>8} {:>10} {:>16}", "backend", "instances", "steps", "seconds", "filter-steps/s");
     let print = |r: &bench::BenchRow| {
         println!(
-            "{:<70} {:>9} {:>8} {:>10.3} {:>16.0}",
+            "{:<28} {:>9} {:>8} {:>10.3} {:>16.0}",
             r.backend, r.instances, r.steps_per_instance, r.seconds, r.filter_steps_per_s
         )
     };
     // the yardstick: a 4096-candidate sweep over the 57-minute kf-gins-track drive
     const TRACK_STEPS: f64 = 682_200.0;
     let mut sweeps = Vec::new();
-    for r in bench::cpu_rows(&drive, &ld.base, &a.n, a.cpu_steps) {
+    let cpu_rows = bench::cpu_rows(&drive, &ld.base, &a.n, a.cpu_steps);
+    if let Some(r) = cpu_rows.first() {
+        println!("cpu: {}", r.backend);
+    }
+    header();
+    for mut r in cpu_rows {
+        r.backend = "cpu".into();
         print(&r);
         if r.instances == 4096 {
             sweeps.push((r.backend.clone(), 4096.0 * TRACK_STEPS / r.filter_steps_per_s));
         }
     }
     if !a.cpu_only {
-        use egi_host::gpu::{Layout, Precision};
-        for pref in [egi_host::gpu::AdapterPreference::Hardware, egi_host::gpu::AdapterPreference::Software] {
-            // both precisions on every adapter (f64 only where it offers SHADER_F64), f64 in
-            // both layouts (the workgroup-per-instance one exists for f64 only)
+        use egi_host::gpu::{AdapterPreference, Layout, LayoutPreference, Precision, PrecisionPreference};
+        // every adapter unless the options name one
+        let adapters = match gpu.adapter {
+            AdapterPreference::Auto => vec![AdapterPreference::Hardware, AdapterPreference::Software],
+            p => vec![p],
+        };
+        // both precisions on every adapter (f64 only where it offers SHADER_F64), f64 in
+        // both layouts (the workgroup-per-instance one exists for f64 only), unless the
+        // options name a precision or a layout
+        let variants: Vec<(Precision, Layout)> = [
+            (Precision::F64, Layout::InvocationPerInstance),
+            (Precision::F64, Layout::WorkgroupPerInstance),
+            (Precision::F32, Layout::InvocationPerInstance),
+        ]
+        .into_iter()
+        .filter(|&(p, _)| gpu.precision == PrecisionPreference::Auto || PrecisionPreference::from(p) == gpu.precision)
+        .filter(|&(_, l)| gpu.layout == LayoutPreference::Auto || LayoutPreference::from(l) == gpu.layout)
+        .collect();
+        for pref in adapters {
             let mut rates: Vec<((Precision, Layout), Vec<(usize, f64)>)> = vec![];
-            for (prec, layout) in [
-                (Precision::F64, Layout::InvocationPerInstance),
-                (Precision::F64, Layout::WorkgroupPerInstance),
-                (Precision::F32, Layout::InvocationPerInstance),
-            ] {
+            let mut described = false;
+            for &(prec, layout) in &variants {
                 let run = RunOptions { max_steps: Some(a.gpu_steps), ..RunOptions::default() };
-                match egi_host::gpu_backend::GpuBackend::with_layout(
-                    pref,
-                    prec.into(),
-                    layout.into(),
-                    vec![drive.clone()],
-                    run,
-                ) {
+                let opts =
+                    egi_host::gpu::GpuOptions { adapter: pref, precision: prec.into(), layout: layout.into(), ..gpu };
+                match egi_host::gpu_backend::GpuBackend::new(&opts, vec![drive.clone()], run) {
                     Ok(mut b) => {
+                        if !described {
+                            println!("{pref:?} adapter: {}", b.adapter());
+                            described = true;
+                        }
+                        let name = b.short_name();
                         let mut r = vec![];
                         for &n in &a.n {
                             // ~20× slower on lavapipe (BENCHMARKS.md): large N would take most of an hour
                             if b.is_software() && layout == Layout::WorkgroupPerInstance && n > a.software_wg_max_n {
-                                println!("{pref:?} {prec:?} {}: N = {n}: skipped on the software adapter (above --software-wg-max-n {})", layout.name(), a.software_wg_max_n);
+                                println!(
+                                    "{name}: N = {n}: skipped on the software adapter (above --software-wg-max-n {})",
+                                    a.software_wg_max_n
+                                );
                                 continue;
                             }
                             match bench::measure(&mut b, &ld.base, n, a.gpu_steps) {
-                                Ok(row) => {
+                                Ok(mut row) => {
+                                    row.backend = name.clone();
                                     print(&row);
                                     r.push((n, row.filter_steps_per_s));
                                     if row.instances == 4096 {
@@ -725,7 +795,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                                             .push((row.backend.clone(), 4096.0 * TRACK_STEPS / row.filter_steps_per_s));
                                     }
                                 }
-                                Err(e) => println!("{pref:?} {prec:?} {}: N = {n}: {e}", layout.name()),
+                                Err(e) => println!("{name}: N = {n}: {e}"),
                             }
                         }
                         rates.push(((prec, layout), r));

@@ -85,6 +85,8 @@ pub enum GnssSyncError {
     NoTurns(f64),
     #[error("invalid option: {0}")]
     Options(String),
+    #[error("the correlation peaks at the edge of the search window ({0:+.0} ms): widen --max-lag-ms, or the course of this vehicle does not follow its heading (a walker turns the body before the path)")]
+    PeakAtEdge(f64),
 }
 
 /// Running integral of the yaw rate: (t, ∫ω_D dt) at each sample's end.
@@ -310,6 +312,9 @@ pub fn estimate_delay_gnss(
     let curve = |idx: &[usize]| -> Vec<f64> { yaw.iter().map(|y| pearson(&g, y, idx)).collect() };
     let corr = curve(&all_idx);
     let (delay_ms, peak_corr) = peak(&lags_ms, &corr);
+    if (delay_ms.abs() - o.max_lag_ms).abs() < 1.5 * o.step_ms {
+        return Err(GnssSyncError::PeakAtEdge(delay_ms));
+    }
     // block bootstrap
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let block = o.block.max(1).min(ivs.len());
