@@ -66,10 +66,7 @@ pub fn drive_from_novatel(
         }
     };
     if imu.is_empty() && gnss.items.is_empty() {
-        return Err(LoadError::Unusable {
-            path: path.into(),
-            msg: "the log holds neither IMU nor GNSS position messages".into(),
-        });
+        return Err(LoadError::Unusable { path: path.into(), msg: unusable_reason(log, notes) });
     }
     let rate = if imu.len() > 1 { (imu.len() - 1) as f64 / (imu[imu.len() - 1].t_s - imu[0].t_s) } else { 0.0 };
     Ok(Drive {
@@ -85,4 +82,25 @@ pub fn drive_from_novatel(
             ..DriveMeta::default()
         },
     })
+}
+
+/// Why a NovAtel log gives no drive, in words: what it holds and what each part lacks.
+fn unusable_reason(log: &NovatelLog, notes: &[String]) -> String {
+    let held: Vec<String> = log.counts.iter().map(|(k, v)| format!("{v} {k}")).collect();
+    let mut why = Vec::new();
+    if ["BESTGNSSPOS", "BESTPOS"].iter().all(|n| log.counts.get(*n).copied().unwrap_or(0) == 0) {
+        let ins = ["INSPVA", "INSPVAS", "INSPVAX"].iter().any(|n| log.counts.get(*n).copied().unwrap_or(0) > 0);
+        why.push(if ins {
+            "no GNSS position fix: INSPVA*/INSPVAX are the INS solution (a reference, not a GNSS fix); log BESTGNSSPOS"
+                .to_string()
+        } else {
+            "no GNSS position fix (BESTGNSSPOS or BESTPOS)".to_string()
+        });
+    }
+    why.extend(notes.iter().cloned());
+    format!(
+        "no usable IMU or GNSS position data (the log holds {}): {}",
+        if held.is_empty() { "no messages".to_string() } else { held.join(", ") },
+        why.join("; ")
+    )
 }
