@@ -139,6 +139,9 @@ pub fn load_drive_with(path: &Path, opts: &LoadOptions) -> Result<LoadedDrive, L
         "mcap" if !egi_datasets::mcap_drive::has_egi_metadata(path)? => bag_drive(path, "ros2-bag")?,
         "mcap" => {
             let drive = egi_datasets::mcap_drive::read_drive_mcap(path)?;
+            // a recording (converted from a manifest or a bag): nobody knows its delay, and its
+            // IMU may not gyrocompass
+            let recorded = drive.meta.true_imu_delay_s.is_none() && drive.meta.sim.is_none();
             let lever = drive.meta.lever_arm_body_m.unwrap_or([0.0; 3]);
             let preset = drive.meta.imu_preset.clone().unwrap_or_else(|| "imu1000-spec".into());
             let mut base = spec_sheet_params(&spec_sheet_name(&preset), lever);
@@ -151,7 +154,7 @@ pub fn load_drive_with(path: &Path, opts: &LoadOptions) -> Result<LoadedDrive, L
                 sha256: None,
                 drive,
                 base,
-                init: InitSpec::Auto(FineAlignConfig::default()),
+                init: if recorded { InitSpec::recorded() } else { InitSpec::Auto(FineAlignConfig::default()) },
                 notes: vec![],
             }
         }

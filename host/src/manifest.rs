@@ -624,11 +624,7 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
         u.apply(&mut base);
     }
     let init = match &m.alignment {
-        None => InitSpec::Choose {
-            fine: FineAlignConfig::default(),
-            course: CourseAlignConfig::default(),
-            allow_gyrocompass: true,
-        },
+        None => InitSpec::recorded(),
         Some(a) => {
             let mut course = CourseAlignConfig::default();
             if let Some(v) = a.min_speed_m_s {
@@ -660,6 +656,11 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
             scenario: name.clone(),
             imu_rate_hz: imu_rate,
             lever_arm_body_m: m.gnss.lever_arm_body_m,
+            // kept by `egi convert` (an MCAP drive stores the preset, not noise keys or updates)
+            imu_preset: match &m.imu_noise {
+                Some(t) => t.get("preset").and_then(|v| v.as_str()).map(str::to_string),
+                None => Some(m.imu.preset.clone().unwrap_or_else(|| "adis16465".into())),
+            },
             notes: vec![format!("composed by the manifest {}", manifest.display())],
             ..DriveMeta::default()
         },

@@ -33,6 +33,17 @@ pub enum InitSpec {
     Choose { fine: FineAlignConfig, course: align::CourseAlignConfig, allow_gyrocompass: bool },
 }
 
+impl InitSpec {
+    /// The alignment of recorded drives: chosen from the IMU, with the default settings.
+    pub fn recorded() -> Self {
+        InitSpec::Choose {
+            fine: FineAlignConfig::default(),
+            course: align::CourseAlignConfig::default(),
+            allow_gyrocompass: true,
+        }
+    }
+}
+
 /// `InitSpec::Choose` gyrocompasses only when the gyro bias alone leaves a heading σ below this.
 pub const GYROCOMPASS_MAX_HEADING_STD_RAD: f64 = 1.0 * egi_kernels::params::DEG;
 
