@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use egi_kernels::FilterParams;
 use egi_tuner::objective::Objective;
 use egi_tuner::space::SearchSpace;
-use egi_tuner::strategy::StrategySpec;
+use egi_tuner::strategy::StrategyKind;
 use egi_tuner::sweep::{self, DriveInfo, SensitivitySpec, SweepReport, SweepSpec, TauRefine};
 
 use crate::cpu::CpuBackend;
@@ -60,14 +60,17 @@ pub struct TuneConfig {
     pub validation: Vec<LoadedDrive>,
     /// None = the built-in default space around the base.
     pub space: Option<SearchSpace>,
-    pub strategy: String,
+    /// The strategy, made into its spec once the space's dimension is known.
+    pub strategy: StrategyKind,
     pub candidates: usize,
     pub objective: Objective,
     pub backend: BackendChoice,
+    /// Options of the wgpu backends (the adapter is the backend choice's).
+    pub gpu: crate::gpu::GpuOptions,
     pub seed: u64,
     pub out_dir: PathBuf,
     pub progress: bool,
-    /// τ refinement steps (ms).
+    /// τ refinement steps (ms); the default is `TauRefine::default().steps_ms`.
     pub tau_steps_ms: Vec<f64>,
     pub resume: bool,
     /// Artificial outages for the `outage` objective (None = [`DEFAULT_OUTAGE_PLAN`]).
@@ -153,16 +156,19 @@ fn prepare(drives: &[LoadedDrive]) -> Result<Vec<PreparedDrive>, TuneError> {
         .collect()
 }
 
-/// A boxed backend with the reason it was chosen.
+/// A boxed backend with the reason it was chosen. The choice names the adapter (`gpu`:
+/// hardware, `software`: lavapipe, `auto`: hardware, else the CPU); `gpu` gives the rest of
+/// the wgpu options (precision, layout, workgroup sizes).
 pub fn build_backend(
     choice: BackendChoice,
+    gpu: &crate::gpu::GpuOptions,
     drives: Vec<PreparedDrive>,
     run: RunOptions,
 ) -> Result<(Box<dyn ReplayBackend>, String), TuneError> {
     let cpu = |why: String| -> (Box<dyn ReplayBackend>, String) {
         (Box::new(CpuBackend::new(drives.clone(), run.clone())), why)
     };
-    let gpu = |pref| crate::gpu_backend::GpuBackend::new(pref, drives.clone(), run.clone());
+    let gpu = |pref| crate::gpu_backend::GpuBackend::new(&gpu.on(pref), drives.clone(), run.clone());
     match choice {
         BackendChoice::Cpu => Ok(cpu("--backend cpu".into())),
         BackendChoice::Gpu => gpu(crate::gpu::AdapterPreference::Hardware)
@@ -253,6 +259,26 @@ pub fn recorded_tau_range_ms(d: &LoadedDrive) -> ([f64; 2], String) {
     }
 }
 
+/// What a recorded drive's default space adds when NHC is on: its σ (a decade each way) and
+/// the IMU's mounting pitch and yaw in the vehicle (±3° around the base): a real installation
+/// seldom states them well enough for a constraint of a few cm/s, and a degree of yaw
+/// misalignment at 15 m/s violates it by 0.26 m/s.
+pub fn recorded_constraint_params(base: &FilterParams) -> Vec<egi_tuner::ParamSpec> {
+    use egi_tuner::{ParamId, ParamSpec, Scale};
+    if !base.updates.nhc_enabled {
+        return vec![];
+    }
+    let nhc = base.updates.nhc_std_m_s;
+    let nhc = if nhc.is_finite() && nhc > 0.0 { nhc } else { 0.05 };
+    let pitch = ParamId::MountPitchDeg.get(base);
+    let yaw = ParamId::MountYawDeg.get(base);
+    vec![
+        ParamSpec::free(ParamId::NhcStdMS, nhc / 10.0, nhc * 10.0, Scale::Log),
+        ParamSpec::free(ParamId::MountPitchDeg, pitch - 3.0, pitch + 3.0, Scale::Linear),
+        ParamSpec::free(ParamId::MountYawDeg, yaw - 3.0, yaw + 3.0, Scale::Linear),
+    ]
+}
+
 /// True for drives composed from recordings whose clock nobody disciplined (manifests, bags):
 /// their alignment is chosen (`InitSpec::Choose`), and their delay may be large.
 pub fn is_recorded(d: &LoadedDrive) -> bool {
@@ -273,7 +299,7 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     let prepared = prepare(&owned)?;
     let base = cfg.train[0].base;
     let run = RunOptions::default();
-    let (mut backend, reason) = build_backend(cfg.backend, prepared.clone(), run.clone())?;
+    let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared.clone(), run.clone())?;
     let mut space_notes = Vec::new();
     let space = match &cfg.space {
         Some(s) => s.clone(),
@@ -282,7 +308,7 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
             if is_recorded(&cfg.train[0]) {
                 let ([lo, hi], note) = recorded_tau_range_ms(&cfg.train[0]);
                 space_notes.push(note);
-                let params: Vec<egi_tuner::ParamSpec> = space
+                let mut params: Vec<egi_tuner::ParamSpec> = space
                     .params()
                     .iter()
                     .map(|p| match p.id {
@@ -292,12 +318,13 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
                         _ => p.clone(),
                     })
                     .collect();
+                params.extend(recorded_constraint_params(&base));
                 space = SearchSpace::new(params).map_err(|e| TuneError::Config(e.to_string()))?;
             }
             space
         }
     };
-    let strategy = StrategySpec::from_name(&cfg.strategy, cfg.candidates, space.dims()).map_err(TuneError::Config)?;
+    let strategy = cfg.strategy.spec(cfg.candidates, space.dims());
     let mut spec = SweepSpec::new(space.clone(), base, strategy);
     spec.objective = cfg.objective.clone();
     if cfg.objective.needs_outage() {
@@ -316,7 +343,7 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
         })
         .collect();
     spec.tau_refine = Some(TauRefine { steps_ms: cfg.tau_steps_ms.clone(), ..TauRefine::default() });
-    spec.sensitivity = Some(SensitivitySpec { max_rounds: 1, ..SensitivitySpec::default() });
+    spec.sensitivity = Some(SensitivitySpec { max_rounds: 8, ..SensitivitySpec::default() });
     spec.progress = cfg.progress;
     spec.software = format!("egi {}", env!("CARGO_PKG_VERSION"));
     let backend_name = backend.describe();

@@ -52,6 +52,10 @@ pub enum ParamId {
     LeverArmXM,
     LeverArmYM,
     LeverArmZM,
+    /// IMU mounting in the vehicle (`vehicle_from_body` pitch and yaw, deg): what NHC needs and
+    /// a real installation rarely states to a tenth of a degree.
+    MountPitchDeg,
+    MountYawDeg,
 }
 
 /// What kind of bound a parameter's physics puts on it.
@@ -66,7 +70,7 @@ enum Domain {
 }
 
 impl ParamId {
-    pub const ALL: [ParamId; 20] = [
+    pub const ALL: [ParamId; 22] = [
         ParamId::ArwDegSqrtH,
         ParamId::VrwMSSqrtH,
         ParamId::GyroBiasStdDegH,
@@ -87,6 +91,8 @@ impl ParamId {
         ParamId::LeverArmXM,
         ParamId::LeverArmYM,
         ParamId::LeverArmZM,
+        ParamId::MountPitchDeg,
+        ParamId::MountYawDeg,
     ];
 
     /// The name used in files and leaderboard columns (unit included).
@@ -112,6 +118,8 @@ impl ParamId {
             ParamId::LeverArmXM => "lever_arm_x_m",
             ParamId::LeverArmYM => "lever_arm_y_m",
             ParamId::LeverArmZM => "lever_arm_z_m",
+            ParamId::MountPitchDeg => "mount_pitch_deg",
+            ParamId::MountYawDeg => "mount_yaw_deg",
         }
     }
 
@@ -129,6 +137,7 @@ impl ParamId {
             ParamId::GyroBiasCorrTimeH | ParamId::AccelBiasCorrTimeH => HOUR_S,
             ParamId::GyroScaleStdPpm | ParamId::AccelScaleStdPpm => PPM,
             ParamId::ImuTimeOffsetMs => 1e-3,
+            ParamId::MountPitchDeg | ParamId::MountYawDeg => DEG,
             _ => 1.0,
         }
     }
@@ -142,7 +151,12 @@ impl ParamId {
             | ParamId::GnssStdScaleRtkFloat
             | ParamId::GnssStdScaleDgnss
             | ParamId::GnssStdScaleSingle => Domain::Positive,
-            ParamId::ImuTimeOffsetMs | ParamId::LeverArmXM | ParamId::LeverArmYM | ParamId::LeverArmZM => Domain::Any,
+            ParamId::ImuTimeOffsetMs
+            | ParamId::LeverArmXM
+            | ParamId::LeverArmYM
+            | ParamId::LeverArmZM
+            | ParamId::MountPitchDeg
+            | ParamId::MountYawDeg => Domain::Any,
             _ => Domain::NonNegative,
         }
     }
@@ -174,6 +188,8 @@ impl ParamId {
             ParamId::LeverArmXM => p.lever_arm_body_m[0] = si,
             ParamId::LeverArmYM => p.lever_arm_body_m[1] = si,
             ParamId::LeverArmZM => p.lever_arm_body_m[2] = si,
+            ParamId::MountPitchDeg => p.vehicle_from_body_rpy_rad[1] = si,
+            ParamId::MountYawDeg => p.vehicle_from_body_rpy_rad[2] = si,
         }
     }
 
@@ -202,6 +218,8 @@ impl ParamId {
             ParamId::LeverArmXM => p.lever_arm_body_m[0],
             ParamId::LeverArmYM => p.lever_arm_body_m[1],
             ParamId::LeverArmZM => p.lever_arm_body_m[2],
+            ParamId::MountPitchDeg => p.vehicle_from_body_rpy_rad[1],
+            ParamId::MountYawDeg => p.vehicle_from_body_rpy_rad[2],
         };
         from_si(si, self.si_per_user())
     }
@@ -575,6 +593,7 @@ impl SearchSpace {
             let off = match p.id {
                 ParamId::NhcStdMS => !base.updates.nhc_enabled,
                 ParamId::ZuptStdMS => !base.updates.zupt_enabled,
+                ParamId::MountPitchDeg | ParamId::MountYawDeg => !base.updates.nhc_enabled,
                 _ => false,
             };
             if off && p.is_free() {
