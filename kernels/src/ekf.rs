@@ -375,6 +375,26 @@ pub fn joseph_update<const M: usize>(
     Ok(UpdateOutcome { nis, nll, accepted })
 }
 
+/// S⁻¹ = (H P Hᵀ + R)⁻¹ and K = P Hᵀ S⁻¹ of an update about the prior `p` (for a smoother's
+/// record of the forward pass; [`joseph_update`] keeps its own arithmetic). NaN where S is
+/// not positive definite.
+pub fn update_terms<const M: usize>(
+    p: &Cov,
+    h: &SMatrix<f64, M, N_STATES>,
+    r_diag: &SVector<f64, M>,
+) -> (SMatrix<f64, M, M>, SMatrix<f64, N_STATES, M>) {
+    let pht = *p * h.transpose();
+    let s = h * pht + SMatrix::<f64, M, M>::from_diagonal(r_diag);
+    match s.cholesky() {
+        Some(c) => {
+            let s_inv = c.inverse();
+            let s_inv = 0.5 * (s_inv + s_inv.transpose());
+            (s_inv, pht * s_inv)
+        }
+        None => (SMatrix::repeat(f64::NAN), SMatrix::repeat(f64::NAN)),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

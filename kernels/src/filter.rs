@@ -6,7 +6,7 @@
 
 use std::collections::VecDeque;
 
-use nalgebra::{Matrix3, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::ekf::{self, Cov, SparseF, StateVec, UpdateError, UpdateOutcome};
 use crate::mech::{Increment, Mechanizer, NavNominal};
@@ -129,6 +129,36 @@ pub struct Filter {
     /// sensitivity (host test `cpu_covariance_sensitivity_256x10min`).
     #[doc(hidden)]
     pub cov_hook: Option<fn(&mut Cov, CovPoint)>,
+    /// The forward pass's events for a smoother (None unless [`Filter::set_trace`] asked).
+    trace: Option<Vec<TraceEvent>>,
+}
+
+/// One event of the forward pass, recorded for a smoother ([`Filter::set_trace`]): the
+/// propagations and the updates that changed the state, in the order the filter ran them
+/// (GNSS-split sub-steps, constraint updates and late fixes included). Recording copies and
+/// adds; it never changes the filter's own numbers.
+#[derive(Clone, Debug)]
+pub enum TraceEvent {
+    /// P ← Φ (P + ½Q dt) Φᵀ + ½Q dt with Φ = I + F·dt; `t_s` is the time after it.
+    Propagate { t_s: f64, dt_s: f64, f: SparseF, q: ekf::ProcessNoise },
+    /// An update that was applied (accepted, or accepted with an inflated R).
+    Update(UpdateTrace),
+}
+
+/// What an applied update was, in the terms of z = H δx + v: the first `m` rows of `h`, the
+/// innovation ν (= z, the error state being 0 before every update), S⁻¹ = (H P⁻ Hᵀ + R)⁻¹
+/// with the R it used (inflated by the gate where it was) and the gain K = P⁻ Hᵀ S⁻¹, both
+/// recomputed from P⁻ beside the update (the update's own arithmetic is not touched).
+#[derive(Clone, Debug)]
+pub struct UpdateTrace {
+    pub t_s: f64,
+    pub m: usize,
+    pub h: SMatrix<f64, 3, N_STATES>,
+    pub nu: Vector3<f64>,
+    /// Diagonal of the R used.
+    pub r: Vector3<f64>,
+    pub s_inv: Matrix3<f64>,
+    pub k: SMatrix<f64, N_STATES, 3>,
 }
 
 /// Where [`Filter::cov_hook`] is called.
@@ -193,6 +223,7 @@ impl Filter {
             step: 0,
             diverged: None,
             cov_hook: None,
+            trace: None,
         }
     }
 
@@ -223,6 +254,20 @@ impl Filter {
     }
     pub fn is_static(&self) -> bool {
         self.static_since_s.is_some()
+    }
+
+    /// Start (`true`, with an empty record) or stop (`false`, dropping it) recording the
+    /// forward pass's [`TraceEvent`]s for a smoother.
+    pub fn set_trace(&mut self, on: bool) {
+        self.trace = if on { Some(Vec::new()) } else { None };
+    }
+    /// Events recorded since tracing began or was last taken (0 when not tracing).
+    pub fn trace_len(&self) -> usize {
+        self.trace.as_ref().map_or(0, |t| t.len())
+    }
+    /// Take the recorded events (tracing goes on with an empty record).
+    pub fn take_trace(&mut self) -> Vec<TraceEvent> {
+        self.trace.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
     fn flag(&mut self, reason: DivergenceReason) {
@@ -325,6 +370,9 @@ impl Filter {
         ekf::system_matrix(&self.nav, &f_b, &w_b, &self.params.imu_noise, &mut self.f_sparse);
         let q = ekf::process_noise(&self.nav, &self.params.imu_noise);
         ekf::propagate_covariance(&mut self.p, &self.f_sparse, &q, dt);
+        if let Some(tr) = &mut self.trace {
+            tr.push(TraceEvent::Propagate { t_s: self.t_s, dt_s: dt, f: self.f_sparse.clone(), q });
+        }
         if let Some(h) = self.cov_hook {
             h(&mut self.p, CovPoint::Propagated);
         }
@@ -370,8 +418,31 @@ impl Filter {
         inflate: bool,
     ) -> Option<UpdateOutcome> {
         let mut dx = StateVec::zeros();
+        let p_prior = self.trace.as_ref().map(|_| self.p);
         match ekf::joseph_update(&mut self.p, &mut dx, h, z, r, gate, inflate) {
             Ok(o) => {
+                if let (Some(tr), Some(p0)) = (&mut self.trace, &p_prior) {
+                    if o.accepted {
+                        // the R the update used: inflated by NIS/gate where the gate inflated it
+                        let r_used = if gate > 0.0 && o.nis > gate && inflate { r * (o.nis / gate) } else { *r };
+                        let (s_inv, k) = ekf::update_terms(p0, h, &r_used);
+                        let mut u = UpdateTrace {
+                            t_s: self.t_s,
+                            m: M,
+                            h: SMatrix::zeros(),
+                            nu: Vector3::zeros(),
+                            r: Vector3::zeros(),
+                            s_inv: Matrix3::zeros(),
+                            k: SMatrix::zeros(),
+                        };
+                        u.h.fixed_view_mut::<M, N_STATES>(0, 0).copy_from(h);
+                        u.nu.fixed_rows_mut::<M>(0).copy_from(z);
+                        u.r.fixed_rows_mut::<M>(0).copy_from(&r_used);
+                        u.s_inv.fixed_view_mut::<M, M>(0, 0).copy_from(&s_inv);
+                        u.k.fixed_columns_mut::<M>(0).copy_from(&k);
+                        tr.push(TraceEvent::Update(u));
+                    }
+                }
                 if let Some(hk) = self.cov_hook {
                     hk(&mut self.p, CovPoint::Updated);
                 }
