@@ -11,9 +11,7 @@
 use std::time::Instant;
 
 use egi_host::gpu::synthetic::synthetic_drive;
-use egi_host::gpu::{
-    AdapterPreference, GpuBatch, GpuContext, Layout, LayoutPreference, Precision, PrecisionPreference,
-};
+use egi_host::gpu::{GpuBatch, GpuContext, GpuOptions, Layout, LayoutPreference, Precision, PrecisionPreference};
 use egi_host::run::{run_instance, RunOptions};
 use egi_kernels::FilterParams;
 use rayon::prelude::*;
@@ -33,15 +31,17 @@ fn main() {
     let drive = synthetic_drive(secs, 1);
     let steps = drive.steps() as f64;
     let run = RunOptions::default();
-    let pref = AdapterPreference::from_env();
+    // the EGI_GPU_* variables, read here at the edge (the library never reads them)
+    let opts = GpuOptions::from_vars(|k| std::env::var(k).ok()).unwrap_or_else(|e| panic!("{e}"));
+    let pref = opts.adapter;
     // EGI_GPU_PRECISION=f64|f32 measures one precision; auto (default) both, f64 where offered
-    let precisions = match PrecisionPreference::from_env() {
+    let precisions = match opts.precision {
         PrecisionPreference::F64 => vec![Precision::F64],
         PrecisionPreference::F32 => vec![Precision::F32],
         PrecisionPreference::Auto => vec![Precision::F64, Precision::F32],
     };
     // (precision, layout) variants: f64 in both layouts unless EGI_GPU_LAYOUT names one
-    let layouts = match LayoutPreference::from_env() {
+    let layouts = match opts.layout {
         LayoutPreference::Invocation => vec![Layout::InvocationPerInstance],
         LayoutPreference::Workgroup => vec![Layout::WorkgroupPerInstance],
         LayoutPreference::Auto => vec![Layout::InvocationPerInstance, Layout::WorkgroupPerInstance],
@@ -66,7 +66,8 @@ fn main() {
     let mut cpu_rates = vec![0.0; ns.len()];
     let mut cpu_done = false;
     for &(prec, layout) in &variants {
-        let ctx = match GpuContext::with_precision(pref, prec.into()) {
+        let variant = GpuOptions { adapter: pref, precision: prec.into(), layout: layout.into(), ..opts };
+        let ctx = match GpuContext::new(&variant) {
             Ok(c) => c,
             Err(e) => {
                 println!("{prec:?}: no adapter ({e})");
@@ -74,7 +75,7 @@ fn main() {
             }
         };
         let t = Instant::now();
-        let mut batch = GpuBatch::with_layout(ctx, layout.into()).expect("pipeline");
+        let mut batch = GpuBatch::new(ctx, &variant).expect("pipeline");
         if let Some(v) = std::env::var("EGI_GPU_INSTANCE_STEPS").ok().and_then(|v| v.parse().ok()) {
             batch.plan.max_instance_steps_per_dispatch = v;
         }

@@ -5,10 +5,7 @@ use egi_kernels::metrics::CandidateMetrics;
 use egi_kernels::FilterParams;
 use egi_tuner::backend::{Backend, BackendError, EvalOptions};
 
-use crate::gpu::{
-    AdapterKind, AdapterPreference, GpuBatch, GpuContext, GpuError, Layout, LayoutPreference, Precision,
-    PrecisionPreference,
-};
+use crate::gpu::{AdapterKind, GpuBatch, GpuContext, GpuError, GpuOptions, Layout, Precision};
 use crate::run::{PreparedDrive, RunOptions};
 
 pub struct GpuBackend {
@@ -19,32 +16,12 @@ pub struct GpuBackend {
 }
 
 impl GpuBackend {
-    /// On the adapter of `pref`, with the precision of `EGI_GPU_PRECISION` (default auto).
-    pub fn new(pref: AdapterPreference, drives: Vec<PreparedDrive>, run: RunOptions) -> Result<Self, GpuError> {
-        Self::with_precision(pref, PrecisionPreference::from_env(), drives, run)
-    }
-
-    /// With the layout of `EGI_GPU_LAYOUT` (default auto).
-    pub fn with_precision(
-        pref: AdapterPreference,
-        prec: PrecisionPreference,
-        drives: Vec<PreparedDrive>,
-        run: RunOptions,
-    ) -> Result<Self, GpuError> {
-        Self::with_layout(pref, prec, LayoutPreference::from_env(), drives, run)
-    }
-
-    pub fn with_layout(
-        pref: AdapterPreference,
-        prec: PrecisionPreference,
-        layout: LayoutPreference,
-        drives: Vec<PreparedDrive>,
-        run: RunOptions,
-    ) -> Result<Self, GpuError> {
-        let ctx = GpuContext::with_precision(pref, prec)?;
+    /// On the adapter, precision and layout of `opts`, with `drives` uploaded once.
+    pub fn new(opts: &GpuOptions, drives: Vec<PreparedDrive>, run: RunOptions) -> Result<Self, GpuError> {
+        let ctx = GpuContext::new(opts)?;
         let software = ctx.kind == AdapterKind::Software;
         let reason = ctx.reason.clone();
-        let mut batch = GpuBatch::with_layout(ctx, layout)?;
+        let mut batch = GpuBatch::new(ctx, opts)?;
         for d in drives {
             batch.add_drive(d)?;
         }
@@ -61,6 +38,25 @@ impl GpuBackend {
     }
     pub fn layout(&self) -> Layout {
         self.batch.layout
+    }
+    /// The adapter: name, device type and driver (for a line above a table of short names).
+    pub fn adapter(&self) -> String {
+        let i = &self.batch.ctx.info;
+        let driver =
+            [i.driver.as_str(), i.driver_info.as_str()].iter().filter(|s| !s.is_empty()).cloned().collect::<Vec<_>>();
+        if driver.is_empty() {
+            format!("{} ({:?})", i.name, i.device_type)
+        } else {
+            format!("{} ({:?}, driver {})", i.name, i.device_type, driver.join(" "))
+        }
+    }
+    /// A short name: adapter kind, precision, layout (e.g. `software f64 invocation`).
+    pub fn short_name(&self) -> String {
+        let layout = match self.batch.layout {
+            Layout::InvocationPerInstance => "invocation",
+            Layout::WorkgroupPerInstance => "workgroup",
+        };
+        format!("{} {} {layout}", if self.software { "software" } else { "gpu" }, self.batch.precision.name())
     }
 }
 

@@ -30,10 +30,12 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
         train: vec![ld],
         validation: vec![],
         space: None,
-        strategy: "sobol".into(),
+        strategy: egi_tuner::StrategyKind::Sobol,
         candidates: 4,
         objective: "rmse2d".parse().unwrap(),
         backend: BackendChoice::Software,
+        // the EGI_GPU_* variables of the test process (read here, not in the library)
+        gpu: egi_host::gpu::GpuOptions::from_vars(|k| std::env::var(k).ok()).expect("EGI_GPU_* variables"),
         seed: 1,
         out_dir: dir.clone(),
         progress: false,

@@ -57,7 +57,7 @@ pub use error::TunerError;
 pub use objective::{Objective, Term};
 pub use output::{Leaderboard, LeaderboardEntry, Phase};
 pub use space::{ParamId, ParamSpec, Range, Scale, SearchSpace};
-pub use strategy::StrategySpec;
+pub use strategy::{StrategyKind, StrategySpec};
 pub use sweep::{
     resume_sweep, run_sweep, run_sweep_checked, DriveInfo, RecheckSpec, SensitivitySpec, SweepReport, SweepSpec,
     TauRefine,

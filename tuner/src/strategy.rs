@@ -32,23 +32,55 @@ pub const SOBOL_MAX: usize = 1 << 16;
 /// Largest grid a sweep accepts.
 pub const GRID_MAX: usize = 10_000_000;
 
-impl StrategySpec {
-    /// From a CLI name and a candidate budget; for `grid`, the levels per parameter are the
-    /// largest L with L^dims ≤ candidates (at least 2).
-    pub fn from_name(name: &str, candidates: usize, dims: usize) -> Result<Self, String> {
+/// A strategy by name, before its budget and the space's dimension are known (the CLI's
+/// `--strategy`); [`StrategyKind::spec`] makes the [`StrategySpec`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum StrategyKind {
+    Grid,
+    #[default]
+    Sobol,
+    Lhs,
+    Cmaes,
+}
+
+impl std::str::FromStr for StrategyKind {
+    type Err = String;
+    /// grid | sobol | lhs | cmaes (or cma-es).
+    fn from_str(name: &str) -> Result<Self, String> {
         match name {
-            "grid" => {
+            "grid" => Ok(StrategyKind::Grid),
+            "sobol" => Ok(StrategyKind::Sobol),
+            "lhs" => Ok(StrategyKind::Lhs),
+            "cmaes" | "cma-es" => Ok(StrategyKind::Cmaes),
+            _ => Err(format!("unknown strategy `{name}` (known: grid, sobol, lhs, cmaes)")),
+        }
+    }
+}
+
+impl StrategyKind {
+    /// The spec for a candidate budget over `dims` free parameters; for `grid`, the levels
+    /// per parameter are the largest L with L^dims ≤ candidates (at least 2).
+    pub fn spec(self, candidates: usize, dims: usize) -> StrategySpec {
+        match self {
+            StrategyKind::Grid => {
                 let mut l = 2usize;
                 while dims > 0 && (l + 1).checked_pow(dims as u32).is_some_and(|n| n <= candidates) {
                     l += 1;
                 }
-                Ok(StrategySpec::Grid { levels: l })
+                StrategySpec::Grid { levels: l }
             }
-            "sobol" => Ok(StrategySpec::Sobol { candidates }),
-            "lhs" => Ok(StrategySpec::Lhs { candidates }),
-            "cmaes" | "cma-es" => Ok(StrategySpec::Cmaes { candidates, population: None, sigma0: 0.3 }),
-            _ => Err(format!("unknown strategy `{name}` (known: grid, sobol, lhs, cmaes)")),
+            StrategyKind::Sobol => StrategySpec::Sobol { candidates },
+            StrategyKind::Lhs => StrategySpec::Lhs { candidates },
+            StrategyKind::Cmaes => StrategySpec::Cmaes { candidates, population: None, sigma0: 0.3 },
         }
+    }
+}
+
+impl StrategySpec {
+    /// From a CLI name and a candidate budget ([`StrategyKind`] parsed, then
+    /// [`StrategyKind::spec`]).
+    pub fn from_name(name: &str, candidates: usize, dims: usize) -> Result<Self, String> {
+        Ok(name.parse::<StrategyKind>()?.spec(candidates, dims))
     }
 
     pub fn name(&self) -> &'static str {

@@ -452,9 +452,11 @@ impl<'a, 'b> Engine<'a, 'b> {
         } else {
             ProgressBar::hidden()
         };
+        // warnings go into the report (its summary prints them once); the log gets them at
+        // debug level only, so that a caller printing the summary shows each line once
         let warnings = spec.space.warnings(&spec.base);
         for w in &warnings {
-            tracing::warn!("{w}");
+            tracing::debug!("{w}");
         }
         let primary_name = primary.describe();
         let reference_name = reference.as_ref().map(|r| r.describe());
@@ -670,22 +672,53 @@ impl<'a, 'b> Engine<'a, 'b> {
         Ok(())
     }
 
+    /// The sweep, phase by phase; each phase's candidates are journalled as they run.
     fn run(&mut self) -> Result<SweepReport, TunerError> {
         let spec = self.spec.clone();
-        let space = &spec.space;
         let train = spec.train_drives.clone();
-        let tau_levels = spec.tau_refine.as_ref().map_or(0, |t| t.steps_ms.len() * 2 * t.half_width);
-        let sens = spec.sensitivity.as_ref().map_or(0, |s| space.dims() * 2 * s.steps);
-
         // 1. The base config.
+        let base_c = self.run_base(&train)?;
+        // 2. The strategy.
+        self.run_strategy(&train, &base_c.values)?;
+        // 3. τ refinement, coarse to fine, around the best so far.
+        self.refine_tau(&train)?;
+        // 4. Sensitivity around the optimum.
+        let sensitivity = self.run_sensitivity()?;
+        let Some(best) = self.best_of(SELECTABLE).cloned() else {
+            self.write_leaderboard(None)?;
+            let reason = self.rows.values().find_map(|r| r.reason.clone()).unwrap_or_default();
+            return Err(TunerError::Objective {
+                objective: spec.objective.to_string(),
+                msg: format!("no candidate has a finite score (e.g. {reason}); see leaderboard.csv"),
+            });
+        };
+
+        // 5. Validation of the best and the base.
+        self.validate_best(&best, &base_c)?;
+        // 6. Re-check the top k on the reference backend.
+        let (recheck, mismatches) = self.recheck_top(&train)?;
+        // 7. Results.
+        self.finish(&best, &base_c, recheck, mismatches, sensitivity)
+    }
+
+    /// Phase 1: the base config; returns its candidate.
+    fn run_base(&mut self, train: &[usize]) -> Result<JournalCandidate, TunerError> {
+        let spec = self.spec.clone();
+        let space = &spec.space;
         let base_vals = space.read(&spec.base);
         let base_c = JournalCandidate { id: self.next_id, base: true, values: base_vals.clone() };
         self.next_id += 1;
         self.evaluate(Phase::Base, false, &train, std::slice::from_ref(&base_c))?;
-        let base_id = base_c.id;
+        Ok(base_c)
+    }
 
-        // 2. The strategy.
-        let start: Vec<f64> = space.encode(&base_vals);
+    /// Phase 2: the strategy's batches, started from the base's point `base_vals`.
+    fn run_strategy(&mut self, train: &[usize], base_vals: &[f64]) -> Result<(), TunerError> {
+        let spec = self.spec.clone();
+        let space = &spec.space;
+        let tau_levels = spec.tau_refine.as_ref().map_or(0, |t| t.steps_ms.len() * 2 * t.half_width);
+        let sens = spec.sensitivity.as_ref().map_or(0, |s| space.dims() * 2 * s.steps);
+        let start: Vec<f64> = space.encode(base_vals);
         let mut strat = strategy::build(&spec.strategy, space, &start, spec.seed);
         self.pb.set_length((1 + strat.total_hint() + tau_levels + sens + 2 + spec.recheck.top_k) as u64);
         let mut first = true;
@@ -700,8 +733,13 @@ impl<'a, 'b> Engine<'a, 'b> {
                 first = false;
             }
         }
+        Ok(())
+    }
 
-        // 3. τ refinement, coarse to fine, around the best so far.
+    /// Phase 3: τ levels, coarse to fine, around the best so far, then the parabola's vertex.
+    fn refine_tau(&mut self, train: &[usize]) -> Result<(), TunerError> {
+        let spec = self.spec.clone();
+        let space = &spec.space;
         let tau_idx = space.index_of(ParamId::ImuTimeOffsetMs).filter(|&i| space.params()[i].is_free());
         if let (Some(tr), Some(ti)) = (&spec.tau_refine, tau_idx) {
             let Range::Free { min, max, .. } = space.params()[ti].range else { unreachable!() };
@@ -757,10 +795,14 @@ impl<'a, 'b> Engine<'a, 'b> {
                 }
             }
         }
+        Ok(())
+    }
 
-        // 4. Sensitivity around the optimum: ± steps along each free parameter, others fixed.
-        //    A probe that beats the optimum moves it there and the probes are redone (up to
-        //    `max_rounds` rounds in all), so the table describes the final optimum.
+    /// Phase 4: sensitivity around the optimum: ± steps along each free parameter, others
+    /// fixed. A probe that beats the optimum moves it there and the probes are redone (up to
+    /// `max_rounds` rounds in all), so the table describes the final optimum.
+    fn run_sensitivity(&mut self) -> Result<Vec<SensitivityRow>, TunerError> {
+        let spec = self.spec.clone();
         let mut sensitivity = Vec::new();
         if let Some(ss) = &spec.sensitivity {
             for round in 0..ss.max_rounds {
@@ -778,26 +820,21 @@ impl<'a, 'b> Engine<'a, 'b> {
                          converged (the table is centred on the previous optimum)",
                         ss.max_rounds
                     );
-                    tracing::warn!("{w}");
+                    tracing::debug!("{w}");
                     self.warnings.push(w);
                 }
             }
             write_sensitivity(&self.dir, &sensitivity)?;
         }
+        Ok(sensitivity)
+    }
 
-        let Some(best) = self.best_of(SELECTABLE).cloned() else {
-            self.write_leaderboard(None)?;
-            let reason = self.rows.values().find_map(|r| r.reason.clone()).unwrap_or_default();
-            return Err(TunerError::Objective {
-                objective: spec.objective.to_string(),
-                msg: format!("no candidate has a finite score (e.g. {reason}); see leaderboard.csv"),
-            });
-        };
-
-        // 5. Validation of the best and the base.
+    /// Phase 5: the best and the base on the validation drives.
+    fn validate_best(&mut self, best: &Row, base_c: &JournalCandidate) -> Result<(), TunerError> {
+        let spec = self.spec.clone();
         if !spec.validation_drives.is_empty() {
             let mut cands = vec![JournalCandidate { id: best.id, base: best.base, values: best.values.clone() }];
-            if best.id != base_id {
+            if best.id != base_c.id {
                 cands.push(base_c.clone());
             }
             let res = self.evaluate(Phase::Validation, false, &spec.validation_drives, &cands)?;
@@ -808,8 +845,12 @@ impl<'a, 'b> Engine<'a, 'b> {
                 }
             }
         }
+        Ok(())
+    }
 
-        // 6. Re-check the top k on the reference backend.
+    /// Phase 6: the top k re-run on the reference backend; the table and the mismatches.
+    fn recheck_top(&mut self, train: &[usize]) -> Result<(Vec<RecheckRow>, Vec<RecheckMismatch>), TunerError> {
+        let spec = self.spec.clone();
         let mut recheck = Vec::new();
         let mut mismatches = Vec::new();
         if self.reference.is_some() && spec.recheck.top_k > 0 {
@@ -844,12 +885,28 @@ impl<'a, 'b> Engine<'a, 'b> {
             }
             write_recheck(&self.dir, spec.recheck.budget_rel, &recheck)?;
         }
+        Ok((recheck, mismatches))
+    }
 
-        // 7. Results.
+    /// Phase 7: the leaderboard, `best.toml` (unless the re-check failed), the state file and
+    /// the report.
+    fn finish(
+        &mut self,
+        best: &Row,
+        base_c: &JournalCandidate,
+        recheck: Vec<RecheckRow>,
+        mismatches: Vec<RecheckMismatch>,
+        sensitivity: Vec<SensitivityRow>,
+    ) -> Result<SweepReport, TunerError> {
+        let spec = self.spec.clone();
+        let space = &spec.space;
+        let train = spec.train_drives.clone();
+        let (base_id, base_vals) = (base_c.id, &base_c.values);
+        let tau_idx = space.index_of(ParamId::ImuTimeOffsetMs).filter(|&i| space.params()[i].is_free());
         if !self.replay.is_empty() {
             let w =
                 format!("{} journal batches were not used (the journal is longer than the sweep)", self.replay.len());
-            tracing::warn!("{w}");
+            tracing::debug!("{w}");
             self.warnings.push(w);
         }
         self.pb.finish_and_clear();

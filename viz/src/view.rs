@@ -62,25 +62,27 @@ pub fn blueprint(layout: Layout) -> Blueprint {
         .with_time_panel(TimePanel::new().with_state(PanelState::Collapsed))
 }
 
-/// Where the viewer binary is looked for: `$EGI_RERUN`, then `rerun` on the PATH.
-pub fn find_viewer() -> Option<std::path::PathBuf> {
-    if let Some(p) = std::env::var_os("EGI_RERUN") {
+/// Where the viewer binary is looked for: `egi_rerun` (the CLI passes `$EGI_RERUN`), else
+/// `rerun` in the directories of `path` (the CLI passes `$PATH`). The library does not read
+/// the environment itself.
+pub fn find_viewer(egi_rerun: Option<&std::ffi::OsStr>, path: Option<&std::ffi::OsStr>) -> Option<std::path::PathBuf> {
+    if let Some(p) = egi_rerun {
         let p = std::path::PathBuf::from(p);
         return p.is_file().then_some(p);
     }
-    let path = std::env::var_os("PATH")?;
-    std::env::split_paths(&path).map(|d| d.join("rerun")).find(|p| p.is_file())
+    std::env::split_paths(path?).map(|d| d.join("rerun")).find(|p| p.is_file())
 }
 
 /// How to get the viewer (printed when it is missing).
 pub const VIEWER_HINT: &str = "the rerun viewer was not found (set EGI_RERUN or put `rerun` on the PATH); install it with `pip install rerun-sdk==0.36.3` (the version this workbench writes), which ships the `rerun` command";
 
-/// Start the viewer on `rrd` and wait for it to exit.
-pub fn open_viewer(rrd: &Path, extra_args: &[String]) -> Result<(), VizError> {
+/// Start the viewer `viewer` (from [`find_viewer`]; None: not found) on `rrd` and wait for
+/// it to exit.
+pub fn open_viewer(viewer: Option<&Path>, rrd: &Path, extra_args: &[String]) -> Result<(), VizError> {
     if !rrd.is_file() {
         return Err(VizError::Viewer(format!("{}: no such recording", rrd.display())));
     }
-    let viewer = find_viewer().ok_or_else(|| VizError::Viewer(VIEWER_HINT.to_string()))?;
+    let viewer = viewer.ok_or_else(|| VizError::Viewer(VIEWER_HINT.to_string()))?;
     let status = Command::new(&viewer)
         .arg(rrd)
         .args(extra_args)

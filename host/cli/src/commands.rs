@@ -641,7 +641,10 @@ pub fn view(a: ViewArgs) -> Result<()> {
         }
         return Ok(());
     }
-    egi_viz::view::open_viewer(&a.rrd, &a.viewer_args)?;
+    // the viewer's location is read from the environment here, at the edge
+    let viewer =
+        egi_viz::view::find_viewer(std::env::var_os("EGI_RERUN").as_deref(), std::env::var_os("PATH").as_deref());
+    egi_viz::view::open_viewer(viewer.as_deref(), &a.rrd, &a.viewer_args)?;
     Ok(())
 }
 

@@ -5,6 +5,8 @@ use clap::{Parser, Subcommand};
 
 mod calib_commands;
 mod commands;
+mod smooth_command;
+mod gpu_args;
 
 #[derive(Parser, Debug)]
 #[command(name = "egi", version, about = "GNSS/INS filter workbench: run, simulate, tune, evaluate")]
@@ -43,6 +45,8 @@ enum Command {
     Accuracy(calib_commands::AccuracyArgs),
     /// Accelerometer (six-position) or gyro (rate table) bias and scale-factor calibration.
     Calibrate(calib_commands::CalibrateArgs),
+    /// Forward filter and RTS smoother over a recorded drive (post-processing).
+    Smooth(smooth_command::SmoothArgs),
     /// Open a rerun recording (`--rerun OUT.rrd` of run, tune, sync) in the rerun viewer.
     View(commands::ViewArgs),
 }
@@ -69,7 +73,13 @@ fn main() {
     };
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
-    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
+    // colour only on a terminal: a log piped to a file gets no escape sequences
+    use std::io::IsTerminal as _;
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
     let r = match cli.cmd {
         Command::Run(a) => commands::run(a),
         Command::Eval(a) => commands::eval(a),
@@ -83,6 +93,7 @@ fn main() {
         Command::Allan(a) => calib_commands::allan(a),
         Command::Accuracy(a) => calib_commands::accuracy(a),
         Command::Calibrate(a) => calib_commands::calibrate(a),
+        Command::Smooth(a) => smooth_command::smooth_cmd(a),
         Command::View(a) => commands::view(a),
     };
     if let Err(e) = r {

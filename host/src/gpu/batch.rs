@@ -27,7 +27,7 @@ use egi_kernels::FilterParams;
 use egi_tuner::backend::OutagePlan;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use super::{AdapterKind, GpuContext, GpuError, Precision};
+use super::{AdapterKind, GpuContext, GpuError, GpuOptions, Precision};
 use crate::run::{PreparedDrive, RunOptions};
 
 /// Dispatch sizing.
@@ -38,14 +38,15 @@ pub struct DispatchPlan {
     pub max_samples_per_dispatch: u32,
     /// Instance-steps per dispatch (instances × samples), to keep each dispatch ≲ 1 s.
     pub max_instance_steps_per_dispatch: u64,
-    /// Dispatches recorded per submission (at most the value given to `GpuBatch::new`).
+    /// Dispatches recorded per submission (at most the value at `GpuBatch::new`).
     pub dispatches_per_submit: usize,
     /// Invocations (instances) per workgroup of the invocation-per-instance layout; fixed at
-    /// `GpuBatch::new`.
+    /// `GpuBatch::new` (`GpuOptions::workgroup_size`).
     pub workgroup_size: u32,
     /// Threads per instance (= per workgroup) of the workgroup-per-instance layout (≥ 28, one
     /// per block pair of the upper block triangle of P; default 28, measured ~10 % faster than
-    /// 32 on lavapipe, one warp either way on a GPU); fixed at `GpuBatch::new`.
+    /// 32 on lavapipe, one warp either way on a GPU); fixed at `GpuBatch::new`
+    /// (`GpuOptions::threads_per_instance`).
     pub threads_per_instance: u32,
 }
 
@@ -53,17 +54,13 @@ impl DispatchPlan {
     pub fn for_adapter(kind: AdapterKind) -> Self {
         match kind {
             // lavapipe: ~10-20 k filter-steps/s on 2 cores
-            AdapterKind::Software => {
-                let wg = std::env::var("EGI_GPU_WORKGROUP").ok().and_then(|v| v.parse().ok()).unwrap_or(64);
-                let tpi = std::env::var("EGI_GPU_WG_THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(28);
-                DispatchPlan {
-                    max_samples_per_dispatch: 64,
-                    max_instance_steps_per_dispatch: 8_192,
-                    dispatches_per_submit: 8,
-                    workgroup_size: wg,
-                    threads_per_instance: tpi,
-                }
-            }
+            AdapterKind::Software => DispatchPlan {
+                max_samples_per_dispatch: 64,
+                max_instance_steps_per_dispatch: 8_192,
+                dispatches_per_submit: 8,
+                workgroup_size: 64,
+                threads_per_instance: 28,
+            },
             AdapterKind::Hardware => DispatchPlan {
                 max_samples_per_dispatch: 64,
                 max_instance_steps_per_dispatch: 1 << 22,
@@ -94,7 +91,7 @@ impl Layout {
     }
 }
 
-/// Which layout to use: `EGI_GPU_LAYOUT=invocation|workgroup|auto` (default auto).
+/// Which layout to use (`GpuOptions::layout`; the CLI reads `EGI_GPU_LAYOUT`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum LayoutPreference {
     /// The faster layout for the adapter and precision (`Layout::auto_for`).
@@ -104,12 +101,15 @@ pub enum LayoutPreference {
     Workgroup,
 }
 
-impl LayoutPreference {
-    pub fn from_env() -> Self {
-        match std::env::var("EGI_GPU_LAYOUT").as_deref() {
-            Ok("invocation") => Self::Invocation,
-            Ok("workgroup") => Self::Workgroup,
-            _ => Self::Auto,
+impl std::str::FromStr for LayoutPreference {
+    type Err = String;
+    /// auto | invocation | workgroup.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "invocation" => Ok(Self::Invocation),
+            "workgroup" => Ok(Self::Workgroup),
+            _ => Err(format!("unknown layout {s:?} (auto, invocation, workgroup)")),
         }
     }
 }
@@ -394,23 +394,53 @@ fn metrics_of(nav: &GpuNav, st: &GpuFilterState) -> CandidateMetrics {
     }
 }
 
+/// The shape of one batch: instances, the IMU sample range, table sizes, and the
+/// trajectory recording (`n_rec` instances, `traj_cap` points each, one every `every_n`).
+struct BatchShape {
+    n: usize,
+    start: u32,
+    end: u32,
+    n_gnss: u32,
+    n_truth: u32,
+    win_cap: u32,
+    every_n: usize,
+    n_rec: usize,
+    traj_cap: usize,
+}
+
+/// Each candidate's trajectory slot (`NONE_U32`: not recorded) from the request; asking for
+/// a candidate twice or for one that does not exist is an error.
+fn trajectory_slots(traj: &TrajRequest, n: usize, batch: &str) -> Result<Vec<u32>, GpuError> {
+    let mut slot_of = vec![NONE_U32; n];
+    for (slot, &k) in traj.instances.iter().enumerate() {
+        match slot_of.get_mut(k) {
+            Some(s) if *s == NONE_U32 => *s = slot as u32,
+            Some(_) => {
+                return Err(GpuError::Input {
+                    batch: batch.into(),
+                    message: format!("trajectory of candidate {k} asked for twice"),
+                })
+            }
+            None => {
+                return Err(GpuError::Input {
+                    batch: batch.into(),
+                    message: format!("trajectory of candidate {k}: only {n} candidates"),
+                })
+            }
+        }
+    }
+    Ok(slot_of)
+}
+
 impl GpuBatch {
-    /// Compile the filter pipeline on `ctx` in the layout of `EGI_GPU_LAYOUT` (default auto;
-    /// the first f64 JIT can take tens of seconds on lavapipe; Mesa caches it).
-    pub fn new(ctx: GpuContext) -> Result<Self, GpuError> {
-        Self::with_layout(ctx, LayoutPreference::from_env())
-    }
-
-    /// Compile the filter pipeline on `ctx` in the layout `pref` asks for. The workgroup layout
-    /// exists for f64 only: asking for it on an f32 context is an error (auto never does).
-    pub fn with_layout(ctx: GpuContext, pref: LayoutPreference) -> Result<Self, GpuError> {
-        let plan = DispatchPlan::for_adapter(ctx.kind);
-        Self::with_layout_and_plan(ctx, pref, plan)
-    }
-
-    /// The same with an explicit dispatch plan (its workgroup size / threads per instance are
-    /// compiled into the pipeline).
-    pub fn with_layout_and_plan(ctx: GpuContext, pref: LayoutPreference, plan: DispatchPlan) -> Result<Self, GpuError> {
+    /// Compile the filter pipeline on `ctx` in the layout `opts.layout` asks for, with the
+    /// dispatch plan of the context's adapter and the options' workgroup size / threads per
+    /// instance (compiled into the pipeline; the precision is the context's). The workgroup
+    /// layout exists for f64 only: asking for it on an f32 context is an error (auto never
+    /// does). The first f64 JIT can take tens of seconds on lavapipe; Mesa caches it.
+    pub fn new(ctx: GpuContext, opts: &GpuOptions) -> Result<Self, GpuError> {
+        let plan = opts.plan_for(ctx.kind);
+        let pref = opts.layout;
         let precision = ctx.precision;
         let (layout, layout_reason) = match pref {
             LayoutPreference::Auto => {
@@ -612,34 +642,35 @@ impl GpuBatch {
     ) -> Result<(Vec<CandidateMetrics>, Vec<Vec<GpuTrajPoint>>), GpuError> {
         self.batches_run += 1;
         let batch = format!("#{} ({} candidates on drive {drive})", self.batches_run, candidates.len());
-        let Some(d) = self.drives.get_mut(drive) else {
+        if drive >= self.drives.len() {
             return Err(GpuError::Input {
                 batch,
                 message: format!("no drive {drive} ({} uploaded)", self.drives.len()),
             });
-        };
+        }
         if candidates.is_empty() {
             return Ok((vec![], vec![]));
         }
-        let every_n = traj.every_n.max(1);
-        let mut slot_of = vec![NONE_U32; candidates.len()];
-        for (slot, &k) in traj.instances.iter().enumerate() {
-            match slot_of.get_mut(k) {
-                Some(s) if *s == NONE_U32 => *s = slot as u32,
-                Some(_) => {
-                    return Err(GpuError::Input {
-                        batch,
-                        message: format!("trajectory of candidate {k} asked for twice"),
-                    })
-                }
-                None => {
-                    return Err(GpuError::Input {
-                        batch,
-                        message: format!("trajectory of candidate {k}: only {} candidates", candidates.len()),
-                    })
-                }
-            }
-        }
+        let slot_of = trajectory_slots(traj, candidates.len(), &batch)?;
+        let shape = self.upload_batch(drive, candidates, &slot_of, run, traj, &batch)?;
+        let jobs = self.dispatch_jobs(&shape, run);
+        self.submit_jobs(drive, &jobs, &batch)?;
+        self.read_results(&shape, &batch)
+    }
+
+    /// Upload the batch: the drive's GNSS table for the run's outage plan, each candidate's
+    /// parameters and initial state, and instance buffers (a cleared trajectory buffer when
+    /// trajectories are recorded) large enough for it. Returns the batch's shape.
+    fn upload_batch(
+        &mut self,
+        drive: usize,
+        candidates: &[FilterParams],
+        slot_of: &[u32],
+        run: &RunOptions,
+        traj: &TrajRequest,
+        batch: &str,
+    ) -> Result<BatchShape, GpuError> {
+        let d = &mut self.drives[drive];
         // GNSS flags depend on the outage plan: re-upload when it changes
         if d.gnss_plan != run.outage {
             let (g, first) = gnss_table(&d.drive, run.outage.as_ref());
@@ -658,7 +689,7 @@ impl GpuBatch {
         let mut covs = Vec::with_capacity(n);
         let mut states = Vec::with_capacity(n);
         let params: Vec<GpuParams> = candidates.iter().map(|p| p.to_gpu()).collect();
-        for (p, slot) in candidates.iter().zip(&slot_of) {
+        for (p, slot) in candidates.iter().zip(slot_of) {
             let (a, b, mut c) = initial_instance(&d.drive, p, d.gnss_first);
             c.traj_slot = *slot;
             navs.push(a);
@@ -672,21 +703,22 @@ impl GpuBatch {
         } as u32;
         let n_gnss = d.drive.gnss.len() as u32;
         let n_truth = d.drive.truth.len() as u32;
+        let every_n = traj.every_n.max(1);
         let n_rec = traj.instances.len();
         let traj_cap = if n_rec == 0 { 0 } else { (end.saturating_sub(start) as usize) / every_n + 1 };
         let traj_bytes = (n_rec * traj_cap * sizes(self.precision).traj_point) as u64;
         let max_binding = (self.ctx.limits.max_storage_buffer_binding_size as u64).min(self.ctx.limits.max_buffer_size);
         if traj_bytes > max_binding || traj_cap > u32::MAX as usize / n_rec.max(1) {
             return Err(GpuError::Input {
-                batch,
+                batch: batch.into(),
                 message: format!("{n_rec} trajectories of {traj_cap} points ({traj_bytes} bytes) exceed the adapter's storage binding limit ({max_binding} bytes): record fewer instances per batch or a point every more steps"),
             });
         }
         self.ensure_instances(n, win_cap, traj_bytes);
-        let d = &self.drives[drive];
+        let t0 = self.drives[drive].time_unit_s;
         let ib = self.inst.as_ref().expect("instance buffers");
         let q = &self.ctx.queue;
-        let (prec, t0) = (self.precision, d.time_unit_s);
+        let prec = self.precision;
         q.write_buffer(&ib.params, 0, &bytes_for(&params, prec, t0));
         q.write_buffer(&ib.nav, 0, &bytes_for(&navs, prec, t0));
         match prec {
@@ -703,8 +735,13 @@ impl GpuBatch {
             enc.clear_buffer(&ib.traj, 0, Some(traj_bytes));
             q.submit([enc.finish()]);
         }
+        Ok(BatchShape { n, start, end, n_gnss, n_truth, win_cap, every_n, n_rec, traj_cap })
+    }
 
-        // chunking
+    /// The batch cut into dispatches: samples in chunks of the plan's samples per dispatch,
+    /// and within each, instances in chunks that keep a dispatch within the plan's
+    /// instance-steps (and, one workgroup per instance, within the workgroup-count limit).
+    fn dispatch_jobs(&self, s: &BatchShape, run: &RunOptions) -> Vec<GpuFilterDispatch> {
         let samples_per = self.plan.max_samples_per_dispatch.max(1);
         let inst_per = match self.layout {
             Layout::InvocationPerInstance => (self.plan.max_instance_steps_per_dispatch / samples_per as u64)
@@ -714,9 +751,42 @@ impl GpuBatch {
                 as usize)
                 .min(self.ctx.limits.max_compute_workgroups_per_dimension as usize),
         }
-        .min(n);
-        let bind_groups: Vec<wgpu::BindGroup> = self
-            .uniforms
+        .min(s.n);
+        let mut jobs = vec![];
+        let mut s0 = s.start;
+        while s0 < s.end {
+            let ns = samples_per.min(s.end - s0);
+            let mut i0 = 0usize;
+            while i0 < s.n {
+                let ni = inst_per.min(s.n - i0);
+                jobs.push(GpuFilterDispatch {
+                    error_bound_m: run.error_bound_m,
+                    truth_max_gap_s: 1.0,
+                    first_sample: s0,
+                    n_samples: ns,
+                    first_instance: i0 as u32,
+                    n_instances: ni as u32,
+                    n_gnss: s.n_gnss,
+                    n_truth: s.n_truth,
+                    win_cap: s.win_cap,
+                    eval_every_n: run.eval_every_n as u32,
+                    traj_every_n: if s.n_rec == 0 { 0 } else { s.every_n as u32 },
+                    traj_cap: s.traj_cap as u32,
+                    _pad2: 0,
+                    _pad3: 0,
+                });
+                i0 += ni;
+            }
+            s0 += ns;
+        }
+        jobs
+    }
+
+    /// One bind group per uniform buffer, over drive `drive`'s buffers and the instances'.
+    fn bind_groups(&self, drive: usize) -> Vec<wgpu::BindGroup> {
+        let d = &self.drives[drive];
+        let ib = self.inst.as_ref().expect("instance buffers");
+        self.uniforms
             .iter()
             .map(|u| {
                 self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -736,39 +806,20 @@ impl GpuBatch {
                     ],
                 })
             })
-            .collect();
-        let mut jobs = vec![];
-        let mut s0 = start;
-        while s0 < end {
-            let ns = samples_per.min(end - s0);
-            let mut i0 = 0usize;
-            while i0 < n {
-                let ni = inst_per.min(n - i0);
-                jobs.push(GpuFilterDispatch {
-                    error_bound_m: run.error_bound_m,
-                    truth_max_gap_s: 1.0,
-                    first_sample: s0,
-                    n_samples: ns,
-                    first_instance: i0 as u32,
-                    n_instances: ni as u32,
-                    n_gnss,
-                    n_truth,
-                    win_cap,
-                    eval_every_n: run.eval_every_n as u32,
-                    traj_every_n: if n_rec == 0 { 0 } else { every_n as u32 },
-                    traj_cap: traj_cap as u32,
-                    _pad2: 0,
-                    _pad3: 0,
-                });
-                i0 += ni;
-            }
-            s0 += ns;
-        }
+            .collect()
+    }
+
+    /// Record and submit the dispatches, the plan's number per submission, waiting every
+    /// eighth submission (a short queue, and device loss noticed early).
+    fn submit_jobs(&self, drive: usize, jobs: &[GpuFilterDispatch], batch: &str) -> Result<(), GpuError> {
+        let bind_groups = self.bind_groups(drive);
+        let q = &self.ctx.queue;
+        let t0 = self.drives[drive].time_unit_s;
         // (the uniform buffers are made once, for the plan's value at construction)
         let per_submit = self.plan.dispatches_per_submit.clamp(1, self.uniforms.len());
         for (g, group) in jobs.chunks(per_submit).enumerate() {
             for (k, job) in group.iter().enumerate() {
-                q.write_buffer(&self.uniforms[k], 0, &bytes_for(std::slice::from_ref(job), prec, t0));
+                q.write_buffer(&self.uniforms[k], 0, &bytes_for(std::slice::from_ref(job), self.precision, t0));
             }
             let mut enc =
                 self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("filter") });
@@ -786,23 +837,34 @@ impl GpuBatch {
             q.submit([enc.finish()]);
             // keep the queue short and notice device loss early
             if g % 8 == 7 {
-                self.ctx.wait(&batch)?;
+                self.ctx.wait(batch)?;
             }
         }
-        let (states, navs): (Vec<GpuFilterState>, Vec<GpuNav>) = match prec {
-            Precision::F64 => (self.ctx.read_pod(&batch, &ib.state, n)?, self.ctx.read_pod(&batch, &ib.nav, n)?),
+        Ok(())
+    }
+
+    /// Read the instances' final states back as metrics, and the recorded trajectories.
+    fn read_results(
+        &self,
+        s: &BatchShape,
+        batch: &str,
+    ) -> Result<(Vec<CandidateMetrics>, Vec<Vec<GpuTrajPoint>>), GpuError> {
+        let (n, n_rec, traj_cap) = (s.n, s.n_rec, s.traj_cap);
+        let ib = self.inst.as_ref().expect("instance buffers");
+        let (states, navs): (Vec<GpuFilterState>, Vec<GpuNav>) = match self.precision {
+            Precision::F64 => (self.ctx.read_pod(batch, &ib.state, n)?, self.ctx.read_pod(batch, &ib.nav, n)?),
             Precision::F32 => {
-                let s: Vec<GpuFilterStateF32> = self.ctx.read_pod(&batch, &ib.state, n)?;
-                let v: Vec<GpuNavF32> = self.ctx.read_pod(&batch, &ib.nav, n)?;
+                let s: Vec<GpuFilterStateF32> = self.ctx.read_pod(batch, &ib.state, n)?;
+                let v: Vec<GpuNavF32> = self.ctx.read_pod(batch, &ib.nav, n)?;
                 (s.iter().map(|x| x.to_f64()).collect(), v.iter().map(|x| x.to_f64()).collect())
             }
         };
         let mut trajectories = Vec::with_capacity(n_rec);
         if n_rec > 0 {
-            let all: Vec<GpuTrajPoint> = match prec {
-                Precision::F64 => self.ctx.read_pod(&batch, &ib.traj, n_rec * traj_cap)?,
+            let all: Vec<GpuTrajPoint> = match self.precision {
+                Precision::F64 => self.ctx.read_pod(batch, &ib.traj, n_rec * traj_cap)?,
                 Precision::F32 => {
-                    let v: Vec<GpuTrajPointF32> = self.ctx.read_pod(&batch, &ib.traj, n_rec * traj_cap)?;
+                    let v: Vec<GpuTrajPointF32> = self.ctx.read_pod(batch, &ib.traj, n_rec * traj_cap)?;
                     v.iter().map(|p| p.to_f64()).collect()
                 }
             };

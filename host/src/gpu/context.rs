@@ -6,12 +6,13 @@ use std::sync::{Arc, Mutex};
 
 use wgpu::util::DeviceExt;
 
-use super::GpuError;
+use super::{GpuError, GpuOptions};
 
 /// Which adapter to use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum AdapterPreference {
     /// A hardware GPU if there is one, else the software (CPU) Vulkan adapter.
+    #[default]
     Auto,
     /// Only a hardware GPU (discrete, integrated or virtual).
     Hardware,
@@ -19,13 +20,15 @@ pub enum AdapterPreference {
     Software,
 }
 
-impl AdapterPreference {
-    /// From `EGI_GPU_ADAPTER` = auto | hardware | software (default auto).
-    pub fn from_env() -> Self {
-        match std::env::var("EGI_GPU_ADAPTER").as_deref() {
-            Ok("hardware") => Self::Hardware,
-            Ok("software") | Ok("lavapipe") => Self::Software,
-            _ => Self::Auto,
+impl std::str::FromStr for AdapterPreference {
+    type Err = String;
+    /// auto | hardware | software (or lavapipe).
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "hardware" => Ok(Self::Hardware),
+            "software" | "lavapipe" => Ok(Self::Software),
+            _ => Err(format!("unknown adapter {s:?} (auto, hardware, software)")),
         }
     }
 }
@@ -57,21 +60,24 @@ impl Precision {
 }
 
 /// Which precision to ask for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum PrecisionPreference {
     /// F64 when the chosen adapter offers SHADER_F64, else F32.
+    #[default]
     Auto,
     F64,
     F32,
 }
 
-impl PrecisionPreference {
-    /// From `EGI_GPU_PRECISION` = auto | f64 | f32 (default auto).
-    pub fn from_env() -> Self {
-        match std::env::var("EGI_GPU_PRECISION").as_deref() {
-            Ok("f64") => Self::F64,
-            Ok("f32") => Self::F32,
-            _ => Self::Auto,
+impl std::str::FromStr for PrecisionPreference {
+    type Err = String;
+    /// auto | f64 | f32.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "f64" => Ok(Self::F64),
+            "f32" => Ok(Self::F32),
+            _ => Err(format!("unknown precision {s:?} (auto, f64, f32)")),
         }
     }
 }
@@ -117,17 +123,13 @@ fn rank(t: wgpu::DeviceType) -> u32 {
 }
 
 impl GpuContext {
-    /// Open a Vulkan adapter according to `pref`, with the precision of `EGI_GPU_PRECISION`
-    /// (default auto: f64 where the adapter offers SHADER_F64).
-    pub fn new(pref: AdapterPreference) -> Result<Self, GpuError> {
-        Self::with_precision(pref, PrecisionPreference::from_env())
-    }
-
-    /// Open a Vulkan adapter according to `pref` and `prec`. Only the Vulkan backend is asked
-    /// for, so that a missing Vulkan driver fails loudly instead of falling back to a GL
-    /// adapter. F64 needs SHADER_F64 (only then is the feature requested); F32 takes any
-    /// adapter; Auto takes the best adapter and F64 if it has SHADER_F64, else F32.
-    pub fn with_precision(pref: AdapterPreference, prec: PrecisionPreference) -> Result<Self, GpuError> {
+    /// Open a Vulkan adapter according to `opts.adapter` and `opts.precision` (the other
+    /// options are the batch's). Only the Vulkan backend is asked for, so that a missing
+    /// Vulkan driver fails loudly instead of falling back to a GL adapter. F64 needs
+    /// SHADER_F64 (only then is the feature requested); F32 takes any adapter; Auto takes the
+    /// best adapter and F64 if it has SHADER_F64, else F32.
+    pub fn new(opts: &GpuOptions) -> Result<Self, GpuError> {
+        let (pref, prec) = (opts.adapter, opts.precision);
         // (Mesa warns, harmlessly, when XDG_RUNTIME_DIR is unset; .ci/run sets it. It is not
         // set here: changing the environment while other threads may read it is unsound.)
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
@@ -161,6 +163,12 @@ impl GpuContext {
                     _ => format!("{pref:?} Vulkan adapter"),
                 },
                 seen: if seen.is_empty() { "none".into() } else { seen.join("; ") },
+                // the driver hint only where Vulkan offers nothing at all (lavapipe missing)
+                hint: if seen.is_empty() {
+                    "; for the software adapter install mesa-vulkan-drivers (lavapipe)"
+                } else {
+                    ""
+                },
             });
         };
         let info = adapter.get_info();

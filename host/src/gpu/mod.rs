@@ -1,6 +1,7 @@
 //! GPU batch evaluation: the WGSL kernels of `egi_kernels` (`kernels/src/wgsl/`) run for
 //! thousands of filter instances at once through wgpu, on a hardware GPU or on Mesa lavapipe.
 //!
+//! * [`options`]: [`GpuOptions`], every choice of the backends, filled at the edge (the CLI).
 //! * [`context`]: adapter choice (hardware vs software, with the reason), device, read-back.
 //! * [`mech`]: mechanization-only runner (checks `mech.wgsl` against `Mechanizer::step`).
 //! * [`batch`]: [`GpuBatch`], the whole filter for N parameter sets on one drive (the
@@ -12,6 +13,7 @@ pub mod batch;
 pub mod context;
 pub mod math;
 pub mod mech;
+pub mod options;
 pub mod synthetic;
 
 #[cfg(test)]
@@ -21,12 +23,13 @@ mod tests;
 
 pub use batch::{DispatchPlan, GpuBatch, Layout, LayoutPreference, TrajRequest};
 pub use context::{AdapterKind, AdapterPreference, GpuContext, Precision, PrecisionPreference};
+pub use options::GpuOptions;
 
 /// Errors of the GPU runners. Every error of a running batch names the batch.
 #[derive(Debug, thiserror::Error)]
 pub enum GpuError {
-    #[error("no {wanted} found (Vulkan adapters seen: {seen}); for the software adapter install mesa-vulkan-drivers (lavapipe)")]
-    NoAdapter { wanted: String, seen: String },
+    #[error("no {wanted} found (Vulkan adapters seen: {seen}){hint}")]
+    NoAdapter { wanted: String, seen: String, hint: &'static str },
     #[error("could not open a device on adapter {adapter}: {message}")]
     RequestDevice { adapter: String, message: String },
     #[error("WGSL module {module} failed to compile: {message}")]

@@ -10,7 +10,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use egi_kernels::metrics::CandidateMetrics;
 use egi_kernels::FilterParams;
 
-use super::{AdapterPreference, GpuBatch, GpuContext, Layout, LayoutPreference, Precision};
+use super::{AdapterPreference, GpuBatch, GpuContext, GpuOptions, Layout, LayoutPreference, Precision};
 use crate::run::{PreparedDrive, RunOptions};
 
 /// Instantiate `body(pref, precision, layout)` for every backend/precision, in the
@@ -78,13 +78,24 @@ macro_rules! gpu_tests_wg {
 }
 
 pub(crate) fn open(pref: AdapterPreference, prec: Precision) -> GpuContext {
-    match GpuContext::with_precision(pref, prec.into()) {
+    match GpuContext::new(&GpuOptions { adapter: pref, precision: prec.into(), ..GpuOptions::default() }) {
         Ok(c) => {
             assert_eq!(c.precision, prec, "{}", c.reason);
             c
         }
         Err(e) => panic!("GPU test needs an adapter and none was found: {e}"),
     }
+}
+
+/// Batch options asking for `layout` (the rest default).
+pub(crate) fn layout_opts(layout: LayoutPreference) -> GpuOptions {
+    GpuOptions { layout, ..GpuOptions::default() }
+}
+
+/// The options of the `--ignored` hardware runs, from the test process's environment
+/// (`EGI_GPU_ADAPTER=hardware` on a GPU machine; read here, in the test, not in the library).
+fn env_opts() -> GpuOptions {
+    GpuOptions::from_vars(|k| std::env::var(k).ok()).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// The agreement budgets of each precision (issue 6): final position GPU vs CPU, m.
@@ -749,7 +760,7 @@ pub(crate) fn agreement_on(
     pos_tol_m: f64,
 ) -> Vec<CandidateMetrics> {
     let duration_s = drive.imu.last().map(|s| s.t_s).unwrap_or(0.0) - drive.t_first_s;
-    let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
+    let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let mut rng = Rng::new(99);
     let params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
@@ -796,7 +807,7 @@ pub(crate) fn agreement_on(
 /// other instances must be bit-identical to a batch without it.
 fn diverged_instance_is_isolated(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     let drive = crate::gpu::synthetic::synthetic_drive(30.0, 8);
-    let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
+    let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let mut rng = Rng::new(5);
     let clean: Vec<FilterParams> = (0..12).map(|_| random_params(&mut rng)).collect();
@@ -833,7 +844,7 @@ fn diverged_instance_is_isolated(pref: AdapterPreference, prec: Precision, layou
 /// Device loss is an error that names the batch, not a panic or silent garbage.
 fn device_loss_is_an_error_naming_the_batch(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     let drive = crate::gpu::synthetic::synthetic_drive(2.0, 1);
-    let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
+    let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
     let id = batch.add_drive(drive).unwrap();
     let ok = batch.evaluate(id, &[FilterParams::default()], &RunOptions::default());
     assert!(ok.is_ok(), "{ok:?}");
@@ -865,7 +876,7 @@ fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Pr
         p.updates.gnss_std_scale = [rng.uniform(0.5, 3.0); 4];
     }
     let run = RunOptions { max_steps: Some(24_000), ..RunOptions::default() };
-    let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
+    let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let gpu = batch.evaluate(id, &params, &run).unwrap();
     let cpu = cpu_reference(&drive, &params, &run);
@@ -886,7 +897,7 @@ fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Pr
 /// differently, e.g. with other FMA contractions; the same plan is always bit-identical).
 fn dispatch_chunking_does_not_change_results(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     let drive = crate::gpu::synthetic::synthetic_drive(20.0, 2);
-    let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
+    let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
     let id = batch.add_drive(drive).unwrap();
     let mut rng = Rng::new(23);
     let params: Vec<FilterParams> = (0..150).map(|_| random_params(&mut rng)).collect();
@@ -928,7 +939,7 @@ fn trajectories_match_the_cpu_replay(pref: AdapterPreference, prec: Precision, l
     params[rec[1]].lever_arm_body_m[1] = f64::NAN;
     let every_n = 20;
     let run = RunOptions::default();
-    let mut batch = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
+    let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let plain = batch.evaluate(id, &params, &run).unwrap();
     for (bad, why) in [(vec![rec[0], rec[0]], "asked for twice"), (vec![n], "only")] {
@@ -1079,11 +1090,11 @@ fn layouts_agree_with_each_other(pref: AdapterPreference, prec: Precision, layou
         outage: Some(egi_tuner::backend::OutagePlan { period_s: 12.0, length_s: 4.0, start_after_s: 6.0 }),
         ..RunOptions::default()
     };
-    let mut inv = GpuBatch::with_layout(open(pref, prec), LayoutPreference::Invocation).unwrap();
+    let mut inv = GpuBatch::new(open(pref, prec), &layout_opts(LayoutPreference::Invocation)).unwrap();
     assert_eq!(inv.layout, Layout::InvocationPerInstance);
     let id = inv.add_drive(drive.clone()).unwrap();
     let a = inv.evaluate(id, &params, &run).unwrap();
-    let mut wg = GpuBatch::with_layout(open(pref, prec), layout).unwrap();
+    let mut wg = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
     assert_eq!(wg.layout, Layout::WorkgroupPerInstance);
     wg.plan.max_instance_steps_per_dispatch = 4 * 64;
     wg.plan.dispatches_per_submit = 3;
@@ -1108,21 +1119,21 @@ fn gpu_layout_choice() {
     use super::{AdapterKind, PrecisionPreference};
     assert_eq!(Layout::auto_for(AdapterKind::Software, Precision::F32).0, Layout::InvocationPerInstance);
     assert_eq!(Layout::auto_for(AdapterKind::Hardware, Precision::F32).0, Layout::InvocationPerInstance);
-    let f32c = GpuContext::with_precision(AdapterPreference::Software, PrecisionPreference::F32)
+    let sw = GpuOptions { adapter: AdapterPreference::Software, ..GpuOptions::default() };
+    let f32c = GpuContext::new(&GpuOptions { precision: PrecisionPreference::F32, ..sw })
         .unwrap_or_else(|e| panic!("GPU test needs lavapipe: {e}"));
-    match GpuBatch::with_layout(f32c, LayoutPreference::Workgroup) {
+    match GpuBatch::new(f32c, &layout_opts(LayoutPreference::Workgroup)) {
         Ok(_) => panic!("the workgroup layout has no f32 kernel"),
         Err(e) => assert!(e.to_string().contains("f64 only"), "{e}"),
     }
     let ctx = open(AdapterPreference::Software, Precision::F64);
-    let mut plan = super::DispatchPlan::for_adapter(ctx.kind);
-    plan.threads_per_instance = 16;
-    match GpuBatch::with_layout_and_plan(ctx, LayoutPreference::Workgroup, plan) {
+    let opts = GpuOptions { threads_per_instance: Some(16), ..layout_opts(LayoutPreference::Workgroup) };
+    match GpuBatch::new(ctx, &opts) {
         Ok(_) => panic!("16 threads cannot cover the 28 block pairs"),
         Err(e) => assert!(e.to_string().contains("needs 28"), "{e}"),
     }
     let auto =
-        GpuBatch::with_layout(open(AdapterPreference::Software, Precision::F64), LayoutPreference::Auto).unwrap();
+        GpuBatch::new(open(AdapterPreference::Software, Precision::F64), &layout_opts(LayoutPreference::Auto)).unwrap();
     assert_eq!(auto.layout, Layout::auto_for(AdapterKind::Software, Precision::F64).0);
     assert!(auto.describe().contains(&format!("layout {} (auto: ", auto.layout.name())), "{}", auto.describe());
 }
@@ -1133,14 +1144,7 @@ fn gpu_layout_choice() {
 #[test]
 #[ignore = "256 × 10 min: run with --ignored on a hardware GPU (EGI_GPU_ADAPTER=hardware)"]
 fn gpu_filter_agreement_full_256x10min() {
-    agreement(
-        AdapterPreference::from_env(),
-        Precision::F64,
-        LayoutPreference::from_env(),
-        256,
-        600.0,
-        pos_budget_m(Precision::F64),
-    );
+    agreement(env_opts().adapter, Precision::F64, env_opts().layout, 256, 600.0, pos_budget_m(Precision::F64));
 }
 
 /// The same for the f32 variant (budget 1 cm). Met with the compensated (hi + lo) f32
@@ -1151,7 +1155,7 @@ fn gpu_filter_agreement_full_256x10min() {
 #[ignore = "256 × 10 min: run with --ignored (EGI_GPU_ADAPTER=hardware on a GPU machine)"]
 fn gpu_filter_agreement_full_256x10min_f32() {
     agreement(
-        AdapterPreference::from_env(),
+        env_opts().adapter,
         Precision::F32,
         LayoutPreference::Invocation,
         256,
@@ -1165,17 +1169,17 @@ fn gpu_filter_agreement_full_256x10min_f32() {
 #[test]
 fn gpu_precision_choice_on_lavapipe() {
     use super::PrecisionPreference;
-    let auto = GpuContext::with_precision(AdapterPreference::Software, PrecisionPreference::Auto)
-        .unwrap_or_else(|e| panic!("GPU test needs lavapipe: {e}"));
+    let sw = GpuOptions { adapter: AdapterPreference::Software, ..GpuOptions::default() };
+    let auto = GpuContext::new(&sw).unwrap_or_else(|e| panic!("GPU test needs lavapipe: {e}"));
     assert!(auto.has_f64, "lavapipe offers SHADER_F64");
     assert_eq!(auto.precision, Precision::F64);
     assert!(auto.reason.contains("precision f64 (auto: the adapter offers SHADER_F64)"), "{}", auto.reason);
     assert!(auto.device.features().contains(wgpu::Features::SHADER_F64));
-    let f32c = GpuContext::with_precision(AdapterPreference::Software, PrecisionPreference::F32).unwrap();
+    let f32c = GpuContext::new(&GpuOptions { precision: PrecisionPreference::F32, ..sw }).unwrap();
     assert_eq!(f32c.precision, Precision::F32);
     assert!(!f32c.device.features().contains(wgpu::Features::SHADER_F64), "F32 must not request SHADER_F64");
     assert!(f32c.reason.contains("precision f32 (requested"), "{}", f32c.reason);
     // and the f32 batch describes itself as such
-    let b = GpuBatch::new(f32c).unwrap();
+    let b = GpuBatch::new(f32c, &sw).unwrap();
     assert!(b.describe().starts_with("gpu f32 on "), "{}", b.describe());
 }
