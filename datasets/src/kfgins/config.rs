@@ -3,6 +3,11 @@
 //! Field names and units are KF-GINS's: degrees, deg/h, mGal, ppm, deg/√h, m/s/√h, hours.
 //! Relative paths are relative to the working directory of the process, as in KF-GINS (not to
 //! the YAML's folder).
+//!
+//! The writer writes every field in the type KF-GINS's loader reads it as (from the documented
+//! template): `imudatalen` and `imudatarate` integers, `starttime`/`endtime` and the
+//! `imunoise.corrtime` floats, every vector a list of three floats, paths quoted strings. Our
+//! reader is more lenient: it reads `imudatarate: 200` and `imudatarate: 200.0` alike.
 
 use std::collections::BTreeSet;
 use std::fmt::Write as _;
@@ -42,7 +47,8 @@ pub struct KfGinsConfig {
     pub outputpath: String,
     /// Columns of the IMU file (only the first 7 are used).
     pub imudatalen: usize,
-    /// IMU sample rate, Hz.
+    /// IMU sample rate, Hz. Read from an integer or a float; KF-GINS reads an integer, so the
+    /// writer writes it as one and refuses a rate that is not a whole number of Hz.
     pub imudatarate: f64,
     /// Start of processing, GPS seconds of week.
     pub starttime: f64,
@@ -291,6 +297,59 @@ impl KfGinsConfig {
         }
     }
 
+    /// This configuration with `imupath`, `gnsspath` and `outputpath` made absolute: each is
+    /// resolved against `base` exactly as [`KfGinsConfig::resolved_paths_from`] resolves it
+    /// (an absolute path is kept), then made absolute (against the working directory, if `base`
+    /// itself is relative) with `.` components dropped; `..` and symbolic links are kept as
+    /// written. Fails for an empty path (nothing to resolve) or a result that is not UTF-8;
+    /// `yaml` is the configuration's file, for messages. KF-GINS resolves relative paths
+    /// against the folder it is started from: a YAML with absolute paths runs from anywhere.
+    pub fn with_absolute_paths_from(&self, base: &Path, yaml: impl AsRef<Path>) -> Result<Self, KfGinsError> {
+        let yaml = yaml.as_ref();
+        let mut cfg = self.clone();
+        for (field, value) in
+            [("imupath", &mut cfg.imupath), ("gnsspath", &mut cfg.gnsspath), ("outputpath", &mut cfg.outputpath)]
+        {
+            let bad = |message: String| KfGinsError::ConfigValue {
+                path: yaml.to_path_buf(),
+                field: field.to_string(),
+                message,
+            };
+            if value.trim().is_empty() {
+                return Err(bad("is empty; there is no path to make absolute".into()));
+            }
+            let joined = base.join(value.as_str());
+            let abs = std::path::absolute(&joined).map_err(|e| KfGinsError::io(&joined, e))?;
+            *value = abs.to_str().ok_or_else(|| bad(format!("{} is not valid UTF-8", abs.display())))?.to_string();
+        }
+        Ok(cfg)
+    }
+
+    /// [`KfGinsConfig::with_absolute_paths_from`] the current working directory: the paths as
+    /// [`KfGinsConfig::resolved_paths`] (and `egi run --kf-gins`, and KF-GINS started here)
+    /// resolve them.
+    pub fn with_absolute_paths(&self, yaml: impl AsRef<Path>) -> Result<Self, KfGinsError> {
+        let cwd = std::env::current_dir().map_err(|e| KfGinsError::io(".", e))?;
+        self.with_absolute_paths_from(&cwd, yaml)
+    }
+
+    /// `imudatarate` as the integer KF-GINS reads; an error naming the field (and `path`) when
+    /// the rate is not a positive whole number of Hz that fits a 32-bit integer.
+    pub fn imudatarate_whole_hz(&self, path: impl AsRef<Path>) -> Result<i32, KfGinsError> {
+        let r = self.imudatarate;
+        if r.is_finite() && r > 0.0 && r.fract() == 0.0 && r <= i32::MAX as f64 {
+            Ok(r as i32)
+        } else {
+            Err(KfGinsError::ConfigValue {
+                path: path.as_ref().to_path_buf(),
+                field: "imudatarate".into(),
+                message: format!(
+                    "{r} Hz is not a positive whole number of Hz; KF-GINS reads the IMU rate as an integer"
+                ),
+            })
+        }
+    }
+
     /// Start of processing, s.
     pub fn start_time_s(&self) -> f64 {
         self.starttime
@@ -409,9 +468,19 @@ impl KfGinsConfig {
         })
     }
 
-    /// The configuration as KF-GINS YAML, with units in comments. Numbers are written in
-    /// shortest exact decimal form, so parsing the text gives the same configuration.
-    pub fn to_yaml_string(&self) -> String {
+    /// The configuration as KF-GINS YAML, with units in comments, each field in the type
+    /// KF-GINS's loader reads: `imudatalen` and `imudatarate` integers, the other numbers
+    /// floats in shortest exact decimal form (so parsing the text gives the same configuration),
+    /// paths quoted strings. Fails when `imudatarate` is not a whole number of Hz (see
+    /// [`KfGinsConfig::imudatarate_whole_hz`]); the error names `kf-gins.yaml` as the file (see
+    /// [`KfGinsConfig::to_yaml_string_for`]).
+    pub fn to_yaml_string(&self) -> Result<String, KfGinsError> {
+        self.to_yaml_string_for("kf-gins.yaml")
+    }
+
+    /// As [`KfGinsConfig::to_yaml_string`]; `path` is used in error messages only.
+    pub fn to_yaml_string_for(&self, path: impl AsRef<Path>) -> Result<String, KfGinsError> {
+        let rate_hz = self.imudatarate_whole_hz(path)?;
         let mut s = String::new();
         let arr = |a: &[f64; 3]| format!("[ {}, {}, {} ]", num(a[0]), num(a[1]), num(a[2]));
         s.push_str("# KF-GINS configuration file (written by egi-workbench)\n\n");
@@ -421,7 +490,7 @@ impl KfGinsConfig {
         let _ = writeln!(s, "# IMU data columns, only the first seven are used");
         let _ = writeln!(s, "imudatalen: {}", self.imudatalen);
         let _ = writeln!(s, "# IMU data rate [Hz]");
-        let _ = writeln!(s, "imudatarate: {}\n", num(self.imudatarate));
+        let _ = writeln!(s, "imudatarate: {rate_hz}\n");
         let _ = writeln!(s, "# processing interval [s]; endtime -1 = to the end of the IMU file");
         let _ = writeln!(s, "starttime: {}", num(self.starttime));
         let _ = writeln!(s, "endtime: {}\n", num(self.endtime));
@@ -456,13 +525,14 @@ impl KfGinsConfig {
         let _ = writeln!(s, "  corrtime: {}    # [h]\n", num(n.corrtime));
         let _ = writeln!(s, "# antenna lever arm, forward, right, down in the IMU frame [m]");
         let _ = writeln!(s, "antlever: {}", arr(&self.antlever));
-        s
+        Ok(s)
     }
 
-    /// Write [`KfGinsConfig::to_yaml_string`] to `path`.
+    /// Write [`KfGinsConfig::to_yaml_string`] to `path` (nothing is written when it fails).
     pub fn write_to_path(&self, path: impl AsRef<Path>) -> Result<(), KfGinsError> {
         let path = path.as_ref();
-        std::fs::write(path, self.to_yaml_string()).map_err(|e| KfGinsError::io(path, e))
+        let text = self.to_yaml_string_for(path)?;
+        std::fs::write(path, text).map_err(|e| KfGinsError::io(path, e))
     }
 }
 

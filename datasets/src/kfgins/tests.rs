@@ -683,7 +683,7 @@ fn optional_and_unknown_fields() {
 #[test]
 fn config_writer_round_trips() {
     let demo = KfGinsConfig::from_path(Path::new(SHARED).join("kf-gins.yaml")).unwrap();
-    let back = KfGinsConfig::from_yaml_str(&demo.to_yaml_string(), "w.yaml").unwrap();
+    let back = KfGinsConfig::from_yaml_str(&demo.to_yaml_string().unwrap(), "w.yaml").unwrap();
     assert_eq!(back, demo);
 
     // From SI types: values come back in KF-GINS units, and converting again gives SI.
