@@ -1,4 +1,6 @@
-//! The CPU backend: rayon across instances of the Rust reference filter (f64).
+//! The CPU backend: rayon across instances of the Rust reference filter (f64), stepped either
+//! one instance per thread (`Kernel::Scalar`) or `L` instances at once with the covariance
+//! propagation vectorised across them (`Kernel::Batched`, the default: `cpu_batched.rs`).
 
 use egi_kernels::metrics::CandidateMetrics;
 use egi_kernels::FilterParams;
@@ -7,14 +9,38 @@ use rayon::prelude::*;
 
 use crate::run::{run_instance, PreparedDrive, RunOptions};
 
+/// Which CPU kernel steps the instances.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Kernel {
+    /// `run::run_instance`, one instance per rayon task: the reference.
+    Scalar,
+    /// `cpu_batched`: batches of `cpu_batched::lanes()` instances (SIMD across instances).
+    #[default]
+    Batched,
+}
+
+impl Kernel {
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Scalar => "scalar",
+            Kernel::Batched => "batched",
+        }
+    }
+}
+
 pub struct CpuBackend {
     pub drives: Vec<PreparedDrive>,
     pub run: RunOptions,
+    pub kernel: Kernel,
 }
 
 impl CpuBackend {
     pub fn new(drives: Vec<PreparedDrive>, run: RunOptions) -> Self {
-        CpuBackend { drives, run }
+        CpuBackend { drives, run, kernel: Kernel::default() }
+    }
+    pub fn with_kernel(mut self, kernel: Kernel) -> Self {
+        self.kernel = kernel;
+        self
     }
 
     /// Evaluate candidates on one drive, in parallel.
@@ -22,13 +48,26 @@ impl CpuBackend {
         let d = &self.drives[drive];
         let mut run = self.run.clone();
         run.outage = opts.outage;
-        candidates.par_iter().map(|p| run_instance(d, p, &run, &mut |_| {})).collect()
+        match self.kernel {
+            Kernel::Scalar => candidates.par_iter().map(|p| run_instance(d, p, &run, &mut |_| {})).collect(),
+            Kernel::Batched => crate::cpu_batched::evaluate(d, candidates, &run),
+        }
     }
 }
 
 impl Backend for CpuBackend {
     fn describe(&self) -> String {
-        format!("cpu (Rust reference f64, rayon across instances, {} threads)", rayon::current_num_threads())
+        match self.kernel {
+            Kernel::Scalar => {
+                format!("cpu (Rust reference f64, rayon across instances, {} threads)", rayon::current_num_threads())
+            }
+            Kernel::Batched => format!(
+                "cpu (Rust reference f64, batched kernel: {} instances per SIMD batch{}, rayon across batches, {} threads)",
+                crate::cpu_batched::lanes(),
+                if egi_kernels::batch::avx2_fma() { ", AVX2+FMA" } else { "" },
+                rayon::current_num_threads()
+            ),
+        }
     }
     fn drive_count(&self) -> usize {
         self.drives.len()

@@ -5,6 +5,7 @@
 pub mod bench;
 pub mod calib;
 pub mod cpu;
+pub mod cpu_batched;
 pub mod eval;
 pub mod export;
 pub mod gpu;

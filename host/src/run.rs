@@ -360,7 +360,7 @@ pub(crate) fn run_instance_hooked(
 
 /// Errors of `n` against truth `tr`, in `TruthErrors::add`'s order: horizontal and 3D position
 /// (m), horizontal and 3D velocity (m/s), roll, pitch, heading (rad, wrapped).
-fn truth_errors(n: &NavState, tr: &NavState) -> [f64; 7] {
+pub(crate) fn truth_errors(n: &NavState, tr: &NavState) -> [f64; 7] {
     let d = ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, n.lat_rad, n.lon_rad, n.h_m);
     let dv = Vector3::from(n.vel_ned_m_s) - Vector3::from(tr.vel_ned_m_s);
     [

@@ -4,6 +4,7 @@
 //! This crate knows nothing about files, GPUs (it only ships WGSL text), tuning or the CLI.
 
 pub mod align;
+pub mod batch;
 pub mod earth;
 pub mod ekf;
 pub mod filter;

@@ -1,0 +1,456 @@
+//! The CPU backend's batched kernel: [`run::run_instance`](crate::run::run_instance) for `L`
+//! instances at once on `egi_kernels::batch::BatchFilter` (the covariance propagation
+//! vectorised across instances; design in that module and `docs/cpu-kernel.md`).
+//!
+//! Per lane this is `run_instance` line by line: the GNSS/IMU merge at the lane's own τ, the
+//! artificial outages, the truth metrics in the same accumulation order, the error bound and
+//! divergence. A lane whose run ends (diverged, error bound) is retired and no longer stepped;
+//! the others go on unchanged.
+
+use egi_kernels::batch::BatchFilter;
+use egi_kernels::earth::ned_offset_m;
+use egi_kernels::filter::ImuStatus;
+use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason};
+use egi_kernels::updates::antenna_position;
+use egi_kernels::{FilterParams, GnssFix};
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use crate::run::{truth_errors, PreparedDrive, RunOptions};
+use crate::truth::TruthCursor;
+
+/// Per-lane state of the runner (what `run_instance` keeps in locals).
+struct LaneRun<'a> {
+    m: CandidateMetrics,
+    truth: TruthCursor<'a>,
+    g: usize,
+    lever: Vector3<f64>,
+    tau: f64,
+    outage_target: Option<GnssFix>,
+    prev_ant: Option<(f64, (f64, f64, f64))>,
+    used: usize,
+    done: bool,
+}
+
+/// Run `params.len()` ≤ `L` instances over the drive in one batch (missing lanes run a copy
+/// of the last parameter set, discarded). Results in the order of `params`.
+pub fn run_batch<const L: usize>(
+    drive: &PreparedDrive,
+    params: &[FilterParams],
+    opts: &RunOptions,
+) -> Vec<CandidateMetrics> {
+    run_batch_with::<L>(drive, params, opts, false)
+}
+
+/// [`run_batch`], optionally on the portable build of the kernel (tests).
+pub fn run_batch_with<const L: usize>(
+    drive: &PreparedDrive,
+    params: &[FilterParams],
+    opts: &RunOptions,
+    portable: bool,
+) -> Vec<CandidateMetrics> {
+    let n = params.len();
+    assert!(n >= 1 && n <= L, "1..={L} parameter sets per batch, got {n}");
+    let lanes: Vec<FilterParams> = (0..L).map(|l| params[l.min(n - 1)]).collect();
+    let mut f = BatchFilter::<L>::new(&lanes, &drive.init);
+    if portable {
+        f.force_portable();
+    }
+    let mut g0 = 0;
+    while g0 < drive.gnss.len() && drive.gnss[g0].t_s <= drive.init.nav.t_s {
+        g0 += 1;
+    }
+    let mut runs: Vec<LaneRun> = lanes
+        .iter()
+        .enumerate()
+        .map(|(l, p)| LaneRun {
+            m: CandidateMetrics::default(),
+            truth: TruthCursor::new(&drive.truth, 1.0),
+            g: g0,
+            lever: Vector3::from(p.lever_arm_body_m),
+            tau: p.imu_time_offset_s,
+            outage_target: None,
+            prev_ant: None,
+            used: 0,
+            // the padding lanes run along but are never looked at
+            done: l >= n,
+        })
+        .collect();
+    for l in n..L {
+        f.retire(l);
+    }
+    let end = match opts.max_steps {
+        Some(k) => (drive.start_index + k + 1).min(drive.imu.len()),
+        None => drive.imu.len(),
+    };
+    let mut gnss_seen = [0u64; L];
+    let mut live = n;
+    for s in &drive.imu[drive.start_index..end] {
+        if live == 0 {
+            break;
+        }
+        for (l, r) in runs.iter_mut().enumerate() {
+            if r.done {
+                continue;
+            }
+            let t_end = s.t_s - r.tau;
+            while r.g < drive.gnss.len() && drive.gnss[r.g].t_s <= t_end {
+                let fix = drive.gnss[r.g];
+                r.g += 1;
+                if let Some(plan) = &opts.outage {
+                    if let Some(k) = plan.window_index(fix.t_s - drive.t_first_s) {
+                        let next_same =
+                            drive.gnss.get(r.g).is_some_and(|n| plan.window_index(n.t_s - drive.t_first_s) == Some(k));
+                        if !next_same {
+                            r.outage_target = Some(fix);
+                        }
+                        continue;
+                    }
+                }
+                f.push_gnss(l, &fix);
+            }
+            let st = &f.lane(l).stats;
+            gnss_seen[l] = st.gnss.count + st.gnss.rejected;
+        }
+        let status = f.push_imu(s);
+        for (l, r) in runs.iter_mut().enumerate() {
+            if r.done {
+                continue;
+            }
+            let lane = f.lane(l);
+            if status[l] != ImuStatus::Used {
+                if lane.diverged().is_some() {
+                    r.done = true;
+                }
+                continue;
+            }
+            r.used += 1;
+            let t = lane.time_s();
+            if let Some(target) = r.outage_target {
+                let ant = antenna_position(lane.nominal(), &r.lever);
+                if t >= target.t_s {
+                    let (la, lo, h) = match r.prev_ant {
+                        Some((tp, (a, b, c))) if t > tp => {
+                            let w = ((target.t_s - tp) / (t - tp)).clamp(0.0, 1.0);
+                            (a + w * (ant.0 - a), b + w * (ant.1 - b), c + w * (ant.2 - c))
+                        }
+                        _ => ant,
+                    };
+                    let d = ned_offset_m(target.lat_rad, target.lon_rad, target.h_m, la, lo, h);
+                    r.m.outage_drift_2d_m.add(d.x.hypot(d.y));
+                    r.outage_target = None;
+                }
+                r.prev_ant = Some((t, ant));
+            }
+            let decimated = opts.eval_every_n > 0 && r.used % opts.eval_every_n == 0;
+            let epoch = lane.stats.gnss.count + lane.stats.gnss.rejected != gnss_seen[l];
+            if decimated || epoch {
+                if let Some(tr) = r.truth.at(t) {
+                    let e = truth_errors(&lane.nav_state(), &tr);
+                    let bound_hit = !(e[1] <= opts.error_bound_m) && lane.diverged().is_none();
+                    let m = &mut r.m;
+                    if decimated {
+                        m.pos_2d_m.add(e[0]);
+                        m.pos_3d_m.add(e[1]);
+                        m.vel_2d_m_s.add(e[2]);
+                        m.vel_3d_m_s.add(e[3]);
+                        m.roll_rad.add(e[4]);
+                        m.pitch_rad.add(e[5]);
+                        m.heading_rad.add(e[6]);
+                    }
+                    if epoch && !(decimated && bound_hit) {
+                        m.at_gnss.add(e);
+                    }
+                    if bound_hit {
+                        m.diverged =
+                            Some(Divergence { step: lane.steps(), t_s: t, reason: DivergenceReason::ErrorBound });
+                        r.done = true;
+                    }
+                }
+            }
+        }
+        for (l, r) in runs.iter().enumerate() {
+            if r.done {
+                f.retire(l);
+            }
+        }
+        live = runs.iter().filter(|r| !r.done).count();
+    }
+    runs.into_iter()
+        .take(n)
+        .enumerate()
+        .map(|(l, r)| {
+            let lane = f.lane(l);
+            let mut m = r.m;
+            m.steps = lane.steps();
+            if m.diverged.is_none() {
+                m.diverged = lane.diverged();
+            }
+            m.gnss = lane.stats.gnss;
+            m.zupt = lane.stats.zupt;
+            m.nhc = lane.stats.nhc;
+            m.zihr = lane.stats.zihr;
+            m.final_nav = Some(lane.nav_state());
+            m
+        })
+        .collect()
+}
+
+/// The lane width the batched kernel uses on this CPU (`egi_kernels::batch::preferred_lanes`).
+pub fn lanes() -> usize {
+    egi_kernels::batch::preferred_lanes()
+}
+
+/// Evaluate candidates on one drive with the batched kernel: batches of [`lanes`] instances,
+/// rayon across batches. A last, partial batch runs at the narrowest width that holds it (one
+/// instance: the scalar reference).
+pub fn evaluate(drive: &PreparedDrive, candidates: &[FilterParams], run: &RunOptions) -> Vec<CandidateMetrics> {
+    let width = lanes();
+    let chunks: Vec<&[FilterParams]> = candidates.chunks(width).collect();
+    chunks
+        .par_iter()
+        .map(|c| match c.len() {
+            1 => vec![crate::run::run_instance(drive, &c[0], run, &mut |_| {})],
+            2 => run_batch::<2>(drive, c, run),
+            3 | 4 => run_batch::<4>(drive, c, run),
+            _ => c.chunks(8).flat_map(|c| run_batch::<8>(drive, c, run)).collect(),
+        })
+        .flatten()
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::run::run_instance;
+
+    /// SplitMix64 uniform numbers (as the GPU agreement tests').
+    struct Rng(u64);
+    impl Rng {
+        fn new(seed: u64) -> Self {
+            Rng(seed)
+        }
+        fn uniform(&mut self, a: f64, b: f64) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            a + (b - a) * ((z >> 11) as f64 / (1u64 << 53) as f64)
+        }
+    }
+
+    /// A random sweep candidate around the KF-GINS demo values (the GPU agreement tests'
+    /// sampler): every noise σ and correlation time, R scales, NHC/ZUPT/ZIHR switches and σ,
+    /// the gate (reject or inflate), the lever arm and τ.
+    fn random_params(rng: &mut Rng) -> FilterParams {
+        let mut p = FilterParams::default();
+        let sc = |r: &mut Rng, lo: f64, hi: f64| 10f64.powf(r.uniform(lo.log10(), hi.log10()));
+        let n = &mut p.imu_noise;
+        for i in 0..3 {
+            n.arw_rad_sqrt_s[i] *= sc(rng, 0.5, 2.0);
+            n.vrw_m_s_sqrt_s[i] *= sc(rng, 0.5, 2.0);
+            n.gyro_bias_std_rad_s[i] *= sc(rng, 0.3, 3.0);
+            n.accel_bias_std_m_s2[i] *= sc(rng, 0.3, 3.0);
+            n.gyro_scale_std[i] *= sc(rng, 0.3, 3.0);
+            n.accel_scale_std[i] *= sc(rng, 0.3, 3.0);
+        }
+        for i in 0..4 {
+            n.corr_time_s[i] *= sc(rng, 0.25, 4.0);
+        }
+        let u = &mut p.updates;
+        u.gnss_std_scale[0] = sc(rng, 0.5, 3.0);
+        u.nhc_enabled = rng.uniform(0.0, 1.0) < 0.6;
+        u.nhc_std_m_s = sc(rng, 0.02, 0.5);
+        u.nhc_rate_hz = [1.0, 5.0, 20.0][(rng.uniform(0.0, 3.0) as usize).min(2)];
+        u.zupt_enabled = rng.uniform(0.0, 1.0) < 0.7;
+        u.zupt_std_m_s = sc(rng, 0.002, 0.05);
+        u.zihr_enabled = rng.uniform(0.0, 1.0) < 0.5;
+        u.zihr_std_rad = sc(rng, 0.003, 0.1) * egi_kernels::params::DEG;
+        if rng.uniform(0.0, 1.0) < 0.3 {
+            u.gnss_gate_chi2 = sc(rng, 8.0, 30.0);
+            u.gnss_gate_inflate = rng.uniform(0.0, 1.0) < 0.5;
+        }
+        p.lever_arm_body_m =
+            [0.5 + rng.uniform(-0.02, 0.02), -0.3 + rng.uniform(-0.02, 0.02), -1.2 + rng.uniform(-0.02, 0.02)];
+        p.imu_time_offset_s = rng.uniform(-0.02, 0.02);
+        p
+    }
+
+    fn rel(a: f64, b: f64) -> f64 {
+        if a == b || (a.is_nan() && b.is_nan()) {
+            0.0
+        } else {
+            (a - b).abs() / a.abs().max(b.abs())
+        }
+    }
+
+    /// Largest relative difference over every metric of two results, and the final-position
+    /// difference (m); panics where a count, flag or divergence differs.
+    fn compare(k: usize, b: &CandidateMetrics, s: &CandidateMetrics) -> (f64, f64) {
+        assert_eq!(b.steps, s.steps, "instance {k}: steps");
+        assert_eq!(b.diverged, s.diverged, "instance {k}: divergence");
+        let mut worst = 0.0f64;
+        let sums = [
+            (&b.pos_2d_m, &s.pos_2d_m),
+            (&b.pos_3d_m, &s.pos_3d_m),
+            (&b.vel_2d_m_s, &s.vel_2d_m_s),
+            (&b.vel_3d_m_s, &s.vel_3d_m_s),
+            (&b.roll_rad, &s.roll_rad),
+            (&b.pitch_rad, &s.pitch_rad),
+            (&b.heading_rad, &s.heading_rad),
+            (&b.outage_drift_2d_m, &s.outage_drift_2d_m),
+            (&b.at_gnss.pos_2d_m, &s.at_gnss.pos_2d_m),
+            (&b.at_gnss.pos_3d_m, &s.at_gnss.pos_3d_m),
+            (&b.at_gnss.vel_2d_m_s, &s.at_gnss.vel_2d_m_s),
+            (&b.at_gnss.vel_3d_m_s, &s.at_gnss.vel_3d_m_s),
+            (&b.at_gnss.roll_rad, &s.at_gnss.roll_rad),
+            (&b.at_gnss.pitch_rad, &s.at_gnss.pitch_rad),
+            (&b.at_gnss.heading_rad, &s.at_gnss.heading_rad),
+        ];
+        for (i, (x, y)) in sums.iter().enumerate() {
+            assert_eq!(x.count, y.count, "instance {k}: error sum {i} count");
+            for (a, c) in [(x.sum, y.sum), (x.sum_sq, y.sum_sq), (x.max_abs, y.max_abs)] {
+                worst = worst.max(rel(a, c));
+            }
+        }
+        for (i, (x, y)) in
+            [(&b.gnss, &s.gnss), (&b.zupt, &s.zupt), (&b.nhc, &s.nhc), (&b.zihr, &s.zihr)].into_iter().enumerate()
+        {
+            assert_eq!((x.count, x.rejected, x.dim), (y.count, y.rejected, y.dim), "instance {k}: update {i} counts");
+            worst = worst.max(rel(x.nis_sum, y.nis_sum)).max(rel(x.nll_sum, y.nll_sum));
+        }
+        let (fb, fs) = (b.final_nav.unwrap(), s.final_nav.unwrap());
+        let d = ned_offset_m(fs.lat_rad, fs.lon_rad, fs.h_m, fb.lat_rad, fb.lon_rad, fb.h_m).norm();
+        (worst, d)
+    }
+
+    /// A drive with recorded-data defects (stamp jitter, a duplicated and a backward sample,
+    /// GNSS outliers), so that GNSS epochs split increments at every τ and the gate trips.
+    fn test_drive(duration_s: f64) -> PreparedDrive {
+        let mut drive = crate::gpu::synthetic::synthetic_drive(duration_s, 5);
+        let mut rng = Rng::new(3);
+        for s in drive.imu.iter_mut().skip(1) {
+            s.t_s += rng.uniform(-3e-4, 3e-4);
+        }
+        let dup = drive.imu[4000];
+        drive.imu.insert(4001, dup);
+        let mut back = drive.imu[7000];
+        back.t_s -= 0.01;
+        drive.imu.insert(7001, back);
+        for (j, k) in [25usize, 33, 41].into_iter().enumerate() {
+            let f = &mut drive.gnss[k];
+            let (la, lo, h) = egi_kernels::earth::geodetic_plus_ned(
+                f.lat_rad,
+                f.lon_rad,
+                f.h_m,
+                &Vector3::new(3.0 * (j + 1) as f64, 0.0, 0.0),
+            );
+            f.lat_rad = la;
+            f.lon_rad = lo;
+            f.h_m = h;
+        }
+        drive
+    }
+
+    fn run_opts() -> RunOptions {
+        RunOptions {
+            outage: Some(egi_tuner::backend::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
+            ..RunOptions::default()
+        }
+    }
+
+    /// One test body for every lane width: 256 random parameter sets (noise, updates, gates,
+    /// τ) in batches of `L` against the scalar reference, on the AVX2 and the portable build.
+    fn agrees_with_scalar<const L: usize>(drive: &PreparedDrive, params: &[FilterParams], scalar: &[CandidateMetrics]) {
+        let run = run_opts();
+        for portable in [false, true] {
+            if !portable && !egi_kernels::batch::avx2_fma() {
+                continue;
+            }
+            let batched: Vec<CandidateMetrics> =
+                params.par_chunks(L).flat_map(|c| run_batch_with::<L>(drive, c, &run, portable)).collect();
+            let (mut worst, mut worst_pos) = (0.0f64, 0.0f64);
+            for k in 0..params.len() {
+                let (w, d) = compare(k, &batched[k], &scalar[k]);
+                assert!(w <= 1e-9 && d <= 1e-9, "L = {L}, instance {k}: metric rel {w:e}, final position {d:e} m");
+                worst = worst.max(w);
+                worst_pos = worst_pos.max(d);
+            }
+            eprintln!(
+                "L = {L} ({}): {} instances, worst metric relative difference {worst:.2e}, final position {worst_pos:.2e} m",
+                if portable { "portable" } else { "avx2+fma" },
+                params.len()
+            );
+        }
+    }
+
+    #[test]
+    fn batched_kernel_agrees_with_scalar_256_random_sets_every_width() {
+        let drive = test_drive(90.0);
+        let mut rng = Rng::new(17);
+        let params: Vec<FilterParams> = (0..256).map(|_| random_params(&mut rng)).collect();
+        let run = run_opts();
+        let scalar: Vec<CandidateMetrics> =
+            params.par_iter().map(|p| run_instance(&drive, p, &run, &mut |_| {})).collect();
+        let n = |f: fn(&CandidateMetrics) -> u64| scalar.iter().map(f).sum::<u64>();
+        let (gnss, rej, zupt, zihr, nhc) =
+            (n(|m| m.gnss.count), n(|m| m.gnss.rejected), n(|m| m.zupt.count), n(|m| m.zihr.count), n(|m| m.nhc.count));
+        assert!(gnss > 0 && rej > 0 && zupt > 0 && zihr > 0 && nhc > 0, "{gnss} {rej} {zupt} {zihr} {nhc}");
+        assert!(scalar.iter().any(|m| m.outage_drift_2d_m.count > 0));
+        agrees_with_scalar::<1>(&drive, &params, &scalar);
+        agrees_with_scalar::<2>(&drive, &params, &scalar);
+        agrees_with_scalar::<4>(&drive, &params, &scalar);
+        agrees_with_scalar::<8>(&drive, &params, &scalar);
+        // the backend's own chunking (partial batches included)
+        let b = evaluate(&drive, &params[..255], &run);
+        for k in 0..255 {
+            let (w, d) = compare(k, &b[k], &scalar[k]);
+            assert!(w <= 1e-9 && d <= 1e-9);
+        }
+    }
+
+    /// A lane that diverges (NaN noise: non-finite covariance at the first step; an error
+    /// bound of 1 m hit by one lane only) never changes the other lanes: their results are
+    /// bit-identical to a batch without it, and every lane equals the scalar reference.
+    #[test]
+    fn a_diverged_lane_never_changes_the_others() {
+        let drive = test_drive(60.0);
+        let mut rng = Rng::new(5);
+        let good: Vec<FilterParams> = (0..4).map(|_| random_params(&mut rng)).collect();
+        let mut bad = good[0];
+        bad.imu_noise.arw_rad_sqrt_s[1] = f64::NAN;
+        let mut loose = good[1];
+        loose.imu_noise.gyro_bias_std_rad_s = [1e-1; 3];
+        loose.updates.gnss_std_scale = [1e4; 4];
+        let run = run_opts();
+        for l in 0..4 {
+            let mut mixed = good.clone();
+            mixed[l] = bad;
+            let got = run_batch::<4>(&drive, &mixed, &run);
+            assert_eq!(got[l].diverged.map(|d| d.reason), Some(DivergenceReason::NonFinite));
+            let reference = run_instance(&drive, &bad, &run, &mut |_| {});
+            assert_eq!(got[l].diverged, reference.diverged);
+            assert_eq!(got[l].steps, reference.steps);
+            let alone = run_batch::<4>(&drive, &good, &run);
+            for k in (0..4).filter(|&k| k != l) {
+                assert_eq!(format!("{:?}", got[k]), format!("{:?}", alone[k]), "lane {k} changed by lane {l}");
+                let s = run_instance(&drive, &good[k], &run, &mut |_| {});
+                let (w, d) = compare(k, &got[k], &s);
+                assert!(w <= 1e-9 && d <= 1e-9);
+            }
+        }
+        // a lane retired by the error bound while the others go on
+        let tight = RunOptions { error_bound_m: 2.0, ..run };
+        let mut mixed = good.clone();
+        mixed[2] = loose;
+        let got = run_batch::<4>(&drive, &mixed, &tight);
+        for k in 0..4 {
+            let s = run_instance(&drive, &mixed[k], &tight, &mut |_| {});
+            let (w, d) = compare(k, &got[k], &s);
+            assert!(w <= 1e-9 && d <= 1e-9, "lane {k}");
+        }
+        assert!(got.iter().any(|m| m.diverged.is_some()), "some lane must hit the 2 m bound");
+        assert!(got.iter().any(|m| m.diverged.is_none()), "some lane must run to the end");
+    }
+}

@@ -1,0 +1,937 @@
+//! The batched CPU kernel: `L` filter instances stepped together, structure-of-arrays, with
+//! the covariance propagation Φ (P + ½Q dt) Φᵀ + ½Q dt vectorised *across instances*.
+//!
+//! # Why across instances
+//! The scalar reference (`filter.rs`, `ekf::propagate_covariance`) spends most of a step in
+//! the sparse propagation (≈ 90 non-zeros of F, two row passes over 21-wide rows). 21 is a
+//! poor SIMD width (5¼ vectors of 4) and the sparse entries differ per row, so vectorising one
+//! instance leaves lanes idle and shuffles. Across instances every element of P is one SIMD
+//! vector of `L` lanes (`LaneCov`: `p[i][j][l]`), every non-zero of F is one vector (its value
+//! in each lane), and the propagation is the scalar algorithm written once over those vectors:
+//! no shuffles, no gathers, no horizontal operations — a lane only ever meets itself, so a
+//! lane that diverged (NaN, ∞) cannot change another one.
+//!
+//! # Mechanism
+//! Plain `[f64; L]` arrays in fixed-size loops, one generic implementation over the lane
+//! width `L` (a const generic), compiled a second time inside a
+//! `#[target_feature(enable = "avx2,fma")]` wrapper chosen at run time with
+//! `is_x86_feature_detected!` (the portable build is the SSE2 baseline of x86-64 or whatever
+//! the target offers). LLVM turns every `[f64; 4]` loop into one 256-bit instruction. Why not
+//! `wide`/`pulp`/`std::arch`: the kernel needs only element-wise add/mul/select on vectors,
+//! which the array loops express exactly; a dependency or intrinsics would buy nothing but
+//! per-width code, and `std::simd` is not stable. The arithmetic is written in the scalar
+//! path's order with separate multiply and add (Rust never contracts them into FMA), so the
+//! batched covariance propagation is **bit-identical** to the scalar one on every width and
+//! instruction set.
+//!
+//! # Lane width
+//! [`preferred_lanes`]: 4 with AVX2 + FMA (one ymm per element), 2 otherwise (SSE2). AVX-512
+//! (8 lanes) would be one more wrapper; the development machine (AMD EPYC, Zen) has none, and
+//! `#[target_feature(enable = "avx512f")]` needs Rust ≥ 1.89 (the workspace's MSRV is 1.85).
+//! The generic code runs at any `L` (tests: 1, 2, 4, 8).
+//!
+//! # Control flow: masks, not grouping
+//! Everything that is not the covariance propagation — the status of each pushed sample
+//! (before start, duplicate, backward), the mechanization, F and Q, the GNSS splits, every
+//! update and gate, the static detector, divergence — runs per lane with the scalar
+//! reference's own functions (`Mechanizer::step`, `ekf::system_matrix`, `ekf::process_noise`,
+//! `ekf::joseph_update`, `updates::*`), in the scalar filter's order. Only the propagation is
+//! shared, with a per-lane mask: a lane that does not propagate in a sub-step gets F = 0 and
+//! dt = 0 there, for which the shared arithmetic is an exact no-op on finite values
+//! (x + 0·y = x). GNSS splits: instances whose τ put a GNSS epoch at different points of an
+//! increment (or in different increments) split exactly as the scalar path does — each
+//! sub-step is one masked propagation in which every lane with a fix propagates its own part
+//! `fix.t − t`; then those lanes update; lanes without a fix in that increment do their whole
+//! increment in the final sub-step. This costs one extra (masked) propagation per increment
+//! in which any lane splits (≈ L/200 of the increments at 1 Hz GNSS, 200 Hz IMU), which is
+//! cheaper and simpler than regrouping lanes by event schedule, and keeps a batch's lanes
+//! fixed for the whole drive.
+//!
+//! The scalar reference stays the definition: `host` tests compare both on 256 random
+//! parameter sets at every width.
+
+use std::collections::VecDeque;
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+use crate::ekf::{self, Cov, SparseF, StateVec, UpdateError, UpdateOutcome, F_CAP};
+use crate::filter::{FilterStats, ImuErrors, ImuStatus, GATE_STORM_LEN};
+use crate::mech::{Increment, Mechanizer, NavNominal};
+use crate::metrics::{Divergence, DivergenceReason, InnovationStats};
+use crate::params::{FilterParams, InitialState};
+use crate::rot::{dcm_from_euler, euler_from_quat, quat_from_rotvec};
+use crate::state::*;
+use crate::types::{GnssFix, ImuSample};
+use crate::updates;
+use crate::{earth, NavState};
+
+const NS: usize = N_STATES;
+
+/// The lane width this CPU runs best: 4 with AVX2 + FMA, else 2.
+pub fn preferred_lanes() -> usize {
+    if avx2_fma() {
+        4
+    } else {
+        2
+    }
+}
+
+/// Whether the AVX2 + FMA build of the kernel runs here.
+pub fn avx2_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// `L` covariances, structure of arrays: `self.0[i][j][l]` is lane `l`'s element that
+/// `ekf::propagate_covariance` calls `a[i][j]` (P's column-major storage read as rows, i.e.
+/// P(j, i); P is symmetric).
+#[derive(Clone)]
+#[repr(C, align(64))]
+pub struct LaneCov<const L: usize>(pub [[[f64; L]; NS]; NS]);
+
+impl<const L: usize> LaneCov<L> {
+    fn zeroed() -> Box<Self> {
+        Box::new(LaneCov([[[0.0; L]; NS]; NS]))
+    }
+    /// Lane `l` as a `Cov`.
+    pub fn get(&self, l: usize) -> Cov {
+        Cov::from_fn(|r, c| self.0[c][r][l])
+    }
+    /// Set lane `l` from a `Cov`.
+    pub fn set(&mut self, l: usize, p: &Cov) {
+        let s = p.as_slice();
+        for i in 0..NS {
+            for j in 0..NS {
+                self.0[i][j][l] = s[i * NS + j];
+            }
+        }
+    }
+}
+
+/// The structural non-zeros of F in `ekf::system_matrix`'s push order, grouped by row for the
+/// row passes (within a row in push order, so every element sums in the scalar order).
+#[derive(Clone, Debug)]
+pub struct FPattern {
+    pub len: usize,
+    /// Slot of (row, col), `NONE` where F is structurally zero.
+    pub slot: [[u8; NS]; NS],
+    /// Column of each slot.
+    pub col: [u8; F_CAP],
+    /// Slots of row i: `row_start[i]..row_start[i + 1]` (slots are numbered row by row).
+    pub row_start: [u8; NS + 1],
+}
+
+impl FPattern {
+    pub const NONE: u8 = u8::MAX;
+
+    /// The pattern, found by running `ekf::system_matrix` at a state with no zero among its
+    /// generic terms (every velocity component, attitude angle, specific force and rate
+    /// non-zero): every entry that is not zero by construction appears.
+    pub fn new() -> Self {
+        let nav = NavNominal {
+            lat_rad: 0.61,
+            lon_rad: 1.9,
+            h_m: 45.0,
+            vel_ned_m_s: Vector3::new(7.3, -3.1, 0.37),
+            ned_from_body: crate::rot::quat_from_euler(&[0.071, -0.043, 1.17]),
+        };
+        let mut f = SparseF::default();
+        ekf::system_matrix(
+            &nav,
+            &Vector3::new(0.53, -0.31, -9.7),
+            &Vector3::new(0.013, -0.021, 0.11),
+            &crate::params::ImuNoise::kf_gins_demo(),
+            &mut f,
+        );
+        Self::from_entries(&f.row[..f.len], &f.col[..f.len])
+    }
+
+    fn from_entries(rows: &[u8], cols: &[u8]) -> Self {
+        let mut p = FPattern { len: rows.len(), slot: [[Self::NONE; NS]; NS], col: [0; F_CAP], row_start: [0; NS + 1] };
+        let mut n = 0usize;
+        for i in 0..NS {
+            p.row_start[i] = n as u8;
+            for (&r, &c) in rows.iter().zip(cols) {
+                if r as usize == i {
+                    assert_eq!(p.slot[i][c as usize], Self::NONE, "F({i}, {c}) pushed twice");
+                    p.slot[i][c as usize] = n as u8;
+                    p.col[n] = c;
+                    n += 1;
+                }
+            }
+        }
+        p.row_start[NS] = n as u8;
+        p
+    }
+}
+
+impl Default for FPattern {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// ½·dt·Q of every lane, in `ekf::ProcessNoise`'s block form.
+#[derive(Clone, Copy)]
+struct LaneQ<const L: usize> {
+    vel: [[[f64; L]; 3]; 3],
+    att: [[[f64; L]; 3]; 3],
+    imu_diag: [[f64; L]; 12],
+}
+
+impl<const L: usize> LaneQ<L> {
+    const ZERO: Self = LaneQ { vel: [[[0.0; L]; 3]; 3], att: [[[0.0; L]; 3]; 3], imu_diag: [[0.0; L]; 12] };
+}
+
+/// a += kq, as `ekf::add_q` (both triangles of the blocks).
+#[inline(always)]
+fn add_q<const L: usize>(a: &mut [[[f64; L]; NS]; NS], kq: &LaneQ<L>) {
+    for i in 0..3 {
+        for j in 0..3 {
+            for l in 0..L {
+                a[VEL + i][VEL + j][l] += kq.vel[i][j][l];
+                a[ATT + i][ATT + j][l] += kq.att[i][j][l];
+            }
+        }
+    }
+    for i in 0..12 {
+        for l in 0..L {
+            a[BG + i][BG + i][l] += kq.imu_diag[i][l];
+        }
+    }
+}
+
+/// Columns per register block of the row passes.
+const JB: usize = 7;
+
+/// One register block of a row pass: out[jj] = src[i][j0 + jj] + Σ_e v_e · src[col_e][j0 + jj]
+/// over the slots e of row i, in slot order.
+#[inline(always)]
+fn row_block<const L: usize>(
+    src: &[[[f64; L]; NS]; NS],
+    pat: &FPattern,
+    vdt: &[[f64; L]; F_CAP],
+    i: usize,
+    j0: usize,
+) -> [[f64; L]; JB] {
+    let mut acc = [[0.0; L]; JB];
+    acc.copy_from_slice(&src[i][j0..j0 + JB]);
+    for e in pat.row_start[i] as usize..pat.row_start[i + 1] as usize {
+        let v = vdt[e];
+        let s = &src[pat.col[e] as usize][j0..j0 + JB];
+        for jj in 0..JB {
+            for l in 0..L {
+                acc[jj][l] += v[l] * s[jj][l];
+            }
+        }
+    }
+    acc
+}
+
+/// P ← Φ (P + kq) Φᵀ + kq for every lane, Φ = I + F·dt with `vdt[slot] = F·dt`, `kq` = ½·dt·Q:
+/// `ekf::propagate_covariance`'s algorithm and summation order, over lanes. `m` is scratch.
+#[inline(always)]
+fn propagate_lanes_generic<const L: usize>(
+    p: &mut LaneCov<L>,
+    m: &mut LaneCov<L>,
+    pat: &FPattern,
+    vdt: &[[f64; L]; F_CAP],
+    kq: &LaneQ<L>,
+) {
+    let a = &mut p.0;
+    let m = &mut m.0;
+    add_q(a, kq);
+    // m ← (Φ a)ᵀ, written transposed (the scalar path's M, then its transpose)
+    for i in 0..NS {
+        for jb in 0..NS / JB {
+            let acc = row_block(a, pat, vdt, i, jb * JB);
+            for jj in 0..JB {
+                m[jb * JB + jj][i] = acc[jj];
+            }
+        }
+    }
+    // upper triangle of Φ m, + kq, mirrored into P (blocks that start below the diagonal
+    // compute a few lower elements, which are not stored)
+    for i in 0..NS {
+        for jb in i / JB..NS / JB {
+            let mut acc = row_block(m, pat, vdt, i, jb * JB);
+            for jj in 0..JB {
+                let j = jb * JB + jj;
+                if j < i {
+                    continue;
+                }
+                if (VEL..VEL + 3).contains(&i) && (VEL..VEL + 3).contains(&j) {
+                    for l in 0..L {
+                        acc[jj][l] += kq.vel[i - VEL][j - VEL][l];
+                    }
+                } else if (ATT..ATT + 3).contains(&i) && (ATT..ATT + 3).contains(&j) {
+                    for l in 0..L {
+                        acc[jj][l] += kq.att[i - ATT][j - ATT][l];
+                    }
+                } else if i == j && i >= BG {
+                    for l in 0..L {
+                        acc[jj][l] += kq.imu_diag[i - BG][l];
+                    }
+                }
+                a[i][j] = acc[jj];
+                a[j][i] = acc[jj];
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn propagate_lanes_avx2<const L: usize>(
+    p: &mut LaneCov<L>,
+    m: &mut LaneCov<L>,
+    pat: &FPattern,
+    vdt: &[[f64; L]; F_CAP],
+    kq: &LaneQ<L>,
+) {
+    propagate_lanes_generic(p, m, pat, vdt, kq)
+}
+
+#[inline(never)]
+fn propagate_lanes<const L: usize>(
+    p: &mut LaneCov<L>,
+    m: &mut LaneCov<L>,
+    pat: &FPattern,
+    vdt: &[[f64; L]; F_CAP],
+    kq: &LaneQ<L>,
+    avx2: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if avx2 {
+            // SAFETY: `avx2` is true only where the CPU has AVX2 and FMA (`avx2_fma`).
+            unsafe { propagate_lanes_avx2(p, m, pat, vdt, kq) };
+            return;
+        }
+    }
+    let _ = avx2;
+    propagate_lanes_generic(p, m, pat, vdt, kq)
+}
+
+/// The scalar filter's static detector (`filter.rs`), per lane.
+#[derive(Clone, Debug, Default)]
+struct StaticDetector {
+    win: VecDeque<(f64, f64, f64)>,
+    sum_dt: f64,
+    sum_f: f64,
+    sum_f2: f64,
+    sum_w: f64,
+}
+
+impl StaticDetector {
+    fn push(&mut self, dt: f64, f: f64, w: f64, window_s: f64) {
+        self.win.push_back((dt, f, w));
+        self.sum_dt += dt;
+        self.sum_f += f;
+        self.sum_f2 += f * f;
+        self.sum_w += w;
+        while self.sum_dt > window_s && self.win.len() > 1 {
+            let (d, a, b) = self.win.pop_front().unwrap_or_default();
+            self.sum_dt -= d;
+            self.sum_f -= a;
+            self.sum_f2 -= a * a;
+            self.sum_w -= b;
+        }
+    }
+    fn is_static(&self, p: &crate::params::StaticDetect) -> bool {
+        let n = self.win.len() as f64;
+        if n < 2.0 || self.sum_dt < 0.9 * p.window_s {
+            return false;
+        }
+        let mean_f = self.sum_f / n;
+        let var_f = (self.sum_f2 / n - mean_f * mean_f).max(0.0);
+        var_f.sqrt() < p.accel_std_max_m_s2 && self.sum_w / n < p.gyro_mean_max_rad_s
+    }
+}
+
+/// The per-lane (scalar) state of one instance: `filter::Filter` without its covariance.
+#[derive(Clone, Debug)]
+pub struct Lane {
+    pub params: FilterParams,
+    nav: NavNominal,
+    mech: Mechanizer,
+    imu: ImuErrors,
+    t_s: f64,
+    prev_t_end_s: Option<f64>,
+    pending_gnss: VecDeque<GnssFix>,
+    detector: StaticDetector,
+    gnss_speed_m_s: Option<f64>,
+    last_fix: Option<GnssFix>,
+    static_since_s: Option<f64>,
+    last_static_update_s: f64,
+    zihr_heading_rad: f64,
+    last_nhc_s: f64,
+    rejected_run: u32,
+    mean_dt_s: f64,
+    vehicle_from_body: Matrix3<f64>,
+    lever_arm: Vector3<f64>,
+    pub stats: FilterStats,
+    step: u64,
+    diverged: Option<Divergence>,
+    /// No longer stepped (its run ended); its lane still computes, unused.
+    retired: bool,
+}
+
+impl Lane {
+    pub fn time_s(&self) -> f64 {
+        self.t_s
+    }
+    pub fn nominal(&self) -> &NavNominal {
+        &self.nav
+    }
+    pub fn nav_state(&self) -> NavState {
+        self.nav.to_nav_state(self.t_s)
+    }
+    pub fn imu_errors(&self) -> &ImuErrors {
+        &self.imu
+    }
+    pub fn diverged(&self) -> Option<Divergence> {
+        self.diverged
+    }
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+    pub fn is_static(&self) -> bool {
+        self.static_since_s.is_some()
+    }
+    fn flag(&mut self, reason: DivergenceReason) {
+        if self.diverged.is_none() {
+            self.diverged = Some(Divergence { step: self.step, t_s: self.t_s, reason });
+        }
+    }
+}
+
+/// `L` instances of the 21-state EKF on one IMU stream, each with its own parameters (τ
+/// included); `push_imu` steps all of them. Semantics per lane are `filter::Filter`'s.
+pub struct BatchFilter<const L: usize> {
+    lanes: Vec<Lane>,
+    p: Box<LaneCov<L>>,
+    scratch: Box<LaneCov<L>>,
+    pattern: FPattern,
+    /// F·dt per slot and lane (0 for lanes that do not propagate in a sub-step).
+    vdt: Box<[[f64; L]; F_CAP]>,
+    kq: LaneQ<L>,
+    f_sparse: SparseF,
+    avx2: bool,
+}
+
+fn vec3(a: [f64; 3]) -> Vector3<f64> {
+    Vector3::from(a)
+}
+
+impl<const L: usize> BatchFilter<L> {
+    /// `params.len()` must be `L`; every lane starts at `init` (as `Filter::new`).
+    pub fn new(params: &[FilterParams], init: &InitialState) -> Self {
+        assert_eq!(params.len(), L, "one parameter set per lane");
+        let mut p = LaneCov::<L>::zeroed();
+        let mut lanes = Vec::with_capacity(L);
+        for (l, params) in params.iter().enumerate() {
+            let f = crate::filter::Filter::new(*params, init);
+            p.set(l, f.covariance());
+            let nav = NavNominal::from_nav_state(&init.nav);
+            let imu = ImuErrors {
+                gyro_bias_rad_s: vec3(init.gyro_bias_rad_s),
+                accel_bias_m_s2: vec3(init.accel_bias_m_s2),
+                gyro_scale: vec3(init.gyro_scale),
+                accel_scale: vec3(init.accel_scale),
+            };
+            lanes.push(Lane {
+                vehicle_from_body: dcm_from_euler(&params.vehicle_from_body_rpy_rad).transpose(),
+                lever_arm: vec3(params.lever_arm_body_m),
+                params: *params,
+                nav,
+                mech: Mechanizer::new(),
+                imu,
+                t_s: init.nav.t_s,
+                prev_t_end_s: None,
+                pending_gnss: VecDeque::new(),
+                detector: StaticDetector::default(),
+                gnss_speed_m_s: None,
+                last_fix: None,
+                static_since_s: None,
+                last_static_update_s: f64::NEG_INFINITY,
+                zihr_heading_rad: init.nav.rpy_rad[2],
+                last_nhc_s: f64::NEG_INFINITY,
+                rejected_run: 0,
+                mean_dt_s: 0.0,
+                stats: FilterStats::default(),
+                step: 0,
+                diverged: None,
+                retired: false,
+            });
+        }
+        BatchFilter {
+            lanes,
+            p,
+            scratch: LaneCov::zeroed(),
+            pattern: FPattern::new(),
+            vdt: Box::new([[0.0; L]; F_CAP]),
+            kq: LaneQ::ZERO,
+            f_sparse: SparseF::default(),
+            avx2: avx2_fma(),
+        }
+    }
+
+    /// Use the portable build even where AVX2 + FMA is available (tests, benchmarks).
+    pub fn force_portable(&mut self) {
+        self.avx2 = false;
+    }
+
+    pub fn lane(&self, l: usize) -> &Lane {
+        &self.lanes[l]
+    }
+    /// Lane `l`'s covariance.
+    pub fn covariance(&self, l: usize) -> Cov {
+        self.p.get(l)
+    }
+    /// Stop stepping lane `l` (its run ended): `push_imu` reports it `Diverged` from now on.
+    pub fn retire(&mut self, l: usize) {
+        self.lanes[l].retired = true;
+    }
+
+    /// Queue a GNSS fix for lane `l` (`Filter::push_gnss`).
+    pub fn push_gnss(&mut self, l: usize, fix: &GnssFix) {
+        let ln = &mut self.lanes[l];
+        if let Some(prev) = ln.last_fix {
+            let dt = fix.t_s - prev.t_s;
+            if dt > 0.0 && dt < 1.5 {
+                let d = earth::ned_offset_m(prev.lat_rad, prev.lon_rad, prev.h_m, fix.lat_rad, fix.lon_rad, fix.h_m);
+                ln.gnss_speed_m_s = Some(d.norm() / dt);
+            } else {
+                ln.gnss_speed_m_s = None;
+            }
+        }
+        ln.last_fix = Some(*fix);
+        if fix.t_s <= ln.t_s {
+            ln.stats.gnss_late += 1;
+            self.gnss_update(l, fix);
+        } else {
+            let pos = ln.pending_gnss.iter().position(|f| f.t_s > fix.t_s).unwrap_or(ln.pending_gnss.len());
+            ln.pending_gnss.insert(pos, *fix);
+        }
+    }
+
+    /// Process one IMU increment (stamped time) in every lane (`Filter::push_imu` per lane).
+    pub fn push_imu(&mut self, s: &ImuSample) -> [ImuStatus; L] {
+        let mut status = [ImuStatus::Diverged; L];
+        let mut t_end = [0.0; L];
+        let mut full = [Increment::default(); L];
+        let mut remaining = [Increment::default(); L];
+        let mut active = [false; L];
+        for l in 0..L {
+            let ln = &mut self.lanes[l];
+            if ln.retired || ln.diverged.is_some() {
+                continue;
+            }
+            let te = s.t_s - ln.params.imu_time_offset_s;
+            let Some(tb) = ln.prev_t_end_s else {
+                ln.prev_t_end_s = Some(te);
+                status[l] = ImuStatus::BeforeStart;
+                continue;
+            };
+            if te == tb {
+                ln.stats.imu_duplicate += 1;
+                status[l] = ImuStatus::Duplicate;
+                continue;
+            }
+            if te < tb {
+                ln.stats.imu_backward += 1;
+                status[l] = ImuStatus::Backward;
+                continue;
+            }
+            ln.prev_t_end_s = Some(te);
+            if te <= ln.t_s {
+                status[l] = ImuStatus::BeforeStart;
+                continue;
+            }
+            let dt_full = te - tb;
+            if tb > ln.t_s {
+                ln.t_s = tb;
+            }
+            full[l] = Increment { dtheta_rad: vec3(s.dtheta_rad), dvel_m_s: vec3(s.dvel_m_s), dt_s: dt_full };
+            remaining[l] = full[l].scaled((te - ln.t_s) / dt_full);
+            t_end[l] = te;
+            active[l] = true;
+        }
+        // GNSS epochs inside the increment: one masked sub-step per fix and lane
+        loop {
+            let mut part = [None; L];
+            let mut fix_of = [None; L];
+            for l in 0..L {
+                if !active[l] {
+                    continue;
+                }
+                let ln = &mut self.lanes[l];
+                let Some(fix) = ln.pending_gnss.front().copied() else { continue };
+                if fix.t_s > t_end[l] {
+                    continue;
+                }
+                ln.pending_gnss.pop_front();
+                let part_dt = fix.t_s - ln.t_s;
+                let rem = &mut remaining[l];
+                if part_dt > 0.0 && rem.dt_s > 0.0 {
+                    part[l] = Some(rem.scaled(part_dt / rem.dt_s));
+                    *rem = rem.scaled((rem.dt_s - part_dt) / rem.dt_s);
+                }
+                fix_of[l] = Some(fix);
+            }
+            if fix_of.iter().all(Option::is_none) {
+                break;
+            }
+            self.propagate(&part);
+            for l in 0..L {
+                if let Some(fix) = fix_of[l] {
+                    self.gnss_update(l, &fix);
+                }
+            }
+        }
+        let mut rest = [None; L];
+        for l in 0..L {
+            if active[l] && remaining[l].dt_s > 1e-12 {
+                rest[l] = Some(remaining[l]);
+            }
+        }
+        self.propagate(&rest);
+        for l in 0..L {
+            if !active[l] {
+                continue;
+            }
+            let ln = &mut self.lanes[l];
+            ln.t_s = t_end[l];
+            ln.step += 1;
+            ln.stats.imu_used += 1;
+            self.motion_constraints(l, &full[l]);
+            status[l] = if self.lanes[l].diverged.is_some() { ImuStatus::Diverged } else { ImuStatus::Used };
+        }
+        status
+    }
+
+    /// Mechanize the lanes' (parts of) increments and propagate their covariances together;
+    /// `None` lanes are left as they are.
+    fn propagate(&mut self, raw: &[Option<Increment>; L]) {
+        if raw.iter().all(Option::is_none) {
+            return;
+        }
+        for l in 0..L {
+            let Some(raw) = raw[l] else {
+                for e in 0..self.pattern.len {
+                    self.vdt[e][l] = 0.0;
+                }
+                for i in 0..3 {
+                    for j in 0..3 {
+                        self.kq.vel[i][j][l] = 0.0;
+                        self.kq.att[i][j][l] = 0.0;
+                    }
+                }
+                for i in 0..12 {
+                    self.kq.imu_diag[i][l] = 0.0;
+                }
+                continue;
+            };
+            let ln = &mut self.lanes[l];
+            let dt = raw.dt_s;
+            let e = &ln.imu;
+            let inc = Increment {
+                dtheta_rad: (raw.dtheta_rad - e.gyro_bias_rad_s * dt)
+                    .component_div(&(Vector3::repeat(1.0) + e.gyro_scale)),
+                dvel_m_s: (raw.dvel_m_s - e.accel_bias_m_s2 * dt)
+                    .component_div(&(Vector3::repeat(1.0) + e.accel_scale)),
+                dt_s: dt,
+            };
+            ln.mech.step(&mut ln.nav, &inc);
+            ln.t_s += dt;
+            let f_b = inc.dvel_m_s / dt;
+            let w_b = inc.dtheta_rad / dt;
+            let f = &mut self.f_sparse;
+            ekf::system_matrix(&ln.nav, &f_b, &w_b, &ln.params.imu_noise, f);
+            for e in 0..self.pattern.len {
+                self.vdt[e][l] = 0.0;
+            }
+            for e in 0..f.len {
+                let slot = self.pattern.slot[f.row[e] as usize][f.col[e] as usize];
+                assert!(slot != FPattern::NONE, "F({}, {}) outside the batched pattern", f.row[e], f.col[e]);
+                self.vdt[slot as usize][l] = f.val[e] * dt;
+            }
+            let q = ekf::process_noise(&ln.nav, &ln.params.imu_noise);
+            let k = 0.5 * dt;
+            for i in 0..3 {
+                for j in 0..3 {
+                    self.kq.vel[i][j][l] = k * q.vel[(i, j)];
+                    self.kq.att[i][j][l] = k * q.att[(i, j)];
+                }
+            }
+            for i in 0..12 {
+                self.kq.imu_diag[i][l] = k * q.imu_diag[i];
+            }
+        }
+        propagate_lanes(&mut self.p, &mut self.scratch, &self.pattern, &self.vdt, &self.kq, self.avx2);
+        for l in 0..L {
+            if raw[l].is_none() {
+                continue;
+            }
+            let ln = &mut self.lanes[l];
+            let mut bad = None;
+            for i in 0..NS {
+                let d = self.p.0[i][i][l];
+                if !d.is_finite() {
+                    bad = Some(DivergenceReason::NonFinite);
+                    break;
+                }
+                if d < 0.0 {
+                    bad = Some(DivergenceReason::NegativeVariance);
+                    break;
+                }
+            }
+            if let Some(r) = bad {
+                ln.flag(r);
+                continue;
+            }
+            if !(ln.nav.lat_rad.is_finite() && ln.nav.h_m.is_finite() && ln.nav.vel_ned_m_s.norm().is_finite()) {
+                ln.flag(DivergenceReason::NonFinite);
+            }
+        }
+    }
+
+    /// Close lane `l`'s loop (`Filter::feedback`).
+    fn feedback(&mut self, l: usize, dx: &StateVec) {
+        let ln = &mut self.lanes[l];
+        let dr = dx.fixed_rows::<3>(POS).into_owned();
+        let (lat, lon, h) = earth::geodetic_plus_ned(ln.nav.lat_rad, ln.nav.lon_rad, ln.nav.h_m, &(-dr));
+        ln.nav.lat_rad = lat;
+        ln.nav.lon_rad = lon;
+        ln.nav.h_m = h;
+        ln.nav.vel_ned_m_s -= dx.fixed_rows::<3>(VEL);
+        let phi = dx.fixed_rows::<3>(ATT).into_owned();
+        ln.nav.ned_from_body = quat_from_rotvec(&phi) * ln.nav.ned_from_body;
+        ln.imu.gyro_bias_rad_s -= dx.fixed_rows::<3>(BG);
+        ln.imu.accel_bias_m_s2 -= dx.fixed_rows::<3>(BA);
+        ln.imu.gyro_scale -= dx.fixed_rows::<3>(SG);
+        ln.imu.accel_scale -= dx.fixed_rows::<3>(SA);
+    }
+
+    /// One update of lane `l`, fed back (`Filter::apply`; the lane's P is taken out of the
+    /// batch, updated by `ekf::joseph_update` and put back).
+    fn apply<const M: usize>(
+        &mut self,
+        l: usize,
+        h: &SMatrix<f64, M, N_STATES>,
+        z: &SVector<f64, M>,
+        r: &SVector<f64, M>,
+        gate: f64,
+        inflate: bool,
+    ) -> Option<UpdateOutcome> {
+        let mut dx = StateVec::zeros();
+        let mut p = self.p.get(l);
+        match ekf::joseph_update(&mut p, &mut dx, h, z, r, gate, inflate) {
+            Ok(o) => {
+                if o.accepted {
+                    self.p.set(l, &p);
+                    self.feedback(l, &dx);
+                }
+                Some(o)
+            }
+            Err(UpdateError::NegativeVariance(_)) => {
+                self.lanes[l].flag(DivergenceReason::NegativeVariance);
+                None
+            }
+            Err(_) => {
+                self.lanes[l].flag(DivergenceReason::NonFinite);
+                None
+            }
+        }
+    }
+
+    fn gnss_update(&mut self, l: usize, fix: &GnssFix) {
+        let ln = &self.lanes[l];
+        if ln.diverged.is_some() {
+            return;
+        }
+        let u = &ln.params.updates;
+        let scale = u.gnss_std_scale[fix.solution.index()];
+        let floor = u.gnss_std_floor_m;
+        let std = Vector3::from(fix.std_ned_m.map(|s| s.max(floor) * scale));
+        let (gate, inflate) = (u.gnss_gate_chi2, u.gnss_gate_inflate);
+        let (h, z, r) = updates::cupt_eq9_11(&ln.nav, &ln.lever_arm, fix.lat_rad, fix.lon_rad, fix.h_m, &std);
+        if let Some(o) = self.apply(l, &h, &z, &r, gate, inflate) {
+            let ln = &mut self.lanes[l];
+            record(&mut ln.stats.gnss, &o, 3);
+            if o.accepted {
+                ln.rejected_run = 0;
+            } else {
+                ln.rejected_run += 1;
+                if ln.rejected_run >= GATE_STORM_LEN {
+                    ln.flag(DivergenceReason::GateStorm);
+                }
+            }
+        }
+    }
+
+    /// Static detection, ZUPT, ZIHR and NHC after an IMU step (`Filter::motion_constraints`).
+    fn motion_constraints(&mut self, l: usize, full: &Increment) {
+        let ln = &mut self.lanes[l];
+        let dt = full.dt_s;
+        let sd = ln.params.static_detect;
+        ln.mean_dt_s = if ln.mean_dt_s > 0.0 { ln.mean_dt_s + 0.01 * (dt - ln.mean_dt_s) } else { dt };
+        let nominal = ln.mean_dt_s;
+        ln.detector.push(dt, full.dvel_m_s.norm() / nominal, full.dtheta_rad.norm() / nominal, sd.window_s);
+        let gnss_ok = ln.gnss_speed_m_s.is_none_or(|v| v < sd.gnss_speed_max_m_s);
+        let is_static = gnss_ok && ln.detector.is_static(&sd);
+        let u = ln.params.updates;
+        if is_static {
+            ln.stats.static_epochs += 1;
+            if ln.static_since_s.is_none() {
+                ln.static_since_s = Some(ln.t_s);
+                ln.last_static_update_s = ln.t_s;
+                ln.zihr_heading_rad = euler_from_quat(&ln.nav.ned_from_body)[2];
+            }
+            let since = ln.t_s - ln.last_static_update_s;
+            if since >= u.static_update_interval_s {
+                if u.zupt_enabled {
+                    let (h, z, r) = updates::zupt_eq5_6(&self.lanes[l].nav, u.zupt_std_m_s);
+                    if let Some(o) = self.apply(l, &h, &z, &r, 0.0, false) {
+                        record(&mut self.lanes[l].stats.zupt, &o, 3);
+                    }
+                }
+                if u.zihr_enabled {
+                    let ln = &self.lanes[l];
+                    let (h, z, r) = updates::zihr_eq13_14(&ln.nav, ln.zihr_heading_rad, since, u.zihr_std_rad);
+                    if let Some(o) = self.apply(l, &h, &z, &r, 0.0, false) {
+                        record(&mut self.lanes[l].stats.zihr, &o, 1);
+                    }
+                    let ln = &mut self.lanes[l];
+                    ln.zihr_heading_rad = euler_from_quat(&ln.nav.ned_from_body)[2];
+                }
+                let ln = &mut self.lanes[l];
+                ln.last_static_update_s = ln.t_s;
+            }
+        } else {
+            ln.static_since_s = None;
+            if u.nhc_enabled
+                && ln.t_s - ln.last_nhc_s >= 1.0 / u.nhc_rate_hz
+                && ln.nav.vel_ned_m_s.norm() > u.nhc_min_speed_m_s
+            {
+                let (h, z, r) = updates::nhc_eq12(&ln.nav, &ln.vehicle_from_body, u.nhc_std_m_s);
+                if let Some(o) = self.apply(l, &h, &z, &r, 0.0, false) {
+                    record(&mut self.lanes[l].stats.nhc, &o, 2);
+                }
+                let ln = &mut self.lanes[l];
+                ln.last_nhc_s = ln.t_s;
+            }
+        }
+    }
+}
+
+fn record(s: &mut InnovationStats, o: &UpdateOutcome, dim: u32) {
+    s.dim = dim;
+    if o.accepted {
+        s.count += 1;
+        s.nis_sum += o.nis;
+        s.nll_sum += o.nll;
+    } else {
+        s.rejected += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rot::quat_from_euler;
+
+    /// The pattern holds every entry `system_matrix` pushes, once, row by row.
+    #[test]
+    fn pattern_is_the_structure_of_f() {
+        let p = FPattern::new();
+        assert_eq!(p.len, 90, "≈ 90 structural non-zeros");
+        for i in 0..NS {
+            for e in p.row_start[i] as usize..p.row_start[i + 1] as usize {
+                assert_eq!(p.slot[i][p.col[e] as usize] as usize, e);
+            }
+        }
+    }
+
+    /// The batched propagation is bit-identical to `ekf::propagate_covariance` in every lane,
+    /// with and without AVX2, and leaves masked lanes (F = 0, dt = 0) exactly as they were.
+    fn propagation_matches_scalar<const L: usize>() {
+        let noise = crate::params::ImuNoise::kf_gins_demo();
+        let pat = FPattern::new();
+        let mut cov = LaneCov::<L>::zeroed();
+        let mut scratch = LaneCov::<L>::zeroed();
+        let mut vdt = Box::new([[0.0; L]; F_CAP]);
+        let mut kq = LaneQ::<L>::ZERO;
+        let mut want = Vec::new();
+        for l in 0..L {
+            let x = l as f64;
+            let nav = NavNominal {
+                lat_rad: 0.53 + 0.01 * x,
+                lon_rad: 2.0,
+                h_m: 30.0 + x,
+                vel_ned_m_s: Vector3::new(10.0 - x, -4.0, 0.2 * x),
+                ned_from_body: quat_from_euler(&[0.05, -0.02 * x, 1.2 + x]),
+            };
+            let mut f = SparseF::default();
+            let acc = Vector3::new(0.5, 0.3 * x, -9.8);
+            system_matrix_into(&nav, &acc, &Vector3::new(0.01, -0.02, 0.1 * x), &noise, &mut f);
+            let mut p = Cov::identity() * 1e-4;
+            for i in 0..NS {
+                for j in 0..NS {
+                    if i != j {
+                        p[(i, j)] = 1e-6 * ((i * 7 + j * 7 + l) % 11) as f64;
+                    }
+                }
+            }
+            cov.set(l, &p);
+            let q = ekf::process_noise(&nav, &noise);
+            let dt = if l % 3 == 2 { 0.0 } else { 0.005 + 0.001 * x };
+            if dt > 0.0 {
+                for e in 0..f.len {
+                    vdt[pat.slot[f.row[e] as usize][f.col[e] as usize] as usize][l] = f.val[e] * dt;
+                }
+                let k = 0.5 * dt;
+                for i in 0..3 {
+                    for j in 0..3 {
+                        kq.vel[i][j][l] = k * q.vel[(i, j)];
+                        kq.att[i][j][l] = k * q.att[(i, j)];
+                    }
+                }
+                for i in 0..12 {
+                    kq.imu_diag[i][l] = k * q.imu_diag[i];
+                }
+                ekf::propagate_covariance(&mut p, &f, &q, dt);
+            }
+            want.push(p);
+        }
+        for avx2 in [false, avx2_fma()] {
+            let mut c = cov.clone();
+            propagate_lanes(&mut c, &mut scratch, &pat, &vdt, &kq, avx2);
+            for l in 0..L {
+                let got = c.get(l);
+                for k in 0..NS * NS {
+                    assert_eq!(got.as_slice()[k].to_bits(), want[l].as_slice()[k].to_bits(), "lane {l}, element {k}");
+                }
+            }
+        }
+    }
+
+    fn system_matrix_into(nav: &NavNominal, a: &Vector3<f64>, w: &Vector3<f64>, n: &crate::ImuNoise, f: &mut SparseF) {
+        ekf::system_matrix(nav, a, w, n, f)
+    }
+
+    #[test]
+    fn propagation_matches_scalar_at_every_width() {
+        propagation_matches_scalar::<1>();
+        propagation_matches_scalar::<2>();
+        propagation_matches_scalar::<4>();
+        propagation_matches_scalar::<8>();
+    }
+}
