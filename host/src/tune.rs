@@ -343,7 +343,11 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
         })
         .collect();
     spec.tau_refine = Some(TauRefine { steps_ms: cfg.tau_steps_ms.clone(), ..TauRefine::default() });
-    spec.sensitivity = Some(SensitivitySpec { max_rounds: 8, ..SensitivitySpec::default() });
+    // 4 rounds: on the built-in drive rounds 1-3 move the accelerometer bias σ (the score
+    // −2.6 %, −3.4 %, −0.9 %), round 4 moves VRW by 2.5e-6 of the score, a flat direction
+    // that further rounds follow by ~1e-5 each (measured to 8 rounds); the sweep reports such
+    // a last round as a note, not as a warning
+    spec.sensitivity = Some(SensitivitySpec { max_rounds: 4, ..SensitivitySpec::default() });
     spec.progress = cfg.progress;
     spec.software = format!("egi {}", env!("CARGO_PKG_VERSION"));
     let backend_name = backend.describe();

@@ -38,6 +38,9 @@ use crate::strategy::{self, StrategySpec};
 pub const JOURNAL_FILE: &str = "journal.jsonl";
 pub const STATE_FILE: &str = "sweep_state.json";
 const STATE_VERSION: u32 = 1;
+/// A last sensitivity round that improves the score by less than this (relative) is a flat
+/// direction, reported as a note; more is a warning that the search has not converged.
+pub const SENSITIVITY_FLAT_REL: f64 = 1e-4;
 /// Phases whose candidates can be the result.
 const SELECTABLE: &[Phase] = &[Phase::Base, Phase::Search, Phase::Tau, Phase::Sensitivity];
 
@@ -242,6 +245,9 @@ pub struct SweepReport {
     /// Candidate-drive evaluations per second of backend time in this call.
     pub candidates_per_s: f64,
     pub warnings: Vec<String>,
+    /// Findings that are no warning, e.g. a flat direction the sensitivity probes still
+    /// move along by less than [`SENSITIVITY_FLAT_REL`] of the score.
+    pub notes: Vec<String>,
     pub out_dir: PathBuf,
 }
 
@@ -426,6 +432,7 @@ struct Engine<'a, 'b> {
     phase: Phase,
     strategy_state: serde_json::Value,
     warnings: Vec<String>,
+    notes: Vec<String>,
     primary_name: String,
     reference_name: Option<String>,
 }
@@ -478,6 +485,7 @@ impl<'a, 'b> Engine<'a, 'b> {
             phase: Phase::Base,
             strategy_state: serde_json::Value::Null,
             warnings,
+            notes: Vec::new(),
             primary_name,
             reference_name,
         })
@@ -815,13 +823,36 @@ impl<'a, 'b> Engine<'a, 'b> {
                     break;
                 }
                 if round + 1 == ss.max_rounds {
-                    let w = format!(
-                        "a sensitivity probe still beats the optimum after {} rounds: the search has not \
-                         converged (the table is centred on the previous optimum)",
-                        ss.max_rounds
-                    );
-                    tracing::debug!("{w}");
-                    self.warnings.push(w);
+                    let best = self.best_of(SELECTABLE).cloned().expect("improved");
+                    let rel = (center.score - best.score) / center.score.abs().max(f64::MIN_POSITIVE);
+                    let moving: Vec<&str> = spec
+                        .space
+                        .names()
+                        .iter()
+                        .zip(center.values.iter().zip(&best.values))
+                        .filter(|(_, (a, b))| a != b)
+                        .map(|(n, _)| *n)
+                        .collect();
+                    if rel < SENSITIVITY_FLAT_REL {
+                        // a flat direction: the optimum is settled to well within the score's
+                        // resolution, so this is a finding about the objective, not a warning
+                        self.notes.push(format!(
+                            "after {} sensitivity rounds, {} still moves the optimum, by {:.1e} of the score (a flat direction: the score hardly depends on it there)",
+                            ss.max_rounds,
+                            moving.join(", "),
+                            rel
+                        ));
+                    } else {
+                        let w = format!(
+                            "a sensitivity probe still beats the optimum after {} rounds (along {}, by {:.1e} of the score): the search has not \
+                             converged (the table is centred on the previous optimum)",
+                            ss.max_rounds,
+                            moving.join(", "),
+                            rel
+                        );
+                        tracing::debug!("{w}");
+                        self.warnings.push(w);
+                    }
                 }
             }
             write_sensitivity(&self.dir, &sensitivity)?;
@@ -968,6 +999,7 @@ impl<'a, 'b> Engine<'a, 'b> {
             elapsed_s: self.started.elapsed().as_secs_f64(),
             candidates_per_s: if self.backend_s > 0.0 { evals / self.backend_s } else { 0.0 },
             warnings: self.warnings.clone(),
+            notes: self.notes.clone(),
             out_dir: self.dir.clone(),
         })
     }
@@ -1143,6 +1175,9 @@ impl SweepReport {
         }
         for w in &self.warnings {
             let _ = writeln!(s, "warning: {w}");
+        }
+        for n in &self.notes {
+            let _ = writeln!(s, "note: {n}");
         }
         s
     }
