@@ -1,4 +1,4 @@
-//! Issue 7: on the KF-GINS track simulated with true sensor errors unlike the demo YAML's
+//! On the KF-GINS track simulated with true sensor errors unlike the demo YAML's
 //! (`kf-gins-track-hard`: 6× the YAML's IMU noise, GNSS errors 1.5× the reported σ, 3 ms IMU
 //! delay), the config tuned from that YAML beats the YAML's own values by ≥ 20 % in 2D RMSE on a
 //! validation drive simulated with another seed. CI runs the first 15 minutes of the track with

@@ -1,4 +1,4 @@
-//! Issue 4: `egi eval --report DIR` writes a Markdown report with the tables, the accuracy
+//! `egi eval --report DIR` writes a Markdown report with the tables, the accuracy
 //! class and an error-vs-time plot.
 
 use std::process::Command;

@@ -1,4 +1,4 @@
-//! Issue 8 through the binary: `--rerun` writes a recording that `egi view --list` decodes;
+//! `--rerun` writes a recording that `egi view --list` decodes;
 //! `egi view` without a viewer says how to get one; bad recordings are errors naming the file.
 
 use std::path::PathBuf;

@@ -1,4 +1,4 @@
-//! Issue 6/7: the WGSL batch on lavapipe (`--backend software`) serves the tuner through the
+//! The WGSL batch on lavapipe (`--backend software`) serves the tuner through the
 //! same `Backend` trait as the CPU, and the sweep's re-check of the top candidates on the CPU
 //! reference agrees with it (a disagreement beyond 1 % would fail the sweep); the top-k replay
 //! (`egi tune --rerun`) then comes from trajectories the kernel recorded, and matches the CPU

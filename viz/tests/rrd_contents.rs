@@ -1,4 +1,4 @@
-//! Issue 8: recordings decoded with rerun's own reader hold the expected entity paths and row
+//! Recordings decoded with rerun's own reader hold the expected entity paths and row
 //! counts, computed from what was logged (the replays, the leaderboard, the drive).
 
 use egi_datasets::sim::{simulate, SimSpec};

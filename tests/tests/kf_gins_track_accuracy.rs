@@ -1,4 +1,4 @@
-//! Issue 2, "what must be shown": the real 57-minute RTK track with a Leador-A15-grade IMU
+//! The real 57-minute RTK track with a Leador-A15-grade IMU
 //! simulated on it, written in KF-GINS formats and run through the KF-GINS drop-in with
 //! KF-GINS's demo noise values: horizontal RMSE ≤ 1.0 cm and heading RMSE ≤ 0.006°.
 

@@ -1,4 +1,4 @@
-//! Issue 2: bad input to `egi run --kf-gins` gives an error naming the file and the line (or
+//! Bad input to `egi run --kf-gins` gives an error naming the file and the line (or
 //! the YAML field), a non-zero exit code and no panic.
 
 use std::path::{Path, PathBuf};

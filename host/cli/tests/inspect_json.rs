@@ -1,4 +1,4 @@
-//! Issue 5: `egi inspect --json LOG` prints the message counts by NovAtel name (whatever the
+//! `egi inspect --json LOG` prints the message counts by NovAtel name (whatever the
 //! encoding), rejected bytes, CRC failures, duplicates and the first/last GPS time.
 
 use std::process::Command;

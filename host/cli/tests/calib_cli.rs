@@ -1,4 +1,4 @@
-//! Issue 4 through the binary: `egi sync` on two KF-GINS IMU text files recovers a simulated
+//! `egi sync` on two KF-GINS IMU text files recovers a simulated
 //! delay; bad input (non-overlapping reference, too short a static log) exits non-zero with a
 //! message, never a panic.
 

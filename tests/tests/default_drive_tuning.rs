@@ -1,4 +1,4 @@
-//! Issue 7: the main job's sweep on the built-in default drive (CPU backend) recovers the IMU
+//! The main job's sweep on the built-in default drive (CPU backend) recovers the IMU
 //! delay, beats the spec-sheet config, and its best.toml reproduces the tuned score when the
 //! streaming filter is run with it.
 
