@@ -11,7 +11,7 @@ fn inspect(rel: &str) -> serde_json::Value {
 }
 
 #[test]
-fn inspect_json_has_the_issue_shape_and_the_reference_counts() {
+fn inspect_json_has_counts_errors_and_gps_time_span_matching_the_reference_decode() {
     let v = inspect("oem7_driver/bestpos.gps");
     assert_eq!(v["format"], "novatel");
     for (name, n) in [("BESTPOS", 5), ("BESTVEL", 5), ("INSPVAS", 10), ("INSPVAX", 2), ("BESTUTM", 2), ("PSRDOP2", 2)] {
