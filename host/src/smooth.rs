@@ -481,4 +481,57 @@ mod tests {
             }
         }
     }
+
+    /// Re-running the forward filter from checkpoints gives the same smoothed trajectory, bit
+    /// for bit, as keeping the whole drive's trace (one segment), at any segment length.
+    #[test]
+    fn checkpoint_recomputation_is_bit_identical() {
+        let c = case("default", 3);
+        let opts = |segment_s| SmoothOptions { every_n: 7, segment_s, max_steps: Some(30_000) };
+        let whole = smooth(&c.prepared, &c.params, &opts(f64::INFINITY)).unwrap();
+        assert_eq!(whole.stats.segments, 1);
+        for seg in [0.37, 5.0, 20.0] {
+            let s = smooth(&c.prepared, &c.params, &opts(seg)).unwrap();
+            assert!(s.stats.segments > 1);
+            assert!(s.stats.max_segment_events < whole.stats.max_segment_events);
+            assert_eq!(s.stats.events, whole.stats.events);
+            assert_eq!(s.forward, whole.forward, "segment {seg} s");
+            assert_eq!(s.smoothed, whole.smoothed, "segment {seg} s");
+        }
+        // and the forward trajectory is run_with_trajectory's
+        let ro = crate::run::RunOptions { max_steps: Some(30_000), ..Default::default() };
+        let (_, navs) = crate::run::run_with_trajectory(&c.prepared, &c.params, &ro, 7);
+        assert_eq!(whole.forward_navs(), navs);
+    }
+
+    #[test]
+    fn errors_name_the_reason_and_time() {
+        let c = case("default", 4);
+        let opts = SmoothOptions { max_steps: Some(20_000), ..SmoothOptions::default() };
+        // no GNSS
+        let mut d = c.prepared.clone();
+        d.gnss.clear();
+        assert!(matches!(smooth(&d, &c.params, &opts), Err(SmoothError::NoGnss { .. })));
+        // a forward pass that diverges: every fix gated out is a gate storm after 30 s
+        let mut p = c.params;
+        p.updates.gnss_gate_chi2 = 1e-12;
+        p.updates.gnss_gate_inflate = false;
+        match smooth(&c.prepared, &p, &opts) {
+            Err(e @ SmoothError::ForwardDiverged { reason: DivergenceReason::GateStorm, t_s, .. }) => {
+                assert!(t_s > c.prepared.init.nav.t_s + 25.0, "{e}");
+                assert!(e.to_string().contains("t = "), "{e}");
+            }
+            r => panic!("expected a gate storm, got {:?}", r.map(|s| s.stats)),
+        }
+        // a non-finite adjoint in the backward pass
+        let m = Mark { pos: 0, t_s: 12.5, nav: NavNominal::from_nav_state(&c.prepared.init.nav), p: Cov::identity() };
+        let mut big = [[0.0; N_STATES]; N_STATES];
+        big[3][3] = f64::NAN;
+        let e = smoothed_point(&m, &StateVec::zeros(), &big).unwrap_err();
+        assert!(matches!(e, SmoothError::Backward { t_s, .. } if t_s == 12.5), "{e}");
+        // a smoothed covariance that is not positive definite (Λ > P⁻¹)
+        big[3][3] = 2.0;
+        let e = smoothed_point(&m, &StateVec::zeros(), &big).unwrap_err();
+        assert!(e.to_string().contains("not positive definite") && e.to_string().contains("dv_n"), "{e}");
+    }
 }

@@ -1,0 +1,104 @@
+//! `egi smooth`: forward filter and RTS smoother over a recorded drive (post-processing); the
+//! smoothed trajectory in the KF-GINS .nav layout, its σ in the KF-GINS STD layout, and the
+//! accuracy of both passes against truth when the drive has it.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+use egi_datasets::kfgins;
+use egi_host::eval;
+use egi_host::run::PreparedDrive;
+use egi_host::smooth::{smooth, SmoothOptions};
+
+#[derive(Args, Debug)]
+pub struct SmoothArgs {
+    /// The drive: a drive manifest (.toml), MCAP drive, ROS bag (.bag, ROS 2 .mcap), KF-GINS
+    /// YAML or NovAtel log; `default` = the built-in simulated drive.
+    pub drive: PathBuf,
+    /// A tuned filter config (best.toml) instead of the drive's base configuration.
+    #[arg(long, value_name = "BEST.toml")]
+    pub config: Option<PathBuf>,
+    /// Truth for the drive (KF-GINS .nav), else the drive's truth channel.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// The IMU rate of a NovAtel log whose IMU messages do not state it (CORRIMUDATA), Hz.
+    #[arg(long, value_name = "HZ")]
+    pub imu_rate_hz: Option<f64>,
+    /// Write the smoothed trajectory (.nav, KF-GINS layout).
+    #[arg(long, value_name = "S.nav")]
+    pub nav_out: Option<PathBuf>,
+    /// Write the smoothed σ of the 21 error states (KF-GINS STD layout).
+    #[arg(long, value_name = "S_STD.txt")]
+    pub std_out: Option<PathBuf>,
+    /// Keep every n-th IMU epoch (1 = every epoch; 20 = 10 Hz at 200 Hz).
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub every_n: usize,
+    /// Seconds between checkpoints of the forward filter (the backward pass holds one segment).
+    #[arg(long, default_value_t = 20.0, value_name = "S")]
+    pub segment_s: f64,
+}
+
+pub fn smooth_cmd(a: SmoothArgs) -> Result<()> {
+    let params = match &a.config {
+        Some(p) => Some(
+            egi_tuner::config::FilterConfigFile::from_path(p)
+                .with_context(|| format!("reading {}", p.display()))?
+                .to_params()?,
+        ),
+        None => None,
+    };
+    let ld = if a.drive.as_os_str() == "default" {
+        egi_host::load::default_drive(None)?
+    } else {
+        let opts = egi_host::load::LoadOptions { truth: a.truth.as_deref(), imu_rate_hz: a.imu_rate_hz };
+        egi_host::load::load_drive_with(&a.drive, &opts).with_context(|| format!("loading {}", a.drive.display()))?
+    };
+    for n in &ld.notes {
+        eprintln!("note: {n}");
+    }
+    let p = params.unwrap_or(ld.base);
+    println!("updates on: {}", egi_host::load::updates_on(&p));
+    let prepared = PreparedDrive::new(&ld.drive, &p, &ld.init)?;
+    println!("initialisation: {}", prepared.init_note);
+    let t = std::time::Instant::now();
+    let opts = SmoothOptions { every_n: a.every_n.max(1), segment_s: a.segment_s, max_steps: None };
+    let s = smooth(&prepared, &p, &opts).with_context(|| format!("smoothing {}", ld.name))?;
+    println!(
+        "{} IMU steps, {} GNSS updates; forward + backward in {:.2} s ({} segments, at most {} trace events held)",
+        s.stats.imu_steps,
+        s.stats.gnss_updates,
+        t.elapsed().as_secs_f64(),
+        s.stats.segments,
+        s.stats.max_segment_events
+    );
+    if !prepared.truth.is_empty() {
+        let rf = eval::evaluate(&s.forward_navs(), &prepared.truth)?;
+        let rs = eval::evaluate(&s.smoothed_navs(), &prepared.truth)?;
+        println!("\nForward filter against truth:\n{}", rf.to_table());
+        println!("Smoothed against truth:\n{}", rs.to_table());
+        println!(
+            "RMSE forward → smoothed: 2D position {:.3} → {:.3} m, 3D velocity {:.4} → {:.4} m/s, heading {:.4} → {:.4}°",
+            rf.position_2d_m.rmse,
+            rs.position_2d_m.rmse,
+            rf.velocity_3d_m_s.rmse,
+            rs.velocity_3d_m_s.rmse,
+            rf.heading_deg.rmse,
+            rs.heading_deg.rmse
+        );
+    }
+    if let Some(out) = &a.nav_out {
+        kfgins::write_nav(out, &s.smoothed_navs())?;
+        println!("wrote {} ({} epochs)", out.display(), s.smoothed.len());
+    }
+    if let Some(out) = &a.std_out {
+        let mut w = kfgins::StdWriter::create(out)?;
+        for pt in &s.smoothed {
+            w.write_epoch_state_std(pt.nav.t_s, &pt.std)?;
+        }
+        let n = w.finish()?;
+        println!("wrote {} ({n} epochs)", out.display());
+    }
+    Ok(())
+}
