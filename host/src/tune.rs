@@ -230,30 +230,43 @@ pub fn default_space(base: &FilterParams, train: &[LoadedDrive]) -> SearchSpace 
 }
 
 /// The IMU-delay range of a recorded drive's default space: loggers with their own clock lag
-/// by tens to hundreds of ms, so the range is centred on the GNSS-referenced estimate
-/// (`calib::gnss_sync`) with ± max(50 ms, 4σ); ±250 ms around 0 when there is no estimate.
-/// Returns the range and what was done, for the output.
-pub fn recorded_tau_range_ms(d: &LoadedDrive) -> ([f64; 2], String) {
+/// by tens to hundreds of ms, so the range comes from the GNSS-referenced estimate
+/// (`calib::gnss_sync`). A confident estimate (σ ≤ 15 ms, peak correlation ≥ 0.5) becomes the
+/// base's τ, searched over ± max(4σ, 30 ms): the outage and RMSE objectives hardly feel τ, so a
+/// wide range leaves it to chance. A weak one gives a range from 0 to it with 100 ms to spare
+/// (the course rate carries the vehicle's own dynamics: sideslip, a walker turning before the
+/// path); none gives ±250 ms. Returns the range, the base τ (ms) if any, and what was done.
+pub fn recorded_tau_range_ms(d: &LoadedDrive) -> ([f64; 2], Option<f64>, String) {
     use crate::calib::gnss_sync::{estimate_delay_gnss, GnssSyncOptions};
     let opts = GnssSyncOptions { lever_arm_body_m: d.base.lever_arm_body_m, ..GnssSyncOptions::default() };
     match estimate_delay_gnss(&d.drive.imu, &d.drive.gnss, &opts) {
+        Ok(r) if r.delay_std_ms <= 15.0 && r.peak_corr >= 0.5 => {
+            let half = (4.0 * r.delay_std_ms).max(30.0);
+            let (lo, hi) = (r.delay_ms - half, r.delay_ms + half);
+            (
+                [lo, hi],
+                Some(r.delay_ms),
+                format!(
+                    "τ: base {:.1} ms from the GNSS course-rate estimate ({:.1} ± {:.1} ms, peak correlation {:.2}) of {}, searched over {lo:.0} .. {hi:.0} ms",
+                    r.delay_ms, r.delay_ms, r.delay_std_ms, r.peak_corr, d.name
+                ),
+            )
+        }
         Ok(r) => {
-            // the course-rate estimate carries the vehicle's own dynamics (sideslip, a walker
-            // turning the body before the path): the range spans it and 0, with a margin
             let half = (4.0 * r.delay_std_ms).max(100.0);
             let (lo, hi) = ((r.delay_ms.min(0.0) - half).max(-1000.0), (r.delay_ms.max(0.0) + half).min(1000.0));
             (
                 [lo, hi],
+                None,
                 format!(
-                    "τ searched over {lo:.0} .. {hi:.0} ms: from 0 to the GNSS course-rate estimate {:.1} ± {:.1} ms of {}, with a margin",
-                    r.delay_ms,
-                    r.delay_std_ms,
-                    d.name
+                    "τ searched over {lo:.0} .. {hi:.0} ms: from 0 to the weak GNSS course-rate estimate {:.1} ± {:.1} ms (peak correlation {:.2}) of {}, with a margin",
+                    r.delay_ms, r.delay_std_ms, r.peak_corr, d.name
                 ),
             )
         }
         Err(e) => (
             [-250.0, 250.0],
+            None,
             format!("τ searched over −250 .. 250 ms (a logger clock; no GNSS course-rate estimate on {}: {e})", d.name),
         ),
     }
@@ -297,7 +310,7 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     }
     let owned: Vec<LoadedDrive> = all.iter().map(|d| (*d).clone()).collect();
     let prepared = prepare(&owned)?;
-    let base = cfg.train[0].base;
+    let mut base = cfg.train[0].base;
     let run = RunOptions::default();
     let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared.clone(), run.clone())?;
     let mut space_notes = Vec::new();
@@ -306,8 +319,11 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
         None => {
             let mut space = default_space(&base, &cfg.train);
             if is_recorded(&cfg.train[0]) {
-                let ([lo, hi], note) = recorded_tau_range_ms(&cfg.train[0]);
+                let ([lo, hi], base_tau_ms, note) = recorded_tau_range_ms(&cfg.train[0]);
                 space_notes.push(note);
+                if let Some(t) = base_tau_ms {
+                    base.imu_time_offset_s = t * 1e-3;
+                }
                 let mut params: Vec<egi_tuner::ParamSpec> = space
                     .params()
                     .iter()

@@ -58,7 +58,7 @@ fn walk_manifest_inspects_runs_tunes_converts_and_syncs() {
         out.to_str().unwrap(),
     ]);
     assert!(so.contains("updates on in the base:"), "{so}");
-    assert!(so.contains("τ searched over"), "the recorded drive's τ range is not said:\n{so}");
+    assert!(so.contains("searched over"), "the recorded drive's τ range is not said:\n{so}");
     assert!(out.join("best.toml").exists());
     // the tuned config runs the same drive
     let best = out.join("best.toml");
