@@ -63,6 +63,27 @@ fn walk_manifest_inspects_runs_tunes_converts_and_syncs() {
     // the tuned config runs the same drive
     let best = out.join("best.toml");
     ok(&["run", &m, "--config", best.to_str().unwrap()]);
+    // a base config switches an update on, and the output says so
+    let text = std::fs::read_to_string(&best).unwrap().replace("nhc_enabled = false", "nhc_enabled = true");
+    let base = out.join("base-with-nhc.toml");
+    std::fs::write(&base, text).unwrap();
+    let out2 = scratch("walk-tune-base");
+    let (so, _) = ok(&[
+        "tune",
+        &m,
+        "--base",
+        base.to_str().unwrap(),
+        "--candidates",
+        "4",
+        "--objective",
+        "nll",
+        "--backend",
+        "cpu",
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert!(so.contains("updates on in the base: GNSS position, ZUPT") && so.contains("NHC"), "{so}");
+    assert!(so.contains("nhc_std_m_s"), "NHC σ is not searched with NHC on:\n{so}");
 
     let mcap = out.join("walk.mcap");
     let (so, _) = ok(&["convert", &m, "--out", mcap.to_str().unwrap()]);
