@@ -41,6 +41,15 @@ pub enum TunerError {
     RecheckMismatch { budget_rel: f64, mismatches: Vec<RecheckMismatch> },
     #[error("{path}: cannot encode {what}: {msg}")]
     Encode { path: PathBuf, what: String, msg: String },
+    /// A shard (or merge) whose drive file is not the one the sharded sweep was started with.
+    #[error(
+        "drive {drive} ({name}, {file}): its SHA-256 is {got}, but the sweep recorded in {} was started with a file whose SHA-256 is {recorded}: a different file; refusing to evaluate it (give every shard the same drive files)",
+        .path.display()
+    )]
+    DriveMismatch { drive: usize, name: String, file: String, got: String, recorded: String, path: PathBuf },
+    /// A merge of a sharded sweep some of whose shards have not finished.
+    #[error("{}", crate::shard::describe_incomplete(.out_dir, *.count, .missing))]
+    ShardsIncomplete { out_dir: PathBuf, count: usize, missing: Vec<crate::shard::MissingShard> },
 }
 
 impl TunerError {

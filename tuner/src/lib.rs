@@ -7,7 +7,8 @@
 //! - [`objective`]: scores from `CandidateMetrics`;
 //! - [`sweep`]: `run_sweep` / `resume_sweep`, τ refinement, validation, sensitivity, re-check;
 //! - [`config`]: the project's filter config file (`best.toml`);
-//! - [`output`]: leaderboard and tables.
+//! - [`output`]: leaderboard and tables;
+//! - [`shard`]: a sweep spread over N processes (job-array tasks) and the merge of their journals.
 //!
 //! ```
 //! use egi_kernels::{metrics::CandidateMetrics, FilterParams};
@@ -46,6 +47,7 @@ pub mod config;
 pub mod error;
 pub mod objective;
 pub mod output;
+pub mod shard;
 pub mod space;
 pub mod strategy;
 pub mod sweep;

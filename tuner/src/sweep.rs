@@ -130,6 +130,12 @@ pub struct SweepSpec {
     pub progress: bool,
     /// Software name and version for provenance (the caller may add its own).
     pub software: String,
+    /// The search phase's points, given instead of the strategy's (values of every parameter
+    /// of the space, in its order), evaluated in chunks of `batch_size`: the merge of CMA-ES
+    /// islands (`shard::merge_shards`) replays the islands' points through it. None = the
+    /// strategy proposes them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub given_search: Option<Vec<Vec<f64>>>,
 }
 
 impl SweepSpec {
@@ -152,6 +158,7 @@ impl SweepSpec {
             recheck: RecheckSpec::default(),
             progress: true,
             software: format!("egi-tuner {}", env!("CARGO_PKG_VERSION")),
+            given_search: None,
         }
     }
 
@@ -203,6 +210,9 @@ impl SweepSpec {
         }
         if !(self.recheck.budget_rel.is_finite() && self.recheck.budget_rel >= 0.0) {
             return Err(e("recheck.budget_rel must be ≥ 0".into()));
+        }
+        if let Some(p) = self.given_search.as_ref().and_then(|g| g.iter().find(|p| p.len() != self.space.len())) {
+            return Err(e(format!("given_search: a point of {} values (the space has {})", p.len(), self.space.len())));
         }
         Ok(())
     }
@@ -335,38 +345,46 @@ fn check_reference(spec: &SweepSpec, r: &dyn Backend) -> Result<(), TunerError> 
 }
 
 #[derive(Serialize, Deserialize)]
-struct StateFile {
-    version: u32,
-    spec: SweepSpec,
-    finished: bool,
-    batches_done: u64,
-    candidates_done: u64,
-    phase: Phase,
+pub(crate) struct StateFile {
+    pub(crate) version: u32,
+    pub(crate) spec: SweepSpec,
+    pub(crate) finished: bool,
+    pub(crate) batches_done: u64,
+    pub(crate) candidates_done: u64,
+    pub(crate) phase: Phase,
     /// The strategy's state after the last search batch (informational: resume replays).
-    strategy_state: serde_json::Value,
-    backend: String,
+    pub(crate) strategy_state: serde_json::Value,
+    pub(crate) backend: String,
 }
 
+pub(crate) const STATE_FILE_VERSION: u32 = STATE_VERSION;
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-struct JournalCandidate {
-    id: u64,
-    base: bool,
-    values: Vec<f64>,
+pub(crate) struct JournalCandidate {
+    pub(crate) id: u64,
+    pub(crate) base: bool,
+    pub(crate) values: Vec<f64>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
-struct BatchRecord {
-    batch: u64,
-    phase: Phase,
-    reference: bool,
-    drives: Vec<usize>,
-    candidates: Vec<JournalCandidate>,
+pub(crate) struct BatchRecord {
+    pub(crate) batch: u64,
+    pub(crate) phase: Phase,
+    pub(crate) reference: bool,
+    pub(crate) drives: Vec<usize>,
+    pub(crate) candidates: Vec<JournalCandidate>,
     /// [candidate][drive], same orders as `candidates` and `drives`.
-    results: Vec<Vec<DriveScore>>,
+    pub(crate) results: Vec<Vec<DriveScore>>,
 }
 
 /// Read the journal; a last line cut short by a kill is dropped (and truncated away).
-fn read_journal(path: &Path) -> Result<VecDeque<(usize, BatchRecord)>, TunerError> {
+pub(crate) fn read_journal(path: &Path) -> Result<VecDeque<(usize, BatchRecord)>, TunerError> {
+    read_journal_with(path, true)
+}
+
+/// Read a journal; a last line cut short is dropped, and truncated away when `truncate` (the
+/// merge reads other processes' journals and leaves them as they are).
+pub(crate) fn read_journal_with(path: &Path, truncate: bool) -> Result<VecDeque<(usize, BatchRecord)>, TunerError> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(VecDeque::new()),
@@ -393,7 +411,7 @@ fn read_journal(path: &Path) -> Result<VecDeque<(usize, BatchRecord)>, TunerErro
             }
         }
     }
-    if good_len < text.len() {
+    if truncate && good_len < text.len() {
         let f = OpenOptions::new().write(true).open(path).map_err(|e| TunerError::io(path, e))?;
         f.set_len(good_len as u64).map_err(|e| TunerError::io(path, e))?;
     }
@@ -726,6 +744,17 @@ impl<'a, 'b> Engine<'a, 'b> {
         let space = &spec.space;
         let tau_levels = spec.tau_refine.as_ref().map_or(0, |t| t.steps_ms.len() * 2 * t.half_width);
         let sens = spec.sensitivity.as_ref().map_or(0, |s| space.dims() * 2 * s.steps);
+        if let Some(points) = &spec.given_search {
+            self.pb.set_length((1 + points.len() + tau_levels + sens + 2 + spec.recheck.top_k) as u64);
+            for (k, chunk) in points.chunks(spec.batch_size).enumerate() {
+                let cands: Vec<JournalCandidate> = chunk.iter().map(|v| self.new_candidate(v.clone())).collect();
+                self.evaluate(Phase::Search, false, &train, &cands)?;
+                if k == 0 {
+                    self.check_objective_defined()?;
+                }
+            }
+            return Ok(());
+        }
         let start: Vec<f64> = space.encode(base_vals);
         let mut strat = strategy::build(&spec.strategy, space, &start, spec.seed);
         self.pb.set_length((1 + strat.total_hint() + tau_levels + sens + 2 + spec.recheck.top_k) as u64);
