@@ -6,16 +6,21 @@ use std::time::Instant;
 use egi_kernels::FilterParams;
 use egi_tuner::backend::{Backend, EvalOptions};
 
-use crate::cpu::CpuBackend;
+use crate::cpu::{CpuBackend, Kernel};
 use crate::run::{PreparedDrive, RunOptions};
 
-/// One measurement.
+/// One measurement. JSON (`egi bench --json`): `backend`, `kernel`, `n`, `steps_per_instance`,
+/// `seconds`, `steps_per_s`.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct BenchRow {
     pub backend: String,
+    /// The CPU kernel ("scalar" or "batched"), or the GPU variant.
+    pub kernel: String,
+    #[serde(rename = "n")]
     pub instances: usize,
     pub steps_per_instance: usize,
     pub seconds: f64,
+    #[serde(rename = "steps_per_s")]
     pub filter_steps_per_s: f64,
 }
 
@@ -48,6 +53,7 @@ pub fn measure(
     let total: u64 = m.iter().map(|x| x.steps).sum();
     Ok(BenchRow {
         backend: backend.describe(),
+        kernel: String::new(),
         instances: n,
         steps_per_instance: steps,
         seconds: s,
@@ -55,9 +61,19 @@ pub fn measure(
     })
 }
 
-/// CPU rows for each N (steps per instance capped so each row takes about a second).
+/// CPU rows for each N, both kernels measured in the same run (scalar then batched at each N,
+/// so that both see the same machine load); `steps` IMU steps per instance.
 pub fn cpu_rows(drive: &PreparedDrive, base: &FilterParams, ns: &[usize], steps: usize) -> Vec<BenchRow> {
     let run = RunOptions { max_steps: Some(steps), ..RunOptions::default() };
-    let mut b = CpuBackend::new(vec![drive.clone()], run);
-    ns.iter().filter_map(|&n| measure(&mut b, base, n, steps).ok()).collect()
+    let mut rows = Vec::new();
+    for &n in ns {
+        for kernel in [Kernel::Scalar, Kernel::Batched] {
+            let mut b = CpuBackend::new(vec![drive.clone()], run.clone()).with_kernel(kernel);
+            if let Ok(mut r) = measure(&mut b, base, n, steps) {
+                r.kernel = kernel.name().into();
+                rows.push(r);
+            }
+        }
+    }
+    rows
 }

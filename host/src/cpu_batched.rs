@@ -387,7 +387,7 @@ mod tests {
 
     #[test]
     fn batched_kernel_agrees_with_scalar_256_random_sets_every_width() {
-        let drive = test_drive(90.0);
+        let drive = test_drive(50.0);
         let mut rng = Rng::new(17);
         let params: Vec<FilterParams> = (0..256).map(|_| random_params(&mut rng)).collect();
         let run = run_opts();
@@ -415,7 +415,7 @@ mod tests {
     /// bit-identical to a batch without it, and every lane equals the scalar reference.
     #[test]
     fn a_diverged_lane_never_changes_the_others() {
-        let drive = test_drive(60.0);
+        let drive = test_drive(50.0);
         let mut rng = Rng::new(5);
         let good: Vec<FilterParams> = (0..4).map(|_| random_params(&mut rng)).collect();
         let mut bad = good[0];

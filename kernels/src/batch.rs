@@ -319,6 +319,124 @@ fn propagate_lanes<const L: usize>(
     propagate_lanes_generic(p, m, pat, vdt, kq)
 }
 
+/// F·dt and ½·dt·Q of lane `l` straight into the batch's slots: `ekf::system_matrix` and
+/// `ekf::process_noise` with the same arithmetic in the same order (so the same values, bit
+/// for bit), without the sparse list's pushes and their zero tests, with sin/cos/tan of the
+/// latitude computed once and the parameters' constants computed at construction.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn fill_fq<const L: usize>(
+    ln: &Lane,
+    accel_in_body_m_s2: &Vector3<f64>,
+    gyro_in_body_rad_s: &Vector3<f64>,
+    dt: f64,
+    pat: &FPattern,
+    vdt: &mut [[f64; L]; F_CAP],
+    kq: &mut LaneQ<L>,
+    l: usize,
+) {
+    let nav = &ln.nav;
+    let mut set = |r: usize, c: usize, v: f64| vdt[pat.slot[r][c] as usize][l] = v * dt;
+    let lat = nav.lat_rad;
+    let h = nav.h_m;
+    let (sl, cl) = lat.sin_cos();
+    // earth::radii_m
+    let w2 = 1.0 - earth::WGS84_E2 * sl * sl;
+    let w = w2.sqrt();
+    let rn = earth::WGS84_A_M / w;
+    let rm = earth::WGS84_A_M * (1.0 - earth::WGS84_E2) / (w2 * w);
+    let (rmh, rnh) = (rm + h, rn + h);
+    let v = nav.vel_ned_m_s;
+    let (vn, ve, vd) = (v.x, v.y, v.z);
+    let tl = sl / cl;
+    let wie = earth::WGS84_WIE_RAD_S;
+    // earth::normal_gravity_m_s2
+    let s2 = sl * sl;
+    let g0 = 9.780_326_771_5 * (1.0 + 0.005_279_041_4 * s2 + 0.000_023_271_8 * s2 * s2);
+    let g = g0 - (3.087_691_089e-6 - 4.397_731e-9 * s2) * h + 0.721e-12 * h * h;
+    let c = *nav.ned_from_body.to_rotation_matrix().matrix();
+
+    // δr
+    set(POS, POS, -vd / rmh);
+    set(POS, POS + 2, vn / rmh);
+    set(POS + 1, POS, ve * tl / rnh);
+    set(POS + 1, POS + 1, -(vd + vn * tl) / rnh);
+    set(POS + 1, POS + 2, ve / rnh);
+    for i in 0..3 {
+        set(POS + i, VEL + i, 1.0);
+    }
+    // δv
+    set(VEL, POS, -2.0 * ve * wie * cl / rmh - ve * ve / (rnh * rmh * cl * cl));
+    set(VEL, POS + 2, vn * vd / (rmh * rmh) - ve * ve * tl / (rnh * rnh));
+    set(VEL + 1, POS, 2.0 * wie * (vn * cl - vd * sl) / rmh + vn * ve / (rnh * rmh * cl * cl));
+    set(VEL + 1, POS + 2, (ve * vd + vn * ve * tl) / (rnh * rnh));
+    set(VEL + 2, POS, 2.0 * wie * ve * sl / rmh);
+    set(VEL + 2, POS + 2, -ve * ve / (rnh * rnh) - vn * vn / (rmh * rmh) + 2.0 * g / ((rm * rn).sqrt() + h));
+    set(VEL, VEL, vd / rmh);
+    set(VEL, VEL + 1, -2.0 * (wie * sl + ve * tl / rnh));
+    set(VEL, VEL + 2, vn / rmh);
+    set(VEL + 1, VEL, 2.0 * wie * sl + ve * tl / rnh);
+    set(VEL + 1, VEL + 1, (vd + vn * tl) / rnh);
+    set(VEL + 1, VEL + 2, 2.0 * wie * cl + ve / rnh);
+    set(VEL + 2, VEL, -2.0 * vn / rmh);
+    set(VEL + 2, VEL + 1, -2.0 * (wie * cl + ve / rnh));
+    let f_n = c * accel_in_body_m_s2;
+    // skew(f_n)
+    set(VEL, ATT + 1, -f_n.z);
+    set(VEL, ATT + 2, f_n.y);
+    set(VEL + 1, ATT, f_n.z);
+    set(VEL + 1, ATT + 2, -f_n.x);
+    set(VEL + 2, ATT, -f_n.y);
+    set(VEL + 2, ATT + 1, f_n.x);
+    for i in 0..3 {
+        for j in 0..3 {
+            set(VEL + i, BA + j, -c[(i, j)]);
+            set(VEL + i, SA + j, -c[(i, j)] * accel_in_body_m_s2[j]);
+        }
+    }
+    // φ
+    set(ATT, POS, -wie * sl / rmh);
+    set(ATT, POS + 2, ve / (rnh * rnh));
+    set(ATT + 1, POS + 2, -vn / (rmh * rmh));
+    set(ATT + 2, POS, -wie * cl / rmh - ve / (rmh * rnh * cl * cl));
+    set(ATT + 2, POS + 2, -ve * tl / (rnh * rnh));
+    set(ATT, VEL + 1, 1.0 / rnh);
+    set(ATT + 1, VEL, -1.0 / rmh);
+    set(ATT + 2, VEL + 1, -tl / rnh);
+    // ω_in = earth::earth_rate_ned_rad_s + earth::transport_rate_ned_rad_s; −skew(ω_in)
+    let tan_lat = lat.tan();
+    let w_in = Vector3::new(wie * cl, 0.0, -wie * sl) + Vector3::new(ve / rnh, -vn / rmh, -ve * tan_lat / rnh);
+    set(ATT, ATT + 1, w_in.z);
+    set(ATT, ATT + 2, -w_in.y);
+    set(ATT + 1, ATT, -w_in.z);
+    set(ATT + 1, ATT + 2, w_in.x);
+    set(ATT + 2, ATT, w_in.y);
+    set(ATT + 2, ATT + 1, -w_in.x);
+    for i in 0..3 {
+        for j in 0..3 {
+            set(ATT + i, BG + j, c[(i, j)]);
+            set(ATT + i, SG + j, c[(i, j)] * gyro_in_body_rad_s[j]);
+        }
+    }
+    for i in 0..12 {
+        set(BG + i, BG + i, ln.gm_f[i]);
+    }
+    // ½·dt·Q (ekf::process_noise)
+    let k = 0.5 * dt;
+    let ct = c.transpose();
+    let qv = c * ln.vrw2 * ct;
+    let qa = c * ln.arw2 * ct;
+    for i in 0..3 {
+        for j in 0..3 {
+            kq.vel[i][j][l] = k * qv[(i, j)];
+            kq.att[i][j][l] = k * qa[(i, j)];
+        }
+    }
+    for i in 0..12 {
+        kq.imu_diag[i][l] = k * ln.gm_q[i];
+    }
+}
+
 /// The scalar filter's static detector (`filter.rs`), per lane.
 #[derive(Clone, Debug, Default)]
 struct StaticDetector {
@@ -381,6 +499,12 @@ pub struct Lane {
     diverged: Option<Divergence>,
     /// No longer stepped (its run ended); its lane still computes, unused.
     retired: bool,
+    /// Constants of F and Q from the parameters: the Gauss-Markov diagonal −1/T of F (states
+    /// BG..), Q's Gauss-Markov diagonal, and diag(σ²) of the velocity and angle random walks.
+    gm_f: [f64; 12],
+    gm_q: [f64; 12],
+    vrw2: Matrix3<f64>,
+    arw2: Matrix3<f64>,
 }
 
 impl Lane {
@@ -422,12 +546,16 @@ pub struct BatchFilter<const L: usize> {
     /// F·dt per slot and lane (0 for lanes that do not propagate in a sub-step).
     vdt: Box<[[f64; L]; F_CAP]>,
     kq: LaneQ<L>,
-    f_sparse: SparseF,
     avx2: bool,
 }
 
 fn vec3(a: [f64; 3]) -> Vector3<f64> {
     Vector3::from(a)
+}
+
+/// `ekf::process_noise`'s diag(a²).
+fn sq_diag(a: [f64; 3]) -> Matrix3<f64> {
+    Matrix3::from_diagonal(&Vector3::new(a[0] * a[0], a[1] * a[1], a[2] * a[2]))
 }
 
 impl<const L: usize> BatchFilter<L> {
@@ -469,6 +597,10 @@ impl<const L: usize> BatchFilter<L> {
                 step: 0,
                 diverged: None,
                 retired: false,
+                gm_f: std::array::from_fn(|i| -1.0 / params.imu_noise.corr_time_s[i / 3]),
+                gm_q: ekf::process_noise(&NavNominal::from_nav_state(&init.nav), &params.imu_noise).imu_diag,
+                vrw2: sq_diag(params.imu_noise.vrw_m_s_sqrt_s),
+                arw2: sq_diag(params.imu_noise.arw_rad_sqrt_s),
             });
         }
         BatchFilter {
@@ -478,7 +610,6 @@ impl<const L: usize> BatchFilter<L> {
             pattern: FPattern::new(),
             vdt: Box::new([[0.0; L]; F_CAP]),
             kq: LaneQ::ZERO,
-            f_sparse: SparseF::default(),
             avx2: avx2_fma(),
         }
     }
@@ -653,27 +784,7 @@ impl<const L: usize> BatchFilter<L> {
             ln.t_s += dt;
             let f_b = inc.dvel_m_s / dt;
             let w_b = inc.dtheta_rad / dt;
-            let f = &mut self.f_sparse;
-            ekf::system_matrix(&ln.nav, &f_b, &w_b, &ln.params.imu_noise, f);
-            for e in 0..self.pattern.len {
-                self.vdt[e][l] = 0.0;
-            }
-            for e in 0..f.len {
-                let slot = self.pattern.slot[f.row[e] as usize][f.col[e] as usize];
-                assert!(slot != FPattern::NONE, "F({}, {}) outside the batched pattern", f.row[e], f.col[e]);
-                self.vdt[slot as usize][l] = f.val[e] * dt;
-            }
-            let q = ekf::process_noise(&ln.nav, &ln.params.imu_noise);
-            let k = 0.5 * dt;
-            for i in 0..3 {
-                for j in 0..3 {
-                    self.kq.vel[i][j][l] = k * q.vel[(i, j)];
-                    self.kq.att[i][j][l] = k * q.att[(i, j)];
-                }
-            }
-            for i in 0..12 {
-                self.kq.imu_diag[i][l] = k * q.imu_diag[i];
-            }
+            fill_fq(ln, &f_b, &w_b, dt, &self.pattern, &mut *self.vdt, &mut self.kq, l);
         }
         propagate_lanes(&mut self.p, &mut self.scratch, &self.pattern, &self.vdt, &self.kq, self.avx2);
         for l in 0..L {

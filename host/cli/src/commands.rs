@@ -704,6 +704,10 @@ pub struct BenchArgs {
     /// Skip the wgpu backends.
     #[arg(long)]
     pub cpu_only: bool,
+    /// Print the rows as a JSON array on stdout (backend, kernel, n, steps_per_s, …); the
+    /// text goes to stderr.
+    #[arg(long)]
+    pub json: bool,
     /// Largest N measured for the workgroup-per-instance layout on the software adapter
     /// (lavapipe runs it ~20× slower than the invocation layout).
     #[arg(long, default_value_t = 1024)]
@@ -717,32 +721,69 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         bench, load,
         run::{PreparedDrive, RunOptions},
     };
+    // --json: the rows as one JSON array on stdout, every other line on stderr
+    let json = a.json;
+    macro_rules! out {
+        ($($t:tt)*) => {
+            if json {
+                eprintln!($($t)*)
+            } else {
+                println!($($t)*)
+            }
+        };
+    }
+    let rows_json = std::cell::RefCell::new(Vec::<bench::BenchRow>::new());
     let gpu = a.gpu.options()?;
     let ld = load::default_drive(None)?;
     let drive = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
-    println!("drive: {} ({} IMU steps after alignment)", ld.name, drive.steps());
+    out!("drive: {} ({} IMU steps after alignment)", ld.name, drive.steps());
     // short names in the table; each backend is described once, on the line above its rows
-    let header =
-        || println!("{:<28} {:>9} {:>8} {:>10} {:>16}", "backend", "instances", "steps", "seconds", "filter-steps/s");
+    let header = || {
+        out!(
+            "{:<28} {:>8} {:>9} {:>8} {:>10} {:>16}",
+            "backend",
+            "kernel",
+            "instances",
+            "steps",
+            "seconds",
+            "filter-steps/s"
+        )
+    };
     let print = |r: &bench::BenchRow| {
-        println!(
-            "{:<28} {:>9} {:>8} {:>10.3} {:>16.0}",
-            r.backend, r.instances, r.steps_per_instance, r.seconds, r.filter_steps_per_s
+        rows_json.borrow_mut().push(r.clone());
+        out!(
+            "{:<28} {:>8} {:>9} {:>8} {:>10.3} {:>16.0}",
+            r.backend,
+            r.kernel,
+            r.instances,
+            r.steps_per_instance,
+            r.seconds,
+            r.filter_steps_per_s
         )
     };
     // the yardstick: a 4096-candidate sweep over the 57-minute kf-gins-track drive
     const TRACK_STEPS: f64 = 682_200.0;
     let mut sweeps = Vec::new();
     let cpu_rows = bench::cpu_rows(&drive, &ld.base, &a.n, a.cpu_steps);
-    if let Some(r) = cpu_rows.first() {
-        println!("cpu: {}", r.backend);
+    for r in cpu_rows.iter().take(2) {
+        out!("cpu, {} kernel: {}", r.kernel, r.backend);
     }
     header();
-    for mut r in cpu_rows {
+    for r in &cpu_rows {
+        let mut r = r.clone();
         r.backend = "cpu".into();
         print(&r);
         if r.instances == 4096 {
-            sweeps.push((r.backend.clone(), 4096.0 * TRACK_STEPS / r.filter_steps_per_s));
+            sweeps.push((format!("cpu ({} kernel)", r.kernel), 4096.0 * TRACK_STEPS / r.filter_steps_per_s));
+        }
+    }
+    for r in cpu_rows.iter().filter(|r| r.kernel == "batched") {
+        if let Some(s) = cpu_rows.iter().find(|s| s.kernel == "scalar" && s.instances == r.instances) {
+            out!(
+                "cpu, N = {}: batched/scalar throughput ratio {:.2}",
+                r.instances,
+                r.filter_steps_per_s / s.filter_steps_per_s
+            );
         }
     }
     if !a.cpu_only {
@@ -774,7 +815,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                 match egi_host::gpu_backend::GpuBackend::new(&opts, vec![drive.clone()], run) {
                     Ok(mut b) => {
                         if !described {
-                            println!("{pref:?} adapter: {}", b.adapter());
+                            out!("{pref:?} adapter: {}", b.adapter());
                             described = true;
                         }
                         let name = b.short_name();
@@ -782,7 +823,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                         for &n in &a.n {
                             // ~20× slower on lavapipe (BENCHMARKS.md): large N would take most of an hour
                             if b.is_software() && layout == Layout::WorkgroupPerInstance && n > a.software_wg_max_n {
-                                println!(
+                                out!(
                                     "{name}: N = {n}: skipped on the software adapter (above --software-wg-max-n {})",
                                     a.software_wg_max_n
                                 );
@@ -791,6 +832,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                             match bench::measure(&mut b, &ld.base, n, a.gpu_steps) {
                                 Ok(mut row) => {
                                     row.backend = name.clone();
+                                    row.kernel = format!("{prec:?} {}", layout.name());
                                     print(&row);
                                     r.push((n, row.filter_steps_per_s));
                                     if row.instances == 4096 {
@@ -798,12 +840,12 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                                             .push((row.backend.clone(), 4096.0 * TRACK_STEPS / row.filter_steps_per_s));
                                     }
                                 }
-                                Err(e) => println!("{name}: N = {n}: {e}"),
+                                Err(e) => out!("{name}: N = {n}: {e}"),
                             }
                         }
                         rates.push(((prec, layout), r));
                     }
-                    Err(e) => println!("{pref:?} adapter, {prec:?} {}: not available ({e})", layout.name()),
+                    Err(e) => out!("{pref:?} adapter, {prec:?} {}: not available ({e})", layout.name()),
                 }
             }
             let find = |v: (Precision, Layout)| rates.iter().find(|(k, _)| *k == v).map(|(_, r)| r);
@@ -815,7 +857,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                 if let (Some(base), Some(other)) = (inv64, find(v)) {
                     for (n, b) in base {
                         if let Some((_, o)) = other.iter().find(|(m, _)| m == n) {
-                            println!("{pref:?} adapter, N = {n}: {what} throughput ratio {:.2}", o / b);
+                            out!("{pref:?} adapter, N = {n}: {what} throughput ratio {:.2}", o / b);
                         }
                     }
                 }
@@ -823,7 +865,10 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         }
     }
     for (b, secs) in sweeps {
-        println!("4096-candidate sweep over the 57-min kf-gins-track drive (682,200 steps), from the N = 4096 rate: {secs:.0} s on {b}");
+        out!("4096-candidate sweep over the 57-min kf-gins-track drive (682,200 steps), from the N = 4096 rate: {secs:.0} s on {b}");
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&*rows_json.borrow())?);
     }
     Ok(())
 }
