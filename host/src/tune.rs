@@ -298,21 +298,23 @@ pub fn is_recorded(d: &LoadedDrive) -> bool {
     matches!(d.init, crate::run::InitSpec::Choose { .. })
 }
 
-/// Run the sweep.
-pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
-    let mut all = cfg.train.iter().collect::<Vec<_>>();
-    all.extend(cfg.validation.iter());
+/// Drives prepared for the candidates (train then validation) after the truth check.
+fn prepare_all(cfg: &TuneConfig) -> Result<Vec<PreparedDrive>, TuneError> {
     let needs_truth = cfg.objective.needs_truth();
-    for d in &all {
+    for d in cfg.train.iter().chain(&cfg.validation) {
         if needs_truth && d.drive.truth.is_empty() {
             return Err(TuneError::NoTruth(d.name.clone()));
         }
     }
-    let owned: Vec<LoadedDrive> = all.iter().map(|d| (*d).clone()).collect();
-    let prepared = prepare(&owned)?;
+    let owned: Vec<LoadedDrive> = cfg.train.iter().chain(&cfg.validation).cloned().collect();
+    prepare(&owned)
+}
+
+/// The sweep `tune` runs for `cfg`, the space it searches and notes about how the space was
+/// chosen. Needs no backend (`egi tune --slurm` builds it on a login node to record it).
+pub fn sweep_spec(cfg: &TuneConfig) -> Result<(SweepSpec, SearchSpace, Vec<String>), TuneError> {
+    let all: Vec<&LoadedDrive> = cfg.train.iter().chain(&cfg.validation).collect();
     let mut base = cfg.train[0].base;
-    let run = RunOptions::default();
-    let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared.clone(), run.clone())?;
     let mut space_notes = Vec::new();
     let space = match &cfg.space {
         Some(s) => s.clone(),
@@ -366,6 +368,15 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     spec.sensitivity = Some(SensitivitySpec { max_rounds: 4, ..SensitivitySpec::default() });
     spec.progress = cfg.progress;
     spec.software = format!("egi {}", env!("CARGO_PKG_VERSION"));
+    Ok((spec, space, space_notes))
+}
+
+/// Run the sweep.
+pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
+    let prepared = prepare_all(&cfg)?;
+    let run = RunOptions::default();
+    let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared.clone(), run.clone())?;
+    let (spec, space, space_notes) = sweep_spec(&cfg)?;
     let backend_name = backend.describe();
     let report = if cfg.resume {
         if backend_name.starts_with("cpu") {
@@ -381,6 +392,22 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
         let mut cpu = CpuBackend::new(prepared.clone(), run.clone());
         sweep::run_sweep_checked(backend.as_backend(), Some(&mut cpu), &spec, &cfg.out_dir)?
     };
+    outcome(&cfg, report, prepared, backend, reason, spec.base, space, space_notes)
+}
+
+/// The outcome of a finished sweep in `cfg.out_dir`: accuracy tables of the best and the base
+/// (CPU reference, first train drive), the leaderboard read back, the searched space.
+fn outcome(
+    cfg: &TuneConfig,
+    report: SweepReport,
+    prepared: Vec<PreparedDrive>,
+    backend: Box<dyn ReplayBackend>,
+    reason: String,
+    base: FilterParams,
+    space: SearchSpace,
+    space_notes: Vec<String>,
+) -> Result<TuneOutcome, TuneError> {
+    let backend_name = backend.describe();
     let best = report.best.params;
     // accuracy tables on the first train drive, on the CPU reference
     let d0 = &prepared[0];
@@ -415,4 +442,54 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
         init_notes: prepared.iter().map(|p| p.init_note.clone()).chain(space_notes).collect(),
         report,
     })
+}
+
+/// `egi tune --shard I/N`: evaluate shard `shard` of the sweep `cfg` describes into
+/// `cfg.out_dir/shards/I/` (resuming from that shard's journal after a kill or requeue);
+/// `launcher` is what the caller records for the merge to load the drives again. Returns the
+/// shard's report and why its backend was chosen.
+pub fn tune_shard(
+    cfg: TuneConfig,
+    shard: egi_tuner::shard::Shard,
+    launcher: serde_json::Value,
+) -> Result<(egi_tuner::shard::ShardReport, String), TuneError> {
+    let prepared = prepare_all(&cfg)?;
+    let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared, RunOptions::default())?;
+    let (spec, _, _) = sweep_spec(&cfg)?;
+    let r = egi_tuner::shard::run_shard(backend.as_backend(), &spec, shard, launcher, &cfg.out_dir)?;
+    Ok((r, reason))
+}
+
+/// `egi tune --slurm N`: record the sharded sweep of `cfg` in `cfg.out_dir/shards/sweep.json`
+/// before its array is submitted (or check it against the record there), without preparing a
+/// drive or opening a backend.
+pub fn register_sharded(
+    cfg: &TuneConfig,
+    count: usize,
+    launcher: serde_json::Value,
+) -> Result<egi_tuner::shard::ShardedSweep, TuneError> {
+    let (spec, _, _) = sweep_spec(cfg)?;
+    let n = cfg.train.len() + cfg.validation.len();
+    spec.validate(n)?;
+    Ok(egi_tuner::shard::register(&spec, count, launcher, &cfg.out_dir)?)
+}
+
+/// `egi tune merge OUT`: merge the shards in `cfg.out_dir` (with the drives `cfg` loads, checked
+/// against the recorded sweep, SHA-256 included) and run the follow-up stages here, then report
+/// as `tune` does. `partial` merges an incomplete set.
+pub fn tune_merge(cfg: TuneConfig, partial: bool) -> Result<(TuneOutcome, egi_tuner::shard::MergeReport), TuneError> {
+    let prepared = prepare_all(&cfg)?;
+    let run = RunOptions::default();
+    let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared.clone(), run.clone())?;
+    let (spec, _, space_notes) = sweep_spec(&cfg)?;
+    let merged = if backend.describe().starts_with("cpu") {
+        egi_tuner::shard::merge_shards(backend.as_backend(), None, Some(&spec), &cfg.out_dir, partial)?
+    } else {
+        let mut cpu = CpuBackend::new(prepared.clone(), run);
+        egi_tuner::shard::merge_shards(backend.as_backend(), Some(&mut cpu), Some(&spec), &cfg.out_dir, partial)?
+    };
+    // the space the merged sweep searched is the recorded one
+    let space = sweep::read_sweep_spec(&cfg.out_dir).map(|s| s.space).unwrap_or(spec.space);
+    let o = outcome(&cfg, merged.sweep.clone(), prepared, backend, reason, spec.base, space, space_notes)?;
+    Ok((o, merged))
 }

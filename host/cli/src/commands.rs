@@ -399,6 +399,7 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
 }
 
 #[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct TuneArgs {
     /// Drives to tune on: drive manifests (.toml), MCAP drives, ROS bags, KF-GINS YAMLs or
     /// NovAtel logs (none = the built-in default drive).
@@ -465,9 +466,17 @@ pub struct TuneArgs {
     /// rest of each drive's base (updates, lever arm, initial state) stays.
     #[arg(long, value_name = "CONFIG.toml")]
     pub imu_noise_from: Option<PathBuf>,
+    /// --shard, --slurm and the Slurm flags (docs/cluster.md).
+    #[command(flatten)]
+    pub cluster: crate::tune_cluster::ClusterArgs,
+    #[command(subcommand)]
+    pub action: Option<crate::tune_cluster::TuneAction>,
 }
 
 pub fn tune(a: TuneArgs) -> Result<()> {
+    if let Some(crate::tune_cluster::TuneAction::Merge(m)) = &a.action {
+        return tune(crate::tune_cluster::merge_args(m)?);
+    }
     use egi_host::load;
     use egi_host::tune::{self, BackendChoice, TuneConfig};
     let backend: BackendChoice = a.backend.parse().map_err(anyhow::Error::msg)?;
@@ -534,7 +543,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         Some(d) => (d.clone(), true),
         None => (a.out.clone(), false),
     };
-    if !resume && out_dir.join("journal.jsonl").exists() {
+    if !resume && !crate::tune_cluster::continues_out(&a.cluster) && out_dir.join("journal.jsonl").exists() {
         if a.force {
             std::fs::remove_dir_all(&out_dir).with_context(|| format!("removing {}", out_dir.display()))?;
         } else {
@@ -571,7 +580,10 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     };
     println!("updates on in the base: {}", load::updates_on(&cfg.train[0].base));
     let t = std::time::Instant::now();
-    let mut o = tune::tune(cfg)?;
+    // --shard / --slurm print their own lines; a merge reports as a sweep does
+    let Some(mut o) = crate::tune_cluster::run(&a, cfg)? else {
+        return Ok(());
+    };
     // the summary below names the backend; this line says why it was chosen
     println!("backend choice: {}", o.backend_reason);
     println!("objective: {objective_text}");

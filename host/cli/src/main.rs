@@ -8,6 +8,7 @@ mod commands;
 mod smooth_command;
 mod smooth_command;
 mod gpu_args;
+mod tune_cluster;
 
 #[derive(Parser, Debug)]
 #[command(name = "egi", version, about = "GNSS/INS filter workbench: run, simulate, tune, evaluate")]
