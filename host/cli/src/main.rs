@@ -6,7 +6,6 @@ use clap::{Parser, Subcommand};
 mod calib_commands;
 mod commands;
 mod smooth_command;
-mod smooth_command;
 mod gpu_args;
 mod tune_cluster;
 
@@ -47,8 +46,6 @@ enum Command {
     Accuracy(calib_commands::AccuracyArgs),
     /// Accelerometer (six-position) or gyro (rate table) bias and scale-factor calibration.
     Calibrate(calib_commands::CalibrateArgs),
-    /// Forward filter and RTS smoother over a recorded drive (post-processing).
-    Smooth(smooth_command::SmoothArgs),
     /// Forward filter and RTS smoother over a recorded drive (post-processing).
     Smooth(smooth_command::SmoothArgs),
     /// Open a rerun recording (`--rerun OUT.rrd` of run, tune, sync) in the rerun viewer.
@@ -97,7 +94,6 @@ fn main() {
         Command::Allan(a) => calib_commands::allan(a),
         Command::Accuracy(a) => calib_commands::accuracy(a),
         Command::Calibrate(a) => calib_commands::calibrate(a),
-        Command::Smooth(a) => smooth_command::smooth_cmd(a),
         Command::Smooth(a) => smooth_command::smooth_cmd(a),
         Command::View(a) => commands::view(a),
     };
