@@ -1,23 +1,21 @@
-//! egi-host: runs filters over drives — the CPU reference backend (rayon), the wgpu batch
-//! backends (hardware GPU and lavapipe), evaluation against truth, and the pipelines the CLI
-//! calls. The tuner sees only its `Backend` trait.
+//! egi-host: the pipelines the CLI calls — the tune pipeline (`tune`: drives prepared once,
+//! backend chosen, sweep, replays of the best), the CPU backend (`cpu`: rayon across instances,
+//! the scalar reference or the batched SIMD kernel `cpu_batched`), throughput figures (`bench`)
+//! and KF-GINS export of tuned configs (`export`). The tuner sees only its `Backend` trait.
+//!
+//! Its parts live in their own crates, re-exported here under the module names the CLI and the
+//! tests use: drive loading and manifests (`egi-drive-io`), the CPU reference runner, replays,
+//! evaluation, outage scoring, the smoother and the KF-GINS drop-in (`egi-runner`), the wgpu
+//! batch and its backend (`egi-gpu`), calibration and time-sync tools (`egi-calib`).
 
 pub mod bench;
-pub mod calib;
 pub mod cpu;
 pub mod cpu_batched;
-pub mod eval;
 pub mod export;
-pub mod gpu;
-pub mod gpu_backend;
-pub mod inspect;
-pub mod kfgins_run;
-pub mod load;
-pub mod manifest;
-pub mod novatel_drive;
-pub mod outage;
-pub mod replay;
-pub mod run;
-pub mod smooth;
-pub mod truth;
 pub mod tune;
+
+pub use egi_calib as calib;
+pub use egi_drive_io::{inspect, load, manifest, novatel_drive, truth};
+pub use egi_gpu as gpu;
+pub use egi_gpu::gpu_backend;
+pub use egi_runner::{eval, kfgins_run, outage, replay, run, smooth};

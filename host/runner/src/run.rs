@@ -12,37 +12,9 @@ use egi_kernels::{FilterParams, GnssFix, ImuSample, InitialState, NavState};
 use egi_tuner::backend::OutagePlan;
 use nalgebra::Vector3;
 
-use crate::truth::TruthCursor;
+use egi_drive_io::truth::TruthCursor;
 
-/// How the filter is initialised.
-#[derive(Clone, Debug, PartialEq)]
-pub enum InitSpec {
-    /// An explicit initial state (KF-GINS `initpos`/`initvel`/`initatt` …).
-    Explicit(InitialState),
-    /// Coarse + fine alignment on the drive's static start.
-    StaticAlignment(FineAlignConfig),
-    /// From GNSS course, for drives that start moving.
-    InMotion { min_speed_m_s: f64 },
-    /// Static alignment if the drive starts static, else in-motion.
-    Auto(FineAlignConfig),
-    /// Chosen from the IMU and the drive, for recordings whose attitude nobody gives: static
-    /// gyrocompassing (coarse + fine) when the IMU's gyro bias σ resolves earth rate (heading σ
-    /// below `GYROCOMPASS_MAX_HEADING_STD_RAD`) and the drive starts static; otherwise roll and
-    /// pitch by levelling the static start and heading from the GNSS course once the vehicle
-    /// moves straight (`align::level_then_course_alignment`). The note says which and why.
-    Choose { fine: FineAlignConfig, course: align::CourseAlignConfig, allow_gyrocompass: bool },
-}
-
-impl InitSpec {
-    /// The alignment of recorded drives: chosen from the IMU, with the default settings.
-    pub fn recorded() -> Self {
-        InitSpec::Choose {
-            fine: FineAlignConfig::default(),
-            course: align::CourseAlignConfig::default(),
-            allow_gyrocompass: true,
-        }
-    }
-}
+pub use egi_drive_io::init::InitSpec;
 
 /// `InitSpec::Choose` gyrocompasses only when the gyro bias alone leaves a heading σ below this.
 pub const GYROCOMPASS_MAX_HEADING_STD_RAD: f64 = 1.0 * egi_kernels::params::DEG;
@@ -248,7 +220,8 @@ pub fn run_instance(
 }
 
 /// [`run_instance`] with a diagnostic covariance hook ([`Filter::cov_hook`]; tests only).
-pub(crate) fn run_instance_hooked(
+#[doc(hidden)]
+pub fn run_instance_hooked(
     drive: &PreparedDrive,
     params: &FilterParams,
     opts: &RunOptions,
@@ -360,7 +333,7 @@ pub(crate) fn run_instance_hooked(
 
 /// Errors of `n` against truth `tr`, in `TruthErrors::add`'s order: horizontal and 3D position
 /// (m), horizontal and 3D velocity (m/s), roll, pitch, heading (rad, wrapped).
-pub(crate) fn truth_errors(n: &NavState, tr: &NavState) -> [f64; 7] {
+pub fn truth_errors(n: &NavState, tr: &NavState) -> [f64; 7] {
     let d = ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, n.lat_rad, n.lon_rad, n.h_m);
     let dv = Vector3::from(n.vel_ned_m_s) - Vector3::from(tr.vel_ned_m_s);
     [
@@ -403,7 +376,7 @@ mod tests {
     /// decimation's when both sample a step.
     #[test]
     fn errors_at_gnss_epochs_are_sampled_once_per_applied_fix() {
-        let d = crate::load::default_drive(None).unwrap();
+        let d = egi_drive_io::load::default_drive(None).unwrap();
         let p = PreparedDrive::new(&d.drive, &d.base, &d.init).unwrap();
         let opts = RunOptions { max_steps: Some(40_000), ..RunOptions::default() };
         let m = run_instance(&p, &d.base, &opts, &mut |_| {});

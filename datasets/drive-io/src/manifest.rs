@@ -21,8 +21,8 @@ use egi_kernels::{FilterParams, GnssFix, ImuSample, NavState, SolutionType};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 
+use crate::init::InitSpec;
 use crate::load::{LoadError, LoadedDrive};
-use crate::run::InitSpec;
 
 /// Standard gravity for `accel_unit = "g"` (CGPM), m/s².
 pub const STANDARD_GRAVITY_M_S2: f64 = 9.80665;

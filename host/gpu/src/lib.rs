@@ -11,6 +11,7 @@
 
 pub mod batch;
 pub mod context;
+pub mod gpu_backend;
 pub mod math;
 pub mod mech;
 pub mod options;

@@ -146,7 +146,7 @@ mod tests {
     /// with the GPU kernels, takes the step after the window's last fix).
     #[test]
     fn per_outage_maxima_bound_the_end_drift_that_the_tuner_scores() {
-        let ld = crate::load::scenario_drive("open-sky", Some(4)).expect("simulate");
+        let ld = egi_drive_io::load::scenario_drive("open-sky", Some(4)).expect("simulate");
         let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
         let plan = OutagePlan { period_s: 40.0, length_s: 15.0, start_after_s: 60.0 };
         let r = outage_report(&p, &ld.base, &plan);

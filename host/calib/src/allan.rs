@@ -408,7 +408,7 @@ mod tests {
         assert!(!g.resolved, "gyro B claimed resolved from 1 h: {} deg/h", g.bias_instability / DEG_H);
         assert!(g.bias_instability_upper >= 0.0015 * DEG_H);
         // the noise block reads back as a filter configuration
-        let base = crate::load::spec_sheet_params("imu1000-spec", [0.0; 3]);
+        let base = egi_drive_io::load::spec_sheet_params("imu1000-spec", [0.0; 3]);
         let cfg = r.to_config(&base);
         let back = FilterConfigFile::from_toml_str(&cfg.to_toml_string().unwrap()).unwrap().to_params().unwrap();
         assert!(rel(back.imu_noise.arw_rad_sqrt_s[2], r.axes[2].white) < 1e-9);

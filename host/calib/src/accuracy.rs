@@ -11,8 +11,8 @@ use egi_kernels::earth::{ned_offset_m, G0_M_S2};
 use egi_kernels::NavState;
 use serde::{Deserialize, Serialize};
 
-use crate::eval::{EvalReport, Stats};
-use crate::truth::TruthCursor;
+use egi_drive_io::truth::TruthCursor;
+use egi_runner::eval::{EvalReport, Stats};
 
 /// Accuracy classes of the paper's Figure 1, best first.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
@@ -317,10 +317,10 @@ mod tests {
     /// class and eq. 15. The data-sheet configuration alone is run for comparison.
     #[test]
     fn tunnel_scenario_class_and_eq15() {
-        use crate::run::{run_instance, PreparedDrive, RunOptions};
         use egi_datasets::sim::{simulate, SimSpec};
+        use egi_runner::run::{run_instance, PreparedDrive, RunOptions};
         let drive = simulate(&SimSpec::preset("tunnel")).unwrap();
-        let spec_sheet = crate::load::spec_sheet_params("imu1000-spec", drive.meta.lever_arm_body_m.unwrap());
+        let spec_sheet = egi_drive_io::load::spec_sheet_params("imu1000-spec", drive.meta.lever_arm_body_m.unwrap());
         let mut st = SimSpec::preset("static");
         st.duration_override_s = Some(3600.0);
         let allan = super::super::allan::analyse(&simulate(&st).unwrap().imu, &Default::default()).unwrap();
@@ -330,7 +330,7 @@ mod tests {
         assert!((sync.delay_ms - 7.3).abs() < 0.2, "{}", sync.delay_ms);
         base.imu_time_offset_s = sync.delay_ms * 1e-3;
         let run = |p: &egi_kernels::FilterParams| {
-            let prep = PreparedDrive::new(&drive, p, &crate::run::InitSpec::Auto(Default::default())).unwrap();
+            let prep = PreparedDrive::new(&drive, p, &egi_runner::run::InitSpec::Auto(Default::default())).unwrap();
             let mut navs = Vec::new();
             let mut k = 0usize;
             let m = run_instance(&prep, p, &RunOptions::default(), &mut |f| {
@@ -351,7 +351,7 @@ mod tests {
         let so = outage_check(&sheet_navs, &drive.truth, iv, b_g).unwrap();
         eprintln!("data-sheet configuration:\n{}", so.to_table());
         let navs = run(&base);
-        let rep = crate::eval::evaluate(&navs, &drive.truth).unwrap();
+        let rep = egi_runner::eval::evaluate(&navs, &drive.truth).unwrap();
         let cls = classify(&rep);
         eprintln!("{}{}", rep.to_table(), cls.to_table(&rep));
         assert_eq!(drive.meta.gnss_outages_s.len(), 1);

@@ -380,8 +380,8 @@ pub fn corrected(nav: &NavNominal, dx: &StateVec) -> NavNominal {
 mod tests {
     use super::*;
     use crate::eval::{evaluate, EvalReport};
-    use crate::load::scenario_drive;
-    use crate::truth::TruthCursor;
+    use egi_drive_io::load::scenario_drive;
+    use egi_drive_io::truth::TruthCursor;
 
     struct Case {
         prepared: PreparedDrive,
@@ -394,7 +394,7 @@ mod tests {
         from_drive(scenario_drive(scenario, Some(seed)).unwrap())
     }
 
-    fn from_drive(ld: crate::load::LoadedDrive) -> Case {
+    fn from_drive(ld: egi_drive_io::load::LoadedDrive) -> Case {
         let meta = &ld.drive.meta;
         let mut params = ld.base;
         params.imu_noise = meta.true_imu_noise.unwrap();

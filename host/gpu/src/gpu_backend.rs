@@ -5,8 +5,8 @@ use egi_kernels::metrics::CandidateMetrics;
 use egi_kernels::FilterParams;
 use egi_tuner::backend::{Backend, BackendError, EvalOptions};
 
-use crate::gpu::{AdapterKind, GpuBatch, GpuContext, GpuError, GpuOptions, Layout, Precision};
-use crate::run::{PreparedDrive, RunOptions};
+use crate::{AdapterKind, GpuBatch, GpuContext, GpuError, GpuOptions, Layout, Precision};
+use egi_runner::run::{PreparedDrive, RunOptions};
 
 pub struct GpuBackend {
     batch: GpuBatch,
@@ -80,7 +80,7 @@ impl Backend for GpuBackend {
     }
 }
 
-impl crate::replay::ReplayBackend for GpuBackend {
+impl egi_runner::replay::ReplayBackend for GpuBackend {
     /// The trajectories come from the kernel itself, recorded in one batch with the
     /// candidates (as many per batch as one storage binding holds).
     fn replays(
@@ -88,7 +88,7 @@ impl crate::replay::ReplayBackend for GpuBackend {
         drive: usize,
         jobs: &[(String, FilterParams)],
         every_n: usize,
-    ) -> Result<Vec<crate::replay::Replay>, BackendError> {
+    ) -> Result<Vec<egi_runner::replay::Replay>, BackendError> {
         // the run options of `replay::replay` (the CPU backend's replays), whatever the sweep's
         let run = RunOptions::default();
         let per = self.batch.max_recorded_instances(drive, &run, every_n);
@@ -100,7 +100,7 @@ impl crate::replay::ReplayBackend for GpuBackend {
         let mut out = Vec::with_capacity(jobs.len());
         for chunk in jobs.chunks(per.max(1)) {
             let params: Vec<FilterParams> = chunk.iter().map(|(_, p)| *p).collect();
-            let req = crate::gpu::TrajRequest { instances: (0..params.len()).collect(), every_n };
+            let req = crate::TrajRequest { instances: (0..params.len()).collect(), every_n };
             let (metrics, trajs) = self
                 .batch
                 .evaluate_recording(drive, &params, &run, &req)
@@ -108,7 +108,7 @@ impl crate::replay::ReplayBackend for GpuBackend {
             let d =
                 self.batch.drive(drive).ok_or(BackendError::NoSuchDrive { drive, count: self.batch.drive_count() })?;
             for (((label, p), m), pts) in chunk.iter().zip(metrics).zip(trajs) {
-                out.push(crate::replay::replay_from_gpu_points(d, p, label, m, &pts, every_n));
+                out.push(egi_runner::replay::replay_from_gpu_points(d, p, label, m, &pts, every_n));
             }
         }
         Ok(out)

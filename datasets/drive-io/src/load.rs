@@ -13,7 +13,7 @@ use egi_kernels::params::DEG;
 use egi_kernels::FilterParams;
 use sha2::{Digest, Sha256};
 
-use crate::run::InitSpec;
+use crate::init::InitSpec;
 
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
@@ -22,7 +22,7 @@ pub enum LoadError {
     #[error(transparent)]
     KfGins(#[from] egi_datasets::kfgins::KfGinsError),
     #[error(transparent)]
-    KfGinsRun(#[from] crate::kfgins_run::KfGinsRunError),
+    KfGinsLoad(#[from] crate::kfgins_load::KfGinsLoadError),
     #[error(transparent)]
     Mcap(#[from] egi_datasets::mcap_drive::McapDriveError),
     #[error(transparent)]
@@ -159,7 +159,7 @@ pub fn load_drive_with(path: &Path, opts: &LoadOptions) -> Result<LoadedDrive, L
             }
         }
         "yaml" | "yml" => {
-            let (cfg, drive, base) = crate::kfgins_run::load(path)?;
+            let (cfg, drive, base) = crate::kfgins_load::load(path)?;
             LoadedDrive {
                 name: path.display().to_string(),
                 file: Some(path.into()),

@@ -13,7 +13,7 @@ use egi_kernels::{FilterParams, NavState};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use crate::run::{run_instance, PreparedDrive, RunOptions};
-use crate::truth::TruthCursor;
+use egi_drive_io::truth::TruthCursor;
 use egi_kernels::metrics::CandidateMetrics;
 use egi_tuner::backend::{Backend, BackendError};
 
@@ -245,7 +245,7 @@ fn errors_against(nav: &NavState, tr: &NavState) -> NavErrors {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::load::default_drive;
+    use egi_drive_io::load::default_drive;
 
     #[test]
     fn replay_records_samples_nis_and_errors_within_their_sigma() {

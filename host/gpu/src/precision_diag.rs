@@ -24,7 +24,7 @@ use egi_kernels::FilterParams;
 
 use super::tests::{assert_metrics_agree, random_params, Rng};
 use super::Precision;
-use crate::run::{PreparedDrive, RunOptions};
+use egi_runner::run::{PreparedDrive, RunOptions};
 
 const MODE_ROUND: u32 = 1;
 const MODE_PERTURB_EACH: u32 = 2;
@@ -128,7 +128,7 @@ fn run_all(drive: &PreparedDrive, params: &[FilterParams], run: &RunOptions, hoo
             CALLS.with(|c| c.set(0));
             LAST.with(|c| c.set(None));
             let h: Option<fn(&mut Cov, CovPoint)> = if hooked { Some(hook) } else { None };
-            crate::run::run_instance_hooked(drive, p, run, h, &mut |_| {})
+            egi_runner::run::run_instance_hooked(drive, p, run, h, &mut |_| {})
         })
         .collect()
 }
@@ -148,7 +148,7 @@ fn check(k: usize, a: &CandidateMetrics, b: &CandidateMetrics) -> (f64, Option<S
 #[test]
 #[ignore = "diagnostics: 11 CPU runs of 256 × 10 min (3-10 min each in release on 2 cores)"]
 fn cpu_covariance_sensitivity_256x10min() {
-    let drive = crate::gpu::synthetic::synthetic_drive(600.0, 5);
+    let drive = crate::synthetic::synthetic_drive(600.0, 5);
     let mut rng = Rng::new(99);
     let params: Vec<FilterParams> = (0..256).map(|_| random_params(&mut rng)).collect();
     let run = RunOptions {

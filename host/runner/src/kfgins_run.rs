@@ -6,8 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 
-use egi_datasets::kfgins::{self, KfGinsConfig, KfGinsError, KfGinsOutputs, ReadMode};
-use egi_datasets::Drive;
+use egi_datasets::kfgins::{KfGinsError, KfGinsOutputs};
 use egi_kernels::state::N_STATES;
 use egi_kernels::FilterParams;
 
@@ -19,8 +18,8 @@ pub enum KfGinsRunError {
     KfGins(#[from] KfGinsError),
     #[error("{path}: {source}")]
     Prepare { path: PathBuf, source: PrepareError },
-    #[error("{path}: no IMU sample between starttime {start_s} s and endtime {end_s} s")]
-    EmptyInterval { path: PathBuf, start_s: f64, end_s: f64 },
+    #[error(transparent)]
+    Load(#[from] egi_drive_io::kfgins_load::KfGinsLoadError),
     #[error("output writer thread failed: {0}")]
     Writer(String),
 }
@@ -49,30 +48,12 @@ struct Epoch {
     std: [f64; N_STATES],
 }
 
-/// Read a KF-GINS YAML and everything it names, without running.
-pub fn load(config_path: &Path) -> Result<(KfGinsConfig, Drive, FilterParams), KfGinsRunError> {
-    let cfg = KfGinsConfig::from_path(config_path)?;
-    cfg.validate_for_run(config_path)?;
-    let paths = cfg.resolved_paths()?;
-    let imu = kfgins::read_imu(&paths.imu, ReadMode::Strict)?.records;
-    let gnss = kfgins::read_gnss(&paths.gnss, ReadMode::Strict)?.records;
-    let (start, end) = (cfg.start_time_s(), cfg.end_time_s().unwrap_or(f64::INFINITY));
-    // keep one sample before the start (it defines the first interval)
-    let first = imu.partition_point(|s| s.t_s < start).saturating_sub(1);
-    let last = imu.partition_point(|s| s.t_s <= end);
-    if last <= first + 1 {
-        return Err(KfGinsRunError::EmptyInterval { path: config_path.to_path_buf(), start_s: start, end_s: end });
-    }
-    let drive = Drive { imu: imu[first..last].to_vec(), gnss, ..Drive::default() };
-    Ok((cfg.clone(), drive, cfg.filter_params()))
-}
-
 /// Run the KF-GINS drop-in. `params` overrides the YAML's noise when given (e.g. a tuned config).
 pub fn run_kf_gins(
     config_path: &Path,
     params_override: Option<FilterParams>,
 ) -> Result<KfGinsRunSummary, KfGinsRunError> {
-    let (cfg, drive, yaml_params) = load(config_path)?;
+    let (cfg, drive, yaml_params) = egi_drive_io::kfgins_load::load(config_path)?;
     let params = params_override.unwrap_or(yaml_params);
     let prepared = PreparedDrive::new(&drive, &params, &InitSpec::Explicit(cfg.initial_state()))
         .map_err(|source| KfGinsRunError::Prepare { path: config_path.to_path_buf(), source })?;

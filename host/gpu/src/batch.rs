@@ -1,5 +1,5 @@
 //! `GpuBatch`: N parameter sets evaluated on one drive at once, mirroring
-//! `crate::run::run_instance` step for step, in one of two layouts (`Layout`): one filter
+//! `egi_runner::run::run_instance` step for step, in one of two layouts (`Layout`): one filter
 //! instance per GPU invocation (`filter.wgsl` in f64, or `filter_f32.wgsl` in f32/df64, as the
 //! context's precision says), or one workgroup per instance with the covariance in workgroup
 //! memory and its work split over the group's threads (`filter_wg.wgsl`, f64 only).
@@ -28,7 +28,7 @@ use egi_tuner::backend::OutagePlan;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::{AdapterKind, GpuContext, GpuError, GpuOptions, Precision};
-use crate::run::{PreparedDrive, RunOptions};
+use egi_runner::run::{PreparedDrive, RunOptions};
 
 /// Dispatch sizing.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -7,7 +7,7 @@ use egi_kernels::rot::wrap_pi;
 use egi_kernels::NavState;
 use serde::{Deserialize, Serialize};
 
-use crate::truth::TruthCursor;
+use egi_drive_io::truth::TruthCursor;
 
 /// Mean, max, std and RMSE of one error quantity. Signed quantities (attitude) report the
 /// signed mean and the max of |e| with its sign, as the paper's tables do.
