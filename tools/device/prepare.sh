@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Run HERE (the build machine), once, before a session's device check (issue 6's hardware
 # figures). The device machine reaches no network, so everything it runs is built here and
-# carried: the GPU benchmark and the egi-host test binary (stripped), and the Vulkan loader's
+# carried: the GPU benchmark and the egi-gpu test binary (stripped), and the Vulkan loader's
 # packages (the device README's recipe). Result: .device/ (git-ignored), under 64 MiB.
 #
 #   tools/device/prepare.sh
@@ -11,8 +11,8 @@ cd "$(dirname "$0")/../.."
 mkdir -p .device
 cargo build --release --locked -p egi-host --example bench_gpu
 cp target/release/examples/bench_gpu .device/bench_gpu
-# the test binary of egi-host's unit tests (the GPU tests live there); cargo prints its path
-exe=$(cargo test --release --locked -p egi-host --lib --no-run --message-format=json 2>/dev/null \
+# the test binary of egi-gpu's unit tests (the GPU tests live there); cargo prints its path
+exe=$(cargo test --release --locked -p egi-gpu --lib --no-run --message-format=json 2>/dev/null \
   | grep -o '"executable":"[^"]*"' | tail -1 | cut -d'"' -f4)
 cp "$exe" .device/egi_host_tests
 strip .device/bench_gpu .device/egi_host_tests
