@@ -28,21 +28,26 @@ fn main() {
             );
         }
         if which != "scalar" {
-            let t = Instant::now();
-            let total: u64 = cands
-                .chunks(lanes)
-                .flat_map(|c| match lanes {
-                    4 => egi_host::cpu_batched::run_batch::<4>(&drive, c, &run),
-                    _ => egi_host::cpu_batched::run_batch::<2>(&drive, c, &run),
-                })
-                .map(|m| m.steps)
-                .sum();
-            let s = t.elapsed().as_secs_f64();
-            println!(
-                "round {round} batched: {n} × {steps} steps, 1 thread, L = {lanes}: {:.3} s, {:.0} steps/s",
-                s,
-                total as f64 / s
-            );
+            use egi_kernels::batch::Isa;
+            let isas: &[Isa] =
+                if egi_kernels::batch::avx2_fma() { &[Isa::Avx2, Isa::Avx2Fma] } else { &[Isa::Portable] };
+            for &isa in isas {
+                let t = Instant::now();
+                let total: u64 = cands
+                    .chunks(lanes)
+                    .flat_map(|c| match lanes {
+                        4 => egi_host::cpu_batched::run_batch_with::<4>(&drive, c, &run, isa),
+                        _ => egi_host::cpu_batched::run_batch_with::<2>(&drive, c, &run, isa),
+                    })
+                    .map(|m| m.steps)
+                    .sum();
+                let s = t.elapsed().as_secs_f64();
+                println!(
+                    "round {round} batched ({isa:?}): {n} × {steps} steps, 1 thread, L = {lanes}: {:.3} s, {:.0} steps/s",
+                    s,
+                    total as f64 / s
+                );
+            }
         }
     }
 }

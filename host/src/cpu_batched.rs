@@ -7,7 +7,7 @@
 //! divergence. A lane whose run ends (diverged, error bound) is retired and no longer stepped;
 //! the others go on unchanged.
 
-use egi_kernels::batch::BatchFilter;
+use egi_kernels::batch::{BatchFilter, Isa};
 use egi_kernels::earth::ned_offset_m;
 use egi_kernels::filter::ImuStatus;
 use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason};
@@ -39,23 +39,21 @@ pub fn run_batch<const L: usize>(
     params: &[FilterParams],
     opts: &RunOptions,
 ) -> Vec<CandidateMetrics> {
-    run_batch_with::<L>(drive, params, opts, false)
+    run_batch_with::<L>(drive, params, opts, Isa::best())
 }
 
-/// [`run_batch`], optionally on the portable build of the kernel (tests).
+/// [`run_batch`] on a chosen build of the kernel (tests, benchmarks).
 pub fn run_batch_with<const L: usize>(
     drive: &PreparedDrive,
     params: &[FilterParams],
     opts: &RunOptions,
-    portable: bool,
+    isa: Isa,
 ) -> Vec<CandidateMetrics> {
     let n = params.len();
     assert!(n >= 1 && n <= L, "1..={L} parameter sets per batch, got {n}");
     let lanes: Vec<FilterParams> = (0..L).map(|l| params[l.min(n - 1)]).collect();
     let mut f = BatchFilter::<L>::new(&lanes, &drive.init);
-    if portable {
-        f.force_portable();
-    }
+    f.set_isa(isa);
     let mut g0 = 0;
     while g0 < drive.gnss.len() && drive.gnss[g0].t_s <= drive.init.nav.t_s {
         g0 += 1;
@@ -361,15 +359,14 @@ mod tests {
     }
 
     /// One test body for every lane width: 256 random parameter sets (noise, updates, gates,
-    /// τ) in batches of `L` against the scalar reference, on the AVX2 and the portable build.
+    /// τ) in batches of `L` against the scalar reference, on every build of the kernel (portable, AVX2, AVX2 with FMA).
     fn agrees_with_scalar<const L: usize>(drive: &PreparedDrive, params: &[FilterParams], scalar: &[CandidateMetrics]) {
         let run = run_opts();
-        for portable in [false, true] {
-            if !portable && !egi_kernels::batch::avx2_fma() {
-                continue;
-            }
+        let isas: &[Isa] =
+            if egi_kernels::batch::avx2_fma() { &[Isa::Portable, Isa::Avx2, Isa::Avx2Fma] } else { &[Isa::Portable] };
+        for &isa in isas {
             let batched: Vec<CandidateMetrics> =
-                params.par_chunks(L).flat_map(|c| run_batch_with::<L>(drive, c, &run, portable)).collect();
+                params.par_chunks(L).flat_map(|c| run_batch_with::<L>(drive, c, &run, isa)).collect();
             let (mut worst, mut worst_pos) = (0.0f64, 0.0f64);
             for k in 0..params.len() {
                 let (w, d) = compare(k, &batched[k], &scalar[k]);
@@ -379,7 +376,7 @@ mod tests {
             }
             eprintln!(
                 "L = {L} ({}): {} instances, worst metric relative difference {worst:.2e}, final position {worst_pos:.2e} m",
-                if portable { "portable" } else { "avx2+fma" },
+                format!("{isa:?}"),
                 params.len()
             );
         }

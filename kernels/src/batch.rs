@@ -76,6 +76,28 @@ pub fn preferred_lanes() -> usize {
     }
 }
 
+/// Kernel build of a batch: portable (separate multiply and add, the scalar reference's
+/// rounding), AVX2 with the same rounding, or AVX2 with fused multiply-adds in the
+/// propagation (fewer instructions; rounds differently from the scalar reference).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Isa {
+    Portable,
+    Avx2,
+    Avx2Fma,
+}
+
+impl Isa {
+    /// The build the backend uses: AVX2 where the CPU has it, with the scalar rounding (FMA
+    /// measured no faster: the propagation is bound by loads, not by arithmetic).
+    pub fn best() -> Self {
+        if avx2_fma() {
+            Isa::Avx2
+        } else {
+            Isa::Portable
+        }
+    }
+}
+
 /// Whether the AVX2 + FMA build of the kernel runs here.
 pub fn avx2_fma() -> bool {
     #[cfg(target_arch = "x86_64")]
@@ -213,7 +235,7 @@ const JB: usize = 7;
 /// One register block of a row pass: out[jj] = src[i][j0 + jj] + Σ_e v_e · src[col_e][j0 + jj]
 /// over the slots e of row i, in slot order.
 #[inline(always)]
-fn row_block<const L: usize>(
+fn row_block<const L: usize, const FMA: bool>(
     src: &[[[f64; L]; NS]; NS],
     pat: &FPattern,
     vdt: &[[f64; L]; F_CAP],
@@ -227,7 +249,11 @@ fn row_block<const L: usize>(
         let s = &src[pat.col[e] as usize][j0..j0 + JB];
         for jj in 0..JB {
             for l in 0..L {
-                acc[jj][l] += v[l] * s[jj][l];
+                if FMA {
+                    acc[jj][l] = v[l].mul_add(s[jj][l], acc[jj][l]);
+                } else {
+                    acc[jj][l] += v[l] * s[jj][l];
+                }
             }
         }
     }
@@ -237,7 +263,7 @@ fn row_block<const L: usize>(
 /// P ← Φ (P + kq) Φᵀ + kq for every lane, Φ = I + F·dt with `vdt[slot] = F·dt`, `kq` = ½·dt·Q:
 /// `ekf::propagate_covariance`'s algorithm and summation order, over lanes. `m` is scratch.
 #[inline(always)]
-fn propagate_lanes_generic<const L: usize>(
+fn propagate_lanes_generic<const L: usize, const FMA: bool>(
     p: &mut LaneCov<L>,
     m: &mut LaneCov<L>,
     pat: &FPattern,
@@ -250,7 +276,7 @@ fn propagate_lanes_generic<const L: usize>(
     // m ← (Φ a)ᵀ, written transposed (the scalar path's M, then its transpose)
     for i in 0..NS {
         for jb in 0..NS / JB {
-            let acc = row_block(a, pat, vdt, i, jb * JB);
+            let acc = row_block::<L, FMA>(a, pat, vdt, i, jb * JB);
             for jj in 0..JB {
                 m[jb * JB + jj][i] = acc[jj];
             }
@@ -260,7 +286,7 @@ fn propagate_lanes_generic<const L: usize>(
     // compute a few lower elements, which are not stored)
     for i in 0..NS {
         for jb in i / JB..NS / JB {
-            let mut acc = row_block(m, pat, vdt, i, jb * JB);
+            let mut acc = row_block::<L, FMA>(m, pat, vdt, i, jb * JB);
             for jj in 0..JB {
                 let j = jb * JB + jj;
                 if j < i {
@@ -294,8 +320,13 @@ unsafe fn propagate_lanes_avx2<const L: usize>(
     pat: &FPattern,
     vdt: &[[f64; L]; F_CAP],
     kq: &LaneQ<L>,
+    fma: bool,
 ) {
-    propagate_lanes_generic(p, m, pat, vdt, kq)
+    if fma {
+        propagate_lanes_generic::<L, true>(p, m, pat, vdt, kq)
+    } else {
+        propagate_lanes_generic::<L, false>(p, m, pat, vdt, kq)
+    }
 }
 
 #[inline(never)]
@@ -305,18 +336,19 @@ fn propagate_lanes<const L: usize>(
     pat: &FPattern,
     vdt: &[[f64; L]; F_CAP],
     kq: &LaneQ<L>,
-    avx2: bool,
+    isa: Isa,
 ) {
     #[cfg(target_arch = "x86_64")]
     {
-        if avx2 {
-            // SAFETY: `avx2` is true only where the CPU has AVX2 and FMA (`avx2_fma`).
-            unsafe { propagate_lanes_avx2(p, m, pat, vdt, kq) };
+        if isa != Isa::Portable {
+            assert!(avx2_fma(), "the AVX2 kernel needs AVX2 and FMA");
+            // SAFETY: the CPU has AVX2 and FMA (checked above).
+            unsafe { propagate_lanes_avx2(p, m, pat, vdt, kq, isa == Isa::Avx2Fma) };
             return;
         }
     }
-    let _ = avx2;
-    propagate_lanes_generic(p, m, pat, vdt, kq)
+    let _ = isa;
+    propagate_lanes_generic::<L, false>(p, m, pat, vdt, kq)
 }
 
 /// F·dt and ½·dt·Q of lane `l` straight into the batch's slots: `ekf::system_matrix` and
@@ -423,13 +455,17 @@ fn fill_fq<const L: usize>(
     }
     // ½·dt·Q (ekf::process_noise)
     let k = 0.5 * dt;
-    let ct = c.transpose();
-    let qv = c * ln.vrw2 * ct;
-    let qa = c * ln.arw2 * ct;
+    // c·diag(σ²)·cᵀ in nalgebra's product order: (c·D)(i, k) = c(i, k)·σ²(k), then the sum
+    // over k left to right
+    let (dv, da) = (ln.vrw2.diagonal(), ln.arw2.diagonal());
     for i in 0..3 {
+        let cv = [c[(i, 0)] * dv[0], c[(i, 1)] * dv[1], c[(i, 2)] * dv[2]];
+        let ca = [c[(i, 0)] * da[0], c[(i, 1)] * da[1], c[(i, 2)] * da[2]];
         for j in 0..3 {
-            kq.vel[i][j][l] = k * qv[(i, j)];
-            kq.att[i][j][l] = k * qa[(i, j)];
+            let qv = cv[0] * c[(j, 0)] + cv[1] * c[(j, 1)] + cv[2] * c[(j, 2)];
+            let qa = ca[0] * c[(j, 0)] + ca[1] * c[(j, 1)] + ca[2] * c[(j, 2)];
+            kq.vel[i][j][l] = k * qv;
+            kq.att[i][j][l] = k * qa;
         }
     }
     for i in 0..12 {
@@ -546,7 +582,7 @@ pub struct BatchFilter<const L: usize> {
     /// F·dt per slot and lane (0 for lanes that do not propagate in a sub-step).
     vdt: Box<[[f64; L]; F_CAP]>,
     kq: LaneQ<L>,
-    avx2: bool,
+    isa: Isa,
 }
 
 fn vec3(a: [f64; 3]) -> Vector3<f64> {
@@ -610,13 +646,13 @@ impl<const L: usize> BatchFilter<L> {
             pattern: FPattern::new(),
             vdt: Box::new([[0.0; L]; F_CAP]),
             kq: LaneQ::ZERO,
-            avx2: avx2_fma(),
+            isa: Isa::best(),
         }
     }
 
-    /// Use the portable build even where AVX2 + FMA is available (tests, benchmarks).
-    pub fn force_portable(&mut self) {
-        self.avx2 = false;
+    /// Choose the kernel build (default `Isa::best()`; tests and benchmarks pick others).
+    pub fn set_isa(&mut self, isa: Isa) {
+        self.isa = isa;
     }
 
     pub fn lane(&self, l: usize) -> &Lane {
@@ -786,7 +822,7 @@ impl<const L: usize> BatchFilter<L> {
             let w_b = inc.dtheta_rad / dt;
             fill_fq(ln, &f_b, &w_b, dt, &self.pattern, &mut *self.vdt, &mut self.kq, l);
         }
-        propagate_lanes(&mut self.p, &mut self.scratch, &self.pattern, &self.vdt, &self.kq, self.avx2);
+        propagate_lanes(&mut self.p, &mut self.scratch, &self.pattern, &self.vdt, &self.kq, self.isa);
         for l in 0..L {
             if raw[l].is_none() {
                 continue;
@@ -1022,13 +1058,20 @@ mod tests {
             }
             want.push(p);
         }
-        for avx2 in [false, avx2_fma()] {
+        let isas: &[Isa] = if avx2_fma() { &[Isa::Portable, Isa::Avx2, Isa::Avx2Fma] } else { &[Isa::Portable] };
+        for &isa in isas {
             let mut c = cov.clone();
-            propagate_lanes(&mut c, &mut scratch, &pat, &vdt, &kq, avx2);
+            propagate_lanes(&mut c, &mut scratch, &pat, &vdt, &kq, isa);
             for l in 0..L {
                 let got = c.get(l);
                 for k in 0..NS * NS {
-                    assert_eq!(got.as_slice()[k].to_bits(), want[l].as_slice()[k].to_bits(), "lane {l}, element {k}");
+                    let (g, w) = (got.as_slice()[k], want[l].as_slice()[k]);
+                    if isa == Isa::Avx2Fma {
+                        // fused rounding: a few ulp of the largest term
+                        assert!((g - w).abs() <= 1e-15 * w.abs().max(1e-4), "lane {l}, element {k}: {g:e} vs {w:e}");
+                    } else {
+                        assert_eq!(g.to_bits(), w.to_bits(), "lane {l}, element {k}, {isa:?}");
+                    }
                 }
             }
         }
