@@ -333,7 +333,7 @@ pub fn sweep_spec(cfg: &TuneConfig) -> Result<(SweepSpec, SearchSpace, Vec<Strin
                         egi_tuner::ParamId::ImuTimeOffsetMs => {
                             egi_tuner::ParamSpec::free(p.id, lo, hi, egi_tuner::Scale::Linear)
                         }
-                        _ => p.clone(),
+                        _ => *p,
                     })
                     .collect();
                 params.extend(recorded_constraint_params(&base));
@@ -446,17 +446,19 @@ fn outcome(
 
 /// `egi tune --shard I/N`: evaluate shard `shard` of the sweep `cfg` describes into
 /// `cfg.out_dir/shards/I/` (resuming from that shard's journal after a kill or requeue);
-/// `launcher` is what the caller records for the merge to load the drives again. Returns the
+/// `launcher` is what the caller records for the merge to load the drives again; `batch`, the
+/// candidates per journalled batch of the shard (None: the sweep's batch size). Returns the
 /// shard's report and why its backend was chosen.
 pub fn tune_shard(
     cfg: TuneConfig,
     shard: egi_tuner::shard::Shard,
     launcher: serde_json::Value,
+    batch: Option<usize>,
 ) -> Result<(egi_tuner::shard::ShardReport, String), TuneError> {
     let prepared = prepare_all(&cfg)?;
     let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared, RunOptions::default())?;
     let (spec, _, _) = sweep_spec(&cfg)?;
-    let r = egi_tuner::shard::run_shard(backend.as_backend(), &spec, shard, launcher, &cfg.out_dir)?;
+    let r = egi_tuner::shard::run_shard_with(backend.as_backend(), &spec, shard, launcher, &cfg.out_dir, batch)?;
     Ok((r, reason))
 }
 

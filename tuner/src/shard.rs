@@ -379,6 +379,20 @@ pub fn run_shard(
     launcher: serde_json::Value,
     out_dir: &Path,
 ) -> Result<ShardReport, TunerError> {
+    run_shard_with(backend, spec, shard, launcher, out_dir, None)
+}
+
+/// [`run_shard`] with the shard's own batch size: a partition shard journals its candidates
+/// in batches of `batch` (default: the sweep's `batch_size`), so that a kill loses at most one
+/// such batch; the merge does not depend on it. CMA-ES islands evaluate a population per batch.
+pub fn run_shard_with(
+    backend: &mut dyn Backend,
+    spec: &SweepSpec,
+    shard: Shard,
+    launcher: serde_json::Value,
+    out_dir: &Path,
+    batch: Option<usize>,
+) -> Result<ShardReport, TunerError> {
     spec.validate(backend.drive_count())?;
     let rec = register(spec, shard.count, launcher, out_dir)?;
     let dir = shard_dir(out_dir, shard.index);
@@ -407,7 +421,10 @@ pub fn run_shard(
                 dir,
             })
         }
-        ShardMode::Partition => run_partition(backend, &rec.spec, shard, &dir, started),
+        ShardMode::Partition => {
+            let batch = batch.unwrap_or(rec.spec.batch_size).max(1);
+            run_partition(backend, &rec.spec, shard, &dir, started, batch)
+        }
     }
 }
 
@@ -417,6 +434,7 @@ fn run_partition(
     shard: Shard,
     dir: &Path,
     started: Instant,
+    batch: usize,
 ) -> Result<ShardReport, TunerError> {
     let (base, batches) = partition_batches(spec);
     let mine = |c: &JournalCandidate| c.id % shard.count as u64 == shard.index as u64;
@@ -443,7 +461,7 @@ fn run_partition(
     }
     let search: Vec<JournalCandidate> =
         batches.iter().flatten().filter(|c| mine(c) && !done.contains_key(&c.id)).cloned().collect();
-    for chunk in search.chunks(spec.batch_size) {
+    for chunk in search.chunks(batch) {
         todo.push((Phase::Search, chunk.to_vec()));
     }
     let assigned = expected.values().filter(|c| mine(c)).count() as u64;

@@ -26,6 +26,11 @@ pub struct ClusterArgs {
     /// The shard count for `--shard auto` under a Kubernetes indexed job (its completions).
     #[arg(long, value_name = "N")]
     pub shard_count: Option<usize>,
+    /// Candidates per journalled batch of a shard (default: all of the shard's in one batch,
+    /// at most 4096): a killed task loses at most one batch in progress; the results do not
+    /// depend on it.
+    #[arg(long, value_name = "N")]
+    pub shard_batch: Option<usize>,
     /// Write OUT/sweep.sbatch (a Slurm job array of N tasks, each `egi tune … --shard auto`)
     /// and OUT/merge.sbatch (`egi tune merge OUT`, to run after the array); --submit submits both.
     #[arg(long, value_name = "N")]
@@ -195,7 +200,7 @@ pub fn run(a: &TuneArgs, cfg: TuneConfig) -> Result<Option<TuneOutcome>> {
         }
         let s = resolve_shard(arg, c.shard_count)?;
         let out = cfg.out_dir.clone();
-        let (r, reason) = tune::tune_shard(cfg, s, launcher()?)?;
+        let (r, reason) = tune::tune_shard(cfg, s, launcher()?, c.shard_batch)?;
         println!("backend choice: {reason}");
         println!("{}", r.summary());
         let st = shard::shard_status(&out)?;
