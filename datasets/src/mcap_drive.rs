@@ -130,7 +130,7 @@ fn enc_navsatfix(
     let mut b = Vec::with_capacity(160);
     b.extend_from_slice(&CDR_LE);
     let align = |b: &mut Vec<u8>, n: usize| {
-        while (b.len() - 4) % n != 0 {
+        while !(b.len() - 4).is_multiple_of(n) {
             b.push(0);
         }
     };
@@ -633,10 +633,8 @@ fn on_record(r: mcap::records::Record<'_>, acc: &mut Accum) -> Result<(), String
         Record::Channel(c) => {
             acc.channels.insert(c.id, (c.topic.clone(), c.schema_id, c.message_encoding.clone()));
         }
-        Record::Metadata(m) => {
-            if m.name == METADATA_NAME {
-                acc.metadata = Some(m.metadata);
-            }
+        Record::Metadata(m) if m.name == METADATA_NAME => {
+            acc.metadata = Some(m.metadata);
         }
         Record::Message { header, data } => {
             acc.messages += 1;

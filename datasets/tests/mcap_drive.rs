@@ -265,7 +265,7 @@ fn ros2_imu_and_navsatfix_recordings_read_as_drives() {
         b
     };
     let pad = |b: &mut Vec<u8>, n: usize| {
-        while (b.len() - 4) % n != 0 {
+        while !(b.len() - 4).is_multiple_of(n) {
             b.push(0);
         }
     };

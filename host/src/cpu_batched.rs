@@ -145,7 +145,7 @@ pub fn run_batch_with<const L: usize>(
             if decimated || epoch {
                 if let Some(tr) = r.truth.at(t) {
                     let e = truth_errors(&lane.nav_state(), &tr);
-                    let bound_hit = !(e[1] <= opts.error_bound_m) && lane.diverged().is_none();
+                    let bound_hit = (e[1].is_nan() || e[1] > opts.error_bound_m) && lane.diverged().is_none();
                     let m = &mut r.m;
                     if decimated {
                         m.pos_2d_m.add(e[0]);
@@ -375,8 +375,7 @@ mod tests {
                 worst_pos = worst_pos.max(d);
             }
             eprintln!(
-                "L = {L} ({}): {} instances, worst metric relative difference {worst:.2e}, final position {worst_pos:.2e} m",
-                format!("{isa:?}"),
+                "L = {L} ({isa:?}): {} instances, worst metric relative difference {worst:.2e}, final position {worst_pos:.2e} m",
                 params.len()
             );
         }

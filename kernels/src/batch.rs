@@ -820,7 +820,7 @@ impl<const L: usize> BatchFilter<L> {
             ln.t_s += dt;
             let f_b = inc.dvel_m_s / dt;
             let w_b = inc.dtheta_rad / dt;
-            fill_fq(ln, &f_b, &w_b, dt, &self.pattern, &mut *self.vdt, &mut self.kq, l);
+            fill_fq(ln, &f_b, &w_b, dt, &self.pattern, &mut self.vdt, &mut self.kq, l);
         }
         propagate_lanes(&mut self.p, &mut self.scratch, &self.pattern, &self.vdt, &self.kq, self.isa);
         for l in 0..L {

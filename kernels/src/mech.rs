@@ -1,8 +1,8 @@
 //! Strapdown mechanization on IMU increments (Δθ, Δv) in the WGS-84 geodetic/NED frame.
 //!
 //! Per step k (interval dt, increments already corrected for bias and scale):
-//! * velocity: Δv_f^n = [I − ½(ζ×)]·ned_from_body(k−1)·(Δv_k + ½ Δθ_k×Δv_k
-//!   + (1/6) Δθ_k×(Δθ_k×Δv_k) + (1/12)(Δθ_{k−1}×Δv_k + Δv_{k−1}×Δθ_k)) (rotation, its
+//! * velocity: Δv_f^n = [I − ½(ζ×)]·ned_from_body(k−1)·(Δv_k + ½ Δθ_k×Δv_k +
+//!   (1/6) Δθ_k×(Δθ_k×Δv_k) + (1/12)(Δθ_{k−1}×Δv_k + Δv_{k−1}×Δθ_k)) (rotation, its
 //!   third-order term for a constant rate, and sculling compensation), with
 //!   ζ = (ω_ie^n + ω_en^n)·dt at the extrapolated mid-epoch; gravity/Coriolis
 //!   Δv_g = [g^n − (2ω_ie^n + ω_en^n)×v^n]·dt at the same mid-epoch;

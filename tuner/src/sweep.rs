@@ -734,7 +734,7 @@ impl<'a, 'b> Engine<'a, 'b> {
         let base_vals = space.read(&spec.base);
         let base_c = JournalCandidate { id: self.next_id, base: true, values: base_vals.clone() };
         self.next_id += 1;
-        self.evaluate(Phase::Base, false, &train, std::slice::from_ref(&base_c))?;
+        self.evaluate(Phase::Base, false, train, std::slice::from_ref(&base_c))?;
         Ok(base_c)
     }
 
@@ -748,7 +748,7 @@ impl<'a, 'b> Engine<'a, 'b> {
             self.pb.set_length((1 + points.len() + tau_levels + sens + 2 + spec.recheck.top_k) as u64);
             for (k, chunk) in points.chunks(spec.batch_size).enumerate() {
                 let cands: Vec<JournalCandidate> = chunk.iter().map(|v| self.new_candidate(v.clone())).collect();
-                self.evaluate(Phase::Search, false, &train, &cands)?;
+                self.evaluate(Phase::Search, false, train, &cands)?;
                 if k == 0 {
                     self.check_objective_defined()?;
                 }
@@ -761,8 +761,8 @@ impl<'a, 'b> Engine<'a, 'b> {
         let mut first = true;
         while let Some(points) = strat.ask(spec.batch_size) {
             let cands: Vec<JournalCandidate> = points.iter().map(|u| self.new_candidate(space.decode(u))).collect();
-            let results = self.evaluate(Phase::Search, false, &train, &cands)?;
-            let scores: Vec<f64> = results.iter().map(|r| Objective::combine(r, &train).0).collect();
+            let results = self.evaluate(Phase::Search, false, train, &cands)?;
+            let scores: Vec<f64> = results.iter().map(|r| Objective::combine(r, train).0).collect();
             strat.tell(&points, &scores);
             self.strategy_state = strat.snapshot();
             if first {
@@ -804,9 +804,9 @@ impl<'a, 'b> Engine<'a, 'b> {
                         self.new_candidate(v)
                     })
                     .collect();
-                let res = self.evaluate(Phase::Tau, false, &train, &cands)?;
+                let res = self.evaluate(Phase::Tau, false, train, &cands)?;
                 last_level = std::iter::once((c_tau, center.score))
-                    .chain(taus.iter().zip(&res).map(|(&t, r)| (t, Objective::combine(r, &train).0)))
+                    .chain(taus.iter().zip(&res).map(|(&t, r)| (t, Objective::combine(r, train).0)))
                     .collect();
                 last_center = Some(center);
                 last_step = step;
@@ -826,7 +826,7 @@ impl<'a, 'b> Engine<'a, 'b> {
                             let mut v = center.values.clone();
                             v[ti] = tv;
                             let c = self.new_candidate(v);
-                            self.evaluate(Phase::Tau, false, &train, std::slice::from_ref(&c))?;
+                            self.evaluate(Phase::Tau, false, train, std::slice::from_ref(&c))?;
                         }
                     }
                 }
@@ -922,9 +922,9 @@ impl<'a, 'b> Engine<'a, 'b> {
                 .map(|r| (JournalCandidate { id: r.id, base: r.base, values: r.values.clone() }, r.score))
                 .collect();
             let cands: Vec<JournalCandidate> = top.iter().map(|t| t.0.clone()).collect();
-            let res = self.evaluate(Phase::Recheck, true, &train, &cands)?;
+            let res = self.evaluate(Phase::Recheck, true, train, &cands)?;
             for ((c, batch_score), r) in top.iter().zip(res) {
-                let (ref_score, _) = Objective::combine(&r, &train);
+                let (ref_score, _) = Objective::combine(&r, train);
                 let rel = rel_diff(*batch_score, ref_score);
                 let ok = rel <= spec.recheck.budget_rel;
                 recheck.push(RecheckRow {

@@ -83,7 +83,7 @@ pub fn open_viewer(viewer: Option<&Path>, rrd: &Path, extra_args: &[String]) -> 
         return Err(VizError::Viewer(format!("{}: no such recording", rrd.display())));
     }
     let viewer = viewer.ok_or_else(|| VizError::Viewer(VIEWER_HINT.to_string()))?;
-    let status = Command::new(&viewer)
+    let status = Command::new(viewer)
         .arg(rrd)
         .args(extra_args)
         .status()

@@ -343,7 +343,7 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
         imu = imu.with_noise_scale(k);
     }
     if let Some(k) = sc.gnss_white_scale {
-        if !(k.is_finite() && k >= 0.0 && k <= 1000.0) {
+        if !(k.is_finite() && (0.0..=1000.0).contains(&k)) {
             return Err(SimError::Spec(format!("gnss_white_scale {k} out of range [0, 1000]")));
         }
     }

@@ -625,7 +625,7 @@ impl GpuBatch {
     pub fn max_recorded_instances(&self, drive: usize, run: &RunOptions, every_n: usize) -> usize {
         let Some(cap) = self.traj_capacity(drive, run, every_n) else { return 0 };
         let per = (cap * sizes(self.precision).traj_point) as u64;
-        let max = (self.ctx.limits.max_storage_buffer_binding_size as u64).min(self.ctx.limits.max_buffer_size);
+        let max = self.ctx.limits.max_storage_buffer_binding_size.min(self.ctx.limits.max_buffer_size);
         (max / per.max(1)) as usize
     }
 
@@ -707,7 +707,7 @@ impl GpuBatch {
         let n_rec = traj.instances.len();
         let traj_cap = if n_rec == 0 { 0 } else { (end.saturating_sub(start) as usize) / every_n + 1 };
         let traj_bytes = (n_rec * traj_cap * sizes(self.precision).traj_point) as u64;
-        let max_binding = (self.ctx.limits.max_storage_buffer_binding_size as u64).min(self.ctx.limits.max_buffer_size);
+        let max_binding = self.ctx.limits.max_storage_buffer_binding_size.min(self.ctx.limits.max_buffer_size);
         if traj_bytes > max_binding || traj_cap > u32::MAX as usize / n_rec.max(1) {
             return Err(GpuError::Input {
                 batch: batch.into(),

@@ -139,7 +139,7 @@ pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n
             }
         }
         k += 1;
-        if k % every_n != 0 {
+        if !k.is_multiple_of(every_n) {
             return;
         }
         let nav = f.nav_state();

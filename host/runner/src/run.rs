@@ -293,12 +293,13 @@ pub fn run_instance_hooked(
         }
         // the errors against truth, once, when the decimation or a GNSS epoch samples this step
         // (each schedule adds its sums and checks the bound in this order, as the kernels do)
-        let decimated = opts.eval_every_n > 0 && used % opts.eval_every_n == 0;
+        let decimated = opts.eval_every_n > 0 && used.is_multiple_of(opts.eval_every_n);
         let epoch = f.stats.gnss.count + f.stats.gnss.rejected != gnss_seen;
         if decimated || epoch {
             if let Some(tr) = truth.at(t) {
                 let e = truth_errors(&f.nav_state(), &tr);
-                let bound_hit = !(e[1] <= opts.error_bound_m) && f.diverged().is_none();
+                // NaN counts as past the bound
+                let bound_hit = (e[1].is_nan() || e[1] > opts.error_bound_m) && f.diverged().is_none();
                 if decimated {
                     m.pos_2d_m.add(e[0]);
                     m.pos_3d_m.add(e[1]);
@@ -360,7 +361,7 @@ pub fn run_with_trajectory(
     let mut k = 0usize;
     let m = run_instance(drive, params, opts, &mut |f| {
         k += 1;
-        if k % every_n == 0 {
+        if k.is_multiple_of(every_n) {
             navs.push(f.nav_state());
         }
     });

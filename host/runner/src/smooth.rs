@@ -243,7 +243,7 @@ fn advance(
             continue;
         }
         cur.used += 1;
-        if cur.used % every_n == 0 {
+        if cur.used.is_multiple_of(every_n) {
             out(f);
         }
     }
@@ -419,10 +419,6 @@ mod tests {
             }
         }
         [inside[0] as f64 / n as f64, inside[1] as f64 / n as f64]
-    }
-
-    fn att_rmse(r: &EvalReport) -> [f64; 3] {
-        [r.roll_deg.rmse, r.pitch_deg.rmse, r.heading_deg.rmse]
     }
 
     fn run(c: &Case, every_n: usize) -> (Smoothed, EvalReport, EvalReport) {
