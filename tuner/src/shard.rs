@@ -737,20 +737,23 @@ fn collect(rec: &ShardedSweep, out_dir: &Path) -> Result<Collected, TunerError> 
                 for (line, r) in read_journal_with(&path, false)? {
                     check_record(&r, &expected, train, &path, line)?;
                     for (cand, res) in r.candidates.into_iter().zip(r.results) {
-                        if c.results.contains_key(&cand.id) {
-                            dups += 1;
-                            if c.results[&cand.id] != res {
-                                tracing::warn!(
-                                    "{}:{line}: candidate {} was evaluated twice with different results; the first is kept",
-                                    path.display(),
-                                    cand.id
-                                );
+                        match c.results.entry(cand.id) {
+                            std::collections::btree_map::Entry::Occupied(first) => {
+                                dups += 1;
+                                if *first.get() != res {
+                                    tracing::warn!(
+                                        "{}:{line}: candidate {} was evaluated twice with different results; the first is kept",
+                                        path.display(),
+                                        cand.id
+                                    );
+                                }
                             }
-                        } else {
-                            if cand.id % rec.count as u64 == i as u64 {
-                                seen += 1;
+                            std::collections::btree_map::Entry::Vacant(slot) => {
+                                if cand.id % rec.count as u64 == i as u64 {
+                                    seen += 1;
+                                }
+                                slot.insert(res);
                             }
-                            c.results.insert(cand.id, res);
                         }
                     }
                 }

@@ -5,8 +5,8 @@ use clap::{Parser, Subcommand};
 
 mod calib_commands;
 mod commands;
-mod smooth_command;
 mod gpu_args;
+mod smooth_command;
 mod tune_cluster;
 
 #[derive(Parser, Debug)]

@@ -417,7 +417,7 @@ fn a_slurm_job_array_of_4_shards_merges_into_the_unsharded_sweep_and_a_requeued_
     // the requeued task ran twice and took its finished batches from its journal
     let log1 = read(&w.path().join("out/logs/shard-1.log"));
     assert!(log1.contains("restart 1"), "{log1}");
-    let last = log1.lines().filter(|l| l.starts_with("shard 1/4")).last().unwrap_or_else(|| panic!("{log1}"));
+    let last = log1.lines().rfind(|l| l.starts_with("shard 1/4")).unwrap_or_else(|| panic!("{log1}"));
     let nums: Vec<u64> =
         last.split(|ch: char| !ch.is_ascii_digit()).filter(|s| !s.is_empty()).map(|s| s.parse().unwrap()).collect();
     // "shard 1/4 (partition): K candidates (X evaluated now, Y from its journal), …"
