@@ -200,3 +200,33 @@ fn truncated_and_mutated_recordings_are_reported_or_refused_never_a_panic() {
         }
     }
 }
+
+#[test]
+fn kf_gins_files_in_a_manifest_take_the_known_delay_and_switch_the_constraints_on() {
+    let mut spec = egi_datasets::sim::SimSpec::preset("open-sky");
+    spec.duration_override_s = Some(300.0);
+    let d = egi_datasets::sim::simulate(&spec).expect("simulate");
+    let dir = egi_tests::scratch_dir("manifest-kfgins");
+    let p = egi_host::export::write_kf_gins_triplet(&d, &dir, &egi_kernels::ImuNoise::kf_gins_demo(), 1.0)
+        .expect("write the KF-GINS files");
+    let text = format!(
+        "[imu]\npath = {:?}\nformat = \"kf-gins\"\ntime_offset_ms = 10\n[gnss]\npath = {:?}\nformat = \"kf-gins\"\nlever_arm_body_m = [0.1, 0.0, -0.8]\n[imu_noise]\npreset = \"imu1000-spec\"\n[updates]\nnhc_enabled = true\nzupt_enabled = false\n",
+        p.imu.display().to_string(),
+        p.gnss.display().to_string()
+    );
+    let mp = dir.join("kfgins.toml");
+    std::fs::write(&mp, text).unwrap();
+    let ld = load_drive(&mp, None).expect("load");
+    let raw = egi_datasets::kfgins::read_imu(&p.imu, egi_datasets::kfgins::ReadMode::Strict).unwrap().records;
+    assert_eq!(ld.drive.imu.len(), raw.len());
+    for (a, b) in ld.drive.imu.iter().zip(&raw) {
+        assert!((a.t_s - (b.t_s - 0.010)).abs() < 1e-9, "stamp {} vs file {}", a.t_s, b.t_s);
+        assert_eq!(a.dtheta_rad, b.dtheta_rad);
+    }
+    assert!(ld.base.updates.nhc_enabled && !ld.base.updates.zupt_enabled);
+    assert_eq!(ld.base.lever_arm_body_m, [0.1, 0.0, -0.8]);
+    let pd = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
+    assert!(pd.init_note.contains("static alignment"), "a navigation-grade preset gyrocompasses: {}", pd.init_note);
+    let m = run_instance(&pd, &ld.base, &RunOptions::default(), &mut |_| {});
+    assert!(m.diverged.is_none() && m.nhc.count > 0, "{:?}, NHC {}, {} steps, {}", m.diverged, m.nhc.count, m.steps, pd.init_note);
+}

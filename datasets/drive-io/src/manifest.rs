@@ -714,13 +714,6 @@ fn report_notes(ctx: &mut Ctx, what: &str, r: &recorded::ReadReport) {
 fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSample>, TimeKind, f64), ManifestError> {
     let path = ctx.existing("imu.path", &m.imu.path)?;
     let offset_s = m.imu.time_offset_ms * 1e-3;
-    let shift = |v: &mut Vec<ImuSample>| {
-        if offset_s != 0.0 {
-            for s in v.iter_mut() {
-                s.t_s -= offset_s;
-            }
-        }
-    };
     match format {
         ImuFormat::Csv => {
             let columns = m.imu.columns.clone().ok_or_else(|| {
@@ -810,16 +803,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
                 ));
             }
             let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
-            let mut imu: Vec<ImuSample> = r
-                .records
-                .iter()
-                .map(|s| ImuSample {
-                    t_s: s.t_s,
-                    dtheta_rad: (mtx * Vector3::from(s.dtheta_rad)).into(),
-                    dvel_m_s: (mtx * Vector3::from(s.dvel_m_s)).into(),
-                })
-                .collect();
-            shift(&mut imu);
+            let imu = increments_into_body(&r.records, &mtx, offset_s);
             let rate = m.imu.rate_hz.unwrap_or_else(|| median_rate(&imu));
             Ok((imu, TimeKind::SecondsOfWeek, rate))
         }
@@ -841,16 +825,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
                 ));
             }
             let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
-            let mut imu: Vec<ImuSample> = d
-                .imu
-                .iter()
-                .map(|s| ImuSample {
-                    t_s: s.t_s,
-                    dtheta_rad: (mtx * Vector3::from(s.dtheta_rad)).into(),
-                    dvel_m_s: (mtx * Vector3::from(s.dvel_m_s)).into(),
-                })
-                .collect();
-            shift(&mut imu);
+            let imu = increments_into_body(&d.imu, &mtx, offset_s);
             Ok((imu, TimeKind::GpsAbsolute, d.meta.imu_rate_hz))
         }
         ImuFormat::Ros1Bag | ImuFormat::Ros2Bag => {
@@ -877,6 +852,19 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
             Ok((imu, TimeKind::GpsAbsolute, rate))
         }
     }
+}
+
+/// Increments already on their intervals (KF-GINS, NovAtel), rotated into the body frame, their
+/// stamps moved earlier by the known delay.
+fn increments_into_body(samples: &[ImuSample], m: &Matrix3<f64>, offset_s: f64) -> Vec<ImuSample> {
+    samples
+        .iter()
+        .map(|s| ImuSample {
+            t_s: s.t_s - offset_s,
+            dtheta_rad: (m * Vector3::from(s.dtheta_rad)).into(),
+            dvel_m_s: (m * Vector3::from(s.dvel_m_s)).into(),
+        })
+        .collect()
 }
 
 fn median_rate(imu: &[ImuSample]) -> f64 {
