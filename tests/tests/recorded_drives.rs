@@ -228,5 +228,12 @@ fn kf_gins_files_in_a_manifest_take_the_known_delay_and_switch_the_constraints_o
     let pd = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
     assert!(pd.init_note.contains("static alignment"), "a navigation-grade preset gyrocompasses: {}", pd.init_note);
     let m = run_instance(&pd, &ld.base, &RunOptions::default(), &mut |_| {});
-    assert!(m.diverged.is_none() && m.nhc.count > 0, "{:?}, NHC {}, {} steps, {}", m.diverged, m.nhc.count, m.steps, pd.init_note);
+    assert!(
+        m.diverged.is_none() && m.nhc.count > 0,
+        "{:?}, NHC {}, {} steps, {}",
+        m.diverged,
+        m.nhc.count,
+        m.steps,
+        pd.init_note
+    );
 }
