@@ -473,41 +473,8 @@ fn fill_fq<const L: usize>(
     }
 }
 
-/// The scalar filter's static detector (`filter.rs`), per lane.
-#[derive(Clone, Debug, Default)]
-struct StaticDetector {
-    win: VecDeque<(f64, f64, f64)>,
-    sum_dt: f64,
-    sum_f: f64,
-    sum_f2: f64,
-    sum_w: f64,
-}
-
-impl StaticDetector {
-    fn push(&mut self, dt: f64, f: f64, w: f64, window_s: f64) {
-        self.win.push_back((dt, f, w));
-        self.sum_dt += dt;
-        self.sum_f += f;
-        self.sum_f2 += f * f;
-        self.sum_w += w;
-        while self.sum_dt > window_s && self.win.len() > 1 {
-            let (d, a, b) = self.win.pop_front().unwrap_or_default();
-            self.sum_dt -= d;
-            self.sum_f -= a;
-            self.sum_f2 -= a * a;
-            self.sum_w -= b;
-        }
-    }
-    fn is_static(&self, p: &crate::params::StaticDetect) -> bool {
-        let n = self.win.len() as f64;
-        if n < 2.0 || self.sum_dt < 0.9 * p.window_s {
-            return false;
-        }
-        let mean_f = self.sum_f / n;
-        let var_f = (self.sum_f2 / n - mean_f * mean_f).max(0.0);
-        var_f.sqrt() < p.accel_std_max_m_s2 && self.sum_w / n < p.gyro_mean_max_rad_s
-    }
-}
+/// The scalar filter's static detector, one per lane.
+use crate::filter::StaticDetector;
 
 /// The per-lane (scalar) state of one instance: `filter::Filter` without its covariance.
 #[derive(Clone, Debug)]

@@ -63,7 +63,7 @@ pub struct FilterStats {
 /// |increment| / nominal interval (a running mean of the intervals), so that time-stamp
 /// jitter does not read as motion.
 #[derive(Clone, Debug, Default)]
-struct StaticDetector {
+pub(crate) struct StaticDetector {
     win: VecDeque<(f64, f64, f64)>, // (dt, |f|, |ω|)
     sum_dt: f64,
     sum_f: f64,
@@ -72,7 +72,7 @@ struct StaticDetector {
 }
 
 impl StaticDetector {
-    fn push(&mut self, dt: f64, f: f64, w: f64, window_s: f64) {
+    pub(crate) fn push(&mut self, dt: f64, f: f64, w: f64, window_s: f64) {
         self.win.push_back((dt, f, w));
         self.sum_dt += dt;
         self.sum_f += f;
@@ -86,7 +86,7 @@ impl StaticDetector {
             self.sum_w -= b;
         }
     }
-    fn is_static(&self, p: &crate::params::StaticDetect) -> bool {
+    pub(crate) fn is_static(&self, p: &crate::params::StaticDetect) -> bool {
         let n = self.win.len() as f64;
         if n < 2.0 || self.sum_dt < 0.9 * p.window_s {
             return false;
