@@ -16,7 +16,7 @@ use egi_kernels::{FilterParams, GnssFix};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use crate::run::{truth_errors, PreparedDrive, RunOptions};
+use crate::run::{add_truth_errors, truth_errors, PreparedDrive, RunOptions};
 use crate::truth::TruthCursor;
 
 /// Per-lane state of the runner (what `run_instance` keeps in locals).
@@ -147,18 +147,7 @@ pub fn run_batch_with<const L: usize>(
                     let e = truth_errors(&lane.nav_state(), &tr);
                     let bound_hit = (e[1].is_nan() || e[1] > opts.error_bound_m) && lane.diverged().is_none();
                     let m = &mut r.m;
-                    if decimated {
-                        m.pos_2d_m.add(e[0]);
-                        m.pos_3d_m.add(e[1]);
-                        m.vel_2d_m_s.add(e[2]);
-                        m.vel_3d_m_s.add(e[3]);
-                        m.roll_rad.add(e[4]);
-                        m.pitch_rad.add(e[5]);
-                        m.heading_rad.add(e[6]);
-                    }
-                    if epoch && !(decimated && bound_hit) {
-                        m.at_gnss.add(e);
-                    }
+                    add_truth_errors(m, &e, decimated, epoch, bound_hit);
                     if bound_hit {
                         m.diverged =
                             Some(Divergence { step: lane.steps(), t_s: t, reason: DivergenceReason::ErrorBound });

@@ -300,18 +300,7 @@ pub fn run_instance_hooked(
                 let e = truth_errors(&f.nav_state(), &tr);
                 // NaN counts as past the bound
                 let bound_hit = (e[1].is_nan() || e[1] > opts.error_bound_m) && f.diverged().is_none();
-                if decimated {
-                    m.pos_2d_m.add(e[0]);
-                    m.pos_3d_m.add(e[1]);
-                    m.vel_2d_m_s.add(e[2]);
-                    m.vel_3d_m_s.add(e[3]);
-                    m.roll_rad.add(e[4]);
-                    m.pitch_rad.add(e[5]);
-                    m.heading_rad.add(e[6]);
-                }
-                if epoch && !(decimated && bound_hit) {
-                    m.at_gnss.add(e);
-                }
+                add_truth_errors(&mut m, &e, decimated, epoch, bound_hit);
                 if bound_hit {
                     m.diverged = Some(Divergence { step: f.steps(), t_s: t, reason: DivergenceReason::ErrorBound });
                     break;
@@ -334,6 +323,24 @@ pub fn run_instance_hooked(
 
 /// Errors of `n` against truth `tr`, in `TruthErrors::add`'s order: horizontal and 3D position
 /// (m), horizontal and 3D velocity (m/s), roll, pitch, heading (rad, wrapped).
+/// Add one step's errors against truth `e` (from [`truth_errors`]) to the sums of the schedules
+/// that sample it: the IMU decimation, and the GNSS epochs unless the decimation's bound check
+/// ends the run at this step (the order the GPU kernels and the batched CPU kernel keep too).
+pub fn add_truth_errors(m: &mut CandidateMetrics, e: &[f64; 7], decimated: bool, epoch: bool, bound_hit: bool) {
+    if decimated {
+        m.pos_2d_m.add(e[0]);
+        m.pos_3d_m.add(e[1]);
+        m.vel_2d_m_s.add(e[2]);
+        m.vel_3d_m_s.add(e[3]);
+        m.roll_rad.add(e[4]);
+        m.pitch_rad.add(e[5]);
+        m.heading_rad.add(e[6]);
+    }
+    if epoch && !(decimated && bound_hit) {
+        m.at_gnss.add(*e);
+    }
+}
+
 pub fn truth_errors(n: &NavState, tr: &NavState) -> [f64; 7] {
     let d = ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, n.lat_rad, n.lon_rad, n.h_m);
     let dv = Vector3::from(n.vel_ned_m_s) - Vector3::from(tr.vel_ned_m_s);
