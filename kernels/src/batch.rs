@@ -56,7 +56,8 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::ekf::{self, Cov, SparseF, StateVec, UpdateError, UpdateOutcome, F_CAP};
 use crate::filter::{FilterStats, ImuErrors, ImuStatus, GATE_STORM_LEN};
-use crate::mech::{Increment, Mechanizer, NavNominal};
+use crate::lanes::{Real, V};
+use crate::mech::{dcm_from_quat, mat_vec, step_core, Increment, MechInc, MechState, Mechanizer, NavNominal};
 use crate::metrics::{Divergence, DivergenceReason, InnovationStats};
 use crate::params::{FilterParams, InitialState};
 use crate::rot::{dcm_from_euler, euler_from_quat, quat_from_rotvec};
@@ -232,21 +233,49 @@ fn add_q<const L: usize>(a: &mut [[[f64; L]; NS]; NS], kq: &LaneQ<L>) {
 /// Columns per register block of the row passes.
 const JB: usize = 7;
 
-/// One register block of a row pass: out[jj] = src[i][j0 + jj] + Σ_e v_e · src[col_e][j0 + jj]
-/// over the slots e of row i, in slot order.
+/// F's structural pattern as constants (`FPattern::new()`'s, checked by a test), so that the
+/// row passes below know every slot's column at compile time and unroll completely.
+const PAT_COL: [usize; 90] = [
+    0, 2, 3, 0, 1, 2, 4, 5, 0, 2, 3, 4, 5, 7, 8, 12, 13, 14, 18, 19, 20, 0, 2, 3, 4, 5, 6, 8, 12, 13, 14, 18, 19, 20,
+    0, 2, 3, 4, 6, 7, 12, 13, 14, 18, 19, 20, 0, 2, 4, 7, 8, 9, 10, 11, 15, 16, 17, 2, 3, 6, 8, 9, 10, 11, 15, 16, 17,
+    0, 2, 4, 6, 7, 9, 10, 11, 15, 16, 17, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20,
+];
+const PAT_ROW_START: [usize; NS + 1] =
+    [0, 3, 7, 8, 21, 34, 46, 57, 67, 78, 79, 80, 81, 82, 83, 84, 85, 86, 87, 88, 89, 90];
+
+/// Slot of (row, col) in the constant pattern (`FPattern::NONE` where F is zero).
+const PAT_SLOT: [[u8; NS]; NS] = {
+    let mut t = [[FPattern::NONE; NS]; NS];
+    let mut i = 0;
+    while i < NS {
+        let mut e = PAT_ROW_START[i];
+        while e < PAT_ROW_START[i + 1] {
+            t[i][PAT_COL[e]] = e as u8;
+            e += 1;
+        }
+        i += 1;
+    }
+    t
+};
+
+/// One register block of a row pass over row `I` of the constant pattern:
+/// out[jj] = src[I][j0 + jj] + Σ_e v_e · src[col_e][j0 + jj] over the row's slots, in slot order.
 #[inline(always)]
-fn row_block<const L: usize, const FMA: bool>(
+fn row_block<const L: usize, const FMA: bool, const I: usize>(
     src: &[[[f64; L]; NS]; NS],
-    pat: &FPattern,
     vdt: &[[f64; L]; F_CAP],
-    i: usize,
     j0: usize,
 ) -> [[f64; L]; JB] {
     let mut acc = [[0.0; L]; JB];
-    acc.copy_from_slice(&src[i][j0..j0 + JB]);
-    for e in pat.row_start[i] as usize..pat.row_start[i + 1] as usize {
+    acc.copy_from_slice(&src[I][j0..j0 + JB]);
+    let (start, end) = (PAT_ROW_START[I], PAT_ROW_START[I + 1]);
+    for k in 0..13 {
+        let e = start + k;
+        if e >= end {
+            break;
+        }
         let v = vdt[e];
-        let s = &src[pat.col[e] as usize][j0..j0 + JB];
+        let s = &src[PAT_COL[e]][j0..j0 + JB];
         for jj in 0..JB {
             for l in 0..L {
                 if FMA {
@@ -260,56 +289,87 @@ fn row_block<const L: usize, const FMA: bool>(
     acc
 }
 
+macro_rules! each_row {
+    ($m:ident) => {
+        $m!(0);
+        $m!(1);
+        $m!(2);
+        $m!(3);
+        $m!(4);
+        $m!(5);
+        $m!(6);
+        $m!(7);
+        $m!(8);
+        $m!(9);
+        $m!(10);
+        $m!(11);
+        $m!(12);
+        $m!(13);
+        $m!(14);
+        $m!(15);
+        $m!(16);
+        $m!(17);
+        $m!(18);
+        $m!(19);
+        $m!(20);
+    };
+}
+
 /// P ← Φ (P + kq) Φᵀ + kq for every lane, Φ = I + F·dt with `vdt[slot] = F·dt`, `kq` = ½·dt·Q:
 /// `ekf::propagate_covariance`'s algorithm and summation order, over lanes. `m` is scratch.
+/// The pattern is a constant and every row is its own instance of `row_block` (`each_row!`),
+/// so each row's slots and columns are known at compile time and the loops unroll.
 #[inline(always)]
+#[allow(unused_comparisons)]
 fn propagate_lanes_generic<const L: usize, const FMA: bool>(
     p: &mut LaneCov<L>,
     m: &mut LaneCov<L>,
-    pat: &FPattern,
     vdt: &[[f64; L]; F_CAP],
     kq: &LaneQ<L>,
 ) {
     let a = &mut p.0;
     let m = &mut m.0;
     add_q(a, kq);
-    // m ← (Φ a)ᵀ, written transposed (the scalar path's M, then its transpose)
-    for i in 0..NS {
-        for jb in 0..NS / JB {
-            let acc = row_block::<L, FMA>(a, pat, vdt, i, jb * JB);
-            for jj in 0..JB {
-                m[jb * JB + jj][i] = acc[jj];
-            }
-        }
-    }
-    // upper triangle of Φ m, + kq, mirrored into P (blocks that start below the diagonal
-    // compute a few lower elements, which are not stored)
-    for i in 0..NS {
-        for jb in i / JB..NS / JB {
-            let mut acc = row_block::<L, FMA>(m, pat, vdt, i, jb * JB);
-            for jj in 0..JB {
-                let j = jb * JB + jj;
-                if j < i {
-                    continue;
+    macro_rules! pass1 {
+        ($i:literal) => {
+            for jb in 0..NS / JB {
+                let acc = row_block::<L, FMA, $i>(a, vdt, jb * JB);
+                for jj in 0..JB {
+                    m[jb * JB + jj][$i] = acc[jj];
                 }
-                if (VEL..VEL + 3).contains(&i) && (VEL..VEL + 3).contains(&j) {
-                    for l in 0..L {
-                        acc[jj][l] += kq.vel[i - VEL][j - VEL][l];
-                    }
-                } else if (ATT..ATT + 3).contains(&i) && (ATT..ATT + 3).contains(&j) {
-                    for l in 0..L {
-                        acc[jj][l] += kq.att[i - ATT][j - ATT][l];
-                    }
-                } else if i == j && i >= BG {
-                    for l in 0..L {
-                        acc[jj][l] += kq.imu_diag[i - BG][l];
-                    }
-                }
-                a[i][j] = acc[jj];
-                a[j][i] = acc[jj];
             }
-        }
+        };
     }
+    each_row!(pass1);
+    macro_rules! pass2 {
+        ($i:literal) => {
+            for jb in $i / JB..NS / JB {
+                let mut acc = row_block::<L, FMA, $i>(m, vdt, jb * JB);
+                for jj in 0..JB {
+                    let j = jb * JB + jj;
+                    if j < $i {
+                        continue;
+                    }
+                    if (VEL..VEL + 3).contains(&$i) && (VEL..VEL + 3).contains(&j) {
+                        for l in 0..L {
+                            acc[jj][l] += kq.vel[($i as usize).wrapping_sub(VEL)][j - VEL][l];
+                        }
+                    } else if (ATT..ATT + 3).contains(&$i) && (ATT..ATT + 3).contains(&j) {
+                        for l in 0..L {
+                            acc[jj][l] += kq.att[($i as usize).wrapping_sub(ATT)][j - ATT][l];
+                        }
+                    } else if $i == j && $i >= BG {
+                        for l in 0..L {
+                            acc[jj][l] += kq.imu_diag[($i as usize).wrapping_sub(BG)][l];
+                        }
+                    }
+                    a[$i][j] = acc[jj];
+                    a[j][$i] = acc[jj];
+                }
+            }
+        };
+    }
+    each_row!(pass2);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -317,15 +377,14 @@ fn propagate_lanes_generic<const L: usize, const FMA: bool>(
 unsafe fn propagate_lanes_avx2<const L: usize>(
     p: &mut LaneCov<L>,
     m: &mut LaneCov<L>,
-    pat: &FPattern,
     vdt: &[[f64; L]; F_CAP],
     kq: &LaneQ<L>,
     fma: bool,
 ) {
     if fma {
-        propagate_lanes_generic::<L, true>(p, m, pat, vdt, kq)
+        propagate_lanes_generic::<L, true>(p, m, vdt, kq)
     } else {
-        propagate_lanes_generic::<L, false>(p, m, pat, vdt, kq)
+        propagate_lanes_generic::<L, false>(p, m, vdt, kq)
     }
 }
 
@@ -333,7 +392,6 @@ unsafe fn propagate_lanes_avx2<const L: usize>(
 fn propagate_lanes<const L: usize>(
     p: &mut LaneCov<L>,
     m: &mut LaneCov<L>,
-    pat: &FPattern,
     vdt: &[[f64; L]; F_CAP],
     kq: &LaneQ<L>,
     isa: Isa,
@@ -343,50 +401,73 @@ fn propagate_lanes<const L: usize>(
         if isa != Isa::Portable {
             assert!(avx2_fma(), "the AVX2 kernel needs AVX2 and FMA");
             // SAFETY: the CPU has AVX2 and FMA (checked above).
-            unsafe { propagate_lanes_avx2(p, m, pat, vdt, kq, isa == Isa::Avx2Fma) };
+            unsafe { propagate_lanes_avx2(p, m, vdt, kq, isa == Isa::Avx2Fma) };
             return;
         }
     }
     let _ = isa;
-    propagate_lanes_generic::<L, false>(p, m, pat, vdt, kq)
+    propagate_lanes_generic::<L, false>(p, m, vdt, kq)
 }
 
-/// F·dt and ½·dt·Q of lane `l` straight into the batch's slots: `ekf::system_matrix` and
-/// `ekf::process_noise` with the same arithmetic in the same order (so the same values, bit
-/// for bit), without the sparse list's pushes and their zero tests, with sin/cos/tan of the
-/// latitude computed once and the parameters' constants computed at construction.
-#[inline]
+/// The parameters' constants of F and Q, lane-wise (`Lane::gm_f` … as vectors).
+#[derive(Clone, Copy)]
+struct LaneConsts<const L: usize> {
+    gm_f: [V<L>; 12],
+    gm_q: [V<L>; 12],
+    vrw2: [V<L>; 3],
+    arw2: [V<L>; 3],
+}
+
+impl<const L: usize> LaneConsts<L> {
+    fn new(lanes: &[Lane]) -> Self {
+        let v = |f: &dyn Fn(&Lane) -> f64| V(std::array::from_fn(|l| f(&lanes[l])));
+        LaneConsts {
+            gm_f: std::array::from_fn(|i| v(&|ln| ln.gm_f[i])),
+            gm_q: std::array::from_fn(|i| v(&|ln| ln.gm_q[i])),
+            vrw2: std::array::from_fn(|i| v(&|ln| ln.vrw2[(i, i)])),
+            arw2: std::array::from_fn(|i| v(&|ln| ln.arw2[(i, i)])),
+        }
+    }
+}
+
+/// F·dt and ½·dt·Q of every lane straight into the batch's slots, lanes outside `active` set
+/// to 0: `ekf::system_matrix` and `ekf::process_noise` with the same arithmetic in the same
+/// order (so the same values, bit for bit, lane by lane), over `V<L>`, without the sparse
+/// list's pushes and their zero tests, with sin/cos/tan of the latitude computed once per
+/// lane and the parameters' constants computed at construction.
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn fill_fq<const L: usize>(
-    ln: &Lane,
-    accel_in_body_m_s2: &Vector3<f64>,
-    gyro_in_body_rad_s: &Vector3<f64>,
-    dt: f64,
-    pat: &FPattern,
+    nav: &MechState<V<L>>,
+    accel_in_body_m_s2: [V<L>; 3],
+    gyro_in_body_rad_s: [V<L>; 3],
+    dt: V<L>,
+    active: &[bool; L],
+    k: &LaneConsts<L>,
     vdt: &mut [[f64; L]; F_CAP],
     kq: &mut LaneQ<L>,
-    l: usize,
 ) {
-    let nav = &ln.nav;
-    let mut set = |r: usize, c: usize, v: f64| vdt[pat.slot[r][c] as usize][l] = v * dt;
+    let sp = V::<L>::splat;
+    let pat = &PAT_SLOT;
+    let mut set = |r: usize, c: usize, v: V<L>| vdt[pat[r][c] as usize] = (v * dt).or_zero(active).0;
     let lat = nav.lat_rad;
     let h = nav.h_m;
     let (sl, cl) = lat.sin_cos();
     // earth::radii_m
-    let w2 = 1.0 - earth::WGS84_E2 * sl * sl;
+    let w2 = sp(1.0) - sp(earth::WGS84_E2) * sl * sl;
     let w = w2.sqrt();
-    let rn = earth::WGS84_A_M / w;
-    let rm = earth::WGS84_A_M * (1.0 - earth::WGS84_E2) / (w2 * w);
+    let rn = sp(earth::WGS84_A_M) / w;
+    let rm = sp(earth::WGS84_A_M) * sp(1.0 - earth::WGS84_E2) / (w2 * w);
     let (rmh, rnh) = (rm + h, rn + h);
-    let v = nav.vel_ned_m_s;
-    let (vn, ve, vd) = (v.x, v.y, v.z);
+    let [vn, ve, vd] = nav.vel_ned_m_s;
     let tl = sl / cl;
-    let wie = earth::WGS84_WIE_RAD_S;
+    let wie = sp(earth::WGS84_WIE_RAD_S);
+    let two = sp(2.0);
     // earth::normal_gravity_m_s2
     let s2 = sl * sl;
-    let g0 = 9.780_326_771_5 * (1.0 + 0.005_279_041_4 * s2 + 0.000_023_271_8 * s2 * s2);
-    let g = g0 - (3.087_691_089e-6 - 4.397_731e-9 * s2) * h + 0.721e-12 * h * h;
-    let c = *nav.ned_from_body.to_rotation_matrix().matrix();
+    let g0 = sp(9.780_326_771_5) * (sp(1.0) + sp(0.005_279_041_4) * s2 + sp(0.000_023_271_8) * s2 * s2);
+    let g = g0 - (sp(3.087_691_089e-6) - sp(4.397_731e-9) * s2) * h + sp(0.721e-12) * h * h;
+    let c = dcm_from_quat(nav.q_ned_from_body);
 
     // δr
     set(POS, POS, -vd / rmh);
@@ -395,35 +476,35 @@ fn fill_fq<const L: usize>(
     set(POS + 1, POS + 1, -(vd + vn * tl) / rnh);
     set(POS + 1, POS + 2, ve / rnh);
     for i in 0..3 {
-        set(POS + i, VEL + i, 1.0);
+        set(POS + i, VEL + i, sp(1.0));
     }
     // δv
-    set(VEL, POS, -2.0 * ve * wie * cl / rmh - ve * ve / (rnh * rmh * cl * cl));
+    set(VEL, POS, -two * ve * wie * cl / rmh - ve * ve / (rnh * rmh * cl * cl));
     set(VEL, POS + 2, vn * vd / (rmh * rmh) - ve * ve * tl / (rnh * rnh));
-    set(VEL + 1, POS, 2.0 * wie * (vn * cl - vd * sl) / rmh + vn * ve / (rnh * rmh * cl * cl));
+    set(VEL + 1, POS, two * wie * (vn * cl - vd * sl) / rmh + vn * ve / (rnh * rmh * cl * cl));
     set(VEL + 1, POS + 2, (ve * vd + vn * ve * tl) / (rnh * rnh));
-    set(VEL + 2, POS, 2.0 * wie * ve * sl / rmh);
-    set(VEL + 2, POS + 2, -ve * ve / (rnh * rnh) - vn * vn / (rmh * rmh) + 2.0 * g / ((rm * rn).sqrt() + h));
+    set(VEL + 2, POS, two * wie * ve * sl / rmh);
+    set(VEL + 2, POS + 2, -ve * ve / (rnh * rnh) - vn * vn / (rmh * rmh) + two * g / ((rm * rn).sqrt() + h));
     set(VEL, VEL, vd / rmh);
-    set(VEL, VEL + 1, -2.0 * (wie * sl + ve * tl / rnh));
+    set(VEL, VEL + 1, -two * (wie * sl + ve * tl / rnh));
     set(VEL, VEL + 2, vn / rmh);
-    set(VEL + 1, VEL, 2.0 * wie * sl + ve * tl / rnh);
+    set(VEL + 1, VEL, two * wie * sl + ve * tl / rnh);
     set(VEL + 1, VEL + 1, (vd + vn * tl) / rnh);
-    set(VEL + 1, VEL + 2, 2.0 * wie * cl + ve / rnh);
-    set(VEL + 2, VEL, -2.0 * vn / rmh);
-    set(VEL + 2, VEL + 1, -2.0 * (wie * cl + ve / rnh));
-    let f_n = c * accel_in_body_m_s2;
+    set(VEL + 1, VEL + 2, two * wie * cl + ve / rnh);
+    set(VEL + 2, VEL, -two * vn / rmh);
+    set(VEL + 2, VEL + 1, -two * (wie * cl + ve / rnh));
+    let f_n = mat_vec(&c, accel_in_body_m_s2);
     // skew(f_n)
-    set(VEL, ATT + 1, -f_n.z);
-    set(VEL, ATT + 2, f_n.y);
-    set(VEL + 1, ATT, f_n.z);
-    set(VEL + 1, ATT + 2, -f_n.x);
-    set(VEL + 2, ATT, -f_n.y);
-    set(VEL + 2, ATT + 1, f_n.x);
+    set(VEL, ATT + 1, -f_n[2]);
+    set(VEL, ATT + 2, f_n[1]);
+    set(VEL + 1, ATT, f_n[2]);
+    set(VEL + 1, ATT + 2, -f_n[0]);
+    set(VEL + 2, ATT, -f_n[1]);
+    set(VEL + 2, ATT + 1, f_n[0]);
     for i in 0..3 {
         for j in 0..3 {
-            set(VEL + i, BA + j, -c[(i, j)]);
-            set(VEL + i, SA + j, -c[(i, j)] * accel_in_body_m_s2[j]);
+            set(VEL + i, BA + j, -c[i][j]);
+            set(VEL + i, SA + j, -c[i][j] * accel_in_body_m_s2[j]);
         }
     }
     // φ
@@ -432,45 +513,102 @@ fn fill_fq<const L: usize>(
     set(ATT + 1, POS + 2, -vn / (rmh * rmh));
     set(ATT + 2, POS, -wie * cl / rmh - ve / (rmh * rnh * cl * cl));
     set(ATT + 2, POS + 2, -ve * tl / (rnh * rnh));
-    set(ATT, VEL + 1, 1.0 / rnh);
-    set(ATT + 1, VEL, -1.0 / rmh);
+    set(ATT, VEL + 1, sp(1.0) / rnh);
+    set(ATT + 1, VEL, -sp(1.0) / rmh);
     set(ATT + 2, VEL + 1, -tl / rnh);
     // ω_in = earth::earth_rate_ned_rad_s + earth::transport_rate_ned_rad_s; −skew(ω_in)
-    let tan_lat = lat.tan();
-    let w_in = Vector3::new(wie * cl, 0.0, -wie * sl) + Vector3::new(ve / rnh, -vn / rmh, -ve * tan_lat / rnh);
-    set(ATT, ATT + 1, w_in.z);
-    set(ATT, ATT + 2, -w_in.y);
-    set(ATT + 1, ATT, -w_in.z);
-    set(ATT + 1, ATT + 2, w_in.x);
-    set(ATT + 2, ATT, w_in.y);
-    set(ATT + 2, ATT + 1, -w_in.x);
+    let tan_lat = lat.map(f64::tan);
+    let w_in = [wie * cl + ve / rnh, sp(0.0) + -vn / rmh, -wie * sl + -ve * tan_lat / rnh];
+    set(ATT, ATT + 1, w_in[2]);
+    set(ATT, ATT + 2, -w_in[1]);
+    set(ATT + 1, ATT, -w_in[2]);
+    set(ATT + 1, ATT + 2, w_in[0]);
+    set(ATT + 2, ATT, w_in[1]);
+    set(ATT + 2, ATT + 1, -w_in[0]);
     for i in 0..3 {
         for j in 0..3 {
-            set(ATT + i, BG + j, c[(i, j)]);
-            set(ATT + i, SG + j, c[(i, j)] * gyro_in_body_rad_s[j]);
+            set(ATT + i, BG + j, c[i][j]);
+            set(ATT + i, SG + j, c[i][j] * gyro_in_body_rad_s[j]);
         }
     }
     for i in 0..12 {
-        set(BG + i, BG + i, ln.gm_f[i]);
+        set(BG + i, BG + i, k.gm_f[i]);
     }
     // ½·dt·Q (ekf::process_noise)
-    let k = 0.5 * dt;
+    let kk = (sp(0.5) * dt).or_zero(active);
     // c·diag(σ²)·cᵀ in nalgebra's product order: (c·D)(i, k) = c(i, k)·σ²(k), then the sum
     // over k left to right
-    let (dv, da) = (ln.vrw2.diagonal(), ln.arw2.diagonal());
+    let (dv, da) = (k.vrw2, k.arw2);
     for i in 0..3 {
-        let cv = [c[(i, 0)] * dv[0], c[(i, 1)] * dv[1], c[(i, 2)] * dv[2]];
-        let ca = [c[(i, 0)] * da[0], c[(i, 1)] * da[1], c[(i, 2)] * da[2]];
+        let cv = [c[i][0] * dv[0], c[i][1] * dv[1], c[i][2] * dv[2]];
+        let ca = [c[i][0] * da[0], c[i][1] * da[1], c[i][2] * da[2]];
         for j in 0..3 {
-            let qv = cv[0] * c[(j, 0)] + cv[1] * c[(j, 1)] + cv[2] * c[(j, 2)];
-            let qa = ca[0] * c[(j, 0)] + ca[1] * c[(j, 1)] + ca[2] * c[(j, 2)];
-            kq.vel[i][j][l] = k * qv;
-            kq.att[i][j][l] = k * qa;
+            let qv = cv[0] * c[j][0] + cv[1] * c[j][1] + cv[2] * c[j][2];
+            let qa = ca[0] * c[j][0] + ca[1] * c[j][1] + ca[2] * c[j][2];
+            kq.vel[i][j] = (kk * qv).0;
+            kq.att[i][j] = (kk * qa).0;
         }
     }
     for i in 0..12 {
-        kq.imu_diag[i][l] = k * ln.gm_q[i];
+        kq.imu_diag[i] = (kk * k.gm_q[i]).0;
     }
+}
+
+/// `mech::step_core` over the lanes, in the AVX2 build when `isa` asks for it.
+#[inline(never)]
+fn step_lanes<const L: usize>(st: &mut MechState<V<L>>, inc: &MechInc<V<L>>, isa: Isa) -> [V<L>; 3] {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn avx2<const L: usize>(st: &mut MechState<V<L>>, inc: &MechInc<V<L>>) -> [V<L>; 3] {
+        step_core(st, inc)
+    }
+    #[cfg(target_arch = "x86_64")]
+    if isa != Isa::Portable {
+        assert!(avx2_fma(), "the AVX2 kernel needs AVX2 and FMA");
+        // SAFETY: the CPU has AVX2 and FMA (checked above).
+        return unsafe { avx2(st, inc) };
+    }
+    let _ = isa;
+    step_core(st, inc)
+}
+
+/// `fill_fq`, in the AVX2 build when `isa` asks for it.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn fill_fq_lanes<const L: usize>(
+    nav: &MechState<V<L>>,
+    accel_in_body_m_s2: [V<L>; 3],
+    gyro_in_body_rad_s: [V<L>; 3],
+    dt: V<L>,
+    active: &[bool; L],
+    k: &LaneConsts<L>,
+    vdt: &mut [[f64; L]; F_CAP],
+    kq: &mut LaneQ<L>,
+    isa: Isa,
+) {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn avx2<const L: usize>(
+        nav: &MechState<V<L>>,
+        a: [V<L>; 3],
+        w: [V<L>; 3],
+        dt: V<L>,
+        active: &[bool; L],
+        k: &LaneConsts<L>,
+        vdt: &mut [[f64; L]; F_CAP],
+        kq: &mut LaneQ<L>,
+    ) {
+        fill_fq(nav, a, w, dt, active, k, vdt, kq)
+    }
+    #[cfg(target_arch = "x86_64")]
+    if isa != Isa::Portable {
+        assert!(avx2_fma(), "the AVX2 kernel needs AVX2 and FMA");
+        // SAFETY: the CPU has AVX2 and FMA (checked above).
+        return unsafe { avx2(nav, accel_in_body_m_s2, gyro_in_body_rad_s, dt, active, k, vdt, kq) };
+    }
+    let _ = isa;
+    fill_fq(nav, accel_in_body_m_s2, gyro_in_body_rad_s, dt, active, k, vdt, kq)
 }
 
 /// The scalar filter's static detector, one per lane.
@@ -545,10 +683,10 @@ pub struct BatchFilter<const L: usize> {
     lanes: Vec<Lane>,
     p: Box<LaneCov<L>>,
     scratch: Box<LaneCov<L>>,
-    pattern: FPattern,
     /// F·dt per slot and lane (0 for lanes that do not propagate in a sub-step).
     vdt: Box<[[f64; L]; F_CAP]>,
     kq: LaneQ<L>,
+    consts: LaneConsts<L>,
     isa: Isa,
 }
 
@@ -606,11 +744,12 @@ impl<const L: usize> BatchFilter<L> {
                 arw2: sq_diag(params.imu_noise.arw_rad_sqrt_s),
             });
         }
+        let consts = LaneConsts::new(&lanes);
         BatchFilter {
+            consts,
             lanes,
             p,
             scratch: LaneCov::zeroed(),
-            pattern: FPattern::new(),
             vdt: Box::new([[0.0; L]; F_CAP]),
             kq: LaneQ::ZERO,
             isa: Isa::best(),
@@ -752,44 +891,109 @@ impl<const L: usize> BatchFilter<L> {
     }
 
     /// Mechanize the lanes' (parts of) increments and propagate their covariances together;
-    /// `None` lanes are left as they are.
+    /// `None` lanes are left as they are. The mechanization (`mech::step_core`) and F/Q run
+    /// over `V<L>`: every lane's own arithmetic, side by side.
     fn propagate(&mut self, raw: &[Option<Increment>; L]) {
         if raw.iter().all(Option::is_none) {
             return;
         }
+        let z3 = [V::splat(0.0); 3];
+        let mut st = MechState {
+            lat_rad: V::splat(0.0),
+            lon_rad: V::splat(0.0),
+            h_m: V::splat(0.0),
+            vel_ned_m_s: z3,
+            q_ned_from_body: [V::splat(1.0), V::splat(0.0), V::splat(0.0), V::splat(0.0)],
+        };
+        // lanes that do not step run on a placeholder dt and are not written back
+        let mut inc = MechInc {
+            dtheta_rad: z3,
+            dvel_m_s: z3,
+            dt_s: V::splat(0.005),
+            prev_dtheta_rad: z3,
+            prev_dvel_m_s: z3,
+            prev_dvel_ned_m_s: z3,
+        };
+        let mut active = [false; L];
+        let mut mech_on = [false; L];
+        let mut corrected = [Increment::default(); L];
         for l in 0..L {
-            let Some(raw) = raw[l] else {
-                for e in 0..self.pattern.len {
-                    self.vdt[e][l] = 0.0;
-                }
-                for i in 0..3 {
-                    for j in 0..3 {
-                        self.kq.vel[i][j][l] = 0.0;
-                        self.kq.att[i][j][l] = 0.0;
-                    }
-                }
-                for i in 0..12 {
-                    self.kq.imu_diag[i][l] = 0.0;
-                }
-                continue;
-            };
-            let ln = &mut self.lanes[l];
+            let ln = &self.lanes[l];
+            let n = MechState::from_nominal(&ln.nav);
+            st.lat_rad.0[l] = n.lat_rad;
+            st.lon_rad.0[l] = n.lon_rad;
+            st.h_m.0[l] = n.h_m;
+            for i in 0..3 {
+                st.vel_ned_m_s[i].0[l] = n.vel_ned_m_s[i];
+            }
+            for i in 0..4 {
+                st.q_ned_from_body[i].0[l] = n.q_ned_from_body[i];
+            }
+            let Some(raw) = raw[l] else { continue };
+            active[l] = true;
             let dt = raw.dt_s;
             let e = &ln.imu;
-            let inc = Increment {
+            let c = Increment {
                 dtheta_rad: (raw.dtheta_rad - e.gyro_bias_rad_s * dt)
                     .component_div(&(Vector3::repeat(1.0) + e.gyro_scale)),
                 dvel_m_s: (raw.dvel_m_s - e.accel_bias_m_s2 * dt)
                     .component_div(&(Vector3::repeat(1.0) + e.accel_scale)),
                 dt_s: dt,
             };
-            ln.mech.step(&mut ln.nav, &inc);
-            ln.t_s += dt;
-            let f_b = inc.dvel_m_s / dt;
-            let w_b = inc.dtheta_rad / dt;
-            fill_fq(ln, &f_b, &w_b, dt, &self.pattern, &mut self.vdt, &mut self.kq, l);
+            corrected[l] = c;
+            if dt > 0.0 {
+                mech_on[l] = true;
+                let prev = ln.mech.prev_scaled(&c);
+                let pd = ln.mech.prev_dvel_ned_m_s();
+                inc.dt_s.0[l] = dt;
+                for i in 0..3 {
+                    inc.dtheta_rad[i].0[l] = c.dtheta_rad[i];
+                    inc.dvel_m_s[i].0[l] = c.dvel_m_s[i];
+                    inc.prev_dtheta_rad[i].0[l] = prev.dtheta_rad[i];
+                    inc.prev_dvel_m_s[i].0[l] = prev.dvel_m_s[i];
+                    inc.prev_dvel_ned_m_s[i].0[l] = pd[i];
+                }
+            }
         }
-        propagate_lanes(&mut self.p, &mut self.scratch, &self.pattern, &self.vdt, &self.kq, self.isa);
+        let mut st1 = st;
+        let dvel_ned = step_lanes(&mut st1, &inc, self.isa);
+        let mut dt = V::splat(0.0);
+        for l in 0..L {
+            if !active[l] {
+                continue;
+            }
+            let ln = &mut self.lanes[l];
+            let c = &corrected[l];
+            dt.0[l] = c.dt_s;
+            if mech_on[l] {
+                let lane = MechState {
+                    lat_rad: st1.lat_rad.0[l],
+                    lon_rad: st1.lon_rad.0[l],
+                    h_m: st1.h_m.0[l],
+                    vel_ned_m_s: st1.vel_ned_m_s.map(|v| v.0[l]),
+                    q_ned_from_body: st1.q_ned_from_body.map(|v| v.0[l]),
+                };
+                lane.to_nominal(&mut ln.nav);
+                ln.mech.record(c, Vector3::new(dvel_ned[0].0[l], dvel_ned[1].0[l], dvel_ned[2].0[l]));
+            } else {
+                // Mechanizer::step does nothing at dt <= 0: the lane's state as it was
+                st1.lat_rad.0[l] = st.lat_rad.0[l];
+                st1.lon_rad.0[l] = st.lon_rad.0[l];
+                st1.h_m.0[l] = st.h_m.0[l];
+                for i in 0..3 {
+                    st1.vel_ned_m_s[i].0[l] = st.vel_ned_m_s[i].0[l];
+                }
+                for i in 0..4 {
+                    st1.q_ned_from_body[i].0[l] = st.q_ned_from_body[i].0[l];
+                }
+            }
+            ln.t_s += c.dt_s;
+        }
+        // the specific force and rate of F: corrected increments over dt (lanes off: 0/0, masked)
+        let f_b: [V<L>; 3] = std::array::from_fn(|i| V(std::array::from_fn(|l| corrected[l].dvel_m_s[i])) / dt);
+        let w_b: [V<L>; 3] = std::array::from_fn(|i| V(std::array::from_fn(|l| corrected[l].dtheta_rad[i])) / dt);
+        fill_fq_lanes(&st1, f_b, w_b, dt, &active, &self.consts, &mut self.vdt, &mut self.kq, self.isa);
+        propagate_lanes(&mut self.p, &mut self.scratch, &self.vdt, &self.kq, self.isa);
         for l in 0..L {
             if raw[l].is_none() {
                 continue;
@@ -962,11 +1166,17 @@ mod tests {
     use super::*;
     use crate::rot::quat_from_euler;
 
-    /// The pattern holds every entry `system_matrix` pushes, once, row by row.
+    /// The pattern holds every entry `system_matrix` pushes, once, row by row, and the
+    /// kernel's constant tables are that pattern.
     #[test]
     fn pattern_is_the_structure_of_f() {
         let p = FPattern::new();
         assert_eq!(p.len, 90, "≈ 90 structural non-zeros");
+        assert_eq!(p.len, PAT_COL.len());
+        assert_eq!(p.col[..p.len].iter().map(|&c| c as usize).collect::<Vec<_>>(), PAT_COL.to_vec());
+        assert_eq!(p.row_start.map(|r| r as usize), PAT_ROW_START);
+        assert_eq!(p.slot, PAT_SLOT);
+        assert!((0..NS).all(|i| PAT_ROW_START[i + 1] - PAT_ROW_START[i] <= 13), "row_block unrolls 13 slots");
         for i in 0..NS {
             for e in p.row_start[i] as usize..p.row_start[i + 1] as usize {
                 assert_eq!(p.slot[i][p.col[e] as usize] as usize, e);
@@ -1028,7 +1238,7 @@ mod tests {
         let isas: &[Isa] = if avx2_fma() { &[Isa::Portable, Isa::Avx2, Isa::Avx2Fma] } else { &[Isa::Portable] };
         for &isa in isas {
             let mut c = cov.clone();
-            propagate_lanes(&mut c, &mut scratch, &pat, &vdt, &kq, isa);
+            propagate_lanes(&mut c, &mut scratch, &vdt, &kq, isa);
             for l in 0..L {
                 let got = c.get(l);
                 for k in 0..NS * NS {
@@ -1055,4 +1265,40 @@ mod tests {
         propagation_matches_scalar::<4>();
         propagation_matches_scalar::<8>();
     }
+}
+
+/// Times `iters` propagations of one batch (random F, Q, P), with or without fused
+/// multiply-adds: seconds, best of `rounds`. For the kernel's documentation and benchmarks.
+#[doc(hidden)]
+pub fn time_propagation<const L: usize>(fma: bool, iters: usize, rounds: usize) -> f64 {
+    let pat = FPattern::new();
+    let mut p = LaneCov::<L>::zeroed();
+    let mut m = LaneCov::<L>::zeroed();
+    for i in 0..NS {
+        for l in 0..L {
+            p.0[i][i][l] = 1.0;
+        }
+    }
+    let mut vdt = Box::new([[0.0; L]; F_CAP]);
+    for (e, v) in vdt.iter_mut().enumerate().take(pat.len) {
+        *v = [1e-4 * ((e % 7) as f64 - 3.0); L];
+    }
+    let kq = LaneQ::<L>::ZERO;
+    let isa = if !avx2_fma() {
+        Isa::Portable
+    } else if fma {
+        Isa::Avx2Fma
+    } else {
+        Isa::Avx2
+    };
+    let mut best = f64::INFINITY;
+    for _ in 0..rounds {
+        let t = std::time::Instant::now();
+        for _ in 0..iters {
+            propagate_lanes(&mut p, &mut m, &vdt, &kq, isa);
+            std::hint::black_box(&mut p);
+        }
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    best
 }

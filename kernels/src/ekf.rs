@@ -359,8 +359,11 @@ pub fn joseph_update<const M: usize>(
     }
     let k = s_inv_chol.solve(&pht.transpose()).transpose(); // K = P Hᵀ S⁻¹
     *dx += k * nu;
-    let i_kh = Cov::identity() - k * h;
-    let mut pn = i_kh * *p * i_kh.transpose() + k * r * k.transpose();
+    // Joseph form (I − KH) P (I − KH)ᵀ + K R Kᵀ, its two products taken with the rank-m
+    // factors (B = P − K·(HP), B (I − KH)ᵀ = B − (B Hᵀ) Kᵀ): the same product, ≈ 4·m·21²
+    // multiply-adds instead of 2·21³. HP = (P Hᵀ)ᵀ exactly, P being symmetric.
+    let b = *p - k * pht.transpose();
+    let mut pn = b - (b * h.transpose()) * k.transpose() + k * r * k.transpose();
     pn = 0.5 * (pn + pn.transpose());
     for i in 0..N_STATES {
         let d = pn[(i, i)];

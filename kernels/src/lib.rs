@@ -9,6 +9,7 @@ pub mod earth;
 pub mod ekf;
 pub mod filter;
 pub mod gpu_layout;
+pub mod lanes;
 pub mod mech;
 pub mod metrics;
 pub mod params;

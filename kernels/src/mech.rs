@@ -15,7 +15,8 @@
 use nalgebra::Vector3;
 
 use crate::earth;
-use crate::rot::{quat_from_rotvec, Quat};
+use crate::lanes::Real;
+use crate::rot::Quat;
 
 /// The whole-value navigation state the mechanization integrates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,69 +87,245 @@ impl Mechanizer {
         *self = Self::default();
     }
 
-    /// Advance `nav` by one increment.
+    /// Advance `nav` by one increment (`step_core` on one instance).
     pub fn step(&mut self, nav: &mut NavNominal, cur: &Increment) {
         let dt = cur.dt_s;
         if dt <= 0.0 {
             return;
         }
-        // Previous increment scaled to the current interval length, for the two-sample terms.
-        let prev = match self.prev {
-            Some(p) if p.dt_s > 0.0 => p.scaled(dt / p.dt_s),
-            _ => *cur,
+        let prev = self.prev_scaled(cur);
+        let mut st = MechState::from_nominal(nav);
+        let inc = MechInc {
+            dtheta_rad: cur.dtheta_rad.into(),
+            dvel_m_s: cur.dvel_m_s.into(),
+            dt_s: dt,
+            prev_dtheta_rad: prev.dtheta_rad.into(),
+            prev_dvel_m_s: prev.dvel_m_s.into(),
+            prev_dvel_ned_m_s: self.prev_dvel_ned_m_s.into(),
         };
-
-        // --- velocity, with rates at the extrapolated mid-epoch
-        let v0 = nav.vel_ned_m_s;
-        let v_ext = v0 + 0.5 * self.prev_dvel_ned_m_s;
-        let (rm, rn) = earth::radii_m(nav.lat_rad);
-        let lat_ext = nav.lat_rad + 0.5 * dt * v_ext.x / (rm + nav.h_m);
-        let h_ext = nav.h_m - 0.5 * dt * v_ext.z;
-        let _ = rn;
-        let w_ie = earth::earth_rate_ned_rad_s(lat_ext);
-        let w_en = earth::transport_rate_ned_rad_s(lat_ext, h_ext, &v_ext);
-        let zeta = (w_ie + w_en) * dt;
-
-        let dth = cur.dtheta_rad;
-        let dv = cur.dvel_m_s;
-        let dv_b = dv
-            + 0.5 * dth.cross(&dv)
-            + dth.cross(&dth.cross(&dv)) / 6.0
-            + (prev.dtheta_rad.cross(&dv) + prev.dvel_m_s.cross(&dth)) / 12.0;
-        let c0 = nav.ned_from_body.to_rotation_matrix();
-        let dv_n_body = c0 * dv_b;
-        let dv_f = dv_n_body - 0.5 * zeta.cross(&dv_n_body);
-        let g = earth::normal_gravity_m_s2(lat_ext, h_ext);
-        let dv_g = (Vector3::new(0.0, 0.0, g) - (2.0 * w_ie + w_en).cross(&v_ext)) * dt;
-        let v1 = v0 + dv_f + dv_g;
-        self.prev_dvel_ned_m_s = v1 - v0;
-
-        // --- position, trapezoidal velocity and radii at the mid-epoch
-        let v_mid = 0.5 * (v0 + v1);
-        let h_mid = nav.h_m - 0.5 * dt * v_mid.z;
-        let (rm0, _) = earth::radii_m(nav.lat_rad);
-        let lat_mid = nav.lat_rad + 0.5 * dt * v_mid.x / (rm0 + h_mid);
-        let (rm_mid, rn_mid) = earth::radii_m(lat_mid);
-        let lat1 = nav.lat_rad + dt * v_mid.x / (rm_mid + h_mid);
-        let lon1 = nav.lon_rad + dt * v_mid.y / ((rn_mid + h_mid) * lat_mid.cos());
-        let h1 = nav.h_m - dt * v_mid.z;
-
-        // --- attitude, with the rates at the mid-epoch
-        let w_ie_m = earth::earth_rate_ned_rad_s(lat_mid);
-        let w_en_m = earth::transport_rate_ned_rad_s(lat_mid, h_mid, &v_mid);
-        let zeta_m = (w_ie_m + w_en_m) * dt;
-        let phi_b = dth + prev.dtheta_rad.cross(&dth) / 12.0;
-        let q_b = quat_from_rotvec(&phi_b);
-        let q_n = quat_from_rotvec(&(-zeta_m));
-        let q1 = q_n * nav.ned_from_body * q_b;
-
-        nav.lat_rad = lat1;
-        nav.lon_rad = lon1;
-        nav.h_m = h1;
-        nav.vel_ned_m_s = v1;
-        nav.ned_from_body = Quat::new_normalize(q1.into_inner());
+        let dvel_ned = step_core(&mut st, &inc);
+        st.to_nominal(nav);
+        self.prev_dvel_ned_m_s = dvel_ned.into();
         self.prev = Some(*cur);
     }
+
+    /// The previous increment scaled to `cur`'s interval length, for the two-sample terms
+    /// (`cur` itself at the first step or after a reset).
+    pub fn prev_scaled(&self, cur: &Increment) -> Increment {
+        match self.prev {
+            Some(p) if p.dt_s > 0.0 => p.scaled(cur.dt_s / p.dt_s),
+            _ => *cur,
+        }
+    }
+
+    /// The velocity change of the last step, NED, m/s.
+    pub fn prev_dvel_ned_m_s(&self) -> Vector3<f64> {
+        self.prev_dvel_ned_m_s
+    }
+
+    /// Record a step done outside (`step_core` on a batch): `cur` and its NED velocity change.
+    pub fn record(&mut self, cur: &Increment, dvel_ned_m_s: Vector3<f64>) {
+        self.prev_dvel_ned_m_s = dvel_ned_m_s;
+        self.prev = Some(*cur);
+    }
+}
+
+/// The whole-value state `step_core` integrates, for one instance (`T = f64`) or `L` side by
+/// side (`T = lanes::V<L>`). `q_ned_from_body` is (w, i, j, k).
+#[derive(Clone, Copy, Debug)]
+pub struct MechState<T> {
+    pub lat_rad: T,
+    pub lon_rad: T,
+    pub h_m: T,
+    pub vel_ned_m_s: [T; 3],
+    pub q_ned_from_body: [T; 4],
+}
+
+impl MechState<f64> {
+    pub fn from_nominal(nav: &NavNominal) -> Self {
+        let q = nav.ned_from_body.quaternion();
+        MechState {
+            lat_rad: nav.lat_rad,
+            lon_rad: nav.lon_rad,
+            h_m: nav.h_m,
+            vel_ned_m_s: nav.vel_ned_m_s.into(),
+            q_ned_from_body: [q.w, q.i, q.j, q.k],
+        }
+    }
+    pub fn to_nominal(&self, nav: &mut NavNominal) {
+        let [w, i, j, k] = self.q_ned_from_body;
+        nav.lat_rad = self.lat_rad;
+        nav.lon_rad = self.lon_rad;
+        nav.h_m = self.h_m;
+        nav.vel_ned_m_s = self.vel_ned_m_s.into();
+        nav.ned_from_body = Quat::new_unchecked(nalgebra::Quaternion::new(w, i, j, k));
+    }
+}
+
+/// One corrected increment with the mechanization's memory, for `step_core`.
+#[derive(Clone, Copy, Debug)]
+pub struct MechInc<T> {
+    pub dtheta_rad: [T; 3],
+    pub dvel_m_s: [T; 3],
+    pub dt_s: T,
+    /// The previous increment scaled to `dt_s` (`Mechanizer::prev_scaled`).
+    pub prev_dtheta_rad: [T; 3],
+    pub prev_dvel_m_s: [T; 3],
+    pub prev_dvel_ned_m_s: [T; 3],
+}
+
+#[inline(always)]
+fn add3<T: Real>(a: [T; 3], b: [T; 3]) -> [T; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+#[inline(always)]
+fn sub3<T: Real>(a: [T; 3], b: [T; 3]) -> [T; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+#[inline(always)]
+fn scale3<T: Real>(a: [T; 3], k: T) -> [T; 3] {
+    [a[0] * k, a[1] * k, a[2] * k]
+}
+#[inline(always)]
+fn cross3<T: Real>(a: [T; 3], b: [T; 3]) -> [T; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// Meridian and prime-vertical radii (`earth::radii_m`) from sin(lat).
+#[inline(always)]
+pub fn radii_from_sin<T: Real>(s: T) -> (T, T) {
+    let w2 = T::splat(1.0) - T::splat(earth::WGS84_E2) * s * s;
+    let w = w2.sqrt();
+    let rn = T::splat(earth::WGS84_A_M) / w;
+    let rm = T::splat(earth::WGS84_A_M * (1.0 - earth::WGS84_E2)) / (w2 * w);
+    (rm, rn)
+}
+
+/// Earth rate plus transport rate in NED (`earth::earth_rate_ned_rad_s` +
+/// `earth::transport_rate_ned_rad_s`) from sin and cos of the latitude; also the earth rate.
+#[inline(always)]
+fn rates<T: Real>(s: T, c: T, h: T, v: [T; 3]) -> ([T; 3], [T; 3]) {
+    let wie = T::splat(earth::WGS84_WIE_RAD_S);
+    let w_ie = [wie * c, T::splat(0.0), -(wie * s)];
+    let (rm, rn) = radii_from_sin(s);
+    let w_en = [v[1] / (rn + h), -v[0] / (rm + h), -(v[1] * (s / c)) / (rn + h)];
+    (w_ie, w_en)
+}
+
+/// `rot::quat_from_rotvec` as (w, i, j, k).
+#[inline(always)]
+fn quat_from_rotvec4<T: Real>(v: [T; 3]) -> [T; 4] {
+    let a2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+    let (s, c) = T::half_angle(a2);
+    [c, s * v[0], s * v[1], s * v[2]]
+}
+
+/// Hamilton product a·b of (w, i, j, k) quaternions.
+#[inline(always)]
+fn quat_mul<T: Real>(a: [T; 4], b: [T; 4]) -> [T; 4] {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+/// ned_from_body as a matrix (rows), from a unit (w, i, j, k): `UnitQuaternion::to_rotation_matrix`'s
+/// formula and order.
+#[inline(always)]
+pub fn dcm_from_quat<T: Real>(q: [T; 4]) -> [[T; 3]; 3] {
+    let [w, i, j, k] = q;
+    let two = T::splat(2.0);
+    let (ww, ii, jj, kk) = (w * w, i * i, j * j, k * k);
+    let (ij, wk, wj, ik, jk, wi) = (i * j * two, w * k * two, w * j * two, i * k * two, j * k * two, w * i * two);
+    [
+        [ww + ii - jj - kk, ij - wk, wj + ik],
+        [wk + ij, ww - ii + jj - kk, jk - wi],
+        [ik - wj, wi + jk, ww - ii - jj + kk],
+    ]
+}
+
+/// m·v in nalgebra's order (column by column).
+#[inline(always)]
+pub fn mat_vec<T: Real>(m: &[[T; 3]; 3], v: [T; 3]) -> [T; 3] {
+    [
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    ]
+}
+
+/// One mechanization step (the module's equations) of one instance or of `L` side by side;
+/// returns the NED velocity change (the next step's extrapolation memory). All latitudes of
+/// the step (the extrapolated and the trapezoidal mid-epoch) take their sin/cos from one
+/// libm `sin_cos` of the epoch's latitude (`Real::sin_cos_near`), the rotation vectors' half
+/// angles from their series (`Real::half_angle`), so a batch computes everything but one
+/// `sin_cos` per lane in SIMD, with the scalar path's exact arithmetic. `dt_s` must be > 0.
+#[inline(always)]
+pub fn step_core<T: Real>(nav: &mut MechState<T>, inc: &MechInc<T>) -> [T; 3] {
+    let half = T::splat(0.5);
+    let dt = inc.dt_s;
+    let (lat, h) = (nav.lat_rad, nav.h_m);
+    let (s0, c0) = lat.sin_cos();
+    let (rm, _) = radii_from_sin(s0);
+
+    // --- velocity, with rates at the extrapolated mid-epoch
+    let v0 = nav.vel_ned_m_s;
+    let v_ext = add3(v0, scale3(inc.prev_dvel_ned_m_s, half));
+    let d_ext = half * dt * v_ext[0] / (rm + h);
+    let h_ext = h - half * dt * v_ext[2];
+    let (se, ce) = T::sin_cos_near(lat, s0, c0, d_ext);
+    let (w_ie, w_en) = rates(se, ce, h_ext, v_ext);
+    let zeta = scale3(add3(w_ie, w_en), dt);
+
+    let (dth, dv) = (inc.dtheta_rad, inc.dvel_m_s);
+    let (six, twelve) = (T::splat(6.0), T::splat(12.0));
+    let c2 = cross3(dth, cross3(dth, dv));
+    let two_sample = add3(cross3(inc.prev_dtheta_rad, dv), cross3(inc.prev_dvel_m_s, dth));
+    let dv_b = add3(
+        add3(add3(dv, scale3(cross3(dth, dv), half)), [c2[0] / six, c2[1] / six, c2[2] / six]),
+        [two_sample[0] / twelve, two_sample[1] / twelve, two_sample[2] / twelve],
+    );
+    let c_nb = dcm_from_quat(nav.q_ned_from_body);
+    let dv_n_body = mat_vec(&c_nb, dv_b);
+    let dv_f = sub3(dv_n_body, scale3(cross3(zeta, dv_n_body), half));
+    // earth::normal_gravity_m_s2
+    let s2 = se * se;
+    let g0 = T::splat(9.780_326_771_5)
+        * (T::splat(1.0) + T::splat(0.005_279_041_4) * s2 + T::splat(0.000_023_271_8) * s2 * s2);
+    let g =
+        g0 - (T::splat(3.087_691_089e-6) - T::splat(4.397_731e-9) * s2) * h_ext + T::splat(0.721e-12) * h_ext * h_ext;
+    let coriolis = cross3(add3(scale3(w_ie, T::splat(2.0)), w_en), v_ext);
+    let dv_g = scale3(sub3([T::splat(0.0), T::splat(0.0), g], coriolis), dt);
+    let v1 = add3(add3(v0, dv_f), dv_g);
+
+    // --- position, trapezoidal velocity and radii at the mid-epoch
+    let v_mid = scale3(add3(v0, v1), half);
+    let h_mid = h - half * dt * v_mid[2];
+    let d_mid = half * dt * v_mid[0] / (rm + h_mid);
+    let (sm, cm) = T::sin_cos_near(lat, s0, c0, d_mid);
+    let (rm_mid, rn_mid) = radii_from_sin(sm);
+    let lat1 = lat + dt * v_mid[0] / (rm_mid + h_mid);
+    let lon1 = nav.lon_rad + dt * v_mid[1] / ((rn_mid + h_mid) * cm);
+    let h1 = h - dt * v_mid[2];
+
+    // --- attitude, with the rates at the mid-epoch
+    let (w_ie_m, w_en_m) = rates(sm, cm, h_mid, v_mid);
+    let zeta_m = scale3(add3(w_ie_m, w_en_m), dt);
+    let pc = cross3(inc.prev_dtheta_rad, dth);
+    let phi_b = add3(dth, [pc[0] / twelve, pc[1] / twelve, pc[2] / twelve]);
+    let q_b = quat_from_rotvec4(phi_b);
+    let q_n = quat_from_rotvec4([-zeta_m[0], -zeta_m[1], -zeta_m[2]]);
+    let q1 = quat_mul(quat_mul(q_n, nav.q_ned_from_body), q_b);
+    let n = (q1[0] * q1[0] + q1[1] * q1[1] + q1[2] * q1[2] + q1[3] * q1[3]).sqrt();
+
+    nav.lat_rad = lat1;
+    nav.lon_rad = lon1;
+    nav.h_m = h1;
+    nav.vel_ned_m_s = v1;
+    nav.q_ned_from_body = [q1[0] / n, q1[1] / n, q1[2] / n, q1[3] / n];
+    sub3(v1, v0)
 }
 
 #[cfg(test)]
