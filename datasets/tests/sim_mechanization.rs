@@ -147,3 +147,36 @@ fn mounted_imu_round_trips_and_nhc_holds_in_the_vehicle_frame() {
     assert!(worst_vehicle < 0.01, "{worst_vehicle}");
     assert!((mean_body + 2f64.to_radians().sin()).abs() < 0.005, "{mean_body}");
 }
+
+/// The vehicle's x axis stays along its velocity however far it drives from the origin: the
+/// heading and climb splines live in the local curvilinear frame, whose east and north metres
+/// are scaled against the true NED's (by 0.3 % after 50 km on `open-sky`), and are mapped
+/// into the true frame. Unmapped, the truth's lateral velocity grew to 0.04 m/s (1.5 mrad of
+/// heading off the course) at the far end: a violated NHC that no filter could explain.
+#[test]
+fn vehicle_velocity_stays_along_its_axis_far_from_the_origin() {
+    let mut spec = SimSpec::preset("open-sky");
+    spec.imu_rate_hz = Some(10.0);
+    spec.error_free_imu = true;
+    spec.reference_imu = Some(String::new());
+    let d = simulate(&spec).unwrap();
+    let (mut worst_lat, mut worst_vert, mut sum_lat, mut n) = (0.0f64, 0.0f64, 0.0, 0usize);
+    for s in &d.truth {
+        let v_n = Vector3::from(s.vel_ned_m_s);
+        let speed = v_n.norm();
+        if speed < 5.0 {
+            continue;
+        }
+        let v_b = egi_kernels::rot::dcm_from_euler(&s.rpy_rad).transpose() * v_n;
+        worst_lat = worst_lat.max(v_b.y.abs() / speed);
+        worst_vert = worst_vert.max(v_b.z.abs() / speed);
+        sum_lat += v_b.y / speed;
+        n += 1;
+    }
+    let mean_lat = sum_lat / n as f64;
+    eprintln!(
+        "open-sky: lateral/forward max {worst_lat:.2e}, mean {mean_lat:.2e}; vertical/forward max {worst_vert:.2e}"
+    );
+    assert!(worst_lat < 1e-4 && mean_lat.abs() < 1e-6, "{worst_lat} {mean_lat}");
+    assert!(worst_vert < 1e-4, "{worst_vert}");
+}

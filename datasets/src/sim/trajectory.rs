@@ -262,6 +262,19 @@ impl Trajectory {
         let vn = (rm + h) * lat.deriv();
         let ve = (rn + h) * lat.cos() * lon.deriv();
         let vd = d.deriv();
+        // The yaw and pitch splines are the course and climb angle in the curvilinear frame,
+        // whose north and east metres are scaled by sN = (RM + h)/m0 and sE = (RN + h)cos(lat)/p0
+        // against the true NED's (1 at the origin, ±0.3 % 50 km away). Mapped into the true
+        // frame so that the vehicle's x axis stays along its velocity (NHC holds exactly):
+        // tan ψ = (sE/sN) tan ψc, tan θ = tan θc / s(ψc) with s = |(sN cos ψc, sE sin ψc)|.
+        let s_n = (rm + h).scale(1.0 / self.m0);
+        let s_e = (rn + h) * lat.cos().scale(1.0 / self.p0);
+        let (sy, cy) = (yaw.sin(), yaw.cos());
+        let k = s_e.div(&s_n);
+        let dyaw = ((k + (-1.0)) * sy * cy).div(&(cy * cy + k * sy * sy)).atan();
+        let s_h = ((s_n * cy) * (s_n * cy) + (s_e * sy) * (s_e * sy)).sqrt();
+        let pitch = (pitch.sin().div(&pitch.cos()).div(&s_h)).atan();
+        let yaw = yaw + dyaw;
         // roll from the lateral acceleration of the turn
         let vh = (vn * vn + ve * ve + 1e-6).sqrt();
         let a_lat = vh * yaw.deriv();
