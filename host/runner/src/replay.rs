@@ -228,12 +228,12 @@ pub fn replay_from_gpu_points(
 
 /// Roll and pitch variances from φ's north/east covariance rotated into the heading frame
 /// (first order, exact for a level vehicle).
-fn roll_pitch_var(yaw_rad: f64, pnn: f64, pee: f64, pne: f64) -> (f64, f64) {
+pub(crate) fn roll_pitch_var(yaw_rad: f64, pnn: f64, pee: f64, pne: f64) -> (f64, f64) {
     let (s, c) = yaw_rad.sin_cos();
     (c * c * pnn + s * s * pee + 2.0 * c * s * pne, s * s * pnn + c * c * pee - 2.0 * c * s * pne)
 }
 
-fn errors_against(nav: &NavState, tr: &NavState) -> NavErrors {
+pub(crate) fn errors_against(nav: &NavState, tr: &NavState) -> NavErrors {
     let d = ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, nav.lat_rad, nav.lon_rad, nav.h_m);
     NavErrors {
         pos_ned_m: [d.x, d.y, d.z],

@@ -20,7 +20,10 @@ use egi_kernels::state::{ATT, N_STATES, POS, STATE_NAMES, VEL};
 use egi_kernels::{FilterParams, NavState};
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
+use crate::replay::{errors_against, roll_pitch_var, Replay, ReplaySample};
 use crate::run::PreparedDrive;
+use egi_drive_io::truth::TruthCursor;
+use egi_kernels::metrics::CandidateMetrics;
 
 /// What to smooth and what to keep.
 #[derive(Clone, Debug, PartialEq)]
@@ -47,6 +50,8 @@ impl Default for SmoothOptions {
 pub struct TrajPoint {
     pub nav: NavState,
     pub std: [f64; N_STATES],
+    /// Covariance of the attitude errors φ_N and φ_E, rad² (for roll and pitch σ).
+    pub att_ne_cov_rad2: f64,
 }
 
 impl TrajPoint {
@@ -58,6 +63,13 @@ impl TrajPoint {
     }
     pub fn att_std_rad(&self) -> [f64; 3] {
         [self.std[ATT], self.std[ATT + 1], self.std[ATT + 2]]
+    }
+    /// σ of roll, pitch, yaw, rad: φ's north/east covariance rotated into the heading frame
+    /// (as `replay::ReplaySample::rpy_std_rad`).
+    pub fn rpy_std_rad(&self) -> [f64; 3] {
+        let (rv, pv) =
+            roll_pitch_var(self.nav.rpy_rad[2], self.std[ATT].powi(2), self.std[ATT + 1].powi(2), self.att_ne_cov_rad2);
+        [rv.max(0.0).sqrt(), pv.max(0.0).sqrt(), self.std[ATT + 2]]
     }
 }
 
@@ -79,6 +91,8 @@ pub struct Smoothed {
     pub forward: Vec<TrajPoint>,
     pub smoothed: Vec<TrajPoint>,
     pub stats: SmoothStats,
+    /// The trajectories hold every `every_n`-th used IMU step.
+    pub every_n: usize,
 }
 
 impl Smoothed {
@@ -87,6 +101,40 @@ impl Smoothed {
     }
     pub fn smoothed_navs(&self) -> Vec<NavState> {
         self.smoothed.iter().map(|p| p.nav).collect()
+    }
+
+    /// The two passes as replays for a viewer (`egi smooth --rerun`), forward first: every
+    /// `stride`-th epoch with its σ and its errors against the drive's truth. The smoother
+    /// keeps neither NIS nor IMU errors: those are empty and zero.
+    pub fn replays(&self, drive: &PreparedDrive, params: &FilterParams, stride: usize) -> [Replay; 2] {
+        let every_n = self.every_n * stride.max(1);
+        let pass = |label: &str, points: &[TrajPoint]| {
+            let mut truth = TruthCursor::new(&drive.truth, 1.0);
+            let samples = points
+                .iter()
+                .step_by(stride.max(1))
+                .map(|p| ReplaySample {
+                    nav: p.nav,
+                    pos_std_ned_m: p.pos_std_ned_m(),
+                    vel_std_ned_m_s: p.vel_std_ned_m_s(),
+                    rpy_std_rad: p.rpy_std_rad(),
+                    gyro_bias_rad_s: [0.0; 3],
+                    accel_bias_m_s2: [0.0; 3],
+                    gyro_scale: [0.0; 3],
+                    accel_scale: [0.0; 3],
+                    errors: truth.at(p.nav.t_s).map(|t| errors_against(&p.nav, &t)),
+                })
+                .collect();
+            Replay {
+                label: label.to_string(),
+                params: *params,
+                metrics: CandidateMetrics::default(),
+                samples,
+                nis: vec![],
+                every_n,
+            }
+        };
+        [pass("forward filter", &self.forward), pass("smoothed", &self.smoothed)]
     }
 }
 
@@ -155,7 +203,8 @@ pub fn smooth(drive: &PreparedDrive, params: &FilterParams, opts: &SmoothOptions
         checkpoints.push(cur.clone());
         let stop = cur.imu.saturating_add(seg_len).min(end);
         advance(drive, &mut cur, stop, every_n, &mut |f| {
-            forward.push(TrajPoint { nav: f.nav_state(), std: f.std_dev() });
+            let p = f.covariance();
+            forward.push(TrajPoint { nav: f.nav_state(), std: f.std_dev(), att_ne_cov_rad2: p[(ATT, ATT + 1)] });
         })?;
     }
     let mut stats = SmoothStats {
@@ -216,7 +265,7 @@ pub fn smooth(drive: &PreparedDrive, params: &FilterParams, opts: &SmoothOptions
         }
     }
     smoothed_rev.reverse();
-    Ok(Smoothed { forward, smoothed: smoothed_rev, stats })
+    Ok(Smoothed { forward, smoothed: smoothed_rev, stats, every_n })
 }
 
 /// Push the drive's samples `cur.imu..stop` (and the GNSS fixes due before each) into the
@@ -338,6 +387,7 @@ fn smoothed_point(m: &Mark, lam: &StateVec, big: &Rows) -> Result<TrajPoint, Smo
     let l = Cov::from_fn(|i, j| big[i][j]);
     let lp = l * p;
     let mut std = [0.0; N_STATES];
+    let att_ne_cov_rad2 = p[(ATT, ATT + 1)] - (0..N_STATES).map(|j| p[(ATT, j)] * lp[(j, ATT + 1)]).sum::<f64>();
     for i in 0..N_STATES {
         let pii = p[(i, i)];
         let red: f64 = (0..N_STATES).map(|j| p[(i, j)] * lp[(j, i)]).sum();
@@ -358,7 +408,7 @@ fn smoothed_point(m: &Mark, lam: &StateVec, big: &Rows) -> Result<TrajPoint, Smo
     if !dx.iter().all(|x| x.is_finite()) {
         return Err(SmoothError::Backward { t_s: m.t_s, what: "non-finite smoothed correction".into() });
     }
-    Ok(TrajPoint { nav: corrected(&m.nav, &dx).to_nav_state(m.t_s), std })
+    Ok(TrajPoint { nav: corrected(&m.nav, &dx).to_nav_state(m.t_s), std, att_ne_cov_rad2 })
 }
 
 /// The nominal state with an estimated error δx (= estimated − true) removed, as
@@ -380,8 +430,13 @@ pub fn corrected(nav: &NavNominal, dx: &StateVec) -> NavNominal {
 mod tests {
     use super::*;
     use crate::eval::{evaluate, EvalReport};
-    use egi_drive_io::load::scenario_drive;
-    use egi_drive_io::truth::TruthCursor;
+    use egi_datasets::presets::TimingModel;
+    use egi_datasets::sim::{simulate, Scenario, SimSpec};
+    use egi_drive_io::init::InitSpec;
+    use egi_drive_io::load::{scenario_drive, spec_sheet_params, LoadedDrive};
+    use egi_kernels::align::FineAlignConfig;
+    use egi_kernels::rot::dcm_from_euler;
+    use egi_kernels::InitialState;
 
     struct Case {
         prepared: PreparedDrive,
@@ -389,36 +444,67 @@ mod tests {
     }
 
     /// A simulated drive with the filter configured from what the simulator knows: its IMU's
-    /// noise, the IMU delay (τ) and the mounting, i.e. a filter whose model is the truth's.
+    /// noise, the IMU delay (τ) and the mounting. The scenario's own IMU (IMU1000) has an axis
+    /// misalignment, and its time stamps jitter, drift while PPS is lost and lose samples:
+    /// errors the filter has no model of.
     fn case(scenario: &str, seed: u64) -> Case {
-        from_drive(scenario_drive(scenario, Some(seed)).unwrap())
+        from_drive(scenario_drive(scenario, Some(seed)).unwrap(), |_| {})
     }
 
-    fn from_drive(ld: egi_drive_io::load::LoadedDrive) -> Case {
+    /// The drive of `scenario` with an IMU and time stamps the filter's model describes
+    /// exactly: the `leador-a15` preset (white noise, Gauss-Markov biases and scale factors;
+    /// no axis misalignment, no quantisation) and ideal stamps with the scenario's constant
+    /// delay (a filter parameter, τ). `adjust` changes the configuration before the alignment.
+    fn model_exact_case(scenario: &str, seed: u64, adjust: impl FnOnce(&mut FilterParams)) -> Case {
+        let sc = Scenario::load(scenario).unwrap();
+        let mut spec = SimSpec::preset(scenario);
+        spec.seed = Some(seed);
+        spec.imu_preset = Some("leador-a15".into());
+        spec.timing = Some(TimingModel { imu_delay_s: sc.imu_delay_ms * 1e-3, ..TimingModel::ideal() });
+        let drive = simulate(&spec).unwrap();
+        let ld = LoadedDrive {
+            name: format!("{scenario} (leador-a15, ideal stamps)"),
+            file: None,
+            sha256: None,
+            base: spec_sheet_params("leador-a15", drive.meta.lever_arm_body_m.unwrap()),
+            init: InitSpec::Auto(FineAlignConfig::default()),
+            notes: vec![],
+            drive,
+        };
+        from_drive(ld, adjust)
+    }
+
+    fn from_drive(ld: LoadedDrive, adjust: impl FnOnce(&mut FilterParams)) -> Case {
         let meta = &ld.drive.meta;
         let mut params = ld.base;
         params.imu_noise = meta.true_imu_noise.unwrap();
         params.imu_time_offset_s = meta.true_imu_delay_s.unwrap();
         params.vehicle_from_body_rpy_rad = meta.true_vehicle_from_body_rpy_rad.unwrap();
+        adjust(&mut params);
         let prepared = PreparedDrive::new(&ld.drive, &params, &ld.init).unwrap();
         Case { prepared, params }
     }
 
-    /// Share of the samples whose north and east position errors lie inside ±3σ.
-    fn coverage(c: &Case, points: &[TrajPoint]) -> [f64; 2] {
+    /// Share of the samples whose error lies inside ±3σ, per error state: position N, E, D,
+    /// velocity N, E, D, attitude φ N, E, D (φ from C_est = (I − φ×)·C_true).
+    fn coverage(c: &Case, points: &[TrajPoint]) -> [f64; 9] {
         let mut cur = TruthCursor::new(&c.prepared.truth, 1.0);
-        let (mut n, mut inside) = (0usize, [0usize; 2]);
+        let (mut n, mut inside) = (0usize, [0usize; 9]);
         for p in points {
             let Some(t) = cur.at(p.nav.t_s) else { continue };
-            let d = earth::ned_offset_m(t.lat_rad, t.lon_rad, t.h_m, p.nav.lat_rad, p.nav.lon_rad, p.nav.h_m);
+            let dp = earth::ned_offset_m(t.lat_rad, t.lon_rad, t.h_m, p.nav.lat_rad, p.nav.lon_rad, p.nav.h_m);
+            let dv = Vector3::from(p.nav.vel_ned_m_s) - Vector3::from(t.vel_ned_m_s);
+            let m = dcm_from_euler(&t.rpy_rad) * dcm_from_euler(&p.nav.rpy_rad).transpose(); // I + φ×
+            let phi = 0.5 * Vector3::new(m[(2, 1)] - m[(1, 2)], m[(0, 2)] - m[(2, 0)], m[(1, 0)] - m[(0, 1)]);
+            let err = [dp[0], dp[1], dp[2], dv[0], dv[1], dv[2], phi[0], phi[1], phi[2]];
             n += 1;
-            for a in 0..2 {
-                if d[a].abs() <= 3.0 * p.std[POS + a] {
+            for a in 0..9 {
+                if err[a].abs() <= 3.0 * p.std[POS + a] {
                     inside[a] += 1;
                 }
             }
         }
-        [inside[0] as f64 / n as f64, inside[1] as f64 / n as f64]
+        inside.map(|i| i as f64 / n as f64)
     }
 
     fn run(c: &Case, every_n: usize) -> (Smoothed, EvalReport, EvalReport) {
@@ -430,52 +516,259 @@ mod tests {
 
     /// Smoothing lowers the RMSE of position, velocity and each attitude angle on every
     /// scenario (10 Hz samples), and on the tunnel the largest horizontal error to under 0.3 ×
-    /// the forward filter's (which it reaches at the tunnel's exit).
+    /// the forward filter's (which it reaches at the tunnel's exit). Each scenario twice: with
+    /// an IMU and stamps the filter's model describes exactly (every RMSE strictly lower), and
+    /// as simulated, with the IMU1000: there roll and pitch sit at the floor of its axis
+    /// misalignment (10 µrad, not a filter state, the same for both passes; tunnel roll
+    /// 0.000495° forward, 0.000495° smoothed), so they are held to within 2 % of the forward
+    /// RMSE while everything else must be strictly lower.
     #[test]
     fn smoothed_errors_below_forward_on_every_scenario() {
+        smoothed_errors_below_forward(false);
+    }
+
+    /// The same with the IMU and stamps of `model_exact_case`: every RMSE strictly lower.
+    #[test]
+    fn smoothed_errors_below_forward_on_every_model_exact_scenario() {
+        smoothed_errors_below_forward(true);
+    }
+
+    fn smoothed_errors_below_forward(exact: bool) {
         for sc in ["tunnel", "urban", "open-sky", "default"] {
-            let c = case(sc, 1);
+            let c = if exact { model_exact_case(sc, 1, |_| {}) } else { case(sc, 1) };
+            let kind = if exact { "model-exact" } else { "as simulated" };
             let (s, rf, rs) = run(&c, 20);
             assert_eq!(s.forward.len(), s.smoothed.len());
             let pairs = [
-                ("2D position", rf.position_2d_m.rmse, rs.position_2d_m.rmse),
-                ("3D position", rf.position_3d_m.rmse, rs.position_3d_m.rmse),
-                ("3D velocity", rf.velocity_3d_m_s.rmse, rs.velocity_3d_m_s.rmse),
-                ("roll", rf.roll_deg.rmse, rs.roll_deg.rmse),
-                ("pitch", rf.pitch_deg.rmse, rs.pitch_deg.rmse),
-                ("heading", rf.heading_deg.rmse, rs.heading_deg.rmse),
+                ("2D position", rf.position_2d_m.rmse, rs.position_2d_m.rmse, false),
+                ("3D position", rf.position_3d_m.rmse, rs.position_3d_m.rmse, false),
+                ("3D velocity", rf.velocity_3d_m_s.rmse, rs.velocity_3d_m_s.rmse, false),
+                ("roll", rf.roll_deg.rmse, rs.roll_deg.rmse, !exact),
+                ("pitch", rf.pitch_deg.rmse, rs.pitch_deg.rmse, !exact),
+                ("heading", rf.heading_deg.rmse, rs.heading_deg.rmse, false),
             ];
-            for (what, f, sm) in pairs {
-                eprintln!("{sc}: {what} RMSE forward {f:.5}, smoothed {sm:.5}");
-                assert!(sm < f, "{sc}: smoothed {what} RMSE {sm} not below the forward {f}");
+            for (what, f, sm, at_floor) in pairs {
+                eprintln!("{sc} ({kind}): {what} RMSE forward {f:.6}, smoothed {sm:.6}");
+                if at_floor {
+                    assert!(sm <= 1.02 * f, "{sc} ({kind}): smoothed {what} RMSE {sm} above the forward {f}");
+                } else {
+                    assert!(sm < f, "{sc} ({kind}): smoothed {what} RMSE {sm} not below the forward {f}");
+                }
             }
             if sc == "tunnel" {
                 let (f, sm) = (rf.position_2d_m.max, rs.position_2d_m.max);
-                eprintln!("tunnel: max 2D error forward {f:.3} m, smoothed {sm:.3} m");
-                assert!(sm <= 0.3 * f, "tunnel: smoothed max 2D error {sm} m against the forward {f} m");
+                eprintln!("tunnel ({kind}): max 2D error forward {f:.3} m, smoothed {sm:.3} m");
+                assert!(sm <= 0.3 * f, "tunnel ({kind}): smoothed max 2D error {sm} m against the forward {f} m");
             }
         }
     }
 
-    /// The smoothed σ against the smoothed error: the share of the 10 Hz samples inside ±3σ,
-    /// north and east, on the drives whose GNSS errors are what the receiver reports (open sky,
-    /// the tunnel drive). Measured 92-100 % (forward filter 93-99.7 %): the brief's 99 % is
-    /// not met on every drive, because the forward filter itself is not consistent at the
-    /// few-millimetre level its RTK-fixed σ reaches (docs/smoother.md, "Consistency"); this
-    /// guards the 90 % that holds. Urban multipath and wrong fixes are outside the filter's
-    /// model (forward 24-45 % there), so urban and default are not checked.
+    /// The smoothed σ covers the smoothed error: at least 99 % of the 10 Hz samples inside
+    /// ±3σ, for each of position, velocity and attitude on each axis, on drives where the
+    /// filter's model is the truth's (IMU and stamps as in `model_exact_case`, NHC on, which
+    /// the simulated vehicle obeys exactly). ZUPT and ZIHR are off: the static detector (σ of
+    /// |f| over 1 s, GNSS speed below 0.1 m/s between 1 Hz fixes) keeps declaring the vehicle
+    /// static for 1-2 s after a smooth start, and those ZUPTs at up to 0.3-0.7 m/s with σ
+    /// 5 mm/s are wrong measurements no smoother can make consistent (docs/smoother.md,
+    /// "Consistency").
     #[test]
     fn smoothed_sigma_covers_the_smoothed_error() {
         for (sc, seed) in [("tunnel", 1), ("tunnel", 2), ("open-sky", 1), ("open-sky", 2)] {
-            let c = case(sc, seed);
+            let c = model_exact_case(sc, seed, |p| {
+                p.updates.zupt_enabled = false;
+                p.updates.zihr_enabled = false;
+            });
             let (s, _, _) = run(&c, 20);
             let cov = coverage(&c, &s.smoothed);
             let fwd = coverage(&c, &s.forward);
-            eprintln!("{sc}/{seed}: inside ±3σ smoothed {cov:?}, forward {fwd:?}");
-            for a in 0..2 {
-                assert!(cov[a] >= 0.90, "{sc}/{seed}: {:.2} % inside ±3σ on axis {a}", 100.0 * cov[a]);
+            let pct = |v: [f64; 9]| v.map(|x| format!("{:.1}", 100.0 * x)).join(" ");
+            eprintln!(
+                "{sc}/{seed}: inside ±3σ (pos NED, vel NED, att NED) smoothed {}, forward {}",
+                pct(cov),
+                pct(fwd)
+            );
+            for a in 0..9 {
+                assert!(
+                    cov[a] >= 0.99,
+                    "{sc}/{seed}: {:.2} % of the smoothed {} errors inside ±3σ",
+                    100.0 * cov[a],
+                    STATE_NAMES[POS + a]
+                );
             }
         }
+    }
+
+    /// The backward pass is the fixed-interval smoother of the linearised system: on a short
+    /// drive (5 s in motion at a 20 Hz IMU, 1 Hz GNSS fixes that split IMU steps, NHC, the
+    /// filter's noise the simulator's) the smoothed positions equal, within 1e-6 m, those of a
+    /// brute-force batch solution over all stacked error states at once: the prior of every
+    /// node (P₀ propagated with Φ and the trapezoidal Qd, the known shifts of the closed-loop
+    /// feedback Kν in its mean), every applied update's row z = Hδx + v stacked into one
+    /// system, solved with one dense inverse of the stacked innovation covariance (the batch
+    /// weighted least squares in covariance form); the smoothed σ equal its posterior σ.
+    #[test]
+    fn backward_pass_reproduces_batch_least_squares() {
+        use nalgebra::{DMatrix, DVector};
+        let mut spec = SimSpec::preset("open-sky");
+        spec.seed = Some(5);
+        spec.imu_preset = Some("leador-a15".into());
+        spec.imu_rate_hz = Some(20.0);
+        spec.duration_override_s = Some(160.0);
+        spec.reference_imu = Some(String::new());
+        // ideal stamps, but an IMU clock 0.1 % slow, so that the 1 Hz fixes fall inside its steps
+        spec.timing = Some(TimingModel { imu_delay_s: 0.0073, imu_clock_ppm: 1000.0, ..TimingModel::ideal() });
+        let drive = simulate(&spec).unwrap();
+        let meta = &drive.meta;
+        let mut params = spec_sheet_params("leador-a15", meta.lever_arm_body_m.unwrap());
+        params.imu_noise = meta.true_imu_noise.unwrap();
+        params.imu_time_offset_s = meta.true_imu_delay_s.unwrap();
+        // no static detection: started in motion, without a GNSS speed yet, a smooth straight
+        // acceleration reads as static to it
+        params.updates.zupt_enabled = false;
+        params.updates.zihr_enabled = false;
+        // start in motion (the static start ends at 120 s), from the truth with these σ
+        let t0 = drive.truth[0].t_s + 130.0;
+        // (ideal stamps: the filter's time, stamp − τ, is the true time)
+        let truth0 = drive.truth[drive.truth.partition_point(|s| s.t_s < t0)];
+        let init = InitialState::new(truth0, [0.05, 0.05, 0.08], [0.02, 0.02, 0.03], [2e-4, 2e-4, 1e-3]);
+        let prepared = PreparedDrive::new(&drive, &params, &InitSpec::Explicit(init)).unwrap();
+        let opts = SmoothOptions { every_n: 1, segment_s: f64::INFINITY, max_steps: Some(100) };
+        let sm = smooth(&prepared, &params, &opts).unwrap();
+
+        // the forward pass once more, with its trace and the output epochs
+        let g0 = prepared.gnss.partition_point(|f| f.t_s <= prepared.init.nav.t_s);
+        let mut cp =
+            Checkpoint { filter: Filter::new(params, &prepared.init), imu: prepared.start_index, gnss: g0, used: 0 };
+        cp.filter.set_trace(true);
+        let end = prepared.start_index + 101;
+        let mut marks = Vec::new();
+        advance(&prepared, &mut cp, end, 1, &mut |f| {
+            marks.push(Mark { pos: f.trace_len(), t_s: f.time_s(), nav: *f.nominal(), p: *f.covariance() });
+        })
+        .unwrap();
+        let events = cp.filter.take_trace();
+        assert_eq!(marks.len(), sm.smoothed.len());
+
+        // nodes: the start and the state after each propagation; updates act on the current node
+        const N: usize = N_STATES;
+        struct Row {
+            node: usize,
+            h: SMatrix<f64, 1, N>,
+            z: f64,
+            r: f64,
+        }
+        let mut phis: Vec<Cov> = Vec::new();
+        let mut qds: Vec<Cov> = Vec::new();
+        let mut rows: Vec<Row> = Vec::new();
+        // shift of the error coordinates by the feedback since the node began, at each event
+        let mut shift = StateVec::zeros();
+        let mut shift_at_event = Vec::with_capacity(events.len() + 1);
+        let mut node_at_event = Vec::with_capacity(events.len() + 1);
+        let mut node_shift: Vec<StateVec> = Vec::new(); // total shift of each finished node
+        for ev in &events {
+            shift_at_event.push(shift);
+            node_at_event.push(phis.len());
+            match ev {
+                TraceEvent::Propagate { dt_s, f, q, .. } => {
+                    let phi = Cov::identity() + f.to_dense() * *dt_s;
+                    let half = q.to_dense() * (0.5 * dt_s);
+                    qds.push(phi * half * phi.transpose() + half);
+                    phis.push(phi);
+                    node_shift.push(shift);
+                    shift = StateVec::zeros();
+                }
+                TraceEvent::Update(u) => {
+                    // z̃ = ν + H·(shift so far) = H e_node + v, with e_node the node's error
+                    // before any of its updates
+                    for i in 0..u.m {
+                        let h = u.h.fixed_rows::<1>(i).into_owned();
+                        rows.push(Row { node: phis.len(), h, z: u.nu[i] + (h * shift)[0], r: u.r[i] });
+                    }
+                    shift += u.k.columns(0, u.m) * u.nu.rows(0, u.m);
+                }
+            }
+        }
+        shift_at_event.push(shift);
+        node_at_event.push(phis.len());
+        let nodes = phis.len() + 1;
+        let splits = events.iter().filter(|e| matches!(e, TraceEvent::Propagate { dt_s, .. } if *dt_s < 0.045)).count();
+        assert!(
+            splits >= 8 && rows.len() >= 4 * 3 + 4 * 2,
+            "{nodes} nodes ({splits} split steps), {} rows",
+            rows.len()
+        );
+
+        // prior mean and covariance of the stacked node errors
+        let dim = nodes * N;
+        let mut mu = DVector::<f64>::zeros(dim);
+        let mut sig = DMatrix::<f64>::zeros(dim, dim);
+        sig.fixed_view_mut::<N, N>(0, 0).copy_from(Filter::new(params, &prepared.init).covariance());
+        for i in 0..nodes - 1 {
+            let phi = &phis[i];
+            let m_i: StateVec = mu.fixed_rows::<N>(i * N).into_owned() - node_shift[i];
+            mu.fixed_rows_mut::<N>((i + 1) * N).copy_from(&(phi * m_i));
+            for j in 0..=i {
+                let c: Cov = phi * sig.fixed_view::<N, N>(i * N, j * N);
+                sig.fixed_view_mut::<N, N>((i + 1) * N, j * N).copy_from(&c);
+                sig.fixed_view_mut::<N, N>(j * N, (i + 1) * N).copy_from(&c.transpose());
+            }
+            let pii: Cov = sig.fixed_view::<N, N>(i * N, i * N).into_owned();
+            let pn = phi * pii * phi.transpose() + qds[i];
+            sig.fixed_view_mut::<N, N>((i + 1) * N, (i + 1) * N).copy_from(&(0.5 * (pn + pn.transpose())));
+        }
+        // stacked measurements and the batch solution
+        let m = rows.len();
+        let mut hs = DMatrix::<f64>::zeros(m, dim);
+        let mut z = DVector::<f64>::zeros(m);
+        let mut r = DMatrix::<f64>::zeros(m, m);
+        for (k, row) in rows.iter().enumerate() {
+            hs.view_mut((k, row.node * N), (1, N)).copy_from(&row.h);
+            z[k] = row.z;
+            r[(k, k)] = row.r;
+        }
+        let sh = &sig * hs.transpose();
+        let s_mat = &hs * &sh + r;
+        let s_inv = s_mat.clone().try_inverse().unwrap();
+        let x_hat = &mu + &sh * (&s_inv * (&z - &hs * &mu));
+
+        let (mut worst_m, mut worst_sigma) = (0.0f64, 0.0f64);
+        for (mk, out) in marks.iter().zip(&sm.smoothed) {
+            let node = node_at_event[mk.pos];
+            let e: StateVec = x_hat.fixed_rows::<N>(node * N).into_owned() - shift_at_event[mk.pos];
+            let batch = corrected(&mk.nav, &e);
+            let d = earth::ned_offset_m(
+                out.nav.lat_rad,
+                out.nav.lon_rad,
+                out.nav.h_m,
+                batch.lat_rad,
+                batch.lon_rad,
+                batch.h_m,
+            );
+            worst_m = worst_m.max(d.norm());
+            let b = sh.fixed_rows::<N>(node * N).into_owned();
+            let post = sig.fixed_view::<N, N>(node * N, node * N) - &b * &s_inv * b.transpose();
+            for i in 0..N {
+                let sb = post[(i, i)].max(0.0).sqrt();
+                worst_sigma = worst_sigma.max((sb - out.std[i]).abs() / sb.max(1e-300));
+            }
+        }
+        eprintln!(
+            "{nodes} nodes ({splits} split steps), {m} measurement rows: smoothed vs batch position {worst_m:.2e} m, σ {worst_sigma:.2e} relative"
+        );
+        assert!(worst_m < 1e-6, "smoothed positions differ from the batch solution by {worst_m} m");
+        assert!(worst_sigma < 1e-6, "smoothed σ differ from the batch posterior σ by {worst_sigma} (relative)");
+        // and smoothing did something: the batch moved the forward positions by more than that
+        let moved = marks
+            .iter()
+            .zip(&sm.forward)
+            .zip(&sm.smoothed)
+            .map(|((_, f), s)| {
+                earth::ned_offset_m(f.nav.lat_rad, f.nav.lon_rad, f.nav.h_m, s.nav.lat_rad, s.nav.lon_rad, s.nav.h_m)
+                    .norm()
+            })
+            .fold(0.0f64, f64::max);
+        eprintln!("smoothing moved the positions by up to {moved:.4} m");
+        assert!(moved > 1e-3, "smoothing moved the positions by at most {moved} m");
     }
 
     /// Re-running the forward filter from checkpoints gives the same smoothed trajectory, bit
