@@ -286,13 +286,49 @@ impl RrdWriter {
                 .map_err(self.err())?;
             self.note(&me, keep.len());
         }
-        // outages: the reference (else the GNSS track around them) during each interval
-        let outages = &drive.meta.gnss_outages_s;
-        if !outages.is_empty() && !truth.is_empty() {
+        // outages: the reference during each interval
+        if !truth.is_empty() {
+            self.log_outages(truth, &drive.meta.gnss_outages_s)?;
+        }
+        // true IMU errors (simulated drives): total bias at the start and at the end, scale at the start
+        if let Some(sim) = drive.meta.sim.as_deref() {
+            let e = &sim.imu_errors;
+            let (t0, t1) = match (drive.imu.first(), drive.imu.last()) {
+                (Some(a), Some(b)) => (a.t_s, b.t_s),
+                _ => return Ok(()),
+            };
+            let gb0: [f64; 3] = std::array::from_fn(|i| e.gyro_turn_on_bias_rad_s[i] + e.gyro_bias_initial_rad_s[i]);
+            let ab0: [f64; 3] = std::array::from_fn(|i| e.accel_turn_on_bias_m_s2[i] + e.accel_bias_initial_m_s2[i]);
+            let white = Color::from_rgb(235, 235, 235);
+            for k in 0..3 {
+                let ax = BODY_AXES[k];
+                for (group, start, end, unit) in [
+                    ("gyro_bias", gb0[k] / DEG * 3600.0, Some(e.gyro_bias_final_rad_s[k] / DEG * 3600.0), "deg/h"),
+                    ("accel_bias", ab0[k] / 1e-5, Some(e.accel_bias_final_m_s2[k] / 1e-5), "mGal"),
+                    ("gyro_scale", e.gyro_scale_initial[k] * 1e6, None, "ppm"),
+                    ("accel_scale", e.accel_scale_initial[k] * 1e6, None, "ppm"),
+                ] {
+                    let ent = imu_series(group, ax, "true");
+                    self.style_points(&ent, &format!("true {group} {ax} ({unit})"), white, 6.0)?;
+                    match end {
+                        Some(v1) => self.series(&ent, &[t0, t1], &[start, v1])?,
+                        None => self.series(&ent, &[t0], &[start])?,
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// GNSS outage intervals: `track` (the reference, or an estimated trajectory where there is
+    /// none) during each, in magenta, in ENU, top-down and on the map, and a 0/1 step on the
+    /// timeline.
+    pub fn log_outages(&mut self, track: &[NavState], outages: &[[f64; 2]]) -> Result<(), VizError> {
+        if !outages.is_empty() {
             let mut strips = Vec::new();
             let mut geo = Vec::new();
             for [a, b] in outages {
-                let seg: Vec<&NavState> = truth.iter().filter(|n| n.t_s >= *a && n.t_s <= *b).collect();
+                let seg: Vec<&NavState> = track.iter().filter(|n| n.t_s >= *a && n.t_s <= *b).collect();
                 let keep = stride_indices(seg.len(), 1000);
                 if keep.len() < 2 {
                     continue;
@@ -345,33 +381,6 @@ impl RrdWriter {
             }
             self.style_line(GNSS_OUTAGE_FLAG, "GNSS outage (1 = no fixes)", magenta, 2.0)?;
             self.series(GNSS_OUTAGE_FLAG, &t, &v)?;
-        }
-        // true IMU errors (simulated drives): total bias at the start and at the end, scale at the start
-        if let Some(sim) = drive.meta.sim.as_deref() {
-            let e = &sim.imu_errors;
-            let (t0, t1) = match (drive.imu.first(), drive.imu.last()) {
-                (Some(a), Some(b)) => (a.t_s, b.t_s),
-                _ => return Ok(()),
-            };
-            let gb0: [f64; 3] = std::array::from_fn(|i| e.gyro_turn_on_bias_rad_s[i] + e.gyro_bias_initial_rad_s[i]);
-            let ab0: [f64; 3] = std::array::from_fn(|i| e.accel_turn_on_bias_m_s2[i] + e.accel_bias_initial_m_s2[i]);
-            let white = Color::from_rgb(235, 235, 235);
-            for k in 0..3 {
-                let ax = BODY_AXES[k];
-                for (group, start, end, unit) in [
-                    ("gyro_bias", gb0[k] / DEG * 3600.0, Some(e.gyro_bias_final_rad_s[k] / DEG * 3600.0), "deg/h"),
-                    ("accel_bias", ab0[k] / 1e-5, Some(e.accel_bias_final_m_s2[k] / 1e-5), "mGal"),
-                    ("gyro_scale", e.gyro_scale_initial[k] * 1e6, None, "ppm"),
-                    ("accel_scale", e.accel_scale_initial[k] * 1e6, None, "ppm"),
-                ] {
-                    let ent = imu_series(group, ax, "true");
-                    self.style_points(&ent, &format!("true {group} {ax} ({unit})"), white, 6.0)?;
-                    match end {
-                        Some(v1) => self.series(&ent, &[t0, t1], &[start, v1])?,
-                        None => self.series(&ent, &[t0], &[start])?,
-                    }
-                }
-            }
         }
         Ok(())
     }
@@ -453,6 +462,55 @@ impl RrdWriter {
                 let ent = imu_series(g, BODY_AXES[k], "estimate");
                 self.style_line(&ent, &format!("{g} {} ({unit})", BODY_AXES[k]), axis_colors(k).0, 1.5)?;
                 self.series(&ent, &t, &v)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// One pass of `egi smooth` (`pass` in [`SMOOTH_PASSES`]): its track, and its errors
+    /// against truth with its own ±3σ, next to the other pass's (one plot per axis).
+    pub fn log_pass(&mut self, pass: &str, r: &Replay) -> Result<(), VizError> {
+        let smoothed = pass == SMOOTH_PASSES[1];
+        let (strong, pale) = if smoothed {
+            (Color::from_rgb(60, 170, 255), Color::from_rgb(70, 110, 150))
+        } else {
+            (Color::from_rgb(255, 120, 0), Color::from_rgb(150, 100, 60))
+        };
+        let pts: Vec<_> = r.samples.iter().map(|s| (s.nav.lat_rad, s.nav.lon_rad, s.nav.h_m)).collect();
+        let (w, m) = (world_pass(pass), map_pass(pass));
+        self.track(
+            &w,
+            &m,
+            &r.label,
+            &pts,
+            strong,
+            if smoothed { 2.0 } else { 1.5 },
+            if smoothed { 40.0 } else { 39.0 },
+        )?;
+        let with: Vec<&egi_host::replay::ReplaySample> = r.samples.iter().filter(|s| s.errors.is_some()).collect();
+        if with.is_empty() {
+            return Ok(());
+        }
+        let te: Vec<f64> = with.iter().map(|s| s.nav.t_s).collect();
+        type Pick = fn(&egi_host::replay::ReplaySample) -> ([f64; 3], [f64; 3]);
+        let quantities: [(&str, &str, f64, [&str; 3], Pick); 3] = [
+            ("position", "m", 1.0, POSITION_AXES, |s| (s.errors.unwrap().pos_ned_m, s.pos_std_ned_m)),
+            ("velocity", "m/s", 1.0, POSITION_AXES, |s| (s.errors.unwrap().vel_ned_m_s, s.vel_std_ned_m_s)),
+            ("attitude", "deg", 1.0 / DEG, ATTITUDE_AXES, |s| (s.errors.unwrap().rpy_rad, s.rpy_std_rad)),
+        ];
+        for (q, unit, scale, axes, pick) in quantities {
+            for k in 0..3 {
+                let e: Vec<f64> = with.iter().map(|s| pick(s).0[k] * scale).collect();
+                let s3: Vec<f64> = with.iter().map(|s| 3.0 * pick(s).1[k] * scale).collect();
+                let neg: Vec<f64> = s3.iter().map(|v| -v).collect();
+                let base = pass_error_series(q, axes[k], pass, "error");
+                self.style_line(&base, &format!("{pass} {} error ({unit})", axes[k]), strong, 1.5)?;
+                self.series(&base, &te, &e)?;
+                for (part, sign, v) in [("plus_3sigma", "+", &s3), ("minus_3sigma", "−", &neg)] {
+                    let ent = pass_error_series(q, axes[k], pass, part);
+                    self.style_line(&ent, &format!("{pass} {sign}3σ"), pale, 1.0)?;
+                    self.series(&ent, &te, v)?;
+                }
             }
         }
         Ok(())

@@ -50,6 +50,22 @@ pub fn map_gnss(solution: &str) -> String {
 pub fn error_series(quantity: &str, axis: &str, part: &str) -> String {
     format!("errors/{quantity}/{axis}/{part}")
 }
+/// The two passes of `egi smooth`: `forward`, `smoothed`.
+pub const SMOOTH_PASSES: [&str; 2] = ["forward", "smoothed"];
+/// `world/passes/{forward,smoothed}` (and `top/…`): a pass's track.
+pub fn world_pass(pass: &str) -> String {
+    format!("world/passes/{pass}")
+}
+pub fn top_pass(pass: &str) -> String {
+    format!("top/passes/{pass}")
+}
+pub fn map_pass(pass: &str) -> String {
+    format!("map/passes/{pass}")
+}
+/// `errors/{position,velocity,attitude}/{axis}/{forward,smoothed}/{error,plus_3sigma,minus_3sigma}`.
+pub fn pass_error_series(quantity: &str, axis: &str, pass: &str, part: &str) -> String {
+    format!("errors/{quantity}/{axis}/{pass}/{part}")
+}
 /// `nis/{gnss,zupt,nhc,zihr}/{nis,chi2_lower,chi2_upper}`.
 pub fn nis_series(kind: &str, part: &str) -> String {
     format!("nis/{kind}/{part}")

@@ -1,4 +1,5 @@
-//! One function per command: what `egi run`, `egi tune` and `egi sync` put in their recording.
+//! One function per command: what `egi run`, `egi tune`, `egi smooth` and `egi sync` put in
+//! their recording.
 
 use std::path::Path;
 
@@ -6,6 +7,7 @@ use egi_datasets::Drive;
 use egi_host::calib::sync::SyncResult;
 use egi_host::replay::Replay;
 use egi_host::tune::TuneOutcome;
+use egi_kernels::NavState;
 
 use crate::view::Layout;
 use crate::{RecordingSummary, RrdWriter, VizError};
@@ -42,6 +44,34 @@ pub fn record_run(path: &Path, drive: &Drive, replay: &Replay, summary_md: &str)
     let mut w = RrdWriter::create(path, Layout::Run)?;
     w.log_drive(drive)?;
     w.log_replay(1, replay)?;
+    w.log_summary(summary_md)?;
+    w.finish()
+}
+
+/// `egi smooth --rerun`: the drive, the forward and the smoothed pass (`passes`, forward
+/// first: tracks, errors with their ±3σ) and the GNSS outages. `outages` are drawn where the
+/// drive's metadata has none (a recording: its GNSS gaps), along the smoothed track when the
+/// drive has no reference.
+pub fn record_smooth(
+    path: &Path,
+    drive: &Drive,
+    passes: &[Replay; 2],
+    outages: &[[f64; 2]],
+    summary_md: &str,
+) -> Result<RecordingSummary, VizError> {
+    let mut w = RrdWriter::create(path, Layout::Smooth)?;
+    w.log_drive(drive)?;
+    for (name, r) in crate::paths::SMOOTH_PASSES.iter().zip(passes) {
+        w.log_pass(name, r)?;
+    }
+    if drive.meta.gnss_outages_s.is_empty() || drive.truth.is_empty() {
+        let track: Vec<NavState> = if drive.truth.is_empty() {
+            passes[1].samples.iter().map(|s| s.nav).collect()
+        } else {
+            drive.truth.clone()
+        };
+        w.log_outages(&track, outages)?;
+    }
     w.log_summary(summary_md)?;
     w.finish()
 }

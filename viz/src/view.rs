@@ -19,6 +19,8 @@ pub enum Layout {
     Run,
     /// `egi tune`: as `Run`, plus the tuning landscape, one 2D view per free parameter.
     Tune { parameters: Vec<String> },
+    /// `egi smooth`: the forward and the smoothed pass, their errors side by side per axis.
+    Smooth,
     /// `egi sync`: the correlation curve.
     Sync,
 }
@@ -37,6 +39,28 @@ pub fn blueprint(layout: Layout) -> Blueprint {
     }
     // the top view gets a near-square pane: rerun's 2D view fits the data's width
     let left: ContainerLike = Spatial2DView::new("trajectories, top view (east, north; m)").with_origin(TOP).into();
+    if layout == Layout::Smooth {
+        let grid = |name: &str, q: &str, axes: [&str; 3]| -> ContainerLike {
+            let views: Vec<ContainerLike> = axes
+                .iter()
+                .map(|a| series(&format!("{a}: forward, smoothed ±3σ"), &format!("errors/{q}/{a}")))
+                .collect();
+            Vertical::new(views).with_name(name).into()
+        };
+        let tabs = vec![
+            grid("position error (m)", "position", POSITION_AXES),
+            grid("velocity error (m/s)", "velocity", POSITION_AXES),
+            grid("attitude error (deg)", "attitude", ATTITUDE_AXES),
+            series("GNSS outages", GNSS_OUTAGE_FLAG),
+            Spatial3DView::new("trajectories, local ENU 3D (m)").with_origin(WORLD).into(),
+            MapView::new("map (needs tile access)").with_origin("map").into(),
+            TextDocumentView::new("summary").with_origin(SUMMARY).into(),
+        ];
+        return Blueprint::new(Horizontal::new([left, Tabs::new(tabs).into()]).with_column_shares([0.5, 0.5]))
+            .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Collapsed))
+            .with_selection_panel(SelectionPanel::from_state(PanelState::Collapsed))
+            .with_time_panel(TimePanel::new().with_state(PanelState::Collapsed));
+    }
     let mut tabs = vec![
         series("position error (m) ±3σ", "errors/position"),
         series("velocity error (m/s) ±3σ", "errors/velocity"),

@@ -199,3 +199,56 @@ fn a_truncated_recording_is_an_error_naming_the_file() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn smooth_recording_holds_both_passes_their_errors_and_the_outage() {
+    use egi_host::smooth::{smooth, SmoothOptions};
+    let dir = scratch("smooth");
+    let ld = load::scenario_drive("tunnel", Some(1)).unwrap();
+    let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).unwrap();
+    let s = smooth(&prepared, &ld.base, &SmoothOptions { every_n: 20, ..SmoothOptions::default() }).unwrap();
+    let passes = s.replays(&prepared, &ld.base, 1);
+    assert_eq!(passes[1].samples.len(), s.smoothed.len());
+    let outages = ld.drive.meta.gnss_outages_s.clone();
+    assert_eq!(outages.len(), 1, "the tunnel");
+    let rrd = dir.join("smooth.rrd");
+    record::record_smooth(&rrd, &ld.drive, &passes, &outages, "# smooth").unwrap();
+    let c = read_rrd(&rrd).unwrap();
+    assert!(c.blueprint_messages > 0);
+    for (pass, r) in SMOOTH_PASSES.iter().zip(&passes) {
+        for e in [world_pass(pass), top_pass(pass), map_pass(pass)] {
+            assert_eq!(c.rows(&e), 1, "{e}");
+        }
+        assert_eq!(
+            c.vertices(&world_pass(pass), "LineStrips3D:strips"),
+            r.samples.len().min(egi_viz::MAX_TRACK_VERTICES)
+        );
+        let with_truth = r.samples.iter().filter(|x| x.errors.is_some()).count();
+        assert!(with_truth > 5000, "{with_truth}");
+        for q in ["position", "velocity", "attitude"] {
+            let axes = if q == "attitude" { ATTITUDE_AXES } else { POSITION_AXES };
+            for a in axes {
+                for part in ["error", "plus_3sigma", "minus_3sigma"] {
+                    let e = pass_error_series(q, a, pass, part);
+                    let st = c.entities.get(&e).unwrap_or_else(|| panic!("{e} missing"));
+                    assert_eq!(st.rows - st.static_rows, with_truth, "{e}");
+                    assert_eq!(st.timelines, vec![TIMELINE_GPS.to_string()], "{e}");
+                }
+            }
+        }
+    }
+    // the smoothed pass's σ is the smaller one inside the tunnel
+    let (a, b) = (outages[0][0], outages[0][1]);
+    let mid = |r: &egi_host::replay::Replay| {
+        r.samples.iter().find(|x| x.nav.t_s >= 0.5 * (a + b)).map(|x| x.pos_std_ned_m[0]).unwrap()
+    };
+    assert!(mid(&passes[1]) < 0.5 * mid(&passes[0]), "{} vs {}", mid(&passes[1]), mid(&passes[0]));
+    // the outage: drawn once along the reference, and as a 0/1 step on the timeline
+    assert_eq!(c.instances(WORLD_OUTAGES, "LineStrips3D:strips"), 1);
+    assert_eq!(c.rows(GNSS_OUTAGE_FLAG) - 1, 4);
+    assert!(c.entities.contains_key(SUMMARY));
+    // the smoother keeps no NIS and no IMU-error estimates: none are drawn (the drive's true
+    // IMU errors are)
+    assert!(!c.entities.keys().any(|k| k.starts_with("nis/") || k.ends_with("/estimate")), "{:?}", c.entities.keys());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -38,6 +38,10 @@ pub struct SmoothArgs {
     /// Seconds between checkpoints of the forward filter (the backward pass holds one segment).
     #[arg(long, default_value_t = 20.0, value_name = "S")]
     pub segment_s: f64,
+    /// Write a rerun recording: the forward and the smoothed track, their errors against truth
+    /// with their ±3σ, the GNSS fixes and outages (open it with `egi view OUT.rrd`).
+    #[arg(long, value_name = "OUT.rrd")]
+    pub rerun: Option<PathBuf>,
 }
 
 pub fn smooth_cmd(a: SmoothArgs) -> Result<()> {
@@ -73,11 +77,17 @@ pub fn smooth_cmd(a: SmoothArgs) -> Result<()> {
         s.stats.segments,
         s.stats.max_segment_events
     );
+    let mut tables = String::new();
     if !prepared.truth.is_empty() {
         let rf = eval::evaluate(&s.forward_navs(), &prepared.truth)?;
         let rs = eval::evaluate(&s.smoothed_navs(), &prepared.truth)?;
         println!("\nForward filter against truth:\n{}", rf.to_table());
         println!("Smoothed against truth:\n{}", rs.to_table());
+        tables = format!(
+            "## forward filter against truth\n\n```\n{}```\n\n## smoothed against truth\n\n```\n{}```\n",
+            rf.to_table(),
+            rs.to_table()
+        );
         println!(
             "RMSE forward → smoothed: 2D position {:.3} → {:.3} m, 3D velocity {:.4} → {:.4} m/s, heading {:.4} → {:.4}°",
             rf.position_2d_m.rmse,
@@ -99,6 +109,26 @@ pub fn smooth_cmd(a: SmoothArgs) -> Result<()> {
         }
         let n = w.finish()?;
         println!("wrote {} ({n} epochs)", out.display());
+    }
+    if let Some(rrd) = &a.rerun {
+        // about egi_viz::REPLAY_RATE_HZ samples per second
+        let stride = (crate::commands::replay_every_n(ld.drive.meta.imu_rate_hz) / opts.every_n).max(1);
+        let passes = s.replays(&prepared, &p, stride);
+        let outages: Vec<[f64; 2]> = if ld.drive.meta.gnss_outages_s.is_empty() {
+            prepared.gnss.windows(2).filter(|w| w[1].t_s - w[0].t_s > 1.5).map(|w| [w[0].t_s, w[1].t_s]).collect()
+        } else {
+            ld.drive.meta.gnss_outages_s.clone()
+        };
+        let md = format!(
+            "# egi smooth\n\ndrive: {}\n\nconfig: {}\n\n{} IMU steps, {} GNSS updates, {} GNSS outages; forward (orange) and smoothed (blue) passes\n\n{tables}",
+            ld.name,
+            a.config.as_ref().map_or("drive's base config".to_string(), |c| c.display().to_string()),
+            s.stats.imu_steps,
+            s.stats.gnss_updates,
+            outages.len()
+        );
+        let summary = egi_viz::record::record_smooth(rrd, &ld.drive, &passes, &outages, &md)?;
+        crate::commands::print_recording(&summary);
     }
     Ok(())
 }
