@@ -446,7 +446,7 @@ fn fill_fq<const L: usize>(
     k: &LaneConsts<L>,
     vdt: &mut [[f64; L]; F_CAP],
     kq: &mut LaneQ<L>,
-) {
+) -> (V<L>, V<L>) {
     let sp = V::<L>::splat;
     let pat = &PAT_SLOT;
     let mut set = |r: usize, c: usize, v: V<L>| vdt[pat[r][c] as usize] = (v * dt).or_zero(active).0;
@@ -517,8 +517,7 @@ fn fill_fq<const L: usize>(
     set(ATT + 1, VEL, -sp(1.0) / rmh);
     set(ATT + 2, VEL + 1, -tl / rnh);
     // ω_in = earth::earth_rate_ned_rad_s + earth::transport_rate_ned_rad_s; −skew(ω_in)
-    let tan_lat = lat.map(f64::tan);
-    let w_in = [wie * cl + ve / rnh, sp(0.0) + -vn / rmh, -wie * sl + -ve * tan_lat / rnh];
+    let w_in = [wie * cl + ve / rnh, sp(0.0) + -vn / rmh, -wie * sl + -ve * tl / rnh];
     set(ATT, ATT + 1, w_in[2]);
     set(ATT, ATT + 2, -w_in[1]);
     set(ATT + 1, ATT, -w_in[2]);
@@ -552,24 +551,30 @@ fn fill_fq<const L: usize>(
     for i in 0..12 {
         kq.imu_diag[i] = (kk * k.gm_q[i]).0;
     }
+    (sl, cl)
 }
 
 /// `mech::step_core` over the lanes, in the AVX2 build when `isa` asks for it.
 #[inline(never)]
-fn step_lanes<const L: usize>(st: &mut MechState<V<L>>, inc: &MechInc<V<L>>, isa: Isa) -> [V<L>; 3] {
+fn step_lanes<const L: usize>(
+    st: &mut MechState<V<L>>,
+    inc: &MechInc<V<L>>,
+    trig: (V<L>, V<L>),
+    isa: Isa,
+) -> [V<L>; 3] {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn avx2<const L: usize>(st: &mut MechState<V<L>>, inc: &MechInc<V<L>>) -> [V<L>; 3] {
-        step_core(st, inc)
+    unsafe fn avx2<const L: usize>(st: &mut MechState<V<L>>, inc: &MechInc<V<L>>, trig: (V<L>, V<L>)) -> [V<L>; 3] {
+        step_core(st, inc, trig)
     }
     #[cfg(target_arch = "x86_64")]
     if isa != Isa::Portable {
         assert!(avx2_fma(), "the AVX2 kernel needs AVX2 and FMA");
         // SAFETY: the CPU has AVX2 and FMA (checked above).
-        return unsafe { avx2(st, inc) };
+        return unsafe { avx2(st, inc, trig) };
     }
     let _ = isa;
-    step_core(st, inc)
+    step_core(st, inc, trig)
 }
 
 /// `fill_fq`, in the AVX2 build when `isa` asks for it.
@@ -585,7 +590,7 @@ fn fill_fq_lanes<const L: usize>(
     vdt: &mut [[f64; L]; F_CAP],
     kq: &mut LaneQ<L>,
     isa: Isa,
-) {
+) -> (V<L>, V<L>) {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     #[allow(clippy::too_many_arguments)]
@@ -598,7 +603,7 @@ fn fill_fq_lanes<const L: usize>(
         k: &LaneConsts<L>,
         vdt: &mut [[f64; L]; F_CAP],
         kq: &mut LaneQ<L>,
-    ) {
+    ) -> (V<L>, V<L>) {
         fill_fq(nav, a, w, dt, active, k, vdt, kq)
     }
     #[cfg(target_arch = "x86_64")]
@@ -646,6 +651,8 @@ pub struct Lane {
     gm_q: [f64; 12],
     vrw2: Matrix3<f64>,
     arw2: Matrix3<f64>,
+    /// (lat, sin lat, cos lat) of the last F, for the next mechanization step.
+    lat_trig: [f64; 3],
 }
 
 impl Lane {
@@ -742,6 +749,7 @@ impl<const L: usize> BatchFilter<L> {
                 gm_q: ekf::process_noise(&NavNominal::from_nav_state(&init.nav), &params.imu_noise).imu_diag,
                 vrw2: sq_diag(params.imu_noise.vrw_m_s_sqrt_s),
                 arw2: sq_diag(params.imu_noise.arw_rad_sqrt_s),
+                lat_trig: [f64::NAN; 3],
             });
         }
         let consts = LaneConsts::new(&lanes);
@@ -917,9 +925,16 @@ impl<const L: usize> BatchFilter<L> {
         let mut active = [false; L];
         let mut mech_on = [false; L];
         let mut corrected = [Increment::default(); L];
+        let (mut s0, mut c0) = (V::splat(0.0), V::splat(1.0));
         for l in 0..L {
             let ln = &self.lanes[l];
             let n = MechState::from_nominal(&ln.nav);
+            // libm's sin/cos of the latitude, from the last F when no update has moved it since
+            (s0.0[l], c0.0[l]) = if ln.lat_trig[0].to_bits() == n.lat_rad.to_bits() {
+                (ln.lat_trig[1], ln.lat_trig[2])
+            } else {
+                n.lat_rad.sin_cos()
+            };
             st.lat_rad.0[l] = n.lat_rad;
             st.lon_rad.0[l] = n.lon_rad;
             st.h_m.0[l] = n.h_m;
@@ -956,7 +971,7 @@ impl<const L: usize> BatchFilter<L> {
             }
         }
         let mut st1 = st;
-        let dvel_ned = step_lanes(&mut st1, &inc, self.isa);
+        let dvel_ned = step_lanes(&mut st1, &inc, (s0, c0), self.isa);
         let mut dt = V::splat(0.0);
         for l in 0..L {
             if !active[l] {
@@ -992,13 +1007,32 @@ impl<const L: usize> BatchFilter<L> {
         // the specific force and rate of F: corrected increments over dt (lanes off: 0/0, masked)
         let f_b: [V<L>; 3] = std::array::from_fn(|i| V(std::array::from_fn(|l| corrected[l].dvel_m_s[i])) / dt);
         let w_b: [V<L>; 3] = std::array::from_fn(|i| V(std::array::from_fn(|l| corrected[l].dtheta_rad[i])) / dt);
-        fill_fq_lanes(&st1, f_b, w_b, dt, &active, &self.consts, &mut self.vdt, &mut self.kq, self.isa);
+        let (s1, c1) = fill_fq_lanes(&st1, f_b, w_b, dt, &active, &self.consts, &mut self.vdt, &mut self.kq, self.isa);
+        for l in 0..L {
+            if active[l] {
+                self.lanes[l].lat_trig = [st1.lat_rad.0[l], s1.0[l], c1.0[l]];
+            }
+        }
         propagate_lanes(&mut self.p, &mut self.scratch, &self.vdt, &self.kq, self.isa);
+        // one vector test of every diagonal first; the lane-by-lane reasons only when it fails
+        let mut all_ok = true;
+        for i in 0..NS {
+            for l in 0..L {
+                let d = self.p.0[i][i][l];
+                all_ok &= d >= 0.0 && d < f64::INFINITY;
+            }
+        }
         for l in 0..L {
             if raw[l].is_none() {
                 continue;
             }
             let ln = &mut self.lanes[l];
+            if all_ok {
+                if !(ln.nav.lat_rad.is_finite() && ln.nav.h_m.is_finite() && ln.nav.vel_ned_m_s.norm().is_finite()) {
+                    ln.flag(DivergenceReason::NonFinite);
+                }
+                continue;
+            }
             let mut bad = None;
             for i in 0..NS {
                 let d = self.p.0[i][i][l];

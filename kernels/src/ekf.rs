@@ -148,7 +148,9 @@ pub fn system_matrix(
         -ve * tl / (rnh * rnh),
     );
     let f_pv = Matrix3::new(0.0, 1.0 / rnh, 0.0, -1.0 / rmh, 0.0, 0.0, 0.0, -tl / rnh, 0.0);
-    let w_in = earth::earth_rate_ned_rad_s(lat) + earth::transport_rate_ned_rad_s(lat, h, &v);
+    // earth rate + transport rate (earth::earth_rate_ned_rad_s + transport_rate_ned_rad_s, with
+    // tan = sin/cos)
+    let w_in = Vector3::new(wie * cl, 0.0, -wie * sl) + Vector3::new(ve / rnh, -vn / rmh, -ve * tl / rnh);
     f.push3(ATT, POS, &f_pr);
     f.push3(ATT, VEL, &f_pv);
     f.push3(ATT, ATT, &(-skew(&w_in)));

@@ -103,7 +103,7 @@ impl Mechanizer {
             prev_dvel_m_s: prev.dvel_m_s.into(),
             prev_dvel_ned_m_s: self.prev_dvel_ned_m_s.into(),
         };
-        let dvel_ned = step_core(&mut st, &inc);
+        let dvel_ned = step_core(&mut st, &inc, nav.lat_rad.sin_cos());
         st.to_nominal(nav);
         self.prev_dvel_ned_m_s = dvel_ned.into();
         self.prev = Some(*cur);
@@ -260,14 +260,15 @@ pub fn mat_vec<T: Real>(m: &[[T; 3]; 3], v: [T; 3]) -> [T; 3] {
 /// returns the NED velocity change (the next step's extrapolation memory). All latitudes of
 /// the step (the extrapolated and the trapezoidal mid-epoch) take their sin/cos from one
 /// libm `sin_cos` of the epoch's latitude (`Real::sin_cos_near`), the rotation vectors' half
-/// angles from their series (`Real::half_angle`), so a batch computes everything but one
+/// angles from their series (`Real::half_angle`); `sin_cos_lat` is (sin, cos) of `nav.lat_rad`
+/// (libm's, which a batch may have from its last F). So a batch computes everything but one
 /// `sin_cos` per lane in SIMD, with the scalar path's exact arithmetic. `dt_s` must be > 0.
 #[inline(always)]
-pub fn step_core<T: Real>(nav: &mut MechState<T>, inc: &MechInc<T>) -> [T; 3] {
+pub fn step_core<T: Real>(nav: &mut MechState<T>, inc: &MechInc<T>, sin_cos_lat: (T, T)) -> [T; 3] {
     let half = T::splat(0.5);
     let dt = inc.dt_s;
     let (lat, h) = (nav.lat_rad, nav.h_m);
-    let (s0, c0) = lat.sin_cos();
+    let (s0, c0) = sin_cos_lat;
     let (rm, _) = radii_from_sin(s0);
 
     // --- velocity, with rates at the extrapolated mid-epoch
