@@ -93,10 +93,16 @@ impl crate::replay::ReplayBackend for CpuBackend {
         every_n: usize,
     ) -> Result<Vec<crate::replay::Replay>, BackendError> {
         let d = self.drives.get(drive).ok_or(BackendError::NoSuchDrive { drive, count: self.drives.len() })?;
-        Ok(jobs.par_iter().map(|(label, p)| crate::replay::replay(d, p, label, every_n)).collect())
+        Ok(match self.kernel {
+            Kernel::Scalar => jobs.par_iter().map(|(label, p)| crate::replay::replay(d, p, label, every_n)).collect(),
+            Kernel::Batched => crate::cpu_batched::replays(d, jobs, every_n),
+        })
     }
     fn replay_source(&self) -> String {
-        "CPU reference (re-run per candidate)".into()
+        match self.kernel {
+            Kernel::Scalar => "CPU reference (re-run per candidate)".into(),
+            Kernel::Batched => "CPU batched kernel (re-run, the candidates side by side)".into(),
+        }
     }
     fn as_backend(&mut self) -> &mut dyn Backend {
         self

@@ -9,13 +9,15 @@
 
 use egi_kernels::batch::{BatchFilter, Isa};
 use egi_kernels::earth::ned_offset_m;
-use egi_kernels::filter::ImuStatus;
+use egi_kernels::ekf::Cov;
+use egi_kernels::filter::{FilterStats, ImuErrors, ImuStatus};
 use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason};
 use egi_kernels::updates::antenna_position;
-use egi_kernels::{FilterParams, GnssFix};
+use egi_kernels::{FilterParams, GnssFix, NavState};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
+use crate::replay::{Replay, ReplayRecorder, StepView};
 use crate::run::{add_truth_errors, truth_errors, PreparedDrive, RunOptions};
 use crate::truth::TruthCursor;
 
@@ -48,6 +50,42 @@ pub fn run_batch_with<const L: usize>(
     params: &[FilterParams],
     opts: &RunOptions,
     isa: Isa,
+) -> Vec<CandidateMetrics> {
+    run_batch_observed::<L>(drive, params, opts, isa, &mut |_, _| {})
+}
+
+/// One lane of a running batch, as a replay reads it.
+pub struct LaneView<'a, const L: usize> {
+    f: &'a BatchFilter<L>,
+    l: usize,
+}
+
+impl<const L: usize> StepView for LaneView<'_, L> {
+    fn time_s(&self) -> f64 {
+        self.f.lane(self.l).time_s()
+    }
+    fn stats(&self) -> &FilterStats {
+        &self.f.lane(self.l).stats
+    }
+    fn nav_state(&self) -> NavState {
+        self.f.lane(self.l).nav_state()
+    }
+    fn covariance(&self) -> Cov {
+        self.f.covariance(self.l)
+    }
+    fn imu_errors(&self) -> ImuErrors {
+        *self.f.lane(self.l).imu_errors()
+    }
+}
+
+/// [`run_batch_with`] that hands `sink(lane, view)` every used IMU step of every lane, where
+/// `run::run_instance` hands its sink the scalar filter (the replays of the top-k).
+pub fn run_batch_observed<const L: usize>(
+    drive: &PreparedDrive,
+    params: &[FilterParams],
+    opts: &RunOptions,
+    isa: Isa,
+    sink: &mut dyn FnMut(usize, &LaneView<L>),
 ) -> Vec<CandidateMetrics> {
     let n = params.len();
     assert!(n >= 1 && n <= L, "1..={L} parameter sets per batch, got {n}");
@@ -155,6 +193,9 @@ pub fn run_batch_with<const L: usize>(
                     }
                 }
             }
+            if !r.done {
+                sink(l, &LaneView { f: &f, l });
+            }
         }
         for (l, r) in runs.iter().enumerate() {
             if r.done {
@@ -180,6 +221,34 @@ pub fn run_batch_with<const L: usize>(
             m.final_nav = Some(lane.nav_state());
             m
         })
+        .collect()
+}
+
+/// Replay each `(label, params)` with the batched kernel ([`lanes`] at a time, rayon across
+/// batches): the same [`Replay`]s as `replay::replay` on the scalar reference.
+pub fn replays(drive: &PreparedDrive, jobs: &[(String, FilterParams)], every_n: usize) -> Vec<Replay> {
+    fn batch<const L: usize>(drive: &PreparedDrive, jobs: &[(String, FilterParams)], every_n: usize) -> Vec<Replay> {
+        let params: Vec<FilterParams> = jobs.iter().map(|j| j.1).collect();
+        let mut recs: Vec<ReplayRecorder> = jobs.iter().map(|_| ReplayRecorder::new(drive, every_n)).collect();
+        let n = jobs.len();
+        let metrics = run_batch_observed::<L>(drive, &params, &RunOptions::default(), Isa::best(), &mut |l, v| {
+            if l < n {
+                recs[l].observe(v)
+            }
+        });
+        recs.into_iter().zip(jobs).zip(metrics).map(|((r, (label, p)), m)| r.finish(p, label, m)).collect()
+    }
+    let width = lanes();
+    let chunks: Vec<&[(String, FilterParams)]> = jobs.chunks(width).collect();
+    chunks
+        .par_iter()
+        .map(|c| match c.len() {
+            1 => vec![crate::replay::replay(drive, &c[0].1, &c[0].0, every_n)],
+            2 => batch::<2>(drive, c, every_n),
+            3 | 4 => batch::<4>(drive, c, every_n),
+            _ => c.chunks(8).flat_map(|c| batch::<8>(drive, c, every_n)).collect(),
+        })
+        .flatten()
         .collect()
 }
 
@@ -437,5 +506,35 @@ mod tests {
         }
         assert!(got.iter().any(|m| m.diverged.is_some()), "some lane must hit the 2 m bound");
         assert!(got.iter().any(|m| m.diverged.is_none()), "some lane must run to the end");
+    }
+
+    /// The top-k replays from the batched kernel are the scalar reference's, sample by
+    /// sample and NIS event by event (7 candidates: a batch of 4 and one of 3, different τ).
+    #[test]
+    fn batched_replays_equal_the_scalar_replays() {
+        let drive = test_drive(50.0);
+        let mut rng = Rng::new(77);
+        let jobs: Vec<(String, FilterParams)> = (0..7).map(|k| (format!("#{k}"), random_params(&mut rng))).collect();
+        let every_n = 7;
+        let batched = replays(&drive, &jobs, every_n);
+        assert_eq!(batched.len(), jobs.len());
+        for (b, (label, p)) in batched.iter().zip(&jobs) {
+            let s = crate::replay::replay(&drive, p, label, every_n);
+            assert_eq!(b.label, s.label);
+            assert!(s.samples.len() > 100, "{label}: {} samples", s.samples.len());
+            assert_eq!(b.samples.len(), s.samples.len(), "{label}: samples");
+            for (k, (x, y)) in b.samples.iter().zip(&s.samples).enumerate() {
+                assert_eq!(x.nav, y.nav, "{label}: sample {k}");
+                assert_eq!(x.pos_std_ned_m, y.pos_std_ned_m, "{label}: sample {k} σ");
+                assert_eq!(x.rpy_std_rad, y.rpy_std_rad, "{label}: sample {k} attitude σ");
+                assert_eq!(x.accel_scale, y.accel_scale, "{label}: sample {k} IMU errors");
+            }
+            assert_eq!(b.nis.len(), s.nis.len(), "{label}: NIS events");
+            for (x, y) in b.nis.iter().zip(&s.nis) {
+                assert_eq!((x.t_s, x.kind, x.nis), (y.t_s, y.kind, y.nis), "{label}: NIS event");
+            }
+            let (worst, d) = compare(0, &b.metrics, &s.metrics);
+            assert!(worst == 0.0 && d == 0.0, "{label}: metrics differ by {worst:e}, final position by {d:e} m");
+        }
     }
 }

@@ -1019,7 +1019,7 @@ impl<const L: usize> BatchFilter<L> {
         for i in 0..NS {
             for l in 0..L {
                 let d = self.p.0[i][i][l];
-                all_ok &= d >= 0.0 && d < f64::INFINITY;
+                all_ok &= (0.0..f64::INFINITY).contains(&d);
             }
         }
         for l in 0..L {
@@ -1195,6 +1195,42 @@ fn record(s: &mut InnovationStats, o: &UpdateOutcome, dim: u32) {
     }
 }
 
+/// Times `iters` propagations of one batch (random F, Q, P), with or without fused
+/// multiply-adds: seconds, best of `rounds`. For the kernel's documentation and benchmarks.
+#[doc(hidden)]
+pub fn time_propagation<const L: usize>(fma: bool, iters: usize, rounds: usize) -> f64 {
+    let pat = FPattern::new();
+    let mut p = LaneCov::<L>::zeroed();
+    let mut m = LaneCov::<L>::zeroed();
+    for i in 0..NS {
+        for l in 0..L {
+            p.0[i][i][l] = 1.0;
+        }
+    }
+    let mut vdt = Box::new([[0.0; L]; F_CAP]);
+    for (e, v) in vdt.iter_mut().enumerate().take(pat.len) {
+        *v = [1e-4 * ((e % 7) as f64 - 3.0); L];
+    }
+    let kq = LaneQ::<L>::ZERO;
+    let isa = if !avx2_fma() {
+        Isa::Portable
+    } else if fma {
+        Isa::Avx2Fma
+    } else {
+        Isa::Avx2
+    };
+    let mut best = f64::INFINITY;
+    for _ in 0..rounds {
+        let t = std::time::Instant::now();
+        for _ in 0..iters {
+            propagate_lanes(&mut p, &mut m, &vdt, &kq, isa);
+            std::hint::black_box(&mut p);
+        }
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    best
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1299,40 +1335,4 @@ mod tests {
         propagation_matches_scalar::<4>();
         propagation_matches_scalar::<8>();
     }
-}
-
-/// Times `iters` propagations of one batch (random F, Q, P), with or without fused
-/// multiply-adds: seconds, best of `rounds`. For the kernel's documentation and benchmarks.
-#[doc(hidden)]
-pub fn time_propagation<const L: usize>(fma: bool, iters: usize, rounds: usize) -> f64 {
-    let pat = FPattern::new();
-    let mut p = LaneCov::<L>::zeroed();
-    let mut m = LaneCov::<L>::zeroed();
-    for i in 0..NS {
-        for l in 0..L {
-            p.0[i][i][l] = 1.0;
-        }
-    }
-    let mut vdt = Box::new([[0.0; L]; F_CAP]);
-    for (e, v) in vdt.iter_mut().enumerate().take(pat.len) {
-        *v = [1e-4 * ((e % 7) as f64 - 3.0); L];
-    }
-    let kq = LaneQ::<L>::ZERO;
-    let isa = if !avx2_fma() {
-        Isa::Portable
-    } else if fma {
-        Isa::Avx2Fma
-    } else {
-        Isa::Avx2
-    };
-    let mut best = f64::INFINITY;
-    for _ in 0..rounds {
-        let t = std::time::Instant::now();
-        for _ in 0..iters {
-            propagate_lanes(&mut p, &mut m, &vdt, &kq, isa);
-            std::hint::black_box(&mut p);
-        }
-        best = best.min(t.elapsed().as_secs_f64());
-    }
-    best
 }

@@ -5,6 +5,8 @@
 //! This module knows nothing of rerun; `egi-viz` turns a [`Replay`] into a recording.
 
 use egi_kernels::earth::ned_offset_m;
+use egi_kernels::ekf::Cov;
+use egi_kernels::filter::{Filter, FilterStats, ImuErrors};
 use egi_kernels::gpu_layout::GpuTrajPoint;
 use egi_kernels::mech::NavNominal;
 use egi_kernels::rot::wrap_pi;
@@ -110,18 +112,61 @@ pub trait ReplayBackend: Backend {
     fn as_backend(&mut self) -> &mut dyn Backend;
 }
 
-/// Re-run `params` over `drive` on the CPU reference, keeping a sample every `every_n` used
-/// IMU steps and every update's NIS (updates are ≤ a few per second, so they are all kept).
-pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n: usize) -> Replay {
-    let every_n = every_n.max(1);
-    let mut samples = Vec::with_capacity(drive.steps() / every_n + 1);
-    let mut nis = Vec::new();
-    let mut truth = TruthCursor::new(&drive.truth, 1.0);
-    let mut k = 0usize;
-    let mut last = [(0u64, 0.0f64); 4];
-    let metrics = run_instance(drive, params, &RunOptions::default(), &mut |f| {
+/// What a replay reads of a filter after each used IMU step: the scalar `Filter`, or one
+/// lane of the batched CPU kernel.
+pub trait StepView {
+    fn time_s(&self) -> f64;
+    fn stats(&self) -> &FilterStats;
+    fn nav_state(&self) -> NavState;
+    fn covariance(&self) -> Cov;
+    fn imu_errors(&self) -> ImuErrors;
+}
+
+impl StepView for Filter {
+    fn time_s(&self) -> f64 {
+        Filter::time_s(self)
+    }
+    fn stats(&self) -> &FilterStats {
+        &self.stats
+    }
+    fn nav_state(&self) -> NavState {
+        Filter::nav_state(self)
+    }
+    fn covariance(&self) -> Cov {
+        *Filter::covariance(self)
+    }
+    fn imu_errors(&self) -> ImuErrors {
+        *Filter::imu_errors(self)
+    }
+}
+
+/// Builds a [`Replay`] from the steps of one run: `observe` after every used IMU step (the
+/// steps `run::run_instance` hands its sink), `finish` with the run's metrics.
+pub struct ReplayRecorder<'a> {
+    samples: Vec<ReplaySample>,
+    nis: Vec<NisEvent>,
+    truth: TruthCursor<'a>,
+    k: usize,
+    last: [(u64, f64); 4],
+    every_n: usize,
+}
+
+impl<'a> ReplayRecorder<'a> {
+    pub fn new(drive: &'a PreparedDrive, every_n: usize) -> Self {
+        let every_n = every_n.max(1);
+        ReplayRecorder {
+            samples: Vec::with_capacity(drive.steps() / every_n + 1),
+            nis: Vec::new(),
+            truth: TruthCursor::new(&drive.truth, 1.0),
+            k: 0,
+            last: [(0, 0.0); 4],
+            every_n,
+        }
+    }
+
+    pub fn observe(&mut self, f: &dyn StepView) {
         let t_s = f.time_s();
-        let st = &f.stats;
+        let st = f.stats();
         for (i, (kind, s)) in [
             (UpdateKind::Gnss, &st.gnss),
             (UpdateKind::Zupt, &st.zupt),
@@ -131,15 +176,15 @@ pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n
         .into_iter()
         .enumerate()
         {
-            if s.count > last[i].0 {
+            if s.count > self.last[i].0 {
                 // one accepted update per type and step at most; several are averaged
-                let n = (s.count - last[i].0) as f64;
-                nis.push(NisEvent { t_s, kind, nis: (s.nis_sum - last[i].1) / n });
-                last[i] = (s.count, s.nis_sum);
+                let n = (s.count - self.last[i].0) as f64;
+                self.nis.push(NisEvent { t_s, kind, nis: (s.nis_sum - self.last[i].1) / n });
+                self.last[i] = (s.count, s.nis_sum);
             }
         }
-        k += 1;
-        if !k.is_multiple_of(every_n) {
+        self.k += 1;
+        if !self.k.is_multiple_of(self.every_n) {
             return;
         }
         let nav = f.nav_state();
@@ -148,8 +193,8 @@ pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n
         let (roll_var, pitch_var) =
             roll_pitch_var(nav.rpy_rad[2], p[(ATT, ATT)], p[(ATT + 1, ATT + 1)], p[(ATT, ATT + 1)]);
         let e = f.imu_errors();
-        let errors = truth.at(t_s).map(|tr| errors_against(&nav, &tr));
-        samples.push(ReplaySample {
+        let errors = self.truth.at(t_s).map(|tr| errors_against(&nav, &tr));
+        self.samples.push(ReplaySample {
             nav,
             pos_std_ned_m: [sd(POS), sd(POS + 1), sd(POS + 2)],
             vel_std_ned_m_s: [sd(VEL), sd(VEL + 1), sd(VEL + 2)],
@@ -160,8 +205,26 @@ pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n
             accel_scale: e.accel_scale.into(),
             errors,
         });
-    });
-    Replay { label: label.to_string(), params: *params, metrics, samples, nis, every_n }
+    }
+
+    pub fn finish(self, params: &FilterParams, label: &str, metrics: CandidateMetrics) -> Replay {
+        Replay {
+            label: label.to_string(),
+            params: *params,
+            metrics,
+            samples: self.samples,
+            nis: self.nis,
+            every_n: self.every_n,
+        }
+    }
+}
+
+/// Re-run `params` over `drive` on the CPU reference, keeping a sample every `every_n` used
+/// IMU steps and every update's NIS (updates are ≤ a few per second, so they are all kept).
+pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n: usize) -> Replay {
+    let mut rec = ReplayRecorder::new(drive, every_n);
+    let metrics = run_instance(drive, params, &RunOptions::default(), &mut |f| rec.observe(f));
+    rec.finish(params, label, metrics)
 }
 
 /// The replay of `params` from the trajectory points the GPU kernel recorded for it
