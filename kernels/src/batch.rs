@@ -231,7 +231,7 @@ fn add_q<const L: usize>(a: &mut [[[f64; L]; NS]; NS], kq: &LaneQ<L>) {
 }
 
 /// Columns per register block of the row passes.
-const JB: usize = 7;
+const JB: usize = 3;
 
 /// F's structural pattern as constants (`FPattern::new()`'s, checked by a test), so that the
 /// row passes below know every slot's column at compile time and unroll completely.
@@ -924,8 +924,11 @@ impl<const L: usize> BatchFilter<L> {
         };
         let mut active = [false; L];
         let mut mech_on = [false; L];
-        let mut corrected = [Increment::default(); L];
         let (mut s0, mut c0) = (V::splat(0.0), V::splat(1.0));
+        // the raw increments, IMU errors and mechanization memory, lane-wise
+        let (mut raw_dth, mut raw_dv, mut bg, mut ba, mut sg, mut sa) = (z3, z3, z3, z3, z3, z3);
+        let (mut p_dth, mut p_dv, mut p_dt) = (z3, z3, V::splat(1.0));
+        let mut has_prev = [false; L];
         for l in 0..L {
             let ln = &self.lanes[l];
             let n = MechState::from_nominal(&ln.nav);
@@ -946,28 +949,53 @@ impl<const L: usize> BatchFilter<L> {
             }
             let Some(raw) = raw[l] else { continue };
             active[l] = true;
-            let dt = raw.dt_s;
             let e = &ln.imu;
-            let c = Increment {
-                dtheta_rad: (raw.dtheta_rad - e.gyro_bias_rad_s * dt)
-                    .component_div(&(Vector3::repeat(1.0) + e.gyro_scale)),
-                dvel_m_s: (raw.dvel_m_s - e.accel_bias_m_s2 * dt)
-                    .component_div(&(Vector3::repeat(1.0) + e.accel_scale)),
-                dt_s: dt,
-            };
-            corrected[l] = c;
-            if dt > 0.0 {
-                mech_on[l] = true;
-                let prev = ln.mech.prev_scaled(&c);
-                let pd = ln.mech.prev_dvel_ned_m_s();
-                inc.dt_s.0[l] = dt;
+            inc.dt_s.0[l] = raw.dt_s;
+            mech_on[l] = raw.dt_s > 0.0;
+            let pd = ln.mech.prev_dvel_ned_m_s();
+            for i in 0..3 {
+                raw_dth[i].0[l] = raw.dtheta_rad[i];
+                raw_dv[i].0[l] = raw.dvel_m_s[i];
+                bg[i].0[l] = e.gyro_bias_rad_s[i];
+                ba[i].0[l] = e.accel_bias_m_s2[i];
+                sg[i].0[l] = e.gyro_scale[i];
+                sa[i].0[l] = e.accel_scale[i];
+                inc.prev_dvel_ned_m_s[i].0[l] = pd[i];
+            }
+            if let Some(p) = ln.mech.prev().filter(|p| p.dt_s > 0.0) {
+                has_prev[l] = true;
+                p_dt.0[l] = p.dt_s;
                 for i in 0..3 {
-                    inc.dtheta_rad[i].0[l] = c.dtheta_rad[i];
-                    inc.dvel_m_s[i].0[l] = c.dvel_m_s[i];
-                    inc.prev_dtheta_rad[i].0[l] = prev.dtheta_rad[i];
-                    inc.prev_dvel_m_s[i].0[l] = prev.dvel_m_s[i];
-                    inc.prev_dvel_ned_m_s[i].0[l] = pd[i];
+                    p_dth[i].0[l] = p.dtheta_rad[i];
+                    p_dv[i].0[l] = p.dvel_m_s[i];
                 }
+            }
+        }
+        // corrected increments (`Filter`'s (raw − b·dt) / (1 + s)) and the previous increment
+        // scaled to this one (`Mechanizer::prev_scaled`), in SIMD
+        let dt_in = inc.dt_s;
+        let one = V::splat(1.0);
+        for i in 0..3 {
+            inc.dtheta_rad[i] = (raw_dth[i] - bg[i] * dt_in) / (one + sg[i]);
+            inc.dvel_m_s[i] = (raw_dv[i] - ba[i] * dt_in) / (one + sa[i]);
+        }
+        let fraction = dt_in / p_dt;
+        for i in 0..3 {
+            let (th, v) = (p_dth[i] * fraction, p_dv[i] * fraction);
+            for l in 0..L {
+                inc.prev_dtheta_rad[i].0[l] = if has_prev[l] { th.0[l] } else { inc.dtheta_rad[i].0[l] };
+                inc.prev_dvel_m_s[i].0[l] = if has_prev[l] { v.0[l] } else { inc.dvel_m_s[i].0[l] };
+            }
+        }
+        let corrected: [Increment; L] = std::array::from_fn(|l| Increment {
+            dtheta_rad: Vector3::new(inc.dtheta_rad[0].0[l], inc.dtheta_rad[1].0[l], inc.dtheta_rad[2].0[l]),
+            dvel_m_s: Vector3::new(inc.dvel_m_s[0].0[l], inc.dvel_m_s[1].0[l], inc.dvel_m_s[2].0[l]),
+            dt_s: dt_in.0[l],
+        });
+        for l in 0..L {
+            if active[l] && !mech_on[l] {
+                // Mechanizer::step does nothing at dt <= 0; a placeholder dt for the SIMD step
+                inc.dt_s.0[l] = 0.005;
             }
         }
         let mut st1 = st;
@@ -1005,8 +1033,8 @@ impl<const L: usize> BatchFilter<L> {
             ln.t_s += c.dt_s;
         }
         // the specific force and rate of F: corrected increments over dt (lanes off: 0/0, masked)
-        let f_b: [V<L>; 3] = std::array::from_fn(|i| V(std::array::from_fn(|l| corrected[l].dvel_m_s[i])) / dt);
-        let w_b: [V<L>; 3] = std::array::from_fn(|i| V(std::array::from_fn(|l| corrected[l].dtheta_rad[i])) / dt);
+        let f_b = inc.dvel_m_s.map(|v| v / dt);
+        let w_b = inc.dtheta_rad.map(|v| v / dt);
         let (s1, c1) = fill_fq_lanes(&st1, f_b, w_b, dt, &active, &self.consts, &mut self.vdt, &mut self.kq, self.isa);
         for l in 0..L {
             if active[l] {
@@ -1014,14 +1042,17 @@ impl<const L: usize> BatchFilter<L> {
             }
         }
         propagate_lanes(&mut self.p, &mut self.scratch, &self.vdt, &self.kq, self.isa);
-        // one vector test of every diagonal first; the lane-by-lane reasons only when it fails
-        let mut all_ok = true;
+        // one vector test of every diagonal first (its minimum ≥ 0, and Σ 0·d = 0, which NaN
+        // and ±∞ break); the lane-by-lane reasons only when it fails
+        let (mut min_d, mut zero) = ([f64::INFINITY; L], [0.0f64; L]);
         for i in 0..NS {
+            let d = self.p.0[i][i];
             for l in 0..L {
-                let d = self.p.0[i][i][l];
-                all_ok &= (0.0..f64::INFINITY).contains(&d);
+                min_d[l] = if d[l] < min_d[l] { d[l] } else { min_d[l] };
+                zero[l] += d[l] * 0.0;
             }
         }
+        let all_ok = (0..L).all(|l| min_d[l] >= 0.0 && zero[l] == 0.0);
         for l in 0..L {
             if raw[l].is_none() {
                 continue;

@@ -118,6 +118,11 @@ impl Mechanizer {
         }
     }
 
+    /// The previous (corrected) increment, if any.
+    pub fn prev(&self) -> Option<Increment> {
+        self.prev
+    }
+
     /// The velocity change of the last step, NED, m/s.
     pub fn prev_dvel_ned_m_s(&self) -> Vector3<f64> {
         self.prev_dvel_ned_m_s
