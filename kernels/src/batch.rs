@@ -30,15 +30,19 @@
 //! `#[target_feature(enable = "avx512f")]` needs Rust ≥ 1.89 (the workspace's MSRV is 1.85).
 //! The generic code runs at any `L` (tests: 1, 2, 4, 8).
 //!
+//! # The rest of a step: one source for one lane and for `L`
+//! The mechanization (`mech::step_core`) and F/Q (`fill_fq`) are written over
+//! `lanes::Real` and run here on `V<L>` (the scalar filter runs the same code on `f64`), so
+//! they are SIMD too and bit-identical lane by lane.
+//!
 //! # Control flow: masks, not grouping
-//! Everything that is not the covariance propagation — the status of each pushed sample
-//! (before start, duplicate, backward), the mechanization, F and Q, the GNSS splits, every
-//! update and gate, the static detector, divergence — runs per lane with the scalar
-//! reference's own functions (`Mechanizer::step`, `ekf::system_matrix`, `ekf::process_noise`,
-//! `ekf::joseph_update`, `updates::*`), in the scalar filter's order. Only the propagation is
-//! shared, with a per-lane mask: a lane that does not propagate in a sub-step gets F = 0 and
-//! dt = 0 there, for which the shared arithmetic is an exact no-op on finite values
-//! (x + 0·y = x). GNSS splits: instances whose τ put a GNSS epoch at different points of an
+//! What does branch per instance — the status of each pushed sample (before start,
+//! duplicate, backward), the GNSS splits, every update and gate, the static detector,
+//! divergence — runs per lane with the scalar reference's own functions
+//! (`ekf::joseph_update`, `updates::*`, `StaticDetector`), in the scalar filter's order. The
+//! propagation is shared, with a per-lane mask: a lane that does not propagate in a sub-step
+//! gets F = 0 and ½Q·dt = 0 there (selected), and its mechanization result is discarded
+//! (x + 0·y = x on its finite covariance). GNSS splits: instances whose τ put a GNSS epoch at different points of an
 //! increment (or in different increments) split exactly as the scalar path does — each
 //! sub-step is one masked propagation in which every lane with a fix propagates its own part
 //! `fix.t − t`; then those lanes update; lanes without a fix in that increment do their whole
@@ -430,23 +434,26 @@ impl<const L: usize> LaneConsts<L> {
     }
 }
 
+/// What F and Q are computed from: the lanes' state after the mechanization, the corrected
+/// specific force and rate, dt (0 in lanes that do not propagate), the mask and the constants.
+#[derive(Clone, Copy)]
+struct FqInput<'a, const L: usize> {
+    nav: &'a MechState<V<L>>,
+    accel_in_body_m_s2: [V<L>; 3],
+    gyro_in_body_rad_s: [V<L>; 3],
+    dt: V<L>,
+    active: &'a [bool; L],
+    k: &'a LaneConsts<L>,
+}
+
 /// F·dt and ½·dt·Q of every lane straight into the batch's slots, lanes outside `active` set
 /// to 0: `ekf::system_matrix` and `ekf::process_noise` with the same arithmetic in the same
 /// order (so the same values, bit for bit, lane by lane), over `V<L>`, without the sparse
 /// list's pushes and their zero tests, with sin/cos/tan of the latitude computed once per
 /// lane and the parameters' constants computed at construction.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn fill_fq<const L: usize>(
-    nav: &MechState<V<L>>,
-    accel_in_body_m_s2: [V<L>; 3],
-    gyro_in_body_rad_s: [V<L>; 3],
-    dt: V<L>,
-    active: &[bool; L],
-    k: &LaneConsts<L>,
-    vdt: &mut [[f64; L]; F_CAP],
-    kq: &mut LaneQ<L>,
-) -> (V<L>, V<L>) {
+fn fill_fq<const L: usize>(inp: &FqInput<L>, vdt: &mut [[f64; L]; F_CAP], kq: &mut LaneQ<L>) -> (V<L>, V<L>) {
+    let FqInput { nav, accel_in_body_m_s2, gyro_in_body_rad_s, dt, active, k } = *inp;
     let sp = V::<L>::splat;
     let pat = &PAT_SLOT;
     let mut set = |r: usize, c: usize, v: V<L>| vdt[pat[r][c] as usize] = (v * dt).or_zero(active).0;
@@ -579,41 +586,25 @@ fn step_lanes<const L: usize>(
 
 /// `fill_fq`, in the AVX2 build when `isa` asks for it.
 #[inline(never)]
-#[allow(clippy::too_many_arguments)]
 fn fill_fq_lanes<const L: usize>(
-    nav: &MechState<V<L>>,
-    accel_in_body_m_s2: [V<L>; 3],
-    gyro_in_body_rad_s: [V<L>; 3],
-    dt: V<L>,
-    active: &[bool; L],
-    k: &LaneConsts<L>,
+    inp: &FqInput<L>,
     vdt: &mut [[f64; L]; F_CAP],
     kq: &mut LaneQ<L>,
     isa: Isa,
 ) -> (V<L>, V<L>) {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn avx2<const L: usize>(
-        nav: &MechState<V<L>>,
-        a: [V<L>; 3],
-        w: [V<L>; 3],
-        dt: V<L>,
-        active: &[bool; L],
-        k: &LaneConsts<L>,
-        vdt: &mut [[f64; L]; F_CAP],
-        kq: &mut LaneQ<L>,
-    ) -> (V<L>, V<L>) {
-        fill_fq(nav, a, w, dt, active, k, vdt, kq)
+    unsafe fn avx2<const L: usize>(inp: &FqInput<L>, vdt: &mut [[f64; L]; F_CAP], kq: &mut LaneQ<L>) -> (V<L>, V<L>) {
+        fill_fq(inp, vdt, kq)
     }
     #[cfg(target_arch = "x86_64")]
     if isa != Isa::Portable {
         assert!(avx2_fma(), "the AVX2 kernel needs AVX2 and FMA");
         // SAFETY: the CPU has AVX2 and FMA (checked above).
-        return unsafe { avx2(nav, accel_in_body_m_s2, gyro_in_body_rad_s, dt, active, k, vdt, kq) };
+        return unsafe { avx2(inp, vdt, kq) };
     }
     let _ = isa;
-    fill_fq(nav, accel_in_body_m_s2, gyro_in_body_rad_s, dt, active, k, vdt, kq)
+    fill_fq(inp, vdt, kq)
 }
 
 /// The scalar filter's static detector, one per lane.
@@ -1035,7 +1026,15 @@ impl<const L: usize> BatchFilter<L> {
         // the specific force and rate of F: corrected increments over dt (lanes off: 0/0, masked)
         let f_b = inc.dvel_m_s.map(|v| v / dt);
         let w_b = inc.dtheta_rad.map(|v| v / dt);
-        let (s1, c1) = fill_fq_lanes(&st1, f_b, w_b, dt, &active, &self.consts, &mut self.vdt, &mut self.kq, self.isa);
+        let inp = FqInput {
+            nav: &st1,
+            accel_in_body_m_s2: f_b,
+            gyro_in_body_rad_s: w_b,
+            dt,
+            active: &active,
+            k: &self.consts,
+        };
+        let (s1, c1) = fill_fq_lanes(&inp, &mut self.vdt, &mut self.kq, self.isa);
         for l in 0..L {
             if active[l] {
                 self.lanes[l].lat_trig = [st1.lat_rad.0[l], s1.0[l], c1.0[l]];

@@ -10,7 +10,14 @@
 //! * attitude: body rotation vector Δθ_k + (1/12)Δθ_{k−1}×Δθ_k (two-sample coning) and the
 //!   navigation-frame rotation ζ with the rates at the now-known mid-epoch.
 //!
-//! The WGSL mirror is `wgsl/mech.wgsl`; both are checked against each other in host tests.
+//! The equations are written once, over `lanes::Real` (`step_core`): `Mechanizer::step` runs
+//! them on one instance (`f64`), the batched CPU kernel on `L` side by side (`lanes::V<L>`).
+//! All of a step's latitudes take their sin/cos from one libm `sin_cos` (angle sums with the
+//! series of the small differences), tan = sin/cos, and the rotation vectors' half angles
+//! from their series (libm beyond the series' range): within an ulp of libm, and SIMD.
+//!
+//! The WGSL mirror is `wgsl/mech.wgsl`; both are checked against each other in host tests
+//! within their tolerance budgets.
 
 use nalgebra::Vector3;
 
