@@ -51,7 +51,8 @@ fn child(mode: &str, every_n: usize, segment_s: f64) {
             (navs.len(), format!("{} steps", m.steps))
         }
         _ => {
-            let s = smooth(&prepared, &params, &SmoothOptions { every_n, segment_s, max_steps: None }).expect("smooth");
+            let s = smooth(&prepared, &params, &SmoothOptions { every_n, segment_s, ..SmoothOptions::default() })
+                .expect("smooth");
             (
                 s.smoothed.len(),
                 format!(

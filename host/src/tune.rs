@@ -15,6 +15,8 @@ use crate::eval::{self, EvalReport};
 use crate::load::LoadedDrive;
 use crate::replay::{replay, Replay, ReplayBackend};
 use crate::run::{run_with_trajectory, PrepareError, PreparedDrive, RunOptions};
+use crate::smoothed_backend::SmoothedCpuBackend;
+use egi_tuner::backend::Scoring;
 use egi_tuner::output::Leaderboard;
 
 /// Which backend evaluates the candidates.
@@ -75,6 +77,9 @@ pub struct TuneConfig {
     pub resume: bool,
     /// Artificial outages for the `outage` objective (None = [`DEFAULT_OUTAGE_PLAN`]).
     pub outage: Option<egi_tuner::backend::OutagePlan>,
+    /// Score the candidates by their smoothed solution (`egi tune --smoothed`, the CPU
+    /// smoother: `smoothed_backend`) instead of the forward (real-time) one.
+    pub smoothed: bool,
 }
 
 /// The `outage` objective's windows when none are given: 10 s without GNSS every 60 s, from
@@ -101,6 +106,8 @@ pub struct TuneOutcome {
     pub train0: PreparedDrive,
     /// The backend that ran the sweep, kept for the top-k replay (drive 0 = `train0`).
     pub replayer: Box<dyn ReplayBackend>,
+    /// Which solution the scores (and `best_accuracy`, `base_accuracy`) are of.
+    pub scoring: Scoring,
 }
 
 impl TuneOutcome {
@@ -159,12 +166,31 @@ fn prepare(drives: &[LoadedDrive]) -> Result<Vec<PreparedDrive>, TuneError> {
 /// A boxed backend with the reason it was chosen. The choice names the adapter (`gpu`:
 /// hardware, `software`: lavapipe, `auto`: hardware, else the CPU); `gpu` gives the rest of
 /// the wgpu options (precision, layout, workgroup sizes).
+///
+/// `Scoring::Smoothed` (`--smoothed`) takes the CPU smoother with `auto` and `cpu`; a wgpu
+/// backend cannot smooth, and asking for one is an error that names the flag.
 pub fn build_backend(
     choice: BackendChoice,
     gpu: &crate::gpu::GpuOptions,
     drives: Vec<PreparedDrive>,
     run: RunOptions,
+    scoring: Scoring,
 ) -> Result<(Box<dyn ReplayBackend>, String), TuneError> {
+    if scoring == Scoring::Smoothed {
+        return match choice {
+            BackendChoice::Cpu | BackendChoice::Auto => Ok((
+                Box::new(SmoothedCpuBackend::new(drives, run)),
+                format!(
+                    "--smoothed: the smoother runs on the CPU only ({})",
+                    if choice == BackendChoice::Cpu { "--backend cpu" } else { "auto" }
+                ),
+            )),
+            BackendChoice::Gpu | BackendChoice::Software => Err(TuneError::Config(format!(
+                "--smoothed scores the smoothed solution, which only the CPU backend computes; --backend {} cannot (use --backend cpu or auto, or drop --smoothed)",
+                if choice == BackendChoice::Gpu { "gpu" } else { "software" }
+            ))),
+        };
+    }
     let cpu = |why: String| -> (Box<dyn ReplayBackend>, String) {
         (Box::new(CpuBackend::new(drives.clone(), run.clone())), why)
     };
@@ -303,6 +329,12 @@ fn prepare_all(cfg: &TuneConfig) -> Result<Vec<PreparedDrive>, TuneError> {
     let needs_truth = cfg.objective.needs_truth();
     for d in cfg.train.iter().chain(&cfg.validation) {
         if needs_truth && d.drive.truth.is_empty() {
+            if cfg.smoothed {
+                return Err(TuneError::Config(format!(
+                    "drive {} has no truth: --smoothed with objective {} scores the smoothed trajectory against truth; give --truth, or use the outage objective (the smoothed drift at withheld fixes, no truth needed)",
+                    d.name, cfg.objective
+                )));
+            }
             return Err(TuneError::NoTruth(d.name.clone()));
         }
     }
@@ -345,6 +377,7 @@ pub fn sweep_spec(cfg: &TuneConfig) -> Result<(SweepSpec, SearchSpace, Vec<Strin
     let strategy = cfg.strategy.spec(cfg.candidates, space.dims());
     let mut spec = SweepSpec::new(space.clone(), base, strategy);
     spec.objective = cfg.objective.clone();
+    spec.scoring = scoring_of(cfg);
     if cfg.objective.needs_outage() {
         spec.eval.outage = Some(cfg.outage.unwrap_or(DEFAULT_OUTAGE_PLAN));
     }
@@ -371,11 +404,19 @@ pub fn sweep_spec(cfg: &TuneConfig) -> Result<(SweepSpec, SearchSpace, Vec<Strin
     Ok((spec, space, space_notes))
 }
 
+fn scoring_of(cfg: &TuneConfig) -> Scoring {
+    if cfg.smoothed {
+        Scoring::Smoothed
+    } else {
+        Scoring::Forward
+    }
+}
+
 /// Run the sweep.
 pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     let prepared = prepare_all(&cfg)?;
     let run = RunOptions::default();
-    let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared.clone(), run.clone())?;
+    let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared.clone(), run.clone(), scoring_of(&cfg))?;
     let (spec, space, space_notes) = sweep_spec(&cfg)?;
     let backend_name = backend.describe();
     let report = if cfg.resume {
@@ -409,14 +450,24 @@ fn outcome(
 ) -> Result<TuneOutcome, TuneError> {
     let backend_name = backend.describe();
     let best = report.best.params;
-    // accuracy tables on the first train drive, on the CPU reference
+    let scoring = scoring_of(cfg);
+    // accuracy tables on the first train drive, on the CPU reference (of the solution scored)
     let d0 = &prepared[0];
+    let navs = |p: &FilterParams| match scoring {
+        Scoring::Forward => Some(run_with_trajectory(d0, p, &RunOptions::default(), 20).1),
+        Scoring::Smoothed => crate::smooth::smooth(
+            d0,
+            p,
+            &crate::smooth::SmoothOptions { every_n: 20, ..crate::smooth::SmoothOptions::default() },
+        )
+        .ok()
+        .map(|s| s.smoothed_navs()),
+    };
     let (best_accuracy, base_accuracy) = if d0.truth.is_empty() {
         (None, None)
     } else {
-        let (_, nb) = run_with_trajectory(d0, &best, &RunOptions::default(), 20);
-        let (_, n0) = run_with_trajectory(d0, &base, &RunOptions::default(), 20);
-        (eval::evaluate(&nb, &d0.truth).ok(), eval::evaluate(&n0, &d0.truth).ok())
+        let acc = |p: &FilterParams| navs(p).and_then(|n| eval::evaluate(&n, &d0.truth).ok());
+        (acc(&best), acc(&base))
     };
     let lb_path = cfg.out_dir.join("leaderboard.json");
     let leaderboard: Leaderboard = std::fs::read_to_string(&lb_path)
@@ -439,6 +490,7 @@ fn outcome(
         best_accuracy,
         base_accuracy,
         true_delay_ms: cfg.train[0].drive.meta.true_imu_delay_s.map(|s| s * 1e3),
+        scoring,
         init_notes: prepared.iter().map(|p| p.init_note.clone()).chain(space_notes).collect(),
         report,
     })
@@ -456,7 +508,8 @@ pub fn tune_shard(
     batch: Option<usize>,
 ) -> Result<(egi_tuner::shard::ShardReport, String), TuneError> {
     let prepared = prepare_all(&cfg)?;
-    let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared, RunOptions::default())?;
+    let (mut backend, reason) =
+        build_backend(cfg.backend, &cfg.gpu, prepared, RunOptions::default(), scoring_of(&cfg))?;
     let (spec, _, _) = sweep_spec(&cfg)?;
     let r = egi_tuner::shard::run_shard_with(backend.as_backend(), &spec, shard, launcher, &cfg.out_dir, batch)?;
     Ok((r, reason))
@@ -482,7 +535,7 @@ pub fn register_sharded(
 pub fn tune_merge(cfg: TuneConfig, partial: bool) -> Result<(TuneOutcome, egi_tuner::shard::MergeReport), TuneError> {
     let prepared = prepare_all(&cfg)?;
     let run = RunOptions::default();
-    let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared.clone(), run.clone())?;
+    let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared.clone(), run.clone(), scoring_of(&cfg))?;
     let (spec, _, space_notes) = sweep_spec(&cfg)?;
     let merged = if backend.describe().starts_with("cpu") {
         egi_tuner::shard::merge_shards(backend.as_backend(), None, Some(&spec), &cfg.out_dir, partial)?

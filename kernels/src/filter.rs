@@ -261,6 +261,12 @@ impl Filter {
     pub fn set_trace(&mut self, on: bool) {
         self.trace = if on { Some(Vec::new()) } else { None };
     }
+    /// Start recording into `buf` (cleared first), e.g. the record a [`Filter::take_trace`] gave
+    /// back, so that a smoother re-running segment after segment reuses one allocation.
+    pub fn set_trace_buffer(&mut self, mut buf: Vec<TraceEvent>) {
+        buf.clear();
+        self.trace = Some(buf);
+    }
     /// Events recorded since tracing began or was last taken (0 when not tracing).
     pub fn trace_len(&self) -> usize {
         self.trace.as_ref().map_or(0, |t| t.len())

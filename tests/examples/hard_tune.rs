@@ -61,6 +61,7 @@ fn main() {
         tau_steps_ms: egi_tuner::TauRefine::default().steps_ms,
         resume: false,
         outage: None,
+        smoothed: false,
     };
     let _ = std::fs::remove_dir_all(out.join("tune"));
     let o = tune(cfg).unwrap();

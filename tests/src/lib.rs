@@ -35,5 +35,6 @@ pub fn cpu_sobol_sweep(
         tau_steps_ms: egi_tuner::TauRefine::default().steps_ms,
         resume: false,
         outage: None,
+        smoothed: false,
     }
 }

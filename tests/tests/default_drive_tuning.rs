@@ -26,6 +26,7 @@ fn default_drive_sweep_recovers_the_delay_and_reproduces_its_score() {
         tau_steps_ms: egi_tuner::TauRefine::default().steps_ms,
         resume: false,
         outage: None,
+        smoothed: false,
     };
     let o = tune(cfg).unwrap();
     let tau = o.report.tau_ms.expect("τ was searched");
@@ -89,6 +90,7 @@ fn outage_objective_runs_with_the_default_plan_and_scores_drift() {
         tau_steps_ms: vec![5.0],
         resume: false,
         outage: None,
+        smoothed: false,
     };
     let o = tune(cfg).unwrap();
     let plan = egi_host::tune::DEFAULT_OUTAGE_PLAN;
@@ -154,6 +156,7 @@ fn no_truth_nll_with_allan_noise_recovers_the_delay_within_1_ms() {
         tau_steps_ms: vec![5.0, 1.0, 0.2],
         resume: false,
         outage: None,
+        smoothed: false,
     };
     let o = tune(cfg).unwrap();
     let tau = o.report.tau_ms.expect("τ was searched");

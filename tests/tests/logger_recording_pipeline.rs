@@ -139,6 +139,7 @@ fn a_logger_recording_with_an_unknown_delay_is_synced_tuned_and_beats_its_base_o
         resume: false,
         outage: Some(train_plan),
         gpu: Default::default(),
+        smoothed: false,
     };
     let o = tune(cfg).expect("tune");
     let tau = o.report.tau_ms.expect("a τ");

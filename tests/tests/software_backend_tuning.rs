@@ -42,6 +42,7 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
         tau_steps_ms: vec![2.0],
         resume: false,
         outage: None,
+        smoothed: false,
     };
     let mut o = tune(cfg).expect("sweep on lavapipe with the CPU re-check");
     assert!(o.backend.starts_with("software"), "backend {}", o.backend);

@@ -19,6 +19,35 @@ pub trait Backend {
         candidates: &[FilterParams],
         opts: &EvalOptions,
     ) -> Result<Vec<CandidateMetrics>, BackendError>;
+    /// Which solution of a candidate its metrics (so its score) describe. Every backend that
+    /// runs the filter alone scores the forward (real-time) one, the default.
+    fn scoring(&self) -> Scoring {
+        Scoring::Forward
+    }
+}
+
+/// Which solution of a candidate is scored: the forward (real-time) filter's, the one a tuned
+/// config gives the real-time filter, or the forward-backward smoothed one (post-processing,
+/// `egi smooth`), for users who tune a post-processing config.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scoring {
+    #[default]
+    Forward,
+    Smoothed,
+}
+
+impl Scoring {
+    /// How outputs name it: "forward (real-time)" or "smoothed".
+    pub fn describe(self) -> &'static str {
+        match self {
+            Scoring::Forward => "forward (real-time)",
+            Scoring::Smoothed => "smoothed",
+        }
+    }
+    pub fn is_forward(&self) -> bool {
+        *self == Scoring::Forward
+    }
 }
 
 /// Options that apply to every candidate of one `evaluate` call.

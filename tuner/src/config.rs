@@ -101,6 +101,9 @@ pub struct Provenance {
     pub reference_backend: Option<String>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub drives: Vec<DriveProvenance>,
+    /// Which solution `score` and `base_score` are of (`forward` when absent).
+    #[serde(default)]
+    pub scored_on: crate::backend::Scoring,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -380,11 +383,29 @@ impl FilterConfigFile {
     }
 
     pub fn write(&self, path: &Path) -> Result<(), TunerError> {
-        let text = toml::to_string(self).map_err(|e| TunerError::Encode {
+        let mut text = toml::to_string(self).map_err(|e| TunerError::Encode {
             path: path.into(),
             what: "filter config".into(),
             msg: e.to_string(),
         })?;
+        if let Some(p) = &self.provenance {
+            text.insert_str(0, &score_comment(p));
+        }
         std::fs::write(path, text).map_err(|e| TunerError::io(path, e))
+    }
+}
+
+/// The comment a tuned config opens with: which solution its provenance's scores are of.
+fn score_comment(p: &Provenance) -> String {
+    match p.scored_on {
+        crate::backend::Scoring::Forward => format!(
+            "# Tuned by {}: provenance.score ({}) is of the forward (real-time) filter's solution.\n",
+            p.software, p.objective
+        ),
+        crate::backend::Scoring::Smoothed => format!(
+            "# Tuned by {} with --smoothed: provenance.score ({}) is of the smoothed solution\n\
+             # (forward-backward, post-processing: `egi smooth --config`), not of the real-time filter's.\n",
+            p.software, p.objective
+        ),
     }
 }

@@ -53,7 +53,7 @@ pub mod strategy;
 pub mod sweep;
 mod units;
 
-pub use backend::{Backend, BackendError, EvalOptions, OutagePlan};
+pub use backend::{Backend, BackendError, EvalOptions, OutagePlan, Scoring};
 pub use config::{DriveProvenance, FilterConfigFile, Provenance};
 pub use error::TunerError;
 pub use objective::{Objective, Term};

@@ -79,6 +79,9 @@ pub struct Leaderboard {
     pub backend: String,
     pub parameters: Vec<String>,
     pub best_id: Option<u64>,
+    /// Which solution the scores are of (`forward` when absent).
+    #[serde(default)]
+    pub scored_on: crate::backend::Scoring,
     /// Sorted by score (ascending, +∞ last), then id.
     pub entries: Vec<LeaderboardEntry>,
 }
@@ -106,7 +109,11 @@ impl Leaderboard {
             s.push(',');
             s.push_str(p);
         }
-        s.push_str(",score,diverged,reason,validation_score\n");
+        // a smoothed sweep's scores are named so in the header: `smoothed_score`
+        s.push_str(match self.scored_on {
+            crate::backend::Scoring::Forward => ",score,diverged,reason,validation_score\n",
+            crate::backend::Scoring::Smoothed => ",smoothed_score,diverged,reason,smoothed_validation_score\n",
+        });
         for e in &self.entries {
             let _ = write!(s, "{},{}", e.id, e.phase.name());
             for (_, v) in &e.params {
@@ -154,7 +161,11 @@ impl Leaderboard {
         let (_, header) = lines.next().ok_or_else(|| bad(1, "empty file".into()))?;
         let cols = split_csv(header);
         let n = cols.len();
-        if n < 6 || cols[0] != "id" || cols[1] != "phase" || cols[n - 4] != "score" {
+        if n < 6
+            || cols[0] != "id"
+            || cols[1] != "phase"
+            || !["score", "smoothed_score"].contains(&cols[n - 4].as_str())
+        {
             return Err(bad(1, "not a leaderboard header".into()));
         }
         let names: Vec<String> = cols[2..n - 4].to_vec();

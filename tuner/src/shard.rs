@@ -394,6 +394,7 @@ pub fn run_shard_with(
     batch: Option<usize>,
 ) -> Result<ShardReport, TunerError> {
     spec.validate(backend.drive_count())?;
+    crate::sweep::check_scoring(spec, &*backend)?;
     let rec = register(spec, shard.count, launcher, out_dir)?;
     let dir = shard_dir(out_dir, shard.index);
     std::fs::create_dir_all(&dir).map_err(|e| TunerError::io(&dir, e))?;

@@ -25,7 +25,7 @@ use egi_kernels::FilterParams;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
-use crate::backend::{Backend, BackendError, EvalOptions};
+use crate::backend::{Backend, BackendError, EvalOptions, Scoring};
 use crate::config::{DriveProvenance, FilterConfigFile, Provenance};
 use crate::error::{RecheckMismatch, TunerError};
 use crate::objective::{DriveScore, Objective};
@@ -136,6 +136,10 @@ pub struct SweepSpec {
     /// strategy proposes them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub given_search: Option<Vec<Vec<f64>>>,
+    /// Which solution the scores describe; the backends must score it (checked when the sweep
+    /// starts or resumes, so that a smoothed sweep never continues with forward scores).
+    #[serde(default, skip_serializing_if = "Scoring::is_forward")]
+    pub scoring: Scoring,
 }
 
 impl SweepSpec {
@@ -159,6 +163,7 @@ impl SweepSpec {
             progress: true,
             software: format!("egi-tuner {}", env!("CARGO_PKG_VERSION")),
             given_search: None,
+            scoring: Scoring::Forward,
         }
     }
 
@@ -241,6 +246,8 @@ pub struct SweepReport {
     /// The recovered IMU time offset, ms (when τ is searched).
     pub tau_ms: Option<f64>,
     pub objective: String,
+    /// Which solution the scores are of.
+    pub scored_on: Scoring,
     pub strategy: String,
     /// Distinct candidates in the leaderboard.
     pub candidates: u64,
@@ -339,6 +346,19 @@ fn check_reference(spec: &SweepSpec, r: &dyn Backend) -> Result<(), TunerError> 
         return Err(TunerError::Spec(format!(
             "the reference backend holds {} drives; train drive {d} is not among them",
             r.drive_count()
+        )));
+    }
+    Ok(())
+}
+
+/// The backend must score the solution the sweep's spec says its scores are of.
+pub(crate) fn check_scoring(spec: &SweepSpec, b: &dyn Backend) -> Result<(), TunerError> {
+    if b.scoring() != spec.scoring {
+        return Err(TunerError::Spec(format!(
+            "the sweep scores the {} solution, backend {} scores the {} one",
+            spec.scoring.describe(),
+            b.describe(),
+            b.scoring().describe()
         )));
     }
     Ok(())
@@ -463,6 +483,10 @@ impl<'a, 'b> Engine<'a, 'b> {
         dir: &Path,
         replay: VecDeque<(usize, BatchRecord)>,
     ) -> Result<Self, TunerError> {
+        check_scoring(&spec, &*primary)?;
+        if let Some(r) = &reference {
+            check_scoring(&spec, &**r)?;
+        }
         let jpath = dir.join(JOURNAL_FILE);
         let journal =
             OpenOptions::new().create(true).append(true).open(&jpath).map_err(|e| TunerError::io(&jpath, e))?;
@@ -995,6 +1019,7 @@ impl<'a, 'b> Engine<'a, 'b> {
                 backend: self.primary_name.clone(),
                 reference_backend: self.reference_name.clone(),
                 drives: self.drive_provenance(),
+                scored_on: spec.scoring,
             };
             FilterConfigFile::from_params(&best_params, Some(prov)).write(&self.dir.join("best.toml"))?;
         }
@@ -1017,6 +1042,7 @@ impl<'a, 'b> Engine<'a, 'b> {
             base_validation_score,
             tau_ms: tau_idx.map(|i| best.values[i]),
             objective: spec.objective.to_string(),
+            scored_on: spec.scoring,
             strategy: spec.strategy.name().into(),
             candidates,
             evaluated_now: self.evaluated_now,
@@ -1131,6 +1157,7 @@ impl<'a, 'b> Engine<'a, 'b> {
             backend: self.primary_name.clone(),
             parameters: names.iter().map(|n| n.to_string()).collect(),
             best_id,
+            scored_on: self.spec.scoring,
             entries,
         }
     }
@@ -1181,17 +1208,19 @@ impl SweepReport {
                 String::new()
             }
         };
+        let of = self.scored_on.describe();
+        let _ = writeln!(s, "scores are of the {of} solution");
         let _ = writeln!(
             s,
-            "score (train): best {:.6}, base {:.6}{}",
+            "score (train, {of}): best {:.6}, base {:.6}{}",
             self.best.score,
             self.base_score,
             gain(self.best.score, self.base_score)
         );
         if let (Some(v), Some(b)) = (self.best.validation_score, self.base_validation_score) {
-            let _ = writeln!(s, "score (validation): best {v:.6}, base {b:.6}{}", gain(v, b));
+            let _ = writeln!(s, "score (validation, {of}): best {v:.6}, base {b:.6}{}", gain(v, b));
         } else if let Some(v) = self.best.validation_score {
-            let _ = writeln!(s, "score (validation): best {v:.6}");
+            let _ = writeln!(s, "score (validation, {of}): best {v:.6}");
         }
         if !self.recheck.is_empty() {
             let worst = self.recheck.iter().map(|r| r.rel_diff).fold(0.0, f64::max);

@@ -425,3 +425,60 @@ fn a_reference_that_fails_during_the_recheck_is_resumed_without_rerunning_the_sw
     assert!(rep.recheck.iter().all(|r| r.rel_diff == 0.0));
     assert!(dir.path().join("best.toml").exists());
 }
+
+/// A backend that scores the smoothed solution (here: the bowl, declared smoothed).
+struct SmoothedBowl(Bowl);
+
+impl egi_tuner::Backend for SmoothedBowl {
+    fn describe(&self) -> String {
+        "smoothed bowl".into()
+    }
+    fn drive_count(&self) -> usize {
+        self.0.drive_count()
+    }
+    fn evaluate(
+        &mut self,
+        drive: usize,
+        candidates: &[FilterParams],
+        opts: &egi_tuner::EvalOptions,
+    ) -> Result<Vec<egi_kernels::metrics::CandidateMetrics>, egi_tuner::BackendError> {
+        self.0.evaluate(drive, candidates, opts)
+    }
+    fn scoring(&self) -> egi_tuner::Scoring {
+        egi_tuner::Scoring::Smoothed
+    }
+}
+
+/// A sweep's spec says which solution its scores are of, and the backend must score that one
+/// (both ways round); the summary, the leaderboard and best.toml name it.
+#[test]
+fn a_sweep_scores_only_the_solution_its_spec_names_and_its_outputs_say_which() {
+    use egi_tuner::Backend as _;
+    let center = vec![0.3, 0.6, 0.5];
+    let mut sp = spec(space3(), StrategySpec::Sobol { candidates: 16 });
+    sp.sensitivity = None;
+    // a forward spec on a smoothed backend, a smoothed spec on a forward one
+    let dir = tempfile::tempdir().unwrap();
+    let err = run_sweep(&mut SmoothedBowl(Bowl::new(space3(), center.clone())), &sp, dir.path()).unwrap_err();
+    assert!(err.to_string().contains("scores the forward (real-time) solution"), "{err}");
+    sp.scoring = egi_tuner::Scoring::Smoothed;
+    let dir = tempfile::tempdir().unwrap();
+    let mut fw = Bowl::new(space3(), center.clone());
+    assert_eq!(fw.scoring(), egi_tuner::Scoring::Forward);
+    let err = run_sweep(&mut fw, &sp, dir.path()).unwrap_err();
+    assert!(err.to_string().contains("scores the smoothed solution"), "{err}");
+    // the smoothed one runs and says so
+    let dir = tempfile::tempdir().unwrap();
+    let rep = run_sweep(&mut SmoothedBowl(Bowl::new(space3(), center)), &sp, dir.path()).unwrap();
+    assert!(rep.summary().contains("score (train, smoothed): best"), "{}", rep.summary());
+    let lb = Leaderboard::read_json(&dir.path().join("leaderboard.json")).unwrap();
+    assert_eq!(lb.scored_on, egi_tuner::Scoring::Smoothed);
+    let csv = std::fs::read_to_string(dir.path().join("leaderboard.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().contains(",smoothed_score,"));
+    assert_eq!(Leaderboard::read_csv(&dir.path().join("leaderboard.csv")).unwrap().len(), lb.entries.len());
+    let best = FilterConfigFile::from_path(&dir.path().join("best.toml")).unwrap();
+    assert_eq!(best.provenance.unwrap().scored_on, egi_tuner::Scoring::Smoothed);
+    // and it resumes only on a smoothed backend
+    let err = resume_sweep(&mut Bowl::new(space3(), vec![0.3, 0.6, 0.5]), None, dir.path()).unwrap_err();
+    assert!(err.to_string().contains("smoothed"), "{err}");
+}

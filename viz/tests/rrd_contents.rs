@@ -37,6 +37,7 @@ fn tune_recording_holds_tracks_errors_nis_imu_errors_and_the_landscape() {
         tau_steps_ms: vec![5.0],
         resume: false,
         outage: None,
+        smoothed: false,
     };
     let mut o = tune(cfg).unwrap();
     let (replays, source) = o.replay_best(3, 20);

@@ -435,6 +435,12 @@ pub struct TuneArgs {
     /// auto | gpu | software | cpu
     #[arg(long, default_value = "auto")]
     pub backend: String,
+    /// Score each candidate by its smoothed solution (forward-backward, as `egi smooth`
+    /// computes it) instead of the forward (real-time) filter's: for tuning a post-processing
+    /// config. CPU backend only (auto and cpu); the truth terms and the outage drift come from
+    /// the smoothed trajectory, nll/nis/nhc stay the forward pass's innovations.
+    #[arg(long)]
+    pub smoothed: bool,
     #[command(flatten)]
     pub gpu: crate::gpu_args::GpuArgs,
     #[arg(long, default_value_t = 1)]
@@ -577,6 +583,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
                 start_after_s: tune::DEFAULT_OUTAGE_PLAN.start_after_s,
             }),
         },
+        smoothed: a.smoothed,
     };
     println!("updates on in the base: {}", load::updates_on(&cfg.train[0].base));
     let t = std::time::Instant::now();
@@ -586,7 +593,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     };
     // the summary below names the backend; this line says why it was chosen
     println!("backend choice: {}", o.backend_reason);
-    println!("objective: {objective_text}");
+    println!("objective: {objective_text}, scored on the {} solution", o.scoring.describe());
     for n in &o.init_notes {
         println!("initialisation: {n}");
     }
@@ -599,16 +606,24 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         _ => {}
     }
     if let (Some(b), Some(s)) = (&o.best_accuracy, &o.base_accuracy) {
-        println!("\nAccuracy of the tuned config (CPU reference, first drive):\n{}", b.to_table());
+        let (of, on) = match o.scoring {
+            egi_tuner::Scoring::Forward => ("forward (real-time) solution", "CPU reference"),
+            egi_tuner::Scoring::Smoothed => ("smoothed solution", "CPU smoother"),
+        };
+        println!("\nAccuracy of the tuned config's {of} ({on}, first drive):\n{}", b.to_table());
         println!(
-            "Spec-sheet config for comparison: 2D RMSE {:.3} m, 3D RMSE {:.3} m, heading RMSE {:.4}°",
+            "Spec-sheet config's {of} for comparison: 2D RMSE {:.3} m, 3D RMSE {:.3} m, heading RMSE {:.4}°",
             s.position_2d_m.rmse, s.position_3d_m.rmse, s.heading_deg.rmse
         );
     }
     if let (Some(rrd), Some((drive, name))) = (&a.rerun, &drive0) {
         let (replays, source) = o.replay_best(a.rerun_top_k.max(1), replay_every_n(drive.meta.imu_rate_hz));
         println!("replays of the {} best and the base config: {source}", replays.len().saturating_sub(1));
-        let mut md = format!("# egi tune\n\ndrive: {name}\n\nobjective: {objective_text}, backend: {}\n\n", o.backend);
+        let mut md = format!(
+            "# egi tune\n\ndrive: {name}\n\nobjective: {objective_text} (scores of the {} solution), backend: {}\n\n",
+            o.scoring.describe(),
+            o.backend
+        );
         if let Some(tau) = o.report.tau_ms {
             md.push_str(&format!(
                 "recovered IMU delay τ = {tau:.2} ms{}\n\n",

@@ -67,7 +67,7 @@ pub fn smooth_cmd(a: SmoothArgs) -> Result<()> {
     let prepared = PreparedDrive::new(&ld.drive, &p, &ld.init)?;
     println!("initialisation: {}", prepared.init_note);
     let t = std::time::Instant::now();
-    let opts = SmoothOptions { every_n: a.every_n.max(1), segment_s: a.segment_s, max_steps: None };
+    let opts = SmoothOptions { every_n: a.every_n.max(1), segment_s: a.segment_s, ..SmoothOptions::default() };
     let s = smooth(&prepared, &p, &opts).with_context(|| format!("smoothing {}", ld.name))?;
     println!(
         "{} IMU steps, {} GNSS updates; forward + backward in {:.2} s ({} segments, at most {} trace events held)",

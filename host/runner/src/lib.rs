@@ -2,7 +2,8 @@
 //! (`run`: alignment once, GNSS/IMU merge per instance time offset, truth metrics, artificial
 //! outages), replays for looking at (`replay`), evaluation against truth (`eval`, paper Tables
 //! 4-6), outage scoring against withheld fixes (`outage`), the forward-backward smoother
-//! (`smooth`) and the KF-GINS drop-in (`kfgins_run`).
+//! (`smooth`), candidates scored by their smoothed solution (`smooth_score`) and the KF-GINS
+//! drop-in (`kfgins_run`).
 //!
 //! Never knows: GPUs, how candidates are searched, the CLI, rerun.
 
@@ -12,3 +13,4 @@ pub mod outage;
 pub mod replay;
 pub mod run;
 pub mod smooth;
+pub mod smooth_score;

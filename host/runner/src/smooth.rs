@@ -12,12 +12,13 @@
 
 use egi_kernels::earth;
 use egi_kernels::ekf::{Cov, SparseF, StateVec};
-use egi_kernels::filter::{Filter, ImuStatus, TraceEvent, UpdateTrace};
+use egi_kernels::filter::{Filter, FilterStats, ImuStatus, TraceEvent, UpdateTrace};
 use egi_kernels::mech::NavNominal;
 use egi_kernels::metrics::DivergenceReason;
 use egi_kernels::rot::quat_from_rotvec;
 use egi_kernels::state::{ATT, N_STATES, POS, STATE_NAMES, VEL};
-use egi_kernels::{FilterParams, NavState};
+use egi_kernels::{FilterParams, GnssFix, NavState};
+use egi_tuner::backend::OutagePlan;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use crate::replay::{errors_against, roll_pitch_var, Replay, ReplaySample};
@@ -36,12 +37,41 @@ pub struct SmoothOptions {
     pub segment_s: f64,
     /// Stop after this many IMU samples past the start (None = the whole drive).
     pub max_steps: Option<usize>,
+    /// Artificial GNSS outages: the fixes inside the windows are withheld from the forward
+    /// filter, as `run::run_instance` withholds them (None = every fix is used).
+    pub outage: Option<OutagePlan>,
+    /// Also smooth the epochs the tuner's scores sample beside the decimation (every step that
+    /// applied a GNSS fix; with `outage`, the steps on either side of each window's last
+    /// withheld fix) into [`Smoothed::scoring_epochs`].
+    pub scoring_epochs: bool,
 }
 
 impl Default for SmoothOptions {
     fn default() -> Self {
-        SmoothOptions { every_n: 1, segment_s: 20.0, max_steps: None }
+        SmoothOptions { every_n: 1, segment_s: 20.0, max_steps: None, outage: None, scoring_epochs: false }
     }
+}
+
+/// Why an epoch of [`Smoothed::scoring_epochs`] is there (bits of [`ScoringEpoch::tags`]).
+pub mod tag {
+    /// An epoch of the decimation (`every_n`): also in `Smoothed::smoothed`.
+    pub const DECIMATED: u8 = 1;
+    /// The step applied a GNSS fix (accepted or gated out): `CandidateMetrics::at_gnss`.
+    pub const GNSS_EPOCH: u8 = 2;
+    /// The used step before the one that reaches a withheld fix's time.
+    pub const BEFORE_WITHHELD: u8 = 4;
+    /// The first used step at or past the time of an outage window's last withheld fix.
+    pub const AT_WITHHELD: u8 = 8;
+}
+
+/// A smoothed epoch the tuner's scores sample ([`SmoothOptions::scoring_epochs`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScoringEpoch {
+    /// [`tag`] bits.
+    pub tags: u8,
+    pub point: TrajPoint,
+    /// With `tag::AT_WITHHELD`: the withheld fix this step reaches.
+    pub withheld: Option<GnssFix>,
 }
 
 /// One epoch of a trajectory: the navigation state and the σ of all 21 error states (the
@@ -93,6 +123,12 @@ pub struct Smoothed {
     pub stats: SmoothStats,
     /// The trajectories hold every `every_n`-th used IMU step.
     pub every_n: usize,
+    /// With [`SmoothOptions::scoring_epochs`]: every epoch the scores sample, in time order.
+    pub scoring_epochs: Vec<ScoringEpoch>,
+    /// The forward filter's counters and innovation statistics at its end.
+    pub forward_stats: FilterStats,
+    /// The forward filter's last state.
+    pub forward_final: Option<NavState>,
 }
 
 impl Smoothed {
@@ -145,13 +181,19 @@ pub enum SmoothError {
     #[error("the forward filter diverged ({}) at t = {t_s:.3} s (step {step}); smoothing needs a forward pass that holds", .reason.name())]
     ForwardDiverged { reason: DivergenceReason, t_s: f64, step: u64 },
     #[error("backward pass at t = {t_s:.3} s: {what}")]
-    Backward { t_s: f64, what: String },
+    Backward { t_s: f64, what: String, reason: DivergenceReason },
     #[error("re-running the forward filter from its checkpoint gave another state at t = {t_s:.3} s")]
     Recompute { t_s: f64 },
 }
 
-/// The smoother's row-major 21×21 working matrix.
-type Rows = [[f64; N_STATES]; N_STATES];
+/// Row length of [`Rows`]: 21 padded to a multiple of 4, so that a row operation is whole
+/// 4-wide vector operations (the padding stays 0).
+const ROW: usize = N_STATES.div_ceil(4) * 4;
+
+/// The smoother's row-major 21×21 working matrix (rows padded to [`ROW`] with zeros).
+type Rows = [[f64; ROW]; N_STATES];
+
+const ZERO_ROWS: Rows = [[0.0; ROW]; N_STATES];
 
 /// Where the forward filter and the drive stand: a checkpoint.
 #[derive(Clone)]
@@ -162,12 +204,25 @@ struct Checkpoint {
     gnss: usize,
     /// Used IMU steps so far (for the output decimation).
     used: usize,
+    /// The last withheld fix of an outage window whose time no used step has reached yet.
+    target: Option<GnssFix>,
+}
+
+/// What [`advance`] tells its sink about a used step.
+struct Step {
+    /// Used IMU steps so far, this one included.
+    used: usize,
+    /// The step applied a GNSS fix (accepted or gated out).
+    gnss_epoch: bool,
+    /// The step is the first at or past the time of this withheld fix.
+    reached: Option<GnssFix>,
 }
 
 /// One output epoch inside a segment's re-run: the trace position after its step, the forward
 /// filter's nominal state and covariance there.
 struct Mark {
     pos: usize,
+    tags: u8,
     t_s: f64,
     nav: NavNominal,
     p: Cov,
@@ -195,16 +250,48 @@ pub fn smooth(drive: &PreparedDrive, params: &FilterParams, opts: &SmoothOptions
         usize::MAX
     };
 
-    // --- forward pass: the forward trajectory and a checkpoint at each segment's start
-    let mut cur = Checkpoint { filter: Filter::new(*params, &drive.init), imu: drive.start_index, gnss: g0, used: 0 };
+    let outage = opts.outage.as_ref();
+    let scoring = opts.scoring_epochs;
+
+    // --- forward pass: the forward trajectory, a checkpoint at each segment's start and the
+    // plan of output epochs (used-step count, tags), in order
+    let mut cur = Checkpoint {
+        filter: Filter::new(*params, &drive.init),
+        imu: drive.start_index,
+        gnss: g0,
+        used: 0,
+        target: None,
+    };
     let mut checkpoints = Vec::new();
     let mut forward = Vec::new();
+    let mut plan: Vec<(usize, u8)> = Vec::new();
+    let mut withheld: Vec<GnssFix> = Vec::new();
     while cur.imu < end {
         checkpoints.push(cur.clone());
         let stop = cur.imu.saturating_add(seg_len).min(end);
-        advance(drive, &mut cur, stop, every_n, &mut |f| {
-            let p = f.covariance();
-            forward.push(TrajPoint { nav: f.nav_state(), std: f.std_dev(), att_ne_cov_rad2: p[(ATT, ATT + 1)] });
+        advance(drive, &mut cur, stop, outage, &mut |f, st| {
+            let mut tags = 0;
+            if st.used.is_multiple_of(every_n) {
+                tags |= tag::DECIMATED;
+                let p = f.covariance();
+                forward.push(TrajPoint { nav: f.nav_state(), std: f.std_dev(), att_ne_cov_rad2: p[(ATT, ATT + 1)] });
+            }
+            if scoring && st.gnss_epoch {
+                tags |= tag::GNSS_EPOCH;
+            }
+            if let (true, Some(fix)) = (scoring, st.reached) {
+                tags |= tag::AT_WITHHELD;
+                withheld.push(fix);
+                if st.used > 1 {
+                    match plan.last_mut() {
+                        Some(last) if last.0 == st.used - 1 => last.1 |= tag::BEFORE_WITHHELD,
+                        _ => plan.push((st.used - 1, tag::BEFORE_WITHHELD)),
+                    }
+                }
+            }
+            if tags != 0 {
+                plan.push((st.used, tags));
+            }
         })?;
     }
     let mut stats = SmoothStats {
@@ -213,20 +300,32 @@ pub fn smooth(drive: &PreparedDrive, params: &FilterParams, opts: &SmoothOptions
         segments: checkpoints.len(),
         ..SmoothStats::default()
     };
+    let forward_stats = cur.filter.stats.clone();
+    let forward_final = Some(cur.filter.nav_state());
     drop(cur);
 
     // --- backward pass, segment by segment, newest first
     let mut lam = StateVec::zeros();
-    let mut big: Rows = [[0.0; N_STATES]; N_STATES];
+    let mut big: Rows = ZERO_ROWS;
     let mut smoothed_rev: Vec<TrajPoint> = Vec::with_capacity(forward.len());
+    let mut scoring_rev: Vec<ScoringEpoch> = Vec::new();
     let mut seg_end = end;
     let mut out_idx = forward.len();
+    // one trace allocation and one list of smoothed points for all segments
+    let mut trace_buf: Vec<TraceEvent> = Vec::new();
+    let mut points: Vec<TrajPoint> = Vec::new();
+    let mut marks: Vec<Mark> = Vec::new();
     while let Some(mut cp) = checkpoints.pop() {
-        cp.filter.set_trace(true);
+        cp.filter.set_trace_buffer(std::mem::take(&mut trace_buf));
         let seg_start = cp.imu;
-        let mut marks = Vec::new();
-        advance(drive, &mut cp, seg_end, every_n, &mut |f| {
-            marks.push(Mark { pos: f.trace_len(), t_s: f.time_s(), nav: *f.nominal(), p: *f.covariance() });
+        marks.clear();
+        let mut next = plan.partition_point(|e| e.0 <= cp.used);
+        advance(drive, &mut cp, seg_end, outage, &mut |f, st| {
+            if plan.get(next).is_some_and(|e| e.0 == st.used) {
+                let tags = plan[next].1;
+                next += 1;
+                marks.push(Mark { pos: f.trace_len(), tags, t_s: f.time_s(), nav: *f.nominal(), p: *f.covariance() });
+            }
         })?;
         let events = cp.filter.take_trace();
         stats.max_segment_events = stats.max_segment_events.max(events.len());
@@ -234,57 +333,74 @@ pub fn smooth(drive: &PreparedDrive, params: &FilterParams, opts: &SmoothOptions
         seg_end = seg_start;
         drop(cp);
         // the re-run must be the forward pass again, bit for bit
-        let first = out_idx.checked_sub(marks.len()).ok_or(SmoothError::Recompute { t_s: t0 })?;
-        for (m, fwd) in marks.iter().zip(&forward[first..out_idx]) {
+        let decimated = marks.iter().filter(|m| m.tags & tag::DECIMATED != 0).count();
+        let first = out_idx.checked_sub(decimated).ok_or(SmoothError::Recompute { t_s: t0 })?;
+        for (m, fwd) in marks.iter().filter(|m| m.tags & tag::DECIMATED != 0).zip(&forward[first..out_idx]) {
             if m.nav.to_nav_state(m.t_s) != fwd.nav {
                 return Err(SmoothError::Recompute { t_s: m.t_s });
             }
         }
         out_idx = first;
 
-        let mut k = events.len();
-        loop {
-            while let Some(m) = marks.last() {
-                if m.pos != k {
-                    break;
-                }
-                smoothed_rev.push(smoothed_point(m, &lam, &big)?);
-                marks.pop();
+        points.clear();
+        backward_segment(&events, &marks, &mut lam, &mut big, &mut points)?;
+        trace_buf = events;
+        // newest first, as the marks popped from the end
+        for (m, point) in marks.iter().rev().zip(points.iter().copied()) {
+            if m.tags & tag::DECIMATED != 0 {
+                smoothed_rev.push(point);
             }
-            if k == 0 {
-                break;
-            }
-            k -= 1;
-            match &events[k] {
-                TraceEvent::Propagate { t_s, dt_s, f, .. } => {
-                    back_propagate(&mut lam, &mut big, f, *dt_s);
-                    check_finite(&lam, &big, *t_s)?;
-                }
-                TraceEvent::Update(u) => back_update(&mut lam, &mut big, u),
+            if scoring {
+                let withheld = match m.tags & tag::AT_WITHHELD != 0 {
+                    true => Some(withheld.pop().ok_or(SmoothError::Recompute { t_s: m.t_s })?),
+                    false => None,
+                };
+                scoring_rev.push(ScoringEpoch { tags: m.tags, point, withheld });
             }
         }
     }
     smoothed_rev.reverse();
-    Ok(Smoothed { forward, smoothed: smoothed_rev, stats, every_n })
+    scoring_rev.reverse();
+    Ok(Smoothed {
+        forward,
+        smoothed: smoothed_rev,
+        stats,
+        every_n,
+        scoring_epochs: scoring_rev,
+        forward_stats,
+        forward_final,
+    })
 }
 
-/// Push the drive's samples `cur.imu..stop` (and the GNSS fixes due before each) into the
-/// filter, as `run::run_instance` does; `out` sees the filter after every `every_n`-th used step.
+/// Push the drive's samples `cur.imu..stop` (and the GNSS fixes due before each, less those
+/// an outage window withholds) into the filter, as `run::run_instance` does; `out` sees the
+/// filter after every used step.
 fn advance(
     drive: &PreparedDrive,
     cur: &mut Checkpoint,
     stop: usize,
-    every_n: usize,
-    out: &mut dyn FnMut(&Filter),
+    outage: Option<&OutagePlan>,
+    out: &mut dyn FnMut(&Filter, Step),
 ) -> Result<(), SmoothError> {
     let f = &mut cur.filter;
     let tau = f.params.imu_time_offset_s;
     for s in &drive.imu[cur.imu..stop] {
         let t_end = s.t_s - tau;
         while cur.gnss < drive.gnss.len() && drive.gnss[cur.gnss].t_s <= t_end {
-            f.push_gnss(&drive.gnss[cur.gnss]);
+            let fix = drive.gnss[cur.gnss];
             cur.gnss += 1;
+            if let Some(k) = outage.and_then(|o| o.window_index(fix.t_s - drive.t_first_s)) {
+                let plan = outage.expect("a window of this plan");
+                let next_same =
+                    drive.gnss.get(cur.gnss).is_some_and(|n| plan.window_index(n.t_s - drive.t_first_s) == Some(k));
+                if !next_same {
+                    cur.target = Some(fix);
+                }
+                continue; // withheld
+            }
+            f.push_gnss(&fix);
         }
+        let gnss_seen = f.stats.gnss.count + f.stats.gnss.rejected;
         if f.push_imu(s) != ImuStatus::Used {
             if let Some(d) = f.diverged() {
                 return Err(SmoothError::ForwardDiverged { reason: d.reason, t_s: d.t_s, step: d.step });
@@ -292,9 +408,12 @@ fn advance(
             continue;
         }
         cur.used += 1;
-        if cur.used.is_multiple_of(every_n) {
-            out(f);
+        let reached = cur.target.filter(|t| f.time_s() >= t.t_s);
+        if reached.is_some() {
+            cur.target = None;
         }
+        let gnss_epoch = f.stats.gnss.count + f.stats.gnss.rejected != gnss_seen;
+        out(f, Step { used: cur.used, gnss_epoch, reached });
     }
     if let Some(d) = f.diverged() {
         return Err(SmoothError::ForwardDiverged { reason: d.reason, t_s: d.t_s, step: d.step });
@@ -303,40 +422,172 @@ fn advance(
     Ok(())
 }
 
-/// λ ← Φᵀλ, Λ ← ΦᵀΛΦ with Φ = I + F·dt (F sparse): two row passes of Φᵀ (ΦᵀΛΦ = Φᵀ(ΦᵀΛ)ᵀ
-/// for a symmetric Λ), the second for the upper triangle only, then mirrored.
-fn back_propagate(lam: &mut StateVec, big: &mut Rows, f: &SparseF, dt_s: f64) {
-    let l0 = *lam;
-    for e in 0..f.len {
-        let (i, k, v) = (f.row[e] as usize, f.col[e] as usize, f.val[e] * dt_s);
-        lam[k] += v * l0[i];
+/// The backward recursion over one segment's events, newest first, taking λ, Λ from after its
+/// end to before its start; the smoothed point of each mark (newest first) into `out`. On
+/// x86-64 CPUs with AVX2 the same code runs built for AVX2 (the same operations in the same
+/// order, wider registers: the same numbers).
+fn backward_segment(
+    events: &[TraceEvent],
+    marks: &[Mark],
+    lam: &mut StateVec,
+    big: &mut Rows,
+    out: &mut Vec<TrajPoint>,
+) -> Result<(), SmoothError> {
+    #[cfg(target_arch = "x86_64")]
+    if egi_kernels::batch::avx2_fma() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above)
+        return unsafe { backward_segment_avx2(events, marks, lam, big, out) };
     }
-    // m = Φᵀ Λ: row k of m += v · row i of Λ
-    let mut m = *big;
-    for e in 0..f.len {
-        let (i, k, v) = (f.row[e] as usize, f.col[e] as usize, f.val[e] * dt_s);
-        let src = big[i];
-        for (d, s) in m[k].iter_mut().zip(&src) {
-            *d += v * s;
+    backward_segment_body(events, marks, lam, big, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn backward_segment_avx2(
+    events: &[TraceEvent],
+    marks: &[Mark],
+    lam: &mut StateVec,
+    big: &mut Rows,
+    out: &mut Vec<TrajPoint>,
+) -> Result<(), SmoothError> {
+    backward_segment_body(events, marks, lam, big, out)
+}
+
+#[inline(always)]
+fn backward_segment_body(
+    events: &[TraceEvent],
+    marks: &[Mark],
+    lam: &mut StateVec,
+    big: &mut Rows,
+    out: &mut Vec<TrajPoint>,
+) -> Result<(), SmoothError> {
+    let mut scratch = Scratch { rows: [ZERO_ROWS; 2], group: Grouping::new() };
+    let mut next = marks.len();
+    let mut k = events.len();
+    loop {
+        while next > 0 && marks[next - 1].pos == k {
+            out.push(smoothed_point(&marks[next - 1], lam, big)?);
+            next -= 1;
+        }
+        if k == 0 {
+            return Ok(());
+        }
+        k -= 1;
+        match &events[k] {
+            TraceEvent::Propagate { t_s, dt_s, f, .. } => {
+                back_propagate(lam, big, &mut scratch, f, *dt_s);
+                check_finite(lam, big, *t_s)?;
+            }
+            TraceEvent::Update(u) => back_update(lam, big, u),
         }
     }
-    // a = mᵀ = Λ Φ; result = Φᵀ a, upper triangle
-    let mut a = [[0.0; N_STATES]; N_STATES];
+}
+
+use egi_kernels::ekf::F_CAP;
+
+/// The backward pass's working memory.
+struct Scratch {
+    rows: [Rows; 2],
+    group: Grouping,
+}
+
+/// F's entries grouped by the row of Λ they add to (F's column), stably: entry `perm[p]` of F
+/// is the `p`-th, `src[p]` its row; group `k` is `start[k]..start[k + 1]`. For F's pattern
+/// `row[..n]`, `col[..n]`.
+struct Grouping {
+    n: usize,
+    row: [u8; F_CAP],
+    col: [u8; F_CAP],
+    start: [usize; N_STATES + 1],
+    src: [u8; F_CAP],
+    perm: [u8; F_CAP],
+}
+
+impl Grouping {
+    fn new() -> Self {
+        // n = usize::MAX: no pattern yet
+        Grouping {
+            n: usize::MAX,
+            row: [0; F_CAP],
+            col: [0; F_CAP],
+            start: [0; N_STATES + 1],
+            src: [0; F_CAP],
+            perm: [0; F_CAP],
+        }
+    }
+
+    /// Counting sort of F's first `n` entries by column.
+    fn regroup(&mut self, f: &SparseF, n: usize) {
+        self.n = n;
+        self.row[..n].copy_from_slice(&f.row[..n]);
+        self.col[..n].copy_from_slice(&f.col[..n]);
+        self.start = [0; N_STATES + 1];
+        for &c in &f.col[..n] {
+            self.start[(c as usize).min(N_STATES - 1) + 1] += 1;
+        }
+        for k in 0..N_STATES {
+            self.start[k + 1] += self.start[k];
+        }
+        let mut fill = self.start;
+        for e in 0..n {
+            let k = (f.col[e] as usize).min(N_STATES - 1);
+            self.src[fill[k]] = f.row[e];
+            self.perm[fill[k]] = e as u8;
+            fill[k] += 1;
+        }
+    }
+}
+
+/// λ ← Φᵀλ, Λ ← ΦᵀΛΦ with Φ = I + F·dt (F sparse): two row passes of Φᵀ (ΦᵀΛΦ = Φᵀ(ΦᵀΛ)ᵀ
+/// for a symmetric Λ), then the upper triangle mirrored. F's entries are grouped by the row
+/// they add to (F's column; stably, so each sum is added in F's order), and each row is summed
+/// in registers and stored once (the grouping is kept while F's pattern stays the same).
+#[inline(always)]
+fn back_propagate(lam: &mut StateVec, big: &mut Rows, sc: &mut Scratch, f: &SparseF, dt_s: f64) {
+    let n = f.len.min(F_CAP);
+    let g = &mut sc.group;
+    if !(g.n == n && g.row[..n] == f.row[..n] && g.col[..n] == f.col[..n]) {
+        g.regroup(f, n);
+    }
+    let mut val = [0.0; F_CAP];
+    for (v, &e) in val[..n].iter_mut().zip(&g.perm[..n]) {
+        *v = f.val[e as usize] * dt_s;
+    }
+    let (start, src) = (&g.start, &g.src);
+    let group = |k: usize| (start[k]..start[k + 1]).map(|p| (src[p] as usize, val[p]));
+    let [m, a] = &mut sc.rows;
+    let l0 = *lam;
+    for k in 0..N_STATES {
+        let mut acc = l0[k];
+        for (i, v) in group(k) {
+            acc += v * l0[i];
+        }
+        lam[k] = acc;
+    }
+    // m = Φᵀ Λ: row k of m = row k of Λ + Σ v · row i of Λ
+    for k in 0..N_STATES {
+        let mut acc = big[k];
+        for (i, v) in group(k) {
+            for (d, s) in acc.iter_mut().zip(&big[i]) {
+                *d += v * s;
+            }
+        }
+        m[k] = acc;
+    }
+    // a = mᵀ = Λ Φ; the result Φᵀ a
     for (i, row) in m.iter().enumerate() {
-        for (j, x) in row.iter().enumerate() {
+        for (j, x) in row[..N_STATES].iter().enumerate() {
             a[j][i] = *x;
         }
     }
-    for i in 0..N_STATES {
-        big[i][i..].copy_from_slice(&a[i][i..]);
-    }
-    for e in 0..f.len {
-        let (i, k, v) = (f.row[e] as usize, f.col[e] as usize, f.val[e] * dt_s);
-        // row k (from column k on) += v · row i of a
-        let src = &a[i][k..];
-        for (d, s) in big[k][k..].iter_mut().zip(src) {
-            *d += v * s;
+    for k in 0..N_STATES {
+        let mut acc = a[k];
+        for (i, v) in group(k) {
+            for (d, s) in acc.iter_mut().zip(&a[i]) {
+                *d += v * s;
+            }
         }
+        big[k] = acc;
     }
     for i in 0..N_STATES {
         for j in 0..i {
@@ -345,6 +596,7 @@ fn back_propagate(lam: &mut StateVec, big: &mut Rows, f: &SparseF, dt_s: f64) {
     }
 }
 
+#[inline(always)]
 /// Through an applied update, backwards (Bierman): λ⁻ = (I − KH)ᵀλ⁺ − HᵀS⁻¹ν,
 /// Λ⁻ = (I − KH)ᵀΛ⁺(I − KH) + HᵀS⁻¹H, the latter as Λ − aH − (aH)ᵀ + Hᵀ(Kᵀa + S⁻¹)H with
 /// a = ΛK (rank-m terms only). The reset that followed the update is the identity here.
@@ -367,12 +619,14 @@ fn back_update(lam: &mut StateVec, big: &mut Rows, u: &UpdateTrace) {
     }
 }
 
+#[inline(always)]
 fn check_finite(lam: &StateVec, big: &Rows, t_s: f64) -> Result<(), SmoothError> {
     for i in 0..N_STATES {
         if !lam[i].is_finite() || !big[i][i].is_finite() {
             return Err(SmoothError::Backward {
                 t_s,
                 what: format!("non-finite adjoint of state {} (λ {:e}, Λ {:e})", STATE_NAMES[i], lam[i], big[i][i]),
+                reason: DivergenceReason::NonFinite,
             });
         }
     }
@@ -381,6 +635,7 @@ fn check_finite(lam: &StateVec, big: &Rows, t_s: f64) -> Result<(), SmoothError>
 
 /// The smoothed state at an output epoch: δx̂ˢ = −P⁺λ⁺ about the forward nominal there,
 /// Pˢ = P⁺ − P⁺Λ⁺P⁺ (its diagonal), fed into the nominal as the forward filter's feedback does.
+#[inline(always)]
 fn smoothed_point(m: &Mark, lam: &StateVec, big: &Rows) -> Result<TrajPoint, SmoothError> {
     let p = &m.p;
     let dx: StateVec = -(p * lam);
@@ -401,12 +656,17 @@ fn smoothed_point(m: &Mark, lam: &StateVec, big: &Rows) -> Result<TrajPoint, Smo
                     "smoothed variance of {} is {v:e} (forward {pii:e}): not positive definite",
                     STATE_NAMES[i]
                 ),
+                reason: if v.is_finite() { DivergenceReason::NegativeVariance } else { DivergenceReason::NonFinite },
             });
         }
         std[i] = v.max(0.0).sqrt();
     }
     if !dx.iter().all(|x| x.is_finite()) {
-        return Err(SmoothError::Backward { t_s: m.t_s, what: "non-finite smoothed correction".into() });
+        return Err(SmoothError::Backward {
+            t_s: m.t_s,
+            what: "non-finite smoothed correction".into(),
+            reason: DivergenceReason::NonFinite,
+        });
     }
     Ok(TrajPoint { nav: corrected(&m.nav, &dx).to_nav_state(m.t_s), std, att_ne_cov_rad2 })
 }
@@ -632,18 +892,29 @@ mod tests {
         let truth0 = drive.truth[drive.truth.partition_point(|s| s.t_s < t0)];
         let init = InitialState::new(truth0, [0.05, 0.05, 0.08], [0.02, 0.02, 0.03], [2e-4, 2e-4, 1e-3]);
         let prepared = PreparedDrive::new(&drive, &params, &InitSpec::Explicit(init)).unwrap();
-        let opts = SmoothOptions { every_n: 1, segment_s: f64::INFINITY, max_steps: Some(100) };
+        let opts = SmoothOptions { every_n: 1, segment_s: f64::INFINITY, max_steps: Some(100), ..Default::default() };
         let sm = smooth(&prepared, &params, &opts).unwrap();
 
         // the forward pass once more, with its trace and the output epochs
         let g0 = prepared.gnss.partition_point(|f| f.t_s <= prepared.init.nav.t_s);
-        let mut cp =
-            Checkpoint { filter: Filter::new(params, &prepared.init), imu: prepared.start_index, gnss: g0, used: 0 };
+        let mut cp = Checkpoint {
+            filter: Filter::new(params, &prepared.init),
+            imu: prepared.start_index,
+            gnss: g0,
+            used: 0,
+            target: None,
+        };
         cp.filter.set_trace(true);
         let end = prepared.start_index + 101;
         let mut marks = Vec::new();
-        advance(&prepared, &mut cp, end, 1, &mut |f| {
-            marks.push(Mark { pos: f.trace_len(), t_s: f.time_s(), nav: *f.nominal(), p: *f.covariance() });
+        advance(&prepared, &mut cp, end, None, &mut |f, _| {
+            marks.push(Mark {
+                pos: f.trace_len(),
+                tags: tag::DECIMATED,
+                t_s: f.time_s(),
+                nav: *f.nominal(),
+                p: *f.covariance(),
+            });
         })
         .unwrap();
         let events = cp.filter.take_trace();
@@ -776,7 +1047,7 @@ mod tests {
     #[test]
     fn checkpoint_recomputation_is_bit_identical() {
         let c = case("default", 3);
-        let opts = |segment_s| SmoothOptions { every_n: 7, segment_s, max_steps: Some(30_000) };
+        let opts = |segment_s| SmoothOptions { every_n: 7, segment_s, max_steps: Some(30_000), ..Default::default() };
         let whole = smooth(&c.prepared, &c.params, &opts(f64::INFINITY)).unwrap();
         assert_eq!(whole.stats.segments, 1);
         for seg in [0.37, 5.0, 20.0] {
@@ -813,8 +1084,14 @@ mod tests {
             r => panic!("expected a gate storm, got {:?}", r.map(|s| s.stats)),
         }
         // a non-finite adjoint in the backward pass
-        let m = Mark { pos: 0, t_s: 12.5, nav: NavNominal::from_nav_state(&c.prepared.init.nav), p: Cov::identity() };
-        let mut big = [[0.0; N_STATES]; N_STATES];
+        let m = Mark {
+            pos: 0,
+            tags: tag::DECIMATED,
+            t_s: 12.5,
+            nav: NavNominal::from_nav_state(&c.prepared.init.nav),
+            p: Cov::identity(),
+        };
+        let mut big = ZERO_ROWS;
         big[3][3] = f64::NAN;
         let e = smoothed_point(&m, &StateVec::zeros(), &big).unwrap_err();
         assert!(matches!(e, SmoothError::Backward { t_s, .. } if t_s == 12.5), "{e}");
