@@ -64,7 +64,9 @@ pub fn smooth_cmd(a: SmoothArgs) -> Result<()> {
     }
     let p = params.unwrap_or(ld.base);
     println!("updates on: {}", egi_host::load::updates_on(&p));
-    let prepared = PreparedDrive::new(&ld.drive, &p, &ld.init)?;
+    // aligned with the drive's base config, as `egi run` and `egi tune` align: a config tuned with
+    // `egi tune --smoothed` smooths here as it was scored
+    let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
     println!("initialisation: {}", prepared.init_note);
     let t = std::time::Instant::now();
     let opts = SmoothOptions { every_n: a.every_n.max(1), segment_s: a.segment_s, ..SmoothOptions::default() };

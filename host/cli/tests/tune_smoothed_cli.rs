@@ -88,6 +88,15 @@ fn smoothed_tuning_scores_the_smoothed_solution_and_says_so() {
     assert!((s - sm_base).abs() <= 0.0005 + 1e-9, "egi smooth {s} m vs the smoothed score {sm_base}");
     assert!((f - fw_base).abs() <= 0.0005 + 1e-9, "egi smooth forward {f} m vs the forward score {fw_base}");
 
+    // and the tuned config, smoothed by `egi smooth --config`, gives its tuned score
+    let best_id = sm_lb["best_id"].as_u64().unwrap();
+    let best_score =
+        sm_lb["entries"].as_array().unwrap().iter().find(|e| e["id"] == best_id).unwrap()["score"].as_f64().unwrap();
+    let (_, s) =
+        smooth_rmse_2d(&ok(&egi(dir, &["smooth", "short.mcap", "--config", "sm/best.toml", "--every-n", "20"])));
+    assert!((s - best_score).abs() <= 0.0005 + 1e-9, "egi smooth --config {s} m vs the best score {best_score}");
+    assert!(best_score < sm_base, "best {best_score} vs base {sm_base}");
+
     // a resumed smoothed sweep without --smoothed is refused (its journal holds smoothed scores)
     let o = egi(dir, &["tune", "short.mcap", "--resume", "sm", "--backend", "cpu"]);
     let err = String::from_utf8_lossy(&o.stderr);
@@ -110,4 +119,17 @@ fn smoothed_tuning_on_a_wgpu_backend_is_an_error_naming_the_flag() {
         );
         assert!(!err.contains("panicked"), "{err}");
     }
+}
+
+/// On a drive without truth the truth objectives cannot score a smoothed trajectory: the error
+/// says so and names the objective that needs none.
+#[test]
+fn smoothed_tuning_without_truth_is_an_error_naming_the_no_truth_objective() {
+    let d = tempfile::Builder::new().prefix("egi-tune-smoothed-notruth-").tempdir().unwrap();
+    let m = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/manifests/rtklibexplorer-walk.toml");
+    let o = egi(d.path(), &["tune", m, "--smoothed", "--candidates", "8", "--out", "out"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(err.contains("has no truth") && err.contains("--smoothed") && err.contains("outage"), "{err}");
+    assert!(!d.path().join("out/journal.jsonl").exists());
 }
