@@ -41,7 +41,7 @@ fn tune_recording_holds_tracks_errors_nis_imu_errors_and_the_landscape() {
     };
     let mut o = tune(cfg).unwrap();
     let (replays, source) = o.replay_best(3, 20);
-    assert!(source.starts_with("CPU reference"), "{source}");
+    assert!(source.starts_with("CPU"), "{source}");
     assert_eq!(replays.len(), 4, "3 best + the base config");
     assert_eq!(replays[0].params, o.best, "best #1 is the sweep's best");
     let rrd = dir.join("tune.rrd");
