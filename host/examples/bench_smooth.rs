@@ -2,11 +2,12 @@
 //! alone (`run::run_with_trajectory`), on the simulated 57-minute 200 Hz `kf-gins-track` drive.
 //!
 //! `cargo run --release -p egi-host --example bench_smooth -- [every_n] [segment_s]`
-//! (defaults: 20 = 10 Hz trajectories, 20 s segments). Each pass runs in its own child process
-//! (this program re-executed with `forward` or `smooth`), so that each has its own peak RSS:
-//! the child simulates the drive, prepares it (alignment), drops the simulator's copy, resets
-//! the peak (`/proc/self/clear_refs`), runs, and reports VmHWM (the peak over the run, the
-//! prepared drive included) and its CPU time (`/proc/self/stat`, user + system).
+//! (defaults: 20 = 10 Hz trajectories, 5 s segments as in `SmoothOptions::default()`). Each
+//! pass runs in its own child process (this program re-executed with `forward` or `smooth`), so
+//! that each has its own peak RSS: the child simulates the drive, prepares it (alignment), drops
+//! the simulator's copy, resets the peak (`/proc/self/clear_refs`), runs, and reports VmHWM (the
+//! peak over the run, the prepared drive included) and its CPU time (`/proc/self/stat`, user +
+//! system).
 
 use std::process::Command;
 use std::time::Instant;
@@ -76,12 +77,12 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if let Some(mode) = args.first().filter(|m| *m == "forward" || *m == "smooth") {
         let every_n = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(20);
-        let segment_s = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(20.0);
+        let segment_s = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(5.0);
         child(mode, every_n, segment_s);
         return;
     }
     let every_n: usize = args.first().and_then(|a| a.parse().ok()).unwrap_or(20);
-    let segment_s: f64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(20.0);
+    let segment_s: f64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(5.0);
     let exe = std::env::current_exe().expect("own path");
     let mut res = Vec::new();
     for mode in ["forward", "smooth"] {

@@ -130,7 +130,30 @@ pub struct Filter {
     #[doc(hidden)]
     pub cov_hook: Option<fn(&mut Cov, CovPoint)>,
     /// The forward pass's events for a smoother (None unless [`Filter::set_trace`] asked).
-    trace: Option<Vec<TraceEvent>>,
+    trace: Option<Trace>,
+}
+
+/// The record of [`TraceEvent`]s: the first `len` of `events` are this record's; the slots
+/// after them are an earlier record's, kept to be overwritten in place (a propagation copies
+/// only F's `len` entries into a slot that held one).
+#[derive(Clone, Debug, Default)]
+struct Trace {
+    events: Vec<TraceEvent>,
+    len: usize,
+}
+
+impl Trace {
+    /// The next slot to write: an earlier event to overwrite, or None (push).
+    fn next_slot(&mut self) -> Option<&mut TraceEvent> {
+        self.events.get_mut(self.len)
+    }
+    fn push(&mut self, e: TraceEvent) {
+        match self.events.get_mut(self.len) {
+            Some(slot) => *slot = e,
+            None => self.events.push(e),
+        }
+        self.len += 1;
+    }
 }
 
 /// One event of the forward pass, recorded for a smoother ([`Filter::set_trace`]): the
@@ -259,21 +282,45 @@ impl Filter {
     /// Start (`true`, with an empty record) or stop (`false`, dropping it) recording the
     /// forward pass's [`TraceEvent`]s for a smoother.
     pub fn set_trace(&mut self, on: bool) {
-        self.trace = if on { Some(Vec::new()) } else { None };
+        self.trace = if on { Some(Trace::default()) } else { None };
     }
-    /// Start recording into `buf` (cleared first), e.g. the record a [`Filter::take_trace`] gave
-    /// back, so that a smoother re-running segment after segment reuses one allocation.
-    pub fn set_trace_buffer(&mut self, mut buf: Vec<TraceEvent>) {
-        buf.clear();
-        self.trace = Some(buf);
+    /// Start recording (with an empty record) into `buf`, e.g. the buffer a
+    /// [`Filter::take_trace_buffer`] gave back: its events are overwritten in place, so that a
+    /// smoother re-running segment after segment reuses one allocation and copies only what
+    /// each event holds.
+    pub fn set_trace_buffer(&mut self, buf: Vec<TraceEvent>) {
+        self.trace = Some(Trace { events: buf, len: 0 });
     }
     /// Events recorded since tracing began or was last taken (0 when not tracing).
     pub fn trace_len(&self) -> usize {
-        self.trace.as_ref().map_or(0, |t| t.len())
+        self.trace.as_ref().map_or(0, |t| t.len)
+    }
+    /// The events recorded since tracing began or was last taken.
+    pub fn trace(&self) -> &[TraceEvent] {
+        self.trace.as_ref().map_or(&[], |t| &t.events[..t.len])
     }
     /// Take the recorded events (tracing goes on with an empty record).
     pub fn take_trace(&mut self) -> Vec<TraceEvent> {
-        self.trace.as_mut().map(std::mem::take).unwrap_or_default()
+        match &mut self.trace {
+            Some(t) => {
+                let mut e = std::mem::take(&mut t.events);
+                e.truncate(std::mem::take(&mut t.len));
+                e
+            }
+            None => Vec::new(),
+        }
+    }
+    /// Take the whole trace buffer for [`Filter::set_trace_buffer`]: its first
+    /// [`Filter::trace_len`] events are the record, the rest are stale (tracing goes on with an
+    /// empty record).
+    pub fn take_trace_buffer(&mut self) -> Vec<TraceEvent> {
+        match &mut self.trace {
+            Some(t) => {
+                t.len = 0;
+                std::mem::take(&mut t.events)
+            }
+            None => Vec::new(),
+        }
     }
 
     fn flag(&mut self, reason: DivergenceReason) {
@@ -377,7 +424,18 @@ impl Filter {
         let q = ekf::process_noise(&self.nav, &self.params.imu_noise);
         ekf::propagate_covariance(&mut self.p, &self.f_sparse, &q, dt);
         if let Some(tr) = &mut self.trace {
-            tr.push(TraceEvent::Propagate { t_s: self.t_s, dt_s: dt, f: self.f_sparse.clone(), q });
+            // into a slot that held a propagation, only F's entries are copied
+            let src = &self.f_sparse;
+            if let Some(TraceEvent::Propagate { t_s, dt_s, f, q: qs }) = tr.next_slot() {
+                let n = src.len;
+                (*t_s, *dt_s, *qs, f.len) = (self.t_s, dt, q, n);
+                f.row[..n].copy_from_slice(&src.row[..n]);
+                f.col[..n].copy_from_slice(&src.col[..n]);
+                f.val[..n].copy_from_slice(&src.val[..n]);
+                tr.len += 1;
+            } else {
+                tr.push(TraceEvent::Propagate { t_s: self.t_s, dt_s: dt, f: src.clone(), q });
+            }
         }
         if let Some(h) = self.cov_hook {
             h(&mut self.p, CovPoint::Propagated);

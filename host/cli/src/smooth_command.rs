@@ -36,7 +36,7 @@ pub struct SmoothArgs {
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub every_n: usize,
     /// Seconds between checkpoints of the forward filter (the backward pass holds one segment).
-    #[arg(long, default_value_t = 20.0, value_name = "S")]
+    #[arg(long, default_value_t = 5.0, value_name = "S")]
     pub segment_s: f64,
     /// Write a rerun recording: the forward and the smoothed track, their errors against truth
     /// with their ±3σ, the GNSS fixes and outages (open it with `egi view OUT.rrd`).

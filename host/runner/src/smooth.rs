@@ -34,6 +34,8 @@ pub struct SmoothOptions {
     pub every_n: usize,
     /// Seconds of IMU data between two checkpoints of the forward filter: the backward pass
     /// holds one such segment's trace. `f64::INFINITY` keeps the whole drive's (one segment).
+    /// The default, 5 s, keeps a segment's trace (≈ 1.8 MB at 200 Hz) in the CPU's caches
+    /// between its recording and the backward pass over it.
     pub segment_s: f64,
     /// Stop after this many IMU samples past the start (None = the whole drive).
     pub max_steps: Option<usize>,
@@ -48,7 +50,7 @@ pub struct SmoothOptions {
 
 impl Default for SmoothOptions {
     fn default() -> Self {
-        SmoothOptions { every_n: 1, segment_s: 20.0, max_steps: None, outage: None, scoring_epochs: false }
+        SmoothOptions { every_n: 1, segment_s: 5.0, max_steps: None, outage: None, scoring_epochs: false }
     }
 }
 
@@ -263,7 +265,7 @@ pub fn smooth(drive: &PreparedDrive, params: &FilterParams, opts: &SmoothOptions
         target: None,
     };
     let mut checkpoints = Vec::new();
-    let mut forward = Vec::new();
+    let mut forward = Vec::with_capacity((end - drive.start_index) / every_n + 1);
     let mut plan: Vec<(usize, u8)> = Vec::new();
     let mut withheld: Vec<GnssFix> = Vec::new();
     while cur.imu < end {
@@ -327,9 +329,11 @@ pub fn smooth(drive: &PreparedDrive, params: &FilterParams, opts: &SmoothOptions
                 marks.push(Mark { pos: f.trace_len(), tags, t_s: f.time_s(), nav: *f.nominal(), p: *f.covariance() });
             }
         })?;
-        let events = cp.filter.take_trace();
-        stats.max_segment_events = stats.max_segment_events.max(events.len());
-        stats.events += events.len() as u64;
+        let n_events = cp.filter.trace_len();
+        let buf = cp.filter.take_trace_buffer();
+        let events = &buf[..n_events];
+        stats.max_segment_events = stats.max_segment_events.max(n_events);
+        stats.events += n_events as u64;
         seg_end = seg_start;
         drop(cp);
         // the re-run must be the forward pass again, bit for bit
@@ -343,8 +347,8 @@ pub fn smooth(drive: &PreparedDrive, params: &FilterParams, opts: &SmoothOptions
         out_idx = first;
 
         points.clear();
-        backward_segment(&events, &marks, &mut lam, &mut big, &mut points)?;
-        trace_buf = events;
+        backward_segment(events, &marks, &mut lam, &mut big, &mut points)?;
+        trace_buf = buf;
         // newest first, as the marks popped from the end
         for (m, point) in marks.iter().rev().zip(points.iter().copied()) {
             if m.tags & tag::DECIMATED != 0 {
@@ -639,13 +643,24 @@ fn check_finite(lam: &StateVec, big: &Rows, t_s: f64) -> Result<(), SmoothError>
 fn smoothed_point(m: &Mark, lam: &StateVec, big: &Rows) -> Result<TrajPoint, SmoothError> {
     let p = &m.p;
     let dx: StateVec = -(p * lam);
-    let l = Cov::from_fn(|i, j| big[i][j]);
-    let lp = l * p;
+    // P is symmetric: its column i (contiguous, column-major) is its row i
+    let ps = p.as_slice();
+    let prow = |i: usize| &ps[i * N_STATES..(i + 1) * N_STATES];
+    // q = P Λ by rows (row i = Σ_j P_ij · row j of Λ); (P Λ P)_ij = row i of P · row j of q
+    let mut q: Rows = ZERO_ROWS;
+    for (i, qi) in q.iter_mut().enumerate() {
+        for (j, &pij) in prow(i).iter().enumerate() {
+            for (d, s) in qi.iter_mut().zip(&big[j]) {
+                *d += pij * s;
+            }
+        }
+    }
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     let mut std = [0.0; N_STATES];
-    let att_ne_cov_rad2 = p[(ATT, ATT + 1)] - (0..N_STATES).map(|j| p[(ATT, j)] * lp[(j, ATT + 1)]).sum::<f64>();
+    let att_ne_cov_rad2 = p[(ATT, ATT + 1)] - dot(prow(ATT), &q[ATT + 1][..N_STATES]);
     for i in 0..N_STATES {
         let pii = p[(i, i)];
-        let red: f64 = (0..N_STATES).map(|j| p[(i, j)] * lp[(j, i)]).sum();
+        let red = dot(prow(i), &q[i][..N_STATES]);
         let v = pii - red;
         // rounding may leave a variance a hair below zero where smoothing removes nearly all of
         // it; more than that is a covariance that is not positive definite
