@@ -30,6 +30,7 @@ struct LaneRun<'a> {
     tau: f64,
     outage_target: Option<GnssFix>,
     prev_ant: Option<(f64, (f64, f64, f64))>,
+    in_outage: bool,
     used: usize,
     done: bool,
 }
@@ -107,6 +108,7 @@ pub fn run_batch_observed<const L: usize>(
             tau: p.imu_time_offset_s,
             outage_target: None,
             prev_ant: None,
+            in_outage: false,
             used: 0,
             // the padding lanes run along but are never looked at
             done: l >= n,
@@ -140,6 +142,10 @@ pub fn run_batch_observed<const L: usize>(
                         if !next_same {
                             r.outage_target = Some(fix);
                         }
+                        if !r.in_outage {
+                            r.in_outage = true;
+                            r.prev_ant = None;
+                        }
                         continue;
                     }
                 }
@@ -162,21 +168,24 @@ pub fn run_batch_observed<const L: usize>(
             }
             r.used += 1;
             let t = lane.time_s();
-            if let Some(target) = r.outage_target {
+            if r.in_outage {
                 let ant = antenna_position(lane.nominal(), &r.lever);
-                if t >= target.t_s {
-                    let (la, lo, h) = match r.prev_ant {
-                        Some((tp, (a, b, c))) if t > tp => {
-                            let w = ((target.t_s - tp) / (t - tp)).clamp(0.0, 1.0);
-                            (a + w * (ant.0 - a), b + w * (ant.1 - b), c + w * (ant.2 - c))
-                        }
-                        _ => ant,
-                    };
-                    let d = ned_offset_m(target.lat_rad, target.lon_rad, target.h_m, la, lo, h);
-                    r.m.outage_drift_2d_m.add(d.x.hypot(d.y));
-                    r.outage_target = None;
+                match r.outage_target {
+                    Some(target) if t >= target.t_s => {
+                        let (la, lo, h) = match r.prev_ant {
+                            Some((tp, (a, b, c))) if t > tp => {
+                                let w = ((target.t_s - tp) / (t - tp)).clamp(0.0, 1.0);
+                                (a + w * (ant.0 - a), b + w * (ant.1 - b), c + w * (ant.2 - c))
+                            }
+                            _ => ant,
+                        };
+                        let d = ned_offset_m(target.lat_rad, target.lon_rad, target.h_m, la, lo, h);
+                        r.m.outage_drift_2d_m.add(d.x.hypot(d.y));
+                        r.outage_target = None;
+                        r.in_outage = false;
+                    }
+                    _ => r.prev_ant = Some((t, ant)),
                 }
-                r.prev_ant = Some((t, ant));
             }
             let decimated = opts.eval_every_n > 0 && r.used % opts.eval_every_n == 0;
             let epoch = lane.stats.gnss.count + lane.stats.gnss.rejected != gnss_seen[l];

@@ -141,9 +141,9 @@ mod tests {
 
     /// With the outage windows, the per-outage maximum is at least the end drift of every
     /// outage, every window of the plan that holds fixes is reported, and the end-drift RMS
-    /// agrees with the one `run_instance` accumulates for the tuner (to 1 %: this report
-    /// interpolates the antenna between the two steps around each fix; the tuner's figure, shared
-    /// with the GPU kernels, takes the step after the window's last fix).
+    /// is the one `run_instance` accumulates for the tuner: both interpolate the antenna
+    /// between the two steps around each window's last fix (the tuner's, shared with the
+    /// batched and GPU kernels, once used a step from the previous window instead).
     #[test]
     fn per_outage_maxima_bound_the_end_drift_that_the_tuner_scores() {
         let ld = egi_drive_io::load::scenario_drive("open-sky", Some(4)).expect("simulate");
@@ -156,6 +156,7 @@ mod tests {
         }
         let m = run_instance(&p, &ld.base, &RunOptions { outage: Some(plan), ..RunOptions::default() }, &mut |_| {});
         let end = m.outage_drift_2d_m.rmse();
-        assert!((end - r.rms_end_m).abs() <= 0.01 * end.max(0.01), "tuner {end} vs report {}", r.rms_end_m);
+        eprintln!("end drift RMS: tuner {end} m, report {} m", r.rms_end_m);
+        assert!((end - r.rms_end_m).abs() <= 1e-9 * end.max(0.01), "tuner {end} vs report {}", r.rms_end_m);
     }
 }

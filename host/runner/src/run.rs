@@ -240,7 +240,10 @@ pub fn run_instance_hooked(
     }
     let lever = Vector3::from(params.lever_arm_body_m);
     let mut outage_target: Option<GnssFix> = None;
+    // the antenna position at the previous used step, kept while an outage window is open (from
+    // its first withheld fix to its last one's drift), for the interpolation to that fix's time
     let mut prev_ant: Option<(f64, (f64, f64, f64))> = None;
+    let mut in_outage = false;
     let end = match opts.max_steps {
         Some(n) => (drive.start_index + n + 1).min(drive.imu.len()),
         None => drive.imu.len(),
@@ -258,6 +261,10 @@ pub fn run_instance_hooked(
                     if !next_same {
                         outage_target = Some(fix);
                     }
+                    if !in_outage {
+                        in_outage = true;
+                        prev_ant = None;
+                    }
                     continue; // withheld
                 }
             }
@@ -274,22 +281,25 @@ pub fn run_instance_hooked(
         }
         used += 1;
         let t = f.time_s();
-        if let Some(target) = outage_target {
+        if in_outage {
             let ant = antenna_position(f.nominal(), &lever);
-            if t >= target.t_s {
-                // interpolate the antenna position to the fix time
-                let (la, lo, h) = match prev_ant {
-                    Some((tp, (a, b, c))) if t > tp => {
-                        let w = ((target.t_s - tp) / (t - tp)).clamp(0.0, 1.0);
-                        (a + w * (ant.0 - a), b + w * (ant.1 - b), c + w * (ant.2 - c))
-                    }
-                    _ => ant,
-                };
-                let d = ned_offset_m(target.lat_rad, target.lon_rad, target.h_m, la, lo, h);
-                m.outage_drift_2d_m.add(d.x.hypot(d.y));
-                outage_target = None;
+            match outage_target {
+                Some(target) if t >= target.t_s => {
+                    // interpolate the antenna position to the fix time, from the previous step
+                    let (la, lo, h) = match prev_ant {
+                        Some((tp, (a, b, c))) if t > tp => {
+                            let w = ((target.t_s - tp) / (t - tp)).clamp(0.0, 1.0);
+                            (a + w * (ant.0 - a), b + w * (ant.1 - b), c + w * (ant.2 - c))
+                        }
+                        _ => ant,
+                    };
+                    let d = ned_offset_m(target.lat_rad, target.lon_rad, target.h_m, la, lo, h);
+                    m.outage_drift_2d_m.add(d.x.hypot(d.y));
+                    outage_target = None;
+                    in_outage = false;
+                }
+                _ => prev_ant = Some((t, ant)),
             }
-            prev_ant = Some((t, ant));
         }
         // the errors against truth, once, when the decimation or a GNSS epoch samples this step
         // (each schedule adds its sums and checks the bound in this order, as the kernels do)

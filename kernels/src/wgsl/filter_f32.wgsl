@@ -233,33 +233,47 @@ fn eval_truth(t: Time, base: u32) -> bool {
     return true;
 }
 
-// artificial-outage drift at the last withheld fix of a window (run_instance)
+// artificial outages (run_instance): prev_ant_valid is the window's state, < 1.5 closed,
+// 2 open (from its first withheld fix) with no antenna position yet, 3 open with the previous
+// used step's antenna position
+fn outage_open() {
+    if (st.prev_ant_valid < 1.5f) {
+        st.prev_ant_valid = 2.0f;
+    }
+}
+
+// artificial-outage drift at the last withheld fix of a window, interpolated from the step
+// before it (run_instance)
 fn outage_check(t: Time) {
-    if (st.outage_target == NONE_U32) {
+    if (st.prev_ant_valid < 1.5f) {
         return;
     }
-    let tgt = f_gnss[st.outage_target];
     let ant = geodetic_plus_ned_df(nav.lat, nav.lon, nav.h, lever_ned());
-    let tt = time_of(tgt.t_s);
-    if (time_le(tt, t)) {
-        var p = ant;
-        let pt = time_of(st.prev_ant_t_s);
-        if (st.prev_ant_valid > 0.5f && time_lt(pt, t)) {
-            let w = clamp(df_f(df_div(time_diff(tt, pt), time_diff(t, pt))), 0.0f, 1.0f);
-            let la = d2(st.prev_ant_lat_rad);
-            let lo = d2(st.prev_ant_lon_rad);
-            let ha = d2(st.prev_ant_h_m);
-            p = GeoDf(
-                df_add(la, df_mul_f(df_sub(ant.lat, la), w)),
-                df_add(lo, df_mul_f(df_sub(ant.lon, lo), w)),
-                df_add(ha, df_mul_f(df_sub(ant.h, ha), w)),
-            );
+    if (st.outage_target != NONE_U32) {
+        let tgt = f_gnss[st.outage_target];
+        let tt = time_of(tgt.t_s);
+        if (time_le(tt, t)) {
+            var p = ant;
+            let pt = time_of(st.prev_ant_t_s);
+            if (st.prev_ant_valid > 2.5f && time_lt(pt, t)) {
+                let w = clamp(df_f(df_div(time_diff(tt, pt), time_diff(t, pt))), 0.0f, 1.0f);
+                let la = d2(st.prev_ant_lat_rad);
+                let lo = d2(st.prev_ant_lon_rad);
+                let ha = d2(st.prev_ant_h_m);
+                p = GeoDf(
+                    df_add(la, df_mul_f(df_sub(ant.lat, la), w)),
+                    df_add(lo, df_mul_f(df_sub(ant.lon, lo), w)),
+                    df_add(ha, df_mul_f(df_sub(ant.h, ha), w)),
+                );
+            }
+            let d = ned_offset_df(d2(tgt.lat_rad), d2(tgt.lon_rad), d2(tgt.h_m), p.lat, p.lon, p.h);
+            add_err(7u, sqrt(d.x * d.x + d.y * d.y));
+            st.outage_target = NONE_U32;
+            st.prev_ant_valid = 1.0f;
+            return;
         }
-        let d = ned_offset_df(d2(tgt.lat_rad), d2(tgt.lon_rad), d2(tgt.h_m), p.lat, p.lon, p.h);
-        add_err(7u, sqrt(d.x * d.x + d.y * d.y));
-        st.outage_target = NONE_U32;
     }
-    st.prev_ant_valid = 1.0f;
+    st.prev_ant_valid = 3.0f;
     st.prev_ant_t_s = time_arr(t);
     st.prev_ant_lat_rad = a2(ant.lat);
     st.prev_ant_lon_rad = a2(ant.lon);

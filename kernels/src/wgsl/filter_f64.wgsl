@@ -148,28 +148,42 @@ fn eval_truth(t: f64, base: u32) -> bool {
     return true;
 }
 
-// artificial-outage drift at the last withheld fix of a window (run_instance)
+// artificial outages (run_instance): prev_ant_valid is the window's state, < 1.5 closed,
+// 2 open (from its first withheld fix) with no antenna position yet, 3 open with the previous
+// used step's antenna position
+fn outage_open() {
+    if (st.prev_ant_valid < 1.5lf) {
+        st.prev_ant_valid = 2.0lf;
+    }
+}
+
+// artificial-outage drift at the last withheld fix of a window, interpolated from the step
+// before it (run_instance)
 fn outage_check(t: f64) {
-    if (st.outage_target == NONE_U32) {
+    if (st.prev_ant_valid < 1.5lf) {
         return;
     }
-    let tgt = f_gnss[st.outage_target];
     let ant = geodetic_plus_ned(nav.lat_rad, nav.lon_rad, nav.h_m, lever_ned());
-    if (t >= tgt.t_s) {
-        var p = ant;
-        if (st.prev_ant_valid > 0.5lf && t > st.prev_ant_t_s) {
-            let w = clamp((tgt.t_s - st.prev_ant_t_s) / (t - st.prev_ant_t_s), 0.0lf, 1.0lf);
-            p = vec3<f64>(
-                st.prev_ant_lat_rad + w * (ant.x - st.prev_ant_lat_rad),
-                st.prev_ant_lon_rad + w * (ant.y - st.prev_ant_lon_rad),
-                st.prev_ant_h_m + w * (ant.z - st.prev_ant_h_m),
-            );
+    if (st.outage_target != NONE_U32) {
+        let tgt = f_gnss[st.outage_target];
+        if (t >= tgt.t_s) {
+            var p = ant;
+            if (st.prev_ant_valid > 2.5lf && t > st.prev_ant_t_s) {
+                let w = clamp((tgt.t_s - st.prev_ant_t_s) / (t - st.prev_ant_t_s), 0.0lf, 1.0lf);
+                p = vec3<f64>(
+                    st.prev_ant_lat_rad + w * (ant.x - st.prev_ant_lat_rad),
+                    st.prev_ant_lon_rad + w * (ant.y - st.prev_ant_lon_rad),
+                    st.prev_ant_h_m + w * (ant.z - st.prev_ant_h_m),
+                );
+            }
+            let d = ned_offset_m(tgt.lat_rad, tgt.lon_rad, tgt.h_m, p.x, p.y, p.z);
+            add_err(7u, sqrt(d.x * d.x + d.y * d.y));
+            st.outage_target = NONE_U32;
+            st.prev_ant_valid = 1.0lf;
+            return;
         }
-        let d = ned_offset_m(tgt.lat_rad, tgt.lon_rad, tgt.h_m, p.x, p.y, p.z);
-        add_err(7u, sqrt(d.x * d.x + d.y * d.y));
-        st.outage_target = NONE_U32;
     }
-    st.prev_ant_valid = 1.0lf;
+    st.prev_ant_valid = 3.0lf;
     st.prev_ant_t_s = t;
     st.prev_ant_lat_rad = ant.x;
     st.prev_ant_lon_rad = ant.y;
