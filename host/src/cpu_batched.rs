@@ -2,38 +2,22 @@
 //! instances at once on `egi_kernels::batch::BatchFilter` (the covariance propagation
 //! vectorised across instances; design in that module and `docs/cpu-kernel.md`).
 //!
-//! Per lane this is `run_instance` line by line: the GNSS/IMU merge at the lane's own τ, the
-//! artificial outages, the truth metrics in the same accumulation order, the error bound and
-//! divergence. A lane whose run ends (diverged, error bound) is retired and no longer stepped;
-//! the others go on unchanged.
+//! Per lane this is `run_instance`: the same run cursor (`egi_runner::cursor`: the GNSS/IMU merge
+//! at the lane's own τ, the artificial outages, the truth metrics in the same accumulation
+//! order, the error bound and divergence) driving a lane instead of the scalar filter. A lane
+//! whose run ends (diverged, error bound) is retired and no longer stepped; the others go on
+//! unchanged.
 
 use egi_kernels::batch::{BatchFilter, Isa};
-use egi_kernels::earth::ned_offset_m;
 use egi_kernels::ekf::Cov;
-use egi_kernels::filter::{FilterStats, ImuErrors, ImuStatus};
-use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason};
-use egi_kernels::updates::antenna_position;
-use egi_kernels::{FilterParams, GnssFix, NavState};
-use nalgebra::Vector3;
+use egi_kernels::filter_core::FilterCore;
+use egi_kernels::metrics::CandidateMetrics;
+use egi_kernels::FilterParams;
 use rayon::prelude::*;
 
-use crate::replay::{Replay, ReplayRecorder, StepView};
-use crate::run::{add_truth_errors, truth_errors, PreparedDrive, RunOptions};
-use crate::truth::TruthCursor;
-
-/// Per-lane state of the runner (what `run_instance` keeps in locals).
-struct LaneRun<'a> {
-    m: CandidateMetrics,
-    truth: TruthCursor<'a>,
-    g: usize,
-    lever: Vector3<f64>,
-    tau: f64,
-    outage_target: Option<GnssFix>,
-    prev_ant: Option<(f64, (f64, f64, f64))>,
-    in_outage: bool,
-    used: usize,
-    done: bool,
-}
+use crate::replay::{Replay, ReplayRecorder};
+use crate::run::{PreparedDrive, RunOptions};
+use egi_runner::cursor::{BatchLane, RunCursor, Step};
 
 /// Run `params.len()` ≤ `L` instances over the drive in one batch (missing lanes run a copy
 /// of the last parameter set, discarded). Results in the order of `params`.
@@ -52,185 +36,55 @@ pub fn run_batch_with<const L: usize>(
     opts: &RunOptions,
     isa: Isa,
 ) -> Vec<CandidateMetrics> {
-    run_batch_observed::<L>(drive, params, opts, isa, &mut |_, _| {})
+    run_batch_observed::<L>(drive, params, opts, isa, &mut |_, _, _| {})
 }
 
-/// One lane of a running batch, as a replay reads it.
-pub struct LaneView<'a, const L: usize> {
-    f: &'a BatchFilter<L>,
-    l: usize,
-}
-
-impl<const L: usize> StepView for LaneView<'_, L> {
-    fn time_s(&self) -> f64 {
-        self.f.lane(self.l).time_s()
-    }
-    fn stats(&self) -> &FilterStats {
-        &self.f.lane(self.l).stats
-    }
-    fn nav_state(&self) -> NavState {
-        self.f.lane(self.l).nav_state()
-    }
-    fn covariance(&self) -> Cov {
-        self.f.covariance(self.l)
-    }
-    fn imu_errors(&self) -> ImuErrors {
-        *self.f.lane(self.l).imu_errors()
-    }
-}
-
-/// [`run_batch_with`] that hands `sink(lane, view)` every used IMU step of every lane, where
-/// `run::run_instance` hands its sink the scalar filter (the replays of the top-k).
+/// [`run_batch_with`] that hands `sink(lane, core, covariance)` every used IMU step of every
+/// lane, where `run::run_instance` hands its sink the scalar filter (the replays of the top-k).
 pub fn run_batch_observed<const L: usize>(
     drive: &PreparedDrive,
     params: &[FilterParams],
     opts: &RunOptions,
     isa: Isa,
-    sink: &mut dyn FnMut(usize, &LaneView<L>),
+    sink: &mut dyn FnMut(usize, &FilterCore, &dyn Fn() -> Cov),
 ) -> Vec<CandidateMetrics> {
     let n = params.len();
     assert!(n >= 1 && n <= L, "1..={L} parameter sets per batch, got {n}");
     let lanes: Vec<FilterParams> = (0..L).map(|l| params[l.min(n - 1)]).collect();
     let mut f = BatchFilter::<L>::new(&lanes, &drive.init);
     f.set_isa(isa);
-    let mut g0 = 0;
-    while g0 < drive.gnss.len() && drive.gnss[g0].t_s <= drive.init.nav.t_s {
-        g0 += 1;
-    }
-    let mut runs: Vec<LaneRun> = lanes
-        .iter()
-        .enumerate()
-        .map(|(l, p)| LaneRun {
-            m: CandidateMetrics::default(),
-            truth: TruthCursor::new(&drive.truth, 1.0),
-            g: g0,
-            lever: Vector3::from(p.lever_arm_body_m),
-            tau: p.imu_time_offset_s,
-            outage_target: None,
-            prev_ant: None,
-            in_outage: false,
-            used: 0,
-            // the padding lanes run along but are never looked at
-            done: l >= n,
-        })
-        .collect();
-    for l in n..L {
+    let mut runs: Vec<RunCursor> = lanes.iter().map(|p| RunCursor::new(drive, p, opts)).collect();
+    // the padding lanes run along but are never looked at
+    for (l, r) in runs.iter_mut().enumerate().skip(n) {
+        r.stop();
         f.retire(l);
     }
-    let end = match opts.max_steps {
-        Some(k) => (drive.start_index + k + 1).min(drive.imu.len()),
-        None => drive.imu.len(),
-    };
-    let mut gnss_seen = [0u64; L];
     let mut live = n;
-    for s in &drive.imu[drive.start_index..end] {
+    for s in RunCursor::samples(drive, opts) {
         if live == 0 {
             break;
         }
         for (l, r) in runs.iter_mut().enumerate() {
-            if r.done {
-                continue;
+            if !r.is_done() {
+                r.feed_gnss(s, &mut BatchLane(&mut f, l));
             }
-            let t_end = s.t_s - r.tau;
-            while r.g < drive.gnss.len() && drive.gnss[r.g].t_s <= t_end {
-                let fix = drive.gnss[r.g];
-                r.g += 1;
-                if let Some(plan) = &opts.outage {
-                    if let Some(k) = plan.window_index(fix.t_s - drive.t_first_s) {
-                        let next_same =
-                            drive.gnss.get(r.g).is_some_and(|n| plan.window_index(n.t_s - drive.t_first_s) == Some(k));
-                        if !next_same {
-                            r.outage_target = Some(fix);
-                        }
-                        if !r.in_outage {
-                            r.in_outage = true;
-                            r.prev_ant = None;
-                        }
-                        continue;
-                    }
-                }
-                f.push_gnss(l, &fix);
-            }
-            let st = &f.lane(l).stats;
-            gnss_seen[l] = st.gnss.count + st.gnss.rejected;
         }
         let status = f.push_imu(s);
         for (l, r) in runs.iter_mut().enumerate() {
-            if r.done {
+            if r.is_done() {
                 continue;
             }
-            let lane = f.lane(l);
-            if status[l] != ImuStatus::Used {
-                if lane.diverged().is_some() {
-                    r.done = true;
+            match r.after_imu(status[l], f.lane(l)) {
+                Step::Skipped => {}
+                Step::Used => sink(l, f.lane(l), &|| f.covariance(l)),
+                Step::Done => {
+                    f.retire(l);
+                    live -= 1;
                 }
-                continue;
-            }
-            r.used += 1;
-            let t = lane.time_s();
-            if r.in_outage {
-                let ant = antenna_position(lane.nominal(), &r.lever);
-                match r.outage_target {
-                    Some(target) if t >= target.t_s => {
-                        let (la, lo, h) = match r.prev_ant {
-                            Some((tp, (a, b, c))) if t > tp => {
-                                let w = ((target.t_s - tp) / (t - tp)).clamp(0.0, 1.0);
-                                (a + w * (ant.0 - a), b + w * (ant.1 - b), c + w * (ant.2 - c))
-                            }
-                            _ => ant,
-                        };
-                        let d = ned_offset_m(target.lat_rad, target.lon_rad, target.h_m, la, lo, h);
-                        r.m.outage_drift_2d_m.add(d.x.hypot(d.y));
-                        r.outage_target = None;
-                        r.in_outage = false;
-                    }
-                    _ => r.prev_ant = Some((t, ant)),
-                }
-            }
-            let decimated = opts.eval_every_n > 0 && r.used % opts.eval_every_n == 0;
-            let epoch = lane.stats.gnss.count + lane.stats.gnss.rejected != gnss_seen[l];
-            if decimated || epoch {
-                if let Some(tr) = r.truth.at(t) {
-                    let e = truth_errors(&lane.nav_state(), &tr);
-                    let bound_hit = (e[1].is_nan() || e[1] > opts.error_bound_m) && lane.diverged().is_none();
-                    let m = &mut r.m;
-                    add_truth_errors(m, &e, decimated, epoch, bound_hit);
-                    if bound_hit {
-                        m.diverged =
-                            Some(Divergence { step: lane.steps(), t_s: t, reason: DivergenceReason::ErrorBound });
-                        r.done = true;
-                    }
-                }
-            }
-            if !r.done {
-                sink(l, &LaneView { f: &f, l });
             }
         }
-        for (l, r) in runs.iter().enumerate() {
-            if r.done {
-                f.retire(l);
-            }
-        }
-        live = runs.iter().filter(|r| !r.done).count();
     }
-    runs.into_iter()
-        .take(n)
-        .enumerate()
-        .map(|(l, r)| {
-            let lane = f.lane(l);
-            let mut m = r.m;
-            m.steps = lane.steps();
-            if m.diverged.is_none() {
-                m.diverged = lane.diverged();
-            }
-            m.gnss = lane.stats.gnss;
-            m.zupt = lane.stats.zupt;
-            m.nhc = lane.stats.nhc;
-            m.zihr = lane.stats.zihr;
-            m.final_nav = Some(lane.nav_state());
-            m
-        })
-        .collect()
+    runs.into_iter().take(n).enumerate().map(|(l, r)| r.finish(f.lane(l))).collect()
 }
 
 /// Replay each `(label, params)` with the batched kernel ([`lanes`] at a time, rayon across
@@ -240,11 +94,12 @@ pub fn replays(drive: &PreparedDrive, jobs: &[(String, FilterParams)], every_n: 
         let params: Vec<FilterParams> = jobs.iter().map(|j| j.1).collect();
         let mut recs: Vec<ReplayRecorder> = jobs.iter().map(|_| ReplayRecorder::new(drive, every_n)).collect();
         let n = jobs.len();
-        let metrics = run_batch_observed::<L>(drive, &params, &RunOptions::default(), Isa::best(), &mut |l, v| {
-            if l < n {
-                recs[l].observe(v)
-            }
-        });
+        let metrics =
+            run_batch_observed::<L>(drive, &params, &RunOptions::default(), Isa::best(), &mut |l, core, cov| {
+                if l < n {
+                    recs[l].observe(core, cov)
+                }
+            });
         recs.into_iter().zip(jobs).zip(metrics).map(|((r, (label, p)), m)| r.finish(p, label, m)).collect()
     }
     let width = lanes();
@@ -288,6 +143,9 @@ pub fn evaluate(drive: &PreparedDrive, candidates: &[FilterParams], run: &RunOpt
 mod tests {
     use super::*;
     use crate::run::run_instance;
+    use egi_kernels::earth::ned_offset_m;
+    use egi_kernels::metrics::DivergenceReason;
+    use nalgebra::Vector3;
 
     /// SplitMix64 uniform numbers (as the GPU agreement tests').
     struct Rng(u64);

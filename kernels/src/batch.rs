@@ -54,21 +54,17 @@
 //! The scalar reference stays the definition: `host` tests compare both on 256 random
 //! parameter sets at every width.
 
-use std::collections::VecDeque;
+use nalgebra::{Matrix3, Vector3};
 
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
-
+use crate::earth;
 use crate::ekf::{self, Cov, SparseF, StateVec, UpdateError, UpdateOutcome, F_CAP};
-use crate::filter::{FilterStats, ImuErrors, ImuStatus, GATE_STORM_LEN};
+use crate::filter::ImuStatus;
+use crate::filter_core::{initial_covariance, CovStore, FilterCore, Measurement, SampleSpan};
 use crate::lanes::{Real, V};
-use crate::mech::{dcm_from_quat, mat_vec, step_core, Increment, MechInc, MechState, Mechanizer, NavNominal};
-use crate::metrics::{Divergence, DivergenceReason, InnovationStats};
+use crate::mech::{dcm_from_quat, mat_vec, step_core, Increment, MechInc, MechState, NavNominal};
 use crate::params::{FilterParams, InitialState};
-use crate::rot::{dcm_from_euler, euler_from_quat, quat_from_rotvec};
 use crate::state::*;
 use crate::types::{GnssFix, ImuSample};
-use crate::updates;
-use crate::{earth, NavState};
 
 const NS: usize = N_STATES;
 
@@ -607,33 +603,11 @@ fn fill_fq_lanes<const L: usize>(
     fill_fq(inp, vdt, kq)
 }
 
-/// The scalar filter's static detector, one per lane.
-use crate::filter::StaticDetector;
-
-/// The per-lane (scalar) state of one instance: `filter::Filter` without its covariance.
+/// One lane of a batch: the instance's [`FilterCore`] (shared with the scalar filter) and
+/// what only the batch keeps per lane.
 #[derive(Clone, Debug)]
-pub struct Lane {
-    pub params: FilterParams,
-    nav: NavNominal,
-    mech: Mechanizer,
-    imu: ImuErrors,
-    t_s: f64,
-    prev_t_end_s: Option<f64>,
-    pending_gnss: VecDeque<GnssFix>,
-    detector: StaticDetector,
-    gnss_speed_m_s: Option<f64>,
-    last_fix: Option<GnssFix>,
-    static_since_s: Option<f64>,
-    last_static_update_s: f64,
-    zihr_heading_rad: f64,
-    last_nhc_s: f64,
-    rejected_run: u32,
-    mean_dt_s: f64,
-    vehicle_from_body: Matrix3<f64>,
-    lever_arm: Vector3<f64>,
-    pub stats: FilterStats,
-    step: u64,
-    diverged: Option<Divergence>,
+struct Lane {
+    core: FilterCore,
     /// No longer stepped (its run ended); its lane still computes, unused.
     retired: bool,
     /// Constants of F and Q from the parameters: the Gauss-Markov diagonal −1/T of F (states
@@ -646,32 +620,26 @@ pub struct Lane {
     lat_trig: [f64; 3],
 }
 
-impl Lane {
-    pub fn time_s(&self) -> f64 {
-        self.t_s
-    }
-    pub fn nominal(&self) -> &NavNominal {
-        &self.nav
-    }
-    pub fn nav_state(&self) -> NavState {
-        self.nav.to_nav_state(self.t_s)
-    }
-    pub fn imu_errors(&self) -> &ImuErrors {
-        &self.imu
-    }
-    pub fn diverged(&self) -> Option<Divergence> {
-        self.diverged
-    }
-    pub fn steps(&self) -> u64 {
-        self.step
-    }
-    pub fn is_static(&self) -> bool {
-        self.static_since_s.is_some()
-    }
-    fn flag(&mut self, reason: DivergenceReason) {
-        if self.diverged.is_none() {
-            self.diverged = Some(Divergence { step: self.step, t_s: self.t_s, reason });
+/// Lane `l` of a batch's covariance as an update reaches it: taken out, updated by
+/// `ekf::joseph_update`, put back when the update was applied.
+struct LaneSlot<'a, const L: usize> {
+    p: &'a mut LaneCov<L>,
+    l: usize,
+}
+
+impl<const L: usize> CovStore for LaneSlot<'_, L> {
+    fn update<const M: usize>(
+        &mut self,
+        _t_s: f64,
+        m: &Measurement<M>,
+        dx: &mut StateVec,
+    ) -> Result<UpdateOutcome, UpdateError> {
+        let mut p = self.p.get(self.l);
+        let o = ekf::joseph_update(&mut p, dx, &m.h, &m.z, &m.r, m.gate_chi2, m.inflate)?;
+        if o.accepted {
+            self.p.set(self.l, &p);
         }
+        Ok(o)
     }
 }
 
@@ -688,10 +656,6 @@ pub struct BatchFilter<const L: usize> {
     isa: Isa,
 }
 
-fn vec3(a: [f64; 3]) -> Vector3<f64> {
-    Vector3::from(a)
-}
-
 /// `ekf::process_noise`'s diag(a²).
 fn sq_diag(a: [f64; 3]) -> Matrix3<f64> {
     Matrix3::from_diagonal(&Vector3::new(a[0] * a[0], a[1] * a[1], a[2] * a[2]))
@@ -704,37 +668,9 @@ impl<const L: usize> BatchFilter<L> {
         let mut p = LaneCov::<L>::zeroed();
         let mut lanes = Vec::with_capacity(L);
         for (l, params) in params.iter().enumerate() {
-            let f = crate::filter::Filter::new(*params, init);
-            p.set(l, f.covariance());
-            let nav = NavNominal::from_nav_state(&init.nav);
-            let imu = ImuErrors {
-                gyro_bias_rad_s: vec3(init.gyro_bias_rad_s),
-                accel_bias_m_s2: vec3(init.accel_bias_m_s2),
-                gyro_scale: vec3(init.gyro_scale),
-                accel_scale: vec3(init.accel_scale),
-            };
+            p.set(l, &initial_covariance(params, init));
             lanes.push(Lane {
-                vehicle_from_body: dcm_from_euler(&params.vehicle_from_body_rpy_rad).transpose(),
-                lever_arm: vec3(params.lever_arm_body_m),
-                params: *params,
-                nav,
-                mech: Mechanizer::new(),
-                imu,
-                t_s: init.nav.t_s,
-                prev_t_end_s: None,
-                pending_gnss: VecDeque::new(),
-                detector: StaticDetector::default(),
-                gnss_speed_m_s: None,
-                last_fix: None,
-                static_since_s: None,
-                last_static_update_s: f64::NEG_INFINITY,
-                zihr_heading_rad: init.nav.rpy_rad[2],
-                last_nhc_s: f64::NEG_INFINITY,
-                rejected_run: 0,
-                mean_dt_s: 0.0,
-                stats: FilterStats::default(),
-                step: 0,
-                diverged: None,
+                core: FilterCore::new(*params, init),
                 retired: false,
                 gm_f: std::array::from_fn(|i| -1.0 / params.imu_noise.corr_time_s[i / 3]),
                 gm_q: ekf::process_noise(&NavNominal::from_nav_state(&init.nav), &params.imu_noise).imu_diag,
@@ -760,8 +696,9 @@ impl<const L: usize> BatchFilter<L> {
         self.isa = isa;
     }
 
-    pub fn lane(&self, l: usize) -> &Lane {
-        &self.lanes[l]
+    /// Lane `l`'s instance: time, nominal state, IMU errors, counters, divergence.
+    pub fn lane(&self, l: usize) -> &FilterCore {
+        &self.lanes[l].core
     }
     /// Lane `l`'s covariance.
     pub fn covariance(&self, l: usize) -> Cov {
@@ -772,91 +709,41 @@ impl<const L: usize> BatchFilter<L> {
         self.lanes[l].retired = true;
     }
 
+    /// Lane `l`'s core and its covariance slot, borrowed apart.
+    fn split(&mut self, l: usize) -> (&mut FilterCore, LaneSlot<'_, L>) {
+        (&mut self.lanes[l].core, LaneSlot { p: &mut self.p, l })
+    }
+
     /// Queue a GNSS fix for lane `l` (`Filter::push_gnss`).
     pub fn push_gnss(&mut self, l: usize, fix: &GnssFix) {
-        let ln = &mut self.lanes[l];
-        if let Some(prev) = ln.last_fix {
-            let dt = fix.t_s - prev.t_s;
-            if dt > 0.0 && dt < 1.5 {
-                let d = earth::ned_offset_m(prev.lat_rad, prev.lon_rad, prev.h_m, fix.lat_rad, fix.lon_rad, fix.h_m);
-                ln.gnss_speed_m_s = Some(d.norm() / dt);
-            } else {
-                ln.gnss_speed_m_s = None;
-            }
-        }
-        ln.last_fix = Some(*fix);
-        if fix.t_s <= ln.t_s {
-            ln.stats.gnss_late += 1;
-            self.gnss_update(l, fix);
-        } else {
-            let pos = ln.pending_gnss.iter().position(|f| f.t_s > fix.t_s).unwrap_or(ln.pending_gnss.len());
-            ln.pending_gnss.insert(pos, *fix);
-        }
+        let (core, mut cov) = self.split(l);
+        core.push_gnss(&mut cov, fix);
     }
 
     /// Process one IMU increment (stamped time) in every lane (`Filter::push_imu` per lane).
     pub fn push_imu(&mut self, s: &ImuSample) -> [ImuStatus; L] {
         let mut status = [ImuStatus::Diverged; L];
-        let mut t_end = [0.0; L];
-        let mut full = [Increment::default(); L];
-        let mut remaining = [Increment::default(); L];
-        let mut active = [false; L];
+        let mut span: [Option<SampleSpan>; L] = [None; L];
         for l in 0..L {
             let ln = &mut self.lanes[l];
-            if ln.retired || ln.diverged.is_some() {
+            if ln.retired {
                 continue;
             }
-            let te = s.t_s - ln.params.imu_time_offset_s;
-            let Some(tb) = ln.prev_t_end_s else {
-                ln.prev_t_end_s = Some(te);
-                status[l] = ImuStatus::BeforeStart;
-                continue;
-            };
-            if te == tb {
-                ln.stats.imu_duplicate += 1;
-                status[l] = ImuStatus::Duplicate;
-                continue;
+            match ln.core.begin_imu(s) {
+                Ok(sp) => span[l] = Some(sp),
+                Err(st) => status[l] = st,
             }
-            if te < tb {
-                ln.stats.imu_backward += 1;
-                status[l] = ImuStatus::Backward;
-                continue;
-            }
-            ln.prev_t_end_s = Some(te);
-            if te <= ln.t_s {
-                status[l] = ImuStatus::BeforeStart;
-                continue;
-            }
-            let dt_full = te - tb;
-            if tb > ln.t_s {
-                ln.t_s = tb;
-            }
-            full[l] = Increment { dtheta_rad: vec3(s.dtheta_rad), dvel_m_s: vec3(s.dvel_m_s), dt_s: dt_full };
-            remaining[l] = full[l].scaled((te - ln.t_s) / dt_full);
-            t_end[l] = te;
-            active[l] = true;
         }
         // GNSS epochs inside the increment: one masked sub-step per fix and lane
         loop {
             let mut part = [None; L];
             let mut fix_of = [None; L];
             for l in 0..L {
-                if !active[l] {
-                    continue;
+                let Some(sp) = &mut span[l] else { continue };
+                if let Some((p, fix)) = self.lanes[l].core.next_gnss_split(sp) {
+                    part[l] = p;
+                    fix_of[l] = Some(fix);
                 }
-                let ln = &mut self.lanes[l];
-                let Some(fix) = ln.pending_gnss.front().copied() else { continue };
-                if fix.t_s > t_end[l] {
-                    continue;
-                }
-                ln.pending_gnss.pop_front();
-                let part_dt = fix.t_s - ln.t_s;
-                let rem = &mut remaining[l];
-                if part_dt > 0.0 && rem.dt_s > 0.0 {
-                    part[l] = Some(rem.scaled(part_dt / rem.dt_s));
-                    *rem = rem.scaled((rem.dt_s - part_dt) / rem.dt_s);
-                }
-                fix_of[l] = Some(fix);
             }
             if fix_of.iter().all(Option::is_none) {
                 break;
@@ -864,27 +751,18 @@ impl<const L: usize> BatchFilter<L> {
             self.propagate(&part);
             for l in 0..L {
                 if let Some(fix) = fix_of[l] {
-                    self.gnss_update(l, &fix);
+                    let (core, mut cov) = self.split(l);
+                    core.gnss_update(&mut cov, &fix);
                 }
             }
         }
-        let mut rest = [None; L];
-        for l in 0..L {
-            if active[l] && remaining[l].dt_s > 1e-12 {
-                rest[l] = Some(remaining[l]);
-            }
-        }
+        let rest: [Option<Increment>; L] = std::array::from_fn(|l| span[l].as_ref().and_then(FilterCore::rest_of));
         self.propagate(&rest);
         for l in 0..L {
-            if !active[l] {
-                continue;
+            if let Some(sp) = &span[l] {
+                let (core, mut cov) = self.split(l);
+                status[l] = core.end_imu(&mut cov, sp);
             }
-            let ln = &mut self.lanes[l];
-            ln.t_s = t_end[l];
-            ln.step += 1;
-            ln.stats.imu_used += 1;
-            self.motion_constraints(l, &full[l]);
-            status[l] = if self.lanes[l].diverged.is_some() { ImuStatus::Diverged } else { ImuStatus::Used };
         }
         status
     }
@@ -922,7 +800,7 @@ impl<const L: usize> BatchFilter<L> {
         let mut has_prev = [false; L];
         for l in 0..L {
             let ln = &self.lanes[l];
-            let n = MechState::from_nominal(&ln.nav);
+            let n = MechState::from_nominal(&ln.core.nav);
             // libm's sin/cos of the latitude, from the last F when no update has moved it since
             (s0.0[l], c0.0[l]) = if ln.lat_trig[0].to_bits() == n.lat_rad.to_bits() {
                 (ln.lat_trig[1], ln.lat_trig[2])
@@ -940,10 +818,10 @@ impl<const L: usize> BatchFilter<L> {
             }
             let Some(raw) = raw[l] else { continue };
             active[l] = true;
-            let e = &ln.imu;
+            let e = &ln.core.imu;
             inc.dt_s.0[l] = raw.dt_s;
             mech_on[l] = raw.dt_s > 0.0;
-            let pd = ln.mech.prev_dvel_ned_m_s();
+            let pd = ln.core.mech.prev_dvel_ned_m_s();
             for i in 0..3 {
                 raw_dth[i].0[l] = raw.dtheta_rad[i];
                 raw_dv[i].0[l] = raw.dvel_m_s[i];
@@ -953,7 +831,7 @@ impl<const L: usize> BatchFilter<L> {
                 sa[i].0[l] = e.accel_scale[i];
                 inc.prev_dvel_ned_m_s[i].0[l] = pd[i];
             }
-            if let Some(p) = ln.mech.prev().filter(|p| p.dt_s > 0.0) {
+            if let Some(p) = ln.core.mech.prev().filter(|p| p.dt_s > 0.0) {
                 has_prev[l] = true;
                 p_dt.0[l] = p.dt_s;
                 for i in 0..3 {
@@ -1007,8 +885,8 @@ impl<const L: usize> BatchFilter<L> {
                     vel_ned_m_s: st1.vel_ned_m_s.map(|v| v.0[l]),
                     q_ned_from_body: st1.q_ned_from_body.map(|v| v.0[l]),
                 };
-                lane.to_nominal(&mut ln.nav);
-                ln.mech.record(c, Vector3::new(dvel_ned[0].0[l], dvel_ned[1].0[l], dvel_ned[2].0[l]));
+                lane.to_nominal(&mut ln.core.nav);
+                ln.core.mech.record(c, Vector3::new(dvel_ned[0].0[l], dvel_ned[1].0[l], dvel_ned[2].0[l]));
             } else {
                 // Mechanizer::step does nothing at dt <= 0: the lane's state as it was
                 st1.lat_rad.0[l] = st.lat_rad.0[l];
@@ -1021,7 +899,7 @@ impl<const L: usize> BatchFilter<L> {
                     st1.q_ned_from_body[i].0[l] = st.q_ned_from_body[i].0[l];
                 }
             }
-            ln.t_s += c.dt_s;
+            ln.core.t_s += c.dt_s;
         }
         // the specific force and rate of F: corrected increments over dt (lanes off: 0/0, masked)
         let f_b = inc.dvel_m_s.map(|v| v / dt);
@@ -1056,172 +934,14 @@ impl<const L: usize> BatchFilter<L> {
             if raw[l].is_none() {
                 continue;
             }
-            let ln = &mut self.lanes[l];
+            let core = &mut self.lanes[l].core;
             if all_ok {
-                if !(ln.nav.lat_rad.is_finite() && ln.nav.h_m.is_finite() && ln.nav.vel_ned_m_s.norm().is_finite()) {
-                    ln.flag(DivergenceReason::NonFinite);
-                }
-                continue;
-            }
-            let mut bad = None;
-            for i in 0..NS {
-                let d = self.p.0[i][i][l];
-                if !d.is_finite() {
-                    bad = Some(DivergenceReason::NonFinite);
-                    break;
-                }
-                if d < 0.0 {
-                    bad = Some(DivergenceReason::NegativeVariance);
-                    break;
-                }
-            }
-            if let Some(r) = bad {
-                ln.flag(r);
-                continue;
-            }
-            if !(ln.nav.lat_rad.is_finite() && ln.nav.h_m.is_finite() && ln.nav.vel_ned_m_s.norm().is_finite()) {
-                ln.flag(DivergenceReason::NonFinite);
-            }
-        }
-    }
-
-    /// Close lane `l`'s loop (`Filter::feedback`).
-    fn feedback(&mut self, l: usize, dx: &StateVec) {
-        let ln = &mut self.lanes[l];
-        let dr = dx.fixed_rows::<3>(POS).into_owned();
-        let (lat, lon, h) = earth::geodetic_plus_ned(ln.nav.lat_rad, ln.nav.lon_rad, ln.nav.h_m, &(-dr));
-        ln.nav.lat_rad = lat;
-        ln.nav.lon_rad = lon;
-        ln.nav.h_m = h;
-        ln.nav.vel_ned_m_s -= dx.fixed_rows::<3>(VEL);
-        let phi = dx.fixed_rows::<3>(ATT).into_owned();
-        ln.nav.ned_from_body = quat_from_rotvec(&phi) * ln.nav.ned_from_body;
-        ln.imu.gyro_bias_rad_s -= dx.fixed_rows::<3>(BG);
-        ln.imu.accel_bias_m_s2 -= dx.fixed_rows::<3>(BA);
-        ln.imu.gyro_scale -= dx.fixed_rows::<3>(SG);
-        ln.imu.accel_scale -= dx.fixed_rows::<3>(SA);
-    }
-
-    /// One update of lane `l`, fed back (`Filter::apply`; the lane's P is taken out of the
-    /// batch, updated by `ekf::joseph_update` and put back).
-    fn apply<const M: usize>(
-        &mut self,
-        l: usize,
-        h: &SMatrix<f64, M, N_STATES>,
-        z: &SVector<f64, M>,
-        r: &SVector<f64, M>,
-        gate: f64,
-        inflate: bool,
-    ) -> Option<UpdateOutcome> {
-        let mut dx = StateVec::zeros();
-        let mut p = self.p.get(l);
-        match ekf::joseph_update(&mut p, &mut dx, h, z, r, gate, inflate) {
-            Ok(o) => {
-                if o.accepted {
-                    self.p.set(l, &p);
-                    self.feedback(l, &dx);
-                }
-                Some(o)
-            }
-            Err(UpdateError::NegativeVariance(_)) => {
-                self.lanes[l].flag(DivergenceReason::NegativeVariance);
-                None
-            }
-            Err(_) => {
-                self.lanes[l].flag(DivergenceReason::NonFinite);
-                None
-            }
-        }
-    }
-
-    fn gnss_update(&mut self, l: usize, fix: &GnssFix) {
-        let ln = &self.lanes[l];
-        if ln.diverged.is_some() {
-            return;
-        }
-        let u = &ln.params.updates;
-        let scale = u.gnss_std_scale[fix.solution.index()];
-        let floor = u.gnss_std_floor_m;
-        let std = Vector3::from(fix.std_ned_m.map(|s| s.max(floor) * scale));
-        let (gate, inflate) = (u.gnss_gate_chi2, u.gnss_gate_inflate);
-        let (h, z, r) = updates::cupt_eq9_11(&ln.nav, &ln.lever_arm, fix.lat_rad, fix.lon_rad, fix.h_m, &std);
-        if let Some(o) = self.apply(l, &h, &z, &r, gate, inflate) {
-            let ln = &mut self.lanes[l];
-            record(&mut ln.stats.gnss, &o, 3);
-            if o.accepted {
-                ln.rejected_run = 0;
+                core.check_nav_finite();
             } else {
-                ln.rejected_run += 1;
-                if ln.rejected_run >= GATE_STORM_LEN {
-                    ln.flag(DivergenceReason::GateStorm);
-                }
+                let p = &self.p;
+                core.check_propagation(|i| p.0[i][i][l]);
             }
         }
-    }
-
-    /// Static detection, ZUPT, ZIHR and NHC after an IMU step (`Filter::motion_constraints`).
-    fn motion_constraints(&mut self, l: usize, full: &Increment) {
-        let ln = &mut self.lanes[l];
-        let dt = full.dt_s;
-        let sd = ln.params.static_detect;
-        ln.mean_dt_s = if ln.mean_dt_s > 0.0 { ln.mean_dt_s + 0.01 * (dt - ln.mean_dt_s) } else { dt };
-        let nominal = ln.mean_dt_s;
-        ln.detector.push(dt, full.dvel_m_s.norm() / nominal, full.dtheta_rad.norm() / nominal, sd.window_s);
-        let gnss_ok = ln.gnss_speed_m_s.is_none_or(|v| v < sd.gnss_speed_max_m_s);
-        let is_static = gnss_ok && ln.detector.is_static(&sd);
-        let u = ln.params.updates;
-        if is_static {
-            ln.stats.static_epochs += 1;
-            if ln.static_since_s.is_none() {
-                ln.static_since_s = Some(ln.t_s);
-                ln.last_static_update_s = ln.t_s;
-                ln.zihr_heading_rad = euler_from_quat(&ln.nav.ned_from_body)[2];
-            }
-            let since = ln.t_s - ln.last_static_update_s;
-            if since >= u.static_update_interval_s {
-                if u.zupt_enabled {
-                    let (h, z, r) = updates::zupt_eq5_6(&self.lanes[l].nav, u.zupt_std_m_s);
-                    if let Some(o) = self.apply(l, &h, &z, &r, 0.0, false) {
-                        record(&mut self.lanes[l].stats.zupt, &o, 3);
-                    }
-                }
-                if u.zihr_enabled {
-                    let ln = &self.lanes[l];
-                    let (h, z, r) = updates::zihr_eq13_14(&ln.nav, ln.zihr_heading_rad, since, u.zihr_std_rad);
-                    if let Some(o) = self.apply(l, &h, &z, &r, 0.0, false) {
-                        record(&mut self.lanes[l].stats.zihr, &o, 1);
-                    }
-                    let ln = &mut self.lanes[l];
-                    ln.zihr_heading_rad = euler_from_quat(&ln.nav.ned_from_body)[2];
-                }
-                let ln = &mut self.lanes[l];
-                ln.last_static_update_s = ln.t_s;
-            }
-        } else {
-            ln.static_since_s = None;
-            if u.nhc_enabled
-                && ln.t_s - ln.last_nhc_s >= 1.0 / u.nhc_rate_hz
-                && ln.nav.vel_ned_m_s.norm() > u.nhc_min_speed_m_s
-            {
-                let (h, z, r) = updates::nhc_eq12(&ln.nav, &ln.vehicle_from_body, u.nhc_std_m_s);
-                if let Some(o) = self.apply(l, &h, &z, &r, 0.0, false) {
-                    record(&mut self.lanes[l].stats.nhc, &o, 2);
-                }
-                let ln = &mut self.lanes[l];
-                ln.last_nhc_s = ln.t_s;
-            }
-        }
-    }
-}
-
-fn record(s: &mut InnovationStats, o: &UpdateOutcome, dim: u32) {
-    s.dim = dim;
-    if o.accepted {
-        s.count += 1;
-        s.nis_sum += o.nis;
-        s.nll_sum += o.nll;
-    } else {
-        s.rejected += 1;
     }
 }
 

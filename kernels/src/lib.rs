@@ -8,6 +8,7 @@ pub mod batch;
 pub mod earth;
 pub mod ekf;
 pub mod filter;
+pub mod filter_core;
 pub mod gpu_layout;
 pub mod lanes;
 pub mod mech;

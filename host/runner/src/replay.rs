@@ -6,7 +6,7 @@
 
 use egi_kernels::earth::ned_offset_m;
 use egi_kernels::ekf::Cov;
-use egi_kernels::filter::{Filter, FilterStats, ImuErrors};
+use egi_kernels::filter_core::FilterCore;
 use egi_kernels::gpu_layout::GpuTrajPoint;
 use egi_kernels::mech::NavNominal;
 use egi_kernels::rot::wrap_pi;
@@ -112,34 +112,6 @@ pub trait ReplayBackend: Backend {
     fn as_backend(&mut self) -> &mut dyn Backend;
 }
 
-/// What a replay reads of a filter after each used IMU step: the scalar `Filter`, or one
-/// lane of the batched CPU kernel.
-pub trait StepView {
-    fn time_s(&self) -> f64;
-    fn stats(&self) -> &FilterStats;
-    fn nav_state(&self) -> NavState;
-    fn covariance(&self) -> Cov;
-    fn imu_errors(&self) -> ImuErrors;
-}
-
-impl StepView for Filter {
-    fn time_s(&self) -> f64 {
-        Filter::time_s(self)
-    }
-    fn stats(&self) -> &FilterStats {
-        &self.stats
-    }
-    fn nav_state(&self) -> NavState {
-        Filter::nav_state(self)
-    }
-    fn covariance(&self) -> Cov {
-        *Filter::covariance(self)
-    }
-    fn imu_errors(&self) -> ImuErrors {
-        *Filter::imu_errors(self)
-    }
-}
-
 /// Builds a [`Replay`] from the steps of one run: `observe` after every used IMU step (the
 /// steps `run::run_instance` hands its sink), `finish` with the run's metrics.
 pub struct ReplayRecorder<'a> {
@@ -164,9 +136,11 @@ impl<'a> ReplayRecorder<'a> {
         }
     }
 
-    pub fn observe(&mut self, f: &dyn StepView) {
+    /// One used step of the instance `f` (the scalar filter's core, or a batch lane's), with
+    /// its covariance (read only on the steps the decimation keeps).
+    pub fn observe(&mut self, f: &FilterCore, covariance: impl FnOnce() -> Cov) {
         let t_s = f.time_s();
-        let st = f.stats();
+        let st = &f.stats;
         for (i, (kind, s)) in [
             (UpdateKind::Gnss, &st.gnss),
             (UpdateKind::Zupt, &st.zupt),
@@ -188,7 +162,7 @@ impl<'a> ReplayRecorder<'a> {
             return;
         }
         let nav = f.nav_state();
-        let p = f.covariance();
+        let p = covariance();
         let sd = |i: usize| p[(i, i)].max(0.0).sqrt();
         let (roll_var, pitch_var) =
             roll_pitch_var(nav.rpy_rad[2], p[(ATT, ATT)], p[(ATT + 1, ATT + 1)], p[(ATT, ATT + 1)]);
@@ -223,7 +197,8 @@ impl<'a> ReplayRecorder<'a> {
 /// IMU steps and every update's NIS (updates are ≤ a few per second, so they are all kept).
 pub fn replay(drive: &PreparedDrive, params: &FilterParams, label: &str, every_n: usize) -> Replay {
     let mut rec = ReplayRecorder::new(drive, every_n);
-    let metrics = run_instance(drive, params, &RunOptions::default(), &mut |f| rec.observe(f));
+    let metrics =
+        run_instance(drive, params, &RunOptions::default(), &mut |f| rec.observe(f.core(), || *f.covariance()));
     rec.finish(params, label, metrics)
 }
 

@@ -5,14 +5,13 @@ use egi_datasets::Drive;
 use egi_kernels::align::{self, FineAlignConfig};
 use egi_kernels::earth::{self, ned_offset_m};
 use egi_kernels::filter::Filter;
-use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason};
+use egi_kernels::metrics::CandidateMetrics;
 use egi_kernels::rot::wrap_pi;
-use egi_kernels::updates::antenna_position;
 use egi_kernels::{FilterParams, GnssFix, ImuSample, InitialState, NavState};
 use egi_tuner::backend::OutagePlan;
 use nalgebra::Vector3;
 
-use egi_drive_io::truth::TruthCursor;
+use crate::cursor::{RunCursor, Step};
 
 pub use egi_drive_io::init::InitSpec;
 
@@ -230,105 +229,17 @@ pub fn run_instance_hooked(
 ) -> CandidateMetrics {
     let mut f = Filter::new(*params, &drive.init);
     f.cov_hook = cov_hook;
-    let tau = params.imu_time_offset_s;
-    let mut m = CandidateMetrics::default();
-    let mut truth = TruthCursor::new(&drive.truth, 1.0);
-    let mut g = 0;
-    // skip fixes before the start
-    while g < drive.gnss.len() && drive.gnss[g].t_s <= drive.init.nav.t_s {
-        g += 1;
+    let mut run = RunCursor::new(drive, params, opts);
+    for s in RunCursor::samples(drive, opts) {
+        run.feed_gnss(s, &mut f);
+        let status = f.push_imu(s);
+        match run.after_imu(status, f.core()) {
+            Step::Skipped => continue,
+            Step::Done => break,
+            Step::Used => sink(&f),
+        }
     }
-    let lever = Vector3::from(params.lever_arm_body_m);
-    let mut outage_target: Option<GnssFix> = None;
-    // the antenna position at the previous used step, kept while an outage window is open (from
-    // its first withheld fix to its last one's drift), for the interpolation to that fix's time
-    let mut prev_ant: Option<(f64, (f64, f64, f64))> = None;
-    let mut in_outage = false;
-    let end = match opts.max_steps {
-        Some(n) => (drive.start_index + n + 1).min(drive.imu.len()),
-        None => drive.imu.len(),
-    };
-    let mut used = 0usize;
-    for s in &drive.imu[drive.start_index..end] {
-        let t_end = s.t_s - tau;
-        while g < drive.gnss.len() && drive.gnss[g].t_s <= t_end {
-            let fix = drive.gnss[g];
-            g += 1;
-            if let Some(plan) = &opts.outage {
-                if let Some(k) = plan.window_index(fix.t_s - drive.t_first_s) {
-                    let next_same =
-                        drive.gnss.get(g).is_some_and(|n| plan.window_index(n.t_s - drive.t_first_s) == Some(k));
-                    if !next_same {
-                        outage_target = Some(fix);
-                    }
-                    if !in_outage {
-                        in_outage = true;
-                        prev_ant = None;
-                    }
-                    continue; // withheld
-                }
-            }
-            f.push_gnss(&fix);
-        }
-        // GNSS fixes applied (accepted or gated out) so far: the step that applies one is a
-        // GNSS epoch for `CandidateMetrics::at_gnss`
-        let gnss_seen = f.stats.gnss.count + f.stats.gnss.rejected;
-        if f.push_imu(s) != egi_kernels::filter::ImuStatus::Used {
-            if f.diverged().is_some() {
-                break;
-            }
-            continue;
-        }
-        used += 1;
-        let t = f.time_s();
-        if in_outage {
-            let ant = antenna_position(f.nominal(), &lever);
-            match outage_target {
-                Some(target) if t >= target.t_s => {
-                    // interpolate the antenna position to the fix time, from the previous step
-                    let (la, lo, h) = match prev_ant {
-                        Some((tp, (a, b, c))) if t > tp => {
-                            let w = ((target.t_s - tp) / (t - tp)).clamp(0.0, 1.0);
-                            (a + w * (ant.0 - a), b + w * (ant.1 - b), c + w * (ant.2 - c))
-                        }
-                        _ => ant,
-                    };
-                    let d = ned_offset_m(target.lat_rad, target.lon_rad, target.h_m, la, lo, h);
-                    m.outage_drift_2d_m.add(d.x.hypot(d.y));
-                    outage_target = None;
-                    in_outage = false;
-                }
-                _ => prev_ant = Some((t, ant)),
-            }
-        }
-        // the errors against truth, once, when the decimation or a GNSS epoch samples this step
-        // (each schedule adds its sums and checks the bound in this order, as the kernels do)
-        let decimated = opts.eval_every_n > 0 && used.is_multiple_of(opts.eval_every_n);
-        let epoch = f.stats.gnss.count + f.stats.gnss.rejected != gnss_seen;
-        if decimated || epoch {
-            if let Some(tr) = truth.at(t) {
-                let e = truth_errors(&f.nav_state(), &tr);
-                // NaN counts as past the bound
-                let bound_hit = (e[1].is_nan() || e[1] > opts.error_bound_m) && f.diverged().is_none();
-                add_truth_errors(&mut m, &e, decimated, epoch, bound_hit);
-                if bound_hit {
-                    m.diverged = Some(Divergence { step: f.steps(), t_s: t, reason: DivergenceReason::ErrorBound });
-                    break;
-                }
-            }
-        }
-        sink(&f);
-    }
-    m.steps = f.steps();
-    if m.diverged.is_none() {
-        m.diverged = f.diverged();
-    }
-    m.gnss = f.stats.gnss;
-    m.zupt = f.stats.zupt;
-    m.nhc = f.stats.nhc;
-    m.zihr = f.stats.zihr;
-    m.final_nav = Some(f.nav_state());
-    m
+    run.finish(f.core())
 }
 
 /// Errors of `n` against truth `tr`, in `TruthErrors::add`'s order: horizontal and 3D position

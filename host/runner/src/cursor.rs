@@ -1,0 +1,223 @@
+//! The run cursor: one filter instance's run over a prepared drive, written once for both CPU
+//! kernels (the scalar `Filter` in [`run::run_instance`](crate::run::run_instance) and each lane
+//! of the batched kernel in [`cpu_batched`](crate::cpu_batched)).
+//!
+//! Per IMU sample the driver calls [`RunCursor::feed_gnss`] (the fixes due by the sample at the
+//! instance's own τ, artificial outage windows withheld), pushes the sample into its filter, and
+//! hands the status and the instance's [`FilterCore`] to [`RunCursor::after_imu`]: the outage
+//! drift against the withheld fixes, the errors against truth (the IMU decimation and the GNSS
+//! epochs), the error bound. [`RunCursor::finish`] gives the instance's metrics. The WGSL kernel
+//! mirrors the same order (`kernels/src/wgsl/filter.wgsl`).
+
+use egi_kernels::earth::ned_offset_m;
+use egi_kernels::filter_core::{FilterCore, ImuStatus};
+use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason};
+use egi_kernels::updates::antenna_position;
+use egi_kernels::{FilterParams, GnssFix, ImuSample};
+use nalgebra::Vector3;
+
+use crate::run::{add_truth_errors, truth_errors, PreparedDrive, RunOptions};
+use egi_drive_io::truth::TruthCursor;
+
+/// A filter instance as the cursor feeds it GNSS fixes: the scalar `Filter`, or one lane of a
+/// batch.
+pub trait GnssInput {
+    fn push_gnss(&mut self, fix: &GnssFix);
+    fn core(&self) -> &FilterCore;
+}
+
+impl GnssInput for egi_kernels::filter::Filter {
+    fn push_gnss(&mut self, fix: &GnssFix) {
+        egi_kernels::filter::Filter::push_gnss(self, fix)
+    }
+    fn core(&self) -> &FilterCore {
+        egi_kernels::filter::Filter::core(self)
+    }
+}
+
+/// Lane `l` of a batch, as the cursor feeds it.
+pub struct BatchLane<'a, const L: usize>(pub &'a mut egi_kernels::batch::BatchFilter<L>, pub usize);
+
+impl<const L: usize> GnssInput for BatchLane<'_, L> {
+    fn push_gnss(&mut self, fix: &GnssFix) {
+        self.0.push_gnss(self.1, fix)
+    }
+    fn core(&self) -> &FilterCore {
+        self.0.lane(self.1)
+    }
+}
+
+/// What the driver does after [`RunCursor::after_imu`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Step {
+    /// The sample was not used (before start, duplicate, backward): go on.
+    Skipped,
+    /// A used step: hand the instance to the run's sink, go on.
+    Used,
+    /// The instance's run has ended (diverged, or past the error bound).
+    Done,
+}
+
+/// One instance's run over a drive (module docs).
+pub struct RunCursor<'a> {
+    drive: &'a PreparedDrive,
+    opts: &'a RunOptions,
+    m: CandidateMetrics,
+    truth: TruthCursor<'a>,
+    /// The next GNSS fix to feed.
+    g: usize,
+    lever: Vector3<f64>,
+    tau_s: f64,
+    /// The last withheld fix of the open outage window, whose drift is measured.
+    outage_target: Option<GnssFix>,
+    /// The antenna position at the previous used step, kept while an outage window is open
+    /// (from its first withheld fix to its last one's drift), for the interpolation to that
+    /// fix's time.
+    prev_ant: Option<(f64, (f64, f64, f64))>,
+    in_outage: bool,
+    used: usize,
+    /// GNSS fixes applied (accepted or gated out) before this sample's push: the step that
+    /// applies one is a GNSS epoch for `CandidateMetrics::at_gnss`.
+    gnss_seen: u64,
+    done: bool,
+}
+
+impl<'a> RunCursor<'a> {
+    pub fn new(drive: &'a PreparedDrive, params: &FilterParams, opts: &'a RunOptions) -> Self {
+        // skip fixes before the start
+        let mut g = 0;
+        while g < drive.gnss.len() && drive.gnss[g].t_s <= drive.init.nav.t_s {
+            g += 1;
+        }
+        RunCursor {
+            drive,
+            opts,
+            m: CandidateMetrics::default(),
+            truth: TruthCursor::new(&drive.truth, 1.0),
+            g,
+            lever: Vector3::from(params.lever_arm_body_m),
+            tau_s: params.imu_time_offset_s,
+            outage_target: None,
+            prev_ant: None,
+            in_outage: false,
+            used: 0,
+            gnss_seen: 0,
+            done: false,
+        }
+    }
+
+    /// The IMU samples a run pushes: from the drive's start index to its end or
+    /// `RunOptions::max_steps`.
+    pub fn samples(drive: &'a PreparedDrive, opts: &RunOptions) -> &'a [ImuSample] {
+        let end = match opts.max_steps {
+            Some(n) => (drive.start_index + n + 1).min(drive.imu.len()),
+            None => drive.imu.len(),
+        };
+        &drive.imu[drive.start_index..end]
+    }
+
+    /// Whether this instance's run has ended.
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+    /// End the run here (a batch's padding lanes, which run along but are never looked at).
+    pub fn stop(&mut self) {
+        self.done = true;
+    }
+
+    /// Push into `f` the GNSS fixes due by sample `s` (at or before its time minus τ) that no
+    /// artificial outage window withholds.
+    pub fn feed_gnss(&mut self, s: &ImuSample, f: &mut impl GnssInput) {
+        let d = self.drive;
+        let t_end = s.t_s - self.tau_s;
+        while self.g < d.gnss.len() && d.gnss[self.g].t_s <= t_end {
+            let fix = d.gnss[self.g];
+            self.g += 1;
+            if let Some(plan) = &self.opts.outage {
+                if let Some(k) = plan.window_index(fix.t_s - d.t_first_s) {
+                    let next_same =
+                        d.gnss.get(self.g).is_some_and(|n| plan.window_index(n.t_s - d.t_first_s) == Some(k));
+                    if !next_same {
+                        self.outage_target = Some(fix);
+                    }
+                    if !self.in_outage {
+                        self.in_outage = true;
+                        self.prev_ant = None;
+                    }
+                    continue; // withheld
+                }
+            }
+            f.push_gnss(&fix);
+        }
+        let st = &f.core().stats;
+        self.gnss_seen = st.gnss.count + st.gnss.rejected;
+    }
+
+    /// After the sample's push (its `status`): the outage drift, the errors against truth once
+    /// when the decimation or a GNSS epoch samples this step (each schedule adds its sums and
+    /// checks the bound in this order, as the kernels do), the error bound.
+    pub fn after_imu(&mut self, status: ImuStatus, f: &FilterCore) -> Step {
+        if status != ImuStatus::Used {
+            if f.diverged().is_some() {
+                self.done = true;
+                return Step::Done;
+            }
+            return Step::Skipped;
+        }
+        self.used += 1;
+        let t = f.time_s();
+        if self.in_outage {
+            let ant = antenna_position(f.nominal(), &self.lever);
+            match self.outage_target {
+                Some(target) if t >= target.t_s => {
+                    // interpolate the antenna position to the fix time, from the previous step
+                    let (la, lo, h) = match self.prev_ant {
+                        Some((tp, (a, b, c))) if t > tp => {
+                            let w = ((target.t_s - tp) / (t - tp)).clamp(0.0, 1.0);
+                            (a + w * (ant.0 - a), b + w * (ant.1 - b), c + w * (ant.2 - c))
+                        }
+                        _ => ant,
+                    };
+                    let d = ned_offset_m(target.lat_rad, target.lon_rad, target.h_m, la, lo, h);
+                    self.m.outage_drift_2d_m.add(d.x.hypot(d.y));
+                    self.outage_target = None;
+                    self.in_outage = false;
+                }
+                _ => self.prev_ant = Some((t, ant)),
+            }
+        }
+        let every = self.opts.eval_every_n;
+        let decimated = every > 0 && self.used.is_multiple_of(every);
+        let epoch = f.stats.gnss.count + f.stats.gnss.rejected != self.gnss_seen;
+        if decimated || epoch {
+            if let Some(tr) = self.truth.at(t) {
+                let e = truth_errors(&f.nav_state(), &tr);
+                // NaN counts as past the bound
+                let bound_hit = (e[1].is_nan() || e[1] > self.opts.error_bound_m) && f.diverged().is_none();
+                add_truth_errors(&mut self.m, &e, decimated, epoch, bound_hit);
+                if bound_hit {
+                    self.m.diverged =
+                        Some(Divergence { step: f.steps(), t_s: t, reason: DivergenceReason::ErrorBound });
+                    self.done = true;
+                    return Step::Done;
+                }
+            }
+        }
+        Step::Used
+    }
+
+    /// The instance's metrics at the end of its run.
+    pub fn finish(self, f: &FilterCore) -> CandidateMetrics {
+        let mut m = self.m;
+        m.steps = f.steps();
+        if m.diverged.is_none() {
+            m.diverged = f.diverged();
+        }
+        m.gnss = f.stats.gnss;
+        m.zupt = f.stats.zupt;
+        m.nhc = f.stats.nhc;
+        m.zihr = f.stats.zihr;
+        m.final_nav = Some(f.nav_state());
+        m
+    }
+}

@@ -1,0 +1,537 @@
+//! One filter instance's state and event logic, written once: what the scalar
+//! [`Filter`](crate::filter::Filter) and each lane of the batched kernel
+//! [`BatchFilter`](crate::batch::BatchFilter) share. The scalar filter is a [`FilterCore`]
+//! plus its covariance; a batch is `L` cores plus the lane covariance.
+//!
+//! What lives here: the nominal navigation state and the estimated IMU errors, the time
+//! bookkeeping of pushed samples (before start, duplicate, backward), the GNSS queue and the
+//! split of an increment at each GNSS epoch, the GNSS update with its gate and gate storm, the
+//! static detector, ZUPT/ZIHR/NHC, the feedback of each update, the divergence flags and the
+//! counters. What does not: the mechanization and covariance propagation (the scalar filter
+//! runs them on one instance, the batch on `L` lanes in SIMD) and where the covariance is
+//! stored. An update reaches the covariance through [`CovStore`], implemented by the scalar
+//! filter's own `Cov` (with its smoother trace and diagnostic hook) and by a batch lane.
+//!
+//! Time: sample i is used at `t_stamped(i) − τ` (τ = `FilterParams::imu_time_offset_s`). A GNSS
+//! epoch that falls inside an increment splits it: propagate the part, update, propagate the rest.
+
+use std::collections::VecDeque;
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+use crate::ekf::{Cov, StateVec, UpdateError, UpdateOutcome};
+use crate::mech::{Increment, Mechanizer, NavNominal};
+use crate::metrics::{Divergence, DivergenceReason, InnovationStats};
+use crate::params::{FilterParams, InitialState};
+use crate::rot::{dcm_from_euler, euler_from_quat, quat_from_rotvec};
+use crate::state::*;
+use crate::types::{GnssFix, ImuSample};
+use crate::updates;
+use crate::{earth, NavState};
+
+/// Consecutive rejected GNSS fixes that flag a gate storm.
+pub const GATE_STORM_LEN: u32 = 30;
+
+/// Estimated IMU errors (whole values; the error state is reset after each feedback).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ImuErrors {
+    pub gyro_bias_rad_s: Vector3<f64>,
+    pub accel_bias_m_s2: Vector3<f64>,
+    pub gyro_scale: Vector3<f64>,
+    pub accel_scale: Vector3<f64>,
+}
+
+/// What happened to one pushed IMU sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ImuStatus {
+    Used,
+    /// Before the filter's start time.
+    BeforeStart,
+    /// Same stamp as the previous sample (a duplicated MCU sample): skipped.
+    Duplicate,
+    /// Stamp earlier than the previous sample: skipped.
+    Backward,
+    /// The instance has diverged; nothing is processed any more.
+    Diverged,
+}
+
+/// Counters and innovation statistics of one filter instance.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FilterStats {
+    pub gnss: InnovationStats,
+    pub zupt: InnovationStats,
+    pub nhc: InnovationStats,
+    pub zihr: InnovationStats,
+    pub eceru: InnovationStats,
+    pub imu_used: u64,
+    pub imu_duplicate: u64,
+    pub imu_backward: u64,
+    pub gnss_late: u64,
+    pub static_epochs: u64,
+}
+
+/// Static (zero-velocity) detector over a sliding IMU window and the GNSS speed. Rates are
+/// |increment| / nominal interval (a running mean of the intervals), so that time-stamp
+/// jitter does not read as motion.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct StaticDetector {
+    win: VecDeque<(f64, f64, f64)>, // (dt, |f|, |ω|)
+    sum_dt: f64,
+    sum_f: f64,
+    sum_f2: f64,
+    sum_w: f64,
+}
+
+impl StaticDetector {
+    pub(crate) fn push(&mut self, dt: f64, f: f64, w: f64, window_s: f64) {
+        self.win.push_back((dt, f, w));
+        self.sum_dt += dt;
+        self.sum_f += f;
+        self.sum_f2 += f * f;
+        self.sum_w += w;
+        while self.sum_dt > window_s && self.win.len() > 1 {
+            let (d, a, b) = self.win.pop_front().unwrap_or_default();
+            self.sum_dt -= d;
+            self.sum_f -= a;
+            self.sum_f2 -= a * a;
+            self.sum_w -= b;
+        }
+    }
+    pub(crate) fn is_static(&self, p: &crate::params::StaticDetect) -> bool {
+        let n = self.win.len() as f64;
+        if n < 2.0 || self.sum_dt < 0.9 * p.window_s {
+            return false;
+        }
+        let mean_f = self.sum_f / n;
+        let var_f = (self.sum_f2 / n - mean_f * mean_f).max(0.0);
+        var_f.sqrt() < p.accel_std_max_m_s2 && self.sum_w / n < p.gyro_mean_max_rad_s
+    }
+}
+
+/// One measurement z = H δx + v, v ~ N(0, diag(r)), with its χ² gate (0 = none) and whether
+/// the gate inflates R (else it rejects).
+#[derive(Clone, Copy, Debug)]
+pub struct Measurement<const M: usize> {
+    pub h: SMatrix<f64, M, N_STATES>,
+    pub z: SVector<f64, M>,
+    pub r: SVector<f64, M>,
+    pub gate_chi2: f64,
+    pub inflate: bool,
+}
+
+/// Where one instance's covariance lives, as an update reaches it: the scalar filter's `Cov`,
+/// or one lane of a batch. `update` runs `ekf::joseph_update` on it at filter time `t_s`,
+/// leaving the error-state estimate in `dx`.
+pub trait CovStore {
+    fn update<const M: usize>(
+        &mut self,
+        t_s: f64,
+        m: &Measurement<M>,
+        dx: &mut StateVec,
+    ) -> Result<UpdateOutcome, UpdateError>;
+}
+
+/// One pushed IMU sample the filter uses: its end time (after τ), the whole increment and the
+/// part of it still to propagate (after the filter's time, and after each GNSS split).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SampleSpan {
+    pub t_end_s: f64,
+    pub full: Increment,
+    pub remaining: Increment,
+}
+
+/// The state and event logic of one instance of the 21-state loosely coupled EKF, without
+/// its covariance (module docs).
+#[derive(Clone, Debug)]
+pub struct FilterCore {
+    pub params: FilterParams,
+    pub(crate) nav: NavNominal,
+    pub(crate) mech: Mechanizer,
+    pub(crate) imu: ImuErrors,
+    pub(crate) t_s: f64,
+    prev_t_end_s: Option<f64>,
+    pending_gnss: VecDeque<GnssFix>,
+    detector: StaticDetector,
+    gnss_speed_m_s: Option<f64>,
+    last_fix: Option<GnssFix>,
+    static_since_s: Option<f64>,
+    last_static_update_s: f64,
+    zihr_heading_rad: f64,
+    last_nhc_s: f64,
+    rejected_run: u32,
+    mean_dt_s: f64,
+    vehicle_from_body: Matrix3<f64>,
+    lever_arm: Vector3<f64>,
+    pub stats: FilterStats,
+    step: u64,
+    diverged: Option<Divergence>,
+}
+
+fn vec3(a: [f64; 3]) -> Vector3<f64> {
+    Vector3::from(a)
+}
+
+/// The initial covariance of an instance started at `init` (KF-GINS style: the initial state's
+/// σ, the IMU error σ from the noise model where the initial state gives none).
+pub fn initial_covariance(params: &FilterParams, init: &InitialState) -> Cov {
+    let mut p = Cov::zeros();
+    let n = &params.imu_noise;
+    let set = |p: &mut Cov, blk: usize, s: [f64; 3]| {
+        for i in 0..3 {
+            p[(blk + i, blk + i)] = s[i] * s[i];
+        }
+    };
+    set(&mut p, POS, init.pos_std_ned_m);
+    set(&mut p, VEL, init.vel_std_ned_m_s);
+    set(&mut p, ATT, init.att_std_rad);
+    set(&mut p, BG, init.gyro_bias_std_rad_s.unwrap_or(n.gyro_bias_std_rad_s));
+    set(&mut p, BA, init.accel_bias_std_m_s2.unwrap_or(n.accel_bias_std_m_s2));
+    set(&mut p, SG, init.gyro_scale_std.unwrap_or(n.gyro_scale_std));
+    set(&mut p, SA, init.accel_scale_std.unwrap_or(n.accel_scale_std));
+    p
+}
+
+impl FilterCore {
+    /// Start at the given initial state (KF-GINS style), valid at `init.nav.t_s`.
+    pub fn new(params: FilterParams, init: &InitialState) -> Self {
+        let imu = ImuErrors {
+            gyro_bias_rad_s: vec3(init.gyro_bias_rad_s),
+            accel_bias_m_s2: vec3(init.accel_bias_m_s2),
+            gyro_scale: vec3(init.gyro_scale),
+            accel_scale: vec3(init.accel_scale),
+        };
+        FilterCore {
+            vehicle_from_body: dcm_from_euler(&params.vehicle_from_body_rpy_rad).transpose(),
+            lever_arm: vec3(params.lever_arm_body_m),
+            params,
+            nav: NavNominal::from_nav_state(&init.nav),
+            mech: Mechanizer::new(),
+            imu,
+            t_s: init.nav.t_s,
+            prev_t_end_s: None,
+            pending_gnss: VecDeque::new(),
+            detector: StaticDetector::default(),
+            gnss_speed_m_s: None,
+            last_fix: None,
+            static_since_s: None,
+            last_static_update_s: f64::NEG_INFINITY,
+            zihr_heading_rad: init.nav.rpy_rad[2],
+            last_nhc_s: f64::NEG_INFINITY,
+            rejected_run: 0,
+            mean_dt_s: 0.0,
+            stats: FilterStats::default(),
+            step: 0,
+            diverged: None,
+        }
+    }
+
+    pub fn time_s(&self) -> f64 {
+        self.t_s
+    }
+    pub fn nominal(&self) -> &NavNominal {
+        &self.nav
+    }
+    pub fn nav_state(&self) -> NavState {
+        self.nav.to_nav_state(self.t_s)
+    }
+    pub fn imu_errors(&self) -> &ImuErrors {
+        &self.imu
+    }
+    pub fn diverged(&self) -> Option<Divergence> {
+        self.diverged
+    }
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+    pub fn is_static(&self) -> bool {
+        self.static_since_s.is_some()
+    }
+
+    pub(crate) fn flag(&mut self, reason: DivergenceReason) {
+        if self.diverged.is_none() {
+            self.diverged = Some(Divergence { step: self.step, t_s: self.t_s, reason });
+        }
+    }
+
+    /// Queue a GNSS fix; it is applied when the IMU stream reaches its time. A late fix (at or
+    /// before the filter's time) is applied now: no look-back in a real-time filter; counted.
+    pub(crate) fn push_gnss(&mut self, cov: &mut impl CovStore, fix: &GnssFix) {
+        if let Some(prev) = self.last_fix {
+            let dt = fix.t_s - prev.t_s;
+            if dt > 0.0 && dt < 1.5 {
+                let d = earth::ned_offset_m(prev.lat_rad, prev.lon_rad, prev.h_m, fix.lat_rad, fix.lon_rad, fix.h_m);
+                self.gnss_speed_m_s = Some(d.norm() / dt);
+            } else {
+                self.gnss_speed_m_s = None;
+            }
+        }
+        self.last_fix = Some(*fix);
+        if fix.t_s <= self.t_s {
+            self.stats.gnss_late += 1;
+            self.gnss_update(cov, fix);
+        } else {
+            // keep the queue ordered by time
+            let pos = self.pending_gnss.iter().position(|f| f.t_s > fix.t_s).unwrap_or(self.pending_gnss.len());
+            self.pending_gnss.insert(pos, *fix);
+        }
+    }
+
+    /// The first part of pushing one IMU sample (stamped time): its span when the filter uses
+    /// it, else what happened to it (and the counters say so). A gap before the first used
+    /// sample, or dropped samples, move the filter's time to the sample's start.
+    pub(crate) fn begin_imu(&mut self, s: &ImuSample) -> Result<SampleSpan, ImuStatus> {
+        if self.diverged.is_some() {
+            return Err(ImuStatus::Diverged);
+        }
+        let t_end = s.t_s - self.params.imu_time_offset_s;
+        let Some(t_begin) = self.prev_t_end_s else {
+            self.prev_t_end_s = Some(t_end);
+            return Err(ImuStatus::BeforeStart);
+        };
+        if t_end == t_begin {
+            self.stats.imu_duplicate += 1;
+            return Err(ImuStatus::Duplicate);
+        }
+        if t_end < t_begin {
+            self.stats.imu_backward += 1;
+            return Err(ImuStatus::Backward);
+        }
+        self.prev_t_end_s = Some(t_end);
+        if t_end <= self.t_s {
+            return Err(ImuStatus::BeforeStart);
+        }
+        let dt_full = t_end - t_begin;
+        if t_begin > self.t_s {
+            self.t_s = t_begin;
+        }
+        let full = Increment { dtheta_rad: vec3(s.dtheta_rad), dvel_m_s: vec3(s.dvel_m_s), dt_s: dt_full };
+        // the part of this increment after the filter's time
+        let remaining = full.scaled((t_end - self.t_s) / dt_full);
+        Ok(SampleSpan { t_end_s: t_end, full, remaining })
+    }
+
+    /// The next GNSS epoch inside the span, taken off the queue: the part of the span to
+    /// propagate before it (None when it is at the filter's time) and the fix, whose update
+    /// follows that propagation ([`FilterCore::gnss_update`]). The span keeps the rest.
+    pub(crate) fn next_gnss_split(&mut self, span: &mut SampleSpan) -> Option<(Option<Increment>, GnssFix)> {
+        let fix = self.pending_gnss.front().copied()?;
+        if fix.t_s > span.t_end_s {
+            return None;
+        }
+        self.pending_gnss.pop_front();
+        let part_dt = fix.t_s - self.t_s;
+        let rem = &mut span.remaining;
+        let mut part = None;
+        if part_dt > 0.0 && rem.dt_s > 0.0 {
+            part = Some(rem.scaled(part_dt / rem.dt_s));
+            *rem = rem.scaled((rem.dt_s - part_dt) / rem.dt_s);
+        }
+        Some((part, fix))
+    }
+
+    /// The rest of the span to propagate after its GNSS epochs (None when nothing is left).
+    pub(crate) fn rest_of(span: &SampleSpan) -> Option<Increment> {
+        (span.remaining.dt_s > 1e-12).then_some(span.remaining)
+    }
+
+    /// The last part of pushing a used sample, after its propagations: the filter's time at the
+    /// span's end, the counters, then the motion constraints.
+    pub(crate) fn end_imu(&mut self, cov: &mut impl CovStore, span: &SampleSpan) -> ImuStatus {
+        self.t_s = span.t_end_s;
+        self.step += 1;
+        self.stats.imu_used += 1;
+        self.motion_constraints(cov, &span.full);
+        if self.diverged.is_some() {
+            ImuStatus::Diverged
+        } else {
+            ImuStatus::Used
+        }
+    }
+
+    /// The raw increment corrected by the estimated IMU errors: (raw − b·dt) / (1 + s).
+    pub(crate) fn corrected(&self, raw: &Increment) -> Increment {
+        let dt = raw.dt_s;
+        let e = &self.imu;
+        Increment {
+            dtheta_rad: (raw.dtheta_rad - e.gyro_bias_rad_s * dt).component_div(&(Vector3::repeat(1.0) + e.gyro_scale)),
+            dvel_m_s: (raw.dvel_m_s - e.accel_bias_m_s2 * dt).component_div(&(Vector3::repeat(1.0) + e.accel_scale)),
+            dt_s: dt,
+        }
+    }
+
+    /// After a propagation: flag a covariance diagonal (`diag(i)`) that is not finite or is
+    /// negative, else a navigation state that is not finite.
+    pub(crate) fn check_propagation(&mut self, diag: impl Fn(usize) -> f64) {
+        for i in 0..N_STATES {
+            let d = diag(i);
+            if !d.is_finite() {
+                self.flag(DivergenceReason::NonFinite);
+                return;
+            }
+            if d < 0.0 {
+                self.flag(DivergenceReason::NegativeVariance);
+                return;
+            }
+        }
+        self.check_nav_finite();
+    }
+
+    /// Flag a navigation state that is not finite.
+    pub(crate) fn check_nav_finite(&mut self) {
+        if !(self.nav.lat_rad.is_finite() && self.nav.h_m.is_finite() && self.nav.vel_ned_m_s.norm().is_finite()) {
+            self.flag(DivergenceReason::NonFinite);
+        }
+    }
+
+    /// Close the loop: subtract the estimated errors from the whole values.
+    fn feedback(&mut self, dx: &StateVec) {
+        let dr = dx.fixed_rows::<3>(POS).into_owned();
+        let (lat, lon, h) = earth::geodetic_plus_ned(self.nav.lat_rad, self.nav.lon_rad, self.nav.h_m, &(-dr));
+        self.nav.lat_rad = lat;
+        self.nav.lon_rad = lon;
+        self.nav.h_m = h;
+        self.nav.vel_ned_m_s -= dx.fixed_rows::<3>(VEL);
+        let phi = dx.fixed_rows::<3>(ATT).into_owned();
+        self.nav.ned_from_body = quat_from_rotvec(&phi) * self.nav.ned_from_body;
+        self.imu.gyro_bias_rad_s -= dx.fixed_rows::<3>(BG);
+        self.imu.accel_bias_m_s2 -= dx.fixed_rows::<3>(BA);
+        self.imu.gyro_scale -= dx.fixed_rows::<3>(SG);
+        self.imu.accel_scale -= dx.fixed_rows::<3>(SA);
+    }
+
+    /// Apply one update and feed it back. Returns the outcome (None if it failed, flagged).
+    fn apply<const M: usize>(
+        &mut self,
+        cov: &mut impl CovStore,
+        h: &SMatrix<f64, M, N_STATES>,
+        z: &SVector<f64, M>,
+        r: &SVector<f64, M>,
+        gate: f64,
+        inflate: bool,
+    ) -> Option<UpdateOutcome> {
+        let mut dx = StateVec::zeros();
+        let m = Measurement { h: *h, z: *z, r: *r, gate_chi2: gate, inflate };
+        match cov.update(self.t_s, &m, &mut dx) {
+            Ok(o) => {
+                if o.accepted {
+                    self.feedback(&dx);
+                }
+                Some(o)
+            }
+            Err(UpdateError::NegativeVariance(_)) => {
+                self.flag(DivergenceReason::NegativeVariance);
+                None
+            }
+            Err(_) => {
+                self.flag(DivergenceReason::NonFinite);
+                None
+            }
+        }
+    }
+
+    /// The GNSS position update (eq. 9-11) with the receiver's σ floored and scaled per
+    /// solution type, the χ² gate (reject or inflate) and the gate storm.
+    pub(crate) fn gnss_update(&mut self, cov: &mut impl CovStore, fix: &GnssFix) {
+        if self.diverged.is_some() {
+            return;
+        }
+        let u = &self.params.updates;
+        let scale = u.gnss_std_scale[fix.solution.index()];
+        let floor = u.gnss_std_floor_m;
+        let std = Vector3::from(fix.std_ned_m.map(|s| s.max(floor) * scale));
+        let (gate, inflate) = (u.gnss_gate_chi2, u.gnss_gate_inflate);
+        let (h, z, r) = updates::cupt_eq9_11(&self.nav, &self.lever_arm, fix.lat_rad, fix.lon_rad, fix.h_m, &std);
+        if let Some(o) = self.apply(cov, &h, &z, &r, gate, inflate) {
+            record(&mut self.stats.gnss, &o, 3);
+            if o.accepted {
+                self.rejected_run = 0;
+            } else {
+                self.rejected_run += 1;
+                if self.rejected_run >= GATE_STORM_LEN {
+                    self.flag(DivergenceReason::GateStorm);
+                }
+            }
+        }
+    }
+
+    /// Static detection, ZUPT, ZIHR and NHC after an IMU step.
+    fn motion_constraints(&mut self, cov: &mut impl CovStore, full: &Increment) {
+        let dt = full.dt_s;
+        let sd = self.params.static_detect;
+        self.mean_dt_s = if self.mean_dt_s > 0.0 { self.mean_dt_s + 0.01 * (dt - self.mean_dt_s) } else { dt };
+        let nominal = self.mean_dt_s;
+        self.detector.push(dt, full.dvel_m_s.norm() / nominal, full.dtheta_rad.norm() / nominal, sd.window_s);
+        let gnss_ok = self.gnss_speed_m_s.is_none_or(|v| v < sd.gnss_speed_max_m_s);
+        let is_static = gnss_ok && self.detector.is_static(&sd);
+        let u = self.params.updates;
+        if is_static {
+            self.stats.static_epochs += 1;
+            if self.static_since_s.is_none() {
+                self.static_since_s = Some(self.t_s);
+                self.last_static_update_s = self.t_s;
+                self.zihr_heading_rad = euler_from_quat(&self.nav.ned_from_body)[2];
+            }
+            let since = self.t_s - self.last_static_update_s;
+            if since >= u.static_update_interval_s {
+                if u.zupt_enabled {
+                    self.update_zupt(cov, u.zupt_std_m_s);
+                }
+                if u.zihr_enabled {
+                    let (h, z, r) = updates::zihr_eq13_14(&self.nav, self.zihr_heading_rad, since, u.zihr_std_rad);
+                    if let Some(o) = self.apply(cov, &h, &z, &r, 0.0, false) {
+                        record(&mut self.stats.zihr, &o, 1);
+                    }
+                    self.zihr_heading_rad = euler_from_quat(&self.nav.ned_from_body)[2];
+                }
+                self.last_static_update_s = self.t_s;
+            }
+        } else {
+            self.static_since_s = None;
+            if u.nhc_enabled
+                && self.t_s - self.last_nhc_s >= 1.0 / u.nhc_rate_hz
+                && self.nav.vel_ned_m_s.norm() > u.nhc_min_speed_m_s
+            {
+                let (h, z, r) = updates::nhc_eq12(&self.nav, &self.vehicle_from_body, u.nhc_std_m_s);
+                if let Some(o) = self.apply(cov, &h, &z, &r, 0.0, false) {
+                    record(&mut self.stats.nhc, &o, 2);
+                }
+                self.last_nhc_s = self.t_s;
+            }
+        }
+    }
+
+    /// ZUPT now (eq. 5-6; at a stop, and in fine alignment).
+    pub(crate) fn update_zupt(&mut self, cov: &mut impl CovStore, std_m_s: f64) {
+        let (h, z, r) = updates::zupt_eq5_6(&self.nav, std_m_s);
+        if let Some(o) = self.apply(cov, &h, &z, &r, 0.0, false) {
+            record(&mut self.stats.zupt, &o, 3);
+        }
+    }
+
+    /// ECERU now (eq. 7-8; fine alignment) with the mean bias-corrected gyro output of a
+    /// static window.
+    pub(crate) fn update_eceru(
+        &mut self,
+        cov: &mut impl CovStore,
+        mean_gyro_in_body_rad_s: &Vector3<f64>,
+        std_rad_s: f64,
+    ) {
+        let w = (mean_gyro_in_body_rad_s - self.imu.gyro_bias_rad_s)
+            .component_div(&(Vector3::repeat(1.0) + self.imu.gyro_scale));
+        let (h, z, r) = updates::eceru_eq7_8(&self.nav, &w, std_rad_s);
+        if let Some(o) = self.apply(cov, &h, &z, &r, 0.0, false) {
+            record(&mut self.stats.eceru, &o, 1);
+        }
+    }
+}
+
+fn record(s: &mut InnovationStats, o: &UpdateOutcome, dim: u32) {
+    s.dim = dim;
+    if o.accepted {
+        s.count += 1;
+        s.nis_sum += o.nis;
+        s.nll_sum += o.nll;
+    } else {
+        s.rejected += 1;
+    }
+}
