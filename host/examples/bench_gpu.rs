@@ -10,10 +10,10 @@
 
 use std::time::Instant;
 
-use egi_host::gpu::synthetic::synthetic_drive;
 use egi_host::gpu::{GpuBatch, GpuContext, GpuOptions, Layout, LayoutPreference, Precision, PrecisionPreference};
 use egi_host::run::{run_instance, RunOptions};
 use egi_kernels::FilterParams;
+use egi_runner::synthetic::synthetic_drive;
 use rayon::prelude::*;
 
 fn main() {

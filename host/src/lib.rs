@@ -10,14 +10,11 @@
 //! batch and its backend (`egi-gpu`), calibration and time-sync tools (`egi-calib`).
 
 pub mod bench;
-pub mod cpu;
-pub mod cpu_batched;
 pub mod export;
-pub mod smoothed_backend;
 pub mod tune;
 
 pub use egi_calib as calib;
 pub use egi_drive_io::{inspect, load, manifest, novatel_drive, truth};
 pub use egi_gpu as gpu;
 pub use egi_gpu::gpu_backend;
-pub use egi_runner::{eval, kfgins_run, outage, replay, run, smooth, smooth_score};
+pub use egi_runner::{cpu, cpu_batched, eval, kfgins_run, outage, replay, run, smooth, smooth_score, smoothed_backend};

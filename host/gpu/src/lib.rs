@@ -6,7 +6,6 @@
 //! * [`mech`]: mechanization-only runner (checks `mech.wgsl` against `Mechanizer::step`).
 //! * [`batch`]: [`GpuBatch`], the whole filter for N parameter sets on one drive (the
 //!   tuner's `Backend` over it is `crate::gpu_backend::GpuBackend`).
-//! * [`synthetic`]: a small synthetic drive for tests and benchmarks.
 //! * [`math`]: runs the f64 math library on many inputs (checks it against Rust's libm).
 
 pub mod batch;
@@ -15,7 +14,6 @@ pub mod gpu_backend;
 pub mod math;
 pub mod mech;
 pub mod options;
-pub mod synthetic;
 
 #[cfg(test)]
 mod precision_diag;

@@ -148,7 +148,7 @@ fn check(k: usize, a: &CandidateMetrics, b: &CandidateMetrics) -> (f64, Option<S
 #[test]
 #[ignore = "diagnostics: 11 CPU runs of 256 × 10 min (3-10 min each in release on 2 cores)"]
 fn cpu_covariance_sensitivity_256x10min() {
-    let drive = crate::synthetic::synthetic_drive(600.0, 5);
+    let drive = egi_runner::synthetic::synthetic_drive(600.0, 5);
     let mut rng = Rng::new(99);
     let params: Vec<FilterParams> = (0..256).map(|_| random_params(&mut rng)).collect();
     let run = RunOptions {

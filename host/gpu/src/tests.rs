@@ -701,7 +701,7 @@ fn filter_agrees_with_cpu(pref: AdapterPreference, prec: Precision, layout: Layo
 /// The same with recorded-data defects: stamp jitter of ±0.3 ms, a duplicated sample and a
 /// backward stamp (skipped by the filter), so GNSS epochs split increments at every τ.
 fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
-    let mut drive = crate::synthetic::synthetic_drive(60.0, 6);
+    let mut drive = egi_runner::synthetic::synthetic_drive(60.0, 6);
     let mut rng = Rng::new(3);
     for s in drive.imu.iter_mut().skip(1) {
         s.t_s += rng.uniform(-3e-4, 3e-4);
@@ -747,7 +747,7 @@ pub(crate) fn agreement(
     duration_s: f64,
     pos_tol_m: f64,
 ) {
-    let drive = crate::synthetic::synthetic_drive(duration_s, 5);
+    let drive = egi_runner::synthetic::synthetic_drive(duration_s, 5);
     agreement_on(pref, prec, layout, drive, n, pos_tol_m);
 }
 
@@ -806,7 +806,7 @@ pub(crate) fn agreement_on(
 /// A diverged instance never affects the others: instance 3 gets a NaN noise parameter; all
 /// other instances must be bit-identical to a batch without it.
 fn diverged_instance_is_isolated(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
-    let drive = crate::synthetic::synthetic_drive(30.0, 8);
+    let drive = egi_runner::synthetic::synthetic_drive(30.0, 8);
     let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let mut rng = Rng::new(5);
@@ -843,7 +843,7 @@ fn diverged_instance_is_isolated(pref: AdapterPreference, prec: Precision, layou
 
 /// Device loss is an error that names the batch, not a panic or silent garbage.
 fn device_loss_is_an_error_naming_the_batch(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
-    let drive = crate::synthetic::synthetic_drive(2.0, 1);
+    let drive = egi_runner::synthetic::synthetic_drive(2.0, 1);
     let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
     let id = batch.add_drive(drive).unwrap();
     let ok = batch.evaluate(id, &[FilterParams::default()], &RunOptions::default());
@@ -896,7 +896,7 @@ fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Pr
 /// velocity error sum: the JIT compiles the first iteration of a dispatch's sample loop
 /// differently, e.g. with other FMA contractions; the same plan is always bit-identical).
 fn dispatch_chunking_does_not_change_results(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
-    let drive = crate::synthetic::synthetic_drive(20.0, 2);
+    let drive = egi_runner::synthetic::synthetic_drive(20.0, 2);
     let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
     let id = batch.add_drive(drive).unwrap();
     let mut rng = Rng::new(23);
@@ -929,7 +929,7 @@ fn dispatch_chunking_does_not_change_results(pref: AdapterPreference, prec: Prec
 /// record nothing are bit-identical to a batch that records nothing.
 fn trajectories_match_the_cpu_replay(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     use egi_runner::replay::{replay, replay_from_gpu_points, UpdateKind};
-    let drive = crate::synthetic::synthetic_drive(wg_size(layout, 40, 15) as f64, 8);
+    let drive = egi_runner::synthetic::synthetic_drive(wg_size(layout, 40, 15) as f64, 8);
     let n = wg_size(layout, 10, 4);
     let mut rng = Rng::new(77);
     let mut params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
@@ -1083,7 +1083,7 @@ gpu_tests_wg! {
 /// rounding; and the workgroup layout with the same plan twice is bit-identical.
 fn layouts_agree_with_each_other(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     assert_eq!(layout, LayoutPreference::Workgroup);
-    let drive = crate::synthetic::synthetic_drive(20.0, 4);
+    let drive = egi_runner::synthetic::synthetic_drive(20.0, 4);
     let mut rng = Rng::new(41);
     let params: Vec<FilterParams> = (0..16).map(|_| random_params(&mut rng)).collect();
     let run = RunOptions {

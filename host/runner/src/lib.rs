@@ -7,6 +7,8 @@
 //!
 //! Never knows: GPUs, how candidates are searched, the CLI, rerun.
 
+pub mod cpu;
+pub mod cpu_batched;
 pub mod cursor;
 pub mod eval;
 pub mod kfgins_run;
@@ -15,3 +17,5 @@ pub mod replay;
 pub mod run;
 pub mod smooth;
 pub mod smooth_score;
+pub mod smoothed_backend;
+pub mod synthetic;

@@ -15,9 +15,9 @@ use egi_kernels::metrics::CandidateMetrics;
 use egi_kernels::FilterParams;
 use rayon::prelude::*;
 
+use crate::cursor::{BatchLane, RunCursor, Step};
 use crate::replay::{Replay, ReplayRecorder};
 use crate::run::{PreparedDrive, RunOptions};
-use egi_runner::cursor::{BatchLane, RunCursor, Step};
 
 /// Run `params.len()` ≤ `L` instances over the drive in one batch (missing lanes run a copy
 /// of the last parameter set, discarded). Results in the order of `params`.
@@ -251,7 +251,7 @@ mod tests {
     /// A drive with recorded-data defects (stamp jitter, a duplicated and a backward sample,
     /// GNSS outliers), so that GNSS epochs split increments at every τ and the gate trips.
     fn test_drive(duration_s: f64) -> PreparedDrive {
-        let mut drive = crate::gpu::synthetic::synthetic_drive(duration_s, 5);
+        let mut drive = crate::synthetic::synthetic_drive(duration_s, 5);
         let mut rng = Rng::new(3);
         for s in drive.imu.iter_mut().skip(1) {
             s.t_s += rng.uniform(-3e-4, 3e-4);

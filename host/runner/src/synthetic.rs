@@ -8,7 +8,7 @@ use egi_kernels::params::DEG;
 use egi_kernels::{GnssFix, ImuSample, InitialState, NavState, SolutionType};
 use nalgebra::Vector3;
 
-use egi_runner::run::PreparedDrive;
+use crate::run::PreparedDrive;
 
 /// SplitMix64 + Box-Muller: a dependency-free deterministic normal generator.
 pub struct SplitMix(u64);
