@@ -7,6 +7,10 @@
 //! padding) and sizes are multiples of 8 bytes. The WGSL layout rules for such structs are the
 //! C rules, which the tests check field by field.
 //!
+//! The f32 mirrors (`GpuImuF32`, …) are declared in WGSL under the f64 mirrors' names
+//! (`#[wgsl_name(GpuImu)]`, [`GpuImuF32::WGSL_NAME`]): a module holds the structs of one
+//! precision only, so the one filter source names `GpuImu` etc. in both precisions.
+//!
 //! Domain types are converted to these mirrors in exactly one place each: the [`ToGpu`] impls.
 
 use bytemuck::{Pod, Zeroable};
@@ -47,8 +51,11 @@ impl<T: WgslField, const N: usize> WgslField for [T; N] {
 }
 
 macro_rules! gpu_struct {
+    (@wgsl_name $name:ident) => { stringify!($name) };
+    (@wgsl_name $name:ident $wgsl:ident) => { stringify!($wgsl) };
     (
         $(#[doc = $doc:literal])*
+        $(#[wgsl_name($wgsl:ident)])?
         pub struct $name:ident {
             $( $(#[doc = $fdoc:literal])* pub $field:ident : $ty:ty ),* $(,)?
         }
@@ -60,13 +67,16 @@ macro_rules! gpu_struct {
             $( $(#[doc = $fdoc])* pub $field: $ty ),*
         }
         impl $name {
+            /// The struct's name in WGSL: the Rust name, or the one given by
+            /// `#[wgsl_name(…)]` (the f32 mirrors are declared under the f64 mirrors' names).
+            pub const WGSL_NAME: &'static str = gpu_struct!(@wgsl_name $name $($wgsl)?);
             /// (field name, byte offset, WGSL type) in declaration order.
             pub fn fields() -> Vec<(&'static str, usize, String)> {
                 vec![$( (stringify!($field), core::mem::offset_of!($name, $field), <$ty as WgslField>::wgsl_type()) ),*]
             }
             /// The WGSL declaration of this struct.
             pub fn wgsl_struct() -> String {
-                let mut s = format!("struct {} {{\n", stringify!($name));
+                let mut s = format!("struct {} {{\n", Self::WGSL_NAME);
                 for (f, _, t) in Self::fields() {
                     s.push_str(&format!("    {f}: {t},\n"));
                 }
@@ -598,6 +608,7 @@ pub fn time_grid(t: f64) -> f32 {
 
 gpu_struct! {
     /// `GpuImu` for the f32 kernel, 64 bytes: the exact stamp, increments as df64.
+    #[wgsl_name(GpuImu)]
     pub struct GpuImuF32 {
         /// Stamped end time, s (`split_time`).
         pub t_s: [f32; 3],
@@ -612,6 +623,7 @@ gpu_struct! {
 
 gpu_struct! {
     /// `GpuGnss` for the f32 kernel, 60 bytes.
+    #[wgsl_name(GpuGnss)]
     pub struct GpuGnssF32 {
         pub t_s: [f32; 3],
         pub lat_rad: [f32; 2],
@@ -626,6 +638,7 @@ gpu_struct! {
 
 gpu_struct! {
     /// `GpuTruth` for the f32 kernel, 96 bytes.
+    #[wgsl_name(GpuTruth)]
     pub struct GpuTruthF32 {
         pub t_s: [f32; 3],
         pub lat_rad: [f32; 2],
@@ -641,6 +654,7 @@ gpu_struct! {
 gpu_struct! {
     /// `GpuNav` for the f32 kernel, 124 bytes: position, velocity and attitude as df64; the
     /// mechanization's memory (only used for second-order terms) in f32.
+    #[wgsl_name(GpuNav)]
     pub struct GpuNavF32 {
         pub lat_rad: [f32; 2],
         pub lon_rad: [f32; 2],
@@ -662,6 +676,7 @@ gpu_struct! {
     /// `GpuParams` for the f32 kernel, 236 bytes. The bias and scale-factor σ are in the
     /// units of [`f32_scale`]; the intervals that are compared with time differences, and τ,
     /// are df64.
+    #[wgsl_name(GpuParams)]
     pub struct GpuParamsF32 {
         pub arw_rad_sqrt_s: [f32; 3],
         pub vrw_m_s_sqrt_s: [f32; 3],
@@ -700,6 +715,7 @@ gpu_struct! {
 gpu_struct! {
     /// `GpuFilterState` for the f32 kernel, 884 bytes. Times exact (`split_time`), sums df64;
     /// `stats` and `errs` hold df64 pairs in the order of `GpuFilterState`'s arrays.
+    #[wgsl_name(GpuFilterState)]
     pub struct GpuFilterStateF32 {
         pub imu_err: [f32; 12],
         pub t_s: [f32; 3],
@@ -745,6 +761,7 @@ gpu_struct! {
 
 gpu_struct! {
     /// `GpuFilterDispatch` for the f32 kernel (uniform), 64 bytes.
+    #[wgsl_name(GpuFilterDispatch)]
     pub struct GpuFilterDispatchF32 {
         pub error_bound_m: f32,
         pub truth_max_gap_s: f32,
@@ -770,6 +787,7 @@ gpu_struct! {
 gpu_struct! {
     /// `GpuTrajPoint` of the f32 kernel, 288 bytes: time exact (`split_time`), position,
     /// velocity and attitude df64, the covariance entries as the kernel's compensated pair.
+    #[wgsl_name(GpuTrajPoint)]
     pub struct GpuTrajPointF32 {
         pub t_s: [f32; 3],
         pub lat_rad: [f32; 2],
@@ -1162,6 +1180,25 @@ mod tests {
     }
 
     #[test]
+    fn f32_mirrors_take_the_f64_mirrors_wgsl_names() {
+        let pairs = [
+            (GpuImu::WGSL_NAME, GpuImuF32::WGSL_NAME),
+            (GpuGnss::WGSL_NAME, GpuGnssF32::WGSL_NAME),
+            (GpuTruth::WGSL_NAME, GpuTruthF32::WGSL_NAME),
+            (GpuNav::WGSL_NAME, GpuNavF32::WGSL_NAME),
+            (GpuParams::WGSL_NAME, GpuParamsF32::WGSL_NAME),
+            (GpuFilterState::WGSL_NAME, GpuFilterStateF32::WGSL_NAME),
+            (GpuFilterDispatch::WGSL_NAME, GpuFilterDispatchF32::WGSL_NAME),
+            (GpuTrajPoint::WGSL_NAME, GpuTrajPointF32::WGSL_NAME),
+        ];
+        for (f64_name, f32_name) in pairs {
+            assert_eq!(f32_name, f64_name);
+        }
+        assert_eq!(GpuImu::WGSL_NAME, "GpuImu");
+        assert!(GpuImuF32::wgsl_struct().starts_with("struct GpuImu {\n"));
+    }
+
+    #[test]
     fn df64_split_is_exact_and_conversions_round_trip() {
         for x in
             [0.0, 1.0, std::f64::consts::PI, 0.712_345_678_901_234_5, -1_234.567_890_123_456, 1e-10 + 3e-19, 600.005]
@@ -1395,6 +1432,25 @@ mod wgsl_validation {
         ];
         assert_eq!(differ, expected);
         assert!(a.len() >= 45, "parsed only {} items", a.len());
+    }
+
+    /// The filter sources map no names between precisions (the f32 library and mirrors carry
+    /// the f64 ones' names): their only text macros are the f32 views of the df64 attitude and
+    /// velocity and the static window's stride, defined in both branches.
+    #[test]
+    fn filter_sources_rename_nothing() {
+        let mut macros = vec![];
+        for (name, src) in std::iter::once(("filter", shader::FILTER_WGSL)).chain(shader::MODULES.iter().copied()) {
+            for l in src.lines() {
+                let mut w = l.trim_start().strip_prefix("#define ").unwrap_or("").split_whitespace();
+                if let (Some(n), Some(_)) = (w.next(), w.next()) {
+                    macros.push(format!("{name}: {n}"));
+                }
+            }
+        }
+        let expected =
+            ["NAV_DCM", "NAV_VEL", "WIN_STRIDE", "NAV_DCM", "NAV_VEL", "WIN_STRIDE"].map(|n| format!("filter: {n}"));
+        assert_eq!(macros, expected);
     }
 
     /// Top-level `fn`/`struct`/`const` items of a WGSL text by name (an item runs from its

@@ -48,14 +48,14 @@ pub const MATH_F32_OUTPUTS: [&str; 20] = [
     "df_div.lo",
     "df_sqrt.hi",
     "df_sqrt.lo",
-    "sin_f",
-    "cos_f",
-    "tan_f",
-    "atan_f",
-    "atan2_f",
-    "asin_f",
-    "ln_f",
-    "wrap_pi_f",
+    "sin_d",
+    "cos_d",
+    "tan_d",
+    "atan_d",
+    "atan2_d",
+    "asin_d",
+    "ln_d",
+    "wrap_pi_d",
 ];
 
 /// Evaluate `math_f32_test.wgsl` (df64 primitives and the f32 math library) on inputs

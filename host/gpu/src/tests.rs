@@ -458,14 +458,14 @@ fn f32_math_library_and_df64_primitives_match_f64(pref: AdapterPreference) {
         "df_mul",
         "df_div",
         "df_sqrt",
-        "sin_f",
-        "cos_f",
-        "tan_f",
-        "atan_f",
-        "atan2_f",
-        "asin_f",
-        "ln_f",
-        "wrap_pi_f",
+        "sin_d",
+        "cos_d",
+        "tan_d",
+        "atan_d",
+        "atan2_d",
+        "asin_d",
+        "ln_d",
+        "wrap_pi_d",
     ];
     // df64: ≤ 2⁻⁴⁶ relative (a few units of its 2⁻⁴⁸ precision); f32 functions: ≤ 2 ulp of 1
     // (2.4e-7) absolute, tan and ln ≤ 4 ulp relative, wrap_pi ≤ 2 ulp of max(|x|, 1)

@@ -2,9 +2,9 @@
 // in f32 from f32 sin/cos of the latitude: their relative error (~1e-7) changes a 5 ms
 // position increment by < 1e-14 rad, gravity by ~1e-6 m/s² (0.1 µg) and the earth rate by
 // ~1e-11 rad/s (0.04 % of a 0.005 °/h gyro bias). Geodetic positions are df64 (vec2 hi, lo):
-// an f32 latitude would have 20 cm steps.
+// an f32 latitude would have 20 cm steps. Names as earth.wgsl's (see math_f32.wgsl).
 
-fn radii_sc_f(s: f32) -> vec2<f32> {
+fn radii_sc(s: f32) -> vec2<f32> {
     let w2 = 1.0f - EARTH_E2 * s * s;
     let w = sqrt(w2);
     let rn = EARTH_A_M / w;
@@ -12,7 +12,7 @@ fn radii_sc_f(s: f32) -> vec2<f32> {
     return vec2<f32>(rm, rn);
 }
 
-fn normal_gravity_sc_f(s: f32, h_m: f32) -> f32 {
+fn normal_gravity_sc(s: f32, h_m: f32) -> f32 {
     let s2 = s * s;
     let g0 = 9.7803267715f * (1.0f + 0.0052790414f * s2 + 0.0000232718f * s2 * s2);
     return g0 - (3.087691089e-6f - 4.397731e-9f * s2) * h_m + 0.721e-12f * h_m * h_m;
@@ -28,11 +28,11 @@ fn normal_gravity_df(s: f32, h_m: f32) -> vec2<f32> {
     return df_add_f(g0, d);
 }
 
-fn earth_rate_sc_f(sc: vec2<f32>) -> vec3<f32> {
+fn earth_rate_sc(sc: vec2<f32>) -> vec3<f32> {
     return vec3<f32>(EARTH_WIE_RAD_S * sc.y, 0.0f, -EARTH_WIE_RAD_S * sc.x);
 }
 
-fn transport_rate_sc_f(r: vec2<f32>, tan_lat: f32, h_m: f32, v: vec3<f32>) -> vec3<f32> {
+fn transport_rate_sc(r: vec2<f32>, tan_lat: f32, h_m: f32, v: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(
         v.y / (r.y + h_m),
         -v.x / (r.x + h_m),
@@ -48,9 +48,9 @@ struct GeoDf {
 
 // Small NED offset (m) of (lat, lon, h) relative to the reference (earth::ned_offset_m); the
 // angle differences are exact in df64, the radii f32.
-fn ned_offset_df(ref_lat: vec2<f32>, ref_lon: vec2<f32>, ref_h: vec2<f32>, lat: vec2<f32>, lon: vec2<f32>, h: vec2<f32>) -> vec3<f32> {
-    let sc = sincos_f(ref_lat.x);
-    let r = radii_sc_f(sc.x);
+fn ned_offset_m(ref_lat: vec2<f32>, ref_lon: vec2<f32>, ref_h: vec2<f32>, lat: vec2<f32>, lon: vec2<f32>, h: vec2<f32>) -> vec3<f32> {
+    let sc = sincos_d(ref_lat.x);
+    let r = radii_sc(sc.x);
     let hr = df_f(ref_h);
     return vec3<f32>(
         df_f(df_sub(lat, ref_lat)) * (r.x + hr),
@@ -60,9 +60,9 @@ fn ned_offset_df(ref_lat: vec2<f32>, ref_lon: vec2<f32>, ref_h: vec2<f32>, lat: 
 }
 
 // Geodetic position plus a small NED displacement (earth::geodetic_plus_ned).
-fn geodetic_plus_ned_df(lat: vec2<f32>, lon: vec2<f32>, h: vec2<f32>, d: vec3<f32>) -> GeoDf {
-    let sc = sincos_f(lat.x);
-    let r = radii_sc_f(sc.x);
+fn geodetic_plus_ned(lat: vec2<f32>, lon: vec2<f32>, h: vec2<f32>, d: vec3<f32>) -> GeoDf {
+    let sc = sincos_d(lat.x);
+    let r = radii_sc(sc.x);
     let hh = df_f(h);
     return GeoDf(df_add_f(lat, d.x / (r.x + hh)), df_add_f(lon, d.y / ((r.y + hh) * sc.y)), df_add_f(h, -d.z));
 }

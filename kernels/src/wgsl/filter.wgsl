@@ -1,9 +1,10 @@
 // The whole 21-state filter, one source for the three kernels (composed by
 // gpu_layout::shader::filter_module*, preprocessor of gpu_layout::compose): mirror of
 // kernels/src/ekf.rs (system matrix, trapezoidal covariance propagation, Joseph update),
-// updates.rs (CUPT, ZUPT, NHC, ZIHR), filter.rs (push_imu / push_gnss, GNSS epochs splitting an
-// increment, static detection, motion constraints, feedback, divergence) and host/src/run.rs
-// (the batch loop: GNSS push order, artificial outages, metrics against truth).
+// updates.rs (CUPT, ZUPT, NHC, ZIHR), filter_core.rs (push_imu / push_gnss, GNSS epochs
+// splitting an increment, static detection, motion constraints, feedback, divergence) and
+// egi-runner's run cursor (host/runner/src/cursor.rs: the batch loop, GNSS push order,
+// artificial outages, metrics against truth).
 //
 // Kernels (flags):
 //  * (none): f64, one invocation per instance; covariance in private memory (filter_cov.wgsl);
@@ -15,9 +16,12 @@
 //    and exact times; filter_cov.wgsl under F32: the compensated covariance).
 // filter_f64.wgsl holds the f64 parts of both f64 kernels whose arithmetic differs from f32's.
 // The code below is written once for all three: `real` is f64 or f32 and `lf` literals become
-// f32 ones under F32 (`#real`); the f64 names of the library functions and GPU structs are
-// mapped onto the f32 library's under F32 (the #define table below); NAV_DCM / NAV_VEL are the
-// f32 views of the df64 attitude and velocity there. What genuinely differs is in `#ifdef`s.
+// f32 ones under F32 (`#real`); the libraries of both precisions and the GPU structs have one
+// set of names (the f32 library's functions, structs and constants are named as the f64
+// one's, the f32 mirrors are declared under the f64 mirrors' names), so no name is mapped;
+// NAV_DCM / NAV_VEL are the f32 views of the df64 attitude and velocity under F32. What
+// genuinely differs is in `#ifdef`s, with the same function names where only the argument
+// types differ (geodetic_plus_ned / ned_offset_m take df64 positions in f32).
 //
 // Covariance: 7×7 blocks of mat3x3<real> (block (I, J) holds rows 3I..3I+2, columns 3J..3J+2;
 // WGSL matrices are column-major, so P[3I+r][3J+c] = cov[7I+J][c][r]). Φ = I + F·dt is applied
@@ -29,27 +33,6 @@
 
 #ifdef F32
 #real f32
-#define GpuFilterDispatch GpuFilterDispatchF32
-#define GpuParams GpuParamsF32
-#define GpuImu GpuImuF32
-#define GpuGnss GpuGnssF32
-#define GpuTruth GpuTruthF32
-#define GpuNav GpuNavF32
-#define GpuFilterState GpuFilterStateF32
-#define GpuTrajPoint GpuTrajPointF32
-#define NavNominal NavF
-#define MechMemory MechMemF
-#define is_finite_d is_finite_f
-#define sincos_d sincos_f
-#define cos_d cos_f
-#define ln_d ln_f
-#define skew_d skew_f
-#define radii_sc radii_sc_f
-#define normal_gravity_sc normal_gravity_sc_f
-#define earth_rate_sc earth_rate_sc_f
-#define transport_rate_sc transport_rate_sc_f
-#define euler_from_dcm euler_from_dcm_f
-#define MATH_LN_2PI MATHF_LN_2PI
 #define NAV_DCM nav_dcm()
 #define NAV_VEL nav_vel()
 #define WIN_STRIDE 4u
@@ -607,8 +590,8 @@ fn joseph(ms: Meas, gate_chi2: real, inflate: bool) -> Outcome {
     return o;
 }
 
-// Filter::apply + record: run the update, flag on failure, accumulate the statistics
-// (stats slot k: count, Σ NIS, Σ NLL, rejected).
+// apply + record of kernels/src/filter_core.rs: run the update, flag on failure, accumulate
+// the statistics (stats slot k: count, Σ NIS, Σ NLL, rejected).
 fn apply_and_record(ms: Meas, gate_chi2: real, inflate: bool, k: u32) -> Outcome {
     let o = joseph(ms, gate_chi2, inflate);
     if (!o.ok) {
@@ -646,8 +629,8 @@ fn identity3() -> mat3x3<real> {
 }
 
 // The measurement of update `kind` (its `stats` slot is `kind`) at the current state.
-// CUPT, paper eq. 9-11 (updates::cupt_eq9_11 with Filter::gnss_update's σ): fix `fi`.
-// ZUPT, eq. 5-6; NHC, eq. 12; ZIHR, eq. 13-14 over `since_s`.
+// CUPT, paper eq. 9-11 (updates::cupt_eq9_11 with the σ of filter_core.rs's gnss_update):
+// fix `fi`. ZUPT, eq. 5-6; NHC, eq. 12; ZIHR, eq. 13-14 over `since_s`.
 fn build_meas(kind: u32, fi: u32, since_s: real) -> Meas {
     var ms: Meas;
     ms.b1 = NO_BLOCK;
@@ -659,9 +642,9 @@ fn build_meas(kind: u32, fi: u32, since_s: real) -> Meas {
         let sd = vec3<real>(max(fix.std_ned_m[0], fl), max(fix.std_ned_m[1], fl), max(fix.std_ned_m[2], fl)) * scale;
         let l_n = c * v3a(prm.lever_arm_body_m);
 #ifdef F32
-        let ant = geodetic_plus_ned_df(nav.lat, nav.lon, nav.h, l_n);
+        let ant = geodetic_plus_ned(nav.lat, nav.lon, nav.h, l_n);
         ms.m = 3u;
-        ms.z = ned_offset_df(d2(fix.lat_rad), d2(fix.lon_rad), d2(fix.h_m), ant.lat, ant.lon, ant.h);
+        ms.z = ned_offset_m(d2(fix.lat_rad), d2(fix.lon_rad), d2(fix.h_m), ant.lat, ant.lon, ant.h);
 #else
         let ant = geodetic_plus_ned(nav.lat_rad, nav.lon_rad, nav.h_m, l_n);
         ms.m = 3u;
@@ -721,7 +704,7 @@ fn build_meas(kind: u32, fi: u32, since_s: real) -> Meas {
 }
 
 // One update of any kind (the single call site of the Joseph update, so that it is inlined
-// once), with Filter::gnss_update's gate-storm bookkeeping for GNSS.
+// once), with the gate-storm bookkeeping of filter_core.rs's gnss_update for GNSS.
 fn run_update(kind: u32, fi: u32, since_s: real) {
     if (kind == UPD_GNSS && diverged()) {
         return;
@@ -755,10 +738,10 @@ fn yaw_of_nav() -> vec3<real> {
 }
 
 // ---------------------------------------------------------------- streaming step
-// Filter::push_gnss (the queue is the index range [pend_lo, gnss_next) minus withheld
-// fixes). A late fix (at or before the filter time; run_instance never produces one) is
-// applied by the next push_imu before it propagates anything, i.e. at the same filter time
-// as the CPU applies it, but only if that sample is used.
+// push_gnss of kernels/src/filter_core.rs (the queue is the index range [pend_lo, gnss_next)
+// minus withheld fixes). A late fix (at or before the filter time; the run cursor never
+// produces one) is applied by the next push_imu before it propagates anything, i.e. at the
+// same filter time as the CPU applies it, but only if that sample is used.
 fn push_gnss(fi: u32) {
     st.last_fix = fi;
 }
@@ -775,9 +758,9 @@ fn win_at(k: u32) -> u32 {
     return (inst * fd.win_cap + (k % fd.win_cap)) * WIN_STRIDE;
 }
 
-// Filter::push_imu with Filter::motion_constraints, as a loop of actions (optionally
-// propagate a piece of the increment, then optionally one update) so that the propagation
-// and the update each have a single call site. Returns true when the sample was used.
+// push_imu with motion_constraints (kernels/src/filter_core.rs), as a loop of actions
+// (optionally propagate a piece of the increment, then optionally one update) so that the
+// propagation and the update each have a single call site. Returns true when the sample was used.
 // (F32: times, the increment and its pieces are df64; a GNSS epoch splits the increment into
 // p = r·(part/r_dt) and r − p, so the pieces add up to the increment.)
 fn push_imu(si: u32) -> bool {
@@ -964,7 +947,7 @@ fn push_imu(si: u32) -> bool {
             st.t_s = t_end;
 #endif
             st.step = st.step + 1u;
-            // Filter::motion_constraints: decide the updates of this step
+            // motion_constraints (filter_core.rs): decide the updates of this step
 #ifdef F32
             let dtf = df_f(dt_full);
             if (st.mean_dt_s > 0.0f) {

@@ -33,17 +33,17 @@ fn nav_vel() -> vec3<f32> {
 }
 
 fn nav_dcm() -> mat3x3<f32> {
-    return dcm_from_quat_f(df4_f(nav.q));
+    return dcm_from_quat(df4_f(nav.q));
 }
 
-fn is_finite_f(x: f32) -> bool {
+fn is_finite_d(x: f32) -> bool {
     // NaN fails both comparisons; ±inf fails the bound
     return abs(x) <= 3.4e38f;
 }
 
-// filter::Filter::feedback
+// feedback of kernels/src/filter_core.rs
 fn feedback(dx: array<vec3<f32>, 7>) {
-    let p = geodetic_plus_ned_df(nav.lat, nav.lon, nav.h, -dx[B_POS]);
+    let p = geodetic_plus_ned(nav.lat, nav.lon, nav.h, -dx[B_POS]);
     nav.lat = p.lat;
     nav.lon = p.lon;
     nav.h = p.h;
@@ -78,7 +78,7 @@ fn set_zihr_ref() {
 }
 
 // ---------------------------------------------------------------- streaming step
-// Filter::propagate: correct, mechanize, propagate P, check.
+// Filter::propagate (kernels/src/filter.rs): correct, mechanize, propagate P, check.
 // The increments are df64: (raw − b·dt)/(1 + s) = x − x·s/(1 + s) with x = raw − b·dt, the
 // small terms b·dt and x·s/(1 + s) in f32.
 // `t_after` is the filter time at the end of the piece (the CPU's t + dt: the GNSS epoch after
@@ -94,7 +94,7 @@ fn propagate(raw_dth: Df3, raw_dv: Df3, dt_df: vec2<f32>, t_after: array<f32, 3>
     let dv = df3_add_f(xa, -df3_f(xa) * (sa / (one + sa)));
     var n = nav;
     var m = mem;
-    mech_step_f(&n, &m, dth, dv, dt_df);
+    mech_step(&n, &m, dth, dv, dt_df);
     nav = n;
     mem = m;
     st.t_s = t_after;
@@ -108,14 +108,14 @@ fn propagate(raw_dth: Df3, raw_dv: Df3, dt_df: vec2<f32>, t_after: array<f32, 3>
     }
     let v_n = nav_vel();
     let vn = sqrt(dot(v_n, v_n));
-    if (!(is_finite_f(nav.lat.x) && is_finite_f(nav.h.x) && is_finite_f(vn))) {
+    if (!(is_finite_d(nav.lat.x) && is_finite_d(nav.h.x) && is_finite_d(vn))) {
         flag(DIV_NON_FINITE);
     }
 }
 
-// StaticDetector::push + is_static. Entries (dt hi, dt lo, f, w); the window sums are df64
-// (f32 running sums of 96 (m/s²)² over 10⁵ pushes and pops would drift by more than the
-// variances they measure).
+// StaticDetector::push + is_static (kernels/src/filter_core.rs). Entries (dt hi, dt lo, f, w);
+// the window sums are df64 (f32 running sums of 96 (m/s²)² over 10⁵ pushes and pops would
+// drift by more than the variances they measure).
 fn detector_push(dt: vec2<f32>, f: f32, w: f32) -> bool {
     let slot = win_at(st.win_head + st.win_len);
     f_win[slot] = dt.x;
@@ -171,8 +171,9 @@ fn add_err(k: u32, e: f32) {
     }
 }
 
-// TruthCursor::at + the error sums of run_instance into ERRS_ORDER slots base..base+6 (0: the
-// IMU decimation, ERRS_AT_GNSS: the GNSS epochs); returns false if the error bound is hit.
+// TruthCursor::at (egi-drive-io) + the error sums of egi-runner's run cursor
+// (host/runner/src/cursor.rs) into ERRS_ORDER slots base..base+6 (0: the IMU decimation,
+// ERRS_AT_GNSS: the GNSS epochs); returns false if the error bound is hit.
 fn eval_truth(t: Time, base: u32) -> bool {
     let n = fd.n_truth;
     if (n == 0u || time_lt(t, time_of(f_truth[0].t_s)) || time_lt(time_of(f_truth[n - 1u].t_s), t)) {
@@ -214,7 +215,7 @@ fn eval_truth(t: Time, base: u32) -> bool {
         }
         e_att[k] = heading_diff_df(dt_, de);
     }
-    let d = ned_offset_df(lat, lon, h, nav.lat, nav.lon, nav.h);
+    let d = ned_offset_m(lat, lon, h, nav.lat, nav.lon, nav.h);
     let dv = df3_f(df3_add_f(nav.vel, -vt));
     let d3 = sqrt(dot(d, d));
     add_err(base + 0u, sqrt(d.x * d.x + d.y * d.y));
@@ -233,7 +234,7 @@ fn eval_truth(t: Time, base: u32) -> bool {
     return true;
 }
 
-// artificial outages (run_instance): prev_ant_valid is the window's state, < 1.5 closed,
+// artificial outages (the run cursor): prev_ant_valid is the window's state, < 1.5 closed,
 // 2 open (from its first withheld fix) with no antenna position yet, 3 open with the previous
 // used step's antenna position
 fn outage_open() {
@@ -243,12 +244,12 @@ fn outage_open() {
 }
 
 // artificial-outage drift at the last withheld fix of a window, interpolated from the step
-// before it (run_instance)
+// before it (the run cursor)
 fn outage_check(t: Time) {
     if (st.prev_ant_valid < 1.5f) {
         return;
     }
-    let ant = geodetic_plus_ned_df(nav.lat, nav.lon, nav.h, lever_ned());
+    let ant = geodetic_plus_ned(nav.lat, nav.lon, nav.h, lever_ned());
     if (st.outage_target != NONE_U32) {
         let tgt = f_gnss[st.outage_target];
         let tt = time_of(tgt.t_s);
@@ -266,7 +267,7 @@ fn outage_check(t: Time) {
                     df_add(ha, df_mul_f(df_sub(ant.h, ha), w)),
                 );
             }
-            let d = ned_offset_df(d2(tgt.lat_rad), d2(tgt.lon_rad), d2(tgt.h_m), p.lat, p.lon, p.h);
+            let d = ned_offset_m(d2(tgt.lat_rad), d2(tgt.lon_rad), d2(tgt.h_m), p.lat, p.lon, p.h);
             add_err(7u, sqrt(d.x * d.x + d.y * d.y));
             st.outage_target = NONE_U32;
             st.prev_ant_valid = 1.0f;
@@ -288,17 +289,17 @@ fn a4(v: vec4<f32>) -> array<f32, 4> {
     return array<f32, 4>(v.x, v.y, v.z, v.w);
 }
 
-fn load_nav_state(g: GpuNavF32) {
-    nav = NavF(
+fn load_nav_state(g: GpuNav) {
+    nav = NavNominal(
         d2(g.lat_rad), d2(g.lon_rad), d2(g.h_m),
         Df3(v3a(g.vel_ned_m_s_hi), v3a(g.vel_ned_m_s_lo)),
         Df4(v4a(g.q_ned_from_body_hi), v4a(g.q_ned_from_body_lo)),
     );
-    mem = MechMemF(v3a(g.prev_dtheta_rad), v3a(g.prev_dvel_m_s), g.prev_dt_s, g.has_prev, v3a(g.prev_dvel_ned_m_s));
+    mem = MechMemory(v3a(g.prev_dtheta_rad), v3a(g.prev_dvel_m_s), g.prev_dt_s, g.has_prev, v3a(g.prev_dvel_ned_m_s));
 }
 
 fn store_nav_state() {
-    var g: GpuNavF32;
+    var g: GpuNav;
     g.lat_rad = a2(nav.lat);
     g.lon_rad = a2(nav.lon);
     g.h_m = a2(nav.h);
@@ -324,7 +325,7 @@ fn record_traj() {
     if (k >= fd.traj_cap) {
         return;
     }
-    var p: GpuTrajPointF32;
+    var p: GpuTrajPoint;
     p.t_s = st.t_s;
     p.lat_rad = a2(nav.lat);
     p.lon_rad = a2(nav.lon);

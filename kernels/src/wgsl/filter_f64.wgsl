@@ -7,7 +7,7 @@ fn is_finite_d(x: f64) -> bool {
     return abs(x) <= 1.0e308lf;
 }
 
-// filter::Filter::feedback
+// feedback of kernels/src/filter_core.rs
 fn feedback(dx: array<vec3<f64>, 7>) {
     let p = geodetic_plus_ned(nav.lat_rad, nav.lon_rad, nav.h_m, -dx[B_POS]);
     nav.lat_rad = p.x;
@@ -22,7 +22,7 @@ fn feedback(dx: array<vec3<f64>, 7>) {
 }
 
 // ---------------------------------------------------------------- streaming step
-// Filter::propagate: correct, mechanize, propagate P, check.
+// Filter::propagate (kernels/src/filter.rs): correct, mechanize, propagate P, check.
 fn propagate(raw_dth: vec3<f64>, raw_dv: vec3<f64>, dt: f64) {
     let one = vec3<f64>(1.0lf);
     let dth = (raw_dth - ierr(0u) * dt) / (one + ierr(2u));
@@ -51,7 +51,7 @@ fn propagate(raw_dth: vec3<f64>, raw_dv: vec3<f64>, dt: f64) {
     }
 }
 
-// StaticDetector::push + is_static
+// StaticDetector::push + is_static (kernels/src/filter_core.rs)
 fn detector_push(dt: f64, f: f64, w: f64) -> bool {
     let slot = win_at(st.win_head + st.win_len);
     f_win[slot] = dt;
@@ -93,8 +93,9 @@ fn add_err(k: u32, e: f64) {
     }
 }
 
-// TruthCursor::at + the error sums of run_instance into ERRS_ORDER slots base..base+6 (0: the
-// IMU decimation, ERRS_AT_GNSS: the GNSS epochs); returns false if the error bound is hit.
+// TruthCursor::at (egi-drive-io) + the error sums of egi-runner's run cursor
+// (host/runner/src/cursor.rs) into ERRS_ORDER slots base..base+6 (0: the IMU decimation,
+// ERRS_AT_GNSS: the GNSS epochs); returns false if the error bound is hit.
 fn eval_truth(t: f64, base: u32) -> bool {
     let n = fd.n_truth;
     if (n == 0u || t < f_truth[0].t_s || t > f_truth[n - 1u].t_s) {
@@ -148,7 +149,7 @@ fn eval_truth(t: f64, base: u32) -> bool {
     return true;
 }
 
-// artificial outages (run_instance): prev_ant_valid is the window's state, < 1.5 closed,
+// artificial outages (the run cursor): prev_ant_valid is the window's state, < 1.5 closed,
 // 2 open (from its first withheld fix) with no antenna position yet, 3 open with the previous
 // used step's antenna position
 fn outage_open() {
@@ -158,7 +159,7 @@ fn outage_open() {
 }
 
 // artificial-outage drift at the last withheld fix of a window, interpolated from the step
-// before it (run_instance)
+// before it (the run cursor)
 fn outage_check(t: f64) {
     if (st.prev_ant_valid < 1.5lf) {
         return;
@@ -216,7 +217,7 @@ fn store_nav_state() {
 
 // ---------------------------------------------------------------- trajectories
 // Point k of an instance with a trajectory slot: after its (k+1)·traj_every_n-th used step,
-// where the CPU replay samples (host/src/replay.rs).
+// where the CPU replay samples (ReplayRecorder::observe, host/runner/src/replay.rs).
 fn record_traj() {
     if (st.traj_slot == NONE_U32 || fd.traj_every_n == 0u || st.used % fd.traj_every_n != 0u) {
         return;

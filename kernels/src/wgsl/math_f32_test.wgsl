@@ -37,13 +37,13 @@ fn math_f32_eval(@builtin(global_invocation_id) gid: vec3<u32>) {
     t_out[o + 11u] = r.y;
     let x = a.x;
     let y = b.x;
-    let sc = sincos_f(x);
+    let sc = sincos_d(x);
     t_out[o + 12u] = sc.x;
     t_out[o + 13u] = sc.y;
-    t_out[o + 14u] = tan_f(x);
-    t_out[o + 15u] = atan_f(x);
-    t_out[o + 16u] = atan2_f(y, x);
-    t_out[o + 17u] = asin_f(clamp(y, -1.0f, 1.0f));
-    t_out[o + 18u] = ln_f(abs(x));
-    t_out[o + 19u] = wrap_pi_f(x);
+    t_out[o + 14u] = tan_d(x);
+    t_out[o + 15u] = atan_d(x);
+    t_out[o + 16u] = atan2_d(y, x);
+    t_out[o + 17u] = asin_d(clamp(y, -1.0f, 1.0f));
+    t_out[o + 18u] = ln_d(abs(x));
+    t_out[o + 19u] = wrap_pi_d(x);
 }

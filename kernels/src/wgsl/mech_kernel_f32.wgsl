@@ -1,6 +1,6 @@
 // Mechanization-only kernel of the f32 variant (mirror of mech_kernel.wgsl): every instance
 // integrates the shared IMU increments [first_sample, first_sample + n_samples) from its own
-// GpuNavF32 state with mech_step_f. Used to check mech_f32.wgsl against
+// GpuNav state (the f32 mirror GpuNavF32) with mech_step. Used to check mech_f32.wgsl against
 // mech::Mechanizer::step (and the gyro-bias test).
 
 struct MechDispatch {
@@ -12,8 +12,8 @@ struct MechDispatch {
 }
 
 @group(0) @binding(0) var<uniform> mech_dispatch: MechDispatch;
-@group(0) @binding(1) var<storage, read> mech_imu: array<GpuImuF32>;
-@group(0) @binding(2) var<storage, read_write> mech_nav: array<GpuNavF32>;
+@group(0) @binding(1) var<storage, read> mech_imu: array<GpuImu>;
+@group(0) @binding(2) var<storage, read_write> mech_nav: array<GpuNav>;
 
 fn m_v3(a: array<f32, 3>) -> vec3<f32> {
     return vec3<f32>(a[0], a[1], a[2]);
@@ -31,12 +31,12 @@ fn mech_run(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     var g = mech_nav[k];
-    var nav = NavF(
+    var nav = NavNominal(
         vec2<f32>(g.lat_rad[0], g.lat_rad[1]), vec2<f32>(g.lon_rad[0], g.lon_rad[1]), vec2<f32>(g.h_m[0], g.h_m[1]),
         Df3(m_v3(g.vel_ned_m_s_hi), m_v3(g.vel_ned_m_s_lo)),
         Df4(m_v4(g.q_ned_from_body_hi), m_v4(g.q_ned_from_body_lo)),
     );
-    var mem = MechMemF(m_v3(g.prev_dtheta_rad), m_v3(g.prev_dvel_m_s), g.prev_dt_s, g.has_prev, m_v3(g.prev_dvel_ned_m_s));
+    var mem = MechMemory(m_v3(g.prev_dtheta_rad), m_v3(g.prev_dvel_m_s), g.prev_dt_s, g.has_prev, m_v3(g.prev_dvel_ned_m_s));
     for (var s = 0u; s < mech_dispatch.n_samples; s = s + 1u) {
         let i = mech_dispatch.first_sample + s;
         if (i == 0u) {
@@ -47,7 +47,7 @@ fn mech_run(@builtin(global_invocation_id) gid: vec3<u32>) {
         let dt = time_diff(time_of(cur.t_s), time_of(prev.t_s));
         let dth = Df3(m_v3(cur.dtheta_rad_hi), m_v3(cur.dtheta_rad_lo));
         let dv = Df3(m_v3(cur.dvel_m_s_hi), m_v3(cur.dvel_m_s_lo));
-        mech_step_f(&nav, &mem, dth, dv, dt);
+        mech_step(&nav, &mem, dth, dv, dt);
     }
     g.lat_rad = array<f32, 2>(nav.lat.x, nav.lat.y);
     g.lon_rad = array<f32, 2>(nav.lon.x, nav.lon.y);

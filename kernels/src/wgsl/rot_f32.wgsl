@@ -1,6 +1,8 @@
-// Rotation helpers for the f32 kernels (mirror of rot.wgsl). Quaternions vec4(w, x, y, z).
+// Rotation helpers for the f32 kernels (mirror of rot.wgsl; cross3 is mech.wgsl's). Quaternions
+// vec4(w, x, y, z). Names as rot.wgsl's (see math_f32.wgsl); the df64 ones without an f64
+// counterpart end in `_df`.
 
-fn skew_f(a: vec3<f32>) -> mat3x3<f32> {
+fn skew_d(a: vec3<f32>) -> mat3x3<f32> {
     return mat3x3<f32>(
         vec3<f32>(0.0f, a.z, -a.y),
         vec3<f32>(-a.z, 0.0f, a.x),
@@ -8,11 +10,11 @@ fn skew_f(a: vec3<f32>) -> mat3x3<f32> {
     );
 }
 
-fn cross3_f(a: vec3<f32>, b: vec3<f32>) -> vec3<f32> {
+fn cross3(a: vec3<f32>, b: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
 }
 
-fn quat_mul_f(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
+fn quat_mul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
     return vec4<f32>(
         a.x * b.x - a.y * b.y - a.z * b.z - a.w * b.w,
         a.x * b.y + a.y * b.x + a.z * b.w - a.w * b.z,
@@ -21,7 +23,7 @@ fn quat_mul_f(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
     );
 }
 
-fn dcm_from_quat_f(q: vec4<f32>) -> mat3x3<f32> {
+fn dcm_from_quat(q: vec4<f32>) -> mat3x3<f32> {
     let w = q.x;
     let x = q.y;
     let y = q.z;
@@ -42,13 +44,13 @@ fn dcm_from_quat_f(q: vec4<f32>) -> mat3x3<f32> {
     );
 }
 
-fn euler_from_dcm_f(c: mat3x3<f32>) -> vec3<f32> {
+fn euler_from_dcm(c: mat3x3<f32>) -> vec3<f32> {
     let c20 = c[0][2];
     let c21 = c[1][2];
     let c22 = c[2][2];
-    let pitch = atan2_f(-c20, sqrt(c21 * c21 + c22 * c22));
-    let roll = atan2_f(c21, c22);
-    let yaw = atan2_f(c[0][1], c[0][0]);
+    let pitch = atan2_d(-c20, sqrt(c21 * c21 + c22 * c22));
+    let roll = atan2_d(c21, c22);
+    let yaw = atan2_d(c[0][1], c[0][0]);
     return vec3<f32>(roll, pitch, yaw);
 }
 
@@ -92,13 +94,13 @@ fn heading_df(q: Df4) -> HeadingDf {
 fn heading_diff_df(a: HeadingDf, b: HeadingDf) -> f32 {
     let cr = df_sub(df_mul(a.c, b.s), df_mul(a.s, b.c));
     let dt = df_add(df_mul(a.c, b.c), df_mul(a.s, b.s));
-    return atan2_f(df_f(cr), df_f(dt));
+    return atan2_d(df_f(cr), df_f(dt));
 }
 
 // a direction turned by a small f32 angle d (|d| ≲ 0.1): cos d − 1 = −2 sin²(d/2)
 fn dir_turn_df(a: HeadingDf, d: f32) -> HeadingDf {
-    let sd = sin_f(d);
-    let h = sin_f(0.5f * d);
+    let sd = sin_d(d);
+    let h = sin_d(0.5f * d);
     let cm1 = -2.0f * h * h;
     return HeadingDf(df_add_f(a.c, a.c.x * cm1 - a.s.x * sd), df_add_f(a.s, a.s.x * cm1 + a.c.x * sd));
 }
@@ -125,12 +127,12 @@ fn att_dirs_df(q: Df4) -> AttDirs {
 
 // (1 + δc, v) ⊗ q with small δc and v (|v| ≲ 1e-3): q + f32 product of the small parts.
 fn quat_small_left_df(dc: f32, v: vec3<f32>, q: Df4) -> Df4 {
-    let d = quat_mul_f(vec4<f32>(dc, v), q.hi);
+    let d = quat_mul(vec4<f32>(dc, v), q.hi);
     return df4_add_f(q, d);
 }
 
 // Normalise a df64 quaternion: q·(1 − ε/2 + 3ε²/8), ε = |q|² − 1 (tiny after each step).
-fn quat_normalize_df(q: Df4) -> Df4 {
+fn quat_normalize(q: Df4) -> Df4 {
     let qq = df4_mul(q, q);
     let n2 = df_add(df_add(vec2<f32>(qq.hi.x, qq.lo.x), vec2<f32>(qq.hi.y, qq.lo.y)), df_add(vec2<f32>(qq.hi.z, qq.lo.z), vec2<f32>(qq.hi.w, qq.lo.w)));
     let eps = df_f(df_add_f(n2, -1.0f));
@@ -158,6 +160,6 @@ fn small_quat_f(a2: f32) -> SmallQuat {
         return SmallQuat(dc, ds);
     }
     let a = sqrt(a2);
-    let sc = sincos_f(0.5f * a);
+    let sc = sincos_d(0.5f * a);
     return SmallQuat(sc.y - 1.0f, sc.x / a - 0.5f);
 }
