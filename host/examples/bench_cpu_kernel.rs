@@ -15,7 +15,7 @@ fn main() {
     let drive = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
     let cands = egi_host::bench::candidates(&ld.base, n);
     let run = RunOptions { max_steps: Some(steps), ..RunOptions::default() };
-    let lanes = egi_host::cpu_batched::lanes();
+    let lanes = egi_runner::cpu_batched::lanes();
     for round in 0..2 {
         if which != "batched" {
             let t = Instant::now();
@@ -36,8 +36,8 @@ fn main() {
                 let total: u64 = cands
                     .chunks(lanes)
                     .flat_map(|c| match lanes {
-                        4 => egi_host::cpu_batched::run_batch_with::<4>(&drive, c, &run, isa),
-                        _ => egi_host::cpu_batched::run_batch_with::<2>(&drive, c, &run, isa),
+                        4 => egi_runner::cpu_batched::run_batch_with::<4>(&drive, c, &run, isa),
+                        _ => egi_runner::cpu_batched::run_batch_with::<2>(&drive, c, &run, isa),
                     })
                     .map(|m| m.steps)
                     .sum();

@@ -1,8 +1,9 @@
 //! `GpuBatch`: N parameter sets evaluated on one drive at once, mirroring
-//! `egi_runner::run::run_instance` step for step, in one of two layouts (`Layout`): one filter
-//! instance per GPU invocation (`filter.wgsl` in f64, or `filter_f32.wgsl` in f32/df64, as the
-//! context's precision says), or one workgroup per instance with the covariance in workgroup
-//! memory and its work split over the group's threads (`filter_wg.wgsl`, f64 only).
+//! `egi_runner::run::run_instance` (the run cursor driving the filter core) step for step, in
+//! one of two layouts (`Layout`): one filter instance per GPU invocation (`filter.wgsl` composed
+//! in f64, or with the `F32` flag in f32/df64, as the context's precision says), or one
+//! workgroup per instance with the covariance in workgroup memory and its work split over the
+//! group's threads (`filter.wgsl` with the `WG` flag, f64 only).
 //!
 //! Both precisions share everything on the host: the f64 mirrors are built as before and, for
 //! F32, converted by their one `ToF32` conversion each on upload (and back on read-back).
@@ -75,7 +76,7 @@ impl DispatchPlan {
 /// How filter instances map onto the GPU.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Layout {
-    /// One invocation per instance, P in private memory (`filter.wgsl`, `filter_f32.wgsl`).
+    /// One invocation per instance, P in private memory (`filter.wgsl`, f64 or with the `F32` flag).
     InvocationPerInstance,
     /// One workgroup per instance, P and scratch in workgroup memory, the covariance work
     /// split over the group's threads (`filter_wg.wgsl`; f64 only).

@@ -45,7 +45,7 @@ pub enum AdapterKind {
 pub enum Precision {
     /// `filter.wgsl`: f64 throughout; needs SHADER_F64.
     F64,
-    /// `filter_f32.wgsl`: f32 covariance with scaled error states, df64 whole values; runs
+    /// `filter.wgsl` with the `F32` flag (`filter_f32.wgsl` beside it): f32 covariance with scaled error states, df64 whole values; runs
     /// on any adapter.
     F32,
 }
