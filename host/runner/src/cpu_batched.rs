@@ -147,58 +147,7 @@ mod tests {
     use egi_kernels::metrics::DivergenceReason;
     use nalgebra::Vector3;
 
-    /// SplitMix64 uniform numbers (as the GPU agreement tests').
-    struct Rng(u64);
-    impl Rng {
-        fn new(seed: u64) -> Self {
-            Rng(seed)
-        }
-        fn uniform(&mut self, a: f64, b: f64) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            a + (b - a) * ((z >> 11) as f64 / (1u64 << 53) as f64)
-        }
-    }
-
-    /// A random sweep candidate around the KF-GINS demo values (the GPU agreement tests'
-    /// sampler): every noise σ and correlation time, R scales, NHC/ZUPT/ZIHR switches and σ,
-    /// the gate (reject or inflate), the lever arm and τ.
-    fn random_params(rng: &mut Rng) -> FilterParams {
-        let mut p = FilterParams::default();
-        let sc = |r: &mut Rng, lo: f64, hi: f64| 10f64.powf(r.uniform(lo.log10(), hi.log10()));
-        let n = &mut p.imu_noise;
-        for i in 0..3 {
-            n.arw_rad_sqrt_s[i] *= sc(rng, 0.5, 2.0);
-            n.vrw_m_s_sqrt_s[i] *= sc(rng, 0.5, 2.0);
-            n.gyro_bias_std_rad_s[i] *= sc(rng, 0.3, 3.0);
-            n.accel_bias_std_m_s2[i] *= sc(rng, 0.3, 3.0);
-            n.gyro_scale_std[i] *= sc(rng, 0.3, 3.0);
-            n.accel_scale_std[i] *= sc(rng, 0.3, 3.0);
-        }
-        for i in 0..4 {
-            n.corr_time_s[i] *= sc(rng, 0.25, 4.0);
-        }
-        let u = &mut p.updates;
-        u.gnss_std_scale[0] = sc(rng, 0.5, 3.0);
-        u.nhc_enabled = rng.uniform(0.0, 1.0) < 0.6;
-        u.nhc_std_m_s = sc(rng, 0.02, 0.5);
-        u.nhc_rate_hz = [1.0, 5.0, 20.0][(rng.uniform(0.0, 3.0) as usize).min(2)];
-        u.zupt_enabled = rng.uniform(0.0, 1.0) < 0.7;
-        u.zupt_std_m_s = sc(rng, 0.002, 0.05);
-        u.zihr_enabled = rng.uniform(0.0, 1.0) < 0.5;
-        u.zihr_std_rad = sc(rng, 0.003, 0.1) * egi_kernels::params::DEG;
-        if rng.uniform(0.0, 1.0) < 0.3 {
-            u.gnss_gate_chi2 = sc(rng, 8.0, 30.0);
-            u.gnss_gate_inflate = rng.uniform(0.0, 1.0) < 0.5;
-        }
-        p.lever_arm_body_m =
-            [0.5 + rng.uniform(-0.02, 0.02), -0.3 + rng.uniform(-0.02, 0.02), -1.2 + rng.uniform(-0.02, 0.02)];
-        p.imu_time_offset_s = rng.uniform(-0.02, 0.02);
-        p
-    }
+    use crate::synthetic::{random_params, SweepRng as Rng};
 
     fn rel(a: f64, b: f64) -> f64 {
         if a == b || (a.is_nan() && b.is_nan()) {

@@ -5,7 +5,7 @@
 use egi_kernels::earth;
 use egi_kernels::mech::{Increment, Mechanizer, NavNominal};
 use egi_kernels::params::DEG;
-use egi_kernels::{GnssFix, ImuSample, InitialState, NavState, SolutionType};
+use egi_kernels::{FilterParams, GnssFix, ImuSample, InitialState, NavState, SolutionType};
 use nalgebra::Vector3;
 
 use crate::run::PreparedDrive;
@@ -129,4 +129,60 @@ pub fn synthetic_drive(duration_s: f64, seed: u64) -> PreparedDrive {
         t_first_s: t0,
         init_note: "synthetic drive, true initial state".into(),
     }
+}
+
+/// Small deterministic generator for test inputs (SplitMix64, the seed as given), for the random
+/// parameter sets of the CPU and GPU agreement tests.
+pub struct SweepRng(u64);
+impl SweepRng {
+    pub fn new(seed: u64) -> Self {
+        SweepRng(seed)
+    }
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [a, b).
+    pub fn uniform(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+    }
+}
+
+/// Candidate `k` of a random sweep around the KF-GINS demo values: every noise σ and
+/// correlation time, R scales, NHC/ZUPT/ZIHR switches and σ, the gate, and τ.
+pub fn random_params(rng: &mut SweepRng) -> FilterParams {
+    let mut p = FilterParams::default();
+    let sc = |r: &mut SweepRng, lo: f64, hi: f64| 10f64.powf(r.uniform(lo.log10(), hi.log10()));
+    let n = &mut p.imu_noise;
+    for i in 0..3 {
+        n.arw_rad_sqrt_s[i] *= sc(rng, 0.5, 2.0);
+        n.vrw_m_s_sqrt_s[i] *= sc(rng, 0.5, 2.0);
+        n.gyro_bias_std_rad_s[i] *= sc(rng, 0.3, 3.0);
+        n.accel_bias_std_m_s2[i] *= sc(rng, 0.3, 3.0);
+        n.gyro_scale_std[i] *= sc(rng, 0.3, 3.0);
+        n.accel_scale_std[i] *= sc(rng, 0.3, 3.0);
+    }
+    for i in 0..4 {
+        n.corr_time_s[i] *= sc(rng, 0.25, 4.0);
+    }
+    let u = &mut p.updates;
+    u.gnss_std_scale[0] = sc(rng, 0.5, 3.0);
+    u.nhc_enabled = rng.uniform(0.0, 1.0) < 0.6;
+    u.nhc_std_m_s = sc(rng, 0.02, 0.5);
+    u.nhc_rate_hz = [1.0, 5.0, 20.0][(rng.uniform(0.0, 3.0) as usize).min(2)];
+    u.zupt_enabled = rng.uniform(0.0, 1.0) < 0.7;
+    u.zupt_std_m_s = sc(rng, 0.002, 0.05);
+    u.zihr_enabled = rng.uniform(0.0, 1.0) < 0.5;
+    u.zihr_std_rad = sc(rng, 0.003, 0.1) * egi_kernels::params::DEG;
+    if rng.uniform(0.0, 1.0) < 0.3 {
+        u.gnss_gate_chi2 = sc(rng, 8.0, 30.0);
+        u.gnss_gate_inflate = rng.uniform(0.0, 1.0) < 0.5;
+    }
+    p.lever_arm_body_m =
+        [0.5 + rng.uniform(-0.02, 0.02), -0.3 + rng.uniform(-0.02, 0.02), -1.2 + rng.uniform(-0.02, 0.02)];
+    p.imu_time_offset_s = rng.uniform(-0.02, 0.02);
+    p
 }
