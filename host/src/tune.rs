@@ -76,7 +76,7 @@ pub struct TuneConfig {
     pub tau_steps_ms: Vec<f64>,
     pub resume: bool,
     /// Artificial outages for the `outage` objective (None = [`DEFAULT_OUTAGE_PLAN`]).
-    pub outage: Option<egi_tuner::backend::OutagePlan>,
+    pub outage: Option<egi_kernels::outage::OutagePlan>,
     /// Score the candidates by their smoothed solution (`egi tune --smoothed`, the CPU
     /// smoother: `smoothed_backend`) instead of the forward (real-time) one.
     pub smoothed: bool,
@@ -84,8 +84,8 @@ pub struct TuneConfig {
 
 /// The `outage` objective's windows when none are given: 10 s without GNSS every 60 s, from
 /// 90 s after the first IMU sample (past a static alignment of up to a minute).
-pub const DEFAULT_OUTAGE_PLAN: egi_tuner::backend::OutagePlan =
-    egi_tuner::backend::OutagePlan { period_s: 60.0, length_s: 10.0, start_after_s: 90.0 };
+pub const DEFAULT_OUTAGE_PLAN: egi_kernels::outage::OutagePlan =
+    egi_kernels::outage::OutagePlan { period_s: 60.0, length_s: 10.0, start_after_s: 90.0 };
 
 /// What `egi tune` prints.
 pub struct TuneOutcome {

@@ -12,6 +12,7 @@ pub mod gpu_layout;
 pub mod lanes;
 pub mod mech;
 pub mod metrics;
+pub mod outage;
 pub mod params;
 pub mod rot;
 pub mod state;

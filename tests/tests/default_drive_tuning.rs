@@ -2,10 +2,11 @@
 //! delay, beats the spec-sheet config, and its best.toml reproduces the tuned score when the
 //! streaming filter is run with it.
 
+use egi_config::FilterConfigFile;
 use egi_host::load;
 use egi_host::run::{run_instance, PreparedDrive, RunOptions};
 use egi_host::tune::{tune, BackendChoice, TuneConfig};
-use egi_tuner::{FilterConfigFile, Objective};
+use egi_tuner::Objective;
 
 #[test]
 fn default_drive_sweep_recovers_the_delay_and_reproduces_its_score() {

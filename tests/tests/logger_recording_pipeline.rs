@@ -12,7 +12,7 @@ use egi_host::load::load_drive;
 use egi_host::outage::outage_report;
 use egi_host::run::PreparedDrive;
 use egi_host::tune::{tune, BackendChoice, TuneConfig};
-use egi_tuner::backend::OutagePlan;
+use egi_kernels::outage::OutagePlan;
 use nalgebra::{Matrix3, Vector3};
 
 const DELAY_S: f64 = 0.120;

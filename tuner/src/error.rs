@@ -16,12 +16,15 @@ pub struct RecheckMismatch {
 
 #[derive(Debug, thiserror::Error)]
 pub enum TunerError {
-    /// A TOML file (search space or filter config) that does not parse or holds a bad value.
+    /// A search-space TOML file that does not parse or holds a bad value.
     #[error("{file}:{line}:{column}: {msg}")]
     File { file: String, line: usize, column: usize, msg: String },
     /// A bad value that has no position (built in code rather than read from a file).
     #[error("{origin}: `{field}`: {msg}")]
     Field { origin: String, field: String, msg: String },
+    /// The filter config file (`best.toml`): read, written or checked by egi-config.
+    #[error(transparent)]
+    Config(#[from] egi_config::ConfigError),
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("invalid sweep spec: {0}")]
@@ -58,14 +61,7 @@ impl TunerError {
     }
 }
 
-/// 1-based line and column of a byte offset in `text`.
-pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let offset = offset.min(text.len());
-    let before = &text[..offset];
-    let line = before.matches('\n').count() + 1;
-    let col = before.rfind('\n').map_or(offset, |p| offset - p - 1) + 1;
-    (line, col)
-}
+pub(crate) use egi_config::error::line_col;
 
 /// Convert a toml deserialisation error into a `TunerError::File` with its position.
 pub(crate) fn toml_error(file: &str, text: &str, e: &toml::de::Error) -> TunerError {

@@ -6,7 +6,8 @@
 //! - [`strategy`]: grid, Sobol, Latin hypercube, CMA-ES ([`cmaes`]);
 //! - [`objective`]: scores from `CandidateMetrics`;
 //! - [`sweep`]: `run_sweep` / `resume_sweep`, τ refinement, validation, sensitivity, re-check;
-//! - [`config`]: the project's filter config file (`best.toml`);
+//! - [`config`]: the project's filter config file (`best.toml`), the egi-config crate
+//!   re-exported;
 //! - [`output`]: leaderboard and tables;
 //! - [`shard`]: a sweep spread over N processes (job-array tasks) and the merge of their journals.
 //!
@@ -36,14 +37,13 @@
 //! let dir = tempfile::tempdir().unwrap();
 //! let report = run_sweep(&mut Toy, &spec, dir.path())?;
 //! assert!((report.tau_ms.unwrap() - 7.3).abs() <= 0.05);
-//! let best = FilterConfigFile::from_path(&dir.path().join("best.toml"))?.to_params()?;
+//! let best = egi_config::FilterConfigFile::from_path(&dir.path().join("best.toml"))?.to_params()?;
 //! assert_eq!(best, report.best.params);
 //! # Ok::<(), TunerError>(())
 //! ```
 
 pub mod backend;
 pub mod cmaes;
-pub mod config;
 pub mod error;
 pub mod objective;
 pub mod output;
@@ -51,10 +51,13 @@ pub mod shard;
 pub mod space;
 pub mod strategy;
 pub mod sweep;
-mod units;
+
+/// The filter config file lives in egi-config, below the I/O crates; re-exported under its old
+/// module name.
+pub use egi_config as config;
 
 pub use backend::{Backend, BackendError, EvalOptions, OutagePlan, Scoring};
-pub use config::{DriveProvenance, FilterConfigFile, Provenance};
+pub use egi_config::{DriveProvenance, FilterConfigFile, Provenance};
 pub use error::TunerError;
 pub use objective::{Objective, Term};
 pub use output::{Leaderboard, LeaderboardEntry, Phase};

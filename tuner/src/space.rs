@@ -21,12 +21,12 @@ use std::fmt;
 use std::path::Path;
 use std::str::FromStr;
 
+use egi_config::units::{from_si, to_si};
 use egi_kernels::params::{DEG, HOUR_S, MGAL, PPM};
 use egi_kernels::{FilterParams, SolutionType};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{line_col, toml_error, TunerError};
-use crate::units::{from_si, to_si};
 
 /// A tunable parameter. The name carries the user unit of its value.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]

@@ -21,12 +21,12 @@ use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use egi_config::{DriveProvenance, FilterConfigFile, Provenance};
 use egi_kernels::FilterParams;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{Backend, BackendError, EvalOptions, Scoring};
-use crate::config::{DriveProvenance, FilterConfigFile, Provenance};
 use crate::error::{RecheckMismatch, TunerError};
 use crate::objective::{DriveScore, Objective};
 use crate::output::{

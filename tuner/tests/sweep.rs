@@ -3,10 +3,11 @@ mod common;
 use std::path::Path;
 
 use common::{Bowl, TauBowl};
+use egi_config::FilterConfigFile;
 use egi_kernels::FilterParams;
 use egi_tuner::{
-    resume_sweep, run_sweep, run_sweep_checked, FilterConfigFile, Leaderboard, Objective, ParamId, ParamSpec, Phase,
-    Scale, SearchSpace, StrategySpec, SweepSpec, TauRefine, Term, TunerError,
+    resume_sweep, run_sweep, run_sweep_checked, Leaderboard, Objective, ParamId, ParamSpec, Phase, Scale, SearchSpace,
+    StrategySpec, SweepSpec, TauRefine, Term, TunerError,
 };
 
 fn space3() -> SearchSpace {

@@ -684,10 +684,10 @@ fn imu_noise(ctx: &mut Ctx, m: &Manifest) -> Result<egi_kernels::ImuNoise, Manif
             from_preset(ctx, "imu_noise.preset", name)
         }
         Some(t) => {
-            let f: egi_tuner::config::ImuNoiseFile = t.clone().try_into().map_err(|e: toml::de::Error| {
+            let f: egi_config::ImuNoiseFile = t.clone().try_into().map_err(|e: toml::de::Error| {
                 ctx.key("imu_noise", format!("{} (the keys of best.toml's [imu_noise])", e.message()))
             })?;
-            let mut cfg = egi_tuner::FilterConfigFile::from_params(&FilterParams::default(), None);
+            let mut cfg = egi_config::FilterConfigFile::from_params(&FilterParams::default(), None);
             cfg.imu_noise = f;
             let p = cfg.to_params().map_err(|e| ctx.key("imu_noise", e.to_string()))?;
             Ok(p.imu_noise)

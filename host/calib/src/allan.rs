@@ -13,13 +13,13 @@
 //!   report gives an upper bound (the curve's minimum / 0.664) instead of a number;
 //! - rate random walk K: where the end of the curve rises with slope ≥ +0.35, K = σ(τ)·√(3/τ).
 
+use egi_config::FilterConfigFile;
 use egi_datasets::presets::{FLICKER_FLOOR_FACTOR, MICRO_G};
 use egi_datasets::sim::allan::{
     bias_instability, fit_white_gauss_markov, log_spaced_clusters, overlapping_adev, white_density, AllanPoint,
 };
 use egi_kernels::params::HOUR_S;
 use egi_kernels::{FilterParams, ImuSample};
-use egi_tuner::config::FilterConfigFile;
 use serde::{Deserialize, Serialize};
 
 use super::{rates_of, AXIS_NAMES};
@@ -351,7 +351,7 @@ impl AllanReport {
     pub fn noise_block_toml(&self, base: &FilterParams) -> String {
         #[derive(Serialize)]
         struct Only<'a> {
-            imu_noise: &'a egi_tuner::config::ImuNoiseFile,
+            imu_noise: &'a egi_config::ImuNoiseFile,
         }
         let cfg = self.to_config(base);
         toml::to_string(&Only { imu_noise: &cfg.imu_noise }).unwrap_or_default()

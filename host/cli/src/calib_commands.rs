@@ -318,7 +318,7 @@ pub fn accuracy(a: AccuracyArgs) -> Result<()> {
             let d = simulate(&SimSpec::preset(sc))?;
             let mut base = load::spec_sheet_params("imu1000-spec", d.meta.lever_arm_body_m.unwrap_or([0.0; 3]));
             if let Some(c) = &a.config {
-                let p = egi_tuner::config::FilterConfigFile::from_path(c)
+                let p = egi_config::FilterConfigFile::from_path(c)
                     .with_context(|| format!("reading {}", c.display()))?
                     .to_params()?;
                 if a.noise_only {

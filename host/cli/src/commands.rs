@@ -46,7 +46,7 @@ pub struct RunArgs {
 pub fn run(a: RunArgs) -> Result<()> {
     let params = match &a.config {
         Some(p) => Some(
-            egi_tuner::config::FilterConfigFile::from_path(p)
+            egi_config::FilterConfigFile::from_path(p)
                 .with_context(|| format!("reading {}", p.display()))?
                 .to_params()?,
         ),
@@ -61,7 +61,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             (None, None, None) => None,
             (p, l, s) => {
                 let d = egi_host::tune::DEFAULT_OUTAGE_PLAN;
-                let plan = egi_tuner::backend::OutagePlan {
+                let plan = egi_kernels::outage::OutagePlan {
                     period_s: p.unwrap_or(d.period_s),
                     length_s: l.unwrap_or(d.length_s),
                     start_after_s: s.unwrap_or(d.start_after_s),
@@ -518,7 +518,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         validation.push(load::load_drive_with(d, &opts).with_context(|| format!("loading {}", d.display()))?);
     }
     if let Some(f) = &a.base {
-        let p = egi_tuner::FilterConfigFile::from_path(f)
+        let p = egi_config::FilterConfigFile::from_path(f)
             .with_context(|| format!("reading {}", f.display()))?
             .to_params()
             .with_context(|| format!("reading {}", f.display()))?;
@@ -533,7 +533,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         }
     }
     if let Some(f) = &a.imu_noise_from {
-        let p = egi_tuner::FilterConfigFile::from_path(f)
+        let p = egi_config::FilterConfigFile::from_path(f)
             .with_context(|| format!("reading {}", f.display()))?
             .to_params()?;
         eprintln!("IMU noise of the base taken from {}", f.display());
@@ -577,7 +577,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         resume,
         outage: match (a.outage_period_s, a.outage_length_s) {
             (None, None) => None,
-            (p, l) => Some(egi_tuner::backend::OutagePlan {
+            (p, l) => Some(egi_kernels::outage::OutagePlan {
                 period_s: p.unwrap_or(tune::DEFAULT_OUTAGE_PLAN.period_s),
                 length_s: l.unwrap_or(tune::DEFAULT_OUTAGE_PLAN.length_s),
                 start_after_s: tune::DEFAULT_OUTAGE_PLAN.start_after_s,
@@ -701,7 +701,7 @@ pub fn export(a: ExportArgs) -> Result<()> {
     if a.to != "kf-gins" {
         bail!("--to {}: only kf-gins is supported", a.to);
     }
-    let params = egi_tuner::FilterConfigFile::from_path(&a.config)?.to_params()?;
+    let params = egi_config::FilterConfigFile::from_path(&a.config)?.to_params()?;
     let r = export::export_to_kf_gins(&params, &a.base, &a.out, a.shifted_imu.as_deref(), a.scaled_gnss.as_deref())?;
     println!("wrote {} (paths absolute)", r.yaml.display());
     if let Some(p) = &r.shifted_imu {

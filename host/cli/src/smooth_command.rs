@@ -47,7 +47,7 @@ pub struct SmoothArgs {
 pub fn smooth_cmd(a: SmoothArgs) -> Result<()> {
     let params = match &a.config {
         Some(p) => Some(
-            egi_tuner::config::FilterConfigFile::from_path(p)
+            egi_config::FilterConfigFile::from_path(p)
                 .with_context(|| format!("reading {}", p.display()))?
                 .to_params()?,
         ),

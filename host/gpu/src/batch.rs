@@ -22,9 +22,9 @@ use egi_kernels::gpu_layout::{
 };
 use egi_kernels::mech::NavNominal;
 use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason, ErrorSums, InnovationStats, TruthErrors};
+use egi_kernels::outage::OutagePlan;
 use egi_kernels::state::*;
 use egi_kernels::FilterParams;
-use egi_tuner::backend::OutagePlan;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::{AdapterKind, GpuContext, GpuError, GpuOptions, Precision};

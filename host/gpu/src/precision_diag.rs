@@ -152,7 +152,7 @@ fn cpu_covariance_sensitivity_256x10min() {
     let mut rng = Rng::new(99);
     let params: Vec<FilterParams> = (0..256).map(|_| random_params(&mut rng)).collect();
     let run = RunOptions {
-        outage: Some(egi_tuner::backend::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
+        outage: Some(egi_kernels::outage::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
         ..RunOptions::default()
     };
     let t0 = std::time::Instant::now();

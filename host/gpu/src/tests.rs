@@ -765,7 +765,7 @@ pub(crate) fn agreement_on(
     let mut rng = Rng::new(99);
     let params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
     let run = RunOptions {
-        outage: Some(egi_tuner::backend::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
+        outage: Some(egi_kernels::outage::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
         ..RunOptions::default()
     };
     let gpu = batch.evaluate(id, &params, &run).unwrap();
@@ -1087,7 +1087,7 @@ fn layouts_agree_with_each_other(pref: AdapterPreference, prec: Precision, layou
     let mut rng = Rng::new(41);
     let params: Vec<FilterParams> = (0..16).map(|_| random_params(&mut rng)).collect();
     let run = RunOptions {
-        outage: Some(egi_tuner::backend::OutagePlan { period_s: 12.0, length_s: 4.0, start_after_s: 6.0 }),
+        outage: Some(egi_kernels::outage::OutagePlan { period_s: 12.0, length_s: 4.0, start_after_s: 6.0 }),
         ..RunOptions::default()
     };
     let mut inv = GpuBatch::new(open(pref, prec), &layout_opts(LayoutPreference::Invocation)).unwrap();

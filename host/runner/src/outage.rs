@@ -6,9 +6,9 @@
 //! `run::run_instance` and in the GPU kernels alike).
 
 use egi_kernels::earth::ned_offset_m;
+use egi_kernels::outage::OutagePlan;
 use egi_kernels::updates::antenna_position;
 use egi_kernels::FilterParams;
-use egi_tuner::backend::OutagePlan;
 use nalgebra::Vector3;
 use serde::Serialize;
 

@@ -15,10 +15,10 @@ use egi_kernels::ekf::{Cov, SparseF, StateVec};
 use egi_kernels::filter::{Filter, FilterStats, ImuStatus, TraceEvent, UpdateTrace};
 use egi_kernels::mech::NavNominal;
 use egi_kernels::metrics::DivergenceReason;
+use egi_kernels::outage::OutagePlan;
 use egi_kernels::rot::quat_from_rotvec;
 use egi_kernels::state::{ATT, N_STATES, POS, STATE_NAMES, VEL};
 use egi_kernels::{FilterParams, GnssFix, NavState};
-use egi_tuner::backend::OutagePlan;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use crate::replay::{errors_against, roll_pitch_var, Replay, ReplaySample};

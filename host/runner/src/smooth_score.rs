@@ -97,7 +97,7 @@ mod tests {
     use super::*;
     use crate::eval::evaluate;
     use crate::run::run_instance;
-    use egi_tuner::backend::OutagePlan;
+    use egi_kernels::outage::OutagePlan;
 
     fn default_drive() -> (PreparedDrive, FilterParams) {
         let d = egi_drive_io::load::default_drive(None).unwrap();

@@ -1,10 +1,11 @@
 //! Unit conversions between the SI values inside `FilterParams` and the user units in file
-//! field names, done so that a value that came from user units converts back bit-exactly.
+//! field names (of the config file and of the tuner's search-space files), done so that a value
+//! that came from user units converts back bit-exactly.
 
 /// SI value of a user-unit value: `u · k`. Every conversion into `FilterParams` goes through
 /// this one expression, so equal inputs give equal bits.
 #[inline]
-pub(crate) fn to_si(user: f64, k: f64) -> f64 {
+pub fn to_si(user: f64, k: f64) -> f64 {
     user * k
 }
 
@@ -12,7 +13,7 @@ pub(crate) fn to_si(user: f64, k: f64) -> f64 {
 /// onto `si` exactly, the one with the shortest decimal form is returned (so 0.12 deg/√h is
 /// written as 0.12, not 0.11999999999999998); if none exists (not every double is `u · k`
 /// for some double `u`), the nearest quotient is returned (≤ 1 ulp off after a round trip).
-pub(crate) fn from_si(si: f64, k: f64) -> f64 {
+pub fn from_si(si: f64, k: f64) -> f64 {
     if k == 1.0 || !si.is_finite() {
         return si;
     }

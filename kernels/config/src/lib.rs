@@ -1,5 +1,6 @@
-//! The project's filter configuration file (`best.toml`, read by `egi run --config` and
-//! converted by `egi export`). Schema version 1:
+//! egi-config: the project's filter configuration file (`best.toml`, written by the tuner,
+//! read by `egi run --config` and converted by `egi export`), with the unit conversions
+//! between its user units and `FilterParams`' SI values ([`units`]). Schema version 1:
 //!
 //! ```toml
 //! schema_version = 1
@@ -27,6 +28,9 @@
 //! Every field is required (a missing one is an error naming it, not a silent default), and
 //! `FilterParams → file → FilterParams` is exact (bit for bit) for values that came from user
 //! units, as every tuner candidate does.
+//!
+//! Errors ([`ConfigError`]) name the file with line and column (syntax, unknown or missing
+//! field) or the field (bad value).
 
 use std::path::Path;
 
@@ -34,7 +38,14 @@ use egi_kernels::params::{DEG, HOUR_S, MGAL, PPM};
 use egi_kernels::{FilterParams, ImuNoise, SolutionType, StaticDetect, UpdateParams};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{toml_error, TunerError};
+pub mod error;
+mod scoring;
+pub mod units;
+
+pub use error::ConfigError;
+pub use scoring::Scoring;
+
+use crate::error::toml_error;
 use crate::units::{from_si, to_si};
 
 pub const SCHEMA_VERSION: u32 = 1;
@@ -103,7 +114,7 @@ pub struct Provenance {
     pub drives: Vec<DriveProvenance>,
     /// Which solution `score` and `base_score` are of (`forward` when absent).
     #[serde(default)]
-    pub scored_on: crate::backend::Scoring,
+    pub scored_on: Scoring,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -229,7 +240,7 @@ impl FilterConfigFile {
     }
 
     /// The `FilterParams` of this file (checked first: errors name the field).
-    pub fn to_params(&self) -> Result<FilterParams, TunerError> {
+    pub fn to_params(&self) -> Result<FilterParams, ConfigError> {
         self.validate("filter config")?;
         let n = &self.imu_noise;
         let u = &self.updates;
@@ -283,8 +294,8 @@ impl FilterConfigFile {
     }
 
     /// Checks every value; the error names `origin` and the field (`imu_noise.arw_deg_sqrt_h`).
-    pub fn validate(&self, origin: &str) -> Result<(), TunerError> {
-        let err = |field: &str, msg: String| TunerError::Field { origin: origin.into(), field: field.into(), msg };
+    pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+        let err = |field: &str, msg: String| ConfigError::Field { origin: origin.into(), field: field.into(), msg };
         if self.schema_version != SCHEMA_VERSION {
             return Err(err(
                 "schema_version",
@@ -357,33 +368,33 @@ impl FilterConfigFile {
         Ok(())
     }
 
-    pub fn from_toml_str(text: &str) -> Result<Self, TunerError> {
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
         Self::from_toml_str_named(text, "<filter config>")
     }
 
     /// Parse and validate; errors name `origin` with the line (syntax, unknown or missing
     /// field) or the field (bad value).
-    pub fn from_toml_str_named(text: &str, origin: &str) -> Result<Self, TunerError> {
+    pub fn from_toml_str_named(text: &str, origin: &str) -> Result<Self, ConfigError> {
         let f: FilterConfigFile = toml::from_str(text).map_err(|e| toml_error(origin, text, &e))?;
         f.validate(origin)?;
         Ok(f)
     }
 
-    pub fn from_path(path: &Path) -> Result<Self, TunerError> {
-        let text = std::fs::read_to_string(path).map_err(|e| TunerError::io(path, e))?;
+    pub fn from_path(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::io(path, e))?;
         Self::from_toml_str_named(&text, &path.display().to_string())
     }
 
-    pub fn to_toml_string(&self) -> Result<String, TunerError> {
-        toml::to_string(self).map_err(|e| TunerError::Encode {
+    pub fn to_toml_string(&self) -> Result<String, ConfigError> {
+        toml::to_string(self).map_err(|e| ConfigError::Encode {
             path: "<filter config>".into(),
             what: "filter config".into(),
             msg: e.to_string(),
         })
     }
 
-    pub fn write(&self, path: &Path) -> Result<(), TunerError> {
-        let mut text = toml::to_string(self).map_err(|e| TunerError::Encode {
+    pub fn write(&self, path: &Path) -> Result<(), ConfigError> {
+        let mut text = toml::to_string(self).map_err(|e| ConfigError::Encode {
             path: path.into(),
             what: "filter config".into(),
             msg: e.to_string(),
@@ -391,18 +402,18 @@ impl FilterConfigFile {
         if let Some(p) = &self.provenance {
             text.insert_str(0, &score_comment(p));
         }
-        std::fs::write(path, text).map_err(|e| TunerError::io(path, e))
+        std::fs::write(path, text).map_err(|e| ConfigError::io(path, e))
     }
 }
 
 /// The comment a tuned config opens with: which solution its provenance's scores are of.
 fn score_comment(p: &Provenance) -> String {
     match p.scored_on {
-        crate::backend::Scoring::Forward => format!(
+        Scoring::Forward => format!(
             "# Tuned by {}: provenance.score ({}) is of the forward (real-time) filter's solution.\n",
             p.software, p.objective
         ),
-        crate::backend::Scoring::Smoothed => format!(
+        Scoring::Smoothed => format!(
             "# Tuned by {} with --smoothed: provenance.score ({}) is of the smoothed solution\n\
              # (forward-backward, post-processing: `egi smooth --config`), not of the real-time filter's.\n",
             p.software, p.objective

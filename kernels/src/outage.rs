@@ -1,0 +1,71 @@
+//! Periodic artificial GNSS outages: the windows in which a run withholds its GNSS fixes, for
+//! the no-truth `outage` objective. The scalar runner, the batched CPU kernel and both WGSL
+//! kernels implement the same windows; the tuner passes a plan to its backends through
+//! `EvalOptions`.
+
+use serde::{Deserialize, Serialize};
+
+/// Periodic artificial GNSS outages, for the no-truth `outage` objective.
+///
+/// Times are relative to the first IMU sample of the drive. Window `k` (k = 0, 1, …) covers
+/// `[start_after_s + k·period_s, start_after_s + k·period_s + length_s)`; the GNSS fixes inside
+/// it are withheld from the filter (INS only). At the *last withheld fix* of each window the
+/// backend adds the horizontal distance between the filter's antenna position and that fix to
+/// `CandidateMetrics::outage_drift_2d_m`. Windows that run past the end of the drive, or hold
+/// no fix, add nothing.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutagePlan {
+    pub period_s: f64,
+    pub length_s: f64,
+    pub start_after_s: f64,
+}
+
+impl OutagePlan {
+    /// Index of the outage window that holds drive-relative time `t_rel_s`, if any.
+    pub fn window_index(&self, t_rel_s: f64) -> Option<u64> {
+        if t_rel_s.is_nan() || t_rel_s < self.start_after_s {
+            return None;
+        }
+        let x = t_rel_s - self.start_after_s;
+        let k = (x / self.period_s).floor();
+        let into = x - k * self.period_s;
+        (into < self.length_s).then_some(k as u64)
+    }
+
+    /// Checks that the plan describes real windows; the message names the bad field.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.period_s.is_finite() && self.period_s > 0.0) {
+            return Err(format!("outage.period_s must be > 0, got {}", self.period_s));
+        }
+        if !(self.length_s.is_finite() && self.length_s > 0.0 && self.length_s < self.period_s) {
+            return Err(format!(
+                "outage.length_s must be > 0 and < period_s ({}), got {}",
+                self.period_s, self.length_s
+            ));
+        }
+        if !(self.start_after_s.is_finite() && self.start_after_s >= 0.0) {
+            return Err(format!("outage.start_after_s must be ≥ 0, got {}", self.start_after_s));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outage_windows() {
+        let o = OutagePlan { period_s: 60.0, length_s: 10.0, start_after_s: 100.0 };
+        assert_eq!(o.window_index(99.9), None);
+        assert_eq!(o.window_index(100.0), Some(0));
+        assert_eq!(o.window_index(109.99), Some(0));
+        assert_eq!(o.window_index(110.0), None);
+        assert_eq!(o.window_index(165.0), Some(1));
+        assert_eq!(o.window_index(f64::NAN), None);
+        assert!(o.validate().is_ok());
+        let bad = OutagePlan { length_s: 60.0, ..o };
+        assert!(bad.validate().unwrap_err().contains("length_s"));
+    }
+}
