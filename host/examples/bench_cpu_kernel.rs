@@ -4,14 +4,14 @@
 
 use std::time::Instant;
 
-use egi_host::run::{run_instance, PreparedDrive, RunOptions};
+use egi_runner::run::{run_instance, PreparedDrive, RunOptions};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(64);
     let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(2000);
     let which = args.get(3).cloned().unwrap_or_else(|| "both".into());
-    let ld = egi_host::load::default_drive(None).expect("default drive");
+    let ld = egi_drive_io::load::default_drive(None).expect("default drive");
     let drive = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
     let cands = egi_host::bench::candidates(&ld.base, n);
     let run = RunOptions { max_steps: Some(steps), ..RunOptions::default() };

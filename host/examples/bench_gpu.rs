@@ -10,10 +10,10 @@
 
 use std::time::Instant;
 
-use egi_host::gpu::synthetic::synthetic_drive;
-use egi_host::gpu::{GpuBatch, GpuContext, GpuOptions, Layout, LayoutPreference, Precision, PrecisionPreference};
-use egi_host::run::{run_instance, RunOptions};
+use egi_gpu::synthetic::synthetic_drive;
+use egi_gpu::{GpuBatch, GpuContext, GpuOptions, Layout, LayoutPreference, Precision, PrecisionPreference};
 use egi_kernels::FilterParams;
+use egi_runner::run::{run_instance, RunOptions};
 use rayon::prelude::*;
 
 fn main() {
@@ -117,7 +117,7 @@ fn main() {
         // the top-k replay's cost: the same batch with 8 instances recording a 10 Hz trajectory
         if let Some(&n) = ns.iter().find(|&&n| n >= 64) {
             let params = params_for(n);
-            let req = egi_host::gpu::TrajRequest { instances: (0..8).collect(), every_n: 20 };
+            let req = egi_gpu::TrajRequest { instances: (0..8).collect(), every_n: 20 };
             let t = Instant::now();
             let _ = batch.evaluate(id, &params, &run).expect("GPU batch");
             let plain = t.elapsed().as_secs_f64();

@@ -1,4 +1,4 @@
-//! Peak memory and CPU time of the smoother (`egi_host::smooth`) against the forward filter
+//! Peak memory and CPU time of the smoother (`egi_runner::smooth`) against the forward filter
 //! alone (`run::run_with_trajectory`), on the simulated 57-minute 200 Hz `kf-gins-track` drive.
 //!
 //! `cargo run --release -p egi-host --example bench_smooth -- [every_n] [segment_s]`
@@ -12,8 +12,8 @@
 use std::process::Command;
 use std::time::Instant;
 
-use egi_host::run::{run_with_trajectory, PreparedDrive, RunOptions};
-use egi_host::smooth::{smooth, SmoothOptions};
+use egi_runner::run::{run_with_trajectory, PreparedDrive, RunOptions};
+use egi_runner::smooth::{smooth, SmoothOptions};
 
 fn status_kb(key: &str) -> u64 {
     let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
@@ -37,7 +37,7 @@ fn cpu_s() -> f64 {
 }
 
 fn child(mode: &str, every_n: usize, segment_s: f64) {
-    let ld = egi_host::load::scenario_drive("kf-gins-track", Some(1)).expect("simulate kf-gins-track");
+    let ld = egi_drive_io::load::scenario_drive("kf-gins-track", Some(1)).expect("simulate kf-gins-track");
     let sim_peak = status_kb("VmHWM:");
     let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
     let params = ld.base;

@@ -6,9 +6,8 @@ use std::path::{Path, PathBuf};
 
 use egi_datasets::kfgins::{self, KfGinsConfig, KfGinsError};
 use egi_datasets::Drive;
+use egi_drive_io::truth::TruthCursor;
 use egi_kernels::{ImuNoise, InitialState, SolutionType};
-
-use crate::truth::TruthCursor;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {

@@ -4,20 +4,20 @@
 
 use std::path::PathBuf;
 
+use egi_drive_io::load::LoadedDrive;
 use egi_kernels::FilterParams;
+use egi_runner::eval::{self, EvalReport};
+use egi_runner::replay::{replay, Replay, ReplayBackend};
+use egi_runner::run::{run_with_trajectory, PrepareError, PreparedDrive, RunOptions};
+use egi_tuner::backend::Scoring;
 use egi_tuner::objective::Objective;
+use egi_tuner::output::Leaderboard;
 use egi_tuner::space::SearchSpace;
 use egi_tuner::strategy::StrategyKind;
 use egi_tuner::sweep::{self, DriveInfo, SensitivitySpec, SweepReport, SweepSpec, TauRefine};
 
 use crate::cpu::CpuBackend;
-use crate::eval::{self, EvalReport};
-use crate::load::LoadedDrive;
-use crate::replay::{replay, Replay, ReplayBackend};
-use crate::run::{run_with_trajectory, PrepareError, PreparedDrive, RunOptions};
 use crate::smoothed_backend::SmoothedCpuBackend;
-use egi_tuner::backend::Scoring;
-use egi_tuner::output::Leaderboard;
 
 /// Which backend evaluates the candidates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -68,7 +68,7 @@ pub struct TuneConfig {
     pub objective: Objective,
     pub backend: BackendChoice,
     /// Options of the wgpu backends (the adapter is the backend choice's).
-    pub gpu: crate::gpu::GpuOptions,
+    pub gpu: egi_gpu::GpuOptions,
     pub seed: u64,
     pub out_dir: PathBuf,
     pub progress: bool,
@@ -171,7 +171,7 @@ fn prepare(drives: &[LoadedDrive]) -> Result<Vec<PreparedDrive>, TuneError> {
 /// backend cannot smooth, and asking for one is an error that names the flag.
 pub fn build_backend(
     choice: BackendChoice,
-    gpu: &crate::gpu::GpuOptions,
+    gpu: &egi_gpu::GpuOptions,
     drives: Vec<PreparedDrive>,
     run: RunOptions,
     scoring: Scoring,
@@ -194,22 +194,22 @@ pub fn build_backend(
     let cpu = |why: String| -> (Box<dyn ReplayBackend>, String) {
         (Box::new(CpuBackend::new(drives.clone(), run.clone())), why)
     };
-    let gpu = |pref| crate::gpu_backend::GpuBackend::new(&gpu.on(pref), drives.clone(), run.clone());
+    let gpu = |pref| egi_gpu::gpu_backend::GpuBackend::new(&gpu.on(pref), drives.clone(), run.clone());
     match choice {
         BackendChoice::Cpu => Ok(cpu("--backend cpu".into())),
-        BackendChoice::Gpu => gpu(crate::gpu::AdapterPreference::Hardware)
+        BackendChoice::Gpu => gpu(egi_gpu::AdapterPreference::Hardware)
             .map(|b| {
                 let why = b.reason();
                 (Box::new(b) as Box<dyn ReplayBackend>, why)
             })
             .map_err(|e| TuneError::Backend(e.to_string())),
-        BackendChoice::Software => gpu(crate::gpu::AdapterPreference::Software)
+        BackendChoice::Software => gpu(egi_gpu::AdapterPreference::Software)
             .map(|b| {
                 let why = b.reason();
                 (Box::new(b) as Box<dyn ReplayBackend>, why)
             })
             .map_err(|e| TuneError::Backend(e.to_string())),
-        BackendChoice::Auto => match gpu(crate::gpu::AdapterPreference::Hardware) {
+        BackendChoice::Auto => match gpu(egi_gpu::AdapterPreference::Hardware) {
             Ok(b) => {
                 let why = format!("auto: hardware GPU found ({})", b.reason());
                 Ok((Box::new(b), why))
@@ -263,7 +263,7 @@ pub fn default_space(base: &FilterParams, train: &[LoadedDrive]) -> SearchSpace 
 /// (the course rate carries the vehicle's own dynamics: sideslip, a walker turning before the
 /// path); none gives ±250 ms. Returns the range, the base τ (ms) if any, and what was done.
 pub fn recorded_tau_range_ms(d: &LoadedDrive) -> ([f64; 2], Option<f64>, String) {
-    use crate::calib::gnss_sync::{estimate_delay_gnss, GnssSyncOptions};
+    use egi_calib::gnss_sync::{estimate_delay_gnss, GnssSyncOptions};
     let opts = GnssSyncOptions { lever_arm_body_m: d.base.lever_arm_body_m, ..GnssSyncOptions::default() };
     match estimate_delay_gnss(&d.drive.imu, &d.drive.gnss, &opts) {
         Ok(r) if r.delay_std_ms <= 15.0 && r.peak_corr >= 0.5 => {
@@ -321,7 +321,7 @@ pub fn recorded_constraint_params(base: &FilterParams) -> Vec<egi_tuner::ParamSp
 /// True for drives composed from recordings whose clock nobody disciplined (manifests, bags):
 /// their alignment is chosen (`InitSpec::Choose`), and their delay may be large.
 pub fn is_recorded(d: &LoadedDrive) -> bool {
-    matches!(d.init, crate::run::InitSpec::Choose { .. })
+    matches!(d.init, egi_runner::run::InitSpec::Choose { .. })
 }
 
 /// Drives prepared for the candidates (train then validation) after the truth check.
@@ -455,10 +455,10 @@ fn outcome(
     let d0 = &prepared[0];
     let navs = |p: &FilterParams| match scoring {
         Scoring::Forward => Some(run_with_trajectory(d0, p, &RunOptions::default(), 20).1),
-        Scoring::Smoothed => crate::smooth::smooth(
+        Scoring::Smoothed => egi_runner::smooth::smooth(
             d0,
             p,
-            &crate::smooth::SmoothOptions { every_n: 20, ..crate::smooth::SmoothOptions::default() },
+            &egi_runner::smooth::SmoothOptions { every_n: 20, ..egi_runner::smooth::SmoothOptions::default() },
         )
         .ok()
         .map(|s| s.smoothed_navs()),

@@ -2,9 +2,9 @@
 //! of a separate static recording, then the GNSS σ scales and the IMU delay from the GNSS NLL on
 //! the default drive (no truth used anywhere).
 //! `cargo run --release -p egi-tests --example allan_then_nll -- [OBJECTIVE] [STATIC_HOURS] [SEED]`
+use egi_calib::allan::{analyse, AllanOptions};
 use egi_datasets::sim::{simulate, SimSpec};
-use egi_host::calib::allan::{analyse, AllanOptions};
-use egi_host::load;
+use egi_drive_io::load;
 use egi_host::tune::tune;
 use egi_tuner::space::{ParamId, ParamSpec, Scale, SearchSpace};
 

@@ -3,10 +3,10 @@
 //! (objective: `HARD_OBJECTIVE`, default rmse2d)
 //! `cargo run --release -p egi-tests --example hard_tune -- SCENARIO OUT_DIR [CANDIDATES] [--no-tune]`
 use egi_datasets::sim::{simulate, Scenario, SimSpec};
+use egi_drive_io::load;
 use egi_host::export::write_kf_gins_triplet;
-use egi_host::load;
-use egi_host::run::{run_instance, PreparedDrive, RunOptions};
 use egi_host::tune::{tune, BackendChoice, TuneConfig};
+use egi_runner::run::{run_instance, PreparedDrive, RunOptions};
 use std::path::PathBuf;
 
 fn main() {

@@ -1,9 +1,9 @@
 //! Experiment (issue 7): the main job's sweep with a no-truth objective on the default drive,
 //! then every statistic against τ around the tuned parameters.
 //! `cargo run --release -p egi-tests --example notruth_tune -- OBJECTIVE [CANDIDATES] [SEED]`
-use egi_host::load;
-use egi_host::run::{run_instance, PreparedDrive, RunOptions};
+use egi_drive_io::load;
 use egi_host::tune::tune;
+use egi_runner::run::{run_instance, PreparedDrive, RunOptions};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

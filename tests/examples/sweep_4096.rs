@@ -1,7 +1,7 @@
 //! Benchmark (issues 6, 7): a real 4096-candidate sweep on a built-in drive (default: the
 //! 57-minute `kf-gins-track`); prints wall time and candidates per second of backend time.
 //! `cargo run --release -p egi-tests --example sweep_4096 -- [cpu|software|gpu] [N] [SCENARIO]`
-use egi_host::load;
+use egi_drive_io::load;
 use egi_host::tune::{tune, BackendChoice};
 
 fn main() {

@@ -1,8 +1,8 @@
 //! Experiment (issue 7): every no-truth statistic against the IMU time offset τ on the default
 //! drive, the other parameters held at the spec sheet's or the oracle's values.
 //! `cargo run --release -p egi-tests --example tau_scan -- [spec|oracle] [seed]`
-use egi_host::load;
-use egi_host::run::{run_instance, PreparedDrive, RunOptions};
+use egi_drive_io::load;
+use egi_runner::run::{run_instance, PreparedDrive, RunOptions};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

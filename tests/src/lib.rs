@@ -14,7 +14,7 @@ pub fn scratch_dir(name: &str) -> PathBuf {
 /// The sweep the issue-7 experiments run: Sobol on the CPU backend, τ refined 5 → 0.05 ms, no
 /// validation drive, no progress bar (each example sets what it varies afterwards).
 pub fn cpu_sobol_sweep(
-    train: egi_host::load::LoadedDrive,
+    train: egi_drive_io::load::LoadedDrive,
     objective: &str,
     candidates: usize,
     seed: u64,

@@ -3,9 +3,9 @@
 //! streaming filter is run with it.
 
 use egi_config::FilterConfigFile;
-use egi_host::load;
-use egi_host::run::{run_instance, PreparedDrive, RunOptions};
+use egi_drive_io::load;
 use egi_host::tune::{tune, BackendChoice, TuneConfig};
+use egi_runner::run::{run_instance, PreparedDrive, RunOptions};
 use egi_tuner::Objective;
 
 #[test]
@@ -131,8 +131,8 @@ fn no_truth_nll_with_allan_noise_recovers_the_delay_within_1_ms() {
     // static recording (1 h, the same IMU model), then only the GNSS σ scale and τ searched by
     // the GNSS innovation NLL. (A joint NLL search over the noise as well trades τ against the
     // noise in the urban multipath and does not find it: BENCHMARKS.md.)
+    use egi_calib::allan::{analyse, AllanOptions};
     use egi_datasets::sim::{simulate, SimSpec};
-    use egi_host::calib::allan::{analyse, AllanOptions};
     let mut spec = SimSpec::preset("static");
     spec.duration_override_s = Some(3600.0);
     let rep = analyse(&simulate(&spec).unwrap().imu, &AllanOptions::default()).unwrap();

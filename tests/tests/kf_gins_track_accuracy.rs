@@ -4,8 +4,9 @@
 
 use egi_datasets::kfgins::{self, ReadMode};
 use egi_datasets::sim::{simulate, SimSpec};
-use egi_host::{eval, export, kfgins_run};
+use egi_host::export;
 use egi_kernels::ImuNoise;
+use egi_runner::{eval, kfgins_run};
 
 #[test]
 fn kf_gins_track_with_leador_a15_meets_the_accuracy_targets() {

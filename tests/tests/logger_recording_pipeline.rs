@@ -8,11 +8,11 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 
 use egi_datasets::recorded::gpstime;
-use egi_host::load::load_drive;
-use egi_host::outage::outage_report;
-use egi_host::run::PreparedDrive;
+use egi_drive_io::load::load_drive;
 use egi_host::tune::{tune, BackendChoice, TuneConfig};
 use egi_kernels::outage::OutagePlan;
+use egi_runner::outage::outage_report;
+use egi_runner::run::PreparedDrive;
 use nalgebra::{Matrix3, Vector3};
 
 const DELAY_S: f64 = 0.120;
@@ -113,10 +113,10 @@ fn a_logger_recording_with_an_unknown_delay_is_synced_tuned_and_beats_its_base_o
     assert!(base_tau.is_some(), "a confident estimate expected: {note}");
     eprintln!("{note}");
     assert!(range[0] <= DELAY_S * 1e3 && DELAY_S * 1e3 <= range[1], "τ range {range:?} misses the delay");
-    let sync = egi_host::calib::gnss_sync::estimate_delay_gnss(
+    let sync = egi_calib::gnss_sync::estimate_delay_gnss(
         &ld.drive.imu,
         &ld.drive.gnss,
-        &egi_host::calib::gnss_sync::GnssSyncOptions { lever_arm_body_m: lever, ..Default::default() },
+        &egi_calib::gnss_sync::GnssSyncOptions { lever_arm_body_m: lever, ..Default::default() },
     )
     .expect("sync");
     assert!((sync.delay_ms - DELAY_S * 1e3).abs() < 40.0, "GNSS sync {} ms, true {} ms", sync.delay_ms, DELAY_S * 1e3);

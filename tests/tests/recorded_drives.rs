@@ -4,8 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
-use egi_host::load::{load_drive, LoadedDrive};
-use egi_host::run::{run_instance, PreparedDrive, RunOptions};
+use egi_drive_io::load::{load_drive, LoadedDrive};
+use egi_runner::run::{run_instance, PreparedDrive, RunOptions};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("repo root").to_path_buf()
@@ -102,9 +102,9 @@ fn walk_runs_aligned_on_the_gnss_course_because_its_gyro_cannot_gyrocompass() {
 
 #[test]
 fn a_navigation_grade_imu_still_gyrocompasses_under_the_chosen_alignment() {
-    let mut ld = egi_host::load::scenario_drive("static", Some(2)).expect("simulate");
+    let mut ld = egi_drive_io::load::scenario_drive("static", Some(2)).expect("simulate");
     ld.drive.gnss.truncate(ld.drive.gnss.len().min(120));
-    let init = egi_host::run::InitSpec::Choose {
+    let init = egi_runner::run::InitSpec::Choose {
         fine: egi_kernels::align::FineAlignConfig::default(),
         course: egi_kernels::align::CourseAlignConfig::default(),
         allow_gyrocompass: true,

@@ -5,10 +5,10 @@
 //! reference's replay. In CI a missing Vulkan adapter is a failure here, not a skip.
 
 use egi_datasets::sim::{simulate, SimSpec};
-use egi_host::load::{spec_sheet_params, LoadedDrive};
-use egi_host::run::InitSpec;
+use egi_drive_io::load::{spec_sheet_params, LoadedDrive};
 use egi_host::tune::{tune, BackendChoice, TuneConfig};
 use egi_kernels::align::FineAlignConfig;
+use egi_runner::run::InitSpec;
 
 #[test]
 fn software_backend_sweep_agrees_with_the_cpu_recheck() {
@@ -35,7 +35,7 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
         objective: "rmse2d".parse().unwrap(),
         backend: BackendChoice::Software,
         // the EGI_GPU_* variables of the test process (read here, not in the library)
-        gpu: egi_host::gpu::GpuOptions::from_vars(|k| std::env::var(k).ok()).expect("EGI_GPU_* variables"),
+        gpu: egi_gpu::GpuOptions::from_vars(|k| std::env::var(k).ok()).expect("EGI_GPU_* variables"),
         seed: 1,
         out_dir: dir.clone(),
         progress: false,
@@ -60,7 +60,7 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
     assert_eq!(replays.len(), 3);
     assert_eq!(replays[0].params, o.best);
     for r in &replays {
-        let cpu = egi_host::replay::replay(&o.train0, &r.params, "cpu", 20);
+        let cpu = egi_runner::replay::replay(&o.train0, &r.params, "cpu", 20);
         assert_eq!(r.samples.len(), cpu.samples.len(), "{}", r.label);
         assert!(r.samples.len() > 1000, "{}: {} samples", r.label, r.samples.len());
         let (g, c) = (r.samples.last().unwrap(), cpu.samples.last().unwrap());

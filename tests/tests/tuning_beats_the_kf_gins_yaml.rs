@@ -5,11 +5,11 @@
 //! a small sweep; BENCHMARKS.md has the whole 57-minute drive (−36.4 % on validation).
 
 use egi_datasets::sim::{simulate, SimSpec};
+use egi_drive_io::load;
 use egi_host::export::write_kf_gins_triplet;
-use egi_host::load;
-use egi_host::run::{run_instance, PreparedDrive, RunOptions};
 use egi_host::tune::{tune, BackendChoice, TuneConfig};
 use egi_kernels::{ImuNoise, SolutionType};
+use egi_runner::run::{run_instance, PreparedDrive, RunOptions};
 
 #[test]
 fn tuning_from_the_kf_gins_yaml_beats_it_by_20_percent_on_a_validation_seed() {

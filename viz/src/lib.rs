@@ -15,11 +15,11 @@ pub mod view;
 
 use std::path::{Path, PathBuf};
 
+use egi_calib::sync::SyncResult;
 use egi_datasets::Drive;
-use egi_host::calib::sync::SyncResult;
-use egi_host::replay::{Replay, UpdateKind};
 use egi_kernels::earth::ned_offset_m;
 use egi_kernels::{NavState, SolutionType};
+use egi_runner::replay::{Replay, UpdateKind};
 use egi_tuner::output::Leaderboard;
 use egi_tuner::space::{Range, SearchSpace};
 use rerun::{Color, RecordingStream, TimeColumn};
@@ -406,7 +406,7 @@ impl RrdWriter {
         let t: Vec<f64> = r.samples.iter().map(|s| s.nav.t_s).collect();
         let with: Vec<usize> = (0..r.samples.len()).filter(|&i| r.samples[i].errors.is_some()).collect();
         let te: Vec<f64> = with.iter().map(|&i| t[i]).collect();
-        type Pick = fn(&egi_host::replay::ReplaySample) -> ([f64; 3], [f64; 3]);
+        type Pick = fn(&egi_runner::replay::ReplaySample) -> ([f64; 3], [f64; 3]);
         let quantities: [(&str, &str, f64, [&str; 3], Pick); 3] = [
             ("position", "m", 1.0, POSITION_AXES, |s| (s.errors.unwrap().pos_ned_m, s.pos_std_ned_m)),
             ("velocity", "m/s", 1.0, POSITION_AXES, |s| (s.errors.unwrap().vel_ned_m_s, s.vel_std_ned_m_s)),
@@ -450,7 +450,7 @@ impl RrdWriter {
                 self.series(&e, &ends, &[q, q])?;
             }
         }
-        let groups: [(&str, &str, f64, fn(&egi_host::replay::ReplaySample) -> [f64; 3]); 4] = [
+        let groups: [(&str, &str, f64, fn(&egi_runner::replay::ReplaySample) -> [f64; 3]); 4] = [
             ("gyro_bias", "deg/h", 3600.0 / DEG, |s| s.gyro_bias_rad_s),
             ("accel_bias", "mGal", 1e5, |s| s.accel_bias_m_s2),
             ("gyro_scale", "ppm", 1e6, |s| s.gyro_scale),
@@ -487,12 +487,12 @@ impl RrdWriter {
             if smoothed { 2.0 } else { 1.5 },
             if smoothed { 40.0 } else { 39.0 },
         )?;
-        let with: Vec<&egi_host::replay::ReplaySample> = r.samples.iter().filter(|s| s.errors.is_some()).collect();
+        let with: Vec<&egi_runner::replay::ReplaySample> = r.samples.iter().filter(|s| s.errors.is_some()).collect();
         if with.is_empty() {
             return Ok(());
         }
         let te: Vec<f64> = with.iter().map(|s| s.nav.t_s).collect();
-        type Pick = fn(&egi_host::replay::ReplaySample) -> ([f64; 3], [f64; 3]);
+        type Pick = fn(&egi_runner::replay::ReplaySample) -> ([f64; 3], [f64; 3]);
         let quantities: [(&str, &str, f64, [&str; 3], Pick); 3] = [
             ("position", "m", 1.0, POSITION_AXES, |s| (s.errors.unwrap().pos_ned_m, s.pos_std_ned_m)),
             ("velocity", "m/s", 1.0, POSITION_AXES, |s| (s.errors.unwrap().vel_ned_m_s, s.vel_std_ned_m_s)),

@@ -3,38 +3,53 @@
 
 use std::path::Path;
 
+use egi_calib::sync::SyncResult;
 use egi_datasets::Drive;
-use egi_host::calib::sync::SyncResult;
-use egi_host::replay::Replay;
-use egi_host::tune::TuneOutcome;
 use egi_kernels::NavState;
+use egi_runner::replay::Replay;
+use egi_tuner::output::Leaderboard;
+use egi_tuner::space::SearchSpace;
 
 use crate::view::Layout;
 use crate::{RecordingSummary, RrdWriter, VizError};
+
+/// What `egi tune --rerun` draws of a sweep besides its replays: every candidate's score over
+/// the searched parameters (the host's `TuneOutcome` holds all four).
+#[derive(Clone, Copy, Debug)]
+pub struct TuneLandscape<'a> {
+    /// Every candidate, as written to `leaderboard.json`.
+    pub leaderboard: &'a Leaderboard,
+    /// The space that was searched (maps leaderboard rows back to parameters).
+    pub space: &'a SearchSpace,
+    /// The sweep's τ estimate, ms.
+    pub tau_ms: Option<f64>,
+    /// The drive's true IMU delay where it is known (simulated drives), ms.
+    pub true_delay_ms: Option<f64>,
+}
 
 /// `egi tune --rerun`: the drive, the replayed best candidates (rank 1 with errors, NIS and
 /// IMU errors; the others as tracks), the base config's track last, and the landscape.
 pub fn record_tune(
     path: &Path,
     drive: &Drive,
-    outcome: &TuneOutcome,
+    landscape: &TuneLandscape<'_>,
     replays: &[Replay],
     summary_md: &str,
 ) -> Result<RecordingSummary, VizError> {
-    let parameters: Vec<String> = outcome
+    let parameters: Vec<String> = landscape
         .space
         .params()
         .iter()
         .enumerate()
         .filter(|(_, p)| p.is_free())
-        .map(|(j, p)| outcome.leaderboard.parameters.get(j).cloned().unwrap_or_else(|| p.id.name().to_string()))
+        .map(|(j, p)| landscape.leaderboard.parameters.get(j).cloned().unwrap_or_else(|| p.id.name().to_string()))
         .collect();
     let mut w = RrdWriter::create(path, Layout::Tune { parameters })?;
     w.log_drive(drive)?;
     for (i, r) in replays.iter().enumerate() {
         w.log_replay(i + 1, r)?;
     }
-    w.log_landscape(&outcome.leaderboard, &outcome.space, outcome.report.tau_ms, outcome.true_delay_ms)?;
+    w.log_landscape(landscape.leaderboard, landscape.space, landscape.tau_ms, landscape.true_delay_ms)?;
     w.log_summary(summary_md)?;
     w.finish()
 }

@@ -2,10 +2,10 @@
 //! counts, computed from what was logged (the replays, the leaderboard, the drive).
 
 use egi_datasets::sim::{simulate, SimSpec};
-use egi_host::load;
-use egi_host::replay::{replay, UpdateKind};
-use egi_host::run::PreparedDrive;
+use egi_drive_io::load;
 use egi_host::tune::{tune, BackendChoice, TuneConfig};
+use egi_runner::replay::{replay, UpdateKind};
+use egi_runner::run::PreparedDrive;
 use egi_viz::paths::*;
 use egi_viz::read::read_rrd;
 use egi_viz::{record, MAX_SERIES_POINTS};
@@ -45,7 +45,13 @@ fn tune_recording_holds_tracks_errors_nis_imu_errors_and_the_landscape() {
     assert_eq!(replays.len(), 4, "3 best + the base config");
     assert_eq!(replays[0].params, o.best, "best #1 is the sweep's best");
     let rrd = dir.join("tune.rrd");
-    let written = record::record_tune(&rrd, &drive, &o, &replays, "# test").unwrap();
+    let tuned = record::TuneLandscape {
+        leaderboard: &o.leaderboard,
+        space: &o.space,
+        tau_ms: o.report.tau_ms,
+        true_delay_ms: o.true_delay_ms,
+    };
+    let written = record::record_tune(&rrd, &drive, &tuned, &replays, "# test").unwrap();
     let c = read_rrd(&rrd).unwrap();
     assert!(c.blueprint_messages > 0, "the layout is stored in the file");
 
@@ -142,7 +148,7 @@ fn run_recording_marks_gnss_outages_and_thins_long_series() {
     let d = simulate(&SimSpec::preset("tunnel")).unwrap();
     assert!(!d.meta.gnss_outages_s.is_empty(), "the tunnel scenario has an outage");
     let base = load::spec_sheet_params("imu1000-spec", d.meta.lever_arm_body_m.unwrap_or([0.0; 3]));
-    let init = egi_host::run::InitSpec::Auto(Default::default());
+    let init = egi_runner::run::InitSpec::Auto(Default::default());
     let p = PreparedDrive::new(&d, &base, &init).unwrap();
     // every step kept: far more samples than a series may hold
     let r = replay(&p, &base, "spec sheet", 1);
@@ -169,7 +175,7 @@ fn sync_recording_holds_the_correlation_curve_and_its_peak() {
     let mut spec = SimSpec::preset("default");
     spec.duration_override_s = Some(180.0);
     let d = simulate(&spec).unwrap();
-    let s = egi_host::calib::sync::estimate_delay_drive(&d, &Default::default()).unwrap();
+    let s = egi_calib::sync::estimate_delay_drive(&d, &Default::default()).unwrap();
     let rrd = dir.join("sync.rrd");
     record::record_sync(&rrd, &s, "# sync").unwrap();
     let c = read_rrd(&rrd).unwrap();
@@ -188,7 +194,7 @@ fn a_truncated_recording_is_an_error_naming_the_file() {
     let mut spec = SimSpec::preset("default");
     spec.duration_override_s = Some(120.0);
     let d = simulate(&spec).unwrap();
-    let s = egi_host::calib::sync::estimate_delay_drive(&d, &Default::default()).unwrap();
+    let s = egi_calib::sync::estimate_delay_drive(&d, &Default::default()).unwrap();
     let rrd = dir.join("sync.rrd");
     record::record_sync(&rrd, &s, "# sync").unwrap();
     let bytes = std::fs::read(&rrd).unwrap();
@@ -203,7 +209,7 @@ fn a_truncated_recording_is_an_error_naming_the_file() {
 
 #[test]
 fn smooth_recording_holds_both_passes_their_errors_and_the_outage() {
-    use egi_host::smooth::{smooth, SmoothOptions};
+    use egi_runner::smooth::{smooth, SmoothOptions};
     let dir = scratch("smooth");
     let ld = load::scenario_drive("tunnel", Some(1)).unwrap();
     let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).unwrap();
@@ -240,7 +246,7 @@ fn smooth_recording_holds_both_passes_their_errors_and_the_outage() {
     }
     // the smoothed pass's σ is the smaller one inside the tunnel
     let (a, b) = (outages[0][0], outages[0][1]);
-    let mid = |r: &egi_host::replay::Replay| {
+    let mid = |r: &egi_runner::replay::Replay| {
         r.samples.iter().find(|x| x.nav.t_s >= 0.5 * (a + b)).map(|x| x.pos_std_ned_m[0]).unwrap()
     };
     assert!(mid(&passes[1]) < 0.5 * mid(&passes[0]), "{} vs {}", mid(&passes[1]), mid(&passes[0]));

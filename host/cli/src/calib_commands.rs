@@ -1,14 +1,14 @@
 //! `egi sync`, `egi allan`, `egi accuracy`: the calibration and checking tools of issue 4
-//! (library: `egi_host::calib`).
+//! (library: `egi_calib`).
 
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use egi_calib::{accuracy, allan, sync};
 use egi_datasets::kfgins::{self, ReadMode};
 use egi_datasets::sim::{simulate, SimSpec};
-use egi_host::calib::{accuracy, allan, sync};
-use egi_host::load;
+use egi_drive_io::load;
 use egi_kernels::{ImuSample, NavState};
 
 #[derive(Args, Debug)]
@@ -145,7 +145,7 @@ pub fn sync(a: SyncArgs) -> Result<()> {
 
 /// `egi sync DRIVE --reference gnss`: the IMU delay against the drive's GNSS course rate.
 fn sync_gnss(a: &SyncArgs) -> Result<()> {
-    use egi_host::calib::gnss_sync;
+    use egi_calib::gnss_sync;
     let Some(p) = &a.drive else { bail!("--reference gnss needs a DRIVE (a manifest, bag, MCAP drive, …)") };
     let ld = load::load_drive(p, None).with_context(|| format!("loading {}", p.display()))?;
     for n in &ld.notes {
@@ -333,10 +333,10 @@ pub fn accuracy(a: AccuracyArgs) -> Result<()> {
                 base.imu_time_offset_s = s.delay_ms * 1e-3;
             }
             let prep =
-                egi_host::run::PreparedDrive::new(&d, &base, &egi_host::run::InitSpec::Auto(Default::default()))?;
+                egi_runner::run::PreparedDrive::new(&d, &base, &egi_runner::run::InitSpec::Auto(Default::default()))?;
             let mut navs = Vec::new();
             let mut k = 0usize;
-            let m = egi_host::run::run_instance(&prep, &base, &egi_host::run::RunOptions::default(), &mut |f| {
+            let m = egi_runner::run::run_instance(&prep, &base, &egi_runner::run::RunOptions::default(), &mut |f| {
                 k += 1;
                 if k == 20 {
                     k = 0;
@@ -356,7 +356,7 @@ pub fn accuracy(a: AccuracyArgs) -> Result<()> {
             outages.push([*s, *e]);
         }
     }
-    let rep = egi_host::eval::evaluate(&nav, &truth)?;
+    let rep = egi_runner::eval::evaluate(&nav, &truth)?;
     let cls = accuracy::classify(&rep);
     let b_g = a.gyro_bias_deg_h.to_radians() / 3600.0;
     let checks =
@@ -444,7 +444,7 @@ pub struct CalibrateGyroArgs {
 }
 
 pub fn calibrate(a: CalibrateArgs) -> Result<()> {
-    use egi_host::calib::sensor;
+    use egi_calib::sensor;
     match a.what {
         CalibrateWhat::Accel(c) => {
             let g = c.g_m_s2.unwrap_or_else(|| egi_kernels::earth::normal_gravity_m_s2(c.lat_deg.to_radians(), c.h_m));

@@ -6,7 +6,8 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 
 use egi_datasets::kfgins::{self, ReadMode};
-use egi_host::{eval, export, kfgins_run};
+use egi_host::export;
+use egi_runner::{eval, kfgins_run};
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
@@ -56,7 +57,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         let Some(drive) = &a.drive else {
             bail!("egi run needs a DRIVE or --kf-gins CONFIG.yaml (see `egi run --help`)");
         };
-        let opts = egi_host::load::LoadOptions { truth: a.truth.as_deref(), imu_rate_hz: a.imu_rate_hz };
+        let opts = egi_drive_io::load::LoadOptions { truth: a.truth.as_deref(), imu_rate_hz: a.imu_rate_hz };
         let outage = match (a.outage_period_s, a.outage_length_s, a.outage_start_s) {
             (None, None, None) => None,
             (p, l, s) => {
@@ -72,7 +73,7 @@ pub fn run(a: RunArgs) -> Result<()> {
                 Some(plan)
             }
         };
-        let run = egi_host::run::RunOptions { outage, ..egi_host::run::RunOptions::default() };
+        let run = egi_runner::run::RunOptions { outage, ..egi_runner::run::RunOptions::default() };
         return run_drive(drive, &opts, params, &run, a.nav_out.as_deref(), a.rerun.as_deref());
     };
     if a.rerun.is_some() {
@@ -102,23 +103,23 @@ pub fn run(a: RunArgs) -> Result<()> {
 /// The streaming filter over a drive with a config; prints what `egi tune` scores.
 fn run_drive(
     path: &std::path::Path,
-    opts: &egi_host::load::LoadOptions,
+    opts: &egi_drive_io::load::LoadOptions,
     params: Option<egi_kernels::FilterParams>,
-    run_opts: &egi_host::run::RunOptions,
+    run_opts: &egi_runner::run::RunOptions,
     nav_out: Option<&std::path::Path>,
     rerun: Option<&std::path::Path>,
 ) -> Result<()> {
-    use egi_host::run::{run_with_trajectory, PreparedDrive};
+    use egi_runner::run::{run_with_trajectory, PreparedDrive};
     let ld = if path.as_os_str() == "default" {
-        egi_host::load::default_drive(None)?
+        egi_drive_io::load::default_drive(None)?
     } else {
-        egi_host::load::load_drive_with(path, opts).with_context(|| format!("loading {}", path.display()))?
+        egi_drive_io::load::load_drive_with(path, opts).with_context(|| format!("loading {}", path.display()))?
     };
     for n in &ld.notes {
         eprintln!("note: {n}");
     }
     let p = params.unwrap_or(ld.base);
-    println!("updates on: {}", egi_host::load::updates_on(&p));
+    println!("updates on: {}", egi_drive_io::load::updates_on(&p));
     let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
     println!("initialisation: {}", prepared.init_note);
     let t = std::time::Instant::now();
@@ -137,7 +138,7 @@ fn run_drive(
         println!("diverged: {} at step {} (t = {:.3} s)", d.reason.name(), d.step, d.t_s);
     }
     if let Some(plan) = &run_opts.outage {
-        print!("{}", egi_host::outage::outage_report(&prepared, &p, plan).to_text());
+        print!("{}", egi_runner::outage::outage_report(&prepared, &p, plan).to_text());
     }
     for term in egi_tuner::Term::ALL {
         let v = term.value(&m);
@@ -156,7 +157,7 @@ fn run_drive(
     if let Some(rrd) = rerun {
         let every_n = replay_every_n(ld.drive.meta.imu_rate_hz);
         let label = if params.is_some() { "tuned config" } else { "drive's base config" };
-        let r = egi_host::replay::replay(&prepared, &p, label, every_n);
+        let r = egi_runner::replay::replay(&prepared, &p, label, every_n);
         let md = format!(
             "# egi run\n\ndrive: {}\n\nconfig: {label}\n\n{} IMU steps, GNSS updates {}, diverged: {}\n",
             ld.name,
@@ -207,7 +208,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     let truth = kfgins::read_nav(&a.truth, ReadMode::Strict)?.records;
     let r = eval::evaluate(&nav, &truth)
         .with_context(|| format!("comparing {} with {}", a.nav.display(), a.truth.display()))?;
-    let class = egi_host::calib::accuracy::classify(&r);
+    let class = egi_calib::accuracy::classify(&r);
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
@@ -215,9 +216,9 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         print!("{}", class.to_table(&r));
     }
     if let Some(dir) = &a.report {
-        let errors = egi_host::calib::accuracy::error_series(&nav, &truth);
+        let errors = egi_calib::accuracy::error_series(&nav, &truth);
         let title = format!("{} against {}", a.nav.display(), a.truth.display());
-        let (md, files) = egi_host::calib::accuracy::markdown_report(&title, &r, &class, &[], &errors);
+        let (md, files) = egi_calib::accuracy::markdown_report(&title, &r, &class, &[], &errors);
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         std::fs::write(dir.join("report.md"), md).with_context(|| format!("writing {}", dir.display()))?;
         for (name, text) in files {
@@ -304,7 +305,7 @@ pub struct InspectArgs {
 }
 
 pub fn inspect(a: InspectArgs) -> Result<()> {
-    use egi_host::{inspect, load};
+    use egi_drive_io::{inspect, load};
     let ext = a.file.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let (format, novatel) = match ext.as_str() {
         "mcap" => ("mcap", None),
@@ -315,7 +316,7 @@ pub fn inspect(a: InspectArgs) -> Result<()> {
     };
     let mut notes = Vec::new();
     let drive = match &novatel {
-        Some(log) => match egi_host::novatel_drive::drive_from_novatel(log, &a.file, a.imu_rate_hz, &mut notes) {
+        Some(log) => match egi_drive_io::novatel_drive::drive_from_novatel(log, &a.file, a.imu_rate_hz, &mut notes) {
             Ok(d) => Some(d),
             Err(e) => {
                 notes.push(format!("not a drive: {e}"));
@@ -381,8 +382,9 @@ pub struct ConvertArgs {
 }
 
 pub fn convert(a: ConvertArgs) -> Result<()> {
-    let opts = egi_host::load::LoadOptions { imu_rate_hz: a.imu_rate_hz, ..Default::default() };
-    let ld = egi_host::load::load_drive_with(&a.log, &opts).with_context(|| format!("reading {}", a.log.display()))?;
+    let opts = egi_drive_io::load::LoadOptions { imu_rate_hz: a.imu_rate_hz, ..Default::default() };
+    let ld =
+        egi_drive_io::load::load_drive_with(&a.log, &opts).with_context(|| format!("reading {}", a.log.display()))?;
     for n in &ld.notes {
         eprintln!("note: {n}");
     }
@@ -483,7 +485,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     if let Some(crate::tune_cluster::TuneAction::Merge(m)) = &a.action {
         return tune(crate::tune_cluster::merge_args(m)?);
     }
-    use egi_host::load;
+    use egi_drive_io::load;
     use egi_host::tune::{self, BackendChoice, TuneConfig};
     let backend: BackendChoice = a.backend.parse().map_err(anyhow::Error::msg)?;
     // On the built-in drive the 2D RMSE is dominated by urban multipath that no setting can
@@ -634,7 +636,13 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         for r in &replays {
             md.push_str(&format!("| {} | 2D RMSE {:.3} m |\n", r.label, r.metrics.pos_2d_m.rmse()));
         }
-        let s = egi_viz::record::record_tune(rrd, drive, &o, &replays, &md)?;
+        let landscape = egi_viz::record::TuneLandscape {
+            leaderboard: &o.leaderboard,
+            space: &o.space,
+            tau_ms: o.report.tau_ms,
+            true_delay_ms: o.true_delay_ms,
+        };
+        let s = egi_viz::record::record_tune(rrd, drive, &landscape, &replays, &md)?;
         print_recording(&s);
     }
     println!("outputs in {} ({:.1} s)", out_dir.display(), t.elapsed().as_secs_f64());
@@ -744,10 +752,9 @@ pub struct BenchArgs {
 }
 
 pub fn bench(a: BenchArgs) -> Result<()> {
-    use egi_host::{
-        bench, load,
-        run::{PreparedDrive, RunOptions},
-    };
+    use egi_drive_io::load;
+    use egi_host::bench;
+    use egi_runner::run::{PreparedDrive, RunOptions};
     // --json: the rows as one JSON array on stdout, every other line on stderr
     let json = a.json;
     macro_rules! out {
@@ -814,7 +821,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         }
     }
     if !a.cpu_only {
-        use egi_host::gpu::{AdapterPreference, Layout, LayoutPreference, Precision, PrecisionPreference};
+        use egi_gpu::{AdapterPreference, Layout, LayoutPreference, Precision, PrecisionPreference};
         // every adapter unless the options name one
         let adapters = match gpu.adapter {
             AdapterPreference::Auto => vec![AdapterPreference::Hardware, AdapterPreference::Software],
@@ -837,9 +844,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             let mut described = false;
             for &(prec, layout) in &variants {
                 let run = RunOptions { max_steps: Some(a.gpu_steps), ..RunOptions::default() };
-                let opts =
-                    egi_host::gpu::GpuOptions { adapter: pref, precision: prec.into(), layout: layout.into(), ..gpu };
-                match egi_host::gpu_backend::GpuBackend::new(&opts, vec![drive.clone()], run) {
+                let opts = egi_gpu::GpuOptions { adapter: pref, precision: prec.into(), layout: layout.into(), ..gpu };
+                match egi_gpu::gpu_backend::GpuBackend::new(&opts, vec![drive.clone()], run) {
                     Ok(mut b) => {
                         if !described {
                             out!("{pref:?} adapter: {}", b.adapter());

@@ -1,10 +1,10 @@
 //! The wgpu backends' flags, shared by `tune` and `bench`: the `EGI_GPU_*` environment
 //! variables are read here, once, and a flag overrides its variable. The library gets the
-//! result as `egi_host::gpu::GpuOptions` and never reads the environment itself.
+//! result as `egi_gpu::GpuOptions` and never reads the environment itself.
 
 use anyhow::{Context, Result};
 use clap::Args;
-use egi_host::gpu::{AdapterPreference, GpuOptions, LayoutPreference, PrecisionPreference};
+use egi_gpu::{AdapterPreference, GpuOptions, LayoutPreference, PrecisionPreference};
 
 #[derive(Args, Debug, Clone, Default)]
 pub struct GpuArgs {

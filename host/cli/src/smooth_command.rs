@@ -8,9 +8,9 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use egi_datasets::kfgins;
-use egi_host::eval;
-use egi_host::run::PreparedDrive;
-use egi_host::smooth::{smooth, SmoothOptions};
+use egi_runner::eval;
+use egi_runner::run::PreparedDrive;
+use egi_runner::smooth::{smooth, SmoothOptions};
 
 #[derive(Args, Debug)]
 pub struct SmoothArgs {
@@ -54,16 +54,17 @@ pub fn smooth_cmd(a: SmoothArgs) -> Result<()> {
         None => None,
     };
     let ld = if a.drive.as_os_str() == "default" {
-        egi_host::load::default_drive(None)?
+        egi_drive_io::load::default_drive(None)?
     } else {
-        let opts = egi_host::load::LoadOptions { truth: a.truth.as_deref(), imu_rate_hz: a.imu_rate_hz };
-        egi_host::load::load_drive_with(&a.drive, &opts).with_context(|| format!("loading {}", a.drive.display()))?
+        let opts = egi_drive_io::load::LoadOptions { truth: a.truth.as_deref(), imu_rate_hz: a.imu_rate_hz };
+        egi_drive_io::load::load_drive_with(&a.drive, &opts)
+            .with_context(|| format!("loading {}", a.drive.display()))?
     };
     for n in &ld.notes {
         eprintln!("note: {n}");
     }
     let p = params.unwrap_or(ld.base);
-    println!("updates on: {}", egi_host::load::updates_on(&p));
+    println!("updates on: {}", egi_drive_io::load::updates_on(&p));
     // aligned with the drive's base config, as `egi run` and `egi tune` align: a config tuned with
     // `egi tune --smoothed` smooths here as it was scored
     let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
