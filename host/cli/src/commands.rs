@@ -752,9 +752,8 @@ pub struct BenchArgs {
 }
 
 pub fn bench(a: BenchArgs) -> Result<()> {
-    use egi_drive_io::load;
-    use egi_host::bench;
-    use egi_runner::run::{PreparedDrive, RunOptions};
+    use egi_gpu::{Layout, Precision};
+    use egi_host::bench::{self, BenchEvent, BenchPlan};
     // --json: the rows as one JSON array on stdout, every other line on stderr
     let json = a.json;
     macro_rules! out {
@@ -766,14 +765,20 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             }
         };
     }
-    let rows_json = std::cell::RefCell::new(Vec::<bench::BenchRow>::new());
-    let gpu = a.gpu.options()?;
-    let ld = load::default_drive(None)?;
-    let drive = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
-    out!("drive: {} ({} IMU steps after alignment)", ld.name, drive.steps());
+    let plan = BenchPlan {
+        ns: a.n.clone(),
+        cpu_steps: a.cpu_steps,
+        gpu_steps: a.gpu_steps,
+        cpu_only: a.cpu_only,
+        software_wg_max_n: a.software_wg_max_n,
+        gpu: a.gpu.options()?,
+    };
     // short names in the table; each backend is described once, on the line above its rows
-    let header = || {
-        out!(
+    let report = bench::run_bench(&plan, &mut |e| {
+        match e {
+        BenchEvent::Drive { name, steps } => out!("drive: {name} ({steps} IMU steps after alignment)"),
+        BenchEvent::CpuKernel { kernel, backend } => out!("cpu, {kernel} kernel: {backend}"),
+        BenchEvent::TableHeader => out!(
             "{:<28} {:>8} {:>9} {:>8} {:>10} {:>16}",
             "backend",
             "kernel",
@@ -781,11 +786,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             "steps",
             "seconds",
             "filter-steps/s"
-        )
-    };
-    let print = |r: &bench::BenchRow| {
-        rows_json.borrow_mut().push(r.clone());
-        out!(
+        ),
+        BenchEvent::Row(r) => out!(
             "{:<28} {:>8} {:>9} {:>8} {:>10.3} {:>16.0}",
             r.backend,
             r.kernel,
@@ -793,115 +795,33 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             r.steps_per_instance,
             r.seconds,
             r.filter_steps_per_s
-        )
-    };
-    // the yardstick: a 4096-candidate sweep over the 57-minute kf-gins-track drive
-    const TRACK_STEPS: f64 = 682_200.0;
-    let mut sweeps = Vec::new();
-    let cpu_rows = bench::cpu_rows(&drive, &ld.base, &a.n, a.cpu_steps);
-    for r in cpu_rows.iter().take(2) {
-        out!("cpu, {} kernel: {}", r.kernel, r.backend);
-    }
-    header();
-    for r in &cpu_rows {
-        let mut r = r.clone();
-        r.backend = "cpu".into();
-        print(&r);
-        if r.instances == 4096 {
-            sweeps.push((format!("cpu ({} kernel)", r.kernel), 4096.0 * TRACK_STEPS / r.filter_steps_per_s));
+        ),
+        BenchEvent::CpuRatio { n, ratio } => out!("cpu, N = {n}: batched/scalar throughput ratio {ratio:.2}"),
+        BenchEvent::Adapter { preference, adapter } => out!("{preference:?} adapter: {adapter}"),
+        BenchEvent::SkippedSoftwareWorkgroup { backend, n, max_n } => {
+            out!("{backend}: N = {n}: skipped on the software adapter (above --software-wg-max-n {max_n})")
         }
-    }
-    for r in cpu_rows.iter().filter(|r| r.kernel == "batched") {
-        if let Some(s) = cpu_rows.iter().find(|s| s.kernel == "scalar" && s.instances == r.instances) {
-            out!(
-                "cpu, N = {}: batched/scalar throughput ratio {:.2}",
-                r.instances,
-                r.filter_steps_per_s / s.filter_steps_per_s
-            );
+        BenchEvent::Failed { backend, n, error } => out!("{backend}: N = {n}: {error}"),
+        BenchEvent::Unavailable { preference, precision, layout, error } => {
+            out!("{preference:?} adapter, {precision:?} {}: not available ({error})", layout.name())
         }
-    }
-    if !a.cpu_only {
-        use egi_gpu::{AdapterPreference, Layout, LayoutPreference, Precision, PrecisionPreference};
-        // every adapter unless the options name one
-        let adapters = match gpu.adapter {
-            AdapterPreference::Auto => vec![AdapterPreference::Hardware, AdapterPreference::Software],
-            p => vec![p],
-        };
-        // both precisions on every adapter (f64 only where it offers SHADER_F64), f64 in
-        // both layouts (the workgroup-per-instance one exists for f64 only), unless the
-        // options name a precision or a layout
-        let variants: Vec<(Precision, Layout)> = [
-            (Precision::F64, Layout::InvocationPerInstance),
-            (Precision::F64, Layout::WorkgroupPerInstance),
-            (Precision::F32, Layout::InvocationPerInstance),
-        ]
-        .into_iter()
-        .filter(|&(p, _)| gpu.precision == PrecisionPreference::Auto || PrecisionPreference::from(p) == gpu.precision)
-        .filter(|&(_, l)| gpu.layout == LayoutPreference::Auto || LayoutPreference::from(l) == gpu.layout)
-        .collect();
-        for pref in adapters {
-            let mut rates: Vec<((Precision, Layout), Vec<(usize, f64)>)> = vec![];
-            let mut described = false;
-            for &(prec, layout) in &variants {
-                let run = RunOptions { max_steps: Some(a.gpu_steps), ..RunOptions::default() };
-                let opts = egi_gpu::GpuOptions { adapter: pref, precision: prec.into(), layout: layout.into(), ..gpu };
-                match egi_gpu::gpu_backend::GpuBackend::new(&opts, vec![drive.clone()], run) {
-                    Ok(mut b) => {
-                        if !described {
-                            out!("{pref:?} adapter: {}", b.adapter());
-                            described = true;
-                        }
-                        let name = b.short_name();
-                        let mut r = vec![];
-                        for &n in &a.n {
-                            // ~20× slower on lavapipe (BENCHMARKS.md): large N would take most of an hour
-                            if b.is_software() && layout == Layout::WorkgroupPerInstance && n > a.software_wg_max_n {
-                                out!(
-                                    "{name}: N = {n}: skipped on the software adapter (above --software-wg-max-n {})",
-                                    a.software_wg_max_n
-                                );
-                                continue;
-                            }
-                            match bench::measure(&mut b, &ld.base, n, a.gpu_steps) {
-                                Ok(mut row) => {
-                                    row.backend = name.clone();
-                                    row.kernel = format!("{prec:?} {}", layout.name());
-                                    print(&row);
-                                    r.push((n, row.filter_steps_per_s));
-                                    if row.instances == 4096 {
-                                        sweeps
-                                            .push((row.backend.clone(), 4096.0 * TRACK_STEPS / row.filter_steps_per_s));
-                                    }
-                                }
-                                Err(e) => out!("{name}: N = {n}: {e}"),
-                            }
-                        }
-                        rates.push(((prec, layout), r));
-                    }
-                    Err(e) => out!("{pref:?} adapter, {prec:?} {}: not available ({e})", layout.name()),
-                }
-            }
-            let find = |v: (Precision, Layout)| rates.iter().find(|(k, _)| *k == v).map(|(_, r)| r);
-            let inv64 = find((Precision::F64, Layout::InvocationPerInstance));
-            for (v, what) in [
-                ((Precision::F64, Layout::WorkgroupPerInstance), "f64 workgroup/invocation layout"),
-                ((Precision::F32, Layout::InvocationPerInstance), "f32/f64"),
-            ] {
-                if let (Some(base), Some(other)) = (inv64, find(v)) {
-                    for (n, b) in base {
-                        if let Some((_, o)) = other.iter().find(|(m, _)| m == n) {
-                            out!("{pref:?} adapter, N = {n}: {what} throughput ratio {:.2}", o / b);
-                        }
-                    }
-                }
-            }
+        BenchEvent::GpuRatio { preference, variant, n, ratio } => {
+            let what = match variant {
+                (Precision::F32, _) => "f32/f64",
+                (_, Layout::WorkgroupPerInstance) => "f64 workgroup/invocation layout",
+                _ => "f64 invocation layout",
+            };
+            out!("{preference:?} adapter, N = {n}: {what} throughput ratio {ratio:.2}")
         }
+        BenchEvent::Sweep(s) => out!(
+            "4096-candidate sweep over the 57-min kf-gins-track drive (682,200 steps), from the N = 4096 rate: {:.0} s on {}",
+            s.seconds,
+            s.backend
+        ),
     }
-    for (b, secs) in sweeps {
-        out!("4096-candidate sweep over the 57-min kf-gins-track drive (682,200 steps), from the N = 4096 rate: {secs:.0} s on {b}");
-    }
+    })?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&*rows_json.borrow())?);
+        println!("{}", serde_json::to_string_pretty(&report.rows)?);
     }
     Ok(())
 }
