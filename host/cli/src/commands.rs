@@ -6,7 +6,8 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 
 use egi_datasets::kfgins::{self, ReadMode};
-use egi_host::{eval, export, kfgins_run};
+use egi_host::export;
+use egi_runner::{eval, kfgins_run};
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
@@ -46,7 +47,7 @@ pub struct RunArgs {
 pub fn run(a: RunArgs) -> Result<()> {
     let params = match &a.config {
         Some(p) => Some(
-            egi_tuner::config::FilterConfigFile::from_path(p)
+            egi_config::FilterConfigFile::from_path(p)
                 .with_context(|| format!("reading {}", p.display()))?
                 .to_params()?,
         ),
@@ -56,12 +57,12 @@ pub fn run(a: RunArgs) -> Result<()> {
         let Some(drive) = &a.drive else {
             bail!("egi run needs a DRIVE or --kf-gins CONFIG.yaml (see `egi run --help`)");
         };
-        let opts = egi_host::load::LoadOptions { truth: a.truth.as_deref(), imu_rate_hz: a.imu_rate_hz };
+        let opts = egi_drive_io::load::LoadOptions { truth: a.truth.as_deref(), imu_rate_hz: a.imu_rate_hz };
         let outage = match (a.outage_period_s, a.outage_length_s, a.outage_start_s) {
             (None, None, None) => None,
             (p, l, s) => {
                 let d = egi_host::tune::DEFAULT_OUTAGE_PLAN;
-                let plan = egi_tuner::backend::OutagePlan {
+                let plan = egi_kernels::outage::OutagePlan {
                     period_s: p.unwrap_or(d.period_s),
                     length_s: l.unwrap_or(d.length_s),
                     start_after_s: s.unwrap_or(d.start_after_s),
@@ -72,7 +73,7 @@ pub fn run(a: RunArgs) -> Result<()> {
                 Some(plan)
             }
         };
-        let run = egi_host::run::RunOptions { outage, ..egi_host::run::RunOptions::default() };
+        let run = egi_runner::run::RunOptions { outage, ..egi_runner::run::RunOptions::default() };
         return run_drive(drive, &opts, params, &run, a.nav_out.as_deref(), a.rerun.as_deref());
     };
     if a.rerun.is_some() {
@@ -102,23 +103,23 @@ pub fn run(a: RunArgs) -> Result<()> {
 /// The streaming filter over a drive with a config; prints what `egi tune` scores.
 fn run_drive(
     path: &std::path::Path,
-    opts: &egi_host::load::LoadOptions,
+    opts: &egi_drive_io::load::LoadOptions,
     params: Option<egi_kernels::FilterParams>,
-    run_opts: &egi_host::run::RunOptions,
+    run_opts: &egi_runner::run::RunOptions,
     nav_out: Option<&std::path::Path>,
     rerun: Option<&std::path::Path>,
 ) -> Result<()> {
-    use egi_host::run::{run_with_trajectory, PreparedDrive};
+    use egi_runner::run::{run_with_trajectory, PreparedDrive};
     let ld = if path.as_os_str() == "default" {
-        egi_host::load::default_drive(None)?
+        egi_drive_io::load::default_drive(None)?
     } else {
-        egi_host::load::load_drive_with(path, opts).with_context(|| format!("loading {}", path.display()))?
+        egi_drive_io::load::load_drive_with(path, opts).with_context(|| format!("loading {}", path.display()))?
     };
     for n in &ld.notes {
         eprintln!("note: {n}");
     }
     let p = params.unwrap_or(ld.base);
-    println!("updates on: {}", egi_host::load::updates_on(&p));
+    println!("updates on: {}", egi_drive_io::load::updates_on(&p));
     let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
     println!("initialisation: {}", prepared.init_note);
     let t = std::time::Instant::now();
@@ -137,7 +138,7 @@ fn run_drive(
         println!("diverged: {} at step {} (t = {:.3} s)", d.reason.name(), d.step, d.t_s);
     }
     if let Some(plan) = &run_opts.outage {
-        print!("{}", egi_host::outage::outage_report(&prepared, &p, plan).to_text());
+        print!("{}", egi_runner::outage::outage_report(&prepared, &p, plan).to_text());
     }
     for term in egi_tuner::Term::ALL {
         let v = term.value(&m);
@@ -156,7 +157,7 @@ fn run_drive(
     if let Some(rrd) = rerun {
         let every_n = replay_every_n(ld.drive.meta.imu_rate_hz);
         let label = if params.is_some() { "tuned config" } else { "drive's base config" };
-        let r = egi_host::replay::replay(&prepared, &p, label, every_n);
+        let r = egi_runner::replay::replay(&prepared, &p, label, every_n);
         let md = format!(
             "# egi run\n\ndrive: {}\n\nconfig: {label}\n\n{} IMU steps, GNSS updates {}, diverged: {}\n",
             ld.name,
@@ -207,7 +208,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     let truth = kfgins::read_nav(&a.truth, ReadMode::Strict)?.records;
     let r = eval::evaluate(&nav, &truth)
         .with_context(|| format!("comparing {} with {}", a.nav.display(), a.truth.display()))?;
-    let class = egi_host::calib::accuracy::classify(&r);
+    let class = egi_calib::accuracy::classify(&r);
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
@@ -215,9 +216,9 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         print!("{}", class.to_table(&r));
     }
     if let Some(dir) = &a.report {
-        let errors = egi_host::calib::accuracy::error_series(&nav, &truth);
+        let errors = egi_calib::accuracy::error_series(&nav, &truth);
         let title = format!("{} against {}", a.nav.display(), a.truth.display());
-        let (md, files) = egi_host::calib::accuracy::markdown_report(&title, &r, &class, &[], &errors);
+        let (md, files) = egi_calib::accuracy::markdown_report(&title, &r, &class, &[], &errors);
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         std::fs::write(dir.join("report.md"), md).with_context(|| format!("writing {}", dir.display()))?;
         for (name, text) in files {
@@ -304,7 +305,7 @@ pub struct InspectArgs {
 }
 
 pub fn inspect(a: InspectArgs) -> Result<()> {
-    use egi_host::{inspect, load};
+    use egi_drive_io::{inspect, load};
     let ext = a.file.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let (format, novatel) = match ext.as_str() {
         "mcap" => ("mcap", None),
@@ -315,7 +316,7 @@ pub fn inspect(a: InspectArgs) -> Result<()> {
     };
     let mut notes = Vec::new();
     let drive = match &novatel {
-        Some(log) => match egi_host::novatel_drive::drive_from_novatel(log, &a.file, a.imu_rate_hz, &mut notes) {
+        Some(log) => match egi_drive_io::novatel_drive::drive_from_novatel(log, &a.file, a.imu_rate_hz, &mut notes) {
             Ok(d) => Some(d),
             Err(e) => {
                 notes.push(format!("not a drive: {e}"));
@@ -381,8 +382,9 @@ pub struct ConvertArgs {
 }
 
 pub fn convert(a: ConvertArgs) -> Result<()> {
-    let opts = egi_host::load::LoadOptions { imu_rate_hz: a.imu_rate_hz, ..Default::default() };
-    let ld = egi_host::load::load_drive_with(&a.log, &opts).with_context(|| format!("reading {}", a.log.display()))?;
+    let opts = egi_drive_io::load::LoadOptions { imu_rate_hz: a.imu_rate_hz, ..Default::default() };
+    let ld =
+        egi_drive_io::load::load_drive_with(&a.log, &opts).with_context(|| format!("reading {}", a.log.display()))?;
     for n in &ld.notes {
         eprintln!("note: {n}");
     }
@@ -483,7 +485,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     if let Some(crate::tune_cluster::TuneAction::Merge(m)) = &a.action {
         return tune(crate::tune_cluster::merge_args(m)?);
     }
-    use egi_host::load;
+    use egi_drive_io::load;
     use egi_host::tune::{self, BackendChoice, TuneConfig};
     let backend: BackendChoice = a.backend.parse().map_err(anyhow::Error::msg)?;
     // On the built-in drive the 2D RMSE is dominated by urban multipath that no setting can
@@ -518,7 +520,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         validation.push(load::load_drive_with(d, &opts).with_context(|| format!("loading {}", d.display()))?);
     }
     if let Some(f) = &a.base {
-        let p = egi_tuner::FilterConfigFile::from_path(f)
+        let p = egi_config::FilterConfigFile::from_path(f)
             .with_context(|| format!("reading {}", f.display()))?
             .to_params()
             .with_context(|| format!("reading {}", f.display()))?;
@@ -533,7 +535,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         }
     }
     if let Some(f) = &a.imu_noise_from {
-        let p = egi_tuner::FilterConfigFile::from_path(f)
+        let p = egi_config::FilterConfigFile::from_path(f)
             .with_context(|| format!("reading {}", f.display()))?
             .to_params()?;
         eprintln!("IMU noise of the base taken from {}", f.display());
@@ -577,7 +579,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         resume,
         outage: match (a.outage_period_s, a.outage_length_s) {
             (None, None) => None,
-            (p, l) => Some(egi_tuner::backend::OutagePlan {
+            (p, l) => Some(egi_kernels::outage::OutagePlan {
                 period_s: p.unwrap_or(tune::DEFAULT_OUTAGE_PLAN.period_s),
                 length_s: l.unwrap_or(tune::DEFAULT_OUTAGE_PLAN.length_s),
                 start_after_s: tune::DEFAULT_OUTAGE_PLAN.start_after_s,
@@ -634,7 +636,13 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         for r in &replays {
             md.push_str(&format!("| {} | 2D RMSE {:.3} m |\n", r.label, r.metrics.pos_2d_m.rmse()));
         }
-        let s = egi_viz::record::record_tune(rrd, drive, &o, &replays, &md)?;
+        let landscape = egi_viz::record::TuneLandscape {
+            leaderboard: &o.leaderboard,
+            space: &o.space,
+            tau_ms: o.report.tau_ms,
+            true_delay_ms: o.true_delay_ms,
+        };
+        let s = egi_viz::record::record_tune(rrd, drive, &landscape, &replays, &md)?;
         print_recording(&s);
     }
     println!("outputs in {} ({:.1} s)", out_dir.display(), t.elapsed().as_secs_f64());
@@ -701,7 +709,7 @@ pub fn export(a: ExportArgs) -> Result<()> {
     if a.to != "kf-gins" {
         bail!("--to {}: only kf-gins is supported", a.to);
     }
-    let params = egi_tuner::FilterConfigFile::from_path(&a.config)?.to_params()?;
+    let params = egi_config::FilterConfigFile::from_path(&a.config)?.to_params()?;
     let r = export::export_to_kf_gins(&params, &a.base, &a.out, a.shifted_imu.as_deref(), a.scaled_gnss.as_deref())?;
     println!("wrote {} (paths absolute)", r.yaml.display());
     if let Some(p) = &r.shifted_imu {
@@ -744,10 +752,8 @@ pub struct BenchArgs {
 }
 
 pub fn bench(a: BenchArgs) -> Result<()> {
-    use egi_host::{
-        bench, load,
-        run::{PreparedDrive, RunOptions},
-    };
+    use egi_gpu::{Layout, Precision};
+    use egi_host::bench::{self, BenchEvent, BenchPlan};
     // --json: the rows as one JSON array on stdout, every other line on stderr
     let json = a.json;
     macro_rules! out {
@@ -759,14 +765,20 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             }
         };
     }
-    let rows_json = std::cell::RefCell::new(Vec::<bench::BenchRow>::new());
-    let gpu = a.gpu.options()?;
-    let ld = load::default_drive(None)?;
-    let drive = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
-    out!("drive: {} ({} IMU steps after alignment)", ld.name, drive.steps());
+    let plan = BenchPlan {
+        ns: a.n.clone(),
+        cpu_steps: a.cpu_steps,
+        gpu_steps: a.gpu_steps,
+        cpu_only: a.cpu_only,
+        software_wg_max_n: a.software_wg_max_n,
+        gpu: a.gpu.options()?,
+    };
     // short names in the table; each backend is described once, on the line above its rows
-    let header = || {
-        out!(
+    let report = bench::run_bench(&plan, &mut |e| {
+        match e {
+        BenchEvent::Drive { name, steps } => out!("drive: {name} ({steps} IMU steps after alignment)"),
+        BenchEvent::CpuKernel { kernel, backend } => out!("cpu, {kernel} kernel: {backend}"),
+        BenchEvent::TableHeader => out!(
             "{:<28} {:>8} {:>9} {:>8} {:>10} {:>16}",
             "backend",
             "kernel",
@@ -774,11 +786,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             "steps",
             "seconds",
             "filter-steps/s"
-        )
-    };
-    let print = |r: &bench::BenchRow| {
-        rows_json.borrow_mut().push(r.clone());
-        out!(
+        ),
+        BenchEvent::Row(r) => out!(
             "{:<28} {:>8} {:>9} {:>8} {:>10.3} {:>16.0}",
             r.backend,
             r.kernel,
@@ -786,116 +795,33 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             r.steps_per_instance,
             r.seconds,
             r.filter_steps_per_s
-        )
-    };
-    // the yardstick: a 4096-candidate sweep over the 57-minute kf-gins-track drive
-    const TRACK_STEPS: f64 = 682_200.0;
-    let mut sweeps = Vec::new();
-    let cpu_rows = bench::cpu_rows(&drive, &ld.base, &a.n, a.cpu_steps);
-    for r in cpu_rows.iter().take(2) {
-        out!("cpu, {} kernel: {}", r.kernel, r.backend);
-    }
-    header();
-    for r in &cpu_rows {
-        let mut r = r.clone();
-        r.backend = "cpu".into();
-        print(&r);
-        if r.instances == 4096 {
-            sweeps.push((format!("cpu ({} kernel)", r.kernel), 4096.0 * TRACK_STEPS / r.filter_steps_per_s));
+        ),
+        BenchEvent::CpuRatio { n, ratio } => out!("cpu, N = {n}: batched/scalar throughput ratio {ratio:.2}"),
+        BenchEvent::Adapter { preference, adapter } => out!("{preference:?} adapter: {adapter}"),
+        BenchEvent::SkippedSoftwareWorkgroup { backend, n, max_n } => {
+            out!("{backend}: N = {n}: skipped on the software adapter (above --software-wg-max-n {max_n})")
         }
-    }
-    for r in cpu_rows.iter().filter(|r| r.kernel == "batched") {
-        if let Some(s) = cpu_rows.iter().find(|s| s.kernel == "scalar" && s.instances == r.instances) {
-            out!(
-                "cpu, N = {}: batched/scalar throughput ratio {:.2}",
-                r.instances,
-                r.filter_steps_per_s / s.filter_steps_per_s
-            );
+        BenchEvent::Failed { backend, n, error } => out!("{backend}: N = {n}: {error}"),
+        BenchEvent::Unavailable { preference, precision, layout, error } => {
+            out!("{preference:?} adapter, {precision:?} {}: not available ({error})", layout.name())
         }
-    }
-    if !a.cpu_only {
-        use egi_host::gpu::{AdapterPreference, Layout, LayoutPreference, Precision, PrecisionPreference};
-        // every adapter unless the options name one
-        let adapters = match gpu.adapter {
-            AdapterPreference::Auto => vec![AdapterPreference::Hardware, AdapterPreference::Software],
-            p => vec![p],
-        };
-        // both precisions on every adapter (f64 only where it offers SHADER_F64), f64 in
-        // both layouts (the workgroup-per-instance one exists for f64 only), unless the
-        // options name a precision or a layout
-        let variants: Vec<(Precision, Layout)> = [
-            (Precision::F64, Layout::InvocationPerInstance),
-            (Precision::F64, Layout::WorkgroupPerInstance),
-            (Precision::F32, Layout::InvocationPerInstance),
-        ]
-        .into_iter()
-        .filter(|&(p, _)| gpu.precision == PrecisionPreference::Auto || PrecisionPreference::from(p) == gpu.precision)
-        .filter(|&(_, l)| gpu.layout == LayoutPreference::Auto || LayoutPreference::from(l) == gpu.layout)
-        .collect();
-        for pref in adapters {
-            let mut rates: Vec<((Precision, Layout), Vec<(usize, f64)>)> = vec![];
-            let mut described = false;
-            for &(prec, layout) in &variants {
-                let run = RunOptions { max_steps: Some(a.gpu_steps), ..RunOptions::default() };
-                let opts =
-                    egi_host::gpu::GpuOptions { adapter: pref, precision: prec.into(), layout: layout.into(), ..gpu };
-                match egi_host::gpu_backend::GpuBackend::new(&opts, vec![drive.clone()], run) {
-                    Ok(mut b) => {
-                        if !described {
-                            out!("{pref:?} adapter: {}", b.adapter());
-                            described = true;
-                        }
-                        let name = b.short_name();
-                        let mut r = vec![];
-                        for &n in &a.n {
-                            // ~20× slower on lavapipe (BENCHMARKS.md): large N would take most of an hour
-                            if b.is_software() && layout == Layout::WorkgroupPerInstance && n > a.software_wg_max_n {
-                                out!(
-                                    "{name}: N = {n}: skipped on the software adapter (above --software-wg-max-n {})",
-                                    a.software_wg_max_n
-                                );
-                                continue;
-                            }
-                            match bench::measure(&mut b, &ld.base, n, a.gpu_steps) {
-                                Ok(mut row) => {
-                                    row.backend = name.clone();
-                                    row.kernel = format!("{prec:?} {}", layout.name());
-                                    print(&row);
-                                    r.push((n, row.filter_steps_per_s));
-                                    if row.instances == 4096 {
-                                        sweeps
-                                            .push((row.backend.clone(), 4096.0 * TRACK_STEPS / row.filter_steps_per_s));
-                                    }
-                                }
-                                Err(e) => out!("{name}: N = {n}: {e}"),
-                            }
-                        }
-                        rates.push(((prec, layout), r));
-                    }
-                    Err(e) => out!("{pref:?} adapter, {prec:?} {}: not available ({e})", layout.name()),
-                }
-            }
-            let find = |v: (Precision, Layout)| rates.iter().find(|(k, _)| *k == v).map(|(_, r)| r);
-            let inv64 = find((Precision::F64, Layout::InvocationPerInstance));
-            for (v, what) in [
-                ((Precision::F64, Layout::WorkgroupPerInstance), "f64 workgroup/invocation layout"),
-                ((Precision::F32, Layout::InvocationPerInstance), "f32/f64"),
-            ] {
-                if let (Some(base), Some(other)) = (inv64, find(v)) {
-                    for (n, b) in base {
-                        if let Some((_, o)) = other.iter().find(|(m, _)| m == n) {
-                            out!("{pref:?} adapter, N = {n}: {what} throughput ratio {:.2}", o / b);
-                        }
-                    }
-                }
-            }
+        BenchEvent::GpuRatio { preference, variant, n, ratio } => {
+            let what = match variant {
+                (Precision::F32, _) => "f32/f64",
+                (_, Layout::WorkgroupPerInstance) => "f64 workgroup/invocation layout",
+                _ => "f64 invocation layout",
+            };
+            out!("{preference:?} adapter, N = {n}: {what} throughput ratio {ratio:.2}")
         }
+        BenchEvent::Sweep(s) => out!(
+            "4096-candidate sweep over the 57-min kf-gins-track drive (682,200 steps), from the N = 4096 rate: {:.0} s on {}",
+            s.seconds,
+            s.backend
+        ),
     }
-    for (b, secs) in sweeps {
-        out!("4096-candidate sweep over the 57-min kf-gins-track drive (682,200 steps), from the N = 4096 rate: {secs:.0} s on {b}");
-    }
+    })?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&*rows_json.borrow())?);
+        println!("{}", serde_json::to_string_pretty(&report.rows)?);
     }
     Ok(())
 }

@@ -227,7 +227,7 @@ mod tests {
 
     fn run_opts() -> RunOptions {
         RunOptions {
-            outage: Some(egi_tuner::backend::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
+            outage: Some(egi_kernels::outage::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
             ..RunOptions::default()
         }
     }

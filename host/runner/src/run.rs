@@ -6,9 +6,9 @@ use egi_kernels::align::{self, FineAlignConfig};
 use egi_kernels::earth::{self, ned_offset_m};
 use egi_kernels::filter::Filter;
 use egi_kernels::metrics::CandidateMetrics;
+use egi_kernels::outage::OutagePlan;
 use egi_kernels::rot::wrap_pi;
 use egi_kernels::{FilterParams, GnssFix, ImuSample, InitialState, NavState};
-use egi_tuner::backend::OutagePlan;
 use nalgebra::Vector3;
 
 use crate::cursor::{RunCursor, Step};
