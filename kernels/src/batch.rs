@@ -59,7 +59,9 @@ use nalgebra::{Matrix3, Vector3};
 use crate::earth;
 use crate::ekf::{self, Cov, SparseF, StateVec, UpdateError, UpdateOutcome, F_CAP};
 use crate::filter::ImuStatus;
-use crate::filter_core::{initial_covariance, CovStore, FilterCore, Measurement, SampleSpan};
+use crate::filter_core::{
+    initial_covariance, Coast, CovStore, FilterCore, Measurement, SampleSpan, GAP_Q_HEADING, GAP_Q_VEL_NED,
+};
 use crate::lanes::{Real, V};
 use crate::mech::{dcm_from_quat, mat_vec, step_core, Increment, MechInc, MechState, NavNominal};
 use crate::params::{FilterParams, InitialState};
@@ -440,6 +442,9 @@ struct FqInput<'a, const L: usize> {
     dt: V<L>,
     active: &'a [bool; L],
     k: &'a LaneConsts<L>,
+    /// Q's velocity (NED) and heading diagonal added while coasting across a gap, per lane.
+    gap_q_vel: [V<L>; 3],
+    gap_q_heading: V<L>,
 }
 
 /// F·dt and ½·dt·Q of every lane straight into the batch's slots, lanes outside `active` set
@@ -449,7 +454,7 @@ struct FqInput<'a, const L: usize> {
 /// lane and the parameters' constants computed at construction.
 #[inline(always)]
 fn fill_fq<const L: usize>(inp: &FqInput<L>, vdt: &mut [[f64; L]; F_CAP], kq: &mut LaneQ<L>) -> (V<L>, V<L>) {
-    let FqInput { nav, accel_in_body_m_s2, gyro_in_body_rad_s, dt, active, k } = *inp;
+    let FqInput { nav, accel_in_body_m_s2, gyro_in_body_rad_s, dt, active, k, gap_q_vel, gap_q_heading } = *inp;
     let sp = V::<L>::splat;
     let pat = &PAT_SLOT;
     let mut set = |r: usize, c: usize, v: V<L>| vdt[pat[r][c] as usize] = (v * dt).or_zero(active).0;
@@ -545,8 +550,14 @@ fn fill_fq<const L: usize>(inp: &FqInput<L>, vdt: &mut [[f64; L]; F_CAP], kq: &m
         let cv = [c[i][0] * dv[0], c[i][1] * dv[1], c[i][2] * dv[2]];
         let ca = [c[i][0] * da[0], c[i][1] * da[1], c[i][2] * da[2]];
         for j in 0..3 {
-            let qv = cv[0] * c[j][0] + cv[1] * c[j][1] + cv[2] * c[j][2];
-            let qa = ca[0] * c[j][0] + ca[1] * c[j][1] + ca[2] * c[j][2];
+            let mut qv = cv[0] * c[j][0] + cv[1] * c[j][1] + cv[2] * c[j][2];
+            let mut qa = ca[0] * c[j][0] + ca[1] * c[j][1] + ca[2] * c[j][2];
+            if i == j {
+                qv = qv + gap_q_vel[i];
+                if i == 2 {
+                    qa = qa + gap_q_heading;
+                }
+            }
             kq.vel[i][j] = (kk * qv).0;
             kq.att[i][j] = (kk * qa).0;
         }
@@ -734,6 +745,31 @@ impl<const L: usize> BatchFilter<L> {
                 Err(st) => status[l] = st,
             }
         }
+        // across a recording gap: lanes coast (one masked hold step, or one fix inside the gap,
+        // per lane and round)
+        loop {
+            let mut part = [None; L];
+            let mut coast = [false; L];
+            let mut fix_of = [None; L];
+            for l in 0..L {
+                let Some(sp) = &mut span[l] else { continue };
+                match self.lanes[l].core.next_coast(sp) {
+                    Some(Coast::Step(hold)) => (part[l], coast[l]) = (Some(hold), true),
+                    Some(Coast::Fix(fix)) => fix_of[l] = Some(fix),
+                    None => {}
+                }
+            }
+            if !coast.contains(&true) && fix_of.iter().all(Option::is_none) {
+                break;
+            }
+            self.propagate(&part, &coast);
+            for l in 0..L {
+                if let Some(fix) = fix_of[l] {
+                    let (core, mut cov) = self.split(l);
+                    core.gnss_update(&mut cov, &fix);
+                }
+            }
+        }
         // GNSS epochs inside the increment: one masked sub-step per fix and lane
         loop {
             let mut part = [None; L];
@@ -748,7 +784,7 @@ impl<const L: usize> BatchFilter<L> {
             if fix_of.iter().all(Option::is_none) {
                 break;
             }
-            self.propagate(&part);
+            self.propagate(&part, &[false; L]);
             for l in 0..L {
                 if let Some(fix) = fix_of[l] {
                     let (core, mut cov) = self.split(l);
@@ -757,7 +793,7 @@ impl<const L: usize> BatchFilter<L> {
             }
         }
         let rest: [Option<Increment>; L] = std::array::from_fn(|l| span[l].as_ref().and_then(FilterCore::rest_of));
-        self.propagate(&rest);
+        self.propagate(&rest, &[false; L]);
         for l in 0..L {
             if let Some(sp) = &span[l] {
                 let (core, mut cov) = self.split(l);
@@ -770,7 +806,7 @@ impl<const L: usize> BatchFilter<L> {
     /// Mechanize the lanes' (parts of) increments and propagate their covariances together;
     /// `None` lanes are left as they are. The mechanization (`mech::step_core`) and F/Q run
     /// over `V<L>`: every lane's own arithmetic, side by side.
-    fn propagate(&mut self, raw: &[Option<Increment>; L]) {
+    fn propagate(&mut self, raw: &[Option<Increment>; L], coast: &[bool; L]) {
         if raw.iter().all(Option::is_none) {
             return;
         }
@@ -904,6 +940,8 @@ impl<const L: usize> BatchFilter<L> {
         // the specific force and rate of F: corrected increments over dt (lanes off: 0/0, masked)
         let f_b = inc.dvel_m_s.map(|v| v / dt);
         let w_b = inc.dtheta_rad.map(|v| v / dt);
+        // the coast's extra process noise (0 in the other lanes: x + 0 = x)
+        let gap_q = |q: f64| V(std::array::from_fn(|l| if coast[l] { q } else { 0.0 }));
         let inp = FqInput {
             nav: &st1,
             accel_in_body_m_s2: f_b,
@@ -911,6 +949,8 @@ impl<const L: usize> BatchFilter<L> {
             dt,
             active: &active,
             k: &self.consts,
+            gap_q_vel: [gap_q(GAP_Q_VEL_NED[0]), gap_q(GAP_Q_VEL_NED[1]), gap_q(GAP_Q_VEL_NED[2])],
+            gap_q_heading: gap_q(GAP_Q_HEADING),
         };
         let (s1, c1) = fill_fq_lanes(&inp, &mut self.vdt, &mut self.kq, self.isa);
         for l in 0..L {

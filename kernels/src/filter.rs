@@ -9,7 +9,7 @@
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use crate::ekf::{self, Cov, SparseF, StateVec, UpdateError, UpdateOutcome};
-use crate::filter_core::{initial_covariance, CovStore, Measurement};
+use crate::filter_core::{initial_covariance, Coast, CovStore, Measurement, GAP_Q_HEADING, GAP_Q_VEL_NED};
 pub use crate::filter_core::{FilterCore, FilterStats, ImuErrors, ImuStatus, GATE_STORM_LEN};
 use crate::mech::Increment;
 use crate::params::{FilterParams, InitialState};
@@ -232,22 +232,33 @@ impl Filter {
             Ok(span) => span,
             Err(status) => return status,
         };
+        // across a recording gap: coast, applying the fixes inside it at their times
+        while let Some(c) = self.core.next_coast(&mut span) {
+            match c {
+                Coast::Step(hold) => self.propagate(&hold, true),
+                Coast::Fix(fix) => {
+                    let (core, mut cov) = self.split();
+                    core.gnss_update(&mut cov, &fix);
+                }
+            }
+        }
         while let Some((part, fix)) = self.core.next_gnss_split(&mut span) {
             if let Some(part) = part {
-                self.propagate(&part);
+                self.propagate(&part, false);
             }
             let (core, mut cov) = self.split();
             core.gnss_update(&mut cov, &fix);
         }
         if let Some(rest) = FilterCore::rest_of(&span) {
-            self.propagate(&rest);
+            self.propagate(&rest, false);
         }
         let (core, mut cov) = self.split();
         core.end_imu(&mut cov, &span)
     }
 
-    /// Mechanize a (part of an) increment and propagate the covariance.
-    fn propagate(&mut self, raw: &Increment) {
+    /// Mechanize a (part of an) increment and propagate the covariance; `coast`: a hold step
+    /// across a recording gap, with the vehicle's unknown motion added to Q.
+    fn propagate(&mut self, raw: &Increment, coast: bool) {
         let dt = raw.dt_s;
         let inc = self.core.corrected(raw);
         let core = &mut self.core;
@@ -256,7 +267,13 @@ impl Filter {
         let f_b = inc.dvel_m_s / dt;
         let w_b = inc.dtheta_rad / dt;
         ekf::system_matrix(&core.nav, &f_b, &w_b, &core.params.imu_noise, &mut self.f_sparse);
-        let q = ekf::process_noise(&core.nav, &core.params.imu_noise);
+        let mut q = ekf::process_noise(&core.nav, &core.params.imu_noise);
+        if coast {
+            for i in 0..3 {
+                q.vel[(i, i)] += GAP_Q_VEL_NED[i];
+            }
+            q.att[(2, 2)] += GAP_Q_HEADING;
+        }
         ekf::propagate_covariance(&mut self.p, &self.f_sparse, &q, dt);
         if let Some(tr) = &mut self.trace {
             // into a slot that held a propagation, only F's entries are copied

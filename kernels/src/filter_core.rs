@@ -32,6 +32,31 @@ use crate::{earth, NavState};
 /// Consecutive rejected GNSS fixes that flag a gate storm.
 pub const GATE_STORM_LEN: u32 = 30;
 
+/// An IMU increment whose stamp interval is longer than this many nominal sample intervals
+/// (the running mean of the intervals) spans a recording gap: the readers' own criterion
+/// (`egi inspect`: "gaps longer than 10 sample intervals"). Its data is one sample interval's
+/// worth, at the interval's end; the time before it has no IMU data at all.
+pub const GAP_MIN_INTERVALS: f64 = 10.0;
+/// Across a gap the filter coasts (module docs) in steps of at most this length, s.
+pub const GAP_COAST_STEP_S: f64 = 0.1;
+/// Process noise of the vehicle's unknown motion while coasting across a gap: velocity random
+/// walk, horizontal and vertical (m/s/√s), and heading random walk (rad/√s). Over a 35 s gap
+/// they grow the velocity σ by 3.0 / 0.6 m/s and the heading σ by 6°: a car that drove on
+/// through the gap, braked or turned, stays inside the filter's covariance, so the first fixes
+/// after it are taken, not gated out.
+pub const GAP_VEL_RW_H_M_S_SQRT_S: f64 = 0.5;
+pub const GAP_VEL_RW_V_M_S_SQRT_S: f64 = 0.1;
+pub const GAP_HEADING_RW_RAD_SQRT_S: f64 = 1.0 * crate::params::DEG;
+
+/// The process noise added to Q's velocity (north, east, down; (m/s)²/s) and heading ((rad)²/s)
+/// diagonal while coasting.
+pub const GAP_Q_VEL_NED: [f64; 3] = [
+    GAP_VEL_RW_H_M_S_SQRT_S * GAP_VEL_RW_H_M_S_SQRT_S,
+    GAP_VEL_RW_H_M_S_SQRT_S * GAP_VEL_RW_H_M_S_SQRT_S,
+    GAP_VEL_RW_V_M_S_SQRT_S * GAP_VEL_RW_V_M_S_SQRT_S,
+];
+pub const GAP_Q_HEADING: f64 = GAP_HEADING_RW_RAD_SQRT_S * GAP_HEADING_RW_RAD_SQRT_S;
+
 /// Estimated IMU errors (whole values; the error state is reset after each feedback).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ImuErrors {
@@ -68,6 +93,12 @@ pub struct FilterStats {
     pub imu_backward: u64,
     pub gnss_late: u64,
     pub static_epochs: u64,
+    /// Recording gaps the filter coasted across, their total and longest length (s) and the
+    /// filter time at the end of the first one (s).
+    pub gaps: u64,
+    pub gap_total_s: f64,
+    pub gap_longest_s: f64,
+    pub gap_first_end_s: f64,
 }
 
 /// Static (zero-velocity) detector over a sliding IMU window and the GNSS speed. Rates are
@@ -132,12 +163,27 @@ pub trait CovStore {
 }
 
 /// One pushed IMU sample the filter uses: its end time (after τ), the whole increment and the
-/// part of it still to propagate (after the filter's time, and after each GNSS split).
+/// part of it still to propagate (after the filter's time, and after each GNSS split). After a
+/// recording gap, the filter first coasts until `coast_until_s` (the start of the increment's
+/// one sample interval).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct SampleSpan {
     pub t_end_s: f64,
     pub full: Increment,
     pub remaining: Increment,
+    pub coasting: bool,
+    pub coast_until_s: f64,
+    /// The vehicle stood at the gap's start: the coast holds it where it stands.
+    pub hold_still: bool,
+}
+
+/// One step of a coast across a recording gap ([`FilterCore::next_coast`]).
+#[derive(Clone, Copy, Debug)]
+pub enum Coast {
+    /// Propagate this (raw) hold increment with the coast's extra process noise.
+    Step(Increment),
+    /// Apply this GNSS fix (its epoch is the filter's time).
+    Fix(GnssFix),
 }
 
 /// The state and event logic of one instance of the 21-state loosely coupled EKF, without
@@ -300,14 +346,91 @@ impl FilterCore {
         if t_end <= self.t_s {
             return Err(ImuStatus::BeforeStart);
         }
-        let dt_full = t_end - t_begin;
+        let mut dt_full = t_end - t_begin;
         if t_begin > self.t_s {
             self.t_s = t_begin;
         }
+        let nominal = self.mean_dt_s;
+        let mut coast_until_s = self.t_s;
+        let coasting = nominal > 0.0 && dt_full > GAP_MIN_INTERVALS * nominal && t_end - nominal > self.t_s;
+        let hold_still = coasting && self.static_since_s.is_some();
+        if coasting {
+            // a recording gap: the increment is the sensor's output over one sample interval at
+            // its end; the filter coasts across the time before it
+            dt_full = nominal;
+            coast_until_s = t_end - nominal;
+            let gap_s = coast_until_s - self.t_s;
+            let st = &mut self.stats;
+            st.gaps += 1;
+            st.gap_total_s += gap_s;
+            st.gap_longest_s = st.gap_longest_s.max(gap_s);
+            if st.gaps == 1 {
+                st.gap_first_end_s = coast_until_s;
+            }
+            // the detector's window and the two-sample memory do not reach across the gap
+            self.detector = StaticDetector::default();
+            self.static_since_s = None;
+            self.mech = Mechanizer::new();
+        }
         let full = Increment { dtheta_rad: vec3(s.dtheta_rad), dvel_m_s: vec3(s.dvel_m_s), dt_s: dt_full };
-        // the part of this increment after the filter's time
-        let remaining = full.scaled((t_end - self.t_s) / dt_full);
-        Ok(SampleSpan { t_end_s: t_end, full, remaining })
+        // the part of this increment after the filter's time (after the coast)
+        let remaining = full.scaled((t_end - coast_until_s.max(self.t_s)) / dt_full);
+        Ok(SampleSpan { t_end_s: t_end, full, remaining, coasting, coast_until_s, hold_still })
+    }
+
+    /// The next step of a coast across a recording gap, while the span has one: hold
+    /// increments (the vehicle keeps its velocity and attitude in the navigation frame) of at
+    /// most [`GAP_COAST_STEP_S`], split at each GNSS epoch inside the gap, whose fixes are
+    /// applied at their times. None when the coast is over (the two-sample memory is then
+    /// cleared again, so the increment after the gap does not extrapolate from a hold step). A
+    /// vehicle that stood at the gap's start is held where it stands: zero velocity at every
+    /// hold step (the ZUPTs leave a few mm/s, and a fix inside the gap some more: 2-3 cm over a
+    /// 25 s gap), fixes inside the gap still moving its position.
+    pub(crate) fn next_coast(&mut self, span: &mut SampleSpan) -> Option<Coast> {
+        if !span.coasting {
+            return None;
+        }
+        let mut target = span.coast_until_s;
+        if let Some(fix) = self.pending_gnss.front().copied() {
+            if fix.t_s <= span.coast_until_s {
+                if fix.t_s - self.t_s <= 1e-9 {
+                    self.pending_gnss.pop_front();
+                    return Some(Coast::Fix(fix));
+                }
+                target = fix.t_s;
+            }
+        }
+        let dt = (target - self.t_s).min(GAP_COAST_STEP_S);
+        if dt <= 1e-9 {
+            span.coasting = false;
+            self.mech = Mechanizer::new();
+            return None;
+        }
+        if span.hold_still {
+            self.nav.vel_ned_m_s = Vector3::zeros();
+        }
+        Some(Coast::Step(self.hold_increment(dt)))
+    }
+
+    /// The raw IMU increment over `dt_s` under which the mechanization keeps the nominal
+    /// velocity and attitude in the navigation frame: specific force f_n = (2ω_ie + ω_en) × v − g,
+    /// rate ω_ib = ω_ie + ω_en, in the body frame, with the estimated IMU errors put back
+    /// (raw = corrected·(1 + s) + b·dt).
+    pub(crate) fn hold_increment(&self, dt_s: f64) -> Increment {
+        let n = &self.nav;
+        let v = n.vel_ned_m_s;
+        let w_ie = earth::earth_rate_ned_rad_s(n.lat_rad);
+        let w_en = earth::transport_rate_ned_rad_s(n.lat_rad, n.h_m, &v);
+        let g = Vector3::new(0.0, 0.0, earth::normal_gravity_m_s2(n.lat_rad, n.h_m));
+        let body_from_ned = n.ned_from_body.inverse();
+        let f_b = body_from_ned * ((2.0 * w_ie + w_en).cross(&v) - g);
+        let w_b = body_from_ned * (w_ie + w_en);
+        let e = &self.imu;
+        Increment {
+            dtheta_rad: (w_b * dt_s).component_mul(&(Vector3::repeat(1.0) + e.gyro_scale)) + e.gyro_bias_rad_s * dt_s,
+            dvel_m_s: (f_b * dt_s).component_mul(&(Vector3::repeat(1.0) + e.accel_scale)) + e.accel_bias_m_s2 * dt_s,
+            dt_s,
+        }
     }
 
     /// The next GNSS epoch inside the span, taken off the queue: the part of the span to
@@ -533,5 +656,56 @@ fn record(s: &mut InnovationStats, o: &UpdateOutcome, dim: u32) {
         s.nll_sum += o.nll;
     } else {
         s.rejected += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::DEG;
+
+    fn core_at(vel_ned_m_s: [f64; 3], rpy_deg: [f64; 3]) -> FilterCore {
+        let nav = NavState {
+            t_s: 0.0,
+            lat_rad: 23.0 * DEG,
+            lon_rad: 120.2 * DEG,
+            h_m: 40.0,
+            vel_ned_m_s,
+            rpy_rad: rpy_deg.map(|a| a * DEG),
+        };
+        let init = InitialState::new(nav, [1.0; 3], [0.1; 3], [0.01; 3]);
+        let mut c = FilterCore::new(FilterParams::default(), &init);
+        c.imu.gyro_bias_rad_s = Vector3::new(1e-6, -2e-6, 3e-6);
+        c.imu.accel_bias_m_s2 = Vector3::new(1e-4, -2e-4, 3e-4);
+        c.imu.gyro_scale = Vector3::new(1e-4, 2e-4, -1e-4);
+        c.imu.accel_scale = Vector3::new(-1e-4, 2e-4, 1e-4);
+        c
+    }
+
+    /// Hold increments, mechanized as the filter mechanizes an IMU's (corrected for the
+    /// estimated IMU errors), keep the navigation-frame velocity and attitude: a standing
+    /// vehicle stays where it stands across a 25 s coast, a moving one keeps its course.
+    #[test]
+    fn hold_increments_keep_velocity_and_attitude() {
+        for (v, rpy) in [([0.0, 0.0, 0.0], [1.0, -2.0, 30.0]), ([12.0, -9.0, 0.3], [0.5, 1.5, -37.0])] {
+            let mut c = core_at(v, rpy);
+            let start = c.nav.clone();
+            for _ in 0..250 {
+                let hold = c.hold_increment(0.1);
+                let inc = c.corrected(&hold);
+                c.mech.step(&mut c.nav, &inc);
+            }
+            let dv = (c.nav.vel_ned_m_s - start.vel_ned_m_s).norm();
+            let dq = c.nav.ned_from_body.angle_to(&start.ned_from_body);
+            assert!(dv < 1e-5, "v {v:?}: velocity changed by {dv:e} m/s");
+            assert!(dq < 1e-8, "v {v:?}: attitude changed by {dq:e} rad");
+            let d =
+                earth::ned_offset_m(start.lat_rad, start.lon_rad, start.h_m, c.nav.lat_rad, c.nav.lon_rad, c.nav.h_m);
+            let expected = Vector3::from(v) * 25.0;
+            assert!(
+                (d - expected).norm() < 1e-3 + 1e-5 * expected.norm(),
+                "v {v:?}: moved {d:?}, expected {expected:?}"
+            );
+        }
     }
 }

@@ -280,6 +280,42 @@ mod tests {
         }
     }
 
+    /// Across recording gaps (the IMU cut for 7.3 s, then IMU and GNSS for 4 s) every lane
+    /// coasts as the scalar filter does, bit for bit: 64 random sets, every width.
+    #[test]
+    fn batched_kernel_agrees_with_scalar_across_recording_gaps() {
+        let mut drive = test_drive(50.0);
+        let t0 = drive.imu[drive.start_index].t_s;
+        let n0 = drive.imu.len();
+        drive.imu.retain(|s| !(s.t_s > t0 + 15.0 && s.t_s < t0 + 22.3));
+        drive.imu.retain(|s| !(s.t_s > t0 + 32.0 && s.t_s < t0 + 36.0));
+        drive.gnss.retain(|f| !(f.t_s > t0 + 32.0 && f.t_s < t0 + 36.0));
+        assert!(n0 - drive.imu.len() > 2000);
+        let mut rng = Rng::new(23);
+        let params: Vec<FilterParams> = (0..64).map(|_| random_params(&mut rng)).collect();
+        let run = run_opts();
+        let scalar: Vec<CandidateMetrics> =
+            params.par_iter().map(|p| run_instance(&drive, p, &run, &mut |_| {})).collect();
+        assert!(scalar.iter().filter(|m| m.diverged.is_none()).count() > 32);
+        for (k, p) in params.iter().enumerate().take(4) {
+            let mut gaps = 0;
+            run_instance(&drive, p, &run, &mut |f| gaps = f.stats.gaps);
+            assert_eq!(gaps, 2, "instance {k}");
+        }
+        for chunk in [1usize, 2, 4, 8] {
+            let batched: Vec<CandidateMetrics> = match chunk {
+                1 => params.par_chunks(1).flat_map(|c| run_batch::<1>(&drive, c, &run)).collect(),
+                2 => params.par_chunks(2).flat_map(|c| run_batch::<2>(&drive, c, &run)).collect(),
+                4 => params.par_chunks(4).flat_map(|c| run_batch::<4>(&drive, c, &run)).collect(),
+                _ => params.par_chunks(8).flat_map(|c| run_batch::<8>(&drive, c, &run)).collect(),
+            };
+            for k in 0..params.len() {
+                let (w, d) = compare(k, &batched[k], &scalar[k]);
+                assert!(w == 0.0 && d == 0.0, "L = {chunk}, instance {k}: metric rel {w:e}, final position {d:e} m");
+            }
+        }
+    }
+
     /// A lane that diverges (NaN noise: non-finite covariance at the first step; an error
     /// bound of 1 m hit by one lane only) never changes the other lanes: their results are
     /// bit-identical to a batch without it, and every lane equals the scalar reference.
