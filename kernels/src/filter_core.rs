@@ -21,7 +21,7 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::ekf::{Cov, StateVec, UpdateError, UpdateOutcome};
 use crate::mech::{Increment, Mechanizer, NavNominal};
-use crate::metrics::{Divergence, DivergenceReason, InnovationStats};
+use crate::metrics::{Divergence, DivergenceReason, GapStats, InnovationStats};
 use crate::params::{FilterParams, InitialState};
 use crate::rot::{dcm_from_euler, euler_from_quat, quat_from_rotvec};
 use crate::state::*;
@@ -93,12 +93,8 @@ pub struct FilterStats {
     pub imu_backward: u64,
     pub gnss_late: u64,
     pub static_epochs: u64,
-    /// Recording gaps the filter coasted across, their total and longest length (s) and the
-    /// filter time at the end of the first one (s).
-    pub gaps: u64,
-    pub gap_total_s: f64,
-    pub gap_longest_s: f64,
-    pub gap_first_end_s: f64,
+    /// Recording gaps the filter coasted across.
+    pub gaps: GapStats,
 }
 
 /// Static (zero-velocity) detector over a sliding IMU window and the GNSS speed. Rates are
@@ -360,12 +356,12 @@ impl FilterCore {
             dt_full = nominal;
             coast_until_s = t_end - nominal;
             let gap_s = coast_until_s - self.t_s;
-            let st = &mut self.stats;
-            st.gaps += 1;
-            st.gap_total_s += gap_s;
-            st.gap_longest_s = st.gap_longest_s.max(gap_s);
-            if st.gaps == 1 {
-                st.gap_first_end_s = coast_until_s;
+            let g = &mut self.stats.gaps;
+            g.count += 1;
+            g.total_s += gap_s;
+            g.longest_s = g.longest_s.max(gap_s);
+            if g.count == 1 {
+                g.first_end_s = coast_until_s;
             }
             // the detector's window and the two-sample memory do not reach across the gap
             self.detector = StaticDetector::default();

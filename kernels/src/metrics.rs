@@ -138,9 +138,23 @@ impl TruthErrors {
     }
 }
 
+/// Recording gaps in the IMU stream that a filter coasted across: how many, their total and
+/// longest length (s), and the filter time at the end of the first one (s).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct GapStats {
+    pub count: u64,
+    pub total_s: f64,
+    pub longest_s: f64,
+    pub first_end_s: f64,
+}
+
 /// Everything one candidate run produces. Scores are computed from it by the tuner.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct CandidateMetrics {
+    /// Recording gaps in the IMU stream that the filter coasted across (CPU kernels; the GPU
+    /// kernels coast the same way and leave this empty).
+    #[serde(default)]
+    pub gaps: GapStats,
     /// Horizontal and 3D position error norms (m), vs truth.
     pub pos_2d_m: ErrorSums,
     pub pos_3d_m: ErrorSums,

@@ -237,3 +237,47 @@ fn kf_gins_files_in_a_manifest_take_the_known_delay_and_switch_the_constraints_o
         pd.init_note
     );
 }
+
+/// A 20 s recording gap cut into the walk's CSV (the logger paused, the GNSS went on): the
+/// filter coasts across it, says so, and ends where the uncut run ends; mechanizing the first
+/// increment after the gap over the whole gap (the old behaviour) free-fell at g for 20 s.
+#[test]
+fn a_gap_cut_into_the_walk_csv_is_coasted_and_the_run_ends_where_the_uncut_one_does() {
+    let d = shared("rtklibexplorer-walk");
+    let csv = std::fs::read_to_string(d.join("imu_1730.csv")).unwrap();
+    let clock_ms = |line: &str| line.rsplit(',').next().and_then(|t| t.trim().parse::<f64>().ok());
+    let t0 = csv.lines().find_map(clock_ms).unwrap();
+    let (from, to) = (t0 + 60_000.0, t0 + 80_000.0);
+    let cut: String =
+        csv.lines().filter(|l| clock_ms(l).is_none_or(|t| t <= from || t >= to)).map(|l| format!("{l}\n")).collect();
+    assert!(csv.lines().count() - cut.lines().count() > 2000, "nothing cut");
+    let dir = egi_tests::scratch_dir("walk-gap");
+    std::fs::write(dir.join("imu.csv"), cut).unwrap();
+    std::fs::copy(d.join("imu_1730.csv.tag"), dir.join("imu.csv.tag")).unwrap();
+    let text = walk_manifest_text()
+        .replace(&d.join("imu_1730.csv.tag").display().to_string(), "imu.csv.tag")
+        .replace(&d.join("imu_1730.csv").display().to_string(), "imu.csv")
+        + "[updates]\nnhc_enabled = false\n[imu_noise]\npreset = \"adis16465\"\n";
+    std::fs::write(dir.join("d.toml"), &text).unwrap();
+    let run = |ld: &LoadedDrive| {
+        let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
+        run_instance(&p, &ld.base, &RunOptions::default(), &mut |_| {})
+    };
+    let whole = run(&manifest("rtklibexplorer-walk.toml"));
+    let ld = load_drive(&dir.join("d.toml"), None).unwrap_or_else(|e| panic!("{e}"));
+    assert!(ld.notes.iter().any(|n| n.contains("gaps longer than 10 sample intervals")), "{:?}", ld.notes);
+    let m = run(&ld);
+    assert!(m.diverged.is_none(), "{:?}", m.diverged);
+    assert_eq!(m.gaps.count, 1, "{:?}", m.gaps);
+    assert!((m.gaps.longest_s - 20.0).abs() < 0.1, "{:?}", m.gaps);
+    assert_eq!(whole.gaps.count, 0);
+    let (a, b) = (whole.final_nav.unwrap(), m.final_nav.unwrap());
+    let e = egi_kernels::earth::ned_offset_m(a.lat_rad, a.lon_rad, a.h_m, b.lat_rad, b.lon_rad, b.h_m);
+    assert!(e.x.hypot(e.y) < 0.5 && e.z.abs() < 1.0, "the runs end {e:?} m apart");
+    assert!(
+        m.gnss.rejected <= whole.gnss.rejected + 2,
+        "{} fixes gated out (uncut: {})",
+        m.gnss.rejected,
+        whole.gnss.rejected
+    );
+}

@@ -100,6 +100,20 @@ pub fn run(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
+/// What the filter did across the drive's IMU recording gaps (None without any).
+pub(crate) fn gap_report(g: &egi_kernels::metrics::GapStats) -> Option<String> {
+    (g.count > 0).then(|| {
+        format!(
+            "recording gaps: {} in the IMU stream (stamps more than {} nominal intervals apart), {:.1} s in all, the longest {:.1} s, the first ending at t = {:.3} s; the filter coasted across each (its velocity and attitude held, a vehicle standing at the gap's start held still, the covariance grown by the vehicle's unknown motion, the fixes inside the gap applied at their times)",
+            g.count,
+            egi_kernels::filter_core::GAP_MIN_INTERVALS,
+            g.total_s,
+            g.longest_s,
+            g.first_end_s
+        )
+    })
+}
+
 /// The streaming filter over a drive with a config; prints what `egi tune` scores.
 fn run_drive(
     path: &std::path::Path,
@@ -134,6 +148,9 @@ fn run_drive(
         m.nhc.count,
         m.zihr.count
     );
+    if let Some(line) = gap_report(&m.gaps) {
+        println!("{line}");
+    }
     if let Some(d) = m.diverged {
         println!("diverged: {} at step {} (t = {:.3} s)", d.reason.name(), d.step, d.t_s);
     }

@@ -368,6 +368,8 @@ fn metrics_of(nav: &GpuNav, st: &GpuFilterState) -> CandidateMetrics {
     });
     let g = egi_kernels::gpu_layout::ERRS_AT_GNSS;
     CandidateMetrics {
+        // the kernel coasts across recording gaps as the CPU core does, without counting them
+        gaps: Default::default(),
         pos_2d_m: sums(&st.errs[0]),
         pos_3d_m: sums(&st.errs[1]),
         vel_2d_m_s: sums(&st.errs[2]),

@@ -299,7 +299,7 @@ mod tests {
         assert!(scalar.iter().filter(|m| m.diverged.is_none()).count() > 32);
         for (k, p) in params.iter().enumerate().take(4) {
             let mut gaps = 0;
-            run_instance(&drive, p, &run, &mut |f| gaps = f.stats.gaps);
+            run_instance(&drive, p, &run, &mut |f| gaps = f.stats.gaps.count);
             assert_eq!(gaps, 2, "instance {k}");
         }
         for chunk in [1usize, 2, 4, 8] {

@@ -217,6 +217,7 @@ impl<'a> RunCursor<'a> {
         m.zupt = f.stats.zupt;
         m.nhc = f.stats.nhc;
         m.zihr = f.stats.zihr;
+        m.gaps = f.stats.gaps;
         m.final_nav = Some(f.nav_state());
         m
     }

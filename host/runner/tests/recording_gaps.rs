@@ -60,8 +60,8 @@ fn a_vehicle_standing_on_both_sides_of_a_gap_keeps_its_position() {
     let (from, to) = (456_030.0, 456_055.0);
     let (p, base) = drive_with_gap(from, to, true);
     let (navs, st) = run_states(&p, &base);
-    assert_eq!(st.gaps, 1);
-    assert!((st.gap_longest_s - 25.0).abs() < 0.05, "gap of {} s", st.gap_longest_s);
+    assert_eq!(st.gaps.count, 1);
+    assert!((st.gaps.longest_s - 25.0).abs() < 0.05, "gap of {} s", st.gaps.longest_s);
     let k = navs.iter().position(|n| n.t_s > from).unwrap();
     let (a, b) = (&navs[k - 1], &navs[k]);
     assert!(b.t_s - a.t_s > 24.9, "{} → {}", a.t_s, b.t_s);
@@ -89,7 +89,7 @@ fn a_gap_while_driving_is_coasted_and_the_fixes_bring_the_filter_back() {
     let d = default_drive(None).unwrap();
     let p0 = PreparedDrive::new(&d.drive, &d.base, &d.init).unwrap();
     let (ref_navs, ref_st) = run_states(&p0, &d.base);
-    assert_eq!(ref_st.gaps, 0);
+    assert_eq!(ref_st.gaps.count, 0);
     let rmse = |p: &PreparedDrive, navs: &[NavState], after: f64| {
         let e: Vec<f64> = navs.iter().filter(|n| n.t_s > after).filter_map(|n| horizontal_error_m(p, n)).collect();
         (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt()
@@ -100,8 +100,8 @@ fn a_gap_while_driving_is_coasted_and_the_fixes_bring_the_filter_back() {
     for gnss_too in [true, false] {
         let (p, base) = drive_with_gap(from, to, gnss_too);
         let (navs, st) = run_states(&p, &base);
-        assert_eq!(st.gaps, 1, "gnss_too = {gnss_too}");
-        assert!((st.gap_longest_s - 35.0).abs() < 0.05);
+        assert_eq!(st.gaps.count, 1, "gnss_too = {gnss_too}");
+        assert!((st.gaps.longest_s - 35.0).abs() < 0.05);
         let k = navs.iter().position(|n| n.t_s > from).unwrap();
         let after = &navs[k];
         let tr = truth_at(&p, after.t_s).unwrap();
