@@ -675,6 +675,50 @@ fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Prec
     assert!(cpu.iter().map(|m| m.gnss.rejected).sum::<u64>() > 0, "the outliers must trip the gate of some instance");
 }
 
+/// Recording gaps (`FilterCore::begin_imu` / `next_coast`, mirrored in `push_imu` of
+/// filter.wgsl): the synthetic drive with the IMU cut for 5 s while the vehicle stands
+/// (t0 + 12…17 s: the coast holds it still) and for 8 s while it drives (t0 + 48…56 s), once
+/// with the GNSS fixes inside the gaps kept (applied at their times during the coast) and once
+/// with them cut too. Every instance's CPU run coasts across both gaps (its `FilterStats`), and
+/// the GPU agrees with it within the precision's budgets.
+fn filter_agrees_with_cpu_across_recording_gaps(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
+    let n = wg_size(layout, 12, 6);
+    for gnss_too in [false, true] {
+        let mut drive = egi_runner::synthetic::synthetic_drive(70.0, 7);
+        let t0 = drive.imu[drive.start_index].t_s;
+        let (n_imu, n_gnss) = (drive.imu.len(), drive.gnss.len());
+        for (a, b) in [(12.0, 17.0), (48.0, 56.0)] {
+            drive.imu.retain(|s| !(s.t_s > t0 + a && s.t_s < t0 + b));
+            if gnss_too {
+                drive.gnss.retain(|f| !(f.t_s > t0 + a && f.t_s < t0 + b));
+            }
+        }
+        assert!(n_imu - drive.imu.len() > 2500, "{} IMU samples cut", n_imu - drive.imu.len());
+        assert_eq!(n_gnss > drive.gnss.len(), gnss_too);
+        let cpu = agreement_on(pref, prec, layout, drive.clone(), n, pos_budget_m(prec));
+        // the same instances and run options as agreement_on's
+        let mut rng = Rng::new(99);
+        let params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
+        let run = RunOptions {
+            outage: Some(egi_kernels::outage::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
+            ..RunOptions::default()
+        };
+        let mut coasted = 0;
+        for (k, p) in params.iter().enumerate() {
+            if cpu[k].diverged.is_some() {
+                continue;
+            }
+            let mut stats = None;
+            egi_runner::run::run_instance(&drive, p, &run, &mut |f| stats = Some(f.stats.clone()));
+            let st = stats.expect("CPU steps");
+            assert_eq!(st.gaps, 2, "instance {k} (GNSS cut too: {gnss_too}): the CPU must coast across both gaps");
+            assert!((st.gap_total_s - 13.0).abs() < 0.05, "instance {k}: gaps {} s in all", st.gap_total_s);
+            coasted += 1;
+        }
+        assert!(coasted >= n / 2, "{coasted} of {n} instances ran to the end");
+    }
+}
+
 /// Test sizes: the workgroup layout runs ~15× slower than the invocation one on lavapipe
 /// (one instance per workgroup of 28 threads that all redo the scalar work, on 8-lane SIMD),
 /// so its CI tests use fewer instances (the same drives, updates and budgets).
@@ -1006,6 +1050,7 @@ gpu_tests! {
     gpu_device_loss_is_an_error_naming_the_batch => super::device_loss_is_an_error_naming_the_batch,
     gpu_filter_agrees_with_cpu => super::filter_agrees_with_cpu,
     gpu_filter_agrees_with_cpu_on_jittered_stamps => super::filter_agrees_with_cpu_on_jittered_stamps,
+    gpu_filter_agrees_with_cpu_across_recording_gaps => super::filter_agrees_with_cpu_across_recording_gaps,
     gpu_diverged_instance_is_isolated => super::diverged_instance_is_isolated,
     gpu_math_library_matches_libm => super::math_library_matches_libm,
     gpu_mechanization_matches_mechanizer_step => super::mechanization_matches_mechanizer_step,
@@ -1019,6 +1064,7 @@ gpu_tests_wg! {
     gpu_filter_agrees_with_cpu_on_the_default_drive => super::filter_agrees_with_cpu_on_the_default_drive,
     gpu_filter_agrees_with_cpu => super::filter_agrees_with_cpu,
     gpu_filter_agrees_with_cpu_on_jittered_stamps => super::filter_agrees_with_cpu_on_jittered_stamps,
+    gpu_filter_agrees_with_cpu_across_recording_gaps => super::filter_agrees_with_cpu_across_recording_gaps,
     gpu_diverged_instance_is_isolated => super::diverged_instance_is_isolated,
     gpu_device_loss_is_an_error_naming_the_batch => super::device_loss_is_an_error_naming_the_batch,
     gpu_layouts_agree_with_each_other => super::layouts_agree_with_each_other,

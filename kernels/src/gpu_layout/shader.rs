@@ -171,7 +171,21 @@ fn f64_consts(mut s: String) -> String {
     d("EARTH_A_M", crate::earth::WGS84_A_M);
     d("EARTH_E2", crate::earth::WGS84_E2);
     d("EARTH_WIE_RAD_S", crate::earth::WGS84_WIE_RAD_S);
+    gap_consts(&mut d);
     s
+}
+
+/// The recording-gap constants of `filter_core.rs` (`FilterCore::begin_imu` / `next_coast`):
+/// the gap criterion, the coast's step and the vehicle-motion noise it adds to Q, in the
+/// prelude's float type.
+fn gap_consts(d: &mut impl FnMut(&str, f64)) {
+    use crate::filter_core::{GAP_COAST_STEP_S, GAP_MIN_INTERVALS, GAP_Q_HEADING, GAP_Q_VEL_NED};
+    d("GAP_MIN_INTERVALS", GAP_MIN_INTERVALS);
+    d("GAP_COAST_STEP_S", GAP_COAST_STEP_S);
+    d("GAP_Q_VEL_N", GAP_Q_VEL_NED[0]);
+    d("GAP_Q_VEL_E", GAP_Q_VEL_NED[1]);
+    d("GAP_Q_VEL_D", GAP_Q_VEL_NED[2]);
+    d("GAP_Q_HEADING", GAP_Q_HEADING);
 }
 
 /// An f32 literal that round-trips (Rust's shortest representation plus `f`).
@@ -235,6 +249,7 @@ pub fn prelude_f32() -> String {
     d("F32_SCALE_BA", f32_scale::BA);
     d("F32_SCALE_SG", f32_scale::SG);
     d("F32_SCALE_SA", f32_scale::SA);
+    gap_consts(&mut d);
     s
 }
 

@@ -328,6 +328,25 @@ fn time_le(a: Time, b: Time) -> bool {
     return a.c < b.c || (a.c == b.c && df_le(a.f, b.f));
 }
 
+// t + d (d in seconds, df64, |d| ≪ 2²³·u), renormalised to f ∈ [0, u): the end of a coast step
+// across a recording gap and the coast's end t_end − nominal (FilterCore::begin_imu /
+// next_coast); not rounded to a stamp grid (the CPU rounds t + d to its f64 grid: ~1 ulp).
+fn time_add(t: Time, d: vec2<f32>, u: f32) -> Time {
+    let s = df_add(t.f, d);
+    let k = floor(s.x / u);
+    var f = df_add_f(s, -k * u);
+    var c = t.c + k * u;
+    if (f.x < 0.0f) {
+        f = df_add_f(f, u);
+        c = c - u;
+    }
+    if (!df_lt(f, vec2<f32>(u, 0.0f))) {
+        f = df_add_f(f, -u);
+        c = c + u;
+    }
+    return Time(c, f);
+}
+
 // The CPU's t − τ: the exact difference rounded to the nearest point of the f64 grid g of t
 // (`gpu_layout::time_grid`, a power of two), renormalised to f ∈ [0, u).
 fn time_sub_round(t: Time, tau: Time, g: f32, u: f32) -> Time {

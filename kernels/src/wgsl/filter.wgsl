@@ -54,8 +54,9 @@
 @group(0) @binding(8) var<storage, read_write> f_win: array<real>;
 @group(0) @binding(9) var<storage, read_write> f_traj: array<GpuTrajPoint>;
 
-// DIV_* (DivergenceReason codes), GATE_STORM_LEN, PF_* (GpuParams flags), GNSS_* (GpuGnss
-// flags) and NONE_U32 come from the generated prelude.
+// DIV_* (DivergenceReason codes), GATE_STORM_LEN, GAP_* (the recording-gap constants of
+// filter_core.rs), PF_* (GpuParams flags), GNSS_* (GpuGnss flags) and NONE_U32 come from the
+// generated prelude.
 const NO_BLOCK: u32 = 99u;
 
 #ifdef WG
@@ -239,7 +240,9 @@ fn system_blocks(f_b: vec3<real>, w_b: vec3<real>, dt: real) -> GBlocks {
     return g;
 }
 
-// ½·dt·Q blocks (ekf::process_noise): VEL and ATT full blocks, the rest diagonal.
+// ½·dt·Q blocks (ekf::process_noise): VEL and ATT full blocks, the rest diagonal; `coast`: a
+// hold step across a recording gap, with the vehicle's unknown motion added to Q's velocity
+// and heading diagonal (GAP_Q_*, as Filter::propagate / BatchFilter::propagate add them).
 struct HalfQ {
     vel: mat3x3<real>,
     att: mat3x3<real>,
@@ -249,14 +252,20 @@ struct HalfQ {
     sa: vec3<real>,
 }
 
-fn half_q_dt(dt: real) -> HalfQ {
+fn half_q_dt(dt: real, coast: bool) -> HalfQ {
     var q: HalfQ;
     let c = NAV_DCM;
     let vrw = v3a(prm.vrw_m_s_sqrt_s);
     let arw = v3a(prm.arw_rad_sqrt_s);
     let k = 0.5lf * dt;
-    q.vel = (c * diag3(vrw * vrw) * transpose(c)) * k;
-    q.att = (c * diag3(arw * arw) * transpose(c)) * k;
+    var qv = c * diag3(vrw * vrw) * transpose(c);
+    var qa = c * diag3(arw * arw) * transpose(c);
+    if (coast) {
+        qv = qv + diag3(vec3<real>(GAP_Q_VEL_N, GAP_Q_VEL_E, GAP_Q_VEL_D));
+        qa[2][2] = qa[2][2] + GAP_Q_HEADING;
+    }
+    q.vel = qv * k;
+    q.att = qa * k;
 #ifdef F32
     // σ in the scaled units (host-side conversion)
     let s_bg = v3a(prm.gyro_bias_std_scaled);
@@ -758,11 +767,103 @@ fn win_at(k: u32) -> u32 {
     return (inst * fd.win_cap + (k % fd.win_cap)) * WIN_STRIDE;
 }
 
+// The first queued fix (withheld fixes are never queued: skipped), NONE_U32 when none is.
+fn pending_front() -> u32 {
+    while (st.pend_lo < st.gnss_next) {
+        if ((f_gnss[st.pend_lo].flags & GNSS_WITHHELD) == 0u) {
+            return st.pend_lo;
+        }
+        st.pend_lo = st.pend_lo + 1u;
+    }
+    return NONE_U32;
+}
+
+// Mechanizer::new (kernels/src/mech.rs): the two-sample memory forgotten.
+fn mech_reset() {
+    mem = MechMemory(vec3<real>(0.0lf), vec3<real>(0.0lf), 0.0lf, 0.0lf, vec3<real>(0.0lf));
+}
+
+// The start of a recording gap (FilterCore::begin_imu, kernels/src/filter_core.rs): the static
+// detector's window, the static flag and the two-sample memory do not reach across it.
+fn gap_begin() {
+    st.win_len = 0u;
+#ifdef F32
+    st.win_sum_dt = array<f32, 2>(0.0f, 0.0f);
+    st.win_sum_f = array<f32, 2>(0.0f, 0.0f);
+    st.win_sum_f2 = array<f32, 2>(0.0f, 0.0f);
+    st.win_sum_w = array<f32, 2>(0.0f, 0.0f);
+#else
+    st.win_sum_dt = 0.0lf;
+    st.win_sum_f = 0.0lf;
+    st.win_sum_f2 = 0.0lf;
+    st.win_sum_w = 0.0lf;
+#endif
+    st.is_static = 0.0lf;
+    mech_reset();
+}
+
+// A raw IMU increment (F32: df64 parts).
+struct HoldInc {
+#ifdef F32
+    dth: Df3,
+    dv: Df3,
+#else
+    dth: vec3<f64>,
+    dv: vec3<f64>,
+#endif
+}
+
+// FilterCore::hold_increment (kernels/src/filter_core.rs): the raw increment over dt under
+// which the mechanization keeps the nominal velocity and attitude in the navigation frame:
+// f_n = (2ω_ie + ω_en) × v − g and ω_ib = ω_ie + ω_en in the body frame, with the estimated IMU
+// errors put back (raw = corrected·(1 + s) + b·dt). (F32: g·dt in df64 and the velocity
+// increment rotated by the df64 attitude, as mech_step rotates it back and subtracts g·dt: an
+// f32 one would be ~1e-7 m/s off per step.)
+#ifdef F32
+fn hold_increment(dt_df: vec2<f32>) -> HoldInc {
+    let dt = df_f(dt_df);
+    let lat = nav.lat.x;
+    let h = df_f(nav.h);
+#else
+fn hold_increment(dt: f64) -> HoldInc {
+    let lat = nav.lat_rad;
+    let h = nav.h_m;
+#endif
+    let v = NAV_VEL;
+    let sc = sincos_d(lat);
+    let w_ie = earth_rate_sc(sc);
+    let w_en = transport_rate_sc(radii_sc(sc.x), sc.x / sc.y, h, v);
+    let cor = cross3(2.0lf * w_ie + w_en, v);
+    let w_b = transpose(NAV_DCM) * (w_ie + w_en);
+    var o: HoldInc;
+#ifdef F32
+    let g_dt = df_mul(normal_gravity_df(sc.x, h), dt_df);
+    let fn_dt = df3_add_f(Df3(vec3<f32>(0.0f, 0.0f, -g_dt.x), vec3<f32>(0.0f, 0.0f, -g_dt.y)), cor * dt);
+    let conj = vec4<f32>(1.0f, -1.0f, -1.0f, -1.0f);
+    let x = quat_rotate_df(Df4(nav.q.hi * conj, nav.q.lo * conj), fn_dt);
+    o.dv = df3_add_f(x, df3_f(x) * ierr(3u) + ierr(1u) * dt);
+    let xg = w_b * dt;
+    o.dth = two_sum3(xg, xg * ierr(2u) + ierr(0u) * dt);
+#else
+    let g = vec3<f64>(0.0lf, 0.0lf, normal_gravity_sc(sc.x, h));
+    let f_b = transpose(NAV_DCM) * (cor - g);
+    let one = vec3<f64>(1.0lf);
+    o.dth = (w_b * dt) * (one + ierr(2u)) + ierr(0u) * dt;
+    o.dv = (f_b * dt) * (one + ierr(3u)) + ierr(1u) * dt;
+#endif
+    return o;
+}
+
 // push_imu with motion_constraints (kernels/src/filter_core.rs), as a loop of actions
 // (optionally propagate a piece of the increment, then optionally one update) so that the
 // propagation and the update each have a single call site. Returns true when the sample was used.
 // (F32: times, the increment and its pieces are df64; a GNSS epoch splits the increment into
 // p = r·(part/r_dt) and r − p, so the pieces add up to the increment.)
+// A recording gap (FilterCore::begin_imu: a stamp interval longer than GAP_MIN_INTERVALS
+// nominal intervals) makes the first actions a coast (FilterCore::next_coast): hold steps
+// (hold_increment, at most GAP_COAST_STEP_S each, propagated with the coast's Q) up to
+// t_end − nominal, split at the fixes inside the gap, which are applied at their times; the
+// increment is then taken over one nominal interval at its end (dt_full = nominal).
 fn push_imu(si: u32) -> bool {
     if (diverged()) {
         return false;
@@ -784,18 +885,29 @@ fn push_imu(si: u32) -> bool {
     if (time_le(t_end, time_of(st.t_s))) {
         return false;
     }
-    let dt_full = time_diff(t_end, t_begin);
+    var dt_full = time_diff(t_end, t_begin);
     if (time_lt(time_of(st.t_s), t_begin)) {
         st.t_s = time_arr(t_begin);
+    }
+    // a recording gap (FilterCore::begin_imu)
+    let nominal0 = st.mean_dt_s;
+    let coast_until = time_add(t_end, df(-nominal0), fd.time_unit_s);
+    var coasting = nominal0 > 0.0f && df_gt(dt_full, df(GAP_MIN_INTERVALS * nominal0)) && time_lt(time_of(st.t_s), coast_until);
+    let hold_still = coasting && st.is_static > 0.5f;
+    var t_from = time_of(st.t_s);
+    if (coasting) {
+        dt_full = df(nominal0);
+        t_from = coast_until;
+        gap_begin();
     }
     let f_dth = Df3(v3a(s.dtheta_rad_hi), v3a(s.dtheta_rad_lo));
     let f_dv = Df3(v3a(s.dvel_m_s_hi), v3a(s.dvel_m_s_lo));
     // remaining = full.scaled((t_end − t)/dt_full): the full increment unless the filter time
-    // lies inside it
+    // (after a coast: its end) lies inside it
     var r_dth = f_dth;
     var r_dv = f_dv;
     var r_dt = dt_full;
-    let rem = time_diff(t_end, time_of(st.t_s));
+    let rem = time_diff(t_end, t_from);
     if (df_lt(rem, dt_full)) {
         let fr0 = df_div(rem, dt_full);
         r_dth = df3_scale(f_dth, fr0);
@@ -818,19 +930,31 @@ fn push_imu(si: u32) -> bool {
     if (t_end <= st.t_s) {
         return false;
     }
-    let dt_full = t_end - t_begin;
+    var dt_full = t_end - t_begin;
     if (t_begin > st.t_s) {
         st.t_s = t_begin;
     }
+    // a recording gap (FilterCore::begin_imu)
+    let nominal0 = st.mean_dt_s;
+    let coast_until = t_end - nominal0;
+    var coasting = nominal0 > 0.0lf && dt_full > GAP_MIN_INTERVALS * nominal0 && coast_until > st.t_s;
+    let hold_still = coasting && st.is_static > 0.5lf;
+    var t_from = st.t_s;
+    if (coasting) {
+        dt_full = nominal0;
+        t_from = coast_until;
+        gap_begin();
+    }
     let f_dth = v3a(s.dtheta_rad);
     let f_dv = v3a(s.dvel_m_s);
-    // remaining = full.scaled((t_end − t)/dt_full)
-    let fr0 = (t_end - st.t_s) / dt_full;
+    // remaining = full.scaled((t_end − t)/dt_full), t after the coast
+    let fr0 = (t_end - t_from) / dt_full;
     var r_dth = f_dth * fr0;
     var r_dv = f_dv * fr0;
     var r_dt = dt_full * fr0;
 #endif
-    // stage 0: pending fixes up to t_end; 1: the rest of the increment; 2: motion constraints
+    // (coasting: the coast across a recording gap first) stage 0: pending fixes up to t_end,
+    // then the rest of the increment; 2: motion constraints
     var stage = 0u;
     var do_zupt = false;
     var do_zihr = false;
@@ -844,32 +968,81 @@ fn push_imu(si: u32) -> bool {
         var kind = UPD_NONE;
         var fi = 0u;
         var finish_step = false;
+        var coast_step = false;
 #ifdef F32
         var split_t = time_arr(t_end);
 #endif
 #ifdef WG
         var stop = false;
 #endif
-        if (stage == 0u) {
-            var found = false;
-            while (st.pend_lo < st.gnss_next) {
-                let cand = f_gnss[st.pend_lo];
-                if ((cand.flags & GNSS_WITHHELD) != 0u) {
-                    st.pend_lo = st.pend_lo + 1u; // withheld: never queued
-                    continue;
-                }
+        if (coasting) {
+            // FilterCore::next_coast: the fix at the filter's time, else a hold step up to the
+            // next fix inside the gap or the coast's end; the coast ends there
+            let front = pending_front();
 #ifdef F32
-                if (time_le(time_of(cand.t_s), t_end)) {
+            var coast_to = coast_until;
+            if (front != NONE_U32 && time_le(time_of(f_gnss[front].t_s), coast_until)) {
+                if (df_f(time_diff(time_of(f_gnss[front].t_s), time_of(st.t_s))) <= 1e-9f) {
 #else
-                if (cand.t_s <= t_end) {
+            var coast_to = coast_until;
+            if (front != NONE_U32 && f_gnss[front].t_s <= coast_until) {
+                if (f_gnss[front].t_s - st.t_s <= 1e-9lf) {
 #endif
-                    found = true;
-                    fi = st.pend_lo;
-                    st.pend_lo = st.pend_lo + 1u;
+                    kind = UPD_GNSS;
+                    fi = front;
+                    st.pend_lo = front + 1u;
+                } else {
+#ifdef F32
+                    coast_to = time_of(f_gnss[front].t_s);
+#else
+                    coast_to = f_gnss[front].t_s;
+#endif
                 }
-                break;
             }
+            if (kind == UPD_NONE) {
+#ifdef F32
+                var dt = time_diff(coast_to, time_of(st.t_s));
+                let over = df_f(dt) <= 1e-9f;
+#else
+                let dt = min(coast_to - st.t_s, GAP_COAST_STEP_S);
+                let over = dt <= 1e-9lf;
+#endif
+                if (over) {
+                    coasting = false;
+                    mech_reset();
+                } else {
+#ifdef F32
+                    split_t = time_arr(coast_to);
+                    if (df_gt(dt, df(GAP_COAST_STEP_S))) {
+                        dt = df(GAP_COAST_STEP_S);
+                        split_t = time_arr(time_add(time_of(st.t_s), dt, fd.time_unit_s));
+                    }
+#endif
+                    if (hold_still) {
+#ifdef F32
+                        nav.vel = Df3(vec3<f32>(0.0f), vec3<f32>(0.0f));
+#else
+                        nav.vel_ned_m_s = vec3<f64>(0.0lf);
+#endif
+                    }
+                    let hold = hold_increment(dt);
+                    prop = true;
+                    coast_step = true;
+                    p_dth = hold.dth;
+                    p_dv = hold.dv;
+                    p_dt = dt;
+                }
+            }
+        } else if (stage == 0u) {
+            let front = pending_front();
+#ifdef F32
+            let found = front != NONE_U32 && time_le(time_of(f_gnss[front].t_s), t_end);
+#else
+            let found = front != NONE_U32 && f_gnss[front].t_s <= t_end;
+#endif
             if (found) {
+                fi = front;
+                st.pend_lo = front + 1u;
                 kind = UPD_GNSS;
 #ifdef F32
                 let part_dt = time_diff(time_of(f_gnss[fi].t_s), time_of(st.t_s));
@@ -935,9 +1108,9 @@ fn push_imu(si: u32) -> bool {
         if (prop) {
 #ifdef F32
             // the CPU's t + (part/r)·r is the GNSS epoch (to its rounding)
-            propagate(p_dth, p_dv, p_dt, split_t);
+            propagate(p_dth, p_dv, p_dt, split_t, coast_step);
 #else
-            propagate(p_dth, p_dv, p_dt);
+            propagate(p_dth, p_dv, p_dt, coast_step);
 #endif
         }
         if (finish_step) {

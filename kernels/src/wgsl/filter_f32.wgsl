@@ -82,8 +82,10 @@ fn set_zihr_ref() {
 // The increments are df64: (raw − b·dt)/(1 + s) = x − x·s/(1 + s) with x = raw − b·dt, the
 // small terms b·dt and x·s/(1 + s) in f32.
 // `t_after` is the filter time at the end of the piece (the CPU's t + dt: the GNSS epoch after
-// a split, else t_end), set before the checks so that a divergence carries it, as on the CPU.
-fn propagate(raw_dth: Df3, raw_dv: Df3, dt_df: vec2<f32>, t_after: array<f32, 3>) {
+// a split, else t_end; the end of a coast step), set before the checks so that a divergence
+// carries it, as on the CPU. `coast`: a hold step across a recording gap (half_q_dt adds the
+// vehicle's unknown motion to Q).
+fn propagate(raw_dth: Df3, raw_dv: Df3, dt_df: vec2<f32>, t_after: array<f32, 3>, coast: bool) {
     let dt = df_f(dt_df);
     let one = vec3<f32>(1.0f);
     let xg = df3_add_f(raw_dth, -ierr(0u) * dt);
@@ -99,7 +101,7 @@ fn propagate(raw_dth: Df3, raw_dv: Df3, dt_df: vec2<f32>, t_after: array<f32, 3>
     mem = m;
     st.t_s = t_after;
     let g = system_blocks(df3_f(dv) / dt, df3_f(dth) / dt, dt);
-    let q = half_q_dt(dt);
+    let q = half_q_dt(dt, coast);
     propagate_cov(g, q);
     let bad = check_variances();
     if (bad != 0u) {

@@ -22,8 +22,9 @@ fn feedback(dx: array<vec3<f64>, 7>) {
 }
 
 // ---------------------------------------------------------------- streaming step
-// Filter::propagate (kernels/src/filter.rs): correct, mechanize, propagate P, check.
-fn propagate(raw_dth: vec3<f64>, raw_dv: vec3<f64>, dt: f64) {
+// Filter::propagate (kernels/src/filter.rs): correct, mechanize, propagate P, check; `coast`:
+// a hold step across a recording gap (half_q_dt adds the vehicle's unknown motion to Q).
+fn propagate(raw_dth: vec3<f64>, raw_dv: vec3<f64>, dt: f64, coast: bool) {
     let one = vec3<f64>(1.0lf);
     let dth = (raw_dth - ierr(0u) * dt) / (one + ierr(2u));
     let dv = (raw_dv - ierr(1u) * dt) / (one + ierr(3u));
@@ -34,7 +35,7 @@ fn propagate(raw_dth: vec3<f64>, raw_dv: vec3<f64>, dt: f64) {
     mem = m;
     st.t_s = st.t_s + dt;
     let g = system_blocks(dv / dt, dth / dt, dt);
-    let q = half_q_dt(dt);
+    let q = half_q_dt(dt, coast);
     propagate_cov(g, q);
 #ifdef WG
     let bad = uniform_u32(check_variances());
