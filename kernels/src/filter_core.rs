@@ -689,7 +689,7 @@ mod tests {
     fn hold_increments_keep_velocity_and_attitude() {
         for (v, rpy) in [([0.0, 0.0, 0.0], [1.0, -2.0, 30.0]), ([12.0, -9.0, 0.3], [0.5, 1.5, -37.0])] {
             let mut c = core_at(v, rpy);
-            let start = c.nav.clone();
+            let start = c.nav;
             for _ in 0..250 {
                 let hold = c.hold_increment(0.1);
                 let inc = c.corrected(&hold);
