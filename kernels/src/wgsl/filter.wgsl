@@ -2,7 +2,8 @@
 // gpu_layout::shader::filter_module*, preprocessor of gpu_layout::compose): mirror of
 // kernels/src/ekf.rs (system matrix, trapezoidal covariance propagation, Joseph update),
 // updates.rs (CUPT, ZUPT, NHC, ZIHR), filter_core.rs (push_imu / push_gnss, GNSS epochs
-// splitting an increment, static detection, motion constraints, feedback, divergence) and
+// splitting an increment, the coast across IMU recording gaps, static detection, motion
+// constraints, feedback, divergence) and
 // egi-runner's run cursor (host/runner/src/cursor.rs: the batch loop, GNSS push order,
 // artificial outages, metrics against truth).
 //
