@@ -57,9 +57,9 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::earth;
-use crate::ekf::{self, Cov, SparseF, StateVec, UpdateError, UpdateOutcome, F_CAP};
+use crate::ekf::{self, Cov, SparseF, StateVec, F_CAP};
 use crate::filter::ImuStatus;
-use crate::filter_core::{initial_covariance, CovStore, FilterCore, Measurement, SampleSpan};
+use crate::filter_core::{initial_covariance, CovStore, FilterCore, Measurement, SampleSpan, UpdateResult};
 use crate::lanes::{Real, V};
 use crate::mech::{dcm_from_quat, mat_vec, step_core, Increment, MechInc, MechState, NavNominal};
 use crate::params::{FilterParams, InitialState};
@@ -628,12 +628,7 @@ struct LaneSlot<'a, const L: usize> {
 }
 
 impl<const L: usize> CovStore for LaneSlot<'_, L> {
-    fn update<const M: usize>(
-        &mut self,
-        _t_s: f64,
-        m: &Measurement<M>,
-        dx: &mut StateVec,
-    ) -> Result<UpdateOutcome, UpdateError> {
+    fn update<const M: usize>(&mut self, _t_s: f64, m: &Measurement<M>, dx: &mut StateVec) -> UpdateResult {
         let mut p = self.p.get(self.l);
         let o = ekf::joseph_update(&mut p, dx, &m.h, &m.z, &m.r, m.gate_chi2, m.inflate)?;
         if o.accepted {

@@ -8,8 +8,8 @@
 
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
-use crate::ekf::{self, Cov, SparseF, StateVec, UpdateError, UpdateOutcome};
-use crate::filter_core::{initial_covariance, CovStore, Measurement};
+use crate::ekf::{self, Cov, SparseF, StateVec};
+use crate::filter_core::{initial_covariance, CovStore, Measurement, UpdateResult};
 pub use crate::filter_core::{FilterCore, FilterStats, ImuErrors, ImuStatus, GATE_STORM_LEN};
 use crate::mech::Increment;
 use crate::params::{FilterParams, InitialState};
@@ -108,12 +108,7 @@ struct ScalarCov<'a> {
 }
 
 impl CovStore for ScalarCov<'_> {
-    fn update<const M: usize>(
-        &mut self,
-        t_s: f64,
-        m: &Measurement<M>,
-        dx: &mut StateVec,
-    ) -> Result<UpdateOutcome, UpdateError> {
+    fn update<const M: usize>(&mut self, t_s: f64, m: &Measurement<M>, dx: &mut StateVec) -> UpdateResult {
         let Measurement { h, z, r, gate_chi2: gate, inflate } = m;
         let (gate, inflate) = (*gate, *inflate);
         let p_prior = self.trace.as_ref().map(|_| *self.p);

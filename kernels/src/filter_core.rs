@@ -122,13 +122,11 @@ pub struct Measurement<const M: usize> {
 /// Where one instance's covariance lives, as an update reaches it: the scalar filter's `Cov`,
 /// or one lane of a batch. `update` runs `ekf::joseph_update` on it at filter time `t_s`,
 /// leaving the error-state estimate in `dx`.
+/// What an update gives: its outcome (NIS, NLL, accepted), or why it failed.
+pub type UpdateResult = Result<UpdateOutcome, UpdateError>;
+
 pub trait CovStore {
-    fn update<const M: usize>(
-        &mut self,
-        t_s: f64,
-        m: &Measurement<M>,
-        dx: &mut StateVec,
-    ) -> Result<UpdateOutcome, UpdateError>;
+    fn update<const M: usize>(&mut self, t_s: f64, m: &Measurement<M>, dx: &mut StateVec) -> UpdateResult;
 }
 
 /// One pushed IMU sample the filter uses: its end time (after τ), the whole increment and the
