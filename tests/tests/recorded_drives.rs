@@ -237,3 +237,27 @@ fn kf_gins_files_in_a_manifest_take_the_known_delay_and_switch_the_constraints_o
         pd.init_note
     );
 }
+
+/// `body_from_imu` as axis letters: the walk's mounting as `"lbu"` (its x points left, y back,
+/// z up) reads the same drive as its matrix; a left-handed triple and an unknown letter are
+/// errors that name the key.
+#[test]
+fn body_from_imu_takes_axis_letters_as_the_matrix_it_names() {
+    let text = walk_manifest_text();
+    let matrix = "body_from_imu = [[0, -1, 0], [-1, 0, 0], [0, 0, -1]]";
+    assert!(text.contains(matrix));
+    let dir = egi_tests::scratch_dir("manifest-axes");
+    let load = |t: &str, name: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, t).unwrap();
+        load_drive(&p, None)
+    };
+    let a = load(&text, "matrix.toml").unwrap();
+    let b = load(&text.replace(matrix, "body_from_imu = \"lbu\""), "letters.toml").unwrap();
+    assert_eq!(a.drive.imu.len(), b.drive.imu.len());
+    assert!(a.drive.imu.iter().zip(&b.drive.imu).all(|(x, y)| x == y), "the same increments");
+    let e = error_of(&text.replace(matrix, "body_from_imu = \"lbd\""));
+    assert!(e.contains("imu.body_from_imu") && e.contains("reflection"), "{e}");
+    let e = error_of(&text.replace(matrix, "body_from_imu = \"lbx\""));
+    assert!(e.contains("body_from_imu") && e.contains("three axis letters"), "{e}");
+}

@@ -74,8 +74,58 @@ fn de_opt_vec3<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 3]
     Option::<[Number; 3]>::deserialize(d).map(|o| o.map(|v| v.map(Number::get)))
 }
 
+/// A rotation given as its rows, or as three axis letters ([`matrix_from_axes`]).
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum Mat3OrAxes {
+    Rows([[Number; 3]; 3]),
+    Axes(String),
+}
+
 fn de_opt_mat3<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[[f64; 3]; 3]>, D::Error> {
-    Option::<[[Number; 3]; 3]>::deserialize(d).map(|o| o.map(|m| m.map(|r| r.map(Number::get))))
+    match Option::<Mat3OrAxes>::deserialize(d)? {
+        None => Ok(None),
+        Some(Mat3OrAxes::Rows(m)) => Ok(Some(m.map(|r| r.map(Number::get)))),
+        Some(Mat3OrAxes::Axes(a)) => {
+            matrix_from_axes(&a).map(Some).map_err(|e| serde::de::Error::custom(format!("imu.body_from_imu = {e}")))
+        }
+    }
+}
+
+/// `body_from_imu` from three axis letters: what the sensor's x, y and z axes point to in the
+/// vehicle, each one of `f`/`b` (forward, back), `r`/`l` (right, left), `d`/`u` (down, up), or
+/// their navigation-frame names for a vehicle facing north, `n`/`s`, `e`/`w` (so `"ned"` is
+/// `"frd"`, the identity, and `"enu"` is `"rfu"`). Column j of the matrix is the body-frame
+/// (forward-right-down) direction of sensor axis j. A left-handed triple (e.g. `"fru"`) is
+/// refused later, with the reason, as any reflection is.
+pub fn matrix_from_axes(axes: &str) -> Result<[[f64; 3]; 3], String> {
+    let bad = || {
+        format!(
+            "{axes:?}: expected a 3×3 matrix or three axis letters saying what the sensor's x, y, z point to \
+             (f/b forward/back, r/l right/left, d/u down/up, or n/s, e/w for a vehicle facing north), e.g. \"flu\""
+        )
+    };
+    let letters: Vec<char> = axes.trim().to_ascii_lowercase().chars().collect();
+    if letters.len() != 3 {
+        return Err(bad());
+    }
+    let mut m = [[0.0; 3]; 3];
+    for (j, c) in letters.iter().enumerate() {
+        let (row, sign) = match c {
+            'f' | 'n' => (0, 1.0),
+            'b' | 's' => (0, -1.0),
+            'r' | 'e' => (1, 1.0),
+            'l' | 'w' => (1, -1.0),
+            'd' => (2, 1.0),
+            'u' => (2, -1.0),
+            _ => return Err(bad()),
+        };
+        if m[row].iter().any(|&v| v != 0.0) {
+            return Err(format!("{axes:?}: two sensor axes point along the same vehicle axis"));
+        }
+        m[row][j] = sign;
+    }
+    Ok(m)
 }
 
 /// The manifest as written (see the module docs).
@@ -118,7 +168,8 @@ pub struct ImuSection {
     pub time_tags: Option<PathBuf>,
     #[serde(default, deserialize_with = "de_opt_f64")]
     pub rate_hz: Option<f64>,
-    /// Rows: v_body = M · v_imu.
+    /// Rows: v_body = M · v_imu; or three axis letters, what the sensor's x, y, z point to
+    /// (`"flu"`, `"rfu"`, `"enu"`, …: [`matrix_from_axes`]).
     #[serde(default, deserialize_with = "de_opt_mat3")]
     pub body_from_imu: Option<[[f64; 3]; 3]>,
     /// The same as roll, pitch, yaw (deg) of `body_from_imu = dcm_from_euler(rpy)` (Groves'
@@ -1074,4 +1125,27 @@ fn parse_date(s: &str) -> Option<(i32, u32, u32)> {
     let m = it.next()?.parse().ok()?;
     let d = it.next()?.parse().ok()?;
     (it.next().is_none() && (1..=12).contains(&m) && (1..=31).contains(&d)).then_some((y, m, d))
+}
+
+#[cfg(test)]
+mod axis_tests {
+    use super::matrix_from_axes;
+
+    /// The axis letters give the matrix whose columns are the sensor axes in the body frame:
+    /// `frd`/`ned` the identity, `flu` REP-103's forward-left-up, `rfu`/`enu` a quarter turn.
+    #[test]
+    fn axis_letters_give_the_rotation_whose_columns_are_the_sensor_axes() {
+        let id = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        assert_eq!(matrix_from_axes("frd").unwrap(), id);
+        assert_eq!(matrix_from_axes("NED").unwrap(), id);
+        assert_eq!(matrix_from_axes("flu").unwrap(), [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]);
+        let rfu = matrix_from_axes("rfu").unwrap();
+        assert_eq!(rfu, [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]);
+        assert_eq!(matrix_from_axes("enu").unwrap(), rfu);
+        // a sensor x along the body's right: v_body = M·(1, 0, 0) is (0, 1, 0)
+        assert_eq!([rfu[0][0], rfu[1][0], rfu[2][0]], [0.0, 1.0, 0.0]);
+        assert!(matrix_from_axes("ffd").unwrap_err().contains("same vehicle axis"));
+        assert!(matrix_from_axes("fxd").unwrap_err().contains("three axis letters"));
+        assert!(matrix_from_axes("fr").unwrap_err().contains("three axis letters"));
+    }
 }
