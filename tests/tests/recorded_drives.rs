@@ -136,7 +136,7 @@ fn a_manifest_error_names_the_key_that_fixes_it() {
         (good.replace("imu_1730.csv\"", "no-such-file.csv\""), "imu.path"),
         (format!("{good}\n[alignment]\nmethod = \"telepathy\"\n"), "alignment.method"),
         (format!("{good}\n[imu_noise]\npreset = \"unobtainium\"\n"), "imu_noise.preset"),
-        (format!("{good}\n[imu_noise]\npreset = \"adis16465\"\narw_deg_sqrt_h = 0.1\n"), "imu_noise.preset"),
+        (format!("{good}\n[imu_noise]\npreset = \"adis16465\"\narw_deg_sqrt_hz = 0.1\n"), "imu_noise"),
         (good.replace("format = \"rtklib-pos\"", "format = \"rtklib-pos\"\ndate = \"2025-08-28\""), "gnss.date"),
     ];
     for (text, key) in cases {
@@ -260,4 +260,36 @@ fn body_from_imu_takes_axis_letters_as_the_matrix_it_names() {
     assert!(e.contains("imu.body_from_imu") && e.contains("reflection"), "{e}");
     let e = error_of(&text.replace(matrix, "body_from_imu = \"lbx\""));
     assert!(e.contains("body_from_imu") && e.contains("three axis letters"), "{e}");
+}
+
+/// `[imu_noise]` with some keys takes them over the preset (the rest stay the preset's), and
+/// `[static_detect]` takes best.toml's keys; unknown keys are errors that name the table.
+#[test]
+fn manifest_noise_keys_override_the_preset_and_static_detect_is_a_manifest_key() {
+    let text = walk_manifest_text();
+    let dir = egi_tests::scratch_dir("manifest-noise-keys");
+    let load = |t: &str, name: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, t).unwrap();
+        load_drive(&p, None).unwrap_or_else(|e| panic!("{e}"))
+    };
+    let preset = load(&format!("{text}[imu_noise]\npreset = \"adis16465\"\n"), "preset.toml");
+    let some = load(
+        &format!("{text}[imu_noise]\narw_deg_sqrt_h = 0.5\ngyro_bias_corr_time_h = 0.25\n[static_detect]\naccel_std_max_m_s2 = 0.08\n"),
+        "some.toml",
+    );
+    let (a, b) = (&preset.base.imu_noise, &some.base.imu_noise);
+    let arw = 0.5 * egi_kernels::params::DEG / 60.0;
+    assert!(b.arw_rad_sqrt_s.iter().all(|v| (v - arw).abs() < 1e-12 * arw), "{:?}", b.arw_rad_sqrt_s);
+    assert!((b.corr_time_s[0] - 900.0).abs() < 1e-9, "{:?}", b.corr_time_s);
+    assert_eq!(a.vrw_m_s_sqrt_s, b.vrw_m_s_sqrt_s, "a key not given keeps the preset's value");
+    assert_eq!(a.accel_bias_std_m_s2, b.accel_bias_std_m_s2);
+    assert_ne!(a.arw_rad_sqrt_s, b.arw_rad_sqrt_s);
+    assert!(some.notes.iter().any(|n| n.contains("arw_deg_sqrt_h") && n.contains("adis16465")), "{:?}", some.notes);
+    assert_eq!(some.base.static_detect.accel_std_max_m_s2, 0.08);
+    assert_eq!(some.base.static_detect.window_s, preset.base.static_detect.window_s);
+    let e = error_of(&format!("{text}[imu_noise]\narw_deg_sqrt_hz = 0.5\n"));
+    assert!(e.contains("imu_noise") && e.contains("arw_deg_sqrt_hz"), "{e}");
+    let e = error_of(&format!("{text}[static_detect]\nwindow = 2\n"));
+    assert!(e.contains("static_detect") && e.contains("window"), "{e}");
 }

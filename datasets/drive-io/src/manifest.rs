@@ -139,12 +139,16 @@ pub struct Manifest {
     pub gnss: GnssSection,
     #[serde(default)]
     pub reference: Option<ReferenceSection>,
-    /// `preset = "adis16465"`, or every key of best.toml's `[imu_noise]`.
+    /// `preset = "adis16465"` and/or any keys of best.toml's `[imu_noise]`, taken over the
+    /// preset (`imu_noise.preset`, else `imu.preset`, else adis16465).
     #[serde(default)]
     pub imu_noise: Option<toml::Table>,
     /// Any keys of best.toml's `[updates]`; the rest keep the default (the paper's design).
     #[serde(default)]
     pub updates: Option<UpdatesOverride>,
+    /// Any keys of best.toml's `[static_detect]`; the rest keep the default.
+    #[serde(default)]
+    pub static_detect: Option<toml::Table>,
     #[serde(default)]
     pub alignment: Option<AlignmentSection>,
 }
@@ -674,6 +678,18 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
     if let Some(u) = &m.updates {
         u.apply(&mut base);
     }
+    if let Some(t) = &m.static_detect {
+        let mut cfg = egi_config::FilterConfigFile::from_params(&base, None);
+        let mut table =
+            toml::Table::try_from(&cfg.static_detect).map_err(|e| ctx.key("static_detect", e.to_string()))?;
+        for (k, v) in t {
+            table.insert(k.clone(), v.clone());
+        }
+        cfg.static_detect = table.try_into().map_err(|e: toml::de::Error| {
+            ctx.key("static_detect", format!("{} (the keys of best.toml's [static_detect])", e.message()))
+        })?;
+        base.static_detect = cfg.to_params().map_err(|e| ctx.key("static_detect", e.to_string()))?.static_detect;
+    }
     let init = match &m.alignment {
         None => InitSpec::recorded(),
         Some(a) => {
@@ -726,21 +742,32 @@ fn imu_noise(ctx: &mut Ctx, m: &Manifest) -> Result<egi_kernels::ImuNoise, Manif
         })
     };
     match &m.imu_noise {
-        Some(t) if t.contains_key("preset") => {
-            if t.len() > 1 {
-                return Err(ctx.key("imu_noise.preset", "give preset or the noise keys, not both"));
-            }
-            let name = t["preset"].as_str().ok_or_else(|| ctx.key("imu_noise.preset", "expected a string"))?;
-            ctx.notes.push(format!("IMU noise: preset {name}"));
-            from_preset(ctx, "imu_noise.preset", name)
-        }
         Some(t) => {
-            let f: egi_config::ImuNoiseFile = t.clone().try_into().map_err(|e: toml::de::Error| {
+            // the preset (imu_noise.preset, else imu.preset, else adis16465), then the keys given
+            let (key, name) = match t.get("preset") {
+                Some(v) => {
+                    ("imu_noise.preset", v.as_str().ok_or_else(|| ctx.key("imu_noise.preset", "expected a string"))?)
+                }
+                None => ("imu.preset", m.imu.preset.as_deref().unwrap_or("adis16465")),
+            };
+            let base = from_preset(ctx, key, name)?;
+            let keys: Vec<&String> = t.keys().filter(|k| *k != "preset").collect();
+            if keys.is_empty() {
+                ctx.notes.push(format!("IMU noise: preset {name}"));
+                return Ok(base);
+            }
+            let params = FilterParams { imu_noise: base, ..FilterParams::default() };
+            let mut cfg = egi_config::FilterConfigFile::from_params(&params, None);
+            let mut table = toml::Table::try_from(&cfg.imu_noise).map_err(|e| ctx.key("imu_noise", e.to_string()))?;
+            for k in &keys {
+                table.insert((*k).clone(), t[k.as_str()].clone());
+            }
+            cfg.imu_noise = table.try_into().map_err(|e: toml::de::Error| {
                 ctx.key("imu_noise", format!("{} (the keys of best.toml's [imu_noise])", e.message()))
             })?;
-            let mut cfg = egi_config::FilterConfigFile::from_params(&FilterParams::default(), None);
-            cfg.imu_noise = f;
             let p = cfg.to_params().map_err(|e| ctx.key("imu_noise", e.to_string()))?;
+            let list: Vec<&str> = keys.iter().map(|k| k.as_str()).collect();
+            ctx.notes.push(format!("IMU noise: preset {name} with {} from [imu_noise]", list.join(", ")));
             Ok(p.imu_noise)
         }
         None => {
