@@ -74,8 +74,58 @@ fn de_opt_vec3<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 3]
     Option::<[Number; 3]>::deserialize(d).map(|o| o.map(|v| v.map(Number::get)))
 }
 
+/// A rotation given as its rows, or as three axis letters ([`matrix_from_axes`]).
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum Mat3OrAxes {
+    Rows([[Number; 3]; 3]),
+    Axes(String),
+}
+
 fn de_opt_mat3<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[[f64; 3]; 3]>, D::Error> {
-    Option::<[[Number; 3]; 3]>::deserialize(d).map(|o| o.map(|m| m.map(|r| r.map(Number::get))))
+    match Option::<Mat3OrAxes>::deserialize(d)? {
+        None => Ok(None),
+        Some(Mat3OrAxes::Rows(m)) => Ok(Some(m.map(|r| r.map(Number::get)))),
+        Some(Mat3OrAxes::Axes(a)) => {
+            matrix_from_axes(&a).map(Some).map_err(|e| serde::de::Error::custom(format!("imu.body_from_imu = {e}")))
+        }
+    }
+}
+
+/// `body_from_imu` from three axis letters: what the sensor's x, y and z axes point to in the
+/// vehicle, each one of `f`/`b` (forward, back), `r`/`l` (right, left), `d`/`u` (down, up), or
+/// their navigation-frame names for a vehicle facing north, `n`/`s`, `e`/`w` (so `"ned"` is
+/// `"frd"`, the identity, and `"enu"` is `"rfu"`). Column j of the matrix is the body-frame
+/// (forward-right-down) direction of sensor axis j. A left-handed triple (e.g. `"fru"`) is
+/// refused later, with the reason, as any reflection is.
+pub fn matrix_from_axes(axes: &str) -> Result<[[f64; 3]; 3], String> {
+    let bad = || {
+        format!(
+            "{axes:?}: expected a 3×3 matrix or three axis letters saying what the sensor's x, y, z point to \
+             (f/b forward/back, r/l right/left, d/u down/up, or n/s, e/w for a vehicle facing north), e.g. \"flu\""
+        )
+    };
+    let letters: Vec<char> = axes.trim().to_ascii_lowercase().chars().collect();
+    if letters.len() != 3 {
+        return Err(bad());
+    }
+    let mut m = [[0.0; 3]; 3];
+    for (j, c) in letters.iter().enumerate() {
+        let (row, sign) = match c {
+            'f' | 'n' => (0, 1.0),
+            'b' | 's' => (0, -1.0),
+            'r' | 'e' => (1, 1.0),
+            'l' | 'w' => (1, -1.0),
+            'd' => (2, 1.0),
+            'u' => (2, -1.0),
+            _ => return Err(bad()),
+        };
+        if m[row].iter().any(|&v| v != 0.0) {
+            return Err(format!("{axes:?}: two sensor axes point along the same vehicle axis"));
+        }
+        m[row][j] = sign;
+    }
+    Ok(m)
 }
 
 /// The manifest as written (see the module docs).
@@ -89,12 +139,16 @@ pub struct Manifest {
     pub gnss: GnssSection,
     #[serde(default)]
     pub reference: Option<ReferenceSection>,
-    /// `preset = "adis16465"`, or every key of best.toml's `[imu_noise]`.
+    /// `preset = "adis16465"` and/or any keys of best.toml's `[imu_noise]`, taken over the
+    /// preset (`imu_noise.preset`, else `imu.preset`, else adis16465).
     #[serde(default)]
     pub imu_noise: Option<toml::Table>,
     /// Any keys of best.toml's `[updates]`; the rest keep the default (the paper's design).
     #[serde(default)]
     pub updates: Option<UpdatesOverride>,
+    /// Any keys of best.toml's `[static_detect]`; the rest keep the default.
+    #[serde(default)]
+    pub static_detect: Option<toml::Table>,
     #[serde(default)]
     pub alignment: Option<AlignmentSection>,
 }
@@ -118,7 +172,8 @@ pub struct ImuSection {
     pub time_tags: Option<PathBuf>,
     #[serde(default, deserialize_with = "de_opt_f64")]
     pub rate_hz: Option<f64>,
-    /// Rows: v_body = M · v_imu.
+    /// Rows: v_body = M · v_imu; or three axis letters, what the sensor's x, y, z point to
+    /// (`"flu"`, `"rfu"`, `"enu"`, …: [`matrix_from_axes`]).
     #[serde(default, deserialize_with = "de_opt_mat3")]
     pub body_from_imu: Option<[[f64; 3]; 3]>,
     /// The same as roll, pitch, yaw (deg) of `body_from_imu = dcm_from_euler(rpy)` (Groves'
@@ -623,6 +678,18 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
     if let Some(u) = &m.updates {
         u.apply(&mut base);
     }
+    if let Some(t) = &m.static_detect {
+        let mut cfg = egi_config::FilterConfigFile::from_params(&base, None);
+        let mut table =
+            toml::Table::try_from(&cfg.static_detect).map_err(|e| ctx.key("static_detect", e.to_string()))?;
+        for (k, v) in t {
+            table.insert(k.clone(), v.clone());
+        }
+        cfg.static_detect = table.try_into().map_err(|e: toml::de::Error| {
+            ctx.key("static_detect", format!("{} (the keys of best.toml's [static_detect])", e.message()))
+        })?;
+        base.static_detect = cfg.to_params().map_err(|e| ctx.key("static_detect", e.to_string()))?.static_detect;
+    }
     let init = match &m.alignment {
         None => InitSpec::recorded(),
         Some(a) => {
@@ -675,21 +742,32 @@ fn imu_noise(ctx: &mut Ctx, m: &Manifest) -> Result<egi_kernels::ImuNoise, Manif
         })
     };
     match &m.imu_noise {
-        Some(t) if t.contains_key("preset") => {
-            if t.len() > 1 {
-                return Err(ctx.key("imu_noise.preset", "give preset or the noise keys, not both"));
-            }
-            let name = t["preset"].as_str().ok_or_else(|| ctx.key("imu_noise.preset", "expected a string"))?;
-            ctx.notes.push(format!("IMU noise: preset {name}"));
-            from_preset(ctx, "imu_noise.preset", name)
-        }
         Some(t) => {
-            let f: egi_config::ImuNoiseFile = t.clone().try_into().map_err(|e: toml::de::Error| {
+            // the preset (imu_noise.preset, else imu.preset, else adis16465), then the keys given
+            let (key, name) = match t.get("preset") {
+                Some(v) => {
+                    ("imu_noise.preset", v.as_str().ok_or_else(|| ctx.key("imu_noise.preset", "expected a string"))?)
+                }
+                None => ("imu.preset", m.imu.preset.as_deref().unwrap_or("adis16465")),
+            };
+            let base = from_preset(ctx, key, name)?;
+            let keys: Vec<&String> = t.keys().filter(|k| *k != "preset").collect();
+            if keys.is_empty() {
+                ctx.notes.push(format!("IMU noise: preset {name}"));
+                return Ok(base);
+            }
+            let params = FilterParams { imu_noise: base, ..FilterParams::default() };
+            let mut cfg = egi_config::FilterConfigFile::from_params(&params, None);
+            let mut table = toml::Table::try_from(&cfg.imu_noise).map_err(|e| ctx.key("imu_noise", e.to_string()))?;
+            for k in &keys {
+                table.insert((*k).clone(), t[k.as_str()].clone());
+            }
+            cfg.imu_noise = table.try_into().map_err(|e: toml::de::Error| {
                 ctx.key("imu_noise", format!("{} (the keys of best.toml's [imu_noise])", e.message()))
             })?;
-            let mut cfg = egi_config::FilterConfigFile::from_params(&FilterParams::default(), None);
-            cfg.imu_noise = f;
             let p = cfg.to_params().map_err(|e| ctx.key("imu_noise", e.to_string()))?;
+            let list: Vec<&str> = keys.iter().map(|k| k.as_str()).collect();
+            ctx.notes.push(format!("IMU noise: preset {name} with {} from [imu_noise]", list.join(", ")));
             Ok(p.imu_noise)
         }
         None => {
@@ -1074,4 +1152,27 @@ fn parse_date(s: &str) -> Option<(i32, u32, u32)> {
     let m = it.next()?.parse().ok()?;
     let d = it.next()?.parse().ok()?;
     (it.next().is_none() && (1..=12).contains(&m) && (1..=31).contains(&d)).then_some((y, m, d))
+}
+
+#[cfg(test)]
+mod axis_tests {
+    use super::matrix_from_axes;
+
+    /// The axis letters give the matrix whose columns are the sensor axes in the body frame:
+    /// `frd`/`ned` the identity, `flu` REP-103's forward-left-up, `rfu`/`enu` a quarter turn.
+    #[test]
+    fn axis_letters_give_the_rotation_whose_columns_are_the_sensor_axes() {
+        let id = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        assert_eq!(matrix_from_axes("frd").unwrap(), id);
+        assert_eq!(matrix_from_axes("NED").unwrap(), id);
+        assert_eq!(matrix_from_axes("flu").unwrap(), [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]);
+        let rfu = matrix_from_axes("rfu").unwrap();
+        assert_eq!(rfu, [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]);
+        assert_eq!(matrix_from_axes("enu").unwrap(), rfu);
+        // a sensor x along the body's right: v_body = M·(1, 0, 0) is (0, 1, 0)
+        assert_eq!([rfu[0][0], rfu[1][0], rfu[2][0]], [0.0, 1.0, 0.0]);
+        assert!(matrix_from_axes("ffd").unwrap_err().contains("same vehicle axis"));
+        assert!(matrix_from_axes("fxd").unwrap_err().contains("three axis letters"));
+        assert!(matrix_from_axes("fr").unwrap_err().contains("three axis letters"));
+    }
 }

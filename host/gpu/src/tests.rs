@@ -679,7 +679,7 @@ fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Prec
 /// filter.wgsl): the synthetic drive with the IMU cut for 5 s while the vehicle stands
 /// (t0 + 12…17 s: the coast holds it still) and for 8 s while it drives (t0 + 48…56 s), once
 /// with the GNSS fixes inside the gaps kept (applied at their times during the coast) and once
-/// with them cut too. Every instance's CPU run coasts across both gaps (its `FilterStats`), and
+/// with them cut too. Every instance's CPU run coasts across both gaps (its `GapStats`), and
 /// the GPU agrees with it within the precision's budgets.
 fn filter_agrees_with_cpu_across_recording_gaps(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     let n = wg_size(layout, 12, 6);
@@ -696,23 +696,13 @@ fn filter_agrees_with_cpu_across_recording_gaps(pref: AdapterPreference, prec: P
         assert!(n_imu - drive.imu.len() > 2500, "{} IMU samples cut", n_imu - drive.imu.len());
         assert_eq!(n_gnss > drive.gnss.len(), gnss_too);
         let cpu = agreement_on(pref, prec, layout, drive.clone(), n, pos_budget_m(prec));
-        // the same instances and run options as agreement_on's
-        let mut rng = Rng::new(99);
-        let params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
-        let run = RunOptions {
-            outage: Some(egi_kernels::outage::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
-            ..RunOptions::default()
-        };
         let mut coasted = 0;
-        for (k, p) in params.iter().enumerate() {
-            if cpu[k].diverged.is_some() {
+        for (k, m) in cpu.iter().enumerate() {
+            if m.diverged.is_some() {
                 continue;
             }
-            let mut stats = None;
-            egi_runner::run::run_instance(&drive, p, &run, &mut |f| stats = Some(f.stats.clone()));
-            let st = stats.expect("CPU steps");
-            assert_eq!(st.gaps, 2, "instance {k} (GNSS cut too: {gnss_too}): the CPU must coast across both gaps");
-            assert!((st.gap_total_s - 13.0).abs() < 0.05, "instance {k}: gaps {} s in all", st.gap_total_s);
+            assert_eq!(m.gaps.count, 2, "instance {k} (GNSS cut too: {gnss_too}): the CPU must coast across both gaps");
+            assert!((m.gaps.total_s - 13.0).abs() < 0.05, "instance {k}: gaps {} s in all", m.gaps.total_s);
             coasted += 1;
         }
         assert!(coasted >= n / 2, "{coasted} of {n} instances ran to the end");
