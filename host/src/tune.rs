@@ -87,6 +87,29 @@ pub struct TuneConfig {
 pub const DEFAULT_OUTAGE_PLAN: egi_kernels::outage::OutagePlan =
     egi_kernels::outage::OutagePlan { period_s: 60.0, length_s: 10.0, start_after_s: 90.0 };
 
+/// The outage plan of the `--outage-period-s`, `--outage-length-s`, `--outage-start-s` flags
+/// (`egi run` and `egi tune`): None when none is given, else the default plan with the given
+/// ones over it, validated (the message names the flag).
+pub fn outage_plan_from_flags(
+    period_s: Option<f64>,
+    length_s: Option<f64>,
+    start_s: Option<f64>,
+) -> Result<Option<egi_kernels::outage::OutagePlan>, String> {
+    if period_s.is_none() && length_s.is_none() && start_s.is_none() {
+        return Ok(None);
+    }
+    let d = DEFAULT_OUTAGE_PLAN;
+    let plan = egi_kernels::outage::OutagePlan {
+        period_s: period_s.unwrap_or(d.period_s),
+        length_s: length_s.unwrap_or(d.length_s),
+        start_after_s: start_s.unwrap_or(d.start_after_s),
+    };
+    plan.validate().map_err(|e| {
+        format!("--outage-period-s/--outage-length-s/--outage-start-s: need 0 < LENGTH < PERIOD and START ≥ 0 ({e})")
+    })?;
+    Ok(Some(plan))
+}
+
 /// What `egi tune` prints.
 pub struct TuneOutcome {
     pub report: SweepReport,
@@ -98,6 +121,8 @@ pub struct TuneOutcome {
     pub base_accuracy: Option<EvalReport>,
     pub true_delay_ms: Option<f64>,
     pub init_notes: Vec<String>,
+    /// What the objective scores on each drive (the outage objective: how many windows).
+    pub objective_notes: Vec<String>,
     /// The space that was searched (for mapping leaderboard rows back to parameters).
     pub space: SearchSpace,
     /// Every candidate, as written to `leaderboard.json`.
@@ -436,6 +461,25 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     outcome(&cfg, report, prepared, backend, reason, spec.base, space, space_notes)
 }
 
+/// How many outage windows the `outage` objective scores on each drive (none for the others).
+fn outage_notes(cfg: &TuneConfig, prepared: &[PreparedDrive]) -> Vec<String> {
+    if !cfg.objective.needs_outage() {
+        return Vec::new();
+    }
+    let plan = cfg.outage.unwrap_or(DEFAULT_OUTAGE_PLAN);
+    prepared
+        .iter()
+        .zip(cfg.train.iter().chain(&cfg.validation))
+        .map(|(p, d)| {
+            let n = plan.windows_with_fixes(p.gnss.iter().map(|f| f.t_s), p.t_first_s);
+            format!(
+                "outage objective on {}: {n} windows scored ({:.0} s without GNSS every {:.0} s from {:.0} s; the drift at each window's end)",
+                d.name, plan.length_s, plan.period_s, plan.start_after_s
+            )
+        })
+        .collect()
+}
+
 /// The outcome of a finished sweep in `cfg.out_dir`: accuracy tables of the best and the base
 /// (CPU reference, first train drive), the leaderboard read back, the searched space.
 fn outcome(
@@ -491,6 +535,7 @@ fn outcome(
         base_accuracy,
         true_delay_ms: cfg.train[0].drive.meta.true_imu_delay_s.map(|s| s * 1e3),
         scoring,
+        objective_notes: outage_notes(cfg, &prepared),
         init_notes: prepared.iter().map(|p| p.init_note.clone()).chain(space_notes).collect(),
         report,
     })
@@ -547,4 +592,24 @@ pub fn tune_merge(cfg: TuneConfig, partial: bool) -> Result<(TuneOutcome, egi_tu
     let space = sweep::read_sweep_spec(&cfg.out_dir).map(|s| s.space).unwrap_or(spec.space);
     let o = outcome(&cfg, merged.sweep.clone(), prepared, backend, reason, spec.base, space, space_notes)?;
     Ok((o, merged))
+}
+
+#[cfg(test)]
+mod outage_flag_tests {
+    use super::*;
+
+    /// The outage flags of `egi run` and `egi tune`: none given, no plan; each given one over
+    /// the default plan; a bad combination refused with the flags named.
+    #[test]
+    fn outage_flags_fill_the_default_plan_and_are_checked() {
+        assert_eq!(outage_plan_from_flags(None, None, None), Ok(None));
+        let p = outage_plan_from_flags(None, None, Some(30.0)).unwrap().unwrap();
+        assert_eq!((p.period_s, p.length_s, p.start_after_s), (60.0, 10.0, 30.0));
+        let p = outage_plan_from_flags(Some(40.0), Some(15.0), None).unwrap().unwrap();
+        assert_eq!((p.period_s, p.length_s, p.start_after_s), (40.0, 15.0, 90.0));
+        let e = outage_plan_from_flags(Some(10.0), Some(15.0), None).unwrap_err();
+        assert!(e.contains("--outage-length-s") && e.contains("length_s"), "{e}");
+        let e = outage_plan_from_flags(None, None, Some(-1.0)).unwrap_err();
+        assert!(e.contains("--outage-start-s") && e.contains("start_after_s"), "{e}");
+    }
 }

@@ -33,6 +33,15 @@ impl OutagePlan {
         (into < self.length_s).then_some(k as u64)
     }
 
+    /// How many windows withhold at least one of the fixes stamped `fix_times_s` (drive time
+    /// starting at `t_first_s`): the windows an outage score is made of.
+    pub fn windows_with_fixes(&self, fix_times_s: impl IntoIterator<Item = f64>, t_first_s: f64) -> usize {
+        let mut k: Vec<u64> = fix_times_s.into_iter().filter_map(|t| self.window_index(t - t_first_s)).collect();
+        k.sort_unstable();
+        k.dedup();
+        k.len()
+    }
+
     /// Checks that the plan describes real windows; the message names the bad field.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.period_s.is_finite() && self.period_s > 0.0) {
@@ -65,6 +74,8 @@ mod tests {
         assert_eq!(o.window_index(165.0), Some(1));
         assert_eq!(o.window_index(f64::NAN), None);
         assert!(o.validate().is_ok());
+        let fixes = (0..400).map(|s| 1000.0 + s as f64);
+        assert_eq!(o.windows_with_fixes(fixes, 1000.0), 5, "windows at 100, 160, 220, 280, 340 s");
         let bad = OutagePlan { length_s: 60.0, ..o };
         assert!(bad.validate().unwrap_err().contains("length_s"));
     }

@@ -58,21 +58,8 @@ pub fn run(a: RunArgs) -> Result<()> {
             bail!("egi run needs a DRIVE or --kf-gins CONFIG.yaml (see `egi run --help`)");
         };
         let opts = egi_drive_io::load::LoadOptions { truth: a.truth.as_deref(), imu_rate_hz: a.imu_rate_hz };
-        let outage = match (a.outage_period_s, a.outage_length_s, a.outage_start_s) {
-            (None, None, None) => None,
-            (p, l, s) => {
-                let d = egi_host::tune::DEFAULT_OUTAGE_PLAN;
-                let plan = egi_kernels::outage::OutagePlan {
-                    period_s: p.unwrap_or(d.period_s),
-                    length_s: l.unwrap_or(d.length_s),
-                    start_after_s: s.unwrap_or(d.start_after_s),
-                };
-                if !(plan.length_s > 0.0 && plan.period_s > plan.length_s && plan.start_after_s >= 0.0) {
-                    bail!("--outage-*: need 0 < LENGTH < PERIOD and START ≥ 0 (got {plan:?})");
-                }
-                Some(plan)
-            }
-        };
+        let outage = egi_host::tune::outage_plan_from_flags(a.outage_period_s, a.outage_length_s, a.outage_start_s)
+            .map_err(anyhow::Error::msg)?;
         let run = egi_runner::run::RunOptions { outage, ..egi_runner::run::RunOptions::default() };
         return run_drive(drive, &opts, params, &run, a.nav_out.as_deref(), a.rerun.as_deref());
     };
@@ -483,6 +470,10 @@ pub struct TuneArgs {
     pub outage_period_s: Option<f64>,
     #[arg(long, value_name = "LENGTH")]
     pub outage_length_s: Option<f64>,
+    /// The first window's start, s after the drive's first IMU sample (default 90), as in
+    /// `egi run`.
+    #[arg(long, value_name = "START")]
+    pub outage_start_s: Option<f64>,
     /// How many of the best candidates the recording replays.
     #[arg(long, default_value_t = 3)]
     pub rerun_top_k: usize,
@@ -594,14 +585,8 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         progress: true,
         tau_steps_ms: egi_tuner::TauRefine::default().steps_ms,
         resume,
-        outage: match (a.outage_period_s, a.outage_length_s) {
-            (None, None) => None,
-            (p, l) => Some(egi_kernels::outage::OutagePlan {
-                period_s: p.unwrap_or(tune::DEFAULT_OUTAGE_PLAN.period_s),
-                length_s: l.unwrap_or(tune::DEFAULT_OUTAGE_PLAN.length_s),
-                start_after_s: tune::DEFAULT_OUTAGE_PLAN.start_after_s,
-            }),
-        },
+        outage: tune::outage_plan_from_flags(a.outage_period_s, a.outage_length_s, a.outage_start_s)
+            .map_err(anyhow::Error::msg)?,
         smoothed: a.smoothed,
     };
     println!("updates on in the base: {}", load::updates_on(&cfg.train[0].base));
@@ -613,6 +598,9 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     // the summary below names the backend; this line says why it was chosen
     println!("backend choice: {}", o.backend_reason);
     println!("objective: {objective_text}, scored on the {} solution", o.scoring.describe());
+    for n in &o.objective_notes {
+        println!("{n}");
+    }
     for n in &o.init_notes {
         println!("initialisation: {n}");
     }
