@@ -16,6 +16,10 @@ impl SplitMix {
     pub fn new(seed: u64) -> Self {
         SplitMix(seed ^ 0x5DEE_CE66_D1CE_4E5B)
     }
+    /// The generator with its state set to `state` (no seed mixing).
+    pub fn from_state(state: u64) -> Self {
+        SplitMix(state)
+    }
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
@@ -133,21 +137,17 @@ pub fn synthetic_drive(duration_s: f64, seed: u64) -> PreparedDrive {
 
 /// Small deterministic generator for test inputs (SplitMix64, the seed as given), for the random
 /// parameter sets of the CPU and GPU agreement tests.
-pub struct SweepRng(u64);
+pub struct SweepRng(SplitMix);
 impl SweepRng {
     pub fn new(seed: u64) -> Self {
-        SweepRng(seed)
+        SweepRng(SplitMix::from_state(seed))
     }
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
     /// Uniform in [a, b).
     pub fn uniform(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+        a + (b - a) * self.0.uniform()
     }
 }
 

@@ -334,27 +334,23 @@ fn time_le(a: Time, b: Time) -> bool {
 fn time_add(t: Time, d: vec2<f32>, u: f32) -> Time {
     let s = df_add(t.f, d);
     let k = floor(s.x / u);
-    var f = df_add_f(s, -k * u);
-    var c = t.c + k * u;
-    if (f.x < 0.0f) {
-        f = df_add_f(f, u);
-        c = c - u;
-    }
-    if (!df_lt(f, vec2<f32>(u, 0.0f))) {
-        f = df_add_f(f, -u);
-        c = c + u;
-    }
-    return Time(c, f);
+    return time_renorm(t.c + k * u, df_add_f(s, -k * u), u);
 }
 
 // The CPU's t − τ: the exact difference rounded to the nearest point of the f64 grid g of t
 // (`gpu_layout::time_grid`, a power of two), renormalised to f ∈ [0, u).
 fn time_sub_round(t: Time, tau: Time, g: f32, u: f32) -> Time {
-    var c = t.c - tau.c;
+    let c = t.c - tau.c;
     let q = df_mul_f(df_sub(t.f, tau.f), 1.0f / g);
     let h = round(q.x);
     let r = round(df_f(df_add_f(vec2<f32>(q.x - h, 0.0f), q.y)));
-    var f = df_mul_f(two_sum(h, r), g);
+    return time_renorm(c, df_mul_f(two_sum(h, r), g), u);
+}
+
+// (c, f) with f moved into [0, u) by one unit u either way (f within one u of it).
+fn time_renorm(c0: f32, f0: vec2<f32>, u: f32) -> Time {
+    var c = c0;
+    var f = f0;
     if (f.x < 0.0f) {
         f = df_add_f(f, u);
         c = c - u;
