@@ -44,8 +44,9 @@ impl std::str::FromStr for BackendChoice {
 
 #[derive(Debug, thiserror::Error)]
 pub enum TuneError {
-    #[error("drive {name}: {source}")]
-    Prepare { name: String, source: PrepareError },
+    /// The cause in the message (not a chained source: the chain would say it again).
+    #[error("drive {name}: {error}")]
+    Prepare { name: String, error: PrepareError },
     #[error(transparent)]
     Tuner(#[from] egi_tuner::TunerError),
     #[error("{0}")]
@@ -183,7 +184,7 @@ fn prepare(drives: &[LoadedDrive]) -> Result<Vec<PreparedDrive>, TuneError> {
         .iter()
         .map(|d| {
             PreparedDrive::new(&d.drive, &d.base, &d.init)
-                .map_err(|source| TuneError::Prepare { name: d.name.clone(), source })
+                .map_err(|error| TuneError::Prepare { name: d.name.clone(), error })
         })
         .collect()
 }

@@ -337,3 +337,37 @@ fn manifest_noise_keys_override_the_preset_and_static_detect_is_a_manifest_key()
     let e = error_of(&format!("{text}[static_detect]\nwindow = 2\n"));
     assert!(e.contains("static_detect") && e.contains("window"), "{e}");
 }
+
+/// A GNSS file with no usable fix: the error names the file and says what reading skipped
+/// (a failed load prints no notes of its own).
+#[test]
+fn no_usable_gnss_fix_says_what_reading_skipped() {
+    let d = shared("rtklibexplorer-walk");
+    let pos = std::fs::read_to_string(d.join("gnss_1730_sf.pos")).unwrap();
+    // the header, then every record with its latitude out of range
+    let bad: String = pos
+        .lines()
+        .map(|l| {
+            if l.starts_with('%') || l.trim().is_empty() {
+                format!("{l}\n")
+            } else {
+                let mut f: Vec<String> = l.split_whitespace().map(str::to_string).collect();
+                if f.len() > 2 {
+                    f[2] = "123.0".into();
+                }
+                format!("{}\n", f.join(" "))
+            }
+        })
+        .collect();
+    let dir = egi_tests::scratch_dir("manifest-no-gnss");
+    std::fs::write(dir.join("gnss.pos"), bad).unwrap();
+    let text = walk_manifest_text().replace(&d.join("gnss_1730_sf.pos").display().to_string(), "gnss.pos");
+    std::fs::write(dir.join("d.toml"), &text).unwrap();
+    let e = match load_drive(&dir.join("d.toml"), None) {
+        Ok(_) => panic!("a GNSS file without a usable fix was accepted"),
+        Err(e) => e.to_string(),
+    };
+    // the reader refuses it with the file, line and reason; were the fixes dropped later, the
+    // composed drive's error would carry the reading notes
+    assert!(e.contains("gnss.pos") && (e.contains("no readable") || e.contains("what reading found")), "{e}");
+}

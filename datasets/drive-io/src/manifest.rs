@@ -33,11 +33,11 @@ pub enum ManifestError {
     Key { manifest: PathBuf, key: String, msg: String },
     #[error("{}: {msg}", .manifest.display())]
     Toml { manifest: PathBuf, msg: String },
-    #[error("{}: {source}", .manifest.display())]
-    Io { manifest: PathBuf, source: std::io::Error },
-    #[error("{0}")]
+    #[error("{}: {error}", .manifest.display())]
+    Io { manifest: PathBuf, error: std::io::Error },
+    #[error(transparent)]
     Recorded(#[from] recorded::RecordedError),
-    #[error("{0}")]
+    #[error(transparent)]
     Ros(#[from] egi_datasets::ros_bag::RosBagError),
     #[error(transparent)]
     KfGins(#[from] egi_datasets::kfgins::KfGinsError),
@@ -385,7 +385,7 @@ impl Ctx<'_> {
 
 /// Parse a manifest file (syntax and unknown keys only).
 pub fn parse_manifest(path: &Path) -> Result<Manifest, ManifestError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ManifestError::Io { manifest: path.into(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|error| ManifestError::Io { manifest: path.into(), error })?;
     parse_manifest_str(&text, path)
 }
 
@@ -647,11 +647,21 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
         ctx.notes
             .push("times: one source gives GPS seconds of week only; the others were taken into their week".into());
     }
+    // the reading notes go into these errors: a failed load prints no notes of its own
+    let read_notes = |ctx: &Ctx| {
+        if ctx.notes.is_empty() {
+            String::new()
+        } else {
+            format!("; what reading found: {}", ctx.notes.join("; "))
+        }
+    };
     if imu.len() < 2 {
-        return Err(ctx.key("imu.path", format!("{} IMU samples after reading: nothing to run", imu.len())));
+        let msg = format!("{} IMU samples after reading: nothing to run{}", imu.len(), read_notes(&ctx));
+        return Err(ctx.key("imu.path", msg));
     }
     if gnss.is_empty() {
-        return Err(ctx.key("gnss.path", "no usable GNSS fix after reading (see the notes above for what was skipped)"));
+        let msg = format!("no usable GNSS fix after reading{}", read_notes(&ctx));
+        return Err(ctx.key("gnss.path", msg));
     }
     let (i0, i1) = (imu[0].t_s, imu[imu.len() - 1].t_s);
     let (g0, g1) = (gnss[0].t_s, gnss[gnss.len() - 1].t_s);

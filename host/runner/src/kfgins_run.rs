@@ -16,8 +16,8 @@ use crate::run::{run_instance, InitSpec, PrepareError, PreparedDrive, RunOptions
 pub enum KfGinsRunError {
     #[error(transparent)]
     KfGins(#[from] KfGinsError),
-    #[error("{path}: {source}")]
-    Prepare { path: PathBuf, source: PrepareError },
+    #[error("{}: {error}", .path.display())]
+    Prepare { path: PathBuf, error: PrepareError },
     #[error(transparent)]
     Load(#[from] egi_drive_io::kfgins_load::KfGinsLoadError),
     #[error("output writer thread failed: {0}")]
@@ -56,7 +56,7 @@ pub fn run_kf_gins(
     let (cfg, drive, yaml_params) = egi_drive_io::kfgins_load::load(config_path)?;
     let params = params_override.unwrap_or(yaml_params);
     let prepared = PreparedDrive::new(&drive, &params, &InitSpec::Explicit(cfg.initial_state()))
-        .map_err(|source| KfGinsRunError::Prepare { path: config_path.to_path_buf(), source })?;
+        .map_err(|error| KfGinsRunError::Prepare { path: config_path.to_path_buf(), error })?;
     let paths = cfg.resolved_paths()?;
     let outputs = KfGinsOutputs::create(&paths.output_dir)?;
 

@@ -24,10 +24,26 @@ pub enum PrepareError {
     NoImu,
     #[error("the drive has no GNSS fix to take the initial position from")]
     NoGnss,
+    /// The cause is in the message, not chained as a source, so that a report of the whole
+    /// chain (`{:#}`) says it once.
     #[error("alignment failed: {0}")]
-    Align(#[from] align::AlignError),
+    Align(align::AlignError),
     #[error("initial time {t0_s:.3} s is outside the IMU data ({first_s:.3}..{last_s:.3} s)")]
     StartOutsideData { t0_s: f64, first_s: f64, last_s: f64 },
+}
+
+#[cfg(test)]
+impl PrepareError {
+    /// The error of an in-motion alignment on `drive` (tests).
+    fn new_for_test(drive: &Drive, base: &FilterParams) -> Self {
+        PreparedDrive::new(drive, base, &InitSpec::InMotion { min_speed_m_s: 1.0 }).unwrap_err()
+    }
+}
+
+impl From<align::AlignError> for PrepareError {
+    fn from(e: align::AlignError) -> Self {
+        PrepareError::Align(e)
+    }
 }
 
 /// A drive ready to run: the initial state computed once (alignment does not depend on the
@@ -299,6 +315,25 @@ pub fn run_with_trajectory(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A report of the whole error chain (as the CLI prints it, `{:#}`) says the alignment's
+    /// cause once: the cause is in the message and not chained again as a source.
+    #[test]
+    fn an_alignment_failure_is_said_once_in_the_error_chain() {
+        let d = egi_drive_io::load::default_drive(None).unwrap();
+        let mut drive = d.drive.clone();
+        let t0 = drive.imu[0].t_s;
+        drive.gnss.retain(|f| f.t_s < t0 + 50.0); // the static start only: no course
+        let e = PrepareError::new_for_test(&drive, &d.base);
+        let mut chain = e.to_string();
+        let mut src = std::error::Error::source(&e);
+        while let Some(s) = src {
+            chain += &format!(": {s}");
+            src = s.source();
+        }
+        assert_eq!(chain.matches("no GNSS fix pair").count(), 1, "{chain}");
+        assert!(chain.starts_with("alignment failed: "), "{chain}");
+    }
 
     /// The GNSS-epoch error sums take one sample per IMU step that applied a fix (accepted or
     /// gated out), independent of the decimation schedule, and the same errors as the
