@@ -371,3 +371,44 @@ fn no_usable_gnss_fix_says_what_reading_skipped() {
     // composed drive's error would carry the reading notes
     assert!(e.contains("gnss.pos") && (e.contains("no readable") || e.contains("what reading found")), "{e}");
 }
+
+/// A rate that disagrees with the stamps by more than 10 % is said (a stamp column in other
+/// units would otherwise be upsampled quietly), and so is an IMU span that the GNSS covers only
+/// in part.
+#[test]
+fn a_rate_that_disagrees_with_the_stamps_and_a_partial_gnss_span_are_said() {
+    let d = shared("rtklibexplorer-walk");
+    let pos = std::fs::read_to_string(d.join("gnss_1730_sf.pos")).unwrap();
+    // the first 60 % of the records
+    let n = pos.lines().filter(|l| !l.starts_with('%')).count();
+    let mut kept = 0;
+    let cut: String = pos
+        .lines()
+        .filter(|l| {
+            if l.starts_with('%') {
+                return true;
+            }
+            kept += 1;
+            kept <= n * 6 / 10
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let dir = egi_tests::scratch_dir("manifest-rate-span");
+    std::fs::write(dir.join("gnss.pos"), cut).unwrap();
+    let text = walk_manifest_text().replace(&d.join("gnss_1730_sf.pos").display().to_string(), "gnss.pos");
+    let text = text.replace("time_tags = ", "rate_hz = 100\ntime_tags = ");
+    std::fs::write(dir.join("d.toml"), &text).unwrap();
+    let ld = load_drive(&dir.join("d.toml"), None).unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        ld.notes
+            .iter()
+            .any(|n| n.contains("WARNING") && n.contains("imu.rate_hz = 100.00 Hz") && n.contains("disagree")),
+        "{:#?}",
+        ld.notes
+    );
+    let span = ld.notes.iter().find(|n| n.contains("covers") && n.contains("% of the IMU span"));
+    assert!(span.is_some_and(|n| n.contains("after the last")), "{:#?}", ld.notes);
+    // the whole recording at its own rate: neither is said
+    let whole = manifest("rtklibexplorer-walk.toml");
+    assert!(!whole.notes.iter().any(|n| n.contains("disagree")), "{:#?}", whole.notes);
+}

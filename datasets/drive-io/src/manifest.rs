@@ -475,6 +475,19 @@ fn increments_from_rows(
     let mut dts: Vec<f64> = rows.windows(2).map(|w| w[1].t - w[0].t).collect();
     dts.sort_by(|a, b| a.total_cmp(b));
     let median = dts.get(dts.len() / 2).copied().unwrap_or(0.0);
+    if let (Some(h), true) = (grid_dt_s, median > 0.0) {
+        // a stamp column in other units (0.1 s read as s) reads as another rate: said, not upsampled quietly
+        let off = median / h - 1.0;
+        if off.abs() > 0.1 {
+            notes.push(format!(
+                "{what}: WARNING: the stamps' median interval {:.3} ms ({:.2} Hz) and imu.rate_hz = {:.2} Hz disagree by {:+.0} %: check the stamp column's unit (imu.time) or imu.rate_hz",
+                median * 1e3,
+                1.0 / median,
+                1.0 / h,
+                off * 100.0
+            ));
+        }
+    }
     let rot = |v: [f64; 3]| -> [f64; 3] { (m * Vector3::from(v)).into() };
     let is_gap = |dt: f64| median > 0.0 && dt > 10.0 * median;
     let mut out = Vec::with_capacity(rows.len());
@@ -677,6 +690,14 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
     if overlap < 0.5 * (g1 - g0).min(i1 - i0) {
         ctx.notes.push(format!(
             "times: the IMU ({i0:.1} .. {i1:.1} s) and the GNSS ({g0:.1} .. {g1:.1} s) overlap for {overlap:.1} s only"
+        ));
+    } else if i1 - i0 > 0.0 && overlap < (i1 - i0) - 2.0 {
+        // any part of the IMU span without GNSS (beyond a fix interval or two at the ends)
+        ctx.notes.push(format!(
+            "times: the GNSS ({g0:.1} .. {g1:.1} s) covers {:.0} % of the IMU span ({i0:.1} .. {i1:.1} s): {:.1} s of IMU data before the first fix, {:.1} s after the last",
+            100.0 * overlap / (i1 - i0),
+            (g0 - i0).max(0.0),
+            (i1 - g1).max(0.0)
         ));
     }
     // ---- base parameters
