@@ -648,29 +648,7 @@ fn filter_agrees_with_cpu(pref: AdapterPreference, prec: Precision, layout: Layo
 /// The same with recorded-data defects: stamp jitter of ±0.3 ms, a duplicated sample and a
 /// backward stamp (skipped by the filter), so GNSS epochs split increments at every τ.
 fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
-    let mut drive = egi_runner::synthetic::synthetic_drive(60.0, 6);
-    let mut rng = Rng::new(3);
-    for s in drive.imu.iter_mut().skip(1) {
-        s.t_s += rng.uniform(-3e-4, 3e-4);
-    }
-    let dup = drive.imu[4000];
-    drive.imu.insert(4001, dup);
-    let mut back = drive.imu[7000];
-    back.t_s -= 0.01;
-    drive.imu.insert(7001, back);
-    // GNSS outliers (3 m, 6 m, 9 m north) for the χ² gate and R inflation
-    for (j, k) in [25usize, 33, 41].into_iter().enumerate() {
-        let f = &mut drive.gnss[k];
-        let (la, lo, h) = egi_kernels::earth::geodetic_plus_ned(
-            f.lat_rad,
-            f.lon_rad,
-            f.h_m,
-            &nalgebra::Vector3::new(3.0 * (j + 1) as f64, 0.0, 0.0),
-        );
-        f.lat_rad = la;
-        f.lon_rad = lo;
-        f.h_m = h;
-    }
+    let drive = egi_runner::synthetic::with_recorded_defects(egi_runner::synthetic::synthetic_drive(60.0, 6));
     let cpu = agreement_on(pref, prec, layout, drive, 12, pos_budget_m(prec));
     assert!(cpu.iter().map(|m| m.gnss.rejected).sum::<u64>() > 0, "the outliers must trip the gate of some instance");
 }

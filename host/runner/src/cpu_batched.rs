@@ -145,7 +145,6 @@ mod tests {
     use crate::run::run_instance;
     use egi_kernels::earth::ned_offset_m;
     use egi_kernels::metrics::DivergenceReason;
-    use nalgebra::Vector3;
 
     use crate::synthetic::{random_params, SweepRng as Rng};
 
@@ -200,29 +199,7 @@ mod tests {
     /// A drive with recorded-data defects (stamp jitter, a duplicated and a backward sample,
     /// GNSS outliers), so that GNSS epochs split increments at every τ and the gate trips.
     fn test_drive(duration_s: f64) -> PreparedDrive {
-        let mut drive = crate::synthetic::synthetic_drive(duration_s, 5);
-        let mut rng = Rng::new(3);
-        for s in drive.imu.iter_mut().skip(1) {
-            s.t_s += rng.uniform(-3e-4, 3e-4);
-        }
-        let dup = drive.imu[4000];
-        drive.imu.insert(4001, dup);
-        let mut back = drive.imu[7000];
-        back.t_s -= 0.01;
-        drive.imu.insert(7001, back);
-        for (j, k) in [25usize, 33, 41].into_iter().enumerate() {
-            let f = &mut drive.gnss[k];
-            let (la, lo, h) = egi_kernels::earth::geodetic_plus_ned(
-                f.lat_rad,
-                f.lon_rad,
-                f.h_m,
-                &Vector3::new(3.0 * (j + 1) as f64, 0.0, 0.0),
-            );
-            f.lat_rad = la;
-            f.lon_rad = lo;
-            f.h_m = h;
-        }
-        drive
+        crate::synthetic::with_recorded_defects(crate::synthetic::synthetic_drive(duration_s, 5))
     }
 
     fn run_opts() -> RunOptions {

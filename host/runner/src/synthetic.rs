@@ -151,6 +151,31 @@ impl SweepRng {
     }
 }
 
+/// `drive` with recorded-data defects, as the CPU and GPU agreement tests use it: stamp
+/// jitter of ±0.3 ms, a duplicated sample (after sample 4000) and a backward stamp (after
+/// 7000), both skipped by the filter, so GNSS epochs split increments at every τ; and GNSS
+/// outliers of 3, 6 and 9 m north (fixes 25, 33, 41) for the χ² gate and R inflation.
+pub fn with_recorded_defects(mut drive: PreparedDrive) -> PreparedDrive {
+    let mut rng = SweepRng::new(3);
+    for s in drive.imu.iter_mut().skip(1) {
+        s.t_s += rng.uniform(-3e-4, 3e-4);
+    }
+    let dup = drive.imu[4000];
+    drive.imu.insert(4001, dup);
+    let mut back = drive.imu[7000];
+    back.t_s -= 0.01;
+    drive.imu.insert(7001, back);
+    for (j, k) in [25usize, 33, 41].into_iter().enumerate() {
+        let f = &mut drive.gnss[k];
+        let (la, lo, h) =
+            earth::geodetic_plus_ned(f.lat_rad, f.lon_rad, f.h_m, &Vector3::new(3.0 * (j + 1) as f64, 0.0, 0.0));
+        f.lat_rad = la;
+        f.lon_rad = lo;
+        f.h_m = h;
+    }
+    drive
+}
+
 /// Candidate `k` of a random sweep around the KF-GINS demo values: every noise σ and
 /// correlation time, R scales, NHC/ZUPT/ZIHR switches and σ, the gate, and τ.
 pub fn random_params(rng: &mut SweepRng) -> FilterParams {
