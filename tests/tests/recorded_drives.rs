@@ -412,3 +412,279 @@ fn a_rate_that_disagrees_with_the_stamps_and_a_partial_gnss_span_are_said() {
     let whole = manifest("rtklibexplorer-walk.toml");
     assert!(!whole.notes.iter().any(|n| n.contains("disagree")), "{:#?}", whole.notes);
 }
+
+/// The walk's RTKLIB fixes and their GPS times (the drive as the `.pos` reader gives it).
+fn walk_pos_fixes() -> Vec<egi_kernels::GnssFix> {
+    let ld = load_drive(&write_manifest("walk-pos", &walk_manifest_text()), None).unwrap_or_else(|e| panic!("{e}"));
+    ld.drive.gnss
+}
+
+fn write_manifest(dir: &str, text: &str) -> PathBuf {
+    let p = egi_tests::scratch_dir(dir).join("d.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// The walk's IMU CSV with the GNSS fix held on every row (a sample-and-hold logger): three
+/// columns `lat_deg, lon_deg, height_m` appended, empty before the first fix. Returns the
+/// file's text.
+fn walk_csv_with_held_fixes(fixes: &[egi_kernels::GnssFix]) -> String {
+    use egi_datasets::recorded::{csv_imu, rtklib_tag};
+    let d = shared("rtklibexplorer-walk");
+    let (rows, _) = csv_imu::read_csv_imu(&d.join("imu_1730.csv"), &csv_imu::CsvImuSpec::rtklibexplorer()).unwrap();
+    let (tag, _) = rtklib_tag::read_time_tag(&d.join("imu_1730.csv.tag")).unwrap();
+    let gps_of = tag.map_linear(rows.rows[0].t, rows.rows[rows.rows.len() - 1].t);
+    let mut gps_of_line = std::collections::HashMap::new();
+    for r in &rows.rows {
+        gps_of_line.insert(r.line, gps_of(r.t));
+    }
+    let text = std::fs::read_to_string(d.join("imu_1730.csv")).unwrap();
+    let mut next = 0usize;
+    let mut out = String::with_capacity(text.len() * 2);
+    for (i, line) in text.lines().enumerate() {
+        let held = match gps_of_line.get(&(i + 1)) {
+            Some(t) => {
+                while next < fixes.len() && fixes[next].t_s <= *t {
+                    next += 1;
+                }
+                next.checked_sub(1).map(|k| &fixes[k])
+            }
+            None => None,
+        };
+        match held {
+            Some(f) => out.push_str(&format!(
+                "{line},{:.9},{:.9},{:.4}\n",
+                f.lat_rad.to_degrees(),
+                f.lon_rad.to_degrees(),
+                f.h_m
+            )),
+            None => out.push_str(&format!("{line},,,\n")),
+        }
+    }
+    out
+}
+
+/// A GNSS CSV with σ columns reads as the same fixes as the `.pos` it was written from; a
+/// sample-and-hold log inside the IMU's own CSV (one file for both tables, `fix_on_change`)
+/// gives each fix back at the first IMU row that shows it, mapped through the IMU's time tags,
+/// and runs like the `.pos` drive; read without `fix_on_change` it is said to look held.
+#[test]
+fn gnss_in_a_csv_reads_as_its_own_file_or_held_on_the_imu_rows() {
+    let pos = walk_pos_fixes();
+    let d = shared("rtklibexplorer-walk");
+    // (1) its own file, GPS week + seconds of week, σ columns
+    let mut csv = String::from("week,sow,lat,lon,h,sn,se,su\n");
+    for f in &pos {
+        let (week, sow) = egi_datasets::recorded::gpstime::week_sow_from_gps(f.t_s);
+        csv.push_str(&format!(
+            "{week},{sow:.3},{:.10},{:.10},{:.4},{},{},{}\n",
+            f.lat_rad.to_degrees(),
+            f.lon_rad.to_degrees(),
+            f.h_m,
+            f.std_ned_m[0],
+            f.std_ned_m[1],
+            f.std_ned_m[2]
+        ));
+    }
+    let dir = egi_tests::scratch_dir("gnss-csv-own");
+    std::fs::write(dir.join("gnss.csv"), &csv).unwrap();
+    let own = walk_manifest_text().replace(
+        &format!("path = {:?}\nformat = \"rtklib-pos\"", d.join("gnss_1730_sf.pos").display().to_string()),
+        "path = \"gnss.csv\"\nformat = \"csv\"\ncolumns = [\"week\", \"t\", \"lat_deg\", \"lon_deg\", \"height_m\", \"std_n_m\", \"std_e_m\", \"std_u_m\"]\ntime = \"gps-week-sow\"\nsolution = \"rtk-fixed\"",
+    );
+    std::fs::write(dir.join("d.toml"), &own).unwrap();
+    let ld = load_drive(&dir.join("d.toml"), None).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(ld.drive.gnss.len(), pos.len());
+    for (a, b) in ld.drive.gnss.iter().zip(&pos) {
+        assert!((a.t_s - b.t_s).abs() < 1e-3, "{} vs {}", a.t_s, b.t_s);
+        assert!((a.lat_rad - b.lat_rad).abs() < 1e-11 && (a.lon_rad - b.lon_rad).abs() < 1e-11);
+        assert!((a.h_m - b.h_m).abs() < 1e-3);
+        assert_eq!(a.std_ned_m, b.std_ned_m);
+        assert_eq!(a.solution, egi_kernels::SolutionType::RtkFixed);
+    }
+
+    // (2) held on every IMU row of the IMU's own CSV; columns and time from [imu]
+    let dir = egi_tests::scratch_dir("gnss-csv-held");
+    std::fs::write(dir.join("imu.csv"), walk_csv_with_held_fixes(&pos)).unwrap();
+    std::fs::copy(d.join("imu_1730.csv.tag"), dir.join("imu.csv.tag")).unwrap();
+    let held = walk_manifest_text()
+        .replace(&d.join("imu_1730.csv.tag").display().to_string(), "imu.csv.tag")
+        .replace(&d.join("imu_1730.csv").display().to_string(), "imu.csv")
+        .replace(
+            "\"gz\", \"t\"]",
+            "\"gz\", \"t\", \"lat_deg\", \"lon_deg\", \"height_m\"]",
+        )
+        .replace(
+            &format!("path = {:?}\nformat = \"rtklib-pos\"", d.join("gnss_1730_sf.pos").display().to_string()),
+            "path = \"imu.csv\"\nformat = \"csv\"\nfix_on_change = true\nstd_m = [0.02, 0.02, 0.05]\nsolution = \"rtk-fixed\"",
+        );
+    std::fs::write(dir.join("d.toml"), &held).unwrap();
+    let ld = load_drive(&dir.join("d.toml"), None).unwrap_or_else(|e| panic!("{e}"));
+    // a new fix is a row whose position changed: a fix that repeats the position before it
+    // (standing, to the file's 1e-9°) is not one; the first row holds a fix from before the IMU
+    let changed = |k: usize| {
+        k == 0
+            || (pos[k].lat_rad, pos[k].lon_rad, pos[k].h_m) != (pos[k - 1].lat_rad, pos[k - 1].lon_rad, pos[k - 1].h_m)
+    };
+    let t0 = ld.drive.imu[0].t_s;
+    let expected = (0..pos.len()).filter(|&k| pos[k].t_s >= t0 - 0.02 && changed(k)).count() + 1;
+    assert_eq!(ld.drive.gnss.len(), expected, "{:#?}", ld.notes);
+    for a in &ld.drive.gnss[1..] {
+        let b = pos.iter().rev().find(|f| f.t_s <= a.t_s + 1e-6).expect("a fix before");
+        let late_s = a.t_s - b.t_s;
+        assert!((-1e-6..0.05).contains(&late_s), "held fix {late_s} s after its epoch");
+        assert!((a.lat_rad - b.lat_rad).abs() < 1e-10 && (a.lon_rad - b.lon_rad).abs() < 1e-10);
+        assert_eq!(a.std_ned_m, [0.02, 0.02, 0.05]);
+    }
+    let notes = ld.notes.join("\n");
+    assert!(notes.contains("fix_on_change") && notes.contains("repeated"), "{notes}");
+    assert!(notes.contains("IMU's time tags"), "{notes}");
+    let run = |ld: &LoadedDrive| {
+        let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
+        run_instance(&p, &ld.base, &RunOptions::default(), &mut |_| {})
+    };
+    let m = run(&ld);
+    assert!(m.diverged.is_none(), "{:?}", m.diverged);
+    assert!(m.gnss.count > 400, "{} GNSS updates", m.gnss.count);
+    // without fix_on_change the repeats are kept, and said to look held
+    std::fs::write(dir.join("d2.toml"), held.replace("fix_on_change = true\n", "")).unwrap();
+    let ld = load_drive(&dir.join("d2.toml"), None).unwrap_or_else(|e| panic!("{e}"));
+    assert!(ld.drive.gnss.len() > 20_000, "every row is a fix: {}", ld.drive.gnss.len());
+    assert!(ld.notes.iter().any(|n| n.contains("WARNING") && n.contains("gnss.fix_on_change")), "{:#?}", ld.notes);
+}
+
+/// Keys of a GNSS CSV that are wrong say which key fixes them.
+#[test]
+fn a_gnss_csv_manifest_error_names_the_key_that_fixes_it() {
+    let d = shared("rtklibexplorer-walk");
+    let pos = format!("path = {:?}\nformat = \"rtklib-pos\"", d.join("gnss_1730_sf.pos").display().to_string());
+    let dir = egi_tests::scratch_dir("gnss-csv-errors");
+    std::fs::write(dir.join("g.csv"), "t,lat,lon,h\n1,47.1,8.5,400\n2,47.1,8.5,400\n").unwrap();
+    let gnss_csv = |extra: &str| {
+        walk_manifest_text()
+            .replace(&pos, &format!("path = {:?}\nformat = \"csv\"\n{extra}", dir.join("g.csv").display().to_string()))
+    };
+    let cols = "columns = [\"t\", \"lat_deg\", \"lon_deg\", \"height_m\"]\n";
+    let cases: Vec<(String, &str)> = vec![
+        (gnss_csv("time = \"gps-sow\"\nstd_m = [1, 1, 2]\n"), "gnss.columns"),
+        (gnss_csv(&format!("{cols}std_m = [1, 1, 2]\n")), "gnss.time"),
+        (gnss_csv(&format!("{cols}time = \"gps-sow\"\n")), "gnss.std_m"),
+        (gnss_csv(&format!("{cols}time = \"gps-sow\"\nstd_m = [1, 0, 2]\n")), "gnss.std_m"),
+        (gnss_csv(&format!("{cols}time = \"gps-sow\"\nstd_m = [1, 1, 2]\nsolution = \"rtk\"\n")), "gnss.solution"),
+        (
+            gnss_csv("columns = [\"t\", \"lat_deg\", \"lon\", \"height_m\"]\ntime = \"gps-sow\"\nstd_m = [1, 1, 2]\n"),
+            "gnss.columns",
+        ),
+        // a GNSS on a logger clock while the IMU is not on one
+        (
+            gnss_csv(&format!("{cols}time = \"clock-s\"\nstd_m = [1, 1, 2]\n"))
+                .replace("time = \"clock-ms\"", "time = \"gps-sow\"")
+                .replace("time_tags =", "# time_tags ="),
+            "gnss.time",
+        ),
+        (gnss_csv(&format!("{cols}time = \"clock-ms\"\ntime_scale = 2\nstd_m = [1, 1, 2]\n")), "gnss.time_scale"),
+        // CSV keys on another format
+        (walk_manifest_text().replace(&pos, &format!("{pos}\nfix_on_change = true")), "gnss.fix_on_change"),
+        (walk_manifest_text().replace(&pos, &format!("{pos}\nstd_m = [1, 1, 2]")), "gnss.std_m"),
+        // an IMU on a logger clock without tags needs the GNSS on the same clock
+        (walk_manifest_text().replace("time_tags =", "# time_tags ="), "imu.time_tags"),
+    ];
+    for (text, key) in cases {
+        let e = error_of(&text);
+        assert!(
+            e.contains(&format!("`{key}`")) || e.contains(&format!("(set {key})")),
+            "expected the key `{key}` in: {e}"
+        );
+    }
+    // degrees that are not degrees: the file, the line and the key
+    std::fs::write(dir.join("g.csv"), "t,lat,lon,h\n1,4706.12,830.5,400\n").unwrap();
+    let e = error_of(&gnss_csv(&format!("{cols}time = \"gps-sow\"\nstd_m = [1, 1, 2]\n")));
+    assert!(e.contains("g.csv:2") && e.contains("decimal degrees") && e.contains("gnss.columns"), "{e}");
+}
+
+/// `time_scale` turns a stamp column in other units into seconds: the walk's clock written in
+/// 0.1 s units reads as the original drive with `time_scale = 0.1`, and read as seconds it is
+/// refused against the time tags; on top of `clock-ms` it is refused as ambiguous.
+#[test]
+fn time_scale_reads_a_stamp_column_in_other_units() {
+    let d = shared("rtklibexplorer-walk");
+    let text = std::fs::read_to_string(d.join("imu_1730.csv")).unwrap();
+    let decis: String = text
+        .lines()
+        .map(|l| match l.rsplit_once(',') {
+            Some((head, t)) => match t.trim().parse::<f64>() {
+                Ok(ms) => format!("{head},{}\n", ms / 100.0),
+                Err(_) => format!("{l}\n"),
+            },
+            None => format!("{l}\n"),
+        })
+        .collect();
+    let dir = egi_tests::scratch_dir("imu-time-scale");
+    std::fs::write(dir.join("imu.csv"), decis).unwrap();
+    std::fs::copy(d.join("imu_1730.csv.tag"), dir.join("imu.csv.tag")).unwrap();
+    let base = walk_manifest_text()
+        .replace(&d.join("imu_1730.csv.tag").display().to_string(), "imu.csv.tag")
+        .replace(&d.join("imu_1730.csv").display().to_string(), "imu.csv");
+    let scaled = base.replace("time = \"clock-ms\"", "time = \"clock-s\"\ntime_scale = 0.1");
+    std::fs::write(dir.join("d.toml"), &scaled).unwrap();
+    let a = load_drive(&dir.join("d.toml"), None).unwrap_or_else(|e| panic!("{e}"));
+    let b = manifest("rtklibexplorer-walk.toml");
+    assert_eq!(a.drive.imu.len(), b.drive.imu.len());
+    let worst = a.drive.imu.iter().zip(&b.drive.imu).map(|(x, y)| (x.t_s - y.t_s).abs()).fold(0.0, f64::max);
+    assert!(worst < 1e-6, "stamps differ by {worst} s");
+    std::fs::write(dir.join("d2.toml"), base.replace("time = \"clock-ms\"", "time = \"clock-s\"")).unwrap();
+    let e = load_drive(&dir.join("d2.toml"), None).err().expect("0.1 s units read as seconds").to_string();
+    assert!(e.contains("imu.time") && e.contains("wrong clock unit"), "{e}");
+    let e = error_of(&walk_manifest_text().replace("time = \"clock-ms\"", "time = \"clock-ms\"\ntime_scale = 0.001"));
+    assert!(e.contains("`imu.time_scale`") && e.contains("clock-ms"), "{e}");
+    let e = error_of(&walk_manifest_text().replace("time = \"clock-ms\"", "time = \"clock-s\"\ntime_scale = -1"));
+    assert!(e.contains("`imu.time_scale`"), "{e}");
+}
+
+/// IMU and GNSS on one logger clock without time tags: the drive loads on the clock's seconds,
+/// says that absolute time is unknown and which epoch it assumes, and runs as the tagged drive
+/// does; a reference in GPS time cannot join it.
+#[test]
+fn a_shared_logger_clock_without_time_tags_runs_and_says_absolute_time_is_unknown() {
+    let pos = walk_pos_fixes();
+    let d = shared("rtklibexplorer-walk");
+    let dir = egi_tests::scratch_dir("shared-clock");
+    std::fs::write(dir.join("imu.csv"), walk_csv_with_held_fixes(&pos)).unwrap();
+    let text = walk_manifest_text()
+        .replace(&format!("time_tags = {:?}\n", d.join("imu_1730.csv.tag").display().to_string()), "")
+        .replace(&d.join("imu_1730.csv").display().to_string(), "imu.csv")
+        .replace("\"gz\", \"t\"]", "\"gz\", \"t\", \"lat_deg\", \"lon_deg\", \"height_m\"]")
+        .replace(
+            &format!("path = {:?}\nformat = \"rtklib-pos\"", d.join("gnss_1730_sf.pos").display().to_string()),
+            "path = \"imu.csv\"\nformat = \"csv\"\nfix_on_change = true\nstd_m = [0.02, 0.02, 0.05]\nsolution = \"rtk-fixed\"",
+        );
+    assert!(!text.contains("time_tags"));
+    std::fs::write(dir.join("d.toml"), &text).unwrap();
+    let ld = load_drive(&dir.join("d.toml"), None).unwrap_or_else(|e| panic!("{e}"));
+    assert!(ld.notes.iter().any(|n| n.contains("absolute time unknown") && n.contains("clock 0")), "{:#?}", ld.notes);
+    // the clock's seconds: the walk's logger clock starts near 0, far below GPS time
+    assert!(ld.drive.imu[0].t_s < 1.0e5, "{}", ld.drive.imu[0].t_s);
+    assert!(ld.drive.gnss.len() > 500);
+    let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
+    let m = run_instance(&p, &ld.base, &RunOptions::default(), &mut |_| {});
+    assert!(m.diverged.is_none(), "{:?}", m.diverged);
+    let tagged = manifest("rtklibexplorer-walk.toml");
+    let pt = PreparedDrive::new(&tagged.drive, &tagged.base, &tagged.init).expect("prepare");
+    let mt = run_instance(&pt, &tagged.base, &RunOptions::default(), &mut |_| {});
+    let (a, b) = (m.final_nav.unwrap(), mt.final_nav.unwrap());
+    let e = egi_kernels::earth::ned_offset_m(a.lat_rad, a.lon_rad, a.h_m, b.lat_rad, b.lon_rad, b.h_m);
+    assert!(e.x.hypot(e.y) < 1.0, "the shared-clock run ends {e:?} m from the tagged one");
+    // a GPS-time reference cannot be lined up with the clock
+    std::fs::write(
+        dir.join("truth.nav"),
+        "2381 408640.0 30.0 114.0 20.0 0 0 0 0 0 0\n2381 408641.0 30.0 114.0 20.0 0 0 0 0 0 0\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("r.toml"),
+        format!("{text}\n[reference]\npath = \"truth.nav\"\nformat = \"kf-gins-nav\"\n"),
+    )
+    .unwrap();
+    let e = load_drive(&dir.join("r.toml"), None).err().expect("a GPS-time reference on a clock").to_string();
+    assert!(e.contains("`reference.path`") && e.contains("logger clock"), "{e}");
+}

@@ -13,7 +13,7 @@
 
 use std::path::{Path, PathBuf};
 
-use egi_datasets::recorded::{self, csv_imu, gpstime, nmea, rtklib_pos, rtklib_tag};
+use egi_datasets::recorded::{self, csv_gnss, csv_imu, gpstime, nmea, rtklib_pos, rtklib_tag};
 use egi_datasets::{Drive, DriveMeta};
 use egi_kernels::align::{CourseAlignConfig, FineAlignConfig};
 use egi_kernels::params::DEG;
@@ -170,6 +170,9 @@ pub struct ImuSection {
     pub time: Option<String>,
     #[serde(default)]
     pub time_tags: Option<PathBuf>,
+    /// The factor that turns the `t` column into seconds (e.g. 0.1 for a column in 0.1 s).
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub time_scale: Option<f64>,
     #[serde(default, deserialize_with = "de_opt_f64")]
     pub rate_hz: Option<f64>,
     /// Rows: v_body = M · v_imu; or three axis letters, what the sensor's x, y, z point to
@@ -193,8 +196,29 @@ pub struct ImuSection {
 #[serde(deny_unknown_fields)]
 pub struct GnssSection {
     pub path: PathBuf,
-    /// rtklib-pos | novatel | nmea | kf-gins | ros1-bag | ros2-bag
+    /// csv | rtklib-pos | novatel | nmea | kf-gins | ros1-bag | ros2-bag
     pub format: String,
+    /// CSV: one name per column (`t`, `week`, `lat_deg`, `lon_deg`, `height_m`, `std_n_m`,
+    /// `std_e_m`, `std_u_m`, `-`); default `imu.columns` when the IMU is the same file.
+    #[serde(default)]
+    pub columns: Option<Vec<String>>,
+    /// CSV: the time base, as `imu.time` (default `imu.time` when the IMU is the same file).
+    #[serde(default)]
+    pub time: Option<String>,
+    /// CSV: the factor that turns the `t` column into seconds (default `imu.time_scale` when
+    /// the IMU is the same file, else 1).
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub time_scale: Option<f64>,
+    /// CSV without σ columns: the fixes' 1σ north, east, up (m).
+    #[serde(default, deserialize_with = "de_opt_vec3")]
+    pub std_m: Option<[f64; 3]>,
+    /// CSV: a sample-and-hold log that repeats the last fix on every row; a new fix is a row
+    /// whose position changed.
+    #[serde(default)]
+    pub fix_on_change: bool,
+    /// CSV: the solution type of every fix (rtk-fixed, rtk-float, dgnss, single; default single).
+    #[serde(default)]
+    pub solution: Option<String>,
     #[serde(default, deserialize_with = "de_opt_vec3")]
     pub lever_arm_body_m: Option<[f64; 3]>,
     #[serde(default)]
@@ -311,6 +335,7 @@ pub enum ImuFormat {
 /// The GNSS formats a manifest names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum GnssFormat {
+    Csv,
     RtklibPos,
     Novatel,
     Nmea,
@@ -334,9 +359,10 @@ impl ImuFormat {
 }
 
 impl GnssFormat {
-    pub const NAMES: &'static str = "rtklib-pos, novatel, nmea, kf-gins, ros1-bag, ros2-bag";
+    pub const NAMES: &'static str = "csv, rtklib-pos, novatel, nmea, kf-gins, ros1-bag, ros2-bag";
     pub fn parse(s: &str) -> Option<Self> {
         Some(match s {
+            "csv" => Self::Csv,
             "rtklib-pos" => Self::RtklibPos,
             "novatel" => Self::Novatel,
             "nmea" => Self::Nmea,
@@ -348,12 +374,45 @@ impl GnssFormat {
     }
 }
 
-/// Times of one source: absolute GPS seconds (since 1980-01-06) or seconds of an unknown GPS
-/// week (KF-GINS files, `gps-sow` columns).
+/// Times of one source: absolute GPS seconds (since 1980-01-06), seconds of an unknown GPS
+/// week (KF-GINS files, `gps-sow` columns), or the seconds of a logger clock that IMU and GNSS
+/// share without any mapping to GPS time (`clock-s`/`clock-ms` without time tags).
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum TimeKind {
     GpsAbsolute,
     SecondsOfWeek,
+    LoggerClock,
+}
+
+/// How the IMU's logger clock maps to GPS time, for a GNSS CSV stamped by the same clock.
+#[derive(Clone, Debug)]
+enum ImuClock {
+    /// The IMU is not stamped by a logger clock.
+    NotAClock,
+    /// The time tags' linear map over the IMU's clock span (first, last stamp, s).
+    Tagged(rtklib_tag::TimeTag, f64, f64),
+    /// A logger clock without time tags: absolute time unknown.
+    Untagged,
+}
+
+/// The CSV time words that mean a logger clock.
+fn is_clock_word(w: Option<&str>) -> bool {
+    matches!(w.map(str::trim), Some("clock-s" | "clock-ms"))
+}
+
+/// `time_scale` checked against the time word: positive, and not on top of clock-ms.
+fn time_scale(ctx: &Ctx, key: &str, time_word: &str, scale: Option<f64>) -> Result<f64, ManifestError> {
+    match scale {
+        None => Ok(1.0),
+        Some(v) if !(v.is_finite() && v > 0.0) => {
+            Err(ctx.key(key, format!("{v}: expected a positive factor (seconds per unit of the t column)")))
+        }
+        Some(_) if time_word.trim() == "clock-ms" => Err(ctx.key(
+            key,
+            "time = \"clock-ms\" already turns milliseconds into seconds: give time = \"clock-s\" with the factor, or leave time_scale out",
+        )),
+        Some(v) => Ok(v),
+    }
 }
 
 /// A manifest being composed: the file for errors and the folder for paths.
@@ -610,7 +669,11 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
             return Err(ctx.key("imu.rate_hz", format!("{r}: expected a rate in Hz, 0 < rate ≤ 10000")));
         }
     }
-    let csv_only = [("imu.columns", m.imu.columns.is_some()), ("imu.time", m.imu.time.is_some())];
+    let csv_only = [
+        ("imu.columns", m.imu.columns.is_some()),
+        ("imu.time", m.imu.time.is_some()),
+        ("imu.time_scale", m.imu.time_scale.is_some()),
+    ];
     if imu_format != ImuFormat::Csv {
         for (k, set) in csv_only {
             if set {
@@ -619,9 +682,9 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
         }
     }
     // ---- IMU
-    let (imu, imu_kind, imu_rate) = read_imu(&mut ctx, m, imu_format)?;
+    let (imu, imu_kind, imu_rate, imu_clock) = read_imu(&mut ctx, m, imu_format)?;
     // ---- GNSS
-    let (mut gnss, gnss_kind) = read_gnss(&mut ctx, m, gnss_format)?;
+    let (mut gnss, gnss_kind) = read_gnss(&mut ctx, m, gnss_format, &imu_clock)?;
     if !m.gnss.exclude.is_empty() {
         let mut excluded = Vec::new();
         for name in &m.gnss.exclude {
@@ -645,6 +708,20 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
     };
     // ---- one time base
     let mut imu = imu;
+    if imu_kind == TimeKind::LoggerClock || gnss_kind == TimeKind::LoggerClock {
+        // only reachable with both on the clock (read_imu and read_gnss refuse a clock alone)
+        if !truth.is_empty() {
+            return Err(ctx.key(
+                "reference.path",
+                "the IMU and the GNSS are stamped by a logger clock without time tags, so a reference in GPS time cannot be lined up with them: give imu.time_tags, or leave the reference out",
+            ));
+        }
+        ctx.notes.push(format!(
+            "times: absolute time unknown (IMU and GNSS share a logger clock without time tags): the drive's times are the clock's seconds ({:.3} .. {:.3} s), taken as GPS seconds of an unknown week with clock 0 as its start",
+            imu[0].t_s,
+            imu[imu.len() - 1].t_s
+        ));
+    }
     let kinds = [imu_kind, gnss_kind, if truth.is_empty() { imu_kind } else { truth_kind }];
     if kinds.contains(&TimeKind::SecondsOfWeek) && kinds.contains(&TimeKind::GpsAbsolute) {
         // seconds of week on one side: bring the absolute ones into their week
@@ -820,7 +897,24 @@ fn report_notes(ctx: &mut Ctx, what: &str, r: &recorded::ReadReport) {
     }
 }
 
-fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSample>, TimeKind, f64), ManifestError> {
+/// True when the GNSS is a CSV in the same file as the IMU (its columns and time default to the
+/// IMU's).
+fn gnss_shares_imu_file(ctx: &Ctx, m: &Manifest) -> bool {
+    if m.gnss.format != "csv" || m.imu.format != "csv" {
+        return false;
+    }
+    let (a, b) = (ctx.path(&m.imu.path), ctx.path(&m.gnss.path));
+    a == b || matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
+}
+
+/// The GNSS CSV's time word: `gnss.time`, else `imu.time` when it shares the IMU's file.
+fn gnss_time_word<'a>(ctx: &Ctx, m: &'a Manifest) -> Option<&'a str> {
+    m.gnss.time.as_deref().or_else(|| if gnss_shares_imu_file(ctx, m) { m.imu.time.as_deref() } else { None })
+}
+
+type ImuRead = (Vec<ImuSample>, TimeKind, f64, ImuClock);
+
+fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<ImuRead, ManifestError> {
     let path = ctx.existing("imu.path", &m.imu.path)?;
     let offset_s = m.imu.time_offset_ms * 1e-3;
     match format {
@@ -843,11 +937,13 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
                 ctx.key("imu.time", "a CSV needs its time base: gps-sow, gps-week-sow, unix-s, clock-s or clock-ms")
             })?;
             let time = csv_imu::TimeColumns::parse(time_word).map_err(|e| ctx.key("imu.time", e))?;
+            let scale = time_scale(ctx, "imu.time_scale", time_word, m.imu.time_scale)?;
             let is_clock = matches!(time, csv_imu::TimeColumns::ClockS | csv_imu::TimeColumns::ClockMs);
-            if is_clock && m.imu.time_tags.is_none() {
+            let shared_clock = m.gnss.format == "csv" && is_clock_word(gnss_time_word(ctx, m));
+            if is_clock && m.imu.time_tags.is_none() && !shared_clock {
                 return Err(ctx.key(
                     "imu.time_tags",
-                    format!("time = {time_word:?} is the logger's own clock: give the RTKLIB time-tag file that maps it to GPS time"),
+                    format!("time = {time_word:?} is the logger's own clock: give the RTKLIB time-tag file that maps it to GPS time, or stamp the GNSS with the same clock ([gnss] format = \"csv\", time = \"clock-s\" or \"clock-ms\")"),
                 ));
             }
             if !is_clock && m.imu.time_tags.is_some() {
@@ -855,7 +951,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
                     ctx.key("imu.time_tags", format!("time tags map a logger clock, but imu.time = {time_word:?}"))
                 );
             }
-            let spec = csv_imu::CsvImuSpec { columns, accel_unit, gyro_unit, time };
+            let spec = csv_imu::CsvImuSpec { columns, accel_unit, gyro_unit, time, time_scale: scale };
             let (csv, report) = csv_imu::read_csv_imu(&path, &spec)?;
             report_notes(ctx, "IMU", &report);
             let rows: Vec<csv_imu::ImuRow> = csv.rows;
@@ -863,7 +959,12 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
                 return Err(ctx.key("imu.path", format!("{}: {} usable rows", path.display(), rows.len())));
             }
             let (t_first, t_last) = (rows[0].t, rows[rows.len() - 1].t);
+            let mut clock = ImuClock::NotAClock;
             let (map, kind): (Box<dyn Fn(f64) -> f64>, TimeKind) = match time {
+                csv_imu::TimeColumns::ClockS | csv_imu::TimeColumns::ClockMs if m.imu.time_tags.is_none() => {
+                    clock = ImuClock::Untagged;
+                    (Box::new(|t| t), TimeKind::LoggerClock)
+                }
                 csv_imu::TimeColumns::ClockS | csv_imu::TimeColumns::ClockMs => {
                     let tag_path =
                         ctx.existing("imu.time_tags", m.imu.time_tags.as_deref().unwrap_or(Path::new("")))?;
@@ -888,6 +989,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
                             ),
                         ));
                     }
+                    clock = ImuClock::Tagged(tag.clone(), t_first, t_last);
                     (Box::new(tag.map_linear(t_first, t_last)), TimeKind::GpsAbsolute)
                 }
                 csv_imu::TimeColumns::UnixS => (Box::new(gpstime::gps_from_unix_s), TimeKind::GpsAbsolute),
@@ -899,7 +1001,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
             let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
             let grid = m.imu.rate_hz.map(|r| 1.0 / r);
             let (imu, rate) = increments_from_rows(&sensor, csv.increments, grid, &mtx, &mut ctx.notes, "IMU");
-            Ok((imu, kind, rate))
+            Ok((imu, kind, rate, clock))
         }
         ImuFormat::KfGins => {
             let r = egi_datasets::kfgins::read_imu(&path, egi_datasets::kfgins::ReadMode::Lenient)?;
@@ -914,7 +1016,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
             let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
             let imu = increments_into_body(&r.records, &mtx, offset_s);
             let rate = m.imu.rate_hz.unwrap_or_else(|| median_rate(&imu));
-            Ok((imu, TimeKind::SecondsOfWeek, rate))
+            Ok((imu, TimeKind::SecondsOfWeek, rate, ImuClock::NotAClock))
         }
         ImuFormat::Novatel => {
             let log = egi_novatel::read_file(&path)?;
@@ -935,7 +1037,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
             }
             let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
             let imu = increments_into_body(&d.imu, &mtx, offset_s);
-            Ok((imu, TimeKind::GpsAbsolute, d.meta.imu_rate_hz))
+            Ok((imu, TimeKind::GpsAbsolute, d.meta.imu_rate_hz, ImuClock::NotAClock))
         }
         ImuFormat::Ros1Bag | ImuFormat::Ros2Bag => {
             let bag = read_bag(ctx, &path, m, format == ImuFormat::Ros1Bag, "imu")?;
@@ -958,7 +1060,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
             let mtx = body_from_imu(ctx, &m.imu, flu_to_frd)?;
             let grid = m.imu.rate_hz.map(|r| 1.0 / r);
             let (imu, rate) = increments_from_rows(&rows, false, grid, &mtx, &mut ctx.notes, "IMU");
-            Ok((imu, TimeKind::GpsAbsolute, rate))
+            Ok((imu, TimeKind::GpsAbsolute, rate, ImuClock::NotAClock))
         }
     }
 }
@@ -1004,8 +1106,28 @@ fn read_bag(
     Ok(bag)
 }
 
-fn read_gnss(ctx: &mut Ctx, m: &Manifest, format: GnssFormat) -> Result<(Vec<GnssFix>, TimeKind), ManifestError> {
+fn read_gnss(
+    ctx: &mut Ctx,
+    m: &Manifest,
+    format: GnssFormat,
+    imu_clock: &ImuClock,
+) -> Result<(Vec<GnssFix>, TimeKind), ManifestError> {
     let path = ctx.existing("gnss.path", &m.gnss.path)?;
+    let csv_only = [
+        ("gnss.columns", m.gnss.columns.is_some()),
+        ("gnss.time", m.gnss.time.is_some()),
+        ("gnss.time_scale", m.gnss.time_scale.is_some()),
+        ("gnss.std_m", m.gnss.std_m.is_some()),
+        ("gnss.fix_on_change", m.gnss.fix_on_change),
+        ("gnss.solution", m.gnss.solution.is_some()),
+    ];
+    if format != GnssFormat::Csv {
+        for (k, set) in csv_only {
+            if set {
+                return Err(ctx.key(k, format!("only for format = \"csv\" (this GNSS is {})", m.gnss.format)));
+            }
+        }
+    }
     let only_nmea = [("gnss.date", m.gnss.date.is_some()), ("gnss.uere_m", m.gnss.uere_m.is_some())];
     if format != GnssFormat::Nmea {
         for (k, set) in only_nmea {
@@ -1015,6 +1137,7 @@ fn read_gnss(ctx: &mut Ctx, m: &Manifest, format: GnssFormat) -> Result<(Vec<Gns
         }
     }
     match format {
+        GnssFormat::Csv => read_gnss_csv(ctx, m, &path, imu_clock),
         GnssFormat::RtklibPos => {
             let (pos, report) = rtklib_pos::read_rtklib_pos(&path)?;
             report_notes(ctx, "GNSS", &report);
@@ -1149,6 +1272,124 @@ fn read_gnss(ctx: &mut Ctx, m: &Manifest, format: GnssFormat) -> Result<(Vec<Gns
             Ok((out, TimeKind::GpsAbsolute))
         }
     }
+}
+
+/// `[gnss] format = "csv"`: the columns, the time base (a logger clock goes through the IMU's
+/// time tags, or stays a shared clock), σ from the file or `std_m`, `fix_on_change`.
+fn read_gnss_csv(
+    ctx: &mut Ctx,
+    m: &Manifest,
+    path: &Path,
+    imu_clock: &ImuClock,
+) -> Result<(Vec<GnssFix>, TimeKind), ManifestError> {
+    let shares = gnss_shares_imu_file(ctx, m);
+    let columns = match (&m.gnss.columns, shares) {
+        (Some(c), _) => c.clone(),
+        (None, true) => m.imu.columns.clone().unwrap_or_default(),
+        (None, false) => {
+            return Err(ctx.key(
+                "gnss.columns",
+                "a GNSS CSV needs its columns, e.g. [\"t\", \"lat_deg\", \"lon_deg\", \"height_m\"]",
+            ))
+        }
+    };
+    let time_word = gnss_time_word(ctx, m).ok_or_else(|| {
+        ctx.key("gnss.time", "a GNSS CSV needs its time base: gps-sow, gps-week-sow, unix-s, clock-s or clock-ms")
+    })?;
+    let time = csv_imu::TimeColumns::parse(time_word).map_err(|e| ctx.key("gnss.time", e))?;
+    let scale_given = m.gnss.time_scale.or(if shares && m.gnss.time.is_none() { m.imu.time_scale } else { None });
+    let scale = time_scale(ctx, "gnss.time_scale", time_word, scale_given)?;
+    let spec = csv_gnss::CsvGnssSpec { columns, time, time_scale: scale, fix_on_change: m.gnss.fix_on_change };
+    let (csv, report) = csv_gnss::read_csv_gnss(path, &spec)?;
+    report_notes(ctx, "GNSS", &report);
+    if m.gnss.fix_on_change {
+        ctx.notes.push(format!(
+            "GNSS: {} fixes where the position changed; {} rows repeated the fix before them (gnss.fix_on_change)",
+            csv.rows.len(),
+            csv.repeated_rows
+        ));
+        let mut d: Vec<f64> = csv.rows.windows(2).map(|w| w[1].t - w[0].t).collect();
+        d.sort_by(f64::total_cmp);
+        if let (Some(median), Some(longest)) = (d.get(d.len() / 2), d.last()) {
+            if *longest > 5.0 * median && *longest > 1.0 {
+                ctx.notes.push(format!(
+                    "GNSS: the longest time between changed fixes is {longest:.1} s (median {median:.2} s): a receiver that stands still can repeat its position, and those epochs are not fixes here"
+                ));
+            }
+        }
+    } else if csv.repeated_rows * 2 > csv.rows.len() {
+        ctx.notes.push(format!(
+            "GNSS: WARNING: {} of {} rows repeat the position of the row before: a sample-and-hold log? (set gnss.fix_on_change = true to keep only the rows where the fix changed)",
+            csv.repeated_rows,
+            csv.rows.len()
+        ));
+    }
+    if csv.rows_without_fix > 0 {
+        ctx.notes.push(format!("GNSS: {} rows without a position skipped", csv.rows_without_fix));
+    }
+    let has_std = csv.rows.first().is_some_and(|r| r.std_ned_m.is_some());
+    let std_ned_m = match m.gnss.std_m {
+        Some(_) if has_std => {
+            return Err(ctx.key("gnss.std_m", "the file has σ columns (std_n_m, std_e_m, std_u_m): leave std_m out"))
+        }
+        Some([n, e, u]) => {
+            if [n, e, u].iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(ctx.key("gnss.std_m", format!("[{n}, {e}, {u}]: expected three positive σ in m")));
+            }
+            ctx.notes.push(format!("GNSS: σ north/east/up = {n}/{e}/{u} m for every fix (gnss.std_m)"));
+            [n, e, u]
+        }
+        None if has_std || csv.rows.is_empty() => [f64::NAN; 3],
+        None => {
+            return Err(ctx.key(
+                "gnss.std_m",
+                "the CSV has no σ columns (std_n_m, std_e_m, std_u_m): give the fixes' σ north, east, up in m, e.g. std_m = [0.02, 0.02, 0.05]",
+            ))
+        }
+    };
+    let solution = match &m.gnss.solution {
+        Some(name) => *SolutionType::ALL.iter().find(|t| t.name() == name).ok_or_else(|| {
+            ctx.key("gnss.solution", format!("{name:?}: expected rtk-fixed, rtk-float, dgnss or single"))
+        })?,
+        None => {
+            ctx.notes.push("GNSS: the CSV gives no solution type: every fix taken as single (gnss.solution)".into());
+            SolutionType::Single
+        }
+    };
+    let (map, kind): (Box<dyn Fn(f64) -> f64>, TimeKind) = match (time, imu_clock) {
+        (csv_imu::TimeColumns::ClockS | csv_imu::TimeColumns::ClockMs, ImuClock::Tagged(tag, t0, t1)) => {
+            ctx.notes.push("GNSS time: the logger clock mapped to GPS time through the IMU's time tags (imu.time_tags)".into());
+            (Box::new(tag.map_linear(*t0, *t1)), TimeKind::GpsAbsolute)
+        }
+        (csv_imu::TimeColumns::ClockS | csv_imu::TimeColumns::ClockMs, ImuClock::Untagged) => {
+            (Box::new(|t| t), TimeKind::LoggerClock)
+        }
+        (csv_imu::TimeColumns::ClockS | csv_imu::TimeColumns::ClockMs, ImuClock::NotAClock) => {
+            return Err(ctx.key(
+                "gnss.time",
+                format!("{time_word:?} is a logger clock, but the IMU is not stamped by one: a GNSS clock is only read on the IMU's clock (imu.time = \"clock-s\" or \"clock-ms\", with or without imu.time_tags)"),
+            ))
+        }
+        (csv_imu::TimeColumns::UnixS, _) => (Box::new(gpstime::gps_from_unix_s), TimeKind::GpsAbsolute),
+        (csv_imu::TimeColumns::GpsWeekSow, _) => (Box::new(|t| t), TimeKind::GpsAbsolute),
+        (csv_imu::TimeColumns::GpsSow, _) => (Box::new(|t| t), TimeKind::SecondsOfWeek),
+    };
+    let fixes = csv
+        .rows
+        .iter()
+        .map(|r| GnssFix {
+            t_s: map(r.t),
+            lat_rad: r.lat_rad,
+            lon_rad: r.lon_rad,
+            h_m: r.h_m,
+            std_ned_m: match r.std_ned_m {
+                Some(s) => s,
+                None => std_ned_m,
+            },
+            solution,
+        })
+        .collect();
+    Ok((fixes, kind))
 }
 
 fn read_reference(ctx: &mut Ctx, r: &ReferenceSection) -> Result<(Vec<NavState>, TimeKind), ManifestError> {

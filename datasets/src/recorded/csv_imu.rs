@@ -22,13 +22,12 @@
 
 use std::path::Path;
 
-use super::{lines, parse_f64, read_all, trim, ReadReport, RecordedError};
+pub use super::csv_table::MAX_COLUMNS;
+use super::csv_table::{read_table, Col, TableSpec};
+use super::{read_all, ReadReport, RecordedError};
 
 /// Standard gravity, m/s² (for accelerometers logging in g).
 pub const G0_M_S2: f64 = 9.80665;
-
-/// Most columns a spec may name.
-pub const MAX_COLUMNS: usize = 64;
 
 /// Unit of the accelerometer columns.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -134,6 +133,13 @@ pub struct CsvImuSpec {
     pub accel_unit: AccelUnit,
     pub gyro_unit: GyroUnit,
     pub time: TimeColumns,
+    /// The factor that turns the `t` column into seconds (after `clock-ms`'s 1/1000; default 1).
+    #[serde(default = "one")]
+    pub time_scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl CsvImuSpec {
@@ -145,6 +151,7 @@ impl CsvImuSpec {
             accel_unit: AccelUnit::parse(accel_unit)?,
             gyro_unit: GyroUnit::parse(gyro_unit)?,
             time: TimeColumns::parse(time)?,
+            time_scale: 1.0,
         })
     }
 
@@ -155,6 +162,7 @@ impl CsvImuSpec {
             accel_unit: AccelUnit::G,
             gyro_unit: GyroUnit::DegPerS,
             time: TimeColumns::ClockMs,
+            time_scale: 1.0,
         }
     }
 }
@@ -192,8 +200,13 @@ enum Role {
     Skip,
 }
 
+/// The GNSS column names: skipped by the IMU reader, so that one `columns` list can serve a
+/// file that carries both (see [`super::csv_gnss`]).
+pub(crate) const GNSS_COLUMN_NAMES: [&str; 7] =
+    ["lat_deg", "lon_deg", "height_m", "std_n_m", "std_e_m", "std_u_m", "q"];
+
 struct Layout {
-    roles: Vec<Role>,
+    cols: Vec<Col>,
     increments: bool,
 }
 
@@ -207,7 +220,15 @@ fn layout(spec: &CsvImuSpec, file: &str) -> Result<Layout, RecordedError> {
             key,
         ));
     }
-    let mut roles = Vec::with_capacity(spec.columns.len());
+    if !(spec.time_scale.is_finite() && spec.time_scale > 0.0) {
+        return Err(RecordedError::parse(
+            file,
+            0,
+            format!("time scale {}: expected a positive factor (seconds per unit of the t column)", spec.time_scale),
+            Some("imu.time_scale"),
+        ));
+    }
+    let mut cols = Vec::with_capacity(spec.columns.len());
     let (mut rate, mut incr) = (0usize, 0usize);
     let mut seen = [0u8; 8]; // accel xyz, gyro xyz, t, week
     for name in &spec.columns {
@@ -227,12 +248,13 @@ fn layout(spec: &CsvImuSpec, file: &str) -> Result<Layout, RecordedError> {
             "t" => Role::T,
             "week" => Role::Week,
             "-" | "" => Role::Skip,
+            g if GNSS_COLUMN_NAMES.contains(&g) => Role::Skip,
             o => {
                 return Err(RecordedError::parse(
                     file,
                     0,
                     format!(
-                    "unknown column \"{o}\"; expected ax ay az gx gy gz, or dvx dvy dvz dthx dthy dthz, t, week, or -"
+                    "unknown column \"{o}\"; expected ax ay az gx gy gz, or dvx dvy dvz dthx dthy dthz, t, week, or - (GNSS columns {} are skipped)", GNSS_COLUMN_NAMES.join(" ")
                 ),
                     key,
                 ))
@@ -257,7 +279,13 @@ fn layout(spec: &CsvImuSpec, file: &str) -> Result<Layout, RecordedError> {
                 return Err(RecordedError::parse(file, 0, format!("column \"{n}\" named twice"), key));
             }
         }
-        roles.push(r);
+        cols.push(match r {
+            Role::Accel(i) => Col::Value { slot: i, missing_ok: false },
+            Role::Gyro(i) => Col::Value { slot: 3 + i, missing_ok: false },
+            Role::T => Col::T,
+            Role::Week => Col::Week,
+            Role::Skip => Col::Skip,
+        });
     }
     if rate > 0 && incr > 0 {
         return Err(RecordedError::parse(
@@ -301,95 +329,7 @@ fn layout(spec: &CsvImuSpec, file: &str) -> Result<Layout, RecordedError> {
         };
         return Err(RecordedError::parse(file, 0, msg, Some("imu.gyro_unit")));
     }
-    Ok(Layout { roles, increments })
-}
-
-#[derive(Clone, Copy, PartialEq, Eq, Debug)]
-enum Delim {
-    Byte(u8),
-    Whitespace,
-}
-
-/// Splits a line into at most `MAX_COLUMNS` trimmed fields; returns the full field count.
-#[inline]
-fn split_fields<'a>(line: &'a [u8], delim: Delim, out: &mut [&'a [u8]; MAX_COLUMNS]) -> usize {
-    let mut n = 0usize;
-    match delim {
-        Delim::Byte(d) => {
-            for f in line.split(|&b| b == d) {
-                if n < MAX_COLUMNS {
-                    out[n] = trim(f);
-                }
-                n += 1;
-            }
-        }
-        Delim::Whitespace => {
-            for f in line.split(|&b| b == b' ' || b == b'\t').filter(|f| !f.is_empty()) {
-                if n < MAX_COLUMNS {
-                    out[n] = f;
-                }
-                n += 1;
-            }
-        }
-    }
-    n
-}
-
-/// Parses a field; with a semicolon delimiter a decimal comma is accepted.
-#[inline]
-fn field_f64(f: &[u8], decimal_comma: bool) -> Option<f64> {
-    if let Some(v) = parse_f64(f) {
-        return Some(v);
-    }
-    if decimal_comma && f.len() <= 64 && f.contains(&b',') {
-        let mut buf = [0u8; 64];
-        for (o, &b) in buf.iter_mut().zip(f) {
-            *o = if b == b',' { b'.' } else { b };
-        }
-        return parse_f64(&buf[..f.len()]);
-    }
-    None
-}
-
-fn detect_delim(bytes: &[u8]) -> Delim {
-    let mut commas = 0;
-    let mut semis = 0;
-    let mut tabs = 0;
-    for (_, l) in lines(bytes).filter(|(_, l)| !trim(l).is_empty()).take(8) {
-        commas += l.iter().filter(|&&b| b == b',').count();
-        semis += l.iter().filter(|&&b| b == b';').count();
-        tabs += l.iter().filter(|&&b| b == b'\t').count();
-    }
-    if semis > 0 && semis * 2 >= commas {
-        Delim::Byte(b';')
-    } else if commas > 0 {
-        Delim::Byte(b',')
-    } else if tabs > 0 {
-        Delim::Byte(b'\t')
-    } else {
-        Delim::Whitespace
-    }
-}
-
-/// A header: at least half of the fields are words (not numbers, NaN or inf).
-fn looks_like_header(fields: &[&[u8]]) -> bool {
-    let words = fields
-        .iter()
-        .filter(|f| {
-            f.first().is_some_and(|b| b.is_ascii_alphabetic() || *b == b'"' || *b == b'_')
-                && parse_f64(f).is_none()
-                && !f.eq_ignore_ascii_case(b"nan")
-                && !f.eq_ignore_ascii_case(b"inf")
-        })
-        .count();
-    !fields.is_empty() && 2 * words >= fields.len()
-}
-
-/// Why a data line was bad.
-enum Bad {
-    Fields(usize),
-    NotANumber(usize),
-    NonFinite(usize),
+    Ok(Layout { cols, increments })
 }
 
 /// Reads an IMU CSV file.
@@ -405,184 +345,29 @@ pub fn read_csv_imu_bytes(
     spec: &CsvImuSpec,
 ) -> Result<(CsvImu, ReadReport), RecordedError> {
     let lay = layout(spec, file_name)?;
-    let ncols = lay.roles.len();
-    let delim = detect_delim(bytes);
-    let decimal_comma = delim == Delim::Byte(b';');
     let (a_scale, g_scale) = (spec.accel_unit.scale(), spec.gyro_unit.scale());
-    let t_scale = if spec.time == TimeColumns::ClockMs { 1e-3 } else { 1.0 };
-
+    let t_scale = spec.time_scale * if spec.time == TimeColumns::ClockMs { 1e-3 } else { 1.0 };
     let mut report = ReadReport::new(file_name);
-    // A rough capacity: real rows are 30-80 bytes.
-    let mut rows: Vec<ImuRow> = Vec::with_capacity(bytes.len() / 40 + 1);
-    let mut bad: Vec<(usize, Bad)> = Vec::new();
-    let mut header: Option<String> = None;
-    let mut data_lines = 0usize;
-    let mut first_data_line = 0usize;
-    let mut last_data_line = 0usize;
-    let mut last_t = f64::NEG_INFINITY;
-    // Monotonicity drops are reported after the loop, once cut lines are known.
-    let mut drops: Vec<(usize, bool)> = Vec::new(); // (line, repeated?)
-    let mut fields: [&[u8]; MAX_COLUMNS] = [&[]; MAX_COLUMNS];
-
-    for (ln, raw) in lines(bytes) {
-        let l = trim(raw);
-        if l.is_empty() {
-            continue;
-        }
-        if l[0] == b'#' || l[0] == b'%' {
-            report.skip_line(ln, "comment line");
-            continue;
-        }
-        let n = split_fields(l, delim, &mut fields);
-        if data_lines == 0 && header.is_none() && looks_like_header(&fields[..n.min(MAX_COLUMNS)]) {
-            header = Some(String::from_utf8_lossy(l).into_owned());
-            report.skip_line(ln, "header line");
-            continue;
-        }
-        data_lines += 1;
-        if data_lines == 1 {
-            first_data_line = ln;
-        }
-        last_data_line = ln;
-        if n != ncols {
-            bad.push((ln, Bad::Fields(n)));
-            continue;
-        }
-        let mut acc = [0.0f64; 3];
-        let mut gyr = [0.0f64; 3];
-        let mut t = 0.0f64;
-        let mut week = 0.0f64;
-        let mut problem: Option<Bad> = None;
-        for (i, role) in lay.roles.iter().enumerate() {
-            if *role == Role::Skip {
-                continue;
-            }
-            let Some(v) = field_f64(fields[i], decimal_comma) else {
-                problem = Some(Bad::NotANumber(i));
-                break;
-            };
-            if !v.is_finite() {
-                problem = Some(Bad::NonFinite(i));
-                break;
-            }
-            match *role {
-                Role::Accel(k) => acc[k] = v * a_scale,
-                Role::Gyro(k) => gyr[k] = v * g_scale,
-                Role::T => t = v * t_scale,
-                Role::Week => week = v,
-                Role::Skip => {}
-            }
-        }
-        if let Some(p) = problem {
-            bad.push((ln, p));
-            continue;
-        }
-        if spec.time == TimeColumns::GpsWeekSow {
-            if week.fract() != 0.0 || !(0.0..=1e5).contains(&week) {
-                bad.push((ln, Bad::NotANumber(lay.roles.iter().position(|r| *r == Role::Week).unwrap_or(0))));
-                continue;
-            }
-            t += week * super::gpstime::WEEK_S;
-        }
-        if t <= last_t {
-            drops.push((ln, t == last_t));
-            continue;
-        }
-        last_t = t;
-        rows.push(ImuRow { line: ln, t, gyro: gyr, accel: acc });
-    }
-
-    if data_lines == 0 {
-        let msg = if header.is_some() { "no data lines after the header" } else { "empty file (no data lines)" };
-        return Err(RecordedError::parse(file_name, 0, msg, None));
-    }
-
-    let col_name = |i: usize| spec.columns.get(i).map(|s| s.as_str()).unwrap_or("?").to_string();
-    let describe = |b: &Bad| match b {
-        Bad::Fields(n) => format!("{n} of {ncols} fields"),
-        Bad::NotANumber(i) => format!("not a number in column {}", col_name(*i)),
-        Bad::NonFinite(i) => format!("NaN or infinite value in column {}", col_name(*i)),
-    };
-
-    // Every line has the wrong field count: the spec's columns are wrong.
-    if rows.is_empty() && drops.is_empty() {
-        if let Some((ln, Bad::Fields(n))) = bad.iter().find(|(l, _)| *l != last_data_line || data_lines == 1) {
-            return Err(RecordedError::parse(
-                file_name,
-                *ln,
-                format!("{n} fields, expected {ncols}"),
-                Some("imu.columns"),
-            ));
-        }
-        if let Some((ln, b)) = bad.first() {
-            return Err(RecordedError::parse(
-                file_name,
-                *ln,
-                format!("no readable rows: {}", describe(b)),
-                Some("imu.columns"),
-            ));
-        }
-    }
-
-    let mut middle_bad = 0usize;
-    let mut first_middle_bad: Option<(usize, String)> = None;
-    let mut skips: Vec<(usize, String)> = Vec::with_capacity(bad.len() + drops.len());
-    for (ln, b) in &bad {
-        let cut = (*ln == first_data_line || *ln == last_data_line)
-            && match b {
-                Bad::Fields(n) => *n < ncols,
-                Bad::NotANumber(_) => true,
-                Bad::NonFinite(_) => false,
-            };
-        if cut {
-            skips.push((*ln, format!("cut line ({})", describe(b))));
-        } else {
-            middle_bad += 1;
-            let reason = match b {
-                Bad::Fields(n) => format!("{n} fields, expected {ncols}"),
-                _ => describe(b),
-            };
-            if first_middle_bad.is_none() {
-                first_middle_bad = Some((*ln, reason.clone()));
-            }
-            skips.push((*ln, reason));
-        }
-    }
-    let judged = data_lines.saturating_sub(data_lines.min(2));
-    if middle_bad > 0 && (middle_bad as f64) > 0.01 * judged.max(1) as f64 {
-        if let Some((ln, reason)) = first_middle_bad {
-            return Err(RecordedError::parse(
-                file_name,
-                ln,
-                format!("{reason}; {middle_bad} of {data_lines} rows are bad (more than 1 %)"),
-                Some("imu.columns"),
-            ));
-        }
-    }
-    for (ln, repeated) in drops {
-        skips.push((ln, if repeated { "repeated time stamp" } else { "time stamp went backwards" }.to_string()));
-    }
-    skips.sort_by_key(|(l, _)| *l);
-    report.skipped.reserve(skips.len());
-    for (ln, r) in skips {
-        report.skip_line(ln, r);
-    }
-    report.skipped.sort_by_key(|s| s.line);
-
-    if rows.is_empty() {
-        return Err(RecordedError::parse(file_name, first_data_line, "no readable rows", Some("imu.columns")));
-    }
-
+    let table_spec = TableSpec { cols: &lay.cols, names: &spec.columns, key: "imu.columns", t_scale };
+    let table = read_table(bytes, file_name, &table_spec, &mut report)?;
+    let rows: Vec<ImuRow> = table
+        .rows
+        .iter()
+        .map(|r| ImuRow {
+            line: r.line,
+            t: r.t,
+            accel: [r.v[0] * a_scale, r.v[1] * a_scale, r.v[2] * a_scale],
+            gyro: [r.v[3] * g_scale, r.v[4] * g_scale, r.v[5] * g_scale],
+        })
+        .collect();
     if !lay.increments {
-        check_accel_unit(&rows, spec.accel_unit, a_scale, file_name, first_data_line)?;
+        check_accel_unit(&rows, spec.accel_unit, a_scale, file_name, table.first_data_line)?;
     }
-
     report.records = rows.len();
-    let delimiter = match delim {
-        Delim::Byte(b) => b as char,
-        Delim::Whitespace => ' ',
-    };
-    Ok((CsvImu { rows, increments: lay.increments, time: spec.time, delimiter, header }, report))
+    Ok((
+        CsvImu { rows, increments: lay.increments, time: spec.time, delimiter: table.delimiter, header: table.header },
+        report,
+    ))
 }
 
 /// Median |accel| of the file, in the file's own unit, against the unit it was said to be in.

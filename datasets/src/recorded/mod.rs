@@ -20,7 +20,9 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+pub mod csv_gnss;
 pub mod csv_imu;
+mod csv_table;
 pub mod gpstime;
 pub mod nmea;
 pub mod rtklib_pos;
