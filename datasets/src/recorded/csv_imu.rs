@@ -202,8 +202,7 @@ enum Role {
 
 /// The GNSS column names: skipped by the IMU reader, so that one `columns` list can serve a
 /// file that carries both (see [`super::csv_gnss`]).
-pub(crate) const GNSS_COLUMN_NAMES: [&str; 7] =
-    ["lat_deg", "lon_deg", "height_m", "std_n_m", "std_e_m", "std_u_m", "q"];
+pub(crate) const GNSS_COLUMN_NAMES: [&str; 6] = ["lat_deg", "lon_deg", "height_m", "std_n_m", "std_e_m", "std_u_m"];
 
 struct Layout {
     cols: Vec<Col>,

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use proptest::prelude::*;
 
+use super::csv_gnss::{read_csv_gnss, read_csv_gnss_bytes, CsvGnssSpec};
 use super::csv_imu::{read_csv_imu, read_csv_imu_bytes, AccelUnit, CsvImuSpec, GyroUnit, TimeColumns, G0_M_S2};
 use super::gpstime::{gps_from_gpst_calendar, gps_from_utc, gps_from_week_sow};
 use super::nmea::{read_nmea_bytes, NmeaOptions, SigmaSource, DEFAULT_UERE_M};
@@ -697,5 +698,113 @@ fn nmea_survives_random_mutations_and_truncations() {
             }
             Err(e) => assert!(matches!(e, RecordedError::Parse { .. })),
         }
+    }
+}
+
+fn highway(name: &str) -> PathBuf {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/datasets/real-drives/comma2k19-highway")
+        .join(name);
+    assert!(p.exists(), "real data file {} is missing (it must be there for these tests)", p.display());
+    p
+}
+
+/// The comma2k19 u-blox log: `gps_week, gps_sow_logged, utc_ms, lat_deg, lon_deg, alt_m, …`.
+fn ublox_spec(fix_on_change: bool) -> CsvGnssSpec {
+    CsvGnssSpec {
+        columns: ["-", "-", "t", "lat_deg", "lon_deg", "height_m", "-", "-"].iter().map(|s| s.to_string()).collect(),
+        time: TimeColumns::UnixS,
+        time_scale: 1e-3,
+        fix_on_change,
+    }
+}
+
+#[test]
+fn csv_gnss_reads_the_real_ublox_log_on_its_fix_epochs() {
+    let (g, rep) = read_csv_gnss(&highway("gnss_ublox.csv"), &ublox_spec(false)).expect("reads");
+    assert_eq!(g.rows.len(), 579);
+    assert_eq!(rep.records, 579);
+    assert_eq!(rep.count_reason("header line"), 1);
+    // UNIX ms → s: 2018-08-02 16:14:48.299 UTC
+    assert!((g.rows[0].t - 1_533_226_488.299).abs() < 1e-6, "{}", g.rows[0].t);
+    assert!((g.rows[0].lat_rad.to_degrees() - 37.7209977).abs() < 1e-9);
+    assert!((g.rows[0].lon_rad.to_degrees() + 122.4723053).abs() < 1e-9);
+    assert!(g.rows.iter().all(|r| r.std_ned_m.is_none()));
+    let dt: Vec<f64> = g.rows.windows(2).map(|w| w[1].t - w[0].t).collect();
+    assert!(dt.iter().all(|d| *d > 0.05 && *d < 0.25), "about 10 Hz");
+}
+
+#[test]
+fn csv_gnss_judges_missing_positions_held_rows_sigma_and_degrees() {
+    let spec = |cols: &str, hold: bool| CsvGnssSpec {
+        columns: cols.split(',').map(str::to_string).collect(),
+        time: TimeColumns::GpsSow,
+        time_scale: 1.0,
+        fix_on_change: hold,
+    };
+    let held = "t,lat,lon,h\n1,,,\n2,nan,nan,nan\n3,47.1,8.5,400\n4,47.1,8.5,400\n5,47.2,8.5,400\n6,47.2,8.5,400\n";
+    let (g, rep) = read_csv_gnss_bytes(held.as_bytes(), "h.csv", &spec("t,lat_deg,lon_deg,height_m", true)).unwrap();
+    assert_eq!(g.rows.iter().map(|r| r.t).collect::<Vec<_>>(), vec![3.0, 5.0]);
+    assert_eq!((g.repeated_rows, g.rows_without_fix), (2, 2));
+    assert_eq!(rep.count_reason("no fix"), 2);
+    let (g, _) = read_csv_gnss_bytes(held.as_bytes(), "h.csv", &spec("t,lat_deg,lon_deg,height_m", false)).unwrap();
+    assert_eq!(g.rows.len(), 4, "without fix_on_change every row with a position is a fix");
+    assert_eq!(g.repeated_rows, 2);
+    // σ columns: all three or none; a NaN σ skips the row
+    let e = read_csv_gnss_bytes(b"1,2,3,4,5", "s.csv", &spec("t,lat_deg,lon_deg,height_m,std_n_m", false))
+        .expect_err("one σ column");
+    assert_eq!(e.key(), Some("gnss.columns"));
+    let text = "1,47,8,400,0.1,0.1,0.2\n2,47,8,400,nan,0.1,0.2\n3,47,8,400,0.1,0.1,0.2\n";
+    let (g, rep) = read_csv_gnss_bytes(
+        text.as_bytes(),
+        "s.csv",
+        &spec("t,lat_deg,lon_deg,height_m,std_n_m,std_e_m,std_u_m", false),
+    )
+    .unwrap();
+    assert_eq!(g.rows.len(), 2);
+    assert_eq!(g.rows[0].std_ned_m, Some([0.1, 0.1, 0.2]));
+    assert_eq!(rep.count_reason("σ"), 1);
+    // NMEA ddmm.mmmm is not decimal degrees: the line and the key
+    let e = read_csv_gnss_bytes(b"1,4706.12,830.5,400\n", "d.csv", &spec("t,lat_deg,lon_deg,height_m", false))
+        .expect_err("ddmm");
+    assert!(e.to_string().contains("d.csv:1") && e.key() == Some("gnss.columns"), "{e}");
+    // the IMU's columns are skipped, a GNSS-only name unknown to the IMU is not
+    let (g, _) =
+        read_csv_gnss_bytes(b"9.8,0,0,1,47,8,400\n", "i.csv", &spec("az,gx,gy,t,lat_deg,lon_deg,height_m", false))
+            .unwrap();
+    assert_eq!(g.rows.len(), 1);
+    let e = read_csv_gnss_bytes(b"1", "x", &spec("t,lat_deg,lon_deg,height_m,sats", false)).expect_err("unknown");
+    assert_eq!(e.key(), Some("gnss.columns"));
+    // time_scale must be a positive factor
+    let mut bad = spec("t,lat_deg,lon_deg,height_m", false);
+    bad.time_scale = 0.0;
+    assert_eq!(read_csv_gnss_bytes(b"1,47,8,400", "x", &bad).expect_err("zero").key(), Some("gnss.time_scale"));
+}
+
+#[test]
+fn csv_gnss_survives_random_mutations_and_truncations_of_the_real_file() {
+    let real = std::fs::read(highway("gnss_ublox.csv")).unwrap();
+    let head = &real[..6000];
+    let mut rng = Lcg(11);
+    for _ in 0..300 {
+        let b = mutate(&mut rng, head);
+        for hold in [false, true] {
+            assert_error_or_report(read_csv_gnss_bytes(&b, "m.csv", &ublox_spec(hold)).map(|r| r.1));
+        }
+    }
+    for _ in 0..200 {
+        let cut = 1 + rng.below(head.len() - 1);
+        match read_csv_gnss_bytes(&head[..cut], "t.csv", &ublox_spec(false)) {
+            Ok((g, _)) => assert!(g.rows.len() <= 100),
+            Err(e) => assert!(matches!(e, RecordedError::Parse { .. }), "{e}"),
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+    #[test]
+    fn csv_gnss_never_panics_on_random_bytes(b in proptest::collection::vec(any::<u8>(), 0..600)) {
+        let _ = read_csv_gnss_bytes(&b, "r.csv", &ublox_spec(true));
     }
 }
