@@ -688,3 +688,52 @@ fn a_shared_logger_clock_without_time_tags_runs_and_says_absolute_time_is_unknow
     let e = load_drive(&dir.join("r.toml"), None).err().expect("a GPS-time reference on a clock").to_string();
     assert!(e.contains("`reference.path`") && e.contains("logger clock"), "{e}");
 }
+
+/// The comma2k19 highway car as its manifest reads it: the u-blox CSV on its fix epochs (UNIX
+/// milliseconds through `time_scale`, UTC to GPS through the leap seconds) lies within the
+/// documented 1.5-2 m bias (and an undocumented camera-to-antenna lever arm) of the
+/// post-processed reference pose, where a wrong leap second would put it 17 m away; the drive
+/// runs.
+#[test]
+fn the_highway_car_reads_its_ublox_csv_on_the_fix_epochs_and_runs() {
+    let ld = manifest("comma2k19-highway.toml");
+    assert_eq!(ld.drive.gnss.len(), 579);
+    // 2018-08-02 16:14:48.299 UTC = GPS 1217261706.299 (18 leap seconds)
+    assert!((ld.drive.gnss[0].t_s - 1_217_261_706.299).abs() < 1e-3, "{}", ld.drive.gnss[0].t_s);
+    // the reference pose (ECEF, GPS week + sow), interpolated at each fix
+    let text = std::fs::read_to_string(shared("comma2k19-highway").join("reference_pose.csv")).unwrap();
+    let reference: Vec<(f64, [f64; 3])> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.trim().parse().unwrap()).collect();
+            (v[0] * 604_800.0 + v[1], [v[2], v[3], v[4]])
+        })
+        .collect();
+    let horizontal_rms_m = |shift_s: f64| {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for f in &ld.drive.gnss {
+            let t = f.t_s + shift_s;
+            let Some(k) = reference.windows(2).position(|w| w[0].0 <= t && t < w[1].0) else { continue };
+            let (a, b) = (reference[k], reference[k + 1]);
+            let u = (t - a.0) / (b.0 - a.0);
+            let p: Vec<f64> = (0..3).map(|i| a.1[i] + u * (b.1[i] - a.1[i])).collect();
+            let (lat, lon, h) = egi_datasets::recorded::rtklib_pos::geodetic_from_ecef(p[0], p[1], p[2]);
+            let e = egi_kernels::earth::ned_offset_m(lat, lon, h, f.lat_rad, f.lon_rad, f.h_m);
+            sum += e.x * e.x + e.y * e.y;
+            n += 1;
+        }
+        assert!(n > 400, "{n} fixes inside the reference");
+        (sum / n as f64).sqrt()
+    };
+    let on_epoch = horizontal_rms_m(0.0);
+    assert!(on_epoch < 3.0, "fixes {on_epoch:.2} m RMS from the reference");
+    for leap_s in [-1.0, 1.0] {
+        let off = horizontal_rms_m(leap_s);
+        assert!(off > 10.0, "a leap second off: {off:.2} m");
+    }
+    let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
+    let m = run_instance(&p, &ld.base, &RunOptions::default(), &mut |_| {});
+    assert!(m.diverged.is_none(), "{:?}", m.diverged);
+    assert!(m.gnss.count > 500 && m.gnss.rejected == 0, "{:?}", m.gnss);
+}
