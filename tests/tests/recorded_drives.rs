@@ -402,7 +402,7 @@ fn a_rate_that_disagrees_with_the_stamps_and_a_partial_gnss_span_are_said() {
     assert!(
         ld.notes
             .iter()
-            .any(|n| n.contains("WARNING") && n.contains("imu.rate_hz = 100.00 Hz") && n.contains("disagree")),
+            .any(|n| n.contains("WARNING") && n.contains("imu.rate_hz = 100.00 Hz") && n.contains("imu.time_scale")),
         "{:#?}",
         ld.notes
     );

@@ -539,11 +539,12 @@ fn increments_from_rows(
         let off = median / h - 1.0;
         if off.abs() > 0.1 {
             notes.push(format!(
-                "{what}: WARNING: the stamps' median interval {:.3} ms ({:.2} Hz) and imu.rate_hz = {:.2} Hz disagree by {:+.0} %: check the stamp column's unit (imu.time) or imu.rate_hz",
+                "{what}: WARNING: the stamps' median interval {:.3} ms ({:.2} Hz) and imu.rate_hz = {:.2} Hz disagree by {:+.0} %: check the stamp column's unit (imu.time; a column in other units takes imu.time_scale, here {:.3} if imu.rate_hz is right) or imu.rate_hz",
                 median * 1e3,
                 1.0 / median,
                 1.0 / h,
-                off * 100.0
+                off * 100.0,
+                h / median
             ));
         }
     }
