@@ -648,6 +648,9 @@ impl<const L: usize> CovStore for LaneSlot<'_, L> {
         }
         Ok(o)
     }
+    fn var(&self, i: usize) -> f64 {
+        self.p.0[i][i][self.l]
+    }
 }
 
 /// `L` instances of the 21-state EKF on one IMU stream, each with its own parameters (τ

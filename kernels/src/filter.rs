@@ -142,6 +142,9 @@ impl CovStore for ScalarCov<'_> {
         }
         Ok(o)
     }
+    fn var(&self, i: usize) -> f64 {
+        self.p[(i, i)]
+    }
 }
 
 impl Filter {

@@ -154,6 +154,8 @@ pub type UpdateResult = Result<UpdateOutcome, UpdateError>;
 
 pub trait CovStore {
     fn update<const M: usize>(&mut self, t_s: f64, m: &Measurement<M>, dx: &mut StateVec) -> UpdateResult;
+    /// The variance P(i, i).
+    fn var(&self, i: usize) -> f64;
 }
 
 /// One pushed IMU sample the filter uses: its end time (after τ), the whole increment and the
@@ -579,7 +581,7 @@ impl FilterCore {
         let nominal = self.mean_dt_s;
         self.detector.push(dt, full.dvel_m_s.norm() / nominal, full.dtheta_rad.norm() / nominal, sd.window_s);
         let gnss_ok = self.gnss_speed_m_s.is_none_or(|v| v < sd.gnss_speed_max_m_s);
-        let is_static = gnss_ok && self.detector.is_static(&sd);
+        let is_static = gnss_ok && self.filter_speed_allows_static(cov) && self.detector.is_static(&sd);
         let u = self.params.updates;
         if is_static {
             self.stats.static_epochs += 1;
@@ -615,6 +617,16 @@ impl FilterCore {
                 self.last_nhc_s = self.t_s;
             }
         }
+    }
+
+    /// The filter's own horizontal speed allows a stop: at most `filter_speed_max_m_s` beyond
+    /// three times its σ. A steady drive whose IMU reads quiet (no vibration) and whose GNSS
+    /// speed is missing (a skipped epoch) or wrong (multipath) is then never taken for a stop.
+    fn filter_speed_allows_static(&self, cov: &impl CovStore) -> bool {
+        let v = self.nav.vel_ned_m_s;
+        let speed = (v.x * v.x + v.y * v.y).sqrt();
+        let limit = self.params.static_detect.filter_speed_max_m_s;
+        limit <= 0.0 || speed <= limit + 3.0 * (cov.var(VEL) + cov.var(VEL + 1)).sqrt()
     }
 
     /// ZUPT now (eq. 5-6; at a stop, and in fine alignment).

@@ -174,7 +174,7 @@ pub mod param_flags {
 }
 
 gpu_struct! {
-    /// Per-instance filter parameters (`FilterParams`), flattened; 416 bytes.
+    /// Per-instance filter parameters (`FilterParams`), flattened; 424 bytes.
     pub struct GpuParams {
         pub arw_rad_sqrt_s: [f64; 3],
         pub vrw_m_s_sqrt_s: [f64; 3],
@@ -200,6 +200,8 @@ gpu_struct! {
         pub static_accel_std_max_m_s2: f64,
         pub static_gyro_mean_max_rad_s: f64,
         pub static_gnss_speed_max_m_s: f64,
+        /// `StaticDetect::filter_speed_max_m_s`, 0 = off.
+        pub static_filter_speed_max_m_s: f64,
         pub lever_arm_body_m: [f64; 3],
         /// vehicle_from_body DCM, row-major (from `vehicle_from_body_rpy_rad`).
         pub vehicle_from_body: [f64; 9],
@@ -461,6 +463,7 @@ impl ToGpu for FilterParams {
             static_accel_std_max_m_s2: s.accel_std_max_m_s2,
             static_gyro_mean_max_rad_s: s.gyro_mean_max_rad_s,
             static_gnss_speed_max_m_s: s.gnss_speed_max_m_s,
+            static_filter_speed_max_m_s: s.filter_speed_max_m_s,
             lever_arm_body_m: self.lever_arm_body_m,
             vehicle_from_body: vfb,
             imu_time_offset_s: self.imu_time_offset_s,
@@ -704,6 +707,7 @@ gpu_struct! {
         pub static_accel_std_max_m_s2: f32,
         pub static_gyro_mean_max_rad_s: f32,
         pub static_gnss_speed_max_m_s: f32,
+        pub static_filter_speed_max_m_s: f32,
         pub lever_arm_body_m: [f32; 3],
         pub vehicle_from_body: [f32; 9],
         /// τ (`split_time`).
@@ -954,6 +958,7 @@ impl ToF32 for GpuParams {
             static_accel_std_max_m_s2: self.static_accel_std_max_m_s2 as f32,
             static_gyro_mean_max_rad_s: self.static_gyro_mean_max_rad_s as f32,
             static_gnss_speed_max_m_s: self.static_gnss_speed_max_m_s as f32,
+            static_filter_speed_max_m_s: self.static_filter_speed_max_m_s as f32,
             lever_arm_body_m: f32s(self.lever_arm_body_m),
             vehicle_from_body: f32s(self.vehicle_from_body),
             imu_time_offset_s: split_time(self.imu_time_offset_s, t0),
@@ -1166,7 +1171,7 @@ mod tests {
         check_f32::<GpuGnssF32>(GpuGnssF32::fields(), 60);
         check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 96);
         check_f32::<GpuNavF32>(GpuNavF32::fields(), 124);
-        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 236);
+        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 240);
         check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 884);
         check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 64);
         check_f32::<GpuTrajPointF32>(GpuTrajPointF32::fields(), 288);
@@ -1258,7 +1263,7 @@ mod tests {
         check::<GpuTrajPoint>(GpuTrajPoint::fields(), 336);
         check::<GpuTruth>(GpuTruth::fields(), 80);
         check::<GpuNav>(GpuNav::fields(), 168);
-        check::<GpuParams>(GpuParams::fields(), 416);
+        check::<GpuParams>(GpuParams::fields(), 424);
         assert_eq!(std::mem::offset_of!(GpuParams, imu_time_offset_s), 400);
         assert_eq!(std::mem::offset_of!(GpuParams, flags), 408);
         assert_eq!(std::mem::offset_of!(GpuGnss, solution), 64);

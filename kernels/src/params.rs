@@ -72,6 +72,17 @@ pub struct StaticDetect {
     pub gyro_mean_max_rad_s: f64,
     /// Maximum GNSS speed when a fix is available, m/s (ignored without GNSS).
     pub gnss_speed_max_m_s: f64,
+    /// Maximum horizontal speed of the filter itself beyond three times its σ, m/s: a stop is
+    /// never declared while the filter knows it moves (0 = no such condition).
+    #[serde(default = "default_filter_speed_max_m_s")]
+    pub filter_speed_max_m_s: f64,
+}
+
+/// [`StaticDetect::filter_speed_max_m_s`]'s default, m/s.
+pub const DEFAULT_FILTER_SPEED_MAX_M_S: f64 = 0.3;
+
+fn default_filter_speed_max_m_s() -> f64 {
+    DEFAULT_FILTER_SPEED_MAX_M_S
 }
 
 impl Default for StaticDetect {
@@ -81,6 +92,7 @@ impl Default for StaticDetect {
             accel_std_max_m_s2: 0.05,
             gyro_mean_max_rad_s: 0.5 * DEG,
             gnss_speed_max_m_s: 0.1,
+            filter_speed_max_m_s: DEFAULT_FILTER_SPEED_MAX_M_S,
         }
     }
 }

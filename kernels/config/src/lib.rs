@@ -173,6 +173,14 @@ pub struct StaticDetectFile {
     pub accel_std_max_m_s2: f64,
     pub gyro_mean_max_deg_s: f64,
     pub gnss_speed_max_m_s: f64,
+    /// The filter's own speed beyond 3σ above which no stop is declared, m/s (0 = off;
+    /// absent in files written before it existed: the default).
+    #[serde(default = "default_filter_speed_max_m_s")]
+    pub filter_speed_max_m_s: f64,
+}
+
+fn default_filter_speed_max_m_s() -> f64 {
+    egi_kernels::params::DEFAULT_FILTER_SPEED_MAX_M_S
 }
 
 fn ax_from(a: [f64; 3], k: f64) -> Axes {
@@ -235,6 +243,7 @@ impl FilterConfigFile {
                 accel_std_max_m_s2: s.accel_std_max_m_s2,
                 gyro_mean_max_deg_s: from_si(s.gyro_mean_max_rad_s, DEG),
                 gnss_speed_max_m_s: s.gnss_speed_max_m_s,
+                filter_speed_max_m_s: s.filter_speed_max_m_s,
             },
         }
     }
@@ -286,6 +295,7 @@ impl FilterConfigFile {
                 accel_std_max_m_s2: s.accel_std_max_m_s2,
                 gyro_mean_max_rad_s: to_si(s.gyro_mean_max_deg_s, DEG),
                 gnss_speed_max_m_s: s.gnss_speed_max_m_s,
+                filter_speed_max_m_s: s.filter_speed_max_m_s,
             },
             lever_arm_body_m: self.lever_arm_body_m,
             vehicle_from_body_rpy_rad: self.vehicle_from_body_rpy_deg.map(|v| to_si(v, DEG)),
@@ -365,6 +375,7 @@ impl FilterConfigFile {
         nonneg("static_detect.accel_std_max_m_s2", s.accel_std_max_m_s2)?;
         nonneg("static_detect.gyro_mean_max_deg_s", s.gyro_mean_max_deg_s)?;
         nonneg("static_detect.gnss_speed_max_m_s", s.gnss_speed_max_m_s)?;
+        nonneg("static_detect.filter_speed_max_m_s", s.filter_speed_max_m_s)?;
         Ok(())
     }
 

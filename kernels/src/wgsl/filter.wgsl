@@ -764,6 +764,22 @@ fn gnss_speed_ok() -> bool {
     return v < 0.0lf || v < prm.static_gnss_speed_max_m_s;
 }
 
+// FilterCore::filter_speed_allows_static (kernels/src/filter_core.rs): the filter's own
+// horizontal speed at most static_filter_speed_max_m_s beyond three times its σ.
+fn filter_speed_ok() -> bool {
+    let lim = prm.static_filter_speed_max_m_s;
+    if (lim <= 0.0lf) {
+        return true;
+    }
+#ifdef F32
+    let v = nav_vel();
+#else
+    let v = nav.vel_ned_m_s;
+#endif
+    let m = cov[8u * B_VEL];
+    return sqrt(v.x * v.x + v.y * v.y) <= lim + 3.0lf * sqrt(m[0][0] + m[1][1]);
+}
+
 fn win_at(k: u32) -> u32 {
     return (inst * fd.win_cap + (k % fd.win_cap)) * WIN_STRIDE;
 }
@@ -1143,7 +1159,7 @@ fn push_imu(si: u32) -> bool {
             let nominal = st.mean_dt_s;
             let det = detector_push(dt_full, sqrt(dot(f_dv, f_dv)) / nominal, sqrt(dot(f_dth, f_dth)) / nominal);
 #endif
-            if (gnss_speed_ok() && det) {
+            if (gnss_speed_ok() && filter_speed_ok() && det) {
                 if (st.is_static < 0.5lf) {
                     st.is_static = 1.0lf;
                     st.static_since_s = st.t_s;
