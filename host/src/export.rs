@@ -324,6 +324,17 @@ pub fn export_to_kf_gins(
     if u.zihr_enabled {
         lost.push(format!("ZIHR σ {}°", u.zihr_std_rad.to_degrees()));
     }
+    if u.zupt_enabled || u.zihr_enabled {
+        let sd = &params.static_detect;
+        lost.push(format!(
+            "static detection for ZUPT/ZIHR: window {} s, accel σ < {} m/s², mean rate < {}°/s, GNSS speed < {} m/s, the filter's own speed < {} m/s + 3σ",
+            sd.window_s,
+            sd.accel_std_max_m_s2,
+            sd.gyro_mean_max_rad_s.to_degrees(),
+            sd.gnss_speed_max_m_s,
+            sd.filter_speed_max_m_s
+        ));
+    }
     if u.gnss_gate_chi2 > 0.0 {
         lost.push(format!("χ² gate {} ({})", u.gnss_gate_chi2, if u.gnss_gate_inflate { "inflate" } else { "reject" }));
     }
