@@ -633,7 +633,8 @@ fn time_scale_reads_a_stamp_column_in_other_units() {
     let worst = a.drive.imu.iter().zip(&b.drive.imu).map(|(x, y)| (x.t_s - y.t_s).abs()).fold(0.0, f64::max);
     assert!(worst < 1e-6, "stamps differ by {worst} s");
     std::fs::write(dir.join("d2.toml"), base.replace("time = \"clock-ms\"", "time = \"clock-s\"")).unwrap();
-    let e = load_drive(&dir.join("d2.toml"), None).err().expect("0.1 s units read as seconds").to_string();
+    let Err(e) = load_drive(&dir.join("d2.toml"), None) else { panic!("0.1 s units read as seconds were accepted") };
+    let e = e.to_string();
     assert!(e.contains("imu.time") && e.contains("wrong clock unit"), "{e}");
     let e = error_of(&walk_manifest_text().replace("time = \"clock-ms\"", "time = \"clock-ms\"\ntime_scale = 0.001"));
     assert!(e.contains("`imu.time_scale`") && e.contains("clock-ms"), "{e}");
@@ -685,7 +686,8 @@ fn a_shared_logger_clock_without_time_tags_runs_and_says_absolute_time_is_unknow
         format!("{text}\n[reference]\npath = \"truth.nav\"\nformat = \"kf-gins-nav\"\n"),
     )
     .unwrap();
-    let e = load_drive(&dir.join("r.toml"), None).err().expect("a GPS-time reference on a clock").to_string();
+    let Err(e) = load_drive(&dir.join("r.toml"), None) else { panic!("a GPS-time reference on a clock was accepted") };
+    let e = e.to_string();
     assert!(e.contains("`reference.path`") && e.contains("logger clock"), "{e}");
 }
 
