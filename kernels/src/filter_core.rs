@@ -57,6 +57,22 @@ pub const GAP_Q_VEL_NED: [f64; 3] = [
 ];
 pub const GAP_Q_HEADING: f64 = GAP_HEADING_RW_RAD_SQRT_S * GAP_HEADING_RW_RAD_SQRT_S;
 
+/// What two consecutive fixes say about the speed, for the static detector: the speed between
+/// them less three times its σ from their reported σ (m/s; ≤ 0 when they are consistent with
+/// standing still), None when they are not consecutive (more than 1.5 s apart). A pair of RTK
+/// fixes (σ 2 cm) vetoes a stop above 0.1 m/s + 0.09 m/s; a pair of multipath-hit fixes (σ 1 m)
+/// that walk 1 m/s does not, and the IMU and the filter's own speed decide.
+pub fn gnss_speed_evidence_m_s(prev: &GnssFix, fix: &GnssFix) -> Option<f64> {
+    let dt = fix.t_s - prev.t_s;
+    if !(dt > 0.0 && dt < 1.5) {
+        return None;
+    }
+    let d = earth::ned_offset_m(prev.lat_rad, prev.lon_rad, prev.h_m, fix.lat_rad, fix.lon_rad, fix.h_m);
+    let var: f64 = (0..3).map(|i| prev.std_ned_m[i] * prev.std_ned_m[i] + fix.std_ned_m[i] * fix.std_ned_m[i]).sum();
+    let excess = (d.norm() - 3.0 * var.sqrt()) / dt;
+    Some(if excess.is_finite() { excess } else { d.norm() / dt })
+}
+
 /// Estimated IMU errors (whole values; the error state is reset after each feedback).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ImuErrors {
@@ -299,13 +315,7 @@ impl FilterCore {
     /// before the filter's time) is applied now: no look-back in a real-time filter; counted.
     pub(crate) fn push_gnss(&mut self, cov: &mut impl CovStore, fix: &GnssFix) {
         if let Some(prev) = self.last_fix {
-            let dt = fix.t_s - prev.t_s;
-            if dt > 0.0 && dt < 1.5 {
-                let d = earth::ned_offset_m(prev.lat_rad, prev.lon_rad, prev.h_m, fix.lat_rad, fix.lon_rad, fix.h_m);
-                self.gnss_speed_m_s = Some(d.norm() / dt);
-            } else {
-                self.gnss_speed_m_s = None;
-            }
+            self.gnss_speed_m_s = gnss_speed_evidence_m_s(&prev, fix);
         }
         self.last_fix = Some(*fix);
         if fix.t_s <= self.t_s {
@@ -691,6 +701,25 @@ mod tests {
     /// Hold increments, mechanized as the filter mechanizes an IMU's (corrected for the
     /// estimated IMU errors), keep the navigation-frame velocity and attitude: a standing
     /// vehicle stays where it stands across a 25 s coast, a moving one keeps its course.
+    /// RTK fixes that move veto a stop; multipath-hit fixes that walk within their σ do not; a
+    /// pair more than 1.5 s apart says nothing.
+    #[test]
+    fn gnss_speed_evidence_weighs_the_fixes_sigma() {
+        let at = |t_s: f64, north_m: f64, std_m: f64| GnssFix {
+            t_s,
+            lat_rad: 0.5 + north_m / 6_378_137.0,
+            lon_rad: 2.0,
+            h_m: 10.0,
+            std_ned_m: [std_m, std_m, 2.0 * std_m],
+            solution: crate::SolutionType::RtkFixed,
+        };
+        let rtk = gnss_speed_evidence_m_s(&at(0.0, 0.0, 0.02), &at(1.0, 1.0, 0.02)).unwrap();
+        assert!(rtk > 0.7 && rtk < 1.0, "{rtk}");
+        let walk = gnss_speed_evidence_m_s(&at(0.0, 0.0, 1.0), &at(1.0, 1.0, 1.0)).unwrap();
+        assert!(walk < 0.0, "{walk}");
+        assert!(gnss_speed_evidence_m_s(&at(0.0, 0.0, 0.02), &at(2.0, 1.0, 0.02)).is_none());
+    }
+
     #[test]
     fn hold_increments_keep_velocity_and_attitude() {
         for (v, rpy) in [([0.0, 0.0, 0.0], [1.0, -2.0, 30.0]), ([12.0, -9.0, 0.3], [0.5, 1.5, -37.0])] {

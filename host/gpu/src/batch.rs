@@ -273,21 +273,8 @@ fn gnss_table(d: &PreparedDrive, plan: Option<&OutagePlan>) -> (Vec<GpuGnss>, u3
         // speed as Filter::push_gnss: from the previous pushed fix; unchanged without one
         let speed = match last {
             Some(l) => {
-                let prev = &d.gnss[l];
-                let dt = fix.t_s - prev.t_s;
-                if dt > 0.0 && dt < 1.5 {
-                    let dd = egi_kernels::earth::ned_offset_m(
-                        prev.lat_rad,
-                        prev.lon_rad,
-                        prev.h_m,
-                        fix.lat_rad,
-                        fix.lon_rad,
-                        fix.h_m,
-                    );
-                    dd.norm() / dt
-                } else {
-                    -1.0
-                }
+                // the CPU core's rule, one function; None as −1 (no evidence)
+                egi_kernels::filter_core::gnss_speed_evidence_m_s(&d.gnss[l], fix).unwrap_or(-1.0)
             }
             None => -1.0,
         };
