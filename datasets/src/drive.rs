@@ -36,6 +36,11 @@ pub struct DriveMeta {
     /// Simulated drives: the full simulation record (models, drawn errors, timelines).
     #[serde(default)]
     pub sim: Option<Box<crate::sim::SimInfo>>,
+    /// The clock of the drive's times, as its readers found it; `None` where they could not
+    /// tell (simulated drives, MCAP drives from before this field): [`Drive::time_base`]
+    /// then decides by magnitude.
+    #[serde(default)]
+    pub time_base: Option<crate::TimeBase>,
 }
 
 /// One drive. IMU sample times are the *stamped* times; `imu_true_t_s`, when present, holds
@@ -49,4 +54,25 @@ pub struct Drive {
     pub truth: Vec<NavState>,
     pub reference_imu: Option<ReferenceImu>,
     pub meta: DriveMeta,
+}
+
+impl Drive {
+    /// The first time stamp of the drive (IMU, else GNSS, else truth).
+    pub fn first_time_s(&self) -> Option<f64> {
+        self.imu
+            .first()
+            .map(|s| s.t_s)
+            .or_else(|| self.gnss.first().map(|f| f.t_s))
+            .or_else(|| self.truth.first().map(|n| n.t_s))
+    }
+
+    /// The clock of the drive's times: `meta.time_base` when its readers recorded it, else by
+    /// the magnitude of its first time ([`crate::TimeBase::from_magnitude`]: below 604 800 s
+    /// seconds of an unknown week, else absolute GPS seconds).
+    pub fn time_base(&self) -> crate::TimeBase {
+        self.meta.time_base.unwrap_or_else(|| match self.first_time_s() {
+            Some(t) => crate::TimeBase::from_magnitude(t),
+            None => crate::TimeBase::UNKNOWN_WEEK,
+        })
+    }
 }

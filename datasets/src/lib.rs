@@ -9,5 +9,7 @@ pub mod presets;
 pub mod recorded;
 pub mod ros_bag;
 pub mod sim;
+pub mod timebase;
 
 pub use drive::{Drive, DriveMeta, ReferenceImu};
+pub use timebase::TimeBase;

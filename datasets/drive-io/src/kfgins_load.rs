@@ -29,6 +29,11 @@ pub fn load(config_path: &Path) -> Result<(KfGinsConfig, Drive, FilterParams), K
     if last <= first + 1 {
         return Err(KfGinsLoadError::EmptyInterval { path: config_path.to_path_buf(), start_s: start, end_s: end });
     }
-    let drive = Drive { imu: imu[first..last].to_vec(), gnss, ..Drive::default() };
+    // KF-GINS input files count seconds of a week they do not name
+    let meta = egi_datasets::DriveMeta {
+        time_base: Some(egi_datasets::TimeBase::UNKNOWN_WEEK),
+        ..egi_datasets::DriveMeta::default()
+    };
+    let drive = Drive { imu: imu[first..last].to_vec(), gnss, meta, ..Drive::default() };
     Ok((cfg.clone(), drive, cfg.filter_params()))
 }

@@ -186,9 +186,23 @@ pub fn load_drive_with(path: &Path, opts: &LoadOptions) -> Result<LoadedDrive, L
         }
     };
     if let Some(t) = truth {
-        let r = kfgins::read_nav(t, ReadMode::Strict)?;
-        ld.drive.truth = r.records;
+        let r = kfgins::read_nav_timed(t, ReadMode::Strict)?;
+        let mut states = r.report.records;
         notes.push(format!("truth from {}", t.display()));
+        // onto the drive's clock: a truth with a week gives a drive of unknown week its week
+        let to = ld.drive.time_base();
+        let to_t0 = ld.drive.imu.first().map(|s| s.t_s).or(ld.drive.gnss.first().map(|f| f.t_s));
+        if let (Some(from_t0), Some(to_t0)) = (states.first().map(|s| s.t_s), to_t0) {
+            let a = egi_datasets::timebase::align(r.time_base, from_t0, to, to_t0);
+            if a.offset_s != 0.0 {
+                for s in &mut states {
+                    s.t_s += a.offset_s;
+                }
+            }
+            notes.extend(a.note("the truth", "the drive", r.time_base, to));
+            ld.drive.meta.time_base = Some(a.base);
+        }
+        ld.drive.truth = states;
     }
     ld.sha256 = Some(sha256_file(path)?);
     ld.notes.extend(notes);
@@ -221,4 +235,54 @@ pub fn updates_on(p: &FilterParams) -> String {
         on.push(format!("GNSS χ² gate {}", u.gnss_gate_chi2));
     }
     on.join(", ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use egi_datasets::TimeBase;
+
+    /// A short simulated drive written as KF-GINS files (seconds of an unknown week) into a
+    /// fresh folder; returns the folder, the YAML and the truth file.
+    fn kf_gins_files(name: &str) -> (PathBuf, PathBuf, PathBuf) {
+        let dir = std::env::temp_dir().join(format!("egi-drive-io-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut spec = SimSpec::preset("open-sky");
+        spec.duration_override_s = Some(20.0);
+        let d = simulate(&spec).unwrap();
+        let init = egi_kernels::InitialState::with_kf_gins_demo_std(d.truth[0]);
+        let f = kfgins::write_drive(&dir, &d, &init, &egi_kernels::ImuNoise::kf_gins_demo(), [0.0; 3], None).unwrap();
+        (dir, f.yaml, f.truth.unwrap())
+    }
+
+    #[test]
+    fn a_kf_gins_drive_takes_the_gps_week_of_its_truth() {
+        let (dir, yaml, truth) = kf_gins_files("truth-week");
+        let ld = load_drive(&yaml, None).unwrap();
+        assert_eq!(ld.drive.time_base(), TimeBase::UNKNOWN_WEEK, "KF-GINS files name no week");
+        // the same truth with the week in its first column
+        let text = std::fs::read_to_string(&truth).unwrap();
+        let with_week: String = text.lines().map(|l| format!("2017{}\n", l.strip_prefix('0').unwrap())).collect();
+        let tw = dir.join("truth-2017.nav");
+        std::fs::write(&tw, with_week).unwrap();
+        let ld_w = load_drive(&yaml, Some(&tw)).unwrap();
+        assert_eq!(ld_w.drive.time_base(), TimeBase::SecondsOfWeek { week: Some(2017) });
+        assert!(ld_w.notes.iter().any(|n| n.contains("now counts seconds of GPS week 2017")), "{:?}", ld_w.notes);
+        let plain = load_drive(&yaml, Some(&truth)).unwrap();
+        assert_eq!(plain.drive.time_base(), TimeBase::UNKNOWN_WEEK);
+        assert_eq!(ld_w.drive.truth, plain.drive.truth, "the truth on the drive's clock, unshifted");
+        assert_eq!(ld_w.drive.imu, ld.drive.imu);
+        // a truth in absolute GPS seconds (week 0, egi before it wrote weeks) lines up too: the
+        // week is the truth's own
+        let abs: Vec<egi_kernels::NavState> =
+            plain.drive.truth.iter().map(|s| egi_kernels::NavState { t_s: s.t_s + 2017.0 * 604_800.0, ..*s }).collect();
+        let ta = dir.join("truth-abs.nav");
+        kfgins::write_nav(&ta, &abs).unwrap();
+        let ld_a = load_drive(&yaml, Some(&ta)).unwrap();
+        assert_eq!(ld_a.drive.time_base(), TimeBase::SecondsOfWeek { week: Some(2017) });
+        for (a, b) in ld_a.drive.truth.iter().zip(&plain.drive.truth) {
+            assert!((a.t_s - b.t_s).abs() < 1e-6, "{} vs {}", a.t_s, b.t_s);
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -14,7 +14,8 @@
 use std::path::{Path, PathBuf};
 
 use egi_datasets::recorded::{self, csv_imu, gpstime, nmea, rtklib_pos, rtklib_tag};
-use egi_datasets::{Drive, DriveMeta};
+use egi_datasets::timebase::align;
+use egi_datasets::{Drive, DriveMeta, TimeBase};
 use egi_kernels::align::{CourseAlignConfig, FineAlignConfig};
 use egi_kernels::params::DEG;
 use egi_kernels::{FilterParams, GnssFix, ImuSample, NavState, SolutionType};
@@ -348,12 +349,55 @@ impl GnssFormat {
     }
 }
 
-/// Times of one source: absolute GPS seconds (since 1980-01-06) or seconds of an unknown GPS
-/// week (KF-GINS files, `gps-sow` columns).
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum TimeKind {
-    GpsAbsolute,
-    SecondsOfWeek,
+/// One clock for the IMU, the GNSS and the reference, each read in its own (absolute GPS
+/// seconds; seconds of an unknown week for KF-GINS files and `gps-sow` columns; seconds of the
+/// week a KF-GINS `.nav` reference names in its first column), with its first time (`None`:
+/// the source is empty): absolute GPS seconds when every source knows its week and one is
+/// absolute; else seconds of week — of the week a source names (a KF-GINS `.nav` reference
+/// with weeks), else of the absolute sources' week at their start (or the one beside it
+/// nearer the seconds-of-week ones' start, as `egi_datasets::timebase::align` chooses), else of an unknown
+/// week. Returns the drive's base and the shift of each source into it (whole weeks; a drive
+/// across a week rollover keeps counting past 604 800 s, its order kept). Says what it did.
+fn one_time_base(kinds: [TimeBase; 3], starts: [Option<f64>; 3], notes: &mut Vec<String>) -> (TimeBase, [f64; 3]) {
+    const NAMES: [&str; 3] = ["IMU", "GNSS", "reference"];
+    let present: Vec<(usize, TimeBase, f64)> = (0..3).filter_map(|k| starts[k].map(|t0| (k, kinds[k], t0))).collect();
+    let is_abs = |b: TimeBase| b == TimeBase::GpsAbsolute;
+    let mut target = if present.iter().all(|p| p.1.week_known()) && present.iter().any(|p| is_abs(p.1)) {
+        TimeBase::GpsAbsolute
+    } else {
+        let named = present.iter().find_map(|p| match p.1 {
+            TimeBase::SecondsOfWeek { week: Some(w) } => Some(w),
+            _ => None,
+        });
+        TimeBase::SecondsOfWeek { week: named }
+    };
+    let mut chosen = None;
+    if target == TimeBase::UNKNOWN_WEEK {
+        let sow_t0 = present.iter().find(|p| !is_abs(p.1)).map(|p| p.2);
+        if let (Some(abs), Some(sow_t0)) = (present.iter().find(|p| is_abs(p.1)), sow_t0) {
+            let a = align(TimeBase::GpsAbsolute, abs.2, target, sow_t0);
+            target = a.base;
+            chosen = a.chosen_week.map(|_| NAMES[abs.0]);
+        }
+    }
+    let mut offsets = [0.0; 3];
+    for &(k, base, t0) in &present {
+        offsets[k] = align(base, t0, target, t0).offset_s;
+    }
+    let differ = present.iter().any(|p| p.1 != target);
+    if differ {
+        let each: Vec<String> = present.iter().map(|p| format!("{} {}", NAMES[p.0], p.1.describe())).collect();
+        let mut note = format!("times: {}; the drive counts {}", each.join(", "), target.describe());
+        if let Some(whose) = chosen {
+            note.push_str(&format!(" (the {whose}'s week at its start; the seconds of week taken to be in it)"));
+        }
+        let shifted: Vec<&str> = present.iter().filter(|p| offsets[p.0] != 0.0).map(|p| NAMES[p.0]).collect();
+        if !shifted.is_empty() {
+            note.push_str(&format!("; the {} taken into it", shifted.join(" and ")));
+        }
+        notes.push(note);
+    }
+    (target, offsets)
 }
 
 /// A manifest being composed: the file for errors and the folder for paths.
@@ -641,24 +685,16 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
     // ---- reference
     let (mut truth, truth_kind) = match &m.reference {
         Some(r) => read_reference(&mut ctx, r)?,
-        None => (Vec::new(), TimeKind::GpsAbsolute),
+        None => (Vec::new(), TimeBase::GpsAbsolute),
     };
     // ---- one time base
     let mut imu = imu;
-    let kinds = [imu_kind, gnss_kind, if truth.is_empty() { imu_kind } else { truth_kind }];
-    if kinds.contains(&TimeKind::SecondsOfWeek) && kinds.contains(&TimeKind::GpsAbsolute) {
-        // seconds of week on one side: bring the absolute ones into their week
-        for s in imu.iter_mut().filter(|_| imu_kind == TimeKind::GpsAbsolute) {
-            s.t_s = gpstime::week_sow_from_gps(s.t_s).1;
-        }
-        for f in gnss.iter_mut().filter(|_| gnss_kind == TimeKind::GpsAbsolute) {
-            f.t_s = gpstime::week_sow_from_gps(f.t_s).1;
-        }
-        for n in truth.iter_mut().filter(|_| truth_kind == TimeKind::GpsAbsolute) {
-            n.t_s = gpstime::week_sow_from_gps(n.t_s).1;
-        }
-        ctx.notes
-            .push("times: one source gives GPS seconds of week only; the others were taken into their week".into());
+    let starts = [imu.first().map(|s| s.t_s), gnss.first().map(|f| f.t_s), truth.first().map(|n| n.t_s)];
+    let (time_base, offsets) = one_time_base([imu_kind, gnss_kind, truth_kind], starts, &mut ctx.notes);
+    if offsets != [0.0; 3] {
+        imu.iter_mut().for_each(|s| s.t_s += offsets[0]);
+        gnss.iter_mut().for_each(|f| f.t_s += offsets[1]);
+        truth.iter_mut().for_each(|n| n.t_s += offsets[2]);
     }
     // the reading notes go into these errors: a failed load prints no notes of its own
     let read_notes = |ctx: &Ctx| {
@@ -760,6 +796,7 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
                 None => Some(m.imu.preset.clone().unwrap_or_else(|| "adis16465".into())),
             },
             notes: vec![format!("composed by the manifest {}", manifest.display())],
+            time_base: Some(time_base),
             ..DriveMeta::default()
         },
     };
@@ -820,7 +857,7 @@ fn report_notes(ctx: &mut Ctx, what: &str, r: &recorded::ReadReport) {
     }
 }
 
-fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSample>, TimeKind, f64), ManifestError> {
+fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSample>, TimeBase, f64), ManifestError> {
     let path = ctx.existing("imu.path", &m.imu.path)?;
     let offset_s = m.imu.time_offset_ms * 1e-3;
     match format {
@@ -863,7 +900,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
                 return Err(ctx.key("imu.path", format!("{}: {} usable rows", path.display(), rows.len())));
             }
             let (t_first, t_last) = (rows[0].t, rows[rows.len() - 1].t);
-            let (map, kind): (Box<dyn Fn(f64) -> f64>, TimeKind) = match time {
+            let (map, kind): (Box<dyn Fn(f64) -> f64>, TimeBase) = match time {
                 csv_imu::TimeColumns::ClockS | csv_imu::TimeColumns::ClockMs => {
                     let tag_path =
                         ctx.existing("imu.time_tags", m.imu.time_tags.as_deref().unwrap_or(Path::new("")))?;
@@ -888,11 +925,11 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
                             ),
                         ));
                     }
-                    (Box::new(tag.map_linear(t_first, t_last)), TimeKind::GpsAbsolute)
+                    (Box::new(tag.map_linear(t_first, t_last)), TimeBase::GpsAbsolute)
                 }
-                csv_imu::TimeColumns::UnixS => (Box::new(gpstime::gps_from_unix_s), TimeKind::GpsAbsolute),
-                csv_imu::TimeColumns::GpsWeekSow => (Box::new(|t| t), TimeKind::GpsAbsolute),
-                csv_imu::TimeColumns::GpsSow => (Box::new(|t| t), TimeKind::SecondsOfWeek),
+                csv_imu::TimeColumns::UnixS => (Box::new(gpstime::gps_from_unix_s), TimeBase::GpsAbsolute),
+                csv_imu::TimeColumns::GpsWeekSow => (Box::new(|t| t), TimeBase::GpsAbsolute),
+                csv_imu::TimeColumns::GpsSow => (Box::new(|t| t), TimeBase::UNKNOWN_WEEK),
             };
             let sensor: Vec<SensorRow> =
                 rows.iter().map(|r| SensorRow { t: map(r.t) - offset_s, gyro: r.gyro, accel: r.accel }).collect();
@@ -914,7 +951,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
             let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
             let imu = increments_into_body(&r.records, &mtx, offset_s);
             let rate = m.imu.rate_hz.unwrap_or_else(|| median_rate(&imu));
-            Ok((imu, TimeKind::SecondsOfWeek, rate))
+            Ok((imu, TimeBase::UNKNOWN_WEEK, rate))
         }
         ImuFormat::Novatel => {
             let log = egi_novatel::read_file(&path)?;
@@ -935,7 +972,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
             }
             let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
             let imu = increments_into_body(&d.imu, &mtx, offset_s);
-            Ok((imu, TimeKind::GpsAbsolute, d.meta.imu_rate_hz))
+            Ok((imu, TimeBase::GpsAbsolute, d.meta.imu_rate_hz))
         }
         ImuFormat::Ros1Bag | ImuFormat::Ros2Bag => {
             let bag = read_bag(ctx, &path, m, format == ImuFormat::Ros1Bag, "imu")?;
@@ -958,7 +995,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<(Vec<ImuSa
             let mtx = body_from_imu(ctx, &m.imu, flu_to_frd)?;
             let grid = m.imu.rate_hz.map(|r| 1.0 / r);
             let (imu, rate) = increments_from_rows(&rows, false, grid, &mtx, &mut ctx.notes, "IMU");
-            Ok((imu, TimeKind::GpsAbsolute, rate))
+            Ok((imu, TimeBase::GpsAbsolute, rate))
         }
     }
 }
@@ -1004,7 +1041,7 @@ fn read_bag(
     Ok(bag)
 }
 
-fn read_gnss(ctx: &mut Ctx, m: &Manifest, format: GnssFormat) -> Result<(Vec<GnssFix>, TimeKind), ManifestError> {
+fn read_gnss(ctx: &mut Ctx, m: &Manifest, format: GnssFormat) -> Result<(Vec<GnssFix>, TimeBase), ManifestError> {
     let path = ctx.existing("gnss.path", &m.gnss.path)?;
     let only_nmea = [("gnss.date", m.gnss.date.is_some()), ("gnss.uere_m", m.gnss.uere_m.is_some())];
     if format != GnssFormat::Nmea {
@@ -1038,7 +1075,7 @@ fn read_gnss(ctx: &mut Ctx, m: &Manifest, format: GnssFormat) -> Result<(Vec<Gns
                 ctx.notes
                     .push(format!("GNSS: {unknown_q} epochs with a quality flag that is not a position fix skipped"));
             }
-            Ok((out, TimeKind::GpsAbsolute))
+            Ok((out, TimeBase::GpsAbsolute))
         }
         GnssFormat::Nmea => {
             let date = match &m.gnss.date {
@@ -1070,7 +1107,7 @@ fn read_gnss(ctx: &mut Ctx, m: &Manifest, format: GnssFormat) -> Result<(Vec<Gns
                         solution: f.solution,
                     })
                     .collect(),
-                TimeKind::GpsAbsolute,
+                TimeBase::GpsAbsolute,
             ))
         }
         GnssFormat::KfGins => {
@@ -1083,7 +1120,7 @@ fn read_gnss(ctx: &mut Ctx, m: &Manifest, format: GnssFormat) -> Result<(Vec<Gns
                     r.skipped[0].line
                 ));
             }
-            Ok((r.records, TimeKind::SecondsOfWeek))
+            Ok((r.records, TimeBase::UNKNOWN_WEEK))
         }
         GnssFormat::Novatel => {
             let log = egi_novatel::read_file(&path)?;
@@ -1102,7 +1139,7 @@ fn read_gnss(ctx: &mut Ctx, m: &Manifest, format: GnssFormat) -> Result<(Vec<Gns
                     ),
                 ));
             }
-            Ok((c.items, TimeKind::GpsAbsolute))
+            Ok((c.items, TimeBase::GpsAbsolute))
         }
         GnssFormat::Ros1Bag | GnssFormat::Ros2Bag => {
             let bag = read_bag(ctx, &path, m, format == GnssFormat::Ros1Bag, "gnss")?;
@@ -1146,17 +1183,18 @@ fn read_gnss(ctx: &mut Ctx, m: &Manifest, format: GnssFormat) -> Result<(Vec<Gns
             if no_cov > 0 {
                 ctx.notes.push(format!("GNSS: {no_cov} fixes without a covariance: σ = 5 m horizontal, 10 m vertical"));
             }
-            Ok((out, TimeKind::GpsAbsolute))
+            Ok((out, TimeBase::GpsAbsolute))
         }
     }
 }
 
-fn read_reference(ctx: &mut Ctx, r: &ReferenceSection) -> Result<(Vec<NavState>, TimeKind), ManifestError> {
+fn read_reference(ctx: &mut Ctx, r: &ReferenceSection) -> Result<(Vec<NavState>, TimeBase), ManifestError> {
     let path = ctx.existing("reference.path", &r.path)?;
     match r.format.as_str() {
         "kf-gins-nav" => {
-            let rr = egi_datasets::kfgins::read_nav(&path, egi_datasets::kfgins::ReadMode::Strict)?;
-            Ok((rr.records, TimeKind::SecondsOfWeek))
+            // seconds of the week in its first column, or of an unknown week where that is 0
+            let rr = egi_datasets::kfgins::read_nav_timed(&path, egi_datasets::kfgins::ReadMode::Strict)?;
+            Ok((rr.report.records, rr.time_base))
         }
         "novatel" => {
             let log = egi_novatel::read_file(&path)?;
@@ -1167,7 +1205,7 @@ fn read_reference(ctx: &mut Ctx, r: &ReferenceSection) -> Result<(Vec<NavState>,
             if c.items.is_empty() {
                 return Err(ctx.key("reference.path", format!("{}: no INSPVA/INSPVAS/INSPVAX solution", path.display())));
             }
-            Ok((c.items, TimeKind::GpsAbsolute))
+            Ok((c.items, TimeBase::GpsAbsolute))
         }
         "rtklib-pos" => Err(ctx.key(
             "reference.format",
@@ -1205,5 +1243,47 @@ mod axis_tests {
         assert!(matrix_from_axes("ffd").unwrap_err().contains("same vehicle axis"));
         assert!(matrix_from_axes("fxd").unwrap_err().contains("three axis letters"));
         assert!(matrix_from_axes("fr").unwrap_err().contains("three axis letters"));
+    }
+}
+
+#[cfg(test)]
+mod time_base_tests {
+    use super::one_time_base;
+    use egi_datasets::TimeBase;
+
+    const W: f64 = 604_800.0;
+    const ABS: TimeBase = TimeBase::GpsAbsolute;
+    const SOW: TimeBase = TimeBase::UNKNOWN_WEEK;
+    fn week(w: u32) -> TimeBase {
+        TimeBase::SecondsOfWeek { week: Some(w) }
+    }
+
+    /// The drive's base and each source's shift into it, for IMU, GNSS and reference.
+    #[test]
+    fn sources_on_different_clocks_get_one_time_base() {
+        let mut notes = Vec::new();
+        // all absolute, or all of an unknown week: nothing to do, nothing said
+        let t = 2017.0 * W + 456_300.0;
+        assert_eq!(one_time_base([ABS, ABS, ABS], [Some(t), Some(t), None], &mut notes), (ABS, [0.0; 3]));
+        assert_eq!(
+            one_time_base([SOW, SOW, ABS], [Some(456_300.0), Some(456_300.0), None], &mut notes),
+            (SOW, [0.0; 3])
+        );
+        assert!(notes.is_empty(), "{notes:?}");
+        // KF-GINS files with a reference .nav that gives its week: the drive learns the week
+        let (b, o) =
+            one_time_base([SOW, SOW, week(2017)], [Some(456_300.0), Some(456_300.0), Some(456_300.0)], &mut notes);
+        assert_eq!((b, o), (week(2017), [0.0; 3]));
+        // absolute IMU and GNSS, a reference with weeks: all absolute
+        let (b, o) = one_time_base([ABS, ABS, week(2017)], [Some(t), Some(t), Some(456_300.0)], &mut notes);
+        assert_eq!((b, o), (ABS, [0.0, 0.0, 2017.0 * W]));
+        // absolute GNSS, IMU of an unknown week: seconds of the GNSS's week, the GNSS shifted by
+        // whole weeks (not wrapped epoch by epoch: a drive across a rollover keeps its order)
+        let (b, o) = one_time_base([SOW, ABS, ABS], [Some(604_790.0), Some(2018.0 * W - 5.0), None], &mut notes);
+        assert_eq!((b, o), (week(2017), [0.0, -2017.0 * W, 0.0]));
+        assert!(notes.last().unwrap().contains("seconds of GPS week 2017 (the GNSS's week"), "{notes:?}");
+        // a reference naming the week wins over the absolute sources' choice
+        let (b, o) = one_time_base([SOW, ABS, week(2017)], [Some(456_300.0), Some(t), Some(456_300.0)], &mut notes);
+        assert_eq!((b, o), (week(2017), [0.0, -2017.0 * W, 0.0]));
     }
 }

@@ -79,6 +79,8 @@ pub fn drive_from_novatel(
             scenario: path.display().to_string(),
             imu_rate_hz: rate,
             notes: vec![format!("converted from NovAtel log {}", path.display())],
+            // NovAtel stamps GPS week and seconds: continuous GPS seconds (egi_novatel)
+            time_base: Some(egi_datasets::TimeBase::GpsAbsolute),
             ..DriveMeta::default()
         },
     })

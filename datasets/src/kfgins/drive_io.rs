@@ -40,6 +40,8 @@ impl KfGinsInputs {
                     format!("KF-GINS IMU file {}", self.paths.imu.display()),
                     format!("KF-GINS GNSS file {}", self.paths.gnss.display()),
                 ],
+                // KF-GINS input files count seconds of a week they do not name
+                time_base: Some(crate::TimeBase::UNKNOWN_WEEK),
                 ..DriveMeta::default()
             },
             ..Drive::default()

@@ -60,6 +60,12 @@ pub enum KfGinsError {
     /// A configuration field parsed but its value is invalid.
     #[error("{}: field `{field}`: {message}", .path.display())]
     ConfigValue { path: PathBuf, field: String, message: String },
+    /// A `.nav` file gives the GPS week on some lines and 0 (not given) on others.
+    #[error(
+        "{}: data record {record} has GPS week {week} but the first has {first_week}: a .nav file gives the week on every line or on none (0)",
+        .path.display()
+    )]
+    NavWeeks { path: PathBuf, record: usize, week: u32, first_week: u32 },
     /// A writer was handed a value it cannot write into a file the readers accept.
     #[error("{}: record {index}: {message}", .path.display())]
     InvalidRecord { path: PathBuf, index: usize, message: String },

@@ -8,7 +8,8 @@
 //!   data. Time stamps must increase strictly; a lenient read keeps the longest strictly
 //!   increasing subsequence of them and reports the rest.
 //! - Writers of the input files ([`write_imu`], [`write_gnss`], [`write_nav`]): shortest exact
-//!   numbers, bit-for-bit round trip.
+//!   numbers, bit-for-bit round trip. [`write_nav_in`] writes each time as GPS week and seconds
+//!   of week in a [`crate::TimeBase`]; [`read_nav_timed`] reads a `.nav` with its time base.
 //! - Streaming writers of KF-GINS's three output files ([`KfGinsOutputs`], [`NavResultWriter`],
 //!   [`ImuErrWriter`], [`StdWriter`]), SI in, KF-GINS units out.
 //! - [`KfGinsConfig`]: the YAML, its conversions to [`egi_kernels::InitialState`] and
@@ -36,7 +37,7 @@ pub use drive_io::{
 pub use error::{KfGinsError, LineError};
 pub use gnss::{read_gnss, read_gnss_posvel, write_gnss, GnssPosVel};
 pub use imu::{read_imu, read_imu_columns, write_imu};
-pub use nav::{read_nav, write_nav};
+pub use nav::{read_nav, read_nav_timed, write_nav, write_nav_in, NavRead};
 pub use output::{
     ImuErrWriter, KfGinsOutputs, NavResultWriter, StdWriter, DECIMALS, IMU_ERR_FILE, LATLON_DECIMALS, NAV_RESULT_FILE,
     STD_FILE,

@@ -2,9 +2,15 @@
 //!
 //! | file | columns |
 //! |---|---|
-//! | `KF_GINS_Navresult.nav` | 0, sow, lat, lon [deg], h [m], vN vE vD [m/s], roll pitch yaw [deg] |
+//! | `KF_GINS_Navresult.nav` | GPS week, sow, lat, lon [deg], h [m], vN vE vD [m/s], roll pitch yaw [deg] |
 //! | `KF_GINS_IMU_ERR.txt` | sow, gyro bias xyz [deg/h], accel bias xyz [mGal], gyro scale xyz [ppm], accel scale xyz [ppm] |
 //! | `KF_GINS_STD.txt` | sow, pos σ NED [m], vel σ NED [m/s], att σ roll pitch yaw [deg], gyro bias σ [deg/h], accel bias σ [mGal], gyro scale σ [ppm], accel scale σ [ppm] |
+//!
+//! Times: each writer is created in a [`TimeBase`] (`create_in`; `create` = seconds of an
+//! unknown week) and writes every epoch's time as [`TimeBase::week_sow`] gives it: the week
+//! (0 when not known, as KF-GINS's own results) in the first column of the nav result, the
+//! seconds of week in the time column of all three (the IMU error and σ layouts have no week
+//! column).
 //!
 //! Every `write_epoch` takes SI units (rad, rad/s, m/s², dimensionless scale factors) and
 //! converts. Numbers are written with a fixed number of decimals: [`LATLON_DECIMALS`] for
@@ -29,6 +35,7 @@ use std::thread::JoinHandle;
 
 use super::error::KfGinsError;
 use super::fmt::{fixed_fast, push_fixed_slow, FIXED_FAST_MAX};
+use crate::TimeBase;
 
 pub const NAV_RESULT_FILE: &str = "KF_GINS_Navresult.nav";
 pub const IMU_ERR_FILE: &str = "KF_GINS_IMU_ERR.txt";
@@ -51,8 +58,6 @@ const TO_PPM: f64 = 1.0 / PPM;
 /// Column layout of one output file.
 #[derive(Clone)]
 struct Layout {
-    /// Written before the first value of every line.
-    prefix: &'static [u8],
     /// Decimals of each column (its length is the number of values per epoch).
     decimals: Vec<usize>,
 }
@@ -62,8 +67,7 @@ fn format_block(layout: &Layout, values: &[f64], out: &mut Vec<u8>) {
     let ncols = layout.decimals.len();
     let mut line = [0u8; 512];
     for row in values.chunks_exact(ncols) {
-        let mut n = layout.prefix.len();
-        line[..n].copy_from_slice(layout.prefix);
+        let mut n = 0;
         for (k, (&v, &d)) in row.iter().zip(&layout.decimals).enumerate() {
             // Room for the separator, the widest fast-path number and the final '\n'.
             if n + 2 + FIXED_FAST_MAX > line.len() {
@@ -186,14 +190,23 @@ impl Drop for LineFile {
 /// Streaming writer of `KF_GINS_Navresult.nav`.
 pub struct NavResultWriter {
     out: LineFile,
+    time_base: TimeBase,
 }
 
 impl NavResultWriter {
+    /// Times as seconds of an unknown week (week column 0, as KF-GINS writes).
     pub fn create(path: impl AsRef<Path>) -> Result<Self, KfGinsError> {
-        let mut decimals = vec![DECIMALS; 10];
-        decimals[1] = LATLON_DECIMALS;
+        Self::create_in(path, TimeBase::UNKNOWN_WEEK)
+    }
+
+    /// Times in `base`, written as GPS week and seconds of week.
+    pub fn create_in(path: impl AsRef<Path>, time_base: TimeBase) -> Result<Self, KfGinsError> {
+        // week (a whole number), sow, lat, lon, then the rest
+        let mut decimals = vec![DECIMALS; 11];
+        decimals[0] = 0;
         decimals[2] = LATLON_DECIMALS;
-        Ok(NavResultWriter { out: LineFile::create(path.as_ref(), Layout { prefix: b"0 ", decimals })? })
+        decimals[3] = LATLON_DECIMALS;
+        Ok(NavResultWriter { out: LineFile::create(path.as_ref(), Layout { decimals })?, time_base })
     }
 
     /// One epoch: position (lat, lon in rad, h in m), velocity NED (m/s), roll/pitch/yaw (rad).
@@ -206,8 +219,10 @@ impl NavResultWriter {
         rpy_rad: [f64; 3],
     ) -> Result<(), KfGinsError> {
         let [lat, lon, h] = lat_lon_rad_h_m;
+        let (week, sow) = self.time_base.week_sow(t_s);
         let v = [
-            t_s,
+            week as f64,
+            sow,
             lat.to_degrees(),
             lon.to_degrees(),
             h,
@@ -235,11 +250,18 @@ impl NavResultWriter {
 /// Streaming writer of `KF_GINS_IMU_ERR.txt`.
 pub struct ImuErrWriter {
     out: LineFile,
+    time_base: TimeBase,
 }
 
 impl ImuErrWriter {
+    /// Times as seconds of an unknown week (written as they are).
     pub fn create(path: impl AsRef<Path>) -> Result<Self, KfGinsError> {
-        Ok(ImuErrWriter { out: LineFile::create(path.as_ref(), Layout { prefix: b"", decimals: vec![DECIMALS; 13] })? })
+        Self::create_in(path, TimeBase::UNKNOWN_WEEK)
+    }
+
+    /// Times in `base`, written as seconds of week.
+    pub fn create_in(path: impl AsRef<Path>, time_base: TimeBase) -> Result<Self, KfGinsError> {
+        Ok(ImuErrWriter { out: LineFile::create(path.as_ref(), Layout { decimals: vec![DECIMALS; 13] })?, time_base })
     }
 
     /// One epoch of estimated IMU errors: gyro bias (rad/s), accel bias (m/s²), gyro and accel
@@ -254,7 +276,7 @@ impl ImuErrWriter {
         accel_scale: [f64; 3],
     ) -> Result<(), KfGinsError> {
         let mut v = [0.0; 13];
-        v[0] = t_s;
+        v[0] = self.time_base.week_sow(t_s).1;
         for k in 0..3 {
             v[1 + k] = gyro_bias_rad_s[k] * RAD_S_TO_DEG_H;
             v[4 + k] = accel_bias_m_s2[k] * M_S2_TO_MGAL;
@@ -272,11 +294,18 @@ impl ImuErrWriter {
 /// Streaming writer of `KF_GINS_STD.txt`.
 pub struct StdWriter {
     out: LineFile,
+    time_base: TimeBase,
 }
 
 impl StdWriter {
+    /// Times as seconds of an unknown week (written as they are).
     pub fn create(path: impl AsRef<Path>) -> Result<Self, KfGinsError> {
-        Ok(StdWriter { out: LineFile::create(path.as_ref(), Layout { prefix: b"", decimals: vec![DECIMALS; 22] })? })
+        Self::create_in(path, TimeBase::UNKNOWN_WEEK)
+    }
+
+    /// Times in `base`, written as seconds of week.
+    pub fn create_in(path: impl AsRef<Path>, time_base: TimeBase) -> Result<Self, KfGinsError> {
+        Ok(StdWriter { out: LineFile::create(path.as_ref(), Layout { decimals: vec![DECIMALS; 22] })?, time_base })
     }
 
     /// One epoch of standard deviations in SI units (attitude σ in rad).
@@ -294,7 +323,7 @@ impl StdWriter {
         accel_scale_std: [f64; 3],
     ) -> Result<(), KfGinsError> {
         let mut v = [0.0; 22];
-        v[0] = t_s;
+        v[0] = self.time_base.week_sow(t_s).1;
         for k in 0..3 {
             v[1 + k] = pos_std_ned_m[k];
             v[4 + k] = vel_std_ned_m_s[k];
@@ -328,14 +357,20 @@ pub struct KfGinsOutputs {
 }
 
 impl KfGinsOutputs {
-    /// Create `dir` if needed, and the three files in it (existing files are overwritten).
+    /// Create `dir` if needed, and the three files in it (existing files are overwritten);
+    /// times as seconds of an unknown week.
     pub fn create(dir: impl AsRef<Path>) -> Result<Self, KfGinsError> {
+        Self::create_in(dir, TimeBase::UNKNOWN_WEEK)
+    }
+
+    /// As [`KfGinsOutputs::create`], times in `base`.
+    pub fn create_in(dir: impl AsRef<Path>, base: TimeBase) -> Result<Self, KfGinsError> {
         let dir = dir.as_ref();
         std::fs::create_dir_all(dir).map_err(|e| KfGinsError::io(dir, e))?;
         Ok(KfGinsOutputs {
-            nav: NavResultWriter::create(dir.join(NAV_RESULT_FILE))?,
-            imu_err: ImuErrWriter::create(dir.join(IMU_ERR_FILE))?,
-            std: StdWriter::create(dir.join(STD_FILE))?,
+            nav: NavResultWriter::create_in(dir.join(NAV_RESULT_FILE), base)?,
+            imu_err: ImuErrWriter::create_in(dir.join(IMU_ERR_FILE), base)?,
+            std: StdWriter::create_in(dir.join(STD_FILE), base)?,
         })
     }
 

@@ -435,6 +435,122 @@ fn nav_reads_degrees_and_rejects_bad_lines() {
     assert_eq!(r.skipped.len(), 1);
 }
 
+/// GPS seconds of `sow` in `week`.
+fn gps(week: u32, sow: f64) -> f64 {
+    crate::recorded::gpstime::gps_from_week_sow(week as i64, sow)
+}
+
+/// The first two fields of every line: the week as written, and the seconds of week.
+fn week_sow_fields(path: &Path) -> Vec<(String, f64)> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut f = l.split_whitespace();
+            (f.next().unwrap().to_string(), f.next().unwrap().parse().unwrap())
+        })
+        .collect()
+}
+
+/// A drive of absolute GPS times across the rollover from week 2017 to 2018 (at 128 Hz, so
+/// that every time is exact: the rollover is epoch 128).
+fn states_across_a_rollover() -> Vec<NavState> {
+    let mut states = nav_states(400, 11);
+    for (i, s) in states.iter_mut().enumerate() {
+        s.t_s = gps(2017, 604_799.0) + i as f64 / 128.0;
+    }
+    states
+}
+
+#[test]
+fn nav_of_absolute_times_writes_gps_week_and_seconds_of_week_and_reads_back_across_a_rollover() {
+    let dir = TempDir::new("nav-weeks");
+    let p = dir.path("r.nav");
+    let states = states_across_a_rollover();
+    write_nav_in(&p, &states, crate::TimeBase::GpsAbsolute).unwrap();
+    let fields = week_sow_fields(&p);
+    for (s, (week, sow)) in states.iter().zip(&fields) {
+        let (w, expected) = crate::recorded::gpstime::week_sow_from_gps(s.t_s);
+        assert_eq!(week, &w.to_string(), "a whole week, as written");
+        assert_eq!(*sow, expected);
+        assert!((0.0..604_800.0).contains(sow));
+    }
+    // the epoch straddling the boundary: the last of week 2017 and the first of 2018
+    let k = states.iter().position(|s| s.t_s >= gps(2018, 0.0)).unwrap();
+    assert_eq!(k, 128);
+    assert_eq!(fields[k - 1], ("2017".to_string(), 604_799.992_187_5));
+    assert_eq!(fields[k], ("2018".to_string(), 0.0));
+    // read back: seconds of the first line's week, counting on past the rollover in order;
+    // onto absolute GPS seconds again, every time bit for bit
+    let back = read_nav_timed(&p, ReadMode::Strict).unwrap();
+    assert_eq!(back.time_base, crate::TimeBase::SecondsOfWeek { week: Some(2017) });
+    assert_eq!(back.report.records[k].t_s, 604_800.0);
+    let a = crate::timebase::align(back.time_base, back.report.records[0].t_s, crate::TimeBase::GpsAbsolute, 0.0);
+    assert_eq!(a.offset_s, 2017.0 * 604_800.0);
+    for (s, b) in states.iter().zip(&back.report.records) {
+        assert_eq!(b.t_s + a.offset_s, s.t_s);
+        assert_eq!((b.h_m, b.vel_ned_m_s), (s.h_m, s.vel_ned_m_s));
+    }
+}
+
+#[test]
+fn nav_of_seconds_of_a_known_week_writes_that_week_and_of_an_unknown_week_writes_0() {
+    let dir = TempDir::new("nav-known-week");
+    let p = dir.path("r.nav");
+    let states = nav_states(50, 3);
+    write_nav_in(&p, &states, crate::TimeBase::SecondsOfWeek { week: Some(2017) }).unwrap();
+    let fields = week_sow_fields(&p);
+    assert!(fields.iter().zip(&states).all(|((w, sow), s)| w == "2017" && *sow == s.t_s));
+    let back = read_nav_timed(&p, ReadMode::Strict).unwrap();
+    assert_eq!(back.time_base, crate::TimeBase::SecondsOfWeek { week: Some(2017) });
+    assert_eq!(back.report.records, read_nav(&p, ReadMode::Strict).unwrap().records);
+    assert!(back.report.records.iter().zip(&states).all(|(b, s)| b.t_s == s.t_s));
+    // seconds past the week's end are the next week's
+    let late = [NavState { t_s: 604_800.0 + 1.5, ..states[0] }];
+    write_nav_in(&p, &late, crate::TimeBase::SecondsOfWeek { week: Some(2017) }).unwrap();
+    assert_eq!(week_sow_fields(&p), [("2018".to_string(), 1.5)]);
+    // unknown week: week 0 and the times as they are, as KF-GINS writes its results
+    write_nav_in(&p, &states, crate::TimeBase::UNKNOWN_WEEK).unwrap();
+    assert!(week_sow_fields(&p).iter().zip(&states).all(|((w, sow), s)| w == "0" && *sow == s.t_s));
+    assert_eq!(read_nav_timed(&p, ReadMode::Strict).unwrap().time_base, crate::TimeBase::UNKNOWN_WEEK);
+    // a time before the GPS epoch has no week to write
+    let e = write_nav_in(&p, &[NavState { t_s: -1.0, ..states[0] }], crate::TimeBase::GpsAbsolute).unwrap_err();
+    assert!(matches!(e, KfGinsError::InvalidRecord { index: 0, .. }), "{e}");
+}
+
+#[test]
+fn nav_week_column_must_be_a_whole_week_on_every_line_or_on_none() {
+    let dir = TempDir::new("nav-week-column");
+    let rest = "30.4447873701 114.4718632047 20.899 0.1 -0.2 0.01 0.85421502 -2.03480295 185.70235133";
+    let file = |name: &str, lines: &[(&str, &str)]| {
+        let text: String = lines.iter().map(|(w, t)| format!("{w} {t} {rest}\n")).collect();
+        dir.file(name, &text)
+    };
+    for bad in ["2017.5", "-1", "70000"] {
+        let p = file("bad.nav", &[("2017", "456300.0"), (bad, "456300.005")]);
+        let (_, line, reason) = line_error(read_nav(&p, ReadMode::Strict).unwrap_err());
+        assert_eq!(line, 2);
+        assert!(matches!(reason, LineError::OutOfRange { column: 1, .. }), "{bad}: {reason}");
+    }
+    // the week on one line, 0 on a later one
+    let p = file("mixed.nav", &[("0", "456300.0"), ("2017", "456300.005")]);
+    let e = read_nav(&p, ReadMode::Strict).unwrap_err();
+    assert!(matches!(e, KfGinsError::NavWeeks { record: 2, week: 2017, first_week: 0, .. }), "{e}");
+    assert!(e.to_string().contains("on every line or on none"), "{e}");
+    // weeks go with the time order: a later week's small seconds are later
+    let p = file("rollover.nav", &[("2017", "604799.5"), ("2018", "0.0")]);
+    let r = read_nav_timed(&p, ReadMode::Strict).unwrap();
+    assert_eq!(r.report.records.iter().map(|s| s.t_s).collect::<Vec<_>>(), [604_799.5, 604_800.0]);
+    let p = file("backwards.nav", &[("2018", "0.0"), ("2017", "604799.5")]);
+    let (_, line, reason) = line_error(read_nav(&p, ReadMode::Strict).unwrap_err());
+    assert!(line == 2 && matches!(reason, LineError::NonMonotonicTime { .. }), "{reason}");
+    // week 0 and GPS seconds since 1980 (what egi wrote before it wrote weeks): absolute
+    let p = file("legacy.nav", &[("0", "1220486370.0"), ("0", "1220486370.005")]);
+    let r = read_nav_timed(&p, ReadMode::Strict).unwrap();
+    assert_eq!(r.time_base, crate::TimeBase::GpsAbsolute);
+    assert_eq!(r.report.records[0].t_s, 1_220_486_370.0);
+}
+
 // ---------------------------------------------------------------- output files
 
 fn columns(path: &Path) -> Vec<Vec<f64>> {
@@ -504,6 +620,43 @@ fn output_files_are_in_kf_gins_units() {
     assert!(close(std[0][10], 10.0 * HOUR_S / DEG), "{}", std[0][10]);
     assert!(close(std[0][13], 13.0 / MGAL));
     assert!(close(std[0][16], 16.0 / PPM) && close(std[0][21], 21.0 / PPM));
+}
+
+/// The three output files of a drive in absolute GPS time: the nav result's first column is
+/// the GPS week (a whole number), its second the seconds of week, as KF-GINS's layout has them;
+/// the IMU error and σ files keep their 13 and 22 columns with the seconds of week first.
+#[test]
+fn output_files_of_absolute_times_write_gps_week_and_seconds_of_week_in_kf_gins_layout() {
+    let dir = TempDir::new("out-weeks");
+    let out_dir = dir.path("o");
+    let states = states_across_a_rollover();
+    let mut out = KfGinsOutputs::create_in(&out_dir, crate::TimeBase::GpsAbsolute).unwrap();
+    for s in &states {
+        out.nav.write_state(s).unwrap();
+        out.imu_err.write_epoch(s.t_s, [0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]).unwrap();
+        out.std.write_epoch_state_std(s.t_s, &[1.0; 21]).unwrap();
+    }
+    assert_eq!(out.finish().unwrap(), [400; 3]);
+    let text = std::fs::read_to_string(out_dir.join(NAV_RESULT_FILE)).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[127].starts_with("2017 604799.992187500 "), "{}", lines[127]);
+    assert!(lines[128].starts_with("2018 0.000000000 "), "{}", lines[128]);
+    let nav = columns(&out_dir.join(NAV_RESULT_FILE));
+    let err = columns(&out_dir.join(IMU_ERR_FILE));
+    let std = columns(&out_dir.join(STD_FILE));
+    for (i, s) in states.iter().enumerate() {
+        let (w, sow) = crate::recorded::gpstime::week_sow_from_gps(s.t_s);
+        assert_eq!((nav[i].len(), err[i].len(), std[i].len()), (11, 13, 22));
+        assert_eq!(nav[i][0], w as f64);
+        assert!((nav[i][1] - sow).abs() <= 0.5e-9, "{} vs {sow}", nav[i][1]);
+        assert_eq!((err[i][0], std[i][0]), (nav[i][1], nav[i][1]), "the same seconds of week");
+    }
+    // and it reads back onto the drive's clock
+    let back = read_nav_timed(out_dir.join(NAV_RESULT_FILE), ReadMode::Strict).unwrap();
+    let a = crate::timebase::align(back.time_base, back.report.records[0].t_s, crate::TimeBase::GpsAbsolute, 0.0);
+    for (s, b) in states.iter().zip(&back.report.records) {
+        assert!((b.t_s + a.offset_s - s.t_s).abs() < 1e-6);
+    }
 }
 
 /// Many blocks through the background threads: every epoch arrives, in order.

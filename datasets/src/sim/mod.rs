@@ -475,6 +475,8 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
         notes: vec![format!("egi-datasets {} simulator", env!("CARGO_PKG_VERSION"))],
         true_vehicle_from_body_rpy_rad: Some(mount_rpy_rad),
         sim: Some(Box::new(info)),
+        // a scenario's start may be absolute GPS seconds or seconds of week: by magnitude
+        time_base: None,
     };
     let drive =
         Drive { imu: imu_samples, imu_true_t_s: Some(imu_true_t), gnss, truth: exact.truth, reference_imu, meta };

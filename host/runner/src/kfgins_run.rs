@@ -58,7 +58,8 @@ pub fn run_kf_gins(
     let prepared = PreparedDrive::new(&drive, &params, &InitSpec::Explicit(cfg.initial_state()))
         .map_err(|error| KfGinsRunError::Prepare { path: config_path.to_path_buf(), error })?;
     let paths = cfg.resolved_paths()?;
-    let outputs = KfGinsOutputs::create(&paths.output_dir)?;
+    // KF-GINS's input files name no week: week column 0, the seconds of week as read
+    let outputs = KfGinsOutputs::create_in(&paths.output_dir, drive.time_base())?;
 
     const CHUNK: usize = 4096;
     let (tx, rx) = mpsc::sync_channel::<Vec<Epoch>>(8);
