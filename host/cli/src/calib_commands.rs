@@ -309,11 +309,11 @@ pub struct AccuracyArgs {
 pub fn accuracy(a: AccuracyArgs) -> Result<()> {
     let (nav, truth, mut outages): (Vec<NavState>, Vec<NavState>, Vec<[f64; 2]>) = match (&a.nav, &a.truth, &a.scenario)
     {
-        (Some(n), Some(t), _) => (
-            kfgins::read_nav(n, ReadMode::Strict).with_context(|| format!("reading {}", n.display()))?.records,
-            kfgins::read_nav(t, ReadMode::Strict).with_context(|| format!("reading {}", t.display()))?.records,
-            vec![],
-        ),
+        (Some(n), Some(t), _) => {
+            // the truth onto the nav's clock (the outages are given in it)
+            let (nav, truth) = crate::commands::read_nav_and_reference(n, t)?;
+            (nav, truth, vec![])
+        }
         (None, None, Some(sc)) => {
             let d = simulate(&SimSpec::preset(sc))?;
             let mut base = load::spec_sheet_params("imu1000-spec", d.meta.lever_arm_body_m.unwrap_or([0.0; 3]));

@@ -32,7 +32,8 @@ pub struct RunArgs {
     /// Truth for the drive (KF-GINS .nav), else the drive's truth channel.
     #[arg(long)]
     pub truth: Option<PathBuf>,
-    /// Write the navigation result (.nav, KF-GINS layout, every IMU epoch).
+    /// Write the navigation result (.nav, KF-GINS layout, every IMU epoch): the GPS week and
+    /// seconds of week of the drive's clock (week 0 when the drive's week is unknown).
     #[arg(long)]
     pub nav_out: Option<PathBuf>,
     /// A tuned filter config (best.toml) whose parameters replace the YAML's noise block.
@@ -155,7 +156,7 @@ fn run_drive(
         print!("{}", r.to_table());
     }
     if let Some(out) = nav_out {
-        kfgins::write_nav(out, &navs)?;
+        kfgins::write_nav_in(out, &navs, nav_out_time_base(&ld.drive, out))?;
         println!("wrote {}", out.display());
     }
     if let Some(rrd) = rerun {
@@ -173,6 +174,46 @@ fn run_drive(
         print_recording(&s);
     }
     Ok(())
+}
+
+/// The clock in which a `.nav` output of the drive writes its GPS week and seconds of week
+/// (the drive's own); a note on stderr when its week is not known (week column 0).
+pub(crate) fn nav_out_time_base(drive: &egi_datasets::Drive, out: &std::path::Path) -> egi_datasets::TimeBase {
+    let base = drive.time_base();
+    if !base.week_known() {
+        eprintln!(
+            "note: {}: the drive's times are seconds of an unknown GPS week, so its week column is 0 (a truth .nav with weeks, --truth, gives the drive its week)",
+            out.display()
+        );
+    }
+    base
+}
+
+/// A navigation result and a reference `.nav`, the reference brought onto the result's clock
+/// (`egi_datasets::timebase::align`: whole weeks between files that give weeks, one of
+/// absolute GPS seconds and one of week 0, …), said on stderr when it had to be.
+pub(crate) fn read_nav_and_reference(
+    nav: &std::path::Path,
+    reference: &std::path::Path,
+) -> Result<(Vec<egi_kernels::NavState>, Vec<egi_kernels::NavState>)> {
+    // (a KfGinsError names its file)
+    let n = kfgins::read_nav_timed(nav, ReadMode::Strict)?;
+    let r = kfgins::read_nav_timed(reference, ReadMode::Strict)?;
+    let mut states = r.report.records;
+    if let (Some(n0), Some(r0)) = (n.report.records.first(), states.first()) {
+        let a = egi_datasets::timebase::align(r.time_base, r0.t_s, n.time_base, n0.t_s);
+        if a.offset_s != 0.0 {
+            for s in &mut states {
+                s.t_s += a.offset_s;
+            }
+        }
+        if let Some(note) =
+            a.note(&reference.display().to_string(), &nav.display().to_string(), r.time_base, n.time_base)
+        {
+            eprintln!("note: {note}");
+        }
+    }
+    Ok((n.report.records, states))
 }
 
 /// Replay decimation for recordings: about `egi_viz::REPLAY_RATE_HZ` samples per second.
@@ -193,10 +234,12 @@ pub fn print_recording(s: &egi_viz::RecordingSummary) {
 
 #[derive(Args, Debug)]
 pub struct EvalArgs {
-    /// Navigation result (.nav, 11 columns: 0, sow, lat, lon, h, vN, vE, vD, roll, pitch, yaw).
+    /// Navigation result (.nav, 11 columns: GPS week or 0, sow, lat, lon, h, vN, vE, vD, roll,
+    /// pitch, yaw).
     #[arg(long)]
     pub nav: PathBuf,
-    /// Reference trajectory in the same format.
+    /// Reference trajectory in the same format (brought onto the result's clock: whole weeks
+    /// between files that give weeks; a week-0 file taken to be in the other's week).
     #[arg(long)]
     pub truth: PathBuf,
     /// Print JSON instead of the table.
@@ -208,8 +251,7 @@ pub struct EvalArgs {
 }
 
 pub fn eval(a: EvalArgs) -> Result<()> {
-    let nav = kfgins::read_nav(&a.nav, ReadMode::Strict)?.records;
-    let truth = kfgins::read_nav(&a.truth, ReadMode::Strict)?.records;
+    let (nav, truth) = read_nav_and_reference(&a.nav, &a.truth)?;
     let r = eval::evaluate(&nav, &truth)
         .with_context(|| format!("comparing {} with {}", a.nav.display(), a.truth.display()))?;
     let class = egi_calib::accuracy::classify(&r);

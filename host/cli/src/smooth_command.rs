@@ -26,10 +26,11 @@ pub struct SmoothArgs {
     /// The IMU rate of a NovAtel log whose IMU messages do not state it (CORRIMUDATA), Hz.
     #[arg(long, value_name = "HZ")]
     pub imu_rate_hz: Option<f64>,
-    /// Write the smoothed trajectory (.nav, KF-GINS layout).
+    /// Write the smoothed trajectory (.nav, KF-GINS layout: GPS week and seconds of week of the
+    /// drive's clock, week 0 when the drive's week is unknown).
     #[arg(long, value_name = "S.nav")]
     pub nav_out: Option<PathBuf>,
-    /// Write the smoothed σ of the 21 error states (KF-GINS STD layout).
+    /// Write the smoothed σ of the 21 error states (KF-GINS STD layout, seconds of week first).
     #[arg(long, value_name = "S_STD.txt")]
     pub std_out: Option<PathBuf>,
     /// Keep every n-th IMU epoch (1 = every epoch; 20 = 10 Hz at 200 Hz).
@@ -102,11 +103,12 @@ pub fn smooth_cmd(a: SmoothArgs) -> Result<()> {
         );
     }
     if let Some(out) = &a.nav_out {
-        kfgins::write_nav(out, &s.smoothed_navs())?;
+        kfgins::write_nav_in(out, &s.smoothed_navs(), crate::commands::nav_out_time_base(&ld.drive, out))?;
         println!("wrote {} ({} epochs)", out.display(), s.smoothed.len());
     }
     if let Some(out) = &a.std_out {
-        let mut w = kfgins::StdWriter::create(out)?;
+        // the seconds of week in the drive's clock (the σ layout has no week column)
+        let mut w = kfgins::StdWriter::create_in(out, ld.drive.time_base())?;
         for pt in &s.smoothed {
             w.write_epoch_state_std(pt.nav.t_s, &pt.std)?;
         }

@@ -78,7 +78,15 @@ fn smooth_takes_an_mcap_drive_and_a_manifest() {
     let (nav, rrd) = (dir.join("walk.nav"), dir.join("walk.rrd"));
     let out = ok(&["smooth", m, "--nav-out", nav.to_str().unwrap(), "--rerun", rrd.to_str().unwrap()]);
     assert!(!out.contains("against truth") && out.contains("wrote"), "{out}");
-    assert!(std::fs::read_to_string(&nav).unwrap().lines().count() > 1000);
+    let text = std::fs::read_to_string(&nav).unwrap();
+    assert!(text.lines().count() > 1000);
+    // its RTKLIB times are GPS time: the week of the recording (2025-08-28, a Thursday) and
+    // the seconds of that week, KF-GINS's first two columns
+    for l in text.lines() {
+        let mut f = l.split_whitespace();
+        let (week, sow) = (f.next().unwrap(), f.next().unwrap().parse::<f64>().unwrap());
+        assert!(week == "2381" && (4.0 * 86_400.0..5.0 * 86_400.0).contains(&sow), "{l}");
+    }
     let list = ok(&["view", "--list", rrd.to_str().unwrap()]);
     assert!(list.contains("world/passes/smoothed") && !list.contains("errors/"), "{list}");
     let _ = std::fs::remove_dir_all(&dir);
