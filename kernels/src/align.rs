@@ -187,8 +187,15 @@ pub fn static_alignment(
         }
     }
     let std = f.std_dev();
-    let nav = f.nav_state();
-    let e = f.imu_errors();
+    let mut nav = f.nav_state();
+    let mut e = *f.imu_errors();
+    // level on the accelerometers: hand over the attitude whose tilt the static specific force
+    // defines, with no horizontal accelerometer bias (see `relevel_without_horizontal_accel_bias`)
+    let (f_b, _, _) = mean_rates(&imu[..(win_start + 1).min(i)]);
+    let (rpy, accel_bias) =
+        relevel_without_horizontal_accel_bias(&nav.rpy_rad, &f_b, &e.accel_bias_m_s2, &e.accel_scale);
+    nav.rpy_rad = rpy;
+    e.accel_bias_m_s2 = accel_bias;
     // attitude σ: φ is in the navigation frame; for a level vehicle φ_N, φ_E, φ_D ≈ roll, pitch, heading
     let initial = InitialState {
         nav,
@@ -212,6 +219,50 @@ pub fn static_alignment(
         heading_history_rad: history,
         next_sample: i,
     })
+}
+
+/// Move a static alignment's state along its unobservable tilt/accelerometer-bias direction to
+/// zero horizontal bias: returns the attitude and the accelerometer bias with the part of the
+/// bias that lies in the horizontal plane of the navigation frame removed, the tilt rotated so
+/// that the mean static specific force `mean_f_b` (raw, m/s²), corrected by the remaining bias
+/// and `accel_scale`, points where the corrected one pointed before. At rest a horizontal bias b
+/// and a tilt of b/g produce the same specific force, so no static measurement separates them;
+/// the fine alignment's filter nevertheless moves along that direction, by as much as its
+/// accelerometer-bias prior lets it: with a data-sheet prior of 1 mg the tilt σ stays ≈ 0.04°, and
+/// the ECERU updates, which see roll through Ω_ie·sin φ as well as heading through Ω_ie·cos φ,
+/// pass a share of the gyro noise of the heading (≈ 0.03° after 20 s) to roll: 50-190 µrad of
+/// tilt with the opposite horizontal bias estimate (≈ 100 µg), where the IMU's own errors
+/// explain ≈ 15 µrad. The pair cancels only at rest: once the vehicle turns or accelerates, or a
+/// run with the IMU's real (µg) bias model holds the wrong bias estimate, the tilt is an error.
+/// Levelling on the accelerometers (bias taken as its zero prior mean) is what the static data
+/// support under any bias model; the covariance is left as the alignment found it.
+pub fn relevel_without_horizontal_accel_bias(
+    rpy_rad: &[f64; 3],
+    mean_f_b: &Vector3<f64>,
+    accel_bias_m_s2: &Vector3<f64>,
+    accel_scale: &Vector3<f64>,
+) -> ([f64; 3], Vector3<f64>) {
+    let one = Vector3::repeat(1.0);
+    let corrected = |b: &Vector3<f64>| (mean_f_b - b).component_div(&(one + accel_scale));
+    let c0 = crate::rot::dcm_from_euler(rpy_rad);
+    let before = c0 * corrected(accel_bias_m_s2);
+    let (mut c, mut b) = (c0, *accel_bias_m_s2);
+    // the new tilt moves the vertical bias by tilt × b_z: three rounds bring that to < 1e-15 m/s²
+    for _ in 0..3 {
+        let b_n = c * b;
+        b -= c.transpose() * Vector3::new(b_n.x, b_n.y, 0.0);
+        // the rotation taking the corrected specific force onto where it pointed before
+        let after = c * corrected(&b);
+        let axis = after.cross(&before);
+        let (s, cos) = (axis.norm(), after.dot(&before));
+        if !(s.is_finite() && cos > 0.0) {
+            return (*rpy_rad, *accel_bias_m_s2);
+        }
+        if s > 0.0 {
+            c = crate::rot::quat_from_rotvec(&(axis * (s.atan2(cos) / s))).to_rotation_matrix().matrix() * c;
+        }
+    }
+    (euler_from_dcm(&c), b)
 }
 
 /// True when the specific-force norm inside the window varies more than `std_max` (m/s²).
@@ -433,4 +484,34 @@ pub fn level_then_course_alignment(
         initial.gyro_bias_rad_s = gyro_bias.into();
     }
     Ok(CourseAlignment { initial, next_sample: next.saturating_sub(1), levelled_s, level_rpy_rad: level })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relevelling_removes_the_horizontal_bias_and_keeps_the_static_specific_force() {
+        // a level-ish IMU at rest whose alignment holds a 100 µg horizontal bias against a tilt
+        let rpy = [0.02, -0.01, 1.2];
+        let c = crate::rot::dcm_from_euler(&rpy);
+        let g = 9.79;
+        let bias = Vector3::new(9.8e-4, -6.0e-4, 3.0e-4);
+        let scale = Vector3::new(1e-4, -5e-5, 8e-5);
+        // the raw mean specific force that this state explains exactly: corrected = -g in nav
+        let mean_f = (c.transpose() * Vector3::new(0.0, 0.0, -g)).component_mul(&(Vector3::repeat(1.0) + scale)) + bias;
+        let (rpy2, b2) = relevel_without_horizontal_accel_bias(&rpy, &mean_f, &bias, &scale);
+        let c2 = crate::rot::dcm_from_euler(&rpy2);
+        let b_n = c2 * b2;
+        assert!(b_n.x.hypot(b_n.y) < 1e-12, "horizontal bias left {:e}", b_n.x.hypot(b_n.y));
+        let f_n = c2 * (mean_f - b2).component_div(&(Vector3::repeat(1.0) + scale));
+        assert!(f_n.x.hypot(f_n.y) < 1e-12 * g, "the static specific force leans {:e} m/s²", f_n.x.hypot(f_n.y));
+        // the tilt moved by the bias over g (≈ 117 µrad), the heading only at second order
+        let tilt = (rpy2[0] - rpy[0]).hypot(rpy2[1] - rpy[1]);
+        assert!((tilt - 1.17e-4).abs() < 0.05e-4, "tilt change {tilt:e} rad");
+        assert!(wrap_pi(rpy2[2] - rpy[2]).abs() < 5e-6, "heading change {:e} rad", rpy2[2] - rpy[2]);
+        // nothing to do without a horizontal bias
+        let (rpy3, b3) = relevel_without_horizontal_accel_bias(&rpy2, &mean_f, &b2, &scale);
+        assert!((0..3).all(|k| (rpy3[k] - rpy2[k]).abs() < 1e-12) && (b3 - b2).norm() < 1e-15);
+    }
 }
