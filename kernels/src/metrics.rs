@@ -138,6 +138,29 @@ impl TruthErrors {
     }
 }
 
+/// Fourth-power sums of the per-window outage drifts (m⁴): with the squares' sums of
+/// `CandidateMetrics::outage_max_2d_m` and `outage_drift_2d_m` they give the variance over
+/// windows of the squared drift, hence the standard error of an RMS over windows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct OutageSpread {
+    /// Windows added (equal to `outage_max_2d_m.count` where the sums are kept).
+    pub count: u64,
+    /// Σ max⁴ over the windows.
+    pub max_pow4: f64,
+    /// Σ end⁴ over the windows.
+    pub end_pow4: f64,
+}
+
+impl OutageSpread {
+    /// Add one window's maximum and end drift (m).
+    #[inline]
+    pub fn add(&mut self, max_m: f64, end_m: f64) {
+        self.count += 1;
+        self.max_pow4 += (max_m * max_m) * (max_m * max_m);
+        self.end_pow4 += (end_m * end_m) * (end_m * end_m);
+    }
+}
+
 /// Recording gaps in the IMU stream that a filter coasted across: how many, their total and
 /// longest length (s), and the filter time at the end of the first one (s).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -173,6 +196,15 @@ pub struct CandidateMetrics {
     /// Artificial-outage drift: horizontal error (m) at the end of each withheld window, vs the
     /// withheld GNSS fix.
     pub outage_drift_2d_m: ErrorSums,
+    /// Artificial-outage drift: the largest horizontal error (m) over the withheld fixes of
+    /// each window, one sample per window (what `egi run --outage-*` reports as a window's
+    /// maximum). The CPU kernels fill it; the WGSL kernels leave it empty (count 0).
+    #[serde(default)]
+    pub outage_max_2d_m: ErrorSums,
+    /// Fourth-power sums of the per-window drifts, for the spread over windows (the score's
+    /// uncertainty). Filled where `outage_max_2d_m` is.
+    #[serde(default)]
+    pub outage_spread: OutageSpread,
     /// The same errors against truth as the fields above, sampled at the GNSS epochs instead of
     /// the IMU decimation: at the end of every IMU step that applied a GNSS fix (accepted or
     /// gated out), i.e. within one increment after the update.

@@ -42,6 +42,17 @@ impl OutagePlan {
         k.len()
     }
 
+    /// How many phases it takes for the windows to cover every instant from `start_after_s`
+    /// on: ⌈period / length⌉ (phase `j` of `k` is the plan moved by `j·period/k`).
+    pub fn phases_to_cover(&self) -> usize {
+        ((self.period_s / self.length_s).ceil() as usize).max(1)
+    }
+
+    /// Phase `j` of `k`: the same windows, started `j·period/k` later.
+    pub fn phase(&self, j: usize, k: usize) -> OutagePlan {
+        OutagePlan { start_after_s: self.start_after_s + j as f64 * self.period_s / k.max(1) as f64, ..*self }
+    }
+
     /// Checks that the plan describes real windows; the message names the bad field.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.period_s.is_finite() && self.period_s > 0.0) {
@@ -78,5 +89,22 @@ mod tests {
         assert_eq!(o.windows_with_fixes(fixes, 1000.0), 5, "windows at 100, 160, 220, 280, 340 s");
         let bad = OutagePlan { length_s: 60.0, ..o };
         assert!(bad.validate().unwrap_err().contains("length_s"));
+    }
+
+    /// ⌈period / length⌉ phases of a plan put every instant after its start in some window
+    /// (and fewer phases leave gaps).
+    #[test]
+    fn phases_cover_the_drive() {
+        for (period_s, length_s) in [(60.0, 10.0), (40.0, 15.0), (7.0, 3.0), (60.0, 25.0)] {
+            let o = OutagePlan { period_s, length_s, start_after_s: 90.0 };
+            let k = o.phases_to_cover();
+            assert!(k as f64 * length_s >= period_s && (k - 1) as f64 * length_s < period_s);
+            let covered = |k: usize, t: f64| (0..k).any(|j| o.phase(j, k).window_index(t).is_some());
+            let times: Vec<f64> = (0..200_000).map(|i| 90.0 + i as f64 * 0.013).collect();
+            assert!(times.iter().all(|&t| covered(k, t)), "{k} phases of {o:?}");
+            assert!(!times.iter().all(|&t| covered(k - 1, t)), "{} phases of {o:?} leave gaps", k - 1);
+            assert!(!covered(k, 89.99), "nothing before start_after_s");
+        }
+        assert_eq!(OutagePlan { period_s: 60.0, length_s: 10.0, start_after_s: 90.0 }.phase(2, 6).start_after_s, 110.0);
     }
 }

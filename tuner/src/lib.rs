@@ -9,6 +9,8 @@
 //! - [`config`]: the project's filter config file (`best.toml`), the egi-config crate
 //!   re-exported;
 //! - [`output`]: leaderboard and tables;
+//! - [`select`]: the pick among candidates (fitting vs held-out outage phases) and the
+//!   score's noise;
 //! - [`shard`]: a sweep spread over N processes (job-array tasks) and the merge of their journals.
 //!
 //! ```
@@ -47,6 +49,7 @@ pub mod cmaes;
 pub mod error;
 pub mod objective;
 pub mod output;
+pub mod select;
 pub mod shard;
 pub mod space;
 pub mod strategy;

@@ -24,8 +24,12 @@ pub enum Term {
     Nll,
     /// |mean GNSS NIS / dim − 1| (no truth needed).
     Nis,
-    /// RMS horizontal drift at the end of artificial outage windows, m (no truth needed).
+    /// RMS over artificial outage windows of each window's largest horizontal drift, m (no
+    /// truth needed): what `egi run --outage-*` reports as the per-outage maximum.
     Outage,
+    /// RMS horizontal drift at the end of artificial outage windows (the last withheld fix),
+    /// m (no truth needed).
+    OutageEnd,
     /// Mean NHC innovation NIS per dimension (no truth needed): how well the INS attitude and
     /// timing agree with a vehicle that does not slide. An IMU time offset shows up here in
     /// every turn.
@@ -33,8 +37,17 @@ pub enum Term {
 }
 
 impl Term {
-    pub const ALL: [Term; 8] =
-        [Term::Rmse2d, Term::Rmse3d, Term::Velocity, Term::Heading, Term::Nll, Term::Nis, Term::Outage, Term::Nhc];
+    pub const ALL: [Term; 9] = [
+        Term::Rmse2d,
+        Term::Rmse3d,
+        Term::Velocity,
+        Term::Heading,
+        Term::Nll,
+        Term::Nis,
+        Term::Outage,
+        Term::OutageEnd,
+        Term::Nhc,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -45,6 +58,7 @@ impl Term {
             Term::Nll => "nll",
             Term::Nis => "nis",
             Term::Outage => "outage",
+            Term::OutageEnd => "outage-end",
             Term::Nhc => "nhc",
         }
     }
@@ -52,7 +66,7 @@ impl Term {
     /// Unit of the term's value, for reports.
     pub fn unit(self) -> &'static str {
         match self {
-            Term::Rmse2d | Term::Rmse3d | Term::Outage => "m",
+            Term::Rmse2d | Term::Rmse3d | Term::Outage | Term::OutageEnd => "m",
             Term::Velocity => "m/s",
             Term::Heading => "deg",
             Term::Nll | Term::Nis | Term::Nhc => "1",
@@ -84,7 +98,8 @@ impl Term {
                     (m.gnss.mean_nis() / m.gnss.dim as f64 - 1.0).abs()
                 }
             }
-            Term::Outage => m.outage_drift_2d_m.rmse(),
+            Term::Outage => m.outage_max_2d_m.rmse(),
+            Term::OutageEnd => m.outage_drift_2d_m.rmse(),
             Term::Nhc => {
                 if m.nhc.count == 0 || m.nhc.dim == 0 {
                     f64::NAN
@@ -103,9 +118,40 @@ impl Term {
             Term::Velocity => m.vel_3d_m_s.count,
             Term::Heading => m.heading_rad.count,
             Term::Nll | Term::Nis => m.gnss.count,
-            Term::Outage => m.outage_drift_2d_m.count,
+            Term::Outage => m.outage_max_2d_m.count,
+            Term::OutageEnd => m.outage_drift_2d_m.count,
             Term::Nhc => m.nhc.count,
         }
+    }
+
+    /// Whether the term is an outage drift (needs an outage plan; scored per window).
+    pub fn is_outage(self) -> bool {
+        matches!(self, Term::Outage | Term::OutageEnd)
+    }
+
+    /// The standard error of the term's value from the spread over the windows it is made of
+    /// (the outage terms, where the backend keeps the fourth-power sums); None for the others,
+    /// whose samples (consecutive epochs of one run) are not independent.
+    ///
+    /// For an RMS `r = √(Σx²/n)` over `n` windows: the squares' mean has the standard error
+    /// `s(x²)/√n` (sample standard deviation over the windows), and `r`, to first order, half
+    /// of it divided by `r`.
+    pub fn std_error(self, m: &CandidateMetrics) -> Option<f64> {
+        let (e, pow4) = match self {
+            Term::Outage => (&m.outage_max_2d_m, m.outage_spread.max_pow4),
+            Term::OutageEnd => (&m.outage_drift_2d_m, m.outage_spread.end_pow4),
+            _ => return None,
+        };
+        let n = e.count;
+        if n < 2 || m.outage_spread.count != n {
+            return None;
+        }
+        let nf = n as f64;
+        let mean_sq = e.sum_sq / nf;
+        let var_sq = ((pow4 - nf * mean_sq * mean_sq) / (nf - 1.0)).max(0.0);
+        let r = mean_sq.sqrt();
+        let se = (var_sq / nf).sqrt() / (2.0 * r.max(f64::MIN_POSITIVE));
+        se.is_finite().then_some(se)
     }
 
     /// Why the term is undefined (for the reason column).
@@ -113,7 +159,7 @@ impl Term {
         match self {
             Term::Rmse2d | Term::Rmse3d | Term::Velocity | Term::Heading => "no truth comparisons",
             Term::Nll | Term::Nis => "no GNSS updates",
-            Term::Outage => "no outage windows scored",
+            Term::Outage | Term::OutageEnd => "no outage windows scored",
             Term::Nhc => "no NHC updates (enable NHC in the base config)",
         }
     }
@@ -142,7 +188,7 @@ impl Default for Objective {
 }
 
 /// The outcome of scoring one candidate on one drive.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct DriveScore {
     /// The objective's value; `None` when diverged or undefined.
     pub score: Option<f64>,
@@ -152,6 +198,19 @@ pub struct DriveScore {
     pub diverged: bool,
     /// Headline metrics, for the leaderboard (each `None` when undefined).
     pub summary: MetricSummary,
+    /// The standard error of `score` from the spread over the outage windows it is made of
+    /// (outage objectives only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub score_se: Option<f64>,
+    /// Outage objectives over several phases: `score` is on the fitting phases (even), this
+    /// on the held-out ones (odd) of the same drive; `None` when undefined or diverged there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub holdout: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub holdout_se: Option<f64>,
+    /// Outage objectives: the windows scored in each phase, in phase order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub windows: Vec<u64>,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -163,6 +222,9 @@ pub struct MetricSummary {
     pub gnss_nll_per_update: Option<f64>,
     pub gnss_nis_per_dim: Option<f64>,
     pub outage_drift_rms_m: Option<f64>,
+    /// RMS over the windows of each window's largest drift, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outage_max_drift_rms_m: Option<f64>,
     pub gnss_updates: u64,
     pub gnss_rejected: u64,
     pub steps: u64,
@@ -181,7 +243,8 @@ impl MetricSummary {
             heading_rmse_deg: finite(Term::Heading.value(m)),
             gnss_nll_per_update: finite(Term::Nll.value(m)),
             gnss_nis_per_dim: finite(m.gnss.mean_nis() / m.gnss.dim.max(1) as f64),
-            outage_drift_rms_m: finite(Term::Outage.value(m)),
+            outage_drift_rms_m: finite(Term::OutageEnd.value(m)),
+            outage_max_drift_rms_m: finite(Term::Outage.value(m)),
             gnss_updates: m.gnss.count,
             gnss_rejected: m.gnss.rejected,
             steps: m.steps,
@@ -198,7 +261,7 @@ impl Objective {
         self.terms.iter().any(|(t, _)| t.needs_truth())
     }
     pub fn needs_outage(&self) -> bool {
-        self.terms.iter().any(|(t, _)| *t == Term::Outage)
+        self.terms.iter().any(|(t, _)| t.is_outage())
     }
 
     pub fn validate(&self) -> Result<(), String> {
@@ -216,42 +279,86 @@ impl Objective {
     /// Score one drive's metrics.
     pub fn score_drive(&self, m: &CandidateMetrics) -> DriveScore {
         let summary = MetricSummary::of(m);
+        let none = |reason: String, diverged: bool, summary: MetricSummary| DriveScore {
+            score: None,
+            reason: Some(reason),
+            diverged,
+            summary,
+            score_se: None,
+            holdout: None,
+            holdout_se: None,
+            windows: Vec::new(),
+        };
         if let Some(d) = &m.diverged {
-            return DriveScore {
-                score: None,
-                reason: Some(format!("{} at t = {:.3} s (step {})", d.reason.name(), d.t_s, d.step)),
-                diverged: true,
-                summary,
-            };
+            return none(format!("{} at t = {:.3} s (step {})", d.reason.name(), d.t_s, d.step), true, summary);
         }
         let mut s = 0.0;
+        let mut se = Some(0.0);
         for (t, w) in &self.terms {
             let v = t.value(m);
             if !v.is_finite() && t.samples(m) > 0 {
                 // Sums that hold NaN or ∞ although the filter did not flag itself: a broken
                 // run, scored like a diverged one.
-                return DriveScore {
-                    score: None,
-                    reason: Some(format!(
-                        "objective `{}` is {v} over {} samples (non-finite metrics)",
-                        t.name(),
-                        t.samples(m)
-                    )),
-                    diverged: true,
+                let r = format!("objective `{}` is {v} over {} samples (non-finite metrics)", t.name(), t.samples(m));
+                return none(r, true, summary);
+            }
+            if *t == Term::Outage && m.outage_max_2d_m.count == 0 && m.outage_drift_2d_m.count > 0 {
+                // a backend that measures the end of each window only (the WGSL kernels, the
+                // smoother's scoring)
+                return none(
+                    format!(
+                        "objective `outage` undefined: the backend measures only the drift at each window's end ({} windows), not each window's maximum; use --objective outage-end, or --backend cpu",
+                        m.outage_drift_2d_m.count
+                    ),
+                    false,
                     summary,
-                };
+                );
             }
             if !v.is_finite() {
-                return DriveScore {
-                    score: None,
-                    reason: Some(format!("objective `{}` undefined: {}", t.name(), t.missing())),
-                    diverged: false,
-                    summary,
-                };
+                return none(format!("objective `{}` undefined: {}", t.name(), t.missing()), false, summary);
             }
             s += w * v;
+            se = match (se, t.std_error(m)) {
+                (Some(a), Some(b)) => Some(a + w * b),
+                _ => None,
+            };
         }
-        DriveScore { score: Some(s), reason: None, diverged: false, summary }
+        let windows = if self.needs_outage() { vec![m.outage_drift_2d_m.count] } else { Vec::new() };
+        DriveScore {
+            score: Some(s),
+            reason: None,
+            diverged: false,
+            summary,
+            score_se: se,
+            holdout: None,
+            holdout_se: None,
+            windows,
+        }
+    }
+
+    /// Score one drive run at the phases of an outage plan (`per_phase[j]`: the metrics with
+    /// phase `j`'s windows): with one phase, [`Objective::score_drive`]; with several, the
+    /// fitting phases (even `j`) pooled into `score` (their windows together: one RMS over all
+    /// of them, the other sums added), the held-out phases (odd `j`) into `holdout`. A
+    /// divergence in any fitting phase is the candidate's.
+    pub fn score_phases(&self, per_phase: &[CandidateMetrics]) -> DriveScore {
+        if per_phase.len() <= 1 {
+            return per_phase
+                .first()
+                .map_or_else(|| self.score_drive(&CandidateMetrics::default()), |m| self.score_drive(m));
+        }
+        let fit = pool(per_phase.iter().step_by(2));
+        let held = pool(per_phase.iter().skip(1).step_by(2));
+        let mut s = self.score_drive(&fit);
+        let h = self.score_drive(&held);
+        s.holdout = h.score;
+        s.holdout_se = h.score_se;
+        s.windows = per_phase.iter().map(|m| m.outage_drift_2d_m.count).collect();
+        if s.score.is_some() && h.score.is_none() {
+            // the fitting phases score, the held-out ones do not: say why in the reason
+            s.reason = h.reason.map(|r| format!("held-out phases: {r}"));
+        }
+        s
     }
 
     /// Combine per-drive scores: the mean over drives; +∞ with the first reason when any
@@ -272,6 +379,89 @@ impl Objective {
         }
         (sum / per_drive.len() as f64, None)
     }
+}
+
+/// Windows-fitting and held-out score combinations over drives: the mean over drives of each
+/// drive's held-out score (None when a drive has none).
+pub fn combine_holdout(per_drive: &[DriveScore]) -> Option<f64> {
+    if per_drive.is_empty() {
+        return None;
+    }
+    let mut sum = 0.0;
+    for d in per_drive {
+        sum += d.holdout?;
+    }
+    Some(sum / per_drive.len() as f64)
+}
+
+/// The standard error of the mean over drives of `score` (`holdout`: of the held-out
+/// scores): √(Σ se²) / n; None when a drive has none.
+pub fn combine_se(per_drive: &[DriveScore], holdout: bool) -> Option<f64> {
+    if per_drive.is_empty() {
+        return None;
+    }
+    let mut sum = 0.0;
+    for d in per_drive {
+        let se = if holdout { d.holdout_se? } else { d.score_se? };
+        sum += se * se;
+    }
+    Some(sum.sqrt() / per_drive.len() as f64)
+}
+
+/// The metrics of several runs of one candidate on one drive as one run's: every sum added,
+/// in order (so that the pooled score is the same bit for bit wherever it is computed), the
+/// first divergence kept.
+pub fn pool<'a>(runs: impl IntoIterator<Item = &'a CandidateMetrics>) -> CandidateMetrics {
+    use egi_kernels::metrics::{ErrorSums, InnovationStats, TruthErrors};
+    fn es(a: &mut ErrorSums, b: &ErrorSums) {
+        a.count += b.count;
+        a.sum += b.sum;
+        a.sum_sq += b.sum_sq;
+        a.max_abs = a.max_abs.max(b.max_abs);
+    }
+    fn inn(a: &mut InnovationStats, b: &InnovationStats) {
+        a.count += b.count;
+        a.nis_sum += b.nis_sum;
+        a.nll_sum += b.nll_sum;
+        a.dim = a.dim.max(b.dim);
+        a.rejected += b.rejected;
+    }
+    fn truth(a: &mut TruthErrors, b: &TruthErrors) {
+        es(&mut a.pos_2d_m, &b.pos_2d_m);
+        es(&mut a.pos_3d_m, &b.pos_3d_m);
+        es(&mut a.vel_2d_m_s, &b.vel_2d_m_s);
+        es(&mut a.vel_3d_m_s, &b.vel_3d_m_s);
+        es(&mut a.roll_rad, &b.roll_rad);
+        es(&mut a.pitch_rad, &b.pitch_rad);
+        es(&mut a.heading_rad, &b.heading_rad);
+    }
+    let mut m = CandidateMetrics::default();
+    for r in runs {
+        es(&mut m.pos_2d_m, &r.pos_2d_m);
+        es(&mut m.pos_3d_m, &r.pos_3d_m);
+        es(&mut m.vel_2d_m_s, &r.vel_2d_m_s);
+        es(&mut m.vel_3d_m_s, &r.vel_3d_m_s);
+        es(&mut m.roll_rad, &r.roll_rad);
+        es(&mut m.pitch_rad, &r.pitch_rad);
+        es(&mut m.heading_rad, &r.heading_rad);
+        truth(&mut m.at_gnss, &r.at_gnss);
+        inn(&mut m.gnss, &r.gnss);
+        inn(&mut m.zupt, &r.zupt);
+        inn(&mut m.nhc, &r.nhc);
+        inn(&mut m.zihr, &r.zihr);
+        es(&mut m.outage_drift_2d_m, &r.outage_drift_2d_m);
+        es(&mut m.outage_max_2d_m, &r.outage_max_2d_m);
+        m.outage_spread.count += r.outage_spread.count;
+        m.outage_spread.max_pow4 += r.outage_spread.max_pow4;
+        m.outage_spread.end_pow4 += r.outage_spread.end_pow4;
+        m.steps += r.steps;
+        if m.diverged.is_none() {
+            m.diverged = r.diverged;
+        }
+        m.gaps = r.gaps;
+        m.final_nav = r.final_nav;
+    }
+    m
 }
 
 impl fmt::Display for Objective {

@@ -60,6 +60,13 @@ pub struct LeaderboardEntry {
     pub diverged: bool,
     pub reason: Option<String>,
     pub validation_score: Option<f64>,
+    /// Standard error of `score` (outage objectives: from the spread over the windows).
+    #[serde(default)]
+    pub score_se: Option<f64>,
+    /// The score on the held-out outage phases of the train drives (outage objectives at
+    /// several phases; `score` is on the fitting phases).
+    #[serde(default)]
+    pub holdout_score: Option<f64>,
     /// Per train drive: score and headline metrics.
     #[serde(default)]
     pub per_drive: Vec<DriveScore>,
@@ -111,8 +118,10 @@ impl Leaderboard {
         }
         // a smoothed sweep's scores are named so in the header: `smoothed_score`
         s.push_str(match self.scored_on {
-            crate::backend::Scoring::Forward => ",score,diverged,reason,validation_score\n",
-            crate::backend::Scoring::Smoothed => ",smoothed_score,diverged,reason,smoothed_validation_score\n",
+            crate::backend::Scoring::Forward => ",score,diverged,reason,validation_score,score_se,holdout_score\n",
+            crate::backend::Scoring::Smoothed => {
+                ",smoothed_score,diverged,reason,smoothed_validation_score,smoothed_score_se,smoothed_holdout_score\n"
+            }
         });
         for e in &self.entries {
             let _ = write!(s, "{},{}", e.id, e.phase.name());
@@ -122,11 +131,13 @@ impl Leaderboard {
             let score = e.score.map_or_else(|| "inf".to_string(), fmt_f64);
             let _ = writeln!(
                 s,
-                ",{},{},{},{}",
+                ",{},{},{},{},{},{}",
                 score,
                 e.diverged,
                 csv_field(e.reason.as_deref().unwrap_or("")),
-                fmt_opt(e.validation_score)
+                fmt_opt(e.validation_score),
+                fmt_opt(e.score_se),
+                fmt_opt(e.holdout_score)
             );
         }
         s
@@ -161,14 +172,18 @@ impl Leaderboard {
         let (_, header) = lines.next().ok_or_else(|| bad(1, "empty file".into()))?;
         let cols = split_csv(header);
         let n = cols.len();
-        if n < 6
+        // the score column and the three after it (older files end there; newer ones add the
+        // standard error and the held-out score)
+        let tail = if n >= 8 && ["score_se", "smoothed_score_se"].contains(&cols[n - 2].as_str()) { 6 } else { 4 };
+        if n < tail + 2
             || cols[0] != "id"
             || cols[1] != "phase"
-            || !["score", "smoothed_score"].contains(&cols[n - 4].as_str())
+            || !["score", "smoothed_score"].contains(&cols[n - tail].as_str())
         {
             return Err(bad(1, "not a leaderboard header".into()));
         }
-        let names: Vec<String> = cols[2..n - 4].to_vec();
+        let names: Vec<String> = cols[2..n - tail].to_vec();
+        let k = n - tail;
         let mut out = Vec::new();
         for (i, line) in lines {
             let ln = i + 1;
@@ -185,8 +200,15 @@ impl Leaderboard {
             for (k, name) in names.iter().enumerate() {
                 params.push((name.clone(), num(2 + k)?));
             }
-            let score = num(n - 4)?;
-            let diverged = f[n - 3] == "true";
+            let score = num(k)?;
+            let diverged = f[k + 1] == "true";
+            let opt = |j: usize| -> Result<Option<f64>, TunerError> {
+                if j >= n || f[j].is_empty() {
+                    Ok(None)
+                } else {
+                    num(j).map(Some)
+                }
+            };
             out.push(LeaderboardEntry {
                 id,
                 phase,
@@ -194,8 +216,10 @@ impl Leaderboard {
                 params,
                 score: score.is_finite().then_some(score),
                 diverged,
-                reason: (!f[n - 2].is_empty()).then(|| f[n - 2].clone()),
-                validation_score: if f[n - 1].is_empty() { None } else { Some(num(n - 1)?) },
+                reason: (!f[k + 2].is_empty()).then(|| f[k + 2].clone()),
+                validation_score: opt(k + 3)?,
+                score_se: if tail == 6 { opt(k + 4)? } else { None },
+                holdout_score: if tail == 6 { opt(k + 5)? } else { None },
                 per_drive: Vec::new(),
             });
         }
@@ -236,20 +260,29 @@ pub struct SensitivityRow {
     /// score − best score.
     pub delta_score: f64,
     pub reason: Option<String>,
+    /// Standard error of `score` (outage objectives: over the windows).
+    #[serde(default)]
+    pub score_se: Option<f64>,
+    /// Whether `score` differs from the optimum's beyond noise (2 standard errors of the
+    /// difference); None at the optimum itself or without a noise estimate.
+    #[serde(default)]
+    pub beyond_noise: Option<bool>,
 }
 
 pub fn write_sensitivity(dir: &Path, rows: &[SensitivityRow]) -> Result<(), TunerError> {
-    let mut s = String::from("parameter,offset_norm,value,score,delta_score,reason\n");
+    let mut s = String::from("parameter,offset_norm,value,score,delta_score,reason,score_se,beyond_noise\n");
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{}",
             r.parameter,
             fmt_f64(r.offset_norm),
             fmt_f64(r.value),
             fmt_f64(r.score),
             fmt_f64(r.delta_score),
-            csv_field(r.reason.as_deref().unwrap_or(""))
+            csv_field(r.reason.as_deref().unwrap_or("")),
+            fmt_opt(r.score_se),
+            r.beyond_noise.map_or(String::new(), |b| b.to_string())
         );
     }
     let p = dir.join("sensitivity.csv");

@@ -36,7 +36,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::backend::{Backend, BackendError};
+use crate::backend::Backend;
 use crate::error::TunerError;
 use crate::objective::{DriveScore, MetricSummary, Objective};
 use crate::output::Phase;
@@ -547,19 +547,7 @@ fn score_batch(
     params: &[egi_kernels::FilterParams],
     batch: u64,
 ) -> Result<Vec<Vec<DriveScore>>, TunerError> {
-    let mut out: Vec<Vec<DriveScore>> = vec![Vec::with_capacity(drives.len()); params.len()];
-    for &d in drives {
-        let wrap = |source: BackendError, name: String| TunerError::Backend { backend: name, drive: d, batch, source };
-        let metrics = backend.evaluate(d, params, &spec.eval).map_err(|e| wrap(e, backend.describe()))?;
-        if metrics.len() != params.len() {
-            let e = BackendError::CountMismatch { expected: params.len(), got: metrics.len() };
-            return Err(wrap(e, backend.describe()));
-        }
-        for (o, m) in out.iter_mut().zip(&metrics) {
-            o.push(spec.objective.score_drive(m));
-        }
-    }
-    Ok(out)
+    sweep::score_on_drives(backend, spec, drives, params, batch)
 }
 
 fn append_line(journal: &mut std::fs::File, path: &Path, rec: &BatchRecord) -> Result<(), TunerError> {
@@ -867,6 +855,7 @@ pub fn merge_shards(
                 reason: Some(why.clone()),
                 diverged: false,
                 summary: MetricSummary::default(),
+                ..DriveScore::default()
             })
             .collect()
     };

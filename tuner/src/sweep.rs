@@ -28,16 +28,21 @@ use serde::{Deserialize, Serialize};
 
 use crate::backend::{Backend, BackendError, EvalOptions, Scoring};
 use crate::error::{RecheckMismatch, TunerError};
-use crate::objective::{DriveScore, Objective};
+use crate::objective::{combine_holdout, combine_se, DriveScore, Objective};
 use crate::output::{
     write_recheck, write_sensitivity, Leaderboard, LeaderboardEntry, Phase, RecheckRow, SensitivityRow,
 };
+use crate::select::{self, Scored, TopTwo};
 use crate::space::{ParamId, Range, SearchSpace};
 use crate::strategy::{self, StrategySpec};
 
 pub const JOURNAL_FILE: &str = "journal.jsonl";
 pub const STATE_FILE: &str = "sweep_state.json";
-const STATE_VERSION: u32 = 1;
+/// 2: the `outage` objective scores each window's maximum drift (1: its end drift, now
+/// `outage-end`), at several phases (`SweepSpec::outage_phases`).
+const STATE_VERSION: u32 = 2;
+/// Most outage phases a sweep runs (each is one more run per candidate and drive).
+pub const MAX_OUTAGE_PHASES: usize = 64;
 /// A last sensitivity round that improves the score by less than this (relative) is a flat
 /// direction, reported as a note; more is a warning that the search has not converged.
 pub const SENSITIVITY_FLAT_REL: f64 = 1e-4;
@@ -140,6 +145,14 @@ pub struct SweepSpec {
     /// starts or resumes, so that a smoothed sweep never continues with forward scores).
     #[serde(default, skip_serializing_if = "Scoring::is_forward")]
     pub scoring: Scoring,
+    /// Outage objectives: at how many phases the outage plan `eval.outage` is run (phase `j`
+    /// of `K`: its windows `j·period/K` later; each phase is one more run per candidate and
+    /// drive). Even phases are fitted (the score), odd ones held out (the held-out score), and
+    /// the result is picked by [`select::pick`]. 0 = enough phases that every instant after
+    /// the plan's start lies in some window (⌈period / length⌉); 1 = the plan alone, no
+    /// held-out score.
+    #[serde(default)]
+    pub outage_phases: usize,
 }
 
 impl SweepSpec {
@@ -164,6 +177,32 @@ impl SweepSpec {
             software: format!("egi-tuner {}", env!("CARGO_PKG_VERSION")),
             given_search: None,
             scoring: Scoring::Forward,
+            outage_phases: 0,
+        }
+    }
+
+    /// How many phases the outage plan runs at (1 without an outage objective).
+    pub fn phase_count(&self) -> usize {
+        match (&self.eval.outage, self.objective.needs_outage()) {
+            (Some(plan), true) if self.outage_phases == 0 => plan.phases_to_cover(),
+            (Some(_), true) => self.outage_phases,
+            _ => 1,
+        }
+    }
+
+    /// Whether candidates have a held-out score (outage phases ≥ 2).
+    pub fn has_holdout(&self) -> bool {
+        self.phase_count() >= 2
+    }
+
+    /// The evaluation options of each phase, in phase order.
+    pub fn phase_options(&self) -> Vec<EvalOptions> {
+        let k = self.phase_count();
+        match (&self.eval.outage, k) {
+            (Some(plan), k) if k >= 2 => {
+                (0..k).map(|j| EvalOptions { outage: Some(plan.phase(j, k)), ..self.eval.clone() }).collect()
+            }
+            _ => vec![self.eval.clone()],
         }
     }
 
@@ -203,6 +242,13 @@ impl SweepSpec {
         if self.objective.needs_outage() && self.eval.outage.is_none() {
             return Err(e("objective `outage` needs eval.outage (an outage plan)".into()));
         }
+        if self.phase_count() > MAX_OUTAGE_PHASES {
+            return Err(e(format!(
+                "{} outage phases (outage_phases {}; 0 = ⌈period / length⌉) are more than {MAX_OUTAGE_PHASES}: lengthen the windows (egi tune --outage-length-s) or give fewer phases (--outage-phases)",
+                self.phase_count(),
+                self.outage_phases
+            )));
+        }
         if let Some(t) = &self.tau_refine {
             if t.half_width == 0 || t.steps_ms.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
                 return Err(e("tau_refine: steps_ms must be > 0 and half_width ≥ 1".into()));
@@ -233,6 +279,10 @@ pub struct BestCandidate {
     pub params: FilterParams,
     pub score: f64,
     pub validation_score: Option<f64>,
+    /// Standard error of `score` (outage objectives: from the spread over windows).
+    pub score_se: Option<f64>,
+    /// The score on the held-out outage phases (`score` is on the fitting ones).
+    pub holdout_score: Option<f64>,
 }
 
 /// What a finished sweep returns (also summarised in the files).
@@ -243,6 +293,14 @@ pub struct SweepReport {
     pub base_values: Vec<(String, f64)>,
     pub base_score: f64,
     pub base_validation_score: Option<f64>,
+    pub base_holdout_score: Option<f64>,
+    /// Outage objectives: the windows each phase scored on each train drive (the base
+    /// config's run), `[drive][phase]`; even phases fit, odd ones are held out.
+    pub outage_windows: Vec<Vec<u64>>,
+    /// How the best was picked (`select::RULE` with held-out phases, else the lowest score).
+    pub selection: String,
+    /// The first two candidates by score and whether they differ beyond noise.
+    pub top_two: Option<TopTwo>,
     /// The recovered IMU time offset, ms (when τ is searched).
     pub tau_ms: Option<f64>,
     pub objective: String,
@@ -450,6 +508,9 @@ struct Row {
     diverged: bool,
     per_drive: Vec<DriveScore>,
     validation: Option<(f64, Option<String>)>,
+    /// Standard error of `score`, and the held-out phases' score (outage objectives).
+    score_se: Option<f64>,
+    holdout: Option<f64>,
 }
 
 struct Engine<'a, 'b> {
@@ -636,6 +697,8 @@ impl<'a, 'b> Engine<'a, 'b> {
                             diverged,
                             per_drive: r.clone(),
                             validation: None,
+                            score_se: combine_se(r, false),
+                            holdout: combine_holdout(r),
                         },
                     );
                 }
@@ -655,28 +718,16 @@ impl<'a, 'b> Engine<'a, 'b> {
         batch: u64,
     ) -> Result<Vec<Vec<DriveScore>>, TunerError> {
         let params: Vec<FilterParams> = chunk.iter().map(|c| self.params_of(c)).collect();
-        let mut out: Vec<Vec<DriveScore>> = vec![Vec::with_capacity(drives.len()); chunk.len()];
         let t0 = Instant::now();
-        for &d in drives {
-            let be: &mut dyn Backend = if reference {
-                match self.reference.as_deref_mut() {
-                    Some(r) => r,
-                    None => return Err(TunerError::Spec("no reference backend".into())),
-                }
-            } else {
-                &mut *self.primary
-            };
-            let wrap =
-                |source: BackendError, name: String| TunerError::Backend { backend: name, drive: d, batch, source };
-            let metrics = be.evaluate(d, &params, &self.spec.eval).map_err(|e| wrap(e, be.describe()))?;
-            if metrics.len() != params.len() {
-                let e = BackendError::CountMismatch { expected: params.len(), got: metrics.len() };
-                return Err(wrap(e, be.describe()));
+        let be: &mut dyn Backend = if reference {
+            match self.reference.as_deref_mut() {
+                Some(r) => r,
+                None => return Err(TunerError::Spec("no reference backend".into())),
             }
-            for (o, m) in out.iter_mut().zip(&metrics) {
-                o.push(self.spec.objective.score_drive(m));
-            }
-        }
+        } else {
+            &mut *self.primary
+        };
+        let out = score_on_drives(be, &self.spec, drives, &params, batch)?;
         if !reference {
             self.backend_s += t0.elapsed().as_secs_f64();
         }
@@ -696,12 +747,72 @@ impl<'a, 'b> Engine<'a, 'b> {
         self.journal.sync_data().map_err(|e| TunerError::io(&path, e))
     }
 
-    /// Lowest finite score among rows of the given phases (ties: lowest id).
+    /// The pick among rows of the given phases: [`select::pick`] (with held-out outage
+    /// phases: the best held-out score within the noise of the lowest score; else the lowest
+    /// finite score, ties: lowest id).
     fn best_of(&self, phases: &[Phase]) -> Option<&Row> {
-        self.rows
-            .values()
-            .filter(|r| phases.contains(&r.phase) && r.score.is_finite())
-            .min_by(|a, b| a.score.total_cmp(&b.score).then(a.id.cmp(&b.id)))
+        let rows: Vec<&Row> = self.rows.values().filter(|r| phases.contains(&r.phase) && r.score.is_finite()).collect();
+        let holdout = self.spec.has_holdout();
+        let scored: Vec<Scored> = rows
+            .iter()
+            .map(|r| Scored {
+                id: r.id,
+                fit: r.score,
+                fit_se: if holdout { r.score_se } else { None },
+                holdout: if holdout { r.holdout } else { None },
+            })
+            .collect();
+        select::pick(&scored).map(|i| rows[i])
+    }
+
+    /// Outage objectives: refuse to judge candidates by fewer than [`select::MIN_WINDOWS`]
+    /// windows in the fitting (or the held-out) phases of the train drives, as the base
+    /// config's run (or, when it diverged, the candidate with the most windows so far) scored
+    /// them.
+    fn check_windows(&self) -> Result<(), TunerError> {
+        if !self.spec.objective.needs_outage() {
+            return Ok(());
+        }
+        let k = self.spec.phase_count();
+        let split = |r: &Row| -> (u64, u64, Vec<Vec<u64>>) {
+            let w: Vec<Vec<u64>> = r.per_drive.iter().map(|d| d.windows.clone()).collect();
+            let fit = w.iter().flat_map(|p| p.iter().step_by(2)).sum();
+            let held = w.iter().flat_map(|p| p.iter().skip(1).step_by(2)).sum();
+            (fit, held, w)
+        };
+        let Some(r) = self.rows.values().filter(|r| r.score.is_finite()).max_by_key(|r| {
+            let (f, h, _) = split(r);
+            (f + h, std::cmp::Reverse(r.id))
+        }) else {
+            return Ok(());
+        };
+        let (fit, held, per) = split(r);
+        let few_fit = fit < select::MIN_WINDOWS;
+        let few_held = k >= 2 && held < select::MIN_WINDOWS;
+        if !(few_fit || few_held) {
+            return Ok(());
+        }
+        let plan = self.spec.eval.outage.expect("an outage objective has a plan");
+        let per_txt: Vec<String> = per.iter().enumerate().map(|(d, w)| format!("drive {d}: {w:?}")).collect();
+        Err(TunerError::Objective {
+            objective: self.spec.objective.to_string(),
+            msg: format!(
+                "too few outage windows to judge candidates by: {} (the fewest is {}); windows per phase {} ({} s without GNSS every {} s from {} s, {k} phase{}; even phases fit, odd ones are held out). \
+                 Score more windows: shorter windows or a shorter period (egi tune --outage-length-s, --outage-period-s), an earlier start (--outage-start-s), \
+                 a longer drive or more train drives; or more phases (--outage-phases)",
+                match (few_fit, few_held) {
+                    (true, true) => format!("{fit} fitting and {held} held-out windows"),
+                    (true, false) => format!("{fit} fitting windows"),
+                    _ => format!("{held} held-out windows"),
+                },
+                select::MIN_WINDOWS,
+                per_txt.join(", "),
+                plan.length_s,
+                plan.period_s,
+                plan.start_after_s,
+                if k == 1 { "" } else { "s" }
+            ),
+        })
     }
 
     fn check_objective_defined(&self) -> Result<(), TunerError> {
@@ -728,6 +839,7 @@ impl<'a, 'b> Engine<'a, 'b> {
         let train = spec.train_drives.clone();
         // 1. The base config.
         let base_c = self.run_base(&train)?;
+        self.check_windows()?;
         // 2. The strategy.
         self.run_strategy(&train, &base_c.values)?;
         // 3. τ refinement, coarse to fine, around the best so far.
@@ -775,6 +887,7 @@ impl<'a, 'b> Engine<'a, 'b> {
                 self.evaluate(Phase::Search, false, train, &cands)?;
                 if k == 0 {
                     self.check_objective_defined()?;
+                    self.check_windows()?;
                 }
             }
             return Ok(());
@@ -791,6 +904,7 @@ impl<'a, 'b> Engine<'a, 'b> {
             self.strategy_state = strat.snapshot();
             if first {
                 self.check_objective_defined()?;
+                self.check_windows()?;
                 first = false;
             }
         }
@@ -909,6 +1023,9 @@ impl<'a, 'b> Engine<'a, 'b> {
                 }
             }
             write_sensitivity(&self.dir, &sensitivity)?;
+            if let Some(n) = constrained_note(&sensitivity) {
+                self.notes.push(n);
+            }
         }
         Ok(sensitivity)
     }
@@ -999,6 +1116,35 @@ impl<'a, 'b> Engine<'a, 'b> {
         let base_score = base_row.as_ref().map_or(f64::INFINITY, |r| r.score);
         let base_validation_score = base_row.as_ref().and_then(|r| r.validation.as_ref()).map(|v| v.0);
         let best_validation = self.rows.get(&best.id).and_then(|r| r.validation.as_ref()).map(|v| v.0);
+        let holdout = spec.has_holdout();
+        let best_holdout = if holdout { best.holdout } else { None };
+        let best_se = best.score_se;
+        let base_holdout_score = if holdout { base_row.as_ref().and_then(|r| r.holdout) } else { None };
+        let selection =
+            if holdout { select::RULE.to_string() } else { "lowest score (no held-out phases)".to_string() };
+        if let Some(h) = best_holdout {
+            if best.score > 0.0 && h > best.score * (1.0 + select::HOLDOUT_WARN_REL) {
+                let w = format!(
+                    "the pick's held-out score {h:.6} is {:.0} % worse than its fitting score {:.6} (more than {:.0} %): the tuned settings hold less well on the windows they were not fitted to; score more windows (a longer drive, more train drives, more phases) or search a smaller space",
+                    (h / best.score - 1.0) * 100.0,
+                    best.score,
+                    select::HOLDOUT_WARN_REL * 100.0
+                );
+                tracing::debug!("{w}");
+                self.warnings.push(w);
+            }
+        }
+        let outage_windows: Vec<Vec<u64>> = if spec.objective.needs_outage() {
+            base_row
+                .as_ref()
+                .filter(|r| r.score.is_finite())
+                .or(self.rows.get(&best.id))
+                .map(|r| r.per_drive.iter().map(|d| d.windows.clone()).collect())
+                .unwrap_or_default()
+        } else {
+            Vec::new()
+        };
+        let top_two = self.top_two();
         let best_params = if best.base { spec.base } else { space.apply(&spec.base, &best.values) };
         let candidates = self.rows.len() as u64;
         if mismatches.is_empty() {
@@ -1012,6 +1158,10 @@ impl<'a, 'b> Engine<'a, 'b> {
                 validation_score: best_validation,
                 base_score: base_score.is_finite().then_some(base_score),
                 base_validation_score: base_validation_score.filter(|v| v.is_finite()),
+                score_se: best_se,
+                holdout_score: best_holdout,
+                base_holdout_score,
+                selection: Some(selection.clone()),
                 strategy: spec.strategy.name().into(),
                 seed: spec.seed,
                 candidates,
@@ -1036,10 +1186,16 @@ impl<'a, 'b> Engine<'a, 'b> {
                 params: best_params,
                 score: best.score,
                 validation_score: best_validation,
+                score_se: best_se,
+                holdout_score: best_holdout,
             },
             base_values: space.names().iter().map(|n| n.to_string()).zip(base_vals.iter().copied()).collect(),
             base_score,
             base_validation_score,
+            base_holdout_score,
+            outage_windows,
+            selection,
+            top_two,
             tau_ms: tau_idx.map(|i| best.values[i]),
             objective: spec.objective.to_string(),
             scored_on: spec.scoring,
@@ -1092,6 +1248,8 @@ impl<'a, 'b> Engine<'a, 'b> {
                 score: best.score,
                 delta_score: 0.0,
                 reason: None,
+                score_se: best.score_se,
+                beyond_noise: None,
             });
             let mut side: Vec<SensitivityRow> = probes
                 .iter()
@@ -1099,6 +1257,7 @@ impl<'a, 'b> Engine<'a, 'b> {
                 .filter(|(p, _)| p.0 == pi)
                 .map(|((_, off, c), r)| {
                     let (s, reason) = Objective::combine(r, &train);
+                    let se = combine_se(r, false);
                     SensitivityRow {
                         parameter: name.clone(),
                         offset_norm: *off,
@@ -1106,6 +1265,12 @@ impl<'a, 'b> Engine<'a, 'b> {
                         score: s,
                         delta_score: s - best.score,
                         reason,
+                        score_se: se,
+                        beyond_noise: if s.is_finite() {
+                            select::differ_beyond_noise(s, se, best.score, best.score_se)
+                        } else {
+                            Some(true)
+                        },
                     }
                 })
                 .collect();
@@ -1146,6 +1311,8 @@ impl<'a, 'b> Engine<'a, 'b> {
                 diverged: r.diverged,
                 reason: r.reason.clone(),
                 validation_score: r.validation.as_ref().map(|v| v.0).filter(|v| v.is_finite()),
+                score_se: r.score_se,
+                holdout_score: r.holdout,
                 per_drive: r.per_drive.clone(),
             })
             .collect();
@@ -1162,9 +1329,94 @@ impl<'a, 'b> Engine<'a, 'b> {
         }
     }
 
+    /// The two lowest scores of the selectable candidates and whether they differ beyond
+    /// their noise.
+    fn top_two(&self) -> Option<TopTwo> {
+        let mut ranked: Vec<&Row> =
+            self.rows.values().filter(|r| SELECTABLE.contains(&r.phase) && r.score.is_finite()).collect();
+        ranked.sort_by(|a, b| a.score.total_cmp(&b.score).then(a.id.cmp(&b.id)));
+        let (a, b) = (ranked.first()?, ranked.get(1)?);
+        let noise = match (a.score_se, b.score_se) {
+            (Some(x), Some(y)) => Some(2.0 * x.hypot(y)),
+            _ => None,
+        };
+        Some(TopTwo {
+            first_id: a.id,
+            second_id: b.id,
+            first: a.score,
+            second: b.score,
+            noise,
+            beyond_noise: select::differ_beyond_noise(a.score, a.score_se, b.score, b.score_se),
+        })
+    }
+
     fn write_leaderboard(&self, best_id: Option<u64>) -> Result<(), TunerError> {
         self.leaderboard(best_id).write(&self.dir)
     }
+}
+
+/// Which parameters the data constrain, from a sensitivity table with noise: a parameter is
+/// constrained when a probe's score differs from the optimum's beyond noise
+/// ([`select::differ_beyond_noise`]). None when the table has no noise estimate.
+pub fn constrained_note(rows: &[SensitivityRow]) -> Option<String> {
+    let mut names: Vec<&str> = Vec::new();
+    for r in rows {
+        if !names.contains(&r.parameter.as_str()) {
+            names.push(&r.parameter);
+        }
+    }
+    let mut yes = Vec::new();
+    let mut no = Vec::new();
+    for n in names {
+        let probes: Vec<&SensitivityRow> = rows.iter().filter(|r| r.parameter == n && r.offset_norm != 0.0).collect();
+        if probes.is_empty() || probes.iter().any(|r| r.beyond_noise.is_none()) {
+            return None;
+        }
+        if probes.iter().any(|r| r.beyond_noise == Some(true)) {
+            yes.push(n);
+        } else {
+            no.push(n);
+        }
+    }
+    Some(format!(
+        "sensitivity against the noise of the score (2 standard errors over the windows): the data constrain {}; {} within noise across the probed steps (not constrained by these windows)",
+        if yes.is_empty() { "none of the parameters".to_string() } else { yes.join(", ") },
+        if no.is_empty() { "no parameter stays".to_string() } else { format!("{} stay", no.join(", ")) }
+    ))
+}
+
+/// Score `params` on `drives` through `be`: each drive run at each phase of the spec's outage
+/// plan ([`SweepSpec::phase_options`]), the phases' metrics scored together
+/// ([`Objective::score_phases`]); `[candidate][drive]`. The one place where metrics become
+/// scores, for the sweep, its reference re-check and the shards alike.
+pub(crate) fn score_on_drives(
+    be: &mut dyn Backend,
+    spec: &SweepSpec,
+    drives: &[usize],
+    params: &[FilterParams],
+    batch: u64,
+) -> Result<Vec<Vec<DriveScore>>, TunerError> {
+    let phases = spec.phase_options();
+    let mut out: Vec<Vec<DriveScore>> = vec![Vec::with_capacity(drives.len()); params.len()];
+    for &d in drives {
+        let wrap = |source: BackendError, name: String| TunerError::Backend { backend: name, drive: d, batch, source };
+        let mut per: Vec<Vec<egi_kernels::metrics::CandidateMetrics>> =
+            vec![Vec::with_capacity(phases.len()); params.len()];
+        for opts in &phases {
+            let metrics = be.evaluate(d, params, opts).map_err(|e| wrap(e, be.describe()))?;
+            if metrics.len() != params.len() {
+                let e = BackendError::CountMismatch { expected: params.len(), got: metrics.len() };
+                return Err(wrap(e, be.describe()));
+            }
+            for (p, m) in per.iter_mut().zip(metrics) {
+                p.push(m);
+            }
+        }
+        for (o, ms) in out.iter_mut().zip(&per) {
+            o.push(spec.objective.score_phases(ms));
+        }
+    }
+    Ok(out)
 }
 
 /// |a − b| / |b| with both-infinite = 0 and one-infinite = ∞.
@@ -1217,6 +1469,52 @@ impl SweepReport {
             self.base_score,
             gain(self.best.score, self.base_score)
         );
+        if let Some(se) = self.best.score_se {
+            let _ = writeln!(s, "standard error of the best's score over its windows: {se:.6}");
+        }
+        if let Some(h) = self.best.holdout_score {
+            let _ = writeln!(
+                s,
+                "score (held-out outage phases, {of}): best {h:.6}, base {}{}",
+                self.base_holdout_score.map_or("-".into(), |b| format!("{b:.6}")),
+                self.base_holdout_score.map_or(String::new(), |b| gain(h, b))
+            );
+        }
+        if !self.outage_windows.is_empty() {
+            let k = self.outage_windows.iter().map(|w| w.len()).max().unwrap_or(0);
+            let fit: u64 = self.outage_windows.iter().flat_map(|w| w.iter().step_by(2)).sum();
+            let held: u64 = self.outage_windows.iter().flat_map(|w| w.iter().skip(1).step_by(2)).sum();
+            for (d, w) in self.outage_windows.iter().enumerate() {
+                let per: Vec<String> = w.iter().map(|n| n.to_string()).collect();
+                let _ = writeln!(s, "outage windows per phase, train drive {d}: {}", per.join(" "));
+            }
+            if k >= 2 {
+                let _ = writeln!(
+                    s,
+                    "{k} phases: {fit} windows fitted (even phases), {held} held out (odd phases); picked by {}",
+                    self.selection
+                );
+            } else {
+                let _ = writeln!(s, "1 phase: {fit} windows, no held-out score");
+            }
+        }
+        if let Some(t) = &self.top_two {
+            match (t.beyond_noise, t.noise) {
+                (Some(b), Some(n)) => {
+                    let _ = writeln!(
+                        s,
+                        "first two by score: candidate {} {:.6} and {} {:.6}, difference {:.6} {} noise (2 standard errors: {n:.6})",
+                        t.first_id,
+                        t.first,
+                        t.second_id,
+                        t.second,
+                        t.second - t.first,
+                        if b { "beyond" } else { "within" }
+                    );
+                }
+                _ => {}
+            }
+        }
         if let (Some(v), Some(b)) = (self.best.validation_score, self.base_validation_score) {
             let _ = writeln!(s, "score (validation, {of}): best {v:.6}, base {b:.6}{}", gain(v, b));
         } else if let Some(v) = self.best.validation_score {

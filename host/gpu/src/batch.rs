@@ -378,6 +378,10 @@ fn metrics_of(nav: &GpuNav, st: &GpuFilterState) -> CandidateMetrics {
         pitch_rad: sums(&st.errs[5]),
         heading_rad: sums(&st.errs[6]),
         outage_drift_2d_m: sums(&st.errs[7]),
+        // the kernels measure the drift at each window's last withheld fix only: no per-window
+        // maximum, no spread (the tuner's `outage` objective says so and names `outage-end`)
+        outage_max_2d_m: Default::default(),
+        outage_spread: Default::default(),
         at_gnss: TruthErrors {
             pos_2d_m: sums(&st.errs[g]),
             pos_3d_m: sums(&st.errs[g + 1]),

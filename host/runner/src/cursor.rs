@@ -15,6 +15,7 @@ use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason};
 use egi_kernels::updates::antenna_position;
 use egi_kernels::{FilterParams, GnssFix, ImuSample};
 use nalgebra::Vector3;
+use std::collections::VecDeque;
 
 use crate::run::{add_truth_errors, truth_errors, PreparedDrive, RunOptions};
 use egi_drive_io::truth::TruthCursor;
@@ -70,6 +71,11 @@ pub struct RunCursor<'a> {
     tau_s: f64,
     /// The last withheld fix of the open outage window, whose drift is measured.
     outage_target: Option<GnssFix>,
+    /// The open window's withheld fixes that no used step has reached yet (oldest first), each
+    /// compared with the antenna position for the window's maximum drift.
+    pending: VecDeque<GnssFix>,
+    /// The largest drift over the open window's fixes reached so far, m.
+    window_max: f64,
     /// The antenna position at the previous used step, kept while an outage window is open
     /// (from its first withheld fix to its last one's drift), for the interpolation to that
     /// fix's time.
@@ -98,6 +104,8 @@ impl<'a> RunCursor<'a> {
             lever: Vector3::from(params.lever_arm_body_m),
             tau_s: params.imu_time_offset_s,
             outage_target: None,
+            pending: VecDeque::new(),
+            window_max: 0.0,
             prev_ant: None,
             in_outage: false,
             used: 0,
@@ -143,7 +151,10 @@ impl<'a> RunCursor<'a> {
                     if !self.in_outage {
                         self.in_outage = true;
                         self.prev_ant = None;
+                        self.window_max = 0.0;
+                        self.pending.clear();
                     }
+                    self.pending.push_back(fix);
                     continue; // withheld
                 }
             }
@@ -168,19 +179,35 @@ impl<'a> RunCursor<'a> {
         let t = f.time_s();
         if self.in_outage {
             let ant = antenna_position(f.nominal(), &self.lever);
+            // the antenna position interpolated to a fix's time, from the previous step
+            let drift = |fix: &GnssFix, prev: Option<(f64, (f64, f64, f64))>| {
+                let (la, lo, h) = match prev {
+                    Some((tp, (a, b, c))) if t > tp => {
+                        let w = ((fix.t_s - tp) / (t - tp)).clamp(0.0, 1.0);
+                        (a + w * (ant.0 - a), b + w * (ant.1 - b), c + w * (ant.2 - c))
+                    }
+                    _ => ant,
+                };
+                let d = ned_offset_m(fix.lat_rad, fix.lon_rad, fix.h_m, la, lo, h);
+                d.x.hypot(d.y)
+            };
+            // the window's fixes before its last one that this step reaches: the maximum
+            while let Some(fix) = self.pending.front().copied() {
+                if t < fix.t_s || self.outage_target.is_some_and(|g| g.t_s == fix.t_s) {
+                    break;
+                }
+                self.pending.pop_front();
+                self.window_max = self.window_max.max(drift(&fix, self.prev_ant));
+            }
             match self.outage_target {
                 Some(target) if t >= target.t_s => {
-                    // interpolate the antenna position to the fix time, from the previous step
-                    let (la, lo, h) = match self.prev_ant {
-                        Some((tp, (a, b, c))) if t > tp => {
-                            let w = ((target.t_s - tp) / (t - tp)).clamp(0.0, 1.0);
-                            (a + w * (ant.0 - a), b + w * (ant.1 - b), c + w * (ant.2 - c))
-                        }
-                        _ => ant,
-                    };
-                    let d = ned_offset_m(target.lat_rad, target.lon_rad, target.h_m, la, lo, h);
-                    self.m.outage_drift_2d_m.add(d.x.hypot(d.y));
+                    let end = drift(&target, self.prev_ant);
+                    let max = self.window_max.max(end);
+                    self.m.outage_drift_2d_m.add(end);
+                    self.m.outage_max_2d_m.add(max);
+                    self.m.outage_spread.add(max, end);
                     self.outage_target = None;
+                    self.pending.clear();
                     self.in_outage = false;
                 }
                 _ => self.prev_ant = Some((t, ant)),

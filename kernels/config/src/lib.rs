@@ -101,6 +101,19 @@ pub struct Provenance {
     pub base_score: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub base_validation_score: Option<f64>,
+    /// The standard error of `score` from the spread over the scored windows (the outage
+    /// objectives), same unit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub score_se: Option<f64>,
+    /// The objective on the held-out outage phases of the train drives (`score` is on the
+    /// fitting phases), and the base config's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub holdout_score: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base_holdout_score: Option<f64>,
+    /// How this config was picked among the candidates (the rule, in words).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub selection: Option<String>,
     pub strategy: String,
     pub seed: u64,
     /// Candidates evaluated in the whole sweep.
