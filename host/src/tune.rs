@@ -81,6 +81,9 @@ pub struct TuneConfig {
     /// Score the candidates by their smoothed solution (`egi tune --smoothed`, the CPU
     /// smoother: `smoothed_backend`) instead of the forward (real-time) one.
     pub smoothed: bool,
+    /// Outage objectives: phases of the outage plan (`SweepSpec::outage_phases`; 0 = enough
+    /// to cover the drive, 1 = the plan alone without a held-out score).
+    pub outage_phases: usize,
 }
 
 /// The `outage` objective's windows when none are given: 10 s without GNSS every 60 s, from
@@ -407,6 +410,7 @@ pub fn sweep_spec(cfg: &TuneConfig) -> Result<(SweepSpec, SearchSpace, Vec<Strin
     if cfg.objective.needs_outage() {
         spec.eval.outage = Some(cfg.outage.unwrap_or(DEFAULT_OUTAGE_PLAN));
     }
+    spec.outage_phases = cfg.outage_phases;
     spec.seed = cfg.seed;
     spec.batch_size = cfg.candidates.clamp(1, 4096);
     spec.train_drives = (0..cfg.train.len()).collect();
@@ -462,20 +466,43 @@ pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     outcome(&cfg, report, prepared, backend, reason, spec.base, space, space_notes)
 }
 
-/// How many outage windows the `outage` objective scores on each drive (none for the others).
-fn outage_notes(cfg: &TuneConfig, prepared: &[PreparedDrive]) -> Vec<String> {
+/// How many outage windows the outage objectives score on each drive, per phase (none for the
+/// other objectives).
+fn outage_notes(cfg: &TuneConfig, spec: &SweepSpec, prepared: &[PreparedDrive]) -> Vec<String> {
     if !cfg.objective.needs_outage() {
         return Vec::new();
     }
     let plan = cfg.outage.unwrap_or(DEFAULT_OUTAGE_PLAN);
+    let k = spec.phase_count();
+    let what = if cfg.objective.terms.iter().any(|(t, _)| *t == egi_tuner::Term::Outage) {
+        "each window's maximum drift"
+    } else {
+        "the drift at each window's end"
+    };
     prepared
         .iter()
         .zip(cfg.train.iter().chain(&cfg.validation))
         .map(|(p, d)| {
-            let n = plan.windows_with_fixes(p.gnss.iter().map(|f| f.t_s), p.t_first_s);
+            let per: Vec<usize> = (0..k)
+                .map(|j| plan.phase(j, k).windows_with_fixes(p.gnss.iter().map(|f| f.t_s), p.t_first_s))
+                .collect();
+            let per_txt: Vec<String> = per.iter().map(|n| n.to_string()).collect();
+            let split = if k >= 2 {
+                let fit: usize = per.iter().step_by(2).sum();
+                let held: usize = per.iter().skip(1).step_by(2).sum();
+                format!("; {fit} fitted (even phases), {held} held out (odd phases)")
+            } else {
+                String::new()
+            };
             format!(
-                "outage objective on {}: {n} windows scored ({:.0} s without GNSS every {:.0} s from {:.0} s; the drift at each window's end)",
-                d.name, plan.length_s, plan.period_s, plan.start_after_s
+                "outage objective on {}: windows per phase {} ({:.0} s without GNSS every {:.0} s from {:.0} s, {k} phase{} {:.1} s apart{split}; {what})",
+                d.name,
+                per_txt.join(" "),
+                plan.length_s,
+                plan.period_s,
+                plan.start_after_s,
+                if k == 1 { "" } else { "s" },
+                plan.period_s / k as f64,
             )
         })
         .collect()
@@ -536,7 +563,7 @@ fn outcome(
         base_accuracy,
         true_delay_ms: cfg.train[0].drive.meta.true_imu_delay_s.map(|s| s * 1e3),
         scoring,
-        objective_notes: outage_notes(cfg, &prepared),
+        objective_notes: outage_notes(cfg, &sweep_spec(cfg).map(|s| s.0)?, &prepared),
         init_notes: prepared.iter().map(|p| p.init_note.clone()).chain(space_notes).collect(),
         report,
     })

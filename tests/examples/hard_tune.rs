@@ -62,6 +62,7 @@ fn main() {
         resume: false,
         outage: None,
         smoothed: false,
+        outage_phases: 0,
     };
     let _ = std::fs::remove_dir_all(out.join("tune"));
     let o = tune(cfg).unwrap();

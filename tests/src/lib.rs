@@ -36,5 +36,6 @@ pub fn cpu_sobol_sweep(
         resume: false,
         outage: None,
         smoothed: false,
+        outage_phases: 0,
     }
 }

@@ -28,6 +28,7 @@ fn default_drive_sweep_recovers_the_delay_and_reproduces_its_score() {
         resume: false,
         outage: None,
         smoothed: false,
+        outage_phases: 0,
     };
     let o = tune(cfg).unwrap();
     let tau = o.report.tau_ms.expect("τ was searched");
@@ -92,6 +93,7 @@ fn outage_objective_runs_with_the_default_plan_and_scores_drift() {
         resume: false,
         outage: None,
         smoothed: false,
+        outage_phases: 0,
     };
     let o = tune(cfg).unwrap();
     let plan = egi_host::tune::DEFAULT_OUTAGE_PLAN;
@@ -109,19 +111,46 @@ fn outage_objective_runs_with_the_default_plan_and_scores_drift() {
         &load::default_drive(None).unwrap().init,
     )
     .unwrap();
-    let m = run_instance(&pd, &o.best, &RunOptions { outage: Some(plan), ..RunOptions::default() }, &mut |_| {});
-    let windows = ((pd.imu.last().unwrap().t_s - pd.t_first_s - plan.start_after_s) / plan.period_s) as u64;
-    assert!(
-        m.outage_drift_2d_m.count + 1 >= windows && m.outage_drift_2d_m.count <= windows + 1,
-        "{} windows scored, {windows} expected",
-        m.outage_drift_2d_m.count
-    );
-    assert!(
-        (m.outage_drift_2d_m.rmse() - o.report.best.score).abs() <= 1e-12 * o.report.best.score,
-        "re-run {} vs sweep {}",
-        m.outage_drift_2d_m.rmse(),
-        o.report.best.score
-    );
+    // 6 phases (⌈60 / 10⌉), 10 s apart; the score pools the windows of the even phases, the
+    // held-out score those of the odd ones, each the RMS of the windows' maximum drift
+    let k = plan.phases_to_cover();
+    assert_eq!(k, 6);
+    let runs: Vec<_> = (0..k)
+        .map(|j| {
+            run_instance(
+                &pd,
+                &o.best,
+                &RunOptions { outage: Some(plan.phase(j, k)), ..RunOptions::default() },
+                &mut |_| {},
+            )
+        })
+        .collect();
+    let span = pd.imu.last().unwrap().t_s - pd.t_first_s - plan.start_after_s;
+    let pooled = |js: &mut dyn Iterator<Item = usize>| {
+        let (mut n, mut sq) = (0u64, 0.0);
+        for j in js {
+            let m = &runs[j];
+            let windows = ((span - j as f64 * plan.period_s / k as f64) / plan.period_s) as u64;
+            assert!(
+                m.outage_max_2d_m.count + 1 >= windows && m.outage_max_2d_m.count <= windows + 1,
+                "phase {j}: {} windows scored, {windows} expected",
+                m.outage_max_2d_m.count
+            );
+            assert!(m.outage_max_2d_m.rmse() >= m.outage_drift_2d_m.rmse());
+            n += m.outage_max_2d_m.count;
+            sq += m.outage_max_2d_m.sum_sq;
+        }
+        (sq / n as f64).sqrt()
+    };
+    let fit = pooled(&mut (0..k).step_by(2));
+    let held = pooled(&mut (1..k).step_by(2));
+    assert!((fit - o.report.best.score).abs() <= 1e-12 * fit, "re-run {fit} vs sweep {}", o.report.best.score);
+    let h = o.report.best.holdout_score.expect("a held-out score");
+    assert!((held - h).abs() <= 1e-12 * held, "re-run {held} vs sweep {h}");
+    // the summary says how many windows each phase has
+    let summary = o.report.summary();
+    assert!(summary.contains("outage windows per phase, train drive 0:"), "{summary}");
+    assert!(summary.contains("6 phases:") && summary.contains("held out (odd phases)"), "{summary}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -158,6 +187,7 @@ fn no_truth_nll_with_allan_noise_recovers_the_delay_within_1_ms() {
         resume: false,
         outage: None,
         smoothed: false,
+        outage_phases: 0,
     };
     let o = tune(cfg).unwrap();
     let tau = o.report.tau_ms.expect("τ was searched");

@@ -55,6 +55,7 @@ fn tuning_from_the_kf_gins_yaml_beats_it_by_20_percent_on_a_validation_seed() {
         resume: false,
         outage: None,
         smoothed: false,
+        outage_phases: 0,
     };
     let o = tune(cfg).unwrap();
     let (base_val, best_val) = (o.report.base_validation_score.unwrap(), o.report.best.validation_score.unwrap());

@@ -434,8 +434,10 @@ pub struct TuneArgs {
     pub strategy: egi_tuner::StrategyKind,
     #[arg(long, default_value_t = 128)]
     pub candidates: usize,
-    /// rmse2d | rmse3d | velocity | heading | nll | nis | nhc | outage, or weights like
-    /// rmse2d=1,heading=0.5. Default: rmse2d; for the built-in drive rmse2d=1,heading=10.
+    /// rmse2d | rmse3d | velocity | heading | nll | nis | nhc | outage | outage-end, or
+    /// weights like rmse2d=1,heading=0.5. Default: rmse2d; for the built-in drive
+    /// rmse2d=1,heading=10. `outage`: the RMS over artificial GNSS outages of each window's
+    /// largest drift (CPU backends); `outage-end`: of the drift at each window's end.
     #[arg(long)]
     pub objective: Option<String>,
     /// auto | gpu | software | cpu
@@ -464,8 +466,9 @@ pub struct TuneArgs {
     /// best one's errors with 3σ bands, NIS, IMU errors, and the tuning landscape.
     #[arg(long, value_name = "OUT.rrd")]
     pub rerun: Option<PathBuf>,
-    /// `outage` objective: GNSS withheld for LENGTH s every PERIOD s (default 10 s every 60 s,
-    /// from 90 s on); the score is the INS-only drift at each window's end.
+    /// `outage` objectives: GNSS withheld for LENGTH s every PERIOD s (default 10 s every 60 s,
+    /// from 90 s on), at several phases (--outage-phases); the score is the INS-only drift in
+    /// each window (its maximum; `outage-end`: at its end).
     #[arg(long, value_name = "PERIOD")]
     pub outage_period_s: Option<f64>,
     #[arg(long, value_name = "LENGTH")]
@@ -474,6 +477,13 @@ pub struct TuneArgs {
     /// `egi run`.
     #[arg(long, value_name = "START")]
     pub outage_start_s: Option<f64>,
+    /// `outage` objectives: run the outage plan at K phases (phase j: its windows j·PERIOD/K
+    /// later); even phases are fitted, odd ones held out, and the best is the lowest held-out
+    /// score among the candidates within the noise of the lowest fitting score. 0 (default):
+    /// ⌈PERIOD / LENGTH⌉ phases, so that every instant after START lies in a window; 1: the
+    /// plan alone, no held-out score. Each phase is one more run per candidate.
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    pub outage_phases: usize,
     /// How many of the best candidates the recording replays.
     #[arg(long, default_value_t = 3)]
     pub rerun_top_k: usize,
@@ -588,6 +598,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         outage: tune::outage_plan_from_flags(a.outage_period_s, a.outage_length_s, a.outage_start_s)
             .map_err(anyhow::Error::msg)?,
         smoothed: a.smoothed,
+        outage_phases: a.outage_phases,
     };
     println!("updates on in the base: {}", load::updates_on(&cfg.train[0].base));
     let t = std::time::Instant::now();

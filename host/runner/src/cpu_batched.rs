@@ -171,6 +171,7 @@ mod tests {
             (&b.pitch_rad, &s.pitch_rad),
             (&b.heading_rad, &s.heading_rad),
             (&b.outage_drift_2d_m, &s.outage_drift_2d_m),
+            (&b.outage_max_2d_m, &s.outage_max_2d_m),
             (&b.at_gnss.pos_2d_m, &s.at_gnss.pos_2d_m),
             (&b.at_gnss.pos_3d_m, &s.at_gnss.pos_3d_m),
             (&b.at_gnss.vel_2d_m_s, &s.at_gnss.vel_2d_m_s),

@@ -76,6 +76,8 @@ pub struct RunCursor<'a> {
     pending: VecDeque<GnssFix>,
     /// The largest drift over the open window's fixes reached so far, m.
     window_max: f64,
+    /// The antenna position at the previous used step (with an outage plan).
+    prev_step: Option<(f64, (f64, f64, f64))>,
     /// The antenna position at the previous used step, kept while an outage window is open
     /// (from its first withheld fix to its last one's drift), for the interpolation to that
     /// fix's time.
@@ -106,6 +108,7 @@ impl<'a> RunCursor<'a> {
             outage_target: None,
             pending: VecDeque::new(),
             window_max: 0.0,
+            prev_step: None,
             prev_ant: None,
             in_outage: false,
             used: 0,
@@ -177,41 +180,47 @@ impl<'a> RunCursor<'a> {
         }
         self.used += 1;
         let t = f.time_s();
-        if self.in_outage {
+        if self.opts.outage.is_some() {
             let ant = antenna_position(f.nominal(), &self.lever);
-            // the antenna position interpolated to a fix's time, from the previous step
-            let drift = |fix: &GnssFix, prev: Option<(f64, (f64, f64, f64))>| {
-                let (la, lo, h) = match prev {
-                    Some((tp, (a, b, c))) if t > tp => {
-                        let w = ((fix.t_s - tp) / (t - tp)).clamp(0.0, 1.0);
-                        (a + w * (ant.0 - a), b + w * (ant.1 - b), c + w * (ant.2 - c))
-                    }
-                    _ => ant,
+            if self.in_outage {
+                // the antenna position interpolated to a fix's time, from the step `prev`
+                let drift = |fix: &GnssFix, prev: Option<(f64, (f64, f64, f64))>, from_before: bool| {
+                    let (la, lo, h) = match prev {
+                        Some((tp, (a, b, c))) if t > tp && (!from_before || fix.t_s >= tp) => {
+                            let w = ((fix.t_s - tp) / (t - tp)).clamp(0.0, 1.0);
+                            (a + w * (ant.0 - a), b + w * (ant.1 - b), c + w * (ant.2 - c))
+                        }
+                        _ => ant,
+                    };
+                    let d = ned_offset_m(fix.lat_rad, fix.lon_rad, fix.h_m, la, lo, h);
+                    d.x.hypot(d.y)
                 };
-                let d = ned_offset_m(fix.lat_rad, fix.lon_rad, fix.h_m, la, lo, h);
-                d.x.hypot(d.y)
-            };
-            // the window's fixes before its last one that this step reaches: the maximum
-            while let Some(fix) = self.pending.front().copied() {
-                if t < fix.t_s || self.outage_target.is_some_and(|g| g.t_s == fix.t_s) {
-                    break;
+                // the window's maximum over its fixes, each interpolated from the used step
+                // before the one that reaches it (`outage::outage_report`'s definition)
+                while let Some(fix) = self.pending.front().copied() {
+                    if t < fix.t_s || self.outage_target.is_some_and(|g| g.t_s == fix.t_s) {
+                        break;
+                    }
+                    self.pending.pop_front();
+                    self.window_max = self.window_max.max(drift(&fix, self.prev_step, true));
                 }
-                self.pending.pop_front();
-                self.window_max = self.window_max.max(drift(&fix, self.prev_ant));
-            }
-            match self.outage_target {
-                Some(target) if t >= target.t_s => {
-                    let end = drift(&target, self.prev_ant);
-                    let max = self.window_max.max(end);
-                    self.m.outage_drift_2d_m.add(end);
-                    self.m.outage_max_2d_m.add(max);
-                    self.m.outage_spread.add(max, end);
-                    self.outage_target = None;
-                    self.pending.clear();
-                    self.in_outage = false;
+                match self.outage_target {
+                    Some(target) if t >= target.t_s => {
+                        // the end drift interpolates from a step inside the window (none for
+                        // a window of one fix), as the WGSL kernels do
+                        let end = drift(&target, self.prev_ant, false);
+                        let max = self.window_max.max(drift(&target, self.prev_step, true));
+                        self.m.outage_drift_2d_m.add(end);
+                        self.m.outage_max_2d_m.add(max);
+                        self.m.outage_spread.add(max, end);
+                        self.outage_target = None;
+                        self.pending.clear();
+                        self.in_outage = false;
+                    }
+                    _ => self.prev_ant = Some((t, ant)),
                 }
-                _ => self.prev_ant = Some((t, ant)),
             }
+            self.prev_step = Some((t, ant));
         }
         let every = self.opts.eval_every_n;
         let decimated = every > 0 && self.used.is_multiple_of(every);

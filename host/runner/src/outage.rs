@@ -141,9 +141,10 @@ mod tests {
 
     /// With the outage windows, the per-outage maximum is at least the end drift of every
     /// outage, every window of the plan that holds fixes is reported, and the end-drift RMS
-    /// is the one `run_instance` accumulates for the tuner: both interpolate the antenna
-    /// between the two steps around each window's last fix (the tuner's, shared with the
-    /// batched and GPU kernels, once used a step from the previous window instead).
+    /// and the per-outage maximum RMS are the ones `run_instance` accumulates for the tuner
+    /// (`outage-end` and `outage`): both interpolate the antenna between the two steps around
+    /// each fix (the tuner's end drift, shared with the batched and GPU kernels, once used a
+    /// step from the previous window instead).
     #[test]
     fn per_outage_maxima_bound_the_end_drift_that_the_tuner_scores() {
         let ld = egi_drive_io::load::scenario_drive("open-sky", Some(4)).expect("simulate");
@@ -158,5 +159,16 @@ mod tests {
         let end = m.outage_drift_2d_m.rmse();
         eprintln!("end drift RMS: tuner {end} m, report {} m", r.rms_end_m);
         assert!((end - r.rms_end_m).abs() <= 1e-9 * end.max(0.01), "tuner {end} vs report {}", r.rms_end_m);
+        // the tuner's `outage` objective is the report's per-outage maximum, window for window
+        // (the run scores the windows it closes: all of the report's but a last one cut short
+        // by the drive's end)
+        let n = m.outage_max_2d_m.count as usize;
+        assert!(n == r.outages.len() || n + 1 == r.outages.len(), "{n} windows vs {}", r.outages.len());
+        let closed = &r.outages[..n];
+        let rms_max = (closed.iter().map(|o| o.max_m * o.max_m).sum::<f64>() / closed.len() as f64).sqrt();
+        let max = m.outage_max_2d_m.rmse();
+        eprintln!("maximum drift RMS: tuner {max} m, report {rms_max} m");
+        assert!((max - rms_max).abs() <= 1e-12 * max, "tuner {max} vs report {rms_max}");
+        assert!(max >= end);
     }
 }

@@ -43,8 +43,8 @@ pub struct SmoothOptions {
     /// filter, as `run::run_instance` withholds them (None = every fix is used).
     pub outage: Option<OutagePlan>,
     /// Also smooth the epochs the tuner's scores sample beside the decimation (every step that
-    /// applied a GNSS fix; with `outage`, the steps on either side of each window's last
-    /// withheld fix) into [`Smoothed::scoring_epochs`].
+    /// applied a GNSS fix; with `outage`, the steps on either side of each withheld fix, for
+    /// each window's end and maximum drift) into [`Smoothed::scoring_epochs`].
     pub scoring_epochs: bool,
 }
 
@@ -64,6 +64,9 @@ pub mod tag {
     pub const BEFORE_WITHHELD: u8 = 4;
     /// The first used step at or past the time of an outage window's last withheld fix.
     pub const AT_WITHHELD: u8 = 8;
+    /// The first used step at or past the time of a withheld fix before a window's last one
+    /// (for the window's maximum drift).
+    pub const AT_WITHHELD_MID: u8 = 16;
 }
 
 /// A smoothed epoch the tuner's scores sample ([`SmoothOptions::scoring_epochs`]).
@@ -72,7 +75,7 @@ pub struct ScoringEpoch {
     /// [`tag`] bits.
     pub tags: u8,
     pub point: TrajPoint,
-    /// With `tag::AT_WITHHELD`: the withheld fix this step reaches.
+    /// With `tag::AT_WITHHELD` or `tag::AT_WITHHELD_MID`: the withheld fix this step reaches.
     pub withheld: Option<GnssFix>,
 }
 
@@ -208,6 +211,8 @@ struct Checkpoint {
     used: usize,
     /// The last withheld fix of an outage window whose time no used step has reached yet.
     target: Option<GnssFix>,
+    /// The window's withheld fixes before its last one that no used step has reached yet.
+    mids: std::collections::VecDeque<GnssFix>,
 }
 
 /// What [`advance`] tells its sink about a used step.
@@ -218,6 +223,10 @@ struct Step {
     gnss_epoch: bool,
     /// The step is the first at or past the time of this withheld fix.
     reached: Option<GnssFix>,
+    /// The step is the first at or past the time of this withheld fix before a window's last
+    /// one (only when `reached` is None: one withheld fix per step, the IMU being faster than
+    /// the GNSS).
+    reached_mid: Option<GnssFix>,
 }
 
 /// One output epoch inside a segment's re-run: the trace position after its step, the forward
@@ -263,6 +272,7 @@ pub fn smooth(drive: &PreparedDrive, params: &FilterParams, opts: &SmoothOptions
         gnss: g0,
         used: 0,
         target: None,
+        mids: std::collections::VecDeque::new(),
     };
     let mut checkpoints = Vec::new();
     let mut forward = Vec::with_capacity((end - drive.start_index) / every_n + 1);
@@ -281,8 +291,13 @@ pub fn smooth(drive: &PreparedDrive, params: &FilterParams, opts: &SmoothOptions
             if scoring && st.gnss_epoch {
                 tags |= tag::GNSS_EPOCH;
             }
-            if let (true, Some(fix)) = (scoring, st.reached) {
-                tags |= tag::AT_WITHHELD;
+            let reached = match (st.reached, st.reached_mid) {
+                (Some(f), _) => Some((f, tag::AT_WITHHELD)),
+                (None, Some(f)) => Some((f, tag::AT_WITHHELD_MID)),
+                _ => None,
+            };
+            if let (true, Some((fix, t))) = (scoring, reached) {
+                tags |= t;
                 withheld.push(fix);
                 if st.used > 1 {
                     match plan.last_mut() {
@@ -355,7 +370,7 @@ pub fn smooth(drive: &PreparedDrive, params: &FilterParams, opts: &SmoothOptions
                 smoothed_rev.push(point);
             }
             if scoring {
-                let withheld = match m.tags & tag::AT_WITHHELD != 0 {
+                let withheld = match m.tags & (tag::AT_WITHHELD | tag::AT_WITHHELD_MID) != 0 {
                     true => Some(withheld.pop().ok_or(SmoothError::Recompute { t_s: m.t_s })?),
                     false => None,
                 };
@@ -399,6 +414,8 @@ fn advance(
                     drive.gnss.get(cur.gnss).is_some_and(|n| plan.window_index(n.t_s - drive.t_first_s) == Some(k));
                 if !next_same {
                     cur.target = Some(fix);
+                } else {
+                    cur.mids.push_back(fix);
                 }
                 continue; // withheld
             }
@@ -413,11 +430,15 @@ fn advance(
         }
         cur.used += 1;
         let reached = cur.target.filter(|t| f.time_s() >= t.t_s);
+        let mut reached_mid = None;
         if reached.is_some() {
             cur.target = None;
+            cur.mids.clear();
+        } else if cur.mids.front().is_some_and(|m| f.time_s() >= m.t_s) {
+            reached_mid = cur.mids.pop_front();
         }
         let gnss_epoch = f.stats.gnss.count + f.stats.gnss.rejected != gnss_seen;
-        out(f, Step { used: cur.used, gnss_epoch, reached });
+        out(f, Step { used: cur.used, gnss_epoch, reached, reached_mid });
     }
     if let Some(d) = f.diverged() {
         return Err(SmoothError::ForwardDiverged { reason: d.reason, t_s: d.t_s, step: d.step });
@@ -918,6 +939,7 @@ mod tests {
             gnss: g0,
             used: 0,
             target: None,
+            mids: Default::default(),
         };
         cp.filter.set_trace(true);
         let end = prepared.start_index + 101;

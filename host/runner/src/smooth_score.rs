@@ -52,12 +52,14 @@ pub fn smoothed_metrics(
     let lever = Vector3::from(params.lever_arm_body_m);
     let antenna = |p: &crate::smooth::TrajPoint| antenna_position(&NavNominal::from_nav_state(&p.nav), &lever);
     let mut before: Option<(f64, (f64, f64, f64))> = None;
+    // the largest drift over the open window's withheld fixes so far
+    let mut window_max = 0.0f64;
     for ep in &s.scoring_epochs {
         let t = ep.point.nav.t_s;
         if ep.tags & tag::BEFORE_WITHHELD != 0 {
             before = Some((t, antenna(&ep.point)));
         }
-        if let (true, Some(fix)) = (ep.tags & tag::AT_WITHHELD != 0, ep.withheld) {
+        if let (true, Some(fix)) = (ep.tags & (tag::AT_WITHHELD | tag::AT_WITHHELD_MID) != 0, ep.withheld) {
             // the smoothed antenna position interpolated to the fix's time between the steps
             // on either side of it
             let ant = antenna(&ep.point);
@@ -69,7 +71,15 @@ pub fn smoothed_metrics(
                 _ => ant,
             };
             let d = ned_offset_m(fix.lat_rad, fix.lon_rad, fix.h_m, la, lo, h);
-            m.outage_drift_2d_m.add(d.x.hypot(d.y));
+            let e = d.x.hypot(d.y);
+            window_max = window_max.max(e);
+            if ep.tags & tag::AT_WITHHELD != 0 {
+                // the window's last fix: its end drift and its maximum
+                m.outage_drift_2d_m.add(e);
+                m.outage_max_2d_m.add(window_max);
+                m.outage_spread.add(window_max, e);
+                window_max = 0.0;
+            }
         }
         let decimated = ep.tags & tag::DECIMATED != 0;
         let epoch = ep.tags & tag::GNSS_EPOCH != 0;
@@ -158,6 +168,20 @@ mod tests {
             sm.outage_drift_2d_m.rmse()
         );
         assert!(fw.outage_drift_2d_m.count >= 4, "{:?}", fw.outage_drift_2d_m);
+        // each window's maximum too, one per window, never below its end drift
+        for m in [&sm, &fw] {
+            assert_eq!(m.outage_max_2d_m.count, m.outage_drift_2d_m.count);
+            assert_eq!(m.outage_spread.count, m.outage_drift_2d_m.count);
+            assert!(m.outage_max_2d_m.rmse() >= m.outage_drift_2d_m.rmse(), "{:?}", m.outage_max_2d_m);
+        }
+        eprintln!(
+            "outage max drift RMS forward {:.3} m, smoothed {:.3} m",
+            fw.outage_max_2d_m.rmse(),
+            sm.outage_max_2d_m.rmse()
+        );
+        // (the maximum over a window's fixes holds the fixes' own errors, up to half a metre on
+        // this drive's multipath, which no smoothing removes: below the forward one, not far)
+        assert!(sm.outage_max_2d_m.rmse() < fw.outage_max_2d_m.rmse());
         assert_eq!(sm.outage_drift_2d_m.count, fw.outage_drift_2d_m.count);
         assert!(sm.outage_drift_2d_m.rmse() < 0.5 * fw.outage_drift_2d_m.rmse());
         // the withheld fixes are withheld from the smoother's forward pass too

@@ -31,6 +31,12 @@ pub struct Bowl {
     pub fail_at: Option<usize>,
     pub calls: usize,
     pub evaluated: usize,
+    /// With an outage plan in the options: this many windows per call, each with a drift
+    /// around the score that depends on the plan's start (the phase), the window and the
+    /// candidate; None = no outage metrics.
+    pub outage_windows: Option<u64>,
+    /// The outage plans of the calls, in order.
+    pub plans: Vec<Option<egi_kernels::outage::OutagePlan>>,
 }
 
 impl Bowl {
@@ -49,6 +55,8 @@ impl Bowl {
             fail_at: None,
             calls: 0,
             evaluated: 0,
+            outage_windows: None,
+            plans: Vec::new(),
         }
     }
 
@@ -92,8 +100,9 @@ impl Backend for Bowl {
         &mut self,
         drive: usize,
         candidates: &[FilterParams],
-        _opts: &EvalOptions,
+        opts: &EvalOptions,
     ) -> Result<Vec<CandidateMetrics>, BackendError> {
+        self.plans.push(opts.outage);
         let call = self.calls;
         self.calls += 1;
         if self.fail_at == Some(call) {
@@ -112,7 +121,18 @@ impl Backend for Bowl {
                     m.diverged = Some(Divergence { step: 42, t_s: 0.21, reason: DivergenceReason::NonFinite });
                     return m;
                 }
-                metrics_with_score(self.score(p, drive), self.no_truth)
+                let score = self.score(p, drive);
+                let mut m = metrics_with_score(score, self.no_truth);
+                if let (Some(n), Some(plan)) = (self.outage_windows, opts.outage) {
+                    for w in 0..n {
+                        // a drift that the phase, the window and the candidate move by ±30 %
+                        let x = score * (1.0 + 0.3 * (1.7 * plan.start_after_s + 3.1 * w as f64 + 23.0 * u[0]).sin());
+                        m.outage_max_2d_m.add(x);
+                        m.outage_drift_2d_m.add(0.8 * x);
+                        m.outage_spread.add(x, 0.8 * x);
+                    }
+                }
+                m
             })
             .collect())
     }
