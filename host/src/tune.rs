@@ -252,6 +252,36 @@ pub fn build_backend(
     }
 }
 
+/// The backend of `cfg`'s sweep: [`build_backend`], except that the `outage` objective (each
+/// window's maximum drift, which only the CPU kernels measure) takes the CPU with `auto` and
+/// is refused on a wgpu backend, naming the flags that fix it.
+fn tune_backend(
+    cfg: &TuneConfig,
+    drives: Vec<PreparedDrive>,
+    run: RunOptions,
+) -> Result<(Box<dyn ReplayBackend>, String), TuneError> {
+    let max_drift = cfg.objective.terms.iter().any(|(t, _)| *t == egi_tuner::Term::Outage);
+    if max_drift && !cfg.smoothed {
+        match cfg.backend {
+            BackendChoice::Auto => {
+                let (b, _) = build_backend(BackendChoice::Cpu, &cfg.gpu, drives, run, scoring_of(cfg))?;
+                return Ok((
+                    b,
+                    "auto: the outage objective scores each window's maximum drift, which only the CPU kernels measure (--objective outage-end runs on a GPU)".into(),
+                ));
+            }
+            BackendChoice::Gpu | BackendChoice::Software => {
+                return Err(TuneError::Config(format!(
+                    "--objective outage scores each window's maximum drift, which the wgpu kernels do not measure (they measure the drift at each window's end): use --backend cpu, or --objective outage-end with --backend {}",
+                    if cfg.backend == BackendChoice::Gpu { "gpu" } else { "software" }
+                )));
+            }
+            BackendChoice::Cpu => {}
+        }
+    }
+    build_backend(cfg.backend, &cfg.gpu, drives, run, scoring_of(cfg))
+}
+
 /// The tuner's built-in space around `base`, with one GNSS σ scale per solution type that
 /// the train drives hold when they hold more than one (trusting RTK-fixed and distrusting float
 /// fixes is the most valuable thing a user can tune on mixed drives).
@@ -446,7 +476,7 @@ fn scoring_of(cfg: &TuneConfig) -> Scoring {
 pub fn tune(cfg: TuneConfig) -> Result<TuneOutcome, TuneError> {
     let prepared = prepare_all(&cfg)?;
     let run = RunOptions::default();
-    let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared.clone(), run.clone(), scoring_of(&cfg))?;
+    let (mut backend, reason) = tune_backend(&cfg, prepared.clone(), run.clone())?;
     let (spec, space, space_notes) = sweep_spec(&cfg)?;
     let backend_name = backend.describe();
     let report = if cfg.resume {
@@ -581,8 +611,7 @@ pub fn tune_shard(
     batch: Option<usize>,
 ) -> Result<(egi_tuner::shard::ShardReport, String), TuneError> {
     let prepared = prepare_all(&cfg)?;
-    let (mut backend, reason) =
-        build_backend(cfg.backend, &cfg.gpu, prepared, RunOptions::default(), scoring_of(&cfg))?;
+    let (mut backend, reason) = tune_backend(&cfg, prepared, RunOptions::default())?;
     let (spec, _, _) = sweep_spec(&cfg)?;
     let r = egi_tuner::shard::run_shard_with(backend.as_backend(), &spec, shard, launcher, &cfg.out_dir, batch)?;
     Ok((r, reason))
@@ -608,7 +637,7 @@ pub fn register_sharded(
 pub fn tune_merge(cfg: TuneConfig, partial: bool) -> Result<(TuneOutcome, egi_tuner::shard::MergeReport), TuneError> {
     let prepared = prepare_all(&cfg)?;
     let run = RunOptions::default();
-    let (mut backend, reason) = build_backend(cfg.backend, &cfg.gpu, prepared.clone(), run.clone(), scoring_of(&cfg))?;
+    let (mut backend, reason) = tune_backend(&cfg, prepared.clone(), run.clone())?;
     let (spec, _, space_notes) = sweep_spec(&cfg)?;
     let merged = if backend.describe().starts_with("cpu") {
         egi_tuner::shard::merge_shards(backend.as_backend(), None, Some(&spec), &cfg.out_dir, partial)?
@@ -625,6 +654,34 @@ pub fn tune_merge(cfg: TuneConfig, partial: bool) -> Result<(TuneOutcome, egi_tu
 #[cfg(test)]
 mod outage_flag_tests {
     use super::*;
+
+    /// `--objective outage` (each window's maximum) on a wgpu backend is refused before
+    /// anything runs, naming `outage-end` and `--backend cpu`.
+    #[test]
+    fn the_maximum_drift_objective_is_refused_on_a_wgpu_backend_naming_the_flags() {
+        let dir = std::env::temp_dir().join(format!("egi-outage-wgpu-refusal-{}", std::process::id()));
+        let cfg = TuneConfig {
+            train: vec![egi_drive_io::load::default_drive(None).unwrap()],
+            validation: vec![],
+            space: None,
+            strategy: StrategyKind::Sobol,
+            candidates: 4,
+            objective: "outage".parse().unwrap(),
+            backend: BackendChoice::Software,
+            gpu: Default::default(),
+            seed: 1,
+            out_dir: dir.clone(),
+            progress: false,
+            tau_steps_ms: vec![5.0],
+            resume: false,
+            outage: None,
+            smoothed: false,
+            outage_phases: 0,
+        };
+        let e = tune(cfg).err().expect("refused").to_string();
+        assert!(e.contains("--objective outage-end") && e.contains("--backend cpu"), "{e}");
+        assert!(!dir.join("journal.jsonl").exists());
+    }
 
     /// The outage flags of `egi run` and `egi tune`: none given, no plan; each given one over
     /// the default plan; a bad combination refused with the flags named.

@@ -385,7 +385,10 @@ pub fn resume_sweep(
         return Err(TunerError::Journal {
             path: spath,
             line: 1,
-            msg: format!("state version {} (this software writes {STATE_VERSION})", state.version),
+            msg: format!(
+                "state version {} (this software writes {STATE_VERSION}; since version 2 the outage objective scores each window's maximum drift at several phases, so a journal of another version cannot be continued: start the sweep again in a new directory)",
+                state.version
+            ),
         });
     }
     let spec = state.spec;
