@@ -1003,7 +1003,15 @@ impl<'a, 'b> Engine<'a, 'b> {
                         .filter(|(_, (a, b))| a != b)
                         .map(|(n, _)| *n)
                         .collect();
-                    if rel < SENSITIVITY_FLAT_REL {
+                    if rel <= 0.0 && spec.has_holdout() {
+                        // the pick moved to a candidate whose fitting score is no lower but
+                        // within the noise, for its held-out score
+                        self.notes.push(format!(
+                            "after {} sensitivity rounds, the pick still moves along {} (to a better held-out score within the fitting score's noise; the table is centred on the previous pick)",
+                            ss.max_rounds,
+                            moving.join(", ")
+                        ));
+                    } else if rel < SENSITIVITY_FLAT_REL {
                         // a flat direction: the optimum is settled to well within the score's
                         // resolution, so this is a finding about the objective, not a warning
                         self.notes.push(format!(

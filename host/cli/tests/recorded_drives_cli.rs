@@ -46,10 +46,14 @@ fn walk_manifest_inspects_runs_tunes_converts_and_syncs() {
         &m,
         "--objective",
         "outage",
+        // 6 s every 12 s from 35 s: 2 phases of 9 windows each on the walk's ~145 s (15 s
+        // every 30 s from 90 s gave 2 and 1, too few to judge by, and is refused)
         "--outage-period-s",
-        "30",
+        "12",
         "--outage-length-s",
-        "15",
+        "6",
+        "--outage-start-s",
+        "35",
         "--candidates",
         "8",
         "--backend",
@@ -59,6 +63,8 @@ fn walk_manifest_inspects_runs_tunes_converts_and_syncs() {
     ]);
     assert!(so.contains("updates on in the base:"), "{so}");
     assert!(so.contains("searched over"), "the recorded drive's τ range is not said:\n{so}");
+    assert!(so.contains("outage windows per phase, train drive 0:"), "{so}");
+    assert!(so.contains("score (held-out outage phases"), "{so}");
     assert!(out.join("best.toml").exists());
     // the tuned config runs the same drive
     let best = out.join("best.toml");
