@@ -200,7 +200,14 @@ impl SweepSpec {
         let k = self.phase_count();
         match (&self.eval.outage, k) {
             (Some(plan), k) if k >= 2 => {
-                (0..k).map(|j| EvalOptions { outage: Some(plan.phase(j, k)), ..self.eval.clone() }).collect()
+                // (the other options, should there be any, as given)
+                (0..k)
+                    .map(|j| {
+                        let mut o = self.eval.clone();
+                        o.outage = Some(plan.phase(j, k));
+                        o
+                    })
+                    .collect()
             }
             _ => vec![self.eval.clone()],
         }
@@ -1510,20 +1517,17 @@ impl SweepReport {
             }
         }
         if let Some(t) = &self.top_two {
-            match (t.beyond_noise, t.noise) {
-                (Some(b), Some(n)) => {
-                    let _ = writeln!(
-                        s,
-                        "first two by score: candidate {} {:.6} and {} {:.6}, difference {:.6} {} noise (2 standard errors: {n:.6})",
-                        t.first_id,
-                        t.first,
-                        t.second_id,
-                        t.second,
-                        t.second - t.first,
-                        if b { "beyond" } else { "within" }
-                    );
-                }
-                _ => {}
+            if let (Some(b), Some(n)) = (t.beyond_noise, t.noise) {
+                let _ = writeln!(
+                    s,
+                    "first two by score: candidate {} {:.6} and {} {:.6}, difference {:.6} {} noise (2 standard errors: {n:.6})",
+                    t.first_id,
+                    t.first,
+                    t.second_id,
+                    t.second,
+                    t.second - t.first,
+                    if b { "beyond" } else { "within" }
+                );
             }
         }
         if let (Some(v), Some(b)) = (self.best.validation_score, self.base_validation_score) {
