@@ -89,6 +89,10 @@ pub struct Leaderboard {
     /// Which solution the scores are of (`forward` when absent).
     #[serde(default)]
     pub scored_on: crate::backend::Scoring,
+    /// The first two candidates by score and whether they differ beyond the noise of their
+    /// scores (outage objectives; None without a noise estimate or with fewer than two).
+    #[serde(default)]
+    pub top_two: Option<crate::select::TopTwo>,
     /// Sorted by score (ascending, +∞ last), then id.
     pub entries: Vec<LeaderboardEntry>,
 }

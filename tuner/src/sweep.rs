@@ -1343,6 +1343,7 @@ impl<'a, 'b> Engine<'a, 'b> {
             parameters: names.iter().map(|n| n.to_string()).collect(),
             best_id,
             scored_on: self.spec.scoring,
+            top_two: self.top_two(),
             entries,
         }
     }

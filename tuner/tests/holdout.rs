@@ -80,6 +80,12 @@ fn the_outage_plan_runs_at_phases_that_cover_the_drive_with_fit_and_held_out_sco
     assert_eq!(r.outage_windows, vec![vec![5; 6]]);
     let lb = Leaderboard::read_json(&dir.path().join("leaderboard.json")).unwrap();
     assert!(lb.entries.iter().filter(|e| e.score.is_some()).all(|e| e.holdout_score.is_some() && e.score_se.is_some()));
+    // the leaderboard says whether its first two differ beyond noise
+    let t = lb.top_two.as_ref().expect("the first two");
+    assert_eq!((t.first_id, t.second_id), (lb.entries[0].id, lb.entries[1].id));
+    let (a, b) = (&lb.entries[0], &lb.entries[1]);
+    let noise = 2.0 * a.score_se.unwrap().hypot(b.score_se.unwrap());
+    assert_eq!(t.beyond_noise, Some(b.score.unwrap() - a.score.unwrap() > noise));
     let csv = Leaderboard::read_csv(&dir.path().join("leaderboard.csv")).unwrap();
     assert_eq!(
         csv.iter().map(|e| e.holdout_score).collect::<Vec<_>>(),
