@@ -676,7 +676,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuParams` for the f32 kernel, 236 bytes. The bias and scale-factor σ are in the
+    /// `GpuParams` for the f32 kernel, 240 bytes. The bias and scale-factor σ are in the
     /// units of [`f32_scale`]; the intervals that are compared with time differences, and τ,
     /// are df64.
     #[wgsl_name(GpuParams)]
@@ -1175,8 +1175,8 @@ mod tests {
         check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 884);
         check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 64);
         check_f32::<GpuTrajPointF32>(GpuTrajPointF32::fields(), 288);
-        assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 220);
-        assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 232);
+        assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 224);
+        assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 236);
         assert_eq!(std::mem::offset_of!(GpuGnssF32, solution), 52);
         assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 828);
         assert_eq!(std::mem::size_of::<PackedCovF32>(), 2 * 4 * N_COV_UNIQUE);
@@ -1264,8 +1264,8 @@ mod tests {
         check::<GpuTruth>(GpuTruth::fields(), 80);
         check::<GpuNav>(GpuNav::fields(), 168);
         check::<GpuParams>(GpuParams::fields(), 424);
-        assert_eq!(std::mem::offset_of!(GpuParams, imu_time_offset_s), 400);
-        assert_eq!(std::mem::offset_of!(GpuParams, flags), 408);
+        assert_eq!(std::mem::offset_of!(GpuParams, imu_time_offset_s), 408);
+        assert_eq!(std::mem::offset_of!(GpuParams, flags), 416);
         assert_eq!(std::mem::offset_of!(GpuGnss, solution), 64);
         assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 856);
     }
