@@ -739,3 +739,42 @@ fn the_highway_car_reads_its_ublox_csv_on_the_fix_epochs_and_runs() {
     assert!(m.diverged.is_none(), "{:?}", m.diverged);
     assert!(m.gnss.count > 500 && m.gnss.rejected == 0, "{:?}", m.gnss);
 }
+
+/// Stops on the real recordings: on the walk every ZUPT inside the GNSS span falls where the RTK
+/// fixes around it stand (less than 0.3 m/s over ±1 s), and the highway car, which never stops,
+/// gets none.
+#[test]
+fn stationarity_updates_on_the_real_recordings_fall_where_they_stand() {
+    let zupt_times = |ld: &LoadedDrive| {
+        let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
+        let (mut times, mut last) = (Vec::new(), 0u64);
+        let m = run_instance(&p, &ld.base, &RunOptions::default(), &mut |f| {
+            if f.stats.zupt.count > last {
+                last = f.stats.zupt.count;
+                times.push(f.time_s());
+            }
+        });
+        assert!(m.diverged.is_none(), "{:?}", m.diverged);
+        times
+    };
+    let walk = manifest("rtklibexplorer-walk.toml");
+    let times = zupt_times(&walk);
+    assert!(times.len() >= 5, "{} ZUPTs on the walk (it stands at its start)", times.len());
+    let fixes = &walk.drive.gnss;
+    let mut judged = 0;
+    for t in &times {
+        let near: Vec<&egi_kernels::GnssFix> = fixes.iter().filter(|f| (f.t_s - t).abs() <= 1.0).collect();
+        if near.len() < 2 {
+            // after the last fix (the IMU runs on): nothing to judge it by
+            assert!(*t > fixes[fixes.len() - 1].t_s, "no fixes around the ZUPT at {t}");
+            continue;
+        }
+        judged += 1;
+        let (a, b) = (near[0], near[near.len() - 1]);
+        let d = egi_kernels::earth::ned_offset_m(a.lat_rad, a.lon_rad, a.h_m, b.lat_rad, b.lon_rad, b.h_m);
+        let speed = d.x.hypot(d.y) / (b.t_s - a.t_s);
+        assert!(speed < 0.3, "a ZUPT at {t} where the RTK fixes move at {speed:.2} m/s");
+    }
+    assert!(judged >= 5, "{judged} of {} ZUPTs inside the GNSS span", times.len());
+    assert!(zupt_times(&manifest("comma2k19-highway.toml")).is_empty(), "a ZUPT on the highway");
+}
