@@ -56,6 +56,9 @@ pub enum ParamId {
     /// a real installation rarely states to a tenth of a degree.
     MountPitchDeg,
     MountYawDeg,
+    /// The static detector's limit on the filter's own speed beyond 3σ (m/s): how sure of a
+    /// stop the filter must be before ZUPT/ZIHR.
+    StaticFilterSpeedMaxMS,
 }
 
 /// What kind of bound a parameter's physics puts on it.
@@ -70,7 +73,7 @@ enum Domain {
 }
 
 impl ParamId {
-    pub const ALL: [ParamId; 22] = [
+    pub const ALL: [ParamId; 23] = [
         ParamId::ArwDegSqrtH,
         ParamId::VrwMSSqrtH,
         ParamId::GyroBiasStdDegH,
@@ -93,6 +96,7 @@ impl ParamId {
         ParamId::LeverArmZM,
         ParamId::MountPitchDeg,
         ParamId::MountYawDeg,
+        ParamId::StaticFilterSpeedMaxMS,
     ];
 
     /// The name used in files and leaderboard columns (unit included).
@@ -120,6 +124,7 @@ impl ParamId {
             ParamId::LeverArmZM => "lever_arm_z_m",
             ParamId::MountPitchDeg => "mount_pitch_deg",
             ParamId::MountYawDeg => "mount_yaw_deg",
+            ParamId::StaticFilterSpeedMaxMS => "static_filter_speed_max_m_s",
         }
     }
 
@@ -190,6 +195,7 @@ impl ParamId {
             ParamId::LeverArmZM => p.lever_arm_body_m[2] = si,
             ParamId::MountPitchDeg => p.vehicle_from_body_rpy_rad[1] = si,
             ParamId::MountYawDeg => p.vehicle_from_body_rpy_rad[2] = si,
+            ParamId::StaticFilterSpeedMaxMS => p.static_detect.filter_speed_max_m_s = si,
         }
     }
 
@@ -220,6 +226,7 @@ impl ParamId {
             ParamId::LeverArmZM => p.lever_arm_body_m[2],
             ParamId::MountPitchDeg => p.vehicle_from_body_rpy_rad[1],
             ParamId::MountYawDeg => p.vehicle_from_body_rpy_rad[2],
+            ParamId::StaticFilterSpeedMaxMS => p.static_detect.filter_speed_max_m_s,
         };
         from_si(si, self.si_per_user())
     }
@@ -593,6 +600,7 @@ impl SearchSpace {
             let off = match p.id {
                 ParamId::NhcStdMS => !base.updates.nhc_enabled,
                 ParamId::ZuptStdMS => !base.updates.zupt_enabled,
+                ParamId::StaticFilterSpeedMaxMS => !base.updates.zupt_enabled && !base.updates.zihr_enabled,
                 ParamId::MountPitchDeg | ParamId::MountYawDeg => !base.updates.nhc_enabled,
                 _ => false,
             };
