@@ -591,7 +591,8 @@ impl FilterCore {
         let nominal = self.mean_dt_s;
         self.detector.push(dt, full.dvel_m_s.norm() / nominal, full.dtheta_rad.norm() / nominal, sd.window_s);
         let gnss_ok = self.gnss_speed_m_s.is_none_or(|v| v < sd.gnss_speed_max_m_s);
-        let is_static = gnss_ok && self.filter_speed_allows_static(cov) && self.detector.is_static(&sd);
+        // the covariance read last: most steps of a drive are not static
+        let is_static = gnss_ok && self.detector.is_static(&sd) && self.filter_speed_allows_static(cov);
         let u = self.params.updates;
         if is_static {
             self.stats.static_epochs += 1;

@@ -19,7 +19,7 @@
 use std::path::Path;
 
 use super::csv_imu::TimeColumns;
-use super::csv_table::{read_table, Col, TableSpec, MAX_COLUMNS};
+use super::csv_table::{check_spec, read_table, Col, TableSpec};
 use super::{read_all, ReadReport, RecordedError};
 
 /// How to read a GNSS CSV.
@@ -70,22 +70,9 @@ const STD_N: usize = 3;
 
 fn layout(spec: &CsvGnssSpec, file: &str) -> Result<(Vec<Col>, bool), RecordedError> {
     let key = Some("gnss.columns");
-    if spec.columns.is_empty() || spec.columns.len() > MAX_COLUMNS {
-        return Err(RecordedError::parse(
-            file,
-            0,
-            format!("{} columns named; expected 4 to {MAX_COLUMNS}", spec.columns.len()),
-            key,
-        ));
-    }
-    if !(spec.time_scale.is_finite() && spec.time_scale > 0.0) {
-        return Err(RecordedError::parse(
-            file,
-            0,
-            format!("time scale {}: expected a positive factor (seconds per unit of the t column)", spec.time_scale),
-            Some("gnss.time_scale"),
-        ));
-    }
+    let has_week = spec.columns.iter().any(|c| c.trim() == "week");
+    let week_base = spec.time == TimeColumns::GpsWeekSow;
+    check_spec(file, spec.columns.len(), 4, spec.time_scale, week_base, has_week, ("gnss.columns", "gnss.time_scale"))?;
     let mut cols = Vec::with_capacity(spec.columns.len());
     let mut seen = [0u8; 8]; // lat lon h std_n std_e std_u t week
     for name in &spec.columns {
@@ -132,15 +119,6 @@ fn layout(spec: &CsvGnssSpec, file: &str) -> Result<(Vec<Col>, bool), RecordedEr
             key,
         ));
     }
-    let week_needed = spec.time == TimeColumns::GpsWeekSow;
-    if week_needed != (seen[7] == 1) {
-        let msg = if week_needed {
-            "time gps-week-sow needs a \"week\" column next to \"t\""
-        } else {
-            "a \"week\" column is only read with time gps-week-sow"
-        };
-        return Err(RecordedError::parse(file, 0, msg, key));
-    }
     Ok((cols, stds == 3))
 }
 
@@ -157,7 +135,7 @@ pub fn read_csv_gnss_bytes(
     spec: &CsvGnssSpec,
 ) -> Result<(CsvGnss, ReadReport), RecordedError> {
     let (cols, has_std) = layout(spec, file_name)?;
-    let t_scale = spec.time_scale * if spec.time == TimeColumns::ClockMs { 1e-3 } else { 1.0 };
+    let t_scale = spec.time.seconds_per_unit(spec.time_scale);
     let mut report = ReadReport::new(file_name);
     let table_spec = TableSpec { cols: &cols, names: &spec.columns, key: "gnss.columns", t_scale };
     let table = read_table(bytes, file_name, &table_spec, &mut report)?;

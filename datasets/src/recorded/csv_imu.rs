@@ -23,7 +23,7 @@
 use std::path::Path;
 
 pub use super::csv_table::MAX_COLUMNS;
-use super::csv_table::{read_table, Col, TableSpec};
+use super::csv_table::{check_spec, read_table, Col, TableSpec};
 use super::{read_all, ReadReport, RecordedError};
 
 /// Standard gravity, m/s² (for accelerometers logging in g).
@@ -123,6 +123,10 @@ impl TimeColumns {
             o => Err(format!("unknown time base \"{o}\"; expected one of {}", Self::WORDS)),
         }
     }
+    /// Seconds per unit of the `t` column: `time_scale`, after `clock-ms`'s 1/1000.
+    pub fn seconds_per_unit(self, time_scale: f64) -> f64 {
+        time_scale * if self == TimeColumns::ClockMs { 1e-3 } else { 1.0 }
+    }
 }
 
 /// How to read an IMU CSV.
@@ -211,22 +215,9 @@ struct Layout {
 
 fn layout(spec: &CsvImuSpec, file: &str) -> Result<Layout, RecordedError> {
     let key = Some("imu.columns");
-    if spec.columns.is_empty() || spec.columns.len() > MAX_COLUMNS {
-        return Err(RecordedError::parse(
-            file,
-            0,
-            format!("{} columns named; expected 7 to {MAX_COLUMNS}", spec.columns.len()),
-            key,
-        ));
-    }
-    if !(spec.time_scale.is_finite() && spec.time_scale > 0.0) {
-        return Err(RecordedError::parse(
-            file,
-            0,
-            format!("time scale {}: expected a positive factor (seconds per unit of the t column)", spec.time_scale),
-            Some("imu.time_scale"),
-        ));
-    }
+    let has_week = spec.columns.iter().any(|c| c.trim() == "week");
+    let week_base = spec.time == TimeColumns::GpsWeekSow;
+    check_spec(file, spec.columns.len(), 7, spec.time_scale, week_base, has_week, ("imu.columns", "imu.time_scale"))?;
     let mut cols = Vec::with_capacity(spec.columns.len());
     let (mut rate, mut incr) = (0usize, 0usize);
     let mut seen = [0u8; 8]; // accel xyz, gyro xyz, t, week
@@ -302,15 +293,6 @@ fn layout(spec: &CsvImuSpec, file: &str) -> Result<Layout, RecordedError> {
             key,
         ));
     }
-    let week_needed = spec.time == TimeColumns::GpsWeekSow;
-    if week_needed != (seen[7] == 1) {
-        let msg = if week_needed {
-            "time gps-week-sow needs a \"week\" column next to \"t\""
-        } else {
-            "a \"week\" column is only read with time gps-week-sow"
-        };
-        return Err(RecordedError::parse(file, 0, msg, key));
-    }
     let increments = incr > 0;
     if spec.accel_unit.is_increment() != increments {
         let msg = if increments {
@@ -345,7 +327,7 @@ pub fn read_csv_imu_bytes(
 ) -> Result<(CsvImu, ReadReport), RecordedError> {
     let lay = layout(spec, file_name)?;
     let (a_scale, g_scale) = (spec.accel_unit.scale(), spec.gyro_unit.scale());
-    let t_scale = spec.time_scale * if spec.time == TimeColumns::ClockMs { 1e-3 } else { 1.0 };
+    let t_scale = spec.time.seconds_per_unit(spec.time_scale);
     let mut report = ReadReport::new(file_name);
     let table_spec = TableSpec { cols: &lay.cols, names: &spec.columns, key: "imu.columns", t_scale };
     let table = read_table(bytes, file_name, &table_spec, &mut report)?;

@@ -38,6 +38,46 @@ pub(crate) struct TableSpec<'a> {
     pub t_scale: f64,
 }
 
+/// The checks every CSV spec shares: 1 ..= `MAX_COLUMNS` columns (at least `min`), a positive
+/// time scale, and a `week` column exactly when the time base is `gps-week-sow`. `keys`: the
+/// manifest's columns and time-scale keys, named in the errors.
+pub(crate) fn check_spec(
+    file: &str,
+    n_columns: usize,
+    min: usize,
+    time_scale: f64,
+    week_base: bool,
+    has_week: bool,
+    keys: (&'static str, &'static str),
+) -> Result<(), RecordedError> {
+    let (columns_key, scale_key) = keys;
+    if n_columns == 0 || n_columns > MAX_COLUMNS {
+        return Err(RecordedError::parse(
+            file,
+            0,
+            format!("{n_columns} columns named; expected {min} to {MAX_COLUMNS}"),
+            Some(columns_key),
+        ));
+    }
+    if !(time_scale.is_finite() && time_scale > 0.0) {
+        return Err(RecordedError::parse(
+            file,
+            0,
+            format!("time scale {time_scale}: expected a positive factor (seconds per unit of the t column)"),
+            Some(scale_key),
+        ));
+    }
+    if week_base != has_week {
+        let msg = if week_base {
+            "time gps-week-sow needs a \"week\" column next to \"t\""
+        } else {
+            "a \"week\" column is only read with time gps-week-sow"
+        };
+        return Err(RecordedError::parse(file, 0, msg, Some(columns_key)));
+    }
+    Ok(())
+}
+
 /// One row: its 1-based line, its stamp (seconds, weeks added), its values by slot.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct TableRow {

@@ -1159,7 +1159,7 @@ fn push_imu(si: u32) -> bool {
             let nominal = st.mean_dt_s;
             let det = detector_push(dt_full, sqrt(dot(f_dv, f_dv)) / nominal, sqrt(dot(f_dth, f_dth)) / nominal);
 #endif
-            if (gnss_speed_ok() && filter_speed_ok() && det) {
+            if (det && gnss_speed_ok() && filter_speed_ok()) {
                 if (st.is_static < 0.5lf) {
                     st.is_static = 1.0lf;
                     st.static_since_s = st.t_s;
