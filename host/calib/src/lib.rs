@@ -6,11 +6,17 @@
 //!   block for the filter configuration;
 //! - [`accuracy`]: accuracy classes of a navigation result and the GNSS-outage drift check of
 //!   eq. 15 (Table 6);
+//! - [`budget`]: the error budget of a GNSS outage from the filter's own covariance (which
+//!   error source the horizontal drift comes from);
+//! - [`scenario_accuracy`]: `egi accuracy --scenario NAME --seeds LIST`, the per-seed table
+//!   of the outage checks, budgets and smoothed results;
 //! - [`sensor`]: six-position accelerometer and rate-table gyro calibration (bias, scale factor).
 
 pub mod accuracy;
 pub mod allan;
+pub mod budget;
 pub mod gnss_sync;
+pub mod scenario_accuracy;
 pub mod sensor;
 pub mod sync;
 

@@ -243,6 +243,29 @@ pub fn run_instance_hooked(
     cov_hook: Option<fn(&mut egi_kernels::ekf::Cov, egi_kernels::filter::CovPoint)>,
     sink: &mut dyn FnMut(&Filter),
 ) -> CandidateMetrics {
+    run_instance_inner(drive, params, opts, cov_hook, &mut |f| sink(f))
+}
+
+/// [`run_instance`] with a sink that may change what the filter records beside its numbers:
+/// start or stop its smoother trace ([`Filter::set_trace`], [`Filter::take_trace_buffer`]),
+/// e.g. over a GNSS outage for an error budget (`egi_calib::budget`). Recording never changes
+/// the filter's own numbers, so the run is the one [`run_instance`] gives.
+pub fn run_instance_recording(
+    drive: &PreparedDrive,
+    params: &FilterParams,
+    opts: &RunOptions,
+    sink: &mut dyn FnMut(&mut Filter),
+) -> CandidateMetrics {
+    run_instance_inner(drive, params, opts, None, sink)
+}
+
+fn run_instance_inner(
+    drive: &PreparedDrive,
+    params: &FilterParams,
+    opts: &RunOptions,
+    cov_hook: Option<fn(&mut egi_kernels::ekf::Cov, egi_kernels::filter::CovPoint)>,
+    sink: &mut dyn FnMut(&mut Filter),
+) -> CandidateMetrics {
     let mut f = Filter::new(*params, &drive.init);
     f.cov_hook = cov_hook;
     let mut run = RunCursor::new(drive, params, opts);
@@ -252,7 +275,7 @@ pub fn run_instance_hooked(
         match run.after_imu(status, f.core()) {
             Step::Skipped => continue,
             Step::Done => break,
-            Step::Used => sink(&f),
+            Step::Used => sink(&mut f),
         }
     }
     run.finish(f.core())
