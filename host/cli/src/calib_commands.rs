@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use egi_calib::scenario_accuracy::{self, ConfigChoice, ScenarioAccuracy, SeedResult, SeedTable};
 use egi_calib::{accuracy, allan, sync};
 use egi_datasets::kfgins::{self, ReadMode};
 use egi_datasets::sim::{simulate, SimSpec};
@@ -279,18 +280,35 @@ pub struct AccuracyArgs {
     #[arg(long, requires = "nav")]
     pub truth: Option<PathBuf>,
     /// Instead of files: simulate this scenario (e.g. tunnel), run the filter with the
-    /// data-sheet configuration (or --config) and evaluate against the simulation's truth.
+    /// data-sheet configuration (or --config) and evaluate against the simulation's truth,
+    /// with the error budget of each GNSS outage from the filter's own covariance.
     #[arg(long, conflicts_with = "nav")]
     pub scenario: Option<String>,
+    /// With --scenario: the simulation's seed (default: the scenario's own).
+    #[arg(long, requires = "scenario", conflicts_with = "seeds")]
+    pub seed: Option<u64>,
+    /// With --scenario: several seeds, one table row each: `1-10`, `1,4,9` or `1-3,7`.
+    #[arg(long, requires = "scenario", value_name = "LIST")]
+    pub seeds: Option<String>,
+    /// With --scenario: also run the forward-backward smoother on each seed and check the
+    /// smoothed solution in the outage (target 0.3 m).
+    #[arg(long, requires = "scenario")]
+    pub smoothed: bool,
+    /// With --scenario: skip the error budget.
+    #[arg(long, requires = "scenario")]
+    pub no_budget: bool,
+    /// With --scenario: shorten the simulated drive to this many seconds.
+    #[arg(long, requires = "scenario", value_name = "S")]
+    pub duration_s: Option<f64>,
     /// With --scenario: a filter config (best.toml) to run with.
-    #[arg(long)]
+    #[arg(long, requires = "scenario")]
     pub config: Option<PathBuf>,
     /// With --config: take only its [imu_noise] (e.g. from `egi allan --out`); lever arm and
     /// the rest stay the data sheet's with the simulation's lever arm.
     #[arg(long, requires = "config")]
     pub noise_only: bool,
     /// With --scenario: measure the IMU time offset with the eq. 1 check (`egi sync`) and use it.
-    #[arg(long)]
+    #[arg(long, requires = "scenario")]
     pub sync: bool,
     /// GNSS outage intervals START,END (s, same time base as the nav); simulated scenarios
     /// bring their own.
@@ -299,7 +317,8 @@ pub struct AccuracyArgs {
     /// b_g of eq. 15, deg/h (default: the IMU1000 data sheet's 0.005 deg/h, as the paper).
     #[arg(long, default_value_t = 0.005)]
     pub gyro_bias_deg_h: f64,
-    /// Write a Markdown report (report.md) with its SVG plots into this folder.
+    /// Write a Markdown report (report.md) with its SVG plots into this folder (with several
+    /// seeds: the first seed's plots and every seed's table).
     #[arg(long)]
     pub report: Option<PathBuf>,
     #[arg(long)]
@@ -307,68 +326,62 @@ pub struct AccuracyArgs {
 }
 
 pub fn accuracy(a: AccuracyArgs) -> Result<()> {
-    let (nav, truth, mut outages): (Vec<NavState>, Vec<NavState>, Vec<[f64; 2]>) = match (&a.nav, &a.truth, &a.scenario)
-    {
-        (Some(n), Some(t), _) => {
-            // the truth onto the nav's clock (the outages are given in it)
-            let (nav, truth) = crate::commands::read_nav_and_reference(n, t)?;
-            (nav, truth, vec![])
-        }
-        (None, None, Some(sc)) => {
-            let d = simulate(&SimSpec::preset(sc))?;
-            let mut base = load::spec_sheet_params("imu1000-spec", d.meta.lever_arm_body_m.unwrap_or([0.0; 3]));
-            if let Some(c) = &a.config {
-                let p = egi_config::FilterConfigFile::from_path(c)
-                    .with_context(|| format!("reading {}", c.display()))?
-                    .to_params()?;
-                if a.noise_only {
-                    base.imu_noise = p.imu_noise;
-                } else {
-                    base = p;
-                }
+    if !(a.gyro_bias_deg_h.is_finite() && a.gyro_bias_deg_h >= 0.0) {
+        bail!("--gyro-bias-deg-h must be a finite value ≥ 0, got {}", a.gyro_bias_deg_h);
+    }
+    let b_g = a.gyro_bias_deg_h.to_radians() / 3600.0;
+    let (nav, truth, mut outages, table): (Vec<NavState>, Vec<NavState>, Vec<[f64; 2]>, Option<SeedTable>) =
+        match (&a.nav, &a.truth, &a.scenario) {
+            (Some(n), Some(t), _) => {
+                // the truth onto the nav's clock (the outages are given in it)
+                let (nav, truth) = crate::commands::read_nav_and_reference(n, t)?;
+                (nav, truth, vec![], None)
             }
-            if a.sync {
-                let s = sync::estimate_delay_drive(&d, &sync::SyncOptions::default()).context("time-sync check")?;
-                println!("IMU time offset from the eq. 1 check: {:.3} ± {:.3} ms", s.delay_ms, s.delay_std_ms);
-                base.imu_time_offset_s = s.delay_ms * 1e-3;
+            (None, None, Some(sc)) => {
+                let t = scenario_table(&a, sc, b_g)?;
+                let first = &t.rows[0];
+                let outs = first.outages.iter().map(|o| [o.start_s, o.end_s]).collect();
+                (first.navs.clone(), first.truth.clone(), outs, Some(t))
             }
-            let prep =
-                egi_runner::run::PreparedDrive::new(&d, &base, &egi_runner::run::InitSpec::Auto(Default::default()))?;
-            let mut navs = Vec::new();
-            let mut k = 0usize;
-            let m = egi_runner::run::run_instance(&prep, &base, &egi_runner::run::RunOptions::default(), &mut |f| {
-                k += 1;
-                if k == 20 {
-                    k = 0;
-                    navs.push(f.nav_state());
-                }
-            });
-            if let Some(dv) = m.diverged {
-                bail!("the filter diverged at {:.1} s ({:?})", dv.t_s, dv.reason);
-            }
-            let outs = d.meta.gnss_outages_s.clone();
-            (navs, d.truth, outs)
-        }
-        _ => bail!("egi accuracy needs --nav and --truth, or --scenario NAME"),
-    };
+            _ => bail!("egi accuracy needs --nav and --truth, or --scenario NAME"),
+        };
+    if !a.outage.is_empty() && table.is_some() {
+        bail!("--outage is for --nav/--truth results: a simulated --scenario brings its own outages");
+    }
     for w in a.outage.chunks(2) {
         if let [s, e] = w {
             outages.push([*s, *e]);
         }
     }
-    let rep = egi_runner::eval::evaluate(&nav, &truth)?;
+    let several = table.as_ref().is_some_and(|t| t.rows.len() > 1);
+    let (rep, checks) = match &table {
+        Some(t) => (t.rows[0].eval.clone(), t.rows[0].outages.clone()),
+        None => (
+            egi_runner::eval::evaluate(&nav, &truth)?,
+            outages.iter().map(|iv| accuracy::outage_check(&nav, &truth, *iv, b_g)).collect::<Result<Vec<_>, _>>()?,
+        ),
+    };
     let cls = accuracy::classify(&rep);
-    let b_g = a.gyro_bias_deg_h.to_radians() / 3600.0;
-    let checks =
-        outages.iter().map(|iv| accuracy::outage_check(&nav, &truth, *iv, b_g)).collect::<Result<Vec<_>, _>>()?;
     if let Some(dir) = &a.report {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let title = a
-            .scenario
-            .as_deref()
-            .map(|s| format!("egi accuracy: simulated `{s}`"))
-            .unwrap_or_else(|| "egi accuracy".into());
-        let (md, plots) = accuracy::markdown_report(&title, &rep, &cls, &checks, &accuracy::error_series(&nav, &truth));
+        let title = match (&a.scenario, &table) {
+            (Some(s), Some(t)) => format!("egi accuracy: simulated `{s}`, seed {}", t.rows[0].seed),
+            _ => "egi accuracy".into(),
+        };
+        let (mut md, plots) =
+            accuracy::markdown_report(&title, &rep, &cls, &checks, &accuracy::error_series(&nav, &truth));
+        if let Some(t) = &table {
+            md.push_str(&format!("## Per seed\n\n```\n{}```\n\n", t.to_table()));
+            for r in &t.rows {
+                for (b, o) in r.budgets.iter().zip(&r.outages) {
+                    md.push_str(&format!(
+                        "## Error budget, seed {}\n\n```\n{}```\n\n",
+                        r.seed,
+                        b.to_table(Some(SeedResult::end_horizontal_m(o)))
+                    ));
+                }
+            }
+        }
         for (name, svg) in plots {
             std::fs::write(dir.join(&name), svg).with_context(|| format!("writing {}", dir.join(&name).display()))?;
         }
@@ -377,15 +390,90 @@ pub fn accuracy(a: AccuracyArgs) -> Result<()> {
         eprintln!("report: {}", dir.join("report.md").display());
     }
     if a.json {
-        let out = serde_json::json!({ "eval": rep, "class": cls, "outages": checks });
+        let out = match &table {
+            Some(t) => serde_json::json!({ "scenario": t.scenario, "seeds": t.rows }),
+            None => serde_json::json!({ "eval": rep, "class": cls, "outages": checks }),
+        };
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
-    print!("{}\n{}", rep.to_table(), cls.to_table(&rep));
-    for c in &checks {
-        print!("\n{}", c.to_table());
+    if !several {
+        print!("{}\n{}", rep.to_table(), cls.to_table(&rep));
+        for c in &checks {
+            print!("\n{}", c.to_table());
+        }
+    }
+    if let Some(t) = &table {
+        for r in &t.rows {
+            for (k, (b, o)) in r.budgets.iter().zip(&r.outages).enumerate() {
+                if several {
+                    println!("seed {} outage {}: {}", r.seed, k + 1, b.statement());
+                } else {
+                    print!("\n{}", b.to_table(Some(SeedResult::end_horizontal_m(o))));
+                }
+            }
+            if !several {
+                for o in &r.smoothed_outages {
+                    print!("\nSmoothed (forward-backward) solution:\n{}", o.to_table());
+                }
+            }
+        }
+        print!("\nPer seed ({} scenario, {}):\n{}", t.scenario, config_name(&a), t.to_table());
     }
     Ok(())
+}
+
+fn config_name(a: &AccuracyArgs) -> String {
+    match (&a.config, a.noise_only) {
+        (None, _) => "IMU1000 data-sheet config".into(),
+        (Some(c), true) => format!("data sheet with the noise of {}", c.display()),
+        (Some(c), false) => c.display().to_string(),
+    }
+    .to_string()
+        + if a.sync { ", IMU delay from the eq. 1 check" } else { "" }
+}
+
+/// `egi accuracy --scenario`: flags → the library's per-seed run.
+fn scenario_table(a: &AccuracyArgs, scenario: &str, b_g_rad_s: f64) -> Result<SeedTable> {
+    let seeds = match (&a.seeds, a.seed) {
+        (Some(list), _) => scenario_accuracy::parse_seeds(list).with_context(|| format!("--seeds {list:?}"))?,
+        (None, Some(s)) => vec![s],
+        (None, None) => vec![],
+    };
+    if let Some(d) = a.duration_s {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--duration-s must be a positive number of seconds, got {d}");
+        }
+    }
+    let mut run = ScenarioAccuracy::new(scenario);
+    run.sync = a.sync;
+    run.smoothed = a.smoothed;
+    run.budget = !a.no_budget;
+    run.b_g_rad_s = b_g_rad_s;
+    run.duration_s = a.duration_s;
+    if let Some(c) = &a.config {
+        let p = egi_config::FilterConfigFile::from_path(c)
+            .with_context(|| format!("reading {} (--config)", c.display()))?
+            .to_params()?;
+        run.config = if a.noise_only { ConfigChoice::NoiseOnly(p.imu_noise) } else { ConfigChoice::Full(Box::new(p)) };
+    }
+    let many = seeds.len() > 1;
+    let t = scenario_accuracy::run_seeds(&run, &seeds, &mut |r| {
+        if let Some(ms) = r.sync_delay_ms {
+            if !many {
+                println!("IMU time offset from the eq. 1 check: {ms:.3} ms");
+            }
+        }
+        if many {
+            let max = r.main_outage().map(|i| r.outages[i].max_horizontal_m);
+            match max {
+                Some(m) => eprintln!("seed {}: max horizontal error in the outage {m:.3} m", r.seed),
+                None => eprintln!("seed {}: 2D RMSE {:.3} m", r.seed, r.eval.position_2d_m.rmse),
+            }
+        }
+    })
+    .with_context(|| format!("egi accuracy --scenario {scenario}"))?;
+    Ok(t)
 }
 
 #[derive(Args, Debug)]

@@ -60,3 +60,41 @@ fn sync_on_text_files_and_bad_input() {
     assert_ne!(rc, 0);
     assert!(err.contains("lasts 120.0 s"), "{err}");
 }
+
+/// `egi accuracy --scenario … --seeds LIST`: one result per seed, each with its outage's error
+/// budget; a bad list or a seed flag without a scenario exits non-zero naming the flag.
+#[test]
+fn accuracy_seeds_give_one_result_per_seed_and_bad_flags_name_themselves() {
+    let (rc, _, err) = egi(&["accuracy", "--scenario", "tunnel", "--seeds", "10-1"]);
+    assert_ne!(rc, 0);
+    assert!(err.contains("--seeds") && err.contains("runs backwards"), "{err}");
+    let (rc, _, err) = egi(&["accuracy", "--scenario", "tunnel", "--seeds", "1,x"]);
+    assert_ne!(rc, 0);
+    assert!(err.contains("--seeds") && err.contains("`x` is not a seed"), "{err}");
+    let (rc, _, err) = egi(&["accuracy", "--seeds", "1-2"]);
+    assert_ne!(rc, 0);
+    assert!(err.contains("--scenario"), "{err}");
+    let (rc, _, err) = egi(&["accuracy", "--scenario", "tunnel", "--seed", "1", "--seeds", "1-2"]);
+    assert_ne!(rc, 0);
+    assert!(err.contains("--seed"), "{err}");
+    let (rc, _, err) = egi(&["accuracy", "--scenario", "tunnel", "--duration-s", "0"]);
+    assert_ne!(rc, 0);
+    assert!(err.contains("--duration-s"), "{err}");
+
+    // the tunnel cut 34 s into its outage
+    let (rc, out, err) = egi(&["accuracy", "--scenario", "tunnel", "--seeds", "3,5", "--duration-s", "340", "--json"]);
+    assert_eq!(rc, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let seeds = v["seeds"].as_array().unwrap();
+    assert_eq!(seeds.iter().map(|s| s["seed"].as_u64().unwrap()).collect::<Vec<_>>(), vec![3, 5]);
+    for s in seeds {
+        assert_eq!(s["outages"].as_array().unwrap().len(), 1);
+        let b = &s["budgets"][0];
+        assert_eq!(b["parts"].as_array().unwrap().len(), 14);
+        assert!(b["total_horizontal_var_m2"].as_f64().unwrap() > 0.0);
+    }
+    let (rc, out, err) = egi(&["accuracy", "--scenario", "tunnel", "--seeds", "3,5", "--duration-s", "340"]);
+    assert_eq!(rc, 0, "{err}");
+    assert!(out.contains("Per seed") && out.contains("within 1 m on") && out.contains("/2 seeds"), "{out}");
+    assert!(out.contains("seed 3 outage 1: drift dominated by"), "{out}");
+}
