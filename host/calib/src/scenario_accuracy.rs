@@ -426,7 +426,7 @@ impl SeedTable {
         if !self.has_outage() {
             let rm: Vec<f64> = self.rows.iter().map(|r| r.eval.position_2d_m.rmse).collect();
             let mx: Vec<f64> = self.rows.iter().map(|r| r.eval.position_2d_m.max).collect();
-            return format!(
+            let mut s = format!(
                 "{}: {n} seed(s), whole-drive 2D RMSE median {:.3} m (worst {:.3} m), 2D max median {:.3} m (worst {:.3} m)\n",
                 self.scenario,
                 median(rm.clone()),
@@ -434,6 +434,20 @@ impl SeedTable {
                 median(mx.clone()),
                 mx.iter().cloned().fold(0.0, f64::max)
             );
+            let srm: Vec<f64> =
+                self.rows.iter().filter_map(|r| r.smoothed_eval.as_ref().map(|e| e.position_2d_m.rmse)).collect();
+            let smx: Vec<f64> =
+                self.rows.iter().filter_map(|r| r.smoothed_eval.as_ref().map(|e| e.position_2d_m.max)).collect();
+            if !srm.is_empty() {
+                s += &format!(
+                    "smoothed: 2D RMSE median {:.3} m (worst {:.3} m), 2D max median {:.3} m (worst {:.3} m)\n",
+                    median(srm.clone()),
+                    srm.iter().cloned().fold(0.0, f64::max),
+                    median(smx.clone()),
+                    smx.iter().cloned().fold(0.0, f64::max)
+                );
+            }
+            return s;
         }
         let mains: Vec<(&SeedResult, usize)> =
             self.rows.iter().filter_map(|r| r.main_outage().map(|i| (r, i))).collect();
