@@ -5,7 +5,7 @@
 //! RMSE and maximum instead.
 
 use egi_datasets::sim::{simulate, SimError, SimSpec};
-use egi_kernels::metrics::DivergenceReason;
+use egi_kernels::metrics::{CandidateMetrics, DivergenceReason};
 use egi_kernels::{FilterParams, ImuNoise, NavState};
 use serde::Serialize;
 
@@ -191,50 +191,9 @@ pub fn run_seed(run: &ScenarioAccuracy, seed: Option<u64>) -> Result<SeedResult,
     let prep = PreparedDrive::new(&d, &base, &InitSpec::Auto(Default::default()))
         .map_err(|source| ScenarioAccuracyError::Prepare { seed, source })?;
     let windows = d.meta.gnss_outages_s.clone();
-    let mut navs = Vec::new();
-    let mut k = 0usize;
-    // the outage being budgeted (index into `windows`) and its replay
-    let mut next = 0usize;
-    let mut replay: Option<BudgetReplay> = None;
-    let mut budgets: Vec<Result<ErrorBudget, BudgetError>> = Vec::new();
-    let m = run_instance_recording(&prep, &base, &RunOptions::default(), &mut |f| {
-        k += 1;
-        if k == 20 {
-            k = 0;
-            navs.push(f.nav_state());
-        }
-        if !run.budget {
-            return;
-        }
-        let t = f.time_s();
-        if let Some(r) = replay.as_mut() {
-            let n = f.trace_len();
-            let buf = f.take_trace_buffer();
-            for e in &buf[..n] {
-                r.push(e);
-            }
-            f.set_trace_buffer(buf);
-            // stop one step before the first fix after the outage reaches the filter
-            if t >= windows[next][1] - 0.05 {
-                f.set_trace(false);
-                budgets.push(replay.take().expect("a replay").finish(Some(f.covariance())));
-                next += 1;
-            }
-        } else if next < windows.len() && t >= windows[next][0] {
-            if t >= windows[next][1] - 0.05 {
-                next += 1; // an outage shorter than a step: nothing to budget
-            } else {
-                replay = Some(BudgetReplay::new(f.covariance(), t));
-                f.set_trace(true);
-            }
-        }
-    });
+    let (m, navs, budgets) = run_with_budgets(&prep, &base, if run.budget { &windows } else { &[] });
     if let Some(dv) = m.diverged {
         return Err(ScenarioAccuracyError::Diverged { seed, t_s: dv.t_s, reason: dv.reason });
-    }
-    if let Some(r) = replay.take() {
-        // the drive ended inside the outage
-        budgets.push(r.finish(None));
     }
     let budgets = budgets
         .into_iter()
@@ -268,6 +227,57 @@ pub fn run_seed(run: &ScenarioAccuracy, seed: Option<u64>) -> Result<SeedResult,
         navs,
         truth: d.truth,
     })
+}
+
+/// Run the forward filter over `prep` keeping its state at 10 Hz (every 20th used step), and
+/// the error budget of each window of `windows` (filter time, s; in time order): P₀ at the
+/// first used step at or past the window's start, the trace replayed until one step (50 ms)
+/// before its end, where the first fix after an outage is due, or the drive's end.
+pub fn run_with_budgets(
+    prep: &PreparedDrive,
+    params: &FilterParams,
+    windows: &[[f64; 2]],
+) -> (CandidateMetrics, Vec<NavState>, Vec<Result<ErrorBudget, BudgetError>>) {
+    let mut navs = Vec::new();
+    let mut k = 0usize;
+    // the window being budgeted (index into `windows`) and its replay
+    let mut next = 0usize;
+    let mut replay: Option<BudgetReplay> = None;
+    let mut budgets: Vec<Result<ErrorBudget, BudgetError>> = Vec::new();
+    let m = run_instance_recording(prep, params, &RunOptions::default(), &mut |f| {
+        k += 1;
+        if k == 20 {
+            k = 0;
+            navs.push(f.nav_state());
+        }
+        let t = f.time_s();
+        if let Some(r) = replay.as_mut() {
+            let n = f.trace_len();
+            let buf = f.take_trace_buffer();
+            for e in &buf[..n] {
+                r.push(e);
+            }
+            f.set_trace_buffer(buf);
+            // stop one step before the first fix after the outage reaches the filter
+            if t >= windows[next][1] - 0.05 {
+                f.set_trace(false);
+                budgets.push(replay.take().expect("a replay").finish(Some(f.covariance())));
+                next += 1;
+            }
+        } else if next < windows.len() && t >= windows[next][0] {
+            if t >= windows[next][1] - 0.05 {
+                next += 1; // a window shorter than a step: nothing to budget
+            } else {
+                replay = Some(BudgetReplay::new(f.covariance(), t));
+                f.set_trace(true);
+            }
+        }
+    });
+    if let Some(r) = replay.take() {
+        // the drive ended inside the window
+        budgets.push(r.finish(None));
+    }
+    (m, navs, budgets)
 }
 
 /// Every seed's result, and the table over them.
@@ -552,5 +562,91 @@ mod tests {
         let data_rows = table.lines().filter(|l| l.trim_start().starts_with(['1', '2'])).count();
         assert_eq!(data_rows, 2, "{table}");
         assert!(table.contains("/2 seeds"), "{table}");
+    }
+
+    /// The tunnel's drive with an error-free IMU (exact increments, ideal stamps) started 1 s
+    /// into the outage at the true state, every uncertainty of the filter's model near zero and
+    /// no constraint updates (free inertial); `adjust` puts one error into the drive or the
+    /// initial state and its σ into the filter. The budget, and the horizontal error at the end.
+    fn perfect_imu_case(
+        adjust: impl FnOnce(&mut egi_datasets::Drive, &mut NavState, &mut FilterParams, &mut [f64; 3]),
+    ) -> (ErrorBudget, f64) {
+        let mut spec = SimSpec::preset("tunnel");
+        spec.error_free_imu = true;
+        spec.duration_override_s = Some(345.0);
+        let mut d = simulate(&spec).unwrap();
+        let [w0, w1] = d.meta.gnss_outages_s[0];
+        let mut nav = *d.truth.iter().find(|s| s.t_s >= w0 + 1.0).unwrap();
+        let t0 = nav.t_s;
+        let mut params = egi_drive_io::load::spec_sheet_params("imu1000-spec", d.meta.lever_arm_body_m.unwrap());
+        let n = &mut params.imu_noise;
+        n.arw_rad_sqrt_s = [1e-12; 3];
+        n.vrw_m_s_sqrt_s = [1e-12; 3];
+        n.gyro_bias_std_rad_s = [1e-14; 3];
+        n.accel_bias_std_m_s2 = [1e-12; 3];
+        n.gyro_scale_std = [1e-12; 3];
+        n.accel_scale_std = [1e-12; 3];
+        // free inertial: the constraints would observe the tilt (and their R adds a part)
+        params.updates.nhc_enabled = false;
+        params.updates.zupt_enabled = false;
+        params.updates.zihr_enabled = false;
+        let mut att_std = [1e-9; 3];
+        adjust(&mut d, &mut nav, &mut params, &mut att_std);
+        let init = egi_kernels::InitialState::new(nav, [1e-6; 3], [1e-6; 3], att_std);
+        let prep = PreparedDrive::new(&d, &params, &InitSpec::Explicit(init)).unwrap();
+        let (m, navs, budgets) = run_with_budgets(&prep, &params, &[[t0, w1]]);
+        assert!(m.diverged.is_none());
+        let b = budgets.into_iter().next().unwrap().unwrap();
+        assert!(b.end_s - b.start_s > 35.0, "{} .. {}", b.start_s, b.end_s);
+        let end = crate::accuracy::error_series(&navs, &d.truth).last().copied().unwrap();
+        assert!(end[0] > b.end_s - 0.2, "last compared epoch {} vs budget end {}", end[0], b.end_s);
+        (b, end[1])
+    }
+
+    fn part_m(b: &ErrorBudget, s: Source) -> f64 {
+        b.parts.iter().find(|p| p.source == s).unwrap().horizontal_var_m2().sqrt()
+    }
+
+    /// A perfect IMU started with a roll error of exactly its roll σ: the budget gives the
+    /// drift to the initial attitude, and its 1σ is the error the drive shows (the replay is
+    /// the error's own linear propagation; the true error is 1σ along P₀'s one direction).
+    #[test]
+    fn a_perfect_imu_with_a_tilt_error_drifts_as_its_budget_predicts() {
+        let roll_err_rad = 0.01 * egi_kernels::params::DEG;
+        let (b, end_m) = perfect_imu_case(|_, nav, _, att_std| {
+            nav.rpy_rad[0] += roll_err_rad;
+            att_std[0] = roll_err_rad;
+        });
+        assert_eq!(b.dominant(), Source::InitialAttitude, "{}", b.to_table(Some(end_m)));
+        assert!(b.share(Source::InitialAttitude) > 0.99, "{}", b.to_table(Some(end_m)));
+        let att_m = part_m(&b, Source::InitialAttitude);
+        assert!(end_m > 0.5, "the tilt makes a visible drift: {end_m} m");
+        assert!((end_m / att_m - 1.0).abs() < 0.03, "actual {end_m:.4} m vs the attitude part's 1σ {att_m:.4} m");
+    }
+
+    /// A perfect IMU with a constant forward accelerometer bias of 20 µg added to its samples,
+    /// the filter's accel-bias σ that bias: attributed to the accel bias, whose 1σ is the drift.
+    #[test]
+    fn a_perfect_imu_with_an_accel_bias_drifts_as_its_budget_predicts() {
+        let bias_m_s2 = 20e-6 * egi_kernels::earth::G0_M_S2;
+        let (b, end_m) = perfect_imu_case(|d, _, p, _| {
+            let mut prev_t = d.imu[0].t_s;
+            for s in d.imu.iter_mut().skip(1) {
+                s.dvel_m_s[0] += bias_m_s2 * (s.t_s - prev_t);
+                prev_t = s.t_s;
+            }
+            p.imu_noise.accel_bias_std_m_s2 = [bias_m_s2; 3];
+            p.imu_noise.corr_time_s[1] = 1e9; // constant
+        });
+        assert_eq!(b.dominant(), Source::AccelBias, "{}", b.to_table(Some(end_m)));
+        assert!(b.share(Source::AccelBias) > 0.9, "{}", b.to_table(Some(end_m)));
+        // the filter's bias σ is the same on both horizontal axes, the drive's bias is on the
+        // forward one only: its error is one axis' worth of the part's 1σ, 1/√2 of it
+        let ba_m = part_m(&b, Source::AccelBias);
+        let ratio = end_m / ba_m;
+        assert!(
+            (ratio - std::f64::consts::FRAC_1_SQRT_2).abs() < 0.03,
+            "actual {end_m:.4} m vs the accel-bias part's 1σ {ba_m:.4} m"
+        );
     }
 }
