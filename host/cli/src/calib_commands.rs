@@ -391,7 +391,10 @@ pub fn accuracy(a: AccuracyArgs) -> Result<()> {
     }
     if a.json {
         let out = match &table {
-            Some(t) => serde_json::json!({ "scenario": t.scenario, "seeds": t.rows }),
+            // the first seed's eval, class and outages as without a scenario, then every seed's
+            Some(t) => serde_json::json!({
+                "eval": rep, "class": cls, "outages": checks, "scenario": t.scenario, "seeds": t.rows
+            }),
             None => serde_json::json!({ "eval": rep, "class": cls, "outages": checks }),
         };
         println!("{}", serde_json::to_string_pretty(&out)?);
