@@ -193,6 +193,10 @@ pub struct ErrorBudget {
     pub updates: usize,
     /// Updates that observed position (GNSS fixes) inside the window; 0 in a real outage.
     pub position_updates: usize,
+    /// Within the initial attitude's part: P₀ restricted to the tilt (φ_N, φ_E) and to the
+    /// heading (φ_D) alone, north + east m² (the rest of that part is their correlation).
+    pub attitude_tilt_var_m2: f64,
+    pub attitude_heading_var_m2: f64,
 }
 
 /// A covariance being replayed and what it takes from each event.
@@ -247,7 +251,7 @@ fn apply_update(p: &mut Cov, u: &UpdateTrace, with_r: bool) {
 /// ([`BudgetReplay::push`]), then [`BudgetReplay::finish`].
 pub struct BudgetReplay {
     /// One lane per `Source::ALL` with the correlation lane holding the whole P₀, then the
-    /// whole (P₀, Q, R).
+    /// whole (P₀, Q, R), then the tilt and the heading of P₀'s attitude block.
     lanes: Vec<Lane>,
     start_s: f64,
     end_s: f64,
@@ -279,6 +283,13 @@ impl BudgetReplay {
             lanes.push(lane);
         }
         lanes.push(Lane { p: *p0, q: all_q, with_r: true });
+        // the attitude block split: tilt (φ_N, φ_E), heading (φ_D)
+        let mut tilt = Cov::zeros();
+        tilt.fixed_view_mut::<2, 2>(ATT, ATT).copy_from(&p0.fixed_view::<2, 2>(ATT, ATT));
+        lanes.push(Lane { p: tilt, q: no_q, with_r: false });
+        let mut heading = Cov::zeros();
+        heading[(ATT + 2, ATT + 2)] = p0[(ATT + 2, ATT + 2)];
+        lanes.push(Lane { p: heading, q: no_q, with_r: false });
         BudgetReplay { lanes, start_s: t0_s, end_s: t0_s, propagations: 0, updates: 0, position_updates: 0 }
     }
 
@@ -344,6 +355,14 @@ impl BudgetReplay {
             propagations: self.propagations,
             updates: self.updates,
             position_updates: self.position_updates,
+            attitude_tilt_var_m2: {
+                let (a, b) = ne(&self.lanes[n + 1].p);
+                a + b
+            },
+            attitude_heading_var_m2: {
+                let (a, b) = ne(&self.lanes[n + 2].p);
+                a + b
+            },
         })
     }
 }
@@ -401,14 +420,34 @@ impl ErrorBudget {
             r[0].0.name(),
             100.0 * r[0].1
         );
+        if r[0].0 == Source::InitialAttitude {
+            s += &self.attitude_split();
+        }
         if r.len() > 1 && r[1].1 >= 0.005 {
             s += &format!(", then {} ({:.0} %)", r[1].0.name(), 100.0 * r[1].1);
+            if r[1].0 == Source::InitialAttitude {
+                s += &self.attitude_split();
+            }
         }
         let c = self.share(Source::Correlation);
         if c.abs() >= 0.05 {
             s += &format!("; correlation of the initial errors {:+.0} %", 100.0 * c);
         }
         s
+    }
+
+    /// " (tilt 70 %, heading 30 % of it)": the initial attitude's part by its tilt and heading
+    /// (their correlation the rest).
+    pub fn attitude_split(&self) -> String {
+        let a = self.parts.iter().find(|p| p.source == Source::InitialAttitude).map_or(0.0, |p| p.horizontal_var_m2());
+        if a <= 0.0 {
+            return String::new();
+        }
+        format!(
+            " (tilt {:.0} %, heading {:.0} % of it)",
+            100.0 * self.attitude_tilt_var_m2 / a,
+            100.0 * self.attitude_heading_var_m2 / a
+        )
     }
 
     /// The budget as a table: each source's σ contribution and share, by kind, the total and
@@ -428,6 +467,21 @@ impl ErrorBudget {
                 v.signum() * v.abs().sqrt(),
                 100.0 * self.share(p.source)
             );
+            if p.source == Source::InitialAttitude {
+                for (name, w) in [
+                    ("  of it: tilt (φ_N, φ_E)", self.attitude_tilt_var_m2),
+                    ("  of it: heading (φ_D)", self.attitude_heading_var_m2),
+                    ("  of it: tilt-heading correlation", v - self.attitude_tilt_var_m2 - self.attitude_heading_var_m2),
+                ] {
+                    s += &format!(
+                        "{:<44}{:>12.4e}{:>10.3}{:>10}\n",
+                        name,
+                        w,
+                        w.signum() * w.abs().sqrt(),
+                        format!("({:.1} %)", 100.0 * w / self.total_horizontal_var_m2.max(f64::MIN_POSITIVE))
+                    );
+                }
+            }
         }
         s += &format!(
             "{:<44}{:>12.4e}{:>10.3}{:>8.1} %\n",
@@ -549,6 +603,10 @@ mod tests {
         assert!(b.share(Source::InitialAttitude) > 0.99, "{}", b.to_table(None));
         assert_eq!(b.dominant(), Source::InitialAttitude);
         assert!(b.statement().starts_with("drift dominated by initial attitude (φ) (100 %"), "{}", b.statement());
+        // its tilt and heading (and their correlation) make up the attitude's part
+        let a = b.share(Source::InitialAttitude) * b.total_horizontal_var_m2;
+        assert!(b.attitude_tilt_var_m2 > 0.0 && b.attitude_heading_var_m2 > 0.0);
+        assert!(b.attitude_tilt_var_m2 + b.attitude_heading_var_m2 <= 1.5 * a, "{}", b.to_table(None));
     }
 
     /// A filter whose only large uncertainty is the accelerometer bias (σ 1 mg): attributed to

@@ -619,6 +619,10 @@ mod tests {
         });
         assert_eq!(b.dominant(), Source::InitialAttitude, "{}", b.to_table(Some(end_m)));
         assert!(b.share(Source::InitialAttitude) > 0.99, "{}", b.to_table(Some(end_m)));
+        // a roll error only: the attitude's part is its tilt
+        let a = b.share(Source::InitialAttitude) * b.total_horizontal_var_m2;
+        assert!((b.attitude_tilt_var_m2 / a - 1.0).abs() < 1e-3, "{}", b.to_table(Some(end_m)));
+        assert!(b.statement().contains("(tilt 100 %, heading 0 % of it)"), "{}", b.statement());
         let att_m = part_m(&b, Source::InitialAttitude);
         assert!(end_m > 0.5, "the tilt makes a visible drift: {end_m} m");
         assert!((end_m / att_m - 1.0).abs() < 0.03, "actual {end_m:.4} m vs the attitude part's 1σ {att_m:.4} m");
