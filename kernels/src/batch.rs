@@ -642,7 +642,7 @@ struct LaneSlot<'a, const L: usize> {
 impl<const L: usize> CovStore for LaneSlot<'_, L> {
     fn update<const M: usize>(&mut self, _t_s: f64, m: &Measurement<M>, dx: &mut StateVec) -> UpdateResult {
         let mut p = self.p.get(self.l);
-        let o = ekf::joseph_update(&mut p, dx, &m.h, &m.z, &m.r, m.gate_chi2, m.inflate)?;
+        let o = ekf::joseph_update(&mut p, dx, &m.h, &m.z, &m.r, m.gate)?;
         if o.accepted {
             self.p.set(self.l, &p);
         }

@@ -309,12 +309,69 @@ fn propagate_generic(p: &mut Cov, f: &SparseF, q: &ProcessNoise, dt_s: f64) {
 /// Result of one measurement update.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct UpdateOutcome {
-    /// Normalised innovation squared νᵀS⁻¹ν.
+    /// Normalised innovation squared νᵀS⁻¹ν (with the R given, before any judgment).
     pub nis: f64,
     /// ½(ln det(2πS) + NIS).
     pub nll: f64,
     pub accepted: bool,
+    /// The factor on R the update was applied with: 1 at full weight, above 1 where the
+    /// gate inflated R or down-weighted the measurement (0 when not applied).
+    pub r_scale: f64,
 }
+
+/// How an update's NIS is judged before it is applied ([`joseph_update`]); the one rule of
+/// the CPU kernels, mirrored by `gate_r_scale` in `wgsl/filter.wgsl`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Gate {
+    /// Always applied at full weight.
+    Open,
+    /// χ² gate: beyond `chi2` rejected, or with `inflate` applied with R × NIS/`chi2`.
+    Chi2 { chi2: f64, inflate: bool },
+    /// IGG-III robust weighting (Yang et al., 2002, on the Mahalanobis distance d = √NIS):
+    /// full weight for d ≤ k0, weight w = (k0/d)·((k1 − d)/(k1 − k0))² (R / w) for
+    /// k0 < d ≤ k1, excluded beyond k1 (and where w < [`IGG3_MIN_WEIGHT`]), with k0² =
+    /// `k0_chi2` and k1² = `k1_chi2`. With `way_back` (a run of measurements that keeps
+    /// disagreeing) every update beyond k0 is applied Huber-style, R × NIS/k0²: its NIS brought
+    /// to k0², a bounded pull towards the measurements, so the filter cannot lock itself onto a
+    /// wrong state by excluding everything that would correct it.
+    Igg3 { k0_chi2: f64, k1_chi2: f64, way_back: bool },
+}
+
+impl Gate {
+    /// The factor on R for an update of this NIS, None when it is not applied.
+    pub fn r_scale(&self, nis: f64) -> Option<f64> {
+        match *self {
+            Gate::Open => Some(1.0),
+            Gate::Chi2 { chi2, inflate } => {
+                if chi2 <= 0.0 || nis <= chi2 {
+                    Some(1.0)
+                } else if inflate {
+                    Some(nis / chi2)
+                } else {
+                    None
+                }
+            }
+            Gate::Igg3 { k0_chi2, k1_chi2, way_back } => {
+                if nis <= k0_chi2 {
+                    Some(1.0)
+                } else if way_back {
+                    Some(nis / k0_chi2)
+                } else if nis <= k1_chi2 {
+                    let (d, k0, k1) = (nis.sqrt(), k0_chi2.sqrt(), k1_chi2.sqrt());
+                    let t = (k1 - d) / (k1 - k0);
+                    let w = (k0 / d) * t * t;
+                    (w >= IGG3_MIN_WEIGHT).then(|| 1.0 / w)
+                } else {
+                    None
+                }
+            }
+        }
+    }
+}
+
+/// Below this IGG-III weight a measurement is excluded (R × 1000 adds no information worth
+/// the arithmetic, and keeps R finite in f32).
+pub const IGG3_MIN_WEIGHT: f64 = 1e-3;
 
 /// Why an update could not be applied.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
@@ -328,16 +385,15 @@ pub enum UpdateError {
 }
 
 /// Joseph-form update with an m-dimensional measurement z = H δx + v, R = diag(r).
-/// Writes the estimated error into `dx` (to be fed back by the caller). With `gate_chi2 > 0`,
-/// an innovation whose NIS exceeds it is rejected (or, with `inflate`, R is scaled by NIS/gate).
+/// Writes the estimated error into `dx` (to be fed back by the caller). The gate judges the
+/// NIS: not applied (`accepted` false), or applied with R scaled by [`Gate::r_scale`].
 pub fn joseph_update<const M: usize>(
     p: &mut Cov,
     dx: &mut StateVec,
     h: &SMatrix<f64, M, N_STATES>,
     z: &SVector<f64, M>,
     r_diag: &SVector<f64, M>,
-    gate_chi2: f64,
-    inflate: bool,
+    gate: Gate,
 ) -> Result<UpdateOutcome, UpdateError> {
     let pht = *p * h.transpose();
     let mut r = SMatrix::<f64, M, M>::from_diagonal(r_diag);
@@ -347,17 +403,14 @@ pub fn joseph_update<const M: usize>(
     let nis = nu.dot(&s_chol.solve(&nu));
     let ln_det = 2.0 * s_chol.l_dirty().diagonal().map(|x| x.ln()).sum();
     let nll = 0.5 * (ln_det + M as f64 * (2.0 * std::f64::consts::PI).ln() + nis);
-    let mut accepted = true;
+    let Some(r_scale) = gate.r_scale(nis) else {
+        return Ok(UpdateOutcome { nis, nll, accepted: false, r_scale: 0.0 });
+    };
     let mut s_inv_chol = s_chol;
-    if gate_chi2 > 0.0 && nis > gate_chi2 {
-        if !inflate {
-            return Ok(UpdateOutcome { nis, nll, accepted: false });
-        }
-        let k = nis / gate_chi2;
-        r *= k;
+    if r_scale != 1.0 {
+        r *= r_scale;
         s = h * pht + r;
         s_inv_chol = s.cholesky().ok_or(UpdateError::SingularInnovation)?;
-        accepted = true;
     }
     let k = s_inv_chol.solve(&pht.transpose()).transpose(); // K = P Hᵀ S⁻¹
     *dx += k * nu;
@@ -377,7 +430,7 @@ pub fn joseph_update<const M: usize>(
         }
     }
     *p = pn;
-    Ok(UpdateOutcome { nis, nll, accepted })
+    Ok(UpdateOutcome { nis, nll, accepted: true, r_scale })
 }
 
 /// S⁻¹ = (H P Hᵀ + R)⁻¹ and K = P Hᵀ S⁻¹ of an update about the prior `p` (for a smoother's
@@ -404,6 +457,33 @@ pub fn update_terms<const M: usize>(
 mod tests {
     use super::*;
     use crate::rot::quat_from_euler;
+
+    /// IGG-III: full weight up to k0², a weight falling continuously from 1 towards 0 at k1²,
+    /// excluded beyond (and where the weight is below IGG3_MIN_WEIGHT); on the way back every
+    /// fix beyond k0² is taken with R × NIS/k0²; the χ² gate rejects or inflates as before.
+    #[test]
+    fn igg3_weighs_full_then_less_then_excludes() {
+        let g = Gate::Igg3 { k0_chi2: 30.0, k1_chi2: 400.0, way_back: false };
+        assert_eq!(g.r_scale(3.0), Some(1.0));
+        assert_eq!(g.r_scale(30.0), Some(1.0));
+        let just_above = g.r_scale(30.0 + 1e-6).unwrap();
+        assert!((just_above - 1.0).abs() < 1e-4, "{just_above}");
+        let mut last = 1.0;
+        for nis in [40.0, 80.0, 160.0, 300.0, 350.0] {
+            let s = g.r_scale(nis).unwrap();
+            assert!(s > last, "NIS {nis}: R × {s} after R × {last}");
+            last = s;
+        }
+        assert_eq!(g.r_scale(380.0), None);
+        assert_eq!(g.r_scale(1e4), None);
+        let back = Gate::Igg3 { k0_chi2: 30.0, k1_chi2: 400.0, way_back: true };
+        assert_eq!(back.r_scale(10.0), Some(1.0));
+        assert_eq!(back.r_scale(1e4), Some(1e4 / 30.0));
+        assert_eq!(Gate::Chi2 { chi2: 11.34, inflate: false }.r_scale(12.0), None);
+        assert_eq!(Gate::Chi2 { chi2: 11.34, inflate: true }.r_scale(22.68), Some(2.0));
+        assert_eq!(Gate::Chi2 { chi2: 0.0, inflate: false }.r_scale(1e9), Some(1.0));
+        assert_eq!(Gate::Open.r_scale(1e9), Some(1.0));
+    }
 
     /// The sparse propagation equals the dense Φ (P + ½Q dt) Φᵀ + ½Q dt.
     #[test]

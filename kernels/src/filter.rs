@@ -111,14 +111,13 @@ struct ScalarCov<'a> {
 
 impl CovStore for ScalarCov<'_> {
     fn update<const M: usize>(&mut self, t_s: f64, m: &Measurement<M>, dx: &mut StateVec) -> UpdateResult {
-        let Measurement { h, z, r, gate_chi2: gate, inflate } = m;
-        let (gate, inflate) = (*gate, *inflate);
+        let Measurement { h, z, r, gate } = m;
         let p_prior = self.trace.as_ref().map(|_| *self.p);
-        let o = ekf::joseph_update(self.p, dx, h, z, r, gate, inflate)?;
+        let o = ekf::joseph_update(self.p, dx, h, z, r, *gate)?;
         if let (Some(tr), Some(p0)) = (self.trace.as_mut(), &p_prior) {
             if o.accepted {
-                // the R the update used: inflated by NIS/gate where the gate inflated it
-                let r_used = if gate > 0.0 && o.nis > gate && inflate { r * (o.nis / gate) } else { *r };
+                // the R the update used: scaled where the gate inflated or down-weighted it
+                let r_used = r * o.r_scale;
                 let (s_inv, k) = ekf::update_terms(p0, h, &r_used);
                 let mut u = UpdateTrace {
                     t_s,

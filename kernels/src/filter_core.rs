@@ -19,7 +19,7 @@ use std::collections::VecDeque;
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
-use crate::ekf::{Cov, StateVec, UpdateError, UpdateOutcome};
+use crate::ekf::{Cov, Gate, StateVec, UpdateError, UpdateOutcome};
 use crate::mech::{Increment, Mechanizer, NavNominal};
 use crate::metrics::{Divergence, DivergenceReason, GapStats, InnovationStats};
 use crate::params::{FilterParams, InitialState};
@@ -151,15 +151,13 @@ impl StaticDetector {
     }
 }
 
-/// One measurement z = H δx + v, v ~ N(0, diag(r)), with its χ² gate (0 = none) and whether
-/// the gate inflates R (else it rejects).
+/// One measurement z = H δx + v, v ~ N(0, diag(r)), with the judgment of its NIS.
 #[derive(Clone, Copy, Debug)]
 pub struct Measurement<const M: usize> {
     pub h: SMatrix<f64, M, N_STATES>,
     pub z: SVector<f64, M>,
     pub r: SVector<f64, M>,
-    pub gate_chi2: f64,
-    pub inflate: bool,
+    pub gate: Gate,
 }
 
 /// Where one instance's covariance lives, as an update reaches it: the scalar filter's `Cov`,
@@ -535,11 +533,10 @@ impl FilterCore {
         h: &SMatrix<f64, M, N_STATES>,
         z: &SVector<f64, M>,
         r: &SVector<f64, M>,
-        gate: f64,
-        inflate: bool,
+        gate: Gate,
     ) -> Option<UpdateOutcome> {
         let mut dx = StateVec::zeros();
-        let m = Measurement { h: *h, z: *z, r: *r, gate_chi2: gate, inflate };
+        let m = Measurement { h: *h, z: *z, r: *r, gate };
         match cov.update(self.t_s, &m, &mut dx) {
             Ok(o) => {
                 if o.accepted {
@@ -559,7 +556,7 @@ impl FilterCore {
     }
 
     /// The GNSS position update (eq. 9-11) with the receiver's σ floored and scaled per
-    /// solution type, the χ² gate (reject or inflate) and the gate storm.
+    /// solution type, judged by [`FilterCore::gnss_gate`], and the gate storm.
     pub(crate) fn gnss_update(&mut self, cov: &mut impl CovStore, fix: &GnssFix) {
         if self.diverged.is_some() {
             return;
@@ -568,18 +565,40 @@ impl FilterCore {
         let scale = u.gnss_std_scale[fix.solution.index()];
         let floor = u.gnss_std_floor_m;
         let std = Vector3::from(fix.std_ned_m.map(|s| s.max(floor) * scale));
-        let (gate, inflate) = (u.gnss_gate_chi2, u.gnss_gate_inflate);
+        let (gate, judged) = self.gnss_gate();
+        let has_way_back = matches!(gate, Gate::Igg3 { .. }) && u.gnss_robust_way_back_n > 0;
         let (h, z, r) = updates::cupt_eq9_11(&self.nav, &self.lever_arm, fix.lat_rad, fix.lon_rad, fix.h_m, &std);
-        if let Some(o) = self.apply(cov, &h, &z, &r, gate, inflate) {
+        if let Some(o) = self.apply(cov, &h, &z, &r, gate) {
             record(&mut self.stats.gnss, &o, 3);
-            if o.accepted {
+            // the run of exclusions ends with a fix the judgment itself takes
+            if judged.r_scale(o.nis).is_some() {
                 self.rejected_run = 0;
             } else {
                 self.rejected_run += 1;
-                if self.rejected_run >= GATE_STORM_LEN {
+                if o.accepted {
+                    self.stats.gnss.way_back += 1;
+                } else if self.rejected_run >= GATE_STORM_LEN && !has_way_back {
+                    // (the judgment's way back takes a run of exclusions instead)
                     self.flag(DivergenceReason::GateStorm);
                 }
             }
+        }
+    }
+
+    /// The judgment of the next GNSS fix, and the same without the way back: the χ² gate
+    /// where one is set (`gnss_gate_chi2` > 0), else the IGG-III judgment
+    /// (`gnss_robust_k0_chi2` > 0; on its way back after `gnss_robust_way_back_n` consecutive
+    /// exclusions), else none.
+    pub(crate) fn gnss_gate(&self) -> (Gate, Gate) {
+        let u = &self.params.updates;
+        if u.gnss_gate_chi2 <= 0.0 && u.gnss_robust_k0_chi2 > 0.0 {
+            let (k0_chi2, k1_chi2) = (u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2);
+            let n = u.gnss_robust_way_back_n;
+            let way_back = n > 0 && self.rejected_run >= n;
+            (Gate::Igg3 { k0_chi2, k1_chi2, way_back }, Gate::Igg3 { k0_chi2, k1_chi2, way_back: false })
+        } else {
+            let g = Gate::Chi2 { chi2: u.gnss_gate_chi2, inflate: u.gnss_gate_inflate };
+            (g, g)
         }
     }
 
@@ -608,7 +627,7 @@ impl FilterCore {
                 }
                 if u.zihr_enabled {
                     let (h, z, r) = updates::zihr_eq13_14(&self.nav, self.zihr_heading_rad, since, u.zihr_std_rad);
-                    if let Some(o) = self.apply(cov, &h, &z, &r, 0.0, false) {
+                    if let Some(o) = self.apply(cov, &h, &z, &r, Gate::Open) {
                         record(&mut self.stats.zihr, &o, 1);
                     }
                     self.zihr_heading_rad = euler_from_quat(&self.nav.ned_from_body)[2];
@@ -622,7 +641,7 @@ impl FilterCore {
                 && self.nav.vel_ned_m_s.norm() > u.nhc_min_speed_m_s
             {
                 let (h, z, r) = updates::nhc_eq12(&self.nav, &self.vehicle_from_body, u.nhc_std_m_s);
-                if let Some(o) = self.apply(cov, &h, &z, &r, 0.0, false) {
+                if let Some(o) = self.apply(cov, &h, &z, &r, Gate::Open) {
                     record(&mut self.stats.nhc, &o, 2);
                 }
                 self.last_nhc_s = self.t_s;
@@ -643,7 +662,7 @@ impl FilterCore {
     /// ZUPT now (eq. 5-6; at a stop, and in fine alignment).
     pub(crate) fn update_zupt(&mut self, cov: &mut impl CovStore, std_m_s: f64) {
         let (h, z, r) = updates::zupt_eq5_6(&self.nav, std_m_s);
-        if let Some(o) = self.apply(cov, &h, &z, &r, 0.0, false) {
+        if let Some(o) = self.apply(cov, &h, &z, &r, Gate::Open) {
             record(&mut self.stats.zupt, &o, 3);
         }
     }
@@ -659,7 +678,7 @@ impl FilterCore {
         let w = (mean_gyro_in_body_rad_s - self.imu.gyro_bias_rad_s)
             .component_div(&(Vector3::repeat(1.0) + self.imu.gyro_scale));
         let (h, z, r) = updates::eceru_eq7_8(&self.nav, &w, std_rad_s);
-        if let Some(o) = self.apply(cov, &h, &z, &r, 0.0, false) {
+        if let Some(o) = self.apply(cov, &h, &z, &r, Gate::Open) {
             record(&mut self.stats.eceru, &o, 1);
         }
     }
@@ -669,6 +688,9 @@ fn record(s: &mut InnovationStats, o: &UpdateOutcome, dim: u32) {
     s.dim = dim;
     if o.accepted {
         s.count += 1;
+        if o.r_scale != 1.0 {
+            s.downweighted += 1;
+        }
         s.nis_sum += o.nis;
         s.nll_sum += o.nll;
     } else {

@@ -174,7 +174,7 @@ pub mod param_flags {
 }
 
 gpu_struct! {
-    /// Per-instance filter parameters (`FilterParams`), flattened; 424 bytes.
+    /// Per-instance filter parameters (`FilterParams`), flattened; 440 bytes.
     pub struct GpuParams {
         pub arw_rad_sqrt_s: [f64; 3],
         pub vrw_m_s_sqrt_s: [f64; 3],
@@ -189,6 +189,9 @@ gpu_struct! {
         pub gnss_std_floor_m: f64,
         /// χ² gate, 0 = off.
         pub gnss_gate_chi2: f64,
+        /// The GNSS judgment (IGG-III band, NIS), k0² = 0: off.
+        pub gnss_robust_k0_chi2: f64,
+        pub gnss_robust_k1_chi2: f64,
         pub nhc_std_m_s: f64,
         /// 1 / nhc_rate_hz, s.
         pub nhc_interval_s: f64,
@@ -209,7 +212,8 @@ gpu_struct! {
         pub imu_time_offset_s: f64,
         /// `param_flags` bits.
         pub flags: u32,
-        pub _pad0: u32,
+        /// Consecutive exclusions before the judgment's way back, 0 = never.
+        pub gnss_robust_way_back_n: u32,
     }
 }
 
@@ -217,8 +221,15 @@ gpu_struct! {
 pub const NONE_U32: u32 = u32::MAX;
 
 /// Order of the innovation statistics in `GpuFilterState::stats` (4 values each: count,
-/// Σ NIS, Σ NLL, rejected).
+/// Σ NIS, Σ NLL, rejected), followed by the GNSS judgment's two counts ([`STATS_GNSS_DOWNWEIGHTED`],
+/// [`STATS_GNSS_WAY_BACK`]).
 pub const STATS_ORDER: [&str; 4] = ["gnss", "zupt", "nhc", "zihr"];
+/// Slot of the GNSS fixes applied down-weighted (`InnovationStats::downweighted`).
+pub const STATS_GNSS_DOWNWEIGHTED: usize = 16;
+/// Slot of the GNSS fixes taken on the judgment's way back (`InnovationStats::way_back`).
+pub const STATS_GNSS_WAY_BACK: usize = 17;
+/// Length of `GpuFilterState::stats`.
+pub const STATS_LEN: usize = 18;
 /// Order of the error sums in `GpuFilterState::errs` (4 values each: count, Σe, Σe², max|e|):
 /// the seven truth errors at the IMU decimation, the outage drift, then the seven truth errors
 /// at the GNSS epochs (`CandidateMetrics::at_gnss`), from index `ERRS_AT_GNSS` on.
@@ -246,7 +257,7 @@ gpu_struct! {
     /// Per-instance filter state besides the navigation state (`GpuNav`), the covariance
     /// (`PackedCov`) and the static detector's window: the private fields of
     /// `filter::Filter` and of the batch loop `host::run::run_instance`, plus the metric
-    /// accumulators. 632 bytes.
+    /// accumulators. 928 bytes.
     pub struct GpuFilterState {
         /// Estimated IMU errors: gyro bias (rad/s), accel bias (m/s²), gyro scale, accel scale.
         pub imu_err: [f64; 12],
@@ -272,8 +283,9 @@ gpu_struct! {
         pub div_t_s: f64,
         /// Running mean of the IMU interval (the static detector's nominal dt), s; 0 = none yet.
         pub mean_dt_s: f64,
-        /// Innovation statistics, `STATS_ORDER` × (count, Σ NIS, Σ NLL, rejected).
-        pub stats: [f64; 16],
+        /// Innovation statistics, `STATS_ORDER` × (count, Σ NIS, Σ NLL, rejected), then the
+        /// GNSS judgment's counts (`STATS_GNSS_*`).
+        pub stats: [f64; STATS_LEN],
         /// Error sums, `ERRS_ORDER` × (count, Σe, Σe², max|e|).
         pub errs: [[f64; 4]; 15],
         /// Next GNSS fix to push.
@@ -453,6 +465,8 @@ impl ToGpu for FilterParams {
             gnss_std_scale: u.gnss_std_scale,
             gnss_std_floor_m: u.gnss_std_floor_m,
             gnss_gate_chi2: u.gnss_gate_chi2,
+            gnss_robust_k0_chi2: u.gnss_robust_k0_chi2,
+            gnss_robust_k1_chi2: u.gnss_robust_k1_chi2,
             nhc_std_m_s: u.nhc_std_m_s,
             nhc_interval_s: 1.0 / u.nhc_rate_hz,
             nhc_min_speed_m_s: u.nhc_min_speed_m_s,
@@ -468,7 +482,7 @@ impl ToGpu for FilterParams {
             vehicle_from_body: vfb,
             imu_time_offset_s: self.imu_time_offset_s,
             flags,
-            _pad0: 0,
+            gnss_robust_way_back_n: u.gnss_robust_way_back_n,
         }
     }
 }
@@ -676,7 +690,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuParams` for the f32 kernel, 240 bytes. The bias and scale-factor σ are in the
+    /// `GpuParams` for the f32 kernel, 252 bytes. The bias and scale-factor σ are in the
     /// units of [`f32_scale`]; the intervals that are compared with time differences, and τ,
     /// are df64.
     #[wgsl_name(GpuParams)]
@@ -695,6 +709,8 @@ gpu_struct! {
         pub gnss_std_scale: [f32; 4],
         pub gnss_std_floor_m: f32,
         pub gnss_gate_chi2: f32,
+        pub gnss_robust_k0_chi2: f32,
+        pub gnss_robust_k1_chi2: f32,
         pub nhc_std_m_s: f32,
         pub nhc_interval_s: [f32; 2],
         pub nhc_min_speed_m_s: f32,
@@ -713,11 +729,12 @@ gpu_struct! {
         /// τ (`split_time`).
         pub imu_time_offset_s: [f32; 3],
         pub flags: u32,
+        pub gnss_robust_way_back_n: u32,
     }
 }
 
 gpu_struct! {
-    /// `GpuFilterState` for the f32 kernel, 884 bytes. Times exact (`split_time`), sums df64;
+    /// `GpuFilterState` for the f32 kernel, 900 bytes. Times exact (`split_time`), sums df64;
     /// `stats` and `errs` hold df64 pairs in the order of `GpuFilterState`'s arrays.
     #[wgsl_name(GpuFilterState)]
     pub struct GpuFilterStateF32 {
@@ -744,7 +761,7 @@ gpu_struct! {
         pub prev_ant_h_m: [f32; 2],
         pub div_t_s: [f32; 3],
         pub mean_dt_s: f32,
-        pub stats: [f32; 32],
+        pub stats: [f32; 2 * STATS_LEN],
         pub errs: [[f32; 8]; 15],
         pub gnss_next: u32,
         pub pend_lo: u32,
@@ -947,6 +964,8 @@ impl ToF32 for GpuParams {
             gnss_std_scale: f32s(self.gnss_std_scale),
             gnss_std_floor_m: self.gnss_std_floor_m as f32,
             gnss_gate_chi2: self.gnss_gate_chi2 as f32,
+            gnss_robust_k0_chi2: self.gnss_robust_k0_chi2 as f32,
+            gnss_robust_k1_chi2: self.gnss_robust_k1_chi2 as f32,
             nhc_std_m_s: self.nhc_std_m_s as f32,
             nhc_interval_s: split_df(self.nhc_interval_s),
             nhc_min_speed_m_s: self.nhc_min_speed_m_s as f32,
@@ -963,6 +982,7 @@ impl ToF32 for GpuParams {
             vehicle_from_body: f32s(self.vehicle_from_body),
             imu_time_offset_s: split_time(self.imu_time_offset_s, t0),
             flags: self.flags,
+            gnss_robust_way_back_n: self.gnss_robust_way_back_n,
         }
     }
 }
@@ -970,7 +990,7 @@ impl ToF32 for GpuParams {
 impl ToF32 for GpuFilterState {
     type F32 = GpuFilterStateF32;
     fn to_f32(&self, t0: f64) -> GpuFilterStateF32 {
-        let mut stats = [0.0f32; 32];
+        let mut stats = [0.0f32; 2 * STATS_LEN];
         for (k, v) in self.stats.iter().enumerate() {
             let d = split_df(*v);
             stats[2 * k] = d[0];
@@ -1030,7 +1050,7 @@ impl ToF32 for GpuFilterState {
 impl GpuFilterStateF32 {
     /// Back to the f64 mirror (absolute times).
     pub fn to_f64(&self) -> GpuFilterState {
-        let mut stats = [0.0f64; 16];
+        let mut stats = [0.0f64; STATS_LEN];
         for (k, v) in stats.iter_mut().enumerate() {
             *v = join_df([self.stats[2 * k], self.stats[2 * k + 1]]);
         }
@@ -1171,14 +1191,14 @@ mod tests {
         check_f32::<GpuGnssF32>(GpuGnssF32::fields(), 60);
         check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 96);
         check_f32::<GpuNavF32>(GpuNavF32::fields(), 124);
-        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 240);
-        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 884);
+        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 252);
+        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 900);
         check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 64);
         check_f32::<GpuTrajPointF32>(GpuTrajPointF32::fields(), 288);
-        assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 224);
-        assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 236);
+        assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 232);
+        assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 244);
         assert_eq!(std::mem::offset_of!(GpuGnssF32, solution), 52);
-        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 828);
+        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 844);
         assert_eq!(std::mem::size_of::<PackedCovF32>(), 2 * 4 * N_COV_UNIQUE);
         // uniform blocks: size a multiple of 16
         assert_eq!(std::mem::size_of::<GpuFilterDispatchF32>() % 16, 0);
@@ -1258,16 +1278,16 @@ mod tests {
     fn mirror_sizes_and_offsets_match_wgsl_rules() {
         check::<GpuImu>(GpuImu::fields(), 64);
         check::<GpuGnss>(GpuGnss::fields(), 72);
-        check::<GpuFilterState>(GpuFilterState::fields(), 912);
+        check::<GpuFilterState>(GpuFilterState::fields(), 928);
         check::<GpuFilterDispatch>(GpuFilterDispatch::fields(), 64);
         check::<GpuTrajPoint>(GpuTrajPoint::fields(), 336);
         check::<GpuTruth>(GpuTruth::fields(), 80);
         check::<GpuNav>(GpuNav::fields(), 168);
-        check::<GpuParams>(GpuParams::fields(), 424);
-        assert_eq!(std::mem::offset_of!(GpuParams, imu_time_offset_s), 408);
-        assert_eq!(std::mem::offset_of!(GpuParams, flags), 416);
+        check::<GpuParams>(GpuParams::fields(), 440);
+        assert_eq!(std::mem::offset_of!(GpuParams, imu_time_offset_s), 424);
+        assert_eq!(std::mem::offset_of!(GpuParams, flags), 432);
         assert_eq!(std::mem::offset_of!(GpuGnss, solution), 64);
-        assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 856);
+        assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 872);
     }
 
     #[test]

@@ -56,8 +56,15 @@ pub struct InnovationStats {
     pub nll_sum: f64,
     /// Measurement dimension (for the expected NIS).
     pub dim: u32,
-    /// Updates rejected by a gate.
+    /// Updates rejected by a gate (GNSS: excluded by the judgment).
     pub rejected: u64,
+    /// Of `count`: applied with R inflated (GNSS: down-weighted by the judgment, or taken on
+    /// the way back).
+    #[serde(default)]
+    pub downweighted: u64,
+    /// Of `downweighted`: taken on the judgment's way back (after a run of exclusions).
+    #[serde(default)]
+    pub way_back: u64,
 }
 
 impl InnovationStats {

@@ -97,6 +97,27 @@ impl Default for StaticDetect {
     }
 }
 
+/// The GNSS judgment's defaults. Full weight up to NIS 30 (d = 5.5, about 3× the reported σ
+/// on each axis: receivers' σ are inputs, not truth, and urban RTK fixes run at 3× theirs);
+/// down-weighted up to 400 (d = 20); excluded beyond. The way back after one exclusion: a lone
+/// outlier (a 3 m jump of a fix that reports 2 cm) is dropped, a second disagreeing fix in a
+/// row is taken Huber-style. Chosen on the simulated urban and default drives (seeds 1, 2,
+/// 3, 5, 11; BENCHMARKS.md) against χ²₃(95 %) = 7.81 / 40 and 20 / 200, and the way back
+/// after 3 or 10: tighter bands down-weight good fixes whose σ is too small, and a later way
+/// back lets a filter that lags at the start of a drive lock itself out.
+pub const DEFAULT_GNSS_ROBUST_K0_CHI2: f64 = 30.0;
+pub const DEFAULT_GNSS_ROBUST_K1_CHI2: f64 = 400.0;
+pub const DEFAULT_GNSS_ROBUST_WAY_BACK_N: u32 = 1;
+fn default_gnss_robust_k0_chi2() -> f64 {
+    DEFAULT_GNSS_ROBUST_K0_CHI2
+}
+fn default_gnss_robust_k1_chi2() -> f64 {
+    DEFAULT_GNSS_ROBUST_K1_CHI2
+}
+fn default_gnss_robust_way_back_n() -> u32 {
+    DEFAULT_GNSS_ROBUST_WAY_BACK_N
+}
+
 /// Which updates run and with what noise.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct UpdateParams {
@@ -108,6 +129,20 @@ pub struct UpdateParams {
     pub gnss_gate_chi2: f64,
     /// Inflate R instead of rejecting when the gate trips (R × NIS/gate), if true.
     pub gnss_gate_inflate: bool,
+    /// GNSS quality judgment (`ekf::Gate::Igg3`): each fix's NIS (3 DoF) against the INS
+    /// prediction with the filter's own covariance; full weight up to this χ² value, 0 = off.
+    /// A χ² gate (`gnss_gate_chi2` > 0) takes its place.
+    #[serde(default = "default_gnss_robust_k0_chi2")]
+    pub gnss_robust_k0_chi2: f64,
+    /// Down-weighted up to this χ² value, excluded beyond it.
+    #[serde(default = "default_gnss_robust_k1_chi2")]
+    pub gnss_robust_k1_chi2: f64,
+    /// After this many consecutive fixes excluded by the judgment, the next ones are taken
+    /// Huber-style (R × NIS/k0²) until one is accepted again: the way back when the filter
+    /// rather than the fixes is wrong. 0 = never (a run of `GATE_STORM_LEN` exclusions then
+    /// flags a gate storm).
+    #[serde(default = "default_gnss_robust_way_back_n")]
+    pub gnss_robust_way_back_n: u32,
     /// Enable non-holonomic constraint, its σ (m/s) and the rate at which it is applied (Hz).
     pub nhc_enabled: bool,
     pub nhc_std_m_s: f64,
@@ -131,6 +166,9 @@ impl Default for UpdateParams {
             gnss_std_floor_m: 0.002,
             gnss_gate_chi2: 0.0,
             gnss_gate_inflate: false,
+            gnss_robust_k0_chi2: DEFAULT_GNSS_ROBUST_K0_CHI2,
+            gnss_robust_k1_chi2: DEFAULT_GNSS_ROBUST_K1_CHI2,
+            gnss_robust_way_back_n: DEFAULT_GNSS_ROBUST_WAY_BACK_N,
             nhc_enabled: false,
             nhc_std_m_s: 0.1,
             nhc_rate_hz: 1.0,

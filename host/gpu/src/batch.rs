@@ -19,7 +19,7 @@ use bytemuck::Zeroable;
 use egi_kernels::gpu_layout::{
     cov_from_f32, cov_to_f32, gnss_flags, packed_index, GpuFilterDispatch, GpuFilterState, GpuFilterStateF32, GpuGnss,
     GpuImu, GpuImuF32, GpuNav, GpuNavF32, GpuParams, GpuTrajPoint, GpuTrajPointF32, GpuTruth, GpuTruthF32, PackedCov,
-    PackedCovF32, ToF32, ToGpu, NONE_U32,
+    PackedCovF32, ToF32, ToGpu, NONE_U32, STATS_GNSS_DOWNWEIGHTED, STATS_GNSS_WAY_BACK,
 };
 use egi_kernels::mech::NavNominal;
 use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason, ErrorSums, InnovationStats, TruthErrors};
@@ -330,7 +330,24 @@ fn sums(e: &[f64]) -> ErrorSums {
 fn istats(s: &[f64], dim: u32) -> InnovationStats {
     let count = s[0] as u64;
     let rejected = s[3] as u64;
-    InnovationStats { count, nis_sum: s[1], nll_sum: s[2], dim: if count + rejected > 0 { dim } else { 0 }, rejected }
+    InnovationStats {
+        count,
+        nis_sum: s[1],
+        nll_sum: s[2],
+        dim: if count + rejected > 0 { dim } else { 0 },
+        rejected,
+        downweighted: 0,
+        way_back: 0,
+    }
+}
+
+/// The GNSS statistics with the judgment's counts (`STATS_GNSS_*`).
+fn gnss_istats(stats: &[f64]) -> InnovationStats {
+    InnovationStats {
+        downweighted: stats[STATS_GNSS_DOWNWEIGHTED] as u64,
+        way_back: stats[STATS_GNSS_WAY_BACK] as u64,
+        ..istats(&stats[0..4], 3)
+    }
 }
 
 /// CandidateMetrics of one instance from its final GPU state (run_instance's epilogue).
@@ -378,7 +395,7 @@ fn metrics_of(nav: &GpuNav, st: &GpuFilterState) -> CandidateMetrics {
             pitch_rad: sums(&st.errs[g + 5]),
             heading_rad: sums(&st.errs[g + 6]),
         },
-        gnss: istats(&st.stats[0..4], 3),
+        gnss: gnss_istats(&st.stats),
         zupt: istats(&st.stats[4..8], 3),
         nhc: istats(&st.stats[8..12], 2),
         zihr: istats(&st.stats[12..16], 1),

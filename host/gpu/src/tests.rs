@@ -586,11 +586,11 @@ pub(crate) fn assert_metrics_agree(
         [("gnss", &g.gnss, &c.gnss), ("zupt", &g.zupt, &c.zupt), ("nhc", &g.nhc, &c.nhc), ("zihr", &g.zihr, &c.zihr)]
     {
         assert_eq!(
-            (a.count, a.rejected, a.dim),
-            (b.count, b.rejected, b.dim),
-            "instance {k}: {name} (count, rejected, dim) GPU {:?} CPU {:?}",
-            (a.count, a.rejected, a.dim),
-            (b.count, b.rejected, b.dim)
+            (a.count, a.rejected, a.downweighted, a.way_back, a.dim),
+            (b.count, b.rejected, b.downweighted, b.way_back, b.dim),
+            "instance {k}: {name} (count, rejected, down-weighted, way back, dim) GPU {:?} CPU {:?}",
+            (a.count, a.rejected, a.downweighted, a.way_back, a.dim),
+            (b.count, b.rejected, b.downweighted, b.way_back, b.dim)
         );
         assert!(
             rel_ok(a.nis_sum, b.nis_sum, 0.01, 1e-9),
@@ -651,6 +651,13 @@ fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Prec
     let drive = egi_runner::synthetic::with_recorded_defects(egi_runner::synthetic::synthetic_drive(60.0, 6));
     let cpu = agreement_on(pref, prec, layout, drive, 12, pos_budget_m(prec));
     assert!(cpu.iter().map(|m| m.gnss.rejected).sum::<u64>() > 0, "the outliers must trip the gate of some instance");
+    let judged = |f: fn(&CandidateMetrics) -> u64| cpu.iter().map(f).sum::<u64>();
+    assert!(
+        judged(|m| m.gnss.downweighted) > 0 && judged(|m| m.gnss.way_back) > 0,
+        "the GNSS judgment must down-weight some fixes ({}) and take some on its way back ({})",
+        judged(|m| m.gnss.downweighted),
+        judged(|m| m.gnss.way_back)
+    );
 }
 
 /// Recording gaps (`FilterCore::begin_imu` / `next_coast`, mirrored in `push_imu` of

@@ -168,6 +168,17 @@ pub struct UpdatesFile {
     /// 0 = gate off.
     pub gnss_gate_chi2: f64,
     pub gnss_gate_inflate: bool,
+    /// The GNSS judgment (IGG-III on each fix's NIS): full weight up to this χ² value (0 =
+    /// off), down-weighted up to `gnss_robust_k1_chi2`, excluded beyond it; the way back after
+    /// `gnss_robust_way_back_n` consecutive exclusions (0 = never). A χ² gate
+    /// (`gnss_gate_chi2` > 0) takes its place. Absent in files written before it existed: the
+    /// defaults.
+    #[serde(default = "default_gnss_robust_k0_chi2")]
+    pub gnss_robust_k0_chi2: f64,
+    #[serde(default = "default_gnss_robust_k1_chi2")]
+    pub gnss_robust_k1_chi2: f64,
+    #[serde(default = "default_gnss_robust_way_back_n")]
+    pub gnss_robust_way_back_n: u32,
     pub nhc_enabled: bool,
     pub nhc_std_m_s: f64,
     pub nhc_rate_hz: f64,
@@ -190,6 +201,16 @@ pub struct StaticDetectFile {
     /// absent in files written before it existed: the default).
     #[serde(default = "default_filter_speed_max_m_s")]
     pub filter_speed_max_m_s: f64,
+}
+
+fn default_gnss_robust_k0_chi2() -> f64 {
+    egi_kernels::params::DEFAULT_GNSS_ROBUST_K0_CHI2
+}
+fn default_gnss_robust_k1_chi2() -> f64 {
+    egi_kernels::params::DEFAULT_GNSS_ROBUST_K1_CHI2
+}
+fn default_gnss_robust_way_back_n() -> u32 {
+    egi_kernels::params::DEFAULT_GNSS_ROBUST_WAY_BACK_N
 }
 
 fn default_filter_speed_max_m_s() -> f64 {
@@ -241,6 +262,9 @@ impl FilterConfigFile {
                 gnss_std_floor_m: u.gnss_std_floor_m,
                 gnss_gate_chi2: u.gnss_gate_chi2,
                 gnss_gate_inflate: u.gnss_gate_inflate,
+                gnss_robust_k0_chi2: u.gnss_robust_k0_chi2,
+                gnss_robust_k1_chi2: u.gnss_robust_k1_chi2,
+                gnss_robust_way_back_n: u.gnss_robust_way_back_n,
                 nhc_enabled: u.nhc_enabled,
                 nhc_std_m_s: u.nhc_std_m_s,
                 nhc_rate_hz: u.nhc_rate_hz,
@@ -293,6 +317,9 @@ impl FilterConfigFile {
                 gnss_std_floor_m: u.gnss_std_floor_m,
                 gnss_gate_chi2: u.gnss_gate_chi2,
                 gnss_gate_inflate: u.gnss_gate_inflate,
+                gnss_robust_k0_chi2: u.gnss_robust_k0_chi2,
+                gnss_robust_k1_chi2: u.gnss_robust_k1_chi2,
+                gnss_robust_way_back_n: u.gnss_robust_way_back_n,
                 nhc_enabled: u.nhc_enabled,
                 nhc_std_m_s: u.nhc_std_m_s,
                 nhc_rate_hz: u.nhc_rate_hz,
@@ -377,6 +404,18 @@ impl FilterConfigFile {
         pos("updates.gnss_std_scale_single", u.gnss_std_scale_single)?;
         nonneg("updates.gnss_std_floor_m", u.gnss_std_floor_m)?;
         nonneg("updates.gnss_gate_chi2", u.gnss_gate_chi2)?;
+        nonneg("updates.gnss_robust_k0_chi2", u.gnss_robust_k0_chi2)?;
+        if u.gnss_robust_k0_chi2 > 0.0 {
+            if !(u.gnss_robust_k1_chi2.is_finite() && u.gnss_robust_k1_chi2 > u.gnss_robust_k0_chi2) {
+                return Err(err(
+                    "updates.gnss_robust_k1_chi2",
+                    format!(
+                        "must be a finite value above updates.gnss_robust_k0_chi2 ({}), got {}",
+                        u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2
+                    ),
+                ));
+            }
+        }
         pos("updates.nhc_std_m_s", u.nhc_std_m_s)?;
         pos("updates.nhc_rate_hz", u.nhc_rate_hz)?;
         nonneg("updates.nhc_min_speed_m_s", u.nhc_min_speed_m_s)?;

@@ -124,6 +124,8 @@ fn int_consts() -> String {
     u("DIV_GATE_STORM", D::GateStorm as usize);
     u("DIV_ERROR_BOUND", D::ErrorBound as usize);
     u("GATE_STORM_LEN", crate::filter::GATE_STORM_LEN as usize);
+    u("STATS_GNSS_DOWNWEIGHTED", crate::gpu_layout::STATS_GNSS_DOWNWEIGHTED);
+    u("STATS_GNSS_WAY_BACK", crate::gpu_layout::STATS_GNSS_WAY_BACK);
     s
 }
 
@@ -137,6 +139,7 @@ fn math_consts(d: &mut dyn FnMut(&str, f64)) {
     d("MATH_TWO_OVER_PI", FRAC_2_PI);
     d("MATH_TAN_PI_8", SQRT_2 - 1.0);
     d("MATH_SQRT_2", SQRT_2);
+    d("IGG3_MIN_WEIGHT", crate::ekf::IGG3_MIN_WEIGHT);
 }
 
 fn f64_consts(mut s: String) -> String {

@@ -330,6 +330,59 @@ struct Outcome {
     accepted: bool,
     nis: real,
     nll: real,
+    // the factor on R the update was applied with (ekf::UpdateOutcome::r_scale)
+    r_scale: real,
+}
+
+// ekf::Gate: how an update's NIS is judged. OPEN; CHI2 (a = the gate, flag = inflate); IGG3
+// (a = k0², b = k1², flag = on the way back).
+const GATE_OPEN: u32 = 0u;
+const GATE_CHI2: u32 = 1u;
+const GATE_IGG3: u32 = 2u;
+struct Gate {
+    mode: u32,
+    a: real,
+    b: real,
+    flag: bool,
+}
+
+fn gate_open() -> Gate {
+    var g: Gate;
+    g.mode = GATE_OPEN;
+    return g;
+}
+
+// ekf::Gate::r_scale: the factor on R for an update of this NIS, −1 when it is not applied.
+fn gate_r_scale(g: Gate, nis: real) -> real {
+    if (g.mode == GATE_CHI2) {
+        if (g.a <= 0.0lf || nis <= g.a) {
+            return 1.0lf;
+        }
+        if (g.flag) {
+            return nis / g.a;
+        }
+        return -1.0lf;
+    }
+    if (g.mode == GATE_IGG3) {
+        if (nis <= g.a) {
+            return 1.0lf;
+        }
+        if (g.flag) {
+            return nis / g.a;
+        }
+        if (nis <= g.b) {
+            let d = sqrt(nis);
+            let k0 = sqrt(g.a);
+            let k1 = sqrt(g.b);
+            let t = (k1 - d) / (k1 - k0);
+            let w = (k0 / d) * t * t;
+            if (w >= IGG3_MIN_WEIGHT) {
+                return 1.0lf / w;
+            }
+        }
+        return -1.0lf;
+    }
+    return 1.0lf;
 }
 
 struct Chol {
@@ -392,10 +445,11 @@ fn blk(i: u32, j: u32) -> mat3x3<real> {
 // WG: called in uniform control flow by every thread; the scalar part (S, its Cholesky factor,
 // NIS, the gate and inflation) runs in every thread on the same workgroup data, and thread 0's
 // verdict is the group's; the block-row work is one row per thread (t < 7), P' by block pairs.
-fn joseph(ms: Meas, gate_chi2: real, inflate: bool) -> Outcome {
+fn joseph(ms: Meas, g: Gate) -> Outcome {
     var o: Outcome;
     o.ok = false;
     o.accepted = false;
+    o.r_scale = 0.0lf;
     // padding: unused rows get R = 1 and zero H, ν = 0 (no effect on NIS, det, K)
     var r = ms.r;
     var used = vec3<real>(1.0lf, 1.0lf, 1.0lf);
@@ -434,12 +488,13 @@ fn joseph(ms: Meas, gate_chi2: real, inflate: bool) -> Outcome {
         let ln_det = 2.0lf * (ln_d(ch.l[0][0]) + ln_d(ch.l[1][1]) + ln_d(ch.l[2][2]));
         o.nll = 0.5lf * (ln_det + f64(ms.m) * MATH_LN_2PI + o.nis);
         verdict = JOSEPH_ACCEPT;
-        if (gate_chi2 > 0.0lf && o.nis > gate_chi2) {
-            if (!inflate) {
-                verdict = JOSEPH_REJECT;
-            } else {
-                let k = o.nis / gate_chi2;
-                r = ms.r * k;
+        let rs = gate_r_scale(g, o.nis);
+        if (rs < 0.0lf) {
+            verdict = JOSEPH_REJECT;
+        } else {
+            o.r_scale = rs;
+            if (rs != 1.0lf) {
+                r = ms.r * rs;
                 if (ms.m < 3u) { r.z = 1.0lf; }
                 if (ms.m < 2u) { r.y = 1.0lf; }
                 s = hph + diag3(r);
@@ -470,12 +525,13 @@ fn joseph(ms: Meas, gate_chi2: real, inflate: bool) -> Outcome {
     let ln_det = 2.0lf * (ln_d(ch.l[0][0]) + ln_d(ch.l[1][1]) + ln_d(ch.l[2][2]));
     o.nll = 0.5lf * (ln_det + real(ms.m) * MATH_LN_2PI + o.nis);
     o.ok = true;
-    if (gate_chi2 > 0.0lf && o.nis > gate_chi2) {
-        if (!inflate) {
-            return o;
-        }
-        let k = o.nis / gate_chi2;
-        r = ms.r * k;
+    let rs = gate_r_scale(g, o.nis);
+    if (rs < 0.0lf) {
+        return o;
+    }
+    o.r_scale = rs;
+    if (rs != 1.0lf) {
+        r = ms.r * rs;
         if (ms.m < 3u) { r.z = 1.0lf; }
         if (ms.m < 2u) { r.y = 1.0lf; }
         s = hph + diag3(r);
@@ -602,8 +658,8 @@ fn joseph(ms: Meas, gate_chi2: real, inflate: bool) -> Outcome {
 
 // apply + record of kernels/src/filter_core.rs: run the update, flag on failure, accumulate
 // the statistics (stats slot k: count, Σ NIS, Σ NLL, rejected).
-fn apply_and_record(ms: Meas, gate_chi2: real, inflate: bool, k: u32) -> Outcome {
-    let o = joseph(ms, gate_chi2, inflate);
+fn apply_and_record(ms: Meas, g: Gate, k: u32) -> Outcome {
+    let o = joseph(ms, g);
     if (!o.ok) {
         // a failed Cholesky is reported as non-finite (as the CPU does); a failed variance
         // check has flagged its own reason already
@@ -615,12 +671,18 @@ fn apply_and_record(ms: Meas, gate_chi2: real, inflate: bool, k: u32) -> Outcome
         acc_stat(4u * k, 1.0f);
         acc_stat(4u * k + 1u, o.nis);
         acc_stat(4u * k + 2u, o.nll);
+        if (o.r_scale != 1.0f) {
+            acc_stat(STATS_GNSS_DOWNWEIGHTED, 1.0f);
+        }
     } else {
         acc_stat(4u * k + 3u, 1.0f);
 #else
         st.stats[4u * k] = st.stats[4u * k] + 1.0lf;
         st.stats[4u * k + 1u] = st.stats[4u * k + 1u] + o.nis;
         st.stats[4u * k + 2u] = st.stats[4u * k + 2u] + o.nll;
+        if (o.r_scale != 1.0lf) {
+            st.stats[STATS_GNSS_DOWNWEIGHTED] = st.stats[STATS_GNSS_DOWNWEIGHTED] + 1.0lf;
+        }
     } else {
         st.stats[4u * k + 3u] = st.stats[4u * k + 3u] + 1.0lf;
 #endif
@@ -713,26 +775,52 @@ fn build_meas(kind: u32, fi: u32, since_s: real) -> Meas {
     return ms;
 }
 
+// filter_core.rs's gnss_gate: the judgment of the next GNSS fix, the χ² gate where one is
+// set, else the IGG-III judgment (on its way back, with `way_back`, after
+// gnss_robust_way_back_n consecutive exclusions).
+fn gnss_gate(way_back: bool) -> Gate {
+    var g: Gate;
+    if (prm.gnss_gate_chi2 <= 0.0lf && prm.gnss_robust_k0_chi2 > 0.0lf) {
+        g.mode = GATE_IGG3;
+        g.a = prm.gnss_robust_k0_chi2;
+        g.b = prm.gnss_robust_k1_chi2;
+        let n = prm.gnss_robust_way_back_n;
+        g.flag = way_back && n > 0u && st.rejected_run >= n;
+    } else {
+        g.mode = GATE_CHI2;
+        g.a = prm.gnss_gate_chi2;
+        g.flag = (prm.flags & PF_GATE_INFLATE) != 0u;
+    }
+    return g;
+}
+
 // One update of any kind (the single call site of the Joseph update, so that it is inlined
-// once), with the gate-storm bookkeeping of filter_core.rs's gnss_update for GNSS.
+// once), with the bookkeeping of filter_core.rs's gnss_update for GNSS: the run of exclusions,
+// the way back and the gate storm.
 fn run_update(kind: u32, fi: u32, since_s: real) {
     if (kind == UPD_GNSS && diverged()) {
         return;
     }
     let ms = build_meas(kind, fi, since_s);
-    var gate = 0.0lf;
-    var inflate = false;
+    var g = gate_open();
     if (kind == UPD_GNSS) {
-        gate = prm.gnss_gate_chi2;
-        inflate = (prm.flags & PF_GATE_INFLATE) != 0u;
+        g = gnss_gate(true);
     }
-    let o = apply_and_record(ms, gate, inflate, kind);
+    let o = apply_and_record(ms, g, kind);
     if (kind == UPD_GNSS && o.ok) {
-        if (o.accepted) {
+        // the run of exclusions ends with a fix the judgment itself takes
+        if (gate_r_scale(gnss_gate(false), o.nis) >= 0.0lf) {
             st.rejected_run = 0u;
         } else {
             st.rejected_run = st.rejected_run + 1u;
-            if (st.rejected_run >= GATE_STORM_LEN) {
+            let has_way_back = g.mode == GATE_IGG3 && prm.gnss_robust_way_back_n > 0u;
+            if (o.accepted) {
+#ifdef F32
+                acc_stat(STATS_GNSS_WAY_BACK, 1.0f);
+#else
+                st.stats[STATS_GNSS_WAY_BACK] = st.stats[STATS_GNSS_WAY_BACK] + 1.0lf;
+#endif
+            } else if (st.rejected_run >= GATE_STORM_LEN && !has_way_back) {
                 flag(DIV_GATE_STORM);
             }
         }
