@@ -219,8 +219,32 @@ pub struct FilterCore {
     vehicle_from_body: Matrix3<f64>,
     lever_arm: Vector3<f64>,
     pub stats: FilterStats,
+    /// The judgment of the last GNSS fix applied (for the rerun NIS plot's marks).
+    pub last_gnss: Option<GnssJudgment>,
     step: u64,
     diverged: Option<Divergence>,
+}
+
+/// What the GNSS judgment made of one fix.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GnssVerdict {
+    /// Applied at full weight.
+    Accepted,
+    /// Applied with R inflated by the judgment (or by an inflating χ² gate).
+    DownWeighted,
+    /// Applied Huber-style on the judgment's way back after a run of exclusions.
+    WayBack,
+    /// Not applied (excluded by the judgment, or rejected by the χ² gate).
+    Excluded,
+}
+
+/// One GNSS fix's NIS (against the INS prediction with the filter's covariance, with the
+/// fix's own R) and the judgment's verdict, at filter time `t_s`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GnssJudgment {
+    pub t_s: f64,
+    pub nis: f64,
+    pub verdict: GnssVerdict,
 }
 
 fn vec3(a: [f64; 3]) -> Vector3<f64> {
@@ -276,6 +300,7 @@ impl FilterCore {
             rejected_run: 0,
             mean_dt_s: 0.0,
             stats: FilterStats::default(),
+            last_gnss: None,
             step: 0,
             diverged: None,
         }
@@ -570,6 +595,12 @@ impl FilterCore {
         let (h, z, r) = updates::cupt_eq9_11(&self.nav, &self.lever_arm, fix.lat_rad, fix.lon_rad, fix.h_m, &std);
         if let Some(o) = self.apply(cov, &h, &z, &r, gate) {
             record(&mut self.stats.gnss, &o, 3);
+            let verdict = match (o.accepted, o.r_scale == 1.0) {
+                (false, _) => GnssVerdict::Excluded,
+                (true, true) => GnssVerdict::Accepted,
+                (true, false) => GnssVerdict::DownWeighted,
+            };
+            self.last_gnss = Some(GnssJudgment { t_s: self.t_s, nis: o.nis, verdict });
             // the run of exclusions ends with a fix the judgment itself takes
             if judged.r_scale(o.nis).is_some() {
                 self.rejected_run = 0;
@@ -577,6 +608,7 @@ impl FilterCore {
                 self.rejected_run += 1;
                 if o.accepted {
                     self.stats.gnss.way_back += 1;
+                    self.last_gnss = Some(GnssJudgment { t_s: self.t_s, nis: o.nis, verdict: GnssVerdict::WayBack });
                 } else if self.rejected_run >= GATE_STORM_LEN && !has_way_back {
                     // (the judgment's way back takes a run of exclusions instead)
                     self.flag(DivergenceReason::GateStorm);

@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 use egi_calib::sync::SyncResult;
 use egi_datasets::Drive;
 use egi_kernels::earth::ned_offset_m;
+use egi_kernels::filter_core::GnssVerdict;
 use egi_kernels::{NavState, SolutionType};
 use egi_runner::replay::{Replay, UpdateKind};
 use egi_tuner::output::Leaderboard;
@@ -86,6 +87,21 @@ pub fn stride_indices(n: usize, max: usize) -> Vec<usize> {
     let mut v: Vec<usize> = (0..max).map(|k| ((k as f64 * step).round() as usize).min(n - 1)).collect();
     v.dedup();
     v
+}
+
+/// The marks of the GNSS judgment's verdicts on the GNSS NIS plot: verdict, entity part
+/// (`nis/gnss/{part}`), label, colour. Accepted fixes are the plain NIS points.
+pub fn gnss_verdict_marks() -> [(GnssVerdict, &'static str, &'static str, Color); 3] {
+    [
+        (
+            GnssVerdict::DownWeighted,
+            "downweighted",
+            "GNSS down-weighted by the judgment",
+            Color::from_rgb(240, 160, 30),
+        ),
+        (GnssVerdict::WayBack, "way_back", "GNSS taken on the judgment's way back", Color::from_rgb(150, 70, 200)),
+        (GnssVerdict::Excluded, "excluded", "GNSS excluded by the judgment", Color::from_rgb(220, 40, 40)),
+    ]
 }
 
 /// What a finished recording holds (for the CLI's summary line and the tests).
@@ -441,6 +457,19 @@ impl RrdWriter {
             let ent = nis_series(kind.name(), "nis");
             self.style_points(&ent, &format!("{} NIS (χ², {} dof)", kind.name(), kind.dim()), candidate_color(1), 2.0)?;
             self.series(&ent, &tn, &v)?;
+            if kind == UpdateKind::Gnss {
+                // the GNSS judgment's marks over the NIS of every fix it judged
+                for (verdict, part, name, color) in gnss_verdict_marks() {
+                    let (tm, vm): (Vec<f64>, Vec<f64>) =
+                        ev.iter().filter(|e| e.verdict == verdict).map(|e| (e.t_s, e.nis)).unzip();
+                    if tm.is_empty() {
+                        continue;
+                    }
+                    let e = nis_series(kind.name(), part);
+                    self.style_points(&e, name, color, 4.0)?;
+                    self.series(&e, &tm, &vm)?;
+                }
+            }
             let (lo, hi) = (chi2::chi2_quantile(0.025, kind.dim()), chi2::chi2_quantile(0.975, kind.dim()));
             let ends = [tn[0], tn[tn.len() - 1]];
             let red = Color::from_rgb(220, 60, 60);

@@ -110,6 +110,12 @@ fn tune_recording_holds_tracks_errors_nis_imu_errors_and_the_landscape() {
         }
     }
     assert!(best.nis.iter().any(|e| e.kind == UpdateKind::Gnss) && best.nis.iter().any(|e| e.kind == UpdateKind::Zupt));
+    // the GNSS judgment's marks: one point per fix of each verdict, none where there is none
+    for (verdict, part, _, _) in egi_viz::gnss_verdict_marks() {
+        let n = best.nis.iter().filter(|e| e.kind == UpdateKind::Gnss && e.verdict == verdict).count();
+        let e = nis_series("gnss", part);
+        assert_eq!(c.entities.get(&e).map_or(0, |s| s.rows - s.static_rows), n.min(MAX_SERIES_POINTS), "{e}");
+    }
     // estimated IMU errors every sample; the simulator's true values at the start (and end for biases)
     let e = imu_series("gyro_bias", "x", "estimate");
     assert_eq!(c.rows(&e) - 1, best.samples.len());

@@ -259,6 +259,12 @@ pub struct UpdatesOverride {
     #[serde(default, deserialize_with = "de_opt_f64")]
     pub gnss_gate_chi2: Option<f64>,
     pub gnss_gate_inflate: Option<bool>,
+    /// The GNSS judgment's band (`FilterParams` `gnss_robust_*`; k0 = 0 turns it off).
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_robust_k0_chi2: Option<f64>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_robust_k1_chi2: Option<f64>,
+    pub gnss_robust_way_back_n: Option<u32>,
     pub nhc_enabled: Option<bool>,
     #[serde(default, deserialize_with = "de_opt_f64")]
     pub nhc_std_m_s: Option<f64>,
@@ -302,6 +308,11 @@ impl UpdatesOverride {
         set(&mut u.gnss_std_scale[SolutionType::Single.index()], self.gnss_std_scale_single);
         set(&mut u.gnss_std_floor_m, self.gnss_std_floor_m);
         set(&mut u.gnss_gate_chi2, self.gnss_gate_chi2);
+        set(&mut u.gnss_robust_k0_chi2, self.gnss_robust_k0_chi2);
+        set(&mut u.gnss_robust_k1_chi2, self.gnss_robust_k1_chi2);
+        if let Some(n) = self.gnss_robust_way_back_n {
+            u.gnss_robust_way_back_n = n;
+        }
         set(&mut u.nhc_std_m_s, self.nhc_std_m_s);
         set(&mut u.nhc_rate_hz, self.nhc_rate_hz);
         set(&mut u.nhc_min_speed_m_s, self.nhc_min_speed_m_s);

@@ -89,6 +89,34 @@ pub fn run(a: RunArgs) -> Result<()> {
 }
 
 /// What the filter did across the drive's IMU recording gaps (None without any).
+/// What the GNSS judgment decided: accepted at full weight, down-weighted (of which on the way
+/// back), excluded; or the χ² gate's count where a gate replaces it.
+pub(crate) fn gnss_judgment_report(g: &egi_kernels::metrics::InnovationStats, p: &egi_kernels::FilterParams) -> String {
+    let u = &p.updates;
+    let applied = g.count + g.rejected;
+    if u.gnss_gate_chi2 > 0.0 {
+        return format!(
+            "GNSS fixes {applied}: {} accepted, {} {} by the χ² gate {} (updates.gnss_gate_chi2)",
+            g.count,
+            if u.gnss_gate_inflate { g.downweighted } else { g.rejected },
+            if u.gnss_gate_inflate { "inflated" } else { "rejected" },
+            u.gnss_gate_chi2
+        );
+    }
+    if u.gnss_robust_k0_chi2 <= 0.0 {
+        return format!("GNSS fixes {applied}: all accepted (the judgment is off: updates.gnss_robust_k0_chi2 = 0)");
+    }
+    format!(
+        "GNSS judgment (NIS full weight ≤ {}, excluded > {}): {} accepted, {} down-weighted ({} on the way back), {} excluded, of {applied} fixes",
+        u.gnss_robust_k0_chi2,
+        u.gnss_robust_k1_chi2,
+        g.count - g.downweighted,
+        g.downweighted,
+        g.way_back,
+        g.rejected
+    )
+}
+
 pub(crate) fn gap_report(g: &egi_kernels::metrics::GapStats) -> Option<String> {
     (g.count > 0).then(|| {
         format!(
@@ -136,6 +164,7 @@ fn run_drive(
         m.nhc.count,
         m.zihr.count
     );
+    println!("{}", gnss_judgment_report(&m.gnss, &p));
     if let Some(line) = gap_report(&m.gaps) {
         println!("{line}");
     }

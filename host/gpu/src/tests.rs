@@ -527,11 +527,15 @@ pub(crate) fn dump_metrics(k: usize, g: &CandidateMetrics, c: &CandidateMetrics)
         [("gnss", &g.gnss, &c.gnss), ("zupt", &g.zupt, &c.zupt), ("nhc", &g.nhc, &c.nhc), ("zihr", &g.zihr, &c.zihr)]
     {
         line += &format!(
-            " {name} {}/{} rej {}/{} nis {:.1e} nll {:.1e};",
+            " {name} {}/{} rej {}/{} dw {}/{} wb {}/{} nis {:.1e} nll {:.1e};",
             a.count,
             b.count,
             a.rejected,
             b.rejected,
+            a.downweighted,
+            b.downweighted,
+            a.way_back,
+            b.way_back,
             r(a.nis_sum, b.nis_sum),
             r(a.nll_sum, b.nll_sum)
         );
@@ -739,7 +743,7 @@ pub(crate) fn agreement_on(
     if std::env::var_os("EGI_GPU_TEST_DUMP").is_some() {
         for (k, p) in params.iter().enumerate() {
             let u = &p.updates;
-            eprintln!("params {k}: zupt {} {:.4} zihr {} {:.2e} nhc {} {:.3} gate {:.1} gnss_scale {:.2} corr {:?} bg {:.2e} arw {:.2e}", u.zupt_enabled, u.zupt_std_m_s, u.zihr_enabled, u.zihr_std_rad, u.nhc_enabled, u.nhc_std_m_s, u.gnss_gate_chi2, u.gnss_std_scale[0], p.imu_noise.corr_time_s, p.imu_noise.gyro_bias_std_rad_s[0], p.imu_noise.arw_rad_sqrt_s[0]);
+            eprintln!("params {k}: judgment {} {} {} zupt {} {:.4} zihr {} {:.2e} nhc {} {:.3} gate {:.1} gnss_scale {:.2} corr {:?} bg {:.2e} arw {:.2e}", u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2, u.gnss_robust_way_back_n, u.zupt_enabled, u.zupt_std_m_s, u.zihr_enabled, u.zihr_std_rad, u.nhc_enabled, u.nhc_std_m_s, u.gnss_gate_chi2, u.gnss_std_scale[0], p.imu_noise.corr_time_s, p.imu_noise.gyro_bias_std_rad_s[0], p.imu_noise.arw_rad_sqrt_s[0]);
         }
     }
     assert_eq!(gpu.len(), n);

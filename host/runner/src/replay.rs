@@ -6,7 +6,7 @@
 
 use egi_kernels::earth::ned_offset_m;
 use egi_kernels::ekf::Cov;
-use egi_kernels::filter_core::FilterCore;
+use egi_kernels::filter_core::{FilterCore, GnssVerdict};
 use egi_kernels::gpu_layout::GpuTrajPoint;
 use egi_kernels::mech::NavNominal;
 use egi_kernels::rot::wrap_pi;
@@ -48,12 +48,14 @@ impl UpdateKind {
     }
 }
 
-/// One NIS value of one accepted update.
+/// One NIS value of one update: accepted (every kind), or, for GNSS, as the judgment took it
+/// (down-weighted, on the way back, excluded: the NIS an excluded fix would have had).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NisEvent {
     pub t_s: f64,
     pub kind: UpdateKind,
     pub nis: f64,
+    pub verdict: GnssVerdict,
 }
 
 /// Estimation errors (estimate − truth).
@@ -120,6 +122,8 @@ pub struct ReplayRecorder<'a> {
     truth: TruthCursor<'a>,
     k: usize,
     last: [(u64, f64); 4],
+    /// GNSS fixes applied (accepted or not) so far.
+    gnss_seen: u64,
     every_n: usize,
 }
 
@@ -132,6 +136,7 @@ impl<'a> ReplayRecorder<'a> {
             truth: TruthCursor::new(&drive.truth, 1.0),
             k: 0,
             last: [(0, 0.0); 4],
+            gnss_seen: 0,
             every_n,
         }
     }
@@ -150,10 +155,26 @@ impl<'a> ReplayRecorder<'a> {
         .into_iter()
         .enumerate()
         {
+            if kind == UpdateKind::Gnss {
+                // every fix applied, with the judgment's verdict (one per step at most)
+                let seen = s.count + s.rejected;
+                if seen > self.gnss_seen {
+                    if let Some(j) = f.last_gnss {
+                        self.nis.push(NisEvent { t_s, kind, nis: j.nis, verdict: j.verdict });
+                    }
+                    self.gnss_seen = seen;
+                }
+                continue;
+            }
             if s.count > self.last[i].0 {
                 // one accepted update per type and step at most; several are averaged
                 let n = (s.count - self.last[i].0) as f64;
-                self.nis.push(NisEvent { t_s, kind, nis: (s.nis_sum - self.last[i].1) / n });
+                self.nis.push(NisEvent {
+                    t_s,
+                    kind,
+                    nis: (s.nis_sum - self.last[i].1) / n,
+                    verdict: GnssVerdict::Accepted,
+                });
                 self.last[i] = (s.count, s.nis_sum);
             }
         }
@@ -225,7 +246,13 @@ pub fn replay_from_gpu_points(
         for (u, kind) in UpdateKind::ALL.into_iter().enumerate() {
             let (count, sum) = (p.stats[2 * u], p.stats[2 * u + 1]);
             if count > last[u].0 {
-                nis.push(NisEvent { t_s: p.t_s, kind, nis: (sum - last[u].1) / (count - last[u].0) });
+                // (the kernel records accepted updates only: no verdicts)
+                nis.push(NisEvent {
+                    t_s: p.t_s,
+                    kind,
+                    nis: (sum - last[u].1) / (count - last[u].0),
+                    verdict: GnssVerdict::Accepted,
+                });
                 last[u] = (count, sum);
             }
         }

@@ -205,15 +205,20 @@ pub fn random_params(rng: &mut SweepRng) -> FilterParams {
     if rng.uniform(0.0, 1.0) < 0.3 {
         u.gnss_gate_chi2 = sc(rng, 8.0, 30.0);
         u.gnss_gate_inflate = rng.uniform(0.0, 1.0) < 0.5;
-    } else if rng.uniform(0.0, 1.0) < 0.6 {
-        // the GNSS judgment with a band tight enough that the synthetic fixes are excluded,
-        // down-weighted and taken on the way back
-        u.gnss_robust_k0_chi2 = sc(rng, 3.0, 12.0);
-        u.gnss_robust_k1_chi2 = u.gnss_robust_k0_chi2 * sc(rng, 2.0, 10.0);
-        u.gnss_robust_way_back_n = [0, 1, 3][(rng.uniform(0.0, 3.0) as usize).min(2)];
     }
     p.lever_arm_body_m =
         [0.5 + rng.uniform(-0.02, 0.02), -0.3 + rng.uniform(-0.02, 0.02), -1.2 + rng.uniform(-0.02, 0.02)];
     p.imu_time_offset_s = rng.uniform(-0.02, 0.02);
+    // drawn from a generator of its own (seeded by this set's τ), so that the shared sequence,
+    // and with it every set drawn before the judgment existed, stays as it was
+    let rng = &mut SweepRng::new(p.imu_time_offset_s.to_bits());
+    let u = &mut p.updates;
+    if u.gnss_gate_chi2 <= 0.0 && rng.uniform(0.0, 1.0) < 0.6 {
+        // the GNSS judgment with a band tight enough that the synthetic fixes are excluded,
+        // down-weighted and taken on the way back (else the default band)
+        u.gnss_robust_k0_chi2 = sc(rng, 3.0, 12.0);
+        u.gnss_robust_k1_chi2 = u.gnss_robust_k0_chi2 * sc(rng, 2.0, 10.0);
+        u.gnss_robust_way_back_n = [0, 1, 3][(rng.uniform(0.0, 3.0) as usize).min(2)];
+    }
     p
 }
