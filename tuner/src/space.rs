@@ -59,6 +59,10 @@ pub enum ParamId {
     /// The static detector's limit on the filter's own speed beyond 3σ (m/s): how sure of a
     /// stop the filter must be before ZUPT/ZIHR.
     StaticFilterSpeedMaxMS,
+    /// The GNSS judgment's full-weight bound on a fix's NIS (`gnss_robust_k0_chi2`; 0 turns
+    /// the judgment off). Its exclusion bound k1 stays the base's, raised to 2 k0 where a
+    /// candidate's k0 would reach it.
+    GnssRobustK0Chi2,
 }
 
 /// What kind of bound a parameter's physics puts on it.
@@ -73,7 +77,7 @@ enum Domain {
 }
 
 impl ParamId {
-    pub const ALL: [ParamId; 23] = [
+    pub const ALL: [ParamId; 24] = [
         ParamId::ArwDegSqrtH,
         ParamId::VrwMSSqrtH,
         ParamId::GyroBiasStdDegH,
@@ -97,6 +101,7 @@ impl ParamId {
         ParamId::MountPitchDeg,
         ParamId::MountYawDeg,
         ParamId::StaticFilterSpeedMaxMS,
+        ParamId::GnssRobustK0Chi2,
     ];
 
     /// The name used in files and leaderboard columns (unit included).
@@ -125,6 +130,7 @@ impl ParamId {
             ParamId::MountPitchDeg => "mount_pitch_deg",
             ParamId::MountYawDeg => "mount_yaw_deg",
             ParamId::StaticFilterSpeedMaxMS => "static_filter_speed_max_m_s",
+            ParamId::GnssRobustK0Chi2 => "gnss_robust_k0_chi2",
         }
     }
 
@@ -196,6 +202,12 @@ impl ParamId {
             ParamId::MountPitchDeg => p.vehicle_from_body_rpy_rad[1] = si,
             ParamId::MountYawDeg => p.vehicle_from_body_rpy_rad[2] = si,
             ParamId::StaticFilterSpeedMaxMS => p.static_detect.filter_speed_max_m_s = si,
+            ParamId::GnssRobustK0Chi2 => {
+                u.gnss_robust_k0_chi2 = si;
+                if si > 0.0 && u.gnss_robust_k1_chi2 <= si {
+                    u.gnss_robust_k1_chi2 = 2.0 * si;
+                }
+            }
         }
     }
 
@@ -227,6 +239,7 @@ impl ParamId {
             ParamId::MountPitchDeg => p.vehicle_from_body_rpy_rad[1],
             ParamId::MountYawDeg => p.vehicle_from_body_rpy_rad[2],
             ParamId::StaticFilterSpeedMaxMS => p.static_detect.filter_speed_max_m_s,
+            ParamId::GnssRobustK0Chi2 => p.updates.gnss_robust_k0_chi2,
         };
         from_si(si, self.si_per_user())
     }
@@ -601,6 +614,8 @@ impl SearchSpace {
                 ParamId::NhcStdMS => !base.updates.nhc_enabled,
                 ParamId::ZuptStdMS => !base.updates.zupt_enabled,
                 ParamId::StaticFilterSpeedMaxMS => !base.updates.zupt_enabled && !base.updates.zihr_enabled,
+                // a χ² gate takes the judgment's place
+                ParamId::GnssRobustK0Chi2 => base.updates.gnss_gate_chi2 > 0.0,
                 ParamId::MountPitchDeg | ParamId::MountYawDeg => !base.updates.nhc_enabled,
                 _ => false,
             };
