@@ -327,10 +327,11 @@ pub fn export_to_kf_gins(
     if u.zupt_enabled || u.zihr_enabled {
         let sd = &params.static_detect;
         lost.push(format!(
-            "static detection for ZUPT/ZIHR: window {} s, accel σ < {} m/s², mean rate < {}°/s, GNSS speed < {} m/s, the filter's own speed < {} m/s + 3σ",
+            "static detection for ZUPT/ZIHR: window {} s, accel σ < {} m/s², mean rate < {}°/s, mean horizontal specific force < {} m/s², GNSS speed < {} m/s, the filter's own speed < {} m/s + 3σ",
             sd.window_s,
             sd.accel_std_max_m_s2,
             sd.gyro_mean_max_rad_s.to_degrees(),
+            sd.accel_horizontal_max_m_s2,
             sd.gnss_speed_max_m_s,
             sd.filter_speed_max_m_s
         ));

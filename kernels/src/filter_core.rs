@@ -118,7 +118,8 @@ pub struct FilterStats {
 /// jitter does not read as motion.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct StaticDetector {
-    win: VecDeque<(f64, f64, f64)>, // (dt, |f|, |ω|)
+    win: VecDeque<(f64, f64, f64, [f64; 2])>, // (dt, |f|, |ω|, f north/east in NED)
+    sum_fh: [f64; 2],
     sum_dt: f64,
     sum_f: f64,
     sum_f2: f64,
@@ -126,14 +127,18 @@ pub(crate) struct StaticDetector {
 }
 
 impl StaticDetector {
-    pub(crate) fn push(&mut self, dt: f64, f: f64, w: f64, window_s: f64) {
-        self.win.push_back((dt, f, w));
+    pub(crate) fn push(&mut self, dt: f64, f: f64, w: f64, f_ne: [f64; 2], window_s: f64) {
+        self.win.push_back((dt, f, w, f_ne));
+        self.sum_fh[0] += f_ne[0];
+        self.sum_fh[1] += f_ne[1];
         self.sum_dt += dt;
         self.sum_f += f;
         self.sum_f2 += f * f;
         self.sum_w += w;
         while self.sum_dt > window_s && self.win.len() > 1 {
-            let (d, a, b) = self.win.pop_front().unwrap_or_default();
+            let (d, a, b, h) = self.win.pop_front().unwrap_or_default();
+            self.sum_fh[0] -= h[0];
+            self.sum_fh[1] -= h[1];
             self.sum_dt -= d;
             self.sum_f -= a;
             self.sum_f2 -= a * a;
@@ -147,7 +152,9 @@ impl StaticDetector {
         }
         let mean_f = self.sum_f / n;
         let var_f = (self.sum_f2 / n - mean_f * mean_f).max(0.0);
-        var_f.sqrt() < p.accel_std_max_m_s2 && self.sum_w / n < p.gyro_mean_max_rad_s
+        let level = p.accel_horizontal_max_m_s2 <= 0.0
+            || (self.sum_fh[0] / n).hypot(self.sum_fh[1] / n) < p.accel_horizontal_max_m_s2;
+        var_f.sqrt() < p.accel_std_max_m_s2 && self.sum_w / n < p.gyro_mean_max_rad_s && level
     }
 }
 
@@ -640,7 +647,10 @@ impl FilterCore {
         let sd = self.params.static_detect;
         self.mean_dt_s = if self.mean_dt_s > 0.0 { self.mean_dt_s + 0.01 * (dt - self.mean_dt_s) } else { dt };
         let nominal = self.mean_dt_s;
-        self.detector.push(dt, full.dvel_m_s.norm() / nominal, full.dtheta_rad.norm() / nominal, sd.window_s);
+        // the raw specific force in NED by the filter's attitude, for the level test
+        let f_n = self.nav.ned_from_body * full.dvel_m_s / nominal;
+        let (f, w) = (full.dvel_m_s.norm() / nominal, full.dtheta_rad.norm() / nominal);
+        self.detector.push(dt, f, w, [f_n.x, f_n.y], sd.window_s);
         let gnss_ok = self.gnss_speed_m_s.is_none_or(|v| v < sd.gnss_speed_max_m_s);
         // the covariance read last: most steps of a drive are not static
         let is_static = gnss_ok && self.detector.is_static(&sd) && self.filter_speed_allows_static(cov);

@@ -174,7 +174,7 @@ pub mod param_flags {
 }
 
 gpu_struct! {
-    /// Per-instance filter parameters (`FilterParams`), flattened; 440 bytes.
+    /// Per-instance filter parameters (`FilterParams`), flattened; 448 bytes.
     pub struct GpuParams {
         pub arw_rad_sqrt_s: [f64; 3],
         pub vrw_m_s_sqrt_s: [f64; 3],
@@ -205,6 +205,8 @@ gpu_struct! {
         pub static_gnss_speed_max_m_s: f64,
         /// `StaticDetect::filter_speed_max_m_s`, 0 = off.
         pub static_filter_speed_max_m_s: f64,
+        /// `StaticDetect::accel_horizontal_max_m_s2`, 0 = off.
+        pub static_accel_horizontal_max_m_s2: f64,
         pub lever_arm_body_m: [f64; 3],
         /// vehicle_from_body DCM, row-major (from `vehicle_from_body_rpy_rad`).
         pub vehicle_from_body: [f64; 9],
@@ -257,7 +259,7 @@ gpu_struct! {
     /// Per-instance filter state besides the navigation state (`GpuNav`), the covariance
     /// (`PackedCov`) and the static detector's window: the private fields of
     /// `filter::Filter` and of the batch loop `host::run::run_instance`, plus the metric
-    /// accumulators. 928 bytes.
+    /// accumulators. 944 bytes.
     pub struct GpuFilterState {
         /// Estimated IMU errors: gyro bias (rad/s), accel bias (m/s²), gyro scale, accel scale.
         pub imu_err: [f64; 12],
@@ -275,6 +277,8 @@ gpu_struct! {
         pub win_sum_f: f64,
         pub win_sum_f2: f64,
         pub win_sum_w: f64,
+        /// Σ of the window's horizontal specific force in NED (north, east), m/s².
+        pub win_sum_fh: [f64; 2],
         pub prev_ant_valid: f64,
         pub prev_ant_t_s: f64,
         pub prev_ant_lat_rad: f64,
@@ -478,6 +482,7 @@ impl ToGpu for FilterParams {
             static_gyro_mean_max_rad_s: s.gyro_mean_max_rad_s,
             static_gnss_speed_max_m_s: s.gnss_speed_max_m_s,
             static_filter_speed_max_m_s: s.filter_speed_max_m_s,
+            static_accel_horizontal_max_m_s2: s.accel_horizontal_max_m_s2,
             lever_arm_body_m: self.lever_arm_body_m,
             vehicle_from_body: vfb,
             imu_time_offset_s: self.imu_time_offset_s,
@@ -690,7 +695,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuParams` for the f32 kernel, 252 bytes. The bias and scale-factor σ are in the
+    /// `GpuParams` for the f32 kernel, 256 bytes. The bias and scale-factor σ are in the
     /// units of [`f32_scale`]; the intervals that are compared with time differences, and τ,
     /// are df64.
     #[wgsl_name(GpuParams)]
@@ -724,6 +729,7 @@ gpu_struct! {
         pub static_gyro_mean_max_rad_s: f32,
         pub static_gnss_speed_max_m_s: f32,
         pub static_filter_speed_max_m_s: f32,
+        pub static_accel_horizontal_max_m_s2: f32,
         pub lever_arm_body_m: [f32; 3],
         pub vehicle_from_body: [f32; 9],
         /// τ (`split_time`).
@@ -734,7 +740,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuFilterState` for the f32 kernel, 900 bytes. Times exact (`split_time`), sums df64;
+    /// `GpuFilterState` for the f32 kernel, 916 bytes. Times exact (`split_time`), sums df64;
     /// `stats` and `errs` hold df64 pairs in the order of `GpuFilterState`'s arrays.
     #[wgsl_name(GpuFilterState)]
     pub struct GpuFilterStateF32 {
@@ -754,6 +760,8 @@ gpu_struct! {
         pub win_sum_f: [f32; 2],
         pub win_sum_f2: [f32; 2],
         pub win_sum_w: [f32; 2],
+        /// df64 north then east.
+        pub win_sum_fh: [f32; 4],
         pub prev_ant_valid: f32,
         pub prev_ant_t_s: [f32; 3],
         pub prev_ant_lat_rad: [f32; 2],
@@ -978,6 +986,7 @@ impl ToF32 for GpuParams {
             static_gyro_mean_max_rad_s: self.static_gyro_mean_max_rad_s as f32,
             static_gnss_speed_max_m_s: self.static_gnss_speed_max_m_s as f32,
             static_filter_speed_max_m_s: self.static_filter_speed_max_m_s as f32,
+            static_accel_horizontal_max_m_s2: self.static_accel_horizontal_max_m_s2 as f32,
             lever_arm_body_m: f32s(self.lever_arm_body_m),
             vehicle_from_body: f32s(self.vehicle_from_body),
             imu_time_offset_s: split_time(self.imu_time_offset_s, t0),
@@ -1020,6 +1029,10 @@ impl ToF32 for GpuFilterState {
             win_sum_f: split_df(self.win_sum_f),
             win_sum_f2: split_df(self.win_sum_f2),
             win_sum_w: split_df(self.win_sum_w),
+            win_sum_fh: {
+                let (n, e) = (split_df(self.win_sum_fh[0]), split_df(self.win_sum_fh[1]));
+                [n[0], n[1], e[0], e[1]]
+            },
             prev_ant_valid: self.prev_ant_valid as f32,
             prev_ant_t_s: t(self.prev_ant_t_s),
             prev_ant_lat_rad: split_df(self.prev_ant_lat_rad),
@@ -1075,6 +1088,7 @@ impl GpuFilterStateF32 {
             win_sum_f: join_df(self.win_sum_f),
             win_sum_f2: join_df(self.win_sum_f2),
             win_sum_w: join_df(self.win_sum_w),
+            win_sum_fh: [join_df([self.win_sum_fh[0], self.win_sum_fh[1]]), join_df([self.win_sum_fh[2], self.win_sum_fh[3]])],
             prev_ant_valid: self.prev_ant_valid as f64,
             prev_ant_t_s: t(self.prev_ant_t_s),
             prev_ant_lat_rad: join_df(self.prev_ant_lat_rad),
@@ -1191,14 +1205,14 @@ mod tests {
         check_f32::<GpuGnssF32>(GpuGnssF32::fields(), 60);
         check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 96);
         check_f32::<GpuNavF32>(GpuNavF32::fields(), 124);
-        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 252);
-        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 900);
+        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 256);
+        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 916);
         check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 64);
         check_f32::<GpuTrajPointF32>(GpuTrajPointF32::fields(), 288);
-        assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 232);
-        assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 244);
+        assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 236);
+        assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 248);
         assert_eq!(std::mem::offset_of!(GpuGnssF32, solution), 52);
-        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 844);
+        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 860);
         assert_eq!(std::mem::size_of::<PackedCovF32>(), 2 * 4 * N_COV_UNIQUE);
         // uniform blocks: size a multiple of 16
         assert_eq!(std::mem::size_of::<GpuFilterDispatchF32>() % 16, 0);
@@ -1278,16 +1292,16 @@ mod tests {
     fn mirror_sizes_and_offsets_match_wgsl_rules() {
         check::<GpuImu>(GpuImu::fields(), 64);
         check::<GpuGnss>(GpuGnss::fields(), 72);
-        check::<GpuFilterState>(GpuFilterState::fields(), 928);
+        check::<GpuFilterState>(GpuFilterState::fields(), 944);
         check::<GpuFilterDispatch>(GpuFilterDispatch::fields(), 64);
         check::<GpuTrajPoint>(GpuTrajPoint::fields(), 336);
         check::<GpuTruth>(GpuTruth::fields(), 80);
         check::<GpuNav>(GpuNav::fields(), 168);
-        check::<GpuParams>(GpuParams::fields(), 440);
-        assert_eq!(std::mem::offset_of!(GpuParams, imu_time_offset_s), 424);
-        assert_eq!(std::mem::offset_of!(GpuParams, flags), 432);
+        check::<GpuParams>(GpuParams::fields(), 448);
+        assert_eq!(std::mem::offset_of!(GpuParams, imu_time_offset_s), 432);
+        assert_eq!(std::mem::offset_of!(GpuParams, flags), 440);
         assert_eq!(std::mem::offset_of!(GpuGnss, solution), 64);
-        assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 872);
+        assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 888);
     }
 
     #[test]

@@ -76,10 +76,26 @@ pub struct StaticDetect {
     /// never declared while the filter knows it moves (0 = no such condition).
     #[serde(default = "default_filter_speed_max_m_s")]
     pub filter_speed_max_m_s: f64,
+    /// Maximum mean horizontal specific force over the window, in the navigation frame (the
+    /// raw increments rotated by the filter's attitude), m/s²: a vehicle pulling away at a
+    /// steady 1 m/s² reads a constant |f| (no spread) and no rotation, which the two IMU tests
+    /// above take for a stop, but its horizontal specific force is the acceleration itself.
+    /// 0 = no such condition.
+    #[serde(default = "default_accel_horizontal_max_m_s2")]
+    pub accel_horizontal_max_m_s2: f64,
 }
 
 /// [`StaticDetect::filter_speed_max_m_s`]'s default, m/s.
 pub const DEFAULT_FILTER_SPEED_MAX_M_S: f64 = 0.3;
+/// [`StaticDetect::accel_horizontal_max_m_s2`]'s default, m/s²: a start at 1.2 m/s² trips it
+/// within 0.2 s of the 1 s window (at 0.2 m/s); at rest the mean is the tilt error × g plus the
+/// horizontal accel bias the alignment did not level away (a consumer MEMS bias of 20 mg
+/// turned by a change of heading stays below it).
+pub const DEFAULT_ACCEL_HORIZONTAL_MAX_M_S2: f64 = 0.2;
+
+fn default_accel_horizontal_max_m_s2() -> f64 {
+    DEFAULT_ACCEL_HORIZONTAL_MAX_M_S2
+}
 
 fn default_filter_speed_max_m_s() -> f64 {
     DEFAULT_FILTER_SPEED_MAX_M_S
@@ -93,6 +109,7 @@ impl Default for StaticDetect {
             gyro_mean_max_rad_s: 0.5 * DEG,
             gnss_speed_max_m_s: 0.1,
             filter_speed_max_m_s: DEFAULT_FILTER_SPEED_MAX_M_S,
+            accel_horizontal_max_m_s2: DEFAULT_ACCEL_HORIZONTAL_MAX_M_S2,
         }
     }
 }

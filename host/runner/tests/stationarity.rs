@@ -21,10 +21,23 @@ fn static_updates_at_speed(scenario: &str, seed: u64) -> (u64, u64, f64) {
 }
 
 fn static_updates_at_speed_with(scenario: &str, seed: u64, filter_speed_max_m_s: Option<f64>) -> (u64, u64, f64) {
+    static_updates_above(scenario, seed, 0.5, &|p| {
+        if let Some(v) = filter_speed_max_m_s {
+            p.static_detect.filter_speed_max_m_s = v;
+        }
+    })
+}
+
+/// (static updates at a true speed above `speed_m_s`, static updates in all, the worst speed)
+/// with the data-sheet config changed by `change`.
+fn static_updates_above(
+    scenario: &str,
+    seed: u64,
+    speed_m_s: f64,
+    change: &dyn Fn(&mut egi_kernels::FilterParams),
+) -> (u64, u64, f64) {
     let mut ld = scenario_drive(scenario, Some(seed)).expect("simulate");
-    if let Some(v) = filter_speed_max_m_s {
-        ld.base.static_detect.filter_speed_max_m_s = v;
-    }
+    change(&mut ld.base);
     let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
     let truth = &ld.drive.truth;
     assert!(!truth.is_empty());
@@ -35,7 +48,7 @@ fn static_updates_at_speed_with(scenario: &str, seed: u64, filter_speed_max_m_s:
         if n > last {
             let v = truth_speed_m_s(truth, f.time_s());
             all += n - last;
-            if v > 0.5 {
+            if v > speed_m_s {
                 at_speed += n - last;
                 worst = worst.max(v);
             }
@@ -73,4 +86,24 @@ fn without_the_filter_speed_a_steady_drive_with_a_missing_fix_is_taken_for_a_sto
     assert!(at_speed > 0 && worst > 5.0, "{at_speed} at speed, worst {worst:.2} m/s");
     let (at_speed, _, _) = static_updates_at_speed_with("urban", 5, None);
     assert_eq!(at_speed, 0);
+}
+
+/// A vehicle pulling away at a steady acceleration reads a constant |f| and no rotation, which
+/// the IMU's spread and rate tests take for a stop while the 1 s window is still half
+/// standstill: the level test (the window's mean horizontal specific force in NED) ends the
+/// stop within a fifth of a second. Without it a ZUPT fires at 0.25-0.31 m/s on the default and
+/// urban drives; with it, none above 0.2 m/s.
+#[test]
+fn no_stop_is_declared_while_pulling_away() {
+    let (mut with, mut without) = (Vec::new(), Vec::new());
+    for (scenario, seed) in [("default", 1), ("default", 3), ("urban", 5), ("urban", 11)] {
+        let (n, _, worst) = static_updates_above(scenario, seed, 0.2, &|_| {});
+        with.push((scenario, seed, n, worst));
+        let (n, _, worst) =
+            static_updates_above(scenario, seed, 0.2, &|p| p.static_detect.accel_horizontal_max_m_s2 = 0.0);
+        without.push((scenario, seed, n, worst));
+    }
+    eprintln!("with the level test {with:?}\nwithout {without:?}");
+    assert!(with.iter().all(|w| w.2 == 0), "static updates above 0.2 m/s: {with:?}");
+    assert!(without.iter().any(|w| w.2 > 0), "without the level test none fires while pulling away: {without:?}");
 }

@@ -201,6 +201,14 @@ pub struct StaticDetectFile {
     /// absent in files written before it existed: the default).
     #[serde(default = "default_filter_speed_max_m_s")]
     pub filter_speed_max_m_s: f64,
+    /// The window's mean horizontal specific force above which no stop is declared, m/s² (0 =
+    /// off; absent in files written before it existed: the default).
+    #[serde(default = "default_accel_horizontal_max_m_s2")]
+    pub accel_horizontal_max_m_s2: f64,
+}
+
+fn default_accel_horizontal_max_m_s2() -> f64 {
+    egi_kernels::params::DEFAULT_ACCEL_HORIZONTAL_MAX_M_S2
 }
 
 fn default_gnss_robust_k0_chi2() -> f64 {
@@ -281,6 +289,7 @@ impl FilterConfigFile {
                 gyro_mean_max_deg_s: from_si(s.gyro_mean_max_rad_s, DEG),
                 gnss_speed_max_m_s: s.gnss_speed_max_m_s,
                 filter_speed_max_m_s: s.filter_speed_max_m_s,
+                accel_horizontal_max_m_s2: s.accel_horizontal_max_m_s2,
             },
         }
     }
@@ -336,6 +345,7 @@ impl FilterConfigFile {
                 gyro_mean_max_rad_s: to_si(s.gyro_mean_max_deg_s, DEG),
                 gnss_speed_max_m_s: s.gnss_speed_max_m_s,
                 filter_speed_max_m_s: s.filter_speed_max_m_s,
+                accel_horizontal_max_m_s2: s.accel_horizontal_max_m_s2,
             },
             lever_arm_body_m: self.lever_arm_body_m,
             vehicle_from_body_rpy_rad: self.vehicle_from_body_rpy_deg.map(|v| to_si(v, DEG)),
@@ -428,6 +438,7 @@ impl FilterConfigFile {
         nonneg("static_detect.gyro_mean_max_deg_s", s.gyro_mean_max_deg_s)?;
         nonneg("static_detect.gnss_speed_max_m_s", s.gnss_speed_max_m_s)?;
         nonneg("static_detect.filter_speed_max_m_s", s.filter_speed_max_m_s)?;
+        nonneg("static_detect.accel_horizontal_max_m_s2", s.accel_horizontal_max_m_s2)?;
         Ok(())
     }
 

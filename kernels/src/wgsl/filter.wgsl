@@ -36,12 +36,12 @@
 #real f32
 #define NAV_DCM nav_dcm()
 #define NAV_VEL nav_vel()
-#define WIN_STRIDE 4u
+#define WIN_STRIDE 6u
 #else
 #real f64
 #define NAV_DCM dcm_from_quat(nav.q_ned_from_body)
 #define NAV_VEL nav.vel_ned_m_s
-#define WIN_STRIDE 3u
+#define WIN_STRIDE 5u
 #endif
 
 @group(0) @binding(0) var<uniform> fd: GpuFilterDispatch;
@@ -897,11 +897,13 @@ fn gap_begin() {
     st.win_sum_f = array<f32, 2>(0.0f, 0.0f);
     st.win_sum_f2 = array<f32, 2>(0.0f, 0.0f);
     st.win_sum_w = array<f32, 2>(0.0f, 0.0f);
+    st.win_sum_fh = array<f32, 4>(0.0f, 0.0f, 0.0f, 0.0f);
 #else
     st.win_sum_dt = 0.0lf;
     st.win_sum_f = 0.0lf;
     st.win_sum_f2 = 0.0lf;
     st.win_sum_w = 0.0lf;
+    st.win_sum_fh = array<f64, 2>(0.0lf, 0.0lf);
 #endif
     st.is_static = 0.0lf;
     mech_reset();
@@ -1236,7 +1238,9 @@ fn push_imu(si: u32) -> bool {
             let nominal = st.mean_dt_s;
             let th = df3_f(f_dth);
             let dvv = df3_f(f_dv);
-            let det = detector_push(dt_full, sqrt(dot(dvv, dvv)) / nominal, sqrt(dot(th, th)) / nominal);
+            // the raw specific force in NED by the filter's attitude, for the level test
+            let fh = (NAV_DCM * dvv).xy / nominal;
+            let det = detector_push(dt_full, sqrt(dot(dvv, dvv)) / nominal, sqrt(dot(th, th)) / nominal, fh);
 #else
             // rates over the nominal interval (running mean), immune to stamp jitter
             if (st.mean_dt_s > 0.0lf) {
@@ -1245,7 +1249,9 @@ fn push_imu(si: u32) -> bool {
                 st.mean_dt_s = dt_full;
             }
             let nominal = st.mean_dt_s;
-            let det = detector_push(dt_full, sqrt(dot(f_dv, f_dv)) / nominal, sqrt(dot(f_dth, f_dth)) / nominal);
+            // the raw specific force in NED by the filter's attitude, for the level test
+            let fh = (NAV_DCM * f_dv).xy / nominal;
+            let det = detector_push(dt_full, sqrt(dot(f_dv, f_dv)) / nominal, sqrt(dot(f_dth, f_dth)) / nominal, fh);
 #endif
             if (det && gnss_speed_ok() && filter_speed_ok()) {
                 if (st.is_static < 0.5lf) {

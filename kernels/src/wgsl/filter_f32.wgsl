@@ -118,12 +118,16 @@ fn propagate(raw_dth: Df3, raw_dv: Df3, dt_df: vec2<f32>, t_after: array<f32, 3>
 // StaticDetector::push + is_static (kernels/src/filter_core.rs). Entries (dt hi, dt lo, f, w);
 // the window sums are df64 (f32 running sums of 96 (m/s²)² over 10⁵ pushes and pops would
 // drift by more than the variances they measure).
-fn detector_push(dt: vec2<f32>, f: f32, w: f32) -> bool {
+fn detector_push(dt: vec2<f32>, f: f32, w: f32, fh: vec2<f32>) -> bool {
     let slot = win_at(st.win_head + st.win_len);
     f_win[slot] = dt.x;
     f_win[slot + 1u] = dt.y;
     f_win[slot + 2u] = f;
     f_win[slot + 3u] = w;
+    f_win[slot + 4u] = fh.x;
+    f_win[slot + 5u] = fh.y;
+    var sfn = df_add_f(vec2<f32>(st.win_sum_fh[0], st.win_sum_fh[1]), fh.x);
+    var sfe = df_add_f(vec2<f32>(st.win_sum_fh[2], st.win_sum_fh[3]), fh.y);
     st.win_len = st.win_len + 1u;
     var sdt = df_add(d2(st.win_sum_dt), dt);
     var sf = df_add_f(d2(st.win_sum_f), f);
@@ -135,6 +139,8 @@ fn detector_push(dt: vec2<f32>, f: f32, w: f32) -> bool {
         let d = vec2<f32>(f_win[o], f_win[o + 1u]);
         let a = f_win[o + 2u];
         let b = f_win[o + 3u];
+        sfn = df_add_f(sfn, -f_win[o + 4u]);
+        sfe = df_add_f(sfe, -f_win[o + 5u]);
         st.win_head = (st.win_head + 1u) % fd.win_cap;
         st.win_len = st.win_len - 1u;
         sdt = df_sub(sdt, d);
@@ -146,13 +152,17 @@ fn detector_push(dt: vec2<f32>, f: f32, w: f32) -> bool {
     st.win_sum_f = a2(sf);
     st.win_sum_f2 = a2(sf2);
     st.win_sum_w = a2(sw);
+    st.win_sum_fh = array<f32, 4>(sfn.x, sfn.y, sfe.x, sfe.y);
     let n = f32(st.win_len);
     if (n < 2.0f || df_lt(sdt, d2(prm.static_window_min_s))) {
         return false;
     }
     let mean_f = df_div_f(sf, n);
     let var_f = max(df_f(df_sub(df_div_f(sf2, n), df_mul(mean_f, mean_f))), 0.0f);
-    return sqrt(var_f) < prm.static_accel_std_max_m_s2 && df_f(sw) / n < prm.static_gyro_mean_max_rad_s;
+    let lim_h = prm.static_accel_horizontal_max_m_s2;
+    let mh = vec2<f32>(df_f(sfn), df_f(sfe)) / n;
+    let level = lim_h <= 0.0f || sqrt(dot(mh, mh)) < lim_h;
+    return sqrt(var_f) < prm.static_accel_std_max_m_s2 && df_f(sw) / n < prm.static_gyro_mean_max_rad_s && level;
 }
 
 fn acc_err_df(i: u32, v: vec2<f32>) {

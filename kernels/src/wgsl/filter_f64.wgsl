@@ -53,11 +53,15 @@ fn propagate(raw_dth: vec3<f64>, raw_dv: vec3<f64>, dt: f64, coast: bool) {
 }
 
 // StaticDetector::push + is_static (kernels/src/filter_core.rs)
-fn detector_push(dt: f64, f: f64, w: f64) -> bool {
+fn detector_push(dt: f64, f: f64, w: f64, fh: vec2<f64>) -> bool {
     let slot = win_at(st.win_head + st.win_len);
     f_win[slot] = dt;
     f_win[slot + 1u] = f;
     f_win[slot + 2u] = w;
+    f_win[slot + 3u] = fh.x;
+    f_win[slot + 4u] = fh.y;
+    st.win_sum_fh[0] = st.win_sum_fh[0] + fh.x;
+    st.win_sum_fh[1] = st.win_sum_fh[1] + fh.y;
     st.win_len = st.win_len + 1u;
     st.win_sum_dt = st.win_sum_dt + dt;
     st.win_sum_f = st.win_sum_f + f;
@@ -69,6 +73,8 @@ fn detector_push(dt: f64, f: f64, w: f64) -> bool {
         let d = f_win[o];
         let a = f_win[o + 1u];
         let b = f_win[o + 2u];
+        st.win_sum_fh[0] = st.win_sum_fh[0] - f_win[o + 3u];
+        st.win_sum_fh[1] = st.win_sum_fh[1] - f_win[o + 4u];
         st.win_head = (st.win_head + 1u) % fd.win_cap;
         st.win_len = st.win_len - 1u;
         st.win_sum_dt = st.win_sum_dt - d;
@@ -82,7 +88,10 @@ fn detector_push(dt: f64, f: f64, w: f64) -> bool {
     }
     let mean_f = st.win_sum_f / n;
     let var_f = max(st.win_sum_f2 / n - mean_f * mean_f, 0.0lf);
-    return sqrt(var_f) < prm.static_accel_std_max_m_s2 && st.win_sum_w / n < prm.static_gyro_mean_max_rad_s;
+    let lim_h = prm.static_accel_horizontal_max_m_s2;
+    let mh = vec2<f64>(st.win_sum_fh[0], st.win_sum_fh[1]) / n;
+    let level = lim_h <= 0.0lf || sqrt(dot(mh, mh)) < lim_h;
+    return sqrt(var_f) < prm.static_accel_std_max_m_s2 && st.win_sum_w / n < prm.static_gyro_mean_max_rad_s && level;
 }
 
 fn add_err(k: u32, e: f64) {
