@@ -503,6 +503,36 @@ impl TimingModel {
     }
 }
 
+/// Names of the vehicle vibration presets (scenario key `vibration`).
+pub const VIBRATION_PRESETS: [&str; 2] = ["none", "car"];
+
+/// A vehicle's vibration on its IMU by preset name (`none`: no vibration; docs/simulator.md,
+/// "Vehicle vibration", says where the numbers come from).
+pub fn vibration_preset(name: &str) -> Option<crate::sim::vibration::VibrationModel> {
+    match name {
+        "none" => None,
+        // Driving: measured on the shared highway car (comma2k19, 8-20 m/s; tests/tests/
+        // vibration_recorded.rs recomputes it). Idle: not in any shared recording (no car
+        // there stands with its engine on); set above the default static thresholds as the
+        // real car of issue 25 showed, at a four-cylinder engine's idle firing frequency.
+        "car" => Some(VIBRATION_CAR),
+        _ => None,
+    }
+}
+
+/// The `car` preset.
+pub const VIBRATION_CAR: crate::sim::vibration::VibrationModel = crate::sim::vibration::VibrationModel {
+    idle_accel_std_m_s2: [0.04, 0.04, 0.08],
+    idle_gyro_std_rad_s: [0.4 * DEG, 0.4 * DEG, 0.2 * DEG],
+    idle_freq_hz: 25.0,
+    drive_accel_std_m_s2: [0.43, 0.33, 0.47],
+    drive_gyro_std_rad_s: [0.59 * DEG, 1.31 * DEG, 0.16 * DEG],
+    drive_accel_freq_hz: 11.4,
+    drive_gyro_freq_hz: 2.0,
+    drive_ref_speed_m_s: 8.0,
+    damping: 0.3,
+};
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -14,6 +14,7 @@ pub mod jet;
 pub mod path;
 pub mod timing;
 pub mod trajectory;
+pub mod vibration;
 
 use std::path::{Path, PathBuf};
 
@@ -142,6 +143,10 @@ pub struct Scenario {
     /// the environment's own, 1 for open sky).
     #[serde(default)]
     pub gnss_white_scale: Option<f64>,
+    /// Vehicle vibration on the IMU: a preset of `presets::VIBRATION_PRESETS` ("car" for the
+    /// car drives; absent or "none": no vibration). docs/simulator.md, "Vehicle vibration".
+    #[serde(default)]
+    pub vibration: Option<String>,
     /// Reference IMU preset ("" or absent: none) and its rate.
     #[serde(default)]
     pub reference_imu: Option<String>,
@@ -206,7 +211,10 @@ pub struct SimSpec {
     pub timing: Option<TimingModel>,
     /// Track file override for track scenarios.
     pub track_file: Option<PathBuf>,
-    /// Exact increments (no IMU errors, ideal stamps) — for round-trip checks.
+    /// Vibration preset instead of the scenario's (`Some("none")`: switched off).
+    #[serde(default)]
+    pub vibration: Option<String>,
+    /// Exact increments (no IMU errors, ideal stamps, no vibration) — for round-trip checks.
     pub error_free_imu: bool,
     /// Quadrature panels per IMU interval (4 sub-steps each, Boole's rule).
     pub quadrature_panels: usize,
@@ -224,6 +232,7 @@ impl SimSpec {
             reference_imu: None,
             timing: None,
             track_file: None,
+            vibration: None,
             error_free_imu: false,
             quadrature_panels: 1,
         }
@@ -236,6 +245,9 @@ pub struct SimInfo {
     pub spec: SimSpec,
     pub scenario: Scenario,
     pub imu_model: ImuPreset,
+    /// The vehicle vibration added to the IMU (None: none).
+    #[serde(default)]
+    pub vibration: Option<vibration::VibrationModel>,
     pub reference_imu_model: Option<ImuPreset>,
     pub timing: TimingModel,
     pub gnss_envs: Vec<EnvInterval>,
@@ -319,6 +331,22 @@ pub fn build_trajectory(sc: &Scenario, spec: &SimSpec) -> Result<(Trajectory, Ve
     Ok((traj, envs, sp.distance_m))
 }
 
+/// The vibration a simulation adds: the spec's preset, else the scenario's, else none.
+fn vibration_model(sc: &Scenario, spec: &SimSpec) -> Result<Option<vibration::VibrationModel>, SimError> {
+    let name = spec.vibration.as_deref().or(sc.vibration.as_deref()).unwrap_or("none");
+    if !presets::VIBRATION_PRESETS.contains(&name) {
+        return Err(SimError::Spec(format!(
+            "unknown vibration preset {name:?} (key `vibration`; known: {})",
+            presets::VIBRATION_PRESETS.join(", ")
+        )));
+    }
+    let v = presets::vibration_preset(name);
+    if let Some(m) = &v {
+        m.validate().map_err(SimError::Spec)?;
+    }
+    Ok(v)
+}
+
 fn stream(seed: u64, id: u64) -> ChaCha20Rng {
     let mut r = ChaCha20Rng::seed_from_u64(seed);
     r.set_stream(id);
@@ -388,7 +416,15 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
         return Err(SimError::Spec("the drive is shorter than one IMU period".into()));
     }
     let exact = inverse::exact_increments(&traj, &t_true, spec.quadrature_panels);
-    let (imu_meas, imu_errors) = imu_model::corrupt(&imu, &exact.samples, t_true[0], &mut stream(seed, 1));
+    // vehicle vibration: sensed motion, so it goes through the IMU's errors (own stream: the
+    // other draws do not change with it)
+    let vibration = if spec.error_free_imu { None } else { vibration_model(&sc, spec)? };
+    let mut sensed = exact.samples.clone();
+    if let Some(v) = &vibration {
+        let speed: Vec<f64> = exact.truth[1..].iter().map(|n| n.vel_ned_m_s[0].hypot(n.vel_ned_m_s[1])).collect();
+        vibration::add_vibration(v, &mut sensed, t_true[0], &speed, &mut stream(seed, 5));
+    }
+    let (imu_meas, imu_errors) = imu_model::corrupt(&imu, &sensed, t_true[0], &mut stream(seed, 1));
 
     // PPS lost where the GNSS environment is a tunnel
     let pps_lost: Vec<[f64; 2]> = envs
@@ -447,6 +483,7 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
         spec: spec.clone(),
         scenario: sc.clone(),
         imu_model: imu.clone(),
+        vibration,
         reference_imu_model: reference_model,
         timing,
         gnss_envs: envs.clone(),

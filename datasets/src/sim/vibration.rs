@@ -1,0 +1,346 @@
+//! Vehicle vibration on the simulated IMU, and the statistics that measure vibration in a
+//! recorded one (docs/simulator.md, "Vehicle vibration").
+//!
+//! Each axis of the specific force and of the angular rate carries two zero-mean processes: the
+//! engine's (at the idle frequency, always on: the engine runs at the stops too) and the road's
+//! (at the driving frequency, scaled by the speed). Each is a second-order resonance driven by
+//! white noise, y'' + 2ζω y' + ω² y = w, whose *band-pass* output 2ζω·y' is the vibration rate:
+//! its integral 2ζω·y is bounded and stationary, so the added increment 2ζω·(y_k − y_{k−1})
+//! telescopes — the vibration adds no velocity or attitude random walk, only rate noise that
+//! averages out. The processes are discretised exactly (Φ = e^{A·dt}, Q = P − Φ P Φᵀ with P the
+//! stationary covariance) and scaled so that the rate the IMU reports (increment / dt) has
+//! exactly the configured σ at the IMU's sample interval.
+
+use nalgebra::{Matrix2, Vector2, Vector3};
+use rand::Rng;
+use rand_chacha::ChaCha20Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+
+use egi_kernels::ImuSample;
+
+/// One vehicle's vibration (a preset: `presets::vibration_preset`). Axes forward-right-down of
+/// the IMU; σ are of the rate the IMU reports per sample (increment / interval).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VibrationModel {
+    /// Engine vibration, standing with the engine running (and carried on while driving).
+    pub idle_accel_std_m_s2: [f64; 3],
+    pub idle_gyro_std_rad_s: [f64; 3],
+    /// The engine's resonance frequency (firing frequency at idle), Hz.
+    pub idle_freq_hz: f64,
+    /// Road vibration at `drive_ref_speed_m_s` and above; below it the σ fall as √(v / ref)
+    /// to 0 at standstill (a road profile of ISO 8608's shape excites a white input whose
+    /// level grows with the speed).
+    pub drive_accel_std_m_s2: [f64; 3],
+    pub drive_gyro_std_rad_s: [f64; 3],
+    /// The road vibration's dominant frequency in the specific force (wheel hop) and in the
+    /// angular rate (the body's pitch and roll on its suspension), Hz.
+    pub drive_accel_freq_hz: f64,
+    pub drive_gyro_freq_hz: f64,
+    pub drive_ref_speed_m_s: f64,
+    /// Damping ratio ζ of both resonances (bandwidth ≈ 2ζ·f).
+    pub damping: f64,
+}
+
+impl VibrationModel {
+    /// A clear error naming the field when a number is out of range.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |name: &str, v: f64, hi: f64| {
+            if v.is_finite() && v > 0.0 && v <= hi {
+                Ok(())
+            } else {
+                Err(format!("vibration.{name} = {v} out of range (0, {hi}]"))
+            }
+        };
+        let nonneg = |name: &str, v: [f64; 3], hi: f64| {
+            if v.iter().all(|x| x.is_finite() && (0.0..=hi).contains(x)) {
+                Ok(())
+            } else {
+                Err(format!("vibration.{name} = {v:?} out of range [0, {hi}]"))
+            }
+        };
+        nonneg("idle_accel_std_m_s2", self.idle_accel_std_m_s2, 50.0)?;
+        nonneg("idle_gyro_std_rad_s", self.idle_gyro_std_rad_s, 1.0)?;
+        nonneg("drive_accel_std_m_s2", self.drive_accel_std_m_s2, 50.0)?;
+        nonneg("drive_gyro_std_rad_s", self.drive_gyro_std_rad_s, 1.0)?;
+        pos("idle_freq_hz", self.idle_freq_hz, 1000.0)?;
+        pos("drive_accel_freq_hz", self.drive_accel_freq_hz, 1000.0)?;
+        pos("drive_gyro_freq_hz", self.drive_gyro_freq_hz, 1000.0)?;
+        pos("drive_ref_speed_m_s", self.drive_ref_speed_m_s, 100.0)?;
+        pos("damping", self.damping, 1.0)?;
+        Ok(())
+    }
+}
+
+/// One unit resonance per axis, sampled at a fixed interval: the reported rate has σ = 1.
+struct Resonance {
+    phi: Matrix2<f64>,
+    /// Cholesky factor of the discrete noise covariance.
+    chol: Matrix2<f64>,
+    /// increment = gain · (y_k − y_{k−1}); gain/dt makes the rate's σ one.
+    gain: f64,
+    state: [Vector2<f64>; 3],
+}
+
+fn n01(rng: &mut ChaCha20Rng) -> f64 {
+    rng.sample::<f64, _>(StandardNormal)
+}
+
+fn chol2(q: &Matrix2<f64>) -> Matrix2<f64> {
+    let l00 = q[(0, 0)].max(0.0).sqrt();
+    let l10 = if l00 > 0.0 { q[(1, 0)] / l00 } else { 0.0 };
+    let l11 = (q[(1, 1)] - l10 * l10).max(0.0).sqrt();
+    Matrix2::new(l00, 0.0, l10, l11)
+}
+
+impl Resonance {
+    fn new(freq_hz: f64, damping: f64, dt_s: f64, rng: &mut ChaCha20Rng) -> Resonance {
+        let w = 2.0 * std::f64::consts::PI * freq_hz;
+        let a = Matrix2::new(0.0, 1.0, -w * w, -2.0 * damping * w);
+        let phi = (a * dt_s).exp();
+        // stationary covariance of (y, y') under unit white noise
+        let p = Matrix2::new(1.0 / (4.0 * damping * w.powi(3)), 0.0, 0.0, 1.0 / (4.0 * damping * w));
+        let q = p - phi * p * phi.transpose();
+        let chol = chol2(&(0.5 * (q + q.transpose())));
+        // var(y_k − y_{k−1}) = 2 (P_00 − (Φ P)_00)
+        let var_dy = 2.0 * (p[(0, 0)] - (phi * p)[(0, 0)]);
+        let gain = dt_s / var_dy.max(1e-300).sqrt();
+        let pc = chol2(&p);
+        let state = [0, 1, 2].map(|_| pc * Vector2::new(n01(rng), n01(rng)));
+        Resonance { phi, chol, gain, state }
+    }
+
+    /// The next increment of each axis (unit rate σ times dt).
+    fn step(&mut self, rng: &mut ChaCha20Rng) -> Vector3<f64> {
+        let mut out = Vector3::zeros();
+        for (i, x) in self.state.iter_mut().enumerate() {
+            let prev = x[0];
+            *x = self.phi * *x + self.chol * Vector2::new(n01(rng), n01(rng));
+            out[i] = self.gain * (x[0] - prev);
+        }
+        out
+    }
+}
+
+/// Add the vibration to exact increments (sample k spans [t_{k−1}, t_k]; `speed_m_s[k]` is the
+/// true horizontal speed at its end). Deterministic for a given `rng` stream.
+pub fn add_vibration(
+    model: &VibrationModel,
+    samples: &mut [ImuSample],
+    t0_s: f64,
+    speed_m_s: &[f64],
+    rng: &mut ChaCha20Rng,
+) {
+    if samples.is_empty() {
+        return;
+    }
+    let dt = (samples[samples.len() - 1].t_s - t0_s) / samples.len() as f64;
+    let mut engine_a = Resonance::new(model.idle_freq_hz, model.damping, dt, rng);
+    let mut engine_g = Resonance::new(model.idle_freq_hz, model.damping, dt, rng);
+    let mut road_a = Resonance::new(model.drive_accel_freq_hz, model.damping, dt, rng);
+    let mut road_g = Resonance::new(model.drive_gyro_freq_hz, model.damping, dt, rng);
+    let v3 = Vector3::from;
+    let (ia, ig) = (v3(model.idle_accel_std_m_s2), v3(model.idle_gyro_std_rad_s));
+    let (da, dg) = (v3(model.drive_accel_std_m_s2), v3(model.drive_gyro_std_rad_s));
+    for (k, s) in samples.iter_mut().enumerate() {
+        let road = (speed_m_s.get(k).copied().unwrap_or(0.0) / model.drive_ref_speed_m_s).clamp(0.0, 1.0).sqrt();
+        let dv = engine_a.step(rng).component_mul(&ia) + road * road_a.step(rng).component_mul(&da);
+        let dth = engine_g.step(rng).component_mul(&ig) + road * road_g.step(rng).component_mul(&dg);
+        s.dvel_m_s = (v3(s.dvel_m_s) + dv).into();
+        s.dtheta_rad = (v3(s.dtheta_rad) + dth).into();
+    }
+}
+
+/// What a stretch of IMU rates shows beyond the motion itself: per axis, the σ of the residual
+/// after a centred moving average of `highpass_s` is removed (the motion below ≈ 1/`highpass_s`
+/// Hz), and the frequency of the residual's largest spectral density (Welch, Hann windows of
+/// `segment` samples, half overlap).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VibrationStats {
+    pub residual_std: [f64; 3],
+    pub peak_hz: [f64; 3],
+    /// The band (Hz) around the peak holding half of the residual's power above 1/`highpass_s`.
+    pub half_power_band_hz: [[f64; 2]; 3],
+}
+
+/// The rates (increment / nominal interval) of a run of increments, and that interval.
+pub fn rates_of(samples: &[ImuSample], t0_s: f64) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, f64) {
+    let dt = if samples.is_empty() { 0.0 } else { (samples[samples.len() - 1].t_s - t0_s) / samples.len() as f64 };
+    let f = samples.iter().map(|s| s.dvel_m_s.map(|x| x / dt)).collect();
+    let w = samples.iter().map(|s| s.dtheta_rad.map(|x| x / dt)).collect();
+    (f, w, dt)
+}
+
+/// Residual of one series after a centred moving average over `half` samples each side.
+fn detrend(x: &[f64], half: usize) -> Vec<f64> {
+    let n = x.len();
+    let mut prefix = vec![0.0; n + 1];
+    for i in 0..n {
+        prefix[i + 1] = prefix[i] + x[i];
+    }
+    (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(half), (i + half + 1).min(n));
+            x[i] - (prefix[b] - prefix[a]) / (b - a) as f64
+        })
+        .collect()
+}
+
+/// Welch power spectral density of `x` (one-sided, bins 0..=segment/2, spacing rate/segment).
+pub fn welch_psd(x: &[f64], rate_hz: f64, segment: usize) -> Vec<f64> {
+    let m = segment.max(8);
+    let bins = m / 2 + 1;
+    let mut psd = vec![0.0; bins];
+    if x.len() < m {
+        return psd;
+    }
+    let hann: Vec<f64> = (0..m).map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / m as f64).cos()).collect();
+    let norm: f64 = hann.iter().map(|w| w * w).sum::<f64>() * rate_hz;
+    // a direct DFT: a few hundred bins over a few thousand samples is instant
+    let (cos, sin): (Vec<f64>, Vec<f64>) = (0..m)
+        .map(|j| {
+            let a = 2.0 * std::f64::consts::PI * j as f64 / m as f64;
+            (a.cos(), a.sin())
+        })
+        .unzip();
+    let mut count = 0usize;
+    let mut start = 0;
+    while start + m <= x.len() {
+        let seg = &x[start..start + m];
+        let mean = seg.iter().sum::<f64>() / m as f64;
+        let w: Vec<f64> = seg.iter().zip(&hann).map(|(v, h)| (v - mean) * h).collect();
+        for (k, p) in psd.iter_mut().enumerate() {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (i, v) in w.iter().enumerate() {
+                let j = (i * k) % m;
+                re += v * cos[j];
+                im -= v * sin[j];
+            }
+            let one_sided = if k == 0 || 2 * k == m { 1.0 } else { 2.0 };
+            *p += one_sided * (re * re + im * im) / norm;
+        }
+        count += 1;
+        start += m / 2;
+    }
+    psd.iter_mut().for_each(|p| *p /= count.max(1) as f64);
+    psd
+}
+
+/// Measure [`VibrationStats`] of per-axis rate series sampled at `rate_hz`.
+pub fn measure(series: &[[f64; 3]], rate_hz: f64, highpass_s: f64, segment: usize) -> VibrationStats {
+    let half = ((highpass_s * rate_hz / 2.0).round() as usize).max(1);
+    let df = rate_hz / segment as f64;
+    let lo_bin = ((1.0 / highpass_s) / df).ceil() as usize;
+    let mut st = VibrationStats { residual_std: [0.0; 3], peak_hz: [0.0; 3], half_power_band_hz: [[0.0; 2]; 3] };
+    for axis in 0..3 {
+        let x: Vec<f64> = series.iter().map(|s| s[axis]).collect();
+        let r = detrend(&x, half);
+        let n = r.len().max(1) as f64;
+        let mean = r.iter().sum::<f64>() / n;
+        st.residual_std[axis] = (r.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let psd = welch_psd(&r, rate_hz, segment);
+        let lo = lo_bin.min(psd.len().saturating_sub(1));
+        let peak = (lo..psd.len()).max_by(|a, b| psd[*a].total_cmp(&psd[*b])).unwrap_or(lo);
+        st.peak_hz[axis] = peak as f64 * df;
+        // grow the band around the peak, the larger neighbour first, to half the power
+        let total: f64 = psd[lo..].iter().sum();
+        let (mut a, mut b, mut acc) = (peak, peak, psd[peak]);
+        while acc < 0.5 * total && (a > lo || b + 1 < psd.len()) {
+            let left = if a > lo { psd[a - 1] } else { -1.0 };
+            let right = if b + 1 < psd.len() { psd[b + 1] } else { -1.0 };
+            if left >= right {
+                a -= 1;
+                acc += left;
+            } else {
+                b += 1;
+                acc += right;
+            }
+        }
+        st.half_power_band_hz[axis] = [a as f64 * df, b as f64 * df];
+    }
+    st
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+
+    use super::*;
+    use crate::presets::VIBRATION_CAR;
+
+    /// `seconds` of zero increments at `rate_hz`, vibrated at a constant `speed`.
+    fn vibrated(model: &VibrationModel, rate_hz: f64, seconds: f64, speed: f64, seed: u64) -> Vec<ImuSample> {
+        let n = (seconds * rate_hz) as usize;
+        let mut s: Vec<ImuSample> =
+            (1..=n).map(|k| ImuSample { t_s: k as f64 / rate_hz, dtheta_rad: [0.0; 3], dvel_m_s: [0.0; 3] }).collect();
+        add_vibration(model, &mut s, 0.0, &vec![speed; n], &mut ChaCha20Rng::seed_from_u64(seed));
+        s
+    }
+
+    fn std_of(x: &[[f64; 3]], axis: usize) -> f64 {
+        let n = x.len() as f64;
+        let m = x.iter().map(|v| v[axis]).sum::<f64>() / n;
+        (x.iter().map(|v| (v[axis] - m).powi(2)).sum::<f64>() / n).sqrt()
+    }
+
+    fn peak_hz(x: &[[f64; 3]], axis: usize, rate_hz: f64) -> f64 {
+        let series: Vec<f64> = x.iter().map(|v| v[axis]).collect();
+        let psd = welch_psd(&series, rate_hz, 512);
+        let k = (1..psd.len()).max_by(|a, b| psd[*a].total_cmp(&psd[*b])).unwrap();
+        k as f64 * rate_hz / 512.0
+    }
+
+    #[test]
+    fn idle_vibration_has_the_configured_sigma_and_the_engine_frequency() {
+        let m = VIBRATION_CAR;
+        let s = vibrated(&m, 200.0, 300.0, 0.0, 7);
+        let (f, w, _) = rates_of(&s, 0.0);
+        for axis in 0..3 {
+            let (sa, sg) = (std_of(&f, axis), std_of(&w, axis));
+            assert!((sa / m.idle_accel_std_m_s2[axis] - 1.0).abs() < 0.05, "accel {axis}: {sa}");
+            assert!((sg / m.idle_gyro_std_rad_s[axis] - 1.0).abs() < 0.05, "gyro {axis}: {sg}");
+            for (name, x) in [("accel", &f), ("gyro", &w)] {
+                let p = peak_hz(x, axis, 200.0);
+                assert!((p / m.idle_freq_hz - 1.0).abs() < 0.1, "{name} {axis}: peak {p} Hz");
+            }
+        }
+    }
+
+    #[test]
+    fn driving_vibration_adds_the_road_band_on_top_of_the_engine() {
+        let m = VibrationModel { idle_accel_std_m_s2: [0.0; 3], idle_gyro_std_rad_s: [0.0; 3], ..VIBRATION_CAR };
+        // at twice the reference speed the road's σ is the configured one
+        let s = vibrated(&m, 200.0, 300.0, 2.0 * m.drive_ref_speed_m_s, 8);
+        let (f, w, _) = rates_of(&s, 0.0);
+        for axis in 0..3 {
+            let (sa, sg) = (std_of(&f, axis), std_of(&w, axis));
+            assert!((sa / m.drive_accel_std_m_s2[axis] - 1.0).abs() < 0.05, "accel {axis}: {sa}");
+            assert!((sg / m.drive_gyro_std_rad_s[axis] - 1.0).abs() < 0.05, "gyro {axis}: {sg}");
+            let (pa, pg) = (peak_hz(&f, axis, 200.0), peak_hz(&w, axis, 200.0));
+            assert!((pa / m.drive_accel_freq_hz - 1.0).abs() < 0.1, "accel {axis}: peak {pa} Hz");
+            assert!((pg / m.drive_gyro_freq_hz - 1.0).abs() < 0.25, "gyro {axis}: peak {pg} Hz");
+        }
+        // a quarter of the reference speed: half the σ
+        let s = vibrated(&m, 200.0, 300.0, 0.25 * m.drive_ref_speed_m_s, 9);
+        let (f, _, _) = rates_of(&s, 0.0);
+        let sa = std_of(&f, 2);
+        assert!((sa / (0.5 * m.drive_accel_std_m_s2[2]) - 1.0).abs() < 0.05, "{sa}");
+    }
+
+    #[test]
+    fn vibration_adds_no_velocity_or_attitude_drift_and_is_deterministic() {
+        let m = VIBRATION_CAR;
+        let s = vibrated(&m, 200.0, 600.0, 20.0, 10);
+        let (mut dv, mut dth) = (Vector3::zeros(), Vector3::zeros());
+        for x in &s {
+            dv += Vector3::from(x.dvel_m_s);
+            dth += Vector3::from(x.dtheta_rad);
+        }
+        // a white rate noise of the same σ would have walked σ·√(T·dt) ≈ 0.8 m/s and 1.3°
+        assert!(dv.norm() < 0.05, "Σ Δv = {dv:?} m/s after 600 s");
+        assert!(dth.norm() < 0.3f64.to_radians(), "Σ Δθ = {dth:?} rad after 600 s");
+        assert_eq!(s, vibrated(&m, 200.0, 600.0, 20.0, 10));
+        assert_ne!(s, vibrated(&m, 200.0, 600.0, 20.0, 11));
+    }
+}
