@@ -513,8 +513,10 @@ pub fn vibration_preset(name: &str) -> Option<crate::sim::vibration::VibrationMo
         "none" => None,
         // Driving: measured on the shared highway car (comma2k19, 8-20 m/s; tests/tests/
         // vibration_recorded.rs recomputes it). Idle: not in any shared recording (no car
-        // there stands with its engine on); set above the default static thresholds as the
-        // real car of issue 25 showed, at a four-cylinder engine's idle firing frequency.
+        // there stands with its engine on): the specific force set above the default static
+        // threshold (0.05 m/s²) as the real car of issue 25 showed, at a four-cylinder engine's
+        // idle firing frequency (750 rpm: 25 Hz); the angular rate kept small (its angle, σ/ω ≈
+        // 0.0006°, is what a static start's gyrocompassing averages out).
         "car" => Some(VIBRATION_CAR),
         _ => None,
     }
@@ -523,7 +525,7 @@ pub fn vibration_preset(name: &str) -> Option<crate::sim::vibration::VibrationMo
 /// The `car` preset.
 pub const VIBRATION_CAR: crate::sim::vibration::VibrationModel = crate::sim::vibration::VibrationModel {
     idle_accel_std_m_s2: [0.04, 0.04, 0.08],
-    idle_gyro_std_rad_s: [0.4 * DEG, 0.4 * DEG, 0.2 * DEG],
+    idle_gyro_std_rad_s: [0.1 * DEG, 0.1 * DEG, 0.05 * DEG],
     idle_freq_hz: 25.0,
     drive_accel_std_m_s2: [0.43, 0.33, 0.47],
     drive_gyro_std_rad_s: [0.59 * DEG, 1.31 * DEG, 0.16 * DEG],

@@ -269,3 +269,28 @@ fn scenario_noise_overrides_scale_the_imu_model_and_the_gnss_errors() {
     assert!(e.to_string().contains("gnss_white_scale"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The urban GNSS stays as harsh as it was before the vibration came (issue 25): the raw fixes'
+/// horizontal error statistics per seed, in bands around the values measured when it was
+/// pinned (2D RMS, max, share of fixes beyond 3× their reported horizontal σ).
+#[test]
+fn urban_raw_fix_statistics_are_pinned() {
+    // (seed, RMS m, max m, share beyond 3σ)
+    let pinned = [(11u64, 0.922, 11.48, 0.370), (3, 1.373, 13.39, 0.395)];
+    for (seed, rms0, max0, share0) in pinned {
+        let mut spec = SimSpec::preset("urban");
+        spec.seed = Some(seed);
+        let out = simulate_full(&spec).unwrap();
+        let fixes = &out.drive.gnss;
+        let e_h: Vec<f64> = out.gnss_errors_ned_m.iter().map(|e| e[0].hypot(e[1])).collect();
+        let n = e_h.len() as f64;
+        let rms = (e_h.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
+        let max = e_h.iter().fold(0.0f64, |a, b| a.max(*b));
+        let beyond =
+            e_h.iter().zip(fixes).filter(|(e, f)| **e > 3.0 * f.std_ned_m[0].hypot(f.std_ned_m[1])).count() as f64 / n;
+        eprintln!("urban seed {seed}: {} fixes, 2D RMS {rms:.3} m, max {max:.2} m, {:.1} % beyond 3σ", n, 100.0 * beyond);
+        assert!((rms / rms0 - 1.0).abs() < 0.05, "seed {seed}: RMS {rms:.3} m, pinned {rms0}");
+        assert!((max / max0 - 1.0).abs() < 0.05, "seed {seed}: max {max:.2} m, pinned {max0}");
+        assert!((beyond - share0).abs() < 0.02, "seed {seed}: {beyond:.3} beyond 3σ, pinned {share0}");
+    }
+}

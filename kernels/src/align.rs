@@ -147,7 +147,14 @@ pub fn static_alignment(
     p.updates.nhc_enabled = false;
     let mut f = Filter::new(p, &init);
     let arw = n.arw_rad_sqrt_s.iter().fold(0.0f64, |a, b| a.max(*b));
-    let eceru_std = (arw / cfg.window_s.sqrt()).max(1e-9);
+    // ECERU's noise: the gyro's white noise over a window, or, when the static start shakes
+    // more than that (a running engine's vibration), the scatter of the window means over the
+    // coarse step (the earth rate and the bias are common to every window, so the scatter is
+    // the noise alone)
+    let white = (arw / cfg.window_s.sqrt()).max(1e-9);
+    let scatter = window_mean_scatter_rad_s(&imu[..n_coarse], cfg.window_s);
+    let shaken = scatter > 3.0 * white;
+    let eceru_std = if shaken { scatter } else { white };
     let mut history = Vec::new();
     let mut win_start = n_coarse.saturating_sub(1);
     let mut settled = false;
@@ -172,7 +179,9 @@ pub fn static_alignment(
             history.push(euler_from_quat(&f.nominal().ned_from_body)[2]);
             win_start = i - 1;
             let k = cfg.settle_windows;
-            if history.len() >= k {
+            // shaken, each window moves the heading little: a still heading is no sign that it
+            // settled, so the whole static period is used
+            if !shaken && history.len() >= k {
                 let last = &history[history.len() - k..];
                 let mean = last.iter().fold(0.0, |a, h| a + wrap_pi(h - last[0])) / k as f64;
                 let var = last.iter().map(|h| (wrap_pi(h - last[0]) - mean).powi(2)).sum::<f64>() / (k - 1) as f64;
@@ -263,6 +272,26 @@ pub fn relevel_without_horizontal_accel_bias(
         }
     }
     (euler_from_dcm(&c), b)
+}
+
+/// The largest per-axis standard deviation of the mean angular rate over consecutive windows
+/// of `window_s` (0 with fewer than three windows), rad/s.
+fn window_mean_scatter_rad_s(samples: &[ImuSample], window_s: f64) -> f64 {
+    let mut means = Vec::new();
+    let mut start = 0;
+    for i in 1..samples.len() {
+        if samples[i].t_s - samples[start].t_s >= window_s {
+            means.push(mean_rates(&samples[start..=i]).1);
+            start = i;
+        }
+    }
+    if means.len() < 3 {
+        return 0.0;
+    }
+    let n = means.len() as f64;
+    let mean = means.iter().sum::<Vector3<f64>>() / n;
+    let var = means.iter().map(|m| (m - mean).component_mul(&(m - mean))).sum::<Vector3<f64>>() / (n - 1.0);
+    var.max().sqrt()
 }
 
 /// True when the specific-force norm inside the window varies more than `std_max` (m/s²).

@@ -11,6 +11,7 @@ pub mod kfgins_load;
 pub mod load;
 pub mod manifest;
 pub mod novatel_drive;
+pub mod static_learn;
 pub mod truth;
 
 pub use init::InitSpec;

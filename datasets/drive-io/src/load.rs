@@ -14,6 +14,7 @@ use egi_kernels::FilterParams;
 use sha2::{Digest, Sha256};
 
 use crate::init::InitSpec;
+use crate::static_learn::ThresholdMode;
 
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
@@ -33,6 +34,8 @@ pub enum LoadError {
     Unusable { path: PathBuf, msg: String },
     #[error(transparent)]
     Manifest(#[from] crate::manifest::ManifestError),
+    #[error(transparent)]
+    StaticThresholds(#[from] crate::static_learn::LearnError),
 }
 
 /// What a user may say about a drive file besides its path.
@@ -92,14 +95,22 @@ pub fn default_drive(seed: Option<u64>) -> Result<LoadedDrive, LoadError> {
 pub fn scenario_drive(scenario: &str, seed: Option<u64>) -> Result<LoadedDrive, LoadError> {
     let mut spec = SimSpec::preset(scenario);
     spec.seed = seed;
-    let drive = simulate(&spec)?;
+    scenario_drive_spec(&spec)
+}
+
+/// A simulated drive from a full spec (e.g. with `vibration` switched off), configured as
+/// [`scenario_drive`] does: the data sheet, thresholds learned where the drive starts static.
+pub fn scenario_drive_spec(spec: &SimSpec) -> Result<LoadedDrive, LoadError> {
+    let drive = simulate(spec)?;
     let lever = drive.meta.lever_arm_body_m.unwrap_or([0.0; 3]);
     let preset = drive.meta.imu_preset.clone().unwrap_or_else(|| "imu1000-spec".into());
+    let mut base = spec_sheet_params(&spec_sheet_name(&preset), lever);
+    crate::static_learn::apply_threshold_mode(&drive, &mut base.static_detect, ThresholdMode::Auto)?;
     Ok(LoadedDrive {
-        name: format!("{scenario} (simulated)"),
+        name: format!("{} (simulated)", spec.scenario),
         file: None,
         sha256: None,
-        base: spec_sheet_params(&spec_sheet_name(&preset), lever),
+        base,
         init: InitSpec::Auto(FineAlignConfig::default()),
         notes: vec![],
         drive,
@@ -133,6 +144,9 @@ pub fn load_drive_with(path: &Path, opts: &LoadOptions) -> Result<LoadedDrive, L
     let truth = opts.truth;
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let mut notes = Vec::new();
+    // a manifest applies its own `static_detect.thresholds`; every other kind learns where the
+    // drive starts static (`static_learn::ThresholdMode::Auto`)
+    let learn = ext != "toml";
     let mut ld = match ext.as_str() {
         "toml" => crate::manifest::load_manifest(path)?,
         "bag" => bag_drive(path, "ros1-bag")?,
@@ -185,6 +199,9 @@ pub fn load_drive_with(path: &Path, opts: &LoadOptions) -> Result<LoadedDrive, L
             }
         }
     };
+    if learn {
+        crate::static_learn::apply_threshold_mode(&ld.drive, &mut ld.base.static_detect, ThresholdMode::Auto)?;
+    }
     if let Some(t) = truth {
         let r = kfgins::read_nav_timed(t, ReadMode::Strict)?;
         let mut states = r.report.records;

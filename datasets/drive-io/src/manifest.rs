@@ -147,7 +147,9 @@ pub struct Manifest {
     /// Any keys of best.toml's `[updates]`; the rest keep the default (the paper's design).
     #[serde(default)]
     pub updates: Option<UpdatesOverride>,
-    /// Any keys of best.toml's `[static_detect]`; the rest keep the default.
+    /// Any keys of best.toml's `[static_detect]`; the rest keep the default. Besides them,
+    /// `thresholds = "fixed" | "learned" | "auto"` (default auto): thresholds learned from the
+    /// drive's static start (`static_learn`).
     #[serde(default)]
     pub static_detect: Option<toml::Table>,
     #[serde(default)]
@@ -832,11 +834,20 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
     if let Some(u) = &m.updates {
         u.apply(&mut base);
     }
+    let mut thresholds = crate::static_learn::ThresholdMode::Auto;
     if let Some(t) = &m.static_detect {
         let mut cfg = egi_config::FilterConfigFile::from_params(&base, None);
         let mut table =
             toml::Table::try_from(&cfg.static_detect).map_err(|e| ctx.key("static_detect", e.to_string()))?;
         for (k, v) in t {
+            if k == "thresholds" {
+                // not a filter parameter: where the thresholds come from (static_learn)
+                let s = v.as_str().ok_or_else(|| {
+                    ctx.key("static_detect.thresholds", "expected a string: \"fixed\", \"learned\" or \"auto\"")
+                })?;
+                thresholds = s.parse().map_err(|e: String| ctx.key("static_detect.thresholds", e))?;
+                continue;
+            }
             table.insert(k.clone(), v.clone());
         }
         cfg.static_detect = table.try_into().map_err(|e: toml::de::Error| {
@@ -887,6 +898,8 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
             ..DriveMeta::default()
         },
     };
+    crate::static_learn::apply_threshold_mode(&drive, &mut base.static_detect, thresholds)
+        .map_err(|e| ctx.key("static_detect.thresholds", e.to_string()))?;
     Ok(LoadedDrive { name, file: Some(manifest.to_path_buf()), sha256: None, drive, base, init, notes: ctx.notes })
 }
 

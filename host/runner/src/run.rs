@@ -113,7 +113,10 @@ fn static_init(
     cfg: &FineAlignConfig,
 ) -> Result<(InitialState, usize, String), PrepareError> {
     let fix = drive.gnss.first().ok_or(PrepareError::NoGnss)?;
-    let r = align::static_alignment(&drive.imu, fix.lat_rad, fix.lon_rad, fix.h_m, base, cfg)?;
+    // the static period ends at motion, not at the engine's vibration (static_learn)
+    let mut align_base = *base;
+    align_base.static_detect = egi_drive_io::static_learn::alignment_thresholds(drive, &base.static_detect);
+    let r = align::static_alignment(&drive.imu, fix.lat_rad, fix.lon_rad, fix.h_m, &align_base, cfg)?;
     let mut init = r.initial;
     // the fix is of the antenna: move to the IMU with the aligned attitude
     let c = egi_kernels::rot::dcm_from_euler(&init.nav.rpy_rad);

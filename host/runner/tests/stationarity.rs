@@ -3,7 +3,9 @@
 //! IMU (the simulator's steady drive) and a missing or wrong GNSS speed, but not the filter's
 //! own speed.
 
-use egi_drive_io::load::scenario_drive;
+use egi_datasets::sim::SimSpec;
+use egi_drive_io::load::{scenario_drive, scenario_drive_spec, LoadedDrive};
+use egi_drive_io::static_learn::learn_static_thresholds;
 use egi_kernels::NavState;
 use egi_runner::run::{run_instance, PreparedDrive, RunOptions};
 
@@ -17,14 +19,11 @@ fn truth_speed_m_s(truth: &[NavState], t_s: f64) -> f64 {
 
 /// (static updates at a true speed above 0.5 m/s, static updates in all, the worst speed).
 fn static_updates_at_speed(scenario: &str, seed: u64) -> (u64, u64, f64) {
-    static_updates_at_speed_with(scenario, seed, None)
+    let ld = scenario_drive(scenario, Some(seed)).expect("simulate");
+    static_updates_at_speed_of(&ld, scenario, seed)
 }
 
-fn static_updates_at_speed_with(scenario: &str, seed: u64, filter_speed_max_m_s: Option<f64>) -> (u64, u64, f64) {
-    let mut ld = scenario_drive(scenario, Some(seed)).expect("simulate");
-    if let Some(v) = filter_speed_max_m_s {
-        ld.base.static_detect.filter_speed_max_m_s = v;
-    }
+fn static_updates_at_speed_of(ld: &LoadedDrive, scenario: &str, seed: u64) -> (u64, u64, f64) {
     let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
     let truth = &ld.drive.truth;
     assert!(!truth.is_empty());
@@ -65,12 +64,86 @@ fn no_stationarity_update_fires_at_speed_on_any_scenario() {
 }
 
 /// What the filter's speed guards against: on urban seed 5 a GNSS epoch is missing at 10 m/s
-/// on a straight road, so no GNSS speed vetoes the quiet IMU; without the guard a ZUPT fires
-/// there and the filter's speed falls to 0.1 m/s (118 m error later).
+/// on a straight road, so no GNSS speed vetoes a quiet IMU; without the guard a ZUPT fires
+/// there and the filter's speed falls to 0.1 m/s (118 m error later). The IMU is quiet only
+/// without the car's vibration (which shakes the detector off at speed), so it is off here.
 #[test]
 fn without_the_filter_speed_a_steady_drive_with_a_missing_fix_is_taken_for_a_stop() {
-    let (at_speed, _, worst) = static_updates_at_speed_with("urban", 5, Some(0.0));
+    let quiet = |filter_speed_max_m_s: Option<f64>| {
+        let mut spec = SimSpec::preset("urban");
+        spec.seed = Some(5);
+        spec.vibration = Some("none".into());
+        let mut ld = scenario_drive_spec(&spec).expect("simulate");
+        if let Some(v) = filter_speed_max_m_s {
+            ld.base.static_detect.filter_speed_max_m_s = v;
+        }
+        static_updates_at_speed_of(&ld, "urban", 5)
+    };
+    let (at_speed, _, worst) = quiet(Some(0.0));
     assert!(at_speed > 0 && worst > 5.0, "{at_speed} at speed, worst {worst:.2} m/s");
-    let (at_speed, _, _) = static_updates_at_speed_with("urban", 5, None);
+    let (at_speed, _, _) = quiet(None);
     assert_eq!(at_speed, 0);
+}
+
+/// IMU-only detection (no GNSS speed veto, no filter-speed guard) on a drive with the car's
+/// vibration: (static epochs at a true speed above 0.5 m/s, the worst such speed, share of the
+/// stops' standing time detected as static, standing epochs in all).
+fn imu_only_detection(ld: &LoadedDrive) -> (u64, f64, f64, u64) {
+    let mut base = ld.base;
+    base.static_detect.gnss_speed_max_m_s = f64::INFINITY;
+    base.static_detect.filter_speed_max_m_s = 0.0;
+    let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
+    let truth = &ld.drive.truth;
+    let stops = &ld.drive.meta.sim.as_ref().expect("simulated").stops_s;
+    let t_start = p.imu[p.start_index].t_s;
+    // standing time after the alignment: the stops' held parts (1 s into each)
+    let standing = |t: f64| t > t_start && stops.iter().any(|s| t > s[0] + 1.0 && t < s[1] - 1.0);
+    let standing_epochs = p.imu[p.start_index..].iter().filter(|s| standing(s.t_s)).count() as u64;
+    let (mut at_speed, mut worst, mut found, mut last) = (0u64, 0.0f64, 0u64, 0u64);
+    let m = run_instance(&p, &base, &RunOptions::default(), &mut |f| {
+        let n = f.stats.static_epochs;
+        if n > last {
+            let t = f.time_s();
+            let v = truth_speed_m_s(truth, t);
+            if v > 0.5 {
+                at_speed += n - last;
+                worst = worst.max(v);
+            }
+            if standing(t) {
+                found += n - last;
+            }
+            last = n;
+        }
+    });
+    assert!(m.diverged.is_none(), "{:?}", m.diverged);
+    (at_speed, worst, found as f64 / standing_epochs.max(1) as f64, standing_epochs)
+}
+
+/// Issue 25: with the car's vibration on the IMU, the IMU alone tells a stop from a steady
+/// drive once its thresholds are learned from the drive's static start (engine idling): no
+/// static epoch at speed, and most of the stops found. With the data-sheet thresholds the idle
+/// vibration hides every stop (the real car's symptom).
+#[test]
+fn with_vibration_learned_thresholds_find_the_stops_and_never_fire_at_speed() {
+    for (scenario, seed) in [("default", 3u64), ("urban", 11), ("urban", 5)] {
+        let ld = scenario_drive(scenario, Some(seed)).expect("simulate");
+        assert!(ld.drive.meta.sim.as_ref().unwrap().vibration.is_some(), "{scenario}: no vibration");
+        let configured = egi_kernels::params::StaticDetect::default();
+        let learned = learn_static_thresholds(&ld.drive, &configured).expect("learn");
+        eprintln!("{scenario} seed {seed}: {}", learned.describe());
+        assert_eq!(ld.base.static_detect, learned.after, "scenario_drive learns by default");
+        assert!(learned.after.accel_std_max_m_s2 > configured.accel_std_max_m_s2, "idle vibration not seen");
+        let (at_speed, worst, share, standing) = imu_only_detection(&ld);
+        eprintln!(
+            "{scenario} seed {seed}: learned: {at_speed} static epochs at speed (worst {worst:.2} m/s), {:.0} % of {standing} standing epochs found",
+            100.0 * share
+        );
+        assert_eq!(at_speed, 0, "{scenario} seed {seed}: static at up to {worst:.2} m/s");
+        assert!(share > 0.5, "{scenario} seed {seed}: only {:.0} % of the standing time found", 100.0 * share);
+        let mut fixed = ld.clone();
+        fixed.base.static_detect = configured;
+        let (_, _, share, _) = imu_only_detection(&fixed);
+        eprintln!("{scenario} seed {seed}: data-sheet thresholds: {:.0} % found", 100.0 * share);
+        assert!(share < 0.05, "{scenario} seed {seed}: the idle vibration does not hide the stops ({share:.2})");
+    }
 }
