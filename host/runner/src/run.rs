@@ -113,10 +113,18 @@ fn static_init(
     cfg: &FineAlignConfig,
 ) -> Result<(InitialState, usize, String), PrepareError> {
     let fix = drive.gnss.first().ok_or(PrepareError::NoGnss)?;
-    // the static period ends at motion, not at the engine's vibration (static_learn)
+    // the static period ends at motion, not at the engine's vibration (static_learn); a start
+    // that shakes that much hides the first metres of motion from the IMU, so the alignment
+    // then also ends where the GNSS says the static start ends
     let mut align_base = *base;
     align_base.static_detect = egi_drive_io::static_learn::alignment_thresholds(drive, &base.static_detect);
-    let r = align::static_alignment(&drive.imu, fix.lat_rad, fix.lon_rad, fix.h_m, &align_base, cfg)?;
+    let mut imu = &drive.imu[..];
+    if align_base.static_detect != base.static_detect {
+        if let Ok([_, end]) = egi_drive_io::static_learn::static_start_span(drive) {
+            imu = &drive.imu[..drive.imu.partition_point(|s| s.t_s <= end).max(2)];
+        }
+    }
+    let r = align::static_alignment(imu, fix.lat_rad, fix.lon_rad, fix.h_m, &align_base, cfg)?;
     let mut init = r.initial;
     // the fix is of the antenna: move to the IMU with the aligned attitude
     let c = egi_kernels::rot::dcm_from_euler(&init.nav.rpy_rad);
