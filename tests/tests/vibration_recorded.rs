@@ -6,7 +6,9 @@
 use std::path::{Path, PathBuf};
 
 use egi_datasets::sim::vibration::{measure, rates_of};
-use egi_drive_io::load::load_drive;
+use egi_drive_io::load::{load_drive, LoadedDrive};
+use egi_drive_io::static_learn::{learn_static_thresholds, LearnError};
+use egi_runner::run::{run_instance, PreparedDrive, RunOptions};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("repo root").to_path_buf()
@@ -84,4 +86,91 @@ fn the_highway_car_vibrates_as_the_car_vibration_preset_says() {
         "preset {} Hz outside [{a}, {b}] Hz",
         car.drive_accel_freq_hz
     );
+}
+
+/// Times of the static detector's epochs with the IMU alone deciding (no GNSS speed veto, no
+/// filter-speed guard), with the drive's base thresholds.
+fn imu_only_static_times(ld: &LoadedDrive) -> Vec<f64> {
+    let mut base = ld.base;
+    base.static_detect.gnss_speed_max_m_s = f64::INFINITY;
+    base.static_detect.filter_speed_max_m_s = 0.0;
+    let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
+    let (mut times, mut last) = (Vec::new(), 0u64);
+    let m = run_instance(&p, &base, &RunOptions::default(), &mut |f| {
+        if f.stats.static_epochs > last {
+            last = f.stats.static_epochs;
+            times.push(f.time_s());
+        }
+    });
+    assert!(m.diverged.is_none(), "{:?}", m.diverged);
+    times
+}
+
+/// Stops on the real recordings with thresholds learned from the drive (issue 25), the IMU alone
+/// deciding. The walk (the one recording that starts standing) learns them from its start and
+/// finds stops only where its RTK fixes stand (under 0.3 m/s over ±1 s); the highway car never
+/// stands, so it has nothing to learn from (an error naming the missing static start) and its
+/// driving vibration keeps the data-sheet thresholds off the whole drive (CAN speed 8-20 m/s).
+#[test]
+fn learned_thresholds_find_stops_where_the_recordings_stand_and_none_while_they_move() {
+    let walk = load_drive(&repo().join("docs/manifests/rtklibexplorer-walk.toml"), None).expect("load walk");
+    let learned = learn_static_thresholds(&walk.drive, &egi_kernels::params::StaticDetect::default()).expect("learn");
+    eprintln!("walk: {}", learned.describe());
+    assert_eq!(walk.base.static_detect, learned.after, "the manifest's default (auto) learns");
+    let times = imu_only_static_times(&walk);
+    let fixes = &walk.drive.gnss;
+    let (mut judged, mut moving) = (0usize, Vec::new());
+    for t in &times {
+        let near: Vec<&egi_kernels::GnssFix> = fixes.iter().filter(|f| (f.t_s - t).abs() <= 1.0).collect();
+        if near.len() < 2 {
+            continue;
+        }
+        judged += 1;
+        let (a, b) = (near[0], near[near.len() - 1]);
+        let d = egi_kernels::earth::ned_offset_m(a.lat_rad, a.lon_rad, a.h_m, b.lat_rad, b.lon_rad, b.h_m);
+        let speed = d.x.hypot(d.y) / (b.t_s - a.t_s);
+        if speed >= 0.3 {
+            moving.push((*t, speed));
+        }
+    }
+    eprintln!("walk: {} static epochs, {judged} inside the GNSS span, {} where the fixes move", times.len(), moving.len());
+    assert!(judged > 200, "{judged} static epochs inside the GNSS span (the walk stands at its start)");
+    assert!(moving.is_empty(), "static while the RTK fixes move: {:?}", &moving[..moving.len().min(5)]);
+
+    let car = load_drive(&repo().join("docs/manifests/comma2k19-highway.toml"), None).expect("load car");
+    let e = learn_static_thresholds(&car.drive, &car.base.static_detect).expect_err("nothing to learn");
+    assert!(matches!(e, LearnError::NoStaticStart(_)), "{e}");
+    eprintln!("highway car: {e}");
+    assert_eq!(car.base.static_detect, egi_kernels::params::StaticDetect::default());
+    let times = imu_only_static_times(&car);
+    assert!(times.is_empty(), "{} static epochs on the highway, the first at {:?}", times.len(), times.first());
+}
+
+/// `static_detect.thresholds` in a manifest: "learned" on a drive that never stands is an error
+/// naming the key and the missing static start; an unknown mode names the key and the modes.
+#[test]
+fn manifest_static_thresholds_key_errors_name_the_key() {
+    let text = std::fs::read_to_string(repo().join("docs/manifests/comma2k19-highway.toml")).unwrap();
+    let shared = repo().parent().unwrap().join("shared");
+    let text = text.replace("../../../shared", &shared.display().to_string());
+    let dir = egi_tests::scratch_dir("static-thresholds-key");
+    let error_of = |extra: &str| {
+        let p = dir.join("drive.toml");
+        std::fs::write(&p, format!("{text}\n[static_detect]\n{extra}\n")).unwrap();
+        match load_drive(&p, None) {
+            Ok(_) => panic!("accepted: {extra}"),
+            Err(e) => e.to_string(),
+        }
+    };
+    let e = error_of("thresholds = \"learned\"");
+    assert!(e.contains("static_detect.thresholds") && e.contains("static start"), "{e}");
+    let e = error_of("thresholds = \"sometimes\"");
+    assert!(e.contains("static_detect.thresholds") && e.contains("\"fixed\""), "{e}");
+    let e = error_of("thresholds = 3");
+    assert!(e.contains("static_detect.thresholds"), "{e}");
+    // fixed: the data-sheet values, as written
+    let p = dir.join("drive.toml");
+    std::fs::write(&p, format!("{text}\n[static_detect]\nthresholds = \"fixed\"\naccel_std_max_m_s2 = 0.07\n")).unwrap();
+    let ld = load_drive(&p, None).expect("fixed loads");
+    assert_eq!(ld.base.static_detect.accel_std_max_m_s2, 0.07);
 }

@@ -39,6 +39,12 @@ pub struct RunArgs {
     /// A tuned filter config (best.toml) whose parameters replace the YAML's noise block.
     #[arg(long, value_name = "BEST.toml")]
     pub config: Option<PathBuf>,
+    /// Where the `--config`'s static-detector thresholds come from: `fixed` (as written),
+    /// `learned` (from the drive's static start, an error without one) or `auto` (learned where
+    /// the drive starts static). Without `--config` the drive's own thresholds are learned as
+    /// its loader says (a manifest's `static_detect.thresholds`, else auto).
+    #[arg(long, value_name = "MODE", default_value = "auto")]
+    pub static_thresholds: String,
     /// Write a rerun recording of the run (trajectory vs reference, errors with 3σ, NIS,
     /// IMU errors); open it with `egi view OUT.rrd`.
     #[arg(long, value_name = "OUT.rrd")]
@@ -148,7 +154,16 @@ fn run_drive(
     for n in &ld.notes {
         eprintln!("note: {n}");
     }
-    let p = params.unwrap_or(ld.base);
+    let mode: egi_drive_io::static_learn::ThresholdMode =
+        a.static_thresholds.parse().map_err(|e: String| anyhow::anyhow!("--static-thresholds: {e}"))?;
+    let mut p = params.unwrap_or(ld.base);
+    if a.config.is_some() {
+        if let Some(l) = egi_drive_io::static_learn::apply_threshold_mode(&ld.drive, &mut p.static_detect, mode)
+            .context("--static-thresholds")?
+        {
+            println!("{}", l.describe());
+        }
+    }
     println!("updates on: {}", egi_drive_io::load::updates_on(&p));
     let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
     println!("initialisation: {}", prepared.init_note);
