@@ -511,8 +511,9 @@ pub const VIBRATION_PRESETS: [&str; 2] = ["none", "car"];
 pub fn vibration_preset(name: &str) -> Option<crate::sim::vibration::VibrationModel> {
     match name {
         "none" => None,
-        // Driving: measured on the shared highway car (comma2k19, 8-20 m/s; tests/tests/
-        // vibration_recorded.rs recomputes it). Idle: not in any shared recording (no car
+        // Driving: measured on the shared highway car above 5 Hz (comma2k19, 8-20 m/s; tests/
+        // tests/vibration_recorded.rs recomputes it): the wheel-hop band, without the body's
+        // 1-3 Hz motion on its suspension. Idle: not in any shared recording (no car
         // there stands with its engine on): the specific force set above the default static
         // threshold (0.05 m/s²) as the real car of issue 25 showed, at a four-cylinder engine's
         // idle firing frequency (750 rpm: 25 Hz); the angular rate kept small (its angle, σ/ω ≈
@@ -527,10 +528,10 @@ pub const VIBRATION_CAR: crate::sim::vibration::VibrationModel = crate::sim::vib
     idle_accel_std_m_s2: [0.04, 0.04, 0.08],
     idle_gyro_std_rad_s: [0.1 * DEG, 0.1 * DEG, 0.05 * DEG],
     idle_freq_hz: 25.0,
-    drive_accel_std_m_s2: [0.43, 0.33, 0.47],
-    drive_gyro_std_rad_s: [0.59 * DEG, 1.31 * DEG, 0.16 * DEG],
+    drive_accel_std_m_s2: [0.37, 0.31, 0.41],
+    drive_gyro_std_rad_s: [0.34 * DEG, 0.56 * DEG, 0.13 * DEG],
     drive_accel_freq_hz: 11.4,
-    drive_gyro_freq_hz: 2.0,
+    drive_gyro_freq_hz: 11.4,
     drive_ref_speed_m_s: 8.0,
     damping: 0.3,
 };

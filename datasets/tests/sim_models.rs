@@ -288,7 +288,11 @@ fn urban_raw_fix_statistics_are_pinned() {
         let max = e_h.iter().fold(0.0f64, |a, b| a.max(*b));
         let beyond =
             e_h.iter().zip(fixes).filter(|(e, f)| **e > 3.0 * f.std_ned_m[0].hypot(f.std_ned_m[1])).count() as f64 / n;
-        eprintln!("urban seed {seed}: {} fixes, 2D RMS {rms:.3} m, max {max:.2} m, {:.1} % beyond 3σ", n, 100.0 * beyond);
+        eprintln!(
+            "urban seed {seed}: {} fixes, 2D RMS {rms:.3} m, max {max:.2} m, {:.1} % beyond 3σ",
+            n,
+            100.0 * beyond
+        );
         assert!((rms / rms0 - 1.0).abs() < 0.05, "seed {seed}: RMS {rms:.3} m, pinned {rms0}");
         assert!((max / max0 - 1.0).abs() < 0.05, "seed {seed}: max {max:.2} m, pinned {max0}");
         assert!((beyond - share0).abs() < 0.02, "seed {seed}: {beyond:.3} beyond 3σ, pinned {share0}");

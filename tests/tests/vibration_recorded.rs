@@ -70,22 +70,33 @@ fn the_highway_car_vibrates_as_the_car_vibration_preset_says() {
         (if p.0 < s.0 { *p } else { s }, if p.0 > f.0 { *p } else { f })
     });
     eprintln!("slowest piece {:.1} m/s: vertical σ {:.3}; fastest {:.1} m/s: {:.3}", slow.0, slow.1, fast.0, fast.1);
+    // the vibration band proper: above 5 Hz, without the body's bounce, pitch and roll on its
+    // suspension (1-3 Hz), which is motion the simulator's smooth truth does not have
+    let (mut acc5, mut gyr5) = ([(0.0, 0.0); 3], [(0.0, 0.0); 3]);
+    for axis in 0..3 {
+        let fx: Vec<f64> = f.iter().map(|v| v[axis]).collect();
+        let wx: Vec<f64> = w.iter().map(|v| v[axis]).collect();
+        let (sa, pa) = egi_datasets::sim::vibration::band_above(&fx, rate, 256, 5.0);
+        let (sg, pg) = egi_datasets::sim::vibration::band_above(&wx, rate, 256, 5.0);
+        eprintln!("axis {axis} above 5 Hz: accel σ {sa:.3} m/s² (peak {pa:.1} Hz), gyro σ {:.3} °/s (peak {pg:.1} Hz)", sg.to_degrees());
+        acc5[axis] = (sa, pa);
+        gyr5[axis] = (sg, pg);
+    }
     let car = egi_datasets::presets::vibration_preset("car").expect("car preset");
     for i in 0..3 {
-        let (m, p) = (fa.residual_std[i], car.drive_accel_std_m_s2[i]);
-        assert!((m / p - 1.0).abs() < 0.2, "accel axis {i}: measured {m:.3}, preset {p:.3} m/s²");
-        let (m, p) = (wa.residual_std[i], car.drive_gyro_std_rad_s[i]);
-        assert!((m / p - 1.0).abs() < 0.2, "gyro axis {i}: measured {m:.5}, preset {p:.5} rad/s");
+        let (m, p) = (acc5[i].0, car.drive_accel_std_m_s2[i]);
+        assert!((m / p - 1.0).abs() < 0.1, "accel axis {i}: measured {m:.3}, preset {p:.3} m/s²");
+        let (m, p) = (gyr5[i].0, car.drive_gyro_std_rad_s[i]);
+        assert!((m / p - 1.0).abs() < 0.1, "gyro axis {i}: measured {m:.5}, preset {p:.5} rad/s");
     }
-    // vertical specific force: the road band the preset resonates at
+    // the wheel-hop band the preset resonates at: the vertical specific force's peak, inside
+    // the half-power band of the residual above 2 Hz
+    assert!((acc5[2].1 - car.drive_accel_freq_hz).abs() < 1.0, "vertical peak {} Hz", acc5[2].1);
     let [a, b] = fa.half_power_band_hz[2];
-    // the angular rate's: the body's pitch and roll, near the 2 Hz high-pass edge
-    assert!((wa.peak_hz[1] - car.drive_gyro_freq_hz).abs() < 1.0, "gyro peak {} Hz", wa.peak_hz[1]);
-    assert!(
-        a <= car.drive_accel_freq_hz && car.drive_accel_freq_hz <= b,
-        "preset {} Hz outside [{a}, {b}] Hz",
-        car.drive_accel_freq_hz
-    );
+    assert!(a <= car.drive_accel_freq_hz && car.drive_accel_freq_hz <= b, "preset outside [{a}, {b}] Hz");
+    // the angular rate above 5 Hz is broad (peaks at 5.7, 46 and 13.5 Hz): the preset puts it in
+    // the same wheel-hop band
+    assert_eq!(car.drive_gyro_freq_hz, car.drive_accel_freq_hz);
 }
 
 /// Times of the static detector's epochs with the IMU alone deciding (no GNSS speed veto, no
@@ -133,7 +144,11 @@ fn learned_thresholds_find_stops_where_the_recordings_stand_and_none_while_they_
             moving.push((*t, speed));
         }
     }
-    eprintln!("walk: {} static epochs, {judged} inside the GNSS span, {} where the fixes move", times.len(), moving.len());
+    eprintln!(
+        "walk: {} static epochs, {judged} inside the GNSS span, {} where the fixes move",
+        times.len(),
+        moving.len()
+    );
     assert!(judged > 200, "{judged} static epochs inside the GNSS span (the walk stands at its start)");
     assert!(moving.is_empty(), "static while the RTK fixes move: {:?}", &moving[..moving.len().min(5)]);
 
@@ -170,7 +185,8 @@ fn manifest_static_thresholds_key_errors_name_the_key() {
     assert!(e.contains("static_detect.thresholds"), "{e}");
     // fixed: the data-sheet values, as written
     let p = dir.join("drive.toml");
-    std::fs::write(&p, format!("{text}\n[static_detect]\nthresholds = \"fixed\"\naccel_std_max_m_s2 = 0.07\n")).unwrap();
+    std::fs::write(&p, format!("{text}\n[static_detect]\nthresholds = \"fixed\"\naccel_std_max_m_s2 = 0.07\n"))
+        .unwrap();
     let ld = load_drive(&p, None).expect("fixed loads");
     assert_eq!(ld.base.static_detect.accel_std_max_m_s2, 0.07);
 }

@@ -111,6 +111,12 @@ impl Resonance {
         Resonance { phi, chol, gain, state }
     }
 
+    /// The integral of the unit-σ rate (for a gyro, the angle): `gain · y`, whose difference
+    /// over a sample is the increment.
+    fn integral(&self) -> Vector3<f64> {
+        Vector3::new(self.state[0][0], self.state[1][0], self.state[2][0]) * self.gain
+    }
+
     /// The next increment of each axis (unit rate σ times dt).
     fn step(&mut self, rng: &mut ChaCha20Rng) -> Vector3<f64> {
         let mut out = Vector3::zeros();
@@ -147,7 +153,11 @@ pub fn add_vibration(
         let road = (speed_m_s.get(k).copied().unwrap_or(0.0) / model.drive_ref_speed_m_s).clamp(0.0, 1.0).sqrt();
         let dv = engine_a.step(rng).component_mul(&ia) + road * road_a.step(rng).component_mul(&da);
         let dth = engine_g.step(rng).component_mul(&ig) + road * road_g.step(rng).component_mul(&dg);
-        s.dvel_m_s = (v3(s.dvel_m_s) + dv).into();
+        // the body really turns by the vibration's angle θ: the accelerometers see the specific
+        // force rotated by it, f' = (I − θ×) f (the gravity's projection moves with the body)
+        let theta = engine_g.integral().component_mul(&ig) + road * road_g.integral().component_mul(&dg);
+        let f_dt = v3(s.dvel_m_s);
+        s.dvel_m_s = (f_dt + dv - theta.cross(&f_dt)).into();
         s.dtheta_rad = (v3(s.dtheta_rad) + dth).into();
     }
 }
@@ -225,6 +235,17 @@ pub fn welch_psd(x: &[f64], rate_hz: f64, segment: usize) -> Vec<f64> {
     }
     psd.iter_mut().for_each(|p| *p /= count.max(1) as f64);
     psd
+}
+
+/// σ and peak frequency of the part of a series above `lo_hz`, from its Welch PSD (`segment`
+/// samples per window): the vibration band without the body's motion on its suspension.
+pub fn band_above(x: &[f64], rate_hz: f64, segment: usize, lo_hz: f64) -> (f64, f64) {
+    let psd = welch_psd(x, rate_hz, segment);
+    let df = rate_hz / segment as f64;
+    let lo = ((lo_hz / df).ceil() as usize).min(psd.len() - 1);
+    let power: f64 = psd[lo..].iter().sum::<f64>() * df;
+    let peak = (lo..psd.len()).max_by(|a, b| psd[*a].total_cmp(&psd[*b])).unwrap_or(lo);
+    (power.sqrt(), peak as f64 * df)
 }
 
 /// Measure [`VibrationStats`] of per-axis rate series sampled at `rate_hz`.
