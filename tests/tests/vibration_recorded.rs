@@ -78,7 +78,10 @@ fn the_highway_car_vibrates_as_the_car_vibration_preset_says() {
         let wx: Vec<f64> = w.iter().map(|v| v[axis]).collect();
         let (sa, pa) = egi_datasets::sim::vibration::band_above(&fx, rate, 256, 5.0);
         let (sg, pg) = egi_datasets::sim::vibration::band_above(&wx, rate, 256, 5.0);
-        eprintln!("axis {axis} above 5 Hz: accel σ {sa:.3} m/s² (peak {pa:.1} Hz), gyro σ {:.3} °/s (peak {pg:.1} Hz)", sg.to_degrees());
+        eprintln!(
+            "axis {axis} above 5 Hz: accel σ {sa:.3} m/s² (peak {pa:.1} Hz), gyro σ {:.3} °/s (peak {pg:.1} Hz)",
+            sg.to_degrees()
+        );
         acc5[axis] = (sa, pa);
         gyr5[axis] = (sg, pg);
     }

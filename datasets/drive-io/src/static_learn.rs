@@ -45,7 +45,7 @@ impl FromStr for ThresholdMode {
 }
 
 /// Margin over the median statistic of the static start's windows.
-pub const LEARN_MARGIN: f64 = 1.1;
+pub const LEARN_MARGIN: f64 = 1.05;
 /// Margin of the alignment's end test over the largest statistic of the static start.
 pub const ALIGN_MARGIN: f64 = 1.2;
 /// Caps of learned thresholds: a car driving on a smooth road shows about these.
