@@ -68,6 +68,10 @@ pub fn run(a: RunArgs) -> Result<()> {
         let outage = egi_host::tune::outage_plan_from_flags(a.outage_period_s, a.outage_length_s, a.outage_start_s)
             .map_err(anyhow::Error::msg)?;
         let run = egi_runner::run::RunOptions { outage, ..egi_runner::run::RunOptions::default() };
+        let mode: egi_drive_io::static_learn::ThresholdMode =
+            a.static_thresholds.parse().map_err(|e: String| anyhow::anyhow!("--static-thresholds: {e}"))?;
+        // the --config's thresholds (the drive's own were learned by its loader)
+        let params = params.map(|p| (p, mode));
         return run_drive(drive, &opts, params, &run, a.nav_out.as_deref(), a.rerun.as_deref());
     };
     if a.rerun.is_some() {
@@ -140,7 +144,7 @@ pub(crate) fn gap_report(g: &egi_kernels::metrics::GapStats) -> Option<String> {
 fn run_drive(
     path: &std::path::Path,
     opts: &egi_drive_io::load::LoadOptions,
-    params: Option<egi_kernels::FilterParams>,
+    params: Option<(egi_kernels::FilterParams, egi_drive_io::static_learn::ThresholdMode)>,
     run_opts: &egi_runner::run::RunOptions,
     nav_out: Option<&std::path::Path>,
     rerun: Option<&std::path::Path>,
@@ -154,16 +158,18 @@ fn run_drive(
     for n in &ld.notes {
         eprintln!("note: {n}");
     }
-    let mode: egi_drive_io::static_learn::ThresholdMode =
-        a.static_thresholds.parse().map_err(|e: String| anyhow::anyhow!("--static-thresholds: {e}"))?;
-    let mut p = params.unwrap_or(ld.base);
-    if a.config.is_some() {
-        if let Some(l) = egi_drive_io::static_learn::apply_threshold_mode(&ld.drive, &mut p.static_detect, mode)
-            .context("--static-thresholds")?
-        {
-            println!("{}", l.describe());
+    let tuned = params.is_some();
+    let p = match params {
+        Some((mut p, mode)) => {
+            if let Some(l) = egi_drive_io::static_learn::apply_threshold_mode(&ld.drive, &mut p.static_detect, mode)
+                .context("--static-thresholds")?
+            {
+                println!("{}", l.describe());
+            }
+            p
         }
-    }
+        None => ld.base,
+    };
     println!("updates on: {}", egi_drive_io::load::updates_on(&p));
     let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
     println!("initialisation: {}", prepared.init_note);
@@ -205,7 +211,7 @@ fn run_drive(
     }
     if let Some(rrd) = rerun {
         let every_n = replay_every_n(ld.drive.meta.imu_rate_hz);
-        let label = if params.is_some() { "tuned config" } else { "drive's base config" };
+        let label = if tuned { "tuned config" } else { "drive's base config" };
         let r = egi_runner::replay::replay(&prepared, &p, label, every_n);
         let md = format!(
             "# egi run\n\ndrive: {}\n\nconfig: {label}\n\n{} IMU steps, GNSS updates {}, diverged: {}\n",
