@@ -148,8 +148,8 @@ pub struct Manifest {
     #[serde(default)]
     pub updates: Option<UpdatesOverride>,
     /// Any keys of best.toml's `[static_detect]`; the rest keep the default. Besides them,
-    /// `thresholds = "fixed" | "learned" | "auto"` (default auto): thresholds learned from the
-    /// drive's static start (`static_learn`).
+    /// `thresholds = "fixed" | "learned" | "auto"`: thresholds learned from the drive's static
+    /// start (`static_learn`); default auto, or fixed where the table writes a threshold.
     #[serde(default)]
     pub static_detect: Option<toml::Table>,
     #[serde(default)]
@@ -834,7 +834,16 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
     if let Some(u) = &m.updates {
         u.apply(&mut base);
     }
-    let mut thresholds = crate::static_learn::ThresholdMode::Auto;
+    // auto, unless the manifest writes a threshold itself (then as written, unless it says)
+    let writes_threshold = m
+        .static_detect
+        .as_ref()
+        .is_some_and(|t| t.keys().any(|k| k.starts_with("accel_std_max") || k.starts_with("gyro_mean_max")));
+    let mut thresholds = if writes_threshold {
+        crate::static_learn::ThresholdMode::Fixed
+    } else {
+        crate::static_learn::ThresholdMode::Auto
+    };
     if let Some(t) = &m.static_detect {
         let mut cfg = egi_config::FilterConfigFile::from_params(&base, None);
         let mut table =

@@ -2,7 +2,7 @@
 //! vehicle's unknown motion in Q, the fixes inside the gap applied at their times) instead of
 //! mechanizing the first increment after the gap over the whole gap.
 
-use egi_drive_io::load::default_drive;
+use egi_drive_io::load::scenario_drive_spec;
 use egi_kernels::earth::ned_offset_m;
 use egi_kernels::filter::Filter;
 use egi_kernels::NavState;
@@ -12,8 +12,17 @@ use egi_runner::run::{run_instance, PreparedDrive, RunOptions};
 /// GNSS fixes from half a second before `from` to half a second after `to` too when `gnss_too` (a logger that
 /// stopped recording altogether: no fix between the last sample before the gap and the first
 /// one after it).
+/// The default drive without the vehicle's vibration.
+fn quiet_default_drive() -> egi_drive_io::load::LoadedDrive {
+    let mut spec = egi_datasets::sim::SimSpec::preset("default");
+    spec.vibration = Some("none".into());
+    scenario_drive_spec(&spec).unwrap()
+}
+
+/// The IMU is the quiet one (no vehicle vibration): its alignment settles within the 60 s static
+/// start, so a gap can fall in the standing time after it (a shaking start aligns to its end).
 fn drive_with_gap(from_s: f64, to_s: f64, gnss_too: bool) -> (PreparedDrive, egi_kernels::FilterParams) {
-    let d = default_drive(None).unwrap();
+    let d = quiet_default_drive();
     let mut p = PreparedDrive::new(&d.drive, &d.base, &d.init).unwrap();
     let before = p.imu.len();
     let start_t = p.imu[p.start_index].t_s;
@@ -86,7 +95,7 @@ fn a_vehicle_standing_on_both_sides_of_a_gap_keeps_its_position() {
 /// times and the error at the gap's end is that of a GNSS-only track.
 #[test]
 fn a_gap_while_driving_is_coasted_and_the_fixes_bring_the_filter_back() {
-    let d = default_drive(None).unwrap();
+    let d = quiet_default_drive();
     let p0 = PreparedDrive::new(&d.drive, &d.base, &d.init).unwrap();
     let (ref_navs, ref_st) = run_states(&p0, &d.base);
     assert_eq!(ref_st.gaps.count, 0);
