@@ -36,6 +36,10 @@ fn static_alignment_tilt_is_the_levelling_of_the_imu_errors_under_a_data_sheet_b
         spec.seed = Some(seed);
         spec.duration_override_s = Some(60.0); // the tunnel drive starts with 90 s at rest
         spec.reference_imu = Some(String::new());
+        // a quiet IMU: with the car's idle vibration the data-sheet thresholds end the fine
+        // alignment after its first window (roll 0.4-0.6° off); the runner raises them to the
+        // start's own vibration first (`egi_drive_io::static_learn::alignment_thresholds`)
+        spec.vibration = Some("none".into());
         let d = simulate(&spec).unwrap();
         let fix = d.gnss[0];
         let r =

@@ -28,6 +28,9 @@ fn sync_on_text_files_and_bad_input() {
     let mut spec = SimSpec::preset("default");
     spec.imu_delay_s = Some(0.0032);
     spec.duration_override_s = Some(150.0);
+    // the simulator shakes the IMU under test only, not the reference IMU: a one-sided vibration
+    // moves the cross-correlation's peak (3.2 → 2.95 ms), so none here
+    spec.vibration = Some("none".into());
     let d = simulate(&spec).unwrap();
     let (imu, rf, late) = (dir.join("imu.txt"), dir.join("ref.txt"), dir.join("late.txt"));
     write_imu(&imu, &d.imu).unwrap();

@@ -44,7 +44,9 @@ fn smooth_writes_kf_gins_outputs_tables_and_a_recording_of_both_passes() {
     assert!(out.contains("Forward filter against truth") && out.contains("Smoothed against truth"), "{out}");
     assert!(out.contains("wrote rerun recording"), "{out}");
     let epochs = std::fs::read_to_string(&nav).unwrap().lines().count();
-    assert!(epochs > 4000, "{epochs} epochs at 10 Hz");
+    // 456 s less the alignment: the default drive's shaking (vibrating) static start is aligned
+    // to its end (59 s), not to a settled heading (about 31 s without vibration)
+    assert!(epochs > 3900, "{epochs} epochs at 10 Hz");
     assert_eq!(std::fs::read_to_string(&std).unwrap().lines().count(), epochs);
     let list = ok(&["view", "--list", rrd.to_str().unwrap()]);
     for e in [

@@ -757,6 +757,8 @@ mod tests {
         spec.seed = Some(seed);
         spec.imu_preset = Some("leador-a15".into());
         spec.timing = Some(TimingModel { imu_delay_s: sc.imu_delay_ms * 1e-3, ..TimingModel::ideal() });
+        // the filter's model is the truth's: no vehicle vibration (which the filter does not model)
+        spec.vibration = Some("none".into());
         let drive = simulate(&spec).unwrap();
         let ld = LoadedDrive {
             name: format!("{scenario} (leador-a15, ideal stamps)"),
