@@ -682,7 +682,7 @@ impl<const L: usize> BatchFilter<L> {
             lanes.push(Lane {
                 core: FilterCore::new(*params, init),
                 retired: false,
-                gm_f: std::array::from_fn(|i| -1.0 / params.imu_noise.corr_time_s[i / 3]),
+                gm_f: std::array::from_fn(|i| ekf::imu_error_f(params.imu_noise.corr_time_s[i / 3])),
                 gm_q: ekf::process_noise(&NavNominal::from_nav_state(&init.nav), &params.imu_noise).imu_diag,
                 vrw2: sq_diag(params.imu_noise.vrw_m_s_sqrt_s),
                 arw2: sq_diag(params.imu_noise.arw_rad_sqrt_s),

@@ -157,14 +157,37 @@ pub fn system_matrix(
     f.push3(ATT, BG, &c);
     f.push3(ATT, SG, &(c * Matrix3::from_diagonal(gyro_in_body_rad_s)));
 
-    // Gauss-Markov
+    // Gauss-Markov (or random walk: no decay term)
     for (blk, tau) in
         [(BG, noise.corr_time_s[0]), (BA, noise.corr_time_s[1]), (SG, noise.corr_time_s[2]), (SA, noise.corr_time_s[3])]
     {
         for i in 0..3 {
-            f.push(blk + i, blk + i, -1.0 / tau);
+            f.push(blk + i, blk + i, imu_error_f(tau));
         }
     }
+}
+
+/// The F diagonal of an IMU-error state (bias or scale) of correlation time `corr_time_s`:
+/// −1/τ for a first-order Gauss-Markov process (τ > 0), 0 for a random walk (τ < 0, see
+/// [`imu_error_q`]). The one place this rule is written on the CPU (`filter.wgsl`'s
+/// `imu_error_f` mirrors it).
+#[inline(always)]
+pub fn imu_error_f(corr_time_s: f64) -> f64 {
+    if corr_time_s > 0.0 {
+        -1.0 / corr_time_s
+    } else {
+        0.0
+    }
+}
+
+/// The continuous process-noise density q of an IMU-error state of σ `std` and correlation
+/// time `corr_time_s`: 2σ²/τ for a Gauss-Markov process (its steady-state variance σ²), and for
+/// a random walk (encoded as τ < 0) the same 2σ²/|τ| without the decay: the τ → ∞ limit of a
+/// Gauss-Markov process at a fixed q, whose variance grows by q·dt and never levels off. A
+/// random walk of density K and prior σ is thus τ = −2σ²/K² (`ImuNoise::random_walk_corr_time_s`).
+#[inline(always)]
+pub fn imu_error_q(std: f64, corr_time_s: f64) -> f64 {
+    2.0 * std * std / corr_time_s.abs()
 }
 
 /// Continuous process noise G·Qc·Gᵀ in its block form: the rotated white-noise blocks of δv
@@ -201,7 +224,7 @@ pub fn process_noise(nav: &NavNominal, noise: &ImuNoise) -> ProcessNoise {
     ];
     for (g, (std, tau)) in gm.iter().enumerate() {
         for i in 0..3 {
-            imu_diag[3 * g + i] = 2.0 * std[i] * std[i] / tau;
+            imu_diag[3 * g + i] = imu_error_q(std[i], *tau);
         }
     }
     ProcessNoise {

@@ -22,8 +22,16 @@ pub struct ImuNoise {
     /// Accelerometer scale factor σ, dimensionless.
     pub accel_scale_std: [f64; 3],
     /// Gauss-Markov correlation times, s: [gyro bias, accel bias, gyro scale, accel scale].
+    /// A negative value encodes a random walk (no decay, F = 0) of density q = 2σ²/|τ|: see
+    /// `ekf::imu_error_q` and [`ImuNoise::random_walk_corr_time_s`]. 0 is invalid.
     pub corr_time_s: [f64; 4],
 }
+
+/// Index of each IMU-error group in [`ImuNoise::corr_time_s`].
+pub const GYRO_BIAS: usize = 0;
+pub const ACCEL_BIAS: usize = 1;
+pub const GYRO_SCALE: usize = 2;
+pub const ACCEL_SCALE: usize = 3;
 
 pub const DEG: f64 = std::f64::consts::PI / 180.0;
 pub const HOUR_S: f64 = 3600.0;
@@ -53,6 +61,18 @@ impl ImuNoise {
             accel_scale_std: m(asstd_ppm, PPM),
             corr_time_s: [corrtime_h * HOUR_S; 4],
         }
+    }
+
+    /// The encoded `corr_time_s` of a random walk of density `k` (unit/√s) whose prior σ is
+    /// `std`: −2σ²/K² (q = 2σ²/|τ| = K²). `None` when K or σ is not positive and finite.
+    pub fn random_walk_corr_time_s(std: f64, k: f64) -> Option<f64> {
+        let t = 2.0 * std * std / (k * k);
+        (std > 0.0 && k > 0.0 && t.is_finite() && t > 0.0).then_some(-t)
+    }
+
+    /// Whether IMU-error group `g` (`GYRO_BIAS` …) is a random walk (encoded τ < 0).
+    pub fn is_random_walk(&self, g: usize) -> bool {
+        self.corr_time_s[g] < 0.0
     }
 
     /// The KF-GINS demo values (Leador-A15 grade).

@@ -424,6 +424,15 @@ impl KfGinsConfig {
         lever_arm_body_m: [f64; 3],
     ) -> Result<Self, KfGinsError> {
         let c = noise.corr_time_s;
+        if c.iter().any(|t| *t <= 0.0) {
+            return Err(KfGinsError::ConfigValue {
+                path: PathBuf::from("kf-gins.yaml"),
+                field: "imunoise.corrtime".into(),
+                message: format!(
+                    "KF-GINS models every bias as Gauss-Markov; the noise model has a random-walk bias (correlation times {c:?} s, < 0 = random walk)"
+                ),
+            });
+        }
         if c.iter().any(|t| *t != c[0]) {
             return Err(KfGinsError::ConfigValue {
                 path: PathBuf::from("kf-gins.yaml"),

@@ -106,7 +106,19 @@ pub struct WhiteGmFit {
     /// The bias-instability coefficient this corresponds to: Allan peak 0.6174·σ read as the
     /// flicker floor 0.664·B.
     pub bias_instability: f64,
+    /// The correlation times whose best fit costs at most `CORR_TIME_BAND` × the best one's:
+    /// how well the curve pins T down (an interval reaching an end of the grid is no
+    /// measurement of T at that end).
+    pub corr_time_lo_s: f64,
+    pub corr_time_hi_s: f64,
+    /// The ends of the grid of T searched.
+    pub grid_lo_s: f64,
+    pub grid_hi_s: f64,
 }
+
+/// Relative cost band of [`WhiteGmFit::corr_time_lo_s`]..`hi`: the overlapping Allan points
+/// are strongly correlated, so the band is wide rather than a χ² quantile.
+pub const CORR_TIME_BAND: f64 = 1.5;
 
 /// Fit σ²(τ) = N²/τ + σ_gm²·g(τ; T) to the points with τ ≥ `tau_min_s` and at least
 /// `min_terms` terms: for each T on a log grid, weighted linear least squares for (N², σ_gm²)
@@ -119,9 +131,11 @@ pub fn fit_white_gauss_markov(curve: &[AllanPoint], tau_min_s: f64, min_terms: u
     }
     let tau_max = pts.iter().map(|p| p.tau_s).fold(0.0, f64::max);
     let mut best: Option<(f64, WhiteGmFit)> = None;
+    let mut profile: Vec<(f64, f64)> = Vec::new();
     let steps = 300;
+    let grid_hi_s = tau_max * 10.0;
     for k in 0..=steps {
-        let t = tau_min_s * (tau_max / tau_min_s * 10.0).powf(k as f64 / steps as f64);
+        let t = tau_min_s * (grid_hi_s / tau_min_s).powf(k as f64 / steps as f64);
         // normal equations of min Σ w (y − a x1 − b x2)², y = σ², x1 = 1/τ, x2 = g
         let (mut s11, mut s12, mut s22, mut r1, mut r2) = (0.0, 0.0, 0.0, 0.0, 0.0);
         for p in &pts {
@@ -155,12 +169,32 @@ pub fn fit_white_gauss_markov(curve: &[AllanPoint], tau_min_s: f64, min_terms: u
             gm_std: b.sqrt(),
             gm_corr_time_s: t,
             bias_instability: b.sqrt() * crate::presets::GM_ALLAN_PEAK_FACTOR / FLICKER_FLOOR_FACTOR,
+            corr_time_lo_s: t,
+            corr_time_hi_s: t,
+            grid_lo_s: tau_min_s,
+            grid_hi_s,
         };
+        profile.push((t, cost));
         if best.map(|(c, _)| cost < c).unwrap_or(true) {
             best = Some((cost, fit));
         }
     }
-    best.map(|b| b.1)
+    best.map(|(c, mut f)| {
+        // the contiguous run of T around the best one within the band (a T whose (N², σ²) fit
+        // is not physical counts as outside)
+        let i = profile.iter().position(|(t, _)| *t == f.gm_corr_time_s).unwrap_or(0);
+        let within = |k: usize| profile[k].1 <= CORR_TIME_BAND * c;
+        let (mut lo, mut hi) = (i, i);
+        while lo > 0 && within(lo - 1) && profile[lo - 1].0 * 1.2 > profile[lo].0 {
+            lo -= 1;
+        }
+        while hi + 1 < profile.len() && within(hi + 1) && profile[hi + 1].0 < profile[hi].0 * 1.2 {
+            hi += 1;
+        }
+        f.corr_time_lo_s = profile[lo].0;
+        f.corr_time_hi_s = profile[hi].0;
+        f
+    })
 }
 
 #[cfg(test)]

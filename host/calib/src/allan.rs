@@ -12,13 +12,23 @@
 //!   (variance ratio ≥ 3) at some τ of the log; otherwise the log is too short for it and the
 //!   report gives an upper bound (the curve's minimum / 0.664) instead of a number;
 //! - rate random walk K: where the end of the curve rises with slope ≥ +0.35, K = σ(τ)·√(3/τ).
+//!
+//! The filter's bias model is then decided per axis ([`BiasModelChoice`]): a first-order
+//! Gauss-Markov process only where the curve resolves one — the bias part resolved, the
+//! correlation times that fit about as well as the best one (cost within 1.5×) spanning at most
+//! a factor of 4, reaching neither end of the fit's grid nor beyond a tenth of the record, the Allan hump (at 1.89·T) inside the reliable part of the curve and the curve after
+//! it flat or falling (not still rising). Otherwise a random walk: of the measured K where the
+//! end of the curve rises; else one that matches the bias part of the curve at the longest
+//! reliable τ (resolved without a resolved correlation); else one at the log's detection limit
+//! (bias not resolved). A correlation time the log cannot resolve is never written.
 
 use egi_config::FilterConfigFile;
-use egi_datasets::presets::{FLICKER_FLOOR_FACTOR, MICRO_G};
+use egi_datasets::presets::{FLICKER_FLOOR_FACTOR, GM_ALLAN_PEAK_TAU_FACTOR, MICRO_G};
 use egi_datasets::sim::allan::{
     bias_instability, fit_white_gauss_markov, log_spaced_clusters, overlapping_adev, white_density, AllanPoint,
+    WhiteGmFit,
 };
-use egi_kernels::params::HOUR_S;
+use egi_kernels::params::{ACCEL_BIAS, GYRO_BIAS, HOUR_S};
 use egi_kernels::{FilterParams, ImuSample};
 use serde::{Deserialize, Serialize};
 
@@ -76,6 +86,115 @@ pub struct AxisAllan {
     pub gm_corr_time_s: f64,
     /// Rate random walk K (rad/s/√s or m/s²/√s), where visible.
     pub rate_random_walk: Option<f64>,
+    /// The bias model this axis gets in the filter, and why.
+    pub bias_model: BiasModelChoice,
+    pub bias_model_reason: String,
+}
+
+/// The filter's model of one axis' bias, from its Allan curve.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum BiasModelChoice {
+    /// First-order Gauss-Markov: steady-state σ and correlation time.
+    GaussMarkov { std: f64, corr_time_s: f64 },
+    /// Random walk of density K (rad/s/√s or m/s²/√s), with the prior σ the log shows: the
+    /// walk's Allan deviation K·√(τ/3) at the longest reliable τ.
+    RandomWalk { density: f64, prior_std: f64 },
+}
+
+impl BiasModelChoice {
+    pub fn is_gauss_markov(&self) -> bool {
+        matches!(self, BiasModelChoice::GaussMarkov { .. })
+    }
+}
+
+/// Widest spread hi/lo of the correlation times that fit about as well as the best
+/// (`WhiteGmFit::corr_time_lo_s`..`hi`) for the correlation time to count as measured: T known
+/// to a factor of 2 either way.
+pub const MAX_CORR_TIME_SPREAD: f64 = 4.0;
+
+/// The per-axis decision (see the module doc). `curve` the axis' points, `white` its density,
+/// `fit` the white + Gauss-Markov fit over [`fit_lo_s`, 10·its longest τ], `tau_max_s` the
+/// longest reliable τ, `rrw` the rate random walk of the rising tail.
+#[allow(clippy::too_many_arguments)]
+pub fn decide_bias_model(
+    curve: &[AllanPoint],
+    white: f64,
+    fit: Option<&WhiteGmFit>,
+    fit_lo_s: f64,
+    resolved: bool,
+    duration_s: f64,
+    tau_max_s: f64,
+    rrw: Option<f64>,
+    detection_floor: f64,
+) -> (BiasModelChoice, String) {
+    let rw = |k: f64| BiasModelChoice::RandomWalk { density: k, prior_std: k * (tau_max_s / 3.0).sqrt() };
+    if let Some(k) = rrw {
+        return (rw(k), "random walk: the curve still rises at the end of the log (rate random walk)".into());
+    }
+    let reliable: Vec<&AllanPoint> = curve.iter().filter(|p| p.tau_s >= fit_lo_s && p.tau_s <= tau_max_s).collect();
+    // the bias part σ_B(τ) = √(σ² − N²/τ) at the longest reliable τ
+    let bias_part_at_end = reliable
+        .last()
+        .map(|p| (p.adev * p.adev - white * white / p.tau_s).max(0.0).sqrt())
+        .unwrap_or(0.0);
+    if !resolved {
+        let k = detection_floor * FLICKER_FLOOR_FACTOR * (3.0 / tau_max_s).sqrt();
+        return (
+            rw(k),
+            format!(
+                "random walk at the log's detection limit: the bias stays below the white-noise line up to τ = {tau_max_s:.0} s"
+            ),
+        );
+    }
+    let matched = |why: String| {
+        let k = bias_part_at_end * (3.0 / tau_max_s).sqrt();
+        (rw(k), format!("random walk matching the bias part of the curve at τ = {tau_max_s:.0} s: {why}"))
+    };
+    let Some(f) = fit else {
+        return matched("no Gauss-Markov fit".into());
+    };
+    let t = f.gm_corr_time_s;
+    let (t_lo, t_hi) = (f.corr_time_lo_s, f.corr_time_hi_s);
+    if t_lo <= 1.2 * f.grid_lo_s || t_hi >= f.grid_hi_s / 1.2 {
+        return matched(format!(
+            "the fitted correlation time ({t:.0} s, fits as well from {t_lo:.0} to {t_hi:.0} s) reaches the edge of the fit range"
+        ));
+    }
+    if t_hi > MAX_CORR_TIME_SPREAD * t_lo {
+        return matched(format!(
+            "the correlation time is not pinned down: the curve fits as well from {t_lo:.0} to {t_hi:.0} s (best {t:.0} s)"
+        ));
+    }
+    if t_hi > duration_s / 10.0 {
+        return matched(format!(
+            "the fitted correlation time ({t:.0} s, fits as well up to {t_hi:.0} s) is not well inside the {duration_s:.0} s record"
+        ));
+    }
+    let peak_tau = GM_ALLAN_PEAK_TAU_FACTOR * t;
+    if peak_tau > tau_max_s {
+        return matched(format!(
+            "the Gauss-Markov hump ({peak_tau:.0} s for T = {t:.0} s) lies beyond the reliable part of the curve"
+        ));
+    }
+    // after the hump the curve must flatten or fall
+    let after: Vec<&&AllanPoint> = reliable.iter().filter(|p| p.tau_s >= peak_tau).collect();
+    if let (Some(a), Some(b)) = (after.first(), after.last()) {
+        if b.tau_s > a.tau_s * 1.5 {
+            let slope = (b.adev / a.adev).ln() / (b.tau_s / a.tau_s).ln();
+            if slope > 0.15 {
+                return matched(format!(
+                    "the curve keeps rising after the Gauss-Markov hump (slope {slope:+.2}), no correlation resolved"
+                ));
+            }
+        }
+    }
+    (
+        BiasModelChoice::GaussMarkov { std: f.gm_std, corr_time_s: t },
+        format!(
+            "Gauss-Markov: correlation time {t:.0} s resolved ({t_lo:.0}-{t_hi:.0} s; hump at {peak_tau:.0} s, then flat or falling)"
+        ),
+    )
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -145,6 +264,18 @@ pub fn analyse(samples: &[ImuSample], opts: &AllanOptions) -> Result<AllanReport
             None => (f64::NAN, f64::NAN, f64::NAN),
         };
         let resolved = fit.is_some() && excess >= opts.resolve_ratio;
+        let rrw = rate_random_walk(&c, tau0);
+        let (bias_model, bias_model_reason) = decide_bias_model(
+            &c,
+            white,
+            fit.as_ref(),
+            0.1f64.max(2.0 * tau0),
+            resolved,
+            duration_s,
+            tau_max,
+            rrw,
+            upper,
+        );
         axes.push(AxisAllan {
             axis: AXIS_NAMES[ax].into(),
             curve: c.iter().map(|p| (p.tau_s, p.adev, p.n_terms)).collect(),
@@ -155,7 +286,9 @@ pub fn analyse(samples: &[ImuSample], opts: &AllanOptions) -> Result<AllanReport
             bias_instability_upper: upper,
             gm_std,
             gm_corr_time_s: gm_t,
-            rate_random_walk: rate_random_walk(&c, tau0),
+            rate_random_walk: rrw,
+            bias_model,
+            bias_model_reason,
         });
     }
     Ok(AllanReport { tau0_s: tau0, duration_s, samples: t.len(), axes })
@@ -331,20 +464,78 @@ impl AllanReport {
             n.arw_rad_sqrt_s[i] = self.axes[i].white;
             n.vrw_m_s_sqrt_s[i] = self.axes[i + 3].white;
         }
-        let (g, a) = (self.gyro(), self.accel());
-        if g.resolved {
-            for i in 0..3 {
-                n.gyro_bias_std_rad_s[i] = self.axes[i].gm_std;
-            }
-            n.corr_time_s[0] = g.gm_corr_time_s;
-        }
-        if a.resolved {
-            for i in 0..3 {
-                n.accel_bias_std_m_s2[i] = self.axes[i + 3].gm_std;
-            }
-            n.corr_time_s[1] = a.gm_corr_time_s;
-        }
+        let (std, tau) = self.triad_bias_model(0);
+        n.gyro_bias_std_rad_s = std;
+        n.corr_time_s[GYRO_BIAS] = tau;
+        let (std, tau) = self.triad_bias_model(3);
+        n.accel_bias_std_m_s2 = std;
+        n.corr_time_s[ACCEL_BIAS] = tau;
         FilterConfigFile::from_params(&p, None)
+    }
+
+    /// The filter's bias σ per axis and the (signed) correlation time of a triad (one τ per
+    /// triad in `ImuNoise`): Gauss-Markov when all three axes got one (their mean T), else a
+    /// random walk for all three (τ < 0; each axis' q = 2σ²/|τ| its own K² — a Gauss-Markov
+    /// axis enters with the q of its model, 2σ²/T). The random walks share |τ| = 2τ_max/3
+    /// (the walk's σ at the longest reliable τ is its prior σ), so σ_i = K_i·√(|τ|/2).
+    pub fn triad_bias_model(&self, first: usize) -> ([f64; 3], f64) {
+        let a = &self.axes[first..first + 3];
+        if a.iter().all(|x| x.bias_model.is_gauss_markov()) {
+            let mut std = [0.0; 3];
+            let mut t = 0.0;
+            for (i, x) in a.iter().enumerate() {
+                if let BiasModelChoice::GaussMarkov { std: s, corr_time_s } = x.bias_model {
+                    std[i] = s;
+                    t += corr_time_s / 3.0;
+                }
+            }
+            return (std, t);
+        }
+        let k: Vec<f64> = a
+            .iter()
+            .map(|x| match x.bias_model {
+                BiasModelChoice::RandomWalk { density, .. } => density,
+                BiasModelChoice::GaussMarkov { std, corr_time_s } => std * (2.0 / corr_time_s).sqrt(),
+            })
+            .collect();
+        let tau_max = self.tau_max_reliable_s();
+        let t_abs = 2.0 * tau_max / 3.0;
+        let std = [0, 1, 2].map(|i| k[i] * (t_abs / 2.0).sqrt());
+        (std, -t_abs)
+    }
+
+    /// The longest τ of the curve with at least 8 independent clusters.
+    fn tau_max_reliable_s(&self) -> f64 {
+        let n = self.samples as f64;
+        self.axes[0]
+            .curve
+            .iter()
+            .filter(|p| n * self.tau0_s / p.0 >= 8.0)
+            .map(|p| p.0)
+            .fold(self.tau0_s, f64::max)
+    }
+
+    /// One line per axis: the bias model it got and why.
+    pub fn bias_model_text(&self) -> String {
+        let mut s = String::from("Bias model per axis (the filter's, in --out):\n");
+        for x in &self.axes {
+            let gyro = x.axis.starts_with("gyro");
+            let (k, unit, kk, kunit) = if gyro {
+                (DEG_H, "deg/h", DEG_H / 60.0, "deg/h/√h")
+            } else {
+                (MICRO_G, "µg", MICRO_G / 60.0, "µg/√h")
+            };
+            let m = match x.bias_model {
+                BiasModelChoice::GaussMarkov { std, corr_time_s } => {
+                    format!("Gauss-Markov σ {:.5} {unit}, T {corr_time_s:.0} s", std / k)
+                }
+                BiasModelChoice::RandomWalk { density, prior_std } => {
+                    format!("random walk K {:.5} {kunit}, prior σ {:.5} {unit}", density / kk, prior_std / k)
+                }
+            };
+            s.push_str(&format!("  {:<8} {m} — {}\n", x.axis, x.bias_model_reason));
+        }
+        s
     }
 
     /// Just the `[imu_noise]` table of [`Self::to_config`], as TOML text.
@@ -412,7 +603,14 @@ mod tests {
         let cfg = r.to_config(&base);
         let back = FilterConfigFile::from_toml_str(&cfg.to_toml_string().unwrap()).unwrap().to_params().unwrap();
         assert!(rel(back.imu_noise.arw_rad_sqrt_s[2], r.axes[2].white) < 1e-9);
-        assert!(rel(back.imu_noise.accel_bias_std_m_s2[0], r.axes[3].gm_std) < 1e-9);
+        let (std, tau) = r.triad_bias_model(3);
+        assert!(rel(back.imu_noise.accel_bias_std_m_s2[0], std[0]) < 1e-9);
+        assert!(rel(back.imu_noise.corr_time_s[ACCEL_BIAS], tau) < 1e-9);
+        // an hour does not pin the accelerometers' 100 s correlation time down on every axis
+        // (the fit's T spreads by more than a factor 4 on one), nor resolve the gyro's bias:
+        // both triads are random walks, none with a correlation time the log cannot give
+        eprintln!("{}", r.bias_model_text());
+        assert!(back.imu_noise.is_random_walk(GYRO_BIAS));
         assert!(r.noise_block_toml(&base).contains("arw_deg_sqrt_h"));
         let (sg, sa) = r.to_svg();
         assert_eq!(sg.matches("<polyline").count(), 3);
@@ -423,7 +621,7 @@ mod tests {
     fn day_at_10_hz_resolves_gyro_bias_instability() {
         let imu = static_log(24.0 * 3600.0, Some(10.0));
         let r = analyse(&imu, &AllanOptions::default()).unwrap();
-        eprintln!("{}", r.to_table());
+        eprintln!("{}\n{}", r.to_table(), r.bias_model_text());
         let g = r.gyro();
         assert!(g.resolved);
         assert!(
@@ -431,6 +629,81 @@ mod tests {
             "gyro B {} deg/h",
             g.bias_instability / DEG_H
         );
+        // a day pins the accelerometers' 100 s correlation time down: Gauss-Markov, T within 30 %
+        let (std, tau) = r.triad_bias_model(3);
+        assert!(tau > 0.0 && (tau / 100.0 - 1.0).abs() < 0.3, "accel T {tau} s");
+        assert!(std.iter().all(|s| (s / (1.211 * MICRO_G * 1.0755) - 1.0).abs() < 0.3), "accel σ {std:?}");
+    }
+
+    /// A synthetic static log at 20 Hz: gyros white + a Gauss-Markov bias of correlation time
+    /// `gm_tau_s`, accelerometers white + a random-walk bias of density `rw_k` (gravity on z).
+    fn synthetic_log(dur_s: f64, gm_tau_s: f64, gm_std: f64, rw_k: f64, seed: u64) -> Vec<ImuSample> {
+        use rand::{Rng, SeedableRng};
+        use rand_distr::StandardNormal;
+        let mut rng = rand_chacha::ChaCha20Rng::seed_from_u64(seed);
+        let mut n = || rng.sample::<f64, _>(StandardNormal);
+        let dt = 0.05;
+        let (arw, vrw) = (1e-6, 1e-4);
+        let phi = (-dt / gm_tau_s).exp();
+        let q = gm_std * (1.0 - phi * phi).sqrt();
+        let mut bg = [0.0; 3];
+        let mut ba = [0.0; 3];
+        (1..=(dur_s / dt) as usize)
+            .map(|k| {
+                let mut s = ImuSample { t_s: k as f64 * dt, dtheta_rad: [0.0; 3], dvel_m_s: [0.0; 3] };
+                for i in 0..3 {
+                    bg[i] = phi * bg[i] + q * n();
+                    ba[i] += rw_k * dt.sqrt() * n();
+                    s.dtheta_rad[i] = bg[i] * dt + arw * dt.sqrt() * n();
+                    s.dvel_m_s[i] = ba[i] * dt + vrw * dt.sqrt() * n();
+                }
+                s.dvel_m_s[2] -= 9.8 * dt;
+                s
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_fit_picks_gauss_markov_where_the_curve_resolves_it_and_a_random_walk_where_not() {
+        // 3000 s: T = 20 s is well inside; the accelerometers' random walk rises to the end
+        let (gm_std, rw_k) = (2e-5, 2e-6);
+        let imu = synthetic_log(3000.0, 20.0, gm_std, rw_k, 7);
+        let r = analyse(&imu, &AllanOptions::default()).unwrap();
+        eprintln!("{}", r.bias_model_text());
+        for x in &r.axes[..3] {
+            match x.bias_model {
+                BiasModelChoice::GaussMarkov { std, corr_time_s } => {
+                    assert!((corr_time_s / 20.0 - 1.0).abs() < 0.5, "{}: T {corr_time_s}", x.axis);
+                    assert!((std / gm_std - 1.0).abs() < 0.3, "{}: σ {std}", x.axis);
+                }
+                m => panic!("{}: {m:?} ({})", x.axis, x.bias_model_reason),
+            }
+        }
+        for x in &r.axes[3..] {
+            match x.bias_model {
+                BiasModelChoice::RandomWalk { density, .. } => {
+                    assert!((density / rw_k - 1.0).abs() < 0.5, "{}: K {density} vs {rw_k}", x.axis)
+                }
+                m => panic!("{}: {m:?} ({})", x.axis, x.bias_model_reason),
+            }
+        }
+        // into the filter config: the gyro triad Gauss-Markov, the accelerometer one a random walk
+        let base = egi_drive_io::load::spec_sheet_params("imu1000-spec", [0.0; 3]);
+        let p = r.to_config(&base).to_params().unwrap();
+        assert!(!p.imu_noise.is_random_walk(GYRO_BIAS) && p.imu_noise.corr_time_s[GYRO_BIAS] > 10.0);
+        assert!(p.imu_noise.is_random_walk(ACCEL_BIAS));
+        for i in 0..3 {
+            let q = egi_kernels::ekf::imu_error_q(p.imu_noise.accel_bias_std_m_s2[i], p.imu_noise.corr_time_s[ACCEL_BIAS]);
+            let BiasModelChoice::RandomWalk { density, .. } = r.axes[3 + i].bias_model else { unreachable!() };
+            assert!((q.sqrt() / density - 1.0).abs() < 1e-9);
+        }
+        let text = r.to_config(&base).to_toml_string().unwrap();
+        assert!(text.contains("accel_bias_model = \"random-walk\"") && !text.contains("gyro_bias_model"), "{text}");
+        // a correlation time at the record's scale is not resolved: 3000 s with T = 2000 s
+        let imu = synthetic_log(3000.0, 2000.0, gm_std, rw_k, 8);
+        let r = analyse(&imu, &AllanOptions::default()).unwrap();
+        eprintln!("{}", r.bias_model_text());
+        assert!(r.axes[..3].iter().all(|x| !x.bias_model.is_gauss_markov()), "{}", r.bias_model_text());
     }
 
     #[test]

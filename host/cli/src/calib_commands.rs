@@ -201,6 +201,11 @@ pub struct AllanArgs {
     /// Data-sheet preset for the non-measured fields of --out (scale factors, updates).
     #[arg(long, default_value = "imu1000-spec")]
     pub base_preset: String,
+    /// The GNSS antenna lever arm for --out, body frame X,Y,Z in m (a static log cannot know
+    /// it; default 0). `egi accuracy --noise-only` ignores it (the simulation's own lever arm
+    /// stays); `egi run --config` and `egi tune --config` use it.
+    #[arg(long, value_delimiter = ',', num_args = 3, allow_hyphen_values = true)]
+    pub lever_arm_body_m: Option<Vec<f64>>,
     /// Write the Allan curves as CSV.
     #[arg(long)]
     pub csv: Option<PathBuf>,
@@ -242,7 +247,12 @@ pub fn allan(a: AllanArgs) -> Result<()> {
         _ => imu,
     };
     let r = allan::analyse(&imu, &allan::AllanOptions::default()).context("Allan analysis")?;
-    let base = load::spec_sheet_params(&a.base_preset, [0.0; 3]);
+    let lever_arm_body_m = match a.lever_arm_body_m.as_deref() {
+        None => [0.0; 3],
+        Some([x, y, z]) if [x, y, z].iter().all(|v| v.is_finite()) => [*x, *y, *z],
+        Some(v) => bail!("--lever-arm-body-m needs three finite values X,Y,Z in m, got {v:?}"),
+    };
+    let base = load::spec_sheet_params(&a.base_preset, lever_arm_body_m);
     if let Some(p) = &a.csv {
         std::fs::write(p, r.to_csv()).with_context(|| format!("writing {}", p.display()))?;
     }
@@ -261,9 +271,16 @@ pub fn allan(a: AllanArgs) -> Result<()> {
         return Ok(());
     }
     print!("{}", r.to_table());
+    print!("\n{}", r.bias_model_text());
     println!("\nNoise block (filter config, best.toml schema):\n{}", r.noise_block_toml(&base));
     if let Some(p) = &a.out {
         println!("filter config written: {}", p.display());
+        if a.lever_arm_body_m.is_none() {
+            println!(
+                "its lever_arm_body_m is [0, 0, 0] (a static log does not know it): give --lever-arm-body-m for \
+                 `egi run --config`; `egi accuracy --noise-only` takes only the noise"
+            );
+        }
     }
     if let Some(p) = &a.csv {
         println!("Allan curves: {}", p.display());

@@ -151,10 +151,48 @@ pub struct ImuNoiseFile {
     pub accel_bias_std_mgal: Axes,
     pub gyro_scale_std_ppm: Axes,
     pub accel_scale_std_ppm: Axes,
+    /// For a Gauss-Markov bias its correlation time; for a random-walk bias
+    /// (`gyro_bias_model = "random-walk"`) the time T of its density q = 2σ²/T, i.e. K = σ·√(2/T).
     pub gyro_bias_corr_time_h: f64,
     pub accel_bias_corr_time_h: f64,
     pub gyro_scale_corr_time_h: f64,
     pub accel_scale_corr_time_h: f64,
+    /// "gauss-markov" (the default, and what files without the key mean) or "random-walk".
+    #[serde(default, skip_serializing_if = "BiasModelFile::is_gauss_markov")]
+    pub gyro_bias_model: BiasModelFile,
+    #[serde(default, skip_serializing_if = "BiasModelFile::is_gauss_markov")]
+    pub accel_bias_model: BiasModelFile,
+}
+
+/// How a bias evolves: a first-order Gauss-Markov process (decays with its correlation time,
+/// variance levels off at σ²) or a random walk (no decay, variance grows by q·dt without
+/// bound; `ImuNoise::corr_time_s` < 0 in `FilterParams`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BiasModelFile {
+    #[default]
+    GaussMarkov,
+    RandomWalk,
+}
+
+impl BiasModelFile {
+    pub fn is_gauss_markov(&self) -> bool {
+        *self == BiasModelFile::GaussMarkov
+    }
+    fn of(corr_time_s: f64) -> Self {
+        if corr_time_s < 0.0 {
+            BiasModelFile::RandomWalk
+        } else {
+            BiasModelFile::GaussMarkov
+        }
+    }
+    /// The signed `corr_time_s` of FilterParams for a positive time `t_s`.
+    fn signed(self, t_s: f64) -> f64 {
+        match self {
+            BiasModelFile::GaussMarkov => t_s,
+            BiasModelFile::RandomWalk => -t_s,
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -257,10 +295,12 @@ impl FilterConfigFile {
                 accel_bias_std_mgal: ax_from(n.accel_bias_std_m_s2, MGAL),
                 gyro_scale_std_ppm: ax_from(n.gyro_scale_std, PPM),
                 accel_scale_std_ppm: ax_from(n.accel_scale_std, PPM),
-                gyro_bias_corr_time_h: from_si(n.corr_time_s[0], HOUR_S),
-                accel_bias_corr_time_h: from_si(n.corr_time_s[1], HOUR_S),
+                gyro_bias_corr_time_h: from_si(n.corr_time_s[0].abs(), HOUR_S),
+                accel_bias_corr_time_h: from_si(n.corr_time_s[1].abs(), HOUR_S),
                 gyro_scale_corr_time_h: from_si(n.corr_time_s[2], HOUR_S),
                 accel_scale_corr_time_h: from_si(n.corr_time_s[3], HOUR_S),
+                gyro_bias_model: BiasModelFile::of(n.corr_time_s[0]),
+                accel_bias_model: BiasModelFile::of(n.corr_time_s[1]),
             },
             updates: UpdatesFile {
                 gnss_std_scale_rtk_fixed: gs(SolutionType::RtkFixed),
@@ -314,12 +354,11 @@ impl FilterConfigFile {
                 gyro_scale_std: ax_to(n.gyro_scale_std_ppm, PPM),
                 accel_scale_std: ax_to(n.accel_scale_std_ppm, PPM),
                 corr_time_s: [
-                    n.gyro_bias_corr_time_h,
-                    n.accel_bias_corr_time_h,
-                    n.gyro_scale_corr_time_h,
-                    n.accel_scale_corr_time_h,
-                ]
-                .map(|v| to_si(v, HOUR_S)),
+                    n.gyro_bias_model.signed(to_si(n.gyro_bias_corr_time_h, HOUR_S)),
+                    n.accel_bias_model.signed(to_si(n.accel_bias_corr_time_h, HOUR_S)),
+                    to_si(n.gyro_scale_corr_time_h, HOUR_S),
+                    to_si(n.accel_scale_corr_time_h, HOUR_S),
+                ],
             },
             updates: UpdateParams {
                 gnss_std_scale,

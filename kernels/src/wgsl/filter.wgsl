@@ -141,7 +141,7 @@ struct GBlocks {
     pp: mat3x3<real>,
     pbg: mat3x3<real>,
     psg: mat3x3<real>,
-    // 1 − dt/T per Gauss-Markov group (Φ's diagonal there; f32: −dt/T)
+    // 1 + F·dt per IMU-error group (Φ's diagonal there, F = −1/T or 0 for a random walk; f32: F·dt)
     gm: vec4<real>,
     dt: real,
 }
@@ -149,6 +149,11 @@ struct GBlocks {
 // m from row-major entries
 fn m3(a: real, b: real, c: real, d: real, e: real, f: real, g: real, h: real, i: real) -> mat3x3<real> {
     return mat3x3<real>(vec3<real>(a, d, g), vec3<real>(b, e, h), vec3<real>(c, f, i));
+}
+
+// ekf::imu_error_f per group: −1/T for a Gauss-Markov state (T > 0), 0 for a random walk (T < 0).
+fn imu_error_f(ct: vec4<real>) -> vec4<real> {
+    return select(vec4<real>(0.0lf), vec4<real>(-1.0lf) / ct, ct > vec4<real>(0.0lf));
 }
 
 fn system_blocks(f_b: vec3<real>, w_b: vec3<real>, dt: real) -> GBlocks {
@@ -229,13 +234,14 @@ fn system_blocks(f_b: vec3<real>, w_b: vec3<real>, dt: real) -> GBlocks {
     g.psg = (c * diag3(w_b)) * dt;
 #endif
     let ct = vec4<real>(prm.corr_time_s[0], prm.corr_time_s[1], prm.corr_time_s[2], prm.corr_time_s[3]);
-    // Φ diagonal of the Gauss-Markov states: 1 + (−1/T)·dt, as ekf::propagate_covariance
+    // Φ diagonal of the Gauss-Markov states: 1 + F·dt with F = ekf::imu_error_f(T) (−1/T, or 0
+    // for a random walk, T < 0), as ekf::propagate_covariance
 #ifdef F32
-    // f32: only the small part δ = −dt/T is stored (Φ = 1 + δ is applied as P + δP): 1 − 1.4e-6
+    // f32: only the small part δ = F·dt is stored (Φ = 1 + δ is applied as P + δP): 1 − 1.4e-6
     // rounded to f32 would be off by up to 9 % in δ, i.e. in the correlation time
-    g.gm = (-1.0f / ct) * dt;
+    g.gm = imu_error_f(ct) * dt;
 #else
-    g.gm = vec4<f64>(1.0lf) + (-1.0lf / ct) * dt;
+    g.gm = vec4<f64>(1.0lf) + imu_error_f(ct) * dt;
 #endif
     g.dt = dt;
     return g;
@@ -279,10 +285,11 @@ fn half_q_dt(dt: real, coast: bool) -> HalfQ {
     let s_sg = v3a(prm.gyro_scale_std);
     let s_sa = v3a(prm.accel_scale_std);
 #endif
-    q.bg = (2.0lf * s_bg * s_bg / prm.corr_time_s[0]) * k;
-    q.ba = (2.0lf * s_ba * s_ba / prm.corr_time_s[1]) * k;
-    q.sg = (2.0lf * s_sg * s_sg / prm.corr_time_s[2]) * k;
-    q.sa = (2.0lf * s_sa * s_sa / prm.corr_time_s[3]) * k;
+    // ekf::imu_error_q: 2σ²/|T| (T < 0: a random walk of the same q)
+    q.bg = (2.0lf * s_bg * s_bg / abs(prm.corr_time_s[0])) * k;
+    q.ba = (2.0lf * s_ba * s_ba / abs(prm.corr_time_s[1])) * k;
+    q.sg = (2.0lf * s_sg * s_sg / abs(prm.corr_time_s[2])) * k;
+    q.sa = (2.0lf * s_sa * s_sa / abs(prm.corr_time_s[3])) * k;
     return q;
 }
 
