@@ -133,6 +133,8 @@ pub struct TuneOutcome {
     pub leaderboard: Leaderboard,
     /// The first train drive as prepared for the candidates (for replays).
     pub train0: PreparedDrive,
+    /// Recorded drive, τ tuned: the tuner's τ beside the GNSS-referenced estimate.
+    pub tau_check: Option<TauCheck>,
     /// The backend that ran the sweep, kept for the top-k replay (drive 0 = `train0`).
     pub replayer: Box<dyn ReplayBackend>,
     /// Which solution the scores (and `best_accuracy`, `base_accuracy`) are of.
@@ -354,6 +356,108 @@ pub fn recorded_tau_range_ms(d: &LoadedDrive) -> ([f64; 2], Option<f64>, String)
             None,
             format!("τ searched over −250 .. 250 ms (a logger clock; no GNSS course-rate estimate on {}: {e})", d.name),
         ),
+    }
+}
+
+/// The tuner's IMU time offset beside the GNSS-referenced estimate of the same drive
+/// (`egi sync --reference gnss`, `calib::gnss_sync`), each with a one-σ uncertainty, ms.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TauCheck {
+    pub tuner_ms: f64,
+    pub tuner_std_ms: f64,
+    pub sync_ms: f64,
+    pub sync_std_ms: f64,
+    pub sync_peak_corr: f64,
+    /// |tuner − sync| > 2·√(σ_tuner² + σ_sync²).
+    pub disagree: bool,
+}
+
+impl TauCheck {
+    pub fn new(tuner_ms: f64, tuner_std_ms: f64, sync_ms: f64, sync_std_ms: f64, sync_peak_corr: f64) -> Self {
+        let combined = tuner_std_ms.hypot(sync_std_ms);
+        let disagree = (tuner_ms - sync_ms).abs() > TAU_CHECK_SIGMAS * combined;
+        TauCheck { tuner_ms, tuner_std_ms, sync_ms, sync_std_ms, sync_peak_corr, disagree }
+    }
+
+    /// One line: both values, whether they agree, and which one best.toml holds.
+    pub fn text(&self) -> String {
+        let both = format!(
+            "the tuner's τ {:.1} ± {:.1} ms, `egi sync --reference gnss` {:.1} ± {:.1} ms (peak correlation {:.2})",
+            self.tuner_ms, self.tuner_std_ms, self.sync_ms, self.sync_std_ms, self.sync_peak_corr
+        );
+        let d = self.tuner_ms - self.sync_ms;
+        let combined = self.tuner_std_ms.hypot(self.sync_std_ms);
+        if self.disagree {
+            format!(
+                "τ disagreement: {both} differ by {d:+.1} ms, more than {TAU_CHECK_SIGMAS:.0} × their combined σ {combined:.1} ms; best.toml holds the tuner's {:.1} ms",
+                self.tuner_ms
+            )
+        } else {
+            format!("τ check: {both} agree (difference {d:+.1} ms, combined σ {combined:.1} ms); best.toml holds the tuner's")
+        }
+    }
+
+    pub fn to_file(&self) -> egi_tuner::config::TauCheckFile {
+        egi_tuner::config::TauCheckFile {
+            tuner_ms: self.tuner_ms,
+            tuner_std_ms: self.tuner_std_ms,
+            gnss_sync_ms: self.sync_ms,
+            gnss_sync_std_ms: self.sync_std_ms,
+            agree: !self.disagree,
+            held: "tuner".into(),
+        }
+    }
+}
+
+/// How many combined σ the tuner's τ and the GNSS-referenced one may differ by (≈ 95 %).
+pub const TAU_CHECK_SIGMAS: f64 = 2.0;
+
+/// The uncertainty of the tuner's τ from its score's spread over τ: the candidates of the
+/// leaderboard that differ from the best only in τ (the τ refinement's), and among them the
+/// farthest τ whose score is within the score's noise of the best (its standard error where the
+/// objective has one, else 0.1 % of the score: what the pick among candidates cannot tell
+/// apart); never below the finest τ step tried. `None` without such candidates.
+pub fn tuner_tau_std_ms(lb: &Leaderboard, best_id: u64, score_se: Option<f64>) -> Option<f64> {
+    let tau_name = egi_tuner::ParamId::ImuTimeOffsetMs.name();
+    let best = lb.entries.iter().find(|e| e.id == best_id)?;
+    let best_score = best.score?;
+    let ti = best.params.iter().position(|(n, _)| n == tau_name)?;
+    let tau_b = best.params[ti].1;
+    let same_but_tau = |e: &&egi_tuner::output::LeaderboardEntry| {
+        e.params.len() == best.params.len()
+            && e.params.iter().enumerate().all(|(i, (n, v))| i == ti || (*n == best.params[i].0 && *v == best.params[i].1))
+    };
+    let pts: Vec<(f64, f64)> =
+        lb.entries.iter().filter(same_but_tau).filter_map(|e| e.score.map(|sc| (e.params[ti].1, sc))).collect();
+    let mut taus: Vec<f64> = pts.iter().map(|p| p.0).collect();
+    taus.sort_by(f64::total_cmp);
+    taus.dedup();
+    let finest = taus.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).fold(f64::INFINITY, f64::min);
+    if !finest.is_finite() {
+        return None;
+    }
+    let noise = score_se.filter(|v| v.is_finite() && *v > 0.0).unwrap_or(1e-3 * best_score.abs());
+    let spread =
+        pts.iter().filter(|(_, sc)| *sc <= best_score + noise).map(|(t, _)| (t - tau_b).abs()).fold(0.0, f64::max);
+    Some(spread.max(finest))
+}
+
+/// The check on a recorded drive whose τ was tuned (`None` otherwise, or when the GNSS
+/// estimate fails: it is then only a note).
+pub fn tau_check(d: &LoadedDrive, report: &SweepReport, lb: &Leaderboard) -> Option<TauCheck> {
+    use egi_calib::gnss_sync::{estimate_delay_gnss, GnssSyncOptions};
+    let tuner_ms = report.tau_ms?;
+    if !is_recorded(d) {
+        return None;
+    }
+    let tuner_std_ms = tuner_tau_std_ms(lb, report.best.id, report.best.score_se)?;
+    let opts = GnssSyncOptions { lever_arm_body_m: d.base.lever_arm_body_m, ..GnssSyncOptions::default() };
+    match estimate_delay_gnss(&d.drive.imu, &d.drive.gnss, &opts) {
+        Ok(r) => Some(TauCheck::new(tuner_ms, tuner_std_ms, r.delay_ms, r.delay_std_ms, r.peak_corr)),
+        Err(e) => {
+            tracing::info!("τ check: no GNSS-referenced estimate on {}: {e}", d.name);
+            None
+        }
     }
 }
 
@@ -580,10 +684,18 @@ fn outcome(
         true => sweep::read_sweep_spec(&cfg.out_dir).map(|s| s.space).unwrap_or(space),
         false => space,
     };
+    let tau_check = tau_check(&cfg.train[0], &report, &leaderboard);
+    if let Some(c) = &tau_check {
+        if c.disagree {
+            tracing::warn!("{}", c.text());
+        }
+        record_tau_check(&cfg.out_dir.join("best.toml"), c)?;
+    }
     Ok(TuneOutcome {
         space,
         leaderboard,
         train0: prepared[0].clone(),
+        tau_check,
         replayer: backend,
         backend: backend_name,
         backend_reason: reason,
@@ -597,6 +709,18 @@ fn outcome(
         init_notes: prepared.iter().map(|p| p.init_note.clone()).chain(space_notes).collect(),
         report,
     })
+}
+
+/// Add the τ check to best.toml's provenance (when the sweep wrote one).
+fn record_tau_check(path: &std::path::Path, c: &TauCheck) -> Result<(), TuneError> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let mut f = egi_tuner::config::FilterConfigFile::from_path(path).map_err(|e| TuneError::Config(e.to_string()))?;
+    if let Some(p) = &mut f.provenance {
+        p.imu_time_offset_check = Some(c.to_file());
+    }
+    f.write(path).map_err(|e| TuneError::Config(e.to_string()))
 }
 
 /// `egi tune --shard I/N`: evaluate shard `shard` of the sweep `cfg` describes into

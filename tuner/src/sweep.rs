@@ -1188,6 +1188,7 @@ impl<'a, 'b> Engine<'a, 'b> {
                 reference_backend: self.reference_name.clone(),
                 drives: self.drive_provenance(),
                 scored_on: spec.scoring,
+                imu_time_offset_check: None,
             };
             FilterConfigFile::from_params(&best_params, Some(prov)).write(&self.dir.join("best.toml"))?;
         }

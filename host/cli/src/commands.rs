@@ -715,6 +715,10 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         (Some(tau), None) => println!("recovered IMU delay τ = {tau:.2} ms"),
         _ => {}
     }
+    if let Some(c) = &o.tau_check {
+        // a disagreement was logged as a WARNING as well
+        println!("{}{}", if c.disagree { "WARNING: " } else { "" }, c.text());
+    }
     if let (Some(b), Some(s)) = (&o.best_accuracy, &o.base_accuracy) {
         let (of, on) = match o.scoring {
             egi_tuner::Scoring::Forward => ("forward (real-time) solution", "CPU reference"),

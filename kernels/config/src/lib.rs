@@ -128,6 +128,24 @@ pub struct Provenance {
     /// Which solution `score` and `base_score` are of (`forward` when absent).
     #[serde(default)]
     pub scored_on: Scoring,
+    /// On a recorded drive with τ tuned: the tuner's IMU time offset beside the GNSS-referenced
+    /// estimate (`egi sync --reference gnss`) of the first train drive.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub imu_time_offset_check: Option<TauCheckFile>,
+}
+
+/// The tuner's τ and the GNSS-referenced one, with their one-σ uncertainties, ms.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TauCheckFile {
+    pub tuner_ms: f64,
+    pub tuner_std_ms: f64,
+    pub gnss_sync_ms: f64,
+    pub gnss_sync_std_ms: f64,
+    /// |tuner − sync| within 2 combined σ.
+    pub agree: bool,
+    /// Which of the two `imu_time_offset_ms` holds: "tuner".
+    pub held: String,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
