@@ -425,7 +425,10 @@ pub fn tuner_tau_std_ms(lb: &Leaderboard, best_id: u64, score_se: Option<f64>) -
     let tau_b = best.params[ti].1;
     let same_but_tau = |e: &&egi_tuner::output::LeaderboardEntry| {
         e.params.len() == best.params.len()
-            && e.params.iter().enumerate().all(|(i, (n, v))| i == ti || (*n == best.params[i].0 && *v == best.params[i].1))
+            && e.params
+                .iter()
+                .enumerate()
+                .all(|(i, (n, v))| i == ti || (*n == best.params[i].0 && *v == best.params[i].1))
     };
     let pts: Vec<(f64, f64)> =
         lb.entries.iter().filter(same_but_tau).filter_map(|e| e.score.map(|sc| (e.params[ti].1, sc))).collect();

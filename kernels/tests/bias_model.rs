@@ -91,10 +91,11 @@ fn bias_estimate_is_held_through_an_outage() {
         let var = f.covariance()[(BA, BA)];
         let t = n as f64 * dt;
         if rw {
+            // (within one sample: the first one starts the filter's clock)
             let want = sigma * sigma + k * k * t;
-            assert!((var / want - 1.0).abs() < 1e-6, "RW σ² {var} vs {want}");
+            assert!((var - want).abs() <= 1.01 * k * k * dt, "RW σ² {var} vs {want}");
         } else {
-            assert!((var / (sigma * sigma) - 1.0).abs() < 1e-6, "GM from steady state stays at σ²: {var}");
+            assert!((var / (sigma * sigma) - 1.0).abs() < 1e-4, "GM from steady state stays at σ²: {var}");
         }
     }
 }

@@ -98,7 +98,8 @@ pub enum BiasModelChoice {
     /// First-order Gauss-Markov: steady-state σ and correlation time.
     GaussMarkov { std: f64, corr_time_s: f64 },
     /// Random walk of density K (rad/s/√s or m/s²/√s), with the prior σ the log shows: the
-    /// walk's Allan deviation K·√(τ/3) at the longest reliable τ.
+    /// fitted bias level σ_gm where the bias is resolved, else the walk's Allan deviation
+    /// K·√(τ/3) at the longest reliable τ.
     RandomWalk { density: f64, prior_std: f64 },
 }
 
@@ -128,16 +129,18 @@ pub fn decide_bias_model(
     rrw: Option<f64>,
     detection_floor: f64,
 ) -> (BiasModelChoice, String) {
-    let rw = |k: f64| BiasModelChoice::RandomWalk { density: k, prior_std: k * (tau_max_s / 3.0).sqrt() };
+    // the prior σ: the bias level the fit sees where the bias is resolved, else the walk's own
+    // Allan deviation at the longest reliable τ
+    let seen = fit.filter(|_| resolved).map(|f| f.gm_std).filter(|s| s.is_finite() && *s > 0.0);
+    let rw =
+        |k: f64| BiasModelChoice::RandomWalk { density: k, prior_std: seen.unwrap_or(k * (tau_max_s / 3.0).sqrt()) };
     if let Some(k) = rrw {
         return (rw(k), "random walk: the curve still rises at the end of the log (rate random walk)".into());
     }
     let reliable: Vec<&AllanPoint> = curve.iter().filter(|p| p.tau_s >= fit_lo_s && p.tau_s <= tau_max_s).collect();
     // the bias part σ_B(τ) = √(σ² − N²/τ) at the longest reliable τ
-    let bias_part_at_end = reliable
-        .last()
-        .map(|p| (p.adev * p.adev - white * white / p.tau_s).max(0.0).sqrt())
-        .unwrap_or(0.0);
+    let bias_part_at_end =
+        reliable.last().map(|p| (p.adev * p.adev - white * white / p.tau_s).max(0.0).sqrt()).unwrap_or(0.0);
     if !resolved {
         let k = detection_floor * FLICKER_FLOOR_FACTOR * (3.0 / tau_max_s).sqrt();
         return (
@@ -475,9 +478,9 @@ impl AllanReport {
 
     /// The filter's bias σ per axis and the (signed) correlation time of a triad (one τ per
     /// triad in `ImuNoise`): Gauss-Markov when all three axes got one (their mean T), else a
-    /// random walk for all three (τ < 0; each axis' q = 2σ²/|τ| its own K² — a Gauss-Markov
-    /// axis enters with the q of its model, 2σ²/T). The random walks share |τ| = 2τ_max/3
-    /// (the walk's σ at the longest reliable τ is its prior σ), so σ_i = K_i·√(|τ|/2).
+    /// random walk for all three (τ < 0) with each axis' prior σ (a Gauss-Markov axis: its σ
+    /// and q = 2σ²/T) and one |τ| = 2·Σσ²/ΣK², so that the triad's q adds up to ΣK² (each
+    /// axis' q = 2σ_i²/|τ|).
     pub fn triad_bias_model(&self, first: usize) -> ([f64; 3], f64) {
         let a = &self.axes[first..first + 3];
         if a.iter().all(|x| x.bias_model.is_gauss_markov()) {
@@ -491,28 +494,15 @@ impl AllanReport {
             }
             return (std, t);
         }
-        let k: Vec<f64> = a
+        let (k, std): (Vec<f64>, Vec<f64>) = a
             .iter()
             .map(|x| match x.bias_model {
-                BiasModelChoice::RandomWalk { density, .. } => density,
-                BiasModelChoice::GaussMarkov { std, corr_time_s } => std * (2.0 / corr_time_s).sqrt(),
+                BiasModelChoice::RandomWalk { density, prior_std } => (density, prior_std),
+                BiasModelChoice::GaussMarkov { std, corr_time_s } => (std * (2.0 / corr_time_s).sqrt(), std),
             })
-            .collect();
-        let tau_max = self.tau_max_reliable_s();
-        let t_abs = 2.0 * tau_max / 3.0;
-        let std = [0, 1, 2].map(|i| k[i] * (t_abs / 2.0).sqrt());
-        (std, -t_abs)
-    }
-
-    /// The longest τ of the curve with at least 8 independent clusters.
-    fn tau_max_reliable_s(&self) -> f64 {
-        let n = self.samples as f64;
-        self.axes[0]
-            .curve
-            .iter()
-            .filter(|p| n * self.tau0_s / p.0 >= 8.0)
-            .map(|p| p.0)
-            .fold(self.tau0_s, f64::max)
+            .unzip();
+        let t_abs = 2.0 * std.iter().map(|s| s * s).sum::<f64>() / k.iter().map(|k| k * k).sum::<f64>();
+        ([std[0], std[1], std[2]], -t_abs)
     }
 
     /// One line per axis: the bias model it got and why.
@@ -692,11 +682,16 @@ mod tests {
         let p = r.to_config(&base).to_params().unwrap();
         assert!(!p.imu_noise.is_random_walk(GYRO_BIAS) && p.imu_noise.corr_time_s[GYRO_BIAS] > 10.0);
         assert!(p.imu_noise.is_random_walk(ACCEL_BIAS));
+        // the triad's q adds up to the axes' K², each axis with its prior σ
+        let (mut q_sum, mut k2_sum) = (0.0, 0.0);
         for i in 0..3 {
-            let q = egi_kernels::ekf::imu_error_q(p.imu_noise.accel_bias_std_m_s2[i], p.imu_noise.corr_time_s[ACCEL_BIAS]);
-            let BiasModelChoice::RandomWalk { density, .. } = r.axes[3 + i].bias_model else { unreachable!() };
-            assert!((q.sqrt() / density - 1.0).abs() < 1e-9);
+            q_sum +=
+                egi_kernels::ekf::imu_error_q(p.imu_noise.accel_bias_std_m_s2[i], p.imu_noise.corr_time_s[ACCEL_BIAS]);
+            let BiasModelChoice::RandomWalk { density, prior_std } = r.axes[3 + i].bias_model else { unreachable!() };
+            k2_sum += density * density;
+            assert!((p.imu_noise.accel_bias_std_m_s2[i] / prior_std - 1.0).abs() < 1e-9);
         }
+        assert!((q_sum / k2_sum - 1.0).abs() < 1e-9);
         let text = r.to_config(&base).to_toml_string().unwrap();
         assert!(text.contains("accel_bias_model = \"random-walk\"") && !text.contains("gyro_bias_model"), "{text}");
         // a correlation time at the record's scale is not resolved: 3000 s with T = 2000 s
