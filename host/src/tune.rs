@@ -454,14 +454,21 @@ pub fn tau_check(d: &LoadedDrive, report: &SweepReport, lb: &Leaderboard) -> Opt
         return None;
     }
     let tuner_std_ms = tuner_tau_std_ms(lb, report.best.id, report.best.score_se)?;
-    let opts = GnssSyncOptions { lever_arm_body_m: d.base.lever_arm_body_m, ..GnssSyncOptions::default() };
-    match estimate_delay_gnss(&d.drive.imu, &d.drive.gnss, &opts) {
-        Ok(r) => Some(TauCheck::new(tuner_ms, tuner_std_ms, r.delay_ms, r.delay_std_ms, r.peak_corr)),
-        Err(e) => {
-            tracing::info!("τ check: no GNSS-referenced estimate on {}: {e}", d.name);
-            None
+    // `egi sync --reference gnss`'s default ±500 ms, then ±1000 ms (what its error about a
+    // peak at the edge of the window suggests)
+    let mut last_err = None;
+    for max_lag_ms in [500.0, 1000.0] {
+        let opts =
+            GnssSyncOptions { lever_arm_body_m: d.base.lever_arm_body_m, max_lag_ms, ..GnssSyncOptions::default() };
+        match estimate_delay_gnss(&d.drive.imu, &d.drive.gnss, &opts) {
+            Ok(r) => return Some(TauCheck::new(tuner_ms, tuner_std_ms, r.delay_ms, r.delay_std_ms, r.peak_corr)),
+            Err(e) => last_err = Some(e),
         }
     }
+    if let Some(e) = last_err {
+        tracing::info!("τ check: no GNSS-referenced estimate on {}: {e}", d.name);
+    }
+    None
 }
 
 /// What a recorded drive's default space adds when NHC is on: its σ (a decade each way) and

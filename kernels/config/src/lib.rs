@@ -472,16 +472,16 @@ impl FilterConfigFile {
         nonneg("updates.gnss_std_floor_m", u.gnss_std_floor_m)?;
         nonneg("updates.gnss_gate_chi2", u.gnss_gate_chi2)?;
         nonneg("updates.gnss_robust_k0_chi2", u.gnss_robust_k0_chi2)?;
-        if u.gnss_robust_k0_chi2 > 0.0 {
-            if !(u.gnss_robust_k1_chi2.is_finite() && u.gnss_robust_k1_chi2 > u.gnss_robust_k0_chi2) {
-                return Err(err(
-                    "updates.gnss_robust_k1_chi2",
-                    format!(
-                        "must be a finite value above updates.gnss_robust_k0_chi2 ({}), got {}",
-                        u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2
-                    ),
-                ));
-            }
+        if u.gnss_robust_k0_chi2 > 0.0
+            && !(u.gnss_robust_k1_chi2.is_finite() && u.gnss_robust_k1_chi2 > u.gnss_robust_k0_chi2)
+        {
+            return Err(err(
+                "updates.gnss_robust_k1_chi2",
+                format!(
+                    "must be a finite value above updates.gnss_robust_k0_chi2 ({}), got {}",
+                    u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2
+                ),
+            ));
         }
         pos("updates.nhc_std_m_s", u.nhc_std_m_s)?;
         pos("updates.nhc_rate_hz", u.nhc_rate_hz)?;
