@@ -416,19 +416,36 @@ pub const TAU_CHECK_SIGMAS: f64 = 2.0;
 /// leaderboard that differ from the best only in τ (the τ refinement's), and among them the
 /// farthest τ whose score is within the score's noise of the best (its standard error where the
 /// objective has one, else 0.1 % of the score: what the pick among candidates cannot tell
-/// apart); never below the finest τ step tried. `None` without such candidates.
+/// apart); never below the finest τ step tried. When the best is off the τ refinement's line
+/// (a sensitivity probe moved it), the spread around the refinement's best. `None` without
+/// such candidates.
 pub fn tuner_tau_std_ms(lb: &Leaderboard, best_id: u64, score_se: Option<f64>) -> Option<f64> {
-    let tau_name = egi_tuner::ParamId::ImuTimeOffsetMs.name();
     let best = lb.entries.iter().find(|e| e.id == best_id)?;
-    let best_score = best.score?;
-    let ti = best.params.iter().position(|(n, _)| n == tau_name)?;
-    let tau_b = best.params[ti].1;
-    let same_but_tau = |e: &&egi_tuner::output::LeaderboardEntry| {
-        e.params.len() == best.params.len()
+    tau_spread_ms(lb, best, score_se).or_else(|| {
+        // the best moved off the τ refinement's line (a sensitivity probe along another
+        // parameter won): the spread along the refinement's own best
+        let tau_best = lb
+            .entries
+            .iter()
+            .filter(|e| e.phase == egi_tuner::Phase::Tau && e.score.is_some())
+            .min_by(|a, b| a.score_or_inf().total_cmp(&b.score_or_inf()))?;
+        tau_spread_ms(lb, tau_best, score_se)
+    })
+}
+
+/// The spread of τ among the candidates that differ from `center` only in τ (see
+/// [`tuner_tau_std_ms`]); `None` with fewer than two such τ.
+fn tau_spread_ms(lb: &Leaderboard, center: &egi_tuner::LeaderboardEntry, score_se: Option<f64>) -> Option<f64> {
+    let tau_name = egi_tuner::ParamId::ImuTimeOffsetMs.name();
+    let best_score = center.score?;
+    let ti = center.params.iter().position(|(n, _)| n == tau_name)?;
+    let tau_b = center.params[ti].1;
+    let same_but_tau = |e: &&egi_tuner::LeaderboardEntry| {
+        e.params.len() == center.params.len()
             && e.params
                 .iter()
                 .enumerate()
-                .all(|(i, (n, v))| i == ti || (*n == best.params[i].0 && *v == best.params[i].1))
+                .all(|(i, (n, v))| i == ti || (*n == center.params[i].0 && *v == center.params[i].1))
     };
     let pts: Vec<(f64, f64)> =
         lb.entries.iter().filter(same_but_tau).filter_map(|e| e.score.map(|sc| (e.params[ti].1, sc))).collect();
