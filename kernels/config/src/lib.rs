@@ -128,6 +128,24 @@ pub struct Provenance {
     /// Which solution `score` and `base_score` are of (`forward` when absent).
     #[serde(default)]
     pub scored_on: Scoring,
+    /// On a recorded drive with τ tuned: the tuner's IMU time offset beside the GNSS-referenced
+    /// estimate (`egi sync --reference gnss`) of the first train drive.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub imu_time_offset_check: Option<TauCheckFile>,
+}
+
+/// The tuner's τ and the GNSS-referenced one, with their one-σ uncertainties, ms.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TauCheckFile {
+    pub tuner_ms: f64,
+    pub tuner_std_ms: f64,
+    pub gnss_sync_ms: f64,
+    pub gnss_sync_std_ms: f64,
+    /// |tuner − sync| within 2 combined σ.
+    pub agree: bool,
+    /// Which of the two `imu_time_offset_ms` holds: "tuner".
+    pub held: String,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -151,10 +169,48 @@ pub struct ImuNoiseFile {
     pub accel_bias_std_mgal: Axes,
     pub gyro_scale_std_ppm: Axes,
     pub accel_scale_std_ppm: Axes,
+    /// For a Gauss-Markov bias its correlation time; for a random-walk bias
+    /// (`gyro_bias_model = "random-walk"`) the time T of its density q = 2σ²/T, i.e. K = σ·√(2/T).
     pub gyro_bias_corr_time_h: f64,
     pub accel_bias_corr_time_h: f64,
     pub gyro_scale_corr_time_h: f64,
     pub accel_scale_corr_time_h: f64,
+    /// "gauss-markov" (the default, and what files without the key mean) or "random-walk".
+    #[serde(default, skip_serializing_if = "BiasModelFile::is_gauss_markov")]
+    pub gyro_bias_model: BiasModelFile,
+    #[serde(default, skip_serializing_if = "BiasModelFile::is_gauss_markov")]
+    pub accel_bias_model: BiasModelFile,
+}
+
+/// How a bias evolves: a first-order Gauss-Markov process (decays with its correlation time,
+/// variance levels off at σ²) or a random walk (no decay, variance grows by q·dt without
+/// bound; `ImuNoise::corr_time_s` < 0 in `FilterParams`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BiasModelFile {
+    #[default]
+    GaussMarkov,
+    RandomWalk,
+}
+
+impl BiasModelFile {
+    pub fn is_gauss_markov(&self) -> bool {
+        *self == BiasModelFile::GaussMarkov
+    }
+    fn of(corr_time_s: f64) -> Self {
+        if corr_time_s < 0.0 {
+            BiasModelFile::RandomWalk
+        } else {
+            BiasModelFile::GaussMarkov
+        }
+    }
+    /// The signed `corr_time_s` of FilterParams for a positive time `t_s`.
+    fn signed(self, t_s: f64) -> f64 {
+        match self {
+            BiasModelFile::GaussMarkov => t_s,
+            BiasModelFile::RandomWalk => -t_s,
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -257,10 +313,12 @@ impl FilterConfigFile {
                 accel_bias_std_mgal: ax_from(n.accel_bias_std_m_s2, MGAL),
                 gyro_scale_std_ppm: ax_from(n.gyro_scale_std, PPM),
                 accel_scale_std_ppm: ax_from(n.accel_scale_std, PPM),
-                gyro_bias_corr_time_h: from_si(n.corr_time_s[0], HOUR_S),
-                accel_bias_corr_time_h: from_si(n.corr_time_s[1], HOUR_S),
+                gyro_bias_corr_time_h: from_si(n.corr_time_s[0].abs(), HOUR_S),
+                accel_bias_corr_time_h: from_si(n.corr_time_s[1].abs(), HOUR_S),
                 gyro_scale_corr_time_h: from_si(n.corr_time_s[2], HOUR_S),
                 accel_scale_corr_time_h: from_si(n.corr_time_s[3], HOUR_S),
+                gyro_bias_model: BiasModelFile::of(n.corr_time_s[0]),
+                accel_bias_model: BiasModelFile::of(n.corr_time_s[1]),
             },
             updates: UpdatesFile {
                 gnss_std_scale_rtk_fixed: gs(SolutionType::RtkFixed),
@@ -314,12 +372,11 @@ impl FilterConfigFile {
                 gyro_scale_std: ax_to(n.gyro_scale_std_ppm, PPM),
                 accel_scale_std: ax_to(n.accel_scale_std_ppm, PPM),
                 corr_time_s: [
-                    n.gyro_bias_corr_time_h,
-                    n.accel_bias_corr_time_h,
-                    n.gyro_scale_corr_time_h,
-                    n.accel_scale_corr_time_h,
-                ]
-                .map(|v| to_si(v, HOUR_S)),
+                    n.gyro_bias_model.signed(to_si(n.gyro_bias_corr_time_h, HOUR_S)),
+                    n.accel_bias_model.signed(to_si(n.accel_bias_corr_time_h, HOUR_S)),
+                    to_si(n.gyro_scale_corr_time_h, HOUR_S),
+                    to_si(n.accel_scale_corr_time_h, HOUR_S),
+                ],
             },
             updates: UpdateParams {
                 gnss_std_scale,
@@ -415,16 +472,16 @@ impl FilterConfigFile {
         nonneg("updates.gnss_std_floor_m", u.gnss_std_floor_m)?;
         nonneg("updates.gnss_gate_chi2", u.gnss_gate_chi2)?;
         nonneg("updates.gnss_robust_k0_chi2", u.gnss_robust_k0_chi2)?;
-        if u.gnss_robust_k0_chi2 > 0.0 {
-            if !(u.gnss_robust_k1_chi2.is_finite() && u.gnss_robust_k1_chi2 > u.gnss_robust_k0_chi2) {
-                return Err(err(
-                    "updates.gnss_robust_k1_chi2",
-                    format!(
-                        "must be a finite value above updates.gnss_robust_k0_chi2 ({}), got {}",
-                        u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2
-                    ),
-                ));
-            }
+        if u.gnss_robust_k0_chi2 > 0.0
+            && !(u.gnss_robust_k1_chi2.is_finite() && u.gnss_robust_k1_chi2 > u.gnss_robust_k0_chi2)
+        {
+            return Err(err(
+                "updates.gnss_robust_k1_chi2",
+                format!(
+                    "must be a finite value above updates.gnss_robust_k0_chi2 ({}), got {}",
+                    u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2
+                ),
+            ));
         }
         pos("updates.nhc_std_m_s", u.nhc_std_m_s)?;
         pos("updates.nhc_rate_hz", u.nhc_rate_hz)?;
