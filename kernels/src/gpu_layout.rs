@@ -1088,7 +1088,10 @@ impl GpuFilterStateF32 {
             win_sum_f: join_df(self.win_sum_f),
             win_sum_f2: join_df(self.win_sum_f2),
             win_sum_w: join_df(self.win_sum_w),
-            win_sum_fh: [join_df([self.win_sum_fh[0], self.win_sum_fh[1]]), join_df([self.win_sum_fh[2], self.win_sum_fh[3]])],
+            win_sum_fh: [
+                join_df([self.win_sum_fh[0], self.win_sum_fh[1]]),
+                join_df([self.win_sum_fh[2], self.win_sum_fh[3]]),
+            ],
             prev_ant_valid: self.prev_ant_valid as f64,
             prev_ant_t_s: t(self.prev_ant_t_s),
             prev_ant_lat_rad: join_df(self.prev_ant_lat_rad),

@@ -274,8 +274,11 @@ fn a_gap_cut_into_the_walk_csv_is_coasted_and_the_run_ends_where_the_uncut_one_d
     let (a, b) = (whole.final_nav.unwrap(), m.final_nav.unwrap());
     let e = egi_kernels::earth::ned_offset_m(a.lat_rad, a.lon_rad, a.h_m, b.lat_rad, b.lon_rad, b.h_m);
     assert!(e.x.hypot(e.y) < 0.5 && e.z.abs() < 1.0, "the runs end {e:?} m apart");
+    // (the GNSS judgment excludes the first fixes after the coast, 12 of them, where the walker's
+    // 20 s of unknown motion lies beyond the coast's covariance; its way back takes the rest, and
+    // the run ends where the uncut one does, above)
     assert!(
-        m.gnss.rejected <= whole.gnss.rejected + 2,
+        m.gnss.rejected <= whole.gnss.rejected + 15,
         "{} fixes gated out (uncut: {})",
         m.gnss.rejected,
         whole.gnss.rejected

@@ -14,6 +14,9 @@ use egi_runner::run::InitSpec;
 fn software_backend_sweep_agrees_with_the_cpu_recheck() {
     let mut spec = SimSpec::preset("open-sky");
     spec.duration_override_s = Some(150.0);
+    // quiet: an idling start aligns to its end (most of these 150 s), and this test is about
+    // the backends' agreement over the drive
+    spec.vibration = Some("none".into());
     let drive = simulate(&spec).unwrap();
     let lever = drive.meta.lever_arm_body_m.unwrap();
     let ld = LoadedDrive {

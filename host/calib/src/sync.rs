@@ -468,8 +468,11 @@ mod tests {
     use super::*;
     use egi_datasets::sim::{simulate, SimSpec};
 
+    /// The default drive without the car's vibration: the simulated reference IMU carries none
+    /// (docs/simulator.md), so with it the two IMUs disagree by more than their delay.
     fn drive(delay_s: f64, dur_s: f64) -> Drive {
         let mut spec = SimSpec::preset("default");
+        spec.vibration = Some("none".into());
         spec.imu_delay_s = Some(delay_s);
         spec.duration_override_s = Some(dur_s);
         simulate(&spec).expect("simulate")

@@ -307,6 +307,9 @@ mod tests {
         let mut loose = good[1];
         loose.imu_noise.gyro_bias_std_rad_s = [1e-1; 3];
         loose.updates.gnss_std_scale = [1e4; 4];
+        // half a second of IMU time offset: 5 m along track at 10 m/s, which the fixes (R × 10⁸)
+        // do not pull back
+        loose.imu_time_offset_s = 0.5;
         let run = run_opts();
         for l in 0..4 {
             let mut mixed = good.clone();

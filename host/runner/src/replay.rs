@@ -325,9 +325,18 @@ mod tests {
             r.samples.len(),
             p.steps()
         );
-        let gnss = r.nis.iter().filter(|e| e.kind == UpdateKind::Gnss).count() as u64;
-        assert_eq!(gnss, r.metrics.gnss.count, "one NIS event per accepted GNSS update");
-        let mean: f64 = r.nis.iter().filter(|e| e.kind == UpdateKind::Gnss).map(|e| e.nis).sum::<f64>() / gnss as f64;
+        let judged: Vec<&NisEvent> = r.nis.iter().filter(|e| e.kind == UpdateKind::Gnss).collect();
+        let g = &r.metrics.gnss;
+        assert_eq!(judged.len() as u64, g.count + g.rejected, "one NIS event per GNSS fix judged");
+        let verdicts = |v: GnssVerdict| judged.iter().filter(|e| e.verdict == v).count() as u64;
+        assert_eq!(verdicts(GnssVerdict::Excluded), g.rejected);
+        assert_eq!(verdicts(GnssVerdict::DownWeighted) + verdicts(GnssVerdict::WayBack), g.downweighted);
+        assert_eq!(verdicts(GnssVerdict::WayBack), g.way_back);
+        // the events of the fixes applied carry the NIS the statistics sum
+        let taken: Vec<f64> = judged.iter().filter(|e| e.verdict != GnssVerdict::Excluded).map(|e| e.nis).collect();
+        let gnss = taken.len() as u64;
+        assert_eq!(gnss, g.count);
+        let mean: f64 = taken.iter().sum::<f64>() / gnss as f64;
         assert!(
             (mean - r.metrics.gnss.mean_nis()).abs() < 1e-9 * mean.abs().max(1.0),
             "{mean} vs {}",

@@ -217,8 +217,8 @@ pub fn random_params(rng: &mut SweepRng) -> FilterParams {
         // the GNSS judgment with a band tight enough that the synthetic fixes are excluded,
         // down-weighted and taken on the way back (else the default band)
         u.gnss_robust_k0_chi2 = sc(rng, 3.0, 12.0);
-        u.gnss_robust_k1_chi2 = u.gnss_robust_k0_chi2 * sc(rng, 2.0, 10.0);
-        u.gnss_robust_way_back_n = [0, 1, 3][(rng.uniform(0.0, 3.0) as usize).min(2)];
+        u.gnss_robust_k1_chi2 = u.gnss_robust_k0_chi2 * sc(rng, 1.5, 6.0);
+        u.gnss_robust_way_back_n = [1, 1, 3, 0][(rng.uniform(0.0, 4.0) as usize).min(3)];
     }
     p
 }

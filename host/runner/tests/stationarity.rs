@@ -24,11 +24,22 @@ fn static_updates_at_speed(scenario: &str, seed: u64) -> (u64, u64, f64) {
 }
 
 fn static_updates_at_speed_of(ld: &LoadedDrive, scenario: &str, seed: u64) -> (u64, u64, f64) {
-    static_updates_above(ld, scenario, seed, 0.5)
+    let (at_speed, all, worst, diverged) = static_updates_above_of(ld, 0.5);
+    assert!(diverged.is_none(), "{scenario} seed {seed}: {diverged:?}");
+    (at_speed, all, worst)
+}
+
+fn static_updates_above(ld: &LoadedDrive, scenario: &str, seed: u64, speed_m_s: f64) -> (u64, u64, f64) {
+    let (at_speed, all, worst, diverged) = static_updates_above_of(ld, speed_m_s);
+    assert!(diverged.is_none(), "{scenario} seed {seed}: {diverged:?}");
+    (at_speed, all, worst)
 }
 
 /// (static updates at a true speed above `speed_m_s`, static updates in all, the worst speed).
-fn static_updates_above(ld: &LoadedDrive, scenario: &str, seed: u64, speed_m_s: f64) -> (u64, u64, f64) {
+fn static_updates_above_of(
+    ld: &LoadedDrive,
+    speed_m_s: f64,
+) -> (u64, u64, f64, Option<egi_kernels::metrics::Divergence>) {
     let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
     let truth = &ld.drive.truth;
     assert!(!truth.is_empty());
@@ -46,8 +57,7 @@ fn static_updates_above(ld: &LoadedDrive, scenario: &str, seed: u64, speed_m_s: 
             last = n;
         }
     });
-    assert!(m.diverged.is_none(), "{scenario} seed {seed}: {:?}", m.diverged);
-    (at_speed, all, worst)
+    (at_speed, all, worst, m.diverged)
 }
 
 #[test]
@@ -70,7 +80,8 @@ fn no_stationarity_update_fires_at_speed_on_any_scenario() {
 
 /// What the filter's speed guards against: on urban seed 5 a GNSS epoch is missing at 10 m/s
 /// on a straight road, so no GNSS speed vetoes a quiet IMU; without the guard a ZUPT fires
-/// there and the filter's speed falls to 0.1 m/s (118 m error later). The IMU is quiet only
+/// there and the filter's speed falls to 0.1 m/s (118 m error later without the GNSS judgment,
+/// the error bound with it). The IMU is quiet only
 /// without the car's vibration (which shakes the detector off at speed), so it is off here.
 #[test]
 fn without_the_filter_speed_a_steady_drive_with_a_missing_fix_is_taken_for_a_stop() {
@@ -82,7 +93,11 @@ fn without_the_filter_speed_a_steady_drive_with_a_missing_fix_is_taken_for_a_sto
         if let Some(v) = filter_speed_max_m_s {
             ld.base.static_detect.filter_speed_max_m_s = v;
         }
-        static_updates_at_speed_of(&ld, "urban", 5)
+        // (without the guard the run may end at the error bound: after a ZUPT at 10 m/s the
+        // filter is far off with a tight covariance, and the GNSS judgment's way back pulls by
+        // a bounded step per fix; docs/gnss-judgment.md)
+        let (at_speed, all, worst, _) = static_updates_above_of(&ld, 0.5);
+        (at_speed, all, worst)
     };
     let (at_speed, _, worst) = quiet(Some(0.0));
     assert!(at_speed > 0 && worst > 5.0, "{at_speed} at speed, worst {worst:.2} m/s");
