@@ -338,7 +338,7 @@ pub fn export_to_kf_gins(
     }
     if u.gnss_gate_chi2 > 0.0 {
         lost.push(format!("χ² gate {} ({})", u.gnss_gate_chi2, if u.gnss_gate_inflate { "inflate" } else { "reject" }));
-    } else if u.gnss_robust_k0_chi2 > 0.0 {
+    } else if u.gnss_judged() {
         lost.push(format!(
             "GNSS judgment: IGG-III on each fix's NIS, full weight up to {}, down-weighted up to {}, excluded beyond, the way back (R × NIS/{}) after {} consecutive exclusions",
             u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2, u.gnss_robust_k0_chi2, u.gnss_robust_way_back_n

@@ -630,7 +630,7 @@ impl FilterCore {
     /// exclusions), else none.
     pub(crate) fn gnss_gate(&self) -> (Gate, Gate) {
         let u = &self.params.updates;
-        if u.gnss_gate_chi2 <= 0.0 && u.gnss_robust_k0_chi2 > 0.0 {
+        if u.gnss_judged() {
             let (k0_chi2, k1_chi2) = (u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2);
             let n = u.gnss_robust_way_back_n;
             let way_back = n > 0 && self.rejected_run >= n;

@@ -113,11 +113,13 @@ pub const DEFAULT_FILTER_SPEED_MAX_M_S: f64 = 0.3;
 /// turned by a change of heading stays below it).
 pub const DEFAULT_ACCEL_HORIZONTAL_MAX_M_S2: f64 = 0.2;
 
-fn default_accel_horizontal_max_m_s2() -> f64 {
+/// Serde default of the field (the config file's too).
+pub fn default_accel_horizontal_max_m_s2() -> f64 {
     DEFAULT_ACCEL_HORIZONTAL_MAX_M_S2
 }
 
-fn default_filter_speed_max_m_s() -> f64 {
+/// Serde default of the field (the config file's too).
+pub fn default_filter_speed_max_m_s() -> f64 {
     DEFAULT_FILTER_SPEED_MAX_M_S
 }
 
@@ -145,13 +147,16 @@ impl Default for StaticDetect {
 pub const DEFAULT_GNSS_ROBUST_K0_CHI2: f64 = 30.0;
 pub const DEFAULT_GNSS_ROBUST_K1_CHI2: f64 = 400.0;
 pub const DEFAULT_GNSS_ROBUST_WAY_BACK_N: u32 = 1;
-fn default_gnss_robust_k0_chi2() -> f64 {
+/// Serde default of the field (the config file's too).
+pub fn default_gnss_robust_k0_chi2() -> f64 {
     DEFAULT_GNSS_ROBUST_K0_CHI2
 }
-fn default_gnss_robust_k1_chi2() -> f64 {
+/// Serde default of the field (the config file's too).
+pub fn default_gnss_robust_k1_chi2() -> f64 {
     DEFAULT_GNSS_ROBUST_K1_CHI2
 }
-fn default_gnss_robust_way_back_n() -> u32 {
+/// Serde default of the field (the config file's too).
+pub fn default_gnss_robust_way_back_n() -> u32 {
     DEFAULT_GNSS_ROBUST_WAY_BACK_N
 }
 
@@ -194,6 +199,14 @@ pub struct UpdateParams {
     pub zihr_std_rad: f64,
     /// Interval between ZUPT/ZIHR updates while static, s.
     pub static_update_interval_s: f64,
+}
+
+impl UpdateParams {
+    /// The GNSS judgment is in force: on (`gnss_robust_k0_chi2` > 0) and no χ² gate in its
+    /// place (`gnss_gate_chi2` > 0).
+    pub fn gnss_judged(&self) -> bool {
+        self.gnss_gate_chi2 <= 0.0 && self.gnss_robust_k0_chi2 > 0.0
+    }
 }
 
 impl Default for UpdateParams {

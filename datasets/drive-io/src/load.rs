@@ -250,7 +250,7 @@ pub fn updates_on(p: &FilterParams) -> String {
     }
     if u.gnss_gate_chi2 > 0.0 {
         on.push(format!("GNSS χ² gate {}", u.gnss_gate_chi2));
-    } else if u.gnss_robust_k0_chi2 > 0.0 {
+    } else if u.gnss_judged() {
         on.push(format!(
             "GNSS judgment (IGG-III on the NIS: full weight ≤ {}, excluded > {}, way back after {})",
             u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2, u.gnss_robust_way_back_n

@@ -529,7 +529,7 @@ pub fn mean_shares(budgets: &[&ErrorBudget]) -> Vec<(Source, f64)> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use egi_kernels::filter::Filter;
     use egi_kernels::params::DEG;
@@ -563,7 +563,7 @@ mod tests {
 
     /// An IMU with (almost) no errors: white noise, biases, scale factors all at 1e-9 of a
     /// navigation-grade one.
-    fn quiet_noise() -> ImuNoise {
+    pub(crate) fn quiet_noise() -> ImuNoise {
         let mut n = ImuNoise::kf_gins_demo();
         n.arw_rad_sqrt_s = [1e-12; 3];
         n.vrw_m_s_sqrt_s = [1e-12; 3];

@@ -579,13 +579,8 @@ mod tests {
         let mut nav = *d.truth.iter().find(|s| s.t_s >= w0 + 1.0).unwrap();
         let t0 = nav.t_s;
         let mut params = egi_drive_io::load::spec_sheet_params("imu1000-spec", d.meta.lever_arm_body_m.unwrap());
-        let n = &mut params.imu_noise;
-        n.arw_rad_sqrt_s = [1e-12; 3];
-        n.vrw_m_s_sqrt_s = [1e-12; 3];
-        n.gyro_bias_std_rad_s = [1e-14; 3];
-        n.accel_bias_std_m_s2 = [1e-12; 3];
-        n.gyro_scale_std = [1e-12; 3];
-        n.accel_scale_std = [1e-12; 3];
+        params.imu_noise =
+            ImuNoise { corr_time_s: params.imu_noise.corr_time_s, ..crate::budget::tests::quiet_noise() };
         // free inertial: the constraints would observe the tilt (and their R adds a part)
         params.updates.nhc_enabled = false;
         params.updates.zupt_enabled = false;

@@ -113,7 +113,7 @@ pub(crate) fn gnss_judgment_report(g: &egi_kernels::metrics::InnovationStats, p:
             u.gnss_gate_chi2
         );
     }
-    if u.gnss_robust_k0_chi2 <= 0.0 {
+    if !u.gnss_judged() {
         return format!("GNSS fixes {applied}: all accepted (the judgment is off: updates.gnss_robust_k0_chi2 = 0)");
     }
     format!(

@@ -229,11 +229,11 @@ pub struct UpdatesFile {
     /// `gnss_robust_way_back_n` consecutive exclusions (0 = never). A χ² gate
     /// (`gnss_gate_chi2` > 0) takes its place. Absent in files written before it existed: the
     /// defaults.
-    #[serde(default = "default_gnss_robust_k0_chi2")]
+    #[serde(default = "egi_kernels::params::default_gnss_robust_k0_chi2")]
     pub gnss_robust_k0_chi2: f64,
-    #[serde(default = "default_gnss_robust_k1_chi2")]
+    #[serde(default = "egi_kernels::params::default_gnss_robust_k1_chi2")]
     pub gnss_robust_k1_chi2: f64,
-    #[serde(default = "default_gnss_robust_way_back_n")]
+    #[serde(default = "egi_kernels::params::default_gnss_robust_way_back_n")]
     pub gnss_robust_way_back_n: u32,
     pub nhc_enabled: bool,
     pub nhc_std_m_s: f64,
@@ -255,30 +255,12 @@ pub struct StaticDetectFile {
     pub gnss_speed_max_m_s: f64,
     /// The filter's own speed beyond 3σ above which no stop is declared, m/s (0 = off;
     /// absent in files written before it existed: the default).
-    #[serde(default = "default_filter_speed_max_m_s")]
+    #[serde(default = "egi_kernels::params::default_filter_speed_max_m_s")]
     pub filter_speed_max_m_s: f64,
     /// The window's mean horizontal specific force above which no stop is declared, m/s² (0 =
     /// off; absent in files written before it existed: the default).
-    #[serde(default = "default_accel_horizontal_max_m_s2")]
+    #[serde(default = "egi_kernels::params::default_accel_horizontal_max_m_s2")]
     pub accel_horizontal_max_m_s2: f64,
-}
-
-fn default_accel_horizontal_max_m_s2() -> f64 {
-    egi_kernels::params::DEFAULT_ACCEL_HORIZONTAL_MAX_M_S2
-}
-
-fn default_gnss_robust_k0_chi2() -> f64 {
-    egi_kernels::params::DEFAULT_GNSS_ROBUST_K0_CHI2
-}
-fn default_gnss_robust_k1_chi2() -> f64 {
-    egi_kernels::params::DEFAULT_GNSS_ROBUST_K1_CHI2
-}
-fn default_gnss_robust_way_back_n() -> u32 {
-    egi_kernels::params::DEFAULT_GNSS_ROBUST_WAY_BACK_N
-}
-
-fn default_filter_speed_max_m_s() -> f64 {
-    egi_kernels::params::DEFAULT_FILTER_SPEED_MAX_M_S
 }
 
 fn ax_from(a: [f64; 3], k: f64) -> Axes {
