@@ -31,6 +31,10 @@ pub const GM_ALLAN_PEAK_FACTOR: f64 = 0.6174;
 pub const GM_ALLAN_PEAK_TAU_FACTOR: f64 = 1.89;
 /// 1 µg in m/s².
 pub const MICRO_G: f64 = 1e-6 * G0_M_S2;
+/// The random-walk time T with which the filter reads a data sheet's bias bound that comes
+/// without an in-run figure (the IMU1000's 1000 µg): the bias may move by its bound within
+/// T/2 ≈ 14 h. Measured against 10⁶ s, 10⁷ s and a random constant in BENCHMARKS.md.
+pub const DATA_SHEET_BIAS_WALK_TIME_S: f64 = 1e5;
 
 /// Gauss-Markov σ from a bias-instability coefficient B (see the module documentation).
 pub fn gm_sigma_from_bias_instability(b: f64) -> f64 {
@@ -49,6 +53,13 @@ pub struct TriadModel {
     pub bias_gm_tau_s: f64,
     /// Turn-on bias σ (constant for the run), rad/s or m/s². Zero where the data sheet gives none.
     pub bias_turn_on_std: f64,
+    /// How the filter reads a turn-on bias that comes without an in-run figure (0: as the rest,
+    /// one Gauss-Markov state of σ = √(σ_gm² + σ_turn-on²)): a random walk whose initial σ is
+    /// the turn-on σ and whose density is q = 2σ²/T for this T, s, so that the filter allows
+    /// the bias to move by its whole bound within T/2. Absent in drives written before it
+    /// existed: 0.
+    #[serde(default)]
+    pub bias_filter_walk_time_s: f64,
     /// Scale-factor error (dimensionless): constant turn-on part σ ...
     pub scale_turn_on_std: f64,
     /// ... plus a Gauss-Markov part (σ, correlation time s).
@@ -88,8 +99,17 @@ impl ImuPreset {
     /// The noise model the filter should use for this IMU (the "oracle").
     /// Bias and scale σ = √(σ_gm² + σ_turn-on²) (the filter models both as one Gauss-Markov
     /// state), correlation times those of the Gauss-Markov parts.
+    /// A triad with `bias_filter_walk_time_s` > 0 gets a random-walk bias instead (σ its
+    /// turn-on σ, `corr_time_s` = −T: see [`TriadModel::bias_filter_walk_time_s`]).
     pub fn oracle_noise(&self) -> ImuNoise {
         let b = |t: &TriadModel| (t.bias_gm_std.powi(2) + t.bias_turn_on_std.powi(2)).sqrt();
+        let bias_corr = |t: &TriadModel| {
+            if t.bias_filter_walk_time_s > 0.0 {
+                -t.bias_filter_walk_time_s
+            } else {
+                t.bias_gm_tau_s
+            }
+        };
         let s = |t: &TriadModel| (t.scale_gm_std.powi(2) + t.scale_turn_on_std.powi(2)).sqrt();
         ImuNoise {
             arw_rad_sqrt_s: [self.gyro.white_density; 3],
@@ -99,8 +119,8 @@ impl ImuPreset {
             gyro_scale_std: [s(&self.gyro); 3],
             accel_scale_std: [s(&self.accel); 3],
             corr_time_s: [
-                self.gyro.bias_gm_tau_s,
-                self.accel.bias_gm_tau_s,
+                bias_corr(&self.gyro),
+                bias_corr(&self.accel),
                 self.gyro.scale_gm_tau_s,
                 self.accel.scale_gm_tau_s,
             ],
@@ -114,6 +134,7 @@ impl ImuPreset {
             bias_gm_std: 0.0,
             bias_gm_tau_s: self.gyro.bias_gm_tau_s,
             bias_turn_on_std: 0.0,
+            bias_filter_walk_time_s: 0.0,
             scale_turn_on_std: 0.0,
             scale_gm_std: 0.0,
             scale_gm_tau_s: self.gyro.scale_gm_tau_s,
@@ -153,7 +174,15 @@ fn m_s_sqrt_h(x: f64) -> f64 {
 pub fn imu_preset(name: &str) -> Option<ImuPreset> {
     let p = match name {
         // Paper Table 2, "Specifications (IMU1000)". The accelerometer "bias instability" of
-        // 1000 µg is a data-sheet bound; it is simulated as in-run Gauss-Markov like the rest.
+        // 1000 µg is read as the bias's bound, not as an in-run (Allan) floor: it is 800× the
+        // 1.2 µg the paper's own Allan test measures, and a navigation-grade accelerometer
+        // with 1 mg of in-run instability would not be one. So it is simulated as a turn-on
+        // bias (constant for the run), and the filter reads it as a random walk that starts at
+        // 1 mg and may move by that bound within half a day (T = 10⁵ s: q = 2σ²/T). With the
+        // earlier reading (in-run Gauss-Markov, σ 1.0755 mg, an assumed τ of 100 s) the filter
+        // let the bias estimate that absorbed the alignment's tilt decay in every GNSS outage:
+        // 3 of 10 tunnel seeds within the paper's 4.3 m, against 10 of 10 with this one
+        // (BENCHMARKS.md, "the data sheet's accelerometer bias").
         "imu1000-spec" => ImuPreset {
             name: name.into(),
             description: "IMU1000, data-sheet values (paper Table 2, specifications)".into(),
@@ -163,6 +192,7 @@ pub fn imu_preset(name: &str) -> Option<ImuPreset> {
                 bias_gm_std: gm_sigma_from_bias_instability(deg_h(0.005)),
                 bias_gm_tau_s: 1000.0,
                 bias_turn_on_std: 0.0,
+                bias_filter_walk_time_s: 0.0,
                 scale_turn_on_std: 10.0 * PPM,
                 scale_gm_std: 0.0,
                 scale_gm_tau_s: 4.0 * HOUR_S,
@@ -171,9 +201,10 @@ pub fn imu_preset(name: &str) -> Option<ImuPreset> {
             },
             accel: TriadModel {
                 white_density: m_s_sqrt_h(0.009),
-                bias_gm_std: gm_sigma_from_bias_instability(1000.0 * MICRO_G),
+                bias_gm_std: 0.0,
                 bias_gm_tau_s: 100.0,
-                bias_turn_on_std: 0.0,
+                bias_turn_on_std: 1000.0 * MICRO_G,
+                bias_filter_walk_time_s: DATA_SHEET_BIAS_WALK_TIME_S,
                 scale_turn_on_std: 100.0 * PPM,
                 scale_gm_std: 0.0,
                 scale_gm_tau_s: 4.0 * HOUR_S,
@@ -194,6 +225,7 @@ pub fn imu_preset(name: &str) -> Option<ImuPreset> {
                 bias_gm_std: gm_sigma_from_bias_instability(deg_h(0.0015)),
                 bias_gm_tau_s: 1000.0,
                 bias_turn_on_std: 0.0,
+                bias_filter_walk_time_s: 0.0,
                 scale_turn_on_std: 10.0 * PPM,
                 scale_gm_std: 0.0,
                 scale_gm_tau_s: 4.0 * HOUR_S,
@@ -205,6 +237,7 @@ pub fn imu_preset(name: &str) -> Option<ImuPreset> {
                 bias_gm_std: gm_sigma_from_bias_instability(1.211 * MICRO_G),
                 bias_gm_tau_s: 100.0,
                 bias_turn_on_std: 0.0,
+                bias_filter_walk_time_s: 0.0,
                 scale_turn_on_std: 100.0 * PPM,
                 scale_gm_std: 0.0,
                 scale_gm_tau_s: 4.0 * HOUR_S,
@@ -225,6 +258,7 @@ pub fn imu_preset(name: &str) -> Option<ImuPreset> {
                 bias_gm_std: gm_sigma_from_bias_instability(deg_h(0.002)),
                 bias_gm_tau_s: 3600.0,
                 bias_turn_on_std: 0.0,
+                bias_filter_walk_time_s: 0.0,
                 scale_turn_on_std: 5.0 * PPM,
                 scale_gm_std: 0.0,
                 scale_gm_tau_s: 4.0 * HOUR_S,
@@ -236,6 +270,7 @@ pub fn imu_preset(name: &str) -> Option<ImuPreset> {
                 bias_gm_std: gm_sigma_from_bias_instability(10.0 * MICRO_G),
                 bias_gm_tau_s: 600.0,
                 bias_turn_on_std: 0.0,
+                bias_filter_walk_time_s: 0.0,
                 scale_turn_on_std: 50.0 * PPM,
                 scale_gm_std: 0.0,
                 scale_gm_tau_s: 4.0 * HOUR_S,
@@ -259,6 +294,7 @@ pub fn imu_preset(name: &str) -> Option<ImuPreset> {
                     bias_gm_std: n.gyro_bias_std_rad_s[0],
                     bias_gm_tau_s: n.corr_time_s[0],
                     bias_turn_on_std: 0.0,
+                    bias_filter_walk_time_s: 0.0,
                     scale_turn_on_std: 0.0,
                     scale_gm_std: n.gyro_scale_std[0],
                     scale_gm_tau_s: n.corr_time_s[2],
@@ -270,6 +306,7 @@ pub fn imu_preset(name: &str) -> Option<ImuPreset> {
                     bias_gm_std: n.accel_bias_std_m_s2[0],
                     bias_gm_tau_s: n.corr_time_s[1],
                     bias_turn_on_std: 0.0,
+                    bias_filter_walk_time_s: 0.0,
                     scale_turn_on_std: 0.0,
                     scale_gm_std: n.accel_scale_std[0],
                     scale_gm_tau_s: n.corr_time_s[3],
@@ -303,6 +340,7 @@ pub fn imu_preset(name: &str) -> Option<ImuPreset> {
                 bias_gm_std: gm_sigma_from_bias_instability(deg_h(2.0)),
                 bias_gm_tau_s: 100.0,
                 bias_turn_on_std: 0.005 * DEG,
+                bias_filter_walk_time_s: 0.0,
                 scale_turn_on_std: 1000.0 * PPM,
                 scale_gm_std: 0.0,
                 scale_gm_tau_s: 4.0 * HOUR_S,
@@ -314,6 +352,7 @@ pub fn imu_preset(name: &str) -> Option<ImuPreset> {
                 bias_gm_std: gm_sigma_from_bias_instability(3.6 * MICRO_G),
                 bias_gm_tau_s: 100.0,
                 bias_turn_on_std: 2000.0 * MICRO_G,
+                bias_filter_walk_time_s: 0.0,
                 scale_turn_on_std: 1000.0 * PPM,
                 scale_gm_std: 0.0,
                 scale_gm_tau_s: 4.0 * HOUR_S,
@@ -548,9 +587,29 @@ mod tests {
             let all: Vec<f64> =
                 [n.arw_rad_sqrt_s, n.vrw_m_s_sqrt_s, n.gyro_bias_std_rad_s, n.accel_bias_std_m_s2].concat();
             assert!(all.iter().all(|x| x.is_finite() && *x >= 0.0), "{name}: {n:?}");
-            assert!(n.corr_time_s.iter().all(|t| *t > 0.0), "{name}");
+            // positive: a Gauss-Markov time; negative: a random walk's T (never 0)
+            assert!(n.corr_time_s.iter().all(|t| t.is_finite() && *t != 0.0), "{name}");
         }
         assert!(imu_preset("nope").is_none());
+    }
+
+    #[test]
+    fn the_data_sheet_accel_bias_is_a_bound_the_filter_reads_as_a_slow_walk() {
+        let p = imu_preset("imu1000-spec").unwrap();
+        // simulated as a turn-on bias of 1 mg, no in-run part
+        assert!((p.accel.bias_turn_on_std / (1000.0 * MICRO_G) - 1.0).abs() < 1e-12);
+        assert_eq!(p.accel.bias_gm_std, 0.0);
+        let n = p.oracle_noise();
+        // the filter: a random walk (negative T) from σ 1 mg, q = 2σ²/T
+        assert!(n.is_random_walk(egi_kernels::params::ACCEL_BIAS));
+        assert_eq!(n.corr_time_s[egi_kernels::params::ACCEL_BIAS], -DATA_SHEET_BIAS_WALK_TIME_S);
+        assert!((n.accel_bias_std_m_s2[0] / (1000.0 * MICRO_G) - 1.0).abs() < 1e-12);
+        // the gyro keeps its Gauss-Markov reading, and so does every preset without a bound
+        assert!(!n.is_random_walk(egi_kernels::params::GYRO_BIAS));
+        for name in IMU_PRESETS.iter().filter(|n| **n != "imu1000-spec") {
+            let o = imu_preset(name).unwrap().oracle_noise();
+            assert!(o.corr_time_s.iter().all(|t| *t > 0.0), "{name}: {:?}", o.corr_time_s);
+        }
     }
 
     #[test]

@@ -106,7 +106,7 @@ pub struct StaticDetect {
 }
 
 /// [`StaticDetect::filter_speed_max_m_s`]'s default, m/s.
-pub const DEFAULT_FILTER_SPEED_MAX_M_S: f64 = 0.3;
+pub const DEFAULT_FILTER_SPEED_MAX_M_S: f64 = 0.05;
 /// [`StaticDetect::accel_horizontal_max_m_s2`]'s default, m/s²: a start at 1.2 m/s² trips it
 /// within 0.2 s of the 1 s window (at 0.2 m/s); at rest the mean is the tilt error × g plus the
 /// horizontal accel bias the alignment did not level away (a consumer MEMS bias of 20 mg

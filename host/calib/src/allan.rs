@@ -19,8 +19,11 @@
 //! a factor of 4, reaching neither end of the fit's grid nor beyond a tenth of the record, the Allan hump (at 1.89·T) inside the reliable part of the curve and the curve after
 //! it flat or falling (not still rising). Otherwise a random walk: of the measured K where the
 //! end of the curve rises; else one that matches the bias part of the curve at the longest
-//! reliable τ (resolved without a resolved correlation); else one at the log's detection limit
-//! (bias not resolved). A correlation time the log cannot resolve is never written.
+//! reliable τ (resolved without a resolved correlation); else (bias not resolved) one whose
+//! Allan deviation at the longest reliable τ is the most the curve allows there: the measured
+//! variance plus one standard error of its estimate (NIST SP 1065 degrees of freedom), less the
+//! white line's, and never more than the log's detection limit. A correlation time the log
+//! cannot resolve is never written.
 
 use egi_config::FilterConfigFile;
 use egi_datasets::presets::{FLICKER_FLOOR_FACTOR, GM_ALLAN_PEAK_TAU_FACTOR, MICRO_G};
@@ -142,11 +145,27 @@ pub fn decide_bias_model(
     let bias_part_at_end =
         reliable.last().map(|p| (p.adev * p.adev - white * white / p.tau_s).max(0.0).sqrt()).unwrap_or(0.0);
     if !resolved {
-        let k = detection_floor * FLICKER_FLOOR_FACTOR * (3.0 / tau_max_s).sqrt();
+        // What the log can say about a bias it does not resolve: at the longest reliable τ the
+        // bias part of the Allan variance is at most the measured variance, raised by one
+        // standard error of its estimate, less the white line's. The overlapping estimator's
+        // equivalent degrees of freedom for a white-noise curve (NIST SP 1065, Table 5, large
+        // N): edf ≈ 3N/(2m) − 2 with N/m = record/τ, relative standard error √(2/edf). The
+        // detection limit (`detection_floor`: the bias that would have been resolved) bounds it
+        // from above. A random walk of that bias part at τ_max: K²·τ/3 = σ_B².
+        let k_limit = detection_floor * FLICKER_FLOOR_FACTOR * (3.0 / tau_max_s).sqrt();
+        let Some(p) = reliable.last() else {
+            return (rw(k_limit), "random walk at the log's detection limit: no reliable point of the curve".into());
+        };
+        let edf = (1.5 * duration_s / p.tau_s - 2.0).max(1.0);
+        let rel_se = (2.0 / edf).sqrt();
+        let bias_var = (p.adev * p.adev * (1.0 + rel_se) - white * white / p.tau_s).max(0.0);
+        let k = (3.0 * bias_var / p.tau_s).sqrt().min(k_limit);
         return (
             rw(k),
             format!(
-                "random walk at the log's detection limit: the bias stays below the white-noise line up to τ = {tau_max_s:.0} s"
+                "random walk bounded by the curve: the bias stays below the white-noise line up to τ = {tau_max_s:.0} s; \
+                 its part is at most the variance there plus one standard error ({:.0} %, {edf:.0} degrees of freedom)",
+                rel_se * 100.0
             ),
         );
     }

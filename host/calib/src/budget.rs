@@ -81,9 +81,9 @@ impl Source {
             Source::Correlation => "correlation of the initial errors",
             Source::VelocityRandomWalk => "VRW (accel white noise)",
             Source::AngleRandomWalk => "ARW (gyro white noise)",
-            Source::GyroBiasInstability => "gyro bias instability (GM noise)",
-            Source::AccelBiasInstability => "accel bias instability (GM noise)",
-            Source::ScaleFactorInstability => "scale-factor instability (GM noise)",
+            Source::GyroBiasInstability => "gyro bias instability (its process noise)",
+            Source::AccelBiasInstability => "accel bias instability (its process noise)",
+            Source::ScaleFactorInstability => "scale-factor instability (its process noise)",
             Source::UpdateNoise => "constraint-update noise (NHC/ZUPT/ZIHR R)",
         }
     }

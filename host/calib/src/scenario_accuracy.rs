@@ -133,6 +133,8 @@ pub enum ScenarioAccuracyError {
     Budget { seed: u64, source: BudgetError },
     #[error("seed {seed}: smoothing: {source}")]
     Smooth { seed: u64, source: SmoothError },
+    #[error("seed {seed}: learning the static thresholds from the drive's static start: {source}")]
+    Thresholds { seed: u64, source: egi_drive_io::static_learn::LearnError },
 }
 
 /// One seed's result.
@@ -181,6 +183,14 @@ pub fn run_seed(run: &ScenarioAccuracy, seed: Option<u64>) -> Result<SeedResult,
         ConfigChoice::Full(p) => base = **p,
         ConfigChoice::NoiseOnly(n) => base.imu_noise = *n,
     }
+    // As `egi run` configures a drive (its `--static-thresholds auto` default): the static
+    // detector's thresholds learned where the drive starts static.
+    egi_drive_io::static_learn::apply_threshold_mode(
+        &d,
+        &mut base.static_detect,
+        egi_drive_io::static_learn::ThresholdMode::Auto,
+    )
+    .map_err(|source| ScenarioAccuracyError::Thresholds { seed, source })?;
     let mut sync_delay_ms = None;
     if run.sync {
         let s = crate::sync::estimate_delay_drive(&d, &crate::sync::SyncOptions::default())

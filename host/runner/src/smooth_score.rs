@@ -158,7 +158,9 @@ mod tests {
     #[test]
     fn smoothed_outage_drift_is_scored_at_the_withheld_fixes() {
         let (p, base) = default_drive();
-        let plan = OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 90.0 };
+        // 30 s windows: long enough for the forward drift to stand out of the fixes' own
+        // errors (~0.2 m here; a navigation-grade IMU drifts ~0.2 m in 10 s, ~0.4 m in 20 s)
+        let plan = OutagePlan { period_s: 50.0, length_s: 30.0, start_after_s: 90.0 };
         let run = RunOptions { max_steps: Some(60_000), outage: Some(plan), ..RunOptions::default() };
         let sm = smoothed_metrics(&p, &base, &run).unwrap();
         let fw = run_instance(&p, &base, &run, &mut |_| {});

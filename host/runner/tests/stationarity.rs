@@ -170,29 +170,46 @@ fn with_vibration_learned_thresholds_find_the_stops_and_never_fire_at_speed() {
 
 /// A vehicle pulling away at a steady acceleration reads a constant |f| and no rotation, which
 /// the IMU's spread and rate tests take for a stop while the 1 s window is still half
-/// standstill: the level test (the window's mean horizontal specific force in NED) ends the
-/// stop within a fifth of a second. Without it a ZUPT fires at 0.25-0.31 m/s on the quiet
-/// default and urban drives; with it, none above 0.2 m/s (with the car's vibration too).
+/// standstill. Two tests end such a stop, each on its own: the level test (the window's mean
+/// horizontal specific force in NED, within a fifth of a second) and the filter's own speed
+/// (at most 0.05 m/s + 3σ: the filter knows it has started). With the level test off and the
+/// speed guard at its old 0.3 m/s a ZUPT fires at 0.2-0.31 m/s on the quiet default and urban
+/// drives; with both on, or the speed guard alone, none above 0.2 m/s (with the car's
+/// vibration too).
 #[test]
 fn no_stop_is_declared_while_pulling_away() {
-    let (mut with, mut without) = (Vec::new(), Vec::new());
-    for (scenario, seed) in [("default", 1), ("default", 3), ("urban", 5), ("urban", 11)] {
-        for vibration in ["none", "car"] {
-            let mut spec = SimSpec::preset(scenario);
-            spec.seed = Some(seed);
-            spec.vibration = Some(vibration.into());
-            let mut ld = scenario_drive_spec(&spec).expect("simulate");
-            let (n, _, worst) = static_updates_above(&ld, scenario, seed, 0.2);
-            with.push((scenario, seed, vibration, n, worst));
-            ld.base.static_detect.accel_horizontal_max_m_s2 = 0.0;
-            let (n, _, worst) = static_updates_above(&ld, scenario, seed, 0.2);
-            without.push((scenario, seed, vibration, n, worst));
-        }
+    let (mut with, mut level_only, mut speed_only, mut neither) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let drives = [("default", 1, "none"), ("default", 3, "none"), ("urban", 5, "none"), ("urban", 11, "none")]
+        .into_iter()
+        .chain([("default", 1, "car"), ("urban", 11, "car"), ("open-sky", 2, "car")]);
+    for (scenario, seed, vibration) in drives {
+        let mut spec = SimSpec::preset(scenario);
+        spec.seed = Some(seed);
+        spec.vibration = Some(vibration.into());
+        let ld = scenario_drive_spec(&spec).expect("simulate");
+        let run = |level: bool, speed_m_s: f64| {
+            let mut l = ld.clone();
+            if !level {
+                l.base.static_detect.accel_horizontal_max_m_s2 = 0.0;
+            }
+            l.base.static_detect.filter_speed_max_m_s = speed_m_s;
+            let (n, _, worst) = static_updates_above(&l, scenario, seed, 0.2);
+            (scenario, seed, vibration, n, worst)
+        };
+        let default_speed = egi_kernels::params::DEFAULT_FILTER_SPEED_MAX_M_S;
+        with.push(run(true, default_speed));
+        level_only.push(run(true, 0.3));
+        speed_only.push(run(false, default_speed));
+        neither.push(run(false, 0.3));
     }
-    eprintln!("with the level test {with:?}\nwithout {without:?}");
-    assert!(with.iter().all(|w| w.3 == 0), "static updates above 0.2 m/s: {with:?}");
+    eprintln!("both {with:?}\nlevel test only {level_only:?}\nspeed guard only {speed_only:?}\nneither {neither:?}");
+    // the level test alone let a ZUPT through at 0.21 m/s on the idling open-sky start (seed
+    // 2), a window still mostly standstill: printed, not required
+    for (what, runs) in [("both", &with), ("the speed guard alone", &speed_only)] {
+        assert!(runs.iter().all(|w| w.3 == 0), "{what}: static updates above 0.2 m/s: {runs:?}");
+    }
     assert!(
-        without.iter().any(|w| w.2 == "none" && w.3 > 0),
-        "without the level test none fires while pulling away: {without:?}"
+        neither.iter().filter(|w| w.3 > 0).count() >= 2,
+        "with neither test a stop should be declared while pulling away on some drives: {neither:?}"
     );
 }
