@@ -180,3 +180,51 @@ fn vehicle_velocity_stays_along_its_axis_far_from_the_origin() {
     assert!(worst_lat < 1e-4 && mean_lat.abs() < 1e-6, "{worst_lat} {mean_lat}");
     assert!(worst_vert < 1e-4, "{worst_vert}");
 }
+
+/// A perfect IMU on the vibrating car (`car` vibration, ideal stamps) mechanised from the truth
+/// plus the vibration's own state at the start (its angle and velocity, `SimOutput::
+/// vibration_path`) stays within centimetres of the truth over the whole tunnel drive (689 s,
+/// 13.8 km): the vibration is bounded motion of one rigid body, not a drift. Before, the
+/// accelerometers were turned by an angle the gyros did not sum to: the road's speed scaling
+/// left a tilt of ≈ 5 µrad from the pull-away (a 5 µg accelerometer bias; 9-10 m over this
+/// drive), and the gyros' increments were the angle's differences instead of the body's
+/// rotation (their coning a tilt random walk: 1.9-2.7 m).
+#[test]
+fn vibrating_perfect_imu_stays_with_the_truth() {
+    let mut spec = SimSpec::preset("tunnel");
+    spec.imu_preset = Some("perfect".into());
+    spec.timing = Some(egi_datasets::presets::TimingModel::ideal());
+    spec.reference_imu = Some(String::new());
+    spec.vibration = Some("car".into());
+    let out = egi_datasets::sim::simulate_full(&spec).unwrap();
+    let d = &out.drive;
+    let path = out.vibration_path.as_ref().expect("the drive has vibration");
+    assert_eq!(path.angle_rad.len(), d.truth.len());
+    let mut nav = NavNominal::from_nav_state(&d.truth[0]);
+    nav.vel_ned_m_s += nav.ned_from_body * Vector3::from(path.velocity_m_s[0]);
+    nav.ned_from_body *= egi_kernels::rot::quat_from_rotvec(&Vector3::from(path.angle_rad[0]));
+    let mut m = Mechanizer::new();
+    let mut prev_t = d.truth[0].t_s;
+    let (mut max_h, mut max_v, mut max_angle) = (0.0f64, 0.0f64, 0.0f64);
+    for (k, s) in d.imu.iter().enumerate() {
+        let inc = Increment {
+            dtheta_rad: Vector3::from(s.dtheta_rad),
+            dvel_m_s: Vector3::from(s.dvel_m_s),
+            dt_s: s.t_s - prev_t,
+        };
+        prev_t = s.t_s;
+        m.step(&mut nav, &inc);
+        let tr = &d.truth[k + 1];
+        assert_eq!(tr.t_s, s.t_s);
+        let dp = earth::ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, nav.lat_rad, nav.lon_rad, nav.h_m);
+        max_h = max_h.max(dp.xy().norm());
+        max_v = max_v.max(dp.z.abs());
+        max_angle = max_angle.max(Vector3::from(path.angle_rad[k + 1]).norm());
+    }
+    eprintln!(
+        "tunnel with the car's vibration, perfect IMU: max horizontal {max_h:.4} m, vertical {max_v:.4} m (largest vibration angle {:.4}°)",
+        max_angle.to_degrees()
+    );
+    assert!(max_angle.to_degrees() > 0.01, "the vibration is there: {}°", max_angle.to_degrees());
+    assert!(max_h < 0.3 && max_v < 0.3, "{max_h} m, {max_v} m");
+}

@@ -273,6 +273,9 @@ pub struct SimOutput {
     pub drive: Drive,
     pub trajectory: Trajectory,
     pub gnss_errors_ned_m: Vec<[f64; 3]>,
+    /// The vibration's motion of the IMU against the truth at the true sample times (t_0..t_N),
+    /// when the drive has vibration: what a strapdown solution of the increments follows.
+    pub vibration_path: Option<vibration::VibrationPath>,
 }
 
 fn resolve_track_path(file: &str) -> PathBuf {
@@ -420,10 +423,10 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
     // other draws do not change with it)
     let vibration = if spec.error_free_imu { None } else { vibration_model(&sc, spec)? };
     let mut sensed = exact.samples.clone();
-    if let Some(v) = &vibration {
+    let vibration_path = vibration.as_ref().map(|v| {
         let speed: Vec<f64> = exact.truth[1..].iter().map(|n| n.vel_ned_m_s[0].hypot(n.vel_ned_m_s[1])).collect();
-        vibration::add_vibration(v, &mut sensed, t_true[0], &speed, &mut stream(seed, 5));
-    }
+        vibration::add_vibration(v, &mut sensed, t_true[0], &speed, &mut stream(seed, 5))
+    });
     let (imu_meas, imu_errors) = imu_model::corrupt(&imu, &sensed, t_true[0], &mut stream(seed, 1));
 
     // PPS lost where the GNSS environment is a tunnel
@@ -517,5 +520,10 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
     };
     let drive =
         Drive { imu: imu_samples, imu_true_t_s: Some(imu_true_t), gnss, truth: exact.truth, reference_imu, meta };
-    Ok(SimOutput { drive, trajectory: traj, gnss_errors_ned_m: fixes.iter().map(|f| f.error_ned_m).collect() })
+    Ok(SimOutput {
+        drive,
+        trajectory: traj,
+        gnss_errors_ned_m: fixes.iter().map(|f| f.error_ned_m).collect(),
+        vibration_path,
+    })
 }

@@ -5,11 +5,15 @@
 //! engine's (at the idle frequency, always on: the engine runs at the stops too) and the road's
 //! (at the driving frequency, scaled by the speed). Each is a second-order resonance driven by
 //! white noise, y'' + 2ζω y' + ω² y = w, whose *band-pass* output 2ζω·y' is the vibration rate:
-//! its integral 2ζω·y is bounded and stationary, so the added increment 2ζω·(y_k − y_{k−1})
-//! telescopes — the vibration adds no velocity or attitude random walk, only rate noise that
-//! averages out. The processes are discretised exactly (Φ = e^{A·dt}, Q = P − Φ P Φᵀ with P the
-//! stationary covariance) and scaled so that the rate the IMU reports (increment / dt) has
-//! exactly the configured σ at the IMU's sample interval.
+//! its integral 2ζω·y (the vibration's angle, or velocity) is bounded and stationary. The
+//! processes are discretised exactly (Φ = e^{A·dt}, Q = P − Φ P Φᵀ with P the stationary
+//! covariance) and scaled so that the rate the IMU reports (increment / dt) has exactly the
+//! configured σ at the IMU's sample interval.
+//!
+//! The angle and the velocity are one rigid motion of the IMU's body against the vehicle's
+//! ([`add_vibration`]): the gyros and the accelerometers measure the same body, so the vibration
+//! adds no velocity or attitude random walk to a strapdown solution, only bounded motion around
+//! the truth (the drift test is `datasets/tests/sim_mechanization.rs`).
 
 use nalgebra::{Matrix2, Vector2, Vector3};
 use rand::Rng;
@@ -17,6 +21,7 @@ use rand_chacha::ChaCha20Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+use egi_kernels::rot::{quat_from_rotvec, Quat};
 use egi_kernels::ImuSample;
 
 /// One vehicle's vibration (a preset: `presets::vibration_preset`). Axes forward-right-down of
@@ -111,35 +116,58 @@ impl Resonance {
         Resonance { phi, chol, gain, state }
     }
 
-    /// The integral of the unit-σ rate (for a gyro, the angle): `gain · y`, whose difference
-    /// over a sample is the increment.
+    /// The integral of the unit-σ rate (for a gyro, the angle; for an accelerometer, the
+    /// velocity): `gain · y`, whose difference over a sample is the increment.
     fn integral(&self) -> Vector3<f64> {
         Vector3::new(self.state[0][0], self.state[1][0], self.state[2][0]) * self.gain
     }
 
-    /// The next increment of each axis (unit rate σ times dt).
-    fn step(&mut self, rng: &mut ChaCha20Rng) -> Vector3<f64> {
-        let mut out = Vector3::zeros();
-        for (i, x) in self.state.iter_mut().enumerate() {
-            let prev = x[0];
+    /// Advance each axis by one sample interval.
+    fn advance(&mut self, rng: &mut ChaCha20Rng) {
+        for x in self.state.iter_mut() {
             *x = self.phi * *x + self.chol * Vector2::new(n01(rng), n01(rng));
-            out[i] = self.gain * (x[0] - prev);
         }
-        out
     }
+}
+
+/// The rotation vector of a unit quaternion (exact for small angles, where `angle()`'s acos is not).
+fn rotvec_of(q: &Quat) -> Vector3<f64> {
+    let q = if q.w < 0.0 { -q.into_inner() } else { q.into_inner() };
+    let n = q.imag().norm();
+    if n < 1e-300 {
+        return 2.0 * q.imag() / q.w;
+    }
+    q.imag() * (2.0 * n.atan2(q.w) / n)
+}
+
+/// The vibration's own motion of the IMU's body against the vehicle's, in the body's axes
+/// (forward-right-down), at t0 and at the end of each sample: its angle θ (ned_from_imu =
+/// ned_from_vehicle_body · R(θ)) and its velocity. The added increments are what a body moving
+/// so measures; the truth stays the vehicle's.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct VibrationPath {
+    pub angle_rad: Vec<[f64; 3]>,
+    pub velocity_m_s: Vec<[f64; 3]>,
 }
 
 /// Add the vibration to exact increments (sample k spans [t_{k−1}, t_k]; `speed_m_s[k]` is the
 /// true horizontal speed at its end). Deterministic for a given `rng` stream.
+///
+/// The vibration's angle θ_k and velocity u_k (each the engine's process plus the road's
+/// scaled by the speed) are one rigid motion of the IMU's body against the vehicle's: the gyros
+/// measure that body's rotation over the interval, R(θ_{k−1})⁻¹ · exp(Δθ_k) · R(θ_k), and the
+/// accelerometers the specific force in its axes, R(θ)⁻¹·Δv_k (trapezoidal over the interval),
+/// plus the body's own acceleration in its turning axes, u_k − u_{k−1} + Δθ_vib × ū. A strapdown mechanization of the result therefore stays
+/// within the bounded θ and u of the truth (docs/simulator.md, "Vehicle vibration").
 pub fn add_vibration(
     model: &VibrationModel,
     samples: &mut [ImuSample],
     t0_s: f64,
     speed_m_s: &[f64],
     rng: &mut ChaCha20Rng,
-) {
+) -> VibrationPath {
     if samples.is_empty() {
-        return;
+        return VibrationPath::default();
     }
     let dt = (samples[samples.len() - 1].t_s - t0_s) / samples.len() as f64;
     let mut engine_a = Resonance::new(model.idle_freq_hz, model.damping, dt, rng);
@@ -149,17 +177,39 @@ pub fn add_vibration(
     let v3 = Vector3::from;
     let (ia, ig) = (v3(model.idle_accel_std_m_s2), v3(model.idle_gyro_std_rad_s));
     let (da, dg) = (v3(model.drive_accel_std_m_s2), v3(model.drive_gyro_std_rad_s));
+    let road_at =
+        |k: usize| (speed_m_s.get(k).copied().unwrap_or(0.0) / model.drive_ref_speed_m_s).clamp(0.0, 1.0).sqrt();
+    // (θ, u) with the road's processes scaled by `road`
+    let motion = |road: f64, engine_a: &Resonance, engine_g: &Resonance, road_a: &Resonance, road_g: &Resonance| {
+        (
+            engine_g.integral().component_mul(&ig) + road * road_g.integral().component_mul(&dg),
+            engine_a.integral().component_mul(&ia) + road * road_a.integral().component_mul(&da),
+        )
+    };
+    let (theta0, mut vel_prev) = motion(road_at(0), &engine_a, &engine_g, &road_a, &road_g);
+    let mut rot_prev = quat_from_rotvec(&theta0);
+    let mut path = VibrationPath { angle_rad: vec![theta0.into()], velocity_m_s: vec![vel_prev.into()] };
     for (k, s) in samples.iter_mut().enumerate() {
-        let road = (speed_m_s.get(k).copied().unwrap_or(0.0) / model.drive_ref_speed_m_s).clamp(0.0, 1.0).sqrt();
-        let dv = engine_a.step(rng).component_mul(&ia) + road * road_a.step(rng).component_mul(&da);
-        let dth = engine_g.step(rng).component_mul(&ig) + road * road_g.step(rng).component_mul(&dg);
-        // the body really turns by the vibration's angle θ: the accelerometers see the specific
-        // force rotated by it, f' = (I − θ×) f (the gravity's projection moves with the body)
-        let theta = engine_g.integral().component_mul(&ig) + road * road_g.integral().component_mul(&dg);
+        // the draws in the order they always had: engine and road of the specific force, then
+        // of the angular rate
+        engine_a.advance(rng);
+        road_a.advance(rng);
+        engine_g.advance(rng);
+        road_g.advance(rng);
+        let (theta, vel) = motion(road_at(k), &engine_a, &engine_g, &road_a, &road_g);
+        let rot = quat_from_rotvec(&theta);
+        let turn = rot_prev.inverse() * quat_from_rotvec(&v3(s.dtheta_rad)) * rot;
         let f_dt = v3(s.dvel_m_s);
-        s.dvel_m_s = (f_dt + dv - theta.cross(&f_dt)).into();
-        s.dtheta_rad = (v3(s.dtheta_rad) + dth).into();
+        s.dtheta_rad = rotvec_of(&turn).into();
+        // the body's own velocity u is in its turning axes: it also senses ω × u
+        let spin = rotvec_of(&(rot_prev.inverse() * rot));
+        let own = (vel - vel_prev) + spin.cross(&(0.5 * (vel + vel_prev)));
+        s.dvel_m_s = (0.5 * (rot_prev.inverse() * f_dt + rot.inverse() * f_dt) + own).into();
+        path.angle_rad.push(theta.into());
+        path.velocity_m_s.push(vel.into());
+        (vel_prev, rot_prev) = (vel, rot);
     }
+    path
 }
 
 /// What a stretch of IMU rates shows beyond the motion itself: per axis, the σ of the residual
@@ -347,6 +397,47 @@ mod tests {
         let (f, _, _) = rates_of(&s, 0.0);
         let sa = std_of(&f, 2);
         assert!((sa / (0.5 * m.drive_accel_std_m_s2[2]) - 1.0).abs() < 0.05, "{sa}");
+    }
+
+    /// A level IMU standing on a non-rotating earth (gravity only) while the road's vibration
+    /// ramps up with the speed: composing the gyros' increments gives the vibration's rotation
+    /// R(θ) again, and the accelerometers' increments rotated by that composed attitude give
+    /// gravity plus the vibration's own bounded velocity change — one rigid body. Before, the
+    /// accelerometers were turned by an angle the gyros did not sum to (the road's speed
+    /// scaling and the coning of the two parts): a tilt of a few µrad, a horizontal drift of
+    /// g·tilt.
+    #[test]
+    fn gyros_and_accelerometers_see_one_body_while_the_road_vibration_ramps_up() {
+        let m = VIBRATION_CAR;
+        let (rate, g) = (200.0, 9.8);
+        let n = (60.0 * rate) as usize;
+        let dt = 1.0 / rate;
+        let mut s: Vec<ImuSample> = (1..=n)
+            .map(|k| ImuSample { t_s: k as f64 * dt, dtheta_rad: [0.0; 3], dvel_m_s: [0.0, 0.0, -g * dt] })
+            .collect();
+        // 0 → twice the reference speed over the first 10 s, then steady
+        let speed: Vec<f64> = (1..=n).map(|k| (k as f64 * dt / 10.0).min(1.0) * 2.0 * m.drive_ref_speed_m_s).collect();
+        let path = add_vibration(&m, &mut s, 0.0, &speed, &mut ChaCha20Rng::seed_from_u64(12));
+        assert_eq!(path.angle_rad.len(), n + 1);
+        let rot = |k: usize| quat_from_rotvec(&Vector3::from(path.angle_rad[k]));
+        let u = |k: usize| Vector3::from(path.velocity_m_s[k]);
+        let mut att = rot(0);
+        let mut vel = att * u(0);
+        let (mut worst_att, mut worst_vel) = (0.0f64, 0.0f64);
+        for (k, x) in s.iter().enumerate() {
+            let (dth, dv) = (Vector3::from(x.dtheta_rad), Vector3::from(x.dvel_m_s));
+            // first-order rotation compensation, gravity added back (a non-rotating frame)
+            vel += att * (dv + 0.5 * dth.cross(&dv)) + Vector3::new(0.0, 0.0, g * dt);
+            att *= quat_from_rotvec(&dth);
+            worst_att = worst_att.max(rotvec_of(&(rot(k + 1).inverse() * att)).norm());
+            worst_vel = worst_vel.max((vel - att * u(k + 1)).xy().norm());
+        }
+        let theta_max = path.angle_rad.iter().map(|a| Vector3::from(*a).norm()).fold(0.0, f64::max);
+        eprintln!("largest angle {theta_max:.2e} rad; composed attitude off by {worst_att:.2e} rad, velocity by {worst_vel:.2e} m/s");
+        assert!(theta_max > 1e-4, "the road's angle is there: {theta_max} rad");
+        assert!(worst_att < 1e-10, "composed gyros vs the vibration's rotation: {worst_att} rad");
+        // g·(1 µrad)·60 s would be 6e-4 m/s
+        assert!(worst_vel < 1e-6, "horizontal velocity off the body's own: {worst_vel} m/s");
     }
 
     #[test]
