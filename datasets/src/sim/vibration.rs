@@ -130,7 +130,8 @@ impl Resonance {
     }
 }
 
-/// The rotation vector of a unit quaternion (exact for small angles, where `angle()`'s acos is not).
+/// The rotation vector of a unit quaternion (exact for small angles, where `angle()`'s acos
+/// is not).
 fn rotvec_of(q: &Quat) -> Vector3<f64> {
     let q = if q.w < 0.0 { -q.into_inner() } else { q.into_inner() };
     let n = q.imag().norm();
@@ -157,8 +158,9 @@ pub struct VibrationPath {
 /// scaled by the speed) are one rigid motion of the IMU's body against the vehicle's: the gyros
 /// measure that body's rotation over the interval, R(θ_{k−1})⁻¹ · exp(Δθ_k) · R(θ_k), and the
 /// accelerometers the specific force in its axes, R(θ)⁻¹·Δv_k (trapezoidal over the interval),
-/// plus the body's own acceleration in its turning axes, u_k − u_{k−1} + Δθ_vib × ū. A strapdown mechanization of the result therefore stays
-/// within the bounded θ and u of the truth (docs/simulator.md, "Vehicle vibration").
+/// plus the body's own acceleration in its turning axes, u_k − u_{k−1} + Δθ_vib × ū. A
+/// strapdown mechanization of the result therefore stays within the bounded θ and u of the
+/// truth (docs/simulator.md, "Vehicle vibration").
 pub fn add_vibration(
     model: &VibrationModel,
     samples: &mut [ImuSample],
