@@ -84,6 +84,9 @@ pub struct TuneConfig {
     /// Outage objectives: phases of the outage plan (`SweepSpec::outage_phases`; 0 = enough
     /// to cover the drive, 1 = the plan alone without a held-out score).
     pub outage_phases: usize,
+    /// With held-out phases: how the result is picked within the fitting score's noise
+    /// (`SweepSpec::pick_rule`; default: the band's candidate closest to the base config).
+    pub pick_rule: egi_tuner::select::PickRule,
 }
 
 /// The `outage` objective's windows when none are given: 10 s without GNSS every 60 s, from
@@ -572,6 +575,7 @@ pub fn sweep_spec(cfg: &TuneConfig) -> Result<(SweepSpec, SearchSpace, Vec<Strin
         spec.eval.outage = Some(cfg.outage.unwrap_or(DEFAULT_OUTAGE_PLAN));
     }
     spec.outage_phases = cfg.outage_phases;
+    spec.pick_rule = cfg.pick_rule;
     spec.seed = cfg.seed;
     spec.batch_size = cfg.candidates.clamp(1, 4096);
     spec.train_drives = (0..cfg.train.len()).collect();
@@ -828,6 +832,7 @@ mod outage_flag_tests {
             outage: None,
             smoothed: false,
             outage_phases: 0,
+            pick_rule: Default::default(),
         };
         let e = tune(cfg).err().expect("refused").to_string();
         assert!(e.contains("--objective outage-end") && e.contains("--backend cpu"), "{e}");

@@ -63,6 +63,7 @@ fn main() {
         outage: None,
         smoothed: false,
         outage_phases: 0,
+        pick_rule: Default::default(),
     };
     let _ = std::fs::remove_dir_all(out.join("tune"));
     let o = tune(cfg).unwrap();

@@ -37,5 +37,6 @@ pub fn cpu_sobol_sweep(
         outage: None,
         smoothed: false,
         outage_phases: 0,
+        pick_rule: Default::default(),
     }
 }

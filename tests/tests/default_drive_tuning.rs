@@ -29,6 +29,7 @@ fn default_drive_sweep_recovers_the_delay_and_reproduces_its_score() {
         outage: None,
         smoothed: false,
         outage_phases: 0,
+        pick_rule: Default::default(),
     };
     let o = tune(cfg).unwrap();
     let tau = o.report.tau_ms.expect("τ was searched");
@@ -96,6 +97,7 @@ fn outage_objective_runs_with_the_default_plan_and_scores_drift() {
         outage: None,
         smoothed: false,
         outage_phases: 0,
+        pick_rule: Default::default(),
     };
     let o = tune(cfg).unwrap();
     let plan = egi_host::tune::DEFAULT_OUTAGE_PLAN;
@@ -190,6 +192,7 @@ fn no_truth_nll_with_allan_noise_recovers_the_delay_within_1_ms() {
         outage: None,
         smoothed: false,
         outage_phases: 0,
+        pick_rule: Default::default(),
     };
     let o = tune(cfg).unwrap();
     let tau = o.report.tau_ms.expect("τ was searched");

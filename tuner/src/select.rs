@@ -5,10 +5,19 @@
 //! candidate has a *fitting* score (its windows at the even phases) with a standard error from
 //! the spread over those windows, and a *held-out* score (the odd phases' windows, at other
 //! times of the same drive). The lowest fitting score alone overfits the windows it is made
-//! of, and more so the more candidates a search tries; [`pick`] takes, among the candidates
-//! whose fitting score is within the noise of the lowest one (its standard error), the one
-//! with the lowest held-out score. More budget adds candidates within the noise, each a new
-//! chance of a better held-out score, instead of a lower fitting score that the noise made.
+//! of, and more so the more candidates a search tries. Both rules of [`pick`] start from the
+//! band of candidates whose fitting score is within one standard error of the lowest one:
+//!
+//! - [`PickRule::Parsimony`] (the default) takes the candidate of the band closest to the base
+//!   config in the space's normalised coordinates: the "simplest model" of the classical
+//!   one-standard-error rule. The held-out score plays no part in the pick, so it stays an
+//!   honest check of it. A bigger search can move the pick further from the base only when
+//!   one of the new candidates fits better than the old pick by more than its own standard
+//!   error (the band otherwise keeps the old pick, and the new candidates in it can only be
+//!   closer); candidates that only fit the windows' noise a little better move nothing.
+//! - [`PickRule::HoldoutInBand`] (the rule before it) takes the band's lowest held-out score.
+//!   On the walk (BENCHMARKS.md, "Issue 24") its band narrows as the budget grows, and with
+//!   4096 candidates the pick held out worse than with 128.
 
 use serde::{Deserialize, Serialize};
 
@@ -30,29 +39,112 @@ pub struct Scored {
     pub fit_se: Option<f64>,
     /// Held-out score, if the sweep has one.
     pub holdout: Option<f64>,
+    /// Distance from the base config in the space's normalised coordinates
+    /// ([`normalised_distance`]); [`PickRule::Parsimony`] needs it.
+    pub base_dist: Option<f64>,
 }
 
-/// The rule [`pick`] applies, in words (for `best.toml` and the summary).
-pub const RULE: &str =
-    "lowest held-out score among the candidates whose fitting score is within one standard error of the lowest";
+/// How [`pick`] chooses within the fitting score's noise band.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PickRule {
+    /// The band's candidate closest to the base config (normalised coordinates of the space).
+    #[default]
+    Parsimony,
+    /// The band's lowest held-out score (the rule of sweeps whose state file names none).
+    HoldoutInBand,
+}
 
-/// The index in `c` of the candidate to report. The lowest fitting score `f₀` (ties: lowest id)
-/// with standard error `s₀` sets the band `fit ≤ f₀ + s₀`; in it, the lowest held-out score wins
-/// (ties: lower fitting score, then lower id). Without held-out scores, or a band with none,
-/// the lowest fitting score is the pick. None when no fitting score is finite.
-pub fn pick(c: &[Scored]) -> Option<usize> {
+impl PickRule {
+    pub const ALL: [PickRule; 2] = [PickRule::Parsimony, PickRule::HoldoutInBand];
+
+    /// The name on the command line (`egi tune --pick-rule`) and in state files.
+    pub fn name(self) -> &'static str {
+        match self {
+            PickRule::Parsimony => "parsimony",
+            PickRule::HoldoutInBand => "holdout-in-band",
+        }
+    }
+
+    /// The rule in words (for `best.toml` and the summary).
+    pub fn describe(self) -> &'static str {
+        match self {
+            PickRule::Parsimony => {
+                "parsimony (one-standard-error rule): the candidate closest to the base config in the space's normalised coordinates among those whose fitting score is within one standard error of the lowest; the held-out score is not used to pick"
+            }
+            PickRule::HoldoutInBand => {
+                "holdout-in-band: lowest held-out score among the candidates whose fitting score is within one standard error of the lowest"
+            }
+        }
+    }
+
+    /// The rule of a state file that names none: the one sweeps were started with before
+    /// [`PickRule::Parsimony`] became the default (so that they resume as they began).
+    pub fn legacy() -> PickRule {
+        PickRule::HoldoutInBand
+    }
+}
+
+impl std::fmt::Display for PickRule {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for PickRule {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        PickRule::ALL.into_iter().find(|r| r.name() == s).ok_or_else(|| {
+            format!(
+                "unknown pick rule {s:?} ({})",
+                PickRule::ALL.iter().map(|r| r.name()).collect::<Vec<_>>().join(", ")
+            )
+        })
+    }
+}
+
+/// The band of [`pick`]: the indices of the candidates whose fitting score is within one
+/// standard error of the lowest (`fit ≤ f₀ + s₀`, `f₀` the lowest finite fitting score, ties:
+/// lowest id; an unknown standard error counts as 0), and the index of `f₀`'s candidate.
+/// None when no fitting score is finite.
+pub fn band(c: &[Scored]) -> Option<(Vec<usize>, usize)> {
     let best = (0..c.len())
         .filter(|&i| c[i].fit.is_finite())
         .min_by(|&a, &b| c[a].fit.total_cmp(&c[b].fit).then(c[a].id.cmp(&c[b].id)))?;
-    let band = c[best].fit + c[best].fit_se.filter(|s| s.is_finite() && *s > 0.0).unwrap_or(0.0);
-    let held = |i: usize| c[i].holdout.filter(|h| h.is_finite());
-    (0..c.len())
-        .filter(|&i| c[i].fit.is_finite() && c[i].fit <= band && held(i).is_some())
+    let top = c[best].fit + c[best].fit_se.filter(|s| s.is_finite() && *s > 0.0).unwrap_or(0.0);
+    Some(((0..c.len()).filter(|&i| c[i].fit.is_finite() && c[i].fit <= top).collect(), best))
+}
+
+/// The index in `c` of the candidate to report under `rule`, in the band of [`band`]:
+/// - [`PickRule::Parsimony`]: the smallest distance to the base (ties: lower fitting score,
+///   then lower id); candidates without a distance are not in the running, and a band where
+///   none has one gives the lowest fitting score;
+/// - [`PickRule::HoldoutInBand`]: the lowest held-out score (ties: lower fitting score, then
+///   lower id); without held-out scores, or a band with none, the lowest fitting score.
+///
+/// None when no fitting score is finite.
+pub fn pick(c: &[Scored], rule: PickRule) -> Option<usize> {
+    let (band, best) = band(c)?;
+    let key = |i: usize| {
+        match rule {
+            PickRule::Parsimony => c[i].base_dist,
+            PickRule::HoldoutInBand => c[i].holdout,
+        }
+        .filter(|v| v.is_finite())
+    };
+    band.into_iter()
+        .filter(|&i| key(i).is_some())
         .min_by(|&a, &b| {
-            let (ha, hb) = (held(a).unwrap_or(f64::INFINITY), held(b).unwrap_or(f64::INFINITY));
-            ha.total_cmp(&hb).then(c[a].fit.total_cmp(&c[b].fit)).then(c[a].id.cmp(&c[b].id))
+            let (ka, kb) = (key(a).unwrap_or(f64::INFINITY), key(b).unwrap_or(f64::INFINITY));
+            ka.total_cmp(&kb).then(c[a].fit.total_cmp(&c[b].fit)).then(c[a].id.cmp(&c[b].id))
         })
         .or(Some(best))
+}
+
+/// Euclidean distance between two points of a space's normalised coordinates
+/// (`SearchSpace::encode`: every free parameter on [0, 1], log ones by their logarithm).
+pub fn normalised_distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
 }
 
 /// Whether two scores differ beyond their noise: |a − b| > 2·√(se_a² + se_b²) (about 95 % for
@@ -80,14 +172,19 @@ mod tests {
     use super::*;
 
     fn s(id: u64, fit: f64, se: f64, holdout: f64) -> Scored {
-        Scored { id, fit, fit_se: Some(se), holdout: Some(holdout) }
+        Scored { id, fit, fit_se: Some(se), holdout: Some(holdout), base_dist: None }
+    }
+
+    /// A candidate with a distance from the base and no held-out score.
+    fn d(id: u64, fit: f64, se: f64, dist: f64) -> Scored {
+        Scored { id, fit, fit_se: Some(se), holdout: None, base_dist: Some(dist) }
     }
 
     /// On a constructed leaderboard: the lowest fitting score overfits (its held-out score is
-    /// the worst); the pick is the best held-out score within the lowest fitting score's
-    /// standard error, not a better held-out score outside it.
+    /// the worst); the old rule's pick is the best held-out score within the lowest fitting
+    /// score's standard error, not a better held-out score outside it.
     #[test]
-    fn pick_takes_the_best_holdout_within_the_fitting_noise() {
+    fn holdout_in_band_takes_the_best_holdout_within_the_fitting_noise() {
         let c = [
             s(0, 3.00, 0.20, 3.40), // the base
             s(1, 2.10, 0.30, 7.10), // lowest fit, overfits
@@ -96,36 +193,128 @@ mod tests {
             s(4, 2.60, 0.20, 2.50), // better held-out, but outside the band
             s(5, f64::INFINITY, 0.0, 1.0),
         ];
-        assert_eq!(pick(&c).map(|i| c[i].id), Some(2));
+        assert_eq!(pick(&c, PickRule::HoldoutInBand).map(|i| c[i].id), Some(2));
     }
 
-    /// More candidates (a bigger budget) that only lower the fitting score by noise do not
-    /// move the pick to a worse held-out score.
+    /// On a constructed leaderboard: a candidate close to the base whose fitting score is
+    /// within the lowest one's standard error wins over the lowest-fitting one far from the
+    /// base, whatever their held-out scores say; one closer still but outside the band does
+    /// not.
     #[test]
-    fn more_candidates_within_noise_do_not_worsen_the_held_out_score_of_the_pick() {
-        let small = vec![s(0, 3.0, 0.2, 3.4), s(1, 2.5, 0.3, 3.1), s(2, 2.7, 0.3, 3.0)];
-        let p0 = pick(&small).unwrap();
+    fn parsimony_picks_the_candidate_nearest_the_base_within_the_fitting_noise() {
+        let mut c = vec![
+            d(0, 3.00, 0.20, 0.00), // the base: outside the band
+            d(1, 2.10, 0.30, 0.90), // lowest fit, far from the base
+            d(2, 2.35, 0.25, 0.30), // within 2.10 + 0.30, nearest the base there
+            d(3, 2.30, 0.25, 0.50), // within, lower fit, further
+            d(4, 2.45, 0.20, 0.10), // nearer still, but outside the band
+            d(5, f64::NAN, 0.0, 0.0),
+        ];
+        assert_eq!(pick(&c, PickRule::Parsimony).map(|i| c[i].id), Some(2));
+        // held-out scores play no part in it
+        c[1].holdout = Some(0.1);
+        c[2].holdout = Some(9.0);
+        assert_eq!(pick(&c, PickRule::Parsimony).map(|i| c[i].id), Some(2));
+        assert_eq!(pick(&c, PickRule::HoldoutInBand).map(|i| c[i].id), Some(1));
+        // equal distances: the lower fitting score, then the lower id
+        let e = [d(7, 2.2, 0.3, 0.4), d(6, 2.1, 0.3, 0.4), d(5, 2.1, 0.3, 0.4)];
+        assert_eq!(pick(&e, PickRule::Parsimony).map(|i| e[i].id), Some(5));
+        // nobody in the band has a distance: the lowest fitting score
+        let n = [s(0, 1.0, 0.5, 1.0), s(1, 1.2, 0.5, 0.5)];
+        assert_eq!(pick(&n, PickRule::Parsimony), Some(0));
+    }
+
+    /// A deterministic pseudo-random stream in [0, 1) (splitmix64).
+    fn unit(state: &mut u64) -> f64 {
+        *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = *state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// A superset sweep (more budget: the same candidates and more) moves the parsimony pick
+    /// further from the base only when a new candidate fits better than the old pick by more
+    /// than its own standard error; otherwise the pick stays or comes closer. Over many
+    /// constructed leaderboards, with noisy fitting scores that fall as candidates leave the
+    /// base (what a bigger search finds), and once by hand.
+    #[test]
+    fn a_superset_sweep_moves_the_parsimony_pick_away_from_the_base_only_for_a_fit_better_beyond_noise() {
+        let mut st = 7u64;
+        let (mut moved_away, mut came_closer) = (0, 0);
+        for trial in 0..400 {
+            let n0 = 2 + (unit(&mut st) * 30.0) as usize;
+            let n1 = n0 + 1 + (unit(&mut st) * 200.0) as usize;
+            let c: Vec<Scored> = (0..n1 as u64)
+                .map(|id| {
+                    let dist = if id == 0 { 0.0 } else { unit(&mut st) * 1.5 };
+                    let fit = 1.0 - 0.4 * dist.min(0.8) + 0.3 * unit(&mut st);
+                    d(id, fit, 0.05 + 0.1 * unit(&mut st), dist)
+                })
+                .collect();
+            let (small, big) = (&c[..n0], &c[..]);
+            let p0 = pick(small, PickRule::Parsimony).unwrap();
+            let p1 = pick(big, PickRule::Parsimony).unwrap();
+            let (d0, d1) = (small[p0].base_dist.unwrap(), big[p1].base_dist.unwrap());
+            if d1 > d0 {
+                moved_away += 1;
+                let beats = big[n0..].iter().any(|j| j.fit + j.fit_se.unwrap() < small[p0].fit);
+                assert!(
+                    beats,
+                    "trial {trial}: pick {:?} → {:?} with no new candidate beyond noise",
+                    small[p0], big[p1]
+                );
+            } else if d1 < d0 {
+                came_closer += 1;
+            }
+        }
+        // the property was exercised both ways
+        assert!(moved_away > 10 && came_closer > 10, "{moved_away} moved away, {came_closer} came closer");
+
+        // by hand: a new lower fit within the old pick's reach keeps the pick
+        let small = vec![d(0, 3.0, 0.2, 0.0), d(1, 2.5, 0.3, 0.8), d(2, 2.7, 0.3, 0.3)];
+        assert_eq!(pick(&small, PickRule::Parsimony), Some(2));
         let mut big = small.clone();
-        big.push(s(3, 2.45, 0.3, 8.0)); // a lower fit by noise, overfitted
-        big.push(s(4, 2.9, 0.3, 2.0)); // outside the band
-        let p1 = pick(&big).unwrap();
-        assert!(big[p1].holdout.unwrap() <= small[p0].holdout.unwrap(), "{:?} vs {:?}", big[p1], small[p0]);
-        assert_eq!(big[p1].id, 2);
+        big.push(d(3, 2.45, 0.3, 1.2)); // lower fit by noise: 2.45 + 0.3 ≥ 2.7
+        big.push(d(4, 2.9, 0.3, 0.1)); // nearer, outside the band
+        assert_eq!(pick(&big, PickRule::Parsimony).map(|i| big[i].id), Some(2));
+        // one that fits better beyond its noise (2.2 + 0.1 < 2.7) narrows the band
+        big.push(d(5, 2.2, 0.1, 0.9));
+        assert_eq!(pick(&big, PickRule::Parsimony).map(|i| big[i].id), Some(5));
     }
 
     #[test]
     fn without_held_out_scores_the_lowest_fit_wins() {
         let c = [
-            Scored { id: 4, fit: 1.0, fit_se: None, holdout: None },
-            Scored { id: 2, fit: 1.0, fit_se: None, holdout: None },
-            Scored { id: 1, fit: 1.5, fit_se: None, holdout: None },
+            Scored { id: 4, fit: 1.0, fit_se: None, holdout: None, base_dist: None },
+            Scored { id: 2, fit: 1.0, fit_se: None, holdout: None, base_dist: None },
+            Scored { id: 1, fit: 1.5, fit_se: None, holdout: None, base_dist: None },
         ];
-        assert_eq!(pick(&c).map(|i| c[i].id), Some(2), "ties: lowest id");
-        assert_eq!(pick(&[]), None);
-        assert_eq!(pick(&[Scored { id: 0, fit: f64::NAN, fit_se: None, holdout: Some(1.0) }]), None);
+        for rule in PickRule::ALL {
+            assert_eq!(pick(&c, rule).map(|i| c[i].id), Some(2), "ties: lowest id");
+            assert_eq!(pick(&[], rule), None);
+            let nan = [Scored { id: 0, fit: f64::NAN, fit_se: None, holdout: Some(1.0), base_dist: Some(0.0) }];
+            assert_eq!(pick(&nan, rule), None);
+        }
         // no standard error: the band is the lowest fit itself
-        let c = [Scored { id: 0, fit: 1.0, fit_se: None, holdout: Some(5.0) }, s(1, 1.01, 0.5, 1.0)];
-        assert_eq!(pick(&c), Some(0));
+        let c = [
+            Scored { id: 0, fit: 1.0, fit_se: None, holdout: Some(5.0), base_dist: Some(1.0) },
+            Scored { id: 1, fit: 1.01, fit_se: Some(0.5), holdout: Some(1.0), base_dist: Some(0.0) },
+        ];
+        assert_eq!(pick(&c, PickRule::HoldoutInBand), Some(0));
+        assert_eq!(pick(&c, PickRule::Parsimony), Some(0));
+    }
+
+    #[test]
+    fn pick_rules_parse_from_their_names_and_old_state_files_keep_the_old_rule() {
+        for r in PickRule::ALL {
+            assert_eq!(r.name().parse::<PickRule>(), Ok(r));
+            assert_eq!(serde_json::to_string(&r).unwrap(), format!("\"{}\"", r.name()));
+        }
+        assert!("lowest".parse::<PickRule>().unwrap_err().contains("parsimony, holdout-in-band"));
+        assert_eq!(PickRule::default(), PickRule::Parsimony);
+        assert_eq!(PickRule::legacy(), PickRule::HoldoutInBand);
+        assert!(PickRule::Parsimony.describe().starts_with("parsimony"));
     }
 
     #[test]

@@ -32,7 +32,7 @@ use crate::objective::{combine_holdout, combine_se, DriveScore, Objective};
 use crate::output::{
     write_recheck, write_sensitivity, Leaderboard, LeaderboardEntry, Phase, RecheckRow, SensitivityRow,
 };
-use crate::select::{self, Scored, TopTwo};
+use crate::select::{self, PickRule, Scored, TopTwo};
 use crate::space::{ParamId, Range, SearchSpace};
 use crate::strategy::{self, StrategySpec};
 
@@ -148,11 +148,16 @@ pub struct SweepSpec {
     /// Outage objectives: at how many phases the outage plan `eval.outage` is run (phase `j`
     /// of `K`: its windows `j·period/K` later; each phase is one more run per candidate and
     /// drive). Even phases are fitted (the score), odd ones held out (the held-out score), and
-    /// the result is picked by [`select::pick`]. 0 = enough phases that every instant after
-    /// the plan's start lies in some window (⌈period / length⌉); 1 = the plan alone, no
-    /// held-out score.
+    /// the result is picked by [`select::pick`] under `pick_rule`. 0 = enough phases that
+    /// every instant after the plan's start lies in some window (⌈period / length⌉); 1 = the
+    /// plan alone, no held-out score.
     #[serde(default)]
     pub outage_phases: usize,
+    /// With held-out phases: how the result is chosen within the fitting score's noise
+    /// ([`select::pick`]); also the centre of the τ refinement and of the sensitivity probes.
+    /// A state file without it was started under [`PickRule::legacy`] and resumes so.
+    #[serde(default = "PickRule::legacy")]
+    pub pick_rule: PickRule,
 }
 
 impl SweepSpec {
@@ -178,6 +183,7 @@ impl SweepSpec {
             given_search: None,
             scoring: Scoring::Forward,
             outage_phases: 0,
+            pick_rule: PickRule::default(),
         }
     }
 
@@ -304,7 +310,8 @@ pub struct SweepReport {
     /// Outage objectives: the windows each phase scored on each train drive (the base
     /// config's run), `[drive][phase]`; even phases fit, odd ones are held out.
     pub outage_windows: Vec<Vec<u64>>,
-    /// How the best was picked (`select::RULE` with held-out phases, else the lowest score).
+    /// How the best was picked (`PickRule::describe` with held-out phases, else the lowest
+    /// score).
     pub selection: String,
     /// The first two candidates by score and whether they differ beyond noise.
     pub top_two: Option<TopTwo>,
@@ -757,12 +764,15 @@ impl<'a, 'b> Engine<'a, 'b> {
         self.journal.sync_data().map_err(|e| TunerError::io(&path, e))
     }
 
-    /// The pick among rows of the given phases: [`select::pick`] (with held-out outage
-    /// phases: the best held-out score within the noise of the lowest score; else the lowest
-    /// finite score, ties: lowest id).
+    /// The pick among rows of the given phases: [`select::pick`] under the spec's
+    /// `pick_rule` (with held-out outage phases: within the noise of the lowest score, the
+    /// candidate closest to the base config or the best held-out score); else the lowest
+    /// finite score, ties: lowest id.
     fn best_of(&self, phases: &[Phase]) -> Option<&Row> {
         let rows: Vec<&Row> = self.rows.values().filter(|r| phases.contains(&r.phase) && r.score.is_finite()).collect();
         let holdout = self.spec.has_holdout();
+        let space = &self.spec.space;
+        let origin = space.encode(&space.read(&self.spec.base));
         let scored: Vec<Scored> = rows
             .iter()
             .map(|r| Scored {
@@ -770,9 +780,10 @@ impl<'a, 'b> Engine<'a, 'b> {
                 fit: r.score,
                 fit_se: if holdout { r.score_se } else { None },
                 holdout: if holdout { r.holdout } else { None },
+                base_dist: holdout.then(|| select::normalised_distance(&space.encode(&r.values), &origin)),
             })
             .collect();
-        select::pick(&scored).map(|i| rows[i])
+        select::pick(&scored, self.spec.pick_rule).map(|i| rows[i])
     }
 
     /// Outage objectives: refuse to judge candidates by fewer than [`select::MIN_WINDOWS`]
@@ -1012,11 +1023,15 @@ impl<'a, 'b> Engine<'a, 'b> {
                         .collect();
                     if rel <= 0.0 && spec.has_holdout() {
                         // the pick moved to a candidate whose fitting score is no lower but
-                        // within the noise, for its held-out score
+                        // within the noise, for the rule's reason
                         self.notes.push(format!(
-                            "after {} sensitivity rounds, the pick still moves along {} (to a better held-out score within the fitting score's noise; the table is centred on the previous pick)",
+                            "after {} sensitivity rounds, the pick still moves along {} ({} within the fitting score's noise; the table is centred on the previous pick)",
                             ss.max_rounds,
-                            moving.join(", ")
+                            moving.join(", "),
+                            match spec.pick_rule {
+                                PickRule::Parsimony => "closer to the base config",
+                                PickRule::HoldoutInBand => "to a better held-out score",
+                            }
                         ));
                     } else if rel < SENSITIVITY_FLAT_REL {
                         // a flat direction: the optimum is settled to well within the score's
@@ -1138,8 +1153,11 @@ impl<'a, 'b> Engine<'a, 'b> {
         let best_holdout = if holdout { best.holdout } else { None };
         let best_se = best.score_se;
         let base_holdout_score = if holdout { base_row.as_ref().and_then(|r| r.holdout) } else { None };
-        let selection =
-            if holdout { select::RULE.to_string() } else { "lowest score (no held-out phases)".to_string() };
+        let selection = if holdout {
+            spec.pick_rule.describe().to_string()
+        } else {
+            "lowest score (no held-out phases)".to_string()
+        };
         if let Some(h) = best_holdout {
             if best.score > 0.0 && h > best.score * (1.0 + select::HOLDOUT_WARN_REL) {
                 let w = format!(

@@ -12,12 +12,12 @@ use common::Bowl;
 use egi_kernels::outage::OutagePlan;
 use egi_kernels::FilterParams;
 use egi_tuner::output::Phase;
-use egi_tuner::select::{self, Scored};
+use egi_tuner::select::{self, PickRule, Scored};
 use egi_tuner::shard::{merge_shards, run_shard, Shard};
 use egi_tuner::sweep::DriveInfo;
 use egi_tuner::{
-    resume_sweep, run_sweep, Leaderboard, ParamId, ParamSpec, Scale, SearchSpace, StrategySpec, SweepSpec, TauRefine,
-    TunerError,
+    resume_sweep, run_sweep, Leaderboard, LeaderboardEntry, ParamId, ParamSpec, Scale, SearchSpace, StrategySpec,
+    SweepSpec, TauRefine, TunerError,
 };
 
 const PLAN: OutagePlan = OutagePlan { period_s: 60.0, length_s: 10.0, start_after_s: 90.0 };
@@ -104,30 +104,65 @@ fn the_outage_plan_runs_at_phases_that_cover_the_drive_with_fit_and_held_out_sco
         .starts_with("parameter,offset_norm,value,score,delta_score,reason,score_se,beyond_noise\n"));
 }
 
-/// The sweep's best is the pick rule applied to its leaderboard (the selectable phases),
-/// not the lowest fitting score when that one holds out worse.
+/// The sweep's best is the pick rule applied to its leaderboard (the selectable phases), under
+/// either rule: the parsimony rule's pick lies no further from the base than the lowest
+/// fitting score's candidate, the held-out rule's pick holds out no worse than it; the
+/// summary and best.toml name the rule.
 #[test]
 fn the_best_is_the_pick_rule_over_the_leaderboard() {
-    let sp = spec(64);
-    let dir = tempfile::tempdir().unwrap();
-    let r = run_sweep(&mut bowl(5), &sp, dir.path()).unwrap();
-    let lb = Leaderboard::read_json(&dir.path().join("leaderboard.json")).unwrap();
-    let sel: Vec<_> = lb
-        .entries
-        .iter()
-        .filter(|e| {
-            matches!(e.phase, Phase::Base | Phase::Search | Phase::Tau | Phase::Sensitivity) && e.score.is_some()
-        })
-        .collect();
-    let scored: Vec<Scored> = sel
-        .iter()
-        .map(|e| Scored { id: e.id, fit: e.score.unwrap(), fit_se: e.score_se, holdout: e.holdout_score })
-        .collect();
-    let i = select::pick(&scored).unwrap();
-    assert_eq!(r.best.id, sel[i].id);
-    assert_eq!(lb.best_id, Some(r.best.id));
-    let lowest = sel.iter().min_by(|a, b| a.score.unwrap().total_cmp(&b.score.unwrap())).unwrap();
-    assert!(r.best.holdout_score.unwrap() <= lowest.holdout_score.unwrap());
+    for rule in PickRule::ALL {
+        let mut sp = spec(64);
+        sp.pick_rule = rule;
+        let dir = tempfile::tempdir().unwrap();
+        let r = run_sweep(&mut bowl(5), &sp, dir.path()).unwrap();
+        let lb = Leaderboard::read_json(&dir.path().join("leaderboard.json")).unwrap();
+        let sel: Vec<_> = lb
+            .entries
+            .iter()
+            .filter(|e| {
+                matches!(e.phase, Phase::Base | Phase::Search | Phase::Tau | Phase::Sensitivity) && e.score.is_some()
+            })
+            .collect();
+        let origin = sp.space.encode(&sp.space.read(&sp.base));
+        let dist = |e: &LeaderboardEntry| {
+            let v: Vec<f64> = e.params.iter().map(|(_, v)| *v).collect();
+            select::normalised_distance(&sp.space.encode(&v), &origin)
+        };
+        let scored: Vec<Scored> = sel
+            .iter()
+            .map(|e| Scored {
+                id: e.id,
+                fit: e.score.unwrap(),
+                fit_se: e.score_se,
+                holdout: e.holdout_score,
+                base_dist: Some(dist(e)),
+            })
+            .collect();
+        let i = select::pick(&scored, rule).unwrap();
+        assert_eq!(r.best.id, sel[i].id, "{rule}");
+        assert_eq!(lb.best_id, Some(r.best.id));
+        let lowest = sel.iter().min_by(|a, b| a.score.unwrap().total_cmp(&b.score.unwrap())).unwrap();
+        match rule {
+            PickRule::Parsimony => assert!(dist(sel[i]) <= dist(lowest)),
+            PickRule::HoldoutInBand => assert!(r.best.holdout_score.unwrap() <= lowest.holdout_score.unwrap()),
+        }
+        assert_eq!(r.selection, rule.describe());
+        assert!(r.summary().contains(&format!("picked by {}", rule.describe())), "{}", r.summary());
+        assert!(read(&dir.path().join("best.toml")).contains(&format!("selection = \"{}\"", rule.describe())));
+    }
+}
+
+/// A sweep's state file written before the pick rule was recorded resumes under the rule it
+/// was started with (the held-out one); a new spec defaults to parsimony.
+#[test]
+fn a_state_file_without_a_pick_rule_keeps_the_old_rule() {
+    let sp = spec(16);
+    assert_eq!(sp.pick_rule, PickRule::Parsimony);
+    let mut v = serde_json::to_value(&sp).unwrap();
+    assert_eq!(v["pick_rule"], "parsimony");
+    v.as_object_mut().unwrap().remove("pick_rule");
+    let old: SweepSpec = serde_json::from_value(v).unwrap();
+    assert_eq!(old.pick_rule, PickRule::HoldoutInBand);
 }
 
 #[test]
@@ -156,16 +191,19 @@ fn too_few_windows_are_refused_with_the_reason_and_the_flags_that_fix_it() {
 
 #[test]
 fn sharded_outage_sweeps_merge_into_the_unsharded_sweep_bit_for_bit() {
-    let sp = spec(48);
-    let whole = tempfile::tempdir().unwrap();
-    run_sweep(&mut bowl(5), &sp, whole.path()).unwrap();
-    for n in [1, 3] {
-        let out = tempfile::tempdir().unwrap();
-        for i in 0..n {
-            run_shard(&mut bowl(5), &sp, Shard::new(i, n).unwrap(), serde_json::Value::Null, out.path()).unwrap();
+    for rule in PickRule::ALL {
+        let mut sp = spec(48);
+        sp.pick_rule = rule;
+        let whole = tempfile::tempdir().unwrap();
+        run_sweep(&mut bowl(5), &sp, whole.path()).unwrap();
+        for n in [1, 3] {
+            let out = tempfile::tempdir().unwrap();
+            for i in 0..n {
+                run_shard(&mut bowl(5), &sp, Shard::new(i, n).unwrap(), serde_json::Value::Null, out.path()).unwrap();
+            }
+            merge_shards(&mut bowl(5), None, Some(&sp), out.path(), false).unwrap();
+            assert_same_results(whole.path(), out.path());
         }
-        merge_shards(&mut bowl(5), None, Some(&sp), out.path(), false).unwrap();
-        assert_same_results(whole.path(), out.path());
     }
 }
 

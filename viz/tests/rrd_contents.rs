@@ -39,6 +39,7 @@ fn tune_recording_holds_tracks_errors_nis_imu_errors_and_the_landscape() {
         outage: None,
         smoothed: false,
         outage_phases: 0,
+        pick_rule: Default::default(),
     };
     let mut o = tune(cfg).unwrap();
     let (replays, source) = o.replay_best(3, 20);

@@ -570,12 +570,19 @@ pub struct TuneArgs {
     #[arg(long, value_name = "START")]
     pub outage_start_s: Option<f64>,
     /// `outage` objectives: run the outage plan at K phases (phase j: its windows j·PERIOD/K
-    /// later); even phases are fitted, odd ones held out, and the best is the lowest held-out
-    /// score among the candidates within the noise of the lowest fitting score. 0 (default):
+    /// later); even phases are fitted, odd ones held out, and the best is picked among the
+    /// candidates within the noise of the lowest fitting score (--pick-rule). 0 (default):
     /// ⌈PERIOD / LENGTH⌉ phases, so that every instant after START lies in a window; 1: the
     /// plan alone, no held-out score. Each phase is one more run per candidate.
     #[arg(long, value_name = "K", default_value_t = 0)]
     pub outage_phases: usize,
+    /// With held-out phases, how the best is picked among the candidates whose fitting score
+    /// is within one standard error of the lowest: `parsimony` (default), the one closest to
+    /// the base config in the space's normalised coordinates (the held-out score stays an
+    /// honest check); `holdout-in-band`, the one with the lowest held-out score (the rule
+    /// before; it chases the held-out windows as the budget grows).
+    #[arg(long, value_name = "RULE", default_value_t = egi_tuner::select::PickRule::default())]
+    pub pick_rule: egi_tuner::select::PickRule,
     /// How many of the best candidates the recording replays.
     #[arg(long, default_value_t = 3)]
     pub rerun_top_k: usize,
@@ -691,6 +698,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
             .map_err(anyhow::Error::msg)?,
         smoothed: a.smoothed,
         outage_phases: a.outage_phases,
+        pick_rule: a.pick_rule,
     };
     println!("updates on in the base: {}", load::updates_on(&cfg.train[0].base));
     let t = std::time::Instant::now();
