@@ -9,8 +9,8 @@
 //! band of candidates whose fitting score is within one standard error of the lowest one:
 //!
 //! - [`PickRule::Parsimony`] (the default) takes the candidate of the band closest to the base
-//!   config in the space's normalised coordinates: the "simplest model" of the classical
-//!   one-standard-error rule. The held-out score plays no part in the pick, so it stays an
+//!   config in the space's normalised coordinates (`sweep::parsimony_coords`: τ, a delay to be
+//!   estimated, does not count): the "simplest model" of the classical one-standard-error rule. The held-out score plays no part in the pick, so it stays an
 //!   honest check of it. A bigger search can move the pick further from the base only when
 //!   one of the new candidates fits better than the old pick by more than its own standard
 //!   error (the band otherwise keeps the old pick, and the new candidates in it can only be
@@ -70,7 +70,7 @@ impl PickRule {
     pub fn describe(self) -> &'static str {
         match self {
             PickRule::Parsimony => {
-                "parsimony (one-standard-error rule): the candidate closest to the base config in the space's normalised coordinates among those whose fitting score is within one standard error of the lowest; the held-out score is not used to pick"
+                "parsimony (one-standard-error rule): the candidate closest to the base config in the space's normalised coordinates (every free parameter but the IMU time offset) among those whose fitting score is within one standard error of the lowest; the held-out score is not used to pick"
             }
             PickRule::HoldoutInBand => {
                 "holdout-in-band: lowest held-out score among the candidates whose fitting score is within one standard error of the lowest"

@@ -416,6 +416,17 @@ pub fn resume_sweep(
     engine.run()
 }
 
+/// The coordinates the parsimony rule measures the distance from the base in: the space's
+/// normalised coordinates ([`SearchSpace::encode`]) of every free parameter but the IMU time
+/// offset τ. τ is a delay to be estimated (its own refinement stage fits it around the pick),
+/// not a part of the noise model with a simpler value: measured with it, the sensitivity rounds
+/// walked τ back towards the base's 0 ms on the walk and lost the delay the data ask for
+/// (BENCHMARKS.md, "Issue 24").
+pub fn parsimony_coords(space: &SearchSpace, values: &[f64]) -> Vec<f64> {
+    let free = space.params().iter().filter(|p| p.is_free());
+    free.zip(space.encode(values)).filter(|(p, _)| p.id != ParamId::ImuTimeOffsetMs).map(|(_, u)| u).collect()
+}
+
 fn check_reference(spec: &SweepSpec, r: &dyn Backend) -> Result<(), TunerError> {
     if let Some(&d) = spec.train_drives.iter().find(|&&d| d >= r.drive_count()) {
         return Err(TunerError::Spec(format!(
@@ -772,7 +783,7 @@ impl<'a, 'b> Engine<'a, 'b> {
         let rows: Vec<&Row> = self.rows.values().filter(|r| phases.contains(&r.phase) && r.score.is_finite()).collect();
         let holdout = self.spec.has_holdout();
         let space = &self.spec.space;
-        let origin = space.encode(&space.read(&self.spec.base));
+        let origin = parsimony_coords(space, &space.read(&self.spec.base));
         let scored: Vec<Scored> = rows
             .iter()
             .map(|r| Scored {
@@ -780,7 +791,7 @@ impl<'a, 'b> Engine<'a, 'b> {
                 fit: r.score,
                 fit_se: if holdout { r.score_se } else { None },
                 holdout: if holdout { r.holdout } else { None },
-                base_dist: holdout.then(|| select::normalised_distance(&space.encode(&r.values), &origin)),
+                base_dist: holdout.then(|| select::normalised_distance(&parsimony_coords(space, &r.values), &origin)),
             })
             .collect();
         select::pick(&scored, self.spec.pick_rule).map(|i| rows[i])

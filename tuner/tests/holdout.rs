@@ -14,7 +14,7 @@ use egi_kernels::FilterParams;
 use egi_tuner::output::Phase;
 use egi_tuner::select::{self, PickRule, Scored};
 use egi_tuner::shard::{merge_shards, run_shard, Shard};
-use egi_tuner::sweep::DriveInfo;
+use egi_tuner::sweep::{parsimony_coords, DriveInfo};
 use egi_tuner::{
     resume_sweep, run_sweep, Leaderboard, LeaderboardEntry, ParamId, ParamSpec, Scale, SearchSpace, StrategySpec,
     SweepSpec, TauRefine, TunerError,
@@ -123,10 +123,10 @@ fn the_best_is_the_pick_rule_over_the_leaderboard() {
                 matches!(e.phase, Phase::Base | Phase::Search | Phase::Tau | Phase::Sensitivity) && e.score.is_some()
             })
             .collect();
-        let origin = sp.space.encode(&sp.space.read(&sp.base));
+        let origin = parsimony_coords(&sp.space, &sp.space.read(&sp.base));
         let dist = |e: &LeaderboardEntry| {
             let v: Vec<f64> = e.params.iter().map(|(_, v)| *v).collect();
-            select::normalised_distance(&sp.space.encode(&v), &origin)
+            select::normalised_distance(&parsimony_coords(&sp.space, &v), &origin)
         };
         let scored: Vec<Scored> = sel
             .iter()
@@ -150,6 +150,17 @@ fn the_best_is_the_pick_rule_over_the_leaderboard() {
         assert!(r.summary().contains(&format!("picked by {}", rule.describe())), "{}", r.summary());
         assert!(read(&dir.path().join("best.toml")).contains(&format!("selection = \"{}\"", rule.describe())));
     }
+}
+
+/// The parsimony distance counts every free parameter of the space but τ, each on [0, 1].
+#[test]
+fn the_parsimony_distance_leaves_out_the_time_offset() {
+    let sp = space();
+    let at = |arw: f64, scale: f64, tau: f64| parsimony_coords(&sp, &[arw, scale, tau]);
+    assert_eq!(at(0.01, 0.5, -20.0), at(0.01, 0.5, 20.0));
+    let (a, b) = (at(0.001, 0.5, 0.0), at(0.1, 5.0, 0.0));
+    assert_eq!(a, vec![0.0, 0.0]);
+    assert!((select::normalised_distance(&a, &b) - 2f64.sqrt()).abs() < 1e-12);
 }
 
 /// A sweep's state file written before the pick rule was recorded resumes under the rule it
