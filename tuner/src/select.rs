@@ -15,9 +15,10 @@
 //!   one of the new candidates fits better than the old pick by more than its own standard
 //!   error (the band otherwise keeps the old pick, and the new candidates in it can only be
 //!   closer); candidates that only fit the windows' noise a little better move nothing.
-//! - [`PickRule::HoldoutInBand`] (the rule before it) takes the band's lowest held-out score.
-//!   On the walk (BENCHMARKS.md, "Issue 24") its band narrows as the budget grows, and with
-//!   4096 candidates the pick held out worse than with 128.
+//! - [`PickRule::HoldoutInBand`] (the rule before it) takes the band's lowest held-out score,
+//!   which makes that score a selection score. On the walk (BENCHMARKS.md, "Issue 24") its band
+//!   narrowed as the budget grew, and before the GNSS judgment 4096 candidates held out worse
+//!   than 128 (0.504 against 0.437 m).
 
 use serde::{Deserialize, Serialize};
 
