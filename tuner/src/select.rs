@@ -8,17 +8,20 @@
 //! of, and more so the more candidates a search tries. Both rules of [`pick`] start from the
 //! band of candidates whose fitting score is within one standard error of the lowest one:
 //!
-//! - [`PickRule::Parsimony`] (the default) takes the candidate of the band closest to the base
+//! - [`PickRule::Parsimony`] takes the candidate of the band closest to the base
 //!   config in the space's normalised coordinates (`sweep::parsimony_coords`: τ, a delay to be
 //!   estimated, does not count): the "simplest model" of the classical one-standard-error rule. The held-out score plays no part in the pick, so it stays an
 //!   honest check of it. A bigger search can move the pick further from the base only when
 //!   one of the new candidates fits better than the old pick by more than its own standard
 //!   error (the band otherwise keeps the old pick, and the new candidates in it can only be
 //!   closer); candidates that only fit the windows' noise a little better move nothing.
-//! - [`PickRule::HoldoutInBand`] (the rule before it) takes the band's lowest held-out score,
-//!   which makes that score a selection score. On the walk (BENCHMARKS.md, "Issue 24") its band
+//! - [`PickRule::HoldoutInBand`] (the default) takes the band's lowest held-out score, which
+//!   makes that score a selection score. On the walk (BENCHMARKS.md, "Issue 24") its band
 //!   narrowed as the budget grew, and before the GNSS judgment 4096 candidates held out worse
-//!   than 128 (0.504 against 0.437 m).
+//!   than 128 (0.504 against 0.437 m); on today's filter +2 % (0.460 → 0.469 m). It stays the
+//!   default because it tuned better than parsimony on both drives measured, on the held-out
+//!   windows and on outage plans no sweep scored (walk: 0.460 against 0.552 m held out with
+//!   128 candidates; the simulated MEMS car 0.408 against 0.610 m).
 
 use serde::{Deserialize, Serialize};
 
@@ -50,9 +53,10 @@ pub struct Scored {
 #[serde(rename_all = "kebab-case")]
 pub enum PickRule {
     /// The band's candidate closest to the base config (normalised coordinates of the space).
-    #[default]
     Parsimony,
-    /// The band's lowest held-out score (the rule of sweeps whose state file names none).
+    /// The band's lowest held-out score (the default, and the rule of sweeps whose state file
+    /// names none).
+    #[default]
     HoldoutInBand,
 }
 
@@ -79,8 +83,8 @@ impl PickRule {
         }
     }
 
-    /// The rule of a state file that names none: the one sweeps were started with before
-    /// [`PickRule::Parsimony`] became the default (so that they resume as they began).
+    /// The rule of a state file that names none: the one sweeps were started with before the
+    /// rule was recorded (so that they resume as they began).
     pub fn legacy() -> PickRule {
         PickRule::HoldoutInBand
     }
@@ -313,7 +317,7 @@ mod tests {
             assert_eq!(serde_json::to_string(&r).unwrap(), format!("\"{}\"", r.name()));
         }
         assert!("lowest".parse::<PickRule>().unwrap_err().contains("parsimony, holdout-in-band"));
-        assert_eq!(PickRule::default(), PickRule::Parsimony);
+        assert_eq!(PickRule::default(), PickRule::HoldoutInBand);
         assert_eq!(PickRule::legacy(), PickRule::HoldoutInBand);
         assert!(PickRule::Parsimony.describe().starts_with("parsimony"));
     }

@@ -164,13 +164,16 @@ fn the_parsimony_distance_leaves_out_the_time_offset() {
 }
 
 /// A sweep's state file written before the pick rule was recorded resumes under the rule it
-/// was started with (the held-out one); a new spec defaults to parsimony.
+/// was started with (the held-out one), whatever the spec's rule; a new spec defaults to it.
 #[test]
 fn a_state_file_without_a_pick_rule_keeps_the_old_rule() {
-    let sp = spec(16);
-    assert_eq!(sp.pick_rule, PickRule::Parsimony);
+    assert_eq!(spec(16).pick_rule, PickRule::HoldoutInBand);
+    let mut sp = spec(16);
+    sp.pick_rule = PickRule::Parsimony;
     let mut v = serde_json::to_value(&sp).unwrap();
     assert_eq!(v["pick_rule"], "parsimony");
+    let back: SweepSpec = serde_json::from_value(v.clone()).unwrap();
+    assert_eq!(back.pick_rule, PickRule::Parsimony);
     v.as_object_mut().unwrap().remove("pick_rule");
     let old: SweepSpec = serde_json::from_value(v).unwrap();
     assert_eq!(old.pick_rule, PickRule::HoldoutInBand);

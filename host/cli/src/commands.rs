@@ -577,10 +577,10 @@ pub struct TuneArgs {
     #[arg(long, value_name = "K", default_value_t = 0)]
     pub outage_phases: usize,
     /// With held-out phases, how the best is picked among the candidates whose fitting score
-    /// is within one standard error of the lowest: `parsimony` (default), the one closest to
-    /// the base config in the space's normalised coordinates (the held-out score stays an
-    /// honest check); `holdout-in-band`, the one with the lowest held-out score (the rule
-    /// before; it chases the held-out windows as the budget grows).
+    /// is within one standard error of the lowest: `holdout-in-band` (default), the one with
+    /// the lowest held-out score (which makes it a selection score); `parsimony`, the one
+    /// closest to the base config in the space's normalised coordinates (the held-out score
+    /// stays an honest check; it tuned less well on the drives measured, BENCHMARKS.md).
     #[arg(long, value_name = "RULE", default_value_t = egi_tuner::select::PickRule::default())]
     pub pick_rule: egi_tuner::select::PickRule,
     /// How many of the best candidates the recording replays.
