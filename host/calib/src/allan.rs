@@ -620,6 +620,25 @@ mod tests {
         // both triads are random walks, none with a correlation time the log cannot give
         eprintln!("{}", r.bias_model_text());
         assert!(back.imu_noise.is_random_walk(GYRO_BIAS));
+        // the gyro walk is the one the curve bounds, not the detection limit's: the simulated
+        // bias (Gauss-Markov σ, T) has the short-time density K = σ·√(2/T) (0.0043 °/h/√h);
+        // the detection limit's walk was 3× that and cost the tunnel 2 of 10 seeds beyond 1 m
+        let k_true = p.gyro.bias_gm_std * (2.0 / p.gyro.bias_gm_tau_s).sqrt();
+        for x in r.axes.iter().filter(|x| x.axis.starts_with("gyro")) {
+            let BiasModelChoice::RandomWalk { density, .. } = x.bias_model else {
+                panic!("{}: {:?}", x.axis, x.bias_model);
+            };
+            // the longest reliable τ (≥ 8 independent clusters), where the limit is taken
+            let tau_max = x.curve.iter().map(|c| c.0).filter(|tau| r.duration_s / tau >= 8.0).fold(0.0, f64::max);
+            let k_limit = x.bias_instability_upper * FLICKER_FLOOR_FACTOR * (3.0 / tau_max).sqrt();
+            eprintln!("{}: K {:.2e}, detection limit {:.2e}, true {:.2e}", x.axis, density, k_limit, k_true);
+            assert!(density <= 0.7 * k_limit, "{}: K {density:.3e} at the detection limit {k_limit:.3e}", x.axis);
+            assert!(
+                density > 0.5 * k_true && density < 2.5 * k_true,
+                "{}: K {density:.3e} vs the simulated bias's {k_true:.3e}",
+                x.axis
+            );
+        }
         assert!(r.noise_block_toml(&base).contains("arw_deg_sqrt_h"));
         let (sg, sa) = r.to_svg();
         assert_eq!(sg.matches("<polyline").count(), 3);
