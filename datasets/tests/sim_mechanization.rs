@@ -5,16 +5,16 @@ use egi_datasets::Drive;
 use egi_kernels::earth;
 use egi_kernels::mech::{Increment, Mechanizer, NavNominal};
 use egi_kernels::rot::wrap_pi;
+use egi_kernels::NavState;
 use nalgebra::Vector3;
 
 /// Max position (m) and attitude (rad) error of the forward mechanization over the drive,
 /// and the errors at the end.
-fn forward_errors(d: &Drive) -> (f64, f64, f64, f64, f64) {
-    let mut nav = NavNominal::from_nav_state(&d.truth[0]);
+/// Mechanize the drive's increments forward from `nav` (the state at the truth's first epoch),
+/// calling `each(k, nav, truth)` after the k-th increment with the truth at its end.
+fn mechanize_along(d: &Drive, mut nav: NavNominal, mut each: impl FnMut(usize, &NavNominal, &NavState)) {
     let mut m = Mechanizer::new();
-    let (mut max_p, mut max_a, mut max_v) = (0.0f64, 0.0f64, 0.0f64);
     let mut prev_t = d.truth[0].t_s;
-    let (mut end_p, mut end_a) = (0.0, 0.0);
     for (k, s) in d.imu.iter().enumerate() {
         let inc = Increment {
             dtheta_rad: Vector3::from(s.dtheta_rad),
@@ -25,6 +25,14 @@ fn forward_errors(d: &Drive) -> (f64, f64, f64, f64, f64) {
         m.step(&mut nav, &inc);
         let tr = &d.truth[k + 1];
         assert_eq!(tr.t_s, s.t_s);
+        each(k, &nav, tr);
+    }
+}
+
+fn forward_errors(d: &Drive) -> (f64, f64, f64, f64, f64) {
+    let (mut max_p, mut max_a, mut max_v) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut end_p, mut end_a) = (0.0, 0.0);
+    mechanize_along(d, NavNominal::from_nav_state(&d.truth[0]), |_, nav, tr| {
         let dp = earth::ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, nav.lat_rad, nav.lon_rad, nav.h_m).norm();
         let dv = (nav.vel_ned_m_s - Vector3::from(tr.vel_ned_m_s)).norm();
         let rpy = egi_kernels::rot::euler_from_quat(&nav.ned_from_body);
@@ -34,7 +42,7 @@ fn forward_errors(d: &Drive) -> (f64, f64, f64, f64, f64) {
         max_v = max_v.max(dv);
         end_p = dp;
         end_a = da;
-    }
+    });
     (max_p, max_a, max_v, end_p, end_a)
 }
 
@@ -203,24 +211,13 @@ fn vibrating_perfect_imu_stays_with_the_truth() {
     let mut nav = NavNominal::from_nav_state(&d.truth[0]);
     nav.vel_ned_m_s += nav.ned_from_body * Vector3::from(path.velocity_m_s[0]);
     nav.ned_from_body *= egi_kernels::rot::quat_from_rotvec(&Vector3::from(path.angle_rad[0]));
-    let mut m = Mechanizer::new();
-    let mut prev_t = d.truth[0].t_s;
     let (mut max_h, mut max_v, mut max_angle) = (0.0f64, 0.0f64, 0.0f64);
-    for (k, s) in d.imu.iter().enumerate() {
-        let inc = Increment {
-            dtheta_rad: Vector3::from(s.dtheta_rad),
-            dvel_m_s: Vector3::from(s.dvel_m_s),
-            dt_s: s.t_s - prev_t,
-        };
-        prev_t = s.t_s;
-        m.step(&mut nav, &inc);
-        let tr = &d.truth[k + 1];
-        assert_eq!(tr.t_s, s.t_s);
+    mechanize_along(d, nav, |k, nav, tr| {
         let dp = earth::ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, nav.lat_rad, nav.lon_rad, nav.h_m);
         max_h = max_h.max(dp.xy().norm());
         max_v = max_v.max(dp.z.abs());
         max_angle = max_angle.max(Vector3::from(path.angle_rad[k + 1]).norm());
-    }
+    });
     eprintln!(
         "tunnel with the car's vibration, perfect IMU: max horizontal {max_h:.4} m, vertical {max_v:.4} m (largest vibration angle {:.4}°)",
         max_angle.to_degrees()
