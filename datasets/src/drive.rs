@@ -41,6 +41,12 @@ pub struct DriveMeta {
     /// then decides by magnitude.
     #[serde(default)]
     pub time_base: Option<crate::TimeBase>,
+    /// What one IMU increment covers, as the reader knows its source: one sample interval
+    /// (the sensor's own increments: a dropped sample is filled in by the filter) or the
+    /// interval since the previous stamp (rates times the interval). Files from before this
+    /// field read as the stamp interval (nothing is filled in).
+    #[serde(default)]
+    pub imu_increment_span: egi_kernels::ImuIncrementSpan,
 }
 
 /// One drive. IMU sample times are the *stamped* times; `imu_true_t_s`, when present, holds

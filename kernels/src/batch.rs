@@ -701,6 +701,14 @@ impl<const L: usize> BatchFilter<L> {
         }
     }
 
+    /// Say what one increment of the drive's source covers, for every lane
+    /// ([`FilterCore::set_increment_span`]).
+    pub fn set_increment_span(&mut self, span: crate::types::ImuIncrementSpan) {
+        for ln in &mut self.lanes {
+            ln.core.set_increment_span(span);
+        }
+    }
+
     /// Choose the kernel build (default `Isa::best()`; tests and benchmarks pick others).
     pub fn set_isa(&mut self, isa: Isa) {
         self.isa = isa;

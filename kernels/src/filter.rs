@@ -158,6 +158,11 @@ impl Filter {
         }
     }
 
+    /// Say what one increment of the drive's source covers ([`FilterCore::set_increment_span`]).
+    pub fn set_increment_span(&mut self, span: crate::types::ImuIncrementSpan) {
+        self.core.set_increment_span(span);
+    }
+
     /// The instance's state and event logic (also reachable through `Deref`).
     pub fn core(&self) -> &FilterCore {
         &self.core

@@ -25,7 +25,7 @@ use crate::metrics::{Divergence, DivergenceReason, GapStats, InnovationStats};
 use crate::params::{FilterParams, InitialState};
 use crate::rot::{dcm_from_euler, euler_from_quat, quat_from_rotvec};
 use crate::state::*;
-use crate::types::{GnssFix, ImuSample};
+use crate::types::{GnssFix, ImuIncrementSpan, ImuSample};
 use crate::updates;
 use crate::{earth, NavState};
 
@@ -109,7 +109,7 @@ pub struct FilterStats {
     pub imu_backward: u64,
     pub gnss_late: u64,
     pub static_epochs: u64,
-    /// Recording gaps the filter coasted across.
+    /// Recording gaps the filter coasted across, and the dropped samples it filled in.
     pub gaps: GapStats,
 }
 
@@ -192,6 +192,14 @@ pub struct SampleSpan {
     pub coast_until_s: f64,
     /// The vehicle stood at the gap's start: the coast holds it where it stands.
     pub hold_still: bool,
+    /// How many nominal sample intervals the stamp interval holds: `round(dt / nominal)`, 1
+    /// unless samples were dropped (and while coasting). The running mean of the sample
+    /// interval takes `dt / intervals`, so that drops do not move it.
+    pub intervals: f64,
+    /// How many of them `full`'s data covers: all of them for a stamp-interval source; for a
+    /// one-sample-interval source 1, or all of them where the dropped samples were filled in
+    /// ([`FilterCore::dropped_fill`]). The static detector's rates divide by that time.
+    pub samples: f64,
 }
 
 /// One step of a coast across a recording gap ([`FilterCore::next_coast`]).
@@ -223,6 +231,9 @@ pub struct FilterCore {
     last_nhc_s: f64,
     rejected_run: u32,
     mean_dt_s: f64,
+    /// What one increment of the drive's source covers (dropped samples are filled in where it
+    /// is one sample interval).
+    increment_span: ImuIncrementSpan,
     vehicle_from_body: Matrix3<f64>,
     lever_arm: Vector3<f64>,
     pub stats: FilterStats,
@@ -306,6 +317,7 @@ impl FilterCore {
             last_nhc_s: f64::NEG_INFINITY,
             rejected_run: 0,
             mean_dt_s: 0.0,
+            increment_span: ImuIncrementSpan::default(),
             stats: FilterStats::default(),
             last_gnss: None,
             step: 0,
@@ -327,6 +339,14 @@ impl FilterCore {
     }
     pub fn diverged(&self) -> Option<Divergence> {
         self.diverged
+    }
+    /// Say what one increment of the drive's source covers ([`ImuIncrementSpan`]; the
+    /// default, [`ImuIncrementSpan::StampInterval`], fills nothing in).
+    pub fn set_increment_span(&mut self, span: ImuIncrementSpan) {
+        self.increment_span = span;
+    }
+    pub fn increment_span(&self) -> ImuIncrementSpan {
+        self.increment_span
     }
     pub fn steps(&self) -> u64 {
         self.step
@@ -408,10 +428,59 @@ impl FilterCore {
             self.static_since_s = None;
             self.mech = Mechanizer::new();
         }
-        let full = Increment { dtheta_rad: vec3(s.dtheta_rad), dvel_m_s: vec3(s.dvel_m_s), dt_s: dt_full };
+        let mut full = Increment { dtheta_rad: vec3(s.dtheta_rad), dvel_m_s: vec3(s.dvel_m_s), dt_s: dt_full };
+        // sample intervals in the stamp interval (more than one where samples were dropped)
+        let intervals = if coasting || nominal <= 0.0 { 1.0 } else { (dt_full / nominal + 0.5).floor().max(1.0) };
+        // and how many of them the increment's data covers
+        let mut samples = match self.increment_span {
+            ImuIncrementSpan::StampInterval => intervals,
+            ImuIncrementSpan::SampleInterval => 1.0,
+        };
+        if !coasting && self.increment_span == ImuIncrementSpan::SampleInterval {
+            if let Some((fill, missing)) = self.dropped_fill(&full, nominal) {
+                full.dtheta_rad += fill.dtheta_rad;
+                full.dvel_m_s += fill.dvel_m_s;
+                samples += missing;
+                self.stats.gaps.filled_samples += missing as u64;
+            }
+        }
         // the part of this increment after the filter's time (after the coast)
         let remaining = full.scaled((t_end - coast_until_s.max(self.t_s)) / dt_full);
-        Ok(SampleSpan { t_end_s: t_end, full, remaining, coasting, coast_until_s, hold_still })
+        Ok(SampleSpan { t_end_s: t_end, full, remaining, coasting, coast_until_s, hold_still, intervals, samples })
+    }
+
+    /// The increment of the samples a source of one-sample-interval increments
+    /// ([`ImuIncrementSpan::SampleInterval`]) dropped before `cur` (raw, over the stamp
+    /// interval `cur.dt_s`, its data over one `nominal_s` interval at the end), and how many
+    /// samples that is: `round(dt / nominal) − 1` (stamp jitter does not count) nominal
+    /// intervals at the mean of the previous sample's raw rates (the mechanization's last
+    /// corrected increment, the estimated IMU errors put back) and `cur`'s. None when no sample
+    /// is missing or there is no previous sample (the first after a start or a gap). A
+    /// vibrating IMU's dropped increment otherwise takes its interval's rotation with it, a
+    /// tilt step the filter never sees; the mean of the two neighbours recovers most of it.
+    pub(crate) fn dropped_fill(&self, cur: &Increment, nominal_s: f64) -> Option<(Increment, f64)> {
+        if nominal_s <= 0.0 {
+            return None;
+        }
+        // floor(x + 0.5): the WGSL mirror's rounding (WGSL's round() goes half to even)
+        let missing = (cur.dt_s / nominal_s + 0.5).floor() - 1.0;
+        let p = self.mech.prev()?;
+        if missing < 1.0 || p.dt_s <= 0.0 {
+            return None;
+        }
+        let e = &self.imu;
+        let one = Vector3::repeat(1.0);
+        let w_prev = (p.dtheta_rad / p.dt_s).component_mul(&(one + e.gyro_scale)) + e.gyro_bias_rad_s;
+        let f_prev = (p.dvel_m_s / p.dt_s).component_mul(&(one + e.accel_scale)) + e.accel_bias_m_s2;
+        let half_fill_s = 0.5 * missing * nominal_s;
+        Some((
+            Increment {
+                dtheta_rad: (w_prev + cur.dtheta_rad / nominal_s) * half_fill_s,
+                dvel_m_s: (f_prev + cur.dvel_m_s / nominal_s) * half_fill_s,
+                dt_s: 2.0 * half_fill_s,
+            },
+            missing,
+        ))
     }
 
     /// The next step of a coast across a recording gap, while the span has one: hold
@@ -499,7 +568,7 @@ impl FilterCore {
         self.t_s = span.t_end_s;
         self.step += 1;
         self.stats.imu_used += 1;
-        self.motion_constraints(cov, &span.full);
+        self.motion_constraints(cov, &span.full, span.intervals, span.samples);
         if self.diverged.is_some() {
             ImuStatus::Diverged
         } else {
@@ -642,14 +711,15 @@ impl FilterCore {
     }
 
     /// Static detection, ZUPT, ZIHR and NHC after an IMU step.
-    fn motion_constraints(&mut self, cov: &mut impl CovStore, full: &Increment) {
+    fn motion_constraints(&mut self, cov: &mut impl CovStore, full: &Increment, intervals: f64, samples: f64) {
         let dt = full.dt_s;
         let sd = self.params.static_detect;
-        self.mean_dt_s = if self.mean_dt_s > 0.0 { self.mean_dt_s + 0.01 * (dt - self.mean_dt_s) } else { dt };
-        let nominal = self.mean_dt_s;
+        let dt_one = dt / intervals;
+        self.mean_dt_s = if self.mean_dt_s > 0.0 { self.mean_dt_s + 0.01 * (dt_one - self.mean_dt_s) } else { dt_one };
+        let data_s = self.mean_dt_s * samples;
         // the raw specific force in NED by the filter's attitude, for the level test
-        let f_n = self.nav.ned_from_body * full.dvel_m_s / nominal;
-        let (f, w) = (full.dvel_m_s.norm() / nominal, full.dtheta_rad.norm() / nominal);
+        let f_n = self.nav.ned_from_body * full.dvel_m_s / data_s;
+        let (f, w) = (full.dvel_m_s.norm() / data_s, full.dtheta_rad.norm() / data_s);
         self.detector.push(dt, f, w, [f_n.x, f_n.y], sd.window_s);
         let gnss_ok = self.gnss_speed_m_s.is_none_or(|v| v < sd.gnss_speed_max_m_s);
         // the covariance read last: most steps of a drive are not static

@@ -338,8 +338,11 @@ gpu_struct! {
         pub traj_every_n: u32,
         /// Trajectory points per slot.
         pub traj_cap: u32,
+        /// 1: the drive's increments cover one sample interval each
+        /// (`ImuIncrementSpan::SampleInterval`): fill in dropped samples
+        /// (`FilterCore::dropped_fill`); 0: nothing is filled in.
+        pub imu_fill_dropped: u32,
         // scalars, not an array: uniform arrays need a 16-byte stride
-        pub _pad2: u32,
         pub _pad3: u32,
     }
 }
@@ -808,7 +811,7 @@ gpu_struct! {
         pub time_unit_s: f32,
         pub traj_every_n: u32,
         pub traj_cap: u32,
-        pub _pad0: u32,
+        pub imu_fill_dropped: u32,
         pub _pad1: u32,
     }
 }
@@ -1137,7 +1140,7 @@ impl ToF32 for GpuFilterDispatch {
             time_unit_s: t0 as f32,
             traj_every_n: self.traj_every_n,
             traj_cap: self.traj_cap,
-            _pad0: 0,
+            imu_fill_dropped: self.imu_fill_dropped,
             _pad1: 0,
         }
     }

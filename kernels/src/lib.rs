@@ -21,4 +21,4 @@ pub mod types;
 pub mod updates;
 
 pub use params::{FilterParams, ImuNoise, InitialState, StaticDetect, UpdateParams};
-pub use types::{GnssFix, ImuSample, NavState, SolutionType};
+pub use types::{GnssFix, ImuIncrementSpan, ImuSample, NavState, SolutionType};

@@ -169,13 +169,16 @@ impl OutageSpread {
 }
 
 /// Recording gaps in the IMU stream that a filter coasted across: how many, their total and
-/// longest length (s), and the filter time at the end of the first one (s).
+/// longest length (s), and the filter time at the end of the first one (s); and the dropped
+/// samples (a few intervals, not a gap) it filled in (`FilterCore::dropped_fill`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct GapStats {
     pub count: u64,
     pub total_s: f64,
     pub longest_s: f64,
     pub first_end_s: f64,
+    #[serde(default)]
+    pub filled_samples: u64,
 }
 
 /// Everything one candidate run produces. Scores are computed from it by the tuner.

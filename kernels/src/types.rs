@@ -16,6 +16,32 @@ pub struct ImuSample {
     pub dvel_m_s: [f64; 3],
 }
 
+/// What time one IMU increment of a source covers: a property of the source, stated by its
+/// reader (`DriveMeta::imu_increment_span`), that decides what a missing sample means.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ImuIncrementSpan {
+    /// The increment covers the whole interval since the previous stamp: rates times the
+    /// stamp interval (ROS `sensor_msgs/Imu`), or a logger's rates integrated on a grid. A
+    /// missing sample leaves nothing out.
+    #[default]
+    StampInterval,
+    /// The increment covers one sample interval of the sensor, at its end (the sensor's own
+    /// Δθ/Δv output: NovAtel RAWIMU, KF-GINS files, increment logs, the simulator). A
+    /// missing sample takes its interval's rotation and velocity change with it; the filter
+    /// fills them in (`FilterCore::begin_imu`).
+    SampleInterval,
+}
+
+impl ImuIncrementSpan {
+    pub fn name(self) -> &'static str {
+        match self {
+            ImuIncrementSpan::StampInterval => "stamp-interval",
+            ImuIncrementSpan::SampleInterval => "sample-interval",
+        }
+    }
+}
+
 /// GNSS solution type, ordered from best to worst. The index is used for per-type R scales.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
 #[serde(rename_all = "kebab-case")]

@@ -32,6 +32,8 @@ pub fn load(config_path: &Path) -> Result<(KfGinsConfig, Drive, FilterParams), K
     // KF-GINS input files count seconds of a week they do not name
     let meta = egi_datasets::DriveMeta {
         time_base: Some(egi_datasets::TimeBase::UNKNOWN_WEEK),
+        // KF-GINS IMU files hold the sensor's own increments
+        imu_increment_span: egi_kernels::ImuIncrementSpan::SampleInterval,
         ..egi_datasets::DriveMeta::default()
     };
     let drive = Drive { imu: imu[first..last].to_vec(), gnss, meta, ..Drive::default() };

@@ -18,7 +18,7 @@ use egi_datasets::timebase::align;
 use egi_datasets::{Drive, DriveMeta, TimeBase};
 use egi_kernels::align::{CourseAlignConfig, FineAlignConfig};
 use egi_kernels::params::DEG;
-use egi_kernels::{FilterParams, GnssFix, ImuSample, NavState, SolutionType};
+use egi_kernels::{FilterParams, GnssFix, ImuIncrementSpan, ImuSample, NavState, SolutionType};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 
@@ -738,7 +738,7 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
         }
     }
     // ---- IMU
-    let (imu, imu_kind, imu_rate, imu_clock) = read_imu(&mut ctx, m, imu_format)?;
+    let (imu, imu_kind, imu_rate, imu_clock, imu_span) = read_imu(&mut ctx, m, imu_format)?;
     // ---- GNSS
     let (mut gnss, gnss_kind) = read_gnss(&mut ctx, m, gnss_format, &imu_clock)?;
     if !m.gnss.exclude.is_empty() {
@@ -904,6 +904,7 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
             },
             notes: vec![format!("composed by the manifest {}", manifest.display())],
             time_base: Some(time_base),
+            imu_increment_span: imu_span,
             ..DriveMeta::default()
         },
     };
@@ -981,7 +982,8 @@ fn gnss_time_word<'a>(ctx: &Ctx, m: &'a Manifest) -> Option<&'a str> {
     m.gnss.time.as_deref().or_else(|| if gnss_shares_imu_file(ctx, m) { m.imu.time.as_deref() } else { None })
 }
 
-type ImuRead = (Vec<ImuSample>, TimeBase, f64, ImuClock);
+/// The samples, their clock, rate, logger clock, and what one increment covers.
+type ImuRead = (Vec<ImuSample>, TimeBase, f64, ImuClock, ImuIncrementSpan);
 
 fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<ImuRead, ManifestError> {
     let path = ctx.existing("imu.path", &m.imu.path)?;
@@ -1070,7 +1072,10 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<ImuRead, M
             let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
             let grid = m.imu.rate_hz.map(|r| 1.0 / r);
             let (imu, rate) = increments_from_rows(&sensor, csv.increments, grid, &mtx, &mut ctx.notes, "IMU");
-            Ok((imu, kind, rate, clock))
+            // increment columns are the sensor's own (one sample interval each); rates are
+            // integrated over the grid's intervals
+            let span = if csv.increments { ImuIncrementSpan::SampleInterval } else { ImuIncrementSpan::StampInterval };
+            Ok((imu, kind, rate, clock, span))
         }
         ImuFormat::KfGins => {
             let r = egi_datasets::kfgins::read_imu(&path, egi_datasets::kfgins::ReadMode::Lenient)?;
@@ -1085,7 +1090,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<ImuRead, M
             let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
             let imu = increments_into_body(&r.records, &mtx, offset_s);
             let rate = m.imu.rate_hz.unwrap_or_else(|| median_rate(&imu));
-            Ok((imu, TimeBase::UNKNOWN_WEEK, rate, ImuClock::NotAClock))
+            Ok((imu, TimeBase::UNKNOWN_WEEK, rate, ImuClock::NotAClock, ImuIncrementSpan::SampleInterval))
         }
         ImuFormat::Novatel => {
             let log = egi_novatel::read_file(&path)?;
@@ -1106,7 +1111,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<ImuRead, M
             }
             let mtx = body_from_imu(ctx, &m.imu, Matrix3::identity())?;
             let imu = increments_into_body(&d.imu, &mtx, offset_s);
-            Ok((imu, TimeBase::GpsAbsolute, d.meta.imu_rate_hz, ImuClock::NotAClock))
+            Ok((imu, TimeBase::GpsAbsolute, d.meta.imu_rate_hz, ImuClock::NotAClock, d.meta.imu_increment_span))
         }
         ImuFormat::Ros1Bag | ImuFormat::Ros2Bag => {
             let bag = read_bag(ctx, &path, m, format == ImuFormat::Ros1Bag, "imu")?;
@@ -1129,7 +1134,7 @@ fn read_imu(ctx: &mut Ctx, m: &Manifest, format: ImuFormat) -> Result<ImuRead, M
             let mtx = body_from_imu(ctx, &m.imu, flu_to_frd)?;
             let grid = m.imu.rate_hz.map(|r| 1.0 / r);
             let (imu, rate) = increments_from_rows(&rows, false, grid, &mtx, &mut ctx.notes, "IMU");
-            Ok((imu, TimeBase::GpsAbsolute, rate, ImuClock::NotAClock))
+            Ok((imu, TimeBase::GpsAbsolute, rate, ImuClock::NotAClock, ImuIncrementSpan::StampInterval))
         }
     }
 }

@@ -81,6 +81,13 @@ pub fn drive_from_novatel(
             notes: vec![format!("converted from NovAtel log {}", path.display())],
             // NovAtel stamps GPS week and seconds: continuous GPS seconds (egi_novatel)
             time_base: Some(egi_datasets::TimeBase::GpsAbsolute),
+            // RAWIMU counts are the sensor's increments over its own sample interval; the
+            // corrected IMU logs are scaled to each log interval
+            imu_increment_span: if has_raw {
+                egi_kernels::ImuIncrementSpan::SampleInterval
+            } else {
+                egi_kernels::ImuIncrementSpan::StampInterval
+            },
             ..DriveMeta::default()
         },
     })

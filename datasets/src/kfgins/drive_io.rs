@@ -42,6 +42,8 @@ impl KfGinsInputs {
                 ],
                 // KF-GINS input files count seconds of a week they do not name
                 time_base: Some(crate::TimeBase::UNKNOWN_WEEK),
+                // KF-GINS IMU files hold the sensor's own increments
+                imu_increment_span: egi_kernels::ImuIncrementSpan::SampleInterval,
                 ..DriveMeta::default()
             },
             ..Drive::default()

@@ -517,6 +517,8 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
         sim: Some(Box::new(info)),
         // a scenario's start may be absolute GPS seconds or seconds of week: by magnitude
         time_base: None,
+        // each increment integrates its own sample interval; the timing chain drops some
+        imu_increment_span: egi_kernels::ImuIncrementSpan::SampleInterval,
     };
     let drive =
         Drive { imu: imu_samples, imu_true_t_s: Some(imu_true_t), gnss, truth: exact.truth, reference_imu, meta };

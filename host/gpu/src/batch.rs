@@ -25,7 +25,7 @@ use egi_kernels::mech::NavNominal;
 use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason, ErrorSums, InnovationStats, TruthErrors};
 use egi_kernels::outage::OutagePlan;
 use egi_kernels::state::*;
-use egi_kernels::FilterParams;
+use egi_kernels::{FilterParams, ImuIncrementSpan};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::{AdapterKind, GpuContext, GpuError, GpuOptions, Precision};
@@ -417,6 +417,8 @@ struct BatchShape {
     every_n: usize,
     n_rec: usize,
     traj_cap: usize,
+    /// `GpuFilterDispatch::imu_fill_dropped` of the drive.
+    imu_fill_dropped: u32,
 }
 
 /// Each candidate's trajectory slot (`NONE_U32`: not recorded) from the request; asking for
@@ -746,7 +748,9 @@ impl GpuBatch {
             enc.clear_buffer(&ib.traj, 0, Some(traj_bytes));
             q.submit([enc.finish()]);
         }
-        Ok(BatchShape { n, start, end, n_gnss, n_truth, win_cap, every_n, n_rec, traj_cap })
+        let imu_fill_dropped =
+            u32::from(self.drives[drive].drive.imu_increment_span == ImuIncrementSpan::SampleInterval);
+        Ok(BatchShape { n, start, end, n_gnss, n_truth, win_cap, every_n, n_rec, traj_cap, imu_fill_dropped })
     }
 
     /// The batch cut into dispatches: samples in chunks of the plan's samples per dispatch,
@@ -783,7 +787,7 @@ impl GpuBatch {
                     eval_every_n: run.eval_every_n as u32,
                     traj_every_n: if s.n_rec == 0 { 0 } else { s.every_n as u32 },
                     traj_cap: s.traj_cap as u32,
-                    _pad2: 0,
+                    imu_fill_dropped: s.imu_fill_dropped,
                     _pad3: 0,
                 });
                 i0 += ni;

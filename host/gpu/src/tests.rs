@@ -650,10 +650,17 @@ fn filter_agrees_with_cpu(pref: AdapterPreference, prec: Precision, layout: Layo
 }
 
 /// The same with recorded-data defects: stamp jitter of ±0.3 ms, a duplicated sample and a
-/// backward stamp (skipped by the filter), so GNSS epochs split increments at every τ.
+/// backward stamp (skipped by the filter), so GNSS epochs split increments at every τ, and
+/// three dropped samples of a one-sample-interval source, filled in (`FilterCore::dropped_fill`,
+/// mirrored in `push_imu`).
 fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     let drive = egi_runner::synthetic::with_recorded_defects(egi_runner::synthetic::synthetic_drive(60.0, 6));
     let cpu = agreement_on(pref, prec, layout, drive, 12, pos_budget_m(prec));
+    for (k, m) in cpu.iter().enumerate() {
+        if m.diverged.is_none() {
+            assert_eq!(m.gaps.filled_samples, 3, "instance {k}: the CPU must fill in the three dropped samples");
+        }
+    }
     assert!(cpu.iter().map(|m| m.gnss.rejected).sum::<u64>() > 0, "the outliers must trip the gate of some instance");
     let judged = |f: fn(&CandidateMetrics) -> u64| cpu.iter().map(f).sum::<u64>();
     assert!(

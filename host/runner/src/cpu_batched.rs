@@ -52,6 +52,7 @@ pub fn run_batch_observed<const L: usize>(
     assert!(n >= 1 && n <= L, "1..={L} parameter sets per batch, got {n}");
     let lanes: Vec<FilterParams> = (0..L).map(|l| params[l.min(n - 1)]).collect();
     let mut f = BatchFilter::<L>::new(&lanes, &drive.init);
+    f.set_increment_span(drive.imu_increment_span);
     f.set_isa(isa);
     let mut runs: Vec<RunCursor> = lanes.iter().map(|p| RunCursor::new(drive, p, opts)).collect();
     // the padding lanes run along but are never looked at

@@ -8,7 +8,7 @@ use egi_kernels::filter::Filter;
 use egi_kernels::metrics::CandidateMetrics;
 use egi_kernels::outage::OutagePlan;
 use egi_kernels::rot::wrap_pi;
-use egi_kernels::{FilterParams, GnssFix, ImuSample, InitialState, NavState};
+use egi_kernels::{FilterParams, GnssFix, ImuIncrementSpan, ImuSample, InitialState, NavState};
 use nalgebra::Vector3;
 
 use crate::cursor::{RunCursor, Step};
@@ -60,9 +60,21 @@ pub struct PreparedDrive {
     pub t_first_s: f64,
     /// How the initial state was found, for the user.
     pub init_note: String,
+    /// What one IMU increment covers (`DriveMeta::imu_increment_span`): every filter over
+    /// this drive is told ([`PreparedDrive::filter`]), so that it fills in dropped samples
+    /// where the source's increments are one sample interval each.
+    pub imu_increment_span: ImuIncrementSpan,
 }
 
 impl PreparedDrive {
+    /// A filter over this drive: `params`, started at the drive's initial state, told what the
+    /// drive's increments cover.
+    pub fn filter(&self, params: FilterParams) -> Filter {
+        let mut f = Filter::new(params, &self.init);
+        f.set_increment_span(self.imu_increment_span);
+        f
+    }
+
     /// Samples that the filter will process (for filter-steps/s figures).
     pub fn steps(&self) -> usize {
         self.imu.len() - self.start_index
@@ -103,6 +115,7 @@ impl PreparedDrive {
             start_index,
             t_first_s: imu[0].t_s,
             init_note: note,
+            imu_increment_span: drive.meta.imu_increment_span,
         })
     }
 }
@@ -277,7 +290,7 @@ fn run_instance_inner(
     cov_hook: Option<fn(&mut egi_kernels::ekf::Cov, egi_kernels::filter::CovPoint)>,
     sink: &mut dyn FnMut(&mut Filter),
 ) -> CandidateMetrics {
-    let mut f = Filter::new(*params, &drive.init);
+    let mut f = drive.filter(*params);
     f.cov_hook = cov_hook;
     let mut run = RunCursor::new(drive, params, opts);
     for s in RunCursor::samples(drive, opts) {

@@ -267,7 +267,7 @@ pub fn smooth(drive: &PreparedDrive, params: &FilterParams, opts: &SmoothOptions
     // --- forward pass: the forward trajectory, a checkpoint at each segment's start and the
     // plan of output epochs (used-step count, tags), in order
     let mut cur = Checkpoint {
-        filter: Filter::new(*params, &drive.init),
+        filter: drive.filter(*params),
         imu: drive.start_index,
         gnss: g0,
         used: 0,
@@ -936,7 +936,7 @@ mod tests {
         // the forward pass once more, with its trace and the output epochs
         let g0 = prepared.gnss.partition_point(|f| f.t_s <= prepared.init.nav.t_s);
         let mut cp = Checkpoint {
-            filter: Filter::new(params, &prepared.init),
+            filter: prepared.filter(params),
             imu: prepared.start_index,
             gnss: g0,
             used: 0,

@@ -132,6 +132,8 @@ pub fn synthetic_drive(duration_s: f64, seed: u64) -> PreparedDrive {
         start_index: 0,
         t_first_s: t0,
         init_note: "synthetic drive, true initial state".into(),
+        // each increment integrates its own 5 ms
+        imu_increment_span: egi_kernels::ImuIncrementSpan::SampleInterval,
     }
 }
 
@@ -153,12 +155,17 @@ impl SweepRng {
 
 /// `drive` with recorded-data defects, as the CPU and GPU agreement tests use it: stamp
 /// jitter of ±0.3 ms, a duplicated sample (after sample 4000) and a backward stamp (after
-/// 7000), both skipped by the filter, so GNSS epochs split increments at every τ; and GNSS
+/// 7000), both skipped by the filter, so GNSS epochs split increments at every τ; three
+/// dropped samples (one at 5000, two in a row at 9000), which the filter fills in; and GNSS
 /// outliers of 3, 6 and 9 m north (fixes 25, 33, 41) for the χ² gate and R inflation.
 pub fn with_recorded_defects(mut drive: PreparedDrive) -> PreparedDrive {
     let mut rng = SweepRng::new(3);
     for s in drive.imu.iter_mut().skip(1) {
         s.t_s += rng.uniform(-3e-4, 3e-4);
+    }
+    // (the later indices first: removing one shifts those after it)
+    for k in [9001usize, 9000, 5000] {
+        drive.imu.remove(k);
     }
     let dup = drive.imu[4000];
     drive.imu.insert(4001, dup);

@@ -1014,8 +1014,32 @@ fn push_imu(si: u32) -> bool {
         t_from = coast_until;
         gap_begin();
     }
-    let f_dth = Df3(v3a(s.dtheta_rad_hi), v3a(s.dtheta_rad_lo));
-    let f_dv = Df3(v3a(s.dvel_m_s_hi), v3a(s.dvel_m_s_lo));
+    var f_dth = Df3(v3a(s.dtheta_rad_hi), v3a(s.dtheta_rad_lo));
+    var f_dv = Df3(v3a(s.dvel_m_s_hi), v3a(s.dvel_m_s_lo));
+    // dropped samples of a source whose increments cover one sample interval
+    // (FilterCore::dropped_fill): round(dt/nominal) − 1 intervals at the mean of the previous
+    // sample's raw rates and this one's
+    // (FilterCore::begin_imu's intervals and samples)
+    var intervals = 1.0f;
+    if (!coasting && nominal0 > 0.0f) {
+        intervals = max(floor(df_f(dt_full) / nominal0 + 0.5f), 1.0f);
+    }
+    var samples = intervals;
+    if (fd.imu_fill_dropped != 0u) {
+        samples = 1.0f;
+    }
+    if (!coasting && fd.imu_fill_dropped != 0u && nominal0 > 0.0f && mem.has_prev > 0.5f && mem.prev_dt_s > 0.0f) {
+        let missing = floor(df_f(dt_full) / nominal0 + 0.5f) - 1.0f;
+        if (missing >= 1.0f) {
+            let one = vec3<f32>(1.0f);
+            let w_prev = (mem.prev_dtheta_rad / mem.prev_dt_s) * (one + ierr(2u)) + ierr(0u);
+            let a_prev = (mem.prev_dvel_m_s / mem.prev_dt_s) * (one + ierr(3u)) + ierr(1u);
+            let half_fill_s = 0.5f * missing * nominal0;
+            f_dth = df3_add_f(f_dth, (w_prev + df3_f(f_dth) / nominal0) * half_fill_s);
+            f_dv = df3_add_f(f_dv, (a_prev + df3_f(f_dv) / nominal0) * half_fill_s);
+            samples = samples + missing;
+        }
+    }
     // remaining = full.scaled((t_end − t)/dt_full): the full increment unless the filter time
     // (after a coast: its end) lies inside it
     var r_dth = f_dth;
@@ -1059,8 +1083,31 @@ fn push_imu(si: u32) -> bool {
         t_from = coast_until;
         gap_begin();
     }
-    let f_dth = v3a(s.dtheta_rad);
-    let f_dv = v3a(s.dvel_m_s);
+    var f_dth = v3a(s.dtheta_rad);
+    var f_dv = v3a(s.dvel_m_s);
+    // dropped samples of a source whose increments cover one sample interval
+    // (FilterCore::dropped_fill)
+    // (FilterCore::begin_imu's intervals and samples)
+    var intervals = 1.0lf;
+    if (!coasting && nominal0 > 0.0lf) {
+        intervals = max(floor(dt_full / nominal0 + 0.5lf), 1.0lf);
+    }
+    var samples = intervals;
+    if (fd.imu_fill_dropped != 0u) {
+        samples = 1.0lf;
+    }
+    if (!coasting && fd.imu_fill_dropped != 0u && nominal0 > 0.0lf && mem.has_prev > 0.5lf && mem.prev_dt_s > 0.0lf) {
+        let missing = floor(dt_full / nominal0 + 0.5lf) - 1.0lf;
+        if (missing >= 1.0lf) {
+            let one = vec3<f64>(1.0lf);
+            let w_prev = (mem.prev_dtheta_rad / mem.prev_dt_s) * (one + ierr(2u)) + ierr(0u);
+            let a_prev = (mem.prev_dvel_m_s / mem.prev_dt_s) * (one + ierr(3u)) + ierr(1u);
+            let half_fill_s = 0.5lf * missing * nominal0;
+            f_dth = f_dth + (w_prev + f_dth / nominal0) * half_fill_s;
+            f_dv = f_dv + (a_prev + f_dv / nominal0) * half_fill_s;
+            samples = samples + missing;
+        }
+    }
     // remaining = full.scaled((t_end − t)/dt_full), t after the coast
     let fr0 = (t_end - t_from) / dt_full;
     var r_dth = f_dth * fr0;
@@ -1236,13 +1283,14 @@ fn push_imu(si: u32) -> bool {
             st.step = st.step + 1u;
             // motion_constraints (filter_core.rs): decide the updates of this step
 #ifdef F32
-            let dtf = df_f(dt_full);
+            let dtf = df_f(dt_full) / intervals;
             if (st.mean_dt_s > 0.0f) {
                 st.mean_dt_s = st.mean_dt_s + 0.01f * (dtf - st.mean_dt_s);
             } else {
                 st.mean_dt_s = dtf;
             }
-            let nominal = st.mean_dt_s;
+            // the time the increment's data covers (more than one interval after a fill)
+            let nominal = st.mean_dt_s * samples;
             let th = df3_f(f_dth);
             let dvv = df3_f(f_dv);
             // the raw specific force in NED by the filter's attitude, for the level test
@@ -1250,12 +1298,14 @@ fn push_imu(si: u32) -> bool {
             let det = detector_push(dt_full, sqrt(dot(dvv, dvv)) / nominal, sqrt(dot(th, th)) / nominal, fh);
 #else
             // rates over the nominal interval (running mean), immune to stamp jitter
+            let dt_one = dt_full / intervals;
             if (st.mean_dt_s > 0.0lf) {
-                st.mean_dt_s = st.mean_dt_s + 0.01lf * (dt_full - st.mean_dt_s);
+                st.mean_dt_s = st.mean_dt_s + 0.01lf * (dt_one - st.mean_dt_s);
             } else {
-                st.mean_dt_s = dt_full;
+                st.mean_dt_s = dt_one;
             }
-            let nominal = st.mean_dt_s;
+            // the time the increment's data covers (more than one interval after a fill)
+            let nominal = st.mean_dt_s * samples;
             // the raw specific force in NED by the filter's attitude, for the level test
             let fh = (NAV_DCM * f_dv).xy / nominal;
             let det = detector_push(dt_full, sqrt(dot(f_dv, f_dv)) / nominal, sqrt(dot(f_dth, f_dth)) / nominal, fh);
