@@ -79,6 +79,8 @@ fn walk_csv_with_time_tags_reads_reports_cut_lines_and_lands_in_gps_time() {
     let dts: Vec<f64> = ld.drive.imu.windows(2).map(|w| w[1].t_s - w[0].t_s).collect();
     let (lo, hi) = dts.iter().fold((f64::MAX, f64::MIN), |a, d| (a.0.min(*d), a.1.max(*d)));
     assert!(hi - lo < 1e-6, "grid intervals {lo}..{hi}");
+    // rates integrated over each grid interval: a dropped row leaves nothing out
+    assert_eq!(ld.drive.meta.imu_increment_span, egi_kernels::ImuIncrementSpan::StampInterval);
     // mounting: standing still, the body-frame specific force points up (−z, FRD)
     let f: Vec<f64> = (0..3).map(|i| ld.drive.imu[..300].iter().map(|s| s.dvel_m_s[i]).sum::<f64>()).collect();
     let span = ld.drive.imu[299].t_s - ld.drive.imu[0].t_s;
@@ -138,6 +140,7 @@ fn a_manifest_error_names_the_key_that_fixes_it() {
         (format!("{good}\n[imu_noise]\npreset = \"unobtainium\"\n"), "imu_noise.preset"),
         (format!("{good}\n[imu_noise]\npreset = \"adis16465\"\narw_deg_sqrt_hz = 0.1\n"), "imu_noise"),
         (good.replace("format = \"rtklib-pos\"", "format = \"rtklib-pos\"\ndate = \"2025-08-28\""), "gnss.date"),
+        (good.replace("time = \"clock-ms\"", "time = \"clock-ms\"\nincrements = \"sometimes\""), "imu.increments"),
     ];
     for (text, key) in cases {
         let e = error_of(&text);
@@ -215,7 +218,7 @@ fn kf_gins_files_in_a_manifest_take_the_known_delay_and_switch_the_constraints_o
         p.gnss.display().to_string()
     );
     let mp = dir.join("kfgins.toml");
-    std::fs::write(&mp, text).unwrap();
+    std::fs::write(&mp, &text).unwrap();
     let ld = load_drive(&mp, None).expect("load");
     let raw = egi_datasets::kfgins::read_imu(&p.imu, egi_datasets::kfgins::ReadMode::Strict).unwrap().records;
     assert_eq!(ld.drive.imu.len(), raw.len());
@@ -225,7 +228,21 @@ fn kf_gins_files_in_a_manifest_take_the_known_delay_and_switch_the_constraints_o
     }
     assert!(ld.base.updates.nhc_enabled && !ld.base.updates.zupt_enabled);
     assert_eq!(ld.base.lever_arm_body_m, [0.1, 0.0, -0.8]);
+    // KF-GINS files hold the sensor's own increments: a dropped one is filled in; a logger
+    // whose increments are rates × the stamp interval says so with imu.increments
+    use egi_kernels::ImuIncrementSpan::{SampleInterval, StampInterval};
+    assert_eq!(ld.drive.meta.imu_increment_span, SampleInterval);
+    let mp2 = dir.join("kfgins-stamp.toml");
+    std::fs::write(
+        &mp2,
+        text.replace("time_offset_ms = 10\n", "time_offset_ms = 10\nincrements = \"stamp-interval\"\n"),
+    )
+    .unwrap();
+    let ld2 = load_drive(&mp2, None).expect("load with imu.increments");
+    assert_eq!(ld2.drive.meta.imu_increment_span, StampInterval);
+    assert!(ld2.notes.iter().any(|n| n.contains("imu.increments")), "the override is said: {:?}", ld2.notes);
     let pd = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
+    assert_eq!(pd.imu_increment_span, SampleInterval, "the prepared drive tells its filters");
     assert!(pd.init_note.contains("static alignment"), "a navigation-grade preset gyrocompasses: {}", pd.init_note);
     let m = run_instance(&pd, &ld.base, &RunOptions::default(), &mut |_| {});
     assert!(

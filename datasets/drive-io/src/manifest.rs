@@ -193,6 +193,13 @@ pub struct ImuSection {
     /// A sensor preset for the noise when `[imu_noise]` is absent.
     #[serde(default)]
     pub preset: Option<String>,
+    /// What one increment covers, where the format's own reading is wrong for this logger:
+    /// `sample-interval` (the sensor's own Δθ/Δv over one sample: a dropped sample is filled
+    /// in) or `stamp-interval` (rates × the stamp interval: nothing is missing at a drop).
+    /// Default: increment columns, KF-GINS and NovAtel RAWIMU files `sample-interval`, rates
+    /// (CSV, bags) and NovAtel corrected IMU logs `stamp-interval`.
+    #[serde(default)]
+    pub increments: Option<String>,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -738,7 +745,25 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
         }
     }
     // ---- IMU
-    let (imu, imu_kind, imu_rate, imu_clock, imu_span) = read_imu(&mut ctx, m, imu_format)?;
+    let (imu, imu_kind, imu_rate, imu_clock, read_span) = read_imu(&mut ctx, m, imu_format)?;
+    let imu_span = match m.imu.increments.as_deref() {
+        None => read_span,
+        Some("sample-interval") => ImuIncrementSpan::SampleInterval,
+        Some("stamp-interval") => ImuIncrementSpan::StampInterval,
+        Some(other) => {
+            return Err(ctx.key(
+                "imu.increments",
+                format!("{other:?}: expected \"sample-interval\" (the sensor's own increments) or \"stamp-interval\" (rates × the stamp interval)"),
+            ))
+        }
+    };
+    if imu_span != read_span {
+        ctx.notes.push(format!(
+            "IMU: increments taken as covering the {} (imu.increments; the {imu_format:?} reader's own reading is the {})",
+            imu_span.name().replace('-', " "),
+            read_span.name().replace('-', " ")
+        ));
+    }
     // ---- GNSS
     let (mut gnss, gnss_kind) = read_gnss(&mut ctx, m, gnss_format, &imu_clock)?;
     if !m.gnss.exclude.is_empty() {

@@ -140,6 +140,19 @@ pub(crate) fn gap_report(g: &egi_kernels::metrics::GapStats) -> Option<String> {
     })
 }
 
+/// What the filter did with dropped IMU samples (a few intervals, not a gap), by what the
+/// drive's increments cover.
+pub(crate) fn dropped_report(g: &egi_kernels::metrics::GapStats, span: egi_kernels::ImuIncrementSpan) -> String {
+    use egi_kernels::ImuIncrementSpan::*;
+    match span {
+        SampleInterval => format!(
+            "dropped IMU samples: {} filled in (the drive's increments cover one sample interval each, so a dropped one took its rotation and velocity change with it; each filled at the mean rate of its neighbours)",
+            g.filled_samples
+        ),
+        StampInterval => "dropped IMU samples: none filled in (the drive's increments cover the interval since the previous stamp, so a dropped sample leaves nothing out)".to_string(),
+    }
+}
+
 /// The streaming filter over a drive with a config; prints what `egi tune` scores.
 fn run_drive(
     path: &std::path::Path,
@@ -189,6 +202,7 @@ fn run_drive(
     if let Some(line) = gap_report(&m.gaps) {
         println!("{line}");
     }
+    println!("{}", dropped_report(&m.gaps, prepared.imu_increment_span));
     if let Some(d) = m.diverged {
         println!("diverged: {} at step {} (t = {:.3} s)", d.reason.name(), d.step, d.t_s);
     }
