@@ -298,3 +298,54 @@ fn urban_raw_fix_statistics_are_pinned() {
         assert!((beyond - share0).abs() < 0.02, "seed {seed}: {beyond:.3} beyond 3σ, pinned {share0}");
     }
 }
+
+/// The reference IMU rides on the main IMU's body: it senses the same vibration (the tunnel
+/// with the car's, idle and driving). Summed over common 20 ms windows (4 main samples at
+/// 200 Hz, 5 reference samples at 250 Hz, at the true times), the two IMUs' angle increments
+/// differ by under 1 % of what the vibration adds to the main one; without the vibration on the
+/// reference they would differ by all of it, which the time-sync check takes for timing.
+#[test]
+fn the_reference_imu_senses_the_main_imus_vibration() {
+    let run = |vibration: Option<&str>| {
+        let mut spec = SimSpec::preset("tunnel");
+        spec.duration_override_s = Some(200.0);
+        spec.vibration = vibration.map(str::to_string);
+        simulate(&spec).unwrap()
+    };
+    let (vib, calm) = (run(None), run(Some("none")));
+    // Σ Δθ (x, y) of the samples whose true end time lies in each window, for windows with
+    // exactly `n` samples (drops and duplicates leave windows out)
+    let sums = |t: &[f64], s: &[egi_kernels::ImuSample], n: usize, t0: f64| {
+        let mut out = std::collections::BTreeMap::new();
+        for (k, ti) in t.iter().enumerate() {
+            let w = ((ti - t0) / 0.02 - 1e-6).floor() as i64;
+            let e = out.entry(w).or_insert((0usize, [0.0f64; 2]));
+            e.0 += 1;
+            e.1[0] += s[k].dtheta_rad[0];
+            e.1[1] += s[k].dtheta_rad[1];
+        }
+        out.into_iter()
+            .filter(|(_, (c, _))| *c == n)
+            .map(|(w, (_, v))| (w, v))
+            .collect::<std::collections::BTreeMap<_, _>>()
+    };
+    let t0 = vib.truth[0].t_s;
+    let main = |d: &Drive| sums(d.imu_true_t_s.as_ref().unwrap(), &d.imu, 4, t0);
+    let r = vib.reference_imu.as_ref().expect("the tunnel has a reference IMU");
+    let rt: Vec<f64> = r.samples.iter().map(|s| s.t_s).collect();
+    let (m_vib, m_calm, refs) = (main(&vib), main(&calm), sums(&rt, &r.samples, 5, t0));
+    let (mut d_ref, mut d_vib, mut n) = (0.0, 0.0, 0usize);
+    for (w, a) in &m_vib {
+        let (Some(b), Some(c)) = (refs.get(w), m_calm.get(w)) else { continue };
+        for i in 0..2 {
+            d_ref += (a[i] - b[i]).powi(2);
+            d_vib += (a[i] - c[i]).powi(2);
+        }
+        n += 1;
+    }
+    assert!(n > 8000, "{n} common windows");
+    let (rms_ref, rms_vib) = ((d_ref / n as f64).sqrt(), (d_vib / n as f64).sqrt());
+    eprintln!("20 ms angle sums: reference − main RMS {rms_ref:.3e} rad, vibration's share {rms_vib:.3e} rad");
+    assert!(rms_vib > 1e-5, "the vibration adds {rms_vib:.2e} rad per 20 ms");
+    assert!(rms_ref < 0.01 * rms_vib, "the reference misses the vibration: {rms_ref:.2e} against {rms_vib:.2e} rad");
+}

@@ -450,7 +450,11 @@ pub fn simulate_full(spec: &SimSpec) -> Result<SimOutput, SimError> {
                 p = p.error_free();
             }
             let t_ref = sample_times(1.0 / p.rate_hz);
-            let ex = inverse::exact_increments(&traj, &t_ref, spec.quadrature_panels);
+            let mut ex = inverse::exact_increments(&traj, &t_ref, spec.quadrature_panels);
+            // on the same body: the same vibration
+            if let Some(path) = &vibration_path {
+                vibration::apply_path(path, t_true[0], period, &mut ex.samples, t_ref[0]);
+            }
             let (meas, errs) = imu_model::corrupt(&p, &ex.samples, t_ref[0], &mut stream(seed, 3));
             (Some(ReferenceImu { preset: p.name.clone(), rate_hz: p.rate_hz, samples: meas }), Some(p), Some(errs))
         }

@@ -214,6 +214,45 @@ pub fn add_vibration(
     path
 }
 
+/// The same vibration on a second IMU of the same body (the reference IMU of the time-sync
+/// check rides where the main one does): its exact increments `samples` (sample k spans
+/// [t_{k−1}, t_k], t_k = `t0_s` + k·(its interval)) turned by the main IMU's `path` (points at
+/// `path_t0_s` + j·`path_dt_s`), read between its points by Catmull-Rom interpolation, with
+/// [`add_vibration`]'s rigid-body formulas. Without it the two IMUs would disagree by the
+/// whole vibration, which the sync check takes for timing (7.3 ms read as 1.9-13 ms).
+pub fn apply_path(path: &VibrationPath, path_t0_s: f64, path_dt_s: f64, samples: &mut [ImuSample], t0_s: f64) {
+    let n = path.angle_rad.len();
+    if samples.is_empty() || n < 2 || path_dt_s <= 0.0 {
+        return;
+    }
+    let v3 = Vector3::from;
+    let at = |series: &[[f64; 3]], t: f64| -> Vector3<f64> {
+        let x = ((t - path_t0_s) / path_dt_s).clamp(0.0, (n - 1) as f64);
+        let j = (x.floor() as usize).min(n - 2);
+        let u = x - j as f64;
+        let p = |i: isize| v3(series[(i.clamp(0, n as isize - 1)) as usize]);
+        let (p0, p1, p2, p3) = (p(j as isize - 1), p(j as isize), p(j as isize + 1), p(j as isize + 2));
+        // Catmull-Rom through p1 (u = 0) and p2 (u = 1)
+        0.5 * ((2.0 * p1)
+            + (p2 - p0) * u
+            + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * (u * u)
+            + (3.0 * p1 - p0 - 3.0 * p2 + p3) * (u * u * u))
+    };
+    let dt = (samples[samples.len() - 1].t_s - t0_s) / samples.len() as f64;
+    let (mut rot_prev, mut vel_prev) = (quat_from_rotvec(&at(&path.angle_rad, t0_s)), at(&path.velocity_m_s, t0_s));
+    for (k, s) in samples.iter_mut().enumerate() {
+        let t = t0_s + (k + 1) as f64 * dt;
+        let (rot, vel) = (quat_from_rotvec(&at(&path.angle_rad, t)), at(&path.velocity_m_s, t));
+        let turn = rot_prev.inverse() * quat_from_rotvec(&v3(s.dtheta_rad)) * rot;
+        let f_dt = v3(s.dvel_m_s);
+        s.dtheta_rad = rotvec_of(&turn).into();
+        let spin = rotvec_of(&(rot_prev.inverse() * rot));
+        let own = (vel - vel_prev) + spin.cross(&(0.5 * (vel + vel_prev)));
+        s.dvel_m_s = (0.5 * (rot_prev.inverse() * f_dt + rot.inverse() * f_dt) + own).into();
+        (rot_prev, vel_prev) = (rot, vel);
+    }
+}
+
 /// What a stretch of IMU rates shows beyond the motion itself: per axis, the σ of the residual
 /// after a centred moving average of `highpass_s` is removed (the motion below ≈ 1/`highpass_s`
 /// Hz), and the frequency of the residual's largest spectral density (Welch, Hann windows of
