@@ -74,11 +74,12 @@ fn default_drive_sweep_recovers_the_delay_and_reproduces_its_score() {
         |p: &egi_kernels::FilterParams| run_instance(&pd, p, &RunOptions::default(), &mut |_| {}).pos_2d_m.rmse();
     let (tuned, oracle_rmse, spec_rmse) = (m.pos_2d_m.rmse(), rmse(&oracle), rmse(&ld.base));
     eprintln!("2D RMSE: tuned {tuned:.4} m, oracle {oracle_rmse:.4} m, spec sheet {spec_rmse:.4} m");
-    // (the oracle is the IMU's own noise: the car's vibration on the default drive is not in it,
-    // so it is a reference, not an optimum; measured 0.159 against 0.117 m with 16 candidates.
-    // The oracle was 0.142 m while the simulator's vibration turned the accelerometers by an
-    // angle its gyros did not sum to — a ≈ 5 µg bias the oracle's 1.2 µg model could not
-    // absorb; the tuned config, with the data sheet's bias noise, did not change)
+    // The oracle is the IMU's own noise: the car's vibration on the default drive is not in it,
+    // so it is a reference, not an optimum. Measured: tuned 0.159 against the oracle's 0.117 m
+    // with 16 candidates in session 10, 0.077 against 0.161 m in session 11 (the tuned pick's
+    // noise sits at the space's lower edges). The oracle was 0.142 m while
+    // the simulator's vibration turned the accelerometers by an angle its gyros did not sum to
+    // (a ≈ 5 µg bias the oracle's 1.2 µg model could not absorb).
     assert!(tuned <= 1.4 * oracle_rmse, "tuned {tuned} vs oracle {oracle_rmse}");
     // (with only 16 Sobol candidates the 2D RMSE alone ties with the spec sheet's; the combined
     // score, asserted above, is what the sweep improves)
