@@ -22,6 +22,9 @@ pub struct DriveSummary {
     pub imu_gaps: usize,
     pub imu_largest_gap_s: f64,
     pub imu_duplicate_stamps: usize,
+    /// What one increment covers (`DriveMeta::imu_increment_span`): `sample-interval` (the
+    /// filter fills dropped samples in) or `stamp-interval`.
+    pub imu_increments: &'static str,
     pub gnss_fixes: usize,
     pub gnss_rate_hz: f64,
     /// GNSS outages (gaps > 1.5 s).
@@ -96,6 +99,7 @@ pub fn summarize(d: &Drive) -> DriveSummary {
         imu_gaps: gaps.len(),
         imu_largest_gap_s: gaps.iter().copied().fold(0.0, f64::max),
         imu_duplicate_stamps: dts.iter().filter(|x| **x == 0.0).count(),
+        imu_increments: d.meta.imu_increment_span.name(),
         gnss_fixes: d.gnss.len(),
         gnss_rate_hz: span(d.gnss.first().map(|s| s.t_s), d.gnss.last().map(|s| s.t_s), d.gnss.len()),
         gnss_outages: outages,
@@ -121,6 +125,10 @@ impl DriveSummary {
             self.imu_largest_gap_s,
             self.imu_duplicate_stamps
         ));
+        s.push_str(match self.imu_increments {
+            "sample-interval" => "IMU increments: one sample interval each (the sensor's own); the filter fills dropped samples in\n",
+            _ => "IMU increments: over the interval since the previous stamp (rates × Δt); a dropped sample leaves nothing out\n",
+        });
         s.push_str(&format!(
             "GNSS: {} fixes, {:.2} Hz; solution types: {}\n",
             self.gnss_fixes,

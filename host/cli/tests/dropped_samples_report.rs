@@ -45,6 +45,8 @@ fn egi_run_fills_in_and_counts_the_samples_a_drive_dropped() {
     assert_eq!(drive.meta.imu_increment_span, egi_kernels::ImuIncrementSpan::SampleInterval, "kept by the MCAP file");
     let dropped = drive.meta.sim.as_ref().unwrap().dropped_imu_samples as u64;
     assert!(dropped > 50, "{dropped} samples dropped");
+    let so = egi(&["inspect", s(&mcap)]);
+    assert!(so.contains("IMU increments: one sample interval each"), "inspect says what the increments cover:\n{so}");
     let out = egi(&["run", s(&mcap)]);
     let n = filled(&out).unwrap_or_else(|| panic!("nothing filled in:\n{out}"));
     // every drop after the filter's start (the alignment takes the first part of the stand)

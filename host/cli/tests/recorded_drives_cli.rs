@@ -34,6 +34,8 @@ fn walk_manifest_inspects_runs_tunes_converts_and_syncs() {
     let (so, _) = ok(&["inspect", &m]);
     assert!(so.contains("GNSS: 536 fixes"), "{so}");
     assert!(so.contains("cut line"), "inspect does not say what it skipped:\n{so}");
+    // rates integrated over the grid: nothing is missing at a dropped row
+    assert!(so.contains("IMU increments: over the interval since the previous stamp"), "{so}");
 
     let (so, _) = ok(&["run", &m, "--outage-period-s", "30", "--outage-length-s", "15", "--outage-start-s", "35"]);
     assert!(so.contains("updates on: GNSS position, ZUPT"), "{so}");
