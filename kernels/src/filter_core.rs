@@ -4,7 +4,9 @@
 //! plus its covariance; a batch is `L` cores plus the lane covariance.
 //!
 //! What lives here: the nominal navigation state and the estimated IMU errors, the time
-//! bookkeeping of pushed samples (before start, duplicate, backward), the GNSS queue and the
+//! bookkeeping of pushed samples (before start, duplicate, backward; the coast across a
+//! recording gap; dropped samples filled in where the source's increments cover one sample
+//! interval each, [`FilterCore::dropped_fill`]), the GNSS queue and the
 //! split of an increment at each GNSS epoch, the GNSS update with its gate and gate storm, the
 //! static detector, ZUPT/ZIHR/NHC, the feedback of each update, the divergence flags and the
 //! counters. What does not: the mechanization and covariance propagation (the scalar filter
