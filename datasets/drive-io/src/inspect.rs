@@ -126,6 +126,7 @@ impl DriveSummary {
             self.imu_duplicate_stamps
         ));
         s.push_str(match self.imu_increments {
+            _ if self.imu_samples == 0 => "",
             "sample-interval" => "IMU increments: one sample interval each (the sensor's own); the filter fills dropped samples in\n",
             _ => "IMU increments: over the interval since the previous stamp (rates × Δt); a dropped sample leaves nothing out\n",
         });
