@@ -431,7 +431,8 @@ impl FilterCore {
             self.mech = Mechanizer::new();
         }
         let mut full = Increment { dtheta_rad: vec3(s.dtheta_rad), dvel_m_s: vec3(s.dvel_m_s), dt_s: dt_full };
-        // sample intervals in the stamp interval (more than one where samples were dropped)
+        // sample intervals in the stamp interval (more than one where samples were dropped;
+        // floor(x + 0.5): the WGSL mirror's rounding, as WGSL's round() goes half to even)
         let intervals = if coasting || nominal <= 0.0 { 1.0 } else { (dt_full / nominal + 0.5).floor().max(1.0) };
         // and how many of them the increment's data covers
         let mut samples = match self.increment_span {
@@ -439,11 +440,11 @@ impl FilterCore {
             ImuIncrementSpan::SampleInterval => 1.0,
         };
         if !coasting && self.increment_span == ImuIncrementSpan::SampleInterval {
-            if let Some((fill, missing)) = self.dropped_fill(&full, nominal) {
+            if let Some(fill) = self.dropped_fill(&full, nominal, intervals - 1.0) {
                 full.dtheta_rad += fill.dtheta_rad;
                 full.dvel_m_s += fill.dvel_m_s;
-                samples += missing;
-                self.stats.gaps.filled_samples += missing as u64;
+                samples = intervals;
+                self.stats.gaps.filled_samples += (intervals - 1.0) as u64;
             }
         }
         // the part of this increment after the filter's time (after the coast)
@@ -451,23 +452,17 @@ impl FilterCore {
         Ok(SampleSpan { t_end_s: t_end, full, remaining, coasting, coast_until_s, hold_still, intervals, samples })
     }
 
-    /// The increment of the samples a source of one-sample-interval increments
-    /// ([`ImuIncrementSpan::SampleInterval`]) dropped before `cur` (raw, over the stamp
-    /// interval `cur.dt_s`, its data over one `nominal_s` interval at the end), and how many
-    /// samples that is: `round(dt / nominal) − 1` (stamp jitter does not count) nominal
-    /// intervals at the mean of the previous sample's raw rates (the mechanization's last
+    /// The increment of the `missing` samples (`round(dt / nominal) − 1`: stamp jitter does not
+    /// count) a source of one-sample-interval increments ([`ImuIncrementSpan::SampleInterval`])
+    /// dropped before `cur` (raw, over the stamp interval `cur.dt_s`, its data over one
+    /// `nominal_s` interval at the end): `missing` nominal intervals at the mean of the previous sample's raw rates (the mechanization's last
     /// corrected increment, the estimated IMU errors put back) and `cur`'s. None when no sample
     /// is missing or there is no previous sample (the first after a start or a gap). A
     /// vibrating IMU's dropped increment otherwise takes its interval's rotation with it, a
     /// tilt step the filter never sees; the mean of the two neighbours recovers most of it.
-    pub(crate) fn dropped_fill(&self, cur: &Increment, nominal_s: f64) -> Option<(Increment, f64)> {
-        if nominal_s <= 0.0 {
-            return None;
-        }
-        // floor(x + 0.5): the WGSL mirror's rounding (WGSL's round() goes half to even)
-        let missing = (cur.dt_s / nominal_s + 0.5).floor() - 1.0;
+    pub(crate) fn dropped_fill(&self, cur: &Increment, nominal_s: f64, missing: f64) -> Option<Increment> {
         let p = self.mech.prev()?;
-        if missing < 1.0 || p.dt_s <= 0.0 {
+        if nominal_s <= 0.0 || missing < 1.0 || p.dt_s <= 0.0 {
             return None;
         }
         let e = &self.imu;
@@ -475,14 +470,11 @@ impl FilterCore {
         let w_prev = (p.dtheta_rad / p.dt_s).component_mul(&(one + e.gyro_scale)) + e.gyro_bias_rad_s;
         let f_prev = (p.dvel_m_s / p.dt_s).component_mul(&(one + e.accel_scale)) + e.accel_bias_m_s2;
         let half_fill_s = 0.5 * missing * nominal_s;
-        Some((
-            Increment {
-                dtheta_rad: (w_prev + cur.dtheta_rad / nominal_s) * half_fill_s,
-                dvel_m_s: (f_prev + cur.dvel_m_s / nominal_s) * half_fill_s,
-                dt_s: 2.0 * half_fill_s,
-            },
-            missing,
-        ))
+        Some(Increment {
+            dtheta_rad: (w_prev + cur.dtheta_rad / nominal_s) * half_fill_s,
+            dvel_m_s: (f_prev + cur.dvel_m_s / nominal_s) * half_fill_s,
+            dt_s: 2.0 * half_fill_s,
+        })
     }
 
     /// The next step of a coast across a recording gap, while the span has one: hold

@@ -34,6 +34,11 @@ pub enum ImuIncrementSpan {
 }
 
 impl ImuIncrementSpan {
+    pub const ALL: [ImuIncrementSpan; 2] = [ImuIncrementSpan::StampInterval, ImuIncrementSpan::SampleInterval];
+    /// The span of a name ([`ImuIncrementSpan::name`], as in files and manifests).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
     pub fn name(self) -> &'static str {
         match self {
             ImuIncrementSpan::StampInterval => "stamp-interval",

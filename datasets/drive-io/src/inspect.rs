@@ -24,7 +24,7 @@ pub struct DriveSummary {
     pub imu_duplicate_stamps: usize,
     /// What one increment covers (`DriveMeta::imu_increment_span`): `sample-interval` (the
     /// filter fills dropped samples in) or `stamp-interval`.
-    pub imu_increments: &'static str,
+    pub imu_increments: egi_kernels::ImuIncrementSpan,
     pub gnss_fixes: usize,
     pub gnss_rate_hz: f64,
     /// GNSS outages (gaps > 1.5 s).
@@ -99,7 +99,7 @@ pub fn summarize(d: &Drive) -> DriveSummary {
         imu_gaps: gaps.len(),
         imu_largest_gap_s: gaps.iter().copied().fold(0.0, f64::max),
         imu_duplicate_stamps: dts.iter().filter(|x| **x == 0.0).count(),
-        imu_increments: d.meta.imu_increment_span.name(),
+        imu_increments: d.meta.imu_increment_span,
         gnss_fixes: d.gnss.len(),
         gnss_rate_hz: span(d.gnss.first().map(|s| s.t_s), d.gnss.last().map(|s| s.t_s), d.gnss.len()),
         gnss_outages: outages,
@@ -127,7 +127,7 @@ impl DriveSummary {
         ));
         s.push_str(match self.imu_increments {
             _ if self.imu_samples == 0 => "",
-            "sample-interval" => "IMU increments: one sample interval each (the sensor's own); the filter fills dropped samples in\n",
+            egi_kernels::ImuIncrementSpan::SampleInterval => "IMU increments: one sample interval each (the sensor's own); the filter fills dropped samples in\n",
             _ => "IMU increments: over the interval since the previous stamp (rates × Δt); a dropped sample leaves nothing out\n",
         });
         s.push_str(&format!(

@@ -748,14 +748,12 @@ pub fn compose(m: &Manifest, manifest: &Path) -> Result<LoadedDrive, ManifestErr
     let (imu, imu_kind, imu_rate, imu_clock, read_span) = read_imu(&mut ctx, m, imu_format)?;
     let imu_span = match m.imu.increments.as_deref() {
         None => read_span,
-        Some("sample-interval") => ImuIncrementSpan::SampleInterval,
-        Some("stamp-interval") => ImuIncrementSpan::StampInterval,
-        Some(other) => {
-            return Err(ctx.key(
+        Some(name) => ImuIncrementSpan::from_name(name).ok_or_else(|| {
+            ctx.key(
                 "imu.increments",
-                format!("{other:?}: expected \"sample-interval\" (the sensor's own increments) or \"stamp-interval\" (rates × the stamp interval)"),
-            ))
-        }
+                format!("{name:?}: expected \"sample-interval\" (the sensor's own increments) or \"stamp-interval\" (rates × the stamp interval)"),
+            )
+        })?,
     };
     if imu_span != read_span {
         ctx.notes.push(format!(

@@ -200,18 +200,29 @@ pub fn add_vibration(
         road_g.advance(rng);
         let (theta, vel) = motion(road_at(k), &engine_a, &engine_g, &road_a, &road_g);
         let rot = quat_from_rotvec(&theta);
-        let turn = rot_prev.inverse() * quat_from_rotvec(&v3(s.dtheta_rad)) * rot;
-        let f_dt = v3(s.dvel_m_s);
-        s.dtheta_rad = rotvec_of(&turn).into();
-        // the body's own velocity u is in its turning axes: it also senses ω × u
-        let spin = rotvec_of(&(rot_prev.inverse() * rot));
-        let own = (vel - vel_prev) + spin.cross(&(0.5 * (vel + vel_prev)));
-        s.dvel_m_s = (0.5 * (rot_prev.inverse() * f_dt + rot.inverse() * f_dt) + own).into();
+        shake(s, (&rot_prev, &vel_prev), (&rot, &vel));
         path.angle_rad.push(theta.into());
         path.velocity_m_s.push(vel.into());
         (vel_prev, rot_prev) = (vel, rot);
     }
     path
+}
+
+/// One exact increment `s` as the vibrating body senses it, its vibration angle (as a rotation)
+/// and velocity going from `from` to `to` over the interval: the gyros measure the body's
+/// rotation R(θ_{k−1})⁻¹ · exp(Δθ_k) · R(θ_k), the accelerometers the specific force in its axes
+/// (trapezoidal) plus the body's own acceleration in its turning axes, u_k − u_{k−1} +
+/// Δθ_vib × ū ([`add_vibration`]).
+fn shake(s: &mut ImuSample, from: (&Quat, &Vector3<f64>), to: (&Quat, &Vector3<f64>)) {
+    let ((rot_prev, vel_prev), (rot, vel)) = (from, to);
+    let v3 = Vector3::from;
+    let turn = rot_prev.inverse() * quat_from_rotvec(&v3(s.dtheta_rad)) * rot;
+    let f_dt = v3(s.dvel_m_s);
+    s.dtheta_rad = rotvec_of(&turn).into();
+    // the body's own velocity u is in its turning axes: it also senses ω × u
+    let spin = rotvec_of(&(rot_prev.inverse() * rot));
+    let own = (vel - vel_prev) + spin.cross(&(0.5 * (vel + vel_prev)));
+    s.dvel_m_s = (0.5 * (rot_prev.inverse() * f_dt + rot.inverse() * f_dt) + own).into();
 }
 
 /// The same vibration on a second IMU of the same body (the reference IMU of the time-sync
@@ -243,12 +254,7 @@ pub fn apply_path(path: &VibrationPath, path_t0_s: f64, path_dt_s: f64, samples:
     for (k, s) in samples.iter_mut().enumerate() {
         let t = t0_s + (k + 1) as f64 * dt;
         let (rot, vel) = (quat_from_rotvec(&at(&path.angle_rad, t)), at(&path.velocity_m_s, t));
-        let turn = rot_prev.inverse() * quat_from_rotvec(&v3(s.dtheta_rad)) * rot;
-        let f_dt = v3(s.dvel_m_s);
-        s.dtheta_rad = rotvec_of(&turn).into();
-        let spin = rotvec_of(&(rot_prev.inverse() * rot));
-        let own = (vel - vel_prev) + spin.cross(&(0.5 * (vel + vel_prev)));
-        s.dvel_m_s = (0.5 * (rot_prev.inverse() * f_dt + rot.inverse() * f_dt) + own).into();
+        shake(s, (&rot_prev, &vel_prev), (&rot, &vel));
         (rot_prev, vel_prev) = (rot, vel);
     }
 }

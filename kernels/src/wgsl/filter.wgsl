@@ -1029,7 +1029,7 @@ fn push_imu(si: u32) -> bool {
         samples = 1.0f;
     }
     if (!coasting && fd.imu_fill_dropped != 0u && nominal0 > 0.0f && mem.has_prev > 0.5f && mem.prev_dt_s > 0.0f) {
-        let missing = floor(df_f(dt_full) / nominal0 + 0.5f) - 1.0f;
+        let missing = intervals - 1.0f;
         if (missing >= 1.0f) {
             let one = vec3<f32>(1.0f);
             let w_prev = (mem.prev_dtheta_rad / mem.prev_dt_s) * (one + ierr(2u)) + ierr(0u);
@@ -1097,7 +1097,7 @@ fn push_imu(si: u32) -> bool {
         samples = 1.0lf;
     }
     if (!coasting && fd.imu_fill_dropped != 0u && nominal0 > 0.0lf && mem.has_prev > 0.5lf && mem.prev_dt_s > 0.0lf) {
-        let missing = floor(dt_full / nominal0 + 0.5lf) - 1.0lf;
+        let missing = intervals - 1.0lf;
         if (missing >= 1.0lf) {
             let one = vec3<f64>(1.0lf);
             let w_prev = (mem.prev_dtheta_rad / mem.prev_dt_s) * (one + ierr(2u)) + ierr(0u);
