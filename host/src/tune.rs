@@ -87,7 +87,15 @@ pub struct TuneConfig {
     /// With held-out phases: how the result is picked within the fitting score's noise
     /// (`SweepSpec::pick_rule`; default: the band's candidate closest to the base config).
     pub pick_rule: egi_tuner::select::PickRule,
+    /// Truth objectives: cut each drive's truth span into this many time blocks, even ones
+    /// fitted and odd ones held out (`EvalOptions::time_blocks`); None = [`DEFAULT_TIME_BLOCKS`]
+    /// for an objective whose every term compares with truth, else none; 0 = no held-out score.
+    pub time_blocks: Option<u32>,
 }
+
+/// Time blocks of a truth objective when none are given: 6 fitted and 6 held out, the fewest
+/// the tuner judges candidates by (`select::MIN_WINDOWS` of each).
+pub const DEFAULT_TIME_BLOCKS: u32 = 12;
 
 /// The `outage` objective's windows when none are given: 10 s without GNSS every 60 s, from
 /// 90 s after the first IMU sample (past a static alignment of up to a minute).
@@ -575,6 +583,7 @@ pub fn sweep_spec(cfg: &TuneConfig) -> Result<(SweepSpec, SearchSpace, Vec<Strin
         spec.eval.outage = Some(cfg.outage.unwrap_or(DEFAULT_OUTAGE_PLAN));
     }
     spec.outage_phases = cfg.outage_phases;
+    spec.eval.time_blocks = cfg.time_blocks.unwrap_or(if cfg.objective.all_truth() { DEFAULT_TIME_BLOCKS } else { 0 });
     spec.pick_rule = cfg.pick_rule;
     spec.seed = cfg.seed;
     spec.batch_size = cfg.candidates.clamp(1, 4096);
@@ -833,6 +842,7 @@ mod outage_flag_tests {
             smoothed: false,
             outage_phases: 0,
             pick_rule: Default::default(),
+            time_blocks: None,
         };
         let e = tune(cfg).err().expect("refused").to_string();
         assert!(e.contains("--objective outage-end") && e.contains("--backend cpu"), "{e}");

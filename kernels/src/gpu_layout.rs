@@ -234,8 +234,10 @@ pub const STATS_GNSS_WAY_BACK: usize = 17;
 pub const STATS_LEN: usize = 18;
 /// Order of the error sums in `GpuFilterState::errs` (4 values each: count, Σe, Σe², max|e|):
 /// the seven truth errors at the IMU decimation, the outage drift, then the seven truth errors
-/// at the GNSS epochs (`CandidateMetrics::at_gnss`), from index `ERRS_AT_GNSS` on.
-pub const ERRS_ORDER: [&str; 15] = [
+/// at the GNSS epochs (`CandidateMetrics::at_gnss`), from index `ERRS_AT_GNSS` on, then the
+/// seven truth errors of the held-out time blocks (`CandidateMetrics::held_out`), from
+/// `ERRS_HELD_OUT` on.
+pub const ERRS_ORDER: [&str; ERRS_LEN] = [
     "pos_2d_m",
     "pos_3d_m",
     "vel_2d_m_s",
@@ -251,15 +253,29 @@ pub const ERRS_ORDER: [&str; 15] = [
     "at_gnss.roll_rad",
     "at_gnss.pitch_rad",
     "at_gnss.heading_rad",
+    "held_out.pos_2d_m",
+    "held_out.pos_3d_m",
+    "held_out.vel_2d_m_s",
+    "held_out.vel_3d_m_s",
+    "held_out.roll_rad",
+    "held_out.pitch_rad",
+    "held_out.heading_rad",
 ];
 /// First index of the GNSS-epoch truth errors in `ERRS_ORDER`.
 pub const ERRS_AT_GNSS: usize = 8;
+/// First index of the held-out time blocks' truth errors in `ERRS_ORDER`.
+pub const ERRS_HELD_OUT: usize = 15;
+/// Length of `ERRS_ORDER`.
+pub const ERRS_LEN: usize = 22;
+/// Values per parity in `GpuFilterState::blk_spread` (`metrics::BlockSpread`): blocks, Σn²,
+/// Σs² of the seven truth errors, Σs·n of the seven.
+pub const BLOCK_SPREAD_LEN: usize = 16;
 
 gpu_struct! {
     /// Per-instance filter state besides the navigation state (`GpuNav`), the covariance
     /// (`PackedCov`) and the static detector's window: the private fields of
     /// `filter::Filter` and of the batch loop `host::run::run_instance`, plus the metric
-    /// accumulators. 944 bytes.
+    /// accumulators. 1496 bytes.
     pub struct GpuFilterState {
         /// Estimated IMU errors: gyro bias (rad/s), accel bias (m/s²), gyro scale, accel scale.
         pub imu_err: [f64; 12],
@@ -291,7 +307,14 @@ gpu_struct! {
         /// GNSS judgment's counts (`STATS_GNSS_*`).
         pub stats: [f64; STATS_LEN],
         /// Error sums, `ERRS_ORDER` × (count, Σe, Σe², max|e|).
-        pub errs: [[f64; 4]; 15],
+        pub errs: [[f64; 4]; ERRS_LEN],
+        /// The time block being accumulated (`metrics::BlockRun`, with time blocks): its
+        /// samples and the squared-error sums of the seven truth errors.
+        pub blk_n: f64,
+        pub blk_s: [f64; 7],
+        /// `metrics::BlockSpread` of the fitted then of the held-out blocks,
+        /// `BLOCK_SPREAD_LEN` values each.
+        pub blk_spread: [f64; 2 * BLOCK_SPREAD_LEN],
         /// Next GNSS fix to push.
         pub gnss_next: u32,
         /// First pending (pushed, not yet applied) fix.
@@ -313,16 +336,23 @@ gpu_struct! {
         pub div_step: u32,
         /// Slot of this instance's trajectory in the trajectory buffer, `NONE_U32` = none.
         pub traj_slot: u32,
+        /// Index of the time block being accumulated (`metrics::BlockRun::index`).
+        pub blk_k: u32,
+        pub _pad_blk: u32,
     }
 }
 
 gpu_struct! {
-    /// Uniform block of one filter dispatch, 64 bytes.
+    /// Uniform block of one filter dispatch, 80 bytes.
     pub struct GpuFilterDispatch {
         /// Flag an instance when its 3D position error exceeds this, m.
         pub error_bound_m: f64,
         /// Largest truth gap bridged by interpolation, s.
         pub truth_max_gap_s: f64,
+        /// Time blocks of the truth errors (`metrics::TruthBlocks`): the first block's start
+        /// (s, the drive's time base) and the blocks' length (s); length 0 = no blocks.
+        pub truth_block_start_s: f64,
+        pub truth_block_length_s: f64,
         pub first_sample: u32,
         pub n_samples: u32,
         pub first_instance: u32,
@@ -743,7 +773,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuFilterState` for the f32 kernel, 916 bytes. Times exact (`split_time`), sums df64;
+    /// `GpuFilterState` for the f32 kernel, 1464 bytes. Times exact (`split_time`), sums df64;
     /// `stats` and `errs` hold df64 pairs in the order of `GpuFilterState`'s arrays.
     #[wgsl_name(GpuFilterState)]
     pub struct GpuFilterStateF32 {
@@ -773,7 +803,10 @@ gpu_struct! {
         pub div_t_s: [f32; 3],
         pub mean_dt_s: f32,
         pub stats: [f32; 2 * STATS_LEN],
-        pub errs: [[f32; 8]; 15],
+        pub errs: [[f32; 8]; ERRS_LEN],
+        pub blk_n: [f32; 2],
+        pub blk_s: [f32; 14],
+        pub blk_spread: [f32; 4 * BLOCK_SPREAD_LEN],
         pub gnss_next: u32,
         pub pend_lo: u32,
         pub last_fix: u32,
@@ -788,11 +821,12 @@ gpu_struct! {
         pub div_reason: u32,
         pub div_step: u32,
         pub traj_slot: u32,
+        pub blk_k: u32,
     }
 }
 
 gpu_struct! {
-    /// `GpuFilterDispatch` for the f32 kernel (uniform), 64 bytes.
+    /// `GpuFilterDispatch` for the f32 kernel (uniform), 80 bytes.
     #[wgsl_name(GpuFilterDispatch)]
     pub struct GpuFilterDispatchF32 {
         pub error_bound_m: f32,
@@ -812,7 +846,13 @@ gpu_struct! {
         pub traj_every_n: u32,
         pub traj_cap: u32,
         pub imu_fill_dropped: u32,
-        pub _pad1: u32,
+        /// `GpuFilterDispatch::truth_block_start_s` as a time (`split_time`) and the length
+        /// as df64 (scalars: uniform arrays need a 16-byte stride).
+        pub truth_block_start_c: f32,
+        pub truth_block_start_hi: f32,
+        pub truth_block_start_lo: f32,
+        pub truth_block_length_hi: f32,
+        pub truth_block_length_lo: f32,
     }
 }
 
@@ -1008,11 +1048,20 @@ impl ToF32 for GpuFilterState {
             stats[2 * k] = d[0];
             stats[2 * k + 1] = d[1];
         }
-        let mut errs = [[0.0f32; 8]; 15];
+        let mut errs = [[0.0f32; 8]; ERRS_LEN];
         for (k, v) in self.errs.as_flattened().iter().enumerate() {
             let d = split_df(*v);
             errs[k / 4][2 * (k % 4)] = d[0];
             errs[k / 4][2 * (k % 4) + 1] = d[1];
+        }
+        fn pairs<const N: usize, const M: usize>(v: &[f64; N]) -> [f32; M] {
+            let mut o = [0.0f32; M];
+            for (k, x) in v.iter().enumerate() {
+                let d = split_df(*x);
+                o[2 * k] = d[0];
+                o[2 * k + 1] = d[1];
+            }
+            o
         }
         let t = |x: f64| split_time(x, t0);
         GpuFilterStateF32 {
@@ -1045,6 +1094,9 @@ impl ToF32 for GpuFilterState {
             mean_dt_s: self.mean_dt_s as f32,
             stats,
             errs,
+            blk_n: split_df(self.blk_n),
+            blk_s: pairs(&self.blk_s),
+            blk_spread: pairs(&self.blk_spread),
             gnss_next: self.gnss_next,
             pend_lo: self.pend_lo,
             last_fix: self.last_fix,
@@ -1059,6 +1111,7 @@ impl ToF32 for GpuFilterState {
             div_reason: self.div_reason,
             div_step: self.div_step,
             traj_slot: self.traj_slot,
+            blk_k: self.blk_k,
         }
     }
 }
@@ -1070,10 +1123,13 @@ impl GpuFilterStateF32 {
         for (k, v) in stats.iter_mut().enumerate() {
             *v = join_df([self.stats[2 * k], self.stats[2 * k + 1]]);
         }
-        let mut errs = [[0.0f64; 4]; 15];
+        let mut errs = [[0.0f64; 4]; ERRS_LEN];
         let pairs = self.errs.as_flattened();
         for (k, v) in errs.as_flattened_mut().iter_mut().enumerate() {
             *v = join_df([pairs[2 * k], pairs[2 * k + 1]]);
+        }
+        fn joined<const N: usize, const M: usize>(p: &[f32; M]) -> [f64; N] {
+            std::array::from_fn(|k| join_df([p[2 * k], p[2 * k + 1]]))
         }
         let t = |x: [f32; 3]| join_time(x);
         GpuFilterState {
@@ -1104,6 +1160,9 @@ impl GpuFilterStateF32 {
             mean_dt_s: self.mean_dt_s as f64,
             stats,
             errs,
+            blk_n: join_df(self.blk_n),
+            blk_s: joined(&self.blk_s),
+            blk_spread: joined(&self.blk_spread),
             gnss_next: self.gnss_next,
             pend_lo: self.pend_lo,
             last_fix: self.last_fix,
@@ -1118,6 +1177,8 @@ impl GpuFilterStateF32 {
             div_reason: self.div_reason,
             div_step: self.div_step,
             traj_slot: self.traj_slot,
+            blk_k: self.blk_k,
+            _pad_blk: 0,
         }
     }
 }
@@ -1141,7 +1202,11 @@ impl ToF32 for GpuFilterDispatch {
             traj_every_n: self.traj_every_n,
             traj_cap: self.traj_cap,
             imu_fill_dropped: self.imu_fill_dropped,
-            _pad1: 0,
+            truth_block_start_c: split_time(self.truth_block_start_s, t0)[0],
+            truth_block_start_hi: split_time(self.truth_block_start_s, t0)[1],
+            truth_block_start_lo: split_time(self.truth_block_start_s, t0)[2],
+            truth_block_length_hi: split_df(self.truth_block_length_s)[0],
+            truth_block_length_lo: split_df(self.truth_block_length_s)[1],
         }
     }
 }
@@ -1212,13 +1277,13 @@ mod tests {
         check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 96);
         check_f32::<GpuNavF32>(GpuNavF32::fields(), 124);
         check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 256);
-        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 916);
-        check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 64);
+        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 1464);
+        check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 80);
         check_f32::<GpuTrajPointF32>(GpuTrajPointF32::fields(), 288);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 236);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 248);
         assert_eq!(std::mem::offset_of!(GpuGnssF32, solution), 52);
-        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 860);
+        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 1404);
         assert_eq!(std::mem::size_of::<PackedCovF32>(), 2 * 4 * N_COV_UNIQUE);
         // uniform blocks: size a multiple of 16
         assert_eq!(std::mem::size_of::<GpuFilterDispatchF32>() % 16, 0);
@@ -1298,8 +1363,8 @@ mod tests {
     fn mirror_sizes_and_offsets_match_wgsl_rules() {
         check::<GpuImu>(GpuImu::fields(), 64);
         check::<GpuGnss>(GpuGnss::fields(), 72);
-        check::<GpuFilterState>(GpuFilterState::fields(), 944);
-        check::<GpuFilterDispatch>(GpuFilterDispatch::fields(), 64);
+        check::<GpuFilterState>(GpuFilterState::fields(), 1496);
+        check::<GpuFilterDispatch>(GpuFilterDispatch::fields(), 80);
         check::<GpuTrajPoint>(GpuTrajPoint::fields(), 336);
         check::<GpuTruth>(GpuTruth::fields(), 80);
         check::<GpuNav>(GpuNav::fields(), 168);
@@ -1307,7 +1372,7 @@ mod tests {
         assert_eq!(std::mem::offset_of!(GpuParams, imu_time_offset_s), 432);
         assert_eq!(std::mem::offset_of!(GpuParams, flags), 440);
         assert_eq!(std::mem::offset_of!(GpuGnss, solution), 64);
-        assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 888);
+        assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 1432);
     }
 
     #[test]

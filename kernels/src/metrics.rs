@@ -124,7 +124,29 @@ pub struct TruthErrors {
     pub heading_rad: ErrorSums,
 }
 
+fn block_spread_is_empty(s: &[BlockSpread; 2]) -> bool {
+    s[0].blocks == 0 && s[1].blocks == 0
+}
+
 impl TruthErrors {
+    /// Whether no sample was added.
+    pub fn is_empty(&self) -> bool {
+        self.pos_2d_m.count == 0
+    }
+
+    /// The sums as an array, in [`TruthErrors::add`]'s order.
+    pub fn sums(&self) -> [&ErrorSums; 7] {
+        [
+            &self.pos_2d_m,
+            &self.pos_3d_m,
+            &self.vel_2d_m_s,
+            &self.vel_3d_m_s,
+            &self.roll_rad,
+            &self.pitch_rad,
+            &self.heading_rad,
+        ]
+    }
+
     /// Add one sample: horizontal and 3D position error norms (m), velocity error norms
     /// (m/s), roll/pitch/heading errors (rad, wrapped).
     pub fn add(&mut self, e: [f64; 7]) {
@@ -142,6 +164,139 @@ impl TruthErrors {
         {
             s.add(v);
         }
+    }
+}
+
+/// Time blocks of a drive for a held-out score with truth objectives (`egi tune
+/// --time-blocks`): block `k` covers `[start_s + k·length_s, start_s + (k + 1)·length_s)`
+/// (times before `start_s` fall in block 0); even blocks are fitted, odd ones held out. The
+/// truth errors of one run are split by block, so the split costs no extra run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthBlocks {
+    pub start_s: f64,
+    pub length_s: f64,
+}
+
+impl TruthBlocks {
+    /// `n` equal blocks over `[first_s, last_s]` (the last instant falls in block `n − 1`);
+    /// None for fewer than 2 blocks or an empty span.
+    pub fn over(first_s: f64, last_s: f64, n: u32) -> Option<Self> {
+        let span = last_s - first_s;
+        (n >= 2 && span.is_finite() && span > 0.0).then(|| TruthBlocks {
+            start_s: first_s,
+            // a hair longer, so that `last_s` is inside the last block
+            length_s: span / n as f64 * (1.0 + 1e-12),
+        })
+    }
+
+    /// The start of block `k`, s.
+    #[inline]
+    pub fn boundary(&self, k: u32) -> f64 {
+        self.start_s + k as f64 * self.length_s
+    }
+
+    /// The block index of time `t_s`: the largest `k ≥ 0` with `boundary(k) ≤ t_s` (the WGSL
+    /// kernels compare with the same boundaries).
+    #[inline]
+    pub fn index(&self, t_s: f64) -> u32 {
+        let guess = ((t_s - self.start_s) / self.length_s).floor();
+        let mut k = if guess > 0.0 { guess.min(u32::MAX as f64 - 1.0) as u32 } else { 0 };
+        while k > 0 && self.boundary(k) > t_s {
+            k -= 1;
+        }
+        while self.boundary(k + 1) <= t_s {
+            k += 1;
+        }
+        k
+    }
+
+    /// Whether block `k` is held out (odd).
+    #[inline]
+    pub fn held_out(k: u32) -> bool {
+        k % 2 == 1
+    }
+}
+
+/// The spread over time blocks of one parity (fitted or held out) of the decimated truth
+/// errors' mean squares, for the standard error of an RMS over blocks: per block `b` with
+/// `n_b` samples and `s_b = Σe²` of quantity `j` (in [`TruthErrors::add`]'s order), the sums
+/// Σ n_b², Σ s_b² and Σ s_b·n_b.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BlockSpread {
+    pub blocks: u64,
+    pub sum_n2: f64,
+    pub sum_s2: [f64; 7],
+    pub sum_sn: [f64; 7],
+}
+
+impl BlockSpread {
+    /// Add one finished block of `n` samples with squared-error sums `s`.
+    pub fn add_block(&mut self, n: f64, s: &[f64; 7]) {
+        self.blocks += 1;
+        self.sum_n2 += n * n;
+        for j in 0..7 {
+            self.sum_s2[j] += s[j] * s[j];
+            self.sum_sn[j] += s[j] * n;
+        }
+    }
+
+    /// Add another spread's sums (pooling runs).
+    pub fn merge(&mut self, o: &BlockSpread) {
+        self.blocks += o.blocks;
+        self.sum_n2 += o.sum_n2;
+        for j in 0..7 {
+            self.sum_s2[j] += o.sum_s2[j];
+            self.sum_sn[j] += o.sum_sn[j];
+        }
+    }
+
+    /// The standard error of `e.rmse()` (quantity `j`, whose sums over these blocks `e` is)
+    /// from the spread over blocks: the ratio estimator's variance of the mean square
+    /// `M = Σs_b / Σn_b`, `B/(B−1) · Σ(s_b − M·n_b)² / (Σn_b)²`, through `d√M = dM / 2√M`.
+    /// None for fewer than 2 blocks or no error.
+    pub fn rmse_se(&self, j: usize, e: &ErrorSums) -> Option<f64> {
+        let b = self.blocks as f64;
+        let n = e.count as f64;
+        if self.blocks < 2 || n <= 0.0 || j >= 7 {
+            return None;
+        }
+        let m = e.sum_sq / n;
+        let dev = (self.sum_s2[j] - 2.0 * m * self.sum_sn[j] + m * m * self.sum_n2).max(0.0);
+        let var_m = b / (b - 1.0) * dev / (n * n);
+        let rms = m.sqrt();
+        (rms > 0.0).then(|| var_m.sqrt() / (2.0 * rms))
+    }
+}
+
+/// The time block being accumulated (the run cursors' and the GPU state's): its index, its
+/// sample count and its squared-error sums per quantity.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BlockRun {
+    pub index: u32,
+    pub n: f64,
+    pub s: [f64; 7],
+}
+
+impl BlockRun {
+    /// Add one sample `e` at block `k`, first closing the block before it into `spread` (index
+    /// 0 fitted, 1 held out) when `k` is a new block.
+    pub fn add(&mut self, k: u32, e: &[f64; 7], spread: &mut [BlockSpread; 2]) {
+        if self.n > 0.0 && k != self.index {
+            self.close(spread);
+        }
+        self.index = k;
+        self.n += 1.0;
+        for j in 0..7 {
+            self.s[j] += e[j] * e[j];
+        }
+    }
+
+    /// Close the block being accumulated (if it holds samples) into `spread`.
+    pub fn close(&mut self, spread: &mut [BlockSpread; 2]) {
+        if self.n > 0.0 {
+            spread[TruthBlocks::held_out(self.index) as usize].add_block(self.n, &self.s);
+        }
+        *self = BlockRun::default();
     }
 }
 
@@ -215,6 +370,13 @@ pub struct CandidateMetrics {
     /// uncertainty). Filled where `outage_max_2d_m` is.
     #[serde(default)]
     pub outage_spread: OutageSpread,
+    /// With time blocks ([`TruthBlocks`]): the decimated truth errors of the held-out (odd)
+    /// blocks; the fields above then hold the fitted (even) blocks' only. Empty without blocks.
+    #[serde(default, skip_serializing_if = "TruthErrors::is_empty")]
+    pub held_out: TruthErrors,
+    /// With time blocks: the spread over the fitted (`[0]`) and the held-out (`[1]`) blocks.
+    #[serde(default, skip_serializing_if = "block_spread_is_empty")]
+    pub block_spread: [BlockSpread; 2],
     /// The same errors against truth as the fields above, sampled at the GNSS epochs instead of
     /// the IMU decimation: at the end of every IMU step that applied a GNSS fix (accepted or
     /// gated out), i.e. within one increment after the update.
@@ -224,4 +386,76 @@ pub struct CandidateMetrics {
     pub diverged: Option<Divergence>,
     /// Final navigation state (for CPU/GPU agreement checks).
     pub final_nav: Option<crate::types::NavState>,
+}
+
+impl CandidateMetrics {
+    /// The truth errors at the IMU decimation (with time blocks: the fitted blocks').
+    pub fn decimated(&self) -> TruthErrors {
+        TruthErrors {
+            pos_2d_m: self.pos_2d_m,
+            pos_3d_m: self.pos_3d_m,
+            vel_2d_m_s: self.vel_2d_m_s,
+            vel_3d_m_s: self.vel_3d_m_s,
+            roll_rad: self.roll_rad,
+            pitch_rad: self.pitch_rad,
+            heading_rad: self.heading_rad,
+        }
+    }
+
+    fn set_decimated(&mut self, t: &TruthErrors) {
+        self.pos_2d_m = t.pos_2d_m;
+        self.pos_3d_m = t.pos_3d_m;
+        self.vel_2d_m_s = t.vel_2d_m_s;
+        self.vel_3d_m_s = t.vel_3d_m_s;
+        self.roll_rad = t.roll_rad;
+        self.pitch_rad = t.pitch_rad;
+        self.heading_rad = t.heading_rad;
+    }
+
+    /// Add one truth sample of the IMU decimation: to the sums above, or, with time blocks
+    /// (`block`: the sample's block index and the block being accumulated), to the held-out
+    /// sums when its block is odd, and to the block's spread sums.
+    pub fn add_decimated(&mut self, e: &[f64; 7], block: Option<(u32, &mut BlockRun)>) {
+        match block {
+            Some((k, run)) => {
+                run.add(k, e, &mut self.block_spread);
+                if TruthBlocks::held_out(k) {
+                    self.held_out.add(*e);
+                } else {
+                    self.add_fitted(e);
+                }
+            }
+            None => self.add_fitted(e),
+        }
+    }
+
+    #[inline]
+    fn add_fitted(&mut self, e: &[f64; 7]) {
+        self.pos_2d_m.add(e[0]);
+        self.pos_3d_m.add(e[1]);
+        self.vel_2d_m_s.add(e[2]);
+        self.vel_3d_m_s.add(e[3]);
+        self.roll_rad.add(e[4]);
+        self.pitch_rad.add(e[5]);
+        self.heading_rad.add(e[6]);
+    }
+
+    /// Whether the truth errors were split into time blocks.
+    pub fn has_time_blocks(&self) -> bool {
+        !block_spread_is_empty(&self.block_spread)
+    }
+
+    /// The held-out blocks as a run of their own (decimated truth errors and spread of the
+    /// held-out blocks in the fitted fields, no split): scored like the fitted ones. None
+    /// without time blocks.
+    pub fn held_out_view(&self) -> Option<CandidateMetrics> {
+        if !self.has_time_blocks() {
+            return None;
+        }
+        let mut v = self.clone();
+        v.set_decimated(&self.held_out);
+        v.held_out = TruthErrors::default();
+        v.block_spread = [self.block_spread[1], BlockSpread::default()];
+        Some(v)
+    }
 }

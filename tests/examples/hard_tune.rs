@@ -64,6 +64,7 @@ fn main() {
         smoothed: false,
         outage_phases: 0,
         pick_rule: Default::default(),
+        time_blocks: None,
     };
     let _ = std::fs::remove_dir_all(out.join("tune"));
     let o = tune(cfg).unwrap();

@@ -38,5 +38,6 @@ pub fn cpu_sobol_sweep(
         smoothed: false,
         outage_phases: 0,
         pick_rule: Default::default(),
+        time_blocks: None,
     }
 }

@@ -30,6 +30,7 @@ fn default_drive_sweep_recovers_the_delay_and_reproduces_its_score() {
         smoothed: false,
         outage_phases: 0,
         pick_rule: Default::default(),
+        time_blocks: None,
     };
     let o = tune(cfg).unwrap();
     let tau = o.report.tau_ms.expect("τ was searched");
@@ -58,13 +59,19 @@ fn default_drive_sweep_recovers_the_delay_and_reproduces_its_score() {
     assert_eq!(best, o.best);
     let ld = load::default_drive(None).unwrap();
     let pd = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).unwrap();
-    let m = run_instance(&pd, &best, &RunOptions::default(), &mut |_| {});
-    let score = objective.terms.iter().map(|(t, w)| w * t.value(&m)).sum::<f64>();
+    // (the sweep scores the even time blocks and holds out the odd ones: the same split here)
+    let blocks =
+        RunOptions { truth_blocks: pd.truth_blocks(egi_host::tune::DEFAULT_TIME_BLOCKS), ..RunOptions::default() };
+    let mb = run_instance(&pd, &best, &blocks, &mut |_| {});
+    let score = objective.terms.iter().map(|(t, w)| w * t.value(&mb)).sum::<f64>();
     assert!(
         (score - o.report.best.score).abs() <= 1e-12 * score.abs(),
         "re-run score {score} vs tuned {}",
         o.report.best.score
     );
+    let held = objective.score_drive(&mb).holdout.expect("a held-out score");
+    assert_eq!(Some(held), o.report.best.holdout_score, "re-run held-out score");
+    let m = run_instance(&pd, &best, &RunOptions::default(), &mut |_| {});
     // the tuned 2D RMSE against the oracle (the simulator's true noise and delay on the
     // spec-sheet updates) and against the spec-sheet config itself
     let mut oracle = ld.base;
@@ -113,6 +120,7 @@ fn outage_objective_runs_with_the_default_plan_and_scores_drift() {
         smoothed: false,
         outage_phases: 0,
         pick_rule: Default::default(),
+        time_blocks: None,
     };
     let o = tune(cfg).unwrap();
     let plan = egi_host::tune::DEFAULT_OUTAGE_PLAN;
@@ -208,6 +216,7 @@ fn no_truth_nll_with_allan_noise_recovers_the_delay_within_1_ms() {
         smoothed: false,
         outage_phases: 0,
         pick_rule: Default::default(),
+        time_blocks: None,
     };
     let o = tune(cfg).unwrap();
     let tau = o.report.tau_ms.expect("τ was searched");

@@ -48,6 +48,7 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
         smoothed: false,
         outage_phases: 0,
         pick_rule: Default::default(),
+        time_blocks: None,
     };
     let mut o = tune(cfg).expect("sweep on lavapipe with the CPU re-check");
     assert!(o.backend.starts_with("software"), "backend {}", o.backend);

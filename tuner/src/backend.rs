@@ -40,6 +40,15 @@ pub struct EvalOptions {
     /// Artificial GNSS outages; `None` = every fix is used.
     #[serde(default)]
     pub outage: Option<OutagePlan>,
+    /// Truth objectives: cut each drive's truth span into this many equal time blocks and split
+    /// the truth errors by block, even blocks fitted and odd ones held out
+    /// (`CandidateMetrics::held_out`, `egi_kernels::metrics::TruthBlocks::over`); 0 = no split.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub time_blocks: u32,
+}
+
+fn is_zero(n: &u32) -> bool {
+    *n == 0
 }
 
 /// Why a backend could not evaluate a batch (a diverged candidate is *not* an error: it is

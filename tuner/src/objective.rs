@@ -136,10 +136,18 @@ impl Term {
     /// For an RMS `r = √(Σx²/n)` over `n` windows: the squares' mean has the standard error
     /// `s(x²)/√n` (sample standard deviation over the windows), and `r`, to first order, half
     /// of it divided by `r`.
+    ///
+    /// The truth terms, where the truth errors were split into time blocks
+    /// (`CandidateMetrics::block_spread`): the standard error from the spread over the fitted
+    /// blocks ([`egi_kernels::metrics::BlockSpread::rmse_se`]).
     pub fn std_error(self, m: &CandidateMetrics) -> Option<f64> {
         let (e, pow4) = match self {
             Term::Outage => (&m.outage_max_2d_m, m.outage_spread.max_pow4),
             Term::OutageEnd => (&m.outage_drift_2d_m, m.outage_spread.end_pow4),
+            Term::Rmse2d => return m.block_spread[0].rmse_se(0, &m.pos_2d_m),
+            Term::Rmse3d => return m.block_spread[0].rmse_se(1, &m.pos_3d_m),
+            Term::Velocity => return m.block_spread[0].rmse_se(3, &m.vel_3d_m_s),
+            Term::Heading => return m.block_spread[0].rmse_se(6, &m.heading_rad).map(|s| s / DEG),
             _ => return None,
         };
         let n = e.count;
@@ -323,8 +331,14 @@ impl Objective {
                 _ => None,
             };
         }
-        let windows = if self.needs_outage() { vec![m.outage_drift_2d_m.count] } else { Vec::new() };
-        DriveScore {
+        let windows = if self.needs_outage() {
+            vec![m.outage_drift_2d_m.count]
+        } else if m.has_time_blocks() {
+            m.block_spread.iter().map(|b| b.blocks).collect()
+        } else {
+            Vec::new()
+        };
+        let mut out = DriveScore {
             score: Some(s),
             reason: None,
             diverged: false,
@@ -333,7 +347,22 @@ impl Objective {
             holdout: None,
             holdout_se: None,
             windows,
+        };
+        if let Some(held) = m.held_out_view().filter(|_| self.all_truth()) {
+            // time blocks: the same objective over the held-out blocks
+            let h = self.score_drive(&held);
+            out.holdout = h.score;
+            out.holdout_se = h.score_se;
+            if h.score.is_none() {
+                out.reason = h.reason.map(|r| format!("held-out time blocks: {r}"));
+            }
         }
+        out
+    }
+
+    /// Whether every term compares with truth (the objectives that time blocks split).
+    pub fn all_truth(&self) -> bool {
+        !self.terms.is_empty() && self.terms.iter().all(|(t, _)| t.needs_truth())
     }
 
     /// Score one drive run at the phases of an outage plan (`per_phase[j]`: the metrics with
@@ -444,6 +473,9 @@ pub fn pool<'a>(runs: impl IntoIterator<Item = &'a CandidateMetrics>) -> Candida
         es(&mut m.roll_rad, &r.roll_rad);
         es(&mut m.pitch_rad, &r.pitch_rad);
         es(&mut m.heading_rad, &r.heading_rad);
+        truth(&mut m.held_out, &r.held_out);
+        m.block_spread[0].merge(&r.block_spread[0]);
+        m.block_spread[1].merge(&r.block_spread[1]);
         truth(&mut m.at_gnss, &r.at_gnss);
         inn(&mut m.gnss, &r.gnss);
         inn(&mut m.zupt, &r.zupt);

@@ -196,9 +196,16 @@ impl SweepSpec {
         }
     }
 
-    /// Whether candidates have a held-out score (outage phases ≥ 2).
+    /// Whether candidates have a held-out score (outage phases ≥ 2, or time blocks of a truth
+    /// objective).
     pub fn has_holdout(&self) -> bool {
-        self.phase_count() >= 2
+        self.phase_count() >= 2 || self.time_blocks_on()
+    }
+
+    /// Whether the truth errors are split into time blocks (`eval.time_blocks` ≥ 2 with an
+    /// objective whose every term compares with truth).
+    pub fn time_blocks_on(&self) -> bool {
+        self.eval.time_blocks >= 2 && self.objective.all_truth()
     }
 
     /// The evaluation options of each phase, in phase order.
@@ -251,6 +258,15 @@ impl SweepSpec {
         }
         if let Some(o) = &self.eval.outage {
             o.validate().map_err(|m| e(format!("eval.{m}")))?;
+        }
+        if self.eval.time_blocks == 1 {
+            return Err(e("eval.time_blocks = 1 splits nothing: give 0 (no held-out score) or at least 2 (egi tune --time-blocks)".into()));
+        }
+        if self.eval.time_blocks >= 2 && !self.objective.all_truth() {
+            return Err(e(format!(
+                "time blocks (eval.time_blocks = {}) split the truth errors; objective `{}` has a term without truth (an outage objective holds out phases: --outage-phases); give --time-blocks 0",
+                self.eval.time_blocks, self.objective
+            )));
         }
         if self.objective.needs_outage() && self.eval.outage.is_none() {
             return Err(e("objective `outage` needs eval.outage (an outage plan)".into()));
@@ -308,8 +324,11 @@ pub struct SweepReport {
     pub base_validation_score: Option<f64>,
     pub base_holdout_score: Option<f64>,
     /// Outage objectives: the windows each phase scored on each train drive (the base
-    /// config's run), `[drive][phase]`; even phases fit, odd ones are held out.
+    /// config's run), `[drive][phase]`; even phases fit, odd ones are held out. Truth
+    /// objectives split into time blocks: `[drive][fitted blocks, held-out blocks]`.
     pub outage_windows: Vec<Vec<u64>>,
+    /// Truth objectives: the time blocks each drive's truth span was cut into (0 = none).
+    pub time_blocks: u32,
     /// How the best was picked (`PickRule::describe` with held-out phases, else the lowest
     /// score).
     pub selection: String,
@@ -802,6 +821,9 @@ impl<'a, 'b> Engine<'a, 'b> {
     /// config's run (or, when it diverged, the candidate with the most windows so far) scored
     /// them.
     fn check_windows(&self) -> Result<(), TunerError> {
+        if self.spec.time_blocks_on() {
+            return self.check_blocks();
+        }
         if !self.spec.objective.needs_outage() {
             return Ok(());
         }
@@ -843,6 +865,50 @@ impl<'a, 'b> Engine<'a, 'b> {
                 plan.period_s,
                 plan.start_after_s,
                 if k == 1 { "" } else { "s" }
+            ),
+        })
+    }
+
+    /// Truth objectives split into time blocks: refuse to judge candidates by fewer than
+    /// [`select::MIN_WINDOWS`] fitted (or held-out) blocks with truth on the train drives, as
+    /// the run with the most blocks so far scored them.
+    fn check_blocks(&self) -> Result<(), TunerError> {
+        let count = |r: &Row| -> (u64, u64) {
+            let fit = r.per_drive.iter().map(|d| d.windows.first().copied().unwrap_or(0)).sum();
+            let held = r.per_drive.iter().map(|d| d.windows.get(1).copied().unwrap_or(0)).sum();
+            (fit, held)
+        };
+        let Some(r) = self.rows.values().filter(|r| r.score.is_finite()).max_by_key(|r| {
+            let (f, h) = count(r);
+            (f.min(h), std::cmp::Reverse(r.id))
+        }) else {
+            return Ok(());
+        };
+        let (fit, held) = count(r);
+        if fit >= select::MIN_WINDOWS && held >= select::MIN_WINDOWS {
+            return Ok(());
+        }
+        let per: Vec<String> = r
+            .per_drive
+            .iter()
+            .enumerate()
+            .map(|(d, s)| {
+                format!(
+                    "drive {d}: {} fitted, {} held out",
+                    s.windows.first().unwrap_or(&0),
+                    s.windows.get(1).unwrap_or(&0)
+                )
+            })
+            .collect();
+        Err(TunerError::Objective {
+            objective: self.spec.objective.to_string(),
+            msg: format!(
+                "too few time blocks with truth to judge candidates by: {fit} fitted and {held} held-out blocks (the fewest is {} of each); {} ({} blocks per drive, even ones fitted, odd ones held out). \
+                 Cut the drives into more blocks (egi tune --time-blocks, at least {}), or give more train drives or truth over more of the drive",
+                select::MIN_WINDOWS,
+                per.join(", "),
+                self.spec.eval.time_blocks,
+                2 * select::MIN_WINDOWS
             ),
         })
     }
@@ -1167,12 +1233,12 @@ impl<'a, 'b> Engine<'a, 'b> {
         let selection = if holdout {
             spec.pick_rule.describe().to_string()
         } else {
-            "lowest score (no held-out phases)".to_string()
+            "lowest score (no held-out phases or time blocks)".to_string()
         };
         if let Some(h) = best_holdout {
             if best.score > 0.0 && h > best.score * (1.0 + select::HOLDOUT_WARN_REL) {
                 let w = format!(
-                    "the pick's held-out score {h:.6} is {:.0} % worse than its fitting score {:.6} (more than {:.0} %): the tuned settings hold less well on the windows they were not fitted to; score more windows (a longer drive, more train drives, more phases) or search a smaller space",
+                    "the pick's held-out score {h:.6} is {:.0} % worse than its fitting score {:.6} (more than {:.0} %): the tuned settings hold less well on the windows they were not fitted to; score more windows or blocks (a longer drive, more train drives, more phases or time blocks) or search a smaller space",
                     (h / best.score - 1.0) * 100.0,
                     best.score,
                     select::HOLDOUT_WARN_REL * 100.0
@@ -1181,7 +1247,7 @@ impl<'a, 'b> Engine<'a, 'b> {
                 self.warnings.push(w);
             }
         }
-        let outage_windows: Vec<Vec<u64>> = if spec.objective.needs_outage() {
+        let outage_windows: Vec<Vec<u64>> = if spec.objective.needs_outage() || spec.time_blocks_on() {
             base_row
                 .as_ref()
                 .filter(|r| r.score.is_finite())
@@ -1242,6 +1308,7 @@ impl<'a, 'b> Engine<'a, 'b> {
             base_validation_score,
             base_holdout_score,
             outage_windows,
+            time_blocks: if spec.time_blocks_on() { spec.eval.time_blocks } else { 0 },
             selection,
             top_two,
             tau_ms: tau_idx.map(|i| best.values[i]),
@@ -1436,7 +1503,8 @@ pub fn constrained_note(rows: &[SensitivityRow]) -> Option<String> {
 
 /// Score `params` on `drives` through `be`: each drive run at each phase of the spec's outage
 /// plan ([`SweepSpec::phase_options`]), the phases' metrics scored together
-/// ([`Objective::score_phases`]); `[candidate][drive]`. The one place where metrics become
+/// ([`Objective::score_phases`]), a validation drive without time blocks (its whole truth
+/// span); `[candidate][drive]`. The one place where metrics become
 /// scores, for the sweep, its reference re-check and the shards alike.
 pub(crate) fn score_on_drives(
     be: &mut dyn Backend,
@@ -1446,12 +1514,14 @@ pub(crate) fn score_on_drives(
     batch: u64,
 ) -> Result<Vec<Vec<DriveScore>>, TunerError> {
     let phases = spec.phase_options();
+    // validation drives are held out whole: their truth objectives score the whole truth span
+    let whole: Vec<EvalOptions> = phases.iter().map(|o| EvalOptions { time_blocks: 0, ..o.clone() }).collect();
     let mut out: Vec<Vec<DriveScore>> = vec![Vec::with_capacity(drives.len()); params.len()];
     for &d in drives {
         let wrap = |source: BackendError, name: String| TunerError::Backend { backend: name, drive: d, batch, source };
         let mut per: Vec<Vec<egi_kernels::metrics::CandidateMetrics>> =
             vec![Vec::with_capacity(phases.len()); params.len()];
-        for opts in &phases {
+        for opts in if spec.validation_drives.contains(&d) { &whole } else { &phases } {
             let metrics = be.evaluate(d, params, opts).map_err(|e| wrap(e, be.describe()))?;
             if metrics.len() != params.len() {
                 let e = BackendError::CountMismatch { expected: params.len(), got: metrics.len() };
@@ -1524,12 +1594,21 @@ impl SweepReport {
         if let Some(h) = self.best.holdout_score {
             let _ = writeln!(
                 s,
-                "score (held-out outage phases, {of}): best {h:.6}, base {}{}",
+                "score (held-out {}, {of}): best {h:.6}, base {}{}",
+                if self.time_blocks > 0 { "time blocks" } else { "outage phases" },
                 self.base_holdout_score.map_or("-".into(), |b| format!("{b:.6}")),
                 self.base_holdout_score.map_or(String::new(), |b| gain(h, b))
             );
         }
-        if !self.outage_windows.is_empty() {
+        if self.time_blocks > 0 {
+            let fit: u64 = self.outage_windows.iter().map(|w| w.first().copied().unwrap_or(0)).sum();
+            let held: u64 = self.outage_windows.iter().map(|w| w.get(1).copied().unwrap_or(0)).sum();
+            let _ = writeln!(
+                s,
+                "{} time blocks per drive (its truth span cut in equal parts): {fit} blocks fitted (even), {held} held out (odd); picked by {}",
+                self.time_blocks, self.selection
+            );
+        } else if !self.outage_windows.is_empty() {
             let k = self.outage_windows.iter().map(|w| w.len()).max().unwrap_or(0);
             let fit: u64 = self.outage_windows.iter().flat_map(|w| w.iter().step_by(2)).sum();
             let held: u64 = self.outage_windows.iter().flat_map(|w| w.iter().skip(1).step_by(2)).sum();

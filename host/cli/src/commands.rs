@@ -597,6 +597,13 @@ pub struct TuneArgs {
     /// stays an honest check; it tuned less well on the drives measured, BENCHMARKS.md).
     #[arg(long, value_name = "RULE", default_value_t = egi_tuner::select::PickRule::default())]
     pub pick_rule: egi_tuner::select::PickRule,
+    /// Truth objectives (rmse2d, rmse3d, velocity, heading): cut each drive's truth span into N
+    /// equal time blocks; even blocks are fitted, odd ones held out, and the best is picked as
+    /// with held-out phases (--pick-rule), from one run per candidate. Default 12 (6 of each,
+    /// the fewest the tuner judges by); 0: no held-out score (the lowest score over the whole
+    /// drive).
+    #[arg(long, value_name = "N")]
+    pub time_blocks: Option<u32>,
     /// How many of the best candidates the recording replays.
     #[arg(long, default_value_t = 3)]
     pub rerun_top_k: usize,
@@ -713,6 +720,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         smoothed: a.smoothed,
         outage_phases: a.outage_phases,
         pick_rule: a.pick_rule,
+        time_blocks: a.time_blocks,
     };
     println!("updates on in the base: {}", load::updates_on(&cfg.train[0].base));
     let t = std::time::Instant::now();

@@ -19,10 +19,12 @@ use bytemuck::Zeroable;
 use egi_kernels::gpu_layout::{
     cov_from_f32, cov_to_f32, gnss_flags, packed_index, GpuFilterDispatch, GpuFilterState, GpuFilterStateF32, GpuGnss,
     GpuImu, GpuImuF32, GpuNav, GpuNavF32, GpuParams, GpuTrajPoint, GpuTrajPointF32, GpuTruth, GpuTruthF32, PackedCov,
-    PackedCovF32, ToF32, ToGpu, NONE_U32, STATS_GNSS_DOWNWEIGHTED, STATS_GNSS_WAY_BACK,
+    PackedCovF32, ToF32, ToGpu, BLOCK_SPREAD_LEN, NONE_U32, STATS_GNSS_DOWNWEIGHTED, STATS_GNSS_WAY_BACK,
 };
 use egi_kernels::mech::NavNominal;
-use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason, ErrorSums, InnovationStats, TruthErrors};
+use egi_kernels::metrics::{
+    BlockRun, BlockSpread, CandidateMetrics, Divergence, DivergenceReason, ErrorSums, InnovationStats, TruthErrors,
+};
 use egi_kernels::outage::OutagePlan;
 use egi_kernels::state::*;
 use egi_kernels::{FilterParams, ImuIncrementSpan};
@@ -371,6 +373,28 @@ fn metrics_of(nav: &GpuNav, st: &GpuFilterState) -> CandidateMetrics {
         reason,
     });
     let g = egi_kernels::gpu_layout::ERRS_AT_GNSS;
+    let ho = egi_kernels::gpu_layout::ERRS_HELD_OUT;
+    let truth = |b: usize| TruthErrors {
+        pos_2d_m: sums(&st.errs[b]),
+        pos_3d_m: sums(&st.errs[b + 1]),
+        vel_2d_m_s: sums(&st.errs[b + 2]),
+        vel_3d_m_s: sums(&st.errs[b + 3]),
+        roll_rad: sums(&st.errs[b + 4]),
+        pitch_rad: sums(&st.errs[b + 5]),
+        heading_rad: sums(&st.errs[b + 6]),
+    };
+    // the time blocks' spread, with the block still open at the end closed (`BlockRun::close`,
+    // as the run cursor's epilogue does)
+    let mut block_spread = [0, 1].map(|p| {
+        let v = &st.blk_spread[p * BLOCK_SPREAD_LEN..(p + 1) * BLOCK_SPREAD_LEN];
+        BlockSpread {
+            blocks: v[0] as u64,
+            sum_n2: v[1],
+            sum_s2: std::array::from_fn(|j| v[2 + j]),
+            sum_sn: std::array::from_fn(|j| v[9 + j]),
+        }
+    });
+    BlockRun { index: st.blk_k, n: st.blk_n, s: st.blk_s }.close(&mut block_spread);
     CandidateMetrics {
         // the kernel coasts across recording gaps as the CPU core does, without counting them
         gaps: Default::default(),
@@ -386,15 +410,9 @@ fn metrics_of(nav: &GpuNav, st: &GpuFilterState) -> CandidateMetrics {
         // maximum, no spread (the tuner's `outage` objective says so and names `outage-end`)
         outage_max_2d_m: Default::default(),
         outage_spread: Default::default(),
-        at_gnss: TruthErrors {
-            pos_2d_m: sums(&st.errs[g]),
-            pos_3d_m: sums(&st.errs[g + 1]),
-            vel_2d_m_s: sums(&st.errs[g + 2]),
-            vel_3d_m_s: sums(&st.errs[g + 3]),
-            roll_rad: sums(&st.errs[g + 4]),
-            pitch_rad: sums(&st.errs[g + 5]),
-            heading_rad: sums(&st.errs[g + 6]),
-        },
+        at_gnss: truth(g),
+        held_out: truth(ho),
+        block_spread,
         gnss: gnss_istats(&st.stats),
         zupt: istats(&st.stats[4..8], 3),
         nhc: istats(&st.stats[8..12], 2),
@@ -777,6 +795,8 @@ impl GpuBatch {
                 jobs.push(GpuFilterDispatch {
                     error_bound_m: run.error_bound_m,
                     truth_max_gap_s: 1.0,
+                    truth_block_start_s: run.truth_blocks.map_or(0.0, |b| b.start_s),
+                    truth_block_length_s: run.truth_blocks.map_or(0.0, |b| b.length_s),
                     first_sample: s0,
                     n_samples: ns,
                     first_instance: i0 as u32,

@@ -74,8 +74,8 @@ impl Backend for GpuBackend {
         candidates: &[FilterParams],
         opts: &EvalOptions,
     ) -> Result<Vec<CandidateMetrics>, BackendError> {
-        let mut run = self.run.clone();
-        run.outage = opts.outage;
+        let d = self.batch.drive(drive).ok_or(BackendError::NoSuchDrive { drive, count: self.batch.drive_count() })?;
+        let run = self.run.for_batch(d, opts);
         self.batch.evaluate(drive, candidates, &run).map_err(|e| BackendError::Device(e.to_string()))
     }
 }

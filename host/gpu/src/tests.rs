@@ -486,7 +486,7 @@ pub(crate) fn metric_floors(prec: Precision) -> (f64, f64) {
 pub(crate) fn error_sum_pairs<'a>(
     g: &'a CandidateMetrics,
     c: &'a CandidateMetrics,
-) -> [(&'static str, &'a egi_kernels::metrics::ErrorSums, &'a egi_kernels::metrics::ErrorSums); 15] {
+) -> [(&'static str, &'a egi_kernels::metrics::ErrorSums, &'a egi_kernels::metrics::ErrorSums); 22] {
     [
         ("pos_2d_m", &g.pos_2d_m, &c.pos_2d_m),
         ("pos_3d_m", &g.pos_3d_m, &c.pos_3d_m),
@@ -503,6 +503,13 @@ pub(crate) fn error_sum_pairs<'a>(
         ("at_gnss.roll_rad", &g.at_gnss.roll_rad, &c.at_gnss.roll_rad),
         ("at_gnss.pitch_rad", &g.at_gnss.pitch_rad, &c.at_gnss.pitch_rad),
         ("at_gnss.heading_rad", &g.at_gnss.heading_rad, &c.at_gnss.heading_rad),
+        ("held_out.pos_2d_m", &g.held_out.pos_2d_m, &c.held_out.pos_2d_m),
+        ("held_out.pos_3d_m", &g.held_out.pos_3d_m, &c.held_out.pos_3d_m),
+        ("held_out.vel_2d_m_s", &g.held_out.vel_2d_m_s, &c.held_out.vel_2d_m_s),
+        ("held_out.vel_3d_m_s", &g.held_out.vel_3d_m_s, &c.held_out.vel_3d_m_s),
+        ("held_out.roll_rad", &g.held_out.roll_rad, &c.held_out.roll_rad),
+        ("held_out.pitch_rad", &g.held_out.pitch_rad, &c.held_out.pitch_rad),
+        ("held_out.heading_rad", &g.held_out.heading_rad, &c.held_out.heading_rad),
     ]
 }
 
@@ -579,12 +586,29 @@ pub(crate) fn assert_metrics_agree(
             a.max_abs,
             b.max_abs
         );
+        // a signed sum can cancel far below its terms: 1 % of it, or 1 % of Σ|e|'s bound
+        // √(n·Σe²) (the mean within 1 % of the RMS)
+        let scale = (a.count as f64 * a.sum_sq.max(b.sum_sq)).sqrt();
         assert!(
-            rel_ok(a.sum, b.sum, 0.01, floor * a.count as f64),
+            rel_ok(a.sum, b.sum, 0.01, floor * a.count as f64 + 0.01 * scale),
             "instance {k}: {name}.sum GPU {:e} CPU {:e}",
             a.sum,
             b.sum
         );
+    }
+    // the time blocks' spread (the truth objectives' standard errors): same blocks, sums to 1 %
+    for (p, (a, b)) in g.block_spread.iter().zip(&c.block_spread).enumerate() {
+        assert_eq!(a.blocks, b.blocks, "instance {k}: block_spread[{p}].blocks GPU {} CPU {}", a.blocks, b.blocks);
+        assert_eq!(a.sum_n2, b.sum_n2, "instance {k}: block_spread[{p}].sum_n2");
+        for j in 0..7 {
+            // a squared error's floor (ERRS_ORDER: the attitude errors from index 4 on)
+            let f = if j >= 4 { floor_rad * floor_rad } else { floor_m * floor_m };
+            assert!(
+                rel_ok(a.sum_sn[j], b.sum_sn[j], 0.01, f * a.sum_n2)
+                    && rel_ok(a.sum_s2[j], b.sum_s2[j], 0.02, f * f * a.sum_n2),
+                "instance {k}: block_spread[{p}] quantity {j}: GPU {a:?} CPU {b:?}"
+            );
+        }
     }
     for (name, a, b) in
         [("gnss", &g.gnss, &c.gnss), ("zupt", &g.zupt, &c.zupt), ("nhc", &g.nhc, &c.nhc), ("zihr", &g.zihr, &c.zihr)]
@@ -741,12 +765,19 @@ pub(crate) fn agreement_on(
     let id = batch.add_drive(drive.clone()).unwrap();
     let mut rng = Rng::new(99);
     let params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
+    // with the truth errors split into time blocks (held out and spread compared too)
     let run = RunOptions {
         outage: Some(egi_kernels::outage::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
+        truth_blocks: drive.truth_blocks(6),
         ..RunOptions::default()
     };
+    assert!(run.truth_blocks.is_some(), "the agreement drive has truth to split");
     let gpu = batch.evaluate(id, &params, &run).unwrap();
     let cpu = cpu_reference(&drive, &params, &run);
+    assert!(
+        cpu.iter().all(|m| m.diverged.is_some() || (m.held_out.pos_2d_m.count > 0 && m.block_spread[1].blocks >= 2)),
+        "every instance that ran holds held-out blocks"
+    );
     if std::env::var_os("EGI_GPU_TEST_DUMP").is_some() {
         for (k, p) in params.iter().enumerate() {
             let u = &p.updates;
@@ -875,10 +906,11 @@ fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Pr
 fn dispatch_chunking_does_not_change_results(pref: AdapterPreference, prec: Precision, layout: LayoutPreference) {
     let drive = egi_runner::synthetic::synthetic_drive(20.0, 2);
     let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
+    // time blocks of 4 s: the block being accumulated crosses the dispatches' sample chunks
+    let run = RunOptions { truth_blocks: drive.truth_blocks(5), ..RunOptions::default() };
     let id = batch.add_drive(drive).unwrap();
     let mut rng = Rng::new(23);
     let params: Vec<FilterParams> = (0..150).map(|_| random_params(&mut rng)).collect();
-    let run = RunOptions::default();
     let a = batch.evaluate(id, &params, &run).unwrap();
     let again = batch.evaluate(id, &params, &run).unwrap();
     batch.plan.max_instance_steps_per_dispatch = 64 * 64;

@@ -46,8 +46,7 @@ impl CpuBackend {
     /// Evaluate candidates on one drive, in parallel.
     pub fn evaluate_on(&self, drive: usize, candidates: &[FilterParams], opts: &EvalOptions) -> Vec<CandidateMetrics> {
         let d = &self.drives[drive];
-        let mut run = self.run.clone();
-        run.outage = opts.outage;
+        let run = self.run.for_batch(d, opts);
         match self.kernel {
             Kernel::Scalar => candidates.par_iter().map(|p| run_instance(d, p, &run, &mut |_| {})).collect(),
             Kernel::Batched => crate::cpu_batched::evaluate(d, candidates, &run),

@@ -180,7 +180,17 @@ mod tests {
             (&b.at_gnss.roll_rad, &s.at_gnss.roll_rad),
             (&b.at_gnss.pitch_rad, &s.at_gnss.pitch_rad),
             (&b.at_gnss.heading_rad, &s.at_gnss.heading_rad),
+            (&b.held_out.pos_2d_m, &s.held_out.pos_2d_m),
+            (&b.held_out.pos_3d_m, &s.held_out.pos_3d_m),
+            (&b.held_out.vel_3d_m_s, &s.held_out.vel_3d_m_s),
+            (&b.held_out.heading_rad, &s.held_out.heading_rad),
         ];
+        for (x, y) in b.block_spread.iter().zip(&s.block_spread) {
+            assert_eq!((x.blocks, x.sum_n2), (y.blocks, y.sum_n2), "instance {k}: time blocks");
+            for j in 0..7 {
+                worst = worst.max(rel(x.sum_s2[j], y.sum_s2[j])).max(rel(x.sum_sn[j], y.sum_sn[j]));
+            }
+        }
         for (i, (x, y)) in sums.iter().enumerate() {
             assert_eq!(x.count, y.count, "instance {k}: error sum {i} count");
             for (a, c) in [(x.sum, y.sum), (x.sum_sq, y.sum_sq), (x.max_abs, y.max_abs)] {
@@ -207,6 +217,8 @@ mod tests {
     fn run_opts() -> RunOptions {
         RunOptions {
             outage: Some(egi_kernels::outage::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),
+            // the truth errors split into time blocks of 7 s (as many as each test's drive holds)
+            truth_blocks: Some(egi_kernels::metrics::TruthBlocks { start_s: 0.0, length_s: 7.0 }),
             ..RunOptions::default()
         }
     }

@@ -11,7 +11,7 @@
 
 use egi_kernels::earth::ned_offset_m;
 use egi_kernels::filter_core::{FilterCore, ImuStatus};
-use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason};
+use egi_kernels::metrics::{BlockRun, CandidateMetrics, Divergence, DivergenceReason};
 use egi_kernels::updates::antenna_position;
 use egi_kernels::{FilterParams, GnssFix, ImuSample};
 use nalgebra::Vector3;
@@ -87,6 +87,8 @@ pub struct RunCursor<'a> {
     /// GNSS fixes applied (accepted or gated out) before this sample's push: the step that
     /// applies one is a GNSS epoch for `CandidateMetrics::at_gnss`.
     gnss_seen: u64,
+    /// The time block being accumulated (with `RunOptions::truth_blocks`).
+    block: BlockRun,
     done: bool,
 }
 
@@ -113,6 +115,7 @@ impl<'a> RunCursor<'a> {
             in_outage: false,
             used: 0,
             gnss_seen: 0,
+            block: BlockRun::default(),
             done: false,
         }
     }
@@ -230,7 +233,8 @@ impl<'a> RunCursor<'a> {
                 let e = truth_errors(&f.nav_state(), &tr);
                 // NaN counts as past the bound
                 let bound_hit = (e[1].is_nan() || e[1] > self.opts.error_bound_m) && f.diverged().is_none();
-                add_truth_errors(&mut self.m, &e, decimated, epoch, bound_hit);
+                let blocks = self.opts.truth_blocks.as_ref().map(|b| (b, &mut self.block));
+                add_truth_errors(&mut self.m, t, &e, (decimated, epoch, bound_hit), blocks);
                 if bound_hit {
                     self.m.diverged =
                         Some(Divergence { step: f.steps(), t_s: t, reason: DivergenceReason::ErrorBound });
@@ -243,7 +247,8 @@ impl<'a> RunCursor<'a> {
     }
 
     /// The instance's metrics at the end of its run.
-    pub fn finish(self, f: &FilterCore) -> CandidateMetrics {
+    pub fn finish(mut self, f: &FilterCore) -> CandidateMetrics {
+        self.block.close(&mut self.m.block_spread);
         let mut m = self.m;
         m.steps = f.steps();
         if m.diverged.is_none() {

@@ -5,7 +5,7 @@ use egi_datasets::Drive;
 use egi_kernels::align::{self, FineAlignConfig};
 use egi_kernels::earth::{self, ned_offset_m};
 use egi_kernels::filter::Filter;
-use egi_kernels::metrics::CandidateMetrics;
+use egi_kernels::metrics::{BlockRun, CandidateMetrics, TruthBlocks};
 use egi_kernels::outage::OutagePlan;
 use egi_kernels::rot::wrap_pi;
 use egi_kernels::{FilterParams, GnssFix, ImuIncrementSpan, ImuSample, InitialState, NavState};
@@ -73,6 +73,16 @@ impl PreparedDrive {
         let mut f = Filter::new(params, &self.init);
         f.set_increment_span(self.imu_increment_span);
         f
+    }
+
+    /// `n` equal time blocks over the span in which a run compares with truth (from the
+    /// later of the filter's start and the first truth sample to the earlier of the last IMU
+    /// sample and the last truth sample); None for n < 2 or no such span.
+    pub fn truth_blocks(&self, n: u32) -> Option<TruthBlocks> {
+        let (first, last) = (self.truth.first()?, self.truth.last()?);
+        let start = first.t_s.max(self.init.nav.t_s);
+        let end = last.t_s.min(self.imu.last().map_or(f64::NEG_INFINITY, |s| s.t_s));
+        TruthBlocks::over(start, end, n)
     }
 
     /// Samples that the filter will process (for filter-steps/s figures).
@@ -236,6 +246,9 @@ pub struct RunOptions {
     pub error_bound_m: f64,
     /// Stop after this many IMU steps (None = the whole drive).
     pub max_steps: Option<usize>,
+    /// Split the truth errors of the IMU decimation into time blocks (fitted and held out,
+    /// `CandidateMetrics::held_out`); None = no split.
+    pub truth_blocks: Option<TruthBlocks>,
 }
 
 impl Default for RunOptions {
@@ -244,7 +257,15 @@ impl Default for RunOptions {
         // with the GNSS epochs scores only the instants right after (or before) each update,
         // which a tuner can game with the R scale and τ (seen on kf-gins-track-hard: −19 %
         // at 1 Hz, 0 % at 10 Hz).
-        RunOptions { eval_every_n: 20, outage: None, error_bound_m: 1000.0, max_steps: None }
+        RunOptions { eval_every_n: 20, outage: None, error_bound_m: 1000.0, max_steps: None, truth_blocks: None }
+    }
+}
+
+impl RunOptions {
+    /// These options with a tuner batch's options applied on drive `drive`: its outage plan,
+    /// and its time blocks over the drive's truth span.
+    pub fn for_batch(&self, drive: &PreparedDrive, opts: &egi_tuner::backend::EvalOptions) -> RunOptions {
+        RunOptions { outage: opts.outage, truth_blocks: drive.truth_blocks(opts.time_blocks), ..self.clone() }
     }
 }
 
@@ -305,26 +326,28 @@ fn run_instance_inner(
     run.finish(f.core())
 }
 
-/// Errors of `n` against truth `tr`, in `TruthErrors::add`'s order: horizontal and 3D position
-/// (m), horizontal and 3D velocity (m/s), roll, pitch, heading (rad, wrapped).
-/// Add one step's errors against truth `e` (from [`truth_errors`]) to the sums of the schedules
-/// that sample it: the IMU decimation, and the GNSS epochs unless the decimation's bound check
-/// ends the run at this step (the order the GPU kernels and the batched CPU kernel keep too).
-pub fn add_truth_errors(m: &mut CandidateMetrics, e: &[f64; 7], decimated: bool, epoch: bool, bound_hit: bool) {
+/// Add one step's errors against truth `e` (from [`truth_errors`]) at time `t_s` to the sums
+/// of the schedules that sample it: the IMU decimation (split by time block when `blocks` is
+/// given: the blocks and the block being accumulated), and the GNSS epochs unless the
+/// decimation's bound check ends the run at this step (the order the GPU kernels and the
+/// batched CPU kernel keep too).
+pub fn add_truth_errors(
+    m: &mut CandidateMetrics,
+    t_s: f64,
+    e: &[f64; 7],
+    (decimated, epoch, bound_hit): (bool, bool, bool),
+    blocks: Option<(&TruthBlocks, &mut BlockRun)>,
+) {
     if decimated {
-        m.pos_2d_m.add(e[0]);
-        m.pos_3d_m.add(e[1]);
-        m.vel_2d_m_s.add(e[2]);
-        m.vel_3d_m_s.add(e[3]);
-        m.roll_rad.add(e[4]);
-        m.pitch_rad.add(e[5]);
-        m.heading_rad.add(e[6]);
+        m.add_decimated(e, blocks.map(|(b, run)| (b.index(t_s), run)));
     }
     if epoch && !(decimated && bound_hit) {
         m.at_gnss.add(*e);
     }
 }
 
+/// Errors of `n` against truth `tr`, in `TruthErrors::add`'s order: horizontal and 3D position
+/// (m), horizontal and 3D velocity (m/s), roll, pitch, heading (rad, wrapped).
 pub fn truth_errors(n: &NavState, tr: &NavState) -> [f64; 7] {
     let d = ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, n.lat_rad, n.lon_rad, n.h_m);
     let dv = Vector3::from(n.vel_ned_m_s) - Vector3::from(tr.vel_ned_m_s);

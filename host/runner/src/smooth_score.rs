@@ -6,7 +6,7 @@
 
 use egi_kernels::earth::ned_offset_m;
 use egi_kernels::mech::NavNominal;
-use egi_kernels::metrics::{CandidateMetrics, Divergence, DivergenceReason};
+use egi_kernels::metrics::{BlockRun, CandidateMetrics, Divergence, DivergenceReason};
 use egi_kernels::updates::antenna_position;
 use egi_kernels::FilterParams;
 use nalgebra::Vector3;
@@ -54,6 +54,7 @@ pub fn smoothed_metrics(
     let mut before: Option<(f64, (f64, f64, f64))> = None;
     // the largest drift over the open window's withheld fixes so far
     let mut window_max = 0.0f64;
+    let mut block = BlockRun::default();
     for ep in &s.scoring_epochs {
         let t = ep.point.nav.t_s;
         if ep.tags & tag::BEFORE_WITHHELD != 0 {
@@ -87,7 +88,8 @@ pub fn smoothed_metrics(
             if let Some(tr) = truth.at(t) {
                 let e = truth_errors(&ep.point.nav, &tr);
                 let bound_hit = e[1].is_nan() || e[1] > run.error_bound_m;
-                add_truth_errors(&mut m, &e, decimated, epoch, bound_hit);
+                let blocks = run.truth_blocks.as_ref().map(|b| (b, &mut block));
+                add_truth_errors(&mut m, t, &e, (decimated, epoch, bound_hit), blocks);
                 if bound_hit {
                     m.diverged = Some(Divergence { step: 0, t_s: t, reason: DivergenceReason::ErrorBound });
                     break;
@@ -95,6 +97,7 @@ pub fn smoothed_metrics(
             }
         }
     }
+    block.close(&mut m.block_spread);
     m.steps = s.stats.imu_steps;
     let f = &s.forward_stats;
     (m.gnss, m.zupt, m.nhc, m.zihr) = (f.gnss, f.zupt, f.nhc, f.zihr);
@@ -150,6 +153,16 @@ mod tests {
         // innovations, steps, final state: the forward pass's
         assert_eq!((sm.gnss, sm.zupt, sm.nhc, sm.zihr), (fw.gnss, fw.zupt, fw.nhc, fw.zihr));
         assert_eq!((sm.steps, sm.final_nav), (fw.steps, fw.final_nav));
+        // time blocks split the same samples into fitted and held-out ones, forward and smoothed
+        let tb = egi_kernels::metrics::TruthBlocks { start_s: p.init.nav.t_s, length_s: 10.0 };
+        let blocks = RunOptions { truth_blocks: Some(tb), ..run };
+        let (smb, fwb) = (smoothed_metrics(&p, &base, &blocks).unwrap(), run_instance(&p, &base, &blocks, &mut |_| {}));
+        for (b, whole) in [(&smb, &sm), (&fwb, &fw)] {
+            assert_eq!(b.pos_2d_m.count + b.held_out.pos_2d_m.count, whole.pos_2d_m.count);
+            assert!(rel(b.pos_2d_m.sum_sq + b.held_out.pos_2d_m.sum_sq, whole.pos_2d_m.sum_sq) < 1e-9);
+            assert!(b.held_out.pos_2d_m.count > 0 && b.block_spread[0].blocks >= 2 && b.block_spread[1].blocks >= 2);
+            assert_eq!(b.at_gnss, whole.at_gnss, "the GNSS-epoch errors are not split");
+        }
     }
 
     /// With artificial outages the smoothed drift is measured at the same withheld fixes as the

@@ -36,7 +36,7 @@ impl SmoothedCpuBackend {
         opts: &EvalOptions,
     ) -> Result<Vec<CandidateMetrics>, BackendError> {
         let d = self.drive(drive)?;
-        let run = RunOptions { outage: opts.outage, ..self.run.clone() };
+        let run = self.run.for_batch(d, opts);
         candidates
             .par_iter()
             .enumerate()

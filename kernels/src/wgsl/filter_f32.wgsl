@@ -183,6 +183,65 @@ fn add_err(k: u32, e: f32) {
     }
 }
 
+// metrics::TruthBlocks::index: the largest k with start + k·length ≤ t, from the block being
+// accumulated on (the used steps' times only grow)
+fn truth_block_of(t: Time) -> u32 {
+    let start = Time(fd.truth_block_start_c, vec2<f32>(fd.truth_block_start_hi, fd.truth_block_start_lo));
+    let len = vec2<f32>(fd.truth_block_length_hi, fd.truth_block_length_lo);
+    var k = st.blk_k;
+    loop {
+        if (time_le(time_add(start, df_mul_f(len, f32(k + 1u)), fd.time_unit_s), t)) {
+            k = k + 1u;
+        } else {
+            break;
+        }
+    }
+    return k;
+}
+
+fn blk_get(i: u32) -> vec2<f32> {
+    return vec2<f32>(st.blk_spread[2u * i], st.blk_spread[2u * i + 1u]);
+}
+
+fn blk_acc(i: u32, v: vec2<f32>) {
+    let r = df_add(blk_get(i), v);
+    st.blk_spread[2u * i] = r.x;
+    st.blk_spread[2u * i + 1u] = r.y;
+}
+
+// metrics::BlockRun::close: the block being accumulated into its parity's BlockSpread (df64)
+fn block_close() {
+    let n = vec2<f32>(st.blk_n[0], st.blk_n[1]);
+    if (n.x > 0.0f) {
+        let o = BLOCK_SPREAD_LEN * (st.blk_k % 2u);
+        blk_acc(o, vec2<f32>(1.0f, 0.0f));
+        blk_acc(o + 1u, df_mul(n, n));
+        for (var j = 0u; j < 7u; j = j + 1u) {
+            let sj = vec2<f32>(st.blk_s[2u * j], st.blk_s[2u * j + 1u]);
+            blk_acc(o + 2u + j, df_mul(sj, sj));
+            blk_acc(o + 9u + j, df_mul(sj, n));
+        }
+    }
+    st.blk_n = array<f32, 2>();
+    st.blk_s = array<f32, 14>();
+    st.blk_k = 0u;
+}
+
+// metrics::BlockRun::add
+fn block_add(k: u32, e: array<f32, 7>) {
+    if (st.blk_n[0] > 0.0f && k != st.blk_k) {
+        block_close();
+    }
+    st.blk_k = k;
+    let n = df_add_f(vec2<f32>(st.blk_n[0], st.blk_n[1]), 1.0f);
+    st.blk_n = array<f32, 2>(n.x, n.y);
+    for (var j = 0u; j < 7u; j = j + 1u) {
+        let r = df_add(vec2<f32>(st.blk_s[2u * j], st.blk_s[2u * j + 1u]), two_prod(e[j], e[j]));
+        st.blk_s[2u * j] = r.x;
+        st.blk_s[2u * j + 1u] = r.y;
+    }
+}
+
 // TruthCursor::at (egi-drive-io) + the error sums of egi-runner's run cursor
 // (host/runner/src/cursor.rs) into ERRS_ORDER slots base..base+6 (0: the IMU decimation,
 // ERRS_AT_GNSS: the GNSS epochs); returns false if the error bound is hit.
@@ -230,13 +289,27 @@ fn eval_truth(t: Time, base: u32) -> bool {
     let d = ned_offset_m(lat, lon, h, nav.lat, nav.lon, nav.h);
     let dv = df3_f(df3_add_f(nav.vel, -vt));
     let d3 = sqrt(dot(d, d));
-    add_err(base + 0u, sqrt(d.x * d.x + d.y * d.y));
-    add_err(base + 1u, d3);
-    add_err(base + 2u, sqrt(dv.x * dv.x + dv.y * dv.y));
-    add_err(base + 3u, sqrt(dot(dv, dv)));
-    add_err(base + 4u, e_att.x);
-    add_err(base + 5u, e_att.y);
-    add_err(base + 6u, e_att.z);
+    var e = array<f32, 7>(
+        sqrt(d.x * d.x + d.y * d.y),
+        d3,
+        sqrt(dv.x * dv.x + dv.y * dv.y),
+        sqrt(dot(dv, dv)),
+        e_att.x,
+        e_att.y,
+        e_att.z,
+    );
+    var slot = base;
+    if (base == 0u && fd.truth_block_length_hi > 0.0f) {
+        // time blocks (CandidateMetrics::add_decimated): an odd block's errors are held out
+        let k = truth_block_of(t);
+        block_add(k, e);
+        if (k % 2u == 1u) {
+            slot = ERRS_HELD_OUT;
+        }
+    }
+    for (var j = 0u; j < 7u; j = j + 1u) {
+        add_err(slot + j, e[j]);
+    }
     if (!(d3 <= fd.error_bound_m) && !diverged()) {
         st.div_reason = DIV_ERROR_BOUND;
         st.div_step = st.step;

@@ -103,6 +103,48 @@ fn add_err(k: u32, e: f64) {
     }
 }
 
+// metrics::TruthBlocks::index: the largest k with start + k·length ≤ t, from the block being
+// accumulated on (the used steps' times only grow)
+fn truth_block_of(t: f64) -> u32 {
+    var k = st.blk_k;
+    loop {
+        if (fd.truth_block_start_s + f64(k + 1u) * fd.truth_block_length_s <= t) {
+            k = k + 1u;
+        } else {
+            break;
+        }
+    }
+    return k;
+}
+
+// metrics::BlockRun::close: the block being accumulated into its parity's BlockSpread
+fn block_close() {
+    if (st.blk_n > 0.0lf) {
+        let o = BLOCK_SPREAD_LEN * (st.blk_k % 2u);
+        st.blk_spread[o] = st.blk_spread[o] + 1.0lf;
+        st.blk_spread[o + 1u] = st.blk_spread[o + 1u] + st.blk_n * st.blk_n;
+        for (var j = 0u; j < 7u; j = j + 1u) {
+            st.blk_spread[o + 2u + j] = st.blk_spread[o + 2u + j] + st.blk_s[j] * st.blk_s[j];
+            st.blk_spread[o + 9u + j] = st.blk_spread[o + 9u + j] + st.blk_s[j] * st.blk_n;
+        }
+    }
+    st.blk_n = 0.0lf;
+    st.blk_s = array<f64, 7>();
+    st.blk_k = 0u;
+}
+
+// metrics::BlockRun::add
+fn block_add(k: u32, e: array<f64, 7>) {
+    if (st.blk_n > 0.0lf && k != st.blk_k) {
+        block_close();
+    }
+    st.blk_k = k;
+    st.blk_n = st.blk_n + 1.0lf;
+    for (var j = 0u; j < 7u; j = j + 1u) {
+        st.blk_s[j] = st.blk_s[j] + e[j] * e[j];
+    }
+}
+
 // TruthCursor::at (egi-drive-io) + the error sums of egi-runner's run cursor
 // (host/runner/src/cursor.rs) into ERRS_ORDER slots base..base+6 (0: the IMU decimation,
 // ERRS_AT_GNSS: the GNSS epochs); returns false if the error bound is hit.
@@ -143,13 +185,27 @@ fn eval_truth(t: f64, base: u32) -> bool {
     let dv = nav.vel_ned_m_s - vt;
     let rpy = yaw_of_nav();
     let d3 = sqrt(dot(d, d));
-    add_err(base + 0u, sqrt(d.x * d.x + d.y * d.y));
-    add_err(base + 1u, d3);
-    add_err(base + 2u, sqrt(dv.x * dv.x + dv.y * dv.y));
-    add_err(base + 3u, sqrt(dot(dv, dv)));
-    add_err(base + 4u, wrap_pi_d(rpy.x - rt.x));
-    add_err(base + 5u, wrap_pi_d(rpy.y - rt.y));
-    add_err(base + 6u, wrap_pi_d(rpy.z - rt.z));
+    var e = array<f64, 7>(
+        sqrt(d.x * d.x + d.y * d.y),
+        d3,
+        sqrt(dv.x * dv.x + dv.y * dv.y),
+        sqrt(dot(dv, dv)),
+        wrap_pi_d(rpy.x - rt.x),
+        wrap_pi_d(rpy.y - rt.y),
+        wrap_pi_d(rpy.z - rt.z),
+    );
+    var slot = base;
+    if (base == 0u && fd.truth_block_length_s > 0.0lf) {
+        // time blocks (CandidateMetrics::add_decimated): an odd block's errors are held out
+        let k = truth_block_of(t);
+        block_add(k, e);
+        if (k % 2u == 1u) {
+            slot = ERRS_HELD_OUT;
+        }
+    }
+    for (var j = 0u; j < 7u; j = j + 1u) {
+        add_err(slot + j, e[j]);
+    }
     if (!(d3 <= fd.error_bound_m) && !diverged()) {
         st.div_reason = DIV_ERROR_BOUND;
         st.div_step = st.step;

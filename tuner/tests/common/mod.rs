@@ -132,6 +132,21 @@ impl Backend for Bowl {
                         m.outage_spread.add(x, 0.8 * x);
                     }
                 }
+                if opts.time_blocks >= 2 && !self.no_truth {
+                    // the truth errors of `time_blocks` blocks of 1 s, 10 samples each, around
+                    // the score, moved ±30 % by the block and the candidate
+                    let blocks = egi_kernels::metrics::TruthBlocks { start_s: 0.0, length_s: 1.0 };
+                    let mut run = egi_kernels::metrics::BlockRun::default();
+                    m.pos_2d_m = Default::default();
+                    m.pos_3d_m = Default::default();
+                    for i in 0..10 * opts.time_blocks {
+                        let t = i as f64 * 0.1 + 0.05;
+                        let k = blocks.index(t);
+                        let x = score * (1.0 + 0.3 * (2.3 * k as f64 + 23.0 * u[0]).sin());
+                        m.add_decimated(&[x, 1.5 * x, 0.0, 0.0, 0.0, 0.0, 0.0], Some((k, &mut run)));
+                    }
+                    run.close(&mut m.block_spread);
+                }
                 m
             })
             .collect())
