@@ -265,33 +265,13 @@ pub fn build_backend(
     }
 }
 
-/// The backend of `cfg`'s sweep: [`build_backend`], except that the `outage` objective (each
-/// window's maximum drift, which only the CPU kernels measure) takes the CPU with `auto` and
-/// is refused on a wgpu backend, naming the flags that fix it.
+/// The backend of `cfg`'s sweep ([`build_backend`]): every backend scores every objective
+/// (the wgpu kernels measure each outage window's maximum drift as the CPU ones do).
 fn tune_backend(
     cfg: &TuneConfig,
     drives: Vec<PreparedDrive>,
     run: RunOptions,
 ) -> Result<(Box<dyn ReplayBackend>, String), TuneError> {
-    let max_drift = cfg.objective.terms.iter().any(|(t, _)| *t == egi_tuner::Term::Outage);
-    if max_drift && !cfg.smoothed {
-        match cfg.backend {
-            BackendChoice::Auto => {
-                let (b, _) = build_backend(BackendChoice::Cpu, &cfg.gpu, drives, run, scoring_of(cfg))?;
-                return Ok((
-                    b,
-                    "auto: the outage objective scores each window's maximum drift, which only the CPU kernels measure (--objective outage-end runs on a GPU)".into(),
-                ));
-            }
-            BackendChoice::Gpu | BackendChoice::Software => {
-                return Err(TuneError::Config(format!(
-                    "--objective outage scores each window's maximum drift, which the wgpu kernels do not measure (they measure the drift at each window's end): use --backend cpu, or --objective outage-end with --backend {}",
-                    if cfg.backend == BackendChoice::Gpu { "gpu" } else { "software" }
-                )));
-            }
-            BackendChoice::Cpu => {}
-        }
-    }
     build_backend(cfg.backend, &cfg.gpu, drives, run, scoring_of(cfg))
 }
 
@@ -818,36 +798,6 @@ pub fn tune_merge(cfg: TuneConfig, partial: bool) -> Result<(TuneOutcome, egi_tu
 #[cfg(test)]
 mod outage_flag_tests {
     use super::*;
-
-    /// `--objective outage` (each window's maximum) on a wgpu backend is refused before
-    /// anything runs, naming `outage-end` and `--backend cpu`.
-    #[test]
-    fn the_maximum_drift_objective_is_refused_on_a_wgpu_backend_naming_the_flags() {
-        let dir = std::env::temp_dir().join(format!("egi-outage-wgpu-refusal-{}", std::process::id()));
-        let cfg = TuneConfig {
-            train: vec![egi_drive_io::load::default_drive(None).unwrap()],
-            validation: vec![],
-            space: None,
-            strategy: StrategyKind::Sobol,
-            candidates: 4,
-            objective: "outage".parse().unwrap(),
-            backend: BackendChoice::Software,
-            gpu: Default::default(),
-            seed: 1,
-            out_dir: dir.clone(),
-            progress: false,
-            tau_steps_ms: vec![5.0],
-            resume: false,
-            outage: None,
-            smoothed: false,
-            outage_phases: 0,
-            pick_rule: Default::default(),
-            time_blocks: None,
-        };
-        let e = tune(cfg).err().expect("refused").to_string();
-        assert!(e.contains("--objective outage-end") && e.contains("--backend cpu"), "{e}");
-        assert!(!dir.join("journal.jsonl").exists());
-    }
 
     /// The outage flags of `egi run` and `egi tune`: none given, no plan; each given one over
     /// the default plan; a bad combination refused with the flags named.

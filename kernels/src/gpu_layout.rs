@@ -234,9 +234,9 @@ pub const STATS_GNSS_WAY_BACK: usize = 17;
 pub const STATS_LEN: usize = 18;
 /// Order of the error sums in `GpuFilterState::errs` (4 values each: count, Σe, Σe², max|e|):
 /// the seven truth errors at the IMU decimation, the outage drift, then the seven truth errors
-/// at the GNSS epochs (`CandidateMetrics::at_gnss`), from index `ERRS_AT_GNSS` on, then the
+/// at the GNSS epochs (`CandidateMetrics::at_gnss`), from index `ERRS_AT_GNSS` on, the
 /// seven truth errors of the held-out time blocks (`CandidateMetrics::held_out`), from
-/// `ERRS_HELD_OUT` on.
+/// `ERRS_HELD_OUT` on, then each outage window's maximum drift (`ERRS_OUTAGE_MAX`).
 pub const ERRS_ORDER: [&str; ERRS_LEN] = [
     "pos_2d_m",
     "pos_3d_m",
@@ -260,13 +260,17 @@ pub const ERRS_ORDER: [&str; ERRS_LEN] = [
     "held_out.roll_rad",
     "held_out.pitch_rad",
     "held_out.heading_rad",
+    "outage_max_2d_m",
 ];
 /// First index of the GNSS-epoch truth errors in `ERRS_ORDER`.
 pub const ERRS_AT_GNSS: usize = 8;
 /// First index of the held-out time blocks' truth errors in `ERRS_ORDER`.
 pub const ERRS_HELD_OUT: usize = 15;
+/// Index of each outage window's maximum drift (`CandidateMetrics::outage_max_2d_m`) in
+/// `ERRS_ORDER`.
+pub const ERRS_OUTAGE_MAX: usize = 22;
 /// Length of `ERRS_ORDER`.
-pub const ERRS_LEN: usize = 22;
+pub const ERRS_LEN: usize = 23;
 /// Values per parity in `GpuFilterState::blk_spread` (`metrics::BlockSpread`): blocks, Σn²,
 /// Σs² of the seven truth errors, Σs·n of the seven.
 pub const BLOCK_SPREAD_LEN: usize = 16;
@@ -275,7 +279,7 @@ gpu_struct! {
     /// Per-instance filter state besides the navigation state (`GpuNav`), the covariance
     /// (`PackedCov`) and the static detector's window: the private fields of
     /// `filter::Filter` and of the batch loop `host::run::run_instance`, plus the metric
-    /// accumulators. 1496 bytes.
+    /// accumulators. 1600 bytes.
     pub struct GpuFilterState {
         /// Estimated IMU errors: gyro bias (rad/s), accel bias (m/s²), gyro scale, accel scale.
         pub imu_err: [f64; 12],
@@ -315,6 +319,17 @@ gpu_struct! {
         /// `metrics::BlockSpread` of the fitted then of the held-out blocks,
         /// `BLOCK_SPREAD_LEN` values each.
         pub blk_spread: [f64; 2 * BLOCK_SPREAD_LEN],
+        /// The open outage window's largest drift so far (the run cursor's `window_max`), m.
+        pub outage_max_m: f64,
+        /// `metrics::OutageSpread`: windows, Σ max⁴, Σ end⁴.
+        pub outage_spread: [f64; 3],
+        /// The previous used step's antenna position (the run cursor's `prev_step`): 1.0 once
+        /// set, its time and position.
+        pub prev_step_valid: f64,
+        pub prev_step_t_s: f64,
+        pub prev_step_lat_rad: f64,
+        pub prev_step_lon_rad: f64,
+        pub prev_step_h_m: f64,
         /// Next GNSS fix to push.
         pub gnss_next: u32,
         /// First pending (pushed, not yet applied) fix.
@@ -338,7 +353,9 @@ gpu_struct! {
         pub traj_slot: u32,
         /// Index of the time block being accumulated (`metrics::BlockRun::index`).
         pub blk_k: u32,
-        pub _pad_blk: u32,
+        /// The open outage window's next withheld fix whose drift is still to be measured
+        /// (the run cursor's `pending` front).
+        pub outage_pend: u32,
     }
 }
 
@@ -773,7 +790,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuFilterState` for the f32 kernel, 1464 bytes. Times exact (`split_time`), sums df64;
+    /// `GpuFilterState` for the f32 kernel, 1568 bytes. Times exact (`split_time`), sums df64;
     /// `stats` and `errs` hold df64 pairs in the order of `GpuFilterState`'s arrays.
     #[wgsl_name(GpuFilterState)]
     pub struct GpuFilterStateF32 {
@@ -807,6 +824,14 @@ gpu_struct! {
         pub blk_n: [f32; 2],
         pub blk_s: [f32; 14],
         pub blk_spread: [f32; 4 * BLOCK_SPREAD_LEN],
+        pub outage_max_m: f32,
+        /// df64 pairs of `GpuFilterState::outage_spread`.
+        pub outage_spread: [f32; 6],
+        pub prev_step_valid: f32,
+        pub prev_step_t_s: [f32; 3],
+        pub prev_step_lat_rad: [f32; 2],
+        pub prev_step_lon_rad: [f32; 2],
+        pub prev_step_h_m: [f32; 2],
         pub gnss_next: u32,
         pub pend_lo: u32,
         pub last_fix: u32,
@@ -822,6 +847,7 @@ gpu_struct! {
         pub div_step: u32,
         pub traj_slot: u32,
         pub blk_k: u32,
+        pub outage_pend: u32,
     }
 }
 
@@ -1097,6 +1123,13 @@ impl ToF32 for GpuFilterState {
             blk_n: split_df(self.blk_n),
             blk_s: pairs(&self.blk_s),
             blk_spread: pairs(&self.blk_spread),
+            outage_max_m: self.outage_max_m as f32,
+            outage_spread: pairs(&self.outage_spread),
+            prev_step_valid: self.prev_step_valid as f32,
+            prev_step_t_s: t(self.prev_step_t_s),
+            prev_step_lat_rad: split_df(self.prev_step_lat_rad),
+            prev_step_lon_rad: split_df(self.prev_step_lon_rad),
+            prev_step_h_m: split_df(self.prev_step_h_m),
             gnss_next: self.gnss_next,
             pend_lo: self.pend_lo,
             last_fix: self.last_fix,
@@ -1112,6 +1145,7 @@ impl ToF32 for GpuFilterState {
             div_step: self.div_step,
             traj_slot: self.traj_slot,
             blk_k: self.blk_k,
+            outage_pend: self.outage_pend,
         }
     }
 }
@@ -1163,6 +1197,13 @@ impl GpuFilterStateF32 {
             blk_n: join_df(self.blk_n),
             blk_s: joined(&self.blk_s),
             blk_spread: joined(&self.blk_spread),
+            outage_max_m: self.outage_max_m as f64,
+            outage_spread: joined(&self.outage_spread),
+            prev_step_valid: self.prev_step_valid as f64,
+            prev_step_t_s: t(self.prev_step_t_s),
+            prev_step_lat_rad: join_df(self.prev_step_lat_rad),
+            prev_step_lon_rad: join_df(self.prev_step_lon_rad),
+            prev_step_h_m: join_df(self.prev_step_h_m),
             gnss_next: self.gnss_next,
             pend_lo: self.pend_lo,
             last_fix: self.last_fix,
@@ -1178,7 +1219,7 @@ impl GpuFilterStateF32 {
             div_step: self.div_step,
             traj_slot: self.traj_slot,
             blk_k: self.blk_k,
-            _pad_blk: 0,
+            outage_pend: self.outage_pend,
         }
     }
 }
@@ -1277,13 +1318,13 @@ mod tests {
         check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 96);
         check_f32::<GpuNavF32>(GpuNavF32::fields(), 124);
         check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 256);
-        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 1464);
+        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 1568);
         check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 80);
         check_f32::<GpuTrajPointF32>(GpuTrajPointF32::fields(), 288);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 236);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 248);
         assert_eq!(std::mem::offset_of!(GpuGnssF32, solution), 52);
-        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 1404);
+        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 1504);
         assert_eq!(std::mem::size_of::<PackedCovF32>(), 2 * 4 * N_COV_UNIQUE);
         // uniform blocks: size a multiple of 16
         assert_eq!(std::mem::size_of::<GpuFilterDispatchF32>() % 16, 0);
@@ -1363,7 +1404,7 @@ mod tests {
     fn mirror_sizes_and_offsets_match_wgsl_rules() {
         check::<GpuImu>(GpuImu::fields(), 64);
         check::<GpuGnss>(GpuGnss::fields(), 72);
-        check::<GpuFilterState>(GpuFilterState::fields(), 1496);
+        check::<GpuFilterState>(GpuFilterState::fields(), 1600);
         check::<GpuFilterDispatch>(GpuFilterDispatch::fields(), 80);
         check::<GpuTrajPoint>(GpuTrajPoint::fields(), 336);
         check::<GpuTruth>(GpuTruth::fields(), 80);
@@ -1372,7 +1413,7 @@ mod tests {
         assert_eq!(std::mem::offset_of!(GpuParams, imu_time_offset_s), 432);
         assert_eq!(std::mem::offset_of!(GpuParams, flags), 440);
         assert_eq!(std::mem::offset_of!(GpuGnss, solution), 64);
-        assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 1432);
+        assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 1536);
     }
 
     #[test]

@@ -10,8 +10,7 @@ use egi_host::tune::{tune, BackendChoice, TuneConfig};
 use egi_kernels::align::FineAlignConfig;
 use egi_runner::run::InitSpec;
 
-#[test]
-fn software_backend_sweep_agrees_with_the_cpu_recheck() {
+fn open_sky_150_s() -> LoadedDrive {
     let mut spec = SimSpec::preset("open-sky");
     spec.duration_override_s = Some(150.0);
     // quiet: an idling start aligns to its end (most of these 150 s), and this test is about
@@ -19,7 +18,7 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
     spec.vibration = Some("none".into());
     let drive = simulate(&spec).unwrap();
     let lever = drive.meta.lever_arm_body_m.unwrap();
-    let ld = LoadedDrive {
+    LoadedDrive {
         name: "open-sky 150 s".into(),
         file: None,
         sha256: None,
@@ -27,7 +26,12 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
         init: InitSpec::Auto(FineAlignConfig::default()),
         notes: vec![],
         drive,
-    };
+    }
+}
+
+#[test]
+fn software_backend_sweep_agrees_with_the_cpu_recheck() {
+    let ld = open_sky_150_s();
     let dir = egi_tests::scratch_dir("issue6-software");
     let cfg = TuneConfig {
         train: vec![ld],
@@ -82,5 +86,46 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
         assert!(d < 1e-3, "{}: last replay sample {d:e} m from the CPU replay's", r.label);
         assert_eq!(r.metrics.gnss.count, cpu.metrics.gnss.count, "{}", r.label);
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The `outage` objective (each window's maximum drift, at phases that cover the drive, with a
+/// held-out score and a standard error) runs on lavapipe as on the CPU: the re-check of the top
+/// candidates on the CPU reference agrees within 1 %, and the scores have their noise.
+#[test]
+fn software_backend_scores_each_outage_windows_maximum_as_the_cpu_does() {
+    let dir = egi_tests::scratch_dir("outage-software");
+    let cfg = TuneConfig {
+        train: vec![open_sky_150_s()],
+        validation: vec![],
+        space: None,
+        strategy: egi_tuner::StrategyKind::Sobol,
+        candidates: 2,
+        objective: "outage".parse().unwrap(),
+        backend: BackendChoice::Software,
+        gpu: egi_gpu::GpuOptions::from_vars(|k| std::env::var(k).ok()).expect("EGI_GPU_* variables"),
+        seed: 1,
+        out_dir: dir.clone(),
+        progress: false,
+        tau_steps_ms: vec![2.0],
+        resume: false,
+        // 5 s without GNSS every 15 s from 30 s: 3 phases of 8 windows
+        outage: Some(egi_kernels::outage::OutagePlan { period_s: 15.0, length_s: 5.0, start_after_s: 30.0 }),
+        smoothed: false,
+        outage_phases: 0,
+        pick_rule: Default::default(),
+        time_blocks: None,
+    };
+    let o = tune(cfg).expect("the outage objective on lavapipe with the CPU re-check");
+    assert!(o.backend.starts_with("software"), "backend {}", o.backend);
+    let recheck = std::fs::read_to_string(dir.join("recheck.csv")).expect("recheck.csv");
+    let rows: Vec<&str> = recheck.lines().filter(|l| !l.starts_with('#') && !l.starts_with("id,")).collect();
+    assert!(!rows.is_empty(), "no re-checked candidates");
+    for r in rows {
+        assert!(r.trim_end().ends_with("true"), "re-check outside the budget: {r}");
+    }
+    let b = &o.report.best;
+    assert!(b.score.is_finite() && b.score_se.is_some_and(|s| s > 0.0) && b.holdout_score.is_some(), "{b:?}");
+    assert!(o.report.outage_windows.iter().all(|w| w.len() == 3 && w.iter().all(|&n| n >= 6)), "{:?}", o.report.outage_windows);
     let _ = std::fs::remove_dir_all(&dir);
 }

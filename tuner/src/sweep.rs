@@ -1495,7 +1495,7 @@ pub fn constrained_note(rows: &[SensitivityRow]) -> Option<String> {
         }
     }
     Some(format!(
-        "sensitivity against the noise of the score (2 standard errors over the windows): the data constrain {}; {} within noise across the probed steps (not constrained by these windows)",
+        "sensitivity against the noise of the score (2 standard errors over the windows or time blocks): the data constrain {}; {} within noise across the probed steps (not constrained by these windows or blocks)",
         if yes.is_empty() { "none of the parameters".to_string() } else { yes.join(", ") },
         if no.is_empty() { "no parameter stays".to_string() } else { format!("{} stay", no.join(", ")) }
     ))
@@ -1589,7 +1589,7 @@ impl SweepReport {
             gain(self.best.score, self.base_score)
         );
         if let Some(se) = self.best.score_se {
-            let _ = writeln!(s, "standard error of the best's score over its windows: {se:.6}");
+            let _ = writeln!(s, "standard error of the best's score over its windows or time blocks: {se:.6}");
         }
         if let Some(h) = self.best.holdout_score {
             let _ = writeln!(

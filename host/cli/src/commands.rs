@@ -543,7 +543,7 @@ pub struct TuneArgs {
     /// rmse2d | rmse3d | velocity | heading | nll | nis | nhc | outage | outage-end, or
     /// weights like rmse2d=1,heading=0.5. Default: rmse2d; for the built-in drive
     /// rmse2d=1,heading=10. `outage`: the RMS over artificial GNSS outages of each window's
-    /// largest drift (CPU backends); `outage-end`: of the drift at each window's end.
+    /// largest drift; `outage-end`: of the drift at each window's end.
     #[arg(long)]
     pub objective: Option<String>,
     /// auto | gpu | software | cpu

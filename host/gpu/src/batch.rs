@@ -23,7 +23,8 @@ use egi_kernels::gpu_layout::{
 };
 use egi_kernels::mech::NavNominal;
 use egi_kernels::metrics::{
-    BlockRun, BlockSpread, CandidateMetrics, Divergence, DivergenceReason, ErrorSums, InnovationStats, TruthErrors,
+    BlockRun, BlockSpread, CandidateMetrics, Divergence, DivergenceReason, ErrorSums, InnovationStats, OutageSpread,
+    TruthErrors,
 };
 use egi_kernels::outage::OutagePlan;
 use egi_kernels::state::*;
@@ -406,10 +407,12 @@ fn metrics_of(nav: &GpuNav, st: &GpuFilterState) -> CandidateMetrics {
         pitch_rad: sums(&st.errs[5]),
         heading_rad: sums(&st.errs[6]),
         outage_drift_2d_m: sums(&st.errs[7]),
-        // the kernels measure the drift at each window's last withheld fix only: no per-window
-        // maximum, no spread (the tuner's `outage` objective says so and names `outage-end`)
-        outage_max_2d_m: Default::default(),
-        outage_spread: Default::default(),
+        outage_max_2d_m: sums(&st.errs[egi_kernels::gpu_layout::ERRS_OUTAGE_MAX]),
+        outage_spread: OutageSpread {
+            count: st.outage_spread[0] as u64,
+            max_pow4: st.outage_spread[1],
+            end_pow4: st.outage_spread[2],
+        },
         at_gnss: truth(g),
         held_out: truth(ho),
         block_spread,

@@ -486,7 +486,7 @@ pub(crate) fn metric_floors(prec: Precision) -> (f64, f64) {
 pub(crate) fn error_sum_pairs<'a>(
     g: &'a CandidateMetrics,
     c: &'a CandidateMetrics,
-) -> [(&'static str, &'a egi_kernels::metrics::ErrorSums, &'a egi_kernels::metrics::ErrorSums); 22] {
+) -> [(&'static str, &'a egi_kernels::metrics::ErrorSums, &'a egi_kernels::metrics::ErrorSums); 23] {
     [
         ("pos_2d_m", &g.pos_2d_m, &c.pos_2d_m),
         ("pos_3d_m", &g.pos_3d_m, &c.pos_3d_m),
@@ -496,6 +496,7 @@ pub(crate) fn error_sum_pairs<'a>(
         ("pitch_rad", &g.pitch_rad, &c.pitch_rad),
         ("heading_rad", &g.heading_rad, &c.heading_rad),
         ("outage_drift_2d_m", &g.outage_drift_2d_m, &c.outage_drift_2d_m),
+        ("outage_max_2d_m", &g.outage_max_2d_m, &c.outage_max_2d_m),
         ("at_gnss.pos_2d_m", &g.at_gnss.pos_2d_m, &c.at_gnss.pos_2d_m),
         ("at_gnss.pos_3d_m", &g.at_gnss.pos_3d_m, &c.at_gnss.pos_3d_m),
         ("at_gnss.vel_2d_m_s", &g.at_gnss.vel_2d_m_s, &c.at_gnss.vel_2d_m_s),
@@ -596,6 +597,14 @@ pub(crate) fn assert_metrics_agree(
             b.sum
         );
     }
+    // the outage windows' spread (the outage objectives' standard errors)
+    let (a, b) = (&g.outage_spread, &c.outage_spread);
+    assert_eq!(a.count, b.count, "instance {k}: outage_spread.count");
+    let f4 = floor_m.powi(4) * a.count as f64;
+    assert!(
+        rel_ok(a.max_pow4, b.max_pow4, 0.04, f4) && rel_ok(a.end_pow4, b.end_pow4, 0.04, f4),
+        "instance {k}: outage_spread GPU {a:?} CPU {b:?}"
+    );
     // the time blocks' spread (the truth objectives' standard errors): same blocks, sums to 1 %
     for (p, (a, b)) in g.block_spread.iter().zip(&c.block_spread).enumerate() {
         assert_eq!(a.blocks, b.blocks, "instance {k}: block_spread[{p}].blocks GPU {} CPU {}", a.blocks, b.blocks);
@@ -775,8 +784,9 @@ pub(crate) fn agreement_on(
     let gpu = batch.evaluate(id, &params, &run).unwrap();
     let cpu = cpu_reference(&drive, &params, &run);
     assert!(
-        cpu.iter().all(|m| m.diverged.is_some() || (m.held_out.pos_2d_m.count > 0 && m.block_spread[1].blocks >= 2)),
-        "every instance that ran holds held-out blocks"
+        cpu.iter().all(|m| m.diverged.is_some()
+            || (m.held_out.pos_2d_m.count > 0 && m.block_spread[1].blocks >= 2 && m.outage_max_2d_m.count > 0)),
+        "every instance that ran holds held-out blocks and outage windows"
     );
     if std::env::var_os("EGI_GPU_TEST_DUMP").is_some() {
         for (k, p) in params.iter().enumerate() {

@@ -97,6 +97,7 @@ fn int_consts() -> String {
     u("N_COV_UNIQUE", N_COV_UNIQUE);
     u("ERRS_AT_GNSS", ERRS_AT_GNSS);
     u("ERRS_HELD_OUT", ERRS_HELD_OUT);
+    u("ERRS_OUTAGE_MAX", ERRS_OUTAGE_MAX);
     u("BLOCK_SPREAD_LEN", BLOCK_SPREAD_LEN);
     u("POS", POS);
     u("VEL", VEL);

@@ -1427,7 +1427,7 @@ fn filter_run(@builtin(global_invocation_id) gid: vec3<u32>) {
                 if ((fl & GNSS_OUTAGE_TARGET) != 0u) {
                     st.outage_target = fi;
                 }
-                outage_open();
+                outage_open(fi);
                 continue;
             }
             push_gnss(fi);

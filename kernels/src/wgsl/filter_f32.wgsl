@@ -322,19 +322,63 @@ fn eval_truth(t: Time, base: u32) -> bool {
 // artificial outages (the run cursor): prev_ant_valid is the window's state, < 1.5 closed,
 // 2 open (from its first withheld fix) with no antenna position yet, 3 open with the previous
 // used step's antenna position
-fn outage_open() {
+fn outage_open(fi: u32) {
     if (st.prev_ant_valid < 1.5f) {
         st.prev_ant_valid = 2.0f;
+        // the window's first withheld fix: its maximum drift starts here
+        st.outage_pend = fi;
+        st.outage_max_m = 0.0f;
     }
+}
+
+// the horizontal drift at withheld fix `g`, the antenna position interpolated to its time
+// from the previous used step when that step is before it (the run cursor's `drift` with
+// `from_before`)
+fn drift_from_prev_step(g: GpuGnss, ant: GeoDf, t: Time) -> f32 {
+    var p = ant;
+    let tt = time_of(g.t_s);
+    let tp = time_of(st.prev_step_t_s);
+    if (st.prev_step_valid > 0.5f && time_lt(tp, t) && time_le(tp, tt)) {
+        let w = clamp(df_f(df_div(time_diff(tt, tp), time_diff(t, tp))), 0.0f, 1.0f);
+        let la = d2(st.prev_step_lat_rad);
+        let lo = d2(st.prev_step_lon_rad);
+        let ha = d2(st.prev_step_h_m);
+        p = GeoDf(
+            df_add(la, df_mul_f(df_sub(ant.lat, la), w)),
+            df_add(lo, df_mul_f(df_sub(ant.lon, lo), w)),
+            df_add(ha, df_mul_f(df_sub(ant.h, ha), w)),
+        );
+    }
+    let d = ned_offset_m(d2(g.lat_rad), d2(g.lon_rad), d2(g.h_m), p.lat, p.lon, p.h);
+    return sqrt(d.x * d.x + d.y * d.y);
+}
+
+fn acc_spread(i: u32, v: vec2<f32>) {
+    let r = df_add(vec2<f32>(st.outage_spread[2u * i], st.outage_spread[2u * i + 1u]), v);
+    st.outage_spread[2u * i] = r.x;
+    st.outage_spread[2u * i + 1u] = r.y;
 }
 
 // artificial-outage drift at the last withheld fix of a window, interpolated from the step
 // before it (the run cursor)
 fn outage_check(t: Time) {
-    if (st.prev_ant_valid < 1.5f) {
-        return;
-    }
     let ant = geodetic_plus_ned(nav.lat, nav.lon, nav.h, lever_ned());
+    if (st.prev_ant_valid > 1.5f) {
+        outage_window(t, ant);
+    }
+    st.prev_step_valid = 1.0f;
+    st.prev_step_t_s = time_arr(t);
+    st.prev_step_lat_rad = a2(ant.lat);
+    st.prev_step_lon_rad = a2(ant.lon);
+    st.prev_step_h_m = a2(ant.h);
+}
+
+fn outage_window(t: Time, ant: GeoDf) {
+    // the window's withheld fixes this step reaches, but its last: their largest drift
+    while (st.outage_pend < st.gnss_next && st.outage_pend != st.outage_target && time_le(time_of(f_gnss[st.outage_pend].t_s), t)) {
+        st.outage_max_m = max(st.outage_max_m, drift_from_prev_step(f_gnss[st.outage_pend], ant, t));
+        st.outage_pend = st.outage_pend + 1u;
+    }
     if (st.outage_target != NONE_U32) {
         let tgt = f_gnss[st.outage_target];
         let tt = time_of(tgt.t_s);
@@ -353,7 +397,16 @@ fn outage_check(t: Time) {
                 );
             }
             let d = ned_offset_m(d2(tgt.lat_rad), d2(tgt.lon_rad), d2(tgt.h_m), p.lat, p.lon, p.h);
-            add_err(7u, sqrt(d.x * d.x + d.y * d.y));
+            let end = sqrt(d.x * d.x + d.y * d.y);
+            let mx = max(st.outage_max_m, drift_from_prev_step(tgt, ant, t));
+            add_err(7u, end);
+            add_err(ERRS_OUTAGE_MAX, mx);
+            // OutageSpread::add (df64 sums of exact squares' squares)
+            acc_spread(0u, vec2<f32>(1.0f, 0.0f));
+            let m2 = two_prod(mx, mx);
+            let e2 = two_prod(end, end);
+            acc_spread(1u, df_mul(m2, m2));
+            acc_spread(2u, df_mul(e2, e2));
             st.outage_target = NONE_U32;
             st.prev_ant_valid = 1.0f;
             return;

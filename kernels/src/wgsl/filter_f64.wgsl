@@ -218,19 +218,53 @@ fn eval_truth(t: f64, base: u32) -> bool {
 // artificial outages (the run cursor): prev_ant_valid is the window's state, < 1.5 closed,
 // 2 open (from its first withheld fix) with no antenna position yet, 3 open with the previous
 // used step's antenna position
-fn outage_open() {
+fn outage_open(fi: u32) {
     if (st.prev_ant_valid < 1.5lf) {
         st.prev_ant_valid = 2.0lf;
+        // the window's first withheld fix: its maximum drift starts here
+        st.outage_pend = fi;
+        st.outage_max_m = 0.0lf;
     }
+}
+
+// the horizontal drift at withheld fix `g`, the antenna position interpolated to its time
+// from the previous used step when that step is before it (the run cursor's `drift` with
+// `from_before`)
+fn drift_from_prev_step(g: GpuGnss, ant: vec3<f64>, t: f64) -> f64 {
+    var p = ant;
+    let tp = st.prev_step_t_s;
+    if (st.prev_step_valid > 0.5lf && t > tp && g.t_s >= tp) {
+        let w = clamp((g.t_s - tp) / (t - tp), 0.0lf, 1.0lf);
+        p = vec3<f64>(
+            st.prev_step_lat_rad + w * (ant.x - st.prev_step_lat_rad),
+            st.prev_step_lon_rad + w * (ant.y - st.prev_step_lon_rad),
+            st.prev_step_h_m + w * (ant.z - st.prev_step_h_m),
+        );
+    }
+    let d = ned_offset_m(g.lat_rad, g.lon_rad, g.h_m, p.x, p.y, p.z);
+    return sqrt(d.x * d.x + d.y * d.y);
 }
 
 // artificial-outage drift at the last withheld fix of a window, interpolated from the step
 // before it (the run cursor)
 fn outage_check(t: f64) {
-    if (st.prev_ant_valid < 1.5lf) {
-        return;
-    }
     let ant = geodetic_plus_ned(nav.lat_rad, nav.lon_rad, nav.h_m, lever_ned());
+    if (st.prev_ant_valid > 1.5lf) {
+        outage_window(t, ant);
+    }
+    st.prev_step_valid = 1.0lf;
+    st.prev_step_t_s = t;
+    st.prev_step_lat_rad = ant.x;
+    st.prev_step_lon_rad = ant.y;
+    st.prev_step_h_m = ant.z;
+}
+
+fn outage_window(t: f64, ant: vec3<f64>) {
+    // the window's withheld fixes this step reaches, but its last: their largest drift
+    while (st.outage_pend < st.gnss_next && st.outage_pend != st.outage_target && f_gnss[st.outage_pend].t_s <= t) {
+        st.outage_max_m = max(st.outage_max_m, drift_from_prev_step(f_gnss[st.outage_pend], ant, t));
+        st.outage_pend = st.outage_pend + 1u;
+    }
     if (st.outage_target != NONE_U32) {
         let tgt = f_gnss[st.outage_target];
         if (t >= tgt.t_s) {
@@ -244,7 +278,14 @@ fn outage_check(t: f64) {
                 );
             }
             let d = ned_offset_m(tgt.lat_rad, tgt.lon_rad, tgt.h_m, p.x, p.y, p.z);
-            add_err(7u, sqrt(d.x * d.x + d.y * d.y));
+            let end = sqrt(d.x * d.x + d.y * d.y);
+            let mx = max(st.outage_max_m, drift_from_prev_step(tgt, ant, t));
+            add_err(7u, end);
+            add_err(ERRS_OUTAGE_MAX, mx);
+            // OutageSpread::add
+            st.outage_spread[0] = st.outage_spread[0] + 1.0lf;
+            st.outage_spread[1] = st.outage_spread[1] + (mx * mx) * (mx * mx);
+            st.outage_spread[2] = st.outage_spread[2] + (end * end) * (end * end);
             st.outage_target = NONE_U32;
             st.prev_ant_valid = 1.0lf;
             return;
