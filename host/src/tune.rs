@@ -153,11 +153,13 @@ pub struct TuneOutcome {
 }
 
 impl TuneOutcome {
-    /// The `k` best distinct candidates (leaderboard order, diverged ones and the base config
-    /// excluded), each with a label, as filter parameters.
+    /// The `k` best distinct candidates, each with a label, as filter parameters: the sweep's
+    /// pick first (with held-out phases or time blocks the pick rule's, not necessarily the
+    /// lowest score), then the leaderboard's order; diverged ones and the base config excluded.
     pub fn top_k(&self, k: usize) -> Vec<(String, FilterParams)> {
         let mut out: Vec<(String, FilterParams)> = Vec::new();
-        for e in &self.leaderboard.entries {
+        let picked = self.leaderboard.entries.iter().filter(|e| e.id == self.report.best.id);
+        for e in picked.chain(self.leaderboard.entries.iter().filter(|e| e.id != self.report.best.id)) {
             if out.len() >= k {
                 break;
             }

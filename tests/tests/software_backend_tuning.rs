@@ -95,10 +95,19 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
 #[test]
 fn software_backend_scores_each_outage_windows_maximum_as_the_cpu_does() {
     let dir = egi_tests::scratch_dir("outage-software");
+    // one free parameter (a short sweep on lavapipe: 2 Sobol points and 2 sensitivity probes a
+    // round, each at 2 phases)
+    let space = egi_tuner::SearchSpace::new(vec![egi_tuner::ParamSpec::free(
+        egi_tuner::ParamId::GnssStdScale,
+        0.5,
+        5.0,
+        egi_tuner::Scale::Log,
+    )])
+    .unwrap();
     let cfg = TuneConfig {
         train: vec![open_sky_150_s()],
         validation: vec![],
-        space: None,
+        space: Some(space),
         strategy: egi_tuner::StrategyKind::Sobol,
         candidates: 2,
         objective: "outage".parse().unwrap(),
@@ -109,8 +118,8 @@ fn software_backend_scores_each_outage_windows_maximum_as_the_cpu_does() {
         progress: false,
         tau_steps_ms: vec![2.0],
         resume: false,
-        // 5 s without GNSS every 15 s from 30 s: 3 phases of 8 windows
-        outage: Some(egi_kernels::outage::OutagePlan { period_s: 15.0, length_s: 5.0, start_after_s: 30.0 }),
+        // 5 s without GNSS every 10 s from 30 s: 2 phases of 12 windows
+        outage: Some(egi_kernels::outage::OutagePlan { period_s: 10.0, length_s: 5.0, start_after_s: 30.0 }),
         smoothed: false,
         outage_phases: 0,
         pick_rule: Default::default(),
@@ -126,6 +135,10 @@ fn software_backend_scores_each_outage_windows_maximum_as_the_cpu_does() {
     }
     let b = &o.report.best;
     assert!(b.score.is_finite() && b.score_se.is_some_and(|s| s > 0.0) && b.holdout_score.is_some(), "{b:?}");
-    assert!(o.report.outage_windows.iter().all(|w| w.len() == 3 && w.iter().all(|&n| n >= 6)), "{:?}", o.report.outage_windows);
+    assert!(
+        o.report.outage_windows.iter().all(|w| w.len() == 2 && w.iter().all(|&n| n >= 6)),
+        "{:?}",
+        o.report.outage_windows
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

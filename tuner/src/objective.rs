@@ -311,8 +311,8 @@ impl Objective {
                 return none(r, true, summary);
             }
             if *t == Term::Outage && m.outage_max_2d_m.count == 0 && m.outage_drift_2d_m.count > 0 {
-                // a backend that measures the end of each window only (the WGSL kernels, the
-                // smoother's scoring)
+                // a backend that measures the end of each window only (none of this
+                // workspace's: every one fills the maximum; a guard for other `Backend`s)
                 return none(
                     format!(
                         "objective `outage` undefined: the backend measures only the drift at each window's end ({} windows), not each window's maximum; use --objective outage-end, or --backend cpu",
