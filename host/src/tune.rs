@@ -91,6 +91,27 @@ pub struct TuneConfig {
     /// fitted and odd ones held out (`EvalOptions::time_blocks`); None = [`DEFAULT_TIME_BLOCKS`]
     /// for an objective whose every term compares with truth, else none; 0 = no held-out score.
     pub time_blocks: Option<u32>,
+    /// How many train drives to hold out whole (`SweepSpec::holdout_drives`, positions 1, 3,
+    /// 5, … then 2, 4, … of the train list): None = [`auto_holdout_drives`]; 0 = none.
+    pub holdout_drives: Option<usize>,
+}
+
+/// Train drives held out whole when none is said: half of them (every second) from 4 train
+/// drives on, where each side still has at least two drives; none below.
+pub fn auto_holdout_drives(train: usize) -> usize {
+    if train >= 4 {
+        train / 2
+    } else {
+        0
+    }
+}
+
+/// The train positions of `k` held-out drives: 1, 3, 5, … then 2, 4, … (never the first).
+pub fn holdout_positions(train: usize, k: usize) -> Vec<usize> {
+    let order = (1..train).step_by(2).chain((2..train).step_by(2));
+    let mut v: Vec<usize> = order.take(k).collect();
+    v.sort();
+    v
 }
 
 /// Time blocks of a truth objective when none are given: 6 fitted and 6 held out, the fewest
@@ -566,6 +587,15 @@ pub fn sweep_spec(cfg: &TuneConfig) -> Result<(SweepSpec, SearchSpace, Vec<Strin
     }
     spec.outage_phases = cfg.outage_phases;
     spec.eval.time_blocks = cfg.time_blocks.unwrap_or(if cfg.objective.all_truth() { DEFAULT_TIME_BLOCKS } else { 0 });
+    let k = cfg.holdout_drives.unwrap_or_else(|| auto_holdout_drives(cfg.train.len()));
+    if k >= cfg.train.len() && k > 0 {
+        return Err(TuneError::Config(format!(
+            "--holdout-drives {k}: {} train drives leave none to fit; hold out fewer (at most {})",
+            cfg.train.len(),
+            cfg.train.len().saturating_sub(1)
+        )));
+    }
+    spec.holdout_drives = holdout_positions(cfg.train.len(), k);
     spec.pick_rule = cfg.pick_rule;
     spec.seed = cfg.seed;
     spec.batch_size = cfg.candidates.clamp(1, 4096);
@@ -800,6 +830,17 @@ pub fn tune_merge(cfg: TuneConfig, partial: bool) -> Result<(TuneOutcome, egi_tu
 #[cfg(test)]
 mod outage_flag_tests {
     use super::*;
+
+    /// Half the train drives are held out from 4 on, every second one first, never the first.
+    #[test]
+    fn held_out_drives_are_every_second_train_drive_from_four_on() {
+        assert_eq!((0..4).map(auto_holdout_drives).collect::<Vec<_>>(), vec![0, 0, 0, 0]);
+        assert_eq!((auto_holdout_drives(4), auto_holdout_drives(7)), (2, 3));
+        assert_eq!(holdout_positions(4, 2), vec![1, 3]);
+        assert_eq!(holdout_positions(7, 3), vec![1, 3, 5]);
+        assert_eq!(holdout_positions(5, 3), vec![1, 2, 3]);
+        assert_eq!(holdout_positions(3, 0), Vec::<usize>::new());
+    }
 
     /// The outage flags of `egi run` and `egi tune`: none given, no plan; each given one over
     /// the default plan; a bad combination refused with the flags named.

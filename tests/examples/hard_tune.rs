@@ -65,6 +65,7 @@ fn main() {
         outage_phases: 0,
         pick_rule: Default::default(),
         time_blocks: None,
+        holdout_drives: None,
     };
     let _ = std::fs::remove_dir_all(out.join("tune"));
     let o = tune(cfg).unwrap();

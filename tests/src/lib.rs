@@ -39,5 +39,6 @@ pub fn cpu_sobol_sweep(
         outage_phases: 0,
         pick_rule: Default::default(),
         time_blocks: None,
+        holdout_drives: None,
     }
 }

@@ -31,6 +31,7 @@ fn default_drive_sweep_recovers_the_delay_and_reproduces_its_score() {
         outage_phases: 0,
         pick_rule: Default::default(),
         time_blocks: None,
+        holdout_drives: None,
     };
     let o = tune(cfg).unwrap();
     let tau = o.report.tau_ms.expect("τ was searched");
@@ -121,6 +122,7 @@ fn outage_objective_runs_with_the_default_plan_and_scores_drift() {
         outage_phases: 0,
         pick_rule: Default::default(),
         time_blocks: None,
+        holdout_drives: None,
     };
     let o = tune(cfg).unwrap();
     let plan = egi_host::tune::DEFAULT_OUTAGE_PLAN;
@@ -217,6 +219,7 @@ fn no_truth_nll_with_allan_noise_recovers_the_delay_within_1_ms() {
         outage_phases: 0,
         pick_rule: Default::default(),
         time_blocks: None,
+        holdout_drives: None,
     };
     let o = tune(cfg).unwrap();
     let tau = o.report.tau_ms.expect("τ was searched");

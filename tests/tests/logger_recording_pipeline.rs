@@ -143,6 +143,7 @@ fn a_logger_recording_with_an_unknown_delay_is_synced_tuned_and_beats_its_base_o
         outage_phases: 0,
         pick_rule: Default::default(),
         time_blocks: None,
+        holdout_drives: None,
     };
     let o = tune(cfg).expect("tune");
     let tau = o.report.tau_ms.expect("a τ");

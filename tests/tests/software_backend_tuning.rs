@@ -53,6 +53,7 @@ fn software_backend_sweep_agrees_with_the_cpu_recheck() {
         outage_phases: 0,
         pick_rule: Default::default(),
         time_blocks: None,
+        holdout_drives: None,
     };
     let mut o = tune(cfg).expect("sweep on lavapipe with the CPU re-check");
     assert!(o.backend.starts_with("software"), "backend {}", o.backend);
@@ -124,6 +125,7 @@ fn software_backend_scores_each_outage_windows_maximum_as_the_cpu_does() {
         outage_phases: 0,
         pick_rule: Default::default(),
         time_blocks: None,
+        holdout_drives: None,
     };
     let o = tune(cfg).expect("the outage objective on lavapipe with the CPU re-check");
     assert!(o.backend.starts_with("software"), "backend {}", o.backend);

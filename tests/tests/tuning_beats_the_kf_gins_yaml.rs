@@ -58,6 +58,7 @@ fn tuning_from_the_kf_gins_yaml_beats_it_by_20_percent_on_a_validation_seed() {
         outage_phases: 0,
         pick_rule: Default::default(),
         time_blocks: None,
+        holdout_drives: None,
     };
     let o = tune(cfg).unwrap();
     let (base_val, best_val) = (o.report.base_validation_score.unwrap(), o.report.best.validation_score.unwrap());

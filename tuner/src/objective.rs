@@ -219,6 +219,10 @@ pub struct DriveScore {
     /// Outage objectives: the windows scored in each phase, in phase order.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub windows: Vec<u64>,
+    /// A held-out drive (`SweepSpec::holdout_drives`): scored whole, its score is its
+    /// `holdout` and takes no part in the fitting score ([`Objective::combine`]).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub held_out_drive: bool,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -296,6 +300,7 @@ impl Objective {
             holdout: None,
             holdout_se: None,
             windows: Vec::new(),
+            held_out_drive: false,
         };
         if let Some(d) = &m.diverged {
             return none(format!("{} at t = {:.3} s (step {})", d.reason.name(), d.t_s, d.step), true, summary);
@@ -347,6 +352,7 @@ impl Objective {
             holdout: None,
             holdout_se: None,
             windows,
+            held_out_drive: false,
         };
         if let Some(held) = m.held_out_view().filter(|_| self.all_truth()) {
             // time blocks: the same objective over the held-out blocks
@@ -390,11 +396,32 @@ impl Objective {
         s
     }
 
-    /// Combine per-drive scores: the mean over drives; +∞ with the first reason when any
-    /// drive has no score.
+    /// Score one drive whole: every phase's windows pooled into `score` (no held-out part).
+    /// `held_out`: the drive is a held-out drive, its score is also its `holdout`.
+    pub fn score_whole(&self, per_phase: &[CandidateMetrics], held_out: bool) -> DriveScore {
+        let mut s = self.score_drive(&pool(per_phase.iter()));
+        s.windows = if self.needs_outage() {
+            vec![per_phase.iter().map(|m| m.outage_drift_2d_m.count).sum()]
+        } else {
+            Vec::new()
+        };
+        if held_out {
+            s.held_out_drive = true;
+            s.holdout = s.score;
+            s.holdout_se = s.score_se;
+        }
+        s
+    }
+
+    /// Combine per-drive scores: the mean over the fitted drives (all but the held-out ones);
+    /// +∞ with the first reason when any of them has no score.
     pub fn combine(per_drive: &[DriveScore], drives: &[usize]) -> (f64, Option<String>) {
         let mut sum = 0.0;
+        let mut n = 0usize;
         for (d, s) in drives.iter().zip(per_drive) {
+            if s.held_out_drive {
+                continue;
+            }
             match s.score {
                 Some(v) => sum += v,
                 None => {
@@ -402,22 +429,25 @@ impl Objective {
                     return (f64::INFINITY, Some(format!("drive {d}: {r}")));
                 }
             }
+            n += 1;
         }
-        if per_drive.is_empty() {
+        if n == 0 {
             return (f64::INFINITY, Some("no drive".into()));
         }
-        (sum / per_drive.len() as f64, None)
+        (sum / n as f64, None)
     }
 }
 
 /// Windows-fitting and held-out score combinations over drives: the mean over drives of each
 /// drive's held-out score (None when a drive has none).
+/// With held-out drives: the mean of their scores.
 pub fn combine_holdout(per_drive: &[DriveScore]) -> Option<f64> {
+    let per_drive = holdout_side(per_drive);
     if per_drive.is_empty() {
         return None;
     }
     let mut sum = 0.0;
-    for d in per_drive {
+    for d in &per_drive {
         sum += d.holdout?;
     }
     Some(sum / per_drive.len() as f64)
@@ -426,15 +456,27 @@ pub fn combine_holdout(per_drive: &[DriveScore]) -> Option<f64> {
 /// The standard error of the mean over drives of `score` (`holdout`: of the held-out
 /// scores): √(Σ se²) / n; None when a drive has none.
 pub fn combine_se(per_drive: &[DriveScore], holdout: bool) -> Option<f64> {
+    let per_drive: Vec<&DriveScore> =
+        if holdout { holdout_side(per_drive) } else { per_drive.iter().filter(|d| !d.held_out_drive).collect() };
     if per_drive.is_empty() {
         return None;
     }
     let mut sum = 0.0;
-    for d in per_drive {
+    for d in &per_drive {
         let se = if holdout { d.holdout_se? } else { d.score_se? };
         sum += se * se;
     }
     Some(sum.sqrt() / per_drive.len() as f64)
+}
+
+/// The drives a held-out score is made of: the held-out drives where there are any, else every
+/// drive (each with its own held-out phases or time blocks).
+fn holdout_side(per_drive: &[DriveScore]) -> Vec<&DriveScore> {
+    if per_drive.iter().any(|d| d.held_out_drive) {
+        per_drive.iter().filter(|d| d.held_out_drive).collect()
+    } else {
+        per_drive.iter().collect()
+    }
 }
 
 /// The metrics of several runs of one candidate on one drive as one run's: every sum added,

@@ -158,6 +158,12 @@ pub struct SweepSpec {
     /// A state file without it was started under [`PickRule::legacy`] and resumes so.
     #[serde(default = "PickRule::legacy")]
     pub pick_rule: PickRule,
+    /// Train drives held out whole: scored for every candidate, their scores make the held-out
+    /// score and none of the fitting one (the other train drives', each scored whole too: no
+    /// held-out phases or time blocks within drives). Empty = the held-out phases or time
+    /// blocks within each drive.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub holdout_drives: Vec<usize>,
 }
 
 impl SweepSpec {
@@ -184,6 +190,7 @@ impl SweepSpec {
             scoring: Scoring::Forward,
             outage_phases: 0,
             pick_rule: PickRule::default(),
+            holdout_drives: Vec::new(),
         }
     }
 
@@ -199,13 +206,13 @@ impl SweepSpec {
     /// Whether candidates have a held-out score (outage phases ≥ 2, or time blocks of a truth
     /// objective).
     pub fn has_holdout(&self) -> bool {
-        self.phase_count() >= 2 || self.time_blocks_on()
+        !self.holdout_drives.is_empty() || self.phase_count() >= 2 || self.time_blocks_on()
     }
 
     /// Whether the truth errors are split into time blocks (`eval.time_blocks` ≥ 2 with an
     /// objective whose every term compares with truth).
     pub fn time_blocks_on(&self) -> bool {
-        self.eval.time_blocks >= 2 && self.objective.all_truth()
+        self.eval.time_blocks >= 2 && self.objective.all_truth() && self.holdout_drives.is_empty()
     }
 
     /// The evaluation options of each phase, in phase order.
@@ -249,6 +256,16 @@ impl SweepSpec {
             if s.len() != list.len() {
                 return Err(e(format!("{what} lists a drive twice")));
             }
+        }
+        if let Some(d) = self.holdout_drives.iter().find(|d| !self.train_drives.contains(d)) {
+            return Err(e(format!("holdout_drives: drive {d} is not a train drive")));
+        }
+        if !self.holdout_drives.is_empty() && self.holdout_drives.len() >= self.train_drives.len() {
+            return Err(e(format!(
+                "holdout_drives holds out {} of the {} train drives: at least one must be fitted (egi tune --holdout-drives)",
+                self.holdout_drives.len(),
+                self.train_drives.len()
+            )));
         }
         if let Some(d) = self.validation_drives.iter().find(|d| self.train_drives.contains(d)) {
             return Err(e(format!("drive {d} is both a train and a validation drive")));
@@ -329,6 +346,8 @@ pub struct SweepReport {
     pub outage_windows: Vec<Vec<u64>>,
     /// Truth objectives: the time blocks each drive's truth span was cut into (0 = none).
     pub time_blocks: u32,
+    /// The train drives held out whole (`SweepSpec::holdout_drives`).
+    pub holdout_drives: Vec<usize>,
     /// How the best was picked (`PickRule::describe` with held-out phases, else the lowest
     /// score).
     pub selection: String,
@@ -821,6 +840,9 @@ impl<'a, 'b> Engine<'a, 'b> {
     /// config's run (or, when it diverged, the candidate with the most windows so far) scored
     /// them.
     fn check_windows(&self) -> Result<(), TunerError> {
+        if !self.spec.holdout_drives.is_empty() {
+            return self.check_drive_windows();
+        }
         if self.spec.time_blocks_on() {
             return self.check_blocks();
         }
@@ -865,6 +887,39 @@ impl<'a, 'b> Engine<'a, 'b> {
                 plan.period_s,
                 plan.start_after_s,
                 if k == 1 { "" } else { "s" }
+            ),
+        })
+    }
+
+    /// Held-out drives with an outage objective: refuse to judge candidates by fewer than
+    /// [`select::MIN_WINDOWS`] windows on the fitted or on the held-out drives.
+    fn check_drive_windows(&self) -> Result<(), TunerError> {
+        if !self.spec.objective.needs_outage() {
+            return Ok(());
+        }
+        let count = |r: &Row| -> (u64, u64) {
+            let side = |held: bool| {
+                r.per_drive.iter().filter(|d| d.held_out_drive == held).map(|d| d.windows.iter().sum::<u64>()).sum()
+            };
+            (side(false), side(true))
+        };
+        let Some(r) = self.rows.values().filter(|r| r.score.is_finite()).max_by_key(|r| {
+            let (f, h) = count(r);
+            (f.min(h), std::cmp::Reverse(r.id))
+        }) else {
+            return Ok(());
+        };
+        let (fit, held) = count(r);
+        if fit >= select::MIN_WINDOWS && held >= select::MIN_WINDOWS {
+            return Ok(());
+        }
+        Err(TunerError::Objective {
+            objective: self.spec.objective.to_string(),
+            msg: format!(
+                "too few outage windows to judge candidates by: {fit} on the fitted drives and {held} on the held-out drives {:?} (the fewest is {} of each). \
+                 Score more windows (egi tune --outage-length-s, --outage-period-s, --outage-start-s), hold out other drives (--holdout-drives) or give more drives",
+                self.spec.holdout_drives,
+                select::MIN_WINDOWS
             ),
         })
     }
@@ -1309,6 +1364,7 @@ impl<'a, 'b> Engine<'a, 'b> {
             base_holdout_score,
             outage_windows,
             time_blocks: if spec.time_blocks_on() { spec.eval.time_blocks } else { 0 },
+            holdout_drives: spec.holdout_drives.clone(),
             selection,
             top_two,
             tau_ms: tau_idx.map(|i| best.values[i]),
@@ -1521,7 +1577,8 @@ pub(crate) fn score_on_drives(
         let wrap = |source: BackendError, name: String| TunerError::Backend { backend: name, drive: d, batch, source };
         let mut per: Vec<Vec<egi_kernels::metrics::CandidateMetrics>> =
             vec![Vec::with_capacity(phases.len()); params.len()];
-        for opts in if spec.validation_drives.contains(&d) { &whole } else { &phases } {
+        let whole_drive = spec.validation_drives.contains(&d) || !spec.holdout_drives.is_empty();
+        for opts in if whole_drive { &whole } else { &phases } {
             let metrics = be.evaluate(d, params, opts).map_err(|e| wrap(e, be.describe()))?;
             if metrics.len() != params.len() {
                 let e = BackendError::CountMismatch { expected: params.len(), got: metrics.len() };
@@ -1532,7 +1589,11 @@ pub(crate) fn score_on_drives(
             }
         }
         for (o, ms) in out.iter_mut().zip(&per) {
-            o.push(spec.objective.score_phases(ms));
+            o.push(if spec.holdout_drives.is_empty() {
+                spec.objective.score_phases(ms)
+            } else {
+                spec.objective.score_whole(ms, spec.holdout_drives.contains(&d))
+            });
         }
     }
     Ok(out)
@@ -1595,12 +1656,24 @@ impl SweepReport {
             let _ = writeln!(
                 s,
                 "score (held-out {}, {of}): best {h:.6}, base {}{}",
-                if self.time_blocks > 0 { "time blocks" } else { "outage phases" },
+                if !self.holdout_drives.is_empty() {
+                    "drives"
+                } else if self.time_blocks > 0 {
+                    "time blocks"
+                } else {
+                    "outage phases"
+                },
                 self.base_holdout_score.map_or("-".into(), |b| format!("{b:.6}")),
                 self.base_holdout_score.map_or(String::new(), |b| gain(h, b))
             );
         }
-        if self.time_blocks > 0 {
+        if !self.holdout_drives.is_empty() {
+            let _ = writeln!(
+                s,
+                "held-out drives (scored whole, not fitted): {:?}; the other train drives fitted whole; picked by {}",
+                self.holdout_drives, self.selection
+            );
+        } else if self.time_blocks > 0 {
             let fit: u64 = self.outage_windows.iter().map(|w| w.first().copied().unwrap_or(0)).sum();
             let held: u64 = self.outage_windows.iter().map(|w| w.get(1).copied().unwrap_or(0)).sum();
             let _ = writeln!(

@@ -102,3 +102,51 @@ fn sharded_time_block_sweeps_merge_into_the_unsharded_sweep_bit_for_bit() {
     };
     assert_eq!(best(whole.path()), best(out.path()), "best.toml differs");
 }
+
+/// With held-out drives the held-out score is the mean of those drives' whole scores and the
+/// fitting score the mean of the others'; the summary says which drives; holding every train
+/// drive out is refused; shards and merge equal the unsharded sweep.
+#[test]
+fn held_out_drives_make_the_held_out_score_and_none_of_the_fitting_one() {
+    let mut sp = spec(32, 12);
+    sp.train_drives = vec![0, 1, 2, 3];
+    sp.holdout_drives = vec![1, 3];
+    assert!(sp.has_holdout() && !sp.time_blocks_on(), "held-out drives replace the time blocks");
+    let mut b = bowl();
+    b.drives = 4;
+    b.drive_offset = 0.1;
+    let dir = tempfile::tempdir().unwrap();
+    let r = run_sweep(&mut b, &sp, dir.path()).unwrap();
+    assert_eq!(r.holdout_drives, vec![1, 3]);
+    // the Bowl's score on drive d is its bowl + 0.1·d: fit = bowl + 0.1, held out = bowl + 0.2
+    let h = r.best.holdout_score.expect("a held-out score");
+    assert!((h - r.best.score - 0.1).abs() < 1e-12, "held out {h}, fit {}", r.best.score);
+    assert!(r.base_holdout_score.is_some());
+    let s = r.summary();
+    assert!(
+        s.contains("held-out drives (scored whole, not fitted): [1, 3]") && s.contains("score (held-out drives"),
+        "{s}"
+    );
+    // every train drive held out leaves nothing to fit
+    let mut all = sp.clone();
+    all.holdout_drives = vec![0, 1, 2, 3];
+    let mut b4 = bowl();
+    b4.drives = 4;
+    let err = run_sweep(&mut b4, &all, tempfile::tempdir().unwrap().path()).unwrap_err().to_string();
+    assert!(err.contains("at least one must be fitted") && err.contains("--holdout-drives"), "{err}");
+    // shards and merge
+    let out = tempfile::tempdir().unwrap();
+    let mk = || {
+        let mut b = bowl();
+        b.drives = 4;
+        b.drive_offset = 0.1;
+        b
+    };
+    for i in 0..2 {
+        run_shard(&mut mk(), &sp, Shard::new(i, 2).unwrap(), serde_json::Value::Null, out.path()).unwrap();
+    }
+    merge_shards(&mut mk(), None, Some(&sp), out.path(), false).unwrap();
+    for f in ["leaderboard.csv", "leaderboard.json", "sensitivity.csv"] {
+        assert_eq!(read(&dir.path().join(f)), read(&out.path().join(f)), "{f} differs");
+    }
+}

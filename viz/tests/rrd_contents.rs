@@ -41,6 +41,7 @@ fn tune_recording_holds_tracks_errors_nis_imu_errors_and_the_landscape() {
         outage_phases: 0,
         pick_rule: Default::default(),
         time_blocks: None,
+        holdout_drives: None,
     };
     let mut o = tune(cfg).unwrap();
     let (replays, source) = o.replay_best(3, 20);

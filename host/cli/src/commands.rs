@@ -604,6 +604,12 @@ pub struct TuneArgs {
     /// drive).
     #[arg(long, value_name = "N")]
     pub time_blocks: Option<u32>,
+    /// With several train drives: hold K of them out whole (the 2nd, 4th, … given, then the
+    /// 3rd, 5th, …): every candidate is scored on them, their scores make the held-out score
+    /// and the others' the fitting one, each drive scored whole (no held-out phases or time
+    /// blocks within drives). Default: half of them from 4 train drives on, none below; 0: none.
+    #[arg(long, value_name = "K")]
+    pub holdout_drives: Option<usize>,
     /// How many of the best candidates the recording replays.
     #[arg(long, default_value_t = 3)]
     pub rerun_top_k: usize,
@@ -721,6 +727,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
         outage_phases: a.outage_phases,
         pick_rule: a.pick_rule,
         time_blocks: a.time_blocks,
+        holdout_drives: a.holdout_drives,
     };
     println!("updates on in the base: {}", load::updates_on(&cfg.train[0].base));
     let t = std::time::Instant::now();
