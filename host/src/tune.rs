@@ -92,18 +92,10 @@ pub struct TuneConfig {
     /// for an objective whose every term compares with truth, else none; 0 = no held-out score.
     pub time_blocks: Option<u32>,
     /// How many train drives to hold out whole (`SweepSpec::holdout_drives`, positions 1, 3,
-    /// 5, … then 2, 4, … of the train list): None = [`auto_holdout_drives`]; 0 = none.
+    /// 5, … then 2, 4, … of the train list): None or 0 = none (off by default: on four
+    /// simulated drives it tuned worse on ten others than time blocks within each drive,
+    /// BENCHMARKS.md, "held-out drives").
     pub holdout_drives: Option<usize>,
-}
-
-/// Train drives held out whole when none is said: half of them (every second) from 4 train
-/// drives on, where each side still has at least two drives; none below.
-pub fn auto_holdout_drives(train: usize) -> usize {
-    if train >= 4 {
-        train / 2
-    } else {
-        0
-    }
 }
 
 /// The train positions of `k` held-out drives: 1, 3, 5, … then 2, 4, … (never the first).
@@ -587,7 +579,7 @@ pub fn sweep_spec(cfg: &TuneConfig) -> Result<(SweepSpec, SearchSpace, Vec<Strin
     }
     spec.outage_phases = cfg.outage_phases;
     spec.eval.time_blocks = cfg.time_blocks.unwrap_or(if cfg.objective.all_truth() { DEFAULT_TIME_BLOCKS } else { 0 });
-    let k = cfg.holdout_drives.unwrap_or_else(|| auto_holdout_drives(cfg.train.len()));
+    let k = cfg.holdout_drives.unwrap_or(0);
     if k >= cfg.train.len() && k > 0 {
         return Err(TuneError::Config(format!(
             "--holdout-drives {k}: {} train drives leave none to fit; hold out fewer (at most {})",
@@ -831,11 +823,9 @@ pub fn tune_merge(cfg: TuneConfig, partial: bool) -> Result<(TuneOutcome, egi_tu
 mod outage_flag_tests {
     use super::*;
 
-    /// Half the train drives are held out from 4 on, every second one first, never the first.
+    /// Held-out drives are every second train drive first, never the first one.
     #[test]
-    fn held_out_drives_are_every_second_train_drive_from_four_on() {
-        assert_eq!((0..4).map(auto_holdout_drives).collect::<Vec<_>>(), vec![0, 0, 0, 0]);
-        assert_eq!((auto_holdout_drives(4), auto_holdout_drives(7)), (2, 3));
+    fn held_out_drives_are_every_second_train_drive_first() {
         assert_eq!(holdout_positions(4, 2), vec![1, 3]);
         assert_eq!(holdout_positions(7, 3), vec![1, 3, 5]);
         assert_eq!(holdout_positions(5, 3), vec![1, 2, 3]);

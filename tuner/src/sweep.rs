@@ -1293,7 +1293,7 @@ impl<'a, 'b> Engine<'a, 'b> {
         if let Some(h) = best_holdout {
             if best.score > 0.0 && h > best.score * (1.0 + select::HOLDOUT_WARN_REL) {
                 let w = format!(
-                    "the pick's held-out score {h:.6} is {:.0} % worse than its fitting score {:.6} (more than {:.0} %): the tuned settings hold less well on the windows they were not fitted to; score more windows or blocks (a longer drive, more train drives, more phases or time blocks) or search a smaller space",
+                    "the pick's held-out score {h:.6} is {:.0} % worse than its fitting score {:.6} (more than {:.0} %): the tuned settings hold less well on the windows, blocks or drives they were not fitted to; score more of them (a longer drive, more train drives, more phases or time blocks) or search a smaller space",
                     (h / best.score - 1.0) * 100.0,
                     best.score,
                     select::HOLDOUT_WARN_REL * 100.0

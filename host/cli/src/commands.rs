@@ -607,7 +607,7 @@ pub struct TuneArgs {
     /// With several train drives: hold K of them out whole (the 2nd, 4th, … given, then the
     /// 3rd, 5th, …): every candidate is scored on them, their scores make the held-out score
     /// and the others' the fitting one, each drive scored whole (no held-out phases or time
-    /// blocks within drives). Default: half of them from 4 train drives on, none below; 0: none.
+    /// blocks within drives). Default 0 (none; see BENCHMARKS.md, "held-out drives").
     #[arg(long, value_name = "K")]
     pub holdout_drives: Option<usize>,
     /// How many of the best candidates the recording replays.
