@@ -92,9 +92,8 @@ pub struct TuneConfig {
     /// for an objective whose every term compares with truth, else none; 0 = no held-out score.
     pub time_blocks: Option<u32>,
     /// How many train drives to hold out whole (`SweepSpec::holdout_drives`, positions 1, 3,
-    /// 5, … then 2, 4, … of the train list): None or 0 = none (off by default: on four
-    /// simulated drives it tuned worse on ten others than time blocks within each drive,
-    /// BENCHMARKS.md, "held-out drives").
+    /// 5, … then 2, 4, … of the train list): None or 0 = none (off by default: not yet shown
+    /// to tune better than time blocks within each drive, BENCHMARKS.md, "held-out drives").
     pub holdout_drives: Option<usize>,
 }
 
