@@ -186,6 +186,13 @@ fn run_drive(
     println!("updates on: {}", egi_drive_io::load::updates_on(&p));
     let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
     println!("initialisation: {}", prepared.init_note);
+    if tuned {
+        // as `egi tune` scores its candidates; `egi accuracy --config` aligns with the config
+        // (BENCHMARKS.md, issue 24 session 12: a third of the heading error on the default drive)
+        println!(
+            "alignment: with the drive's base config, as `egi tune` scores candidates; the --config filter runs from the first step after it"
+        );
+    }
     let t = std::time::Instant::now();
     let (m, navs) = run_with_trajectory(&prepared, &p, run_opts, 1);
     println!(
