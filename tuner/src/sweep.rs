@@ -891,28 +891,32 @@ impl<'a, 'b> Engine<'a, 'b> {
         })
     }
 
+    /// The scored row whose smaller side (fitted, held out) counts the most units under
+    /// `count`, with its counts, when even that side holds fewer than [`select::MIN_WINDOWS`];
+    /// None when it holds enough (or nothing is scored yet).
+    fn too_few(&self, count: impl Fn(&Row) -> (u64, u64)) -> Option<(&Row, u64, u64)> {
+        let r = self.rows.values().filter(|r| r.score.is_finite()).max_by_key(|r| {
+            let (f, h) = count(r);
+            (f.min(h), std::cmp::Reverse(r.id))
+        })?;
+        let (fit, held) = count(r);
+        (fit < select::MIN_WINDOWS || held < select::MIN_WINDOWS).then_some((r, fit, held))
+    }
+
     /// Held-out drives with an outage objective: refuse to judge candidates by fewer than
     /// [`select::MIN_WINDOWS`] windows on the fitted or on the held-out drives.
     fn check_drive_windows(&self) -> Result<(), TunerError> {
         if !self.spec.objective.needs_outage() {
             return Ok(());
         }
-        let count = |r: &Row| -> (u64, u64) {
+        let Some((_, fit, held)) = self.too_few(|r| {
             let side = |held: bool| {
                 r.per_drive.iter().filter(|d| d.held_out_drive == held).map(|d| d.windows.iter().sum::<u64>()).sum()
             };
             (side(false), side(true))
-        };
-        let Some(r) = self.rows.values().filter(|r| r.score.is_finite()).max_by_key(|r| {
-            let (f, h) = count(r);
-            (f.min(h), std::cmp::Reverse(r.id))
         }) else {
             return Ok(());
         };
-        let (fit, held) = count(r);
-        if fit >= select::MIN_WINDOWS && held >= select::MIN_WINDOWS {
-            return Ok(());
-        }
         Err(TunerError::Objective {
             objective: self.spec.objective.to_string(),
             msg: format!(
@@ -928,21 +932,13 @@ impl<'a, 'b> Engine<'a, 'b> {
     /// [`select::MIN_WINDOWS`] fitted (or held-out) blocks with truth on the train drives, as
     /// the run with the most blocks so far scored them.
     fn check_blocks(&self) -> Result<(), TunerError> {
-        let count = |r: &Row| -> (u64, u64) {
+        let Some((r, fit, held)) = self.too_few(|r| {
             let fit = r.per_drive.iter().map(|d| d.windows.first().copied().unwrap_or(0)).sum();
             let held = r.per_drive.iter().map(|d| d.windows.get(1).copied().unwrap_or(0)).sum();
             (fit, held)
-        };
-        let Some(r) = self.rows.values().filter(|r| r.score.is_finite()).max_by_key(|r| {
-            let (f, h) = count(r);
-            (f.min(h), std::cmp::Reverse(r.id))
         }) else {
             return Ok(());
         };
-        let (fit, held) = count(r);
-        if fit >= select::MIN_WINDOWS && held >= select::MIN_WINDOWS {
-            return Ok(());
-        }
         let per: Vec<String> = r
             .per_drive
             .iter()
