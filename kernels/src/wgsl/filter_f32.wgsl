@@ -331,6 +331,17 @@ fn outage_open(fi: u32) {
     }
 }
 
+// the antenna position at a fix's time `tf`, interpolated between `p0` (at `t0`) and `ant` (at
+// `t`), df64: the run cursor's `drift`
+fn antenna_between(p0: GeoDf, t0: Time, ant: GeoDf, t: Time, tf: Time) -> GeoDf {
+    let w = clamp(df_f(df_div(time_diff(tf, t0), time_diff(t, t0))), 0.0f, 1.0f);
+    return GeoDf(
+        df_add(p0.lat, df_mul_f(df_sub(ant.lat, p0.lat), w)),
+        df_add(p0.lon, df_mul_f(df_sub(ant.lon, p0.lon), w)),
+        df_add(p0.h, df_mul_f(df_sub(ant.h, p0.h), w)),
+    );
+}
+
 // the horizontal drift at withheld fix `g`, the antenna position interpolated to its time
 // from the previous used step when that step is before it (the run cursor's `drift` with
 // `from_before`)
@@ -339,15 +350,8 @@ fn drift_from_prev_step(g: GpuGnss, ant: GeoDf, t: Time) -> f32 {
     let tt = time_of(g.t_s);
     let tp = time_of(st.prev_step_t_s);
     if (st.prev_step_valid > 0.5f && time_lt(tp, t) && time_le(tp, tt)) {
-        let w = clamp(df_f(df_div(time_diff(tt, tp), time_diff(t, tp))), 0.0f, 1.0f);
-        let la = d2(st.prev_step_lat_rad);
-        let lo = d2(st.prev_step_lon_rad);
-        let ha = d2(st.prev_step_h_m);
-        p = GeoDf(
-            df_add(la, df_mul_f(df_sub(ant.lat, la), w)),
-            df_add(lo, df_mul_f(df_sub(ant.lon, lo), w)),
-            df_add(ha, df_mul_f(df_sub(ant.h, ha), w)),
-        );
+        let p0 = GeoDf(d2(st.prev_step_lat_rad), d2(st.prev_step_lon_rad), d2(st.prev_step_h_m));
+        p = antenna_between(p0, tp, ant, t, tt);
     }
     let d = ned_offset_m(d2(g.lat_rad), d2(g.lon_rad), d2(g.h_m), p.lat, p.lon, p.h);
     return sqrt(d.x * d.x + d.y * d.y);
@@ -386,15 +390,8 @@ fn outage_window(t: Time, ant: GeoDf) {
             var p = ant;
             let pt = time_of(st.prev_ant_t_s);
             if (st.prev_ant_valid > 2.5f && time_lt(pt, t)) {
-                let w = clamp(df_f(df_div(time_diff(tt, pt), time_diff(t, pt))), 0.0f, 1.0f);
-                let la = d2(st.prev_ant_lat_rad);
-                let lo = d2(st.prev_ant_lon_rad);
-                let ha = d2(st.prev_ant_h_m);
-                p = GeoDf(
-                    df_add(la, df_mul_f(df_sub(ant.lat, la), w)),
-                    df_add(lo, df_mul_f(df_sub(ant.lon, lo), w)),
-                    df_add(ha, df_mul_f(df_sub(ant.h, ha), w)),
-                );
+                let p0 = GeoDf(d2(st.prev_ant_lat_rad), d2(st.prev_ant_lon_rad), d2(st.prev_ant_h_m));
+                p = antenna_between(p0, pt, ant, t, tt);
             }
             let d = ned_offset_m(d2(tgt.lat_rad), d2(tgt.lon_rad), d2(tgt.h_m), p.lat, p.lon, p.h);
             let end = sqrt(d.x * d.x + d.y * d.y);

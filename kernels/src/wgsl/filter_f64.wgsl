@@ -227,6 +227,13 @@ fn outage_open(fi: u32) {
     }
 }
 
+// the antenna position at a fix's time `tf`, interpolated between `p0` (geodetic, at `t0`) and
+// `ant` (at `t`): the run cursor's `drift`
+fn antenna_between(p0: vec3<f64>, t0: f64, ant: vec3<f64>, t: f64, tf: f64) -> vec3<f64> {
+    let w = clamp((tf - t0) / (t - t0), 0.0lf, 1.0lf);
+    return p0 + w * (ant - p0);
+}
+
 // the horizontal drift at withheld fix `g`, the antenna position interpolated to its time
 // from the previous used step when that step is before it (the run cursor's `drift` with
 // `from_before`)
@@ -234,12 +241,8 @@ fn drift_from_prev_step(g: GpuGnss, ant: vec3<f64>, t: f64) -> f64 {
     var p = ant;
     let tp = st.prev_step_t_s;
     if (st.prev_step_valid > 0.5lf && t > tp && g.t_s >= tp) {
-        let w = clamp((g.t_s - tp) / (t - tp), 0.0lf, 1.0lf);
-        p = vec3<f64>(
-            st.prev_step_lat_rad + w * (ant.x - st.prev_step_lat_rad),
-            st.prev_step_lon_rad + w * (ant.y - st.prev_step_lon_rad),
-            st.prev_step_h_m + w * (ant.z - st.prev_step_h_m),
-        );
+        let p0 = vec3<f64>(st.prev_step_lat_rad, st.prev_step_lon_rad, st.prev_step_h_m);
+        p = antenna_between(p0, tp, ant, t, g.t_s);
     }
     let d = ned_offset_m(g.lat_rad, g.lon_rad, g.h_m, p.x, p.y, p.z);
     return sqrt(d.x * d.x + d.y * d.y);
@@ -270,12 +273,8 @@ fn outage_window(t: f64, ant: vec3<f64>) {
         if (t >= tgt.t_s) {
             var p = ant;
             if (st.prev_ant_valid > 2.5lf && t > st.prev_ant_t_s) {
-                let w = clamp((tgt.t_s - st.prev_ant_t_s) / (t - st.prev_ant_t_s), 0.0lf, 1.0lf);
-                p = vec3<f64>(
-                    st.prev_ant_lat_rad + w * (ant.x - st.prev_ant_lat_rad),
-                    st.prev_ant_lon_rad + w * (ant.y - st.prev_ant_lon_rad),
-                    st.prev_ant_h_m + w * (ant.z - st.prev_ant_h_m),
-                );
+                let p0 = vec3<f64>(st.prev_ant_lat_rad, st.prev_ant_lon_rad, st.prev_ant_h_m);
+                p = antenna_between(p0, st.prev_ant_t_s, ant, t, tgt.t_s);
             }
             let d = ned_offset_m(tgt.lat_rad, tgt.lon_rad, tgt.h_m, p.x, p.y, p.z);
             let end = sqrt(d.x * d.x + d.y * d.y);
