@@ -208,7 +208,8 @@ impl TuneOutcome {
     }
 }
 
-/// Everything candidates share: prepared drives (alignment done once, with the base config).
+/// Everything candidates share: prepared drives (the alignment span found with the base
+/// config; each candidate aligns over it with its own IMU noise: `PreparedDrive::init_for`).
 fn prepare(drives: &[LoadedDrive]) -> Result<Vec<PreparedDrive>, TuneError> {
     drives
         .iter()

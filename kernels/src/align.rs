@@ -110,6 +110,34 @@ pub struct AlignmentResult {
     pub next_sample: usize,
 }
 
+impl AlignmentResult {
+    /// The samples and windows this alignment used, to align again over them with other noise
+    /// ([`static_alignment_over`]).
+    pub fn span(&self) -> AlignSpan {
+        AlignSpan {
+            coarse_rpy_rad: self.coarse_rpy_rad,
+            windows: self.heading_history_rad.len(),
+            next_sample: self.next_sample,
+            settled: self.settled,
+        }
+    }
+}
+
+/// What a static alignment found about its data, independent of the noise it assumed: the
+/// coarse attitude (eq. 2-4 use the data alone), how many ZUPT/ECERU windows the fine step
+/// applied and where it ended. A fine alignment over the same span with other noise
+/// parameters ([`static_alignment_over`]) ends at the same sample, so filters with different
+/// parameters start at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AlignSpan {
+    pub coarse_rpy_rad: [f64; 3],
+    pub windows: usize,
+    pub next_sample: usize,
+    /// Whether the span ended because the heading settled (else the static period, the time
+    /// limit or the data ended it).
+    pub settled: bool,
+}
+
 /// Coarse then fine alignment on a static start. `imu` starts at the beginning of the static
 /// period; `lat/lon/h` come from the first GNSS fix.
 pub fn static_alignment(
@@ -123,6 +151,34 @@ pub fn static_alignment(
     let t0 = imu.first().map(|s| s.t_s).unwrap_or(0.0);
     let n_coarse = imu.iter().take_while(|s| s.t_s - t0 <= cfg.coarse_s).count();
     let coarse = coarse_align_eq2_4(&imu[..n_coarse], lat_rad, h_m, 0.9 * cfg.coarse_s)?;
+    Ok(fine_alignment(imu, [lat_rad, lon_rad, h_m], params, cfg, coarse, None))
+}
+
+/// The fine alignment of [`static_alignment`] with `params`' noise over the span `span` that
+/// an earlier alignment of the same `imu` found: the same coarse attitude, windows and last
+/// sample, no end test (a candidate's noise changes how the heading settles, not the data).
+pub fn static_alignment_over(
+    imu: &[ImuSample],
+    lat_rad: f64,
+    lon_rad: f64,
+    h_m: f64,
+    params: &FilterParams,
+    cfg: &FineAlignConfig,
+    span: &AlignSpan,
+) -> AlignmentResult {
+    fine_alignment(imu, [lat_rad, lon_rad, h_m], params, cfg, span.coarse_rpy_rad, Some(span))
+}
+
+fn fine_alignment(
+    imu: &[ImuSample],
+    [lat_rad, lon_rad, h_m]: [f64; 3],
+    params: &FilterParams,
+    cfg: &FineAlignConfig,
+    coarse: [f64; 3],
+    span: Option<&AlignSpan>,
+) -> AlignmentResult {
+    let t0 = imu.first().map(|s| s.t_s).unwrap_or(0.0);
+    let n_coarse = imu.iter().take_while(|s| s.t_s - t0 <= cfg.coarse_s).count();
     let t_start = imu[n_coarse.saturating_sub(1)].t_s;
     let nav = NavState { t_s: t_start, lat_rad, lon_rad, h_m, vel_ned_m_s: [0.0; 3], rpy_rad: coarse };
     let n = &params.imu_noise;
@@ -159,18 +215,24 @@ pub fn static_alignment(
     let mut win_start = n_coarse.saturating_sub(1);
     let mut settled = false;
     let mut i = win_start;
-    while i < imu.len() {
+    while i < span.map_or(imu.len(), |s| s.next_sample.min(imu.len())) {
         f.push_imu(&imu[i]);
         i += 1;
         if imu[i - 1].t_s - imu[win_start].t_s >= cfg.window_s {
             let (f_b, w_b, _) = mean_rates(&imu[win_start..i]);
             // stop at the end of the static period: the window's mean specific force must
-            // still be gravity and its mean rate small (the first moving window is not used)
+            // still be gravity and its mean rate small (the first moving window is not used);
+            // over a given span, where that span stopped
             let g = earth::normal_gravity_m_s2(lat_rad, h_m);
-            if (f_b.norm() - g).abs() > params.static_detect.accel_std_max_m_s2
-                || w_b.norm() > params.static_detect.gyro_mean_max_rad_s
-                || window_moving(&imu[win_start..i], params.static_detect.accel_std_max_m_s2)
-            {
+            let moved = match span {
+                Some(s) => history.len() >= s.windows,
+                None => {
+                    (f_b.norm() - g).abs() > params.static_detect.accel_std_max_m_s2
+                        || w_b.norm() > params.static_detect.gyro_mean_max_rad_s
+                        || window_moving(&imu[win_start..i], params.static_detect.accel_std_max_m_s2)
+                }
+            };
+            if moved {
                 // the filter has mechanized this window already (without ZUPT): it stays valid
                 break;
             }
@@ -178,6 +240,9 @@ pub fn static_alignment(
             f.update_eceru(&w_b, eceru_std);
             history.push(euler_from_quat(&f.nominal().ned_from_body)[2]);
             win_start = i - 1;
+            if span.is_some() {
+                continue;
+            }
             let k = cfg.settle_windows;
             // shaken, each window moves the heading little: a still heading is no sign that it
             // settled, so the whole static period is used
@@ -220,14 +285,14 @@ pub fn static_alignment(
         gyro_scale_std: Some([std[15], std[16], std[17]]),
         accel_scale_std: Some([std[18], std[19], std[20]]),
     };
-    Ok(AlignmentResult {
+    AlignmentResult {
         initial,
         coarse_rpy_rad: coarse,
         end_t_s: nav.t_s,
-        settled,
+        settled: span.map_or(settled, |s| s.settled),
         heading_history_rad: history,
         next_sample: i,
-    })
+    }
 }
 
 /// Move a static alignment's state along its unobservable tilt/accelerometer-bias direction to

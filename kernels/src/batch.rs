@@ -672,12 +672,15 @@ fn sq_diag(a: [f64; 3]) -> Matrix3<f64> {
 }
 
 impl<const L: usize> BatchFilter<L> {
-    /// `params.len()` must be `L`; every lane starts at `init` (as `Filter::new`).
-    pub fn new(params: &[FilterParams], init: &InitialState) -> Self {
+    /// `params.len()` and `inits.len()` must be `L`; lane `l` starts at `inits[l]` with
+    /// `params[l]` (as `Filter::new`). The lanes must start at one instant.
+    pub fn new(params: &[FilterParams], inits: &[InitialState]) -> Self {
         assert_eq!(params.len(), L, "one parameter set per lane");
+        assert_eq!(inits.len(), L, "one initial state per lane");
+        assert!(inits.iter().all(|i| i.nav.t_s == inits[0].nav.t_s), "the lanes start at one instant");
         let mut p = LaneCov::<L>::zeroed();
         let mut lanes = Vec::with_capacity(L);
-        for (l, params) in params.iter().enumerate() {
+        for (l, (params, init)) in params.iter().zip(inits).enumerate() {
             p.set(l, &initial_covariance(params, init));
             lanes.push(Lane {
                 core: FilterCore::new(*params, init),

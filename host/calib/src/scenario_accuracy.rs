@@ -177,20 +177,25 @@ pub fn run_seed(run: &ScenarioAccuracy, seed: Option<u64>) -> Result<SeedResult,
     let sd = seed.unwrap_or(0);
     let d = simulate(&spec).map_err(|source| ScenarioAccuracyError::Sim { seed: sd, source })?;
     let seed = d.meta.seed.unwrap_or(sd);
-    let mut base = egi_drive_io::load::spec_sheet_params("imu1000-spec", d.meta.lever_arm_body_m.unwrap_or([0.0; 3]));
+    let mut sheet = egi_drive_io::load::spec_sheet_params("imu1000-spec", d.meta.lever_arm_body_m.unwrap_or([0.0; 3]));
+    // As `egi run` configures a drive (its `--static-thresholds auto` default): the static
+    // detector's thresholds learned where the drive starts static.
+    let learn = |p: &mut FilterParams| {
+        egi_drive_io::static_learn::apply_threshold_mode(
+            &d,
+            &mut p.static_detect,
+            egi_drive_io::static_learn::ThresholdMode::Auto,
+        )
+        .map_err(|source| ScenarioAccuracyError::Thresholds { seed, source })
+    };
+    let mut base = sheet;
     match &run.config {
         ConfigChoice::DataSheet => {}
         ConfigChoice::Full(p) => base = **p,
         ConfigChoice::NoiseOnly(n) => base.imu_noise = *n,
     }
-    // As `egi run` configures a drive (its `--static-thresholds auto` default): the static
-    // detector's thresholds learned where the drive starts static.
-    egi_drive_io::static_learn::apply_threshold_mode(
-        &d,
-        &mut base.static_detect,
-        egi_drive_io::static_learn::ThresholdMode::Auto,
-    )
-    .map_err(|source| ScenarioAccuracyError::Thresholds { seed, source })?;
+    learn(&mut base)?;
+    learn(&mut sheet)?;
     let mut sync_delay_ms = None;
     if run.sync {
         let s = crate::sync::estimate_delay_drive(&d, &crate::sync::SyncOptions::default())
@@ -198,7 +203,10 @@ pub fn run_seed(run: &ScenarioAccuracy, seed: Option<u64>) -> Result<SeedResult,
         base.imu_time_offset_s = s.delay_ms * 1e-3;
         sync_delay_ms = Some(s.delay_ms);
     }
-    let prep = PreparedDrive::new(&d, &base, &InitSpec::Auto(Default::default()))
+    // the drive is prepared with its data sheet, as `egi run` and `egi tune` prepare a drive
+    // with its base config; the config's filter aligns again with its own noise over that
+    // alignment's span (`PreparedDrive::init_for`)
+    let prep = PreparedDrive::new(&d, &sheet, &InitSpec::Auto(Default::default()))
         .map_err(|source| ScenarioAccuracyError::Prepare { seed, source })?;
     let windows = d.meta.gnss_outages_s.clone();
     let (m, navs, budgets) = run_with_budgets(&prep, &base, if run.budget { &windows } else { &[] });

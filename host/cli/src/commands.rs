@@ -186,11 +186,10 @@ fn run_drive(
     println!("updates on: {}", egi_drive_io::load::updates_on(&p));
     let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
     println!("initialisation: {}", prepared.init_note);
-    if tuned {
-        // as `egi tune` scores its candidates; `egi accuracy --config` aligns with the config
-        // (BENCHMARKS.md, issue 24 session 12: a third of the heading error on the default drive)
+    if tuned && prepared.realign.is_some() {
+        // one rule for egi run, egi accuracy and egi tune (PreparedDrive::init_for)
         println!(
-            "alignment: with the drive's base config, as `egi tune` scores candidates; the --config filter runs from the first step after it"
+            "alignment: the --config filter aligns again with its own IMU noise and lever arm over the span above (found with the drive's base config), as `egi tune` scores candidates and `egi accuracy --config` runs them"
         );
     }
     let t = std::time::Instant::now();

@@ -28,7 +28,7 @@ use egi_kernels::metrics::{
 };
 use egi_kernels::outage::OutagePlan;
 use egi_kernels::state::*;
-use egi_kernels::{FilterParams, ImuIncrementSpan};
+use egi_kernels::{FilterParams, ImuIncrementSpan, InitialState};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::{AdapterKind, GpuContext, GpuError, GpuOptions, Precision};
@@ -289,8 +289,7 @@ fn gnss_table(d: &PreparedDrive, plan: Option<&OutagePlan>) -> (Vec<GpuGnss>, u3
 
 /// Initial per-instance state (filter::Filter::new + the start of run_instance).
 #[allow(clippy::needless_range_loop)]
-fn initial_instance(d: &PreparedDrive, p: &FilterParams, gnss_first: u32) -> (GpuNav, PackedCov, GpuFilterState) {
-    let init = &d.init;
+fn initial_instance(init: &InitialState, p: &FilterParams, gnss_first: u32) -> (GpuNav, PackedCov, GpuFilterState) {
     let nav = NavNominal::from_nav_state(&init.nav).to_gpu();
     let n = &p.imu_noise;
     let mut cov = [[0.0; 21]; 11];
@@ -723,8 +722,14 @@ impl GpuBatch {
         let mut covs = Vec::with_capacity(n);
         let mut states = Vec::with_capacity(n);
         let params: Vec<GpuParams> = candidates.iter().map(|p| p.to_gpu()).collect();
-        for (p, slot) in candidates.iter().zip(slot_of) {
-            let (a, b, mut c) = initial_instance(&d.drive, p, d.gnss_first);
+        // each candidate's initial state (its own alignment: PreparedDrive::init_for), on the
+        // CPU threads
+        let inits: Vec<InitialState> = {
+            use rayon::prelude::*;
+            candidates.par_iter().map(|p| d.drive.init_for(p)).collect()
+        };
+        for ((p, slot), init) in candidates.iter().zip(slot_of).zip(&inits) {
+            let (a, b, mut c) = initial_instance(init, p, d.gnss_first);
             c.traj_slot = *slot;
             navs.push(a);
             covs.push(b);

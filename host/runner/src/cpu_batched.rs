@@ -51,7 +51,8 @@ pub fn run_batch_observed<const L: usize>(
     let n = params.len();
     assert!(n >= 1 && n <= L, "1..={L} parameter sets per batch, got {n}");
     let lanes: Vec<FilterParams> = (0..L).map(|l| params[l.min(n - 1)]).collect();
-    let mut f = BatchFilter::<L>::new(&lanes, &drive.init);
+    let inits: Vec<_> = lanes.iter().map(|p| drive.init_for(p)).collect();
+    let mut f = BatchFilter::<L>::new(&lanes, &inits);
     f.set_increment_span(drive.imu_increment_span);
     f.set_isa(isa);
     let mut runs: Vec<RunCursor> = lanes.iter().map(|p| RunCursor::new(drive, p, opts)).collect();

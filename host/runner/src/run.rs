@@ -46,9 +46,11 @@ impl From<align::AlignError> for PrepareError {
     }
 }
 
-/// A drive ready to run: the initial state computed once (alignment does not depend on the
-/// candidates' noise parameters beyond the base ones, and runs at τ = 0) and the index of the
-/// first IMU sample to push.
+/// A drive ready to run: the initial state of its base config and the index of the first IMU
+/// sample to push. Where that state came from a static alignment, each filter over the drive
+/// aligns again with its own IMU noise and lever arm over the same span
+/// ([`PreparedDrive::init_for`]), as the real-time filter aligns with the config it is given;
+/// the span (where the static start ends), the thresholds and τ = 0 stay the drive's.
 #[derive(Clone, Debug)]
 pub struct PreparedDrive {
     pub imu: Vec<ImuSample>,
@@ -64,15 +66,55 @@ pub struct PreparedDrive {
     /// this drive is told ([`PreparedDrive::filter`]), so that it fills in dropped samples
     /// where the source's increments are one sample interval each.
     pub imu_increment_span: ImuIncrementSpan,
+    /// The static alignment behind `init`, to align again with a candidate's noise; None for
+    /// an explicit, in-motion or GNSS-course initial state (which no noise parameter enters).
+    pub realign: Option<Realign>,
+}
+
+/// A static alignment's inputs, kept to align again over the same span with other noise.
+#[derive(Clone, Debug)]
+pub struct Realign {
+    /// The alignment used `imu[..imu_len]` of the drive.
+    imu_len: usize,
+    fix: GnssFix,
+    /// The base config the drive aligned with (its static thresholds as the alignment used them).
+    base: FilterParams,
+    cfg: FineAlignConfig,
+    span: align::AlignSpan,
 }
 
 impl PreparedDrive {
-    /// A filter over this drive: `params`, started at the drive's initial state, told what the
-    /// drive's increments cover.
+    /// A filter over this drive: `params`, started at the drive's initial state for them
+    /// ([`PreparedDrive::init_for`]), told what the drive's increments cover.
     pub fn filter(&self, params: FilterParams) -> Filter {
-        let mut f = Filter::new(params, &self.init);
+        let mut f = Filter::new(params, &self.init_for(&params));
         f.set_increment_span(self.imu_increment_span);
         f
+    }
+
+    /// The initial state of a filter with `params` on this drive. After a static alignment,
+    /// the fine alignment again with `params`' IMU noise (and the lever arm from the IMU to the
+    /// fix with theirs) over the span the base alignment found, so that every candidate starts
+    /// at the same instant; the base's own state where the IMU noise and lever arm are the
+    /// base's, or where no static alignment made it.
+    pub fn init_for(&self, params: &FilterParams) -> InitialState {
+        let Some(r) = &self.realign else { return self.init };
+        if params.imu_noise == r.base.imu_noise && params.lever_arm_body_m == r.base.lever_arm_body_m {
+            return self.init;
+        }
+        let mut p = r.base;
+        p.imu_noise = params.imu_noise;
+        p.lever_arm_body_m = params.lever_arm_body_m;
+        let a = align::static_alignment_over(
+            &self.imu[..r.imu_len],
+            r.fix.lat_rad,
+            r.fix.lon_rad,
+            r.fix.h_m,
+            &p,
+            &r.cfg,
+            &r.span,
+        );
+        initial_from_alignment(a.initial, &r.fix, &p.lever_arm_body_m)
     }
 
     /// `n` equal time blocks over the span in which a run compares with truth (from the
@@ -95,6 +137,7 @@ impl PreparedDrive {
         if imu.is_empty() {
             return Err(PrepareError::NoImu);
         }
+        let mut realign = None;
         let (init, start_index, note) = match spec {
             InitSpec::Explicit(s) => {
                 let t0 = s.nav.t_s;
@@ -106,15 +149,15 @@ impl PreparedDrive {
                 let i = imu.partition_point(|x| x.t_s <= t0).saturating_sub(1);
                 (*s, i, format!("explicit initial state at {t0:.3} s"))
             }
-            InitSpec::StaticAlignment(cfg) => static_init(drive, base, cfg)?,
+            InitSpec::StaticAlignment(cfg) => static_init(drive, base, cfg, &mut realign)?,
             InitSpec::InMotion { min_speed_m_s } => in_motion_init(drive, base, *min_speed_m_s)?,
-            InitSpec::Auto(cfg) => match static_init(drive, base, cfg) {
+            InitSpec::Auto(cfg) => match static_init(drive, base, cfg, &mut realign) {
                 Ok(x) => x,
                 Err(PrepareError::Align(_)) => in_motion_init(drive, base, 5.0)?,
                 Err(e) => return Err(e),
             },
             InitSpec::Choose { fine, course, allow_gyrocompass } => {
-                choose_init(drive, base, fine, course, *allow_gyrocompass)?
+                choose_init(drive, base, fine, course, *allow_gyrocompass, &mut realign)?
             }
         };
         Ok(PreparedDrive {
@@ -126,14 +169,31 @@ impl PreparedDrive {
             t_first_s: imu[0].t_s,
             init_note: note,
             imu_increment_span: drive.meta.imu_increment_span,
+            realign,
         })
     }
+}
+
+/// The aligned state of the IMU with the fix's position: the fix is of the antenna, so the
+/// position moves by the lever arm with the aligned attitude, and its σ is at least the fix's.
+fn initial_from_alignment(mut init: InitialState, fix: &GnssFix, lever_arm_body_m: &[f64; 3]) -> InitialState {
+    let c = egi_kernels::rot::dcm_from_euler(&init.nav.rpy_rad);
+    let l_n = c * Vector3::from(*lever_arm_body_m);
+    let (lat, lon, h) = earth::geodetic_plus_ned(init.nav.lat_rad, init.nav.lon_rad, init.nav.h_m, &(-l_n));
+    init.nav.lat_rad = lat;
+    init.nav.lon_rad = lon;
+    init.nav.h_m = h;
+    for i in 0..3 {
+        init.pos_std_ned_m[i] = init.pos_std_ned_m[i].max(fix.std_ned_m[i]);
+    }
+    init
 }
 
 fn static_init(
     drive: &Drive,
     base: &FilterParams,
     cfg: &FineAlignConfig,
+    realign: &mut Option<Realign>,
 ) -> Result<(InitialState, usize, String), PrepareError> {
     let fix = drive.gnss.first().ok_or(PrepareError::NoGnss)?;
     // the static period ends at motion, not at the engine's vibration (static_learn); a start
@@ -148,17 +208,8 @@ fn static_init(
         }
     }
     let r = align::static_alignment(imu, fix.lat_rad, fix.lon_rad, fix.h_m, &align_base, cfg)?;
-    let mut init = r.initial;
-    // the fix is of the antenna: move to the IMU with the aligned attitude
-    let c = egi_kernels::rot::dcm_from_euler(&init.nav.rpy_rad);
-    let l_n = c * Vector3::from(base.lever_arm_body_m);
-    let (lat, lon, h) = earth::geodetic_plus_ned(init.nav.lat_rad, init.nav.lon_rad, init.nav.h_m, &(-l_n));
-    init.nav.lat_rad = lat;
-    init.nav.lon_rad = lon;
-    init.nav.h_m = h;
-    for i in 0..3 {
-        init.pos_std_ned_m[i] = init.pos_std_ned_m[i].max(fix.std_ned_m[i]);
-    }
+    let init = initial_from_alignment(r.initial, fix, &base.lever_arm_body_m);
+    *realign = Some(Realign { imu_len: imu.len(), fix: *fix, base: align_base, cfg: *cfg, span: r.span() });
     let note = format!(
         "static alignment: coarse (eq. 2-4) then fine (ZUPT+ECERU) until {:.1} s ({}), heading {:.3}°",
         r.end_t_s,
@@ -174,6 +225,7 @@ fn choose_init(
     fine: &FineAlignConfig,
     course: &align::CourseAlignConfig,
     allow_gyrocompass: bool,
+    realign: &mut Option<Realign>,
 ) -> Result<(InitialState, usize, String), PrepareError> {
     let fix = drive.gnss.first().ok_or(PrepareError::NoGnss)?;
     let heading_std = if allow_gyrocompass {
@@ -193,7 +245,7 @@ fn choose_init(
         )
     };
     if heading_std < GYROCOMPASS_MAX_HEADING_STD_RAD {
-        match static_init(drive, base, fine) {
+        match static_init(drive, base, fine, realign) {
             Ok((init, i, note)) => return Ok((init, i, format!("{note} [chosen: {why}]"))),
             Err(PrepareError::Align(e)) => {
                 tracing::info!("no static start for gyrocompassing ({e}); aligning on the GNSS course")
@@ -403,6 +455,45 @@ mod tests {
         }
         assert_eq!(chain.matches("no GNSS fix pair").count(), 1, "{chain}");
         assert!(chain.starts_with("alignment failed: "), "{chain}");
+    }
+
+    /// A filter with other IMU noise aligns again with it over the span the base alignment
+    /// found: the same instant, the state a static alignment with that noise gives (the default
+    /// drive's static period, not the settling, ends its alignment, so the two spans are one),
+    /// other IMU-error σ; the base's own noise gets the base's state, and the lever arm moves
+    /// the IMU's position from the fix.
+    #[test]
+    fn a_filter_aligns_with_its_own_imu_noise_over_the_drives_alignment_span() {
+        let d = egi_drive_io::load::default_drive(None).unwrap();
+        let p = PreparedDrive::new(&d.drive, &d.base, &d.init).unwrap();
+        assert!(p.realign.is_some(), "{}", p.init_note);
+        assert_eq!(p.init_for(&d.base), p.init);
+        let mut other = d.base;
+        for (a, b) in other.imu_noise.arw_rad_sqrt_s.iter_mut().zip(&mut other.imu_noise.gyro_bias_std_rad_s) {
+            *a *= 3.0;
+            *b *= 0.3;
+        }
+        let own = PreparedDrive::new(&d.drive, &other, &d.init).unwrap();
+        assert_eq!(own.start_index, p.start_index, "{}", own.init_note);
+        let re = p.init_for(&other);
+        assert_eq!(re, own.init);
+        assert_eq!(re.nav.t_s, p.init.nav.t_s);
+        let bias_std = |i: &InitialState| i.gyro_bias_std_rad_s.unwrap()[2];
+        assert!(
+            (bias_std(&re) / bias_std(&p.init) - 1.0).abs() > 0.5,
+            "vertical gyro bias σ {} against {}",
+            bias_std(&re),
+            bias_std(&p.init)
+        );
+        assert_ne!(re.nav.rpy_rad[2], p.init.nav.rpy_rad[2]);
+        let heading_var = p.filter(other).covariance()[(8, 8)];
+        assert!((heading_var.sqrt() / re.att_std_rad[2] - 1.0).abs() < 1e-12);
+        let mut moved = d.base;
+        moved.lever_arm_body_m[0] += 1.0;
+        let m = p.init_for(&moved);
+        let (a, b) = (&p.init.nav, &m.nav);
+        let north_east_m = ned_offset_m(a.lat_rad, a.lon_rad, a.h_m, b.lat_rad, b.lon_rad, b.h_m);
+        assert!((north_east_m[0].hypot(north_east_m[1]) - 1.0).abs() < 1e-3, "{north_east_m:?}");
     }
 
     /// The GNSS-epoch error sums take one sample per IMU step that applied a fix (accepted or

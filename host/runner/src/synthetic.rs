@@ -134,6 +134,7 @@ pub fn synthetic_drive(duration_s: f64, seed: u64) -> PreparedDrive {
         init_note: "synthetic drive, true initial state".into(),
         // each increment integrates its own 5 ms
         imu_increment_span: egi_kernels::ImuIncrementSpan::SampleInterval,
+        realign: None,
     }
 }
 
