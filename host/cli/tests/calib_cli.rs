@@ -101,3 +101,65 @@ fn accuracy_seeds_give_one_result_per_seed_and_bad_flags_name_themselves() {
     assert!(out.contains("Per seed") && out.contains("within 1 m on") && out.contains("/2 seeds"), "{out}");
     assert!(out.contains("seed 3 outage 1: drift dominated by"), "{out}");
 }
+
+/// The heading and 2D RMSE of a command's table (`egi run`: the "RMSE" rows of its Position
+/// and Attitude tables).
+fn run_table_rmse(out: &str) -> (f64, f64) {
+    let rmse_row = |table: &str| -> Vec<f64> {
+        let rest = &out[out.find(table).unwrap_or_else(|| panic!("no {table} table in {out}"))..];
+        let row = rest.lines().find(|l| l.starts_with("RMSE")).unwrap();
+        row.split_whitespace().skip(1).map(|x| x.parse().unwrap()).collect()
+    };
+    (rmse_row("Attitude (degree)")[2], rmse_row("Position (m)")[0])
+}
+
+/// `egi run DRIVE --config X` and `egi accuracy --scenario S --seed N --config X` run one config
+/// file alike on the same drive: the config's filter aligns with its own IMU noise in both
+/// (and in `egi tune`), so the heading after the static start is the same. The config's noise
+/// is not the data sheet's: aligned with the data sheet instead, its heading RMSE is several
+/// times larger (0.034° against 0.010° for a tuned config, BENCHMARKS.md).
+#[test]
+fn egi_run_and_egi_accuracy_run_a_config_file_alike() {
+    let dir = scratch("run-vs-accuracy");
+    let mut spec = SimSpec::preset("default");
+    spec.seed = Some(2);
+    let d = simulate(&spec).unwrap();
+    let mut p = egi_drive_io::load::spec_sheet_params("imu1000-spec", d.meta.lever_arm_body_m.unwrap());
+    for a in &mut p.imu_noise.arw_rad_sqrt_s {
+        *a *= 0.2;
+    }
+    for b in &mut p.imu_noise.gyro_bias_std_rad_s {
+        *b *= 0.5;
+    }
+    p.imu_time_offset_s = 0.007;
+    let (cfg, drive) = (dir.join("x.toml"), dir.join("s2.mcap"));
+    egi_config::FilterConfigFile::from_params(&p, None).write(&cfg).unwrap();
+    egi_datasets::mcap_drive::write_drive_mcap(&d, &drive).unwrap();
+    let (rc, out, err) = egi(&["run", drive.to_str().unwrap(), "--config", cfg.to_str().unwrap()]);
+    assert_eq!(rc, 0, "{err}");
+    assert!(out.contains("aligns again with its own IMU noise"), "{out}");
+    let (run_heading_deg, run_2d_m) = run_table_rmse(&out);
+    let (rc, out, err) = egi(&[
+        "accuracy",
+        "--scenario",
+        "default",
+        "--seed",
+        "2",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--no-budget",
+        "--json",
+    ]);
+    assert_eq!(rc, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let e = &v["seeds"][0]["eval"];
+    let (acc_heading_deg, acc_2d_m) =
+        (e["heading_deg"]["rmse"].as_f64().unwrap(), e["position_2d_m"]["rmse"].as_f64().unwrap());
+    // the table prints 4 (attitude) and 3 (position) decimals
+    assert!(
+        (run_heading_deg - acc_heading_deg).abs() <= 0.6e-4,
+        "egi run {run_heading_deg}° vs egi accuracy {acc_heading_deg}°"
+    );
+    assert!((run_2d_m - acc_2d_m).abs() <= 0.6e-3, "egi run {run_2d_m} m vs egi accuracy {acc_2d_m} m");
+    let _ = std::fs::remove_dir_all(&dir);
+}
