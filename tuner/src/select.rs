@@ -43,6 +43,8 @@ pub struct Scored {
     pub fit_se: Option<f64>,
     /// Held-out score, if the sweep has one.
     pub holdout: Option<f64>,
+    /// Standard error of `holdout` (None: unknown, taken as 0).
+    pub holdout_se: Option<f64>,
     /// Distance from the base config in the space's normalised coordinates
     /// ([`normalised_distance`]); [`PickRule::Parsimony`] needs it.
     pub base_dist: Option<f64>,
@@ -58,16 +60,20 @@ pub enum PickRule {
     /// names none).
     #[default]
     HoldoutInBand,
+    /// The one-standard-error rule on the held-out score: among the candidates whose held-out
+    /// score is within one standard error of the lowest, the lowest fitting score.
+    FitInHoldoutBand,
 }
 
 impl PickRule {
-    pub const ALL: [PickRule; 2] = [PickRule::Parsimony, PickRule::HoldoutInBand];
+    pub const ALL: [PickRule; 3] = [PickRule::Parsimony, PickRule::HoldoutInBand, PickRule::FitInHoldoutBand];
 
     /// The name on the command line (`egi tune --pick-rule`) and in state files.
     pub fn name(self) -> &'static str {
         match self {
             PickRule::Parsimony => "parsimony",
             PickRule::HoldoutInBand => "holdout-in-band",
+            PickRule::FitInHoldoutBand => "fit-in-holdout-band",
         }
     }
 
@@ -79,6 +85,9 @@ impl PickRule {
             }
             PickRule::HoldoutInBand => {
                 "holdout-in-band: lowest held-out score among the candidates whose fitting score is within one standard error of the lowest"
+            }
+            PickRule::FitInHoldoutBand => {
+                "fit-in-holdout-band (one-standard-error rule on the held-out score): lowest fitting score among the candidates whose held-out score is within one standard error of the lowest"
             }
         }
     }
@@ -129,11 +138,14 @@ pub fn band(c: &[Scored]) -> Option<(Vec<usize>, usize)> {
 ///
 /// None when no fitting score is finite.
 pub fn pick(c: &[Scored], rule: PickRule) -> Option<usize> {
+    if rule == PickRule::FitInHoldoutBand {
+        return pick_in_holdout_band(c);
+    }
     let (band, best) = band(c)?;
     let key = |i: usize| {
         match rule {
             PickRule::Parsimony => c[i].base_dist,
-            PickRule::HoldoutInBand => c[i].holdout,
+            PickRule::HoldoutInBand | PickRule::FitInHoldoutBand => c[i].holdout,
         }
         .filter(|v| v.is_finite())
     };
@@ -144,6 +156,25 @@ pub fn pick(c: &[Scored], rule: PickRule) -> Option<usize> {
             ka.total_cmp(&kb).then(c[a].fit.total_cmp(&c[b].fit)).then(c[a].id.cmp(&c[b].id))
         })
         .or(Some(best))
+}
+
+/// [`PickRule::FitInHoldoutBand`]: among the candidates with a finite fitting score and a
+/// held-out score within one standard error of the lowest held-out score (`h ≤ h₀ + s₀`, an
+/// unknown standard error taken as 0), the lowest fitting score (ties: lower held-out score,
+/// then lower id); without held-out scores, the lowest fitting score.
+fn pick_in_holdout_band(c: &[Scored]) -> Option<usize> {
+    let (_, lowest_fit) = band(c)?;
+    let held = |i: usize| c[i].holdout.filter(|h| h.is_finite() && c[i].fit.is_finite());
+    let Some(h0) = (0..c.len())
+        .filter(|&i| held(i).is_some())
+        .min_by(|&a, &b| held(a).unwrap().total_cmp(&held(b).unwrap()).then(c[a].id.cmp(&c[b].id)))
+    else {
+        return Some(lowest_fit);
+    };
+    let top = held(h0).unwrap() + c[h0].holdout_se.filter(|s| s.is_finite() && *s > 0.0).unwrap_or(0.0);
+    (0..c.len()).filter(|&i| held(i).is_some_and(|h| h <= top)).min_by(|&a, &b| {
+        c[a].fit.total_cmp(&c[b].fit).then(held(a).unwrap().total_cmp(&held(b).unwrap())).then(c[a].id.cmp(&c[b].id))
+    })
 }
 
 /// Euclidean distance between two points of a space's normalised coordinates
@@ -177,12 +208,12 @@ mod tests {
     use super::*;
 
     fn s(id: u64, fit: f64, se: f64, holdout: f64) -> Scored {
-        Scored { id, fit, fit_se: Some(se), holdout: Some(holdout), base_dist: None }
+        Scored { id, fit, fit_se: Some(se), holdout: Some(holdout), holdout_se: None, base_dist: None }
     }
 
     /// A candidate with a distance from the base and no held-out score.
     fn d(id: u64, fit: f64, se: f64, dist: f64) -> Scored {
-        Scored { id, fit, fit_se: Some(se), holdout: None, base_dist: Some(dist) }
+        Scored { id, fit, fit_se: Some(se), holdout: None, holdout_se: None, base_dist: Some(dist) }
     }
 
     /// On a constructed leaderboard: the lowest fitting score overfits (its held-out score is
@@ -199,6 +230,39 @@ mod tests {
             s(5, f64::INFINITY, 0.0, 1.0),
         ];
         assert_eq!(pick(&c, PickRule::HoldoutInBand).map(|i| c[i].id), Some(2));
+    }
+
+    /// On a constructed leaderboard: the lowest held-out score is itself noise; the rule
+    /// takes the lowest fitting score among the candidates whose held-out score is within the
+    /// lowest one's standard error, not the lowest fit outside it.
+    #[test]
+    fn fit_in_holdout_band_takes_the_lowest_fit_within_the_held_out_noise() {
+        let h = |id, fit, holdout, holdout_se| Scored {
+            id,
+            fit,
+            fit_se: Some(0.2),
+            holdout: Some(holdout),
+            holdout_se: Some(holdout_se),
+            base_dist: None,
+        };
+        let c = [
+            h(0, 3.00, 3.40, 0.3),         // the base
+            h(1, 2.10, 7.10, 0.5),         // lowest fit, holds out badly
+            h(2, 2.60, 2.50, 0.4),         // lowest held-out: the band reaches 2.90
+            h(3, 2.40, 2.85, 0.4),         // within the band, lower fit: the pick
+            h(4, 2.45, 2.80, 0.4),         // within, higher fit
+            h(5, 2.20, 2.95, 0.1),         // lower fit still, but outside the band
+            h(6, f64::INFINITY, 1.0, 0.1), // no fitting score: out of the running, and not h₀
+        ];
+        assert_eq!(pick(&c, PickRule::FitInHoldoutBand).map(|i| c[i].id), Some(3));
+        assert_eq!(pick(&c, PickRule::HoldoutInBand).map(|i| c[i].id), Some(5), "the band 2.10 + 0.2 holds 1 and 5");
+        // an unknown held-out standard error: the band is the lowest held-out score itself
+        let mut d = c.clone();
+        d[2].holdout_se = None;
+        assert_eq!(pick(&d, PickRule::FitInHoldoutBand).map(|i| d[i].id), Some(2));
+        // without held-out scores: the lowest fitting score
+        let n: Vec<Scored> = c.iter().map(|x| Scored { holdout: None, ..*x }).collect();
+        assert_eq!(pick(&n, PickRule::FitInHoldoutBand).map(|i| n[i].id), Some(1));
     }
 
     /// On a constructed leaderboard: a candidate close to the base whose fitting score is
@@ -291,20 +355,27 @@ mod tests {
     #[test]
     fn without_held_out_scores_the_lowest_fit_wins() {
         let c = [
-            Scored { id: 4, fit: 1.0, fit_se: None, holdout: None, base_dist: None },
-            Scored { id: 2, fit: 1.0, fit_se: None, holdout: None, base_dist: None },
-            Scored { id: 1, fit: 1.5, fit_se: None, holdout: None, base_dist: None },
+            Scored { id: 4, fit: 1.0, fit_se: None, holdout: None, holdout_se: None, base_dist: None },
+            Scored { id: 2, fit: 1.0, fit_se: None, holdout: None, holdout_se: None, base_dist: None },
+            Scored { id: 1, fit: 1.5, fit_se: None, holdout: None, holdout_se: None, base_dist: None },
         ];
         for rule in PickRule::ALL {
             assert_eq!(pick(&c, rule).map(|i| c[i].id), Some(2), "ties: lowest id");
             assert_eq!(pick(&[], rule), None);
-            let nan = [Scored { id: 0, fit: f64::NAN, fit_se: None, holdout: Some(1.0), base_dist: Some(0.0) }];
+            let nan = [Scored {
+                id: 0,
+                fit: f64::NAN,
+                fit_se: None,
+                holdout: Some(1.0),
+                holdout_se: None,
+                base_dist: Some(0.0),
+            }];
             assert_eq!(pick(&nan, rule), None);
         }
         // no standard error: the band is the lowest fit itself
         let c = [
-            Scored { id: 0, fit: 1.0, fit_se: None, holdout: Some(5.0), base_dist: Some(1.0) },
-            Scored { id: 1, fit: 1.01, fit_se: Some(0.5), holdout: Some(1.0), base_dist: Some(0.0) },
+            Scored { id: 0, fit: 1.0, fit_se: None, holdout: Some(5.0), holdout_se: None, base_dist: Some(1.0) },
+            Scored { id: 1, fit: 1.01, fit_se: Some(0.5), holdout: Some(1.0), holdout_se: None, base_dist: Some(0.0) },
         ];
         assert_eq!(pick(&c, PickRule::HoldoutInBand), Some(0));
         assert_eq!(pick(&c, PickRule::Parsimony), Some(0));
@@ -316,7 +387,7 @@ mod tests {
             assert_eq!(r.name().parse::<PickRule>(), Ok(r));
             assert_eq!(serde_json::to_string(&r).unwrap(), format!("\"{}\"", r.name()));
         }
-        assert!("lowest".parse::<PickRule>().unwrap_err().contains("parsimony, holdout-in-band"));
+        assert!("lowest".parse::<PickRule>().unwrap_err().contains("parsimony, holdout-in-band, fit-in-holdout-band"));
         assert_eq!(PickRule::default(), PickRule::HoldoutInBand);
         assert_eq!(PickRule::legacy(), PickRule::HoldoutInBand);
         assert!(PickRule::Parsimony.describe().starts_with("parsimony"));

@@ -829,6 +829,7 @@ impl<'a, 'b> Engine<'a, 'b> {
                 fit: r.score,
                 fit_se: if holdout { r.score_se } else { None },
                 holdout: if holdout { r.holdout } else { None },
+                holdout_se: if holdout { crate::objective::combine_se(&r.per_drive, true) } else { None },
                 base_dist: holdout.then(|| select::normalised_distance(&parsimony_coords(space, &r.values), &origin)),
             })
             .collect();
@@ -1159,6 +1160,7 @@ impl<'a, 'b> Engine<'a, 'b> {
                             match spec.pick_rule {
                                 PickRule::Parsimony => "closer to the base config",
                                 PickRule::HoldoutInBand => "to a better held-out score",
+                                PickRule::FitInHoldoutBand => "to a lower fitting score within the held-out noise",
                             }
                         ));
                     } else if rel < SENSITIVITY_FLAT_REL {

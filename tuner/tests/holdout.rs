@@ -135,6 +135,7 @@ fn the_best_is_the_pick_rule_over_the_leaderboard() {
                 fit: e.score.unwrap(),
                 fit_se: e.score_se,
                 holdout: e.holdout_score,
+                holdout_se: egi_tuner::objective::combine_se(&e.per_drive, true),
                 base_dist: Some(dist(e)),
             })
             .collect();
@@ -145,6 +146,11 @@ fn the_best_is_the_pick_rule_over_the_leaderboard() {
         match rule {
             PickRule::Parsimony => assert!(dist(sel[i]) <= dist(lowest)),
             PickRule::HoldoutInBand => assert!(r.best.holdout_score.unwrap() <= lowest.holdout_score.unwrap()),
+            PickRule::FitInHoldoutBand => {
+                let h0 = sel.iter().filter_map(|e| e.holdout_score).fold(f64::INFINITY, f64::min);
+                assert!(r.best.holdout_score.unwrap() >= h0);
+                assert!(r.best.score <= sel.iter().find(|e| e.holdout_score == Some(h0)).unwrap().score.unwrap());
+            }
         }
         assert_eq!(r.selection, rule.describe());
         assert!(r.summary().contains(&format!("picked by {}", rule.describe())), "{}", r.summary());
