@@ -257,7 +257,7 @@ mod tests {
         assert_eq!(pick(&c, PickRule::FitInHoldoutBand).map(|i| c[i].id), Some(3));
         assert_eq!(pick(&c, PickRule::HoldoutInBand).map(|i| c[i].id), Some(5), "the band 2.10 + 0.2 holds 1 and 5");
         // an unknown held-out standard error: the band is the lowest held-out score itself
-        let mut d = c.clone();
+        let mut d = c;
         d[2].holdout_se = None;
         assert_eq!(pick(&d, PickRule::FitInHoldoutBand).map(|i| d[i].id), Some(2));
         // without held-out scores: the lowest fitting score

@@ -601,6 +601,8 @@ pub struct TuneArgs {
     /// the lowest held-out score (which makes it a selection score); `parsimony`, the one
     /// closest to the base config in the space's normalised coordinates (the held-out score
     /// stays an honest check; it tuned less well on the drives measured, BENCHMARKS.md).
+    /// `fit-in-holdout-band`: the lowest fitting score among the candidates whose held-out
+    /// score is within one standard error of the lowest held-out score.
     #[arg(long, value_name = "RULE", default_value_t = egi_tuner::select::PickRule::default())]
     pub pick_rule: egi_tuner::select::PickRule,
     /// Truth objectives (rmse2d, rmse3d, velocity, heading): cut each drive's truth span into N
