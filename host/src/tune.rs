@@ -662,7 +662,9 @@ fn outage_notes(cfg: &TuneConfig, spec: &SweepSpec, prepared: &[PreparedDrive]) 
         .zip(cfg.train.iter().chain(&cfg.validation))
         .map(|(p, d)| {
             let per: Vec<usize> = (0..k)
-                .map(|j| plan.phase(j, k).windows_with_fixes(p.gnss.iter().map(|f| f.t_s), p.t_first_s))
+                .map(|j| {
+                    p.scored_outage_plan(&plan.phase(j, k)).windows_with_fixes(p.gnss.iter().map(|f| f.t_s), p.t_first_s)
+                })
                 .collect();
             let per_txt: Vec<String> = per.iter().map(|n| n.to_string()).collect();
             let split = if k >= 2 {
@@ -672,8 +674,17 @@ fn outage_notes(cfg: &TuneConfig, spec: &SweepSpec, prepared: &[PreparedDrive]) 
             } else {
                 String::new()
             };
+            let settle_s = p.init.nav.t_s - p.t_first_s + egi_runner::run::OUTAGE_SETTLE_S;
+            let settle = if settle_s > plan.start_after_s {
+                format!(
+                    "; windows beginning before {settle_s:.0} s, the filter's first {:.0} s of GNSS-aided navigation, not scored",
+                    egi_runner::run::OUTAGE_SETTLE_S
+                )
+            } else {
+                String::new()
+            };
             format!(
-                "outage objective on {}: windows per phase {} ({:.0} s without GNSS every {:.0} s from {:.0} s, {k} phase{} {:.1} s apart{split}; {what})",
+                "outage objective on {}: windows per phase {} ({:.0} s without GNSS every {:.0} s from {:.0} s, {k} phase{} {:.1} s apart{split}{settle}; {what})",
                 d.name,
                 per_txt.join(" "),
                 plan.length_s,

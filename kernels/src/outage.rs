@@ -53,6 +53,16 @@ impl OutagePlan {
         OutagePlan { start_after_s: self.start_after_s + j as f64 * self.period_s / k.max(1) as f64, ..*self }
     }
 
+    /// This plan without the windows that begin before drive-relative time `t_rel_s`: the same
+    /// grid of windows, its start moved on by whole periods.
+    pub fn from_time(&self, t_rel_s: f64) -> OutagePlan {
+        if !(t_rel_s > self.start_after_s) || !(self.period_s > 0.0) {
+            return *self;
+        }
+        let k = ((t_rel_s - self.start_after_s) / self.period_s).ceil();
+        OutagePlan { start_after_s: self.start_after_s + k * self.period_s, ..*self }
+    }
+
     /// Checks that the plan describes real windows; the message names the bad field.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.period_s.is_finite() && self.period_s > 0.0) {
@@ -74,6 +84,22 @@ impl OutagePlan {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Windows that begin before the given time are dropped whole; the others keep their grid.
+    #[test]
+    fn a_plan_from_a_time_keeps_the_grid_and_drops_the_earlier_windows() {
+        let o = OutagePlan { period_s: 60.0, length_s: 10.0, start_after_s: 90.0 };
+        assert_eq!(o.from_time(50.0), o);
+        assert_eq!(o.from_time(90.0), o);
+        assert_eq!(o.from_time(90.5).start_after_s, 150.0);
+        assert_eq!(o.from_time(150.0).start_after_s, 150.0);
+        assert_eq!(o.from_time(151.0).start_after_s, 210.0);
+        assert_eq!(o.from_time(f64::NAN), o);
+        let moved = o.from_time(200.0);
+        assert_eq!(moved.window_index(215.0), Some(0));
+        assert_eq!(moved.window_index(155.0), None);
+        assert_eq!(o.window_index(215.0), Some(2));
+    }
 
     #[test]
     fn outage_windows() {

@@ -186,6 +186,21 @@ fn run_drive(
     println!("updates on: {}", egi_drive_io::load::updates_on(&p));
     let prepared = PreparedDrive::new(&ld.drive, &ld.base, &ld.init)?;
     println!("initialisation: {}", prepared.init_note);
+    let mut run_opts = run_opts.clone();
+    if let Some(plan) = run_opts.outage {
+        // as the tuner scores the plan
+        let scored = prepared.scored_outage_plan(&plan);
+        if scored != plan {
+            println!(
+                "outage windows from {:.0} s: the ones beginning before {:.0} s, in the filter's first {:.0} s of GNSS-aided navigation, are not scored (they measure how the initial state converges, not how the INS drifts)",
+                scored.start_after_s,
+                prepared.init.nav.t_s - prepared.t_first_s + egi_runner::run::OUTAGE_SETTLE_S,
+                egi_runner::run::OUTAGE_SETTLE_S
+            );
+        }
+        run_opts.outage = Some(scored);
+    }
+    let run_opts = &run_opts;
     if tuned && prepared.realign.is_some() {
         // one rule for egi run, egi accuracy and egi tune (PreparedDrive::init_for)
         println!(

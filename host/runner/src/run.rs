@@ -15,6 +15,13 @@ use crate::cursor::{RunCursor, Step};
 
 pub use egi_drive_io::init::InitSpec;
 
+/// A scored outage window begins at least this long after the filter's start: a window in its
+/// first seconds of GNSS-aided navigation measures how the initial state (a GNSS-course
+/// heading, a fresh alignment) converges, not how the INS drifts, and one such window
+/// outweighs the rest of a score (a MEMS car's 15 s window 1 s after its course alignment:
+/// tens of metres, BENCHMARKS.md).
+pub const OUTAGE_SETTLE_S: f64 = 30.0;
+
 /// `InitSpec::Choose` gyrocompasses only when the gyro bias alone leaves a heading σ below this.
 pub const GYROCOMPASS_MAX_HEADING_STD_RAD: f64 = 1.0 * egi_kernels::params::DEG;
 
@@ -125,6 +132,12 @@ impl PreparedDrive {
         let start = first.t_s.max(self.init.nav.t_s);
         let end = last.t_s.min(self.imu.last().map_or(f64::NEG_INFINITY, |s| s.t_s));
         TruthBlocks::over(start, end, n)
+    }
+
+    /// `plan` as a run over this drive scores it (the tuner's batches, `egi run --outage-*`):
+    /// without the windows that begin less than [`OUTAGE_SETTLE_S`] after the filter's start.
+    pub fn scored_outage_plan(&self, plan: &OutagePlan) -> OutagePlan {
+        plan.from_time(self.init.nav.t_s - self.t_first_s + OUTAGE_SETTLE_S)
     }
 
     /// Samples that the filter will process (for filter-steps/s figures).
@@ -314,10 +327,15 @@ impl Default for RunOptions {
 }
 
 impl RunOptions {
-    /// These options with a tuner batch's options applied on drive `drive`: its outage plan,
-    /// and its time blocks over the drive's truth span.
+    /// These options with a tuner batch's options applied on drive `drive`: its outage plan as
+    /// the drive scores it ([`PreparedDrive::scored_outage_plan`]), and its time blocks over
+    /// the drive's truth span.
     pub fn for_batch(&self, drive: &PreparedDrive, opts: &egi_tuner::backend::EvalOptions) -> RunOptions {
-        RunOptions { outage: opts.outage, truth_blocks: drive.truth_blocks(opts.time_blocks), ..self.clone() }
+        RunOptions {
+            outage: opts.outage.map(|p| drive.scored_outage_plan(&p)),
+            truth_blocks: drive.truth_blocks(opts.time_blocks),
+            ..self.clone()
+        }
     }
 }
 
@@ -494,6 +512,34 @@ mod tests {
         let (a, b) = (&p.init.nav, &m.nav);
         let north_east_m = ned_offset_m(a.lat_rad, a.lon_rad, a.h_m, b.lat_rad, b.lon_rad, b.h_m);
         assert!((north_east_m[0].hypot(north_east_m[1]) - 1.0).abs() < 1e-3, "{north_east_m:?}");
+    }
+
+    /// A tuner batch (and `egi run --outage-*`) scores an outage plan without the windows that
+    /// begin in the filter's first `OUTAGE_SETTLE_S` of GNSS-aided navigation: on the default
+    /// drive (aligned for about a minute), a plan every 20 s from 60 s scores from the first of
+    /// its windows after that; a plan that begins later is unchanged; the run scores the
+    /// scored plan's windows.
+    #[test]
+    fn outage_windows_in_the_filters_first_seconds_are_not_scored() {
+        let d = egi_drive_io::load::default_drive(None).unwrap();
+        let p = PreparedDrive::new(&d.drive, &d.base, &d.init).unwrap();
+        let settled_s = p.init.nav.t_s - p.t_first_s + OUTAGE_SETTLE_S;
+        assert!(settled_s > 60.0, "{settled_s}");
+        let plan = OutagePlan { period_s: 20.0, length_s: 10.0, start_after_s: 60.0 };
+        let scored = p.scored_outage_plan(&plan);
+        assert!(scored.start_after_s >= settled_s && scored.start_after_s < settled_s + 20.0, "{scored:?}");
+        assert_eq!((scored.start_after_s - 60.0) % 20.0, 0.0);
+        let late = OutagePlan { start_after_s: 200.0, ..plan };
+        assert_eq!(p.scored_outage_plan(&late), late);
+        let batch = egi_tuner::backend::EvalOptions { outage: Some(plan), time_blocks: 0 };
+        let opts = RunOptions { max_steps: Some(40_000), ..RunOptions::default() }.for_batch(&p, &batch);
+        assert_eq!(opts.outage, Some(scored));
+        let m = run_instance(&p, &d.base, &opts, &mut |_| {});
+        let t_end = p.imu[p.start_index + 40_000].t_s;
+        let fixes = || p.gnss.iter().map(|f| f.t_s).filter(|t| *t < t_end - 10.0);
+        let n = scored.windows_with_fixes(fixes(), p.t_first_s);
+        assert!(n >= 3 && n < plan.windows_with_fixes(fixes(), p.t_first_s), "{n}");
+        assert_eq!(m.outage_max_2d_m.count as usize, n);
     }
 
     /// The GNSS-epoch error sums take one sample per IMU step that applied a fix (accepted or
