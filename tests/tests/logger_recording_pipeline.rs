@@ -150,6 +150,8 @@ fn a_logger_recording_with_an_unknown_delay_is_synced_tuned_and_beats_its_base_o
     assert!((tau - DELAY_S * 1e3).abs() < 30.0, "tuned τ {tau} ms, true {} ms", DELAY_S * 1e3);
     let best = o.report.best.params;
     let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
+    // (scored as the tuner scores a plan: its window 2 s after the course alignment, which
+    // measures the alignment, not the drift, is left out)
     let check = OutagePlan { period_s: 60.0, length_s: 15.0, start_after_s: 120.0 };
     let tuned = outage_report(&p, &best, &check);
     let base = outage_report(&p, &ld.base, &check);

@@ -45,8 +45,11 @@ pub struct OutageReport {
     pub diverged: Option<String>,
 }
 
-/// Run `params` over `drive` with the outages of `plan` and compare the withheld fixes.
+/// Run `params` over `drive` with the outages of `plan` as the drive scores it
+/// ([`PreparedDrive::scored_outage_plan`]: not the windows in the filter's first seconds) and
+/// compare the withheld fixes.
 pub fn outage_report(drive: &PreparedDrive, params: &FilterParams, plan: &OutagePlan) -> OutageReport {
+    let plan = &drive.scored_outage_plan(plan);
     let withheld: Vec<(u64, egi_kernels::GnssFix)> = drive
         .gnss
         .iter()
@@ -155,7 +158,9 @@ mod tests {
         for o in &r.outages {
             assert!(o.max_m >= o.end_m && o.fixes >= 10, "{o:?}");
         }
-        let m = run_instance(&p, &ld.base, &RunOptions { outage: Some(plan), ..RunOptions::default() }, &mut |_| {});
+        // the report scores the plan as a tuner batch does
+        let opts = RunOptions { outage: Some(p.scored_outage_plan(&plan)), ..RunOptions::default() };
+        let m = run_instance(&p, &ld.base, &opts, &mut |_| {});
         let end = m.outage_drift_2d_m.rmse();
         eprintln!("end drift RMS: tuner {end} m, report {} m", r.rms_end_m);
         assert!((end - r.rms_end_m).abs() <= 1e-9 * end.max(0.01), "tuner {end} vs report {}", r.rms_end_m);
