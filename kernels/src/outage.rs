@@ -56,7 +56,8 @@ impl OutagePlan {
     /// This plan without the windows that begin before drive-relative time `t_rel_s`: the same
     /// grid of windows, its start moved on by whole periods.
     pub fn from_time(&self, t_rel_s: f64) -> OutagePlan {
-        if !(t_rel_s > self.start_after_s) || !(self.period_s > 0.0) {
+        let later = t_rel_s > self.start_after_s && self.period_s > 0.0;
+        if !later {
             return *self;
         }
         let k = ((t_rel_s - self.start_after_s) / self.period_s).ceil();
