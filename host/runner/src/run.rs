@@ -88,7 +88,15 @@ pub struct Realign {
     base: FilterParams,
     cfg: FineAlignConfig,
     span: align::AlignSpan,
+    /// States already aligned, by the IMU noise and lever arm they were aligned with: the
+    /// tuner runs a candidate once per outage phase, τ step and sensitivity probe that keep
+    /// its noise, and a wgpu backend aligns every instance on the host. Shared by the clones
+    /// of the drive; emptied when it reaches [`REALIGN_CACHE_MAX`] states.
+    cache: std::sync::Arc<std::sync::Mutex<std::collections::HashMap<String, InitialState>>>,
 }
+
+/// The most aligned states a drive keeps (about 0.5 kB each).
+const REALIGN_CACHE_MAX: usize = 1 << 14;
 
 impl PreparedDrive {
     /// A filter over this drive: `params`, started at the drive's initial state for them
@@ -109,6 +117,11 @@ impl PreparedDrive {
         if params.imu_noise == r.base.imu_noise && params.lever_arm_body_m == r.base.lever_arm_body_m {
             return self.init;
         }
+        // the key: every field of both, exactly ({:?} of an f64 reads back to the same bits)
+        let key = format!("{:?}|{:?}", params.imu_noise, params.lever_arm_body_m);
+        if let Some(init) = r.cache.lock().ok().and_then(|c| c.get(&key).copied()) {
+            return init;
+        }
         let mut p = r.base;
         p.imu_noise = params.imu_noise;
         p.lever_arm_body_m = params.lever_arm_body_m;
@@ -121,7 +134,14 @@ impl PreparedDrive {
             &r.cfg,
             &r.span,
         );
-        initial_from_alignment(a.initial, &r.fix, &p.lever_arm_body_m)
+        let init = initial_from_alignment(a.initial, &r.fix, &p.lever_arm_body_m);
+        if let Ok(mut c) = r.cache.lock() {
+            if c.len() >= REALIGN_CACHE_MAX {
+                c.clear();
+            }
+            c.insert(key, init);
+        }
+        init
     }
 
     /// `n` equal time blocks over the span in which a run compares with truth (from the
@@ -222,7 +242,14 @@ fn static_init(
     }
     let r = align::static_alignment(imu, fix.lat_rad, fix.lon_rad, fix.h_m, &align_base, cfg)?;
     let init = initial_from_alignment(r.initial, fix, &base.lever_arm_body_m);
-    *realign = Some(Realign { imu_len: imu.len(), fix: *fix, base: align_base, cfg: *cfg, span: r.span() });
+    *realign = Some(Realign {
+        imu_len: imu.len(),
+        fix: *fix,
+        base: align_base,
+        cfg: *cfg,
+        span: r.span(),
+        cache: Default::default(),
+    });
     let note = format!(
         "static alignment: coarse (eq. 2-4) then fine (ZUPT+ECERU) until {:.1} s ({}), heading {:.3}°",
         r.end_t_s,
@@ -495,6 +522,8 @@ mod tests {
         assert_eq!(own.start_index, p.start_index, "{}", own.init_note);
         let re = p.init_for(&other);
         assert_eq!(re, own.init);
+        // a second filter with that noise (another phase, τ step) gets the same state
+        assert_eq!(p.clone().init_for(&other), re);
         assert_eq!(re.nav.t_s, p.init.nav.t_s);
         let bias_std = |i: &InitialState| i.gyro_bias_std_rad_s.unwrap()[2];
         assert!(
