@@ -674,7 +674,7 @@ fn outage_notes(cfg: &TuneConfig, spec: &SweepSpec, prepared: &[PreparedDrive]) 
             } else {
                 String::new()
             };
-            let settle_s = p.init.nav.t_s - p.t_first_s + egi_runner::run::OUTAGE_SETTLE_S;
+            let settle_s = p.outage_settled_s();
             let settle = if settle_s > plan.start_after_s {
                 format!(
                     "; windows beginning before {settle_s:.0} s, the filter's first {:.0} s of GNSS-aided navigation, not scored",

@@ -148,8 +148,7 @@ pub fn static_alignment(
     params: &FilterParams,
     cfg: &FineAlignConfig,
 ) -> Result<AlignmentResult, AlignError> {
-    let t0 = imu.first().map(|s| s.t_s).unwrap_or(0.0);
-    let n_coarse = imu.iter().take_while(|s| s.t_s - t0 <= cfg.coarse_s).count();
+    let n_coarse = coarse_samples(imu, cfg);
     let coarse = coarse_align_eq2_4(&imu[..n_coarse], lat_rad, h_m, 0.9 * cfg.coarse_s)?;
     Ok(fine_alignment(imu, [lat_rad, lon_rad, h_m], params, cfg, coarse, None))
 }
@@ -169,6 +168,12 @@ pub fn static_alignment_over(
     fine_alignment(imu, [lat_rad, lon_rad, h_m], params, cfg, span.coarse_rpy_rad, Some(span))
 }
 
+/// How many samples at the start of `imu` the coarse step uses (its first `coarse_s`).
+fn coarse_samples(imu: &[ImuSample], cfg: &FineAlignConfig) -> usize {
+    let t0 = imu.first().map(|s| s.t_s).unwrap_or(0.0);
+    imu.iter().take_while(|s| s.t_s - t0 <= cfg.coarse_s).count()
+}
+
 fn fine_alignment(
     imu: &[ImuSample],
     [lat_rad, lon_rad, h_m]: [f64; 3],
@@ -177,8 +182,7 @@ fn fine_alignment(
     coarse: [f64; 3],
     span: Option<&AlignSpan>,
 ) -> AlignmentResult {
-    let t0 = imu.first().map(|s| s.t_s).unwrap_or(0.0);
-    let n_coarse = imu.iter().take_while(|s| s.t_s - t0 <= cfg.coarse_s).count();
+    let n_coarse = coarse_samples(imu, cfg);
     let t_start = imu[n_coarse.saturating_sub(1)].t_s;
     let nav = NavState { t_s: t_start, lat_rad, lon_rad, h_m, vel_ned_m_s: [0.0; 3], rpy_rad: coarse };
     let n = &params.imu_noise;

@@ -194,7 +194,7 @@ fn run_drive(
             println!(
                 "outage windows from {:.0} s: the ones beginning before {:.0} s, in the filter's first {:.0} s of GNSS-aided navigation, are not scored (they measure how the initial state converges, not how the INS drifts)",
                 scored.start_after_s,
-                prepared.init.nav.t_s - prepared.t_first_s + egi_runner::run::OUTAGE_SETTLE_S,
+                prepared.outage_settled_s(),
                 egi_runner::run::OUTAGE_SETTLE_S
             );
         }

@@ -157,7 +157,13 @@ impl PreparedDrive {
     /// `plan` as a run over this drive scores it (the tuner's batches, `egi run --outage-*`):
     /// without the windows that begin less than [`OUTAGE_SETTLE_S`] after the filter's start.
     pub fn scored_outage_plan(&self, plan: &OutagePlan) -> OutagePlan {
-        plan.from_time(self.init.nav.t_s - self.t_first_s + OUTAGE_SETTLE_S)
+        plan.from_time(self.outage_settled_s())
+    }
+
+    /// The drive-relative time (from the first IMU sample) from which outage windows are
+    /// scored: [`OUTAGE_SETTLE_S`] after the filter's start.
+    pub fn outage_settled_s(&self) -> f64 {
+        self.init.nav.t_s - self.t_first_s + OUTAGE_SETTLE_S
     }
 
     /// Samples that the filter will process (for filter-steps/s figures).
@@ -552,7 +558,7 @@ mod tests {
     fn outage_windows_in_the_filters_first_seconds_are_not_scored() {
         let d = egi_drive_io::load::default_drive(None).unwrap();
         let p = PreparedDrive::new(&d.drive, &d.base, &d.init).unwrap();
-        let settled_s = p.init.nav.t_s - p.t_first_s + OUTAGE_SETTLE_S;
+        let settled_s = p.outage_settled_s();
         assert!(settled_s > 60.0, "{settled_s}");
         let plan = OutagePlan { period_s: 20.0, length_s: 10.0, start_after_s: 60.0 };
         let scored = p.scored_outage_plan(&plan);
