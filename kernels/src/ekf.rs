@@ -358,6 +358,9 @@ pub enum Gate {
     /// to k0², a bounded pull towards the measurements, so the filter cannot lock itself onto a
     /// wrong state by excluding everything that would correct it.
     Igg3 { k0_chi2: f64, k1_chi2: f64, way_back: bool },
+    /// Never applied (its NIS still computed and recorded): a GNSS fix on the judgment's fault
+    /// track.
+    Closed,
 }
 
 impl Gate {
@@ -365,6 +368,7 @@ impl Gate {
     pub fn r_scale(&self, nis: f64) -> Option<f64> {
         match *self {
             Gate::Open => Some(1.0),
+            Gate::Closed => None,
             Gate::Chi2 { chi2, inflate } => {
                 if chi2 <= 0.0 || nis <= chi2 {
                     Some(1.0)

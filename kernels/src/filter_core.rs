@@ -33,6 +33,25 @@ use crate::{earth, NavState};
 
 /// Consecutive rejected GNSS fixes that flag a gate storm.
 pub const GATE_STORM_LEN: u32 = 30;
+/// Two fixes are consecutive (for the fault track's step test, which compares what the fixes
+/// moved with what the INS moved, and for the learned correlation) when at most this far
+/// apart, s.
+pub const FIX_PAIR_MAX_GAP_S: f64 = 3.0;
+/// The fixes' own noise is learned from a fix only where the filter's horizontal variance is
+/// below this share of the fix's horizontal R: there the innovation is the fix's error, not
+/// the filter's (an RTK fixed fix, whose cm-level R the filter's own error matches, teaches
+/// nothing; nor does the first fix after an outage).
+pub const LEARN_P_OVER_R: f64 = 0.1;
+/// Bounds of the learned variance scale per solution type.
+pub const LEARN_VAR_SCALE_MIN: f64 = 0.1;
+pub const LEARN_VAR_SCALE_MAX: f64 = 100.0;
+/// Largest lag-1 correlation of a solution type's errors the learned inflation takes.
+pub const LEARN_RHO_MAX: f64 = 0.95;
+/// One fix's NIS counts within [LEARN_NIS_MIN, LEARN_NIS_CAP] towards the learned scale.
+pub const LEARN_NIS_MIN: f64 = 1e-6;
+pub const LEARN_NIS_CAP: f64 = 400.0;
+/// E[ln(χ²₃ / 3)] = ψ(3/2) + ln(2/3): the learned ln scale is unbiased at the reported σ.
+pub const E_LN_CHI2_3_OVER_3: f64 = -0.368_975_134_1;
 
 /// An IMU increment whose stamp interval is longer than this many nominal sample intervals
 /// (the running mean of the intervals) spans a recording gap: the readers' own criterion
@@ -232,6 +251,12 @@ pub struct FilterCore {
     zihr_heading_rad: f64,
     last_nhc_s: f64,
     rejected_run: u32,
+    /// The last fix judged, for the fault track's step test.
+    prev_fix: Option<PrevFix>,
+    /// The fault track in force.
+    fault: Option<FaultTrack>,
+    /// The fixes' own noise, learned per solution type.
+    learned: GnssNoiseLearned,
     mean_dt_s: f64,
     /// What one increment of the drive's source covers (dropped samples are filled in where it
     /// is one sample interval).
@@ -243,6 +268,80 @@ pub struct FilterCore {
     pub last_gnss: Option<GnssJudgment>,
     step: u64,
     diverged: Option<Divergence>,
+}
+
+/// The last GNSS fix the judgment saw: its horizontal residual after its update (its
+/// innovation where it was not applied), its horizontal R, the filter's horizontal variance
+/// after it, and whether it agreed with the filter (NIS ≤ k0²).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct PrevFix {
+    pub t_s: f64,
+    pub resid_m: [f64; 2],
+    pub r_m2: [f64; 2],
+    pub p_post_m2: [f64; 2],
+    pub agreed: bool,
+}
+
+/// A fault track: fixes that stepped away from the filter together (a wrong RTK fix), with
+/// the horizontal innovation of the track when it began (or last stepped) and when it began.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct FaultTrack {
+    pub innov_m: [f64; 2],
+    pub since_s: f64,
+}
+
+/// The fixes' own noise, learned from their innovations per solution type (index:
+/// `SolutionType`) where the filter's own error is small beside them ([`LEARN_P_OVER_R`]): a
+/// scale on the reported variance (its log, an exponential average over
+/// `gnss_std_learn_fixes` fixes of ln(NIS/3), bias-corrected) and the lag-1 correlation of
+/// consecutive fixes' errors (averages of ½|u|² and ½ u_k·u_{k−1}, u the horizontal innovation
+/// in units of the learned σ). A fix is applied with R × scale × (1 + ρ)/(1 − ρ): the
+/// information of n fixes whose errors follow an AR(1) process is that of n(1 − ρ)/(1 + ρ)
+/// independent ones, so a float or single-point run whose multipath lasts tens of seconds
+/// does not pull the filter as if each fix were new.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GnssNoiseLearned {
+    pub ln_var_scale: [f64; crate::types::SolutionType::COUNT],
+    pub c0: [f64; crate::types::SolutionType::COUNT],
+    pub c1: [f64; crate::types::SolutionType::COUNT],
+    /// The last fix learned from: its time, solution index and u (for the lag-1 product).
+    pub prev: Option<(f64, usize, [f64; 2])>,
+}
+
+impl GnssNoiseLearned {
+    /// The learned scale on the reported variance of solution type `i`.
+    pub fn var_scale(&self, i: usize) -> f64 {
+        self.ln_var_scale[i].exp()
+    }
+    /// The learned lag-1 correlation of solution type `i`'s errors, in [0, LEARN_RHO_MAX].
+    pub fn rho(&self, i: usize) -> f64 {
+        if self.c0[i] > 0.0 {
+            (self.c1[i] / self.c0[i]).clamp(0.0, LEARN_RHO_MAX)
+        } else {
+            0.0
+        }
+    }
+    /// The factor on the variance for an update: (1 + ρ)/(1 − ρ).
+    pub fn inflation(&self, i: usize) -> f64 {
+        let rho = self.rho(i);
+        (1.0 + rho) / (1.0 - rho)
+    }
+
+    /// Learn from a fix of solution type `i` at `t_s` with innovation `z` and the learned
+    /// level's R `r_level` (over `n` fixes).
+    fn learn(&mut self, i: usize, t_s: f64, z: &Vector3<f64>, r_level: &Vector3<f64>, n: f64) {
+        let nis = (0..3).map(|k| z[k] * z[k] / r_level[k]).sum::<f64>();
+        let x = (nis.clamp(LEARN_NIS_MIN, LEARN_NIS_CAP) / 3.0).ln() - E_LN_CHI2_3_OVER_3;
+        self.ln_var_scale[i] = (self.ln_var_scale[i] + x / n).clamp(LEARN_VAR_SCALE_MIN.ln(), LEARN_VAR_SCALE_MAX.ln());
+        let u = [z[0] / r_level[0].sqrt(), z[1] / r_level[1].sqrt()];
+        self.c0[i] += (0.5 * (u[0] * u[0] + u[1] * u[1]) - self.c0[i]) / n;
+        if let Some((tp, ip, up)) = self.prev {
+            if ip == i && t_s - tp <= FIX_PAIR_MAX_GAP_S {
+                self.c1[i] += (0.5 * (u[0] * up[0] + u[1] * up[1]) - self.c1[i]) / n;
+            }
+        }
+        self.prev = Some((t_s, i, u));
+    }
 }
 
 /// What the GNSS judgment made of one fix.
@@ -318,6 +417,9 @@ impl FilterCore {
             zihr_heading_rad: init.nav.rpy_rad[2],
             last_nhc_s: f64::NEG_INFINITY,
             rejected_run: 0,
+            prev_fix: None,
+            fault: None,
+            learned: GnssNoiseLearned::default(),
             mean_dt_s: 0.0,
             increment_span: ImuIncrementSpan::default(),
             stats: FilterStats::default(),
@@ -325,6 +427,11 @@ impl FilterCore {
             step: 0,
             diverged: None,
         }
+    }
+
+    /// The fixes' own noise as learned so far (`gnss_std_learn_fixes`).
+    pub fn gnss_noise_learned(&self) -> &GnssNoiseLearned {
+        &self.learned
     }
 
     pub fn time_s(&self) -> f64 {
@@ -651,40 +758,120 @@ impl FilterCore {
     }
 
     /// The GNSS position update (eq. 9-11) with the receiver's σ floored and scaled per
-    /// solution type, judged by [`FilterCore::gnss_gate`], and the gate storm.
+    /// solution type and by the fixes' learned noise, judged by [`FilterCore::gnss_gate`] and
+    /// the fault track ([`FilterCore::on_fault_track`]), and the gate storm.
     pub(crate) fn gnss_update(&mut self, cov: &mut impl CovStore, fix: &GnssFix) {
         if self.diverged.is_some() {
             return;
         }
-        let u = &self.params.updates;
-        let scale = u.gnss_std_scale[fix.solution.index()];
-        let floor = u.gnss_std_floor_m;
-        let std = Vector3::from(fix.std_ned_m.map(|s| s.max(floor) * scale));
-        let (gate, judged) = self.gnss_gate();
-        let has_way_back = matches!(gate, Gate::Igg3 { .. }) && u.gnss_robust_way_back_n > 0;
+        let u = self.params.updates;
+        let ti = fix.solution.index();
+        let (floor, scale) = (u.gnss_std_floor_m, u.gnss_std_scale[ti] * self.learned.var_scale(ti).sqrt());
+        let std_level = Vector3::from(fix.std_ned_m.map(|s| s.max(floor) * scale));
+        let r_level = std_level.component_mul(&std_level);
+        let std = std_level * self.learned.inflation(ti).sqrt();
         let (h, z, r) = updates::cupt_eq9_11(&self.nav, &self.lever_arm, fix.lat_rad, fix.lon_rad, fix.h_m, &std);
-        if let Some(o) = self.apply(cov, &h, &z, &r, gate) {
-            record(&mut self.stats.gnss, &o, 3);
-            let verdict = match (o.accepted, o.r_scale == 1.0) {
-                (false, _) => GnssVerdict::Excluded,
-                (true, true) => GnssVerdict::Accepted,
-                (true, false) => GnssVerdict::DownWeighted,
-            };
-            self.last_gnss = Some(GnssJudgment { t_s: self.t_s, nis: o.nis, verdict });
+        let p_h = [cov.var(POS), cov.var(POS + 1)];
+        let learn = u.gnss_std_learn_fixes > 0.0 && p_h[0] + p_h[1] < LEARN_P_OVER_R * (r_level[0] + r_level[1]);
+        let fault_on = u.gnss_judged() && u.gnss_fault_step_chi2 > 0.0;
+        let (z_h, r_h) = ([z[0], z[1]], [r[0], r[1]]);
+        // (the fault track may end the run of exclusions, so the gate comes after it)
+        let on_track = fault_on && self.on_fault_track(p_h, z_h, r_h);
+        let (mut gate, judged) = self.gnss_gate();
+        let has_way_back = matches!(gate, Gate::Igg3 { .. }) && u.gnss_robust_way_back_n > 0;
+        if on_track {
+            gate = Gate::Closed;
+        }
+        let t_s = self.t_s;
+        let Some(o) = self.apply(cov, &h, &z, &r, gate) else { return };
+        record(&mut self.stats.gnss, &o, 3);
+        let verdict = match (o.accepted, o.r_scale == 1.0) {
+            (false, _) => GnssVerdict::Excluded,
+            (true, true) => GnssVerdict::Accepted,
+            (true, false) => GnssVerdict::DownWeighted,
+        };
+        self.last_gnss = Some(GnssJudgment { t_s, nis: o.nis, verdict });
+        if on_track {
+            self.stats.gnss.fault_track += 1;
+            self.rejected_run += 1;
+        } else if judged.r_scale(o.nis).is_some() {
             // the run of exclusions ends with a fix the judgment itself takes
-            if judged.r_scale(o.nis).is_some() {
-                self.rejected_run = 0;
-            } else {
-                self.rejected_run += 1;
-                if o.accepted {
-                    self.stats.gnss.way_back += 1;
-                    self.last_gnss = Some(GnssJudgment { t_s: self.t_s, nis: o.nis, verdict: GnssVerdict::WayBack });
-                } else if self.rejected_run >= GATE_STORM_LEN && !has_way_back {
-                    // (the judgment's way back takes a run of exclusions instead)
-                    self.flag(DivergenceReason::GateStorm);
-                }
+            self.rejected_run = 0;
+        } else {
+            self.rejected_run += 1;
+            if o.accepted {
+                self.stats.gnss.way_back += 1;
+                self.last_gnss = Some(GnssJudgment { t_s, nis: o.nis, verdict: GnssVerdict::WayBack });
+            } else if self.rejected_run >= GATE_STORM_LEN && !has_way_back {
+                // (the judgment's way back takes a run of exclusions instead)
+                self.flag(DivergenceReason::GateStorm);
             }
         }
+        if learn && o.accepted {
+            self.learned.learn(ti, t_s, &z, &r_level, u.gnss_std_learn_fixes);
+        } else {
+            self.learned.prev = None;
+        }
+        if fault_on {
+            let resid_m = if o.accepted {
+                let (_, z_post, _) =
+                    updates::cupt_eq9_11(&self.nav, &self.lever_arm, fix.lat_rad, fix.lon_rad, fix.h_m, &std);
+                [z_post[0], z_post[1]]
+            } else {
+                z_h
+            };
+            self.prev_fix = Some(PrevFix {
+                t_s,
+                resid_m,
+                r_m2: r_h,
+                p_post_m2: [cov.var(POS), cov.var(POS + 1)],
+                agreed: o.accepted && !on_track && judged.r_scale(o.nis).is_some(),
+            });
+        }
+    }
+
+    /// The fault track of the judgment, for a fix with horizontal innovation `z_h` and R `r_h`
+    /// and the filter's horizontal variance `p_h` before its update. A fault begins where a
+    /// fix steps from the previous one (which the judgment took) by more than
+    /// `gnss_fault_step_chi2`: what the fixes moved against what the INS moved, χ² with 2 DoF
+    /// over both fixes' R and the INS's variance growth between them. The INS does not jump,
+    /// so the step is in the fixes (a wrong RTK ambiguity), and the fixes on its track (the
+    /// innovation of its first fix) are excluded with no way back, where the Huber way back
+    /// would pull the filter onto them within seconds. The fault ends at a fix nearer the
+    /// filter than the track (judged as any other), at one `gnss_fault_drift_m` off the track
+    /// (the fixes or the filter move: judged with the way back), or after `gnss_fault_max_s`.
+    /// True: this fix is on the track.
+    fn on_fault_track(&mut self, p_h: [f64; 2], z_h: [f64; 2], r_h: [f64; 2]) -> bool {
+        let u = &self.params.updates;
+        if let Some(f) = self.fault {
+            let (dx, dy) = (z_h[0] - f.innov_m[0], z_h[1] - f.innov_m[1]);
+            let to_track = (dx * dx + dy * dy).sqrt();
+            let to_filter = (z_h[0] * z_h[0] + z_h[1] * z_h[1]).sqrt();
+            if self.t_s - f.since_s > u.gnss_fault_max_s || to_track > u.gnss_fault_drift_m {
+                self.fault = None;
+                return false;
+            }
+            if to_filter < to_track {
+                self.fault = None;
+                self.rejected_run = 0;
+                return false;
+            }
+            return true;
+        }
+        let Some(p) = self.prev_fix.filter(|p| p.agreed && self.t_s - p.t_s <= FIX_PAIR_MAX_GAP_S) else {
+            return false;
+        };
+        let chi2 = (0..2)
+            .map(|i| {
+                let d = z_h[i] - p.resid_m[i];
+                d * d / (r_h[i] + p.r_m2[i] + (p_h[i] - p.p_post_m2[i]).max(0.0))
+            })
+            .sum::<f64>();
+        let onset = chi2 > u.gnss_fault_step_chi2;
+        if onset {
+            self.fault = Some(FaultTrack { innov_m: z_h, since_s: self.t_s });
+        }
+        onset
     }
 
     /// The judgment of the next GNSS fix, and the same without the way back: the χ² gate

@@ -174,7 +174,7 @@ pub mod param_flags {
 }
 
 gpu_struct! {
-    /// Per-instance filter parameters (`FilterParams`), flattened; 448 bytes.
+    /// Per-instance filter parameters (`FilterParams`), flattened; 480 bytes.
     pub struct GpuParams {
         pub arw_rad_sqrt_s: [f64; 3],
         pub vrw_m_s_sqrt_s: [f64; 3],
@@ -216,6 +216,12 @@ gpu_struct! {
         pub flags: u32,
         /// Consecutive exclusions before the judgment's way back, 0 = never.
         pub gnss_robust_way_back_n: u32,
+        /// The judgment's fault track (`UpdateParams::gnss_fault_*`), step χ² 0 = off.
+        pub gnss_fault_step_chi2: f64,
+        pub gnss_fault_drift_m: f64,
+        pub gnss_fault_max_s: f64,
+        /// `UpdateParams::gnss_std_learn_fixes`, 0 = off.
+        pub gnss_std_learn_fixes: f64,
     }
 }
 
@@ -230,8 +236,10 @@ pub const STATS_ORDER: [&str; 4] = ["gnss", "zupt", "nhc", "zihr"];
 pub const STATS_GNSS_DOWNWEIGHTED: usize = 16;
 /// Slot of the GNSS fixes taken on the judgment's way back (`InnovationStats::way_back`).
 pub const STATS_GNSS_WAY_BACK: usize = 17;
+/// Slot of the GNSS fixes excluded on the judgment's fault track (`InnovationStats::fault_track`).
+pub const STATS_GNSS_FAULT_TRACK: usize = 18;
 /// Length of `GpuFilterState::stats`.
-pub const STATS_LEN: usize = 18;
+pub const STATS_LEN: usize = 19;
 /// Order of the error sums in `GpuFilterState::errs` (4 values each: count, Σe, Σe², max|e|):
 /// the seven truth errors at the IMU decimation, the outage drift, then the seven truth errors
 /// at the GNSS epochs (`CandidateMetrics::at_gnss`), from index `ERRS_AT_GNSS` on, the
@@ -279,7 +287,7 @@ gpu_struct! {
     /// Per-instance filter state besides the navigation state (`GpuNav`), the covariance
     /// (`PackedCov`) and the static detector's window: the private fields of
     /// `filter::Filter` and of the batch loop `host::run::run_instance`, plus the metric
-    /// accumulators. 1600 bytes.
+    /// accumulators. 1848 bytes.
     pub struct GpuFilterState {
         /// Estimated IMU errors: gyro bias (rad/s), accel bias (m/s²), gyro scale, accel scale.
         pub imu_err: [f64; 12],
@@ -356,6 +364,29 @@ gpu_struct! {
         /// The open outage window's next withheld fix whose drift is still to be measured
         /// (the run cursor's `pending` front).
         pub outage_pend: u32,
+        /// The judgment's fault track (`filter_core::PrevFix`, `FaultTrack`): the last fix
+        /// judged (1.0 once set; its time, horizontal residual after its update, R, the
+        /// filter's horizontal variance after it, 1.0 when the judgment took it), and the
+        /// fault in force (1.0 while; the track's innovation, its start).
+        pub pf_valid: f64,
+        pub pf_t_s: f64,
+        pub pf_resid_m: [f64; 2],
+        pub pf_r_m2: [f64; 2],
+        pub pf_p_post_m2: [f64; 2],
+        pub pf_agreed: f64,
+        pub fault_active: f64,
+        pub fault_innov_m: [f64; 2],
+        pub fault_since_s: f64,
+        /// `filter_core::GnssNoiseLearned`: ln variance scale, ½|u|² and ½u·u_prev averages
+        /// per solution type; the last fix learned from (1.0 once set; its solution index,
+        /// time and u).
+        pub learn_ln_var_scale: [f64; 4],
+        pub learn_c0: [f64; 4],
+        pub learn_c1: [f64; 4],
+        pub learn_prev_valid: f64,
+        pub learn_prev_sol: f64,
+        pub learn_prev_t_s: f64,
+        pub learn_prev_u: [f64; 2],
     }
 }
 
@@ -538,6 +569,10 @@ impl ToGpu for FilterParams {
             imu_time_offset_s: self.imu_time_offset_s,
             flags,
             gnss_robust_way_back_n: u.gnss_robust_way_back_n,
+            gnss_fault_step_chi2: u.gnss_fault_step_chi2,
+            gnss_fault_drift_m: u.gnss_fault_drift_m,
+            gnss_fault_max_s: u.gnss_fault_max_s,
+            gnss_std_learn_fixes: u.gnss_std_learn_fixes,
         }
     }
 }
@@ -745,7 +780,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuParams` for the f32 kernel, 256 bytes. The bias and scale-factor σ are in the
+    /// `GpuParams` for the f32 kernel, 272 bytes. The bias and scale-factor σ are in the
     /// units of [`f32_scale`]; the intervals that are compared with time differences, and τ,
     /// are df64.
     #[wgsl_name(GpuParams)]
@@ -786,11 +821,15 @@ gpu_struct! {
         pub imu_time_offset_s: [f32; 3],
         pub flags: u32,
         pub gnss_robust_way_back_n: u32,
+        pub gnss_fault_step_chi2: f32,
+        pub gnss_fault_drift_m: f32,
+        pub gnss_fault_max_s: f32,
+        pub gnss_std_learn_fixes: f32,
     }
 }
 
 gpu_struct! {
-    /// `GpuFilterState` for the f32 kernel, 1568 bytes. Times exact (`split_time`), sums df64;
+    /// `GpuFilterState` for the f32 kernel, 1720 bytes. Times exact (`split_time`), sums df64;
     /// `stats` and `errs` hold df64 pairs in the order of `GpuFilterState`'s arrays.
     #[wgsl_name(GpuFilterState)]
     pub struct GpuFilterStateF32 {
@@ -848,6 +887,22 @@ gpu_struct! {
         pub traj_slot: u32,
         pub blk_k: u32,
         pub outage_pend: u32,
+        pub pf_valid: f32,
+        pub pf_t_s: [f32; 3],
+        pub pf_resid_m: [f32; 2],
+        pub pf_r_m2: [f32; 2],
+        pub pf_p_post_m2: [f32; 2],
+        pub pf_agreed: f32,
+        pub fault_active: f32,
+        pub fault_innov_m: [f32; 2],
+        pub fault_since_s: [f32; 3],
+        pub learn_ln_var_scale: [f32; 4],
+        pub learn_c0: [f32; 4],
+        pub learn_c1: [f32; 4],
+        pub learn_prev_valid: f32,
+        pub learn_prev_sol: f32,
+        pub learn_prev_t_s: [f32; 3],
+        pub learn_prev_u: [f32; 2],
     }
 }
 
@@ -1061,6 +1116,10 @@ impl ToF32 for GpuParams {
             imu_time_offset_s: split_time(self.imu_time_offset_s, t0),
             flags: self.flags,
             gnss_robust_way_back_n: self.gnss_robust_way_back_n,
+            gnss_fault_step_chi2: self.gnss_fault_step_chi2 as f32,
+            gnss_fault_drift_m: self.gnss_fault_drift_m as f32,
+            gnss_fault_max_s: self.gnss_fault_max_s as f32,
+            gnss_std_learn_fixes: self.gnss_std_learn_fixes as f32,
         }
     }
 }
@@ -1146,6 +1205,22 @@ impl ToF32 for GpuFilterState {
             traj_slot: self.traj_slot,
             blk_k: self.blk_k,
             outage_pend: self.outage_pend,
+            pf_valid: self.pf_valid as f32,
+            pf_t_s: t(self.pf_t_s),
+            pf_resid_m: f32s(self.pf_resid_m),
+            pf_r_m2: f32s(self.pf_r_m2),
+            pf_p_post_m2: f32s(self.pf_p_post_m2),
+            pf_agreed: self.pf_agreed as f32,
+            fault_active: self.fault_active as f32,
+            fault_innov_m: f32s(self.fault_innov_m),
+            fault_since_s: t(self.fault_since_s),
+            learn_ln_var_scale: f32s(self.learn_ln_var_scale),
+            learn_c0: f32s(self.learn_c0),
+            learn_c1: f32s(self.learn_c1),
+            learn_prev_valid: self.learn_prev_valid as f32,
+            learn_prev_sol: self.learn_prev_sol as f32,
+            learn_prev_t_s: t(self.learn_prev_t_s),
+            learn_prev_u: f32s(self.learn_prev_u),
         }
     }
 }
@@ -1220,6 +1295,22 @@ impl GpuFilterStateF32 {
             traj_slot: self.traj_slot,
             blk_k: self.blk_k,
             outage_pend: self.outage_pend,
+            pf_valid: self.pf_valid as f64,
+            pf_t_s: t(self.pf_t_s),
+            pf_resid_m: self.pf_resid_m.map(|x| x as f64),
+            pf_r_m2: self.pf_r_m2.map(|x| x as f64),
+            pf_p_post_m2: self.pf_p_post_m2.map(|x| x as f64),
+            pf_agreed: self.pf_agreed as f64,
+            fault_active: self.fault_active as f64,
+            fault_innov_m: self.fault_innov_m.map(|x| x as f64),
+            fault_since_s: t(self.fault_since_s),
+            learn_ln_var_scale: self.learn_ln_var_scale.map(|x| x as f64),
+            learn_c0: self.learn_c0.map(|x| x as f64),
+            learn_c1: self.learn_c1.map(|x| x as f64),
+            learn_prev_valid: self.learn_prev_valid as f64,
+            learn_prev_sol: self.learn_prev_sol as f64,
+            learn_prev_t_s: t(self.learn_prev_t_s),
+            learn_prev_u: self.learn_prev_u.map(|x| x as f64),
         }
     }
 }
@@ -1317,14 +1408,14 @@ mod tests {
         check_f32::<GpuGnssF32>(GpuGnssF32::fields(), 60);
         check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 96);
         check_f32::<GpuNavF32>(GpuNavF32::fields(), 124);
-        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 256);
-        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 1568);
+        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 272);
+        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 1720);
         check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 80);
         check_f32::<GpuTrajPointF32>(GpuTrajPointF32::fields(), 288);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 236);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, flags), 248);
         assert_eq!(std::mem::offset_of!(GpuGnssF32, solution), 52);
-        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 1504);
+        assert_eq!(std::mem::offset_of!(GpuFilterStateF32, gnss_next), 1512);
         assert_eq!(std::mem::size_of::<PackedCovF32>(), 2 * 4 * N_COV_UNIQUE);
         // uniform blocks: size a multiple of 16
         assert_eq!(std::mem::size_of::<GpuFilterDispatchF32>() % 16, 0);
@@ -1404,16 +1495,16 @@ mod tests {
     fn mirror_sizes_and_offsets_match_wgsl_rules() {
         check::<GpuImu>(GpuImu::fields(), 64);
         check::<GpuGnss>(GpuGnss::fields(), 72);
-        check::<GpuFilterState>(GpuFilterState::fields(), 1600);
+        check::<GpuFilterState>(GpuFilterState::fields(), 1848);
         check::<GpuFilterDispatch>(GpuFilterDispatch::fields(), 80);
         check::<GpuTrajPoint>(GpuTrajPoint::fields(), 336);
         check::<GpuTruth>(GpuTruth::fields(), 80);
         check::<GpuNav>(GpuNav::fields(), 168);
-        check::<GpuParams>(GpuParams::fields(), 448);
+        check::<GpuParams>(GpuParams::fields(), 480);
         assert_eq!(std::mem::offset_of!(GpuParams, imu_time_offset_s), 432);
         assert_eq!(std::mem::offset_of!(GpuParams, flags), 440);
         assert_eq!(std::mem::offset_of!(GpuGnss, solution), 64);
-        assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 1536);
+        assert_eq!(std::mem::offset_of!(GpuFilterState, gnss_next), 1544);
     }
 
     #[test]

@@ -65,6 +65,9 @@ pub struct InnovationStats {
     /// Of `downweighted`: taken on the judgment's way back (after a run of exclusions).
     #[serde(default)]
     pub way_back: u64,
+    /// Of `rejected`: excluded on the judgment's fault track (a step in the fixes).
+    #[serde(default)]
+    pub fault_track: u64,
 }
 
 impl InnovationStats {

@@ -159,6 +159,34 @@ pub fn default_gnss_robust_k1_chi2() -> f64 {
 pub fn default_gnss_robust_way_back_n() -> u32 {
     DEFAULT_GNSS_ROBUST_WAY_BACK_N
 }
+/// The fault track (`UpdateParams::gnss_fault_step_chi2`): a step of χ²₂ = 30 between two
+/// consecutive fixes (≈ 5.5σ of what the fixes moved against the INS), a track that ends when
+/// it drifts 0.3 m from where it began, and 60 s at most. Chosen on the simulated urban and
+/// default drives (seeds 1, 2, 3, 5, 11; BENCHMARKS.md, "Wrong fixes and correlated fixes"):
+/// without the drift end the filter that is itself off locks out the good fixes (urban 2D RMSE
+/// 0.32-0.59 m), with 0.5 m it ends too late, and a step of χ² 60 changes little.
+pub const DEFAULT_GNSS_FAULT_STEP_CHI2: f64 = 30.0;
+pub const DEFAULT_GNSS_FAULT_DRIFT_M: f64 = 0.3;
+pub const DEFAULT_GNSS_FAULT_MAX_S: f64 = 60.0;
+/// The fixes' noise learned over 30 fixes (`UpdateParams::gnss_std_learn_fixes`): 20 and 50
+/// gave the same urban figures within 3 %.
+pub const DEFAULT_GNSS_STD_LEARN_FIXES: f64 = 30.0;
+/// Serde default of the field (the config file's too).
+pub fn default_gnss_std_learn_fixes() -> f64 {
+    DEFAULT_GNSS_STD_LEARN_FIXES
+}
+/// Serde default of the field (the config file's too).
+pub fn default_gnss_fault_step_chi2() -> f64 {
+    DEFAULT_GNSS_FAULT_STEP_CHI2
+}
+/// Serde default of the field (the config file's too).
+pub fn default_gnss_fault_drift_m() -> f64 {
+    DEFAULT_GNSS_FAULT_DRIFT_M
+}
+/// Serde default of the field (the config file's too).
+pub fn default_gnss_fault_max_s() -> f64 {
+    DEFAULT_GNSS_FAULT_MAX_S
+}
 
 /// Which updates run and with what noise.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -185,6 +213,26 @@ pub struct UpdateParams {
     /// flags a gate storm).
     #[serde(default = "default_gnss_robust_way_back_n")]
     pub gnss_robust_way_back_n: u32,
+    /// The fault track of the judgment: a fix whose innovation steps from the previous fix's
+    /// post-update residual (what the fixes moved against what the INS moved) by more than
+    /// this χ² (2 DoF, horizontal, with both fixes' R and the INS's covariance growth between
+    /// them), while the previous fix agreed with the filter and this one does not, starts a
+    /// fault: the fixes on its track are excluded, with no way back, until one agrees with
+    /// the filter, the track drifts from the filter by `gnss_fault_drift_m`, or
+    /// `gnss_fault_max_s` have passed. 0 = off.
+    #[serde(default = "default_gnss_fault_step_chi2")]
+    pub gnss_fault_step_chi2: f64,
+    #[serde(default = "default_gnss_fault_drift_m")]
+    pub gnss_fault_drift_m: f64,
+    #[serde(default = "default_gnss_fault_max_s")]
+    pub gnss_fault_max_s: f64,
+    /// The fixes' own noise, learned per solution type (`filter_core::GnssNoiseLearned`):
+    /// a scale on the reported variance and the lag-1 correlation of consecutive fixes' errors,
+    /// exponential averages over this many fixes, learned only where the filter's own variance
+    /// is small beside the fix's. Receivers' σ are inputs, not truth: an urban float fix
+    /// reports 0.25 m where its multipath is 0.45 m and lasts 20 s. 0 = off (R as reported).
+    #[serde(default = "default_gnss_std_learn_fixes")]
+    pub gnss_std_learn_fixes: f64,
     /// Enable non-holonomic constraint, its σ (m/s) and the rate at which it is applied (Hz).
     pub nhc_enabled: bool,
     pub nhc_std_m_s: f64,
@@ -219,6 +267,10 @@ impl Default for UpdateParams {
             gnss_robust_k0_chi2: DEFAULT_GNSS_ROBUST_K0_CHI2,
             gnss_robust_k1_chi2: DEFAULT_GNSS_ROBUST_K1_CHI2,
             gnss_robust_way_back_n: DEFAULT_GNSS_ROBUST_WAY_BACK_N,
+            gnss_fault_step_chi2: DEFAULT_GNSS_FAULT_STEP_CHI2,
+            gnss_fault_drift_m: DEFAULT_GNSS_FAULT_DRIFT_M,
+            gnss_fault_max_s: DEFAULT_GNSS_FAULT_MAX_S,
+            gnss_std_learn_fixes: DEFAULT_GNSS_STD_LEARN_FIXES,
             nhc_enabled: false,
             nhc_std_m_s: 0.1,
             nhc_rate_hz: 1.0,

@@ -1,7 +1,9 @@
 //! The GNSS judgment (IGG-III on each fix's NIS, `ekf::Gate::Igg3`) in the filter: a lone
 //! outlier is excluded and counted, disagreement is down-weighted, and a filter that is wrong
 //! with a covariance that says otherwise finds its way back to the fixes instead of locking
-//! itself out (which, with the way back off, ends in a gate storm).
+//! itself out (which, with the way back off, ends in a gate storm). A wrong RTK fix (a step in
+//! the fixes the INS did not make) is excluded on its fault track, and the fixes' own noise is
+//! learned per solution type.
 
 use egi_kernels::earth;
 use egi_kernels::filter::Filter;
@@ -10,6 +12,9 @@ use egi_kernels::params::{FilterParams, InitialState, DEG};
 use egi_kernels::rot::dcm_from_euler;
 use egi_kernels::{GnssFix, ImuSample, NavState, SolutionType};
 use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha20Rng;
+use rand_distr::StandardNormal;
 
 const LAT: f64 = 30.0 * DEG;
 const LON: f64 = 114.0 * DEG;
@@ -45,6 +50,18 @@ fn run(
     north_of: impl Fn(f64) -> f64,
     t_check_s: f64,
 ) -> (Filter, f64) {
+    run_fixes(params, seconds, start_north_m, pos_std_m, |t| fix_at(t, north_of(t)), t_check_s)
+}
+
+/// [`run`] with the fix at each second given by `fix_of(t)`.
+fn run_fixes(
+    params: FilterParams,
+    seconds: f64,
+    start_north_m: f64,
+    pos_std_m: f64,
+    fix_of: impl Fn(f64) -> GnssFix,
+    t_check_s: f64,
+) -> (Filter, f64) {
     let (lat, lon, h) = earth::geodetic_plus_ned(LAT, LON, H, &Vector3::new(start_north_m, 0.0, 0.0));
     let nav = NavState { t_s: 0.0, lat_rad: lat, lon_rad: lon, h_m: h, vel_ned_m_s: [0.0; 3], rpy_rad: RPY };
     let init = InitialState::new(nav, [pos_std_m; 3], [0.01; 3], [0.01 * DEG; 3]);
@@ -53,7 +70,7 @@ fn run(
     let mut next_fix = 1.0;
     for s in static_samples(seconds) {
         if s.t_s >= next_fix - 1e-9 {
-            f.push_gnss(&fix_at(next_fix, north_of(next_fix)));
+            f.push_gnss(&fix_of(next_fix));
             next_fix += 1.0;
         }
         f.push_imu(&s);
@@ -114,4 +131,92 @@ fn an_overconfident_filter_finds_its_way_back_to_the_fixes() {
     locked.updates.gnss_robust_way_back_n = 0;
     let (f, _) = run(locked, 120.0, 2.0, 0.05, truth, 100.0);
     assert_eq!(f.core().diverged().map(|d| d.reason), Some(DivergenceReason::GateStorm));
+}
+
+#[test]
+fn a_wrong_rtk_fix_is_excluded_on_its_fault_track_where_the_way_back_would_join_it() {
+    // 15 fixes 0.8 m north that still report 2 cm (a wrong ambiguity), between right ones
+    let wrong = |t: f64| if (30.0..45.0).contains(&t) { 0.8 } else { 0.0 };
+    let (f, worst) = run(judged(), 70.0, 0.0, 0.02, wrong, 29.5);
+    let g = f.core().stats.gnss;
+    assert!(judged().updates.gnss_fault_step_chi2 > 0.0, "the fault track is on by default");
+    assert_eq!(g.fault_track, 15, "every wrong fix on the track: {g:?}");
+    assert_eq!(g.way_back, 0, "{g:?}");
+    assert!(worst < 0.02, "the wrong fixes moved the filter by {worst:.3} m");
+    // without the fault track the way back takes them, Huber-style, and the filter follows
+    let mut off = judged();
+    off.updates.gnss_fault_step_chi2 = 0.0;
+    let (f, worst) = run(off, 70.0, 0.0, 0.02, wrong, 29.5);
+    assert!(f.core().stats.gnss.way_back > 0 && f.core().stats.gnss.fault_track == 0);
+    assert!(worst > 0.3, "without the fault track the filter moves only {worst:.3} m");
+}
+
+#[test]
+fn fixes_that_stay_on_a_fault_track_are_taken_after_its_longest_duration() {
+    // the step is for good (the filter's fixes before it were the wrong ones): the filter
+    // never locks itself onto its own state, it joins the fixes once the fault has lasted
+    // gnss_fault_max_s
+    let moved = |t: f64| if t >= 30.0 { 0.8 } else { 0.0 };
+    let p = judged();
+    let max_s = p.updates.gnss_fault_max_s;
+    let (f, worst) = run(p, 30.0 + max_s + 40.0, 0.0, 0.02, moved, 30.0 + max_s + 30.0);
+    let g = f.core().stats.gnss;
+    assert!((max_s - 1.0..=max_s + 1.0).contains(&(g.fault_track as f64)), "{g:?}");
+    assert!(f.core().diverged().is_none());
+    assert!((worst - 0.8).abs() < 0.05, "the filter is {worst:.3} m from the truth, not on the fixes 0.8 m off");
+}
+
+/// A float fix `north_m` (and `east_m`) off the truth, σ `std_m` reported.
+fn float_at(t_s: f64, north_m: f64, east_m: f64, std_m: f64) -> GnssFix {
+    let (lat, lon, h) = earth::geodetic_plus_ned(LAT, LON, H, &Vector3::new(north_m, east_m, 0.0));
+    GnssFix {
+        t_s,
+        lat_rad: lat,
+        lon_rad: lon,
+        h_m: h,
+        std_ned_m: [std_m, std_m, 2.0 * std_m],
+        solution: SolutionType::RtkFloat,
+    }
+}
+
+#[test]
+fn the_fixes_own_noise_is_learned_per_solution_type() {
+    let mut p = judged();
+    p.updates.zupt_enabled = true;
+    assert!(p.updates.gnss_std_learn_fixes > 0.0, "learned by default");
+    // white errors 3× the reported 0.1 m: the learned σ scale ≈ 3, no correlation
+    let mut rng = ChaCha20Rng::seed_from_u64(5);
+    let mut n01 = move || rng.sample::<f64, _>(StandardNormal);
+    let errs: Vec<[f64; 2]> = (0..400).map(|_| [0.3 * n01(), 0.3 * n01()]).collect();
+    let (f, _) = run_fixes(p, 399.0, 0.0, 0.05, |t| float_at(t, errs[t as usize][0], errs[t as usize][1], 0.1), 0.0);
+    let l = f.core().gnss_noise_learned();
+    let (i, fixed) = (SolutionType::RtkFloat.index(), SolutionType::RtkFixed.index());
+    let scale = l.var_scale(i).sqrt();
+    assert!((2.4..3.6).contains(&scale), "learned σ scale {scale:.2}, the errors are 3× the reported σ");
+    assert!(l.rho(i) < 0.2, "white errors: ρ {:.2}", l.rho(i));
+    assert_eq!(l.var_scale(fixed), 1.0, "no RTK fixed fix seen, nothing learned for it");
+    // errors that follow an AR(1) process with ρ = 0.9 (multipath): a correlation learned, and
+    // the filter, which then takes each fix as (1 + ρ)/(1 − ρ) less informative, follows them
+    // less
+    let mut ar = [0.0f64; 2];
+    let mut rng = ChaCha20Rng::seed_from_u64(6);
+    let mut n01 = move || rng.sample::<f64, _>(StandardNormal);
+    let q = (1.0 - 0.81f64).sqrt() * 0.3;
+    let errs: Vec<[f64; 2]> = (0..400)
+        .map(|_| {
+            ar = [0.9 * ar[0] + q * n01(), 0.9 * ar[1] + q * n01()];
+            ar
+        })
+        .collect();
+    let (f, worst) =
+        run_fixes(p, 399.0, 0.0, 0.05, |t| float_at(t, errs[t as usize][0], errs[t as usize][1], 0.1), 100.0);
+    let l = f.core().gnss_noise_learned();
+    // (the innovation is the fix's error less the filter's, and a standing filter follows
+    // correlated errors in part, so the lag-1 estimate is below the errors' own 0.9)
+    assert!(l.rho(i) > 0.25, "AR(1) errors with ρ 0.9: learned ρ {:.2}", l.rho(i));
+    let mut off = p;
+    off.updates.gnss_std_learn_fixes = 0.0;
+    let (_, worst_off) =
+        run_fixes(off, 399.0, 0.0, 0.05, |t| float_at(t, errs[t as usize][0], errs[t as usize][1], 0.1), 100.0);
+    assert!(worst < worst_off, "learned: worst {worst:.3} m, as reported: {worst_off:.3} m");
 }

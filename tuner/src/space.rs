@@ -63,6 +63,12 @@ pub enum ParamId {
     /// the judgment off). Its exclusion bound k1 stays the base's, raised to 2 k0 where a
     /// candidate's k0 would reach it.
     GnssRobustK0Chi2,
+    /// The judgment's fault track: the χ² (2 DoF) of a step in the fixes that starts one
+    /// (`gnss_fault_step_chi2`; 0 turns it off) and the drift from its track that ends it (m).
+    GnssFaultStepChi2,
+    GnssFaultDriftM,
+    /// Over how many fixes the fixes' own noise is learned (`gnss_std_learn_fixes`; 0 = off).
+    GnssStdLearnFixes,
 }
 
 /// What kind of bound a parameter's physics puts on it.
@@ -77,7 +83,7 @@ enum Domain {
 }
 
 impl ParamId {
-    pub const ALL: [ParamId; 24] = [
+    pub const ALL: [ParamId; 27] = [
         ParamId::ArwDegSqrtH,
         ParamId::VrwMSSqrtH,
         ParamId::GyroBiasStdDegH,
@@ -102,6 +108,9 @@ impl ParamId {
         ParamId::MountYawDeg,
         ParamId::StaticFilterSpeedMaxMS,
         ParamId::GnssRobustK0Chi2,
+        ParamId::GnssFaultStepChi2,
+        ParamId::GnssFaultDriftM,
+        ParamId::GnssStdLearnFixes,
     ];
 
     /// The name used in files and leaderboard columns (unit included).
@@ -131,6 +140,9 @@ impl ParamId {
             ParamId::MountYawDeg => "mount_yaw_deg",
             ParamId::StaticFilterSpeedMaxMS => "static_filter_speed_max_m_s",
             ParamId::GnssRobustK0Chi2 => "gnss_robust_k0_chi2",
+            ParamId::GnssFaultStepChi2 => "gnss_fault_step_chi2",
+            ParamId::GnssFaultDriftM => "gnss_fault_drift_m",
+            ParamId::GnssStdLearnFixes => "gnss_std_learn_fixes",
         }
     }
 
@@ -161,7 +173,8 @@ impl ParamId {
             | ParamId::GnssStdScaleRtkFixed
             | ParamId::GnssStdScaleRtkFloat
             | ParamId::GnssStdScaleDgnss
-            | ParamId::GnssStdScaleSingle => Domain::Positive,
+            | ParamId::GnssStdScaleSingle
+            | ParamId::GnssFaultDriftM => Domain::Positive,
             ParamId::ImuTimeOffsetMs
             | ParamId::LeverArmXM
             | ParamId::LeverArmYM
@@ -209,6 +222,9 @@ impl ParamId {
                     u.gnss_robust_k1_chi2 = 2.0 * si;
                 }
             }
+            ParamId::GnssFaultStepChi2 => u.gnss_fault_step_chi2 = si,
+            ParamId::GnssFaultDriftM => u.gnss_fault_drift_m = si,
+            ParamId::GnssStdLearnFixes => u.gnss_std_learn_fixes = si,
         }
     }
 
@@ -241,6 +257,9 @@ impl ParamId {
             ParamId::MountYawDeg => p.vehicle_from_body_rpy_rad[2],
             ParamId::StaticFilterSpeedMaxMS => p.static_detect.filter_speed_max_m_s,
             ParamId::GnssRobustK0Chi2 => p.updates.gnss_robust_k0_chi2,
+            ParamId::GnssFaultStepChi2 => u.gnss_fault_step_chi2,
+            ParamId::GnssFaultDriftM => u.gnss_fault_drift_m,
+            ParamId::GnssStdLearnFixes => u.gnss_std_learn_fixes,
         };
         from_si(si, self.si_per_user())
     }
@@ -617,6 +636,9 @@ impl SearchSpace {
                 ParamId::StaticFilterSpeedMaxMS => !base.updates.zupt_enabled && !base.updates.zihr_enabled,
                 // a χ² gate takes the judgment's place
                 ParamId::GnssRobustK0Chi2 => base.updates.gnss_gate_chi2 > 0.0,
+                // the fault track is part of the judgment
+                ParamId::GnssFaultStepChi2 => !base.updates.gnss_judged(),
+                ParamId::GnssFaultDriftM => !base.updates.gnss_judged() || base.updates.gnss_fault_step_chi2 <= 0.0,
                 ParamId::MountPitchDeg | ParamId::MountYawDeg => !base.updates.nhc_enabled,
                 _ => false,
             };

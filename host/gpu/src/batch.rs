@@ -19,7 +19,8 @@ use bytemuck::Zeroable;
 use egi_kernels::gpu_layout::{
     cov_from_f32, cov_to_f32, gnss_flags, packed_index, GpuFilterDispatch, GpuFilterState, GpuFilterStateF32, GpuGnss,
     GpuImu, GpuImuF32, GpuNav, GpuNavF32, GpuParams, GpuTrajPoint, GpuTrajPointF32, GpuTruth, GpuTruthF32, PackedCov,
-    PackedCovF32, ToF32, ToGpu, BLOCK_SPREAD_LEN, NONE_U32, STATS_GNSS_DOWNWEIGHTED, STATS_GNSS_WAY_BACK,
+    PackedCovF32, ToF32, ToGpu, BLOCK_SPREAD_LEN, NONE_U32, STATS_GNSS_DOWNWEIGHTED, STATS_GNSS_FAULT_TRACK,
+    STATS_GNSS_WAY_BACK,
 };
 use egi_kernels::mech::NavNominal;
 use egi_kernels::metrics::{
@@ -340,6 +341,7 @@ fn istats(s: &[f64], dim: u32) -> InnovationStats {
         rejected,
         downweighted: 0,
         way_back: 0,
+        fault_track: 0,
     }
 }
 
@@ -348,6 +350,7 @@ fn gnss_istats(stats: &[f64]) -> InnovationStats {
     InnovationStats {
         downweighted: stats[STATS_GNSS_DOWNWEIGHTED] as u64,
         way_back: stats[STATS_GNSS_WAY_BACK] as u64,
+        fault_track: stats[STATS_GNSS_FAULT_TRACK] as u64,
         ..istats(&stats[0..4], 3)
     }
 }

@@ -623,11 +623,11 @@ pub(crate) fn assert_metrics_agree(
         [("gnss", &g.gnss, &c.gnss), ("zupt", &g.zupt, &c.zupt), ("nhc", &g.nhc, &c.nhc), ("zihr", &g.zihr, &c.zihr)]
     {
         assert_eq!(
-            (a.count, a.rejected, a.downweighted, a.way_back, a.dim),
-            (b.count, b.rejected, b.downweighted, b.way_back, b.dim),
-            "instance {k}: {name} (count, rejected, down-weighted, way back, dim) GPU {:?} CPU {:?}",
-            (a.count, a.rejected, a.downweighted, a.way_back, a.dim),
-            (b.count, b.rejected, b.downweighted, b.way_back, b.dim)
+            (a.count, a.rejected, a.downweighted, a.way_back, a.fault_track, a.dim),
+            (b.count, b.rejected, b.downweighted, b.way_back, b.fault_track, b.dim),
+            "instance {k}: {name} (count, rejected, down-weighted, way back, fault track, dim) GPU {:?} CPU {:?}",
+            (a.count, a.rejected, a.downweighted, a.way_back, a.fault_track, a.dim),
+            (b.count, b.rejected, b.downweighted, b.way_back, b.fault_track, b.dim)
         );
         assert!(
             rel_ok(a.nis_sum, b.nis_sum, 0.01, 1e-9),
@@ -702,6 +702,7 @@ fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Prec
         judged(|m| m.gnss.downweighted),
         judged(|m| m.gnss.way_back)
     );
+    assert!(judged(|m| m.gnss.fault_track) > 0, "the wrong RTK fix must put some instance on the fault track");
 }
 
 /// Recording gaps (`FilterCore::begin_imu` / `next_coast`, mirrored in `push_imu` of
@@ -773,7 +774,12 @@ pub(crate) fn agreement_on(
     let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
     let id = batch.add_drive(drive.clone()).unwrap();
     let mut rng = Rng::new(99);
-    let params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
+    let mut params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
+    // every third instance without the fault track, so that the judgment's way back is taken
+    // (on the fault track the outliers and the wrong fix are excluded without it)
+    for p in params.iter_mut().step_by(3) {
+        p.updates.gnss_fault_step_chi2 = 0.0;
+    }
     // with the truth errors split into time blocks (held out and spread compared too)
     let run = RunOptions {
         outage: Some(egi_kernels::outage::OutagePlan { period_s: 40.0, length_s: 10.0, start_after_s: 30.0 }),

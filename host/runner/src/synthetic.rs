@@ -157,8 +157,10 @@ impl SweepRng {
 /// `drive` with recorded-data defects, as the CPU and GPU agreement tests use it: stamp
 /// jitter of ±0.3 ms, a duplicated sample (after sample 4000) and a backward stamp (after
 /// 7000), both skipped by the filter, so GNSS epochs split increments at every τ; three
-/// dropped samples (one at 5000, two in a row at 9000), which the filter fills in; and GNSS
-/// outliers of 3, 6 and 9 m north (fixes 25, 33, 41) for the χ² gate and R inflation.
+/// dropped samples (one at 5000, two in a row at 9000), which the filter fills in; GNSS
+/// outliers of 3, 6 and 9 m north (fixes 25, 33, 41) for the χ² gate and R inflation; a run
+/// of float fixes (10-21: σ 0.3 m reported, a slowly turning 0.4 m error) for the learned
+/// noise; and a wrong RTK fix (45-51: reported 2 cm, 0.8 m east) for the fault track.
 pub fn with_recorded_defects(mut drive: PreparedDrive) -> PreparedDrive {
     let mut rng = SweepRng::new(3);
     for s in drive.imu.iter_mut().skip(1) {
@@ -180,6 +182,25 @@ pub fn with_recorded_defects(mut drive: PreparedDrive) -> PreparedDrive {
         f.lat_rad = la;
         f.lon_rad = lo;
         f.h_m = h;
+    }
+    let mut shift = |k: usize, d: Vector3<f64>| {
+        if let Some(f) = drive.gnss.get_mut(k) {
+            let (la, lo, h) = earth::geodetic_plus_ned(f.lat_rad, f.lon_rad, f.h_m, &d);
+            (f.lat_rad, f.lon_rad, f.h_m) = (la, lo, h);
+        }
+    };
+    for k in 10..=21usize {
+        let a = 0.3 * k as f64;
+        shift(k, Vector3::new(0.4 * a.cos(), 0.4 * a.sin(), 0.1));
+    }
+    for k in 45..=51usize {
+        shift(k, Vector3::new(0.0, 0.8, 0.0));
+    }
+    for k in 10..=21usize {
+        if let Some(f) = drive.gnss.get_mut(k) {
+            f.solution = SolutionType::RtkFloat;
+            f.std_ned_m = [0.3, 0.3, 0.5];
+        }
     }
     drive
 }
@@ -228,5 +249,9 @@ pub fn random_params(rng: &mut SweepRng) -> FilterParams {
         u.gnss_robust_k1_chi2 = u.gnss_robust_k0_chi2 * sc(rng, 1.5, 6.0);
         u.gnss_robust_way_back_n = [1, 1, 3, 0][(rng.uniform(0.0, 4.0) as usize).min(3)];
     }
+    // the fault track off, as default or tighter, and the learned noise off, as default or
+    // faster (drawn after the others, so that they stay as they were)
+    u.gnss_fault_step_chi2 = [0.0, 30.0, 12.0][(rng.uniform(0.0, 3.0) as usize).min(2)];
+    u.gnss_std_learn_fixes = [0.0, 30.0, 5.0][(rng.uniform(0.0, 3.0) as usize).min(2)];
     p
 }

@@ -235,6 +235,20 @@ pub struct UpdatesFile {
     pub gnss_robust_k1_chi2: f64,
     #[serde(default = "egi_kernels::params::default_gnss_robust_way_back_n")]
     pub gnss_robust_way_back_n: u32,
+    /// The judgment's fault track (a wrong RTK fix: a step in the fixes that the INS did not
+    /// make): the step's χ² (2 DoF, 0 = off), the drift from the track's start that ends it
+    /// (m) and its longest duration (s). Absent in files written before it existed: the
+    /// defaults.
+    #[serde(default = "egi_kernels::params::default_gnss_fault_step_chi2")]
+    pub gnss_fault_step_chi2: f64,
+    #[serde(default = "egi_kernels::params::default_gnss_fault_drift_m")]
+    pub gnss_fault_drift_m: f64,
+    #[serde(default = "egi_kernels::params::default_gnss_fault_max_s")]
+    pub gnss_fault_max_s: f64,
+    /// The fixes' own noise (variance scale and lag-1 correlation per solution type), learned
+    /// over this many fixes; 0 = off (R as the receiver reports it, times the scales above).
+    #[serde(default = "egi_kernels::params::default_gnss_std_learn_fixes")]
+    pub gnss_std_learn_fixes: f64,
     pub nhc_enabled: bool,
     pub nhc_std_m_s: f64,
     pub nhc_rate_hz: f64,
@@ -313,6 +327,10 @@ impl FilterConfigFile {
                 gnss_robust_k0_chi2: u.gnss_robust_k0_chi2,
                 gnss_robust_k1_chi2: u.gnss_robust_k1_chi2,
                 gnss_robust_way_back_n: u.gnss_robust_way_back_n,
+                gnss_fault_step_chi2: u.gnss_fault_step_chi2,
+                gnss_fault_drift_m: u.gnss_fault_drift_m,
+                gnss_fault_max_s: u.gnss_fault_max_s,
+                gnss_std_learn_fixes: u.gnss_std_learn_fixes,
                 nhc_enabled: u.nhc_enabled,
                 nhc_std_m_s: u.nhc_std_m_s,
                 nhc_rate_hz: u.nhc_rate_hz,
@@ -368,6 +386,10 @@ impl FilterConfigFile {
                 gnss_robust_k0_chi2: u.gnss_robust_k0_chi2,
                 gnss_robust_k1_chi2: u.gnss_robust_k1_chi2,
                 gnss_robust_way_back_n: u.gnss_robust_way_back_n,
+                gnss_fault_step_chi2: u.gnss_fault_step_chi2,
+                gnss_fault_drift_m: u.gnss_fault_drift_m,
+                gnss_fault_max_s: u.gnss_fault_max_s,
+                gnss_std_learn_fixes: u.gnss_std_learn_fixes,
                 nhc_enabled: u.nhc_enabled,
                 nhc_std_m_s: u.nhc_std_m_s,
                 nhc_rate_hz: u.nhc_rate_hz,
@@ -464,6 +486,18 @@ impl FilterConfigFile {
                     u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2
                 ),
             ));
+        }
+        nonneg("updates.gnss_fault_step_chi2", u.gnss_fault_step_chi2)?;
+        nonneg("updates.gnss_std_learn_fixes", u.gnss_std_learn_fixes)?;
+        if u.gnss_std_learn_fixes > 0.0 && u.gnss_std_learn_fixes < 1.0 {
+            return Err(err(
+                "updates.gnss_std_learn_fixes",
+                format!("must be 0 (off) or at least 1 fix, got {}", u.gnss_std_learn_fixes),
+            ));
+        }
+        if u.gnss_fault_step_chi2 > 0.0 {
+            pos("updates.gnss_fault_drift_m", u.gnss_fault_drift_m)?;
+            pos("updates.gnss_fault_max_s", u.gnss_fault_max_s)?;
         }
         pos("updates.nhc_std_m_s", u.nhc_std_m_s)?;
         pos("updates.nhc_rate_hz", u.nhc_rate_hz)?;

@@ -129,6 +129,7 @@ fn int_consts() -> String {
     u("GATE_STORM_LEN", crate::filter::GATE_STORM_LEN as usize);
     u("STATS_GNSS_DOWNWEIGHTED", crate::gpu_layout::STATS_GNSS_DOWNWEIGHTED);
     u("STATS_GNSS_WAY_BACK", crate::gpu_layout::STATS_GNSS_WAY_BACK);
+    u("STATS_GNSS_FAULT_TRACK", crate::gpu_layout::STATS_GNSS_FAULT_TRACK);
     s
 }
 
@@ -143,6 +144,16 @@ fn math_consts(d: &mut dyn FnMut(&str, f64)) {
     d("MATH_TAN_PI_8", SQRT_2 - 1.0);
     d("MATH_SQRT_2", SQRT_2);
     d("IGG3_MIN_WEIGHT", crate::ekf::IGG3_MIN_WEIGHT);
+    // the GNSS judgment's fault track and learned noise (filter_core.rs)
+    use crate::filter_core as fc;
+    d("FIX_PAIR_MAX_GAP_S", fc::FIX_PAIR_MAX_GAP_S);
+    d("LEARN_P_OVER_R", fc::LEARN_P_OVER_R);
+    d("LEARN_LN_MIN", fc::LEARN_VAR_SCALE_MIN.ln());
+    d("LEARN_LN_MAX", fc::LEARN_VAR_SCALE_MAX.ln());
+    d("LEARN_RHO_MAX", fc::LEARN_RHO_MAX);
+    d("LEARN_NIS_MIN", fc::LEARN_NIS_MIN);
+    d("LEARN_NIS_CAP", fc::LEARN_NIS_CAP);
+    d("E_LN_CHI2_3_OVER_3", fc::E_LN_CHI2_3_OVER_3);
 }
 
 fn f64_consts(mut s: String) -> String {

@@ -346,6 +346,8 @@ struct Outcome {
 const GATE_OPEN: u32 = 0u;
 const GATE_CHI2: u32 = 1u;
 const GATE_IGG3: u32 = 2u;
+// ekf::Gate::Closed: never applied (a fix on the judgment's fault track)
+const GATE_CLOSED: u32 = 3u;
 struct Gate {
     mode: u32,
     a: real,
@@ -361,6 +363,9 @@ fn gate_open() -> Gate {
 
 // ekf::Gate::r_scale: the factor on R for an update of this NIS, −1 when it is not applied.
 fn gate_r_scale(g: Gate, nis: real) -> real {
+    if (g.mode == GATE_CLOSED) {
+        return -1.0lf;
+    }
     if (g.mode == GATE_CHI2) {
         if (g.a <= 0.0lf || nis <= g.a) {
             return 1.0lf;
@@ -716,9 +721,6 @@ fn build_meas(kind: u32, fi: u32, since_s: real) -> Meas {
     let c = NAV_DCM;
     if (kind == UPD_GNSS) {
         let fix = f_gnss[fi];
-        let scale = prm.gnss_std_scale[fix.solution];
-        let fl = prm.gnss_std_floor_m;
-        let sd = vec3<real>(max(fix.std_ned_m[0], fl), max(fix.std_ned_m[1], fl), max(fix.std_ned_m[2], fl)) * scale;
         let l_n = c * v3a(prm.lever_arm_body_m);
 #ifdef F32
         let ant = geodetic_plus_ned(nav.lat, nav.lon, nav.h, l_n);
@@ -733,7 +735,7 @@ fn build_meas(kind: u32, fi: u32, since_s: real) -> Meas {
         ms.h0 = identity3();
         ms.b1 = B_ATT;
         ms.h1 = skew_d(l_n);
-        ms.r = sd * sd;
+        ms.r = gnss_r_level(fi) * learned_inflation(fix.solution);
     } else if (kind == UPD_ZUPT) {
         ms.m = 3u;
         ms.b0 = B_VEL;
@@ -782,6 +784,98 @@ fn build_meas(kind: u32, fi: u32, since_s: real) -> Meas {
     return ms;
 }
 
+// exp(x) for |x| ≤ 5 (the learned variance scale, whose log is clamped to [ln 0.1, ln 100]):
+// the Taylor series of exp(x/32) to x¹⁰, squared five times (FilterCore takes f64::exp;
+// ~1e-14 apart).
+fn exp_small(x: real) -> real {
+    let y = x / 32.0lf;
+    var t = 1.0lf;
+    var e = 1.0lf;
+    for (var k = 1u; k <= 10u; k = k + 1u) {
+        t = t * y / real(k);
+        e = e + t;
+    }
+    for (var k = 0u; k < 5u; k = k + 1u) {
+        e = e * e;
+    }
+    return e;
+}
+
+// The R of a fix at its learned level (FilterCore::gnss_update's r_level): the reported σ
+// floored, times the solution type's scale, times the learned variance scale.
+fn gnss_r_level(fi: u32) -> vec3<real> {
+    let fix = f_gnss[fi];
+    let scale = prm.gnss_std_scale[fix.solution];
+    let fl = prm.gnss_std_floor_m;
+    let sd = vec3<real>(max(fix.std_ned_m[0], fl), max(fix.std_ned_m[1], fl), max(fix.std_ned_m[2], fl)) * scale;
+    return sd * sd * exp_small(st.learn_ln_var_scale[fix.solution]);
+}
+
+// GnssNoiseLearned::inflation: (1 + ρ)/(1 − ρ) of the solution type's learned lag-1 correlation.
+fn learned_inflation(i: u32) -> real {
+    var rho = 0.0lf;
+    if (st.learn_c0[i] > 0.0lf) {
+        rho = clamp(st.learn_c1[i] / st.learn_c0[i], 0.0lf, LEARN_RHO_MAX);
+    }
+    return (1.0lf + rho) / (1.0lf - rho);
+}
+
+// GnssNoiseLearned::learn: a fix of solution type i with innovation z and level R r_level.
+fn learn_noise(i: u32, z: vec3<real>, r_level: vec3<real>) {
+    let n = prm.gnss_std_learn_fixes;
+    let nis = z.x * z.x / r_level.x + z.y * z.y / r_level.y + z.z * z.z / r_level.z;
+    let x = ln_d(clamp(nis, LEARN_NIS_MIN, LEARN_NIS_CAP) / 3.0lf) - E_LN_CHI2_3_OVER_3;
+    st.learn_ln_var_scale[i] = clamp(st.learn_ln_var_scale[i] + x / n, LEARN_LN_MIN, LEARN_LN_MAX);
+    let u = vec2<real>(z.x / sqrt(r_level.x), z.y / sqrt(r_level.y));
+    st.learn_c0[i] = st.learn_c0[i] + (0.5lf * (u.x * u.x + u.y * u.y) - st.learn_c0[i]) / n;
+    if (st.learn_prev_valid != 0.0lf && u32(st.learn_prev_sol) == i && elapsed_s(st.learn_prev_t_s) <= FIX_PAIR_MAX_GAP_S) {
+        let up = vec2<real>(st.learn_prev_u[0], st.learn_prev_u[1]);
+        st.learn_c1[i] = st.learn_c1[i] + (0.5lf * (u.x * up.x + u.y * up.y) - st.learn_c1[i]) / n;
+    }
+    st.learn_prev_valid = 1.0lf;
+    st.learn_prev_sol = real(i);
+    st.learn_prev_t_s = st.t_s;
+    st.learn_prev_u[0] = u.x;
+    st.learn_prev_u[1] = u.y;
+}
+
+// FilterCore::on_fault_track (kernels/src/filter_core.rs): the fault track's part of the
+// judgment of a fix with horizontal innovation z_h and R r_h, p_h the filter's horizontal
+// variance before its update. True: the fix is on the track (excluded).
+fn on_fault_track(p_h: vec2<real>, z_h: vec2<real>, r_h: vec2<real>) -> bool {
+    if (st.fault_active != 0.0lf) {
+        let d = z_h - vec2<real>(st.fault_innov_m[0], st.fault_innov_m[1]);
+        let to_track = sqrt(d.x * d.x + d.y * d.y);
+        let to_filter = sqrt(z_h.x * z_h.x + z_h.y * z_h.y);
+        if (elapsed_s(st.fault_since_s) > prm.gnss_fault_max_s || to_track > prm.gnss_fault_drift_m) {
+            st.fault_active = 0.0lf;
+            return false;
+        }
+        if (to_filter < to_track) {
+            st.fault_active = 0.0lf;
+            st.rejected_run = 0u;
+            return false;
+        }
+        return true;
+    }
+    if (st.pf_valid == 0.0lf || st.pf_agreed == 0.0lf || elapsed_s(st.pf_t_s) > FIX_PAIR_MAX_GAP_S) {
+        return false;
+    }
+    var chi2 = 0.0lf;
+    for (var i = 0u; i < 2u; i = i + 1u) {
+        let d = z_h[i] - st.pf_resid_m[i];
+        chi2 = chi2 + d * d / (r_h[i] + st.pf_r_m2[i] + max(p_h[i] - st.pf_p_post_m2[i], 0.0lf));
+    }
+    if (chi2 > prm.gnss_fault_step_chi2) {
+        st.fault_active = 1.0lf;
+        st.fault_innov_m[0] = z_h.x;
+        st.fault_innov_m[1] = z_h.y;
+        st.fault_since_s = st.t_s;
+        return true;
+    }
+    return false;
+}
+
 // filter_core.rs's gnss_gate: the judgment of the next GNSS fix, the χ² gate where one is
 // set, else the IGG-III judgment (on its way back, with `way_back`, after
 // gnss_robust_way_back_n consecutive exclusions).
@@ -802,21 +896,44 @@ fn gnss_gate(way_back: bool) -> Gate {
 }
 
 // One update of any kind (the single call site of the Joseph update, so that it is inlined
-// once), with the bookkeeping of filter_core.rs's gnss_update for GNSS: the run of exclusions,
-// the way back and the gate storm.
+// once), with the bookkeeping of filter_core.rs's gnss_update for GNSS: the fault track, the
+// run of exclusions, the way back, the gate storm and the learned noise.
 fn run_update(kind: u32, fi: u32, since_s: real) {
     if (kind == UPD_GNSS && diverged()) {
         return;
     }
     let ms = build_meas(kind, fi, since_s);
     var g = gate_open();
+    var on_track = false;
+    var learn = false;
+    var r_level = vec3<real>(0.0lf);
+    let fault_on = prm.gnss_gate_chi2 <= 0.0lf && prm.gnss_robust_k0_chi2 > 0.0lf && prm.gnss_fault_step_chi2 > 0.0lf;
     if (kind == UPD_GNSS) {
+        let pb = cov[8u * B_POS];
+        let p_h = vec2<real>(pb[0][0], pb[1][1]);
+        r_level = gnss_r_level(fi);
+        learn = prm.gnss_std_learn_fixes > 0.0lf && p_h.x + p_h.y < LEARN_P_OVER_R * (r_level.x + r_level.y);
+        // (the fault track may end the run of exclusions, so the gate comes after it)
+        if (fault_on) {
+            on_track = on_fault_track(p_h, ms.z.xy, ms.r.xy);
+        }
         g = gnss_gate(true);
+        if (on_track) {
+            g.mode = GATE_CLOSED;
+        }
     }
     let o = apply_and_record(ms, g, kind);
     if (kind == UPD_GNSS && o.ok) {
-        // the run of exclusions ends with a fix the judgment itself takes
-        if (gate_r_scale(gnss_gate(false), o.nis) >= 0.0lf) {
+        let taken = gate_r_scale(gnss_gate(false), o.nis) >= 0.0lf;
+        if (on_track) {
+#ifdef F32
+            acc_stat(STATS_GNSS_FAULT_TRACK, 1.0f);
+#else
+            st.stats[STATS_GNSS_FAULT_TRACK] = st.stats[STATS_GNSS_FAULT_TRACK] + 1.0lf;
+#endif
+            st.rejected_run = st.rejected_run + 1u;
+        } else if (taken) {
+            // the run of exclusions ends with a fix the judgment itself takes
             st.rejected_run = 0u;
         } else {
             st.rejected_run = st.rejected_run + 1u;
@@ -830,6 +947,27 @@ fn run_update(kind: u32, fi: u32, since_s: real) {
             } else if (st.rejected_run >= GATE_STORM_LEN && !has_way_back) {
                 flag(DIV_GATE_STORM);
             }
+        }
+        if (learn && o.accepted) {
+            learn_noise(f_gnss[fi].solution, ms.z, r_level);
+        } else {
+            st.learn_prev_valid = 0.0lf;
+        }
+        if (fault_on) {
+            var resid = ms.z.xy;
+            if (o.accepted) {
+                resid = build_meas(UPD_GNSS, fi, since_s).z.xy;
+            }
+            let pb = cov[8u * B_POS];
+            st.pf_valid = 1.0lf;
+            st.pf_t_s = st.t_s;
+            st.pf_resid_m[0] = resid.x;
+            st.pf_resid_m[1] = resid.y;
+            st.pf_r_m2[0] = ms.r.x;
+            st.pf_r_m2[1] = ms.r.y;
+            st.pf_p_post_m2[0] = pb[0][0];
+            st.pf_p_post_m2[1] = pb[1][1];
+            st.pf_agreed = select(0.0lf, 1.0lf, o.accepted && !on_track && taken);
         }
     }
 }

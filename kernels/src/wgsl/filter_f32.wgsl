@@ -60,6 +60,12 @@ fn feedback(dx: array<vec3<f32>, 7>) {
 }
 
 // df64 accumulators (stats / errs hold (hi, lo) pairs)
+// seconds from time a to the filter's time (FIX_PAIR_MAX_GAP_S and gnss_fault_max_s are far
+// above f32's resolution of a difference of exact times)
+fn elapsed_s(a: array<f32, 3>) -> f32 {
+    return df_f(time_diff(time_of(st.t_s), time_of(a)));
+}
+
 fn acc_stat(i: u32, v: f32) {
     let r = df_add_f(vec2<f32>(st.stats[2u * i], st.stats[2u * i + 1u]), v);
     st.stats[2u * i] = r.x;

@@ -52,6 +52,11 @@ fn propagate(raw_dth: vec3<f64>, raw_dv: vec3<f64>, dt: f64, coast: bool) {
     }
 }
 
+// seconds from time a to the filter's time
+fn elapsed_s(a: f64) -> f64 {
+    return st.t_s - a;
+}
+
 // StaticDetector::push + is_static (kernels/src/filter_core.rs)
 fn detector_push(dt: f64, f: f64, w: f64, fh: vec2<f64>) -> bool {
     let slot = win_at(st.win_head + st.win_len);
