@@ -343,6 +343,18 @@ pub fn export_to_kf_gins(
             "GNSS judgment: IGG-III on each fix's NIS, full weight up to {}, down-weighted up to {}, excluded beyond, the way back (R × NIS/{}) after {} consecutive exclusions",
             u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2, u.gnss_robust_k0_chi2, u.gnss_robust_way_back_n
         ));
+        if u.gnss_fault_step_chi2 > 0.0 {
+            lost.push(format!(
+                "the judgment's fault track: a fix that steps from the previous one by more than χ² {} (2 DoF, against what the INS moved) is a wrong RTK fix, and the fixes on its track are excluded with no way back until one is nearer the filter, the track drifts {} m, or {} s have passed",
+                u.gnss_fault_step_chi2, u.gnss_fault_drift_m, u.gnss_fault_max_s
+            ));
+        }
+    }
+    if u.gnss_std_learn_fixes > 0.0 {
+        lost.push(format!(
+            "the fixes' own noise learned per solution type over {} fixes where the filter's variance is below a tenth of the fix's: a scale on the reported variance and the lag-1 correlation ρ of consecutive fixes' errors, R × scale × (1 + ρ)/(1 − ρ)",
+            u.gnss_std_learn_fixes
+        ));
     }
     let shifted = if let (Some(p), true) = (&shifted_imu, tau_ms != 0.0) {
         let src = PathBuf::from(&cfg.imupath);

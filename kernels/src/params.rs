@@ -168,9 +168,20 @@ pub fn default_gnss_robust_way_back_n() -> u32 {
 pub const DEFAULT_GNSS_FAULT_STEP_CHI2: f64 = 30.0;
 pub const DEFAULT_GNSS_FAULT_DRIFT_M: f64 = 0.3;
 pub const DEFAULT_GNSS_FAULT_MAX_S: f64 = 60.0;
-/// The fixes' noise learned over 30 fixes (`UpdateParams::gnss_std_learn_fixes`): 20 and 50
-/// gave the same urban figures within 3 %.
-pub const DEFAULT_GNSS_STD_LEARN_FIXES: f64 = 30.0;
+/// The fixes' noise is not learned by default (`UpdateParams::gnss_std_learn_fixes`): on the
+/// shared real recordings, whose consumer IMUs do not hold the filter over the fixes' error
+/// correlation, the learned scale took in the filter's own errors and the outage drift grew
+/// (comma2k19 0.80 → 6.19 m, the Husky 9.6 → 11.3 m; BENCHMARKS.md, "Wrong fixes and
+/// correlated fixes"). A data-sheet config of a navigation-grade IMU turns it on
+/// ([`GNSS_STD_LEARN_FIXES_NAV_GRADE`]).
+pub const DEFAULT_GNSS_STD_LEARN_FIXES: f64 = 0.0;
+/// Over how many fixes a navigation-grade IMU's data-sheet config learns the fixes' noise: 20
+/// and 50 gave the simulated urban figures within 3 %.
+pub const GNSS_STD_LEARN_FIXES_NAV_GRADE: f64 = 30.0;
+/// A data sheet's gyro bias σ up to which its IMU counts as navigation grade here (rad/s,
+/// 0.1 °/h): its INS holds the filter to centimetres over the tens of seconds that a float
+/// fix's multipath lasts, so a fix's innovation is its own error.
+pub const NAV_GRADE_GYRO_BIAS_MAX_RAD_S: f64 = 0.1 * DEG / 3600.0;
 /// Serde default of the field (the config file's too).
 pub fn default_gnss_std_learn_fixes() -> f64 {
     DEFAULT_GNSS_STD_LEARN_FIXES

@@ -183,7 +183,8 @@ fn float_at(t_s: f64, north_m: f64, east_m: f64, std_m: f64) -> GnssFix {
 fn the_fixes_own_noise_is_learned_per_solution_type() {
     let mut p = judged();
     p.updates.zupt_enabled = true;
-    assert!(p.updates.gnss_std_learn_fixes > 0.0, "learned by default");
+    assert_eq!(p.updates.gnss_std_learn_fixes, 0.0, "not learned by default");
+    p.updates.gnss_std_learn_fixes = egi_kernels::params::GNSS_STD_LEARN_FIXES_NAV_GRADE;
     // white errors 3× the reported 0.1 m: the learned σ scale ≈ 3, no correlation
     let mut rng = ChaCha20Rng::seed_from_u64(5);
     let mut n01 = move || rng.sample::<f64, _>(StandardNormal);

@@ -67,8 +67,9 @@ fn sha256_file(path: &Path) -> Result<String, LoadError> {
 }
 
 /// The filter configuration a user would write from a data sheet: the preset's stated noise,
-/// GNSS σ as reported, ZUPT/ZIHR when static and NHC when moving (the paper's design), the
-/// antenna lever arm as measured, no time offset.
+/// GNSS σ as reported (learned from the fixes where the IMU is navigation grade), ZUPT/ZIHR
+/// when static and NHC when moving (the paper's design), the antenna lever arm as measured, no
+/// time offset.
 pub fn spec_sheet_params(preset: &str, lever_arm_body_m: [f64; 3]) -> FilterParams {
     let noise =
         presets::imu_preset(preset).map(|p| p.oracle_noise()).unwrap_or_else(egi_kernels::ImuNoise::kf_gins_demo);
@@ -79,6 +80,10 @@ pub fn spec_sheet_params(preset: &str, lever_arm_body_m: [f64; 3]) -> FilterPara
     p.updates.zupt_std_m_s = 0.005;
     p.updates.zihr_std_rad = 0.005 * DEG;
     p.updates.nhc_std_m_s = 0.05;
+    if p.imu_noise.gyro_bias_std_rad_s.iter().all(|&b| b <= egi_kernels::params::NAV_GRADE_GYRO_BIAS_MAX_RAD_S) {
+        // a navigation-grade INS tells the fixes' own noise from its own error
+        p.updates.gnss_std_learn_fixes = egi_kernels::params::GNSS_STD_LEARN_FIXES_NAV_GRADE;
+    }
     p
 }
 
@@ -254,6 +259,18 @@ pub fn updates_on(p: &FilterParams) -> String {
         on.push(format!(
             "GNSS judgment (IGG-III on the NIS: full weight ≤ {}, excluded > {}, way back after {})",
             u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2, u.gnss_robust_way_back_n
+        ));
+        if u.gnss_fault_step_chi2 > 0.0 {
+            on.push(format!(
+                "its fault track (a step in the fixes beyond χ² {}: excluded until back, {} m of drift or {} s)",
+                u.gnss_fault_step_chi2, u.gnss_fault_drift_m, u.gnss_fault_max_s
+            ));
+        }
+    }
+    if u.gnss_std_learn_fixes > 0.0 {
+        on.push(format!(
+            "the fixes' own noise learned per solution type over {} fixes (σ scale and lag-1 correlation)",
+            u.gnss_std_learn_fixes
         ));
     }
     on.join(", ")

@@ -274,6 +274,16 @@ pub struct UpdatesOverride {
     #[serde(default, deserialize_with = "de_opt_f64")]
     pub gnss_robust_k1_chi2: Option<f64>,
     pub gnss_robust_way_back_n: Option<u32>,
+    /// The judgment's fault track (`FilterParams` `gnss_fault_*`; a step χ² of 0 turns it off).
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_fault_step_chi2: Option<f64>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_fault_drift_m: Option<f64>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_fault_max_s: Option<f64>,
+    /// Over how many fixes the fixes' own noise is learned (0 = off: R as reported).
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_std_learn_fixes: Option<f64>,
     pub nhc_enabled: Option<bool>,
     #[serde(default, deserialize_with = "de_opt_f64")]
     pub nhc_std_m_s: Option<f64>,
@@ -322,6 +332,10 @@ impl UpdatesOverride {
         if let Some(n) = self.gnss_robust_way_back_n {
             u.gnss_robust_way_back_n = n;
         }
+        set(&mut u.gnss_fault_step_chi2, self.gnss_fault_step_chi2);
+        set(&mut u.gnss_fault_drift_m, self.gnss_fault_drift_m);
+        set(&mut u.gnss_fault_max_s, self.gnss_fault_max_s);
+        set(&mut u.gnss_std_learn_fixes, self.gnss_std_learn_fixes);
         set(&mut u.nhc_std_m_s, self.nhc_std_m_s);
         set(&mut u.nhc_rate_hz, self.nhc_rate_hz);
         set(&mut u.nhc_min_speed_m_s, self.nhc_min_speed_m_s);

@@ -117,13 +117,14 @@ pub(crate) fn gnss_judgment_report(g: &egi_kernels::metrics::InnovationStats, p:
         return format!("GNSS fixes {applied}: all accepted (the judgment is off: updates.gnss_robust_k0_chi2 = 0)");
     }
     format!(
-        "GNSS judgment (NIS full weight ≤ {}, excluded > {}): {} accepted, {} down-weighted ({} on the way back), {} excluded, of {applied} fixes",
+        "GNSS judgment (NIS full weight ≤ {}, excluded > {}): {} accepted, {} down-weighted ({} on the way back), {} excluded ({} on a fault track: a step in the fixes that the INS did not make), of {applied} fixes",
         u.gnss_robust_k0_chi2,
         u.gnss_robust_k1_chi2,
         g.count - g.downweighted,
         g.downweighted,
         g.way_back,
-        g.rejected
+        g.rejected,
+        g.fault_track
     )
 }
 

@@ -34,18 +34,20 @@ fn urban_drive(dir: &Path) -> PathBuf {
     mcap
 }
 
-/// The counts of the judgment line: (accepted, down-weighted, way back, excluded, fixes).
-fn judgment_counts(stdout: &str) -> (u64, u64, u64, u64, u64) {
+/// The counts of the judgment line: (accepted, down-weighted, way back, excluded, on a fault
+/// track, fixes).
+fn judgment_counts(stdout: &str) -> (u64, u64, u64, u64, u64, u64) {
     let line = stdout
         .lines()
         .find(|l| l.starts_with("GNSS judgment"))
         .unwrap_or_else(|| panic!("no judgment line:\n{stdout}"));
     let nums: Vec<u64> =
         line.split(|c: char| !c.is_ascii_digit()).filter(|w| !w.is_empty()).map(|w| w.parse().unwrap()).collect();
-    // "… ≤ 30, excluded > 400): A accepted, D down-weighted (W on the way back), X excluded, of N fixes"
+    // "… ≤ 30, excluded > 400): A accepted, D down-weighted (W on the way back), X excluded (F on
+    // a fault track: …), of N fixes"
     let n = nums.len();
-    assert!(n >= 5, "{line}");
-    (nums[n - 5], nums[n - 4], nums[n - 3], nums[n - 2], nums[n - 1])
+    assert!(n >= 6, "{line}");
+    (nums[n - 6], nums[n - 5], nums[n - 4], nums[n - 3], nums[n - 2], nums[n - 1])
 }
 
 #[test]
@@ -54,9 +56,9 @@ fn egi_run_says_what_the_gnss_judgment_decided_for_every_fix() {
     let mcap = urban_drive(&dir);
     let drive = egi_datasets::mcap_drive::read_drive_mcap(&mcap).unwrap();
     let (out, _) = egi(&["run", s(&mcap)]);
-    let (accepted, down, way_back, excluded, fixes) = judgment_counts(&out);
+    let (accepted, down, way_back, excluded, fault_track, fixes) = judgment_counts(&out);
     assert_eq!(accepted + down + excluded, fixes, "{out}");
-    assert!(way_back <= down, "{out}");
+    assert!(way_back <= down && fault_track <= excluded, "{out}");
     // every fix after the filter's start is judged (the first ones fall into the alignment)
     assert!(
         fixes as usize <= drive.gnss.len() && fixes as usize + 70 >= drive.gnss.len(),
