@@ -255,6 +255,9 @@ pub struct FilterCore {
     prev_fix: Option<PrevFix>,
     /// The fault track in force.
     fault: Option<FaultTrack>,
+    /// Where the last coast across a recording gap ended (no fault track begins within
+    /// `FIX_PAIR_MAX_GAP_S` of it).
+    coast_end_s: Option<f64>,
     /// The fixes' own noise, learned per solution type.
     learned: GnssNoiseLearned,
     mean_dt_s: f64,
@@ -419,6 +422,7 @@ impl FilterCore {
             rejected_run: 0,
             prev_fix: None,
             fault: None,
+            coast_end_s: None,
             learned: GnssNoiseLearned::default(),
             mean_dt_s: 0.0,
             increment_span: ImuIncrementSpan::default(),
@@ -532,7 +536,10 @@ impl FilterCore {
             if g.count == 1 {
                 g.first_end_s = coast_until_s;
             }
-            // the detector's window and the two-sample memory do not reach across the gap
+            // the detector's window and the two-sample memory do not reach across the gap, nor
+            // does a fault track
+            self.coast_end_s = Some(coast_until_s);
+            self.fault = None;
             self.detector = StaticDetector::default();
             self.static_since_s = None;
             self.mech = Mechanizer::new();
@@ -834,7 +841,9 @@ impl FilterCore {
     /// and the filter's horizontal variance `p_h` before its update. A fault begins where a
     /// fix steps from the previous one (which the judgment took) by more than
     /// `gnss_fault_step_chi2`: what the fixes moved against what the INS moved, χ² with 2 DoF
-    /// over both fixes' R and the INS's variance growth between them. The INS does not jump,
+    /// over both fixes' R and the INS's variance growth between them, and by more than
+    /// `gnss_fault_drift_m` (none within `FIX_PAIR_MAX_GAP_S` of a coast across a recording
+    /// gap, where the INS does not know the motion). The INS does not jump,
     /// so the step is in the fixes (a wrong RTK ambiguity), and the fixes on its track (the
     /// innovation of its first fix) are excluded with no way back, where the Huber way back
     /// would pull the filter onto them within seconds. The fault ends at a fix nearer the
@@ -861,13 +870,15 @@ impl FilterCore {
         let Some(p) = self.prev_fix.filter(|p| p.agreed && self.t_s - p.t_s <= FIX_PAIR_MAX_GAP_S) else {
             return false;
         };
-        let chi2 = (0..2)
-            .map(|i| {
-                let d = z_h[i] - p.resid_m[i];
-                d * d / (r_h[i] + p.r_m2[i] + (p_h[i] - p.p_post_m2[i]).max(0.0))
-            })
-            .sum::<f64>();
-        let onset = chi2 > u.gnss_fault_step_chi2;
+        // across a recording gap the INS coasts on the vehicle's unknown motion: no step told
+        if self.coast_end_s.is_some_and(|t| self.t_s <= t + FIX_PAIR_MAX_GAP_S) {
+            return false;
+        }
+        let d = [z_h[0] - p.resid_m[0], z_h[1] - p.resid_m[1]];
+        let chi2 = (0..2).map(|i| d[i] * d[i] / (r_h[i] + p.r_m2[i] + (p_h[i] - p.p_post_m2[i]).max(0.0))).sum::<f64>();
+        // a step smaller than the drift that ends a track is no track (a receiver whose σ is
+        // optimistic trips the χ² alone with its white noise)
+        let onset = chi2 > u.gnss_fault_step_chi2 && (d[0] * d[0] + d[1] * d[1]).sqrt() > u.gnss_fault_drift_m;
         if onset {
             self.fault = Some(FaultTrack { innov_m: z_h, since_s: self.t_s });
         }

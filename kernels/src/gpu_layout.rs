@@ -287,7 +287,7 @@ gpu_struct! {
     /// Per-instance filter state besides the navigation state (`GpuNav`), the covariance
     /// (`PackedCov`) and the static detector's window: the private fields of
     /// `filter::Filter` and of the batch loop `host::run::run_instance`, plus the metric
-    /// accumulators. 1848 bytes.
+    /// accumulators. 1864 bytes.
     pub struct GpuFilterState {
         /// Estimated IMU errors: gyro bias (rad/s), accel bias (m/s²), gyro scale, accel scale.
         pub imu_err: [f64; 12],
@@ -387,6 +387,9 @@ gpu_struct! {
         pub learn_prev_sol: f64,
         pub learn_prev_t_s: f64,
         pub learn_prev_u: [f64; 2],
+        /// Where the last coast across a recording gap ended (1.0 once one did; its time).
+        pub coasted: f64,
+        pub coast_end_s: f64,
     }
 }
 
@@ -829,7 +832,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuFilterState` for the f32 kernel, 1720 bytes. Times exact (`split_time`), sums df64;
+    /// `GpuFilterState` for the f32 kernel, 1736 bytes. Times exact (`split_time`), sums df64;
     /// `stats` and `errs` hold df64 pairs in the order of `GpuFilterState`'s arrays.
     #[wgsl_name(GpuFilterState)]
     pub struct GpuFilterStateF32 {
@@ -903,6 +906,8 @@ gpu_struct! {
         pub learn_prev_sol: f32,
         pub learn_prev_t_s: [f32; 3],
         pub learn_prev_u: [f32; 2],
+        pub coasted: f32,
+        pub coast_end_s: [f32; 3],
     }
 }
 
@@ -1221,6 +1226,8 @@ impl ToF32 for GpuFilterState {
             learn_prev_sol: self.learn_prev_sol as f32,
             learn_prev_t_s: t(self.learn_prev_t_s),
             learn_prev_u: f32s(self.learn_prev_u),
+            coasted: self.coasted as f32,
+            coast_end_s: t(self.coast_end_s),
         }
     }
 }
@@ -1311,6 +1318,8 @@ impl GpuFilterStateF32 {
             learn_prev_sol: self.learn_prev_sol as f64,
             learn_prev_t_s: t(self.learn_prev_t_s),
             learn_prev_u: self.learn_prev_u.map(|x| x as f64),
+            coasted: self.coasted as f64,
+            coast_end_s: t(self.coast_end_s),
         }
     }
 }
@@ -1409,7 +1418,7 @@ mod tests {
         check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 96);
         check_f32::<GpuNavF32>(GpuNavF32::fields(), 124);
         check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 272);
-        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 1720);
+        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 1736);
         check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 80);
         check_f32::<GpuTrajPointF32>(GpuTrajPointF32::fields(), 288);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 236);
@@ -1495,7 +1504,7 @@ mod tests {
     fn mirror_sizes_and_offsets_match_wgsl_rules() {
         check::<GpuImu>(GpuImu::fields(), 64);
         check::<GpuGnss>(GpuGnss::fields(), 72);
-        check::<GpuFilterState>(GpuFilterState::fields(), 1848);
+        check::<GpuFilterState>(GpuFilterState::fields(), 1864);
         check::<GpuFilterDispatch>(GpuFilterDispatch::fields(), 80);
         check::<GpuTrajPoint>(GpuTrajPoint::fields(), 336);
         check::<GpuTruth>(GpuTruth::fields(), 80);

@@ -196,6 +196,11 @@ fn no_truth_nll_with_allan_noise_recovers_the_delay_within_1_ms() {
     let rep = analyse(&simulate(&spec).unwrap().imu, &AllanOptions::default()).unwrap();
     let mut ld = load::default_drive(None).unwrap();
     ld.base.imu_noise = rep.to_config(&ld.base).to_params().unwrap().imu_noise;
+    // The search takes the GNSS σ scale itself, so the fixes' noise is not also learned online
+    // (the data sheet's navigation-grade default): with both, the learned scale takes the
+    // searched one's place and absorbs part of τ's signature (τ 5.3 ms found, true 7.3 ms;
+    // the tuner warns about the pair).
+    ld.base.updates.gnss_std_learn_fixes = 0.0;
     let space_file = concat!(env!("CARGO_MANIFEST_DIR"), "/../tuner/spaces/gnss-scale-and-delay.toml");
     let space = egi_tuner::SearchSpace::from_path(std::path::Path::new(space_file)).unwrap();
     assert_eq!(space.dims(), 2);

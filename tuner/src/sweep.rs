@@ -630,7 +630,8 @@ impl<'a, 'b> Engine<'a, 'b> {
         };
         // warnings go into the report (its summary prints them once); the log gets them at
         // debug level only, so that a caller printing the summary shows each line once
-        let warnings = spec.space.warnings(&spec.base);
+        let mut warnings = spec.space.warnings(&spec.base);
+        warnings.extend(learned_noise_warning(&spec.space, &spec.base, &spec.objective));
         for w in &warnings {
             tracing::debug!("{w}");
         }
@@ -1733,4 +1734,35 @@ impl SweepReport {
         }
         s
     }
+}
+
+/// The warning for a search of the GNSS σ scale by the fixes' innovations (`nll`, `nis`)
+/// while the base config learns the fixes' noise online (`updates.gnss_std_learn_fixes`): the
+/// learned scale takes the searched one's place, and it absorbs part of the IMU time offset's
+/// signature (the default drive: τ 5.3 ms found, true 7.3 ms).
+fn learned_noise_warning(
+    space: &crate::space::SearchSpace,
+    base: &egi_kernels::FilterParams,
+    objective: &Objective,
+) -> Option<String> {
+    use crate::objective::Term;
+    use crate::space::ParamId as P;
+    let by_innovations = objective.terms.iter().any(|(t, _)| matches!(t, Term::Nll | Term::Nis));
+    let scale_searched = space.params().iter().any(|p| {
+        p.is_free()
+            && matches!(
+                p.id,
+                P::GnssStdScale
+                    | P::GnssStdScaleRtkFixed
+                    | P::GnssStdScaleRtkFloat
+                    | P::GnssStdScaleDgnss
+                    | P::GnssStdScaleSingle
+            )
+    });
+    (by_innovations && scale_searched && base.updates.gnss_std_learn_fixes > 0.0).then(|| {
+        format!(
+            "the GNSS σ scale is searched by the fixes' innovations while the base config learns the fixes' noise online (updates.gnss_std_learn_fixes = {}): the learned scale takes the searched one's place and hides part of the IMU time offset; set updates.gnss_std_learn_fixes = 0 in the base config for this search",
+            base.updates.gnss_std_learn_fixes
+        )
+    })
 }

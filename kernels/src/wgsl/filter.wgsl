@@ -861,12 +861,17 @@ fn on_fault_track(p_h: vec2<real>, z_h: vec2<real>, r_h: vec2<real>) -> bool {
     if (st.pf_valid == 0.0lf || st.pf_agreed == 0.0lf || elapsed_s(st.pf_t_s) > FIX_PAIR_MAX_GAP_S) {
         return false;
     }
+    // across a recording gap the INS coasts on the vehicle's unknown motion: no step told
+    if (st.coasted != 0.0lf && elapsed_s(st.coast_end_s) <= FIX_PAIR_MAX_GAP_S) {
+        return false;
+    }
+    let d = z_h - vec2<real>(st.pf_resid_m[0], st.pf_resid_m[1]);
     var chi2 = 0.0lf;
     for (var i = 0u; i < 2u; i = i + 1u) {
-        let d = z_h[i] - st.pf_resid_m[i];
-        chi2 = chi2 + d * d / (r_h[i] + st.pf_r_m2[i] + max(p_h[i] - st.pf_p_post_m2[i], 0.0lf));
+        chi2 = chi2 + d[i] * d[i] / (r_h[i] + st.pf_r_m2[i] + max(p_h[i] - st.pf_p_post_m2[i], 0.0lf));
     }
-    if (chi2 > prm.gnss_fault_step_chi2) {
+    // a step smaller than the drift that ends a track is no track
+    if (chi2 > prm.gnss_fault_step_chi2 && sqrt(d.x * d.x + d.y * d.y) > prm.gnss_fault_drift_m) {
         st.fault_active = 1.0lf;
         st.fault_innov_m[0] = z_h.x;
         st.fault_innov_m[1] = z_h.y;
@@ -1051,6 +1056,8 @@ fn gap_begin() {
     st.win_sum_fh = array<f64, 2>(0.0lf, 0.0lf);
 #endif
     st.is_static = 0.0lf;
+    // nor does a fault track (FilterCore::begin_imu)
+    st.fault_active = 0.0lf;
     mech_reset();
 }
 
@@ -1150,6 +1157,8 @@ fn push_imu(si: u32) -> bool {
     if (coasting) {
         dt_full = df(nominal0);
         t_from = coast_until;
+        st.coasted = 1.0f;
+        st.coast_end_s = time_arr(coast_until);
         gap_begin();
     }
     var f_dth = Df3(v3a(s.dtheta_rad_hi), v3a(s.dtheta_rad_lo));
@@ -1219,6 +1228,8 @@ fn push_imu(si: u32) -> bool {
     if (coasting) {
         dt_full = nominal0;
         t_from = coast_until;
+        st.coasted = 1.0lf;
+        st.coast_end_s = coast_until;
         gap_begin();
     }
     var f_dth = v3a(s.dtheta_rad);
