@@ -1766,3 +1766,25 @@ fn learned_noise_warning(
         )
     })
 }
+
+#[cfg(test)]
+mod learned_noise_warning_tests {
+    use super::*;
+    use crate::space::SearchSpace;
+
+    /// A search of the GNSS σ scale by the fixes' innovations is told when the base learns the
+    /// fixes' noise online, and only then (a truth objective, or a base that does not learn,
+    /// gets no warning).
+    #[test]
+    fn an_innovation_search_of_the_sigma_scale_over_a_learning_base_is_told() {
+        let mut base = FilterParams::default();
+        let space = SearchSpace::default_for(&base);
+        let nll: Objective = "nll".parse().unwrap();
+        let truth: Objective = "rmse2d".parse().unwrap();
+        assert!(learned_noise_warning(&space, &base, &nll).is_none(), "the default base does not learn");
+        base.updates.gnss_std_learn_fixes = 30.0;
+        let w = learned_noise_warning(&space, &base, &nll).expect("told");
+        assert!(w.contains("updates.gnss_std_learn_fixes = 0"), "{w}");
+        assert!(learned_noise_warning(&space, &base, &truth).is_none());
+    }
+}
