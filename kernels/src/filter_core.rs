@@ -358,6 +358,9 @@ pub enum GnssVerdict {
     WayBack,
     /// Not applied (excluded by the judgment, or rejected by the χ² gate).
     Excluded,
+    /// Not applied: on the judgment's fault track (a step in the fixes that the INS did not
+    /// make; counted among the excluded too).
+    FaultTrack,
 }
 
 /// One GNSS fix's NIS (against the INS prediction with the filter's covariance, with the
@@ -801,6 +804,7 @@ impl FilterCore {
         if on_track {
             self.stats.gnss.fault_track += 1;
             self.rejected_run += 1;
+            self.last_gnss = Some(GnssJudgment { t_s, nis: o.nis, verdict: GnssVerdict::FaultTrack });
         } else if judged.r_scale(o.nis).is_some() {
             // the run of exclusions ends with a fix the judgment itself takes
             self.rejected_run = 0;

@@ -91,7 +91,7 @@ pub fn stride_indices(n: usize, max: usize) -> Vec<usize> {
 
 /// The marks of the GNSS judgment's verdicts on the GNSS NIS plot: verdict, entity part
 /// (`nis/gnss/{part}`), label, colour. Accepted fixes are the plain NIS points.
-pub fn gnss_verdict_marks() -> [(GnssVerdict, &'static str, &'static str, Color); 3] {
+pub fn gnss_verdict_marks() -> [(GnssVerdict, &'static str, &'static str, Color); 4] {
     [
         (
             GnssVerdict::DownWeighted,
@@ -101,6 +101,12 @@ pub fn gnss_verdict_marks() -> [(GnssVerdict, &'static str, &'static str, Color)
         ),
         (GnssVerdict::WayBack, "way_back", "GNSS taken on the judgment's way back", Color::from_rgb(150, 70, 200)),
         (GnssVerdict::Excluded, "excluded", "GNSS excluded by the judgment", Color::from_rgb(220, 40, 40)),
+        (
+            GnssVerdict::FaultTrack,
+            "fault_track",
+            "GNSS excluded on the judgment's fault track (a step in the fixes)",
+            Color::from_rgb(120, 20, 20),
+        ),
     ]
 }
 

@@ -329,11 +329,13 @@ mod tests {
         let g = &r.metrics.gnss;
         assert_eq!(judged.len() as u64, g.count + g.rejected, "one NIS event per GNSS fix judged");
         let verdicts = |v: GnssVerdict| judged.iter().filter(|e| e.verdict == v).count() as u64;
-        assert_eq!(verdicts(GnssVerdict::Excluded), g.rejected);
+        assert_eq!(verdicts(GnssVerdict::Excluded) + verdicts(GnssVerdict::FaultTrack), g.rejected);
+        assert_eq!(verdicts(GnssVerdict::FaultTrack), g.fault_track);
         assert_eq!(verdicts(GnssVerdict::DownWeighted) + verdicts(GnssVerdict::WayBack), g.downweighted);
         assert_eq!(verdicts(GnssVerdict::WayBack), g.way_back);
         // the events of the fixes applied carry the NIS the statistics sum
-        let taken: Vec<f64> = judged.iter().filter(|e| e.verdict != GnssVerdict::Excluded).map(|e| e.nis).collect();
+        let excluded = |v: GnssVerdict| matches!(v, GnssVerdict::Excluded | GnssVerdict::FaultTrack);
+        let taken: Vec<f64> = judged.iter().filter(|e| !excluded(e.verdict)).map(|e| e.nis).collect();
         let gnss = taken.len() as u64;
         assert_eq!(gnss, g.count);
         let mean: f64 = taken.iter().sum::<f64>() / gnss as f64;
