@@ -801,11 +801,13 @@ impl FilterCore {
             (true, false) => GnssVerdict::DownWeighted,
         };
         self.last_gnss = Some(GnssJudgment { t_s, nis: o.nis, verdict });
+        // the judgment itself would take this fix (without its way back)
+        let taken = judged.r_scale(o.nis).is_some();
         if on_track {
             self.stats.gnss.fault_track += 1;
             self.rejected_run += 1;
             self.last_gnss = Some(GnssJudgment { t_s, nis: o.nis, verdict: GnssVerdict::FaultTrack });
-        } else if judged.r_scale(o.nis).is_some() {
+        } else if taken {
             // the run of exclusions ends with a fix the judgment itself takes
             self.rejected_run = 0;
         } else {
@@ -836,7 +838,7 @@ impl FilterCore {
                 resid_m,
                 r_m2: r_h,
                 p_post_m2: [cov.var(POS), cov.var(POS + 1)],
-                agreed: o.accepted && !on_track && judged.r_scale(o.nis).is_some(),
+                agreed: o.accepted && !on_track && taken,
             });
         }
     }
