@@ -64,3 +64,43 @@ fn static_alignment_tilt_is_the_levelling_of_the_imu_errors_under_a_data_sheet_b
         assert!(b_n.x.hypot(b_n.y) < 1e-9, "seed {seed}: horizontal bias {:.3e} m/s²", b_n.x.hypot(b_n.y));
     }
 }
+
+/// A car that pulls away straight at a steady 1.2 m/s² changes |f| by 0.07 m/s² and turns
+/// nothing: under thresholds raised to an idling engine's vibration the norm and rate tests
+/// take the first seconds of motion for rest, and the fine alignment, which does not look at
+/// the GNSS, held the car at zero velocity (σ 1 mm/s) into the drive (urban seed 7 with the
+/// fixes of the first moving seconds missing: 4.8 m/s of velocity error at the hand-over and
+/// 609 m of position error later). The horizontal specific force, levelled by the alignment's
+/// own attitude, is the acceleration itself.
+#[test]
+fn fine_alignment_ends_where_a_steady_straight_pull_away_begins_whatever_the_vibration_thresholds() {
+    let sheet = imu_preset("imu1000-spec").unwrap().oracle_noise();
+    let mut params = FilterParams { imu_noise: sheet, ..FilterParams::default() };
+    // thresholds an idling engine's vibration raises (the runner's alignment_thresholds)
+    params.static_detect.accel_std_max_m_s2 = 0.5;
+    params.static_detect.gyro_mean_max_rad_s = 1.0f64.to_radians();
+    // run to the end of the static period: no settling on the heading
+    let cfg = FineAlignConfig { heading_std_threshold_rad: 0.0, ..FineAlignConfig::default() };
+    for seed in [1u64, 7] {
+        let mut spec = SimSpec::preset("urban"); // 90 s at rest, then 1.2 m/s² straight ahead
+        spec.seed = Some(seed);
+        spec.duration_override_s = Some(110.0);
+        spec.reference_imu = Some(String::new());
+        let d = simulate(&spec).unwrap();
+        let t0 = d.truth[0].t_s;
+        let moving_from_s = d.truth.iter().find(|n| n.vel_ned_m_s[0].hypot(n.vel_ned_m_s[1]) > 0.01).unwrap().t_s;
+        assert!((moving_from_s - t0 - 90.0).abs() < 0.5, "the scenario starts moving at {:.1} s", moving_from_s - t0);
+        let fix = d.gnss[0];
+        let r = static_alignment(&d.imu, fix.lat_rad, fix.lon_rad, fix.h_m, &params, &cfg).unwrap();
+        // a 1 s window: the first one that holds 0.2 s of the pull-away (0.24 m/s²) ends it
+        let late_s = r.end_t_s - moving_from_s;
+        assert!(late_s < 1.5, "seed {seed}: alignment ended {late_s:.2} s after the car pulled away");
+        assert!(late_s > -5.0, "seed {seed}: alignment ended {:.2} s before the car moved", -late_s);
+        let speed = r.initial.nav.vel_ned_m_s[0].hypot(r.initial.nav.vel_ned_m_s[1]);
+        let true_speed = {
+            let k = d.truth.partition_point(|n| n.t_s < r.initial.nav.t_s).min(d.truth.len() - 1);
+            d.truth[k].vel_ned_m_s[0].hypot(d.truth[k].vel_ned_m_s[1])
+        };
+        assert!((speed - true_speed).abs() < 0.3, "seed {seed}: handed over {speed:.2} m/s at {true_speed:.2} m/s");
+    }
+}

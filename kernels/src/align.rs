@@ -228,12 +228,14 @@ fn fine_alignment(
             // still be gravity and its mean rate small (the first moving window is not used);
             // over a given span, where that span stopped
             let g = earth::normal_gravity_m_s2(lat_rad, h_m);
+            let sd = &params.static_detect;
             let moved = match span {
                 Some(s) => history.len() >= s.windows,
                 None => {
-                    (f_b.norm() - g).abs() > params.static_detect.accel_std_max_m_s2
-                        || w_b.norm() > params.static_detect.gyro_mean_max_rad_s
-                        || window_moving(&imu[win_start..i], params.static_detect.accel_std_max_m_s2)
+                    (f_b.norm() - g).abs() > sd.accel_std_max_m_s2
+                        || w_b.norm() > sd.gyro_mean_max_rad_s
+                        || window_moving(&imu[win_start..i], sd.accel_std_max_m_s2)
+                        || pulls_away(&f.nominal().ned_from_body, &f_b, sd.accel_horizontal_max_m_s2)
                 }
             };
             if moved {
@@ -361,6 +363,15 @@ fn window_mean_scatter_rad_s(samples: &[ImuSample], window_s: f64) -> f64 {
     let mean = means.iter().sum::<Vector3<f64>>() / n;
     let var = means.iter().map(|m| (m - mean).component_mul(&(m - mean))).sum::<Vector3<f64>>() / (n - 1.0);
     var.max().sqrt()
+}
+
+/// True when the window's mean specific force, levelled by the alignment's attitude, has a
+/// horizontal part above `horizontal_max_m_s2` (`StaticDetect::accel_horizontal_max_m_s2`; 0 =
+/// no such test): a vehicle pulling away straight at a steady 1.2 m/s² changes |f| by only
+/// 0.07 m/s² and turns nothing, which a start's vibration hides from the other two tests.
+fn pulls_away(ned_from_body: &crate::rot::Quat, f_b: &Vector3<f64>, horizontal_max_m_s2: f64) -> bool {
+    let f_n = ned_from_body * f_b;
+    horizontal_max_m_s2 > 0.0 && f_n.x.hypot(f_n.y) > horizontal_max_m_s2
 }
 
 /// True when the specific-force norm inside the window varies more than `std_max` (m/s²).
