@@ -37,6 +37,10 @@ pub const GATE_STORM_LEN: u32 = 30;
 /// moved with what the INS moved, and for the learned correlation) when at most this far
 /// apart, s.
 pub const FIX_PAIR_MAX_GAP_S: f64 = 3.0;
+/// The GNSS speed of the last fix pair vouches for a stop or against it only this long after
+/// the newer fix, s: in an outage the last pair before it (at speed, entering a tunnel) would
+/// otherwise veto every stop inside it, and the IMU and the filter's speed decide alone.
+pub const GNSS_SPEED_MAX_AGE_S: f64 = 3.0;
 /// The fixes' own noise is learned from a fix only where the filter's horizontal variance is
 /// below this share of the fix's horizontal R: there the innovation is the fix's error, not
 /// the filter's (an RTK fixed fix, whose cm-level R the filter's own error matches, teaches
@@ -919,7 +923,8 @@ impl FilterCore {
         let f_n = self.nav.ned_from_body * full.dvel_m_s / data_s;
         let (f, w) = (full.dvel_m_s.norm() / data_s, full.dtheta_rad.norm() / data_s);
         self.detector.push(dt, f, w, [f_n.x, f_n.y], sd.window_s);
-        let gnss_ok = self.gnss_speed_m_s.is_none_or(|v| v < sd.gnss_speed_max_m_s);
+        let gnss_stale = self.last_fix.is_none_or(|f| self.t_s - f.t_s > GNSS_SPEED_MAX_AGE_S);
+        let gnss_ok = gnss_stale || self.gnss_speed_m_s.is_none_or(|v| v < sd.gnss_speed_max_m_s);
         // the covariance read last: most steps of a drive are not static
         let is_static = gnss_ok && self.detector.is_static(&sd) && self.filter_speed_allows_static(cov);
         let u = self.params.updates;

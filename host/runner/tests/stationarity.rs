@@ -213,3 +213,116 @@ fn no_stop_is_declared_while_pulling_away() {
         "with neither test a stop should be declared while pulling away on some drives: {neither:?}"
     );
 }
+
+/// A drive that stops inside a GNSS outage (a tunnel's traffic jam): 60 s at rest, 15 m/s
+/// into the outage, 30 s standing in it, out again.
+const STOP_IN_OUTAGE_TOML: &str = r#"
+name = "stop-in-outage"
+description = "a 30 s stop inside a GNSS outage"
+seed = 1
+imu = "imu1000-allan"
+reference_imu = ""
+vibration = "car"
+gnss_env = "open-sky"
+lever_arm_body_m = [0.45, -0.30, -1.25]
+
+[start]
+lat_deg = 23.45
+lon_deg = 120.6
+h_m = 300.0
+heading_deg = 70.0
+t0_s = 320000.0
+
+[[segment]]
+kind = "static"
+duration_s = 60.0
+
+[[segment]]
+kind = "accelerate"
+to_speed_m_s = 15.0
+accel_m_s2 = 1.5
+
+[[segment]]
+kind = "cruise"
+distance_m = 300.0
+
+[[segment]]
+kind = "cruise"
+distance_m = 300.0
+env = "tunnel"
+
+[[segment]]
+kind = "stop"
+decel_m_s2 = 1.5
+hold_s = 30.0
+
+[[segment]]
+kind = "accelerate"
+to_speed_m_s = 15.0
+accel_m_s2 = 1.5
+
+[[segment]]
+kind = "cruise"
+distance_m = 300.0
+
+[[segment]]
+kind = "cruise"
+distance_m = 300.0
+env = "open-sky"
+"#;
+
+/// In an outage the last GNSS speed is the one before it, at speed: held as evidence for as
+/// long as no newer fix comes, it vetoed every stop in the outage, and the INS drifted through
+/// a 30 s stop that ZUPT and ZIHR would have held. Evidence older than
+/// `filter_core::GNSS_SPEED_MAX_AGE_S` vouches for nothing; the IMU and the filter's own speed
+/// decide, and still never at speed.
+#[test]
+fn a_stop_inside_a_gnss_outage_gets_its_stationarity_updates() {
+    let dir = std::env::temp_dir().join(format!("egi-stop-in-outage-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("stop-in-outage.toml");
+    std::fs::write(&path, STOP_IN_OUTAGE_TOML).unwrap();
+    for seed in [1u64, 3] {
+        let mut spec = SimSpec::preset(path.to_str().unwrap());
+        spec.seed = Some(seed);
+        let ld = scenario_drive_spec(&spec).expect("simulate");
+        stop_in_outage_is_held(&ld, seed);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn stop_in_outage_is_held(ld: &LoadedDrive, seed: u64) {
+    let truth = &ld.drive.truth;
+    let gnss = &ld.drive.gnss;
+    // the outage: the longest gap between fixes; the stop: standing truth epochs inside it
+    let (gap_from_s, gap_to_s) =
+        gnss.windows(2).map(|w| (w[0].t_s, w[1].t_s)).max_by(|a, b| (a.1 - a.0).total_cmp(&(b.1 - b.0))).unwrap();
+    let standing_in_gap = |t: f64| t > gap_from_s && t < gap_to_s && truth_speed_m_s(truth, t) < 0.01;
+    let standing_s = truth.windows(2).filter(|w| standing_in_gap(w[1].t_s)).map(|w| w[1].t_s - w[0].t_s).sum::<f64>();
+    assert!(standing_s > 25.0, "the outage ({gap_from_s:.0}-{gap_to_s:.0} s) holds {standing_s:.1} s of standing");
+    let p = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).expect("prepare");
+    let (mut in_stop, mut at_speed, mut last) = (0u64, 0u64, 0u64);
+    let m = run_instance(&p, &ld.base, &RunOptions::default(), &mut |f| {
+        let n = f.stats.zupt.count + f.stats.zihr.count;
+        if n > last {
+            let t = f.time_s();
+            if standing_in_gap(t) {
+                in_stop += n - last;
+            }
+            if truth_speed_m_s(truth, t) > 0.5 {
+                at_speed += n - last;
+            }
+            last = n;
+        }
+    });
+    assert!(m.diverged.is_none(), "seed {seed}: {:?}", m.diverged);
+    assert_eq!(at_speed, 0, "seed {seed}: stationarity updates at speed");
+    // ZUPT and ZIHR once per static_update_interval_s; the idle vibration at the thresholds
+    // learned from the static start drops some windows (about half the stop is held)
+    let per_s = 2.0 / ld.base.updates.static_update_interval_s;
+    eprintln!("seed {seed}: {in_stop} stationarity updates in {standing_s:.0} s of standing inside the outage");
+    assert!(
+        in_stop as f64 > 0.35 * per_s * standing_s,
+        "seed {seed}: {in_stop} stationarity updates in {standing_s:.0} s of standing inside the outage"
+    );
+}

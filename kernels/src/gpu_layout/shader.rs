@@ -147,6 +147,7 @@ fn math_consts(d: &mut dyn FnMut(&str, f64)) {
     // the GNSS judgment's fault track and learned noise (filter_core.rs)
     use crate::filter_core as fc;
     d("FIX_PAIR_MAX_GAP_S", fc::FIX_PAIR_MAX_GAP_S);
+    d("GNSS_SPEED_MAX_AGE_S", fc::GNSS_SPEED_MAX_AGE_S);
     d("LEARN_P_OVER_R", fc::LEARN_P_OVER_R);
     d("LEARN_LN_MIN", fc::LEARN_VAR_SCALE_MIN.ln());
     d("LEARN_LN_MAX", fc::LEARN_VAR_SCALE_MAX.ln());

@@ -995,7 +995,8 @@ fn push_gnss(fi: u32) {
 }
 
 fn gnss_speed_ok() -> bool {
-    if (st.last_fix == NONE_U32) {
+    // (a pair older than GNSS_SPEED_MAX_AGE_S vouches for nothing: an outage's stops)
+    if (st.last_fix == NONE_U32 || elapsed_s(f_gnss[st.last_fix].t_s) > GNSS_SPEED_MAX_AGE_S) {
         return true;
     }
     let v = f_gnss[st.last_fix].speed_m_s;
