@@ -54,8 +54,8 @@ pub enum SimError {
 }
 
 /// Built-in scenarios (files in `datasets/scenarios/`).
-pub const SCENARIOS: [&str; 7] =
-    ["default", "open-sky", "urban", "tunnel", "kf-gins-track", "kf-gins-track-hard", "static"];
+pub const SCENARIOS: [&str; 8] =
+    ["default", "open-sky", "urban", "tunnel", "tunnel-stop", "kf-gins-track", "kf-gins-track-hard", "static"];
 
 fn builtin_scenario_text(name: &str) -> Option<&'static str> {
     Some(match name {
@@ -63,6 +63,7 @@ fn builtin_scenario_text(name: &str) -> Option<&'static str> {
         "open-sky" => include_str!("../../scenarios/open-sky.toml"),
         "urban" => include_str!("../../scenarios/urban.toml"),
         "tunnel" => include_str!("../../scenarios/tunnel.toml"),
+        "tunnel-stop" => include_str!("../../scenarios/tunnel-stop.toml"),
         "kf-gins-track" => include_str!("../../scenarios/kf-gins-track.toml"),
         "kf-gins-track-hard" => include_str!("../../scenarios/kf-gins-track-hard.toml"),
         "static" => include_str!("../../scenarios/static.toml"),

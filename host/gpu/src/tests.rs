@@ -914,6 +914,50 @@ fn filter_agrees_with_cpu_on_the_default_drive(pref: AdapterPreference, prec: Pr
     eprintln!("default drive ({prec:?}, {}), {} × 24 000 steps: worst final-position difference {worst:.3e} m, worst metric relative difference {worst_rel:.2e}", batch.layout.name(), params.len());
 }
 
+/// The GNSS speed's expiry (`GNSS_SPEED_MAX_AGE_S`) in the WGSL: on the built-in
+/// `tunnel-stop` drive (a 30 s stop inside a GNSS outage, up to the stop's end) GPU and CPU
+/// agree, ZUPT/ZIHR counts included, and the CPU reference does hold the stop (its
+/// stationarity updates outnumber the static start's by the stop's).
+fn filter_agrees_with_cpu_on_a_stop_inside_an_outage(
+    pref: AdapterPreference,
+    prec: Precision,
+    layout: LayoutPreference,
+) {
+    let ld = egi_drive_io::load::scenario_drive("tunnel-stop", Some(1)).unwrap();
+    let drive = PreparedDrive::new(&ld.drive, &ld.base, &ld.init).unwrap();
+    // the longest gap between fixes is the outage, with the stop in it
+    let gap = ld.drive.gnss.windows(2).max_by(|a, b| (a[1].t_s - a[0].t_s).total_cmp(&(b[1].t_s - b[0].t_s))).unwrap();
+    let (gap_from_s, gap_to_s) = (gap[0].t_s, gap[1].t_s);
+    let steps_to =
+        |t_s: f64| drive.imu.partition_point(|s| s.t_s < t_s) - drive.imu.partition_point(|s| s.t_s < drive.t_first_s);
+    let steps = steps_to(gap_to_s + 5.0);
+    let mut params = vec![ld.base; wg_size(layout, 8, 4)];
+    let mut rng = Rng::new(29);
+    for p in params.iter_mut().skip(1) {
+        p.imu_time_offset_s = rng.uniform(-0.01, 0.01);
+        p.updates.gnss_std_scale = [rng.uniform(0.5, 3.0); 4];
+    }
+    let run = RunOptions { max_steps: Some(steps), ..RunOptions::default() };
+    let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
+    let id = batch.add_drive(drive.clone()).unwrap();
+    let gpu = batch.evaluate(id, &params, &run).unwrap();
+    let cpu = cpu_reference(&drive, &params, &run);
+    for k in 0..params.len() {
+        assert_metrics_agree(k, &gpu[k], &cpu[k], pos_budget_m(prec), prec);
+    }
+    // the stop inside the outage has its ZUPTs (the GNSS speed before it, at speed, expired)
+    let (mut in_outage, mut last) = (0u64, 0u64);
+    egi_runner::run::run_instance(&drive, &params[0], &run, &mut |f| {
+        if f.stats.zupt.count > last {
+            if f.time_s() > gap_from_s && f.time_s() < gap_to_s {
+                in_outage += f.stats.zupt.count - last;
+            }
+            last = f.stats.zupt.count;
+        }
+    });
+    assert!(in_outage >= 10, "{in_outage} ZUPTs inside the outage, {} in all", cpu[0].zupt.count);
+}
+
 /// State carried across dispatches and instance chunks is exact: splitting the instances
 /// into 64-instance chunks gives bit-identical metrics; 7-sample instead of 64-sample
 /// dispatches agree to rounding (on lavapipe 2 of 150 instances differ in the last bit of a
@@ -1085,6 +1129,7 @@ gpu_tests! {
     gpu_filter_agrees_with_cpu => super::filter_agrees_with_cpu,
     gpu_filter_agrees_with_cpu_on_jittered_stamps => super::filter_agrees_with_cpu_on_jittered_stamps,
     gpu_filter_agrees_with_cpu_across_recording_gaps => super::filter_agrees_with_cpu_across_recording_gaps,
+    gpu_filter_agrees_with_cpu_on_a_stop_inside_an_outage => super::filter_agrees_with_cpu_on_a_stop_inside_an_outage,
     gpu_diverged_instance_is_isolated => super::diverged_instance_is_isolated,
     gpu_math_library_matches_libm => super::math_library_matches_libm,
     gpu_mechanization_matches_mechanizer_step => super::mechanization_matches_mechanizer_step,
@@ -1099,6 +1144,7 @@ gpu_tests_wg! {
     gpu_filter_agrees_with_cpu => super::filter_agrees_with_cpu,
     gpu_filter_agrees_with_cpu_on_jittered_stamps => super::filter_agrees_with_cpu_on_jittered_stamps,
     gpu_filter_agrees_with_cpu_across_recording_gaps => super::filter_agrees_with_cpu_across_recording_gaps,
+    gpu_filter_agrees_with_cpu_on_a_stop_inside_an_outage => super::filter_agrees_with_cpu_on_a_stop_inside_an_outage,
     gpu_diverged_instance_is_isolated => super::diverged_instance_is_isolated,
     gpu_device_loss_is_an_error_naming_the_batch => super::device_loss_is_an_error_naming_the_batch,
     gpu_layouts_agree_with_each_other => super::layouts_agree_with_each_other,

@@ -63,7 +63,7 @@ fn static_updates_above_of(
 #[test]
 fn no_stationarity_update_fires_at_speed_on_any_scenario() {
     let mut report = Vec::new();
-    for scenario in ["default", "open-sky", "urban", "tunnel", "kf-gins-track", "static"] {
+    for scenario in ["default", "open-sky", "urban", "tunnel", "tunnel-stop", "kf-gins-track", "static"] {
         for seed in [3, 5, 11] {
             let (at_speed, all, worst) = static_updates_at_speed(scenario, seed);
             eprintln!("{scenario} seed {seed}: {all} static updates, {at_speed} at speed (worst {worst:.2} m/s)");
@@ -214,63 +214,6 @@ fn no_stop_is_declared_while_pulling_away() {
     );
 }
 
-/// A drive that stops inside a GNSS outage (a tunnel's traffic jam): 60 s at rest, 15 m/s
-/// into the outage, 30 s standing in it, out again.
-const STOP_IN_OUTAGE_TOML: &str = r#"
-name = "stop-in-outage"
-description = "a 30 s stop inside a GNSS outage"
-seed = 1
-imu = "imu1000-allan"
-reference_imu = ""
-vibration = "car"
-gnss_env = "open-sky"
-lever_arm_body_m = [0.45, -0.30, -1.25]
-
-[start]
-lat_deg = 23.45
-lon_deg = 120.6
-h_m = 300.0
-heading_deg = 70.0
-t0_s = 320000.0
-
-[[segment]]
-kind = "static"
-duration_s = 60.0
-
-[[segment]]
-kind = "accelerate"
-to_speed_m_s = 15.0
-accel_m_s2 = 1.5
-
-[[segment]]
-kind = "cruise"
-distance_m = 300.0
-
-[[segment]]
-kind = "cruise"
-distance_m = 300.0
-env = "tunnel"
-
-[[segment]]
-kind = "stop"
-decel_m_s2 = 1.5
-hold_s = 30.0
-
-[[segment]]
-kind = "accelerate"
-to_speed_m_s = 15.0
-accel_m_s2 = 1.5
-
-[[segment]]
-kind = "cruise"
-distance_m = 300.0
-
-[[segment]]
-kind = "cruise"
-distance_m = 300.0
-env = "open-sky"
-"#;
-
 /// In an outage the last GNSS speed is the one before it, at speed: held as evidence for as
 /// long as no newer fix comes, it vetoed every stop in the outage, and the INS drifted through
 /// a 30 s stop that ZUPT and ZIHR would have held. Evidence older than
@@ -278,17 +221,10 @@ env = "open-sky"
 /// decide, and still never at speed.
 #[test]
 fn a_stop_inside_a_gnss_outage_gets_its_stationarity_updates() {
-    let dir = std::env::temp_dir().join(format!("egi-stop-in-outage-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("stop-in-outage.toml");
-    std::fs::write(&path, STOP_IN_OUTAGE_TOML).unwrap();
     for seed in [1u64, 3] {
-        let mut spec = SimSpec::preset(path.to_str().unwrap());
-        spec.seed = Some(seed);
-        let ld = scenario_drive_spec(&spec).expect("simulate");
+        let ld = scenario_drive("tunnel-stop", Some(seed)).expect("simulate");
         stop_in_outage_is_held(&ld, seed);
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 fn stop_in_outage_is_held(ld: &LoadedDrive, seed: u64) {
