@@ -11,7 +11,7 @@
 //!
 //! each with τ = 0 (the data sheet: the IMU delay unknown) and τ = the simulated delay.
 //!
-//! `cargo run --release -p egi-host --example urban_oracle -- [scenario] [seeds]`
+//! `cargo run --release -p egi-tests --example urban_oracle -- [scenario] [seeds]`
 //! (defaults: `urban`, `1,2,3,5,11,7,13,17,19,23`). Prints 2D RMSE and max per seed and variant.
 
 use egi_drive_io::load::scenario_drive;
