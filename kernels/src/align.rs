@@ -215,6 +215,9 @@ fn fine_alignment(
     let scatter = window_mean_scatter_rad_s(&imu[..n_coarse], cfg.window_s);
     let shaken = scatter > 3.0 * white;
     let eceru_std = if shaken { scatter } else { white };
+    // the static specific force in the body frame (the coarse step's mean), against which a
+    // window's mean tells a pull-away whatever the filter's attitude does meanwhile
+    let (f_static_b, _, _) = mean_rates(&imu[..n_coarse]);
     let mut history = Vec::new();
     let mut win_start = n_coarse.saturating_sub(1);
     let mut settled = false;
@@ -235,7 +238,7 @@ fn fine_alignment(
                     (f_b.norm() - g).abs() > sd.accel_std_max_m_s2
                         || w_b.norm() > sd.gyro_mean_max_rad_s
                         || window_moving(&imu[win_start..i], sd.accel_std_max_m_s2)
-                        || pulls_away(&f.nominal().ned_from_body, &f_b, sd.accel_horizontal_max_m_s2)
+                        || pulls_away(&f_static_b, &f_b, sd.accel_horizontal_max_m_s2)
                 }
             };
             if moved {
@@ -365,13 +368,20 @@ fn window_mean_scatter_rad_s(samples: &[ImuSample], window_s: f64) -> f64 {
     var.max().sqrt()
 }
 
-/// True when the window's mean specific force, levelled by the alignment's attitude, has a
-/// horizontal part above `horizontal_max_m_s2` (`StaticDetect::accel_horizontal_max_m_s2`; 0 =
-/// no such test): a vehicle pulling away straight at a steady 1.2 m/s² changes |f| by only
-/// 0.07 m/s² and turns nothing, which a start's vibration hides from the other two tests.
-fn pulls_away(ned_from_body: &crate::rot::Quat, f_b: &Vector3<f64>, horizontal_max_m_s2: f64) -> bool {
-    let f_n = ned_from_body * f_b;
-    horizontal_max_m_s2 > 0.0 && f_n.x.hypot(f_n.y) > horizontal_max_m_s2
+/// True when the window's mean specific force `f_b` leans from the static one `f_static_b`
+/// (both in the body frame) by more than `horizontal_max_m_s2`
+/// (`StaticDetect::accel_horizontal_max_m_s2`; 0 = no such test): its part across the static
+/// direction is the horizontal acceleration. A vehicle pulling away straight at a steady
+/// 1.2 m/s² changes |f| by only 0.07 m/s² and turns nothing, which a start's vibration hides
+/// from the other two tests. In the body frame the test is blind to the alignment's own
+/// attitude changes (a consumer IMU's fine alignment moves its tilt by degrees).
+fn pulls_away(f_static_b: &Vector3<f64>, f_b: &Vector3<f64>, horizontal_max_m_s2: f64) -> bool {
+    let n = f_static_b.norm();
+    if horizontal_max_m_s2 <= 0.0 || n <= 0.0 {
+        return false;
+    }
+    let u = f_static_b / n;
+    (f_b - u * f_b.dot(&u)).norm() > horizontal_max_m_s2
 }
 
 /// True when the specific-force norm inside the window varies more than `std_max` (m/s²).
