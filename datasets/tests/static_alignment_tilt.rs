@@ -104,3 +104,28 @@ fn fine_alignment_ends_where_a_steady_straight_pull_away_begins_whatever_the_vib
         assert!((speed - true_speed).abs() < 0.3, "seed {seed}: handed over {speed:.2} m/s at {true_speed:.2} m/s");
     }
 }
+
+/// The pull-away test is blind to the alignment's own attitude: a consumer IMU's fine
+/// alignment moves its tilt by degrees while it estimates the accelerometer bias, and a test
+/// that levelled each window by that attitude took the move for motion and ended the
+/// alignment after its first window (ADIS16465 on the default drive, seed 1: 11 s of a 60 s
+/// static start; 2.69 → 12.8 m 2D RMSE over the drive).
+#[test]
+fn fine_alignment_of_a_consumer_imu_runs_through_its_static_start() {
+    let sheet = imu_preset("adis16465").unwrap().oracle_noise();
+    let params = FilterParams { imu_noise: sheet, ..FilterParams::default() };
+    let cfg = FineAlignConfig { heading_std_threshold_rad: 0.0, ..FineAlignConfig::default() };
+    for seed in [1u64, 2] {
+        let mut spec = SimSpec::preset("default"); // 60 s at rest
+        spec.seed = Some(seed);
+        spec.imu_preset = Some("adis16465".into());
+        spec.duration_override_s = Some(50.0);
+        spec.reference_imu = Some(String::new());
+        spec.vibration = Some("none".into());
+        let d = simulate(&spec).unwrap();
+        let fix = d.gnss[0];
+        let r = static_alignment(&d.imu, fix.lat_rad, fix.lon_rad, fix.h_m, &params, &cfg).unwrap();
+        let static_s = r.end_t_s - d.imu[0].t_s;
+        assert!(static_s > 45.0, "seed {seed}: alignment ended after {static_s:.1} s of a 50 s rest");
+    }
+}
