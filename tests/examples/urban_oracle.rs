@@ -61,13 +61,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "τ ms",
         seeds.iter().map(|s| format!("{:>13}", format!("seed {s}"))).collect::<String>()
     );
+    // each seed simulated once; every variant starts from a copy
+    let drives = seeds.iter().map(|&seed| scenario_drive(&scenario, Some(seed))).collect::<Result<Vec<_>, _>>()?;
     for (fixes, name) in variants {
         for tau_known in [false, true] {
             let mut row = String::new();
             let mut tau_ms = 0.0;
-            for &seed in &seeds {
-                let mut ld = scenario_drive(&scenario, Some(seed))?;
-                let truth = ld.drive.truth.clone();
+            for recorded in &drives {
+                let mut ld = recorded.clone();
+                let truth = &recorded.drive.truth;
                 let lever = Vector3::from(ld.base.lever_arm_body_m);
                 if tau_known {
                     ld.base.imu_time_offset_s = ld.drive.meta.true_imu_delay_s.unwrap_or(0.0);
@@ -75,14 +77,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
                 if fixes != Fixes::AsRecorded {
                     ld.drive.gnss.retain(|g| {
-                        let e = fix_error_ned_m(&truth, &lever, g);
+                        let e = fix_error_ned_m(truth, &lever, g);
                         let right_fixed = g.solution == SolutionType::RtkFixed && e.x.hypot(e.y) < 0.2;
                         right_fixed || (fixes == Fixes::PerfectFixedAndFloat && g.solution != SolutionType::RtkFixed)
                     });
                 }
                 if matches!(fixes, Fixes::PerfectFixed | Fixes::PerfectFixedAndFloat) {
                     for g in ld.drive.gnss.iter_mut().filter(|g| g.solution == SolutionType::RtkFixed) {
-                        let t = truth_at(&truth, g.t_s);
+                        let t = truth_at(truth, g.t_s);
                         let antenna = egi_kernels::rot::dcm_from_euler(&t.rpy_rad) * lever;
                         (g.lat_rad, g.lon_rad, g.h_m) = earth::geodetic_plus_ned(t.lat_rad, t.lon_rad, t.h_m, &antenna);
                     }
