@@ -714,33 +714,28 @@ fn a_shared_logger_clock_without_time_tags_runs_and_says_absolute_time_is_unknow
 /// The comma2k19 highway car as its manifest reads it: the u-blox CSV on its fix epochs (UNIX
 /// milliseconds through `time_scale`, UTC to GPS through the leap seconds) lies within the
 /// documented 1.5-2 m bias (and an undocumented camera-to-antenna lever arm) of the
-/// post-processed reference pose, where a wrong leap second would put it 17 m away; the drive
-/// runs.
+/// post-processed reference pose (the manifest's `[reference]`, an ECEF pose CSV), where a
+/// wrong leap second would put it 17 m away; the drive runs, and its 2D error against the
+/// reference stays within the fixes' bias.
 #[test]
 fn the_highway_car_reads_its_ublox_csv_on_the_fix_epochs_and_runs() {
     let ld = manifest("comma2k19-highway.toml");
     assert_eq!(ld.drive.gnss.len(), 579);
     // 2018-08-02 16:14:48.299 UTC = GPS 1217261706.299 (18 leap seconds)
     assert!((ld.drive.gnss[0].t_s - 1_217_261_706.299).abs() < 1e-3, "{}", ld.drive.gnss[0].t_s);
-    // the reference pose (ECEF, GPS week + sow), interpolated at each fix
-    let text = std::fs::read_to_string(shared("comma2k19-highway").join("reference_pose.csv")).unwrap();
-    let reference: Vec<(f64, [f64; 3])> = text
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let v: Vec<f64> = l.split(',').map(|x| x.trim().parse().unwrap()).collect();
-            (v[0] * 604_800.0 + v[1], [v[2], v[3], v[4]])
-        })
-        .collect();
+    // the reference pose (the manifest's [reference]: ECEF, GPS week + sow), interpolated at
+    // each fix
+    let reference = &ld.drive.truth;
+    assert_eq!(reference.len(), 1200);
     let horizontal_rms_m = |shift_s: f64| {
         let (mut sum, mut n) = (0.0, 0usize);
         for f in &ld.drive.gnss {
             let t = f.t_s + shift_s;
-            let Some(k) = reference.windows(2).position(|w| w[0].0 <= t && t < w[1].0) else { continue };
+            let Some(k) = reference.windows(2).position(|w| w[0].t_s <= t && t < w[1].t_s) else { continue };
             let (a, b) = (reference[k], reference[k + 1]);
-            let u = (t - a.0) / (b.0 - a.0);
-            let p: Vec<f64> = (0..3).map(|i| a.1[i] + u * (b.1[i] - a.1[i])).collect();
-            let (lat, lon, h) = egi_datasets::recorded::rtklib_pos::geodetic_from_ecef(p[0], p[1], p[2]);
+            let u = (t - a.t_s) / (b.t_s - a.t_s);
+            let lerp = |x: f64, y: f64| x + u * (y - x);
+            let (lat, lon, h) = (lerp(a.lat_rad, b.lat_rad), lerp(a.lon_rad, b.lon_rad), lerp(a.h_m, b.h_m));
             let e = egi_kernels::earth::ned_offset_m(lat, lon, h, f.lat_rad, f.lon_rad, f.h_m);
             sum += e.x * e.x + e.y * e.y;
             n += 1;
@@ -758,6 +753,42 @@ fn the_highway_car_reads_its_ublox_csv_on_the_fix_epochs_and_runs() {
     let m = run_instance(&p, &ld.base, &RunOptions::default(), &mut |_| {});
     assert!(m.diverged.is_none(), "{:?}", m.diverged);
     assert!(m.gnss.count > 500 && m.gnss.rejected == 0, "{:?}", m.gnss);
+    // scored against the reference: within the fixes' own 1.5-2 m bias of it
+    let e = m.pos_2d_m;
+    let rmse = (e.sum_sq / e.count.max(1) as f64).sqrt();
+    assert!(e.count > 250 && rmse < 2.5, "2D RMSE {rmse:.3} m against the reference over {} epochs", e.count);
+}
+
+/// A pose-CSV reference stamped by a logger clock, or whose position and velocity columns are
+/// swapped, is refused with the manifest key that fixes it (and the line).
+#[test]
+fn a_pose_csv_reference_on_a_clock_or_with_its_columns_swapped_names_the_key_to_fix() {
+    let src = std::fs::read_to_string(repo().join("docs/manifests/comma2k19-highway.toml")).unwrap();
+    let dir = std::env::temp_dir().join(format!("egi-pose-ref-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // the manifest's paths are relative to docs/manifests/
+    let text = src.replace("../../../shared/", &format!("{}/shared/", repo().parent().unwrap().display()));
+    let write_load = |edited: String| {
+        let path = dir.join("car.toml");
+        std::fs::write(&path, edited).unwrap();
+        match load_drive(&path, None) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("loaded"),
+        }
+    };
+    // (the reference's time line is the manifest's last; the IMU's has the same words)
+    let at = text.rfind("time = \"gps-week-sow\"").unwrap();
+    let e = write_load(format!("{}time = \"clock-s\"{}", &text[..at], &text[at + "time = \"gps-week-sow\"".len()..]));
+    assert!(e.contains("reference.time") && e.contains("logger clock"), "{e}");
+    let e = write_load(text.replace(
+        "\"x_ecef_m\", \"y_ecef_m\", \"z_ecef_m\", \"vx_ecef_m_s\", \"vy_ecef_m_s\", \"vz_ecef_m_s\"",
+        "\"vx_ecef_m_s\", \"vy_ecef_m_s\", \"vz_ecef_m_s\", \"x_ecef_m\", \"y_ecef_m\", \"z_ecef_m\"",
+    ));
+    assert!(
+        e.contains("reference_pose.csv:2:") && e.contains("not ECEF metres") && e.contains("reference.columns"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// Stops on the real recordings: on the walk every ZUPT inside the GNSS span falls where the RTK

@@ -13,7 +13,7 @@
 
 use std::path::{Path, PathBuf};
 
-use egi_datasets::recorded::{self, csv_gnss, csv_imu, gpstime, nmea, rtklib_pos, rtklib_tag};
+use egi_datasets::recorded::{self, csv_gnss, csv_imu, csv_pose, gpstime, nmea, rtklib_pos, rtklib_tag};
 use egi_datasets::timebase::align;
 use egi_datasets::{Drive, DriveMeta, TimeBase};
 use egi_kernels::align::{CourseAlignConfig, FineAlignConfig};
@@ -248,8 +248,17 @@ pub struct GnssSection {
 #[serde(deny_unknown_fields)]
 pub struct ReferenceSection {
     pub path: PathBuf,
-    /// kf-gins-nav | novatel | rtklib-pos
+    /// kf-gins-nav | novatel | csv (an ECEF pose CSV: `recorded::csv_pose`) | rtklib-pos
     pub format: String,
+    /// CSV: one name per column (`recorded::csv_pose`).
+    #[serde(default)]
+    pub columns: Option<Vec<String>>,
+    /// CSV: gps-sow, gps-week-sow or unix-s (a logger clock cannot be lined up with GPS time).
+    #[serde(default)]
+    pub time: Option<String>,
+    /// CSV: the factor that turns the `t` column into seconds (default 1).
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub time_scale: Option<f64>,
 }
 
 #[derive(Clone, Debug, Default, Deserialize)]
@@ -1522,11 +1531,37 @@ fn read_reference(ctx: &mut Ctx, r: &ReferenceSection) -> Result<(Vec<NavState>,
             }
             Ok((c.items, TimeBase::GpsAbsolute))
         }
+        "csv" => {
+            let columns = r.columns.clone().ok_or_else(|| {
+                ctx.key("reference.columns", "a pose CSV needs its columns, e.g. [\"week\", \"t\", \"x_ecef_m\", …, \"qz\"]")
+            })?;
+            let time_word = r.time.as_deref().ok_or_else(|| {
+                ctx.key("reference.time", "a pose CSV needs its time base: gps-sow, gps-week-sow or unix-s")
+            })?;
+            let time = csv_imu::TimeColumns::parse(time_word).map_err(|e| ctx.key("reference.time", e))?;
+            let (map, base): (fn(f64) -> f64, TimeBase) = match time {
+                csv_imu::TimeColumns::GpsWeekSow => (|t| t, TimeBase::GpsAbsolute),
+                csv_imu::TimeColumns::GpsSow => (|t| t, TimeBase::UNKNOWN_WEEK),
+                csv_imu::TimeColumns::UnixS => (gpstime::gps_from_unix_s, TimeBase::GpsAbsolute),
+                csv_imu::TimeColumns::ClockS | csv_imu::TimeColumns::ClockMs => {
+                    return Err(ctx.key(
+                        "reference.time",
+                        format!("{time_word:?} is a logger clock: a reference must be stamped in GPS time (gps-sow, gps-week-sow) or UNIX time (unix-s)"),
+                    ))
+                }
+            };
+            let scale = time_scale(ctx, "reference.time_scale", time_word, r.time_scale)?;
+            let spec = csv_pose::CsvPoseSpec { columns, time, time_scale: scale };
+            let (mut poses, report) = csv_pose::read_csv_pose(&path, &spec)?;
+            report_notes(ctx, "reference", &report);
+            poses.iter_mut().for_each(|n| n.t_s = map(n.t_s));
+            Ok((poses, base))
+        }
         "rtklib-pos" => Err(ctx.key(
             "reference.format",
             "an RTKLIB solution has no attitude: give it as the GNSS (the outage objective scores against withheld fixes), or a kf-gins-nav / novatel reference",
         )),
-        other => Err(ctx.key("reference.format", format!("{other:?}: expected kf-gins-nav or novatel"))),
+        other => Err(ctx.key("reference.format", format!("{other:?}: expected kf-gins-nav, novatel or csv"))),
     }
 }
 

@@ -9,7 +9,7 @@ use super::{lines, parse_f64, trim, ReadReport, RecordedError};
 pub const MAX_COLUMNS: usize = 64;
 
 /// Most value slots one row carries.
-pub(crate) const MAX_SLOTS: usize = 8;
+pub(crate) const MAX_SLOTS: usize = 10;
 
 /// What one column holds.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]

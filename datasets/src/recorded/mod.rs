@@ -22,6 +22,7 @@ use std::path::Path;
 
 pub mod csv_gnss;
 pub mod csv_imu;
+pub mod csv_pose;
 mod csv_table;
 pub mod gpstime;
 pub mod nmea;
