@@ -55,17 +55,36 @@ pub fn ecef_from_geodetic(lat_rad: f64, lon_rad: f64, h_m: f64) -> Vector3<f64> 
     Vector3::new((rn + h_m) * cl * co, (rn + h_m) * cl * so, (rn * (1.0 - WGS84_E2) + h_m) * sl)
 }
 
-/// ECEF → geodetic (iterative, converges to < 1e-12 rad in a few steps).
-pub fn geodetic_from_ecef(p: &Vector3<f64>) -> (f64, f64, f64) {
-    let lon = p.y.atan2(p.x);
-    let rho = (p.x * p.x + p.y * p.y).sqrt();
-    let mut lat = p.z.atan2(rho * (1.0 - WGS84_E2));
-    let mut h = 0.0;
-    for _ in 0..8 {
-        let (_, rn) = radii_m(lat);
-        h = rho / lat.cos() - rn;
-        lat = p.z.atan2(rho * (1.0 - WGS84_E2 * rn / (rn + h)));
+/// ECEF → WGS-84 geodetic (lat, lon, h) by Bowring's formula with one refinement; valid
+/// from the Earth's centre region to orbit heights, including the poles (the one ECEF →
+/// geodetic conversion: the RTKLIB `.pos` reader's and the pose-CSV reader's).
+pub fn geodetic_from_ecef(p_ecef_m: &Vector3<f64>) -> (f64, f64, f64) {
+    let (x, y, z) = (p_ecef_m.x, p_ecef_m.y, p_ecef_m.z);
+    let a = WGS84_A_M;
+    let b = a * (1.0 - WGS84_F);
+    let e2 = WGS84_E2;
+    let ep2 = (a * a - b * b) / (b * b);
+    let p = x.hypot(y);
+    let lon = y.atan2(x);
+    let th = (z * a).atan2(p * b);
+    let (st, ct) = th.sin_cos();
+    let mut lat = (z + ep2 * b * st * st * st).atan2(p - e2 * a * ct * ct * ct);
+    let height = |lat: f64| {
+        let (sl, cl) = lat.sin_cos();
+        let n = a / (1.0 - e2 * sl * sl).sqrt();
+        if cl.abs() > 1e-3 {
+            (p / cl - n, n)
+        } else {
+            (z / sl - n * (1.0 - e2), n)
+        }
+    };
+    for _ in 0..2 {
+        let (h, n) = height(lat);
+        if (n + h).abs() > 1e-9 {
+            lat = z.atan2(p * (1.0 - e2 * n / (n + h)));
+        }
     }
+    let (h, _) = height(lat);
     (lat, lon, h)
 }
 

@@ -14,7 +14,7 @@
 
 use std::path::Path;
 
-use egi_kernels::earth::{ned_from_ecef, WGS84_A_M, WGS84_E2, WGS84_F};
+use egi_kernels::earth::{geodetic_from_ecef, ned_from_ecef};
 use egi_kernels::SolutionType;
 use nalgebra::{Matrix3, Vector3};
 
@@ -177,37 +177,6 @@ fn parse_header(toks: &[&[u8]], file: &str, line: usize) -> Result<Cols, Recorde
     Ok(Cols { names, at, format, time_system })
 }
 
-/// ECEF → WGS-84 geodetic (lat, lon, h) by Bowring's formula with one refinement; valid
-/// from the Earth's centre region to orbit heights, including the poles.
-pub fn geodetic_from_ecef(x: f64, y: f64, z: f64) -> (f64, f64, f64) {
-    let a = WGS84_A_M;
-    let b = a * (1.0 - WGS84_F);
-    let e2 = WGS84_E2;
-    let ep2 = (a * a - b * b) / (b * b);
-    let p = x.hypot(y);
-    let lon = y.atan2(x);
-    let th = (z * a).atan2(p * b);
-    let (st, ct) = th.sin_cos();
-    let mut lat = (z + ep2 * b * st * st * st).atan2(p - e2 * a * ct * ct * ct);
-    let height = |lat: f64| {
-        let (sl, cl) = lat.sin_cos();
-        let n = a / (1.0 - e2 * sl * sl).sqrt();
-        if cl.abs() > 1e-3 {
-            (p / cl - n, n)
-        } else {
-            (z / sl - n * (1.0 - e2), n)
-        }
-    };
-    for _ in 0..2 {
-        let (h, n) = height(lat);
-        if (n + h).abs() > 1e-9 {
-            lat = z.atan2(p * (1.0 - e2 * n / (n + h)));
-        }
-    }
-    let (h, _) = height(lat);
-    (lat, lon, h)
-}
-
 /// Parses "YYYY/MM/DD" (or "-" separated) and "HH:MM:SS.sss".
 fn parse_date_time(d: &[u8], t: &[u8]) -> Option<(i32, u32, u32, u32, u32, f64)> {
     let ds = std::str::from_utf8(d).ok()?;
@@ -368,7 +337,7 @@ pub fn read_rtklib_pos_bytes(bytes: &[u8], file: &str) -> Result<(RtklibPos, Rea
                     if p.norm() > 1e8 {
                         return Err("position out of range".into());
                     }
-                    let (lat, lon, h) = geodetic_from_ecef(p.x, p.y, p.z);
+                    let (lat, lon, h) = geodetic_from_ecef(&p);
                     let sq = |v: f64| v * v.abs();
                     let (sx, sy, sz) = (req("sdx")?, req("sdy")?, req("sdz")?);
                     let (sxy, syz, szx) =

@@ -9,7 +9,7 @@ use super::csv_gnss::{read_csv_gnss, read_csv_gnss_bytes, CsvGnssSpec};
 use super::csv_imu::{read_csv_imu, read_csv_imu_bytes, AccelUnit, CsvImuSpec, GyroUnit, TimeColumns, G0_M_S2};
 use super::gpstime::{gps_from_gpst_calendar, gps_from_utc, gps_from_week_sow};
 use super::nmea::{read_nmea_bytes, NmeaOptions, SigmaSource, DEFAULT_UERE_M};
-use super::rtklib_pos::{geodetic_from_ecef, read_rtklib_pos, read_rtklib_pos_bytes, PosFormat, PosTimeSystem};
+use super::rtklib_pos::{read_rtklib_pos, read_rtklib_pos_bytes, PosFormat, PosTimeSystem};
 use super::rtklib_tag::{read_time_tag, read_time_tag_bytes};
 use super::{ReadReport, RecordedError};
 use egi_kernels::SolutionType;
@@ -480,7 +480,7 @@ fn ecef_to_geodetic_round_trips_from_equator_to_pole() {
         &[(0.0, 0.0, 0.0), (40.1, -105.1, 1601.4), (-89.9999, 10.0, -50.0), (90.0, 0.0, 2000.0), (45.0, 170.0, 2.0e7)]
     {
         let p = egi_kernels::earth::ecef_from_geodetic(f64::to_radians(lat), f64::to_radians(lon), h);
-        let (la, lo, hh) = geodetic_from_ecef(p.x, p.y, p.z);
+        let (la, lo, hh) = egi_kernels::earth::geodetic_from_ecef(&p);
         assert!((la.to_degrees() - lat).abs() < 1e-9, "{lat}: {}", la.to_degrees());
         if lat.abs() < 90.0 {
             assert!((lo.to_degrees() - lon).abs() < 1e-9);
