@@ -145,7 +145,7 @@ fn main() {
     let (d, counts) = time(3, || {
         let t0 = Instant::now();
         let mut out = KfGinsOutputs::create(&out_dir).expect("create outputs");
-        let std21 = [1e-3; 21];
+        let std21 = [1e-3; egi_kernels::state::N_STATES];
         for (i, s) in samples.iter().take(684_000).enumerate() {
             let k = i as f64 * 1e-7;
             out.nav

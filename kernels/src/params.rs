@@ -186,6 +186,18 @@ pub const NAV_GRADE_GYRO_BIAS_MAX_RAD_S: f64 = 0.1 * DEG / 3600.0;
 pub fn default_gnss_std_learn_fixes() -> f64 {
     DEFAULT_GNSS_STD_LEARN_FIXES
 }
+/// The fixes' Gauss-Markov error (`UpdateParams::gnss_multipath_std_scale`, `_tau_s`) is off
+/// by default: where it is on, its σ and τ must suit the drive's receiver and surroundings.
+pub const DEFAULT_GNSS_MULTIPATH_STD_SCALE: f64 = 0.0;
+pub const DEFAULT_GNSS_MULTIPATH_TAU_S: f64 = 0.0;
+/// Serde default of the field (the config file's too).
+pub fn default_gnss_multipath_std_scale() -> f64 {
+    DEFAULT_GNSS_MULTIPATH_STD_SCALE
+}
+/// Serde default of the field (the config file's too).
+pub fn default_gnss_multipath_tau_s() -> f64 {
+    DEFAULT_GNSS_MULTIPATH_TAU_S
+}
 /// Serde default of the field (the config file's too).
 pub fn default_gnss_fault_step_chi2() -> f64 {
     DEFAULT_GNSS_FAULT_STEP_CHI2
@@ -244,6 +256,16 @@ pub struct UpdateParams {
     /// reports 0.25 m where its multipath is 0.45 m and lasts 20 s. 0 = off (R as reported).
     #[serde(default = "default_gnss_std_learn_fixes")]
     pub gnss_std_learn_fixes: f64,
+    /// The fixes' own slowly varying error (multipath, the RTK float solution's ambiguity
+    /// residual) as a first-order Gauss-Markov state (`state::MP`, north and east): its σ is
+    /// this many times the fix's horizontal σ as weighted (reported, floored, times
+    /// `gnss_std_scale`), its correlation time `gnss_multipath_tau_s`; a new solution type
+    /// starts it afresh. The fix then measures position + this error, and the INS tells the
+    /// two apart. 0 (either) = off: the fixes' errors are white and the state stays zero.
+    #[serde(default = "default_gnss_multipath_std_scale")]
+    pub gnss_multipath_std_scale: f64,
+    #[serde(default = "default_gnss_multipath_tau_s")]
+    pub gnss_multipath_tau_s: f64,
     /// Enable non-holonomic constraint, its σ (m/s) and the rate at which it is applied (Hz).
     pub nhc_enabled: bool,
     pub nhc_std_m_s: f64,
@@ -282,6 +304,8 @@ impl Default for UpdateParams {
             gnss_fault_drift_m: DEFAULT_GNSS_FAULT_DRIFT_M,
             gnss_fault_max_s: DEFAULT_GNSS_FAULT_MAX_S,
             gnss_std_learn_fixes: DEFAULT_GNSS_STD_LEARN_FIXES,
+            gnss_multipath_std_scale: DEFAULT_GNSS_MULTIPATH_STD_SCALE,
+            gnss_multipath_tau_s: DEFAULT_GNSS_MULTIPATH_TAU_S,
             nhc_enabled: false,
             nhc_std_m_s: 0.1,
             nhc_rate_hz: 1.0,

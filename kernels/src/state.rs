@@ -1,12 +1,18 @@
-//! The 21-element error-state layout, defined once.
+//! The error-state layout, defined once: the paper's 21 states, then the fixes' own error.
 //!
-//! Order (fixed, mirrored in `wgsl/state.wgsl`): δr NED (m), δv NED (m/s), φ (rad, attitude
-//! error in the navigation frame), b_g (rad/s), b_a (m/s²), s_g (-), s_a (-).
+//! Order (fixed, mirrored in the WGSL preludes generated from these constants): δr NED (m),
+//! δv NED (m/s), φ (rad, attitude error in the navigation frame), b_g (rad/s), b_a (m/s²),
+//! s_g (-), s_a (-), and δm NED (m), the error of the estimate of the GNSS fixes'
+//! Gauss-Markov (multipath) error. The last block is exactly zero, with no effect on the other
+//! 21, unless `UpdateParams::gnss_multipath_std_scale` and `gnss_multipath_tau_s` switch it
+//! on; its down component is always zero (the fixes' error is modelled horizontally).
 //!
 //! Convention: every error is *estimated minus true* (δx = x̂ − x). Feedback subtracts it.
 
 /// Number of error states.
-pub const N_STATES: usize = 21;
+pub const N_STATES: usize = 24;
+/// The paper's 21 states (position to accelerometer scale factor), the ones KF-GINS has.
+pub const N_INS_STATES: usize = 21;
 /// Position error, north/east/down, metres.
 pub const POS: usize = 0;
 /// Velocity error, north/east/down, m/s.
@@ -21,6 +27,8 @@ pub const BA: usize = 12;
 pub const SG: usize = 15;
 /// Accelerometer scale factor, dimensionless.
 pub const SA: usize = 18;
+/// The GNSS fixes' Gauss-Markov error, north/east/down, metres (down always zero).
+pub const MP: usize = 21;
 
 /// Number of unique entries of the symmetric covariance (upper triangle with diagonal).
 pub const N_COV_UNIQUE: usize = N_STATES * (N_STATES + 1) / 2;
@@ -48,6 +56,9 @@ pub const STATE_NAMES: [&str; N_STATES] = [
     "sa_x",
     "sa_y",
     "sa_z",
+    "mp_n_m",
+    "mp_e_m",
+    "mp_d_m",
 ];
 
 #[cfg(test)]
@@ -55,11 +66,12 @@ mod tests {
     use super::*;
     #[test]
     fn blocks_are_contiguous_and_cover_the_state() {
-        let starts = [POS, VEL, ATT, BG, BA, SG, SA];
+        let starts = [POS, VEL, ATT, BG, BA, SG, SA, MP];
         for (i, s) in starts.iter().enumerate() {
             assert_eq!(*s, 3 * i, "block {i} starts at {s}");
         }
-        assert_eq!(SA + 3, N_STATES);
-        assert_eq!(N_COV_UNIQUE, 231);
+        assert_eq!(SA + 3, N_INS_STATES);
+        assert_eq!(MP + 3, N_STATES);
+        assert_eq!(N_COV_UNIQUE, 300);
     }
 }

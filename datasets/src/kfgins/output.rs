@@ -336,8 +336,9 @@ impl StdWriter {
         self.out.push(&v)
     }
 
-    /// One epoch from the 21 error-state σ in the order of `egi_kernels::state`
-    /// (e.g. the square roots of the covariance diagonal).
+    /// One epoch from the error-state σ in the order of `egi_kernels::state` (e.g. the square
+    /// roots of the covariance diagonal): the paper's 21, KF-GINS's columns (its file has none
+    /// for the fixes' Gauss-Markov error, `MP`, which is left out).
     #[inline]
     pub fn write_epoch_state_std(&mut self, t_s: f64, std: &[f64; N_STATES]) -> Result<(), KfGinsError> {
         let b = |i: usize| [std[i], std[i + 1], std[i + 2]];

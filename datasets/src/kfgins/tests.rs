@@ -586,7 +586,7 @@ fn output_files_are_in_kf_gins_units() {
             [-1000.0 * PPM, 0.0, 1.0 * PPM],
         )
         .unwrap();
-    let mut std21 = [0.0; 21];
+    let mut std21 = [0.0; egi_kernels::state::N_STATES];
     for (i, v) in std21.iter_mut().enumerate() {
         *v = (i + 1) as f64;
     }
@@ -634,7 +634,7 @@ fn output_files_of_absolute_times_write_gps_week_and_seconds_of_week_in_kf_gins_
     for s in &states {
         out.nav.write_state(s).unwrap();
         out.imu_err.write_epoch(s.t_s, [0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]).unwrap();
-        out.std.write_epoch_state_std(s.t_s, &[1.0; 21]).unwrap();
+        out.std.write_epoch_state_std(s.t_s, &[1.0; egi_kernels::state::N_STATES]).unwrap();
     }
     assert_eq!(out.finish().unwrap(), [400; 3]);
     let text = std::fs::read_to_string(out_dir.join(NAV_RESULT_FILE)).unwrap();
@@ -694,7 +694,7 @@ fn output_writers_handle_extreme_values() {
     let wide = -9.007e6; // × 10^9 close to 2^53: the widest numbers of the fast path
     let values = [wide, 1e300, -1e-300, f64::NAN, 0.5e-9, f64::INFINITY, 123.456];
     for (i, v) in values.iter().enumerate() {
-        out.std.write_epoch_state_std(i as f64, &[*v; 21]).unwrap();
+        out.std.write_epoch_state_std(i as f64, &[*v; egi_kernels::state::N_STATES]).unwrap();
         out.imu_err.write_epoch(i as f64, [*v; 3], [*v; 3], [*v; 3], [*v; 3]).unwrap();
     }
     out.finish().unwrap();

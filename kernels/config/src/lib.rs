@@ -249,6 +249,12 @@ pub struct UpdatesFile {
     /// over this many fixes; 0 = off (R as the receiver reports it, times the scales above).
     #[serde(default = "egi_kernels::params::default_gnss_std_learn_fixes")]
     pub gnss_std_learn_fixes: f64,
+    /// The fixes' own slowly varying error as a Gauss-Markov state: σ as a multiple of the
+    /// fix's horizontal σ, and τ (s); 0 = off.
+    #[serde(default = "egi_kernels::params::default_gnss_multipath_std_scale")]
+    pub gnss_multipath_std_scale: f64,
+    #[serde(default = "egi_kernels::params::default_gnss_multipath_tau_s")]
+    pub gnss_multipath_tau_s: f64,
     pub nhc_enabled: bool,
     pub nhc_std_m_s: f64,
     pub nhc_rate_hz: f64,
@@ -331,6 +337,8 @@ impl FilterConfigFile {
                 gnss_fault_drift_m: u.gnss_fault_drift_m,
                 gnss_fault_max_s: u.gnss_fault_max_s,
                 gnss_std_learn_fixes: u.gnss_std_learn_fixes,
+                gnss_multipath_std_scale: u.gnss_multipath_std_scale,
+                gnss_multipath_tau_s: u.gnss_multipath_tau_s,
                 nhc_enabled: u.nhc_enabled,
                 nhc_std_m_s: u.nhc_std_m_s,
                 nhc_rate_hz: u.nhc_rate_hz,
@@ -390,6 +398,8 @@ impl FilterConfigFile {
                 gnss_fault_drift_m: u.gnss_fault_drift_m,
                 gnss_fault_max_s: u.gnss_fault_max_s,
                 gnss_std_learn_fixes: u.gnss_std_learn_fixes,
+                gnss_multipath_std_scale: u.gnss_multipath_std_scale,
+                gnss_multipath_tau_s: u.gnss_multipath_tau_s,
                 nhc_enabled: u.nhc_enabled,
                 nhc_std_m_s: u.nhc_std_m_s,
                 nhc_rate_hz: u.nhc_rate_hz,
@@ -495,6 +505,8 @@ impl FilterConfigFile {
                 format!("must be 0 (off) or at least 1 fix, got {}", u.gnss_std_learn_fixes),
             ));
         }
+        nonneg("updates.gnss_multipath_std_scale", u.gnss_multipath_std_scale)?;
+        nonneg("updates.gnss_multipath_tau_s", u.gnss_multipath_tau_s)?;
         if u.gnss_fault_step_chi2 > 0.0 {
             pos("updates.gnss_fault_drift_m", u.gnss_fault_drift_m)?;
             pos("updates.gnss_fault_max_s", u.gnss_fault_max_s)?;
