@@ -43,8 +43,8 @@ impl WgslField for u32 {
     const SCALAR: &'static str = "u32";
     const COUNT: usize = 1;
 }
-/// Arrays (nested ones too) become one flat WGSL array of the scalar: `[[f64; 21]; 11]` is
-/// `array<f64, 231>` (identical layout, stride 8).
+/// Arrays (nested ones too) become one flat WGSL array of the scalar: `[[f64; 25]; 12]` is
+/// `array<f64, 300>` (identical layout, stride 8).
 impl<T: WgslField, const N: usize> WgslField for [T; N] {
     const SCALAR: &'static str = T::SCALAR;
     const COUNT: usize = T::COUNT * N;
@@ -87,10 +87,27 @@ macro_rules! gpu_struct {
     };
 }
 
-/// The packed upper triangle of the 21×21 covariance (231 = 21 × 11 entries, row by row:
-/// (0,0), (0,1), …, (0,20), (1,1), …). Nested only because `Pod` is implemented for arrays
-/// up to 32 elements; the WGSL view is `array<f64, 231>`.
-pub type PackedCov = [[f64; 21]; 11];
+/// Inner length of the nested packed-covariance arrays ([`PackedCov`], [`PackedCovF32`]):
+/// `N_COV_UNIQUE` = `PACKED_COV_ROW` × [`PACKED_COV_ROWS`] (300 = 25 × 12). The nesting is
+/// only because `Pod` is implemented for arrays up to 32 elements; entry k of the packed
+/// triangle is `[k / PACKED_COV_ROW][k % PACKED_COV_ROW]`.
+pub const PACKED_COV_ROW: usize = 25;
+/// Outer length of [`PackedCov`] (the f32 pair [`PackedCovF32`] has twice as many).
+pub const PACKED_COV_ROWS: usize = N_COV_UNIQUE / PACKED_COV_ROW;
+const _: () = assert!(PACKED_COV_ROW * PACKED_COV_ROWS == N_COV_UNIQUE && PACKED_COV_ROW <= 32);
+
+/// The packed upper triangle of the 24×24 covariance (300 entries, row by row: (0,0), (0,1),
+/// …, (0,23), (1,1), …; the paper's 21 states, then the fixes' Gauss-Markov error `MP`).
+/// Nested only because `Pod` is implemented for arrays up to 32 elements; the WGSL view is
+/// `array<f64, 300>`.
+pub type PackedCov = [[f64; PACKED_COV_ROW]; PACKED_COV_ROWS];
+
+/// The covariance's 3×3 blocks per row in the WGSL kernels (one per state block `POS` … `MP`).
+pub const N_BLOCKS: usize = N_STATES / 3;
+/// Block pairs (I, J), I ≤ J, of the upper block triangle: the threads per instance the
+/// workgroup layout needs at least (one per pair).
+pub const N_BLOCK_PAIRS: usize = N_BLOCKS * (N_BLOCKS + 1) / 2;
+const _: () = assert!(3 * N_BLOCKS == N_STATES);
 
 /// Index of (i, j), i ≤ j, in the packed upper triangle.
 pub const fn packed_index(i: usize, j: usize) -> usize {
@@ -623,10 +640,13 @@ pub mod f32_scale {
     pub const SG: f64 = 1.0 / 1048576.0;
     /// Accelerometer scale-factor unit: 2⁻²⁰ ≈ 0.95 ppm.
     pub const SA: f64 = 1.0 / 1048576.0;
-    /// Scale of state `i` (position m, velocity m/s, attitude rad: 1).
+    /// Scale of state `i` (position m, velocity m/s, attitude rad, the fixes' Gauss-Markov
+    /// error `MP` m: 1).
     pub const fn of_state(i: usize) -> f64 {
         use crate::state as s;
-        if i >= s::SA && i < s::SA + 3 {
+        if i >= s::MP && i < s::MP + 3 {
+            1.0
+        } else if i >= s::SA && i < s::SA + 3 {
             SA
         } else if i >= s::SG && i < s::SG + 3 {
             SG
@@ -641,21 +661,22 @@ pub mod f32_scale {
 }
 
 /// The scaled f32 covariance as a compensated pair: the packed upper triangle (same order as
-/// [`PackedCov`]) of the hi parts (rows 0..11), then that of the lo parts (rows 11..22);
+/// [`PackedCov`]) of the hi parts (rows 0..12), then that of the lo parts (rows 12..24);
 /// P_ij / (s_i s_j) = hi + lo with |lo| ≤ ½ ulp(hi) (`filter_f32.wgsl` adds every change of P
 /// to the pair by two_sum).
-pub type PackedCovF32 = [[f32; 21]; 22];
+pub type PackedCovF32 = [[f32; PACKED_COV_ROW]; 2 * PACKED_COV_ROWS];
 
 /// The f32 covariance of an f64 one: P_ij / (s_i s_j) split into hi + lo.
 pub fn cov_to_f32(p: &PackedCov) -> PackedCovF32 {
-    let mut out = [[0.0f32; 21]; 22];
+    let (w, n) = (PACKED_COV_ROW, PACKED_COV_ROWS);
+    let mut out = [[0.0f32; PACKED_COV_ROW]; 2 * PACKED_COV_ROWS];
     for i in 0..N_STATES {
         for j in i..N_STATES {
             let k = packed_index(i, j);
-            let v = p[k / 21][k % 21] / (f32_scale::of_state(i) * f32_scale::of_state(j));
+            let v = p[k / w][k % w] / (f32_scale::of_state(i) * f32_scale::of_state(j));
             let hi = v as f32;
-            out[k / 21][k % 21] = hi;
-            out[11 + k / 21][k % 21] = (v - hi as f64) as f32;
+            out[k / w][k % w] = hi;
+            out[n + k / w][k % w] = (v - hi as f64) as f32;
         }
     }
     out
@@ -663,13 +684,13 @@ pub fn cov_to_f32(p: &PackedCov) -> PackedCovF32 {
 
 /// The f64 (unscaled) covariance of an f32 one.
 pub fn cov_from_f32(p: &PackedCovF32) -> PackedCov {
-    let mut out = [[0.0f64; 21]; 11];
+    let (w, n) = (PACKED_COV_ROW, PACKED_COV_ROWS);
+    let mut out = [[0.0f64; PACKED_COV_ROW]; PACKED_COV_ROWS];
     for i in 0..N_STATES {
         for j in i..N_STATES {
             let k = packed_index(i, j);
-            out[k / 21][k % 21] = (p[k / 21][k % 21] as f64 + p[11 + k / 21][k % 21] as f64)
-                * f32_scale::of_state(i)
-                * f32_scale::of_state(j);
+            out[k / w][k % w] =
+                (p[k / w][k % w] as f64 + p[n + k / w][k % w] as f64) * f32_scale::of_state(i) * f32_scale::of_state(j);
         }
     }
     out
@@ -1536,7 +1557,13 @@ mod tests {
 
     #[test]
     fn prelude_carries_the_rust_state_layout() {
-        let p = shader::prelude();
+        // both precisions' preludes (the f32 kernel's as the f64 kernels')
+        for p in [shader::prelude(), shader::prelude_f32()] {
+            check_state_layout(&p);
+        }
+    }
+
+    fn check_state_layout(p: &str) {
         let get = |name: &str| -> usize {
             let line = p
                 .lines()
@@ -1553,7 +1580,16 @@ mod tests {
             ("BA", BA),
             ("SG", SG),
             ("SA", SA),
+            ("MP", MP),
+            ("N_INS_STATES", N_INS_STATES),
             ("N_COV_UNIQUE", N_COV_UNIQUE),
+            ("N_BLK", N_STATES / 3),
+            ("N_BLK_SQ", (N_STATES / 3) * (N_STATES / 3)),
+            ("BLK_DIAG", N_STATES / 3 + 1),
+            ("N_BLK_PAIRS", 36),
+            ("B_POS", 0),
+            ("B_SA", 6),
+            ("B_MP", 7),
         ] {
             assert_eq!(get(name), v, "{name}");
         }

@@ -19,8 +19,8 @@ use bytemuck::Zeroable;
 use egi_kernels::gpu_layout::{
     cov_from_f32, cov_to_f32, gnss_flags, packed_index, GpuFilterDispatch, GpuFilterState, GpuFilterStateF32, GpuGnss,
     GpuImu, GpuImuF32, GpuNav, GpuNavF32, GpuParams, GpuTrajPoint, GpuTrajPointF32, GpuTruth, GpuTruthF32, PackedCov,
-    PackedCovF32, ToF32, ToGpu, BLOCK_SPREAD_LEN, NONE_U32, STATS_GNSS_DOWNWEIGHTED, STATS_GNSS_FAULT_TRACK,
-    STATS_GNSS_WAY_BACK,
+    PackedCovF32, ToF32, ToGpu, BLOCK_SPREAD_LEN, NONE_U32, N_BLOCK_PAIRS, STATS_GNSS_DOWNWEIGHTED,
+    STATS_GNSS_FAULT_TRACK, STATS_GNSS_WAY_BACK,
 };
 use egi_kernels::mech::NavNominal;
 use egi_kernels::metrics::{
@@ -48,9 +48,10 @@ pub struct DispatchPlan {
     /// Invocations (instances) per workgroup of the invocation-per-instance layout; fixed at
     /// `GpuBatch::new` (`GpuOptions::workgroup_size`).
     pub workgroup_size: u32,
-    /// Threads per instance (= per workgroup) of the workgroup-per-instance layout (≥ 28, one
-    /// per block pair of the upper block triangle of P; default 28, measured ~10 % faster than
-    /// 32 on lavapipe, one warp either way on a GPU); fixed at `GpuBatch::new`
+    /// Threads per instance (= per workgroup) of the workgroup-per-instance layout (at least
+    /// `N_BLOCK_PAIRS` = 36, one per block pair of the upper block triangle of P's 8 × 8
+    /// blocks; default 36: with 21 states, 28 threads were measured ~10 % faster than 32 on
+    /// lavapipe, the fewest lanes redoing the scalar work); fixed at `GpuBatch::new`
     /// (`GpuOptions::threads_per_instance`).
     pub threads_per_instance: u32,
 }
@@ -64,14 +65,14 @@ impl DispatchPlan {
                 max_instance_steps_per_dispatch: 8_192,
                 dispatches_per_submit: 8,
                 workgroup_size: 64,
-                threads_per_instance: 28,
+                threads_per_instance: N_BLOCK_PAIRS as u32,
             },
             AdapterKind::Hardware => DispatchPlan {
                 max_samples_per_dispatch: 64,
                 max_instance_steps_per_dispatch: 1 << 22,
                 dispatches_per_submit: 16,
                 workgroup_size: 64,
-                threads_per_instance: 28,
+                threads_per_instance: N_BLOCK_PAIRS as u32,
             },
         }
     }
@@ -144,13 +145,13 @@ impl Layout {
 /// 8-lane SIMD, so 28-32 threads that all redo the scalar work cost 4 SIMD passes per instance
 /// instead of 1/8 of one, and splitting the covariance over them buys no parallelism.
 const AUTO_SOFTWARE_REASON: &str = "the invocation layout measured 17-21x faster on lavapipe at N >= 64";
-/// Not measured (no GPU machine was available): on a GPU the 28 threads of the group are one
-/// SIMT warp, so the redundant scalar work costs no more than one thread's, the covariance
-/// work is spread over 28 lanes, and P lives in on-chip workgroup memory (9.4 KB per
-/// instance) instead of 7 KiB of private memory per invocation that spills to local memory;
-/// N = 4096 instances fill an H100 as 4096 warps instead of 128.
+/// Not measured (no GPU machine was available): on a GPU the 36 threads of the group are one
+/// SIMT warp and 4 lanes of a second, so the redundant scalar work costs little more than one
+/// thread's, the covariance work is spread over 36 lanes, and P lives in on-chip workgroup
+/// memory (12.3 KB per instance) instead of 12 KiB of private memory per invocation that
+/// spills to local memory; N = 4096 instances fill an H100 as 4096 groups instead of 128 warps.
 const AUTO_HARDWARE_REASON: &str =
-    "hardware GPU: P in workgroup memory and one warp (28 lanes) per instance (not measured: no GPU was available)";
+    "hardware GPU: P in workgroup memory and 36 lanes per instance (not measured: no GPU was available)";
 
 struct DriveBuffers {
     drive: PreparedDrive,
@@ -293,11 +294,11 @@ fn gnss_table(d: &PreparedDrive, plan: Option<&OutagePlan>) -> (Vec<GpuGnss>, u3
 fn initial_instance(init: &InitialState, p: &FilterParams, gnss_first: u32) -> (GpuNav, PackedCov, GpuFilterState) {
     let nav = NavNominal::from_nav_state(&init.nav).to_gpu();
     let n = &p.imu_noise;
-    let mut cov = [[0.0; 21]; 11];
+    // (the fixes' Gauss-Markov error MP starts at 0: FilterCore's initial_covariance)
+    let mut cov = PackedCov::zeroed();
     let mut set = |blk: usize, s: [f64; 3]| {
         for i in 0..3 {
-            let k = packed_index(blk + i, blk + i);
-            cov[k / 21][k % 21] = s[i] * s[i];
+            cov.as_flattened_mut()[packed_index(blk + i, blk + i)] = s[i] * s[i];
         }
     };
     set(POS, init.pos_std_ned_m);
@@ -500,10 +501,11 @@ impl GpuBatch {
             Layout::WorkgroupPerInstance => {
                 let t = plan.threads_per_instance;
                 let max = ctx.limits.max_compute_invocations_per_workgroup.min(ctx.limits.max_compute_workgroup_size_x);
-                if t < 28 || t > max {
+                let min = N_BLOCK_PAIRS as u32;
+                if t < min || t > max {
                     return Err(GpuError::Input {
                         batch: "pipeline".into(),
-                        message: format!("{t} threads per instance: the workgroup layout needs 28 to {max}"),
+                        message: format!("{t} threads per instance: the workgroup layout needs {min} to {max}"),
                     });
                 }
                 t

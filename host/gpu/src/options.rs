@@ -11,7 +11,7 @@ pub const GPU_ENV_VARS: [(&str, &str); 5] = [
     ("EGI_GPU_PRECISION", "auto | f64 | f32"),
     ("EGI_GPU_LAYOUT", "auto | invocation | workgroup"),
     ("EGI_GPU_WORKGROUP", "invocations per workgroup of the invocation layout"),
-    ("EGI_GPU_WG_THREADS", "threads per instance of the workgroup layout (28 to the adapter's limit)"),
+    ("EGI_GPU_WG_THREADS", "threads per instance of the workgroup layout (36 to the adapter's limit)"),
 ];
 
 /// The wgpu backends' options. `Default` is auto everywhere and the adapter's dispatch plan.
@@ -27,7 +27,7 @@ pub struct GpuOptions {
     /// adapter's plan, 64 (`EGI_GPU_WORKGROUP`).
     pub workgroup_size: Option<u32>,
     /// Threads per instance of the workgroup-per-instance layout; None: the adapter's plan,
-    /// 28 (`EGI_GPU_WG_THREADS`).
+    /// 36 (`EGI_GPU_WG_THREADS`).
     pub threads_per_instance: Option<u32>,
 }
 

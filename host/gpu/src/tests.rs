@@ -740,7 +740,7 @@ fn filter_agrees_with_cpu_across_recording_gaps(pref: AdapterPreference, prec: P
 }
 
 /// Test sizes: the workgroup layout runs ~15× slower than the invocation one on lavapipe
-/// (one instance per workgroup of 28 threads that all redo the scalar work, on 8-lane SIMD),
+/// (one instance per workgroup of 36 threads that all redo the scalar work, on 8-lane SIMD),
 /// so its CI tests use fewer instances (the same drives, updates and budgets).
 fn wg_size(layout: LayoutPreference, invocation: usize, workgroup: usize) -> usize {
     if layout == LayoutPreference::Workgroup {
@@ -1200,10 +1200,11 @@ fn gpu_layout_choice() {
         Err(e) => assert!(e.to_string().contains("f64 only"), "{e}"),
     }
     let ctx = open(AdapterPreference::Software, Precision::F64);
-    let opts = GpuOptions { threads_per_instance: Some(16), ..layout_opts(LayoutPreference::Workgroup) };
+    // (28 covered the 7 × 7 blocks of the 21 states; the 24 states' 8 × 8 have 36 pairs)
+    let opts = GpuOptions { threads_per_instance: Some(28), ..layout_opts(LayoutPreference::Workgroup) };
     match GpuBatch::new(ctx, &opts) {
-        Ok(_) => panic!("16 threads cannot cover the 28 block pairs"),
-        Err(e) => assert!(e.to_string().contains("needs 28"), "{e}"),
+        Ok(_) => panic!("28 threads cannot cover the 36 block pairs"),
+        Err(e) => assert!(e.to_string().contains("needs 36"), "{e}"),
     }
     let auto =
         GpuBatch::new(open(AdapterPreference::Software, Precision::F64), &layout_opts(LayoutPreference::Auto)).unwrap();

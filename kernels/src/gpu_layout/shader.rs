@@ -106,6 +106,15 @@ fn int_consts() -> String {
     u("BA", BA);
     u("SG", SG);
     u("SA", SA);
+    u("MP", MP);
+    u("N_INS_STATES", N_INS_STATES);
+    // the covariance as N_BLK × N_BLK blocks of 3×3 (block (I, J) at index N_BLK·I + J, the
+    // diagonal block b at BLK_DIAG·b), and the N_BLK_PAIRS block pairs I ≤ J of its upper block
+    // triangle (the workgroup layout's threads)
+    u("N_BLK", N_BLOCKS);
+    u("N_BLK_SQ", N_BLOCKS * N_BLOCKS);
+    u("BLK_DIAG", N_BLOCKS + 1);
+    u("N_BLK_PAIRS", N_BLOCK_PAIRS);
     // block indices (state index / 3) used by the block-sparse covariance code
     u("B_POS", POS / 3);
     u("B_VEL", VEL / 3);
@@ -114,6 +123,7 @@ fn int_consts() -> String {
     u("B_BA", BA / 3);
     u("B_SG", SG / 3);
     u("B_SA", SA / 3);
+    u("B_MP", MP / 3);
     u("NONE_U32", NONE_U32 as usize);
     u("GNSS_WITHHELD", gnss_flags::WITHHELD as usize);
     u("GNSS_OUTAGE_TARGET", gnss_flags::OUTAGE_TARGET as usize);

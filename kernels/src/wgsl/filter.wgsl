@@ -1,4 +1,4 @@
-// The whole 21-state filter, one source for the three kernels (composed by
+// The whole 24-state filter (the paper's 21 states and the fixes' Gauss-Markov error MP), one source for the three kernels (composed by
 // gpu_layout::shader::filter_module*, preprocessor of gpu_layout::compose): mirror of
 // kernels/src/ekf.rs (system matrix, trapezoidal covariance propagation, Joseph update),
 // updates.rs (CUPT, ZUPT, NHC, ZIHR), filter_core.rs (push_imu / push_gnss, GNSS epochs
@@ -24,11 +24,12 @@
 // genuinely differs is in `#ifdef`s, with the same function names where only the argument
 // types differ (geodetic_plus_ned / ned_offset_m take df64 positions in f32).
 //
-// Covariance: 7×7 blocks of mat3x3<real> (block (I, J) holds rows 3I..3I+2, columns 3J..3J+2;
-// WGSL matrices are column-major, so P[3I+r][3J+c] = cov[7I+J][c][r]). Φ = I + F·dt is applied
-// block-sparsely (F has 15 non-zero 3×3 blocks plus the Gauss-Markov diagonal), so one
-// propagation is a few dozen 3×3 products and ~20 loop iterations; the storage copy is the
-// packed upper triangle (231 values; f32: hi parts then lo parts).
+// Covariance: N_BLK × N_BLK (8 × 8) blocks of mat3x3<real> (block (I, J) holds rows 3I..3I+2,
+// columns 3J..3J+2; WGSL matrices are column-major, so P[3I+r][3J+c] = cov[N_BLK·I+J][c][r];
+// the diagonal block b is cov[BLK_DIAG·b]). Φ = I + F·dt is applied block-sparsely (F has 15
+// non-zero 3×3 blocks plus the Gauss-Markov diagonal; none in the MP block, whose Φ is I), so
+// one propagation is a few dozen 3×3 products and ~20 loop iterations; the storage copy is the
+// packed upper triangle (N_COV_UNIQUE = 300 values; f32: hi parts then lo parts).
 // Needs the library of its precision (math, earth, rot, mech; f32: df64 too) and the generated
 // prelude/structs. The host sets the workgroup size through the override WG_SIZE.
 
@@ -62,20 +63,20 @@ const NO_BLOCK: u32 = 99u;
 
 #ifdef WG
 // ---- per-workgroup (per-instance) covariance and scratch
-var<workgroup> cov: array<mat3x3<f64>, 49>;
-var<workgroup> scratch: array<mat3x3<f64>, 49>;
+var<workgroup> cov: array<mat3x3<f64>, N_BLK_SQ>;
+var<workgroup> scratch: array<mat3x3<f64>, N_BLK_SQ>;
 var<workgroup> wg_word: u32;
 // ---- per-invocation copies of the scalar state (identical in every thread of a group)
 #else
 // ---- per-invocation working copies
-var<private> cov: array<mat3x3<real>, 49>;
+var<private> cov: array<mat3x3<real>, N_BLK_SQ>;
 #ifdef F32
 // P = cov + cov_lo (compensated: every change of P is computed in f32 and added to the
 // (hi, lo) pair by two_sum, so the small per-step increments are not rounded into P's
 // ulp; see filter_cov.wgsl)
-var<private> cov_lo: array<mat3x3<f32>, 49>;
+var<private> cov_lo: array<mat3x3<f32>, N_BLK_SQ>;
 #endif
-var<private> scratch: array<mat3x3<real>, 49>;
+var<private> scratch: array<mat3x3<real>, N_BLK_SQ>;
 #endif
 var<private> nav: NavNominal;
 var<private> mem: MechMemory;
@@ -83,7 +84,7 @@ var<private> st: GpuFilterState;
 var<private> prm: GpuParams;
 var<private> inst: u32;
 #ifdef WG
-// this thread's index in the group and its block pair (pi = 7: no pair)
+// this thread's index in the group and its block pair (pi = N_BLK: no pair)
 var<private> lid: u32;
 var<private> pi: u32;
 var<private> pj: u32;
@@ -304,8 +305,8 @@ fn half_q_dt(dt: real, coast: bool) -> HalfQ {
 // 0 if every variance is finite and ≥ 0, else the divergence reason (first offending state).
 // (WG: reads only; every thread gets the same answer, callers take thread 0's with uniform_u32.)
 fn check_variances() -> u32 {
-    for (var b = 0u; b < 7u; b = b + 1u) {
-        let m = cov[8u * b];
+    for (var b = 0u; b < N_BLK; b = b + 1u) {
+        let m = cov[BLK_DIAG * b];
         for (var k = 0u; k < 3u; k = k + 1u) {
             let d = m[k][k];
             if (!is_finite_d(d)) {
@@ -450,13 +451,13 @@ fn blk(i: u32, j: u32) -> mat3x3<real> {
     if (j == NO_BLOCK) {
         return mat3x3<real>();
     }
-    return cov[7u * i + j];
+    return cov[N_BLK * i + j];
 }
 
 // Joseph-form update (ekf::joseph_update) with dx = 0 before it; feeds dx back when accepted.
 // WG: called in uniform control flow by every thread; the scalar part (S, its Cholesky factor,
 // NIS, the gate and inflation) runs in every thread on the same workgroup data, and thread 0's
-// verdict is the group's; the block-row work is one row per thread (t < 7), P' by block pairs.
+// verdict is the group's; the block-row work is one row per thread (t < N_BLK), P' by block pairs.
 fn joseph(ms: Meas, g: Gate) -> Outcome {
     var o: Outcome;
     o.ok = false;
@@ -473,12 +474,12 @@ fn joseph(ms: Meas, g: Gate) -> Outcome {
     // U = P Hᵀ by block rows (scratch[i], 3 × m)
 #ifdef WG
     workgroupBarrier(); // earlier readers of scratch are done
-    if (lid < 7u) {
+    if (lid < N_BLK) {
         scratch[lid] = blk(lid, ms.b0) * t_h0 + blk(lid, ms.b1) * t_h1;
     }
     workgroupBarrier();
 #else
-    for (var i = 0u; i < 7u; i = i + 1u) {
+    for (var i = 0u; i < N_BLK; i = i + 1u) {
         scratch[i] = blk(i, ms.b0) * t_h0 + blk(i, ms.b1) * t_h1;
     }
 #endif
@@ -557,49 +558,49 @@ fn joseph(ms: Meas, g: Gate) -> Outcome {
 #endif
     o.accepted = true;
     let s_inv = transpose(linv) * linv;
-    // K = U S⁻¹ (block rows, into scratch[7 + i]); dx = K ν
-    var dx: array<vec3<real>, 7>;
+    // K = U S⁻¹ (block rows, into scratch[N_BLK + i]); dx = K ν
+    var dx: array<vec3<real>, N_BLK>;
 #ifdef WG
     // (dx in every thread, for the feedback)
-    for (var i = 0u; i < 7u; i = i + 1u) {
+    for (var i = 0u; i < N_BLK; i = i + 1u) {
         dx[i] = (scratch[i] * s_inv) * nu;
     }
-    if (lid < 7u) {
-        scratch[7u + lid] = scratch[lid] * s_inv;
+    if (lid < N_BLK) {
+        scratch[N_BLK + lid] = scratch[lid] * s_inv;
     }
     workgroupBarrier();
 #else
-    for (var i = 0u; i < 7u; i = i + 1u) {
+    for (var i = 0u; i < N_BLK; i = i + 1u) {
         let k_i = scratch[i] * s_inv;
-        scratch[7u + i] = k_i;
+        scratch[N_BLK + i] = k_i;
         dx[i] = k_i * nu;
     }
 #endif
-    // W = A Hᵀ with A = (I − KH)P = P − K Uᵀ, by block rows (scratch[14 + i])
+    // W = A Hᵀ with A = (I − KH)P = P − K Uᵀ, by block rows (scratch[2·N_BLK + i])
     let t_u0 = transpose(u0);
     let t_u1 = transpose(u1);
 #ifdef WG
-    if (lid < 7u) {
-        let k_i = scratch[7u + lid];
+    if (lid < N_BLK) {
+        let k_i = scratch[N_BLK + lid];
         let a0 = blk(lid, ms.b0) - k_i * t_u0;
         var w = a0 * t_h0;
         if (ms.b1 != NO_BLOCK) {
             let a1 = blk(lid, ms.b1) - k_i * t_u1;
             w = w + a1 * t_h1;
         }
-        scratch[14u + lid] = w;
+        scratch[2u * N_BLK + lid] = w;
     }
     workgroupBarrier();
 #else
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        let k_i = scratch[7u + i];
+    for (var i = 0u; i < N_BLK; i = i + 1u) {
+        let k_i = scratch[N_BLK + i];
         let a0 = blk(i, ms.b0) - k_i * t_u0;
         var w = a0 * t_h0;
         if (ms.b1 != NO_BLOCK) {
             let a1 = blk(i, ms.b1) - k_i * t_u1;
             w = w + a1 * t_h1;
         }
-        scratch[14u + i] = w;
+        scratch[2u * N_BLK + i] = w;
     }
 #endif
     // P' = A − W Kᵀ + K R Kᵀ, symmetrised
@@ -607,15 +608,15 @@ fn joseph(ms: Meas, g: Gate) -> Outcome {
 #ifdef WG
     // by block pairs: the pair's thread computes both halves (each block only needs its own
     // cov block and U, K, W, so it is in place without races)
-    if (pi < 7u) {
+    if (pi < N_BLK) {
         let p_ij = joseph_block(pi, pj, rm);
         if (pi == pj) {
-            cov[8u * pi] = 0.5lf * (p_ij + transpose(p_ij));
+            cov[BLK_DIAG * pi] = 0.5lf * (p_ij + transpose(p_ij));
         } else {
             let p_ji = joseph_block(pj, pi, rm);
             let sym = 0.5lf * (p_ij + transpose(p_ji));
-            cov[7u * pi + pj] = sym;
-            cov[7u * pj + pi] = transpose(sym);
+            cov[N_BLK * pi + pj] = sym;
+            cov[N_BLK * pj + pi] = transpose(sym);
         }
     }
     workgroupBarrier();
@@ -625,34 +626,34 @@ fn joseph(ms: Meas, g: Gate) -> Outcome {
     // with A = P − K Uᵀ: f32 computes only the change Δ = K R Kᵀ − K Uᵀ − W Kᵀ (from U, K, W;
     // no P needed) and adds it to P's (hi, lo) pair, upper blocks (the diagonal ones
     // symmetrised), mirrored into the lower ones
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        let k_i = scratch[7u + i];
-        let w_i = scratch[14u + i];
+    for (var i = 0u; i < N_BLK; i = i + 1u) {
+        let k_i = scratch[N_BLK + i];
+        let w_i = scratch[2u * N_BLK + i];
         let kr = k_i * rm;
-        for (var j = i; j < 7u; j = j + 1u) {
-            let t_kj = transpose(scratch[7u + j]);
+        for (var j = i; j < N_BLK; j = j + 1u) {
+            let t_kj = transpose(scratch[N_BLK + j]);
             var d_ij = kr * t_kj - k_i * transpose(scratch[j]) - w_i * t_kj;
             if (j == i) {
                 d_ij = 0.5f * (d_ij + transpose(d_ij));
             }
-            cov_acc(7u * i + j, d_ij);
+            cov_acc(N_BLK * i + j, d_ij);
             if (j != i) {
-                cov[7u * j + i] = transpose(cov[7u * i + j]);
-                cov_lo[7u * j + i] = transpose(cov_lo[7u * i + j]);
+                cov[N_BLK * j + i] = transpose(cov[N_BLK * i + j]);
+                cov_lo[N_BLK * j + i] = transpose(cov_lo[N_BLK * i + j]);
             }
         }
     }
 #else
-    // block by block (the upper blocks into scratch[21 + …] would need 28 slots: do it in
-    // place row by row, A[I][J] needs only cov[I][J] and U[J]), then symmetrised
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        let k_i = scratch[7u + i];
-        let w_i = scratch[14u + i];
+    // block by block (in place row by row, A[I][J] needs only cov[I][J] and U[J]), then
+    // symmetrised
+    for (var i = 0u; i < N_BLK; i = i + 1u) {
+        let k_i = scratch[N_BLK + i];
+        let w_i = scratch[2u * N_BLK + i];
         let kr = k_i * rm;
-        for (var j = 0u; j < 7u; j = j + 1u) {
-            let t_kj = transpose(scratch[7u + j]);
-            let a_ij = cov[7u * i + j] - k_i * transpose(scratch[j]);
-            cov[7u * i + j] = a_ij - w_i * t_kj + kr * t_kj;
+        for (var j = 0u; j < N_BLK; j = j + 1u) {
+            let t_kj = transpose(scratch[N_BLK + j]);
+            let a_ij = cov[N_BLK * i + j] - k_i * transpose(scratch[j]);
+            cov[N_BLK * i + j] = a_ij - w_i * t_kj + kr * t_kj;
         }
     }
     symmetrize_cov();
@@ -914,7 +915,7 @@ fn run_update(kind: u32, fi: u32, since_s: real) {
     var r_level = vec3<real>(0.0lf);
     let fault_on = prm.gnss_gate_chi2 <= 0.0lf && prm.gnss_robust_k0_chi2 > 0.0lf && prm.gnss_fault_step_chi2 > 0.0lf;
     if (kind == UPD_GNSS) {
-        let pb = cov[8u * B_POS];
+        let pb = cov[BLK_DIAG * B_POS];
         let p_h = vec2<real>(pb[0][0], pb[1][1]);
         r_level = gnss_r_level(fi);
         learn = prm.gnss_std_learn_fixes > 0.0lf && p_h.x + p_h.y < LEARN_P_OVER_R * (r_level.x + r_level.y);
@@ -963,7 +964,7 @@ fn run_update(kind: u32, fi: u32, since_s: real) {
             if (o.accepted) {
                 resid = build_meas(UPD_GNSS, fi, since_s).z.xy;
             }
-            let pb = cov[8u * B_POS];
+            let pb = cov[BLK_DIAG * B_POS];
             st.pf_valid = 1.0lf;
             st.pf_t_s = st.t_s;
             st.pf_resid_m[0] = resid.x;
@@ -1015,7 +1016,7 @@ fn filter_speed_ok() -> bool {
 #else
     let v = nav.vel_ned_m_s;
 #endif
-    let m = cov[8u * B_VEL];
+    let m = cov[BLK_DIAG * B_VEL];
     return sqrt(v.x * v.x + v.y * v.y) <= lim + 3.0lf * sqrt(m[0][0] + m[1][1]);
 }
 
@@ -1514,9 +1515,10 @@ fn push_imu(si: u32) -> bool {
 
 // ---------------------------------------------------------------- the batch loop
 #ifdef WG
-override WG_SIZE: u32 = 28u;
+override WG_SIZE: u32 = 36u;
 
-// One workgroup per instance (workgroup_id.x = instance − fd.first_instance); WG_SIZE ≥ 28.
+// One workgroup per instance (workgroup_id.x = instance − fd.first_instance); WG_SIZE ≥
+// N_BLK_PAIRS (36).
 @compute @workgroup_size(WG_SIZE)
 fn filter_run(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     // both exits are taken by the whole group (the same values for every thread)
@@ -1529,11 +1531,12 @@ fn filter_run(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
     if (st.done != 0u) {
         return;
     }
-    // block pair of this thread: the lid-th (I, J), I ≤ J, row by row; pi = 7 for lid ≥ 28
+    // block pair of this thread: the lid-th (I, J), I ≤ J, row by row; pi = N_BLK for
+    // lid ≥ N_BLK_PAIRS
     var k = lid;
     var i = 0u;
-    while (i < 7u && k >= 7u - i) {
-        k = k - (7u - i);
+    while (i < N_BLK && k >= N_BLK - i) {
+        k = k - (N_BLK - i);
         i = i + 1u;
     }
     pi = i;

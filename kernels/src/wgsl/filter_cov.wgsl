@@ -20,34 +20,34 @@ fn cov_acc(k: u32, d: mat3x3<f32>) {
 }
 
 fn add_half_q(q: HalfQ) {
-    cov_acc(8u * B_VEL, q.vel);
-    cov_acc(8u * B_ATT, q.att);
-    cov_acc(8u * B_BG, diag3(q.bg));
-    cov_acc(8u * B_BA, diag3(q.ba));
-    cov_acc(8u * B_SG, diag3(q.sg));
-    cov_acc(8u * B_SA, diag3(q.sa));
+    cov_acc(BLK_DIAG * B_VEL, q.vel);
+    cov_acc(BLK_DIAG * B_ATT, q.att);
+    cov_acc(BLK_DIAG * B_BG, diag3(q.bg));
+    cov_acc(BLK_DIAG * B_BA, diag3(q.ba));
+    cov_acc(BLK_DIAG * B_SG, diag3(q.sg));
+    cov_acc(BLK_DIAG * B_SA, diag3(q.sa));
 }
 
-// P += ½(Δ + Δᵀ) with Δ in scratch[0..49), compensated; the lower blocks are the mirrors of
-// the upper ones (hi and lo), so P stays exactly symmetric.
+// P += ½(Δ + Δᵀ) with Δ in scratch[0..N_BLK_SQ), compensated; the lower blocks are the
+// mirrors of the upper ones (hi and lo), so P stays exactly symmetric.
 fn cov_add_sym_scratch() {
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        cov_acc(8u * i, 0.5f * (scratch[8u * i] + transpose(scratch[8u * i])));
-        for (var j = i + 1u; j < 7u; j = j + 1u) {
-            cov_acc(7u * i + j, 0.5f * (scratch[7u * i + j] + transpose(scratch[7u * j + i])));
-            cov[7u * j + i] = transpose(cov[7u * i + j]);
-            cov_lo[7u * j + i] = transpose(cov_lo[7u * i + j]);
+    for (var i = 0u; i < N_BLK; i = i + 1u) {
+        cov_acc(BLK_DIAG * i, 0.5f * (scratch[BLK_DIAG * i] + transpose(scratch[BLK_DIAG * i])));
+        for (var j = i + 1u; j < N_BLK; j = j + 1u) {
+            cov_acc(N_BLK * i + j, 0.5f * (scratch[N_BLK * i + j] + transpose(scratch[N_BLK * j + i])));
+            cov[N_BLK * j + i] = transpose(cov[N_BLK * i + j]);
+            cov_lo[N_BLK * j + i] = transpose(cov_lo[N_BLK * i + j]);
         }
     }
 }
 #else
 fn add_half_q(q: HalfQ) {
-    cov[8u * B_VEL] = cov[8u * B_VEL] + q.vel;
-    cov[8u * B_ATT] = cov[8u * B_ATT] + q.att;
-    cov[8u * B_BG] = cov[8u * B_BG] + diag3(q.bg);
-    cov[8u * B_BA] = cov[8u * B_BA] + diag3(q.ba);
-    cov[8u * B_SG] = cov[8u * B_SG] + diag3(q.sg);
-    cov[8u * B_SA] = cov[8u * B_SA] + diag3(q.sa);
+    cov[BLK_DIAG * B_VEL] = cov[BLK_DIAG * B_VEL] + q.vel;
+    cov[BLK_DIAG * B_ATT] = cov[BLK_DIAG * B_ATT] + q.att;
+    cov[BLK_DIAG * B_BG] = cov[BLK_DIAG * B_BG] + diag3(q.bg);
+    cov[BLK_DIAG * B_BA] = cov[BLK_DIAG * B_BA] + diag3(q.ba);
+    cov[BLK_DIAG * B_SG] = cov[BLK_DIAG * B_SG] + diag3(q.sg);
+    cov[BLK_DIAG * B_SA] = cov[BLK_DIAG * B_SA] + diag3(q.sa);
 }
 #endif
 
@@ -60,28 +60,32 @@ fn add_half_q(q: HalfQ) {
 // systematic errors.
 fn propagate_cov(g: GBlocks, q: HalfQ) {
     add_half_q(q);
-    // scratch = Φ·A (F32: D = G·A), one block column J at a time
-    for (var j = 0u; j < 7u; j = j + 1u) {
-        let a_r = cov[7u * B_POS + j];
-        let a_v = cov[7u * B_VEL + j];
-        let a_p = cov[7u * B_ATT + j];
-        let a_bg = cov[7u * B_BG + j];
-        let a_ba = cov[7u * B_BA + j];
-        let a_sg = cov[7u * B_SG + j];
-        let a_sa = cov[7u * B_SA + j];
+    // scratch = Φ·A (F32: D = G·A), one block column J at a time; the fixes' Gauss-Markov
+    // error block MP has F = 0 (Φ = I there, its Gauss-Markov step is FilterCore's GNSS step):
+    // its rows of Φ·A are A's own (F32: of D, zero)
+    for (var j = 0u; j < N_BLK; j = j + 1u) {
+        let a_r = cov[N_BLK * B_POS + j];
+        let a_v = cov[N_BLK * B_VEL + j];
+        let a_p = cov[N_BLK * B_ATT + j];
+        let a_bg = cov[N_BLK * B_BG + j];
+        let a_ba = cov[N_BLK * B_BA + j];
+        let a_sg = cov[N_BLK * B_SG + j];
+        let a_sa = cov[N_BLK * B_SA + j];
 #ifdef F32
-        scratch[7u * B_POS + j] = g.rr * a_r + a_v * g.dt;
-        scratch[7u * B_VEL + j] = g.vr * a_r + g.vv * a_v + g.vp * a_p + g.vba * a_ba + g.vsa * a_sa;
-        scratch[7u * B_ATT + j] = g.pr * a_r + g.pv * a_v + g.pp * a_p + g.pbg * a_bg + g.psg * a_sg;
+        scratch[N_BLK * B_POS + j] = g.rr * a_r + a_v * g.dt;
+        scratch[N_BLK * B_VEL + j] = g.vr * a_r + g.vv * a_v + g.vp * a_p + g.vba * a_ba + g.vsa * a_sa;
+        scratch[N_BLK * B_ATT + j] = g.pr * a_r + g.pv * a_v + g.pp * a_p + g.pbg * a_bg + g.psg * a_sg;
+        scratch[N_BLK * B_MP + j] = mat3x3<f32>();
 #else
-        scratch[7u * B_POS + j] = a_r + g.rr * a_r + a_v * g.dt;
-        scratch[7u * B_VEL + j] = a_v + g.vr * a_r + g.vv * a_v + g.vp * a_p + g.vba * a_ba + g.vsa * a_sa;
-        scratch[7u * B_ATT + j] = a_p + g.pr * a_r + g.pv * a_v + g.pp * a_p + g.pbg * a_bg + g.psg * a_sg;
+        scratch[N_BLK * B_POS + j] = a_r + g.rr * a_r + a_v * g.dt;
+        scratch[N_BLK * B_VEL + j] = a_v + g.vr * a_r + g.vv * a_v + g.vp * a_p + g.vba * a_ba + g.vsa * a_sa;
+        scratch[N_BLK * B_ATT + j] = a_p + g.pr * a_r + g.pv * a_v + g.pp * a_p + g.pbg * a_bg + g.psg * a_sg;
+        scratch[N_BLK * B_MP + j] = cov[N_BLK * B_MP + j];
 #endif
-        scratch[7u * B_BG + j] = a_bg * g.gm.x;
-        scratch[7u * B_BA + j] = a_ba * g.gm.y;
-        scratch[7u * B_SG + j] = a_sg * g.gm.z;
-        scratch[7u * B_SA + j] = a_sa * g.gm.w;
+        scratch[N_BLK * B_BG + j] = a_bg * g.gm.x;
+        scratch[N_BLK * B_BA + j] = a_ba * g.gm.y;
+        scratch[N_BLK * B_SG + j] = a_sg * g.gm.z;
+        scratch[N_BLK * B_SA + j] = a_sa * g.gm.w;
     }
     // cov = scratch·Φᵀ, one block row I at a time: (M Φᵀ)[I][J] = M[I][J] + Σ_K M[I][K] G[J][K]ᵀ
     // (F32: scratch = Δ = D + M Gᵀ with M = Φ A = A + D: (M Φᵀ − A)[I][J] = D[I][J] + Σ_K M[I][K] G[J][K]ᵀ)
@@ -96,47 +100,49 @@ fn propagate_cov(g: GBlocks, q: HalfQ) {
     let t_pp = transpose(g.pp);
     let t_pbg = transpose(g.pbg);
     let t_psg = transpose(g.psg);
-    for (var i = 0u; i < 7u; i = i + 1u) {
+    for (var i = 0u; i < N_BLK; i = i + 1u) {
 #ifdef F32
-        let d_r = scratch[7u * i + B_POS];
-        let d_v = scratch[7u * i + B_VEL];
-        let d_p = scratch[7u * i + B_ATT];
-        let d_bg = scratch[7u * i + B_BG];
-        let d_ba = scratch[7u * i + B_BA];
-        let d_sg = scratch[7u * i + B_SG];
-        let d_sa = scratch[7u * i + B_SA];
-        let m_r = cov[7u * i + B_POS] + d_r;
-        let m_v = cov[7u * i + B_VEL] + d_v;
-        let m_p = cov[7u * i + B_ATT] + d_p;
-        let m_bg = cov[7u * i + B_BG] + d_bg;
-        let m_ba = cov[7u * i + B_BA] + d_ba;
-        let m_sg = cov[7u * i + B_SG] + d_sg;
-        let m_sa = cov[7u * i + B_SA] + d_sa;
-        scratch[7u * i + B_POS] = d_r + m_r * t_rr + m_v * g.dt;
-        scratch[7u * i + B_VEL] = d_v + m_r * t_vr + m_v * t_vv + m_p * t_vp + m_ba * t_vba + m_sa * t_vsa;
-        scratch[7u * i + B_ATT] = d_p + m_r * t_pr + m_v * t_pv + m_p * t_pp + m_bg * t_pbg + m_sg * t_psg;
-        scratch[7u * i + B_BG] = d_bg + m_bg * g.gm.x;
-        scratch[7u * i + B_BA] = d_ba + m_ba * g.gm.y;
-        scratch[7u * i + B_SG] = d_sg + m_sg * g.gm.z;
-        scratch[7u * i + B_SA] = d_sa + m_sa * g.gm.w;
+        let d_r = scratch[N_BLK * i + B_POS];
+        let d_v = scratch[N_BLK * i + B_VEL];
+        let d_p = scratch[N_BLK * i + B_ATT];
+        let d_bg = scratch[N_BLK * i + B_BG];
+        let d_ba = scratch[N_BLK * i + B_BA];
+        let d_sg = scratch[N_BLK * i + B_SG];
+        let d_sa = scratch[N_BLK * i + B_SA];
+        let m_r = cov[N_BLK * i + B_POS] + d_r;
+        let m_v = cov[N_BLK * i + B_VEL] + d_v;
+        let m_p = cov[N_BLK * i + B_ATT] + d_p;
+        let m_bg = cov[N_BLK * i + B_BG] + d_bg;
+        let m_ba = cov[N_BLK * i + B_BA] + d_ba;
+        let m_sg = cov[N_BLK * i + B_SG] + d_sg;
+        let m_sa = cov[N_BLK * i + B_SA] + d_sa;
+        scratch[N_BLK * i + B_POS] = d_r + m_r * t_rr + m_v * g.dt;
+        scratch[N_BLK * i + B_VEL] = d_v + m_r * t_vr + m_v * t_vv + m_p * t_vp + m_ba * t_vba + m_sa * t_vsa;
+        scratch[N_BLK * i + B_ATT] = d_p + m_r * t_pr + m_v * t_pv + m_p * t_pp + m_bg * t_pbg + m_sg * t_psg;
+        scratch[N_BLK * i + B_BG] = d_bg + m_bg * g.gm.x;
+        scratch[N_BLK * i + B_BA] = d_ba + m_ba * g.gm.y;
+        scratch[N_BLK * i + B_SG] = d_sg + m_sg * g.gm.z;
+        scratch[N_BLK * i + B_SA] = d_sa + m_sa * g.gm.w;
+        // (MP column: Δ = D there, already in scratch)
     }
     // P ← A + ½(Δ + Δᵀ) (the symmetrisation), then + ½dtQ
     cov_add_sym_scratch();
 #else
-        let m_r = scratch[7u * i + B_POS];
-        let m_v = scratch[7u * i + B_VEL];
-        let m_p = scratch[7u * i + B_ATT];
-        let m_bg = scratch[7u * i + B_BG];
-        let m_ba = scratch[7u * i + B_BA];
-        let m_sg = scratch[7u * i + B_SG];
-        let m_sa = scratch[7u * i + B_SA];
-        cov[7u * i + B_POS] = m_r + m_r * t_rr + m_v * g.dt;
-        cov[7u * i + B_VEL] = m_v + m_r * t_vr + m_v * t_vv + m_p * t_vp + m_ba * t_vba + m_sa * t_vsa;
-        cov[7u * i + B_ATT] = m_p + m_r * t_pr + m_v * t_pv + m_p * t_pp + m_bg * t_pbg + m_sg * t_psg;
-        cov[7u * i + B_BG] = m_bg * g.gm.x;
-        cov[7u * i + B_BA] = m_ba * g.gm.y;
-        cov[7u * i + B_SG] = m_sg * g.gm.z;
-        cov[7u * i + B_SA] = m_sa * g.gm.w;
+        let m_r = scratch[N_BLK * i + B_POS];
+        let m_v = scratch[N_BLK * i + B_VEL];
+        let m_p = scratch[N_BLK * i + B_ATT];
+        let m_bg = scratch[N_BLK * i + B_BG];
+        let m_ba = scratch[N_BLK * i + B_BA];
+        let m_sg = scratch[N_BLK * i + B_SG];
+        let m_sa = scratch[N_BLK * i + B_SA];
+        cov[N_BLK * i + B_POS] = m_r + m_r * t_rr + m_v * g.dt;
+        cov[N_BLK * i + B_VEL] = m_v + m_r * t_vr + m_v * t_vv + m_p * t_vp + m_ba * t_vba + m_sa * t_vsa;
+        cov[N_BLK * i + B_ATT] = m_p + m_r * t_pr + m_v * t_pv + m_p * t_pp + m_bg * t_pbg + m_sg * t_psg;
+        cov[N_BLK * i + B_BG] = m_bg * g.gm.x;
+        cov[N_BLK * i + B_BA] = m_ba * g.gm.y;
+        cov[N_BLK * i + B_SG] = m_sg * g.gm.z;
+        cov[N_BLK * i + B_SA] = m_sa * g.gm.w;
+        cov[N_BLK * i + B_MP] = scratch[N_BLK * i + B_MP];
     }
     symmetrize_cov();
 #endif
@@ -146,12 +152,12 @@ fn propagate_cov(g: GBlocks, q: HalfQ) {
 #ifndef F32
 // cov ← ½(cov + covᵀ)
 fn symmetrize_cov() {
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        cov[8u * i] = 0.5lf * (cov[8u * i] + transpose(cov[8u * i]));
-        for (var j = i + 1u; j < 7u; j = j + 1u) {
-            let s = 0.5lf * (cov[7u * i + j] + transpose(cov[7u * j + i]));
-            cov[7u * i + j] = s;
-            cov[7u * j + i] = transpose(s);
+    for (var i = 0u; i < N_BLK; i = i + 1u) {
+        cov[BLK_DIAG * i] = 0.5lf * (cov[BLK_DIAG * i] + transpose(cov[BLK_DIAG * i]));
+        for (var j = i + 1u; j < N_BLK; j = j + 1u) {
+            let s = 0.5lf * (cov[N_BLK * i + j] + transpose(cov[N_BLK * j + i]));
+            cov[N_BLK * i + j] = s;
+            cov[N_BLK * j + i] = transpose(s);
         }
     }
 }
@@ -174,11 +180,11 @@ fn load_cov() {
             let l = f_cov[base + N_COV_UNIQUE + k];
 #endif
             k = k + 1u;
-            cov[7u * (i / 3u) + j / 3u][j % 3u][i % 3u] = v;
-            cov[7u * (j / 3u) + i / 3u][i % 3u][j % 3u] = v;
+            cov[N_BLK * (i / 3u) + j / 3u][j % 3u][i % 3u] = v;
+            cov[N_BLK * (j / 3u) + i / 3u][i % 3u][j % 3u] = v;
 #ifdef F32
-            cov_lo[7u * (i / 3u) + j / 3u][j % 3u][i % 3u] = l;
-            cov_lo[7u * (j / 3u) + i / 3u][i % 3u][j % 3u] = l;
+            cov_lo[N_BLK * (i / 3u) + j / 3u][j % 3u][i % 3u] = l;
+            cov_lo[N_BLK * (j / 3u) + i / 3u][i % 3u][j % 3u] = l;
 #endif
         }
     }
@@ -193,9 +199,9 @@ fn store_cov() {
     var k = 0u;
     for (var i = 0u; i < N_STATES; i = i + 1u) {
         for (var j = i; j < N_STATES; j = j + 1u) {
-            f_cov[base + k] = cov[7u * (i / 3u) + j / 3u][j % 3u][i % 3u];
+            f_cov[base + k] = cov[N_BLK * (i / 3u) + j / 3u][j % 3u][i % 3u];
 #ifdef F32
-            f_cov[base + N_COV_UNIQUE + k] = cov_lo[7u * (i / 3u) + j / 3u][j % 3u][i % 3u];
+            f_cov[base + N_COV_UNIQUE + k] = cov_lo[N_BLK * (i / 3u) + j / 3u][j % 3u][i % 3u];
 #endif
             k = k + 1u;
         }

@@ -1,11 +1,13 @@
 // Covariance of the f64 workgroup layout (one workgroup per instance, WG): P and the scratch
-// blocks in workgroup memory (2 × 49 mat3x3<f64>, 9.4 KB), the work split over the group.
-// * Thread t < 28 owns the block pair (I, J), I ≤ J, of the upper block triangle (28 pairs) and
+// blocks in workgroup memory (2 × N_BLK_SQ = 2 × 64 mat3x3<f64>, 12.3 KB), the work split over
+// the group.
+// * Thread t < N_BLK_PAIRS (36) owns the block pair (I, J), I ≤ J, of the upper block triangle and
 //   computes both (I, J) and (J, I) of each product, so that the symmetrisation ½(M + Mᵀ) of
 //   the product is done by the thread that computed both halves (the same expressions in the
 //   same order as filter_cov.wgsl's propagate_cov + symmetrize_cov and filter.wgsl's Joseph
-//   loop + symmetrize_cov); threads t < 7 do the block-row work of the update (U = PHᵀ,
-//   K = US⁻¹, W = AHᵀ, in filter.wgsl's joseph); threads t < 21 load/store one packed row each.
+//   loop + symmetrize_cov); threads t < N_BLK do the block-row work of the update (U = PHᵀ,
+//   K = US⁻¹, W = AHᵀ, in filter.wgsl's joseph); threads t < N_STATES load/store one packed
+//   row each.
 // * Every function here is called in uniform control flow by every thread of the group.
 
 // Thread 0's value of x, for every thread of the group (barrier, load, barrier).
@@ -16,7 +18,7 @@ fn uniform_u32(x: u32) -> u32 {
     return workgroupUniformLoad(&wg_word);
 }
 
-// ½dtQ block of diagonal block b (filter_cov.wgsl's add_half_q; POS has none)
+// ½dtQ block of diagonal block b (filter_cov.wgsl's add_half_q; POS and MP have none)
 fn add_half_q_block(b: u32, m: mat3x3<f64>, q: HalfQ) -> mat3x3<f64> {
     switch (b) {
         case B_VEL: { return m + q.vel; }
@@ -29,92 +31,94 @@ fn add_half_q_block(b: u32, m: mat3x3<f64>, q: HalfQ) -> mat3x3<f64> {
     }
 }
 
-// (Φ·A)[I][J] with A = cov (filter_cov.wgsl's first loop of propagate_cov)
+// (Φ·A)[I][J] with A = cov (filter_cov.wgsl's first loop of propagate_cov; Φ = I on MP)
 fn phi_a_block(g: GBlocks, i: u32, j: u32) -> mat3x3<f64> {
     switch (i) {
         case B_POS: {
-            let a_r = cov[7u * B_POS + j];
-            let a_v = cov[7u * B_VEL + j];
+            let a_r = cov[N_BLK * B_POS + j];
+            let a_v = cov[N_BLK * B_VEL + j];
             return a_r + g.rr * a_r + a_v * g.dt;
         }
         case B_VEL: {
-            let a_r = cov[7u * B_POS + j];
-            let a_v = cov[7u * B_VEL + j];
-            let a_p = cov[7u * B_ATT + j];
-            let a_ba = cov[7u * B_BA + j];
-            let a_sa = cov[7u * B_SA + j];
+            let a_r = cov[N_BLK * B_POS + j];
+            let a_v = cov[N_BLK * B_VEL + j];
+            let a_p = cov[N_BLK * B_ATT + j];
+            let a_ba = cov[N_BLK * B_BA + j];
+            let a_sa = cov[N_BLK * B_SA + j];
             return a_v + g.vr * a_r + g.vv * a_v + g.vp * a_p + g.vba * a_ba + g.vsa * a_sa;
         }
         case B_ATT: {
-            let a_r = cov[7u * B_POS + j];
-            let a_v = cov[7u * B_VEL + j];
-            let a_p = cov[7u * B_ATT + j];
-            let a_bg = cov[7u * B_BG + j];
-            let a_sg = cov[7u * B_SG + j];
+            let a_r = cov[N_BLK * B_POS + j];
+            let a_v = cov[N_BLK * B_VEL + j];
+            let a_p = cov[N_BLK * B_ATT + j];
+            let a_bg = cov[N_BLK * B_BG + j];
+            let a_sg = cov[N_BLK * B_SG + j];
             return a_p + g.pr * a_r + g.pv * a_v + g.pp * a_p + g.pbg * a_bg + g.psg * a_sg;
         }
-        case B_BG: { return cov[7u * B_BG + j] * g.gm.x; }
-        case B_BA: { return cov[7u * B_BA + j] * g.gm.y; }
-        case B_SG: { return cov[7u * B_SG + j] * g.gm.z; }
-        default: { return cov[7u * B_SA + j] * g.gm.w; }
+        case B_BG: { return cov[N_BLK * B_BG + j] * g.gm.x; }
+        case B_BA: { return cov[N_BLK * B_BA + j] * g.gm.y; }
+        case B_SG: { return cov[N_BLK * B_SG + j] * g.gm.z; }
+        case B_SA: { return cov[N_BLK * B_SA + j] * g.gm.w; }
+        default: { return cov[N_BLK * B_MP + j]; }
     }
 }
 
-// (M·Φᵀ)[I][J] with M = scratch (filter_cov.wgsl's second loop of propagate_cov)
+// (M·Φᵀ)[I][J] with M = scratch (filter_cov.wgsl's second loop of propagate_cov; Φ = I on MP)
 fn a_phit_block(g: GBlocks, i: u32, j: u32) -> mat3x3<f64> {
     switch (j) {
         case B_POS: {
-            let m_r = scratch[7u * i + B_POS];
-            let m_v = scratch[7u * i + B_VEL];
+            let m_r = scratch[N_BLK * i + B_POS];
+            let m_v = scratch[N_BLK * i + B_VEL];
             return m_r + m_r * transpose(g.rr) + m_v * g.dt;
         }
         case B_VEL: {
-            let m_r = scratch[7u * i + B_POS];
-            let m_v = scratch[7u * i + B_VEL];
-            let m_p = scratch[7u * i + B_ATT];
-            let m_ba = scratch[7u * i + B_BA];
-            let m_sa = scratch[7u * i + B_SA];
+            let m_r = scratch[N_BLK * i + B_POS];
+            let m_v = scratch[N_BLK * i + B_VEL];
+            let m_p = scratch[N_BLK * i + B_ATT];
+            let m_ba = scratch[N_BLK * i + B_BA];
+            let m_sa = scratch[N_BLK * i + B_SA];
             return m_v + m_r * transpose(g.vr) + m_v * transpose(g.vv) + m_p * transpose(g.vp) + m_ba * transpose(g.vba) + m_sa * transpose(g.vsa);
         }
         case B_ATT: {
-            let m_r = scratch[7u * i + B_POS];
-            let m_v = scratch[7u * i + B_VEL];
-            let m_p = scratch[7u * i + B_ATT];
-            let m_bg = scratch[7u * i + B_BG];
-            let m_sg = scratch[7u * i + B_SG];
+            let m_r = scratch[N_BLK * i + B_POS];
+            let m_v = scratch[N_BLK * i + B_VEL];
+            let m_p = scratch[N_BLK * i + B_ATT];
+            let m_bg = scratch[N_BLK * i + B_BG];
+            let m_sg = scratch[N_BLK * i + B_SG];
             return m_p + m_r * transpose(g.pr) + m_v * transpose(g.pv) + m_p * transpose(g.pp) + m_bg * transpose(g.pbg) + m_sg * transpose(g.psg);
         }
-        case B_BG: { return scratch[7u * i + B_BG] * g.gm.x; }
-        case B_BA: { return scratch[7u * i + B_BA] * g.gm.y; }
-        case B_SG: { return scratch[7u * i + B_SG] * g.gm.z; }
-        default: { return scratch[7u * i + B_SA] * g.gm.w; }
+        case B_BG: { return scratch[N_BLK * i + B_BG] * g.gm.x; }
+        case B_BA: { return scratch[N_BLK * i + B_BA] * g.gm.y; }
+        case B_SG: { return scratch[N_BLK * i + B_SG] * g.gm.z; }
+        case B_SA: { return scratch[N_BLK * i + B_SA] * g.gm.w; }
+        default: { return scratch[N_BLK * i + B_MP]; }
     }
 }
 
-// P ← Φ (P + ½dtQ) Φᵀ + ½dtQ, symmetrised (ekf::propagate_covariance), over the 28 pairs.
+// P ← Φ (P + ½dtQ) Φᵀ + ½dtQ, symmetrised (ekf::propagate_covariance), over the N_BLK_PAIRS pairs.
 // Called in uniform control flow by every thread.
 fn propagate_cov(g: GBlocks, q: HalfQ) {
     workgroupBarrier(); // earlier readers of cov (variance checks) are done
-    if (pi < 7u && pi == pj) {
-        cov[8u * pi] = add_half_q_block(pi, cov[8u * pi], q);
+    if (pi < N_BLK && pi == pj) {
+        cov[BLK_DIAG * pi] = add_half_q_block(pi, cov[BLK_DIAG * pi], q);
     }
     workgroupBarrier();
-    if (pi < 7u) {
-        scratch[7u * pi + pj] = phi_a_block(g, pi, pj);
+    if (pi < N_BLK) {
+        scratch[N_BLK * pi + pj] = phi_a_block(g, pi, pj);
         if (pi != pj) {
-            scratch[7u * pj + pi] = phi_a_block(g, pj, pi);
+            scratch[N_BLK * pj + pi] = phi_a_block(g, pj, pi);
         }
     }
     workgroupBarrier();
-    if (pi < 7u) {
+    if (pi < N_BLK) {
         let c_ij = a_phit_block(g, pi, pj);
         if (pi == pj) {
-            cov[8u * pi] = add_half_q_block(pi, 0.5lf * (c_ij + transpose(c_ij)), q);
+            cov[BLK_DIAG * pi] = add_half_q_block(pi, 0.5lf * (c_ij + transpose(c_ij)), q);
         } else {
             let c_ji = a_phit_block(g, pj, pi);
             let s = 0.5lf * (c_ij + transpose(c_ji));
-            cov[7u * pi + pj] = s;
-            cov[7u * pj + pi] = transpose(s);
+            cov[N_BLK * pi + pj] = s;
+            cov[N_BLK * pj + pi] = transpose(s);
         }
     }
     workgroupBarrier();
@@ -122,11 +126,11 @@ fn propagate_cov(g: GBlocks, q: HalfQ) {
 
 // P'[I][J] = A − W Kᵀ + K R Kᵀ with A = P − K Uᵀ (the invocation layout's in-place Joseph loop in filter.wgsl)
 fn joseph_block(i: u32, j: u32, rm: mat3x3<f64>) -> mat3x3<f64> {
-    let k_i = scratch[7u + i];
-    let w_i = scratch[14u + i];
+    let k_i = scratch[N_BLK + i];
+    let w_i = scratch[2u * N_BLK + i];
     let kr = k_i * rm;
-    let t_kj = transpose(scratch[7u + j]);
-    let a_ij = cov[7u * i + j] - k_i * transpose(scratch[j]);
+    let t_kj = transpose(scratch[N_BLK + j]);
+    let a_ij = cov[N_BLK * i + j] - k_i * transpose(scratch[j]);
     return a_ij - w_i * t_kj + kr * t_kj;
 }
 
@@ -137,15 +141,15 @@ const JOSEPH_REJECT: u32 = 1u;
 const JOSEPH_ACCEPT: u32 = 2u;
 
 // ---------------------------------------------------------------- load / store
-// Thread t < 21 moves packed row t (21 − t values, row start t(43 − t)/2).
+// Thread t < N_STATES moves packed row t (N_STATES − t values, row start t(2·N_STATES + 1 − t)/2).
 fn load_cov() {
     if (lid < N_STATES) {
         let i = lid;
         let base = inst * N_COV_UNIQUE + (i * (2u * N_STATES + 1u - i)) / 2u;
         for (var j = i; j < N_STATES; j = j + 1u) {
             let v = f_cov[base + j - i];
-            cov[7u * (i / 3u) + j / 3u][j % 3u][i % 3u] = v;
-            cov[7u * (j / 3u) + i / 3u][i % 3u][j % 3u] = v;
+            cov[N_BLK * (i / 3u) + j / 3u][j % 3u][i % 3u] = v;
+            cov[N_BLK * (j / 3u) + i / 3u][i % 3u][j % 3u] = v;
         }
     }
     workgroupBarrier();
@@ -157,7 +161,7 @@ fn store_cov() {
         let i = lid;
         let base = inst * N_COV_UNIQUE + (i * (2u * N_STATES + 1u - i)) / 2u;
         for (var j = i; j < N_STATES; j = j + 1u) {
-            f_cov[base + j - i] = cov[7u * (i / 3u) + j / 3u][j % 3u][i % 3u];
+            f_cov[base + j - i] = cov[N_BLK * (i / 3u) + j / 3u][j % 3u][i % 3u];
         }
     }
 }

@@ -42,7 +42,7 @@ fn is_finite_d(x: f32) -> bool {
 }
 
 // feedback of kernels/src/filter_core.rs
-fn feedback(dx: array<vec3<f32>, 7>) {
+fn feedback(dx: array<vec3<f32>, N_BLK>) {
     let p = geodetic_plus_ned(nav.lat, nav.lon, nav.h, -dx[B_POS]);
     nav.lat = p.lat;
     nav.lon = p.lon;
@@ -478,8 +478,8 @@ fn record_traj() {
     p.imu_err = st.imu_err;
     var nav_blocks = array<u32, 3>(B_POS, B_VEL, B_ATT);
     for (var b = 0u; b < 3u; b = b + 1u) {
-        let d = cov[8u * nav_blocks[b]];
-        let l = cov_lo[8u * nav_blocks[b]];
+        let d = cov[BLK_DIAG * nav_blocks[b]];
+        let l = cov_lo[BLK_DIAG * nav_blocks[b]];
         p.cov_nav_hi[3u * b] = d[0][0];
         p.cov_nav_hi[3u * b + 1u] = d[1][1];
         p.cov_nav_hi[3u * b + 2u] = d[2][2];
@@ -487,8 +487,8 @@ fn record_traj() {
         p.cov_nav_lo[3u * b + 1u] = l[1][1];
         p.cov_nav_lo[3u * b + 2u] = l[2][2];
     }
-    p.cov_nav_hi[9] = cov[8u * B_ATT][1][0];
-    p.cov_nav_lo[9] = cov_lo[8u * B_ATT][1][0];
+    p.cov_nav_hi[9] = cov[BLK_DIAG * B_ATT][1][0];
+    p.cov_nav_lo[9] = cov_lo[BLK_DIAG * B_ATT][1][0];
     for (var u = 0u; u < 4u; u = u + 1u) {
         p.stats[4u * u] = st.stats[8u * u];
         p.stats[4u * u + 1u] = st.stats[8u * u + 1u];

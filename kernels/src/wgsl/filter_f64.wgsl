@@ -8,7 +8,7 @@ fn is_finite_d(x: f64) -> bool {
 }
 
 // feedback of kernels/src/filter_core.rs
-fn feedback(dx: array<vec3<f64>, 7>) {
+fn feedback(dx: array<vec3<f64>, N_BLK>) {
     let p = geodetic_plus_ned(nav.lat_rad, nav.lon_rad, nav.h_m, -dx[B_POS]);
     nav.lat_rad = p.x;
     nav.lon_rad = p.y;
@@ -347,12 +347,12 @@ fn record_traj() {
     p.imu_err = st.imu_err;
     var nav_blocks = array<u32, 3>(B_POS, B_VEL, B_ATT);
     for (var b = 0u; b < 3u; b = b + 1u) {
-        let d = cov[8u * nav_blocks[b]];
+        let d = cov[BLK_DIAG * nav_blocks[b]];
         p.cov_nav[3u * b] = d[0][0];
         p.cov_nav[3u * b + 1u] = d[1][1];
         p.cov_nav[3u * b + 2u] = d[2][2];
     }
-    p.cov_nav[9] = cov[8u * B_ATT][1][0];
+    p.cov_nav[9] = cov[BLK_DIAG * B_ATT][1][0];
     for (var u = 0u; u < 4u; u = u + 1u) {
         p.stats[2u * u] = st.stats[4u * u];
         p.stats[2u * u + 1u] = st.stats[4u * u + 1u];
