@@ -340,8 +340,8 @@ pub fn export_to_kf_gins(
         lost.push(format!("χ² gate {} ({})", u.gnss_gate_chi2, if u.gnss_gate_inflate { "inflate" } else { "reject" }));
     } else if u.gnss_judged() {
         lost.push(format!(
-            "GNSS judgment: IGG-III on each fix's NIS, full weight up to {}, down-weighted up to {}, excluded beyond, the way back (R × NIS/{}) after {} consecutive exclusions",
-            u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2, u.gnss_robust_k0_chi2, u.gnss_robust_way_back_n
+            "GNSS judgment: IGG-III on each fix's NIS, full weight up to {}, down-weighted up to {}, excluded beyond, the way back (R × max(1, NIS·(1 + a)/{} − a), a = tr(HPHᵀ)/tr(R): the NIS brought to {}) after {} consecutive exclusions",
+            u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2, u.gnss_robust_k0_chi2, u.gnss_robust_k0_chi2, u.gnss_robust_way_back_n
         ));
         if u.gnss_fault_step_chi2 > 0.0 {
             lost.push(format!(
@@ -354,6 +354,12 @@ pub fn export_to_kf_gins(
         lost.push(format!(
             "the fixes' own noise learned per solution type over {} fixes where the filter's variance is below a tenth of the fix's: a scale on the reported variance and the lag-1 correlation ρ of consecutive fixes' errors, R × scale × (1 + ρ)/(1 − ρ)",
             u.gnss_std_learn_fixes
+        ));
+    }
+    if u.gnss_multipath_std_scale > 0.0 && u.gnss_multipath_tau_s > 0.0 {
+        lost.push(format!(
+            "the fixes' own slowly varying error as a first-order Gauss-Markov state (north and east, after KF-GINS's 21): σ {} × the fix's horizontal σ as weighted, τ {} s, started afresh at each change of solution type; the fix measures position + that error",
+            u.gnss_multipath_std_scale, u.gnss_multipath_tau_s
         ));
     }
     let shifted = if let (Some(p), true) = (&shifted_imu, tau_ms != 0.0) {

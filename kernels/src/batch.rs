@@ -364,7 +364,7 @@ fn propagate_lanes_generic<const L: usize, const FMA: bool>(
                         for l in 0..L {
                             acc[jj][l] += kq.att[($i as usize).wrapping_sub(ATT)][j - ATT][l];
                         }
-                    } else if $i == j && $i >= BG {
+                    } else if $i == j && $i >= BG && $i < N_INS_STATES {
                         for l in 0..L {
                             acc[jj][l] += kq.imu_diag[($i as usize).wrapping_sub(BG)][l];
                         }
@@ -651,12 +651,25 @@ impl<const L: usize> CovStore for LaneSlot<'_, L> {
         }
         Ok(o)
     }
+    fn scale_block(&mut self, _t_s: f64, blk: usize, phi: f64, var_add: [f64; 3]) {
+        // `filter::scale_block`'s operations in its order, on this lane
+        let (p, l) = (&mut self.p.0, self.l);
+        for i in blk..blk + 3 {
+            for j in 0..NS {
+                p[i][j][l] *= phi;
+                p[j][i][l] *= phi;
+            }
+        }
+        for (k, v) in var_add.iter().enumerate() {
+            p[blk + k][blk + k][l] += v;
+        }
+    }
     fn var(&self, i: usize) -> f64 {
         self.p.0[i][i][self.l]
     }
 }
 
-/// `L` instances of the 21-state EKF on one IMU stream, each with its own parameters (τ
+/// `L` instances of the EKF on one IMU stream, each with its own parameters (τ
 /// included); `push_imu` steps all of them. Semantics per lane are `filter::Filter`'s.
 pub struct BatchFilter<const L: usize> {
     lanes: Vec<Lane>,

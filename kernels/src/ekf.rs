@@ -1,4 +1,4 @@
-//! The 21-state error model: the sparse system matrix F, covariance propagation with
+//! The error model (the paper's 21 states and the fixes' Gauss-Markov error, `state`): the sparse system matrix F, covariance propagation with
 //! Φ = I + F·dt and trapezoidal Q, and the Joseph-form measurement update.
 //!
 //! Conventions: δx = x̂ − x for every state; φ with ned_from_body_est = (I − φ×)·ned_from_body.
@@ -354,9 +354,13 @@ pub enum Gate {
     /// full weight for d ≤ k0, weight w = (k0/d)·((k1 − d)/(k1 − k0))² (R / w) for
     /// k0 < d ≤ k1, excluded beyond k1 (and where w < [`IGG3_MIN_WEIGHT`]), with k0² =
     /// `k0_chi2` and k1² = `k1_chi2`. With `way_back` (a run of measurements that keeps
-    /// disagreeing) every update beyond k0 is applied Huber-style, R × NIS/k0²: its NIS brought
-    /// to k0², a bounded pull towards the measurements, so the filter cannot lock itself onto a
-    /// wrong state by excluding everything that would correct it.
+    /// disagreeing) every update beyond k0 is applied Huber-style with its NIS brought to k0²,
+    /// a bounded pull towards the measurements, so the filter cannot lock itself onto a wrong
+    /// state by excluding everything that would correct it: R × max(1, NIS·(1 + a)/k0² − a)
+    /// with a = tr(HPHᵀ)/tr(R), which gives NIS k0² exactly where HPHᵀ ∝ R, also where the
+    /// filter's own variance dominates S (after a run of exclusions P has grown beside a
+    /// centimetre RTK fix: R × NIS/k0² alone would leave S as it was and take the whole
+    /// innovation in one step).
     Igg3 { k0_chi2: f64, k1_chi2: f64, way_back: bool },
     /// Never applied (its NIS still computed and recorded): a GNSS fix on the judgment's fault
     /// track.
@@ -364,8 +368,10 @@ pub enum Gate {
 }
 
 impl Gate {
-    /// The factor on R for an update of this NIS, None when it is not applied.
-    pub fn r_scale(&self, nis: f64) -> Option<f64> {
+    /// The factor on R for an update of this NIS, None when it is not applied;
+    /// `hph_over_r` = tr(HPHᵀ)/tr(R), the share of the filter's own variance in S (only the
+    /// way back uses it).
+    pub fn r_scale(&self, nis: f64, hph_over_r: f64) -> Option<f64> {
         match *self {
             Gate::Open => Some(1.0),
             Gate::Closed => None,
@@ -382,7 +388,8 @@ impl Gate {
                 if nis <= k0_chi2 {
                     Some(1.0)
                 } else if way_back {
-                    Some(nis / k0_chi2)
+                    let a = hph_over_r;
+                    Some((nis * (1.0 + a) / k0_chi2 - a).max(1.0))
                 } else if nis <= k1_chi2 {
                     let (d, k0, k1) = (nis.sqrt(), k0_chi2.sqrt(), k1_chi2.sqrt());
                     let t = (k1 - d) / (k1 - k0);
@@ -430,7 +437,8 @@ pub fn joseph_update<const M: usize>(
     let nis = nu.dot(&s_chol.solve(&nu));
     let ln_det = 2.0 * s_chol.l_dirty().diagonal().map(|x| x.ln()).sum();
     let nll = 0.5 * (ln_det + M as f64 * (2.0 * std::f64::consts::PI).ln() + nis);
-    let Some(r_scale) = gate.r_scale(nis) else {
+    let hph_over_r = (h * pht).trace() / r_diag.sum();
+    let Some(r_scale) = gate.r_scale(nis, hph_over_r) else {
         return Ok(UpdateOutcome { nis, nll, accepted: false, r_scale: 0.0 });
     };
     let mut s_inv_chol = s_chol;
@@ -491,25 +499,62 @@ mod tests {
     #[test]
     fn igg3_weighs_full_then_less_then_excludes() {
         let g = Gate::Igg3 { k0_chi2: 30.0, k1_chi2: 400.0, way_back: false };
-        assert_eq!(g.r_scale(3.0), Some(1.0));
-        assert_eq!(g.r_scale(30.0), Some(1.0));
-        let just_above = g.r_scale(30.0 + 1e-6).unwrap();
+        assert_eq!(g.r_scale(3.0, 0.0), Some(1.0));
+        assert_eq!(g.r_scale(30.0, 0.0), Some(1.0));
+        let just_above = g.r_scale(30.0 + 1e-6, 0.0).unwrap();
         assert!((just_above - 1.0).abs() < 1e-4, "{just_above}");
         let mut last = 1.0;
         for nis in [40.0, 80.0, 160.0, 300.0, 350.0] {
-            let s = g.r_scale(nis).unwrap();
+            let s = g.r_scale(nis, 0.0).unwrap();
             assert!(s > last, "NIS {nis}: R × {s} after R × {last}");
             last = s;
         }
-        assert_eq!(g.r_scale(380.0), None);
-        assert_eq!(g.r_scale(1e4), None);
+        assert_eq!(g.r_scale(380.0, 0.0), None);
+        assert_eq!(g.r_scale(1e4, 0.0), None);
         let back = Gate::Igg3 { k0_chi2: 30.0, k1_chi2: 400.0, way_back: true };
-        assert_eq!(back.r_scale(10.0), Some(1.0));
-        assert_eq!(back.r_scale(1e4), Some(1e4 / 30.0));
-        assert_eq!(Gate::Chi2 { chi2: 11.34, inflate: false }.r_scale(12.0), None);
-        assert_eq!(Gate::Chi2 { chi2: 11.34, inflate: true }.r_scale(22.68), Some(2.0));
-        assert_eq!(Gate::Chi2 { chi2: 0.0, inflate: false }.r_scale(1e9), Some(1.0));
-        assert_eq!(Gate::Open.r_scale(1e9), Some(1.0));
+        assert_eq!(back.r_scale(10.0, 0.0), Some(1.0));
+        assert_eq!(back.r_scale(1e4, 0.0), Some(1e4 / 30.0));
+        assert_eq!(Gate::Chi2 { chi2: 11.34, inflate: false }.r_scale(12.0, 0.0), None);
+        assert_eq!(Gate::Chi2 { chi2: 11.34, inflate: true }.r_scale(22.68, 0.0), Some(2.0));
+        assert_eq!(Gate::Chi2 { chi2: 0.0, inflate: false }.r_scale(1e9, 0.0), Some(1.0));
+        assert_eq!(Gate::Open.r_scale(1e9, 0.0), Some(1.0));
+        // the filter's own variance in S: the way back scales R further, never below 1
+        assert_eq!(back.r_scale(60.0, 3.0), Some(60.0 * 4.0 / 30.0 - 3.0));
+        let just_above = back.r_scale(30.0 * (1.0 + 1e-12), 100.0).unwrap();
+        assert!((just_above - 1.0).abs() < 1e-6, "continuous at k0²: R × {just_above}");
+        assert_eq!(g.r_scale(40.0, 100.0), g.r_scale(40.0, 0.0), "only the way back uses it");
+    }
+
+    /// The way back brings the fix's NIS to k0² also where the filter's own variance dominates
+    /// S (P grown over a run of exclusions beside a centimetre RTK fix): its pull is bounded,
+    /// where R × NIS/k0² alone would take nearly the whole innovation in one step.
+    #[test]
+    fn way_back_bounds_the_pull_where_p_dominates_s() {
+        let mut p0 = Cov::zeros();
+        for i in 0..N_STATES {
+            p0[(i, i)] = 1e-4;
+        }
+        for i in 0..3 {
+            p0[(POS + i, POS + i)] = 0.35 * 0.35;
+        }
+        let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
+        for i in 0..3 {
+            h[(i, POS + i)] = 1.0;
+        }
+        let r = SVector::<f64, 3>::repeat(0.02 * 0.02);
+        let z = SVector::<f64, 3>::new(3.0, -2.0, 0.5); // NIS ≈ 109
+        let k0_chi2 = 11.34;
+        let gate = Gate::Igg3 { k0_chi2, k1_chi2: 50.0, way_back: true };
+        let (mut p, mut dx) = (p0, StateVec::zeros());
+        let o = joseph_update(&mut p, &mut dx, &h, &z, &r, gate).unwrap();
+        assert!(o.accepted && o.nis > 100.0, "{o:?}");
+        // the NIS with the R it was applied with is k0² (HPHᵀ ∝ R here)
+        let s_used = h * p0 * h.transpose() + SMatrix::<f64, 3, 3>::from_diagonal(&(r * o.r_scale));
+        let nis_used = z.dot(&(s_used.try_inverse().unwrap() * z));
+        assert!((nis_used - k0_chi2).abs() < 1e-9 * k0_chi2, "NIS {nis_used} with R × {}", o.r_scale);
+        // a pull of √k0² σ of the filter's position at most, not the 3.6 m innovation
+        let pull_m = dx.fixed_rows::<3>(POS).norm();
+        assert!(pull_m < k0_chi2.sqrt() * 0.35 && pull_m < 0.4 * z.norm(), "pull {pull_m} m");
     }
 
     /// The sparse propagation equals the dense Φ (P + ½Q dt) Φᵀ + ½Q dt.

@@ -18,7 +18,7 @@ use crate::params::{FilterParams, InitialState};
 use crate::state::*;
 use crate::types::{GnssFix, ImuSample};
 
-/// One instance of the 21-state loosely coupled EKF: its [`FilterCore`] (read through
+/// One instance of the loosely coupled EKF (the paper's 21 states and the fixes' error): its [`FilterCore`] (read through
 /// `Deref`: time, nominal state, IMU errors, counters, divergence) and its covariance.
 #[derive(Clone, Debug)]
 pub struct Filter {
@@ -75,6 +75,25 @@ pub enum TraceEvent {
     Propagate { t_s: f64, dt_s: f64, f: SparseF, q: ekf::ProcessNoise },
     /// An update that was applied (accepted, or accepted with an inflated R).
     Update(UpdateTrace),
+    /// The Gauss-Markov transition of one block (`CovStore::scale_block`): Φ = I but φ on the
+    /// block's 3 states, then the discrete process noise `var_add` on its diagonal; `t_s` is
+    /// the time of the fix it carries the block to.
+    ScaleBlock { t_s: f64, blk: usize, phi: f64, var_add: [f64; 3] },
+}
+
+/// P ← Φ P Φᵀ + diag(var_add) on the block at `blk`, Φ = I but φ on the block's 3 states:
+/// its rows and columns × φ, then its diagonal + `var_add` (the scalar filter's
+/// `CovStore::scale_block`; the smoother's and the error budget's replay of it).
+pub fn scale_block(p: &mut Cov, blk: usize, phi: f64, var_add: [f64; 3]) {
+    for i in blk..blk + 3 {
+        for j in 0..N_STATES {
+            p[(i, j)] *= phi;
+            p[(j, i)] *= phi;
+        }
+    }
+    for (k, v) in var_add.iter().enumerate() {
+        p[(blk + k, blk + k)] += v;
+    }
 }
 
 /// What an applied update was, in the terms of z = H δx + v: the first `m` rows of `h`, the
@@ -140,6 +159,12 @@ impl CovStore for ScalarCov<'_> {
             hk(self.p, CovPoint::Updated);
         }
         Ok(o)
+    }
+    fn scale_block(&mut self, t_s: f64, blk: usize, phi: f64, var_add: [f64; 3]) {
+        scale_block(self.p, blk, phi, var_add);
+        if let Some(tr) = self.trace.as_mut() {
+            tr.push(TraceEvent::ScaleBlock { t_s, blk, phi, var_add });
+        }
     }
     fn var(&self, i: usize) -> f64 {
         self.p[(i, i)]

@@ -200,6 +200,10 @@ pub type UpdateResult = Result<UpdateOutcome, UpdateError>;
 
 pub trait CovStore {
     fn update<const M: usize>(&mut self, t_s: f64, m: &Measurement<M>, dx: &mut StateVec) -> UpdateResult;
+    /// The exact discrete transition of a block of first-order Gauss-Markov states (the
+    /// fixes' error, `MP`) at filter time `t_s`: every entry of the 3 rows and 3 columns of the
+    /// block at `blk` × `phi` (the block's own entries × φ²), then its diagonal + `var_add`.
+    fn scale_block(&mut self, t_s: f64, blk: usize, phi: f64, var_add: [f64; 3]);
     /// The variance P(i, i).
     fn var(&self, i: usize) -> f64;
 }
@@ -236,7 +240,7 @@ pub enum Coast {
     Fix(GnssFix),
 }
 
-/// The state and event logic of one instance of the 21-state loosely coupled EKF, without
+/// The state and event logic of one instance of the loosely coupled EKF, without
 /// its covariance (module docs).
 #[derive(Clone, Debug)]
 pub struct FilterCore {
@@ -264,6 +268,10 @@ pub struct FilterCore {
     coast_end_s: Option<f64>,
     /// The fixes' own noise, learned per solution type.
     learned: GnssNoiseLearned,
+    /// The estimate m̂ of the fixes' Gauss-Markov error (NED, m; down always 0) and the time
+    /// and solution type of the fix it was last carried to (`gnss_multipath_std_scale`).
+    multipath_m: Vector3<f64>,
+    multipath_at: Option<(f64, usize)>,
     mean_dt_s: f64,
     /// What one increment of the drive's source covers (dropped samples are filled in where it
     /// is one sample interval).
@@ -431,6 +439,8 @@ impl FilterCore {
             fault: None,
             coast_end_s: None,
             learned: GnssNoiseLearned::default(),
+            multipath_m: Vector3::zeros(),
+            multipath_at: None,
             mean_dt_s: 0.0,
             increment_span: ImuIncrementSpan::default(),
             stats: FilterStats::default(),
@@ -740,6 +750,48 @@ impl FilterCore {
         self.imu.accel_bias_m_s2 -= dx.fixed_rows::<3>(BA);
         self.imu.gyro_scale -= dx.fixed_rows::<3>(SG);
         self.imu.accel_scale -= dx.fixed_rows::<3>(SA);
+        self.multipath_m -= dx.fixed_rows::<3>(MP);
+        self.multipath_m.z = 0.0;
+    }
+
+    /// The fixes' Gauss-Markov error carried to the fix at the filter's time, of solution type
+    /// `ti` and horizontal σ `std_h_m` as weighted (reported, floored, scaled): σ =
+    /// `gnss_multipath_std_scale` × that, φ = e^(−Δt/τ) since the last fix of the same type,
+    /// 0 after another type or none (the block starts afresh). True where the model is on.
+    fn multipath_to(&mut self, cov: &mut impl CovStore, ti: usize, std_h_m: [f64; 2]) -> bool {
+        let u = &self.params.updates;
+        let (c, tau_s) = (u.gnss_multipath_std_scale, u.gnss_multipath_tau_s);
+        if !(c > 0.0 && tau_s > 0.0) {
+            return false;
+        }
+        let phi = match self.multipath_at {
+            Some((t_prev_s, t_prev)) if t_prev == ti => (-(self.t_s - t_prev_s).max(0.0) / tau_s).exp(),
+            _ => 0.0,
+        };
+        let q = |s: f64| (c * s) * (c * s) * (1.0 - phi * phi);
+        cov.scale_block(self.t_s, MP, phi, [q(std_h_m[0]), q(std_h_m[1]), 0.0]);
+        self.multipath_m *= phi;
+        self.multipath_at = Some((self.t_s, ti));
+        true
+    }
+
+    /// The estimate of the fixes' Gauss-Markov error (NED, m; zero where the model is off).
+    pub fn multipath_m(&self) -> Vector3<f64> {
+        self.multipath_m
+    }
+
+    /// The CUPT measurement (eq. 9-11) of `fix` with σ `std`; where the fixes' Gauss-Markov
+    /// error is modelled (`mp_on`), the fix measures position + that error: z + m̂ and H + I on
+    /// its north and east states.
+    fn cupt(&self, fix: &GnssFix, std: &Vector3<f64>, mp_on: bool) -> (updates::H3, SVector<f64, 3>, SVector<f64, 3>) {
+        let (mut h, mut z, r) =
+            updates::cupt_eq9_11(&self.nav, &self.lever_arm, fix.lat_rad, fix.lon_rad, fix.h_m, std);
+        if mp_on {
+            h[(0, MP)] = 1.0;
+            h[(1, MP + 1)] = 1.0;
+            z += self.multipath_m;
+        }
+        (h, z, r)
     }
 
     /// Apply one update and feed it back. Returns the outcome (None if it failed, flagged).
@@ -784,7 +836,9 @@ impl FilterCore {
         let std_level = Vector3::from(fix.std_ned_m.map(|s| s.max(floor) * scale));
         let r_level = std_level.component_mul(&std_level);
         let std = std_level * self.learned.inflation(ti).sqrt();
-        let (h, z, r) = updates::cupt_eq9_11(&self.nav, &self.lever_arm, fix.lat_rad, fix.lon_rad, fix.h_m, &std);
+        let std_h_m = [0, 1].map(|i| fix.std_ned_m[i].max(floor) * u.gnss_std_scale[ti]);
+        let mp_on = self.multipath_to(cov, ti, std_h_m);
+        let (h, z, r) = self.cupt(fix, &std, mp_on);
         let p_h = [cov.var(POS), cov.var(POS + 1)];
         let learn = u.gnss_std_learn_fixes > 0.0 && p_h[0] + p_h[1] < LEARN_P_OVER_R * (r_level[0] + r_level[1]);
         let fault_on = u.gnss_judged() && u.gnss_fault_step_chi2 > 0.0;
@@ -806,7 +860,7 @@ impl FilterCore {
         };
         self.last_gnss = Some(GnssJudgment { t_s, nis: o.nis, verdict });
         // the judgment itself would take this fix (without its way back)
-        let taken = judged.r_scale(o.nis).is_some();
+        let taken = judged.r_scale(o.nis, 0.0).is_some();
         if on_track {
             self.stats.gnss.fault_track += 1;
             self.rejected_run += 1;
@@ -831,8 +885,7 @@ impl FilterCore {
         }
         if fault_on {
             let resid_m = if o.accepted {
-                let (_, z_post, _) =
-                    updates::cupt_eq9_11(&self.nav, &self.lever_arm, fix.lat_rad, fix.lon_rad, fix.h_m, &std);
+                let (_, z_post, _) = self.cupt(fix, &std, mp_on);
                 [z_post[0], z_post[1]]
             } else {
                 z_h

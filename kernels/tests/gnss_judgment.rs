@@ -221,3 +221,50 @@ fn the_fixes_own_noise_is_learned_per_solution_type() {
         run_fixes(off, 399.0, 0.0, 0.05, |t| float_at(t, errs[t as usize][0], errs[t as usize][1], 0.1), 100.0);
     assert!(worst < worst_off, "learned: worst {worst:.3} m, as reported: {worst_off:.3} m");
 }
+
+/// The fixes' slowly varying error as a Gauss-Markov state (`gnss_multipath_std_scale`,
+/// `gnss_multipath_tau_s`): a standing filter (ZUPT holds it) under float fixes whose error
+/// follows the state's own model (σ 0.3 m, τ 20 s, against a reported σ of 0.1 m) follows the
+/// fixes less than the filter that takes them as white, its estimate of the fixes' error
+/// follows that error, and its down component stays zero; with the model off the block is
+/// exactly zero.
+#[test]
+fn the_fixes_gauss_markov_error_is_estimated_and_not_followed() {
+    use egi_kernels::state::MP;
+    let mut p = judged();
+    p.updates.zupt_enabled = true;
+    let tau_s: f64 = 20.0;
+    let phi = (-1.0 / tau_s).exp();
+    let q = (1.0 - phi * phi).sqrt() * 0.3;
+    let mut rng = ChaCha20Rng::seed_from_u64(7);
+    let mut n01 = move || rng.sample::<f64, _>(StandardNormal);
+    let mut ar = [0.3 * n01(), 0.3 * n01()];
+    let errs: Vec<[f64; 2]> = (0..400)
+        .map(|_| {
+            ar = [phi * ar[0] + q * n01(), phi * ar[1] + q * n01()];
+            ar
+        })
+        .collect();
+    let fix = |t: f64| float_at(t, errs[t as usize][0], errs[t as usize][1], 0.1);
+    let (off, worst_off) = run_fixes(p, 399.0, 0.0, 0.05, fix, 100.0);
+    let c = off.covariance();
+    assert!((MP..MP + 3).all(|i| (0..24).all(|j| c[(i, j)] == 0.0 && c[(j, i)] == 0.0)), "off: the block is zero");
+    assert_eq!(off.core().multipath_m(), Vector3::zeros());
+
+    let mut on = p;
+    on.updates.gnss_multipath_std_scale = 3.0;
+    on.updates.gnss_multipath_tau_s = tau_s;
+    let (f, worst_on) = run_fixes(on, 399.0, 0.0, 0.05, fix, 100.0);
+    eprintln!("worst horizontal error after 100 s: {worst_on:.3} m modelled, {worst_off:.3} m white");
+    assert!(f.core().diverged().is_none());
+    assert!(worst_on < 0.8 * worst_off, "modelled {worst_on:.3} m against white {worst_off:.3} m");
+    // the estimate of the last fix's error: its horizontal part nearer that error than zero is
+    let m = f.core().multipath_m();
+    let e = errs[398];
+    let (miss, size) = ((m.x - e[0]).hypot(m.y - e[1]), e[0].hypot(e[1]));
+    assert!(miss < 0.6 * size.max(0.1), "m̂ ({:.3}, {:.3}) for an error ({:.3}, {:.3})", m.x, m.y, e[0], e[1]);
+    let c = f.covariance();
+    assert_eq!((m.z, c[(MP + 2, MP + 2)]), (0.0, 0.0), "the down component stays zero");
+    let mp_std = c[(MP, MP)].sqrt();
+    assert!(mp_std > 0.01 && mp_std < 0.3, "σ of the error's estimate {mp_std:.3} m (prior 0.3 m)");
+}

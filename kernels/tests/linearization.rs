@@ -69,7 +69,12 @@ fn transition_matrix_matches_numerical_linearisation_of_the_mechanization() {
         1.0, 1.0, 1.0, 0.1, 0.1, 0.1, 1e-4, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5, 1e-3, 1e-3, 1e-3, 1e-4, 1e-4, 1e-4, 1e-4,
         1e-4, 1e-4,
     ];
-    for j in 0..N_STATES {
+    // the fixes' error has no dynamics in F (its transition is applied at the fixes)
+    for j in MP..N_STATES {
+        assert_eq!(phi_total.column(j), SMatrix::<f64, N_STATES, N_STATES>::identity().column(j));
+        assert!(phi_total.row(j).iter().enumerate().all(|(k, &v)| v == if k == j { 1.0 } else { 0.0 }));
+    }
+    for j in 0..N_INS_STATES {
         let mut dx = X::zeros();
         dx[j] = eps[j];
         let mut est = perturbed(&truths[0], &dx);

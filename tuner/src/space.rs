@@ -69,6 +69,11 @@ pub enum ParamId {
     GnssFaultDriftM,
     /// Over how many fixes the fixes' own noise is learned (`gnss_std_learn_fixes`; 0 = off).
     GnssStdLearnFixes,
+    /// The fixes' Gauss-Markov error: its σ as a multiple of the fix's horizontal σ
+    /// (`gnss_multipath_std_scale`) and its correlation time (`gnss_multipath_tau_s`, s);
+    /// either 0 turns the model off.
+    GnssMultipathStdScale,
+    GnssMultipathTauS,
 }
 
 /// What kind of bound a parameter's physics puts on it.
@@ -83,7 +88,7 @@ enum Domain {
 }
 
 impl ParamId {
-    pub const ALL: [ParamId; 27] = [
+    pub const ALL: [ParamId; 29] = [
         ParamId::ArwDegSqrtH,
         ParamId::VrwMSSqrtH,
         ParamId::GyroBiasStdDegH,
@@ -111,6 +116,8 @@ impl ParamId {
         ParamId::GnssFaultStepChi2,
         ParamId::GnssFaultDriftM,
         ParamId::GnssStdLearnFixes,
+        ParamId::GnssMultipathStdScale,
+        ParamId::GnssMultipathTauS,
     ];
 
     /// The name used in files and leaderboard columns (unit included).
@@ -143,6 +150,8 @@ impl ParamId {
             ParamId::GnssFaultStepChi2 => "gnss_fault_step_chi2",
             ParamId::GnssFaultDriftM => "gnss_fault_drift_m",
             ParamId::GnssStdLearnFixes => "gnss_std_learn_fixes",
+            ParamId::GnssMultipathStdScale => "gnss_multipath_std_scale",
+            ParamId::GnssMultipathTauS => "gnss_multipath_tau_s",
         }
     }
 
@@ -225,6 +234,8 @@ impl ParamId {
             ParamId::GnssFaultStepChi2 => u.gnss_fault_step_chi2 = si,
             ParamId::GnssFaultDriftM => u.gnss_fault_drift_m = si,
             ParamId::GnssStdLearnFixes => u.gnss_std_learn_fixes = si,
+            ParamId::GnssMultipathStdScale => u.gnss_multipath_std_scale = si,
+            ParamId::GnssMultipathTauS => u.gnss_multipath_tau_s = si,
         }
     }
 
@@ -260,6 +271,8 @@ impl ParamId {
             ParamId::GnssFaultStepChi2 => u.gnss_fault_step_chi2,
             ParamId::GnssFaultDriftM => u.gnss_fault_drift_m,
             ParamId::GnssStdLearnFixes => u.gnss_std_learn_fixes,
+            ParamId::GnssMultipathStdScale => u.gnss_multipath_std_scale,
+            ParamId::GnssMultipathTauS => u.gnss_multipath_tau_s,
         };
         from_si(si, self.si_per_user())
     }
@@ -529,7 +542,9 @@ impl SearchSpace {
 
     /// The built-in space for the main job: ARW, VRW, gyro and accel bias σ (log, a decade
     /// either side of the base), one GNSS σ multiplier for all solution types (log, ×0.3 … ×10
-    /// of the base) and the IMU time offset τ ∈ [−20, 20] ms.
+    /// of the base) and the IMU time offset τ ∈ [−20, 20] ms; where the base models the
+    /// fixes' Gauss-Markov error, its σ multiple and τ too (log, ÷3 … ×3 of the base: what
+    /// suits a drive's receiver and surroundings is not known beforehand).
     pub fn default_for(base: &FilterParams) -> Self {
         let decade = |id: ParamId, fallback: f64| {
             let v = id.get(base);
@@ -538,15 +553,22 @@ impl SearchSpace {
         };
         let g = ParamId::GnssStdScale.get(base);
         let g = if g.is_finite() && g > 0.0 { g } else { 1.0 };
-        SearchSpace::new(vec![
+        let mut params = vec![
             decade(ParamId::ArwDegSqrtH, 0.003),
             decade(ParamId::VrwMSSqrtH, 0.03),
             decade(ParamId::GyroBiasStdDegH, 0.027),
             decade(ParamId::AccelBiasStdMgal, 15.0),
             ParamSpec::free(ParamId::GnssStdScale, g * 0.3, g * 10.0, Scale::Log),
             ParamSpec::free(ParamId::ImuTimeOffsetMs, -20.0, 20.0, Scale::Linear),
-        ])
-        .expect("the built-in space is valid")
+        ];
+        let u = &base.updates;
+        if u.gnss_multipath_std_scale > 0.0 && u.gnss_multipath_tau_s > 0.0 {
+            for id in [ParamId::GnssMultipathStdScale, ParamId::GnssMultipathTauS] {
+                let v = id.get(base);
+                params.push(ParamSpec::free(id, v / 3.0, v * 3.0, Scale::Log));
+            }
+        }
+        SearchSpace::new(params).expect("the built-in space is valid")
     }
 
     pub fn params(&self) -> &[ParamSpec] {
@@ -640,6 +662,13 @@ impl SearchSpace {
                 ParamId::GnssFaultStepChi2 => !base.updates.gnss_judged(),
                 ParamId::GnssFaultDriftM => !base.updates.gnss_judged() || base.updates.gnss_fault_step_chi2 <= 0.0,
                 ParamId::MountPitchDeg | ParamId::MountYawDeg => !base.updates.nhc_enabled,
+                // the model is on only where both are above 0
+                ParamId::GnssMultipathStdScale => {
+                    base.updates.gnss_multipath_tau_s <= 0.0 && self.get(ParamId::GnssMultipathTauS).is_none()
+                }
+                ParamId::GnssMultipathTauS => {
+                    base.updates.gnss_multipath_std_scale <= 0.0 && self.get(ParamId::GnssMultipathStdScale).is_none()
+                }
                 _ => false,
             };
             if off && p.is_free() {

@@ -273,6 +273,12 @@ pub fn updates_on(p: &FilterParams) -> String {
             u.gnss_std_learn_fixes
         ));
     }
+    if u.gnss_multipath_std_scale > 0.0 && u.gnss_multipath_tau_s > 0.0 {
+        on.push(format!(
+            "the fixes' Gauss-Markov error as a state (σ {} × the fix's horizontal σ, τ {} s)",
+            u.gnss_multipath_std_scale, u.gnss_multipath_tau_s
+        ));
+    }
     on.join(", ")
 }
 

@@ -293,6 +293,12 @@ pub struct UpdatesOverride {
     /// Over how many fixes the fixes' own noise is learned (0 = off: R as reported).
     #[serde(default, deserialize_with = "de_opt_f64")]
     pub gnss_std_learn_fixes: Option<f64>,
+    /// The fixes' Gauss-Markov error: σ as a multiple of the fix's horizontal σ, and τ (s);
+    /// either 0 = off.
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_multipath_std_scale: Option<f64>,
+    #[serde(default, deserialize_with = "de_opt_f64")]
+    pub gnss_multipath_tau_s: Option<f64>,
     pub nhc_enabled: Option<bool>,
     #[serde(default, deserialize_with = "de_opt_f64")]
     pub nhc_std_m_s: Option<f64>,
@@ -345,6 +351,8 @@ impl UpdatesOverride {
         set(&mut u.gnss_fault_drift_m, self.gnss_fault_drift_m);
         set(&mut u.gnss_fault_max_s, self.gnss_fault_max_s);
         set(&mut u.gnss_std_learn_fixes, self.gnss_std_learn_fixes);
+        set(&mut u.gnss_multipath_std_scale, self.gnss_multipath_std_scale);
+        set(&mut u.gnss_multipath_tau_s, self.gnss_multipath_tau_s);
         set(&mut u.nhc_std_m_s, self.nhc_std_m_s);
         set(&mut u.nhc_rate_hz, self.nhc_rate_hz);
         set(&mut u.nhc_min_speed_m_s, self.nhc_min_speed_m_s);

@@ -314,6 +314,15 @@ impl BudgetReplay {
                 self.end_s = self.end_s.max(u.t_s);
                 self.updates += 1;
             }
+            // (no fix reaches the filter inside an outage; should one, its Gauss-Markov error
+            // is the measurements' noise: its driving noise goes with R)
+            TraceEvent::ScaleBlock { t_s, blk, phi, var_add } => {
+                for l in &mut self.lanes {
+                    let add = if l.with_r { *var_add } else { [0.0; 3] };
+                    egi_kernels::filter::scale_block(&mut l.p, *blk, *phi, add);
+                }
+                self.end_s = self.end_s.max(*t_s);
+            }
         }
     }
 

@@ -30,7 +30,7 @@ pub struct SmoothArgs {
     /// drive's clock, week 0 when the drive's week is unknown).
     #[arg(long, value_name = "S.nav")]
     pub nav_out: Option<PathBuf>,
-    /// Write the smoothed σ of the 21 error states (KF-GINS STD layout, seconds of week first).
+    /// Write the smoothed σ of the paper's 21 error states (KF-GINS STD layout, seconds of week first).
     #[arg(long, value_name = "S_STD.txt")]
     pub std_out: Option<PathBuf>,
     /// Keep every n-th IMU epoch (1 = every epoch; 20 = 10 Hz at 200 Hz).

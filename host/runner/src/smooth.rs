@@ -1,5 +1,5 @@
 //! Forward-backward smoothing of a recorded drive (post-processing): the Rauch–Tung–Striebel
-//! smoother of the 21-state error-state EKF, in Bierman's adjoint (modified Bryson–Frazier)
+//! smoother of the error-state EKF, in Bierman's adjoint (modified Bryson–Frazier)
 //! form, run about the forward filter's nominal trajectory. Design and equations:
 //! `docs/smoother.md`.
 //!
@@ -79,7 +79,7 @@ pub struct ScoringEpoch {
     pub withheld: Option<GnssFix>,
 }
 
-/// One epoch of a trajectory: the navigation state and the σ of all 21 error states (the
+/// One epoch of a trajectory: the navigation state and the σ of all the error states (the
 /// order of `egi_kernels::state`; position NED m, velocity NED m/s, attitude φ rad, …).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrajPoint {
@@ -191,11 +191,11 @@ pub enum SmoothError {
     Recompute { t_s: f64 },
 }
 
-/// Row length of [`Rows`]: 21 padded to a multiple of 4, so that a row operation is whole
+/// Row length of [`Rows`]: N_STATES padded to a multiple of 4, so that a row operation is whole
 /// 4-wide vector operations (the padding stays 0).
 const ROW: usize = N_STATES.div_ceil(4) * 4;
 
-/// The smoother's row-major 21×21 working matrix (rows padded to [`ROW`] with zeros).
+/// The smoother's row-major N_STATES × N_STATES working matrix (rows padded to [`ROW`] with zeros).
 type Rows = [[f64; ROW]; N_STATES];
 
 const ZERO_ROWS: Rows = [[0.0; ROW]; N_STATES];
@@ -504,6 +504,7 @@ fn backward_segment_body(
                 check_finite(lam, big, *t_s)?;
             }
             TraceEvent::Update(u) => back_update(lam, big, u),
+            TraceEvent::ScaleBlock { blk, phi, .. } => back_scale_block(lam, big, *blk, *phi),
         }
     }
 }
@@ -625,6 +626,18 @@ fn back_propagate(lam: &mut StateVec, big: &mut Rows, sc: &mut Scratch, f: &Spar
 /// Through an applied update, backwards (Bierman): λ⁻ = (I − KH)ᵀλ⁺ − HᵀS⁻¹ν,
 /// Λ⁻ = (I − KH)ᵀΛ⁺(I − KH) + HᵀS⁻¹H, the latter as Λ − aH − (aH)ᵀ + Hᵀ(Kᵀa + S⁻¹)H with
 /// a = ΛK (rank-m terms only). The reset that followed the update is the identity here.
+/// λ ← Φᵀλ, Λ ← ΦᵀΛΦ over a Gauss-Markov block transition (Φ = I but φ on the block's 3
+/// states: their entries of λ and their rows and columns of Λ × φ).
+fn back_scale_block(lam: &mut StateVec, big: &mut Rows, blk: usize, phi: f64) {
+    for i in blk..blk + 3 {
+        lam[i] *= phi;
+        for j in 0..N_STATES {
+            big[i][j] *= phi;
+            big[j][i] *= phi;
+        }
+    }
+}
+
 fn back_update(lam: &mut StateVec, big: &mut Rows, u: &UpdateTrace) {
     let h = &u.h;
     let k = &u.k;
@@ -906,6 +919,17 @@ mod tests {
     /// weighted least squares in covariance form); the smoothed σ equal its posterior σ.
     #[test]
     fn backward_pass_reproduces_batch_least_squares() {
+        backward_pass_against_batch_least_squares(false);
+    }
+
+    /// The same with the fixes' Gauss-Markov error modelled: its block transitions at the fixes
+    /// are nodes of the batch solution too (Φ = φ on the block, Qd = σ²(1 − φ²)).
+    #[test]
+    fn backward_pass_reproduces_batch_least_squares_with_the_fixes_error_modelled() {
+        backward_pass_against_batch_least_squares(true);
+    }
+
+    fn backward_pass_against_batch_least_squares(multipath: bool) {
         use nalgebra::{DMatrix, DVector};
         let mut spec = SimSpec::preset("open-sky");
         spec.seed = Some(5);
@@ -924,6 +948,10 @@ mod tests {
         // acceleration reads as static to it
         params.updates.zupt_enabled = false;
         params.updates.zihr_enabled = false;
+        if multipath {
+            params.updates.gnss_multipath_std_scale = 2.0;
+            params.updates.gnss_multipath_tau_s = 20.0;
+        }
         // start in motion (the static start ends at 120 s), from the truth with these σ
         let t0 = drive.truth[0].t_s + 130.0;
         // (ideal stamps: the filter's time, stamp − τ, is the true time)
@@ -996,8 +1024,21 @@ mod tests {
                     }
                     shift += u.k.columns(0, u.m) * u.nu.rows(0, u.m);
                 }
+                TraceEvent::ScaleBlock { blk, phi, var_add, .. } => {
+                    let (mut ph, mut qd) = (Cov::identity(), Cov::zeros());
+                    for i in 0..3 {
+                        ph[(blk + i, blk + i)] = *phi;
+                        qd[(blk + i, blk + i)] = var_add[i];
+                    }
+                    qds.push(qd);
+                    phis.push(ph);
+                    node_shift.push(shift);
+                    shift = StateVec::zeros();
+                }
             }
         }
+        let carried = events.iter().filter(|e| matches!(e, TraceEvent::ScaleBlock { phi, .. } if *phi > 0.9)).count();
+        assert_eq!(carried > 0, multipath, "{carried} Gauss-Markov transitions carried the block from a fix");
         shift_at_event.push(shift);
         node_at_event.push(phis.len());
         let nodes = phis.len() + 1;
@@ -1067,6 +1108,8 @@ mod tests {
         );
         assert!(worst_m < 1e-6, "smoothed positions differ from the batch solution by {worst_m} m");
         assert!(worst_sigma < 1e-6, "smoothed σ differ from the batch posterior σ by {worst_sigma} (relative)");
+        let mp_std_m = sm.smoothed.last().unwrap().std[egi_kernels::state::MP];
+        assert_eq!(mp_std_m > 1e-3, multipath, "σ of the fixes' error state {mp_std_m} m");
         // and smoothing did something: the batch moved the forward positions by more than that
         let moved = marks
             .iter()

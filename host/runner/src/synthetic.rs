@@ -253,5 +253,11 @@ pub fn random_params(rng: &mut SweepRng) -> FilterParams {
     // faster (drawn after the others, so that they stay as they were)
     u.gnss_fault_step_chi2 = [0.0, 30.0, 12.0][(rng.uniform(0.0, 3.0) as usize).min(2)];
     u.gnss_std_learn_fixes = [0.0, 30.0, 5.0][(rng.uniform(0.0, 3.0) as usize).min(2)];
+    // the fixes' Gauss-Markov error off, or on with a τ short and long beside the drive
+    // (drawn last, so that the others stay as they were)
+    if rng.uniform(0.0, 1.0) < 0.6 {
+        u.gnss_multipath_std_scale = sc(rng, 0.5, 3.0);
+        u.gnss_multipath_tau_s = [2.0, 20.0, 120.0][(rng.uniform(0.0, 3.0) as usize).min(2)];
+    }
     p
 }
