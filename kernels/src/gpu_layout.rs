@@ -191,7 +191,7 @@ pub mod param_flags {
 }
 
 gpu_struct! {
-    /// Per-instance filter parameters (`FilterParams`), flattened; 480 bytes.
+    /// Per-instance filter parameters (`FilterParams`), flattened; 496 bytes.
     pub struct GpuParams {
         pub arw_rad_sqrt_s: [f64; 3],
         pub vrw_m_s_sqrt_s: [f64; 3],
@@ -239,6 +239,10 @@ gpu_struct! {
         pub gnss_fault_max_s: f64,
         /// `UpdateParams::gnss_std_learn_fixes`, 0 = off.
         pub gnss_std_learn_fixes: f64,
+        /// The fixes' Gauss-Markov error (`UpdateParams::gnss_multipath_std_scale`, `_tau_s`;
+        /// on where both are > 0): its σ as a multiple of the fix's weighted horizontal σ, τ (s).
+        pub gnss_multipath_std_scale: f64,
+        pub gnss_multipath_tau_s: f64,
     }
 }
 
@@ -304,7 +308,7 @@ gpu_struct! {
     /// Per-instance filter state besides the navigation state (`GpuNav`), the covariance
     /// (`PackedCov`) and the static detector's window: the private fields of
     /// `filter::Filter` and of the batch loop `host::run::run_instance`, plus the metric
-    /// accumulators. 1864 bytes.
+    /// accumulators. 1912 bytes.
     pub struct GpuFilterState {
         /// Estimated IMU errors: gyro bias (rad/s), accel bias (m/s²), gyro scale, accel scale.
         pub imu_err: [f64; 12],
@@ -407,6 +411,13 @@ gpu_struct! {
         /// Where the last coast across a recording gap ended (1.0 once one did; its time).
         pub coasted: f64,
         pub coast_end_s: f64,
+        /// The fixes' Gauss-Markov error (`state::MP`): the estimate m̂ (NED, m; down always
+        /// 0), and the last Gauss-Markov step (1.0 once one was taken; its time and the
+        /// fix's solution index).
+        pub mp_m: [f64; 3],
+        pub mp_prev_valid: f64,
+        pub mp_prev_t_s: f64,
+        pub mp_prev_sol: f64,
     }
 }
 
@@ -593,6 +604,8 @@ impl ToGpu for FilterParams {
             gnss_fault_drift_m: u.gnss_fault_drift_m,
             gnss_fault_max_s: u.gnss_fault_max_s,
             gnss_std_learn_fixes: u.gnss_std_learn_fixes,
+            gnss_multipath_std_scale: u.gnss_multipath_std_scale,
+            gnss_multipath_tau_s: u.gnss_multipath_tau_s,
         }
     }
 }
@@ -804,7 +817,7 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// `GpuParams` for the f32 kernel, 272 bytes. The bias and scale-factor σ are in the
+    /// `GpuParams` for the f32 kernel, 280 bytes. The bias and scale-factor σ are in the
     /// units of [`f32_scale`]; the intervals that are compared with time differences, and τ,
     /// are df64.
     #[wgsl_name(GpuParams)]
@@ -849,11 +862,13 @@ gpu_struct! {
         pub gnss_fault_drift_m: f32,
         pub gnss_fault_max_s: f32,
         pub gnss_std_learn_fixes: f32,
+        pub gnss_multipath_std_scale: f32,
+        pub gnss_multipath_tau_s: f32,
     }
 }
 
 gpu_struct! {
-    /// `GpuFilterState` for the f32 kernel, 1736 bytes. Times exact (`split_time`), sums df64;
+    /// `GpuFilterState` for the f32 kernel, 1768 bytes. Times exact (`split_time`), sums df64;
     /// `stats` and `errs` hold df64 pairs in the order of `GpuFilterState`'s arrays.
     #[wgsl_name(GpuFilterState)]
     pub struct GpuFilterStateF32 {
@@ -929,6 +944,10 @@ gpu_struct! {
         pub learn_prev_u: [f32; 2],
         pub coasted: f32,
         pub coast_end_s: [f32; 3],
+        pub mp_m: [f32; 3],
+        pub mp_prev_valid: f32,
+        pub mp_prev_t_s: [f32; 3],
+        pub mp_prev_sol: f32,
     }
 }
 
@@ -1146,6 +1165,8 @@ impl ToF32 for GpuParams {
             gnss_fault_drift_m: self.gnss_fault_drift_m as f32,
             gnss_fault_max_s: self.gnss_fault_max_s as f32,
             gnss_std_learn_fixes: self.gnss_std_learn_fixes as f32,
+            gnss_multipath_std_scale: self.gnss_multipath_std_scale as f32,
+            gnss_multipath_tau_s: self.gnss_multipath_tau_s as f32,
         }
     }
 }
@@ -1249,6 +1270,10 @@ impl ToF32 for GpuFilterState {
             learn_prev_u: f32s(self.learn_prev_u),
             coasted: self.coasted as f32,
             coast_end_s: t(self.coast_end_s),
+            mp_m: f32s(self.mp_m),
+            mp_prev_valid: self.mp_prev_valid as f32,
+            mp_prev_t_s: t(self.mp_prev_t_s),
+            mp_prev_sol: self.mp_prev_sol as f32,
         }
     }
 }
@@ -1341,6 +1366,10 @@ impl GpuFilterStateF32 {
             learn_prev_u: self.learn_prev_u.map(|x| x as f64),
             coasted: self.coasted as f64,
             coast_end_s: t(self.coast_end_s),
+            mp_m: self.mp_m.map(|x| x as f64),
+            mp_prev_valid: self.mp_prev_valid as f64,
+            mp_prev_t_s: t(self.mp_prev_t_s),
+            mp_prev_sol: self.mp_prev_sol as f64,
         }
     }
 }
@@ -1438,8 +1467,8 @@ mod tests {
         check_f32::<GpuGnssF32>(GpuGnssF32::fields(), 60);
         check_f32::<GpuTruthF32>(GpuTruthF32::fields(), 96);
         check_f32::<GpuNavF32>(GpuNavF32::fields(), 124);
-        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 272);
-        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 1736);
+        check_f32::<GpuParamsF32>(GpuParamsF32::fields(), 280);
+        check_f32::<GpuFilterStateF32>(GpuFilterStateF32::fields(), 1768);
         check_f32::<GpuFilterDispatchF32>(GpuFilterDispatchF32::fields(), 80);
         check_f32::<GpuTrajPointF32>(GpuTrajPointF32::fields(), 288);
         assert_eq!(std::mem::offset_of!(GpuParamsF32, imu_time_offset_s), 236);
@@ -1484,8 +1513,13 @@ mod tests {
         st.last_nhc_s = -1e300;
         st.errs[1][1] = 123.456_789_012_345;
         st.errs[14][2] = 9.876_543_210_987e-3;
+        st.mp_m = [0.375, -0.25, 0.0];
+        st.mp_prev_valid = 1.0;
+        st.mp_prev_t_s = 1000.005;
+        st.mp_prev_sol = 2.0;
         let unit = time_unit_for(2000.0);
         let back = st.to_f32(unit).to_f64();
+        assert_eq!((back.mp_m, back.mp_prev_valid, back.mp_prev_t_s, back.mp_prev_sol), (st.mp_m, 1.0, 1000.005, 2.0));
         // times are exact: every f64 stamp of a drive round-trips bit for bit
         for t in [1000.005, 1001.0 + 1e-13, 3.5e5 + 0.123_456_789_012, 1_999.999_999_999_9] {
             let u = time_unit_for(t * 1.5);
@@ -1525,12 +1559,12 @@ mod tests {
     fn mirror_sizes_and_offsets_match_wgsl_rules() {
         check::<GpuImu>(GpuImu::fields(), 64);
         check::<GpuGnss>(GpuGnss::fields(), 72);
-        check::<GpuFilterState>(GpuFilterState::fields(), 1864);
+        check::<GpuFilterState>(GpuFilterState::fields(), 1912);
         check::<GpuFilterDispatch>(GpuFilterDispatch::fields(), 80);
         check::<GpuTrajPoint>(GpuTrajPoint::fields(), 336);
         check::<GpuTruth>(GpuTruth::fields(), 80);
         check::<GpuNav>(GpuNav::fields(), 168);
-        check::<GpuParams>(GpuParams::fields(), 480);
+        check::<GpuParams>(GpuParams::fields(), 496);
         assert_eq!(std::mem::offset_of!(GpuParams, imu_time_offset_s), 432);
         assert_eq!(std::mem::offset_of!(GpuParams, flags), 440);
         assert_eq!(std::mem::offset_of!(GpuGnss, solution), 64);
@@ -1629,6 +1663,17 @@ mod tests {
         assert_eq!(g.lever_arm_body_m, [0.1, -0.2, 0.3]);
         assert_eq!(g.corr_time_s, p.imu_noise.corr_time_s);
         assert_eq!(g.vehicle_from_body, [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+        // the fixes' Gauss-Markov error: off by default, both parameters through, both precisions
+        assert_eq!((g.gnss_multipath_std_scale, g.gnss_multipath_tau_s), (0.0, 0.0));
+        p.updates.gnss_multipath_std_scale = 2.0;
+        p.updates.gnss_multipath_tau_s = 20.0;
+        let g = p.to_gpu();
+        assert_eq!((g.gnss_multipath_std_scale, g.gnss_multipath_tau_s), (2.0, 20.0));
+        let f = g.to_f32(time_unit_for(1000.0));
+        assert_eq!((f.gnss_multipath_std_scale, f.gnss_multipath_tau_s), (2.0, 20.0));
+        assert_eq!(f32_scale::of_state(MP), 1.0);
+        assert_eq!(f32_scale::of_state(MP + 2), 1.0);
+        assert_eq!(f32_scale::of_state(SA + 2), f32_scale::SA);
     }
 }
 
@@ -1705,7 +1750,8 @@ mod wgsl_validation {
         let a = wgsl_items(&K::F64.filter_text());
         let b = wgsl_items(&K::F64Workgroup.filter_text());
         let differ: Vec<&str> = a.iter().filter(|(n, t)| b.get(*n) != Some(t)).map(|(n, _)| n.as_str()).collect();
-        // (add_half_q and symmetrize_cov exist in the invocation layout only)
+        // (add_half_q and symmetrize_cov exist in the invocation layout only; run_update takes
+        // thread 0's decision on the fixes' Gauss-Markov step, whose scale_mp_block has barriers)
         let expected = [
             "fn add_half_q",
             "fn filter_run",
@@ -1714,6 +1760,8 @@ mod wgsl_validation {
             "fn propagate",
             "fn propagate_cov",
             "fn push_imu",
+            "fn run_update",
+            "fn scale_mp_block",
             "fn store_cov",
             "fn symmetrize_cov",
         ];

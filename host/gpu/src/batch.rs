@@ -927,6 +927,22 @@ impl GpuBatch {
         Ok((navs.iter().zip(&states).map(|(a, b)| metrics_of(a, b)).collect(), trajectories))
     }
 
+    /// The filter state (f64 mirror; f32: converted back) of every instance of the last batch
+    /// (for tests).
+    pub fn read_states(&self, n: usize) -> Result<Vec<GpuFilterState>, GpuError> {
+        let ib = self
+            .inst
+            .as_ref()
+            .ok_or_else(|| GpuError::Input { batch: "state read".into(), message: "no batch has run".into() })?;
+        match self.precision {
+            Precision::F64 => self.ctx.read_pod("state read", &ib.state, n),
+            Precision::F32 => {
+                let s: Vec<GpuFilterStateF32> = self.ctx.read_pod("state read", &ib.state, n)?;
+                Ok(s.iter().map(|x| x.to_f64()).collect())
+            }
+        }
+    }
+
     /// The packed (unscaled, f64) covariance of every instance of the last batch (for tests).
     pub fn read_covariances(&self, n: usize) -> Result<Vec<PackedCov>, GpuError> {
         let ib = self

@@ -705,6 +705,116 @@ fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Prec
     assert!(judged(|m| m.gnss.fault_track) > 0, "the wrong RTK fix must put some instance on the fault track");
 }
 
+/// The fixes' Gauss-Markov error (`state::MP`; `UpdateParams::gnss_multipath_std_scale` = 2,
+/// `gnss_multipath_tau_s` = 20 s on every instance; `FilterCore::multipath_to`, mirrored by
+/// `mp_gm_step` of filter.wgsl) on the jittered drive of recorded defects, whose fixes change
+/// solution type (RTK float at fixes 10-21, so the error starts afresh at 10 and at 22) and
+/// trip the judgment (outliers, the wrong RTK fix) into down-weighting and the bounded way
+/// back; half the instances on the IGG-III judgment with a way back after one exclusion and no
+/// fault track. GPU and CPU agree within the precision's budgets, the CPU takes fixes on the
+/// way back, and the MP block is carried: its final variances (GPU covariance read back) are
+/// non-zero and within 1 % (f32: 2 %) of the CPU's, the estimate m̂ within 1e-4 m (f32: 1e-3 m)
+/// and, in some instance, more than 1 cm off zero (a kernel that ignored the model would
+/// leave the block and m̂ at zero).
+fn filter_agrees_with_cpu_with_the_fixes_gauss_markov_error(
+    pref: AdapterPreference,
+    prec: Precision,
+    layout: LayoutPreference,
+) {
+    use egi_kernels::gpu_layout::packed_index;
+    use egi_kernels::state::MP;
+    let drive = egi_runner::synthetic::with_recorded_defects(egi_runner::synthetic::synthetic_drive(60.0, 6));
+    let n = wg_size(layout, 12, 6);
+    let mut rng = Rng::new(43);
+    let mut params: Vec<FilterParams> = (0..n).map(|_| random_params(&mut rng)).collect();
+    for (k, p) in params.iter_mut().enumerate() {
+        let u = &mut p.updates;
+        u.gnss_multipath_std_scale = 2.0;
+        u.gnss_multipath_tau_s = 20.0;
+        if k % 2 == 0 {
+            u.gnss_gate_chi2 = 0.0;
+            u.gnss_robust_k0_chi2 = 6.0;
+            u.gnss_robust_k1_chi2 = 30.0;
+            u.gnss_robust_way_back_n = 1;
+            u.gnss_fault_step_chi2 = 0.0;
+        }
+    }
+    let run = RunOptions { truth_blocks: drive.truth_blocks(6), ..RunOptions::default() };
+    let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();
+    let id = batch.add_drive(drive.clone()).unwrap();
+    let gpu = batch.evaluate(id, &params, &run).unwrap();
+    let gpu_cov = batch.read_covariances(n).unwrap();
+    let gpu_st = batch.read_states(n).unwrap();
+    // the CPU reference, with its final covariance and m̂ (after the last used step)
+    let cpu: Vec<(CandidateMetrics, [f64; 3], [f64; 3])> = {
+        use rayon::prelude::*;
+        params
+            .par_iter()
+            .map(|p| {
+                let (mut var, mut m) = ([0.0; 3], [0.0; 3]);
+                let metrics = egi_runner::run::run_instance(&drive, p, &run, &mut |f| {
+                    let c = f.covariance();
+                    var = [0, 1, 2].map(|i| c[(MP + i, MP + i)]);
+                    m = f.core().multipath_m().into();
+                });
+                (metrics, var, m)
+            })
+            .collect()
+    };
+    if std::env::var_os("EGI_GPU_TEST_DUMP").is_some() {
+        for k in 0..n {
+            dump_metrics(k, &gpu[k], &cpu[k].0);
+        }
+    }
+    let (var_rel, m_tol) = match prec {
+        Precision::F64 => (0.01, 1e-4),
+        Precision::F32 => (0.02, 1e-3),
+    };
+    let (mut worst, mut worst_rel, mut ran, mut m_max) = (0.0f64, 0.0f64, 0, 0.0f64);
+    let (mut var_diff, mut m_diff) = (0.0f64, 0.0f64);
+    for k in 0..n {
+        let (c, cpu_var, cpu_m) = &cpu[k];
+        worst = worst.max(assert_metrics_agree(k, &gpu[k], c, pos_budget_m(prec), prec));
+        worst_rel = worst_rel.max(max_metric_rel_diff(&gpu[k], c, prec));
+        if c.diverged.is_some() {
+            continue;
+        }
+        ran += 1;
+        let p = gpu_cov[k].as_flattened();
+        let g_var = [0, 1, 2].map(|i| p[packed_index(MP + i, MP + i)]);
+        assert!(g_var[0] > 0.0 && g_var[1] > 0.0, "instance {k}: the GPU's MP block is zero: {g_var:?}");
+        assert_eq!(g_var[2], 0.0, "instance {k}: the down component is not modelled");
+        for i in 0..2 {
+            assert!(
+                rel_ok(g_var[i], cpu_var[i], var_rel, 0.0),
+                "instance {k}: MP variance {i} GPU {:e} CPU {:e}",
+                g_var[i],
+                cpu_var[i]
+            );
+            let gm = gpu_st[k].mp_m[i];
+            var_diff = var_diff.max((g_var[i] - cpu_var[i]).abs() / cpu_var[i]);
+            m_diff = m_diff.max((gm - cpu_m[i]).abs());
+            assert!((gm - cpu_m[i]).abs() <= m_tol, "instance {k}: m̂[{i}] GPU {gm:e} m CPU {:e} m", cpu_m[i]);
+            m_max = m_max.max(cpu_m[i].abs());
+        }
+        assert_eq!(gpu_st[k].mp_m[2], 0.0);
+    }
+    assert!(ran >= n / 2, "{ran} of {n} instances ran to the end");
+    assert!(m_max > 0.01, "the fixes' error estimate never left zero (largest |m̂| {m_max:e} m)");
+    let judged = |f: fn(&CandidateMetrics) -> u64| cpu.iter().map(|c| f(&c.0)).sum::<u64>();
+    assert!(
+        judged(|m| m.gnss.way_back) > 0 && judged(|m| m.gnss.downweighted) > 0,
+        "the judgment must take some fixes on its way back ({}) and down-weight some ({})",
+        judged(|m| m.gnss.way_back),
+        judged(|m| m.gnss.downweighted)
+    );
+    eprintln!(
+        "fixes' Gauss-Markov error ({prec:?}, {}), {n} × 60 s: worst final-position difference {worst:.3e} m, worst metric relative difference {worst_rel:.2e}, largest |m̂| {m_max:.3} m (GPU vs CPU: ≤ {m_diff:.1e} m, MP variances ≤ {var_diff:.1e} relative), {} way back",
+        batch.layout.name(),
+        judged(|m| m.gnss.way_back)
+    );
+}
+
 /// Recording gaps (`FilterCore::begin_imu` / `next_coast`, mirrored in `push_imu` of
 /// filter.wgsl): the synthetic drive with the IMU cut for 5 s while the vehicle stands
 /// (t0 + 12…17 s: the coast holds it still) and for 8 s while it drives (t0 + 48…56 s), once
@@ -1123,6 +1233,7 @@ fn trajectories_match_the_cpu_replay(pref: AdapterPreference, prec: Precision, l
 }
 
 gpu_tests! {
+    gpu_filter_agrees_with_cpu_with_the_fixes_gauss_markov_error => super::filter_agrees_with_cpu_with_the_fixes_gauss_markov_error,
     gpu_dispatch_chunking_does_not_change_results => super::dispatch_chunking_does_not_change_results,
     gpu_filter_agrees_with_cpu_on_the_default_drive => super::filter_agrees_with_cpu_on_the_default_drive,
     gpu_device_loss_is_an_error_naming_the_batch => super::device_loss_is_an_error_naming_the_batch,
@@ -1140,6 +1251,7 @@ gpu_tests! {
 // The workgroup-per-instance layout on the agreement tests (GPU vs CPU within the budgets),
 // divergence isolation, device loss and a direct comparison with the invocation layout.
 gpu_tests_wg! {
+    gpu_filter_agrees_with_cpu_with_the_fixes_gauss_markov_error => super::filter_agrees_with_cpu_with_the_fixes_gauss_markov_error,
     gpu_filter_agrees_with_cpu_on_the_default_drive => super::filter_agrees_with_cpu_on_the_default_drive,
     gpu_filter_agrees_with_cpu => super::filter_agrees_with_cpu,
     gpu_filter_agrees_with_cpu_on_jittered_stamps => super::filter_agrees_with_cpu_on_jittered_stamps,

@@ -321,14 +321,17 @@ fn check_variances() -> u32 {
 }
 
 // ---------------------------------------------------------------- measurement update
-// H (m ≤ 3 rows) has non-zeros in at most two state blocks: h0 in block b0, h1 in block b1
-// (b1 = NO_BLOCK if none); h·[r] is row r (a measurement), rows ≥ m are zero.
+// H (m ≤ 3 rows) has non-zeros in at most three state blocks: h0 in block b0, h1 in block
+// b1, h2 in block b2 (b1, b2 = NO_BLOCK if none; b2 is the fixes' Gauss-Markov error MP of a
+// GNSS fix where that model is on); h·[r] is row r (a measurement), rows ≥ m are zero.
 struct Meas {
     m: u32,
     b0: u32,
     h0: mat3x3<real>,
     b1: u32,
     h1: mat3x3<real>,
+    b2: u32,
+    h2: mat3x3<real>,
     z: vec3<real>,
     r: vec3<real>,
 }
@@ -362,8 +365,9 @@ fn gate_open() -> Gate {
     return g;
 }
 
-// ekf::Gate::r_scale: the factor on R for an update of this NIS, −1 when it is not applied.
-fn gate_r_scale(g: Gate, nis: real) -> real {
+// ekf::Gate::r_scale: the factor on R for an update of this NIS, −1 when it is not applied;
+// `a` = tr(H P Hᵀ) / tr(R) (R before any scaling) bounds the IGG-III way back.
+fn gate_r_scale(g: Gate, nis: real, a: real) -> real {
     if (g.mode == GATE_CLOSED) {
         return -1.0lf;
     }
@@ -381,7 +385,9 @@ fn gate_r_scale(g: Gate, nis: real) -> real {
             return 1.0lf;
         }
         if (g.flag) {
-            return nis / g.a;
+            // the way back, bounded: with R scaled by s the NIS is ≈ NIS·(1 + a)/(s + a), so
+            // s = NIS·(1 + a)/k0² − a brings it to k0² (s = NIS/k0² only where HPHᵀ ≪ R)
+            return max(1.0lf, nis * (1.0lf + a) / g.a - a);
         }
         if (nis <= g.b) {
             let d = sqrt(nis);
@@ -471,16 +477,26 @@ fn joseph(ms: Meas, g: Gate) -> Outcome {
     let nu = ms.z * used;
     let t_h0 = transpose(ms.h0);
     let t_h1 = transpose(ms.h1);
+    let t_h2 = transpose(ms.h2);
+    let has_b2 = ms.b2 != NO_BLOCK;
     // U = P Hᵀ by block rows (scratch[i], 3 × m)
 #ifdef WG
     workgroupBarrier(); // earlier readers of scratch are done
     if (lid < N_BLK) {
-        scratch[lid] = blk(lid, ms.b0) * t_h0 + blk(lid, ms.b1) * t_h1;
+        var u = blk(lid, ms.b0) * t_h0 + blk(lid, ms.b1) * t_h1;
+        if (has_b2) {
+            u = u + blk(lid, ms.b2) * t_h2;
+        }
+        scratch[lid] = u;
     }
     workgroupBarrier();
 #else
     for (var i = 0u; i < N_BLK; i = i + 1u) {
-        scratch[i] = blk(i, ms.b0) * t_h0 + blk(i, ms.b1) * t_h1;
+        var u = blk(i, ms.b0) * t_h0 + blk(i, ms.b1) * t_h1;
+        if (has_b2) {
+            u = u + blk(i, ms.b2) * t_h2;
+        }
+        scratch[i] = u;
     }
 #endif
     var u0 = scratch[ms.b0];
@@ -488,7 +504,14 @@ fn joseph(ms: Meas, g: Gate) -> Outcome {
     if (ms.b1 != NO_BLOCK) {
         u1 = scratch[ms.b1];
     }
-    let hph = ms.h0 * u0 + ms.h1 * u1;
+    var u2 = mat3x3<real>();
+    var hph = ms.h0 * u0 + ms.h1 * u1;
+    if (has_b2) {
+        u2 = scratch[ms.b2];
+        hph = hph + ms.h2 * u2;
+    }
+    // tr(H P Hᵀ) / tr(R) over the used rows (R before scaling): the way back's bound
+    let a_ratio = dot(vec3<real>(hph[0][0], hph[1][1], hph[2][2]), used) / dot(ms.r, used);
     var s = hph + diag3(r);
     var ch = chol3(s);
 #ifdef WG
@@ -501,7 +524,7 @@ fn joseph(ms: Meas, g: Gate) -> Outcome {
         let ln_det = 2.0lf * (ln_d(ch.l[0][0]) + ln_d(ch.l[1][1]) + ln_d(ch.l[2][2]));
         o.nll = 0.5lf * (ln_det + f64(ms.m) * MATH_LN_2PI + o.nis);
         verdict = JOSEPH_ACCEPT;
-        let rs = gate_r_scale(g, o.nis);
+        let rs = gate_r_scale(g, o.nis, a_ratio);
         if (rs < 0.0lf) {
             verdict = JOSEPH_REJECT;
         } else {
@@ -538,7 +561,7 @@ fn joseph(ms: Meas, g: Gate) -> Outcome {
     let ln_det = 2.0lf * (ln_d(ch.l[0][0]) + ln_d(ch.l[1][1]) + ln_d(ch.l[2][2]));
     o.nll = 0.5lf * (ln_det + real(ms.m) * MATH_LN_2PI + o.nis);
     o.ok = true;
-    let rs = gate_r_scale(g, o.nis);
+    let rs = gate_r_scale(g, o.nis, a_ratio);
     if (rs < 0.0lf) {
         return o;
     }
@@ -579,6 +602,7 @@ fn joseph(ms: Meas, g: Gate) -> Outcome {
     // W = A Hᵀ with A = (I − KH)P = P − K Uᵀ, by block rows (scratch[2·N_BLK + i])
     let t_u0 = transpose(u0);
     let t_u1 = transpose(u1);
+    let t_u2 = transpose(u2);
 #ifdef WG
     if (lid < N_BLK) {
         let k_i = scratch[N_BLK + lid];
@@ -587,6 +611,10 @@ fn joseph(ms: Meas, g: Gate) -> Outcome {
         if (ms.b1 != NO_BLOCK) {
             let a1 = blk(lid, ms.b1) - k_i * t_u1;
             w = w + a1 * t_h1;
+        }
+        if (has_b2) {
+            let a2 = blk(lid, ms.b2) - k_i * t_u2;
+            w = w + a2 * t_h2;
         }
         scratch[2u * N_BLK + lid] = w;
     }
@@ -599,6 +627,10 @@ fn joseph(ms: Meas, g: Gate) -> Outcome {
         if (ms.b1 != NO_BLOCK) {
             let a1 = blk(i, ms.b1) - k_i * t_u1;
             w = w + a1 * t_h1;
+        }
+        if (has_b2) {
+            let a2 = blk(i, ms.b2) - k_i * t_u2;
+            w = w + a2 * t_h2;
         }
         scratch[2u * N_BLK + i] = w;
     }
@@ -719,6 +751,7 @@ fn identity3() -> mat3x3<real> {
 fn build_meas(kind: u32, fi: u32, since_s: real) -> Meas {
     var ms: Meas;
     ms.b1 = NO_BLOCK;
+    ms.b2 = NO_BLOCK;
     let c = NAV_DCM;
     if (kind == UPD_GNSS) {
         let fix = f_gnss[fi];
@@ -737,6 +770,13 @@ fn build_meas(kind: u32, fi: u32, since_s: real) -> Meas {
         ms.b1 = B_ATT;
         ms.h1 = skew_d(l_n);
         ms.r = gnss_r_level(fi) * learned_inflation(fix.solution);
+        if (mp_on()) {
+            // the fix measures position + the fixes' Gauss-Markov error: z' = z + m̂ (m̂_d = 0),
+            // H = diag(1, 1, 0) on MP
+            ms.z = ms.z + vec3<real>(st.mp_m[0], st.mp_m[1], st.mp_m[2]);
+            ms.b2 = B_MP;
+            ms.h2 = diag3(vec3<real>(1.0lf, 1.0lf, 0.0lf));
+        }
     } else if (kind == UPD_ZUPT) {
         ms.m = 3u;
         ms.b0 = B_VEL;
@@ -901,12 +941,78 @@ fn gnss_gate(way_back: bool) -> Gate {
     return g;
 }
 
+// The fixes' Gauss-Markov error (state MP, UpdateParams::gnss_multipath_*) is modelled.
+fn mp_on() -> bool {
+    return prm.gnss_multipath_std_scale > 0.0lf && prm.gnss_multipath_tau_s > 0.0lf;
+}
+
+// e^(−x) for x ≥ 0 (the fixes' Gauss-Markov φ; FilterCore takes f64::exp): x = k·ln 2 + r,
+// r ∈ [0, ln 2), e^(−r) by its Taylor series (Horner, to r¹⁸/18!), times 2^(−k) by exact
+// halvings; 0 below the smallest normal value.
+fn exp_neg(x: real) -> real {
+    if (!(x < 700.0lf)) {
+        return 0.0lf;
+    }
+    let k = floor(x / (MATH_LN2_HI + MATH_LN2_LO));
+    let r = (x - k * MATH_LN2_HI) - k * MATH_LN2_LO;
+    var e = 1.0lf;
+    for (var n = 18u; n >= 1u; n = n - 1u) {
+        e = 1.0lf - r * e / real(n);
+    }
+    var ki = u32(max(k, 0.0lf));
+    var half = 0.5lf;
+    while (ki > 0u) {
+        if ((ki & 1u) != 0u) {
+            e = e * half;
+        }
+        half = half * half;
+        ki = ki >> 1u;
+    }
+    return e;
+}
+
+// FilterCore::multipath_to: the Gauss-Markov step of the fixes' error at GNSS fix `fi`, before its measurement
+// is built (after the divergence check; whatever the judgment then decides): φ = e^(−Δt/τ)
+// since the last step if that was of the same solution type, else 0 (a new type starts the
+// error afresh); the MP rows and columns of P times φ, the MP diagonal + σ²(1 − φ²) with σ = c
+// times the fix's floored, scaled σ (north, east; down 0), m̂ ← φ·m̂.
+fn mp_gm_step(fi: u32) {
+    let fix = f_gnss[fi];
+    let ti = fix.solution;
+    let c = prm.gnss_multipath_std_scale;
+    let fl = prm.gnss_std_floor_m;
+    let scale = prm.gnss_std_scale[ti];
+    // (FilterCore::multipath_to: (c·s)²(1 − φ²) with s the floored σ times the type's scale)
+    let s_n = c * (max(fix.std_ned_m[0], fl) * scale);
+    let s_e = c * (max(fix.std_ned_m[1], fl) * scale);
+    var phi = 0.0lf;
+    if (st.mp_prev_valid != 0.0lf && u32(st.mp_prev_sol) == ti) {
+        phi = exp_neg(max(elapsed_s(st.mp_prev_t_s), 0.0lf) / prm.gnss_multipath_tau_s);
+    }
+    let k = 1.0lf - phi * phi;
+    scale_mp_block(phi, vec3<real>(s_n * s_n * k, s_e * s_e * k, 0.0lf));
+    st.mp_m[0] = phi * st.mp_m[0];
+    st.mp_m[1] = phi * st.mp_m[1];
+    st.mp_m[2] = 0.0lf;
+    st.mp_prev_valid = 1.0lf;
+    st.mp_prev_t_s = st.t_s;
+    st.mp_prev_sol = real(ti);
+}
+
 // One update of any kind (the single call site of the Joseph update, so that it is inlined
 // once), with the bookkeeping of filter_core.rs's gnss_update for GNSS: the fault track, the
 // run of exclusions, the way back, the gate storm and the learned noise.
 fn run_update(kind: u32, fi: u32, since_s: real) {
     if (kind == UPD_GNSS && diverged()) {
         return;
+    }
+#ifdef WG
+    // (thread 0's decision: scale_mp_block has barriers)
+    if (kind == UPD_GNSS && uniform_u32(select(0u, 1u, mp_on())) != 0u) {
+#else
+    if (kind == UPD_GNSS && mp_on()) {
+#endif
+        mp_gm_step(fi);
     }
     let ms = build_meas(kind, fi, since_s);
     var g = gate_open();
@@ -930,7 +1036,8 @@ fn run_update(kind: u32, fi: u32, since_s: real) {
     }
     let o = apply_and_record(ms, g, kind);
     if (kind == UPD_GNSS && o.ok) {
-        let taken = gate_r_scale(gnss_gate(false), o.nis) >= 0.0lf;
+        // (without the way back, whose bound `a` does not matter)
+        let taken = gate_r_scale(gnss_gate(false), o.nis, 0.0lf) >= 0.0lf;
         if (on_track) {
 #ifdef F32
             acc_stat(STATS_GNSS_FAULT_TRACK, 1.0f);

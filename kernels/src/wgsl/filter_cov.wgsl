@@ -149,6 +149,47 @@ fn propagate_cov(g: GBlocks, q: HalfQ) {
     add_half_q(q);
 }
 
+// The Gauss-Markov step of the fixes' error (filter.wgsl's mp_gm_step, FilterCore's
+// scale_block(MP, φ, var_add)): every entry of the MP rows and columns times φ (the MP block's
+// own entries times φ twice), then var_add on the MP diagonal. (MP is the last block: the
+// blocks (I, MP), I < MP, are the upper ones.)
+#ifdef F32
+// (hi, lo) of block k times φ, compensated: hi·φ = p + e exactly (two_prod), lo·φ + e added
+fn cov_scale(k: u32, phi: f32) {
+    let f = vec3<f32>(phi);
+    var h = cov[k];
+    var l = cov_lo[k];
+    for (var c = 0u; c < 3u; c = c + 1u) {
+        let p = two_prod3(h[c], f);
+        let q = two_sum3(p.hi, p.lo + l[c] * f);
+        h[c] = q.hi;
+        l[c] = q.lo;
+    }
+    cov[k] = h;
+    cov_lo[k] = l;
+}
+
+fn scale_mp_block(phi: f32, var_add: vec3<f32>) {
+    for (var i = 0u; i < B_MP; i = i + 1u) {
+        cov_scale(N_BLK * i + B_MP, phi);
+        cov[N_BLK * B_MP + i] = transpose(cov[N_BLK * i + B_MP]);
+        cov_lo[N_BLK * B_MP + i] = transpose(cov_lo[N_BLK * i + B_MP]);
+    }
+    cov_scale(BLK_DIAG * B_MP, phi);
+    cov_scale(BLK_DIAG * B_MP, phi);
+    cov_acc(BLK_DIAG * B_MP, diag3(var_add));
+}
+#else
+fn scale_mp_block(phi: f64, var_add: vec3<f64>) {
+    for (var i = 0u; i < B_MP; i = i + 1u) {
+        cov[N_BLK * i + B_MP] = cov[N_BLK * i + B_MP] * phi;
+        cov[N_BLK * B_MP + i] = cov[N_BLK * B_MP + i] * phi;
+    }
+    let d = BLK_DIAG * B_MP;
+    cov[d] = (cov[d] * phi) * phi + diag3(var_add);
+}
+#endif
+
 #ifndef F32
 // cov ← ½(cov + covᵀ)
 fn symmetrize_cov() {

@@ -124,6 +124,21 @@ fn propagate_cov(g: GBlocks, q: HalfQ) {
     workgroupBarrier();
 }
 
+// The Gauss-Markov step of the fixes' error (filter_cov.wgsl's scale_mp_block), one block of
+// the MP column and its mirror per thread t < N_BLK (t = MP: the MP block itself). Called in
+// uniform control flow by every thread.
+fn scale_mp_block(phi: f64, var_add: vec3<f64>) {
+    workgroupBarrier(); // earlier readers of cov are done
+    if (lid < B_MP) {
+        cov[N_BLK * lid + B_MP] = cov[N_BLK * lid + B_MP] * phi;
+        cov[N_BLK * B_MP + lid] = cov[N_BLK * B_MP + lid] * phi;
+    } else if (lid == B_MP) {
+        let d = BLK_DIAG * B_MP;
+        cov[d] = (cov[d] * phi) * phi + diag3(var_add);
+    }
+    workgroupBarrier();
+}
+
 // P'[I][J] = A − W Kᵀ + K R Kᵀ with A = P − K Uᵀ (the invocation layout's in-place Joseph loop in filter.wgsl)
 fn joseph_block(i: u32, j: u32, rm: mat3x3<f64>) -> mat3x3<f64> {
     let k_i = scratch[N_BLK + i];

@@ -57,6 +57,9 @@ fn feedback(dx: array<vec3<f32>, N_BLK>) {
     set_ierr(1u, ierr(1u) - dx[B_BA] * F32_SCALE_BA);
     set_ierr(2u, ierr(2u) - dx[B_SG] * F32_SCALE_SG);
     set_ierr(3u, ierr(3u) - dx[B_SA] * F32_SCALE_SA);
+    // the fixes' Gauss-Markov error (MP, metres in both precisions; its down component stays 0)
+    st.mp_m[0] = st.mp_m[0] - dx[B_MP].x;
+    st.mp_m[1] = st.mp_m[1] - dx[B_MP].y;
 }
 
 // df64 accumulators (stats / errs hold (hi, lo) pairs)
