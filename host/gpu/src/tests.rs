@@ -907,7 +907,7 @@ pub(crate) fn agreement_on(
     if std::env::var_os("EGI_GPU_TEST_DUMP").is_some() {
         for (k, p) in params.iter().enumerate() {
             let u = &p.updates;
-            eprintln!("params {k}: judgment {} {} {} zupt {} {:.4} zihr {} {:.2e} nhc {} {:.3} gate {:.1} gnss_scale {:.2} corr {:?} bg {:.2e} arw {:.2e}", u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2, u.gnss_robust_way_back_n, u.zupt_enabled, u.zupt_std_m_s, u.zihr_enabled, u.zihr_std_rad, u.nhc_enabled, u.nhc_std_m_s, u.gnss_gate_chi2, u.gnss_std_scale[0], p.imu_noise.corr_time_s, p.imu_noise.gyro_bias_std_rad_s[0], p.imu_noise.arw_rad_sqrt_s[0]);
+            eprintln!("params {k}: judgment {} {} {} zupt {} {:.4} zihr {} {:.2e} nhc {} {:.3} gate {:.1} gnss_scale {:.2} corr {:?} bg {:.2e} arw {:.2e} fault {} learn {} multipath {:.2} {}", u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2, u.gnss_robust_way_back_n, u.zupt_enabled, u.zupt_std_m_s, u.zihr_enabled, u.zihr_std_rad, u.nhc_enabled, u.nhc_std_m_s, u.gnss_gate_chi2, u.gnss_std_scale[0], p.imu_noise.corr_time_s, p.imu_noise.gyro_bias_std_rad_s[0], p.imu_noise.arw_rad_sqrt_s[0], u.gnss_fault_step_chi2, u.gnss_std_learn_fixes, u.gnss_multipath_std_scale, u.gnss_multipath_tau_s);
         }
     }
     assert_eq!(gpu.len(), n);
