@@ -340,8 +340,15 @@ pub fn export_to_kf_gins(
         lost.push(format!("χ² gate {} ({})", u.gnss_gate_chi2, if u.gnss_gate_inflate { "inflate" } else { "reject" }));
     } else if u.gnss_judged() {
         lost.push(format!(
-            "GNSS judgment: IGG-III on each fix's NIS, full weight up to {}, down-weighted up to {}, excluded beyond, the way back (R × max(1, NIS·(1 + a)/{} − a), a = tr(HPHᵀ)/tr(R): the NIS brought to {}) after {} consecutive exclusions",
-            u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2, u.gnss_robust_k0_chi2, u.gnss_robust_k0_chi2, u.gnss_robust_way_back_n
+            "GNSS judgment: IGG-III on each fix's NIS, full weight up to {}, down-weighted up to {}, excluded beyond, the way back ({}) after {} consecutive exclusions",
+            u.gnss_robust_k0_chi2,
+            u.gnss_robust_k1_chi2,
+            if u.gnss_robust_way_back_bounded {
+                format!("R × max(1, NIS·(1 + a)/{k} − a), a = tr(HPHᵀ)/tr(R): the NIS brought to {k}", k = u.gnss_robust_k0_chi2)
+            } else {
+                format!("R × NIS/{}", u.gnss_robust_k0_chi2)
+            },
+            u.gnss_robust_way_back_n
         ));
         if u.gnss_fault_step_chi2 > 0.0 {
             lost.push(format!(

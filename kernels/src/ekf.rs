@@ -354,14 +354,15 @@ pub enum Gate {
     /// full weight for d ≤ k0, weight w = (k0/d)·((k1 − d)/(k1 − k0))² (R / w) for
     /// k0 < d ≤ k1, excluded beyond k1 (and where w < [`IGG3_MIN_WEIGHT`]), with k0² =
     /// `k0_chi2` and k1² = `k1_chi2`. With `way_back` (a run of measurements that keeps
-    /// disagreeing) every update beyond k0 is applied Huber-style with its NIS brought to k0²,
-    /// a bounded pull towards the measurements, so the filter cannot lock itself onto a wrong
-    /// state by excluding everything that would correct it: R × max(1, NIS·(1 + a)/k0² − a)
-    /// with a = tr(HPHᵀ)/tr(R), which gives NIS k0² exactly where HPHᵀ ∝ R, also where the
-    /// filter's own variance dominates S (after a run of exclusions P has grown beside a
-    /// centimetre RTK fix: R × NIS/k0² alone would leave S as it was and take the whole
-    /// innovation in one step).
-    Igg3 { k0_chi2: f64, k1_chi2: f64, way_back: bool },
+    /// disagreeing) every update beyond k0 is applied Huber-style, R × NIS/k0², so the filter
+    /// cannot lock itself onto a wrong state by excluding everything that would correct it.
+    /// That brings the NIS to k0² only where R dominates S; where the filter's own variance
+    /// does (P grown over a run of exclusions beside a centimetre RTK fix) it takes nearly the
+    /// whole innovation in one step. `bounded` makes the pull bounded everywhere:
+    /// R × max(1, NIS·(1 + a)/k0² − a) with a = tr(HPHᵀ)/tr(R), which gives NIS k0² exactly
+    /// where HPHᵀ ∝ R (a pull of about k0²·P/|ν| per fix: right where the fixes are wrong, too
+    /// slow where an overconfident filter is; `UpdateParams::gnss_robust_way_back_bounded`).
+    Igg3 { k0_chi2: f64, k1_chi2: f64, way_back: bool, bounded: bool },
     /// Never applied (its NIS still computed and recorded): a GNSS fix on the judgment's fault
     /// track.
     Closed,
@@ -384,11 +385,11 @@ impl Gate {
                     None
                 }
             }
-            Gate::Igg3 { k0_chi2, k1_chi2, way_back } => {
+            Gate::Igg3 { k0_chi2, k1_chi2, way_back, bounded } => {
                 if nis <= k0_chi2 {
                     Some(1.0)
                 } else if way_back {
-                    let a = hph_over_r;
+                    let a = if bounded { hph_over_r } else { 0.0 };
                     Some((nis * (1.0 + a) / k0_chi2 - a).max(1.0))
                 } else if nis <= k1_chi2 {
                     let (d, k0, k1) = (nis.sqrt(), k0_chi2.sqrt(), k1_chi2.sqrt());
@@ -498,7 +499,7 @@ mod tests {
     /// fix beyond k0² is taken with R × NIS/k0²; the χ² gate rejects or inflates as before.
     #[test]
     fn igg3_weighs_full_then_less_then_excludes() {
-        let g = Gate::Igg3 { k0_chi2: 30.0, k1_chi2: 400.0, way_back: false };
+        let g = Gate::Igg3 { k0_chi2: 30.0, k1_chi2: 400.0, way_back: false, bounded: false };
         assert_eq!(g.r_scale(3.0, 0.0), Some(1.0));
         assert_eq!(g.r_scale(30.0, 0.0), Some(1.0));
         let just_above = g.r_scale(30.0 + 1e-6, 0.0).unwrap();
@@ -511,7 +512,8 @@ mod tests {
         }
         assert_eq!(g.r_scale(380.0, 0.0), None);
         assert_eq!(g.r_scale(1e4, 0.0), None);
-        let back = Gate::Igg3 { k0_chi2: 30.0, k1_chi2: 400.0, way_back: true };
+        let back = Gate::Igg3 { k0_chi2: 30.0, k1_chi2: 400.0, way_back: true, bounded: false };
+        let bounded = Gate::Igg3 { k0_chi2: 30.0, k1_chi2: 400.0, way_back: true, bounded: true };
         assert_eq!(back.r_scale(10.0, 0.0), Some(1.0));
         assert_eq!(back.r_scale(1e4, 0.0), Some(1e4 / 30.0));
         assert_eq!(Gate::Chi2 { chi2: 11.34, inflate: false }.r_scale(12.0, 0.0), None);
@@ -519,8 +521,9 @@ mod tests {
         assert_eq!(Gate::Chi2 { chi2: 0.0, inflate: false }.r_scale(1e9, 0.0), Some(1.0));
         assert_eq!(Gate::Open.r_scale(1e9, 0.0), Some(1.0));
         // the filter's own variance in S: the way back scales R further, never below 1
-        assert_eq!(back.r_scale(60.0, 3.0), Some(60.0 * 4.0 / 30.0 - 3.0));
-        let just_above = back.r_scale(30.0 * (1.0 + 1e-12), 100.0).unwrap();
+        assert_eq!(back.r_scale(60.0, 3.0), Some(2.0), "unbounded: R × NIS/k0²");
+        assert_eq!(bounded.r_scale(60.0, 3.0), Some(60.0 * 4.0 / 30.0 - 3.0));
+        let just_above = bounded.r_scale(30.0 * (1.0 + 1e-12), 100.0).unwrap();
         assert!((just_above - 1.0).abs() < 1e-6, "continuous at k0²: R × {just_above}");
         assert_eq!(g.r_scale(40.0, 100.0), g.r_scale(40.0, 0.0), "only the way back uses it");
     }
@@ -544,7 +547,7 @@ mod tests {
         let r = SVector::<f64, 3>::repeat(0.02 * 0.02);
         let z = SVector::<f64, 3>::new(3.0, -2.0, 0.5); // NIS ≈ 109
         let k0_chi2 = 11.34;
-        let gate = Gate::Igg3 { k0_chi2, k1_chi2: 50.0, way_back: true };
+        let gate = Gate::Igg3 { k0_chi2, k1_chi2: 50.0, way_back: true, bounded: true };
         let (mut p, mut dx) = (p0, StateVec::zeros());
         let o = joseph_update(&mut p, &mut dx, &h, &z, &r, gate).unwrap();
         assert!(o.accepted && o.nis > 100.0, "{o:?}");

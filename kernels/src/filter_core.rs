@@ -958,7 +958,11 @@ impl FilterCore {
             let (k0_chi2, k1_chi2) = (u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2);
             let n = u.gnss_robust_way_back_n;
             let way_back = n > 0 && self.rejected_run >= n;
-            (Gate::Igg3 { k0_chi2, k1_chi2, way_back }, Gate::Igg3 { k0_chi2, k1_chi2, way_back: false })
+            let bounded = u.gnss_robust_way_back_bounded;
+            (
+                Gate::Igg3 { k0_chi2, k1_chi2, way_back, bounded },
+                Gate::Igg3 { k0_chi2, k1_chi2, way_back: false, bounded },
+            )
         } else {
             let g = Gate::Chi2 { chi2: u.gnss_gate_chi2, inflate: u.gnss_gate_inflate };
             (g, g)

@@ -190,6 +190,13 @@ pub fn default_gnss_std_learn_fixes() -> f64 {
 /// by default: where it is on, its σ and τ must suit the drive's receiver and surroundings.
 pub const DEFAULT_GNSS_MULTIPATH_STD_SCALE: f64 = 0.0;
 pub const DEFAULT_GNSS_MULTIPATH_TAU_S: f64 = 0.0;
+/// The fixes' Gauss-Markov error in a navigation-grade IMU's data-sheet config: σ twice the
+/// fix's weighted σ, τ 20 s. Simulated urban drive, ten seeds, with the bounded way back:
+/// mean 2D RMSE 0.291 → 0.208 m, worst 0.390 → 0.275 m, maxima 0.78-2.98 → 0.98-1.74 m
+/// (BENCHMARKS.md, "The fixes' Gauss-Markov error"); 3× gives 0.201 m but larger maxima, 1.5×
+/// 0.229 m, τ 40 s 0.215 m.
+pub const GNSS_MULTIPATH_STD_SCALE_NAV_GRADE: f64 = 2.0;
+pub const GNSS_MULTIPATH_TAU_S_NAV_GRADE: f64 = 20.0;
 /// Serde default of the field (the config file's too).
 pub fn default_gnss_multipath_std_scale() -> f64 {
     DEFAULT_GNSS_MULTIPATH_STD_SCALE
@@ -236,6 +243,15 @@ pub struct UpdateParams {
     /// flags a gate storm).
     #[serde(default = "default_gnss_robust_way_back_n")]
     pub gnss_robust_way_back_n: u32,
+    /// The way back's pull bounded also where the filter's own variance dominates the
+    /// innovation's (`ekf::Gate::Igg3`'s `bounded`): right for a navigation-grade INS, whose
+    /// grown P after a run of exclusions is still a good one and the fixes that disagree are
+    /// wrong; wrong for a consumer IMU after a bad alignment, whose tight P is not (the
+    /// bounded pull then cannot catch it up: the simulated urban drive on an ADIS16465 goes
+    /// from 12 m to 570 m 2D RMSE). Off by default; the data-sheet config of a
+    /// navigation-grade IMU turns it on.
+    #[serde(default)]
+    pub gnss_robust_way_back_bounded: bool,
     /// The fault track of the judgment: a fix whose innovation steps from the previous fix's
     /// post-update residual (what the fixes moved against what the INS moved) by more than
     /// this χ² (2 DoF, horizontal, with both fixes' R and the INS's covariance growth between
@@ -300,6 +316,7 @@ impl Default for UpdateParams {
             gnss_robust_k0_chi2: DEFAULT_GNSS_ROBUST_K0_CHI2,
             gnss_robust_k1_chi2: DEFAULT_GNSS_ROBUST_K1_CHI2,
             gnss_robust_way_back_n: DEFAULT_GNSS_ROBUST_WAY_BACK_N,
+            gnss_robust_way_back_bounded: false,
             gnss_fault_step_chi2: DEFAULT_GNSS_FAULT_STEP_CHI2,
             gnss_fault_drift_m: DEFAULT_GNSS_FAULT_DRIFT_M,
             gnss_fault_max_s: DEFAULT_GNSS_FAULT_MAX_S,

@@ -29,6 +29,35 @@ fn variant_params(ld: &LoadedDrive, v: &str) -> Result<egi_kernels::params::Filt
     Ok(p)
 }
 
+/// One line of the error timeline: time, 2D error (N, E), the filter's horizontal σ, its
+/// speed, the last fix's judgment and the fixes' error estimate.
+fn trace_line(f: &egi_kernels::filter::Filter, truth: &[egi_kernels::NavState], min_m: f64, last_t_s: &mut f64) {
+    let c = f.core();
+    let t_s = c.time_s();
+    if t_s - *last_t_s < 1.0 {
+        return;
+    }
+    *last_t_s = t_s;
+    let n = c.nav_state();
+    let tr = truth[truth.partition_point(|x| x.t_s < t_s).min(truth.len() - 1)];
+    let e = egi_kernels::earth::ned_offset_m(tr.lat_rad, tr.lon_rad, tr.h_m, n.lat_rad, n.lon_rad, n.h_m);
+    if e.x.hypot(e.y) > min_m {
+        let sd = f.std_dev();
+        let m = c.multipath_m();
+        println!(
+            "t {t_s:.0} err {:.2} ({:.2}, {:.2}) σ {:.3} v {:.1} m̂ ({:.2}, {:.2}) last {:?}",
+            e.x.hypot(e.y),
+            e.x,
+            e.y,
+            sd[0].hypot(sd[1]),
+            n.vel_ned_m_s[0].hypot(n.vel_ned_m_s[1]),
+            m.x,
+            m.y,
+            c.last_gnss.map(|j| (j.t_s.round(), (j.nis * 10.0).round() / 10.0, j.verdict))
+        );
+    }
+}
+
 fn main() -> Result<(), Box<dyn Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let scenario = args.first().map(String::as_str).unwrap_or("urban").to_string();
@@ -52,6 +81,8 @@ fn main() -> Result<(), Box<dyn Error>> {
             scenario_drive_spec(&spec)
         })
         .collect::<Result<Vec<_>, _>>()?;
+    // TRACE=m: a line a second wherever the 2D error is above m metres
+    let trace_m: f64 = std::env::var("TRACE").ok().and_then(|v| v.parse().ok()).unwrap_or(0.0);
     println!("{scenario}, seeds {seeds:?}");
     for v in &variants {
         let runs: Vec<Result<(f64, f64), String>> = std::thread::scope(|s| {
@@ -61,7 +92,13 @@ fn main() -> Result<(), Box<dyn Error>> {
                     s.spawn(move || -> Result<(f64, f64), String> {
                         let p = variant_params(ld, v).map_err(|e| e.to_string())?;
                         let prep = PreparedDrive::new(&ld.drive, &p, &ld.init).map_err(|e| e.to_string())?;
-                        let m = run_instance(&prep, &p, &RunOptions::default(), &mut |_| {});
+                        let mut last_t_s = f64::NEG_INFINITY;
+                        let mut sink = |f: &egi_kernels::filter::Filter| {
+                            if trace_m > 0.0 {
+                                trace_line(f, &ld.drive.truth, trace_m, &mut last_t_s);
+                            }
+                        };
+                        let m = run_instance(&prep, &p, &RunOptions::default(), &mut sink);
                         let e = m.pos_2d_m;
                         Ok(((e.sum_sq / e.count.max(1) as f64).sqrt(), e.max_abs))
                     })

@@ -81,8 +81,12 @@ pub fn spec_sheet_params(preset: &str, lever_arm_body_m: [f64; 3]) -> FilterPara
     p.updates.zihr_std_rad = 0.005 * DEG;
     p.updates.nhc_std_m_s = 0.05;
     if p.imu_noise.gyro_bias_std_rad_s.iter().all(|&b| b <= egi_kernels::params::NAV_GRADE_GYRO_BIAS_MAX_RAD_S) {
-        // a navigation-grade INS tells the fixes' own noise from its own error
+        // a navigation-grade INS tells the fixes' own noise from its own error, its slowly
+        // varying part included, and its covariance after a run of exclusions is one to keep
         p.updates.gnss_std_learn_fixes = egi_kernels::params::GNSS_STD_LEARN_FIXES_NAV_GRADE;
+        p.updates.gnss_multipath_std_scale = egi_kernels::params::GNSS_MULTIPATH_STD_SCALE_NAV_GRADE;
+        p.updates.gnss_multipath_tau_s = egi_kernels::params::GNSS_MULTIPATH_TAU_S_NAV_GRADE;
+        p.updates.gnss_robust_way_back_bounded = true;
     }
     p
 }
@@ -257,8 +261,11 @@ pub fn updates_on(p: &FilterParams) -> String {
         on.push(format!("GNSS χ² gate {}", u.gnss_gate_chi2));
     } else if u.gnss_judged() {
         on.push(format!(
-            "GNSS judgment (IGG-III on the NIS: full weight ≤ {}, excluded > {}, way back after {})",
-            u.gnss_robust_k0_chi2, u.gnss_robust_k1_chi2, u.gnss_robust_way_back_n
+            "GNSS judgment (IGG-III on the NIS: full weight ≤ {}, excluded > {}, {}way back after {})",
+            u.gnss_robust_k0_chi2,
+            u.gnss_robust_k1_chi2,
+            if u.gnss_robust_way_back_bounded { "bounded " } else { "" },
+            u.gnss_robust_way_back_n
         ));
         if u.gnss_fault_step_chi2 > 0.0 {
             on.push(format!(

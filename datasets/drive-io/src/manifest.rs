@@ -283,6 +283,8 @@ pub struct UpdatesOverride {
     #[serde(default, deserialize_with = "de_opt_f64")]
     pub gnss_robust_k1_chi2: Option<f64>,
     pub gnss_robust_way_back_n: Option<u32>,
+    /// The way back's pull bounded also where the filter's own variance dominates S.
+    pub gnss_robust_way_back_bounded: Option<bool>,
     /// The judgment's fault track (`FilterParams` `gnss_fault_*`; a step χ² of 0 turns it off).
     #[serde(default, deserialize_with = "de_opt_f64")]
     pub gnss_fault_step_chi2: Option<f64>,
@@ -346,6 +348,9 @@ impl UpdatesOverride {
         set(&mut u.gnss_robust_k1_chi2, self.gnss_robust_k1_chi2);
         if let Some(n) = self.gnss_robust_way_back_n {
             u.gnss_robust_way_back_n = n;
+        }
+        if let Some(b) = self.gnss_robust_way_back_bounded {
+            u.gnss_robust_way_back_bounded = b;
         }
         set(&mut u.gnss_fault_step_chi2, self.gnss_fault_step_chi2);
         set(&mut u.gnss_fault_drift_m, self.gnss_fault_drift_m);

@@ -235,6 +235,9 @@ pub struct UpdatesFile {
     pub gnss_robust_k1_chi2: f64,
     #[serde(default = "egi_kernels::params::default_gnss_robust_way_back_n")]
     pub gnss_robust_way_back_n: u32,
+    /// The way back's pull bounded also where the filter's own variance dominates S.
+    #[serde(default)]
+    pub gnss_robust_way_back_bounded: bool,
     /// The judgment's fault track (a wrong RTK fix: a step in the fixes that the INS did not
     /// make): the step's χ² (2 DoF, 0 = off), the drift from the track's start that ends it
     /// (m) and its longest duration (s). Absent in files written before it existed: the
@@ -333,6 +336,7 @@ impl FilterConfigFile {
                 gnss_robust_k0_chi2: u.gnss_robust_k0_chi2,
                 gnss_robust_k1_chi2: u.gnss_robust_k1_chi2,
                 gnss_robust_way_back_n: u.gnss_robust_way_back_n,
+                gnss_robust_way_back_bounded: u.gnss_robust_way_back_bounded,
                 gnss_fault_step_chi2: u.gnss_fault_step_chi2,
                 gnss_fault_drift_m: u.gnss_fault_drift_m,
                 gnss_fault_max_s: u.gnss_fault_max_s,
@@ -394,6 +398,7 @@ impl FilterConfigFile {
                 gnss_robust_k0_chi2: u.gnss_robust_k0_chi2,
                 gnss_robust_k1_chi2: u.gnss_robust_k1_chi2,
                 gnss_robust_way_back_n: u.gnss_robust_way_back_n,
+                gnss_robust_way_back_bounded: u.gnss_robust_way_back_bounded,
                 gnss_fault_step_chi2: u.gnss_fault_step_chi2,
                 gnss_fault_drift_m: u.gnss_fault_drift_m,
                 gnss_fault_max_s: u.gnss_fault_max_s,
