@@ -188,6 +188,8 @@ pub mod param_flags {
     pub const NHC: u32 = 2;
     pub const ZUPT: u32 = 4;
     pub const ZIHR: u32 = 8;
+    /// `UpdateParams::gnss_robust_way_back_bounded` (`ekf::Gate::Igg3`'s `bounded`).
+    pub const WAY_BACK_BOUNDED: u32 = 16;
 }
 
 gpu_struct! {
@@ -569,6 +571,9 @@ impl ToGpu for FilterParams {
         }
         if u.zihr_enabled {
             flags |= param_flags::ZIHR;
+        }
+        if u.gnss_robust_way_back_bounded {
+            flags |= param_flags::WAY_BACK_BOUNDED;
         }
         GpuParams {
             arw_rad_sqrt_s: n.arw_rad_sqrt_s,
@@ -1672,6 +1677,8 @@ mod tests {
         let f = g.to_f32(time_unit_for(1000.0));
         assert_eq!((f.gnss_multipath_std_scale, f.gnss_multipath_tau_s), (2.0, 20.0));
         assert_eq!(f32_scale::of_state(MP), 1.0);
+        p.updates.gnss_robust_way_back_bounded = true;
+        assert_eq!(p.to_gpu().flags, param_flags::NHC | param_flags::ZIHR | param_flags::WAY_BACK_BOUNDED);
         assert_eq!(f32_scale::of_state(MP + 2), 1.0);
         assert_eq!(f32_scale::of_state(SA + 2), f32_scale::SA);
     }

@@ -711,7 +711,7 @@ fn filter_agrees_with_cpu_on_jittered_stamps(pref: AdapterPreference, prec: Prec
 /// solution type (RTK float at fixes 10-21, so the error starts afresh at 10 and at 22) and
 /// trip the judgment (outliers, the wrong RTK fix) into down-weighting and the bounded way
 /// back; half the instances on the IGG-III judgment with a way back after one exclusion and no
-/// fault track. GPU and CPU agree within the precision's budgets, the CPU takes fixes on the
+/// fault track, two thirds with the way back bounded (`gnss_robust_way_back_bounded`). GPU and CPU agree within the precision's budgets, the CPU takes fixes on the
 /// way back, and the MP block is carried: its final variances (GPU covariance read back) are
 /// non-zero and within 1 % (f32: 2 %) of the CPU's, the estimate m̂ within 1e-4 m (f32: 1e-3 m)
 /// and, in some instance, more than 1 cm off zero (a kernel that ignored the model would
@@ -738,6 +738,9 @@ fn filter_agrees_with_cpu_with_the_fixes_gauss_markov_error(
             u.gnss_robust_way_back_n = 1;
             u.gnss_fault_step_chi2 = 0.0;
         }
+        // the way back bounded (as the navigation-grade data-sheet config has it) on all but
+        // every third instance
+        u.gnss_robust_way_back_bounded = k % 3 != 2;
     }
     let run = RunOptions { truth_blocks: drive.truth_blocks(6), ..RunOptions::default() };
     let mut batch = GpuBatch::new(open(pref, prec), &layout_opts(layout)).unwrap();

@@ -131,6 +131,7 @@ fn int_consts() -> String {
     u("PF_NHC", param_flags::NHC as usize);
     u("PF_ZUPT", param_flags::ZUPT as usize);
     u("PF_ZIHR", param_flags::ZIHR as usize);
+    u("PF_WAY_BACK_BOUNDED", param_flags::WAY_BACK_BOUNDED as usize);
     use crate::metrics::DivergenceReason as D;
     u("DIV_NON_FINITE", D::NonFinite as usize);
     u("DIV_NEGATIVE_VARIANCE", D::NegativeVariance as usize);

@@ -346,7 +346,7 @@ struct Outcome {
 }
 
 // ekf::Gate: how an update's NIS is judged. OPEN; CHI2 (a = the gate, flag = inflate); IGG3
-// (a = k0², b = k1², flag = on the way back).
+// (a = k0², b = k1², flag = on the way back, bounded = the way back's pull bounded).
 const GATE_OPEN: u32 = 0u;
 const GATE_CHI2: u32 = 1u;
 const GATE_IGG3: u32 = 2u;
@@ -357,6 +357,7 @@ struct Gate {
     a: real,
     b: real,
     flag: bool,
+    bounded: bool,
 }
 
 fn gate_open() -> Gate {
@@ -366,8 +367,9 @@ fn gate_open() -> Gate {
 }
 
 // ekf::Gate::r_scale: the factor on R for an update of this NIS, −1 when it is not applied;
-// `a` = tr(H P Hᵀ) / tr(R) (R before any scaling) bounds the IGG-III way back.
-fn gate_r_scale(g: Gate, nis: real, a: real) -> real {
+// `hph_over_r` = tr(H P Hᵀ) / tr(R) (R before any scaling) bounds the IGG-III way back where
+// the gate's `bounded` says so.
+fn gate_r_scale(g: Gate, nis: real, hph_over_r: real) -> real {
     if (g.mode == GATE_CLOSED) {
         return -1.0lf;
     }
@@ -385,8 +387,12 @@ fn gate_r_scale(g: Gate, nis: real, a: real) -> real {
             return 1.0lf;
         }
         if (g.flag) {
-            // the way back, bounded: with R scaled by s the NIS is ≈ NIS·(1 + a)/(s + a), so
-            // s = NIS·(1 + a)/k0² − a brings it to k0² (s = NIS/k0² only where HPHᵀ ≪ R)
+            // the way back: with R scaled by s the NIS is ≈ NIS·(1 + a)/(s + a), so s =
+            // NIS·(1 + a)/k0² − a brings it to k0² (bounded); unbounded a = 0, R × NIS/k0²
+            var a = 0.0lf;
+            if (g.bounded) {
+                a = hph_over_r;
+            }
             return max(1.0lf, nis * (1.0lf + a) / g.a - a);
         }
         if (nis <= g.b) {
@@ -933,6 +939,7 @@ fn gnss_gate(way_back: bool) -> Gate {
         g.b = prm.gnss_robust_k1_chi2;
         let n = prm.gnss_robust_way_back_n;
         g.flag = way_back && n > 0u && st.rejected_run >= n;
+        g.bounded = (prm.flags & PF_WAY_BACK_BOUNDED) != 0u;
     } else {
         g.mode = GATE_CHI2;
         g.a = prm.gnss_gate_chi2;
