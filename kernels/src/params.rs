@@ -187,16 +187,19 @@ pub fn default_gnss_std_learn_fixes() -> f64 {
     DEFAULT_GNSS_STD_LEARN_FIXES
 }
 /// The fixes' Gauss-Markov error (`UpdateParams::gnss_multipath_std_scale`, `_tau_s`) is off
-/// by default: where it is on, its σ and τ must suit the drive's receiver and surroundings.
+/// by default, in every data-sheet config too: it helps where the fixes carry slow errors and
+/// costs where they do not. On the simulated urban drive (ten seeds, navigation-grade IMU, with
+/// the bounded way back) [`URBAN_GNSS_MULTIPATH_STD_SCALE`] and [`URBAN_GNSS_MULTIPATH_TAU_S`]
+/// take the mean 2D RMSE from 0.306 to 0.208 m, better on every seed; on the open-sky tunnel
+/// drive, whose fixes are white, the same setting weakens the calibration before the tunnel and
+/// the INS drifts further through it (seed 5: 0.61 → 1.35 m; BENCHMARKS.md, "The fixes'
+/// Gauss-Markov error on every backend").
 pub const DEFAULT_GNSS_MULTIPATH_STD_SCALE: f64 = 0.0;
 pub const DEFAULT_GNSS_MULTIPATH_TAU_S: f64 = 0.0;
-/// The fixes' Gauss-Markov error in a navigation-grade IMU's data-sheet config: σ twice the
-/// fix's weighted σ, τ 20 s. Simulated urban drive, ten seeds, with the bounded way back:
-/// mean 2D RMSE 0.291 → 0.208 m, worst 0.390 → 0.275 m, maxima 0.78-2.98 → 0.98-1.74 m
-/// (BENCHMARKS.md, "The fixes' Gauss-Markov error"); 3× gives 0.201 m but larger maxima, 1.5×
-/// 0.229 m, τ 40 s 0.215 m.
-pub const GNSS_MULTIPATH_STD_SCALE_NAV_GRADE: f64 = 2.0;
-pub const GNSS_MULTIPATH_TAU_S_NAV_GRADE: f64 = 20.0;
+/// The fixes' Gauss-Markov error for an urban drive: σ twice the fix's weighted σ, τ 20 s (3×
+/// gives 0.201 m but larger maxima, 1.5× 0.229 m, τ 40 s 0.215 m).
+pub const URBAN_GNSS_MULTIPATH_STD_SCALE: f64 = 2.0;
+pub const URBAN_GNSS_MULTIPATH_TAU_S: f64 = 20.0;
 /// Serde default of the field (the config file's too).
 pub fn default_gnss_multipath_std_scale() -> f64 {
     DEFAULT_GNSS_MULTIPATH_STD_SCALE
@@ -248,8 +251,9 @@ pub struct UpdateParams {
     /// grown P after a run of exclusions is still a good one and the fixes that disagree are
     /// wrong; wrong for a consumer IMU after a bad alignment, whose tight P is not (the
     /// bounded pull then cannot catch it up: the simulated urban drive on an ADIS16465 goes
-    /// from 12 m to 570 m 2D RMSE). Off by default; the data-sheet config of a
-    /// navigation-grade IMU turns it on.
+    /// from 12 m to 570 m 2D RMSE). Off by default: alone it is mixed on the urban drive (seeds
+    /// 3 and 13 worse); with the fixes' Gauss-Markov error modelled it is what bounds the
+    /// maxima there.
     #[serde(default)]
     pub gnss_robust_way_back_bounded: bool,
     /// The fault track of the judgment: a fix whose innovation steps from the previous fix's

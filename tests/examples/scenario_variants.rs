@@ -5,7 +5,8 @@
 //!   cargo run --release -p egi-tests --example scenario_variants -- [scenario] [seeds]`
 //!
 //! A variant is `base` or a comma list of `name=value`, each name a tuner parameter
-//! (`egi_tuner::space::ParamId`, user units, as in best.toml's leaderboard columns). Defaults:
+//! (`egi_tuner::space::ParamId`, user units, as in best.toml's leaderboard columns) or
+//! `gnss_robust_way_back_bounded` (`true`/`false`). Defaults:
 //! `urban`, seeds `1,2,3,5,11,7,13,17,19,23`. `IMU=preset` swaps the simulated IMU (the filter
 //! takes that IMU's data sheet). Prints, per variant, the mean and worst RMSE, how many seeds
 //! stay at or below a max of 1.25 m, and each seed's RMSE/max (m).
@@ -23,6 +24,10 @@ fn variant_params(ld: &LoadedDrive, v: &str) -> Result<egi_kernels::params::Filt
     }
     for kv in v.split(',') {
         let (k, x) = kv.split_once('=').ok_or_else(|| format!("`{kv}`: want name=value"))?;
+        if k.trim() == "gnss_robust_way_back_bounded" {
+            p.updates.gnss_robust_way_back_bounded = x.trim().parse()?;
+            continue;
+        }
         let id = ParamId::from_name(k.trim()).ok_or_else(|| format!("`{k}` is no tuner parameter"))?;
         id.set(&mut p, x.trim().parse()?);
     }

@@ -81,12 +81,8 @@ pub fn spec_sheet_params(preset: &str, lever_arm_body_m: [f64; 3]) -> FilterPara
     p.updates.zihr_std_rad = 0.005 * DEG;
     p.updates.nhc_std_m_s = 0.05;
     if p.imu_noise.gyro_bias_std_rad_s.iter().all(|&b| b <= egi_kernels::params::NAV_GRADE_GYRO_BIAS_MAX_RAD_S) {
-        // a navigation-grade INS tells the fixes' own noise from its own error, its slowly
-        // varying part included, and its covariance after a run of exclusions is one to keep
+        // a navigation-grade INS tells the fixes' own noise from its own error
         p.updates.gnss_std_learn_fixes = egi_kernels::params::GNSS_STD_LEARN_FIXES_NAV_GRADE;
-        p.updates.gnss_multipath_std_scale = egi_kernels::params::GNSS_MULTIPATH_STD_SCALE_NAV_GRADE;
-        p.updates.gnss_multipath_tau_s = egi_kernels::params::GNSS_MULTIPATH_TAU_S_NAV_GRADE;
-        p.updates.gnss_robust_way_back_bounded = true;
     }
     p
 }

@@ -21,7 +21,7 @@ pub struct GpuArgs {
     /// Invocations per workgroup of the invocation layout (default 64) [env: EGI_GPU_WORKGROUP].
     #[arg(long, value_name = "N")]
     pub gpu_workgroup: Option<u32>,
-    /// Threads per instance of the workgroup layout (default 28) [env: EGI_GPU_WG_THREADS].
+    /// Threads per instance of the workgroup layout (default 36, one per block pair of the 24-state covariance; fewer are refused) [env: EGI_GPU_WG_THREADS].
     #[arg(long, value_name = "N")]
     pub gpu_wg_threads: Option<u32>,
 }
