@@ -11,6 +11,8 @@
 //! takes that IMU's data sheet). Prints, per variant, the mean and worst RMSE, how many seeds
 //! stay at or below a max of 1.25 m, and each seed's RMSE/max (m).
 
+mod common;
+
 use std::error::Error;
 
 use egi_drive_io::load::{scenario_drive_spec, LoadedDrive};
@@ -64,15 +66,7 @@ fn trace_line(f: &egi_kernels::filter::Filter, truth: &[egi_kernels::NavState], 
 }
 
 fn main() -> Result<(), Box<dyn Error>> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let scenario = args.first().map(String::as_str).unwrap_or("urban").to_string();
-    let seeds: Vec<u64> = args
-        .get(1)
-        .map(String::as_str)
-        .unwrap_or("1,2,3,5,11,7,13,17,19,23")
-        .split(',')
-        .map(str::parse)
-        .collect::<Result<_, _>>()?;
+    let (scenario, seeds) = common::scenario_and_seeds()?;
     let variants: Vec<String> =
         std::env::var("VARIANTS").unwrap_or("base".into()).split(';').map(String::from).collect();
     let drives = seeds

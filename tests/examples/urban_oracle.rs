@@ -14,6 +14,8 @@
 //! `cargo run --release -p egi-tests --example urban_oracle -- [scenario] [seeds]`
 //! (defaults: `urban`, `1,2,3,5,11,7,13,17,19,23`). Prints 2D RMSE and max per seed and variant.
 
+mod common;
+
 use egi_drive_io::load::scenario_drive;
 use egi_kernels::{earth, GnssFix, NavState, SolutionType};
 use egi_runner::run::{run_instance, PreparedDrive, RunOptions};
@@ -39,15 +41,7 @@ enum Fixes {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let scenario = args.first().map(String::as_str).unwrap_or("urban").to_string();
-    let seeds: Vec<u64> = args
-        .get(1)
-        .map(String::as_str)
-        .unwrap_or("1,2,3,5,11,7,13,17,19,23")
-        .split(',')
-        .map(str::parse)
-        .collect::<Result<_, _>>()?;
+    let (scenario, seeds) = common::scenario_and_seeds()?;
     let variants = [
         (Fixes::AsRecorded, "as recorded"),
         (Fixes::RightFixed, "right fixed"),
