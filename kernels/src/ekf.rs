@@ -432,20 +432,21 @@ pub fn joseph_update<const M: usize>(
 ) -> Result<UpdateOutcome, UpdateError> {
     let pht = *p * h.transpose();
     let mut r = SMatrix::<f64, M, M>::from_diagonal(r_diag);
-    let mut s = h * pht + r;
+    let hph = h * pht;
+    let mut s = hph + r;
     let nu = z - h * *dx;
     let s_chol = s.cholesky().ok_or(UpdateError::SingularInnovation)?;
     let nis = nu.dot(&s_chol.solve(&nu));
     let ln_det = 2.0 * s_chol.l_dirty().diagonal().map(|x| x.ln()).sum();
     let nll = 0.5 * (ln_det + M as f64 * (2.0 * std::f64::consts::PI).ln() + nis);
-    let hph_over_r = (h * pht).trace() / r_diag.sum();
+    let hph_over_r = hph.trace() / r_diag.sum();
     let Some(r_scale) = gate.r_scale(nis, hph_over_r) else {
         return Ok(UpdateOutcome { nis, nll, accepted: false, r_scale: 0.0 });
     };
     let mut s_inv_chol = s_chol;
     if r_scale != 1.0 {
         r *= r_scale;
-        s = h * pht + r;
+        s = hph + r;
         s_inv_chol = s.cholesky().ok_or(UpdateError::SingularInnovation)?;
     }
     let k = s_inv_chol.solve(&pht.transpose()).transpose(); // K = P Hᵀ S⁻¹

@@ -156,27 +156,13 @@ pub fn read_csv_pose_bytes(
 mod tests {
     use super::*;
 
-    const COLUMNS: [&str; 12] = [
-        "week",
-        "t",
-        "x_ecef_m",
-        "y_ecef_m",
-        "z_ecef_m",
-        "vx_ecef_m_s",
-        "vy_ecef_m_s",
-        "vz_ecef_m_s",
-        "qw",
-        "qx",
-        "qy",
-        "qz",
-    ];
+    /// The columns in a file's order: `week`, `t`, then the value slots.
+    fn columns() -> Vec<String> {
+        [NAMES[11], NAMES[10]].into_iter().chain(NAMES[..10].iter().copied()).map(String::from).collect()
+    }
 
     fn spec() -> CsvPoseSpec {
-        CsvPoseSpec {
-            columns: COLUMNS.iter().map(|s| s.to_string()).collect(),
-            time: TimeColumns::GpsWeekSow,
-            time_scale: 1.0,
-        }
+        CsvPoseSpec { columns: columns(), time: TimeColumns::GpsWeekSow, time_scale: 1.0 }
     }
 
     /// A row at a geodetic place with NED velocity and roll/pitch/yaw, written as ECEF.
